@@ -1,0 +1,42 @@
+"""Registered cases: embedded TOML files that ``grainflow run NAME`` loads.
+
+``load_case(name_or_path, overrides)`` accepts a registered name or a path to a TOML file.
+"""
+
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+from grainflow.config import ConfigError, load_config
+from grainflow.registry import family
+
+CASES = family("case")
+DEFAULT_CASE = "settle-box"
+
+for _name, _file in (("settle-box", "settle_box.toml"), ("fcc-bed", "fcc_bed.toml")):
+    _text = resources.files(__package__).joinpath(_file).read_text()
+    CASES.register(_name, _file, tomllib.loads(_text).get("description", ""))
+
+
+def case_data(name_or_path):
+    """The raw TOML dict of a registered case or a case file."""
+    if name_or_path in CASES:
+        text = resources.files(__package__).joinpath(CASES.get(name_or_path)).read_text()
+        return tomllib.loads(text)
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        if not path.exists():
+            raise ConfigError(f"case file {path} does not exist")
+        try:
+            return tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    try:
+        CASES.get(name_or_path, "case")
+    except KeyError as exc:
+        raise ConfigError(exc.args[0]) from None
+
+
+def load_case(name_or_path=DEFAULT_CASE, overrides=()):
+    """Checked CaseConfig of a registered case or case file with ``--set`` overrides."""
+    return load_config(case_data(name_or_path), overrides)

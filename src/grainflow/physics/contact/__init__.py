@@ -1,0 +1,30 @@
+"""Contact laws: normal, tangential (models A-D) and rolling resistance, with registries."""
+
+from grainflow.registry import family
+from grainflow.physics.contact import normal, rolling, tangential
+
+NORMAL_LAWS = family("normal_model")
+NORMAL_LAWS.register("linear", normal.linear_spring_dashpot,
+                     "linear spring-dashpot, k_n delta + eta v_n (models.md 4.1)")
+NORMAL_LAWS.register("hertz", normal.hertz,
+                     "Hertz with Tsuji viscoelastic damping; needs youngs_modulus")
+
+TANGENTIAL_LAWS = family("tangential_model")
+TANGENTIAL_LAWS.register("A", tangential.model_a,
+                         "stored spring with slider, spring not truncated (Cundall-Strack)")
+TANGENTIAL_LAWS.register("A-limited", tangential.model_a_limited,
+                         "model A with the spring truncated at f|F_n|/k_t")
+TANGENTIAL_LAWS.register("B", tangential.model_b,
+                         "Mindlin stiffness 8 G* sqrt(R* delta_n), truncated; needs youngs_modulus")
+TANGENTIAL_LAWS.register("C", tangential.model_c,
+                         "no state: F_t = -(k_t t_c + eta_t) v_t, capped")
+TANGENTIAL_LAWS.register("D", tangential.model_d,
+                         "no spring: F_t = -lambda |F_n| t0, Maw-Barber-Fawcett impulse ratio")
+
+ROLLING_LAWS = family("rolling_model")
+ROLLING_LAWS.register("none", rolling.no_rolling_resistance, "no rolling resistance")
+ROLLING_LAWS.register("constant_torque", rolling.constant_torque,
+                      "M = -mu_r R* |F_n| w/|w| (Ai et al. 2011 model A)")
+
+#: models that need youngs_modulus > 0 on every material
+NEEDS_ELASTIC_MODULI = {"hertz", "B"}

@@ -1,0 +1,207 @@
+"""Assemble a DEMModel from a CaseConfig, checking everything that needs the particles.
+
+Errors raised here (ConfigError) come before any time stepping: particles outside the domain,
+overlaps beyond ``particles.initial_overlap_limit``, a time step that does not resolve the
+collision time, regions too full for the requested count.
+"""
+
+import math
+
+import numpy as np
+
+from grainflow.config import ConfigError
+from grainflow.dem.insertion import cubic_lattice, fcc_lattice, random_fill, sample_radii
+from grainflow.dem.interactions import Material, PairParameters, pair_table
+from grainflow.dem.model import DEMModel, minimum_collision_time
+from grainflow.dem.particles import Particles
+from grainflow.dem.walls import BoxWall, PlaneWall
+
+FACES = ("x-", "x+", "y-", "y+", "z-", "z+")
+
+
+def material_index(config, name):
+    names = [m.name for m in config.materials]
+    return names.index(name) if name else 0
+
+
+def build_pair_table(config):
+    """Per-pair contact parameters from ``[contact]`` and its ``[[contact.pairs]]``."""
+    c = config.contact
+    base = PairParameters(
+        normal_stiffness=c.normal_stiffness,
+        tangential_stiffness=c.normal_stiffness if c.tangential_stiffness is None
+        else c.tangential_stiffness,
+        restitution_coefficient=c.restitution_coefficient,
+        friction_coefficient=c.friction_coefficient,
+        rolling_friction_coefficient=c.rolling_friction_coefficient,
+        tangential_restitution=c.tangential_restitution)
+    overrides = {}
+    for pair in c.pairs:
+        a, b = (material_index(config, name) for name in pair.materials)
+        values = {k: v for k, v in vars(pair).items() if k != "materials" and v is not None}
+        if "normal_stiffness" in values and "tangential_stiffness" not in values \
+                and c.tangential_stiffness is None:
+            values["tangential_stiffness"] = values["normal_stiffness"]
+        overrides[(a, b)] = overrides[(b, a)] = values
+    materials = [Material(m.name, m.density, m.youngs_modulus, m.poisson_ratio)
+                 for m in config.materials]
+
+    def parameters(i, j):
+        values = dict(vars(base))
+        values.update(overrides.get((i, j), {}))
+        return PairParameters(**values)
+
+    return pair_table(materials, parameters)
+
+
+def build_walls(config):
+    d = config.domain
+    faces = d.walls if d.walls is not None else [
+        face for k, face in enumerate(FACES) if not d.periodic[k // 2]]
+    wall_mat = material_index(config, d.wall_material)
+    walls = []
+    for face in faces:
+        axis = FACES.index(face) // 2
+        point = [0.0, 0.0, 0.0]
+        normal = [0.0, 0.0, 0.0]
+        if face.endswith("-"):
+            point[axis] = d.lower[axis]
+            normal[axis] = 1.0
+        else:
+            point[axis] = d.upper[axis]
+            normal[axis] = -1.0
+        walls.append(PlaneWall(tuple(point), tuple(normal), wall_mat))
+    for w in config.walls:
+        mat = material_index(config, w.material or d.wall_material)
+        if w.kind == "plane":
+            walls.append(PlaneWall(tuple(w.point), tuple(w.normal), mat))
+        else:
+            walls.append(BoxWall(tuple(w.lower), tuple(w.upper), w.side, mat))
+    return walls
+
+
+def _insert(config, index, spec, rng):
+    d = config.domain
+    key = f"particles.insert[{index}]"
+    lower = np.array(spec.region_lower if spec.region_lower is not None else d.lower, float)
+    upper = np.array(spec.region_upper if spec.region_upper is not None else d.upper, float)
+    if np.any(upper <= lower):
+        raise ConfigError(f"{key}.region_upper = {upper.tolist()} m: must exceed region_lower = "
+                          f"{lower.tolist()} m")
+    d_max = spec.diameter_max or spec.diameter
+    if spec.method == "random":
+        radii = sample_radii(spec.count, spec.diameter, spec.diameter_max, rng)
+        whole = [bool(d.periodic[a]) and lower[a] == d.lower[a] and upper[a] == d.upper[a]
+                 for a in range(3)]
+        pos, radii = random_fill(lower, upper, radii, rng, periodic=tuple(whole))
+        if len(radii) < spec.count:
+            raise ConfigError(
+                f"{key}.count = {spec.count}: only {len(radii)} particles of diameter "
+                f"{spec.diameter:g}-{d_max:g} m fit without overlap in the region "
+                f"{lower.tolist()} - {upper.tolist()} m; enlarge the region or lower the count")
+    else:
+        spacing = spec.spacing * d_max
+        if spec.method == "cubic":
+            pos = cubic_lattice(lower, upper, spacing)
+        else:
+            a = spacing * math.sqrt(2.0)
+            whole = np.array([bool(d.periodic[k]) and lower[k] == d.lower[k]
+                              and upper[k] == d.upper[k] for k in range(3)])
+            length = upper - lower
+            # whole periodic axes hold an integer number of cells; elsewhere stay inside
+            cells = np.where(whole, np.floor(length / a + 1e-9),
+                             np.floor((length - d_max) / a + 1e-9) + 1).astype(int)
+            origin = np.where(whole, lower + 0.25 * a, lower + 0.5 * d_max)
+            pos = fcc_lattice(np.maximum(cells, 1), spacing, origin)
+            margin = np.where(whole, -np.inf, 0.5 * d_max - 1e-12)
+            inside = np.all((pos >= lower + margin) & (pos <= upper - margin), axis=1)
+            pos = pos[inside]
+        if spec.count:
+            if len(pos) < spec.count:
+                raise ConfigError(f"{key}.count = {spec.count}: the {spec.method} lattice holds "
+                                  f"only {len(pos)} particles in the region")
+            pos = pos[: spec.count]
+        radii = sample_radii(len(pos), spec.diameter, spec.diameter_max, rng)
+    mat = material_index(config, spec.material)
+    return pos, radii, np.full(len(pos), mat), spec
+
+
+def build_particles(config, rng):
+    chunks = [_insert(config, k, s, rng) for k, s in enumerate(config.particles.insert)]
+    if not chunks:
+        raise ConfigError("particles.insert: at least one [[particles.insert]] table is needed")
+    pos = np.concatenate([c[0] for c in chunks])
+    radii = np.concatenate([c[1] for c in chunks])
+    mats = np.concatenate([c[2] for c in chunks]).astype(np.int32)
+    vel = np.concatenate([np.tile(c[3].velocity, (len(c[0]), 1)) for c in chunks])
+    omg = np.concatenate([np.tile(c[3].angular_velocity, (len(c[0]), 1)) for c in chunks])
+    density = np.array([config.materials[m].density for m in mats])
+    return Particles.from_spheres(pos, radii, density, mats, vel, omg)
+
+
+def check_inside(config, particles):
+    d = config.domain
+    for axis in range(3):
+        if d.periodic[axis]:
+            continue
+        x = particles.position[:, axis]
+        r = particles.radius
+        bad = np.nonzero((x - r < d.lower[axis] - 1e-12) | (x + r > d.upper[axis] + 1e-12))[0]
+        if bad.size:
+            i = int(bad[0])
+            raise ConfigError(
+                f"particle {i} at {particles.position[i].tolist()} m (radius {r[i]:g} m) is "
+                f"outside the domain [{d.lower}, {d.upper}] m on axis {'xyz'[axis]}; "
+                f"{bad.size} particle(s) in all")
+
+
+def choose_time_step(config, particles, table):
+    t_c = minimum_collision_time(particles, table, config.contact.normal_model,
+                                 config.time.impact_velocity)
+    if config.time.dt is None:
+        if not math.isfinite(t_c):
+            raise ConfigError("time.dt is unset and no finite collision time exists "
+                              "(overdamped contacts); set time.dt explicitly")
+        return t_c / config.time.steps_per_collision, t_c
+    if config.time.dt > t_c / 10.0:
+        raise ConfigError(
+            f"time.dt = {config.time.dt:g} s: must be <= t_c/10 = {t_c / 10:.4g} s "
+            f"(collision time t_c = {t_c:.4g} s of the smallest particle pair)")
+    return config.time.dt, t_c
+
+
+def build_model(config):
+    """Return ``(model, info)`` for a checked config; ``info`` holds dt, t_c and counts."""
+    rng = np.random.default_rng(config.seed)
+    particles = build_particles(config, rng)
+    check_inside(config, particles)
+    table = build_pair_table(config)
+    dt, t_c = choose_time_step(config, particles, table)
+    skin = config.neighbors.skin
+    if skin is None:
+        skin = 0.15 * 2.0 * float(particles.radius.min())
+    cutoff = 2.0 * float(particles.radius.max()) + skin
+    for axis in range(3):
+        length = config.domain.upper[axis] - config.domain.lower[axis]
+        if config.domain.periodic[axis] and length < 2.0 * cutoff:
+            raise ConfigError(
+                f"domain: periodic axis {'xyz'[axis]} has length {length:g} m, must be >= "
+                f"2 x (largest diameter + skin) = {2 * cutoff:g} m")
+    model = DEMModel(
+        particles, table, build_walls(config), config.domain.lower, config.domain.upper,
+        config.domain.periodic, config.gravity, dt,
+        normal_model=config.contact.normal_model,
+        tangential_model=config.contact.tangential_model,
+        rolling_model=config.contact.rolling_model, integrator=config.time.integrator,
+        skin=skin, sort_every=config.neighbors.sort_every,
+        max_overlap_fraction=config.safety.max_overlap_fraction,
+        fastmath=config.neighbors.fastmath)
+    ratio = model.max_overlap / (2.0 * particles.radius)
+    if particles.count and ratio.max() > config.particles.initial_overlap_limit:
+        i = int(np.argmax(ratio))
+        raise ConfigError(
+            f"particle {int(particles.ident[i])} at {particles.position[i].tolist()} m overlaps "
+            f"by {ratio[i]:.3g} of its diameter at start; allowed <= "
+            f"particles.initial_overlap_limit = {config.particles.initial_overlap_limit}")
+    return model, {"dt": dt, "collision_time": t_c, "particles": particles.count,
+                   "skin": skin}

@@ -1,0 +1,161 @@
+"""Command line: ``grainflow run | list | show-config | bench | validate``."""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from grainflow import __version__
+from grainflow.config import ConfigError
+
+
+def _load(args):
+    from grainflow.cases import DEFAULT_CASE, load_case
+
+    return load_case(args.case or DEFAULT_CASE, args.set or [])
+
+
+def cmd_run(args):
+    from grainflow.config import to_toml
+    from grainflow.dem.model import InstabilityError
+    from grainflow.simulation.simulation import RunStopped, Simulation, summary_line
+
+    config = _load(args)
+    if args.smoke:
+        config.output.snapshot_interval = 0.0
+    output = Path(args.output or Path("runs") / config.name)
+    if args.restart:
+        saved = output / "config.toml"
+        if not args.case and saved.exists():
+            from grainflow.config import load_toml
+
+            config = load_toml(saved, args.set or [])
+    sim = Simulation(config, output, restart=args.restart, progress=not args.quiet)
+    stop_time = args.stop_time
+    if args.smoke:
+        stop_time = min(stop_time or float("inf"), 200 * sim.model.dt)
+    print(f"grainflow {__version__}: case {config.name}, {sim.info['particles']} particles, "
+          f"dt = {sim.model.dt:.3g} s (collision time {sim.info['collision_time']:.3g} s), "
+          f"end time {config.time.end_time:g} s -> {output}", file=sys.stderr, flush=True)
+    try:
+        summary = sim.run(stop_time=stop_time)
+    except RunStopped as exc:
+        print(str(exc), file=sys.stderr)
+        return exc.exit_code
+    print(summary_line(summary, output))
+    return 0
+
+
+def cmd_list(args):
+    import grainflow.cases  # noqa: F401  (registers cases)
+    import grainflow.physics.contact  # noqa: F401  (registers laws)
+    from grainflow.registry import FAMILIES
+
+    names = [args.family] if args.family else sorted(FAMILIES)
+    for name in names:
+        if name not in FAMILIES:
+            print(f"unknown family {name!r}; families: {', '.join(sorted(FAMILIES))}",
+                  file=sys.stderr)
+            return 2
+        registry = FAMILIES[name]
+        print(f"{name}:")
+        for item in registry.names():
+            print(f"  {item:<18} {registry.describe(item)}")
+    return 0
+
+
+def cmd_show_config(args):
+    from grainflow.config import to_toml
+
+    print(to_toml(_load(args)), end="")
+    return 0
+
+
+def cmd_bench(args):
+    from grainflow.bench import SIZES, format_result, run_dem_bench
+
+    sizes = list(SIZES) if args.size == "all" else [args.size]
+    results = []
+    for size in sizes:
+        steps = args.steps if args.steps else (500 if size == "1M" else 2000)
+        result = run_dem_bench(size, steps=steps, warmup=args.warmup,
+                               tangential_model=args.model, fastmath=args.fastmath,
+                               integrator=args.integrator)
+        print(format_result(result), flush=True)
+        results.append(result)
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2))
+    return 0
+
+
+def cmd_validate(args):
+    from grainflow.validation import VALIDATIONS
+
+    names = VALIDATIONS.names() if args.name == "all" else [args.name]
+    for name in names:
+        run = VALIDATIONS.get(name, "validate")
+        out = Path(args.output or Path("validation") / name)
+        metrics = run(out, quick=args.quick)
+        print(f"{name}: {json.dumps(metrics.get('summary', {}))} -> {out}")
+    return 0
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(prog="grainflow", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"grainflow {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="run a case (registered name or case.toml)")
+    run.add_argument("case", nargs="?", help="case name or TOML file (default: settle-box)")
+    run.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
+                     help="override a config value (repeatable)")
+    run.add_argument("--output", help="run directory (default: runs/CASE)")
+    run.add_argument("--stop-time", type=float, help="stop (with a checkpoint) at this time [s]")
+    run.add_argument("--smoke", action="store_true", help="200 steps only, to check a case")
+    run.add_argument("--restart", action="store_true", help="continue from OUTPUT/checkpoint.npz")
+    run.add_argument("--quiet", action="store_true", help="no progress lines")
+    run.set_defaults(func=cmd_run)
+
+    lst = sub.add_parser("list", help="list registered laws, cases, ...")
+    lst.add_argument("family", nargs="?")
+    lst.set_defaults(func=cmd_list)
+
+    show = sub.add_parser("show-config", help="print the fully resolved TOML of a case")
+    show.add_argument("case", nargs="?")
+    show.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
+    show.set_defaults(func=cmd_show_config)
+
+    bench = sub.add_parser("bench", help="performance benchmarks")
+    bench_sub = bench.add_subparsers(dest="target", required=True)
+    dem = bench_sub.add_parser("dem", help="DEM throughput on the dense FCC bed")
+    dem.add_argument("--size", default="100k", choices=["10k", "100k", "1M", "all"])
+    dem.add_argument("--steps", type=int, default=0, help="timed steps (default 2000; 1M: 500)")
+    dem.add_argument("--warmup", type=int, default=500)
+    dem.add_argument("--model", default="A", help="tangential model")
+    dem.add_argument("--integrator", default="euler")
+    dem.add_argument("--fastmath", action="store_true", help="LLVM fast-math force kernels")
+    dem.add_argument("--json", help="also write the results to this JSON file")
+    dem.set_defaults(func=cmd_bench)
+
+    val = sub.add_parser("validate", help="run a validation case: figures + metrics.json")
+    val.add_argument("name", help="validation name or 'all'")
+    val.add_argument("--output", help="output folder (default validation/NAME)")
+    val.add_argument("--quick", action="store_true", help="fewer points, for tests")
+    val.set_defaults(func=cmd_validate)
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ConfigError as exc:
+        print(f"grainflow: configuration error: {exc}", file=sys.stderr)
+        return 2
+    except FileNotFoundError as exc:
+        print(f"grainflow: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,38 @@
+"""Time integrators for particle translation and rotation (spheres, so I is scalar).
+
+* ``euler`` (the dissertation's): symplectic Euler, ``v += (F/m + g) dt``, ``x += v dt``;
+  first order.
+* ``velocity_verlet``: ``v += a dt/2``, ``x += v dt``, forces, ``v += a dt/2``; second order
+  for conservative forces (dashpots see the half-step velocity, as in LAMMPS/LIGGGHTS).
+
+Positions on periodic axes are wrapped into ``[lower, lower + L)`` after every drift.
+"""
+
+import math
+
+from numba import njit, prange
+
+
+@njit(parallel=True, cache=True)
+def kick(velocity, angular_velocity, force, torque, mass, inertia, gravity, dt):
+    """``v += (F/m + g) dt``, ``w += T/I dt`` for every particle."""
+    for i in prange(velocity.shape[0]):
+        inv_m = dt / mass[i]
+        inv_i = dt / inertia[i]
+        for d in range(3):
+            velocity[i, d] += force[i, d] * inv_m + gravity[d] * dt
+            angular_velocity[i, d] += torque[i, d] * inv_i
+
+
+@njit(parallel=True, cache=True)
+def drift(position, velocity, lower, period, dt):
+    """``x += v dt`` then wrap periodic axes."""
+    for i in prange(position.shape[0]):
+        for d in range(3):
+            x = position[i, d] + velocity[i, d] * dt
+            if period[d] > 0.0:
+                x -= period[d] * math.floor((x - lower[d]) / period[d])
+            position[i, d] = x
+
+
+INTEGRATORS = ("euler", "velocity_verlet")

@@ -1,0 +1,333 @@
+"""The soft-sphere DEM model: particles, walls, neighbour lists, forces, time stepping.
+
+One step (forces are valid at the end of every step, which a checkpoint stores)::
+
+    euler            v += a dt;   x += v dt;   [rebuild];  forces(x, v)
+    velocity_verlet  v += a dt/2; x += v dt;   [rebuild];  forces(x, v);  v += a dt/2
+
+The neighbour list is rebuilt when some particle has moved more than half the skin since the
+last build; every ``sort_every`` rebuilds the particles are reordered by cell for memory
+locality (``particles.ident`` keeps their permanent ids).
+"""
+
+import math
+import time as _time
+
+import numpy as np
+from numba import njit
+
+from grainflow.dem import integrators as integ
+from grainflow.dem import soft_sphere as ss
+from grainflow.dem.walls import expand_walls
+from grainflow.numerics import neighbors as nb
+from grainflow.physics.contact import NORMAL_LAWS, ROLLING_LAWS, TANGENTIAL_LAWS
+from grainflow.physics.contact.parameters import linear_collision_time
+
+
+class InstabilityError(RuntimeError):
+    """A run went unstable; ``particle`` is the permanent id of the offending particle."""
+
+    def __init__(self, message, particle=None, reason=""):
+        super().__init__(message)
+        self.particle = particle
+        self.reason = reason
+
+
+@njit(cache=True)
+def _scan(position, position_at_build, lower, upper, period, inv_period, margin):
+    """Largest squared displacement since the last build, and the first bad particle.
+
+    Returns ``(max_disp2, index, kind)`` with kind 0 = fine, 1 = NaN/inf, 2 = outside the
+    domain on a non-periodic axis by more than ``margin``.
+    """
+    worst = 0.0
+    for i in range(position.shape[0]):
+        d2 = 0.0
+        for d in range(3):
+            x = position[i, d]
+            if not math.isfinite(x):
+                return worst, i, 1
+            if period[d] == 0.0 and (x < lower[d] - margin or x > upper[d] + margin):
+                return worst, i, 2
+            dx = nb.minimum_image(x - position_at_build[i, d], period[d], inv_period[d])
+            d2 += dx * dx
+        if d2 > worst:
+            worst = d2
+    return worst, -1, 0
+
+
+class DEMModel:
+    """Soft-sphere DEM system.
+
+    Parameters
+    ----------
+    particles : grainflow.dem.particles.Particles
+    pair_table : ndarray (M, M, N_PAIR_PARAMETERS)
+        From ``grainflow.dem.interactions.pair_table``.
+    walls : sequence of PlaneWall / BoxWall
+    lower, upper : (3,) float  domain bounds [m]
+    periodic : (3,) bool
+    gravity : (3,) float  [m/s^2]
+    dt : float  time step [s]
+    normal_model, tangential_model, rolling_model : str  registered law names
+    integrator : {"euler", "velocity_verlet"}
+    skin : float  Verlet skin [m]
+    sort_every : int  reorder particles by cell every this many rebuilds (0: never)
+    max_overlap_fraction : float  stop when an overlap exceeds this fraction of the diameter
+    fastmath : bool  build the force kernels with LLVM fast-math (see build_force_kernels)
+    """
+
+    def __init__(self, particles, pair_table, walls, lower, upper, periodic, gravity, dt,
+                 normal_model="linear", tangential_model="A-limited", rolling_model="none",
+                 integrator="velocity_verlet", skin=None, sort_every=20,
+                 max_overlap_fraction=0.1, fastmath=False):
+        self.particles = particles
+        self.table = np.ascontiguousarray(pair_table, np.float64)
+        self.walls = list(walls)
+        self.wall_type, self.wall_geometry, self.wall_material = expand_walls(self.walls)
+        self.lower = np.asarray(lower, np.float64)
+        self.upper = np.asarray(upper, np.float64)
+        self.periodic = np.asarray(periodic, bool)
+        lengths = self.upper - self.lower
+        self.period = np.where(self.periodic, lengths, 0.0)
+        self.inv_period = np.where(self.periodic, 1.0 / lengths, 0.0)
+        self.gravity = np.asarray(gravity, np.float64)
+        self.dt = float(dt)
+        if integrator not in integ.INTEGRATORS:
+            raise ValueError(f"integrator = {integrator!r}: allowed {integ.INTEGRATORS}")
+        self.integrator = integrator
+        self.model_names = (normal_model, tangential_model, rolling_model)
+        self._pair_kernel, self._wall_kernel = ss.build_force_kernels(
+            NORMAL_LAWS.get(normal_model, "contact.normal_model"),
+            TANGENTIAL_LAWS.get(tangential_model, "contact.tangential_model"),
+            ROLLING_LAWS.get(rolling_model, "contact.rolling_model"), fastmath)
+        n = particles.count
+        rmin = float(particles.radius.min()) if n else 1.0
+        self.skin = float(skin) if skin is not None else 0.2 * rmin
+        self.sort_every = int(sort_every)
+        self.max_overlap_fraction = float(max_overlap_fraction)
+        self.escape_margin = 2.0 * (float(particles.radius.max()) if n else 0.0)
+        self.time = 0.0
+        self.step_count = 0
+        self.rebuild_count = 0
+        self.force = np.zeros((n, 3))
+        self.torque = np.zeros((n, 3))
+        self.max_overlap = np.zeros(n)
+        self.contact_count = np.zeros(n, np.int32)
+        self.wall_history = np.zeros((n, len(self.wall_type), 3))
+        self.position_at_build = particles.position.copy()
+        self.timers = {"neighbors": 0.0, "forces": 0.0, "integration": 0.0}
+        self._work = None
+        self._allocate_rows(32)
+        self.neighbor_count[:] = 0
+        self._rebuild(sort=False, fit_width=True)
+        self._compute_forces()
+
+    # ------------------------------------------------------------------ neighbour lists
+    def _allocate_rows(self, width, keep_history=False):
+        n = self.particles.count
+        old_history = getattr(self, "history", None) if keep_history else None
+        old_neighbors = getattr(self, "neighbors", None) if keep_history else None
+        self.neighbors = np.zeros((n, width), np.int32)
+        self._spare_neighbors = np.zeros((n, width), np.int32)
+        if old_neighbors is not None:
+            w = min(width, old_neighbors.shape[1])
+            self.neighbors[:, :w] = old_neighbors[:, :w]
+        self.history = np.zeros((n, width, 3))
+        if old_history is not None:
+            w = min(width, old_history.shape[1])
+            self.history[:, :w] = old_history[:, :w]
+        if not keep_history:
+            self.neighbor_count = np.zeros(n, np.int32)
+        self._spare_count = np.zeros(n, np.int32)
+
+    def _sort_by_cell(self):
+        """Reorder particles (and all per-particle state) by cell index."""
+        p = self.particles
+        cutoff = 2.0 * float(p.radius.max()) + self.skin
+        shape = nb.cell_grid_shape(self.lower, self.upper, cutoff)
+        cell_size = (self.upper - self.lower) / shape
+        idx = np.clip(np.floor((p.position - self.lower) / cell_size).astype(np.int64), 0, shape - 1)
+        cell = (idx[:, 0] * shape[1] + idx[:, 1]) * shape[2] + idx[:, 2]
+        order = np.argsort(cell, kind="stable")
+        inverse = np.empty_like(order)
+        inverse[order] = np.arange(order.size)
+        p.permute(order)
+        for name in ("force", "torque", "max_overlap", "contact_count", "wall_history",
+                     "history", "neighbor_count", "position_at_build"):
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
+        self.neighbors = np.ascontiguousarray(inverse[self.neighbors[order]].astype(np.int32))
+
+    def _rebuild(self, sort=True, fit_width=False):
+        start = _time.perf_counter()
+        if sort and self.sort_every > 0 and self.rebuild_count % self.sort_every == 0:
+            self._sort_by_cell()
+        p = self.particles
+        while True:
+            needed, self._work = nb.build_neighbor_list(
+                p.position, p.radius, self.skin, self.lower, self.upper, self.period,
+                self.inv_period, self._spare_neighbors, self._spare_count, self._work)
+            width = self.neighbors.shape[1]
+            if needed <= width and not (fit_width and width > needed + 8):
+                break
+            self._allocate_rows(max(needed + 6, 8), keep_history=True)
+            fit_width = False
+        nb.transfer_history(self.neighbors, self.neighbor_count, self._spare_neighbors,
+                            self._spare_count, self.history)
+        self.neighbors, self._spare_neighbors = self._spare_neighbors, self.neighbors
+        self.neighbor_count, self._spare_count = self._spare_count, self.neighbor_count
+        self.position_at_build[:] = p.position
+        self.rebuild_count += 1
+        self.timers["neighbors"] += _time.perf_counter() - start
+
+    # ------------------------------------------------------------------ forces and steps
+    def _compute_forces(self):
+        start = _time.perf_counter()
+        p = self.particles
+        self._pair_kernel(p.position, p.velocity, p.angular_velocity, p.radius, p.mass,
+                          p.material, self.neighbors, self.neighbor_count, self.history,
+                          self.table, self.period, self.inv_period, self.dt, self.force,
+                          self.torque, self.max_overlap, self.contact_count)
+        if self.wall_type.size:
+            self._wall_kernel(p.position, p.velocity, p.angular_velocity, p.radius, p.mass,
+                              p.material, self.wall_type, self.wall_geometry,
+                              self.wall_material, self.wall_history, self.table, self.dt,
+                              self.force, self.torque, self.max_overlap)
+        self.timers["forces"] += _time.perf_counter() - start
+
+    def _kick(self, dt):
+        p = self.particles
+        integ.kick(p.velocity, p.angular_velocity, self.force, self.torque, p.mass, p.inertia,
+                   self.gravity, dt)
+
+    def step(self):
+        """Advance one time step; raises InstabilityError when the state goes bad."""
+        p = self.particles
+        start = _time.perf_counter()
+        verlet = self.integrator == "velocity_verlet"
+        self._kick(0.5 * self.dt if verlet else self.dt)
+        integ.drift(p.position, p.velocity, self.lower, self.period, self.dt)
+        disp2, bad, kind = _scan(p.position, self.position_at_build, self.lower, self.upper,
+                                 self.period, self.inv_period, self.escape_margin)
+        self.timers["integration"] += _time.perf_counter() - start
+        if kind:
+            self._raise_bad(bad, kind)
+        if disp2 > (0.5 * self.skin) ** 2:
+            self._rebuild()
+        self._compute_forces()
+        if verlet:
+            start = _time.perf_counter()
+            self._kick(0.5 * self.dt)
+            self.timers["integration"] += _time.perf_counter() - start
+        self.step_count += 1
+        self.time = self.step_count * self.dt
+        self._check_overlap()
+
+    def run(self, steps):
+        for _ in range(int(steps)):
+            self.step()
+
+    def _raise_bad(self, index, kind):
+        ident = int(self.particles.ident[index])
+        x = self.particles.position[index]
+        if kind == 1:
+            raise InstabilityError(
+                f"particle {ident} has a non-finite position {x.tolist()} at t = {self.time:.6g} s "
+                f"(step {self.step_count}); reduce time.dt or check the contact parameters",
+                ident, "nan")
+        raise InstabilityError(
+            f"particle {ident} left the domain at t = {self.time:.6g} s (step {self.step_count}): "
+            f"position {x.tolist()} m outside [{self.lower.tolist()}, {self.upper.tolist()}] m",
+            ident, "escaped")
+
+    def _check_overlap(self):
+        p = self.particles
+        if p.count == 0:
+            return
+        if self.max_overlap.max() <= self.max_overlap_fraction * 2.0 * p.radius.min():
+            return
+        ratio = self.max_overlap / (2.0 * p.radius)
+        index = int(np.argmax(ratio))
+        if ratio[index] > self.max_overlap_fraction:
+            raise InstabilityError(
+                f"particle {int(p.ident[index])} overlaps by {ratio[index]:.3g} of its diameter at "
+                f"t = {self.time:.6g} s (step {self.step_count}), beyond the bound "
+                f"safety.max_overlap_fraction = {self.max_overlap_fraction}; reduce time.dt or "
+                f"raise the stiffness", int(p.ident[index]), "overlap")
+
+    # ------------------------------------------------------------------ diagnostics
+    def diagnostics(self):
+        """Scalar summary of the current state (SI units)."""
+        p = self.particles
+        translational, rotational = p.kinetic_energy()
+        n = max(p.count, 1)
+        momentum = (p.mass[:, None] * p.velocity).sum(axis=0)
+        return {
+            "time": self.time,
+            "step": self.step_count,
+            "kinetic_energy": translational + rotational,
+            "translational_energy": translational,
+            "rotational_energy": rotational,
+            "max_overlap_fraction": float((self.max_overlap / (2.0 * p.radius)).max()) if p.count else 0.0,
+            "contact_count": int(self.contact_count.sum()) // 2,
+            "coordination_number": float(self.contact_count.sum()) / n,
+            "max_speed": float(np.sqrt((p.velocity**2).sum(axis=1)).max()) if p.count else 0.0,
+            "momentum_x": float(momentum[0]),
+            "momentum_y": float(momentum[1]),
+            "momentum_z": float(momentum[2]),
+            "neighbor_rebuilds": self.rebuild_count,
+        }
+
+    # ------------------------------------------------------------------ checkpoints
+    STATE_ARRAYS = ("force", "torque", "max_overlap", "contact_count", "wall_history",
+                    "history", "neighbors", "neighbor_count", "position_at_build")
+
+    def state_dict(self):
+        """Every array and counter needed to continue the run exactly."""
+        state = {f"particles.{k}": v for k, v in self.particles.arrays().items()}
+        state.update({name: getattr(self, name) for name in self.STATE_ARRAYS})
+        state["counters"] = np.array([self.step_count, self.rebuild_count], np.int64)
+        state["time"] = np.array([self.time])
+        return state
+
+    def load_state_dict(self, state):
+        for name in self.particles.FIELDS:
+            setattr(self.particles, name, np.ascontiguousarray(state[f"particles.{name}"]))
+        for name in self.STATE_ARRAYS:
+            setattr(self, name, np.ascontiguousarray(state[name]))
+        width = self.neighbors.shape[1]
+        self._spare_neighbors = np.zeros_like(self.neighbors)
+        self._spare_count = np.zeros_like(self.neighbor_count)
+        assert self.history.shape[1] == width
+        self.step_count, self.rebuild_count = (int(v) for v in state["counters"])
+        self.time = float(state["time"][0])
+        self._work = None
+
+
+def minimum_collision_time(particles, table, normal_model, velocity_scale=1.0, walls=True):
+    """Shortest contact duration among the particle sizes and material pairs [s].
+
+    Linear law: ``t_c = pi / sqrt(k/m* (1 - alpha^2/4))`` with the smallest particle pair
+    (m* = m/2) and, with walls, m* = m. Hertz: ``t_c = 2.87 (m*^2 / (R* E*^2 v))^(1/5)``
+    at the impact speed ``velocity_scale`` [m/s] (Johnson 1985, undamped).
+    """
+    if particles.count == 0:
+        return math.inf
+    best = math.inf
+    for mat in np.unique(particles.material):
+        sel = particles.material == mat
+        m = float(particles.mass[sel].min())
+        r = float(particles.radius[sel][np.argmin(particles.mass[sel])])
+        for other in range(table.shape[1]):
+            row = table[mat, other]
+            for m_eff, r_eff in ((0.5 * m, 0.5 * r), (m, r)):
+                if normal_model == "hertz":
+                    e_star = row[ss.P_EFFECTIVE_YOUNGS]
+                    if e_star <= 0:
+                        continue
+                    t = 2.87 * (m_eff**2 / (r_eff * e_star**2 * velocity_scale)) ** 0.2
+                else:
+                    t = linear_collision_time(row[ss.P_NORMAL_STIFFNESS], m_eff,
+                                              row[ss.P_DAMPING_FACTOR])
+                best = min(best, t)
+    return best

@@ -1,0 +1,215 @@
+"""Soft-sphere pair and wall force kernels, built once per choice of contact laws.
+
+``build_force_kernels(normal, tangential, rolling)`` composes three pointwise laws from
+``grainflow.physics.contact`` into two loop kernels (no per-contact branching on the model):
+
+* particle-particle forces over full neighbour rows (each particle writes only its own force,
+  torque and contact state, so the loop is race-free under ``prange``);
+* particle-wall forces over the wall list (wall effective mass = particle mass).
+
+Geometry (particle i, partner j, n the unit vector from i to j, delta the overlap)::
+
+    lever arms   l_i = r_i - delta/2,  l_j = r_j - delta/2     (l_i + l_j = |x_j - x_i|)
+    v_c = v_i - v_j + (l_i w_i + l_j w_j) x n,  v_n = v_c . n,  v_t = v_c - v_n n
+    F_i = -F_n n + F_t,   T_i = l_i n x F_t + M_roll
+
+With these lever arms the pair forces conserve linear and angular momentum exactly.
+
+Pair parameter table ``table[mi, mj, :]`` columns are named by the ``P_*`` constants.
+Wall geometry rows: plane ``(px, py, pz, nx, ny, nz)`` with n pointing into the domain;
+outside box ``(lo_x, lo_y, lo_z, hi_x, hi_y, hi_z)``.
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from grainflow.numerics.neighbors import minimum_image
+
+P_NORMAL_STIFFNESS = 0
+P_TANGENTIAL_STIFFNESS = 1
+P_DAMPING_FACTOR = 2
+P_FRICTION = 3
+P_ROLLING_FRICTION = 4
+P_EFFECTIVE_YOUNGS = 5
+P_EFFECTIVE_SHEAR = 6
+P_RESTITUTION = 7
+P_TANGENTIAL_RESTITUTION = 8
+N_PAIR_PARAMETERS = 9
+
+WALL_PLANE = 0
+WALL_BOX_OUTSIDE = 1
+
+_KERNELS = {}
+
+
+def build_force_kernels(normal_law, tangential_law, rolling_law, fastmath=False):
+    """Return ``(pair_kernel, wall_kernel)`` for the given pointwise laws (cached).
+
+    ``fastmath`` lets LLVM reorder floating-point arithmetic (faster; results then differ
+    from the strict build in the last bits, and pair antisymmetry holds only to round-off).
+    """
+    key = (normal_law, tangential_law, rolling_law, fastmath)
+    if key in _KERNELS:
+        return _KERNELS[key]
+
+    @njit(inline="always", fastmath=fastmath)
+    def contact(s0, s1, s2, overlap, nx, ny, nz, vcx, vcy, vcz, wrx, wry, wrz, lever,
+                effective_mass, effective_radius, table, mi, mj, dt):
+        vn = vcx * nx + vcy * ny + vcz * nz
+        vtx = vcx - vn * nx
+        vty = vcy - vn * ny
+        vtz = vcz - vn * nz
+        fn, kn_tangent = normal_law(overlap, vn, effective_mass, effective_radius,
+                                    table[mi, mj, P_NORMAL_STIFFNESS], table[mi, mj, P_DAMPING_FACTOR],
+                                    table[mi, mj, P_EFFECTIVE_YOUNGS], table[mi, mj, P_RESTITUTION])
+        ftx, fty, ftz, s0, s1, s2 = tangential_law(
+            s0, s1, s2, vtx, vty, vtz, nx, ny, nz, fn, vn, overlap, effective_mass,
+            effective_radius, kn_tangent, table[mi, mj, P_TANGENTIAL_STIFFNESS],
+            table[mi, mj, P_DAMPING_FACTOR], table[mi, mj, P_FRICTION], table[mi, mj, P_EFFECTIVE_SHEAR],
+            table[mi, mj, P_RESTITUTION], table[mi, mj, P_TANGENTIAL_RESTITUTION], dt)
+        mrx, mry, mrz = rolling_law(wrx, wry, wrz, fn, effective_radius,
+                                    table[mi, mj, P_ROLLING_FRICTION])
+        fx = -fn * nx + ftx
+        fy = -fn * ny + fty
+        fz = -fn * nz + ftz
+        tx = lever * (ny * ftz - nz * fty) + mrx
+        ty = lever * (nz * ftx - nx * ftz) + mry
+        tz = lever * (nx * fty - ny * ftx) + mrz
+        return fx, fy, fz, tx, ty, tz, s0, s1, s2
+
+    @njit(parallel=True, fastmath=fastmath)
+    def pair_kernel(position, velocity, angular_velocity, radius, mass, material, neighbors,
+                    neighbor_count, history, table, period, inv_period, dt, force, torque,
+                    max_overlap, contact_count):
+        n = position.shape[0]
+        for i in prange(n):
+            fx = 0.0
+            fy = 0.0
+            fz = 0.0
+            tx = 0.0
+            ty = 0.0
+            tz = 0.0
+            deepest = 0.0
+            touching = 0
+            ri = radius[i]
+            mi = material[i]
+            for k in range(neighbor_count[i]):
+                j = neighbors[i, k]
+                dx = minimum_image(position[j, 0] - position[i, 0], period[0], inv_period[0])
+                dy = minimum_image(position[j, 1] - position[i, 1], period[1], inv_period[1])
+                dz = minimum_image(position[j, 2] - position[i, 2], period[2], inv_period[2])
+                d2 = dx * dx + dy * dy + dz * dz
+                rsum = ri + radius[j]
+                if d2 >= rsum * rsum:
+                    history[i, k, 0] = 0.0
+                    history[i, k, 1] = 0.0
+                    history[i, k, 2] = 0.0
+                    continue
+                dist = math.sqrt(d2)
+                overlap = rsum - dist
+                inv = 1.0 / dist
+                nx = dx * inv
+                ny = dy * inv
+                nz = dz * inv
+                li = ri - 0.5 * overlap
+                lj = radius[j] - 0.5 * overlap
+                ax = li * angular_velocity[i, 0] + lj * angular_velocity[j, 0]
+                ay = li * angular_velocity[i, 1] + lj * angular_velocity[j, 1]
+                az = li * angular_velocity[i, 2] + lj * angular_velocity[j, 2]
+                vcx = velocity[i, 0] - velocity[j, 0] + (ay * nz - az * ny)
+                vcy = velocity[i, 1] - velocity[j, 1] + (az * nx - ax * nz)
+                vcz = velocity[i, 2] - velocity[j, 2] + (ax * ny - ay * nx)
+                m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
+                r_eff = ri * radius[j] / rsum
+                cfx, cfy, cfz, ctx, cty, ctz, s0, s1, s2 = contact(
+                    history[i, k, 0], history[i, k, 1], history[i, k, 2], overlap, nx, ny, nz,
+                    vcx, vcy, vcz,
+                    angular_velocity[i, 0] - angular_velocity[j, 0],
+                    angular_velocity[i, 1] - angular_velocity[j, 1],
+                    angular_velocity[i, 2] - angular_velocity[j, 2],
+                    li, m_eff, r_eff, table, mi, material[j], dt)
+                history[i, k, 0] = s0
+                history[i, k, 1] = s1
+                history[i, k, 2] = s2
+                fx += cfx
+                fy += cfy
+                fz += cfz
+                tx += ctx
+                ty += cty
+                tz += ctz
+                touching += 1
+                if overlap > deepest:
+                    deepest = overlap
+            force[i, 0] = fx
+            force[i, 1] = fy
+            force[i, 2] = fz
+            torque[i, 0] = tx
+            torque[i, 1] = ty
+            torque[i, 2] = tz
+            max_overlap[i] = deepest
+            contact_count[i] = touching
+
+    @njit(parallel=True, fastmath=fastmath)
+    def wall_kernel(position, velocity, angular_velocity, radius, mass, material, wall_type,
+                    wall_geometry, wall_material, wall_history, table, dt, force, torque,
+                    max_overlap):
+        """Add wall forces to ``force``/``torque`` (pair kernel runs first)."""
+        n = position.shape[0]
+        nw = wall_type.shape[0]
+        for i in prange(n):
+            ri = radius[i]
+            for w in range(nw):
+                g = wall_geometry[w]
+                if wall_type[w] == WALL_PLANE:
+                    dist = ((position[i, 0] - g[0]) * g[3] + (position[i, 1] - g[1]) * g[4]
+                            + (position[i, 2] - g[2]) * g[5])
+                    nx = -g[3]
+                    ny = -g[4]
+                    nz = -g[5]
+                else:
+                    cx = min(max(position[i, 0], g[0]), g[3]) - position[i, 0]
+                    cy = min(max(position[i, 1], g[1]), g[4]) - position[i, 1]
+                    cz = min(max(position[i, 2], g[2]), g[5]) - position[i, 2]
+                    dist = math.sqrt(cx * cx + cy * cy + cz * cz)
+                    if dist > 0.0:
+                        nx = cx / dist
+                        ny = cy / dist
+                        nz = cz / dist
+                    else:
+                        nx = 0.0
+                        ny = 0.0
+                        nz = 0.0
+                if dist >= ri:
+                    wall_history[i, w, 0] = 0.0
+                    wall_history[i, w, 1] = 0.0
+                    wall_history[i, w, 2] = 0.0
+                    continue
+                overlap = ri - dist
+                lever = dist
+                ax = lever * angular_velocity[i, 0]
+                ay = lever * angular_velocity[i, 1]
+                az = lever * angular_velocity[i, 2]
+                vcx = velocity[i, 0] + (ay * nz - az * ny)
+                vcy = velocity[i, 1] + (az * nx - ax * nz)
+                vcz = velocity[i, 2] + (ax * ny - ay * nx)
+                cfx, cfy, cfz, ctx, cty, ctz, s0, s1, s2 = contact(
+                    wall_history[i, w, 0], wall_history[i, w, 1], wall_history[i, w, 2],
+                    overlap, nx, ny, nz, vcx, vcy, vcz,
+                    angular_velocity[i, 0], angular_velocity[i, 1], angular_velocity[i, 2],
+                    lever, mass[i], ri, table, material[i], wall_material[w], dt)
+                wall_history[i, w, 0] = s0
+                wall_history[i, w, 1] = s1
+                wall_history[i, w, 2] = s2
+                force[i, 0] += cfx
+                force[i, 1] += cfy
+                force[i, 2] += cfz
+                torque[i, 0] += ctx
+                torque[i, 1] += cty
+                torque[i, 2] += ctz
+                if overlap > max_overlap[i]:
+                    max_overlap[i] = overlap
+
+    _KERNELS[key] = (pair_kernel, wall_kernel)
+    return pair_kernel, wall_kernel

@@ -1,0 +1,191 @@
+"""Diagnostic plots written as PNG files.
+
+The figures are drawn with Matplotlib's object-oriented API on an explicit
+Agg canvas (:class:`matplotlib.backends.backend_agg.FigureCanvasAgg`). This
+never opens a window, needs no display, and does not change the global
+backend that ``matplotlib.pyplot`` uses elsewhere in the same process
+(calling ``matplotlib.use("Agg")`` from a library would). PNGs are written
+atomically.
+"""
+
+from __future__ import annotations
+
+import io
+import pathlib
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from .rundir import atomic_write_bytes
+from .timeseries import read_timeseries
+
+__all__ = ["plot_xy", "summary_plot"]
+
+#: Panels of the summary plot: (candidate column names, y label, log y if positive).
+_PANELS = (
+    (("kinetic_energy",), "kinetic energy [J]", True),
+    (("max_overlap_fraction",), "max overlap fraction [-]", False),
+    (("contact_count",), "contact count [-]", False),
+    (("mean_coordination_number", "coordination_number", "mean_coordination"),
+     "mean coordination number [-]", False),
+)
+#: Columns never plotted on the y axis.
+_ABSCISSAE = ("time", "step")
+
+
+def _new_figure(nrows: int, ncols: int, size: tuple[float, float]):
+    figure = Figure(figsize=size, layout="constrained")
+    FigureCanvasAgg(figure)
+    return figure, figure.subplots(nrows, ncols, squeeze=False)
+
+
+def _save(figure: Figure, png_path, dpi: int) -> pathlib.Path:
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=dpi)
+    path = pathlib.Path(png_path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return atomic_write_bytes(path, buffer.getvalue())
+
+
+def _has_data(values: np.ndarray) -> bool:
+    return bool(np.isfinite(values).any())
+
+
+def _draw(axes, x: np.ndarray, series: dict[str, np.ndarray], ylabel: str,
+          log_if_positive: bool) -> None:
+    for label, y in series.items():
+        axes.plot(x, y, label=label, linewidth=1.2, marker="." if len(x) < 30 else None)
+    values = np.concatenate([y[np.isfinite(y)] for y in series.values()])
+    if log_if_positive and values.size and np.all(values > 0):
+        axes.set_yscale("log")
+    axes.set_ylabel(ylabel)
+    if len(series) > 1:
+        axes.legend(fontsize="small")
+    axes.grid(True, alpha=0.3)
+
+
+def summary_plot(timeseries_csv, png_path, title: str = "") -> pathlib.Path:
+    """Four-panel overview of a run's time series.
+
+    Panels, against column ``time`` (or the row number if there is none):
+    ``kinetic_energy`` (log scale when all values are positive),
+    ``max_overlap_fraction``, ``contact_count`` and the mean coordination
+    number (``mean_coordination_number``, ``coordination_number`` or
+    ``mean_coordination``). Panels whose column is missing or holds no
+    finite value are filled with the remaining columns (other than ``time``
+    and ``step``), one per panel, the last free panel overlaying any that
+    are left; a panel with nothing to show says so.
+
+    Parameters
+    ----------
+    timeseries_csv : str or os.PathLike
+        CSV written by :class:`grainflow.io.timeseries.TimeSeriesWriter`.
+    png_path : str or os.PathLike
+        PNG to write (atomically; parent directories are created).
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    pathlib.Path
+        The path of the PNG.
+    """
+    data = read_timeseries(timeseries_csv)
+    n_rows = len(next(iter(data.values())))
+    if "time" in data:
+        x, xlabel = data["time"], "time [s]"
+    else:
+        x, xlabel = np.arange(n_rows, dtype=np.float64), "row"
+
+    used = set(_ABSCISSAE)
+    panels: list[tuple[dict, str, bool] | None] = []
+    for candidates, ylabel, log in _PANELS:
+        name = next((c for c in candidates if c in data and _has_data(data[c])), None)
+        panels.append(None if name is None else ({name: data[name]}, ylabel, log))
+        used.update(candidates)
+    remaining = [c for c in data if c not in used and _has_data(data[c])]
+    free = [i for i, panel in enumerate(panels) if panel is None]
+    for k, i in enumerate(free):
+        if not remaining:
+            break
+        take = remaining if k == len(free) - 1 else remaining[:1]
+        remaining = remaining[len(take):]
+        ylabel = take[0] if len(take) == 1 else "other columns"
+        panels[i] = ({c: data[c] for c in take}, ylabel, False)
+
+    figure, axes = _new_figure(2, 2, (10.0, 7.5))
+    for panel, ax in zip(panels, axes.flat):
+        if panel is None:
+            ax.text(0.5, 0.5, "no data", ha="center", va="center", transform=ax.transAxes,
+                    color="0.5")
+            ax.set_xticks([])
+            ax.set_yticks([])
+        else:
+            _draw(ax, x, *panel)
+            ax.set_xlabel(xlabel)
+    if title:
+        figure.suptitle(title)
+    return _save(figure, png_path, dpi=120)
+
+
+def plot_xy(
+    png_path,
+    x,
+    ys,
+    xlabel: str = "",
+    ylabel: str = "",
+    title: str = "",
+    logx: bool = False,
+    logy: bool = False,
+    reference: dict | None = None,
+) -> pathlib.Path:
+    """Line plot of one or more curves against a common abscissa.
+
+    Meant for verification cases that compare a simulated quantity with an
+    analytical solution.
+
+    Parameters
+    ----------
+    png_path : str or os.PathLike
+        PNG to write (atomically).
+    x : array_like
+        Abscissa, shape (M,).
+    ys : array_like or dict of str to array_like
+        One curve of shape (M,), or several keyed by legend label.
+    xlabel, ylabel, title : str, optional
+        Axis labels and title.
+    logx, logy : bool, optional
+        Logarithmic axes.
+    reference : dict of str to (array_like, array_like), optional
+        Reference curves ``label -> (x_ref, y_ref)``, drawn as dashed black
+        lines (e.g. an analytical solution sampled on its own grid).
+
+    Returns
+    -------
+    pathlib.Path
+        The path of the PNG.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    curves = ys if isinstance(ys, dict) else {"": ys}
+    figure, axes = _new_figure(1, 1, (6.4, 4.8))
+    ax = axes[0, 0]
+    for label, y in curves.items():
+        y = np.asarray(y, dtype=np.float64)
+        if y.shape != x.shape:
+            raise ValueError(f"curve {label!r} has shape {y.shape}, x has {x.shape}")
+        ax.plot(x, y, label=label or None, linewidth=1.5)
+    for label, (x_ref, y_ref) in (reference or {}).items():
+        ax.plot(np.asarray(x_ref), np.asarray(y_ref), "k--", linewidth=1.0, label=label)
+    if logx:
+        ax.set_xscale("log")
+    if logy:
+        ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title)
+    if any(curves) or reference:
+        ax.legend(fontsize="small")
+    ax.grid(True, alpha=0.3)
+    return _save(figure, png_path, dpi=120)

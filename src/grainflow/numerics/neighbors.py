@@ -1,0 +1,181 @@
+"""Cell lists and Verlet neighbour lists (full lists, each particle owns its row).
+
+Neighbour pairs are all ``j != i`` with ``|x_j - x_i| < r_i + r_j + skin`` (minimum image on
+periodic axes). Rows are fixed-width ``(N, max_neighbors)`` int32; a row longer than the
+width raises the overflow count returned by the builder, and the launcher widens and rebuilds.
+Per-contact state (tangential springs) follows its pair across rebuilds: ``transfer_history``
+looks up each new pair in the particle's old row.
+
+Periodic axes are described by ``period`` (box length, 0 for non-periodic) and
+``inv_period`` (1/length or 0), so minimum imaging is branch-free:
+``dx -= L floor(dx/L + 1/2)``.
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+
+@njit(cache=True)
+def minimum_image(dx, period, inv_period):
+    """Shortest periodic image of a separation component [m]."""
+    return dx - period * math.floor(dx * inv_period + 0.5)
+
+
+def cell_grid_shape(lower, upper, cutoff):
+    """Number of cells per axis with edge >= cutoff (at least 1)."""
+    lengths = np.asarray(upper, float) - np.asarray(lower, float)
+    return np.maximum(1, np.floor(lengths / cutoff).astype(np.int64))
+
+
+@njit(cache=True)
+def _bin_particles(position, lower, cell_size, shape, cell_of, cell_start, cell_particles):
+    """Counting sort of particles into cells (serial, O(N))."""
+    n = position.shape[0]
+    ncell = shape[0] * shape[1] * shape[2]
+    for c in range(ncell + 1):
+        cell_start[c] = 0
+    for i in range(n):
+        ix = int(math.floor((position[i, 0] - lower[0]) / cell_size[0]))
+        iy = int(math.floor((position[i, 1] - lower[1]) / cell_size[1]))
+        iz = int(math.floor((position[i, 2] - lower[2]) / cell_size[2]))
+        ix = min(max(ix, 0), shape[0] - 1)
+        iy = min(max(iy, 0), shape[1] - 1)
+        iz = min(max(iz, 0), shape[2] - 1)
+        c = (ix * shape[1] + iy) * shape[2] + iz
+        cell_of[i] = c
+        cell_start[c + 1] += 1
+    for c in range(ncell):
+        cell_start[c + 1] += cell_start[c]
+    fill = cell_start[:ncell].copy()
+    for i in range(n):
+        c = cell_of[i]
+        cell_particles[fill[c]] = i
+        fill[c] += 1
+
+
+@njit(cache=True)
+def _axis_range(index, count, periodic):
+    """Offsets of neighbouring cells along one axis (no cell visited twice)."""
+    if periodic:
+        if count >= 3:
+            return -1, 1
+        if count == 2:
+            return 0, 1
+        return 0, 0
+    lo = -1 if index > 0 else 0
+    hi = 1 if index < count - 1 else 0
+    return lo, hi
+
+
+@njit(parallel=True, cache=True)
+def _build_rows(position, radius, skin, period, inv_period, shape, cell_of, cell_start,
+                cell_particles, neighbors, neighbor_count):
+    """Fill each particle's neighbour row; counts beyond the row width are still counted."""
+    n = position.shape[0]
+    width = neighbors.shape[1]
+    for i in prange(n):
+        c = cell_of[i]
+        cz = c % shape[2]
+        cy = (c // shape[2]) % shape[1]
+        cx = c // (shape[1] * shape[2])
+        xlo, xhi = _axis_range(cx, shape[0], period[0] > 0.0)
+        ylo, yhi = _axis_range(cy, shape[1], period[1] > 0.0)
+        zlo, zhi = _axis_range(cz, shape[2], period[2] > 0.0)
+        count = 0
+        for ox in range(xlo, xhi + 1):
+            nx = (cx + ox) % shape[0]
+            for oy in range(ylo, yhi + 1):
+                ny = (cy + oy) % shape[1]
+                for oz in range(zlo, zhi + 1):
+                    nz = (cz + oz) % shape[2]
+                    cell = (nx * shape[1] + ny) * shape[2] + nz
+                    for slot in range(cell_start[cell], cell_start[cell + 1]):
+                        j = cell_particles[slot]
+                        if j == i:
+                            continue
+                        dx = minimum_image(position[j, 0] - position[i, 0], period[0], inv_period[0])
+                        dy = minimum_image(position[j, 1] - position[i, 1], period[1], inv_period[1])
+                        dz = minimum_image(position[j, 2] - position[i, 2], period[2], inv_period[2])
+                        reach = radius[i] + radius[j] + skin
+                        if dx * dx + dy * dy + dz * dz < reach * reach:
+                            if count < width:
+                                neighbors[i, count] = j
+                            count += 1
+        neighbor_count[i] = count
+
+
+@njit(parallel=True, cache=True)
+def transfer_history(old_neighbors, old_count, new_neighbors, new_count, history):
+    """Move per-contact state rows from the old to the new neighbour order, in place.
+
+    ``history[i, k]`` belongs to pair (i, old_neighbors[i, k]) on entry and to
+    (i, new_neighbors[i, k]) on exit; pairs that are new get zero state.
+    """
+    n = history.shape[0]
+    width = history.shape[1]
+    depth = history.shape[2]
+    chunk = 256
+    nchunk = (n + chunk - 1) // chunk
+    for c in prange(nchunk):
+        scratch = np.empty((width, depth))
+        for i in range(c * chunk, min(n, (c + 1) * chunk)):
+            m_old = min(old_count[i], width)
+            for k in range(m_old):
+                for d in range(depth):
+                    scratch[k, d] = history[i, k, d]
+            for k in range(min(new_count[i], width)):
+                j = new_neighbors[i, k]
+                found = -1
+                for m in range(m_old):
+                    if old_neighbors[i, m] == j:
+                        found = m
+                        break
+                for d in range(depth):
+                    history[i, k, d] = scratch[found, d] if found >= 0 else 0.0
+
+
+def build_neighbor_list(position, radius, skin, lower, upper, period, inv_period, neighbors,
+                        neighbor_count, work=None):
+    """Build full Verlet lists into ``neighbors``/``neighbor_count``.
+
+    Parameters
+    ----------
+    position : (N, 3) float64 [m]
+    radius : (N,) float64 [m]
+    skin : float
+        Verlet skin [m].
+    lower, upper : (3,) float64
+        Domain bounds used for the cell grid [m].
+    period, inv_period : (3,) float64
+        Box length and its inverse on periodic axes, 0 elsewhere.
+    neighbors : (N, W) int32, neighbor_count : (N,) int32
+        Output rows.
+    work : dict, optional
+        Reused cell-list arrays (``cell_of`` also returned for sorting).
+
+    Returns
+    -------
+    needed_width : int
+        Longest row; larger than W means the rows overflowed and must be rebuilt wider.
+    work : dict
+    """
+    n = position.shape[0]
+    cutoff = 2.0 * (float(radius.max()) if n else 0.0) + skin
+    shape = cell_grid_shape(lower, upper, max(cutoff, 1e-300))
+    ncell = int(np.prod(shape))
+    if work is None or work["cell_of"].shape[0] != n or work["cell_start"].shape[0] != ncell + 1:
+        work = {
+            "cell_of": np.empty(n, np.int64),
+            "cell_start": np.zeros(ncell + 1, np.int64),
+            "cell_particles": np.empty(n, np.int64),
+        }
+    lower = np.asarray(lower, np.float64)
+    cell_size = (np.asarray(upper, np.float64) - lower) / shape
+    _bin_particles(position, lower, cell_size, shape, work["cell_of"], work["cell_start"],
+                   work["cell_particles"])
+    _build_rows(position, radius, skin, period, inv_period, shape, work["cell_of"],
+                work["cell_start"], work["cell_particles"], neighbors, neighbor_count)
+    needed = int(neighbor_count.max()) if n else 0
+    return needed, work

@@ -1,0 +1,215 @@
+"""The run loop: schedules, outputs, progress, checkpoints, signals and instabilities.
+
+Schedules are in steps (``round(interval / dt)``), so a run restarted from a checkpoint
+writes exactly the rows and snapshots the uninterrupted run would.
+
+Run directory layout::
+
+    config.toml        resolved configuration (rerun with ``grainflow run config.toml``)
+    versions.json      package versions, platform, git revision
+    timeseries.csv     scalar diagnostics every output.timeseries_interval
+    particles.h5/.xdmf particle snapshots (open the .xdmf in ParaView)
+    checkpoint.npz     latest checkpoint (atomic); ``grainflow run ... --restart`` continues
+    summary.png        time-series plot;  summary.json  final figures
+"""
+
+import json
+import math
+import signal
+import sys
+import time as _time
+from pathlib import Path
+
+import numpy as np
+
+from grainflow.cases.builder import build_model
+from grainflow.config import to_toml
+from grainflow.dem.insertion import packing_fraction
+from grainflow.dem.model import InstabilityError
+from grainflow.io.plots import summary_plot
+from grainflow.io.rundir import atomic_write_text, collect_versions, prepare_run_directory
+from grainflow.io.snapshots import SnapshotWriter
+from grainflow.io.timeseries import TimeSeriesWriter
+from grainflow.simulation.checkpoint import load_checkpoint, save_checkpoint
+
+COLUMNS = ("time", "step", "kinetic_energy", "translational_energy", "rotational_energy",
+           "max_overlap_fraction", "contact_count", "coordination_number", "max_speed",
+           "momentum_x", "momentum_y", "momentum_z", "neighbor_rebuilds")
+
+
+class RunStopped(RuntimeError):
+    """A run ended early (signal or instability) after writing a checkpoint."""
+
+    def __init__(self, message, exit_code):
+        super().__init__(message)
+        self.exit_code = exit_code
+
+
+def _format_duration(seconds):
+    if not math.isfinite(seconds):
+        return "?"
+    seconds = int(seconds)
+    if seconds >= 3600:
+        return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m"
+    if seconds >= 60:
+        return f"{seconds // 60}m{seconds % 60:02d}s"
+    return f"{seconds}s"
+
+
+class Simulation:
+    """A configured run with its output directory.
+
+    Parameters
+    ----------
+    config : grainflow.config.CaseConfig
+    output_dir : str or Path
+    restart : bool
+        Continue from ``output_dir/checkpoint.npz``.
+    progress : bool
+        Print progress lines to stderr.
+    """
+
+    def __init__(self, config, output_dir, restart=False, progress=True, stream=None):
+        self.config = config
+        self.output = Path(output_dir)
+        self.progress = progress
+        self.stream = stream or sys.stderr
+        self.model, self.info = build_model(config)
+        self.resolved_toml = to_toml(config)
+        self.checkpoint_path = self.output / "checkpoint.npz"
+        if restart:
+            if not self.checkpoint_path.exists():
+                raise FileNotFoundError(f"--restart: no checkpoint at {self.checkpoint_path}")
+            state, _ = load_checkpoint(self.checkpoint_path)
+            self.model.load_state_dict(state)
+        else:
+            prepare_run_directory(self.output, self.resolved_toml)
+        dt = self.model.dt
+        out = config.output
+        self.every_timeseries = max(1, round(out.timeseries_interval / dt))
+        self.every_snapshot = max(1, round(out.snapshot_interval / dt)) if out.snapshot_interval else 0
+        self.every_checkpoint = max(1, round(out.checkpoint_interval / dt)) if out.checkpoint_interval else 0
+        self.end_step = int(math.ceil(config.time.end_time / dt - 1e-9))
+        metadata = {"config_toml": self.resolved_toml, "versions": json.dumps(collect_versions())}
+        self.snapshots = SnapshotWriter(self.output, metadata=metadata)
+        self.timeseries = TimeSeriesWriter(self.output / "timeseries.csv", COLUMNS)
+        if restart:
+            self.snapshots.truncate_after_time(self.model.time + 0.5 * dt)
+            self.timeseries.truncate_after("step", self.model.step_count)
+        self._interrupted = None
+
+    # ------------------------------------------------------------------ outputs
+    def _record(self):
+        self.timeseries.append(self.model.diagnostics())
+
+    def _snapshot(self):
+        p = self.model.particles
+        order = np.argsort(p.ident)
+        self.snapshots.write(self.model.time, self.model.step_count, {
+            "position": p.position[order], "velocity": p.velocity[order],
+            "angular_velocity": p.angular_velocity[order], "radius": p.radius[order],
+            "material": p.material[order], "ident": p.ident[order]})
+
+    def write_checkpoint(self, path=None):
+        return save_checkpoint(path or self.checkpoint_path, self.model.state_dict(),
+                               self.resolved_toml)
+
+    def _on_signal(self, signum, frame):
+        self._interrupted = signum
+
+    # ------------------------------------------------------------------ loop
+    def run(self, stop_time=None):
+        """Step to ``time.end_time`` (or ``stop_time``); returns the summary dict."""
+        model = self.model
+        stop_step = self.end_step
+        if stop_time is not None:
+            stop_step = min(stop_step, int(math.ceil(stop_time / model.dt - 1e-9)))
+        if model.step_count == 0:
+            self._record()
+            self._snapshot()
+        handlers = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        start_wall = last_progress = last_checkpoint = _time.perf_counter()
+        start_step = model.step_count
+        n = model.particles.count
+        try:
+            while model.step_count < stop_step:
+                try:
+                    model.step()
+                except InstabilityError as exc:
+                    failed = self.write_checkpoint(self.output / "checkpoint_unstable.npz")
+                    self._record()
+                    self._snapshot()
+                    raise RunStopped(f"run stopped: {exc}\nstate at failure written to {failed}; "
+                                     f"last good checkpoint {self.checkpoint_path}", 3) from exc
+                s = model.step_count
+                if s % self.every_timeseries == 0:
+                    self._record()
+                if self.every_snapshot and s % self.every_snapshot == 0:
+                    self._snapshot()
+                now = _time.perf_counter()
+                if (self.every_checkpoint and s % self.every_checkpoint == 0) or (
+                        now - last_checkpoint > self.config.output.checkpoint_wall_interval):
+                    self.write_checkpoint()
+                    last_checkpoint = now
+                if self._interrupted is not None:
+                    self.write_checkpoint()
+                    raise RunStopped(
+                        f"run interrupted by signal {self._interrupted} at t = {model.time:.6g} s "
+                        f"(step {s}); checkpoint {self.checkpoint_path}; continue with --restart",
+                        130)
+                if self.progress and now - last_progress > self.config.output.progress_interval:
+                    last_progress = now
+                    rate = (s - start_step) / (now - start_wall)
+                    eta = (stop_step - s) / rate if rate > 0 else math.inf
+                    print(f"t = {model.time:.4g}/{stop_step * model.dt:.4g} s  step {s}  "
+                          f"{rate * n:.3g} particle-steps/s  ETA {_format_duration(eta)}",
+                          file=self.stream, flush=True)
+        finally:
+            for s, h in handlers.items():
+                signal.signal(s, h)
+        wall = _time.perf_counter() - start_wall
+        if model.step_count % self.every_timeseries:
+            self._record()
+        if not self.every_snapshot or model.step_count % self.every_snapshot:
+            self._snapshot()
+        self.write_checkpoint()
+        return self._finish(wall, model.step_count - start_step)
+
+    def _finish(self, wall, steps):
+        model = self.model
+        p = model.particles
+        summary = dict(model.diagnostics())
+        summary.update({"case": self.config.name, "particles": p.count, "dt": model.dt,
+                        "collision_time": self.info["collision_time"], "wall_time": wall,
+                        "steps_this_run": steps,
+                        "particle_steps_per_second": p.count * steps / wall if wall > 0 else 0.0,
+                        "completed": model.step_count >= self.end_step,
+                        "timers": dict(model.timers)})
+        g = np.asarray(self.config.gravity, float)
+        if np.any(g != 0) and p.count:
+            axis = int(np.argmax(np.abs(g)))
+            try:
+                summary["packing_fraction"] = packing_fraction(
+                    p.position, p.radius, self.config.domain.lower, self.config.domain.upper,
+                    vertical_axis=axis)
+            except ValueError:
+                pass
+        atomic_write_text(self.output / "summary.json", json.dumps(summary, indent=2))
+        if self.config.output.plot:
+            summary_plot(self.output / "timeseries.csv", self.output / "summary.png",
+                         title=self.config.name)
+        return summary
+
+
+def summary_line(summary, output):
+    """One line for the end of a run."""
+    packing = summary.get("packing_fraction")
+    state = "finished" if summary["completed"] else "stopped"
+    return (f"grainflow: {summary['case']} {state} at t = {summary['time']:.4g} s: "
+            f"{summary['particles']} particles, {summary['step']} steps, "
+            f"{summary['wall_time']:.1f} s wall, "
+            f"{summary['particle_steps_per_second']:.3g} particle-steps/s, "
+            f"KE = {summary['kinetic_energy']:.3g} J, max overlap "
+            f"{summary['max_overlap_fraction']:.2%} of d"
+            + (f", packing fraction {packing:.3f}" if packing is not None else "")
+            + f"; output in {output}")
