@@ -49,6 +49,7 @@ def cmd_run(args):
 def cmd_list(args):
     import grainflow.cases  # noqa: F401  (registers cases)
     import grainflow.physics.contact  # noqa: F401  (registers laws)
+    import grainflow.validation  # noqa: F401  (registers validations)
     from grainflow.registry import FAMILIES
 
     names = [args.family] if args.family else sorted(FAMILIES)

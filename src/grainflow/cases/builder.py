@@ -16,6 +16,9 @@ from grainflow.dem.model import DEMModel, minimum_collision_time
 from grainflow.dem.particles import Particles
 from grainflow.dem.walls import BoxWall, PlaneWall
 
+#: largest solid fraction random sequential insertion is asked to reach (jamming is near 0.38)
+RANDOM_FILL_LIMIT = 0.35
+
 FACES = ("x-", "x+", "y-", "y+", "z-", "z+")
 
 
@@ -91,6 +94,12 @@ def _insert(config, index, spec, rng):
     d_max = spec.diameter_max or spec.diameter
     if spec.method == "random":
         radii = sample_radii(spec.count, spec.diameter, spec.diameter_max, rng)
+        solid = float(np.sum(4.0 / 3.0 * np.pi * radii**3)) / float(np.prod(upper - lower))
+        if solid > RANDOM_FILL_LIMIT:
+            raise ConfigError(
+                f"{key}.count = {spec.count}: the particles would fill {solid:.2f} of the region "
+                f"{lower.tolist()} - {upper.tolist()} m; random insertion reaches at most "
+                f"{RANDOM_FILL_LIMIT} (use method = \"fcc\" or a larger region)")
         whole = [bool(d.periodic[a]) and lower[a] == d.lower[a] and upper[a] == d.upper[a]
                  for a in range(3)]
         pos, radii = random_fill(lower, upper, radii, rng, periodic=tuple(whole))

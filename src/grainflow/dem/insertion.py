@@ -64,7 +64,10 @@ def random_fill(lower, upper, radii, rng, max_attempts=200, gap=0.0, periodic=(F
     length = upper - lower
     buckets = {}
     placed, kept = [], []
+    failures = 0
     for r in radii:
+        if failures >= 20:  # region saturated: stop early (the caller reports the shortfall)
+            break
         lo = np.where(periodic, lower, lower + r)
         hi = np.where(periodic, upper, upper - r)
         if np.any(hi < lo):
@@ -88,7 +91,10 @@ def random_fill(lower, upper, radii, rng, max_attempts=200, gap=0.0, periodic=(F
                 buckets.setdefault(tuple(np.where(periodic, key % shape, key)), []).append(len(placed))
                 placed.append(x)
                 kept.append(r)
+                failures = 0
                 break
+        else:
+            failures += 1
     return np.array(placed).reshape(-1, 3), np.array(kept)
 
 

@@ -13,8 +13,7 @@ import math
 from numba import njit, prange
 
 
-@njit(parallel=True, cache=True)
-def kick(velocity, angular_velocity, force, torque, mass, inertia, gravity, dt):
+def _kick(velocity, angular_velocity, force, torque, mass, inertia, gravity, dt):
     """``v += (F/m + g) dt``, ``w += T/I dt`` for every particle."""
     for i in prange(velocity.shape[0]):
         inv_m = dt / mass[i]
@@ -24,8 +23,7 @@ def kick(velocity, angular_velocity, force, torque, mass, inertia, gravity, dt):
             angular_velocity[i, d] += torque[i, d] * inv_i
 
 
-@njit(parallel=True, cache=True)
-def drift(position, velocity, lower, period, dt):
+def _drift(position, velocity, lower, period, dt):
     """``x += v dt`` then wrap periodic axes."""
     for i in prange(position.shape[0]):
         for d in range(3):
@@ -34,5 +32,10 @@ def drift(position, velocity, lower, period, dt):
                 x -= period[d] * math.floor((x - lower[d]) / period[d])
             position[i, d] = x
 
+
+kick = njit(parallel=True, cache=True)(_kick)
+drift = njit(parallel=True, cache=True)(_drift)
+kick_serial = njit(cache=True)(_kick)
+drift_serial = njit(cache=True)(_drift)
 
 INTEGRATORS = ("euler", "velocity_verlet")

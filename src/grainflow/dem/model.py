@@ -24,6 +24,10 @@ from grainflow.physics.contact import NORMAL_LAWS, ROLLING_LAWS, TANGENTIAL_LAWS
 from grainflow.physics.contact.parameters import linear_collision_time
 
 
+#: systems with fewer particles run the serial kernels (thread start-up dominates below)
+PARALLEL_THRESHOLD = 2048
+
+
 class InstabilityError(RuntimeError):
     """A run went unstable; ``particle`` is the permanent id of the offending particle."""
 
@@ -97,11 +101,15 @@ class DEMModel:
             raise ValueError(f"integrator = {integrator!r}: allowed {integ.INTEGRATORS}")
         self.integrator = integrator
         self.model_names = (normal_model, tangential_model, rolling_model)
-        self._pair_kernel, self._wall_kernel = ss.build_force_kernels(
+        n = particles.count
+        self.parallel = n >= PARALLEL_THRESHOLD
+        kernels = ss.build_force_kernels(
             NORMAL_LAWS.get(normal_model, "contact.normal_model"),
             TANGENTIAL_LAWS.get(tangential_model, "contact.tangential_model"),
             ROLLING_LAWS.get(rolling_model, "contact.rolling_model"), fastmath)
-        n = particles.count
+        self._pair_kernel, self._wall_kernel = kernels["parallel" if self.parallel else "serial"]
+        self._kick_kernel = integ.kick if self.parallel else integ.kick_serial
+        self._drift_kernel = integ.drift if self.parallel else integ.drift_serial
         rmin = float(particles.radius.min()) if n else 1.0
         self.skin = float(skin) if skin is not None else 0.2 * rmin
         self.sort_every = int(sort_every)
@@ -166,14 +174,15 @@ class DEMModel:
         while True:
             needed, self._work = nb.build_neighbor_list(
                 p.position, p.radius, self.skin, self.lower, self.upper, self.period,
-                self.inv_period, self._spare_neighbors, self._spare_count, self._work)
+                self.inv_period, self._spare_neighbors, self._spare_count, self._work,
+                parallel=self.parallel)
             width = self.neighbors.shape[1]
             if needed <= width and not (fit_width and width > needed + 8):
                 break
             self._allocate_rows(max(needed + 6, 8), keep_history=True)
             fit_width = False
         nb.transfer_history(self.neighbors, self.neighbor_count, self._spare_neighbors,
-                            self._spare_count, self.history)
+                            self._spare_count, self.history, parallel=self.parallel)
         self.neighbors, self._spare_neighbors = self._spare_neighbors, self.neighbors
         self.neighbor_count, self._spare_count = self._spare_count, self.neighbor_count
         self.position_at_build[:] = p.position
@@ -197,7 +206,7 @@ class DEMModel:
 
     def _kick(self, dt):
         p = self.particles
-        integ.kick(p.velocity, p.angular_velocity, self.force, self.torque, p.mass, p.inertia,
+        self._kick_kernel(p.velocity, p.angular_velocity, self.force, self.torque, p.mass, p.inertia,
                    self.gravity, dt)
 
     def step(self):
@@ -206,7 +215,7 @@ class DEMModel:
         start = _time.perf_counter()
         verlet = self.integrator == "velocity_verlet"
         self._kick(0.5 * self.dt if verlet else self.dt)
-        integ.drift(p.position, p.velocity, self.lower, self.period, self.dt)
+        self._drift_kernel(p.position, p.velocity, self.lower, self.period, self.dt)
         disp2, bad, kind = _scan(p.position, self.position_at_build, self.lower, self.upper,
                                  self.period, self.inv_period, self.escape_margin)
         self.timers["integration"] += _time.perf_counter() - start

@@ -45,7 +45,9 @@ _KERNELS = {}
 
 
 def build_force_kernels(normal_law, tangential_law, rolling_law, fastmath=False):
-    """Return ``(pair_kernel, wall_kernel)`` for the given pointwise laws (cached).
+    """Return ``{"parallel": (pair, wall), "serial": (pair, wall)}`` kernels (cached).
+
+    The serial build serves small systems, where thread start-up costs more than it saves.
 
     ``fastmath`` lets LLVM reorder floating-point arithmetic (faster; results then differ
     from the strict build in the last bits, and pair antisymmetry holds only to round-off).
@@ -79,7 +81,6 @@ def build_force_kernels(normal_law, tangential_law, rolling_law, fastmath=False)
         tz = lever * (nx * fty - ny * ftx) + mrz
         return fx, fy, fz, tx, ty, tz, s0, s1, s2
 
-    @njit(parallel=True, fastmath=fastmath)
     def pair_kernel(position, velocity, angular_velocity, radius, mass, material, neighbors,
                     neighbor_count, history, table, period, inv_period, dt, force, torque,
                     max_overlap, contact_count):
@@ -151,7 +152,6 @@ def build_force_kernels(normal_law, tangential_law, rolling_law, fastmath=False)
             max_overlap[i] = deepest
             contact_count[i] = touching
 
-    @njit(parallel=True, fastmath=fastmath)
     def wall_kernel(position, velocity, angular_velocity, radius, mass, material, wall_type,
                     wall_geometry, wall_material, wall_history, table, dt, force, torque,
                     max_overlap):
@@ -211,5 +211,10 @@ def build_force_kernels(normal_law, tangential_law, rolling_law, fastmath=False)
                 if overlap > max_overlap[i]:
                     max_overlap[i] = overlap
 
-    _KERNELS[key] = (pair_kernel, wall_kernel)
-    return pair_kernel, wall_kernel
+    kernels = {
+        "parallel": (njit(parallel=True, fastmath=fastmath)(pair_kernel),
+                     njit(parallel=True, fastmath=fastmath)(wall_kernel)),
+        "serial": (njit(fastmath=fastmath)(pair_kernel), njit(fastmath=fastmath)(wall_kernel)),
+    }
+    _KERNELS[key] = kernels
+    return kernels

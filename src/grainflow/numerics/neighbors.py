@@ -69,8 +69,7 @@ def _axis_range(index, count, periodic):
     return lo, hi
 
 
-@njit(parallel=True, cache=True)
-def _build_rows(position, radius, skin, period, inv_period, shape, cell_of, cell_start,
+def _build_rows_py(position, radius, skin, period, inv_period, shape, cell_of, cell_start,
                 cell_particles, neighbors, neighbor_count):
     """Fill each particle's neighbour row; counts beyond the row width are still counted."""
     n = position.shape[0]
@@ -106,8 +105,7 @@ def _build_rows(position, radius, skin, period, inv_period, shape, cell_of, cell
         neighbor_count[i] = count
 
 
-@njit(parallel=True, cache=True)
-def transfer_history(old_neighbors, old_count, new_neighbors, new_count, history):
+def _transfer_history_py(old_neighbors, old_count, new_neighbors, new_count, history):
     """Move per-contact state rows from the old to the new neighbour order, in place.
 
     ``history[i, k]`` belongs to pair (i, old_neighbors[i, k]) on entry and to
@@ -136,8 +134,20 @@ def transfer_history(old_neighbors, old_count, new_neighbors, new_count, history
                     history[i, k, d] = scratch[found, d] if found >= 0 else 0.0
 
 
+_build_rows = njit(parallel=True, cache=True)(_build_rows_py)
+_build_rows_serial = njit(cache=True)(_build_rows_py)
+_transfer_parallel = njit(parallel=True, cache=True)(_transfer_history_py)
+_transfer_serial = njit(cache=True)(_transfer_history_py)
+
+
+def transfer_history(old_neighbors, old_count, new_neighbors, new_count, history, parallel=True):
+    """Move per-contact state to the new neighbour order (see ``_transfer_history_py``)."""
+    kernel = _transfer_parallel if parallel else _transfer_serial
+    kernel(old_neighbors, old_count, new_neighbors, new_count, history)
+
+
 def build_neighbor_list(position, radius, skin, lower, upper, period, inv_period, neighbors,
-                        neighbor_count, work=None):
+                        neighbor_count, work=None, parallel=True):
     """Build full Verlet lists into ``neighbors``/``neighbor_count``.
 
     Parameters
@@ -154,6 +164,8 @@ def build_neighbor_list(position, radius, skin, lower, upper, period, inv_period
         Output rows.
     work : dict, optional
         Reused cell-list arrays (``cell_of`` also returned for sorting).
+    parallel : bool
+        Use the multi-threaded row builder (the serial one is faster for small systems).
 
     Returns
     -------
@@ -175,7 +187,8 @@ def build_neighbor_list(position, radius, skin, lower, upper, period, inv_period
     cell_size = (np.asarray(upper, np.float64) - lower) / shape
     _bin_particles(position, lower, cell_size, shape, work["cell_of"], work["cell_start"],
                    work["cell_particles"])
-    _build_rows(position, radius, skin, period, inv_period, shape, work["cell_of"],
+    builder = _build_rows if parallel else _build_rows_serial
+    builder(position, radius, skin, period, inv_period, shape, work["cell_of"],
                 work["cell_start"], work["cell_particles"], neighbors, neighbor_count)
     needed = int(neighbor_count.max()) if n else 0
     return needed, work

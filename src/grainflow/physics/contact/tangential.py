@@ -141,28 +141,26 @@ def model_c(s0, s1, s2, vtx, vty, vtz, nx, ny, nz, normal_force, approach_veloci
 def model_d(s0, s1, s2, vtx, vty, vtz, nx, ny, nz, normal_force, approach_velocity, overlap,
             effective_mass, effective_radius, normal_tangent_stiffness, tangential_stiffness,
             damping_factor, friction, shear_modulus, restitution, tangential_restitution, dt):
-    """Model D [OPEN variant]: tangential force follows the normal force.
+    """Model D [OPEN variant]: no spring; the tangential force follows the normal force.
 
-    ``F_t = -lambda |F_n| t0``, ``lambda = min(f, (2/7)(1 + beta_0)/(1 + e) |v_t0|/|v_n0|)``
-    (impulse ratio of Maw, Barber & Fawcett 1976), with v_t0, v_n0 and the direction
-    ``t0 = v_t0/|v_t0|`` taken at first contact. The state stores ``lambda t0``; while it is
-    zero (no tangential motion yet) it is re-evaluated from the current velocities, so an
-    enduring contact that starts to slide gets ``lambda = f``.
+    ``|F_t| = min(lambda |F_n|, (2/7) m* |v_t| / dt)`` against the current slip direction,
+    ``lambda = min(f, (2/7)(1 + beta_0)/(1 + e) |v_t0|/|v_n0|)`` (impulse ratio of Maw,
+    Barber & Fawcett 1976) fixed at first contact from the velocities then. The second bound
+    (the force that stops the contact-point slip of a sphere within one step) is grainflow's
+    choice: without it the force would keep pushing once slip ends and a sphere could never
+    roll. State: ``s0 = lambda``, ``s1 = 1`` once set.
     """
-    stored2 = s0 * s0 + s1 * s1 + s2 * s2
-    if stored2 == 0.0:
-        vt = math.sqrt(vtx * vtx + vty * vty + vtz * vtz)
-        if vt > _TINY:
-            vn = abs(approach_velocity)
-            stick = 2.0 / 7.0 * (1.0 + tangential_restitution) / (1.0 + restitution)
-            if stick * vt < friction * vn:
-                ratio = stick * vt / vn
-            else:
-                ratio = friction
-            s0 = ratio * vtx / vt
-            s1 = ratio * vty / vt
-            s2 = ratio * vtz / vt
-    else:
-        s0, s1, s2 = _rotate_onto_plane(s0, s1, s2, nx, ny, nz)
-    fn = abs(normal_force)
-    return -s0 * fn, -s1 * fn, -s2 * fn, s0, s1, s2
+    vt = math.sqrt(vtx * vtx + vty * vty + vtz * vtz)
+    if s1 == 0.0:
+        vn = abs(approach_velocity)
+        stick = 2.0 / 7.0 * (1.0 + tangential_restitution) / (1.0 + restitution)
+        if stick * vt < friction * vn:
+            s0 = stick * vt / vn
+        else:
+            s0 = friction
+        s1 = 1.0
+    if vt <= _TINY:
+        return 0.0, 0.0, 0.0, s0, s1, 0.0
+    magnitude = min(s0 * abs(normal_force), 2.0 / 7.0 * effective_mass * vt / dt)
+    scale = -magnitude / vt
+    return scale * vtx, scale * vty, scale * vtz, s0, s1, 0.0

@@ -1,0 +1,113 @@
+"""Validation cases: full runs against experimental or analytic data (figures + metrics).
+
+Every entry of ``VALIDATIONS`` is a callable ``run(output_dir: Path, quick: bool) -> dict``
+that writes its figures, ``errors.csv`` and ``metrics.json`` into ``output_dir`` and returns
+the metrics; ``metrics["summary"]`` holds a few headline numbers (the CLI prints them).
+``grainflow validate NAME`` writes into ``validation/NAME/``.
+
+Reference data are read at run time from the shared folder (``shared_dir()``), never typed
+into the code.
+"""
+
+import csv
+import json
+import os
+from pathlib import Path
+
+from grainflow.registry import family
+
+VALIDATIONS = family("validation")
+
+#: environment variable that overrides the location of the shared folder
+SHARED_ENV = "GRAINFLOW_SHARED"
+
+
+def shared_dir():
+    """The shared folder beside the repository (``<repo>/../shared``) as a Path.
+
+    ``$GRAINFLOW_SHARED`` overrides it. The repository root is found from this file
+    (``<repo>/src/grainflow/validation/__init__.py``); the current directory's ``../shared``
+    is tried last. Raises FileNotFoundError if none exists.
+    """
+    candidates = []
+    if os.environ.get(SHARED_ENV):
+        candidates.append(Path(os.environ[SHARED_ENV]).expanduser())
+    repo = Path(__file__).resolve().parents[3]
+    candidates.append(repo.parent / "shared")
+    candidates.append(Path.cwd().resolve().parent / "shared")
+    for path in candidates:
+        if path.is_dir():
+            return path
+    raise FileNotFoundError(
+        f"shared folder not found (tried {', '.join(str(p) for p in candidates)}); "
+        f"set {SHARED_ENV} to its path")
+
+
+def experiment_file(name):
+    """Path of ``reference/experiments/NAME`` in the shared folder (must exist)."""
+    path = shared_dir() / "reference" / "experiments" / name
+    if not path.is_file():
+        raise FileNotFoundError(f"reference data file not found: {path}")
+    return path
+
+
+def read_reference_csv(path):
+    """Read a shared reference CSV: ``(header, rows)``.
+
+    ``header`` is the text of the leading ``#`` lines (the provenance, which also states the
+    set-up parameters); ``rows`` is a list of dicts keyed by the column names, with every
+    value that parses as a float converted to float.
+    """
+    header_lines, body = [], []
+    with open(path, newline="") as handle:
+        for line in handle:
+            if line.startswith("#") and not body:
+                header_lines.append(line[1:].strip())
+            elif line.strip():
+                body.append(line)
+    rows = []
+    for row in csv.DictReader(body):
+        parsed = {}
+        for key, value in row.items():
+            try:
+                parsed[key] = float(value)
+            except (TypeError, ValueError):
+                parsed[key] = value
+        rows.append(parsed)
+    return "\n".join(header_lines), rows
+
+
+def write_json(path, data):
+    Path(path).write_text(json.dumps(data, indent=2, sort_keys=False) + "\n")
+
+
+def write_csv(path, fieldnames, rows):
+    with open(path, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=fieldnames)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow(row)
+
+
+def _oblique_impact(output_dir, quick=False):
+    from grainflow.validation.oblique_impact import run
+
+    return run(output_dir, quick=quick)
+
+
+def _sliding_sphere(output_dir, quick=False):
+    from grainflow.validation.sliding_sphere import run
+
+    return run(output_dir, quick=quick)
+
+
+if "oblique-impact" not in VALIDATIONS:
+    VALIDATIONS.register(
+        "oblique-impact", _oblique_impact,
+        "Kharaz et al. 2001 oblique sphere-wall impact: rebound angle, tangential "
+        "restitution, spin vs impact angle, every tangential model")
+if "sliding-sphere" not in VALIDATIONS:
+    VALIDATIONS.register(
+        "sliding-sphere", _sliding_sphere,
+        "MFiX DEM04 sphere sliding on a floor: slip-to-roll time 2/7, rolling at 5/7 u0, "
+        "rolling drift, every tangential model")

@@ -1,0 +1,84 @@
+"""Neighbour lists against brute force; contact state across rebuilds and reordering."""
+
+import numpy as np
+import pytest
+
+from conftest import make_model
+from grainflow.numerics.neighbors import build_neighbor_list, transfer_history
+
+
+def _brute_force(pos, radius, skin, period):
+    pairs = set()
+    n = len(pos)
+    for i in range(n):
+        for j in range(n):
+            if i == j:
+                continue
+            d = pos[j] - pos[i]
+            d = np.where(period > 0, d - period * np.round(d / np.where(period > 0, period, 1)), d)
+            if d @ d < (radius[i] + radius[j] + skin) ** 2:
+                pairs.add((i, j))
+    return pairs
+
+
+@pytest.mark.parametrize("periodic", [(False, False, False), (True, False, True), (True, True, True)])
+@pytest.mark.parametrize("parallel", [True, False])
+def test_neighbor_list_equals_brute_force(periodic, parallel):
+    rng = np.random.default_rng(7)
+    lower, upper = np.zeros(3), np.array([0.02, 0.015, 0.012])
+    pos = rng.uniform(lower, upper, (400, 3))
+    radius = rng.uniform(0.4e-3, 0.6e-3, 400)
+    period = np.where(periodic, upper - lower, 0.0)
+    inv = np.where(periodic, 1.0 / (upper - lower), 0.0)
+    nbr = np.zeros((400, 64), np.int32)
+    cnt = np.zeros(400, np.int32)
+    needed, _ = build_neighbor_list(pos, radius, 0.3e-3, lower, upper, period, inv, nbr, cnt,
+                                    parallel=parallel)
+    got = {(i, int(nbr[i, k])) for i in range(400) for k in range(cnt[i])}
+    assert needed <= 64
+    assert got == _brute_force(pos, radius, 0.3e-3, period)
+
+
+def test_row_overflow_is_reported():
+    pos = np.random.default_rng(1).uniform(0, 0.003, (60, 3))
+    nbr = np.zeros((60, 4), np.int32)
+    cnt = np.zeros(60, np.int32)
+    needed, _ = build_neighbor_list(pos, np.full(60, 1e-3), 1e-4, np.zeros(3), np.full(3, 0.003),
+                                    np.zeros(3), np.zeros(3), nbr, cnt)
+    assert needed > 4 and cnt.max() == needed
+
+
+def test_transfer_history_follows_pairs():
+    old = np.array([[3, 1, 2], [0, 2, 0]], np.int32)
+    old_count = np.array([3, 2], np.int32)
+    history = np.zeros((2, 3, 3))
+    history[0, :, 0] = [30.0, 10.0, 20.0]
+    history[1, :2, 0] = [100.0, 120.0]
+    new = np.array([[2, 4, 3], [2, 0, 0]], np.int32)
+    new_count = np.array([3, 2], np.int32)
+    transfer_history(old, old_count, new, new_count, history)
+    assert history[0, :, 0].tolist() == [20.0, 0.0, 30.0]
+    assert history[1, :2, 0].tolist() == [120.0, 100.0]
+
+
+def test_tangential_springs_survive_rebuilds_and_sorting():
+    """A sheared pile gives the same forces with no rebuilds as with rebuilds + reordering."""
+    rng = np.random.default_rng(5)
+    grid = np.stack(np.meshgrid(*[np.arange(4)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    pos = grid * 1.998e-3 + rng.uniform(-2e-6, 2e-6, grid.shape)
+    vel = rng.normal(0, 0.02, pos.shape)
+    common = dict(velocity=vel, tangential="A", friction=0.8, dt_fraction=40,
+                  lower=(-0.01,) * 3, upper=(0.02,) * 3)
+    big_skin = make_model(pos, 1e-3, skin=3e-3, sort_every=0, **common)
+    small_skin = make_model(pos, 1e-3, skin=5e-6, sort_every=1, **common)
+    built = big_skin.rebuild_count
+    for _ in range(600):
+        big_skin.step()
+        small_skin.step()
+    assert small_skin.rebuild_count > 10 and big_skin.rebuild_count == built
+    order = np.argsort(small_skin.particles.ident)
+    assert np.abs(small_skin.history).max() > 0  # springs were loaded
+    np.testing.assert_allclose(small_skin.particles.position[order], big_skin.particles.position,
+                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(small_skin.force[order], big_skin.force, rtol=1e-6,
+                               atol=1e-9 * np.abs(big_skin.force).max())
