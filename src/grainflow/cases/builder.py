@@ -118,8 +118,9 @@ def _insert(config, index, spec, rng):
                               and upper[k] == d.upper[k] for k in range(3)])
             length = upper - lower
             # whole periodic axes hold an integer number of cells; elsewhere stay inside
+            # a cubic cell's top layer sits half a cell up: n cells need d + (n - 1/2) a
             cells = np.where(whole, np.floor(length / a + 1e-9),
-                             np.floor((length - d_max) / a + 1e-9) + 1).astype(int)
+                             np.floor((length - d_max) / a + 0.5 + 1e-9)).astype(int)
             origin = np.where(whole, lower + 0.25 * a, lower + 0.5 * d_max)
             pos = fcc_lattice(np.maximum(cells, 1), spacing, origin)
             margin = np.where(whole, -np.inf, 0.5 * d_max - 1e-12)

@@ -168,10 +168,11 @@ class Simulation:
             for s, h in handlers.items():
                 signal.signal(s, h)
         wall = _time.perf_counter() - start_wall
-        if model.step_count % self.every_timeseries:
-            self._record()
-        if not self.every_snapshot or model.step_count % self.every_snapshot:
-            self._snapshot()
+        if model.step_count >= self.end_step:  # a stop before the end leaves the schedules alone
+            if model.step_count % self.every_timeseries:
+                self._record()
+            if not self.every_snapshot or model.step_count % self.every_snapshot:
+                self._snapshot()
         self.write_checkpoint()
         return self._finish(wall, model.step_count - start_step)
 
