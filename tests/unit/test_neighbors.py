@@ -37,6 +37,11 @@ def test_neighbor_list_equals_brute_force(periodic, parallel):
     got = {(i, int(nbr[i, k])) for i in range(400) for k in range(cnt[i])}
     assert needed <= 64
     assert got == _brute_force(pos, radius, 0.3e-3, period)
+    ident = rng.permutation(400).astype(np.int64)
+    build_neighbor_list(pos, radius, 0.3e-3, lower, upper, period, inv, nbr, cnt,
+                        parallel=parallel, ident=ident)
+    half = {(i, int(nbr[i, k])) for i in range(400) for k in range(cnt[i])}
+    assert half == {(i, j) for i, j in got if ident[i] < ident[j]}
 
 
 def test_row_overflow_is_reported():

@@ -109,13 +109,13 @@ def test_energy_conserved_for_elastic_frictionless_collisions():
 
     def energy():
         t, r = p.kinetic_energy()
-        elastic = 0.0  # spring energy 1/2 k delta^2 per pair (rows count each pair twice)
+        elastic = 0.0  # spring energy 1/2 k delta^2 per pair (half lists: each pair once)
         for i in range(p.count):
             for k in range(m.neighbor_count[i]):
                 j = m.neighbors[i, k]
                 overlap = p.radius[i] + p.radius[j] - np.linalg.norm(p.position[j] - p.position[i])
                 if overlap > 0:
-                    elastic += 0.25 * 1e4 * overlap**2
+                    elastic += 0.5 * 1e4 * overlap**2
         return t + r + elastic
 
     e0 = energy()

@@ -5,14 +5,17 @@ One step (forces are valid at the end of every step, which a checkpoint stores):
     euler            v += a dt;   x += v dt;   [rebuild];  forces(x, v)
     velocity_verlet  v += a dt/2; x += v dt;   [rebuild];  forces(x, v);  v += a dt/2
 
-The neighbour list is rebuilt when some particle has moved more than half the skin since the
-last build; every ``sort_every`` rebuilds the particles are reordered by cell for memory
+Pairs are kept in half neighbour lists (one row per pair, owned by the smaller permanent id)
+and their forces accumulated in one buffer per thread chunk (``soft_sphere``); results are
+bit-for-bit reproducible for a given thread count. The neighbour list is rebuilt when some
+particle has moved more than half the skin since the last build; every ``sort_every`` rebuilds the particles are reordered by cell for memory
 locality (``particles.ident`` keeps their permanent ids).
 """
 
 import math
 import time as _time
 
+import numba
 import numpy as np
 from numba import njit
 
@@ -118,6 +121,10 @@ class DEMModel:
         self.time = 0.0
         self.step_count = 0
         self.rebuild_count = 0
+        self.chunks = numba.get_num_threads() if self.parallel else 1
+        self._buffer = np.zeros((self.chunks, n, ss.BUFFER_COLUMNS))
+        self._chunk_bounds = np.linspace(0, n, self.chunks + 1).astype(np.int64)
+        self._reduce = ss.reduce_buffers if self.parallel else ss.reduce_buffers_serial
         self.force = np.zeros((n, 3))
         self.torque = np.zeros((n, 3))
         self.max_overlap = np.zeros(n)
@@ -175,7 +182,7 @@ class DEMModel:
             needed, self._work = nb.build_neighbor_list(
                 p.position, p.radius, self.skin, self.lower, self.upper, self.period,
                 self.inv_period, self._spare_neighbors, self._spare_count, self._work,
-                parallel=self.parallel)
+                parallel=self.parallel, ident=p.ident)
             width = self.neighbors.shape[1]
             if needed <= width and not (fit_width and width > needed + 8):
                 break
@@ -195,8 +202,9 @@ class DEMModel:
         p = self.particles
         self._pair_kernel(p.position, p.velocity, p.angular_velocity, p.radius, p.mass,
                           p.material, self.neighbors, self.neighbor_count, self.history,
-                          self.table, self.period, self.inv_period, self.dt, self.force,
-                          self.torque, self.max_overlap, self.contact_count)
+                          self.table, self.period, self.inv_period, self.dt, self._buffer,
+                          self._chunk_bounds)
+        self._reduce(self._buffer, self.force, self.torque, self.max_overlap, self.contact_count)
         if self.wall_type.size:
             self._wall_kernel(p.position, p.velocity, p.angular_velocity, p.radius, p.mass,
                               p.material, self.wall_type, self.wall_geometry,

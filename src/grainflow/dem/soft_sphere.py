@@ -1,23 +1,29 @@
 """Soft-sphere pair and wall force kernels, built once per choice of contact laws.
 
 ``build_force_kernels(normal, tangential, rolling)`` composes three pointwise laws from
-``grainflow.physics.contact`` into two loop kernels (no per-contact branching on the model):
+``grainflow.physics.contact`` into loop kernels (no per-contact branching on the model):
 
-* particle-particle forces over full neighbour rows (each particle writes only its own force,
-  torque and contact state, so the loop is race-free under ``prange``);
+* particle-particle forces over **half** neighbour rows (each pair once, in the row of the
+  particle with the smaller permanent id). The particle range is split into one chunk per
+  thread; a chunk adds the pair force to both particles in its own buffer
+  ``buffer[chunk, particle, :]``, and ``reduce_buffers`` sums the chunks. No thread writes
+  another's memory, and the result depends only on the chunk count (so a restart is exact
+  with the same thread count);
 * particle-wall forces over the wall list (wall effective mass = particle mass).
 
 Geometry (particle i, partner j, n the unit vector from i to j, delta the overlap)::
 
     lever arms   l_i = r_i - delta/2,  l_j = r_j - delta/2     (l_i + l_j = |x_j - x_i|)
     v_c = v_i - v_j + (l_i w_i + l_j w_j) x n,  v_n = v_c . n,  v_t = v_c - v_n n
-    F_i = -F_n n + F_t,   T_i = l_i n x F_t + M_roll
+    F_i = -F_n n + F_t = -F_j
+    T_i = l_i n x F_t + M_roll,   T_j = l_j n x F_t - M_roll
 
 With these lever arms the pair forces conserve linear and angular momentum exactly.
 
 Pair parameter table ``table[mi, mj, :]`` columns are named by the ``P_*`` constants.
 Wall geometry rows: plane ``(px, py, pz, nx, ny, nz)`` with n pointing into the domain;
 outside box ``(lo_x, lo_y, lo_z, hi_x, hi_y, hi_z)``.
+Buffer columns: force (0-2), torque (3-5), contact count (6), deepest overlap (7).
 """
 
 import math
@@ -41,14 +47,40 @@ N_PAIR_PARAMETERS = 9
 WALL_PLANE = 0
 WALL_BOX_OUTSIDE = 1
 
+BUFFER_COLUMNS = 8
+
 _KERNELS = {}
+
+
+def _reduce_buffers(buffer, force, torque, max_overlap, contact_count):
+    """Sum the chunk buffers into per-particle force, torque, contact count, overlap."""
+    nchunk = buffer.shape[0]
+    for i in prange(buffer.shape[1]):
+        for d in range(3):
+            f = 0.0
+            t = 0.0
+            for c in range(nchunk):
+                f += buffer[c, i, d]
+                t += buffer[c, i, 3 + d]
+            force[i, d] = f
+            torque[i, d] = t
+        count = 0.0
+        deepest = 0.0
+        for c in range(nchunk):
+            count += buffer[c, i, 6]
+            deepest = max(deepest, buffer[c, i, 7])
+        contact_count[i] = int(count)
+        max_overlap[i] = deepest
+
+
+reduce_buffers = njit(parallel=True, cache=True)(_reduce_buffers)
+reduce_buffers_serial = njit(cache=True)(_reduce_buffers)
 
 
 def build_force_kernels(normal_law, tangential_law, rolling_law, fastmath=False):
     """Return ``{"parallel": (pair, wall), "serial": (pair, wall)}`` kernels (cached).
 
     The serial build serves small systems, where thread start-up costs more than it saves.
-
     ``fastmath`` lets LLVM reorder floating-point arithmetic (faster; results then differ
     from the strict build in the last bits, and pair antisymmetry holds only to round-off).
     """
@@ -57,105 +89,102 @@ def build_force_kernels(normal_law, tangential_law, rolling_law, fastmath=False)
         return _KERNELS[key]
 
     @njit(inline="always", fastmath=fastmath)
-    def contact(s0, s1, s2, overlap, nx, ny, nz, vcx, vcy, vcz, wrx, wry, wrz, lever,
+    def contact(s0, s1, s2, overlap, nx, ny, nz, vcx, vcy, vcz, wrx, wry, wrz,
                 effective_mass, effective_radius, table, mi, mj, dt):
+        """Force on i, ``n x F_t``, rolling torque on i, new state."""
         vn = vcx * nx + vcy * ny + vcz * nz
         vtx = vcx - vn * nx
         vty = vcy - vn * ny
         vtz = vcz - vn * nz
         fn, kn_tangent = normal_law(overlap, vn, effective_mass, effective_radius,
-                                    table[mi, mj, P_NORMAL_STIFFNESS], table[mi, mj, P_DAMPING_FACTOR],
-                                    table[mi, mj, P_EFFECTIVE_YOUNGS], table[mi, mj, P_RESTITUTION])
+                                    table[mi, mj, P_NORMAL_STIFFNESS],
+                                    table[mi, mj, P_DAMPING_FACTOR],
+                                    table[mi, mj, P_EFFECTIVE_YOUNGS],
+                                    table[mi, mj, P_RESTITUTION])
         ftx, fty, ftz, s0, s1, s2 = tangential_law(
             s0, s1, s2, vtx, vty, vtz, nx, ny, nz, fn, vn, overlap, effective_mass,
             effective_radius, kn_tangent, table[mi, mj, P_TANGENTIAL_STIFFNESS],
-            table[mi, mj, P_DAMPING_FACTOR], table[mi, mj, P_FRICTION], table[mi, mj, P_EFFECTIVE_SHEAR],
-            table[mi, mj, P_RESTITUTION], table[mi, mj, P_TANGENTIAL_RESTITUTION], dt)
+            table[mi, mj, P_DAMPING_FACTOR], table[mi, mj, P_FRICTION],
+            table[mi, mj, P_EFFECTIVE_SHEAR], table[mi, mj, P_RESTITUTION],
+            table[mi, mj, P_TANGENTIAL_RESTITUTION], dt)
         mrx, mry, mrz = rolling_law(wrx, wry, wrz, fn, effective_radius,
                                     table[mi, mj, P_ROLLING_FRICTION])
-        fx = -fn * nx + ftx
-        fy = -fn * ny + fty
-        fz = -fn * nz + ftz
-        tx = lever * (ny * ftz - nz * fty) + mrx
-        ty = lever * (nz * ftx - nx * ftz) + mry
-        tz = lever * (nx * fty - ny * ftx) + mrz
-        return fx, fy, fz, tx, ty, tz, s0, s1, s2
+        return (-fn * nx + ftx, -fn * ny + fty, -fn * nz + ftz,
+                ny * ftz - nz * fty, nz * ftx - nx * ftz, nx * fty - ny * ftx,
+                mrx, mry, mrz, s0, s1, s2)
 
     def pair_kernel(position, velocity, angular_velocity, radius, mass, material, neighbors,
-                    neighbor_count, history, table, period, inv_period, dt, force, torque,
-                    max_overlap, contact_count):
-        n = position.shape[0]
-        for i in prange(n):
-            fx = 0.0
-            fy = 0.0
-            fz = 0.0
-            tx = 0.0
-            ty = 0.0
-            tz = 0.0
-            deepest = 0.0
-            touching = 0
-            ri = radius[i]
-            mi = material[i]
-            for k in range(neighbor_count[i]):
-                j = neighbors[i, k]
-                dx = minimum_image(position[j, 0] - position[i, 0], period[0], inv_period[0])
-                dy = minimum_image(position[j, 1] - position[i, 1], period[1], inv_period[1])
-                dz = minimum_image(position[j, 2] - position[i, 2], period[2], inv_period[2])
-                d2 = dx * dx + dy * dy + dz * dz
-                rsum = ri + radius[j]
-                if d2 >= rsum * rsum:
-                    history[i, k, 0] = 0.0
-                    history[i, k, 1] = 0.0
-                    history[i, k, 2] = 0.0
-                    continue
-                dist = math.sqrt(d2)
-                overlap = rsum - dist
-                inv = 1.0 / dist
-                nx = dx * inv
-                ny = dy * inv
-                nz = dz * inv
-                li = ri - 0.5 * overlap
-                lj = radius[j] - 0.5 * overlap
-                ax = li * angular_velocity[i, 0] + lj * angular_velocity[j, 0]
-                ay = li * angular_velocity[i, 1] + lj * angular_velocity[j, 1]
-                az = li * angular_velocity[i, 2] + lj * angular_velocity[j, 2]
-                vcx = velocity[i, 0] - velocity[j, 0] + (ay * nz - az * ny)
-                vcy = velocity[i, 1] - velocity[j, 1] + (az * nx - ax * nz)
-                vcz = velocity[i, 2] - velocity[j, 2] + (ax * ny - ay * nx)
-                m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
-                r_eff = ri * radius[j] / rsum
-                cfx, cfy, cfz, ctx, cty, ctz, s0, s1, s2 = contact(
-                    history[i, k, 0], history[i, k, 1], history[i, k, 2], overlap, nx, ny, nz,
-                    vcx, vcy, vcz,
-                    angular_velocity[i, 0] - angular_velocity[j, 0],
-                    angular_velocity[i, 1] - angular_velocity[j, 1],
-                    angular_velocity[i, 2] - angular_velocity[j, 2],
-                    li, m_eff, r_eff, table, mi, material[j], dt)
-                history[i, k, 0] = s0
-                history[i, k, 1] = s1
-                history[i, k, 2] = s2
-                fx += cfx
-                fy += cfy
-                fz += cfz
-                tx += ctx
-                ty += cty
-                tz += ctz
-                touching += 1
-                if overlap > deepest:
-                    deepest = overlap
-            force[i, 0] = fx
-            force[i, 1] = fy
-            force[i, 2] = fz
-            torque[i, 0] = tx
-            torque[i, 1] = ty
-            torque[i, 2] = tz
-            max_overlap[i] = deepest
-            contact_count[i] = touching
+                    neighbor_count, history, table, period, inv_period, dt, buffer,
+                    chunk_bounds):
+        nchunk = buffer.shape[0]
+        for c in prange(nchunk):
+            buf = buffer[c]
+            buf[:, :] = 0.0
+            for i in range(chunk_bounds[c], chunk_bounds[c + 1]):
+                ri = radius[i]
+                mi = material[i]
+                for k in range(neighbor_count[i]):
+                    j = neighbors[i, k]
+                    dx = minimum_image(position[j, 0] - position[i, 0], period[0], inv_period[0])
+                    dy = minimum_image(position[j, 1] - position[i, 1], period[1], inv_period[1])
+                    dz = minimum_image(position[j, 2] - position[i, 2], period[2], inv_period[2])
+                    d2 = dx * dx + dy * dy + dz * dz
+                    rj = radius[j]
+                    rsum = ri + rj
+                    if d2 >= rsum * rsum:
+                        history[i, k, 0] = 0.0
+                        history[i, k, 1] = 0.0
+                        history[i, k, 2] = 0.0
+                        continue
+                    dist = math.sqrt(d2)
+                    overlap = rsum - dist
+                    inv = 1.0 / dist
+                    nx = dx * inv
+                    ny = dy * inv
+                    nz = dz * inv
+                    li = ri - 0.5 * overlap
+                    lj = rj - 0.5 * overlap
+                    ax = li * angular_velocity[i, 0] + lj * angular_velocity[j, 0]
+                    ay = li * angular_velocity[i, 1] + lj * angular_velocity[j, 1]
+                    az = li * angular_velocity[i, 2] + lj * angular_velocity[j, 2]
+                    vcx = velocity[i, 0] - velocity[j, 0] + (ay * nz - az * ny)
+                    vcy = velocity[i, 1] - velocity[j, 1] + (az * nx - ax * nz)
+                    vcz = velocity[i, 2] - velocity[j, 2] + (ax * ny - ay * nx)
+                    m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
+                    r_eff = ri * rj / rsum
+                    fx, fy, fz, cx, cy, cz, mx, my, mz, s0, s1, s2 = contact(
+                        history[i, k, 0], history[i, k, 1], history[i, k, 2], overlap,
+                        nx, ny, nz, vcx, vcy, vcz,
+                        angular_velocity[i, 0] - angular_velocity[j, 0],
+                        angular_velocity[i, 1] - angular_velocity[j, 1],
+                        angular_velocity[i, 2] - angular_velocity[j, 2],
+                        m_eff, r_eff, table, mi, material[j], dt)
+                    history[i, k, 0] = s0
+                    history[i, k, 1] = s1
+                    history[i, k, 2] = s2
+                    buf[i, 0] += fx
+                    buf[i, 1] += fy
+                    buf[i, 2] += fz
+                    buf[j, 0] -= fx
+                    buf[j, 1] -= fy
+                    buf[j, 2] -= fz
+                    buf[i, 3] += li * cx + mx
+                    buf[i, 4] += li * cy + my
+                    buf[i, 5] += li * cz + mz
+                    buf[j, 3] += lj * cx - mx
+                    buf[j, 4] += lj * cy - my
+                    buf[j, 5] += lj * cz - mz
+                    buf[i, 6] += 1.0
+                    buf[j, 6] += 1.0
+                    if overlap > buf[i, 7]:
+                        buf[i, 7] = overlap
+                    if overlap > buf[j, 7]:
+                        buf[j, 7] = overlap
 
     def wall_kernel(position, velocity, angular_velocity, radius, mass, material, wall_type,
                     wall_geometry, wall_material, wall_history, table, dt, force, torque,
                     max_overlap):
-        """Add wall forces to ``force``/``torque`` (pair kernel runs first)."""
+        """Add wall forces to ``force``/``torque`` (after the pair forces are reduced)."""
         n = position.shape[0]
         nw = wall_type.shape[0]
         for i in prange(n):
@@ -194,20 +223,20 @@ def build_force_kernels(normal_law, tangential_law, rolling_law, fastmath=False)
                 vcx = velocity[i, 0] + (ay * nz - az * ny)
                 vcy = velocity[i, 1] + (az * nx - ax * nz)
                 vcz = velocity[i, 2] + (ax * ny - ay * nx)
-                cfx, cfy, cfz, ctx, cty, ctz, s0, s1, s2 = contact(
+                fx, fy, fz, cx, cy, cz, mx, my, mz, s0, s1, s2 = contact(
                     wall_history[i, w, 0], wall_history[i, w, 1], wall_history[i, w, 2],
                     overlap, nx, ny, nz, vcx, vcy, vcz,
                     angular_velocity[i, 0], angular_velocity[i, 1], angular_velocity[i, 2],
-                    lever, mass[i], ri, table, material[i], wall_material[w], dt)
+                    mass[i], ri, table, material[i], wall_material[w], dt)
                 wall_history[i, w, 0] = s0
                 wall_history[i, w, 1] = s1
                 wall_history[i, w, 2] = s2
-                force[i, 0] += cfx
-                force[i, 1] += cfy
-                force[i, 2] += cfz
-                torque[i, 0] += ctx
-                torque[i, 1] += cty
-                torque[i, 2] += ctz
+                force[i, 0] += fx
+                force[i, 1] += fy
+                force[i, 2] += fz
+                torque[i, 0] += lever * cx + mx
+                torque[i, 1] += lever * cy + my
+                torque[i, 2] += lever * cz + mz
                 if overlap > max_overlap[i]:
                     max_overlap[i] = overlap
 

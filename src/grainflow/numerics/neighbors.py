@@ -1,7 +1,9 @@
-"""Cell lists and Verlet neighbour lists (full lists, each particle owns its row).
+"""Cell lists and Verlet neighbour lists.
 
 Neighbour pairs are all ``j != i`` with ``|x_j - x_i| < r_i + r_j + skin`` (minimum image on
-periodic axes). Rows are fixed-width ``(N, max_neighbors)`` int32; a row longer than the
+periodic axes). A *full* list keeps each pair in both rows; a *half* list keeps it only in the
+row of the particle with the smaller permanent id (``ident``), so the owner of a pair does not
+change when the arrays are reordered. Rows are fixed-width ``(N, max_neighbors)`` int32; a row longer than the
 width raises the overflow count returned by the builder, and the launcher widens and rebuilds.
 Per-contact state (tangential springs) follows its pair across rebuilds: ``transfer_history``
 looks up each new pair in the particle's old row.
@@ -70,7 +72,7 @@ def _axis_range(index, count, periodic):
 
 
 def _build_rows_py(position, radius, skin, period, inv_period, shape, cell_of, cell_start,
-                cell_particles, neighbors, neighbor_count):
+                cell_particles, neighbors, neighbor_count, ident, half):
     """Fill each particle's neighbour row; counts beyond the row width are still counted."""
     n = position.shape[0]
     width = neighbors.shape[1]
@@ -92,7 +94,7 @@ def _build_rows_py(position, radius, skin, period, inv_period, shape, cell_of, c
                     cell = (nx * shape[1] + ny) * shape[2] + nz
                     for slot in range(cell_start[cell], cell_start[cell + 1]):
                         j = cell_particles[slot]
-                        if j == i:
+                        if j == i or (half and ident[j] < ident[i]):
                             continue
                         dx = minimum_image(position[j, 0] - position[i, 0], period[0], inv_period[0])
                         dy = minimum_image(position[j, 1] - position[i, 1], period[1], inv_period[1])
@@ -147,7 +149,7 @@ def transfer_history(old_neighbors, old_count, new_neighbors, new_count, history
 
 
 def build_neighbor_list(position, radius, skin, lower, upper, period, inv_period, neighbors,
-                        neighbor_count, work=None, parallel=True):
+                        neighbor_count, work=None, parallel=True, ident=None):
     """Build full Verlet lists into ``neighbors``/``neighbor_count``.
 
     Parameters
@@ -166,6 +168,8 @@ def build_neighbor_list(position, radius, skin, lower, upper, period, inv_period
         Reused cell-list arrays (``cell_of`` also returned for sorting).
     parallel : bool
         Use the multi-threaded row builder (the serial one is faster for small systems).
+    ident : (N,) int64, optional
+        Permanent particle ids; given, the list is a half list owned by the smaller id.
 
     Returns
     -------
@@ -189,6 +193,7 @@ def build_neighbor_list(position, radius, skin, lower, upper, period, inv_period
                    work["cell_particles"])
     builder = _build_rows if parallel else _build_rows_serial
     builder(position, radius, skin, period, inv_period, shape, work["cell_of"],
-                work["cell_start"], work["cell_particles"], neighbors, neighbor_count)
+                work["cell_start"], work["cell_particles"], neighbors, neighbor_count,
+                np.zeros(0, np.int64) if ident is None else ident, ident is not None)
     needed = int(neighbor_count.max()) if n else 0
     return needed, work
