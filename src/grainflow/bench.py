@@ -9,7 +9,6 @@ in x and z, floor wall at y = 0, gravity -y. Timed over ``steps`` after ``warmup
 import math
 import os
 import platform
-import resource
 import time
 
 import numba
@@ -54,9 +53,19 @@ def state_bytes(model):
     return total
 
 
+def resident_bytes():
+    """Current resident set size of this process [bytes] (Linux; 0 elsewhere)."""
+    try:
+        with open("/proc/self/statm") as handle:
+            return int(handle.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return 0
+
+
 def run_dem_bench(size="100k", steps=2000, warmup=500, tangential_model="A", fastmath=False,
-                  integrator="euler", stream=None):
+                  integrator="euler"):
     """Time the bed; returns a dict of figures."""
+    rss_before = resident_bytes()
     build_start = time.perf_counter()
     model = bench_bed(SIZES[size], tangential_model, fastmath, integrator)
     n = model.particles.count
@@ -69,7 +78,7 @@ def run_dem_bench(size="100k", steps=2000, warmup=500, tangential_model="A", fas
     model.run(steps)
     wall = time.perf_counter() - start
     timed = sum(model.timers.values())
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    rss_growth = resident_bytes() - rss_before
     result = {
         "size": size, "particles": n, "steps": steps, "warmup": warmup,
         "tangential_model": tangential_model, "fastmath": fastmath, "integrator": integrator,
@@ -84,7 +93,7 @@ def run_dem_bench(size="100k", steps=2000, warmup=500, tangential_model="A", fas
         "neighbor_width": model.neighbors.shape[1],
         "contacts_per_particle": float(model.contact_count.sum()) / n,
         "state_bytes_per_particle": state_bytes(model) / n,
-        "peak_rss_bytes_per_particle": rss / n,
+        "rss_growth_bytes_per_particle": rss_growth / n,
         "setup_and_warmup_seconds": build_wall,
         "threads": numba.get_num_threads(),
         "machine": f"{platform.machine()} {platform.processor() or ''} "
@@ -100,6 +109,6 @@ def format_result(r):
             f"{r['share_integration']:.0%}, other {r['share_other']:.0%})  "
             f"{r['wall_seconds_per_simulated_second']:.3g} wall s per simulated s  "
             f"{r['contacts_per_particle']:.1f} contacts/particle  state "
-            f"{r['state_bytes_per_particle']:.0f} B/particle, peak RSS "
-            f"{r['peak_rss_bytes_per_particle']:.0f} B/particle  [{r['threads']} threads, "
+            f"{r['state_bytes_per_particle']:.0f} B/particle, RSS growth "
+            f"{r['rss_growth_bytes_per_particle']:.0f} B/particle  [{r['threads']} threads, "
             f"{r['machine']}]")

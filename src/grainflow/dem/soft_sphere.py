@@ -123,6 +123,14 @@ def build_force_kernels(normal_law, tangential_law, rolling_law, fastmath=False)
             for i in range(chunk_bounds[c], chunk_bounds[c + 1]):
                 ri = radius[i]
                 mi = material[i]
+                fxi = 0.0
+                fyi = 0.0
+                fzi = 0.0
+                txi = 0.0
+                tyi = 0.0
+                tzi = 0.0
+                touching = 0.0
+                deepest = 0.0
                 for k in range(neighbor_count[i]):
                     j = neighbors[i, k]
                     dx = minimum_image(position[j, 0] - position[i, 0], period[0], inv_period[0])
@@ -162,24 +170,32 @@ def build_force_kernels(normal_law, tangential_law, rolling_law, fastmath=False)
                     history[i, k, 0] = s0
                     history[i, k, 1] = s1
                     history[i, k, 2] = s2
-                    buf[i, 0] += fx
-                    buf[i, 1] += fy
-                    buf[i, 2] += fz
+                    fxi += fx
+                    fyi += fy
+                    fzi += fz
+                    txi += li * cx + mx
+                    tyi += li * cy + my
+                    tzi += li * cz + mz
+                    touching += 1.0
+                    deepest = max(deepest, overlap)
                     buf[j, 0] -= fx
                     buf[j, 1] -= fy
                     buf[j, 2] -= fz
-                    buf[i, 3] += li * cx + mx
-                    buf[i, 4] += li * cy + my
-                    buf[i, 5] += li * cz + mz
                     buf[j, 3] += lj * cx - mx
                     buf[j, 4] += lj * cy - my
                     buf[j, 5] += lj * cz - mz
-                    buf[i, 6] += 1.0
                     buf[j, 6] += 1.0
-                    if overlap > buf[i, 7]:
-                        buf[i, 7] = overlap
                     if overlap > buf[j, 7]:
                         buf[j, 7] = overlap
+                buf[i, 0] += fxi
+                buf[i, 1] += fyi
+                buf[i, 2] += fzi
+                buf[i, 3] += txi
+                buf[i, 4] += tyi
+                buf[i, 5] += tzi
+                buf[i, 6] += touching
+                if deepest > buf[i, 7]:
+                    buf[i, 7] = deepest
 
     def wall_kernel(position, velocity, angular_velocity, radius, mass, material, wall_type,
                     wall_geometry, wall_material, wall_history, table, dt, force, torque,

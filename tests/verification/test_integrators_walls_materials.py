@@ -1,0 +1,103 @@
+"""Measured order of the integrators; box walls; per-pair parameters; rolling resistance."""
+
+import math
+
+import numpy as np
+import pytest
+
+from conftest import make_model
+from grainflow.dem.insertion import random_fill, sample_radii
+from grainflow.dem.interactions import Material, PairParameters, pair_table
+from grainflow.dem.model import DEMModel
+from grainflow.dem.particles import Particles
+from grainflow.dem.walls import BoxWall, PlaneWall
+
+R = 1e-3
+G = 9.81
+
+
+def _oscillator_error(integrator, dt):
+    """A sphere resting on a floor, released from half its equilibrium overlap.
+
+    Stays in contact: y(t) = y_eq + (delta_eq/2) cos(w t), w = sqrt(k/m), delta_eq = m g / k.
+    """
+    k = 1e4
+    probe = Particles.from_spheres([[0, 0, 0]], R, 2500.0)
+    m = probe.mass[0]
+    delta_eq = m * G / k
+    y0 = R - 0.5 * delta_eq
+    model = make_model([[0, y0, 0]], R, stiffness=k, restitution=1.0, friction=0.0,
+                       walls=[PlaneWall((0, 0, 0), (0, 1, 0))], gravity=(0, -G, 0), dt=dt,
+                       integrator=integrator)
+    period = 2 * math.pi * math.sqrt(m / k)
+    steps = int(round(1.3 * period / dt))
+    model.run(steps)
+    t = steps * dt
+    exact = R - delta_eq + 0.5 * delta_eq * math.cos(math.sqrt(k / m) * t)
+    return abs(model.particles.position[0, 1] - exact) / delta_eq
+
+
+@pytest.mark.parametrize("integrator, order", [("euler", 1), ("velocity_verlet", 2)])
+def test_measured_order_of_accuracy(integrator, order):
+    base = 2e-6
+    errors = [_oscillator_error(integrator, base / 2**k) for k in range(3)]
+    measured = [math.log2(errors[k] / errors[k + 1]) for k in range(2)]
+    assert all(abs(p - order) < 0.2 for p in measured), (errors, measured)
+
+
+def test_outside_box_wall_face_and_edge():
+    rib = BoxWall((-2e-3, -2e-3, -2e-3), (2e-3, 0.0, 2e-3), side="outside")
+    # onto the top face: rebound along +y with the restitution coefficient
+    m = make_model([[0, R + 1e-7, 0]], R, velocity=[[0, -0.2, 0]], restitution=0.7,
+                   friction=0.0, walls=[rib], dt_fraction=1000)
+    m.run(4000)
+    assert m.particles.velocity[0, 1] / 0.2 == pytest.approx(0.7, rel=0.01)
+    assert abs(m.particles.velocity[0, 0]) < 1e-12
+    # onto the edge at x = 2 mm, y = 0 along the diagonal: rebound along the diagonal
+    s = (R + 1e-7) / math.sqrt(2)
+    m = make_model([[2e-3 + s, s, 0]], R, velocity=[[-0.2, -0.2, 0]], restitution=1.0,
+                   friction=0.0, walls=[rib], dt_fraction=1000)
+    m.run(4000)
+    v = m.particles.velocity[0]
+    assert v[0] == pytest.approx(0.2, rel=1e-3) and v[1] == pytest.approx(0.2, rel=1e-3)
+
+
+def test_per_pair_restitution():
+    mats = [Material("a", 2500.0), Material("b", 2500.0)]
+    e = {(0, 0): 0.9, (1, 1): 0.9, (0, 1): 0.3, (1, 0): 0.3}
+    table = pair_table(mats, lambda i, j: PairParameters(1e4, 1e4, e[(i, j)], 0.0))
+    p = Particles.from_spheres([[0, 0, 0], [2 * R + 1e-7, 0, 0]], R, 2500.0, material=[0, 1],
+                               velocity=[[0.5, 0, 0], [-0.5, 0, 0]])
+    model = DEMModel(p, table, [], (-0.01,) * 3, (0.01,) * 3, (False,) * 3, (0, 0, 0), 7e-8)
+    model.run(3000)
+    assert p.velocity[1, 0] - p.velocity[0, 0] == pytest.approx(0.3, rel=0.01)
+
+
+def test_rolling_resistance_decelerates_at_five_sevenths_mu_r_g():
+    # rolling sphere, constant rolling torque mu_r R |F_n|: a = -(5/7) mu_r g
+    mu_r = 0.05
+    k = 1e4
+    m0 = Particles.from_spheres([[0, 0, 0]], R, 2500.0).mass[0]
+    y = R - m0 * G / k
+    v0 = 0.05
+    m = make_model([[0, y, 0]], R, velocity=[[v0, 0, 0]], angular_velocity=[[0, 0, -v0 / R]],
+                   stiffness=k, restitution=0.5, friction=0.5, rolling="constant_torque",
+                   rolling_friction=mu_r, walls=[PlaneWall((0, 0, 0), (0, 1, 0))],
+                   gravity=(0, -G, 0), dt_fraction=50, lower=(-0.1,) * 3, upper=(0.1,) * 3)
+    t_run = 0.5 * v0 / (5 / 7 * mu_r * G)
+    steps = int(t_run / m.dt)
+    m.run(steps)
+    expected = v0 - 5 / 7 * mu_r * G * steps * m.dt
+    assert m.particles.velocity[0, 0] == pytest.approx(expected, rel=0.02)
+
+
+def test_random_fill_has_no_overlap_and_respects_the_box():
+    rng = np.random.default_rng(0)
+    radii = sample_radii(300, 1e-3, 2e-3, rng)
+    lower, upper = np.zeros(3), np.array([0.03, 0.03, 0.02])
+    pos, kept = random_fill(lower, upper, radii, rng)
+    assert len(kept) == 300 and kept.min() >= 0.5e-3 and kept.max() <= 1e-3
+    assert np.all(pos - kept[:, None] >= lower) and np.all(pos + kept[:, None] <= upper)
+    d = np.linalg.norm(pos[:, None] - pos[None], axis=2) - kept[:, None] - kept[None]
+    np.fill_diagonal(d, 1.0)
+    assert d.min() >= 0.0
