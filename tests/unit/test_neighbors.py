@@ -8,17 +8,13 @@ from grainflow.numerics.neighbors import build_neighbor_list, transfer_history
 
 
 def _brute_force(pos, radius, skin, period):
-    pairs = set()
-    n = len(pos)
-    for i in range(n):
-        for j in range(n):
-            if i == j:
-                continue
-            d = pos[j] - pos[i]
-            d = np.where(period > 0, d - period * np.round(d / np.where(period > 0, period, 1)), d)
-            if d @ d < (radius[i] + radius[j] + skin) ** 2:
-                pairs.add((i, j))
-    return pairs
+    d = pos[None, :, :] - pos[:, None, :]
+    safe = np.where(period > 0, period, 1.0)
+    d = np.where(period > 0, d - period * np.round(d / safe), d)
+    reach = radius[:, None] + radius[None, :] + skin
+    close = np.einsum("ijk,ijk->ij", d, d) < reach**2
+    np.fill_diagonal(close, False)
+    return {(int(i), int(j)) for i, j in zip(*np.nonzero(close))}
 
 
 @pytest.mark.parametrize("periodic", [(False, False, False), (True, False, True), (True, True, True)])
