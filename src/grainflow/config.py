@@ -150,6 +150,12 @@ class NeighborConfig:
     skin: typing.Optional[float] = spec(None, "m", 0.0, None, low_open=True,
                                         note="unset = 0.15 x smallest diameter")
     sort_every: int = spec(20, "-", 0, None, note="reorder by cell every N rebuilds (0: never)")
+
+
+@dataclass
+class KernelConfig:
+    """Compilation options of the force kernels (``[kernels]``)."""
+
     fastmath: bool = False
 
 
@@ -188,6 +194,7 @@ class CaseConfig:
     particles: ParticlesConfig = field(default_factory=ParticlesConfig)
     time: TimeConfig = field(default_factory=TimeConfig)
     neighbors: NeighborConfig = field(default_factory=NeighborConfig)
+    kernels: KernelConfig = field(default_factory=KernelConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 

@@ -205,7 +205,7 @@ def build_model(config):
         rolling_model=config.contact.rolling_model, integrator=config.time.integrator,
         skin=skin, sort_every=config.neighbors.sort_every,
         max_overlap_fraction=config.safety.max_overlap_fraction,
-        fastmath=config.neighbors.fastmath)
+        fastmath=config.kernels.fastmath)
     ratio = model.max_overlap / (2.0 * particles.radius)
     if particles.count and ratio.max() > config.particles.initial_overlap_limit:
         i = int(np.argmax(ratio))
