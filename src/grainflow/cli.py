@@ -89,6 +89,16 @@ def cmd_bench(args):
     return 0
 
 
+def cmd_bench_history(args):
+    from grainflow.bench_history import format_history_bench, run_history_bench
+
+    results = run_history_bench(particles=args.particles)
+    print(format_history_bench(results), flush=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2, default=str))
+    return 0
+
+
 def cmd_validate(args):
     from grainflow.validation import VALIDATIONS
 
@@ -137,6 +147,11 @@ def build_parser():
     dem.add_argument("--fastmath", action="store_true", help="LLVM fast-math force kernels")
     dem.add_argument("--json", help="also write the results to this JSON file")
     dem.set_defaults(func=cmd_bench)
+    history = bench_sub.add_parser("history", help="history-force models: cost and memory "
+                                                   "per particle against elapsed steps")
+    history.add_argument("--particles", type=int, default=100_000)
+    history.add_argument("--json", help="also write the results to this JSON file")
+    history.set_defaults(func=cmd_bench_history)
 
     val = sub.add_parser("validate", help="run a validation case: figures + metrics.json")
     val.add_argument("name", help="validation name or 'all'")

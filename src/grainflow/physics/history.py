@@ -1,0 +1,644 @@
+"""History (Basset) force models behind one interface (models.md 2; dissertation ch. 3).
+
+Equations (slip U = u - v, ``dU_j = U^j - U^(j-1)``, constant step dt, age k of increment j at
+step n: ``k = n - j + 1``)::
+
+    K_B   = (3/2) d^2 sqrt(pi rho_f mu_f)                                     [kg/s^0.5]
+    basset      F^n = K_B/sqrt(dt) sum_k w_k dU_(n-k+1)
+                      "exact":   w_k = 2 (sqrt(k) - sqrt(k-1))  (exact integral of
+                                 1/sqrt(t - tau) over each step, dU/dtau constant in a step)
+                      "sampled": w_k = 1/sqrt(k)                (eq. 3.17, kernel at the older
+                                 end of each step)
+    mei-adrian  F^n = K_B/sqrt(dt) sum_k 2 (sqrt(k) - sqrt(k-1)) R((k - 1/2) dt) dU_(n-k+1)
+                      K(s) = (4 pi s/tau_d)^-1/2 R(s) (eq. 3.15), R = K / K_Basset in (0, 1]:
+                      product-midpoint rule (the s^-1/2 singularity integrated exactly, the
+                      smooth ratio R at the step midpoint); R -> 1 gives "basset".
+    window      as "basset", kernel cut at age t_h: "exact" w_k = 2 (sqrt(min(k, x)) -
+                sqrt(k-1)) for k - 1 < x = t_h/dt (the last, partial step integrated exactly);
+                "sampled" w_k = 1/sqrt(k) for k <= N_h = max(1, int(x))
+                t_h = tau_d (a/Re + b)^2  (eq. 3.27), dorgan-loth: a = 0.632, b = 0.087,
+                "matched": a = 0.629, b = 0.088; tau_d = d^2/nu_f; t_h = inf at Re = 0.
+    reduced     F^n = g(m) S (Elghannay & Tafti 2016; flow chart fig. 3.2, see _reduced_plan)
+                g(n) = (1/n) sum_(k<=n) k^-1/2 (eq. 3.26)
+
+Interface (all models)::
+
+    model = make_history_model(name, **options)
+    state = model.init_state(n_particles, dt)            # dict of explicit per-particle arrays
+    explicit, implicit = model.split(state, diameter, fluid_density, dynamic_viscosity, dt)
+        # F_H^n = explicit[i] + implicit[i] * (U_i^n - U_i^(n-1))   [N], implicit >= 0 [kg/s]
+    model.commit(state, slip_increment, slip_speed, diameter, fluid_density, dynamic_viscosity, dt)
+    model.reset(state, mask)
+    model.state_numbers_per_particle(state)
+
+``diameter``, ``fluid_density``, ``dynamic_viscosity`` are scalars or (n,) arrays. The
+Reynolds number of a step is not known before the driver solves it, so ``split`` evaluates
+every Re-dependent quantity (Mei-Adrian kernel, t_h) with the last committed slip speed
+|U^(n-1)| (one step lag), unless the driver passes a predicted ``slip_speed=`` to ``split``.
+``commit`` then stores dU^n and, for "reduced", runs the flow chart with Re^n from its
+``slip_speed``; the applied F^n and the stored S^n agree exactly whenever the same slip speed
+is used in both calls. A non-zero initial slip U(0) enters as a first increment dU_1 = U(0)
+(the jump is then spread over the first step; for a step change keep dt small there).
+
+Storage: "basset" and "mei-adrian" keep every increment in a preallocated (n, capacity, 3)
+buffer and raise ``ValueError`` naming ``capacity`` when a commit would overflow it. "window"
+uses the same buffer as a ring: once full the oldest increment is overwritten, so the window
+holds at most ``capacity`` increments (it is cut at min(t_h, capacity dt); pass
+``strict=True`` to raise instead when the window would need more). "reduced" holds 5 numbers
+per particle whatever the run length. No model allocates history storage per step; ``split``
+returns two new (n, 3) and (n,) arrays.
+
+Kernel-local names: ``kb`` K_B, ``c`` K_B/sqrt(dt), ``th`` history time t_h [s], ``nh`` N_h,
+``m`` steps in the memory window, ``S`` stored sum of increments dF [N].
+"""
+
+import math
+
+import numpy as np
+from numba import njit
+
+from grainflow.registry import family
+
+ZETA_HALF = -1.4603545088095868  # zeta(1/2)
+_TABLE_SIZE = 4096
+
+#: history-time constants (a, b) of t_h / tau_d = (a/Re + b)^2
+HISTORY_TIME_CONSTANTS = {"dorgan-loth": (0.632, 0.087), "matched": (0.629, 0.088)}
+
+
+def _exact_partial_sums(n_max):
+    k = np.arange(1, n_max + 1, dtype=np.float64)
+    return np.concatenate(([0.0], np.cumsum(1.0 / np.sqrt(k))))
+
+
+_PARTIAL_SUMS = _exact_partial_sums(_TABLE_SIZE)
+
+
+# ---------------------------------------------------------------- pointwise laws
+
+@njit(cache=True)
+def basset_constant(diameter, fluid_density, dynamic_viscosity):
+    """Basset prefactor ``K_B = (3/2) d^2 sqrt(pi rho_f mu_f)`` [kg s^-1/2] (models.md 2.1).
+
+    ``F_H = K_B int_0^t (dU/dtau) / sqrt(t - tau) dtau`` (Basset 1888).
+    """
+    return 1.5 * diameter * diameter * math.sqrt(math.pi * fluid_density * dynamic_viscosity)
+
+
+@njit(cache=True)
+def inverse_sqrt_partial_sum(n):
+    """``H(n) = sum_(k=1..n) k^-1/2``: exact table for n <= 4096, Euler-Maclaurin above.
+
+    ``H(n) ~ 2 sqrt(n) + zeta(1/2) + n^-1/2 / 2 - n^-3/2 / 24 + (1.875/720) n^-7/2
+    - (29.53125/30240) n^-11/2``, relative error below 1e-15 for n > 64 (checked in the tests).
+    """
+    if n <= 0:
+        return 0.0
+    if n <= _TABLE_SIZE:
+        return _PARTIAL_SUMS[int(n)]
+    root = math.sqrt(float(n))
+    r = 1.0 / root
+    r2 = r * r
+    r3 = r2 * r
+    r7 = r3 * r3 * r
+    return (2.0 * root + ZETA_HALF + 0.5 * r - r3 / 24.0
+            + (1.875 / 720.0) * r7 - (29.53125 / 30240.0) * r7 * r2 * r2)
+
+
+@njit(cache=True)
+def decay_function(n):
+    """Exact decay function ``g(n) = (1/n) sum_(k=1..n) k^-1/2`` (dissertation eq. 3.26).
+
+    g(1) = 1, g(10) = 0.5021, g(100) = 0.1859, g(1000) = 0.0618; g ~ 2/sqrt(n) for large n.
+
+    Parameters
+    ----------
+    n : int
+        Number of steps in the memory window, >= 1.
+    """
+    return inverse_sqrt_partial_sum(n) / n
+
+
+@njit(cache=True)
+def decay_function_fit(n):
+    """Dissertation's piecewise fit of g(n) (eq. 3.28a, exponents refitted in models.md 2.4).
+
+    ``1.04 n^-0.305`` (n <= 10), ``1.53 n^-0.463`` (10 < n < 2000); the fit is not stated
+    beyond n = 2000, where the exact :func:`decay_function` is returned. For regression
+    comparison only (errors of a few per cent against the exact g).
+    """
+    if n <= 10:
+        return 1.04 * float(n) ** -0.305
+    if n < 2000:
+        return 1.53 * float(n) ** -0.463
+    return decay_function(n)
+
+
+@njit(cache=True)
+def history_time(reynolds, diameter, kinematic_viscosity, a=0.632, b=0.087):
+    """Dorgan & Loth (2007) history time ``t_h = tau_d (a/Re + b)^2`` [s] (eq. 3.27).
+
+    ``tau_d = d^2 / nu_f``; a = 0.632, b = 0.087 (dissertation); t_h = inf for Re <= 0.
+
+    Parameters
+    ----------
+    reynolds : float
+        Particle Reynolds number [-].
+    diameter : float
+        d [m].
+    kinematic_viscosity : float
+        nu_f [m^2/s].
+    a, b : float
+        Constants of eq. 3.27.
+    """
+    if reynolds <= 0.0:
+        return math.inf
+    x = a / reynolds + b
+    return diameter * diameter / kinematic_viscosity * x * x
+
+
+@njit(cache=True)
+def mei_adrian_basset_ratio(s, tau_d, reynolds, c1=2.0, c2=0.105):
+    """Ratio ``R(s) = K(s) / (4 pi s/tau_d)^-1/2`` of the Mei-Adrian to the Basset kernel.
+
+    ``R = {1 + [(pi/f_H^3) Re^3 (s/tau_d)^2]^(1/c1) / (4 pi s/tau_d)^(1/(2 c1))}^-c1``,
+    ``f_H = 0.75 + c2 Re``; R -> 1 as s -> 0 or Re -> 0 (Mei & Adrian 1992; eq. 3.15).
+    """
+    if s <= 0.0 or reynolds <= 0.0:
+        return 1.0
+    x = s / tau_d
+    fh = 0.75 + c2 * reynolds
+    tail = (math.pi / fh ** 3 * reynolds ** 3 * x * x) ** (1.0 / c1)
+    head = (4.0 * math.pi * x) ** (0.5 / c1)
+    return (1.0 + tail / head) ** (-c1)
+
+
+@njit(cache=True)
+def mei_adrian_kernel(s, diameter, kinematic_viscosity, reynolds, c1=2.0, c2=0.105):
+    """Mei & Adrian (1992) finite-Re history kernel K(s) [-] (Dorgan & Loth 2007, eq. 3.15).
+
+    ``K(s) = {(4 pi s/tau_d)^(1/(2c1)) + [(pi/f_H^3) Re^3 (s/tau_d)^2]^(1/c1)}^-c1``,
+    ``f_H = 0.75 + c2 Re``, ``tau_d = d^2/nu_f``; ``F_H = 3 pi mu_f d int K(t - tau) dU``.
+    c1 = 2, c2 = 0.105 (Mei-Adrian) or 2.5, 0.2 (Dorgan-Loth). Tends to the Basset kernel
+    (:func:`basset_kernel`) as s -> 0 and decays as s^-2 for s -> inf.
+
+    Parameters
+    ----------
+    s : float
+        Age t - tau [s], > 0.
+    diameter, kinematic_viscosity : float
+        d [m], nu_f [m^2/s].
+    reynolds : float
+        Particle Reynolds number [-].
+    c1, c2 : float
+        Kernel constants.
+    """
+    tau_d = diameter * diameter / kinematic_viscosity
+    return (4.0 * math.pi * s / tau_d) ** -0.5 * mei_adrian_basset_ratio(s, tau_d, reynolds,
+                                                                          c1, c2)
+
+
+@njit(cache=True)
+def basset_kernel(s, diameter, kinematic_viscosity):
+    """Basset kernel in the Mei-Adrian normalisation ``(4 pi s/tau_d)^-1/2`` [-].
+
+    ``3 pi mu_f d (4 pi s/tau_d)^-1/2 = K_B / sqrt(s)`` (eq. 3.13-3.14).
+    """
+    return (4.0 * math.pi * s * kinematic_viscosity / (diameter * diameter)) ** -0.5
+
+
+@njit(cache=True, inline="always")
+def _pick(a, i):
+    return a[i] if a.shape[0] > 1 else a[0]
+
+
+@njit(cache=True, inline="always")
+def _basset_weight(k, sampled):
+    if sampled:
+        return 1.0 / math.sqrt(k)
+    return 2.0 * (math.sqrt(k) - math.sqrt(k - 1.0))
+
+
+@njit(cache=True, inline="always")
+def _window_weight(k, x, sampled):
+    """Weight of age k in a window of x = t_h/dt steps (0 outside)."""
+    if sampled:
+        nh = 1.0 if x < 2.0 else math.floor(x)
+        return 1.0 / math.sqrt(k) if k <= nh else 0.0
+    if k - 1.0 >= x:
+        return 0.0
+    return 2.0 * (math.sqrt(min(k, x)) - math.sqrt(k - 1.0))
+
+
+# ---------------------------------------------------------------- loop kernels: full models
+
+@njit(cache=True)
+def _full_split(incr, count, head, reynolds, speed, use_speed, d, rho, mu, dt, kind, sampled,
+                c1, c2, tha, thb, explicit, implicit):
+    """kind 0 basset, 1 mei-adrian, 2 window. Returns the number of truncated windows."""
+    n, cap = incr.shape[0], incr.shape[1]
+    sdt = math.sqrt(dt)
+    truncated = 0
+    for i in range(n):
+        di, rhoi, mui = _pick(d, i), _pick(rho, i), _pick(mu, i)
+        c = basset_constant(di, rhoi, mui) / sdt
+        re = speed[i] * di * rhoi / mui if use_speed else reynolds[i]
+        nu = mui / rhoi
+        tau_d = di * di / nu
+        x = history_time(re, di, nu, tha, thb) / dt if kind == 2 else 0.0
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        cnt = count[i]
+        if kind == 2 and cnt == cap and x > cap + 1.0:
+            truncated += 1
+        for j in range(cnt):
+            k = j + 2.0
+            if kind == 0:
+                w = _basset_weight(k, sampled)
+            elif kind == 1:
+                w = _basset_weight(k, False) * mei_adrian_basset_ratio((k - 0.5) * dt, tau_d,
+                                                                       re, c1, c2)
+            else:
+                w = _window_weight(k, x, sampled)
+                if w == 0.0:
+                    break
+            slot = head[i] - 1 - j
+            if slot < 0:
+                slot += cap
+            fx += w * incr[i, slot, 0]
+            fy += w * incr[i, slot, 1]
+            fz += w * incr[i, slot, 2]
+        if kind == 0:
+            w1 = _basset_weight(1.0, sampled)
+        elif kind == 1:
+            w1 = 2.0 * mei_adrian_basset_ratio(0.5 * dt, tau_d, re, c1, c2)
+        else:
+            w1 = _window_weight(1.0, x, sampled)
+        explicit[i, 0] = c * fx
+        explicit[i, 1] = c * fy
+        explicit[i, 2] = c * fz
+        implicit[i] = c * w1
+    return truncated
+
+
+@njit(cache=True)
+def _full_commit(incr, count, head, reynolds, du, speed, d, rho, mu, wrap):
+    """Store dU^n; returns the number of particles whose buffer would overflow (no wrap)."""
+    n, cap = incr.shape[0], incr.shape[1]
+    overflow = 0
+    for i in range(n):
+        if not wrap and count[i] >= cap:
+            overflow += 1
+    if overflow > 0:
+        return overflow
+    for i in range(n):
+        slot = head[i]
+        incr[i, slot, 0] = du[i, 0]
+        incr[i, slot, 1] = du[i, 1]
+        incr[i, slot, 2] = du[i, 2]
+        head[i] = slot + 1 if slot + 1 < cap else 0
+        if count[i] < cap:
+            count[i] += 1
+        reynolds[i] = speed[i] * _pick(d, i) * _pick(rho, i) / _pick(mu, i)
+    return 0
+
+
+# ---------------------------------------------------------------- loop kernels: reduced model
+
+@njit(cache=True, inline="always")
+def _reduced_plan(steps, th, th_prev, dt, literal, fit):
+    """One step of the flow chart (fig. 3.2) as ``S_new = scale S + dF``, ``F = gval S_new``.
+
+    Returns (scale, gval, steps_new). ``steps`` m counts the steps in the memory window; when
+    the window is full it is reset to N_h (the start step moves to n - N_h, "the time step
+    from which the calculation of the history time is of interest is updated").
+    """
+    m = steps + 1
+    if m * dt <= th:
+        return 1.0, decay_function_fit(m) if fit else decay_function(m), m
+    nh = max(1, int(th / dt))
+    r = th / th_prev if th_prev > 0.0 else 1.0
+    if not literal:
+        r = min(1.0, r)
+    scale = r * (1.0 - 1.0 / nh)
+    return scale, decay_function_fit(nh) if fit else decay_function(nh), nh
+
+
+@njit(cache=True)
+def _reduced_split(S, th_prev, steps, speed, use_speed, d, rho, mu, dt, tha, thb, literal, fit,
+                   explicit, implicit):
+    n = S.shape[0]
+    sdt = math.sqrt(dt)
+    for i in range(n):
+        di, rhoi, mui = _pick(d, i), _pick(rho, i), _pick(mu, i)
+        c = basset_constant(di, rhoi, mui) / sdt
+        if use_speed:
+            th = history_time(speed[i] * di * rhoi / mui, di, mui / rhoi, tha, thb)
+        else:
+            th = th_prev[i] if th_prev[i] > 0.0 else math.inf
+        scale, gval, _ = _reduced_plan(steps[i], th, th_prev[i], dt, literal, fit)
+        explicit[i, 0] = gval * scale * S[i, 0]
+        explicit[i, 1] = gval * scale * S[i, 1]
+        explicit[i, 2] = gval * scale * S[i, 2]
+        implicit[i] = gval * c
+
+
+@njit(cache=True)
+def _reduced_commit(S, th_prev, steps, du, speed, d, rho, mu, dt, tha, thb, literal, fit):
+    n = S.shape[0]
+    sdt = math.sqrt(dt)
+    for i in range(n):
+        di, rhoi, mui = _pick(d, i), _pick(rho, i), _pick(mu, i)
+        c = basset_constant(di, rhoi, mui) / sdt
+        th = history_time(speed[i] * di * rhoi / mui, di, mui / rhoi, tha, thb)
+        scale, _, m = _reduced_plan(steps[i], th, th_prev[i], dt, literal, fit)
+        S[i, 0] = scale * S[i, 0] + c * du[i, 0]
+        S[i, 1] = scale * S[i, 1] + c * du[i, 1]
+        S[i, 2] = scale * S[i, 2] + c * du[i, 2]
+        steps[i] = m
+        th_prev[i] = th
+
+
+# ---------------------------------------------------------------- Python launchers
+
+def _field(value, n, name):
+    a = np.asarray(value, dtype=np.float64)
+    if a.ndim == 0 or a.shape == (1,):
+        return np.ascontiguousarray(a.reshape(1))
+    if a.shape != (n,):
+        raise ValueError(f"{name} must be a scalar or have shape ({n},), got {a.shape}")
+    return np.ascontiguousarray(a)
+
+
+def _vectors(value, n, name):
+    a = np.ascontiguousarray(value, dtype=np.float64)
+    if a.shape != (n, 3):
+        raise ValueError(f"{name} must have shape ({n}, 3), got {a.shape}")
+    return a
+
+
+def _speeds(value, n):
+    a = _field(value, n, "slip_speed")
+    return np.full(n, a[0]) if a.shape[0] != n else a
+
+
+def _check_dt(state, dt):
+    if abs(dt - state["dt"][0]) > 1e-12 * state["dt"][0]:
+        raise ValueError(f"dt = {dt} s differs from the dt = {state['dt'][0]} s the history "
+                         "state was built with; history sums assume a constant step")
+
+
+def _n(state):
+    return int(state["n_particles"][0])
+
+
+class HistoryModel:
+    """Base of the history models: the interface documented in the module docstring."""
+
+    name = "base"
+    #: per-particle arrays (their per-particle size counts in state_numbers_per_particle)
+    per_particle_keys = ()
+
+    def init_state(self, n_particles, dt):
+        """Fresh state for ``n_particles`` at a constant step ``dt`` [s]."""
+        if dt <= 0.0:
+            raise ValueError(f"dt = {dt} s: must be > 0")
+        return {"dt": np.array([float(dt)]), "n_particles": np.array([int(n_particles)])}
+
+    def state_numbers_per_particle(self, state):
+        """Number of floats (or ints) the state holds per particle."""
+        return int(sum(state[k][0].size for k in self.per_particle_keys))
+
+    def _inputs(self, state, diameter, fluid_density, dynamic_viscosity, dt):
+        _check_dt(state, dt)
+        n = _n(state)
+        return (n, _field(diameter, n, "diameter"), _field(fluid_density, n, "fluid_density"),
+                _field(dynamic_viscosity, n, "dynamic_viscosity"))
+
+    def _speed(self, slip_speed, n):
+        if slip_speed is None:
+            return np.zeros(n), False
+        return _speeds(slip_speed, n), True
+
+
+class NoHistory(HistoryModel):
+    """No history force: ``F_H = 0``."""
+
+    name = "none"
+
+    def split(self, state, diameter, fluid_density, dynamic_viscosity, dt, slip_speed=None):
+        _check_dt(state, dt)
+        n = _n(state)
+        return np.zeros((n, 3)), np.zeros(n)
+
+    def commit(self, state, slip_increment, slip_speed, diameter, fluid_density,
+               dynamic_viscosity, dt):
+        pass
+
+    def reset(self, state, mask):
+        pass
+
+
+class _FullHistory(HistoryModel):
+    """Stored-increment models (basset, mei-adrian, window) on an (n, capacity, 3) buffer."""
+
+    kind = 0
+    wrap = False
+    per_particle_keys = ("increments", "count", "head", "reynolds")
+
+    def __init__(self, capacity=1000, quadrature="exact", c1=2.0, c2=0.105,
+                 history_time="dorgan-loth", strict=False):
+        if int(capacity) < 1:
+            raise ValueError(f"capacity = {capacity}: must be >= 1 (stored increments)")
+        if quadrature not in ("exact", "sampled"):
+            raise ValueError(f"quadrature = {quadrature!r}: allowed 'exact', 'sampled'")
+        if history_time not in HISTORY_TIME_CONSTANTS:
+            raise ValueError(f"history_time = {history_time!r}: allowed "
+                             f"{', '.join(HISTORY_TIME_CONSTANTS)}")
+        self.capacity = int(capacity)
+        self.quadrature = quadrature
+        self.c1, self.c2 = float(c1), float(c2)
+        self.history_time = history_time
+        self.strict = bool(strict)
+
+    def init_state(self, n_particles, dt):
+        state = super().init_state(n_particles, dt)
+        state["increments"] = np.zeros((n_particles, self.capacity, 3))
+        state["count"] = np.zeros(n_particles, dtype=np.int64)
+        state["head"] = np.zeros(n_particles, dtype=np.int64)
+        state["reynolds"] = np.zeros(n_particles)
+        return state
+
+    def split(self, state, diameter, fluid_density, dynamic_viscosity, dt, slip_speed=None):
+        n, d, rho, mu = self._inputs(state, diameter, fluid_density, dynamic_viscosity, dt)
+        speed, use_speed = self._speed(slip_speed, n)
+        explicit = np.empty((n, 3))
+        implicit = np.empty(n)
+        a, b = HISTORY_TIME_CONSTANTS[self.history_time]
+        truncated = _full_split(state["increments"], state["count"], state["head"],
+                                state["reynolds"], speed, use_speed, d, rho, mu, float(dt),
+                                self.kind, self.quadrature == "sampled", self.c1, self.c2,
+                                a, b, explicit, implicit)
+        if truncated and self.strict:
+            raise ValueError(f"{self.name}: the history window of {truncated} particle(s) "
+                             f"needs more than capacity = {self.capacity} increments")
+        return explicit, implicit
+
+    def commit(self, state, slip_increment, slip_speed, diameter, fluid_density,
+               dynamic_viscosity, dt):
+        n, d, rho, mu = self._inputs(state, diameter, fluid_density, dynamic_viscosity, dt)
+        du = _vectors(slip_increment, n, "slip_increment")
+        speed = _speeds(slip_speed, n)
+        overflow = _full_commit(state["increments"], state["count"], state["head"],
+                                state["reynolds"], du, speed, d, rho, mu, self.wrap)
+        if overflow:
+            raise ValueError(f"{self.name}: history buffer full for {overflow} particle(s): "
+                             f"capacity = {self.capacity} increments; raise capacity to at "
+                             "least the number of steps of the run")
+
+    def reset(self, state, mask):
+        mask = np.asarray(mask, dtype=bool)
+        state["count"][mask] = 0
+        state["head"][mask] = 0
+        state["increments"][mask] = 0.0
+        state["reynolds"][mask] = 0.0
+
+
+class BassetHistory(_FullHistory):
+    """Full Basset integral (models.md 2.1; Basset 1888), every increment stored.
+
+    Options: ``capacity`` (max stored increments), ``quadrature`` "exact" (default, w_k =
+    2(sqrt k - sqrt(k-1)), converges to the integral) or "sampled" (w_k = k^-1/2, eq. 3.17).
+    Implicit weight ``K_B w_1 / sqrt(dt)``. O(n) work and 3n floats per particle at step n.
+    """
+
+    name = "basset"
+    kind = 0
+
+
+class MeiAdrianHistory(_FullHistory):
+    """Full finite-Re kernel of Mei & Adrian (1992) in the Dorgan-Loth form (models.md 2.2).
+
+    Options: ``capacity``, ``c1`` = 2.0, ``c2`` = 0.105 (Dorgan-Loth: 2.5, 0.2). The kernel
+    uses one Re per particle (the last committed, or ``split(slip_speed=...)``) for all ages;
+    weights by the product-midpoint rule of the module docstring.
+    """
+
+    name = "mei-adrian"
+    kind = 1
+
+
+class WindowHistory(_FullHistory):
+    """Basset kernel over the last t_h only (Dorgan & Loth 2007; models.md 2.3).
+
+    Options: ``capacity`` (ring buffer size: the window holds at most this many increments;
+    older ones are overwritten), ``history_time`` "dorgan-loth" (0.632, 0.087) or "matched"
+    (0.629, 0.088), ``quadrature`` "exact" (partial last step integrated exactly) or "sampled",
+    ``strict`` (raise when t_h/dt exceeds capacity with a full buffer).
+    """
+
+    name = "window"
+    kind = 2
+    wrap = True
+
+
+class ReducedHistory(HistoryModel):
+    """Reduced-order model with the decay function (Elghannay & Tafti 2016; models.md 2.4).
+
+    Per step (fig. 3.2): dF = K_B dU/sqrt(dt); t_h from Re^n (eq. 3.27); m = m + 1; if
+    m dt <= t_h: S += dF, F = g(m) S; else S *= r, S -= S/N_h, S += dF, F = g(N_h) S, m = N_h,
+    with r = min(1, t_h/t_h_prev) ("shrink", default) or t_h/t_h_prev ("literal"). Under
+    constant acceleration and m dt <= t_h this equals the sampled Basset sum (eq. 3.17)
+    exactly. State: S (3), t_h_prev (1), m (1) = 5 numbers per particle.
+
+    Options: ``variant`` "shrink" | "literal", ``decay`` "exact" | "fit" (eq. 3.28a),
+    ``history_time`` "dorgan-loth" | "matched". Implicit weight ``g K_B / sqrt(dt)``.
+    """
+
+    name = "reduced"
+    per_particle_keys = ("sum", "history_time", "steps")
+
+    def __init__(self, variant="shrink", decay="exact", history_time="dorgan-loth"):
+        if variant not in ("shrink", "literal"):
+            raise ValueError(f"variant = {variant!r}: allowed 'shrink', 'literal'")
+        if decay not in ("exact", "fit"):
+            raise ValueError(f"decay = {decay!r}: allowed 'exact', 'fit'")
+        if history_time not in HISTORY_TIME_CONSTANTS:
+            raise ValueError(f"history_time = {history_time!r}: allowed "
+                             f"{', '.join(HISTORY_TIME_CONSTANTS)}")
+        self.variant, self.decay, self.history_time = variant, decay, history_time
+
+    def _flags(self):
+        a, b = HISTORY_TIME_CONSTANTS[self.history_time]
+        return a, b, self.variant == "literal", self.decay == "fit"
+
+    def init_state(self, n_particles, dt):
+        state = super().init_state(n_particles, dt)
+        state["sum"] = np.zeros((n_particles, 3))
+        state["history_time"] = np.zeros(n_particles)  # 0: not set yet
+        state["steps"] = np.zeros(n_particles, dtype=np.int64)
+        return state
+
+    def split(self, state, diameter, fluid_density, dynamic_viscosity, dt, slip_speed=None):
+        n, d, rho, mu = self._inputs(state, diameter, fluid_density, dynamic_viscosity, dt)
+        speed, use_speed = self._speed(slip_speed, n)
+        explicit = np.empty((n, 3))
+        implicit = np.empty(n)
+        _reduced_split(state["sum"], state["history_time"], state["steps"], speed, use_speed,
+                       d, rho, mu, float(dt), *self._flags(), explicit, implicit)
+        return explicit, implicit
+
+    def commit(self, state, slip_increment, slip_speed, diameter, fluid_density,
+               dynamic_viscosity, dt):
+        n, d, rho, mu = self._inputs(state, diameter, fluid_density, dynamic_viscosity, dt)
+        du = _vectors(slip_increment, n, "slip_increment")
+        speed = _speeds(slip_speed, n)
+        _reduced_commit(state["sum"], state["history_time"], state["steps"], du, speed,
+                        d, rho, mu, float(dt), *self._flags())
+
+    def reset(self, state, mask):
+        mask = np.asarray(mask, dtype=bool)
+        state["sum"][mask] = 0.0
+        state["history_time"][mask] = 0.0
+        state["steps"][mask] = 0
+
+
+HISTORY_MODELS = family("history_model")
+HISTORY_MODELS.register("none", NoHistory, "no history force")
+HISTORY_MODELS.register("basset", BassetHistory,
+                        "full Basset integral, all increments stored (options: capacity, "
+                        "quadrature)")
+HISTORY_MODELS.register("mei-adrian", MeiAdrianHistory,
+                        "full finite-Re Mei-Adrian kernel (options: capacity, c1, c2)")
+HISTORY_MODELS.register("window", WindowHistory,
+                        "Basset kernel over the last t_h, ring buffer (options: capacity, "
+                        "history_time, quadrature, strict)")
+HISTORY_MODELS.register("reduced", ReducedHistory,
+                        "5-number decay-function model (options: variant, decay, history_time)")
+
+_OPTIONS = {"none": (), "basset": ("capacity", "quadrature"),
+            "mei-adrian": ("capacity", "c1", "c2"),
+            "window": ("capacity", "history_time", "quadrature", "strict"),
+            "reduced": ("variant", "decay", "history_time")}
+
+
+def make_history_model(name, **options):
+    """Build the history model registered as ``name`` with its options.
+
+    Parameters
+    ----------
+    name : str
+        One of ``HISTORY_MODELS.names()``: "none", "basset", "mei-adrian", "window", "reduced".
+    **options
+        Per model: basset (capacity=1000, quadrature="exact"), mei-adrian (capacity, c1=2.0,
+        c2=0.105), window (capacity, history_time="dorgan-loth", quadrature, strict=False),
+        reduced (variant="shrink", decay="exact", history_time="dorgan-loth").
+    """
+    cls = HISTORY_MODELS.get(name, key="history_model")
+    allowed = _OPTIONS[name]
+    for key in options:
+        if key not in allowed:
+            raise KeyError(f"{key!r}: not an option of history model {name!r}; allowed: "
+                           f"{', '.join(allowed) or 'none'}")
+    return cls(**options)
