@@ -16,8 +16,6 @@ def _load(args):
 
 
 def cmd_run(args):
-    from grainflow.config import to_toml
-    from grainflow.dem.model import InstabilityError
     from grainflow.simulation.simulation import RunStopped, Simulation, summary_line
 
     config = _load(args)

@@ -28,7 +28,6 @@ Buffer columns: force (0-2), torque (3-5), contact count (6), deepest overlap (7
 
 import math
 
-import numpy as np
 from numba import njit, prange
 
 from grainflow.numerics.neighbors import minimum_image
