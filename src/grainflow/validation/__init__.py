@@ -101,6 +101,12 @@ def _sliding_sphere(output_dir, quick=False):
     return run(output_dir, quick=quick)
 
 
+def _settling_sphere(output_dir, quick=False):
+    from grainflow.validation.settling_sphere import run
+
+    return run(output_dir, quick=quick)
+
+
 if "oblique-impact" not in VALIDATIONS:
     VALIDATIONS.register(
         "oblique-impact", _oblique_impact,
@@ -111,3 +117,8 @@ if "sliding-sphere" not in VALIDATIONS:
         "sliding-sphere", _sliding_sphere,
         "MFiX DEM04 sphere sliding on a floor: slip-to-roll time 2/7, rolling at 5/7 u0, "
         "rolling drift, every tangential model")
+if "settling-sphere" not in VALIDATIONS:
+    VALIDATIONS.register(
+        "settling-sphere", _settling_sphere,
+        "sphere settling from rest (Moorman, Mordant & Pinton, ten Cate): velocity history "
+        "and terminal Re for each force set and history model")

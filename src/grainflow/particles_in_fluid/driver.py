@@ -1,0 +1,457 @@
+"""Many independent spheres in a prescribed, spatially uniform fluid flow (models.md 1-2).
+
+Equation of motion of each particle (dissertation eq. 3.1; models.md section 1)::
+
+    (m_p + c_m m_f) dv/dt = (m_p - m_f) g                 submerged weight
+                          + beta(|U|) (u - v)              Schiller-Naumann drag
+                          + (1 + c_m) m_f Du/Dt            added mass (fluid part) + fluid stress
+                          + F_H                            history force (models.md 2)
+
+with m_f = rho_f pi d^3 / 6 the displaced fluid mass, U = u - v the slip, and
+``beta = drag_force_coefficient(|U|, d, rho_f, mu_f)`` [kg/s] (F_drag = beta U). The
+added-mass force F_am = c_m m_f (Du/Dt - dv/dt) is treated implicitly: its dv/dt part sits
+in the effective mass on the left. The fluid stress (undisturbed-flow) force is m_f Du/Dt.
+Lift is not implemented (``lift = "none"`` only).
+
+Force sets (``forces``), as compared in the dissertation's chapter 3:
+
+=====================  ======================================================
+``"drag"``             submerged weight + drag (effective mass m_p)
+``"drag+added-mass"``  + added mass and fluid stress (effective mass m_p + c_m m_f)
+``"all"``              + history force with ``history_model`` (default "reduced")
+=====================  ======================================================
+
+Flows (``flow``): ``"quiescent"`` (u = 0), ``"uniform"`` (u = ``fluid_velocity``,
+constant), ``"oscillating"`` (u(t) = ``fluid_velocity`` sin(omega t), omega =
+``angular_frequency``; ``fluid_velocity`` is the amplitude vector, so its direction is the
+axis). The flow is uniform in space, so Du/Dt = du/dt, known analytically.
+
+Time stepping (first order, semi-implicit; backward Euler for the linear terms)::
+
+    (M/dt + beta^n + I^{n+1}) v^{n+1} = M v^n / dt + (m_p - m_f) g + beta^n u^{n+1}
+                                        + (1 + c_m) m_f <Du/Dt>^{n+1}
+                                        + E^{n+1} + I^{n+1} (u^{n+1} - U^n)
+
+* M = m_p + c_m m_f (m_p without added mass); beta^n = beta(|U^n|) lagged one step, so drag
+  is implicit in the velocity but the drag coefficient is explicit;
+* the history force F_H^{n+1} = E + I (U^{n+1} - U^n) comes from the history model's
+  ``split``: E (explicit) from the stored increments, I >= 0 the weight of the newest
+  increment, which is taken implicitly; afterwards ``commit`` stores U^{n+1} - U^n;
+* <Du/Dt>^{n+1} = (u(t^{n+1}) - u(t^n)) / dt, the exact mean of the analytic Du/Dt over the
+  step. With it a neutrally buoyant particle that starts with the fluid velocity follows the
+  fluid to round-off (all relative forces vanish discretely as well).
+
+The scheme is first order in dt (checked in tests/verification/test_particles_in_fluid.py);
+its fixed point is the exact terminal velocity beta(v_t) v_t = (m_p - m_f) g. A non-zero
+initial slip U^0 enters the history as part of the first increment (U^1 - 0) when
+``history_initial_slip`` is true (models.md 2.1: the initial jump contributes
+K_B U(0) / sqrt(t)); otherwise the history starts from U^0.
+
+Kernel-local names: m_p, m_f masses [kg], M effective mass [kg], U slip [m/s], beta drag
+coefficient [kg/s], E [N], I [kg/s].
+"""
+
+from __future__ import annotations
+
+import difflib
+import functools
+import math
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+import numpy as np
+
+from grainflow.config import ConfigError
+
+FORCE_SETS = ("drag", "drag+added-mass", "all")
+FLOWS = ("quiescent", "uniform", "oscillating")
+LIFT_MODELS = ("none",)
+FORCE_TERMS = ("weight", "drag", "added_mass", "fluid_stress", "history")
+
+#: history models that store increments; ``run`` sizes their ``capacity`` to the whole run
+#: unless ``history_options`` sets it
+FULL_HISTORY_MODELS = ("basset", "mei-adrian", "window")
+
+#: history model used by ``forces="all"`` when none is named
+DEFAULT_HISTORY_MODEL = "reduced"
+
+
+def _error(key, value, unit, allowed):
+    return ConfigError(f"{key} = {value!r} {unit}: allowed {allowed}")
+
+
+def _choice(key, value, allowed):
+    if value not in allowed:
+        close = difflib.get_close_matches(str(value), [str(a) for a in allowed], n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ConfigError(f"{key} = {value!r}: allowed one of {', '.join(map(repr, allowed))}"
+                          + hint)
+
+
+def _positive(key, value, unit, allow_zero=False):
+    arr = np.asarray(value, dtype=float) if _is_number_like(value) else None
+    if arr is None or arr.size == 0 or not np.all(np.isfinite(arr)) or \
+            (np.any(arr < 0) if allow_zero else np.any(arr <= 0)):
+        raise _error(key, value, unit, ">= 0" if allow_zero else "> 0 (finite)")
+    return arr
+
+
+def _is_number_like(value):
+    try:
+        np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
+def _vector(key, value, unit, n=None):
+    if not _is_number_like(value):
+        raise _error(key, value, unit, "a finite 3-vector")
+    arr = np.asarray(value, dtype=float)
+    shapes = [(3,)] + ([(n, 3)] if n is not None else [])
+    if arr.shape not in shapes or not np.all(np.isfinite(arr)):
+        raise _error(key, value, unit, "a finite 3-vector" + (f" or an ({n}, 3) array"
+                                                               if n is not None else ""))
+    return arr
+
+
+@functools.lru_cache(maxsize=None)
+def _drag_kernel():
+    """Loop kernel ``kernel(speed (n,), diameter (n,), rho_f, mu_f, out (n,))`` over the
+    pointwise Schiller-Naumann law (a Numba dispatcher; a Python loop otherwise)."""
+    from grainflow.physics.drag import drag_force_coefficient as law
+
+    if hasattr(law, "py_func"):
+        from numba import njit
+
+        @njit
+        def kernel(speed, diameter, fluid_density, dynamic_viscosity, out):
+            for i in range(speed.shape[0]):
+                out[i] = law(speed[i], diameter[i], fluid_density, dynamic_viscosity)
+        return kernel
+
+    def kernel(speed, diameter, fluid_density, dynamic_viscosity, out):
+        for i in range(speed.shape[0]):
+            out[i] = law(float(speed[i]), float(diameter[i]), fluid_density, dynamic_viscosity)
+    return kernel
+
+
+def drag_coefficients(slip_speed, diameter, fluid_density, dynamic_viscosity):
+    """beta [kg/s] per particle: ``drag_force_coefficient`` over arrays (n,) of |U| and d."""
+    speed = np.ascontiguousarray(slip_speed, dtype=float)
+    d = np.ascontiguousarray(np.broadcast_to(np.asarray(diameter, float), speed.shape))
+    out = np.empty_like(speed)
+    _drag_kernel()(speed, d, float(fluid_density), float(dynamic_viscosity), out)
+    return out
+
+
+def sphere_volume(diameter):
+    return math.pi / 6.0 * np.asarray(diameter, float) ** 3
+
+
+def terminal_velocity(diameter, particle_density, fluid_density, dynamic_viscosity,
+                      gravity=9.81):
+    """Terminal settling speed [m/s]: root of beta(v) v = (m_p - m_f) |g|.
+
+    beta from ``grainflow.physics.drag.drag_force_coefficient`` (Schiller-Naumann). Scalars
+    only; the sign is dropped (a light particle rises at the returned speed).
+    """
+    from scipy.optimize import brentq
+
+    from grainflow.physics.drag import drag_force_coefficient
+
+    weight = abs((particle_density - fluid_density) * float(sphere_volume(diameter)) * gravity)
+    if weight == 0.0:
+        return 0.0
+
+    def residual(v):
+        return float(drag_force_coefficient(v, diameter, fluid_density, dynamic_viscosity)) * v \
+            - weight
+
+    # Stokes speed bounds the root from above (beta >= 3 pi mu d)
+    high = weight / (3.0 * math.pi * dynamic_viscosity * diameter)
+    return brentq(residual, 0.0, high * (1.0 + 1e-9), xtol=1e-15, rtol=4 * np.finfo(float).eps,
+                  maxiter=500)
+
+
+@dataclass
+class ParticleInFluid:
+    """Independent spheres in a prescribed uniform flow; see the module docstring.
+
+    Parameters (SI units)
+    ---------------------
+    diameter : float or (n,) array [m], > 0
+    particle_density : float or (n,) array [kg/m^3], > 0
+    fluid_density : float [kg/m^3], > 0
+    dynamic_viscosity : float [Pa s], > 0
+    gravity : 3-vector [m/s^2], default (0, 0, -9.81)
+    forces : "drag" | "drag+added-mass" | "all"
+    history_model : name from ``grainflow.physics.history.HISTORY_MODELS``; only with
+        ``forces="all"`` (default there: "reduced")
+    history_options : keyword options of ``make_history_model`` (e.g. variant, decay, capacity;
+        the full models' capacity defaults to the number of steps of the run)
+    history_initial_slip : bool, the initial slip enters the first history increment
+    added_mass_coefficient : c_m [-], >= 0, default 0.5
+    lift : "none" (lift is not implemented)
+    flow : "quiescent" | "uniform" | "oscillating"
+    fluid_velocity : 3-vector [m/s]: the uniform velocity, or the oscillation amplitude
+    angular_frequency : omega [rad/s] of the oscillating flow, > 0 there
+    initial_velocity : 3-vector or (n, 3) [m/s], default 0
+    n_particles : int or None (None: from the array lengths, else 1)
+    record_every : int >= 1, keep every k-th step in the output (plus t = 0)
+    """
+
+    diameter: Any
+    particle_density: Any
+    fluid_density: float
+    dynamic_viscosity: float
+    gravity: Any = (0.0, 0.0, -9.81)
+    forces: str = "drag"
+    history_model: Optional[str] = None
+    history_options: dict = field(default_factory=dict)
+    history_initial_slip: bool = True
+    added_mass_coefficient: float = 0.5
+    lift: str = "none"
+    flow: str = "quiescent"
+    fluid_velocity: Any = (0.0, 0.0, 0.0)
+    angular_frequency: float = 0.0
+    initial_velocity: Any = (0.0, 0.0, 0.0)
+    n_particles: Optional[int] = None
+    record_every: int = 1
+
+    def __post_init__(self):
+        self.check()
+
+    # ------------------------------------------------------------------ checks
+    def check(self):
+        """Validate every field; raises ConfigError naming key, value, unit and allowed."""
+        d = _positive("diameter", self.diameter, "m")
+        rho_p = _positive("particle_density", self.particle_density, "kg/m^3")
+        for key, value, unit in (("fluid_density", self.fluid_density, "kg/m^3"),
+                                 ("dynamic_viscosity", self.dynamic_viscosity, "Pa s")):
+            if np.ndim(_positive(key, value, unit)) != 0:
+                raise _error(key, value, unit, "a scalar > 0 (one fluid for all particles)")
+        _positive("added_mass_coefficient", self.added_mass_coefficient, "-", allow_zero=True)
+        if np.ndim(self.added_mass_coefficient) != 0:
+            raise _error("added_mass_coefficient", self.added_mass_coefficient, "-",
+                         "a scalar >= 0")
+        _choice("forces", self.forces, FORCE_SETS)
+        _choice("flow", self.flow, FLOWS)
+        _choice("lift", self.lift, LIFT_MODELS)
+        sizes = {np.size(d), np.size(rho_p)} - {1}
+        if len(sizes) > 1:
+            raise _error("particle_density", self.particle_density, "kg/m^3",
+                         f"a scalar or an array of the diameter's length {np.size(d)}")
+        n = sizes.pop() if sizes else 1
+        if self.n_particles is not None:
+            if not isinstance(self.n_particles, (int, np.integer)) or self.n_particles < 1 \
+                    or (n > 1 and self.n_particles != n):
+                raise _error("n_particles", self.n_particles, "-",
+                             f"an integer >= 1{f' equal to the array length {n}' if n > 1 else ''}")
+            n = int(self.n_particles)
+        self._n = n
+        _vector("gravity", self.gravity, "m/s^2")
+        _vector("fluid_velocity", self.fluid_velocity, "m/s")
+        _vector("initial_velocity", self.initial_velocity, "m/s", n)
+        if not _is_number_like(self.angular_frequency) or np.ndim(self.angular_frequency) or \
+                not math.isfinite(float(self.angular_frequency)) or \
+                float(self.angular_frequency) < 0 or \
+                (self.flow == "oscillating" and float(self.angular_frequency) <= 0):
+            raise _error("angular_frequency", self.angular_frequency, "rad/s",
+                         "> 0 (finite) for flow='oscillating', >= 0 otherwise")
+        if not isinstance(self.record_every, (int, np.integer)) or self.record_every < 1:
+            raise _error("record_every", self.record_every, "-", "an integer >= 1")
+        if self.history_model is not None:
+            from grainflow.physics.history import HISTORY_MODELS
+
+            names = HISTORY_MODELS.names() if hasattr(HISTORY_MODELS, "names") \
+                else list(HISTORY_MODELS)
+            _choice("history_model", self.history_model, tuple(names))
+            if self.forces != "all" and self.history_model != "none":
+                raise _error("history_model", self.history_model, "",
+                             "'none' unless forces='all' (the history force is part of the "
+                             "'all' force set)")
+        if not isinstance(self.history_options, dict):
+            raise _error("history_options", self.history_options, "",
+                         "a dict of make_history_model keyword options")
+        if self.history_options and self.forces != "all":
+            raise _error("history_options", self.history_options, "",
+                         "empty unless forces='all'")
+
+    # -------------------------------------------------------------- properties
+    @property
+    def size(self):
+        """Number of particles."""
+        return self._n
+
+    def _arrays(self):
+        n = self._n
+        d = np.broadcast_to(np.asarray(self.diameter, float), (n,)).copy()
+        rho_p = np.broadcast_to(np.asarray(self.particle_density, float), (n,)).copy()
+        return d, rho_p
+
+    @property
+    def resolved_history_model(self):
+        """Name of the history model in use ("none" unless forces = "all")."""
+        if self.forces != "all":
+            return "none"
+        return self.history_model or DEFAULT_HISTORY_MODEL
+
+    def fluid_velocity_at(self, t):
+        """u(t) [m/s], shape (3,)."""
+        u0 = np.asarray(self.fluid_velocity, float)
+        if self.flow == "quiescent":
+            return np.zeros(3)
+        if self.flow == "uniform":
+            return u0.copy()
+        return u0 * math.sin(float(self.angular_frequency) * t)
+
+    def fluid_acceleration_at(self, t):
+        """Analytic Du/Dt(t) = du/dt [m/s^2] (the flow is uniform in space), shape (3,)."""
+        if self.flow != "oscillating":
+            return np.zeros(3)
+        omega = float(self.angular_frequency)
+        return np.asarray(self.fluid_velocity, float) * omega * math.cos(omega * t)
+
+    def response_time(self):
+        """Stokes response time (m_p + c_m m_f)/(3 pi mu d) [s] per particle (c_m = 0 for
+        ``forces="drag"``)."""
+        d, rho_p = self._arrays()
+        vol = sphere_volume(d)
+        cm = 0.0 if self.forces == "drag" else float(self.added_mass_coefficient)
+        return (rho_p + cm * self.fluid_density) * vol / (3 * math.pi * self.dynamic_viscosity * d)
+
+    # --------------------------------------------------------------------- run
+    def run(self, end_time, dt):
+        """Integrate from t = 0 to ``end_time`` with step ``dt`` (both in s).
+
+        Returns a dict of arrays: ``t`` (r,), ``velocity``, ``slip`` (r, n, 3) [m/s],
+        ``fluid_velocity`` (r, 3), ``reynolds`` (r, n), ``force_<term>`` (r, n, 3) [N] for
+        term in weight, drag, added_mass, fluid_stress, history (zero when switched off),
+        plus the scalars ``dt``, ``steps`` and the strings ``forces``, ``history_model``.
+        r = steps // record_every + 1 (t = 0 is always kept, and the last step).
+        """
+        self.check()
+        for key, value in (("end_time", end_time), ("dt", dt)):
+            if not _is_number_like(value) or np.ndim(value) or not math.isfinite(float(value)) \
+                    or float(value) <= 0:
+                raise _error(key, value, "s", "> 0 (finite)")
+        end_time, dt = float(end_time), float(dt)
+        if dt > end_time:
+            raise _error("dt", dt, "s", f"<= end_time = {end_time!r} s")
+        steps = int(round(end_time / dt))
+        if abs(steps * dt - end_time) > 1e-9 * end_time:
+            steps = int(math.ceil(end_time / dt - 1e-9))
+
+        n = self._n
+        d, rho_p = self._arrays()
+        rho_f, mu = float(self.fluid_density), float(self.dynamic_viscosity)
+        vol = sphere_volume(d)
+        m_p, m_f = rho_p * vol, rho_f * vol
+        g = np.asarray(self.gravity, float)
+        added = self.forces in ("drag+added-mass", "all")
+        cm = float(self.added_mass_coefficient) if added else 0.0
+        mass = m_p + cm * m_f
+        weight = ((m_p - m_f)[:, None]) * g[None, :]
+        d_arg = float(d[0]) if np.all(d == d[0]) else d
+
+        name = self.resolved_history_model
+        history = None
+        if name != "none":
+            from grainflow.physics.history import make_history_model
+
+            options = dict(self.history_options)
+            if name in FULL_HISTORY_MODELS and "capacity" not in options:
+                options["capacity"] = steps + 1     # every increment of the run fits
+            try:
+                history = make_history_model(name, **options)
+            except (TypeError, KeyError, ValueError) as exc:
+                raise ConfigError(f"history_options = {self.history_options!r}: not accepted "
+                                  f"by history model {name!r} ({exc})") from exc
+            state = history.init_state(n, dt)
+
+        v = np.broadcast_to(np.asarray(self.initial_velocity, float), (n, 3)).copy()
+        u = self.fluid_velocity_at(0.0)
+        slip = u[None, :] - v
+        slip_hist = np.zeros((n, 3)) if self.history_initial_slip else slip.copy()
+
+        every = int(self.record_every)
+        rec_idx = list(range(0, steps + 1, every))
+        if rec_idx[-1] != steps:
+            rec_idx.append(steps)
+        r = len(rec_idx)
+        out = {"t": np.empty(r), "velocity": np.empty((r, n, 3)), "slip": np.empty((r, n, 3)),
+               "fluid_velocity": np.empty((r, 3)), "reynolds": np.empty((r, n))}
+        for term in FORCE_TERMS:
+            out["force_" + term] = np.zeros((r, n, 3))
+
+        def speed_of(s):
+            return np.sqrt(np.einsum("ij,ij->i", s, s))
+
+        # forces at t = 0 from the instantaneous equation (no history yet)
+        beta = drag_coefficients(speed_of(slip), d, rho_f, mu)
+        a_f = self.fluid_acceleration_at(0.0)
+        drag = beta[:, None] * slip
+        stress = (m_f[:, None] * a_f[None, :]) if added else np.zeros((n, 3))
+        accel = (weight + drag + ((1 + cm) * m_f)[:, None] * a_f[None, :] * added) / mass[:, None]
+        f_am = (cm * m_f)[:, None] * (a_f[None, :] - accel)
+        k = 0
+        self._record(out, k, 0.0, v, u, slip, d, rho_f, mu, weight, drag, f_am, stress,
+                     np.zeros((n, 3)))
+        k += 1
+
+        inv_dt = 1.0 / dt
+        zeros = np.zeros((n, 3))
+        for step in range(1, steps + 1):
+            t1 = step * dt
+            u1 = self.fluid_velocity_at(t1)
+            a_f = (u1 - u) * inv_dt          # exact step mean of the analytic Du/Dt
+            beta = drag_coefficients(speed_of(slip), d, rho_f, mu)
+            rhs = (mass * inv_dt)[:, None] * v + weight + beta[:, None] * u1[None, :]
+            diag = mass * inv_dt + beta
+            if added:
+                rhs += ((1 + cm) * m_f)[:, None] * a_f[None, :]
+            if history is not None:
+                explicit, implicit = history.split(state, d_arg, rho_f, mu, dt)
+                implicit = np.broadcast_to(np.asarray(implicit, float), (n,))
+                rhs += explicit + implicit[:, None] * (u1[None, :] - slip_hist)
+                diag = diag + implicit
+            v_new = rhs / diag[:, None]
+            slip_new = u1[None, :] - v_new
+            if history is not None:
+                increment = slip_new - slip_hist
+                f_hist = explicit + implicit[:, None] * increment
+                history.commit(state, increment, speed_of(slip_new), d_arg, rho_f, mu, dt)
+                slip_hist = slip_new
+            else:
+                f_hist = zeros
+            if k < r and rec_idx[k] == step:
+                accel = (v_new - v) * inv_dt
+                drag = beta[:, None] * slip_new
+                if added:
+                    stress = m_f[:, None] * a_f[None, :]
+                    f_am = (cm * m_f)[:, None] * (a_f[None, :] - accel)
+                else:
+                    stress = f_am = zeros
+                self._record(out, k, t1, v_new, u1, slip_new, d, rho_f, mu, weight, drag, f_am,
+                             stress, f_hist)
+                k += 1
+            v, u, slip = v_new, u1, slip_new
+            if not np.all(np.isfinite(v)):
+                raise FloatingPointError(f"particle velocity not finite at t = {t1:g} s "
+                                         f"(step {step}, dt = {dt:g} s)")
+        out.update({"dt": dt, "steps": steps, "forces": self.forces, "history_model": name})
+        return out
+
+    @staticmethod
+    def _record(out, k, t, v, u, slip, d, rho_f, mu, weight, drag, f_am, stress, f_hist):
+        out["t"][k] = t
+        out["velocity"][k] = v
+        out["fluid_velocity"][k] = u
+        out["slip"][k] = slip
+        out["reynolds"][k] = rho_f * np.sqrt(np.einsum("ij,ij->i", slip, slip)) * d / mu
+        out["force_weight"][k] = weight
+        out["force_drag"][k] = drag
+        out["force_added_mass"][k] = f_am
+        out["force_fluid_stress"][k] = stress
+        out["force_history"][k] = f_hist

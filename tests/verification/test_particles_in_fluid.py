@@ -1,0 +1,187 @@
+"""Particles in a prescribed fluid (grainflow.particles_in_fluid): analytic checks.
+
+* Drag + submerged weight: the steady state is the root of beta(v) v = (m_p - m_f) g, to 1e-6.
+* Stokes regime, no history: v / v_t = 1 - exp(-t / tau_p), tau_p = (m_p + c_m m_f)/(3 pi mu d)
+  (c_m = 0 for the force set "drag", 0.5 with added mass). The backward-Euler error is at
+  most about dt / (2 e tau_p) (its maximum, at t = tau_p); we assert < 0.2 dt / tau_p and an
+  observed order of 1 +- 0.1 from three step sizes.
+* A neutrally buoyant sphere in u(t) = U0 sin(omega t), starting with the fluid, follows the
+  fluid exactly with drag + added mass + fluid stress (+ history): every relative force vanishes
+  (to round-off, 1e-12 of U0); with drag alone it lags (a negative control).
+* The recorded force terms satisfy m_p dv/dt = sum of forces at every step.
+* Bad input raises ConfigError naming the key.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from grainflow.config import ConfigError
+from grainflow.particles_in_fluid import ParticleInFluid, sphere_volume, terminal_velocity
+from grainflow.physics.drag import drag_force_coefficient
+
+G = 9.81
+WATER = dict(fluid_density=1000.0, dynamic_viscosity=1.0e-3)
+
+
+def _stokes_time(d, rho_p, rho_f, mu, cm):
+    return (rho_p + cm * rho_f) * sphere_volume(d) / (3 * math.pi * mu * d)
+
+
+@pytest.mark.parametrize("d, rho_p", [(1e-4, 2500.0),     # Re_t ~ 0.6
+                                      (1e-3, 2500.0),     # Re_t ~ 150
+                                      (3e-3, 7800.0)])    # Re_t ~ 2000 (C_D = 0.44 branch)
+@pytest.mark.parametrize("forces", ["drag", "drag+added-mass"])
+def test_terminal_velocity_is_root_of_drag_balance(d, rho_p, forces):
+    rho_f, mu = WATER["fluid_density"], WATER["dynamic_viscosity"]
+    tau = _stokes_time(d, rho_p, rho_f, mu, 0.5)
+    p = ParticleInFluid(d, rho_p, forces=forces, record_every=10**6, **WATER)
+    out = p.run(40 * tau, tau / 20)
+    v = out["velocity"][-1, 0]
+    assert abs(v[0]) < 1e-15 and abs(v[1]) < 1e-15
+    speed = -v[2]
+    weight = (rho_p - rho_f) * sphere_volume(d) * G
+    beta = float(drag_force_coefficient(speed, d, rho_f, mu))
+    assert abs(beta * speed - weight) / weight < 1e-6
+    assert speed == pytest.approx(terminal_velocity(d, rho_p, rho_f, mu, G), rel=1e-6)
+
+
+def _stokes_error(forces, cm, dt_fraction):
+    d, rho_p = 0.5e-6, 2500.0      # Re_t ~ 1e-7: Schiller-Naumann's correction ~ 2.4e-6
+    rho_f, mu = WATER["fluid_density"], WATER["dynamic_viscosity"]
+    tau = _stokes_time(d, rho_p, rho_f, mu, cm)
+    vt = (rho_p - rho_f) * G * d**2 / (18 * mu)
+    out = ParticleInFluid(d, rho_p, forces=forces, **WATER).run(5 * tau, tau * dt_fraction)
+    t = out["t"]
+    v = -out["velocity"][:, 0, 2] / vt
+    return np.max(np.abs(v - (1 - np.exp(-t / tau)))), vt, d, rho_f, mu
+
+
+@pytest.mark.parametrize("forces, cm", [("drag", 0.0), ("drag+added-mass", 0.5)])
+def test_stokes_relaxation_first_order(forces, cm):
+    fractions = [1 / 50, 1 / 100, 1 / 200]
+    errors = []
+    for f in fractions:
+        err, vt, d, rho_f, mu = _stokes_error(forces, cm, f)
+        errors.append(err)
+        # model error (Schiller-Naumann vs Stokes) ~ 0.15 Re^0.687, well below dt/tau here
+        reynolds = rho_f * vt * d / mu
+        assert 0.15 * reynolds**0.687 < 5e-3 * f
+        assert err < 0.2 * f
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all(np.abs(orders - 1.0) < 0.1), orders
+
+
+@pytest.mark.parametrize("forces, history", [("drag+added-mass", None),
+                                             ("all", "basset"),
+                                             ("all", "mei-adrian"),
+                                             ("all", "window"),
+                                             ("all", "reduced")])
+def test_neutrally_buoyant_particle_follows_oscillating_fluid(forces, history):
+    u0, omega = np.array([0.0, 0.05, 0.0]), 2 * math.pi * 3.0
+    p = ParticleInFluid(2e-3, 1000.0, forces=forces, history_model=history, flow="oscillating",
+                        fluid_velocity=u0, angular_frequency=omega, n_particles=3, **WATER)
+    out = p.run(1.0, 1e-3)
+    assert np.max(np.abs(out["velocity"] - out["fluid_velocity"][:, None, :])) < 1e-12 * 0.05
+    assert np.max(np.abs(out["force_drag"])) < 1e-15
+    assert np.max(np.abs(out["force_history"])) < 1e-15
+    # the fluid-stress force is the one that accelerates it: m_f Du/Dt (step mean)
+    m_f = 1000.0 * sphere_volume(2e-3)
+    assert np.max(np.abs(out["force_fluid_stress"][:, 0, 1])) == pytest.approx(
+        m_f * 0.05 * omega, rel=1e-4)
+
+
+def test_neutrally_buoyant_particle_lags_without_added_mass():
+    """Negative control: drag alone cannot make it follow (the test above is not vacuous)."""
+    u0, omega = np.array([0.0, 0.05, 0.0]), 2 * math.pi * 3.0
+    p = ParticleInFluid(2e-3, 1000.0, forces="drag", flow="oscillating", fluid_velocity=u0,
+                        angular_frequency=omega, **WATER)
+    out = p.run(1.0, 1e-3)
+    assert np.max(np.abs(out["velocity"][:, 0, 1] - out["fluid_velocity"][:, 1])) > 1e-3
+
+
+@pytest.mark.parametrize("forces, history, options", [
+    ("drag+added-mass", None, {}),
+    ("all", "mei-adrian", {}),
+    ("all", "reduced", {"variant": "shrink"}),
+])
+def test_recorded_forces_balance_particle_momentum(forces, history, options):
+    d, rho_p = 2e-3, 2500.0
+    p = ParticleInFluid(d, rho_p, forces=forces, history_model=history, history_options=options,
+                        flow="uniform", fluid_velocity=(0.01, 0.0, 0.02), **WATER)
+    dt = 2e-4
+    out = p.run(0.1, dt)
+    m_p = rho_p * sphere_volume(d)
+    lhs = m_p * np.diff(out["velocity"], axis=0) / dt
+    total = sum(out["force_" + k] for k in ("weight", "drag", "added_mass", "fluid_stress",
+                                            "history"))[1:]
+    assert np.max(np.abs(lhs - total)) < 1e-10 * m_p * G
+    if history is not None:
+        assert np.max(np.abs(out["force_history"])) > 1e-3 * m_p * G
+
+
+def test_record_every_keeps_first_and_last():
+    p = ParticleInFluid(1e-3, 2500.0, record_every=7, **WATER)
+    out = p.run(0.01, 1e-4)
+    assert out["steps"] == 100
+    assert out["t"][0] == 0.0 and out["t"][-1] == pytest.approx(0.01)
+    assert out["velocity"].shape == (len(out["t"]), 1, 3)
+
+
+GOOD = dict(diameter=1e-3, particle_density=2500.0, fluid_density=1000.0,
+            dynamic_viscosity=1e-3)
+
+
+@pytest.mark.parametrize("key, value, extra", [
+    ("diameter", -1e-3, {}),
+    ("diameter", 0.0, {}),
+    ("particle_density", 0.0, {}),
+    ("particle_density", [2500.0, 2600.0], {"diameter": [1e-3, 2e-3, 3e-3]}),
+    ("fluid_density", float("nan"), {}),
+    ("dynamic_viscosity", -1e-3, {}),
+    ("added_mass_coefficient", -0.5, {}),
+    ("forces", "drag+addedmass", {}),
+    ("flow", "oscilating", {}),
+    ("lift", "saffman-mei", {}),
+    ("angular_frequency", 0.0, {"flow": "oscillating"}),
+    ("gravity", (0.0, -9.81), {}),
+    ("initial_velocity", [[0.0, 0.0]], {}),
+    ("history_model", "basset", {"forces": "drag"}),
+    ("history_model", "bassett", {"forces": "all"}),
+    ("history_options", {"variant": "shrink"}, {"forces": "drag+added-mass"}),
+    ("record_every", 0, {}),
+    ("n_particles", 0, {}),
+])
+def test_bad_input_names_the_key(key, value, extra):
+    kwargs = dict(GOOD, **extra)
+    kwargs[key] = value
+    with pytest.raises(ConfigError) as info:
+        ParticleInFluid(**kwargs)
+    message = str(info.value)
+    assert message.startswith(key + " = "), message
+    assert "allowed" in message
+
+
+def test_bad_run_arguments_and_suggestion():
+    p = ParticleInFluid(**GOOD)
+    with pytest.raises(ConfigError, match=r"^end_time = -1.0 s: allowed > 0"):
+        p.run(-1.0, 1e-3)
+    with pytest.raises(ConfigError, match=r"^dt = 0.0 s: allowed > 0"):
+        p.run(1.0, 0.0)
+    with pytest.raises(ConfigError, match=r"^dt = 2.0 s: allowed <= end_time"):
+        p.run(1.0, 2.0)
+    with pytest.raises(ConfigError, match="did you mean 'drag\\+added-mass'"):
+        ParticleInFluid(**dict(GOOD, forces="drag+addedmass"))
+
+
+@pytest.mark.parametrize("history", ["mei-adrian", "reduced"])
+def test_vectorised_particles_match_single_runs(history):
+    """Particles are independent: one run of three equals three runs of one."""
+    d = np.array([0.5e-3, 1e-3, 2e-3])
+    rho_p = np.array([2500.0, 7800.0, 1200.0])
+    kw = dict(forces="all", history_model=history, **WATER)
+    many = ParticleInFluid(d, rho_p, **kw).run(0.05, 5e-4)["velocity"]
+    for i in range(3):
+        one = ParticleInFluid(float(d[i]), float(rho_p[i]), **kw).run(0.05, 5e-4)["velocity"]
+        assert np.max(np.abs(many[:, i] - one[:, 0])) <= 1e-12 * np.max(np.abs(one))
