@@ -107,6 +107,18 @@ def _settling_sphere(output_dir, quick=False):
     return run(output_dir, quick=quick)
 
 
+def _oscillating_sphere(output_dir, quick=False):
+    from grainflow.validation.oscillating_sphere import run
+
+    return run(output_dir, quick=quick)
+
+
+def _bouncing_sphere(output_dir, quick=False):
+    from grainflow.validation.bouncing_sphere import run
+
+    return run(output_dir, quick=quick)
+
+
 if "oblique-impact" not in VALIDATIONS:
     VALIDATIONS.register(
         "oblique-impact", _oblique_impact,
@@ -122,3 +134,12 @@ if "settling-sphere" not in VALIDATIONS:
         "settling-sphere", _settling_sphere,
         "sphere settling from rest (Moorman, Mordant & Pinton, ten Cate): velocity history "
         "and terminal Re for each force set and history model")
+if "oscillating-sphere" not in VALIDATIONS:
+    VALIDATIONS.register(
+        "oscillating-sphere", _oscillating_sphere,
+        "Odar & Hamilton oscillating sphere: drag, added mass and history forces over one "
+        "cycle for each history model (model-vs-model)")
+if "bouncing-sphere" not in VALIDATIONS:
+    VALIDATIONS.register(
+        "bouncing-sphere", _bouncing_sphere,
+        "Gondret et al. bouncing spheres: rebound height and rebound Re for each force set")
