@@ -10,7 +10,9 @@ Positions on periodic axes are wrapped into ``[lower, lower + L)`` after every d
 
 import math
 
-from numba import njit, prange
+from numba import prange
+
+from grainflow.numerics.compile import parallel_and_serial
 
 
 def _kick(velocity, angular_velocity, force, torque, mass, inertia, gravity, dt):
@@ -33,9 +35,7 @@ def _drift(position, velocity, lower, period, dt):
             position[i, d] = x
 
 
-kick = njit(parallel=True, cache=True)(_kick)
-drift = njit(parallel=True, cache=True)(_drift)
-kick_serial = njit(cache=True)(_kick)
-drift_serial = njit(cache=True)(_drift)
+kick, kick_serial = parallel_and_serial(_kick, cache=True)
+drift, drift_serial = parallel_and_serial(_drift, cache=True)
 
 INTEGRATORS = ("euler", "velocity_verlet")

@@ -26,11 +26,16 @@ outside box ``(lo_x, lo_y, lo_z, hi_x, hi_y, hi_z)``.
 Buffer columns: force (0-2), torque (3-5), contact count (6), deepest overlap (7).
 """
 
-import math
+import hashlib
+import importlib.util
+import os
+import sys
+import tempfile
+from pathlib import Path
 
-from numba import njit, prange
+from numba import prange
 
-from grainflow.numerics.neighbors import minimum_image
+from grainflow.numerics.compile import parallel_and_serial
 
 P_NORMAL_STIFFNESS = 0
 P_TANGENTIAL_STIFFNESS = 1
@@ -72,8 +77,68 @@ def _reduce_buffers(buffer, force, torque, max_overlap, contact_count):
         max_overlap[i] = deepest
 
 
-reduce_buffers = njit(parallel=True, cache=True)(_reduce_buffers)
-reduce_buffers_serial = njit(cache=True)(_reduce_buffers)
+reduce_buffers, reduce_buffers_serial = parallel_and_serial(_reduce_buffers, cache=True)
+
+
+#: source files whose change must invalidate the cached kernels
+_KERNEL_SOURCES = ("dem/_force_kernels_template.py", "dem/soft_sphere.py",
+                   "numerics/neighbors.py", "numerics/compile.py", "physics/contact/normal.py",
+                   "physics/contact/tangential.py", "physics/contact/rolling.py")
+_LAWS_BEGIN = "# --- laws: begin ---"
+_LAWS_END = "# --- laws: end ---"
+
+
+def kernel_cache_directory():
+    """Where generated kernel modules and their Numba caches live.
+
+    ``$GRAINFLOW_CACHE_DIR``, else ``$XDG_CACHE_HOME/grainflow/kernels``, else
+    ``~/.cache/grainflow/kernels``.
+    """
+    root = os.environ.get("GRAINFLOW_CACHE_DIR")
+    if root:
+        return Path(root)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "grainflow" / "kernels"
+
+
+def _law_import(law, alias):
+    func = getattr(law, "py_func", law)
+    return f"from {func.__module__} import {func.__name__} as {alias}"
+
+
+def _kernel_module_source(normal_law, tangential_law, rolling_law, fastmath):
+    package = Path(__file__).resolve().parents[1]
+    template = (package / _KERNEL_SOURCES[0]).read_text()
+    begin = template.index(_LAWS_BEGIN)
+    end = template.index(_LAWS_END)
+    laws = "\n".join([_LAWS_BEGIN, _law_import(normal_law, "normal_law"),
+                      _law_import(tangential_law, "tangential_law"),
+                      _law_import(rolling_law, "rolling_law"), "",
+                      f"FASTMATH = {bool(fastmath)}", "CACHE = True", ""])
+    source = template[:begin] + laws + template[end:]
+    digest = hashlib.sha256(source.encode())
+    for name in _KERNEL_SOURCES:
+        digest.update((package / name).read_bytes())
+    return source, digest.hexdigest()[:16]
+
+
+def _import_generated(path, module_name):
+    """Import a generated module under ``module_name``, registered in ``sys.modules``.
+
+    Numba pickles the defining module's name with cached code and imports it by that name
+    when a later process loads the cache, so the module must be registered.
+    """
+    if module_name in sys.modules:
+        return sys.modules[module_name]
+    spec = importlib.util.spec_from_file_location(module_name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[module_name] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[module_name]
+        raise
+    return module
 
 
 def build_force_kernels(normal_law, tangential_law, rolling_law, fastmath=False):
@@ -82,183 +147,29 @@ def build_force_kernels(normal_law, tangential_law, rolling_law, fastmath=False)
     The serial build serves small systems, where thread start-up costs more than it saves.
     ``fastmath`` lets LLVM reorder floating-point arithmetic (faster; results then differ
     from the strict build in the last bits, and pair antisymmetry holds only to round-off).
+    The kernels come from ``_force_kernels_template.py`` with the laws filled in, written to
+    ``kernel_cache_directory()`` under a name hashed from every source they depend on, so
+    Numba's disk cache serves later processes and never serves stale code.
     """
     key = (normal_law, tangential_law, rolling_law, fastmath)
     if key in _KERNELS:
         return _KERNELS[key]
-
-    @njit(inline="always", fastmath=fastmath)
-    def contact(s0, s1, s2, overlap, nx, ny, nz, vcx, vcy, vcz, wrx, wry, wrz,
-                effective_mass, effective_radius, table, mi, mj, dt):
-        """Force on i, ``n x F_t``, rolling torque on i, new state."""
-        vn = vcx * nx + vcy * ny + vcz * nz
-        vtx = vcx - vn * nx
-        vty = vcy - vn * ny
-        vtz = vcz - vn * nz
-        fn, kn_tangent = normal_law(overlap, vn, effective_mass, effective_radius,
-                                    table[mi, mj, P_NORMAL_STIFFNESS],
-                                    table[mi, mj, P_DAMPING_FACTOR],
-                                    table[mi, mj, P_EFFECTIVE_YOUNGS],
-                                    table[mi, mj, P_RESTITUTION])
-        ftx, fty, ftz, s0, s1, s2 = tangential_law(
-            s0, s1, s2, vtx, vty, vtz, nx, ny, nz, fn, vn, overlap, effective_mass,
-            effective_radius, kn_tangent, table[mi, mj, P_TANGENTIAL_STIFFNESS],
-            table[mi, mj, P_DAMPING_FACTOR], table[mi, mj, P_FRICTION],
-            table[mi, mj, P_EFFECTIVE_SHEAR], table[mi, mj, P_RESTITUTION],
-            table[mi, mj, P_TANGENTIAL_RESTITUTION], dt)
-        mrx, mry, mrz = rolling_law(wrx, wry, wrz, fn, effective_radius,
-                                    table[mi, mj, P_ROLLING_FRICTION])
-        return (-fn * nx + ftx, -fn * ny + fty, -fn * nz + ftz,
-                ny * ftz - nz * fty, nz * ftx - nx * ftz, nx * fty - ny * ftx,
-                mrx, mry, mrz, s0, s1, s2)
-
-    def pair_kernel(position, velocity, angular_velocity, radius, mass, material, neighbors,
-                    neighbor_count, history, table, period, inv_period, dt, buffer,
-                    chunk_bounds):
-        nchunk = buffer.shape[0]
-        for c in prange(nchunk):
-            buf = buffer[c]
-            buf[:, :] = 0.0
-            for i in range(chunk_bounds[c], chunk_bounds[c + 1]):
-                ri = radius[i]
-                mi = material[i]
-                fxi = 0.0
-                fyi = 0.0
-                fzi = 0.0
-                txi = 0.0
-                tyi = 0.0
-                tzi = 0.0
-                touching = 0.0
-                deepest = 0.0
-                for k in range(neighbor_count[i]):
-                    j = neighbors[i, k]
-                    dx = minimum_image(position[j, 0] - position[i, 0], period[0], inv_period[0])
-                    dy = minimum_image(position[j, 1] - position[i, 1], period[1], inv_period[1])
-                    dz = minimum_image(position[j, 2] - position[i, 2], period[2], inv_period[2])
-                    d2 = dx * dx + dy * dy + dz * dz
-                    rj = radius[j]
-                    rsum = ri + rj
-                    if d2 >= rsum * rsum:
-                        history[i, k, 0] = 0.0
-                        history[i, k, 1] = 0.0
-                        history[i, k, 2] = 0.0
-                        continue
-                    dist = math.sqrt(d2)
-                    overlap = rsum - dist
-                    inv = 1.0 / dist
-                    nx = dx * inv
-                    ny = dy * inv
-                    nz = dz * inv
-                    li = ri - 0.5 * overlap
-                    lj = rj - 0.5 * overlap
-                    ax = li * angular_velocity[i, 0] + lj * angular_velocity[j, 0]
-                    ay = li * angular_velocity[i, 1] + lj * angular_velocity[j, 1]
-                    az = li * angular_velocity[i, 2] + lj * angular_velocity[j, 2]
-                    vcx = velocity[i, 0] - velocity[j, 0] + (ay * nz - az * ny)
-                    vcy = velocity[i, 1] - velocity[j, 1] + (az * nx - ax * nz)
-                    vcz = velocity[i, 2] - velocity[j, 2] + (ax * ny - ay * nx)
-                    m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
-                    r_eff = ri * rj / rsum
-                    fx, fy, fz, cx, cy, cz, mx, my, mz, s0, s1, s2 = contact(
-                        history[i, k, 0], history[i, k, 1], history[i, k, 2], overlap,
-                        nx, ny, nz, vcx, vcy, vcz,
-                        angular_velocity[i, 0] - angular_velocity[j, 0],
-                        angular_velocity[i, 1] - angular_velocity[j, 1],
-                        angular_velocity[i, 2] - angular_velocity[j, 2],
-                        m_eff, r_eff, table, mi, material[j], dt)
-                    history[i, k, 0] = s0
-                    history[i, k, 1] = s1
-                    history[i, k, 2] = s2
-                    fxi += fx
-                    fyi += fy
-                    fzi += fz
-                    txi += li * cx + mx
-                    tyi += li * cy + my
-                    tzi += li * cz + mz
-                    touching += 1.0
-                    deepest = max(deepest, overlap)
-                    buf[j, 0] -= fx
-                    buf[j, 1] -= fy
-                    buf[j, 2] -= fz
-                    buf[j, 3] += lj * cx - mx
-                    buf[j, 4] += lj * cy - my
-                    buf[j, 5] += lj * cz - mz
-                    buf[j, 6] += 1.0
-                    if overlap > buf[j, 7]:
-                        buf[j, 7] = overlap
-                buf[i, 0] += fxi
-                buf[i, 1] += fyi
-                buf[i, 2] += fzi
-                buf[i, 3] += txi
-                buf[i, 4] += tyi
-                buf[i, 5] += tzi
-                buf[i, 6] += touching
-                if deepest > buf[i, 7]:
-                    buf[i, 7] = deepest
-
-    def wall_kernel(position, velocity, angular_velocity, radius, mass, material, wall_type,
-                    wall_geometry, wall_material, wall_history, table, dt, force, torque,
-                    max_overlap):
-        """Add wall forces to ``force``/``torque`` (after the pair forces are reduced)."""
-        n = position.shape[0]
-        nw = wall_type.shape[0]
-        for i in prange(n):
-            ri = radius[i]
-            for w in range(nw):
-                g = wall_geometry[w]
-                if wall_type[w] == WALL_PLANE:
-                    dist = ((position[i, 0] - g[0]) * g[3] + (position[i, 1] - g[1]) * g[4]
-                            + (position[i, 2] - g[2]) * g[5])
-                    nx = -g[3]
-                    ny = -g[4]
-                    nz = -g[5]
-                else:
-                    cx = min(max(position[i, 0], g[0]), g[3]) - position[i, 0]
-                    cy = min(max(position[i, 1], g[1]), g[4]) - position[i, 1]
-                    cz = min(max(position[i, 2], g[2]), g[5]) - position[i, 2]
-                    dist = math.sqrt(cx * cx + cy * cy + cz * cz)
-                    if dist > 0.0:
-                        nx = cx / dist
-                        ny = cy / dist
-                        nz = cz / dist
-                    else:
-                        nx = 0.0
-                        ny = 0.0
-                        nz = 0.0
-                if dist >= ri:
-                    wall_history[i, w, 0] = 0.0
-                    wall_history[i, w, 1] = 0.0
-                    wall_history[i, w, 2] = 0.0
-                    continue
-                overlap = ri - dist
-                lever = dist
-                ax = lever * angular_velocity[i, 0]
-                ay = lever * angular_velocity[i, 1]
-                az = lever * angular_velocity[i, 2]
-                vcx = velocity[i, 0] + (ay * nz - az * ny)
-                vcy = velocity[i, 1] + (az * nx - ax * nz)
-                vcz = velocity[i, 2] + (ax * ny - ay * nx)
-                fx, fy, fz, cx, cy, cz, mx, my, mz, s0, s1, s2 = contact(
-                    wall_history[i, w, 0], wall_history[i, w, 1], wall_history[i, w, 2],
-                    overlap, nx, ny, nz, vcx, vcy, vcz,
-                    angular_velocity[i, 0], angular_velocity[i, 1], angular_velocity[i, 2],
-                    mass[i], ri, table, material[i], wall_material[w], dt)
-                wall_history[i, w, 0] = s0
-                wall_history[i, w, 1] = s1
-                wall_history[i, w, 2] = s2
-                force[i, 0] += fx
-                force[i, 1] += fy
-                force[i, 2] += fz
-                torque[i, 0] += lever * cx + mx
-                torque[i, 1] += lever * cy + my
-                torque[i, 2] += lever * cz + mz
-                if overlap > max_overlap[i]:
-                    max_overlap[i] = overlap
-
-    kernels = {
-        "parallel": (njit(parallel=True, fastmath=fastmath)(pair_kernel),
-                     njit(parallel=True, fastmath=fastmath)(wall_kernel)),
-        "serial": (njit(fastmath=fastmath)(pair_kernel), njit(fastmath=fastmath)(wall_kernel)),
-    }
+    source, digest = _kernel_module_source(normal_law, tangential_law, rolling_law, fastmath)
+    directory = kernel_cache_directory()
+    path = directory / f"force_kernels_{digest}.py"
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        if not path.exists():
+            fd, tmp = tempfile.mkstemp(dir=directory, suffix=".tmp")
+            with os.fdopen(fd, "w") as handle:
+                handle.write(source)
+            os.replace(tmp, path)
+    except OSError:  # read-only home: compile in this process only
+        directory = Path(tempfile.mkdtemp(prefix="grainflow-kernels-"))
+        path = directory / f"force_kernels_{digest}.py"
+        path.write_text(source)
+    module = _import_generated(path, f"grainflow_force_kernels_{digest}")
+    kernels = {"parallel": (module.pair_kernels[0], module.wall_kernels[0]),
+               "serial": (module.pair_kernels[1], module.wall_kernels[1])}
     _KERNELS[key] = kernels
     return kernels

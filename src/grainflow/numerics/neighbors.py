@@ -18,6 +18,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from grainflow.numerics.compile import parallel_and_serial
+
 
 @njit(cache=True)
 def minimum_image(dx, period, inv_period):
@@ -136,10 +138,8 @@ def _transfer_history_py(old_neighbors, old_count, new_neighbors, new_count, his
                     history[i, k, d] = scratch[found, d] if found >= 0 else 0.0
 
 
-_build_rows = njit(parallel=True, cache=True)(_build_rows_py)
-_build_rows_serial = njit(cache=True)(_build_rows_py)
-_transfer_parallel = njit(parallel=True, cache=True)(_transfer_history_py)
-_transfer_serial = njit(cache=True)(_transfer_history_py)
+_build_rows, _build_rows_serial = parallel_and_serial(_build_rows_py, cache=True)
+_transfer_parallel, _transfer_serial = parallel_and_serial(_transfer_history_py, cache=True)
 
 
 def transfer_history(old_neighbors, old_count, new_neighbors, new_count, history, parallel=True):

@@ -1,0 +1,202 @@
+"""Template of the soft-sphere force kernels; compiled once per choice of contact laws.
+
+``grainflow.dem.soft_sphere.build_force_kernels`` copies this file into the kernel cache
+directory with the block between the ``laws`` markers replaced by the chosen laws, imports
+the copy and so lets Numba cache the machine code of every law combination on disk (Numba
+cannot cache kernels that close over their laws). The file is also valid as it stands (the
+default laws below). The equations are in ``grainflow.dem.soft_sphere``.
+"""
+
+import math
+
+from numba import njit, prange
+
+from grainflow.dem.soft_sphere import (P_DAMPING_FACTOR, P_EFFECTIVE_SHEAR,
+                                       P_EFFECTIVE_YOUNGS, P_FRICTION, P_NORMAL_STIFFNESS,
+                                       P_RESTITUTION, P_ROLLING_FRICTION,
+                                       P_TANGENTIAL_RESTITUTION, P_TANGENTIAL_STIFFNESS,
+                                       WALL_PLANE)
+from grainflow.numerics.compile import parallel_and_serial
+from grainflow.numerics.neighbors import minimum_image
+
+# --- laws: begin ---
+from grainflow.physics.contact.normal import linear_spring_dashpot as normal_law
+from grainflow.physics.contact.tangential import model_a_limited as tangential_law
+from grainflow.physics.contact.rolling import no_rolling_resistance as rolling_law
+
+FASTMATH = False
+CACHE = False
+# --- laws: end ---
+
+
+@njit(inline="always", fastmath=FASTMATH)
+def contact(s0, s1, s2, overlap, nx, ny, nz, vcx, vcy, vcz, wrx, wry, wrz,
+            effective_mass, effective_radius, table, mi, mj, dt):
+    """Force on i, ``n x F_t``, rolling torque on i, new state."""
+    vn = vcx * nx + vcy * ny + vcz * nz
+    vtx = vcx - vn * nx
+    vty = vcy - vn * ny
+    vtz = vcz - vn * nz
+    fn, kn_tangent = normal_law(overlap, vn, effective_mass, effective_radius,
+                                table[mi, mj, P_NORMAL_STIFFNESS],
+                                table[mi, mj, P_DAMPING_FACTOR],
+                                table[mi, mj, P_EFFECTIVE_YOUNGS],
+                                table[mi, mj, P_RESTITUTION])
+    ftx, fty, ftz, s0, s1, s2 = tangential_law(
+        s0, s1, s2, vtx, vty, vtz, nx, ny, nz, fn, vn, overlap, effective_mass,
+        effective_radius, kn_tangent, table[mi, mj, P_TANGENTIAL_STIFFNESS],
+        table[mi, mj, P_DAMPING_FACTOR], table[mi, mj, P_FRICTION],
+        table[mi, mj, P_EFFECTIVE_SHEAR], table[mi, mj, P_RESTITUTION],
+        table[mi, mj, P_TANGENTIAL_RESTITUTION], dt)
+    mrx, mry, mrz = rolling_law(wrx, wry, wrz, fn, effective_radius,
+                                table[mi, mj, P_ROLLING_FRICTION])
+    return (-fn * nx + ftx, -fn * ny + fty, -fn * nz + ftz,
+            ny * ftz - nz * fty, nz * ftx - nx * ftz, nx * fty - ny * ftx,
+            mrx, mry, mrz, s0, s1, s2)
+
+def pair_kernel(position, velocity, angular_velocity, radius, mass, material, neighbors,
+                neighbor_count, history, table, period, inv_period, dt, buffer,
+                chunk_bounds):
+    nchunk = buffer.shape[0]
+    for c in prange(nchunk):
+        buf = buffer[c]
+        buf[:, :] = 0.0
+        for i in range(chunk_bounds[c], chunk_bounds[c + 1]):
+            ri = radius[i]
+            mi = material[i]
+            fxi = 0.0
+            fyi = 0.0
+            fzi = 0.0
+            txi = 0.0
+            tyi = 0.0
+            tzi = 0.0
+            touching = 0.0
+            deepest = 0.0
+            for k in range(neighbor_count[i]):
+                j = neighbors[i, k]
+                dx = minimum_image(position[j, 0] - position[i, 0], period[0], inv_period[0])
+                dy = minimum_image(position[j, 1] - position[i, 1], period[1], inv_period[1])
+                dz = minimum_image(position[j, 2] - position[i, 2], period[2], inv_period[2])
+                d2 = dx * dx + dy * dy + dz * dz
+                rj = radius[j]
+                rsum = ri + rj
+                if d2 >= rsum * rsum:
+                    history[i, k, 0] = 0.0
+                    history[i, k, 1] = 0.0
+                    history[i, k, 2] = 0.0
+                    continue
+                dist = math.sqrt(d2)
+                overlap = rsum - dist
+                inv = 1.0 / dist
+                nx = dx * inv
+                ny = dy * inv
+                nz = dz * inv
+                li = ri - 0.5 * overlap
+                lj = rj - 0.5 * overlap
+                ax = li * angular_velocity[i, 0] + lj * angular_velocity[j, 0]
+                ay = li * angular_velocity[i, 1] + lj * angular_velocity[j, 1]
+                az = li * angular_velocity[i, 2] + lj * angular_velocity[j, 2]
+                vcx = velocity[i, 0] - velocity[j, 0] + (ay * nz - az * ny)
+                vcy = velocity[i, 1] - velocity[j, 1] + (az * nx - ax * nz)
+                vcz = velocity[i, 2] - velocity[j, 2] + (ax * ny - ay * nx)
+                m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
+                r_eff = ri * rj / rsum
+                fx, fy, fz, cx, cy, cz, mx, my, mz, s0, s1, s2 = contact(
+                    history[i, k, 0], history[i, k, 1], history[i, k, 2], overlap,
+                    nx, ny, nz, vcx, vcy, vcz,
+                    angular_velocity[i, 0] - angular_velocity[j, 0],
+                    angular_velocity[i, 1] - angular_velocity[j, 1],
+                    angular_velocity[i, 2] - angular_velocity[j, 2],
+                    m_eff, r_eff, table, mi, material[j], dt)
+                history[i, k, 0] = s0
+                history[i, k, 1] = s1
+                history[i, k, 2] = s2
+                fxi += fx
+                fyi += fy
+                fzi += fz
+                txi += li * cx + mx
+                tyi += li * cy + my
+                tzi += li * cz + mz
+                touching += 1.0
+                deepest = max(deepest, overlap)
+                buf[j, 0] -= fx
+                buf[j, 1] -= fy
+                buf[j, 2] -= fz
+                buf[j, 3] += lj * cx - mx
+                buf[j, 4] += lj * cy - my
+                buf[j, 5] += lj * cz - mz
+                buf[j, 6] += 1.0
+                if overlap > buf[j, 7]:
+                    buf[j, 7] = overlap
+            buf[i, 0] += fxi
+            buf[i, 1] += fyi
+            buf[i, 2] += fzi
+            buf[i, 3] += txi
+            buf[i, 4] += tyi
+            buf[i, 5] += tzi
+            buf[i, 6] += touching
+            if deepest > buf[i, 7]:
+                buf[i, 7] = deepest
+
+def wall_kernel(position, velocity, angular_velocity, radius, mass, material, wall_type,
+                wall_geometry, wall_material, wall_history, table, dt, force, torque,
+                max_overlap):
+    """Add wall forces to ``force``/``torque`` (after the pair forces are reduced)."""
+    n = position.shape[0]
+    nw = wall_type.shape[0]
+    for i in prange(n):
+        ri = radius[i]
+        for w in range(nw):
+            g = wall_geometry[w]
+            if wall_type[w] == WALL_PLANE:
+                dist = ((position[i, 0] - g[0]) * g[3] + (position[i, 1] - g[1]) * g[4]
+                        + (position[i, 2] - g[2]) * g[5])
+                nx = -g[3]
+                ny = -g[4]
+                nz = -g[5]
+            else:
+                cx = min(max(position[i, 0], g[0]), g[3]) - position[i, 0]
+                cy = min(max(position[i, 1], g[1]), g[4]) - position[i, 1]
+                cz = min(max(position[i, 2], g[2]), g[5]) - position[i, 2]
+                dist = math.sqrt(cx * cx + cy * cy + cz * cz)
+                if dist > 0.0:
+                    nx = cx / dist
+                    ny = cy / dist
+                    nz = cz / dist
+                else:
+                    nx = 0.0
+                    ny = 0.0
+                    nz = 0.0
+            if dist >= ri:
+                wall_history[i, w, 0] = 0.0
+                wall_history[i, w, 1] = 0.0
+                wall_history[i, w, 2] = 0.0
+                continue
+            overlap = ri - dist
+            lever = dist
+            ax = lever * angular_velocity[i, 0]
+            ay = lever * angular_velocity[i, 1]
+            az = lever * angular_velocity[i, 2]
+            vcx = velocity[i, 0] + (ay * nz - az * ny)
+            vcy = velocity[i, 1] + (az * nx - ax * nz)
+            vcz = velocity[i, 2] + (ax * ny - ay * nx)
+            fx, fy, fz, cx, cy, cz, mx, my, mz, s0, s1, s2 = contact(
+                wall_history[i, w, 0], wall_history[i, w, 1], wall_history[i, w, 2],
+                overlap, nx, ny, nz, vcx, vcy, vcz,
+                angular_velocity[i, 0], angular_velocity[i, 1], angular_velocity[i, 2],
+                mass[i], ri, table, material[i], wall_material[w], dt)
+            wall_history[i, w, 0] = s0
+            wall_history[i, w, 1] = s1
+            wall_history[i, w, 2] = s2
+            force[i, 0] += fx
+            force[i, 1] += fy
+            force[i, 2] += fz
+            torque[i, 0] += lever * cx + mx
+            torque[i, 1] += lever * cy + my
+            torque[i, 2] += lever * cz + mz
+            if overlap > max_overlap[i]:
+                max_overlap[i] = overlap
+
+
+pair_kernels = parallel_and_serial(pair_kernel, fastmath=FASTMATH, cache=CACHE)
+wall_kernels = parallel_and_serial(wall_kernel, fastmath=FASTMATH, cache=CACHE)
