@@ -28,7 +28,7 @@ from grainflow.physics.contact.parameters import linear_collision_time
 
 
 #: systems with fewer particles run the serial kernels (thread start-up dominates below)
-PARALLEL_THRESHOLD = 2048
+PARALLEL_THRESHOLD = 1024
 
 
 class InstabilityError(RuntimeError):
