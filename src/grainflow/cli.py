@@ -15,10 +15,31 @@ def _load(args):
     return load_case(args.case or DEFAULT_CASE, args.set or [])
 
 
+def _is_particles_in_fluid(config):
+    return getattr(config, "kind", "dem") == "particles-in-fluid"
+
+
+def cmd_run_particles_in_fluid(args, config):
+    from grainflow.particles_in_fluid.runner import resolve_dt, run_case, summary_line
+
+    if args.restart:
+        raise ConfigError(f"--restart: not supported for particles-in-fluid cases "
+                          f"({config.name}); rerun the case")
+    output = Path(args.output or Path("runs") / config.name)
+    stop_time = args.stop_time
+    if args.smoke:
+        stop_time = min(stop_time or float("inf"), 200 * resolve_dt(config))
+    summary = run_case(config, output, stop_time=stop_time, progress=not args.quiet)
+    print(summary_line(summary, output))
+    return 0
+
+
 def cmd_run(args):
     from grainflow.simulation.simulation import RunStopped, Simulation, summary_line
 
     config = _load(args)
+    if _is_particles_in_fluid(config):
+        return cmd_run_particles_in_fluid(args, config)
     if args.smoke:
         config.output.snapshot_interval = 0.0
     output = Path(args.output or Path("runs") / config.name)

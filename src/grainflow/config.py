@@ -295,11 +295,27 @@ def apply_override(data, assignment):
     return data
 
 
+#: the top-level ``kind`` values of a case file; "dem" (the default) is a CaseConfig
+KINDS = ("dem", "particles-in-fluid")
+
+
 def load_config(data, overrides=()):
-    """Config from a dict (a parsed TOML file) plus ``--set`` overrides, checked."""
+    """Config from a dict (a parsed TOML file) plus ``--set`` overrides, checked.
+
+    The top-level ``kind`` picks the configuration: "dem" (default) gives a CaseConfig (which
+    has no ``kind`` field: an explicit ``kind = "dem"`` is accepted and dropped);
+    "particles-in-fluid" gives ``grainflow.particles_in_fluid.config.ParticlesInFluidConfig``.
+    """
     data = copy.deepcopy(data)
     for assignment in overrides:
         apply_override(data, assignment)
+    kind = data.pop("kind", "dem")
+    if kind not in KINDS:
+        raise ConfigError(f"kind = {kind!r}: allowed {', '.join(repr(k) for k in KINDS)}")
+    if kind == "particles-in-fluid":
+        from grainflow.particles_in_fluid.config import load_pif_config
+
+        return load_pif_config({"kind": kind, **data})
     config = from_dict(CaseConfig, data)
     check_ranges(config)
     check_consistency(config)

@@ -1,6 +1,9 @@
 """Registered cases: embedded TOML files that ``grainflow run NAME`` loads.
 
 ``load_case(name_or_path, overrides)`` accepts a registered name or a path to a TOML file.
+The top-level ``kind`` picks the configuration: ``"dem"`` (default; ``grainflow.config
+.CaseConfig``) or ``"particles-in-fluid"``
+(``grainflow.particles_in_fluid.config.ParticlesInFluidConfig``).
 """
 
 import tomllib
@@ -13,7 +16,10 @@ from grainflow.registry import family
 CASES = family("case")
 DEFAULT_CASE = "settle-box"
 
-for _name, _file in (("settle-box", "settle_box.toml"), ("fcc-bed", "fcc_bed.toml")):
+for _name, _file in (("settle-box", "settle_box.toml"), ("fcc-bed", "fcc_bed.toml"),
+                     ("settling-sphere", "settling_sphere.toml"),
+                     ("oscillating-sphere", "oscillating_sphere.toml"),
+                     ("bouncing-sphere", "bouncing_sphere.toml")):
     _text = resources.files(__package__).joinpath(_file).read_text()
     CASES.register(_name, _file, tomllib.loads(_text).get("description", ""))
 
@@ -38,5 +44,9 @@ def case_data(name_or_path):
 
 
 def load_case(name_or_path=DEFAULT_CASE, overrides=()):
-    """Checked CaseConfig of a registered case or case file with ``--set`` overrides."""
+    """Checked config of a registered case or case file with ``--set`` overrides.
+
+    A CaseConfig for DEM cases, a ParticlesInFluidConfig for ``kind = "particles-in-fluid"``
+    (``grainflow.config.load_config`` dispatches on ``kind``).
+    """
     return load_config(case_data(name_or_path), overrides)
