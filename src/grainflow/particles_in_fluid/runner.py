@@ -257,7 +257,7 @@ def _run_wall(config, dt, end_time, every):
 
 # ---------------------------------------------------------------------- prescribed motion
 def _run_motion(config, dt, end_time, every):
-    from grainflow.physics.history import make_history_model
+    from grainflow.physics.history import history_force_for_prescribed_slip, make_history_model
     from grainflow.validation.oscillating_sphere import ADDED_MASS, cycle_forces
 
     w = config.motion.angular_frequency
@@ -280,16 +280,9 @@ def _run_motion(config, dt, end_time, every):
     if name not in (None, "none"):
         # the history force on the prescribed slip, as cycle_forces computes it
         model = make_history_model(name, **opts)
-        state = model.init_state(1, dt)
         slip = -res["velocity"]
-        du = np.zeros((1, 3))
-        mu = nu * rho
-        for k in range(1, steps + 1):
-            speed = np.array([abs(slip[k])])
-            explicit, implicit = model.split(state, d, rho, mu, dt, slip_speed=speed)
-            du[0, 0] = slip[k] - slip[k - 1]
-            history[k] = explicit[0, 0] + implicit[0] * du[0, 0]
-            model.commit(state, du, speed, d, rho, mu, dt)
+        history[: steps + 1] = history_force_for_prescribed_slip(model, slip[: steps + 1], d,
+                                                                 rho, nu * rho, dt)
     # effective weight of the moving system, rho_p V |g| (= S rho_f V g of the validation)
     weight = _masses(config)[0] * float(np.linalg.norm(config.gravity)) or float("nan")
     total = res["inertia"] - (res["drag"] + added + history)

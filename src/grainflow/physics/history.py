@@ -508,3 +508,25 @@ def make_history_model(name, **options):
             raise KeyError(f"{key!r}: not an option of history model {name!r}; allowed: "
                            f"{', '.join(allowed) or 'none'}")
     return cls(**options)
+
+
+def history_force_for_prescribed_slip(model, slip, diameter, fluid_density, dynamic_viscosity,
+                                      dt):
+    """History force [N] on one particle whose slip along one axis is prescribed.
+
+    ``slip`` holds U^0 ... U^n [m/s] (the motion is known, so nothing is solved); returns
+    F_H^0 ... F_H^n with F_H^0 = 0, each step through ``split``/``commit`` with the exact
+    slip speed of that step.
+    """
+    slip = np.asarray(slip, dtype=np.float64)
+    state = model.init_state(1, dt)
+    force = np.zeros(slip.size)
+    increment = np.zeros((1, 3))
+    for k in range(1, slip.size):
+        speed = np.array([abs(slip[k])])
+        explicit, implicit = model.split(state, diameter, fluid_density, dynamic_viscosity, dt,
+                                         slip_speed=speed)
+        increment[0, 0] = slip[k] - slip[k - 1]
+        force[k] = explicit[0, 0] + implicit[0] * increment[0, 0]
+        model.commit(state, increment, speed, diameter, fluid_density, dynamic_viscosity, dt)
+    return force

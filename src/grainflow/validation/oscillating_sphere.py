@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from grainflow.physics.drag import drag_force_coefficient
-from grainflow.physics.history import make_history_model
+from grainflow.physics.history import history_force_for_prescribed_slip, make_history_model
 from grainflow.validation import read_reference_csv, shared_dir, write_csv, write_json
 
 TABLE = "oscillating_sphere.csv"
@@ -97,16 +97,7 @@ def cycle_forces(run, steps_per_period, n_periods, fluid_density=REFERENCE_DENSI
     for name in models:
         model = make_history_model(name, capacity=n + 2) if name != "reduced" \
             else make_history_model(name)
-        state = model.init_state(1, dt)
-        f = np.zeros(n + 1)
-        du = np.zeros((1, 3))
-        for k in range(1, n + 1):
-            speed = np.array([abs(slip[k])])
-            explicit, implicit = model.split(state, d, rho, mu, dt, slip_speed=speed)
-            du[0, 0] = slip[k] - slip[k - 1]
-            f[k] = explicit[0, 0] + implicit[0] * du[0, 0]
-            model.commit(state, du, speed, d, rho, mu, dt)
-        history[name] = f
+        history[name] = history_force_for_prescribed_slip(model, slip[: n + 1], d, rho, mu, dt)
     m_eff = run["density_ratio"] * m_f
     return {"t": t, "phase": w * t, "velocity": v, "acceleration": acc, "drag": drag,
             "added_mass": added, "history": history, "inertia": m_eff * acc,
