@@ -115,6 +115,20 @@ def cmd_bench_history(args):
     print(format_history_bench(results), flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2, default=str))
+    if args.plot:
+        import numpy as np
+
+        from grainflow.io.plots import plot_xy
+
+        steps = sorted({r["steps"] for r in results})
+        curves = {}
+        for model in dict.fromkeys(r["model"] for r in results):
+            cost = {r["steps"]: r["ns_per_particle_step"] for r in results
+                    if r["model"] == model and not r["skipped"]}
+            curves[model] = np.array([cost.get(n, np.nan) for n in steps])
+        plot_xy(args.plot, steps, curves, xlabel="elapsed steps n",
+                ylabel="ns per particle-step", logx=True, logy=True,
+                title=f"history-force cost, {args.particles} particles, one thread")
     return 0
 
 
@@ -170,6 +184,7 @@ def build_parser():
                                                    "per particle against elapsed steps")
     history.add_argument("--particles", type=int, default=100_000)
     history.add_argument("--json", help="also write the results to this JSON file")
+    history.add_argument("--plot", help="also plot cost against n into this PNG")
     history.set_defaults(func=cmd_bench_history)
 
     val = sub.add_parser("validate", help="run a validation case: figures + metrics.json")
