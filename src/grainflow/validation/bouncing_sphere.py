@@ -46,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from grainflow.physics.contact.normal import linear_spring_dashpot
 from grainflow.physics.contact.parameters import (damping_factor_from_restitution,
                                                   linear_collision_time)
 from grainflow.physics.drag import drag_force_coefficient
@@ -106,7 +107,6 @@ def simulate_bounce(diameter, particle_density, fluid_density, dynamic_viscosity
     m_p = particle_density * vol
     m_f = fluid_density * vol
     alpha = damping_factor_from_restitution(restitution)
-    eta = alpha * math.sqrt(m_p * stiffness)
     t_c = linear_collision_time(stiffness, m_p, alpha)
     dt = t_c / steps_per_contact
     if end_time is None:
@@ -142,8 +142,13 @@ def simulate_bounce(diameter, particle_density, fluid_density, dynamic_viscosity
             rhs += explicit[0, 0] + implicit[0] * vo
         delta = r - yo
         if delta > 0.0:
-            rhs += stiffness * delta
-            lhs += eta
+            # the DEM wall law (m* = m_p); its dashpot, linear in v_n, is taken implicitly
+            spring, _ = linear_spring_dashpot(delta, 0.0, m_p, r, stiffness, alpha, 0.0,
+                                              restitution)
+            damped, _ = linear_spring_dashpot(delta, 1.0, m_p, r, stiffness, alpha, 0.0,
+                                              restitution)
+            rhs += spring
+            lhs += damped - spring
         vn = rhs / lhs
         v[n] = vn
         y[n] = yo + dt * vn
