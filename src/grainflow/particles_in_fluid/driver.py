@@ -11,7 +11,9 @@ with m_f = rho_f pi d^3 / 6 the displaced fluid mass, U = u - v the slip, and
 ``beta = drag_force_coefficient(|U|, d, rho_f, mu_f)`` [kg/s] (F_drag = beta U). The
 added-mass force F_am = c_m m_f (Du/Dt - dv/dt) is treated implicitly: its dv/dt part sits
 in the effective mass on the left. The fluid stress (undisturbed-flow) force is m_f Du/Dt.
-Lift is not implemented (``lift = "none"`` only).
+Lift is not applied (``lift = "none"`` only): the laws exist (``grainflow.physics.lift``,
+Saffman-Mei and Magnus), but the prescribed flows here are uniform in space and the driver
+carries no particle spin, so both would vanish; they need a sheared flow (coupled solver).
 
 Force sets (``forces``), as compared in the dissertation's chapter 3:
 
@@ -192,7 +194,7 @@ class ParticleInFluid:
         the full models' capacity defaults to the number of steps of the run)
     history_initial_slip : bool, the initial slip enters the first history increment
     added_mass_coefficient : c_m [-], >= 0, default 0.5
-    lift : "none" (lift is not implemented)
+    lift : "none" (see the module docstring: both lift laws vanish in these flows)
     flow : "quiescent" | "uniform" | "oscillating"
     fluid_velocity : 3-vector [m/s]: the uniform velocity, or the oscillation amplitude
     angular_frequency : omega [rad/s] of the oscillating flow, > 0 there
