@@ -78,7 +78,7 @@ class DEMModel:
     dt : float  time step [s]
     normal_model, tangential_model, rolling_model : str  registered law names
     integrator : {"euler", "velocity_verlet"}
-    skin : float  Verlet skin [m]
+    skin : float  Verlet skin [m] (default 0.15 x the smallest diameter)
     sort_every : int  reorder particles by cell every this many rebuilds (0: never)
     max_overlap_fraction : float  stop when an overlap exceeds this fraction of the diameter
     fastmath : bool  build the force kernels with LLVM fast-math (see build_force_kernels)
@@ -114,7 +114,7 @@ class DEMModel:
         self._kick_kernel = integ.kick if self.parallel else integ.kick_serial
         self._drift_kernel = integ.drift if self.parallel else integ.drift_serial
         rmin = float(particles.radius.min()) if n else 1.0
-        self.skin = float(skin) if skin is not None else 0.2 * rmin
+        self.skin = float(skin) if skin is not None else 0.3 * rmin  # 0.15 x diameter
         self.sort_every = int(sort_every)
         self.max_overlap_fraction = float(max_overlap_fraction)
         self.escape_margin = 2.0 * (float(particles.radius.max()) if n else 0.0)
