@@ -1,0 +1,641 @@
+"""Variable-coefficient Poisson solver on structured, stretched, cell-centred grids.
+
+Solves
+
+    div(eps grad phi) = rhs                                                          (1)
+
+on a box of ``n_x * n_y * n_z`` cells described only by per-axis face coordinates
+``faces = (xf, yf, zf)`` (1-D, length ``n + 1``, strictly increasing, possibly stretched), with
+per-axis boundary types: periodic, or homogeneous Neumann (zero flux ``eps dphi/dn = 0``) on
+both faces of a non-periodic axis. This is the pressure (projection) equation of the
+volume-averaged Navier-Stokes solver (models.md 3.2; eps is the fluid volume fraction).
+
+Discretisation (collocated finite volume, integrated form)
+-----------------------------------------------------------
+Unknowns live at cell centres ``x_c = (x_f[i] + x_f[i+1]) / 2``. Integrating (1) over cell c
+and approximating each face flux by a two-point difference gives the 7-point operator
+
+    (A phi)_c = sum_faces T_f (phi_nb - phi_c) = rhs_c V_c                           (2)
+    T_f       = eps_f a_f / (h_l + h_r)
+
+with ``a_f`` the face area, ``h_l, h_r`` the distances from the two adjacent centres to the
+face (across a periodic boundary, the wrapped distances). The face coefficient is the
+distance-weighted **harmonic** mean (two resistances in series, exact for a coefficient that
+jumps at the face):
+
+    eps_f = (h_l + h_r) / (h_l / eps_l + h_r / eps_r)                                 (3)
+
+A is symmetric and negative semi-definite; its null space is the constants (every axis is
+periodic or Neumann), so (2) is solvable iff ``sum_c rhs_c V_c = 0``. The solver projects the
+right-hand side onto that subspace (removes its volume-weighted mean, reported in
+``info["removed_mean"]``) and returns the solution with zero volume-weighted mean. ``apply``
+returns ``(A phi)_c / V_c``, the discrete div(eps grad phi). The scheme is second order on
+uniform grids and on smoothly stretched grids (cell sizes given by a smooth mapping of a
+uniform grid); on such grids the local truncation error is first order at faces that are not
+midway between centres, but the global error is second order (supraconvergence of
+cell-centred schemes; Manteuffel & White 1986, SIAM J. Numer. Anal. 23, 1986).
+
+Solvers
+-------
+``"mgpcg"``: conjugate gradients (on the range of A) preconditioned by one symmetric geometric
+multigrid V-cycle per iteration (matrix-free). Coarsening: cell-centred, pairs of cells merged
+per axis while the axis has more than two cells (an odd count leaves one single cell at the
+end), so the coarse face coordinates are a subset of the fine ones and the coarse operator is
+rediscretised with (2) on the coarse geometry. Coarse face coefficients are the area-weighted
+averages of the fine face coefficients (3) on the fine faces making up the coarse face.
+Transfers: prolongation P is tensor-product linear interpolation in the cell-centre
+coordinates (constant extrapolation next to Neumann walls, wrap-around on periodic axes);
+restriction is P^T (the residual is an integrated quantity). Smoother: red-black Gauss-Seidel
+(``nu`` red-black pre-sweeps, the same number black-red post-sweeps, so the V-cycle is a
+symmetric operator); on a level where a periodic axis has an odd cell count the red-black
+colouring is not consistent, and damped Jacobi (omega = 0.8) is used there instead. Coarsest
+level (at most ``coarse_cells`` cells): a precomputed pseudo-inverse (dense, numpy).
+
+``"fft"``: eps constant. All three axes periodic and uniform: exact diagonalisation of (2) by a
+real 3-D FFT (eigenvalues ``T_x (2 cos(2 pi k / n_x) - 2) + ...``). Two axes periodic and
+uniform, the third Neumann and possibly stretched (the sediment channel): FFT in the periodic
+axes and one tridiagonal (Thomas) solve per wavenumber pair in the third. Both are direct
+solves of the same discrete system (2), so they agree with ``"mgpcg"`` to solver tolerance.
+
+``"auto"``: ``"fft"`` when the grid allows it and eps is constant, otherwise ``"mgpcg"``.
+
+Kernel locals use short math names: ``tx, ty, tz`` face transmissibilities [m] of the lower
+face of each cell (index 0 on a non-periodic axis is zero; on a periodic axis it couples the
+last and first cells), ``b`` integrated right-hand side, ``im, ip`` neighbour indices.
+"""
+
+import math
+
+import numpy as np
+import scipy.fft
+import scipy.sparse
+from numba import njit, prange
+
+from grainflow.numerics.compile import parallel_and_serial
+
+_SERIAL_BELOW = 4096  # cells; below this the threaded kernels cost more than they save
+
+
+# --------------------------------------------------------------------------------------
+# loop kernels
+# --------------------------------------------------------------------------------------
+
+def _residual_py(phi, b, tx, ty, tz, r):
+    """r = b - A phi with A of eq. (2) (integrated form, periodic wrap through index 0)."""
+    nx, ny, nz = phi.shape
+    for i in prange(nx):
+        im = i - 1 if i > 0 else nx - 1
+        ip = i + 1 if i < nx - 1 else 0
+        for j in range(ny):
+            jm = j - 1 if j > 0 else ny - 1
+            jp = j + 1 if j < ny - 1 else 0
+            for k in range(nz):
+                km = k - 1 if k > 0 else nz - 1
+                kp = k + 1 if k < nz - 1 else 0
+                c = phi[i, j, k]
+                a = (tx[i, j, k] * (phi[im, j, k] - c) + tx[ip, j, k] * (phi[ip, j, k] - c)
+                     + ty[i, j, k] * (phi[i, jm, k] - c) + ty[i, jp, k] * (phi[i, jp, k] - c)
+                     + tz[i, j, k] * (phi[i, j, km] - c) + tz[i, j, kp] * (phi[i, j, kp] - c))
+                r[i, j, k] = b[i, j, k] - a
+
+
+def _rbgs_py(phi, b, tx, ty, tz, color):
+    """One Gauss-Seidel half sweep on the cells with (i + j + k) % 2 == color:
+    phi_c = (sum_f T_f phi_nb - b_c) / sum_f T_f."""
+    nx, ny, nz = phi.shape
+    for i in prange(nx):
+        im = i - 1 if i > 0 else nx - 1
+        ip = i + 1 if i < nx - 1 else 0
+        for j in range(ny):
+            jm = j - 1 if j > 0 else ny - 1
+            jp = j + 1 if j < ny - 1 else 0
+            for k in range((i + j + color) % 2, nz, 2):
+                km = k - 1 if k > 0 else nz - 1
+                kp = k + 1 if k < nz - 1 else 0
+                d = (tx[i, j, k] + tx[ip, j, k] + ty[i, j, k] + ty[i, jp, k]
+                     + tz[i, j, k] + tz[i, j, kp])
+                if d > 0.0:
+                    s = (tx[i, j, k] * phi[im, j, k] + tx[ip, j, k] * phi[ip, j, k]
+                         + ty[i, j, k] * phi[i, jm, k] + ty[i, jp, k] * phi[i, jp, k]
+                         + tz[i, j, k] * phi[i, j, km] + tz[i, j, kp] * phi[i, j, kp])
+                    phi[i, j, k] = (s - b[i, j, k]) / d
+
+
+def _jacobi_py(phi, b, tx, ty, tz, omega, out):
+    """Damped Jacobi: out = phi + omega ((sum T phi_nb - b) / sum T - phi)."""
+    nx, ny, nz = phi.shape
+    for i in prange(nx):
+        im = i - 1 if i > 0 else nx - 1
+        ip = i + 1 if i < nx - 1 else 0
+        for j in range(ny):
+            jm = j - 1 if j > 0 else ny - 1
+            jp = j + 1 if j < ny - 1 else 0
+            for k in range(nz):
+                km = k - 1 if k > 0 else nz - 1
+                kp = k + 1 if k < nz - 1 else 0
+                d = (tx[i, j, k] + tx[ip, j, k] + ty[i, j, k] + ty[i, jp, k]
+                     + tz[i, j, k] + tz[i, j, kp])
+                c = phi[i, j, k]
+                if d > 0.0:
+                    s = (tx[i, j, k] * phi[im, j, k] + tx[ip, j, k] * phi[ip, j, k]
+                         + ty[i, j, k] * phi[i, jm, k] + ty[i, jp, k] * phi[i, jp, k]
+                         + tz[i, j, k] * phi[i, j, km] + tz[i, j, kp] * phi[i, j, kp])
+                    out[i, j, k] = c + omega * ((s - b[i, j, k]) / d - c)
+                else:
+                    out[i, j, k] = c
+
+
+def _thomas_py(lower, diag, upper, rhs, pin_first):
+    """Solve, for every column (p, q), the tridiagonal system along axis 1 of ``rhs``
+    (complex, shape (m, n, l)) in place; coefficients are (m, n, l) real arrays with
+    ``lower[:, 0] = upper[:, -1] = 0``. ``pin_first[p, q]`` replaces the first equation by
+    phi_0 = 0 (the singular zero mode)."""
+    m, n, l = rhs.shape
+    for p in prange(m):
+        cp = np.empty(n, dtype=np.float64)
+        dp = np.empty(n, dtype=rhs.dtype)
+        for q in range(l):
+            if pin_first[p, q]:
+                cp[0] = 0.0
+                dp[0] = 0.0
+            else:
+                cp[0] = upper[p, 0, q] / diag[p, 0, q]
+                dp[0] = rhs[p, 0, q] / diag[p, 0, q]
+            for j in range(1, n):
+                den = diag[p, j, q] - lower[p, j, q] * cp[j - 1]
+                cp[j] = upper[p, j, q] / den
+                dp[j] = (rhs[p, j, q] - lower[p, j, q] * dp[j - 1]) / den
+            rhs[p, n - 1, q] = dp[n - 1]
+            for j in range(n - 2, -1, -1):
+                rhs[p, j, q] = dp[j] - cp[j] * rhs[p, j + 1, q]
+
+
+_residual_par, _residual_ser = parallel_and_serial(_residual_py, cache=True)
+_rbgs_par, _rbgs_ser = parallel_and_serial(_rbgs_py, cache=True)
+_jacobi_par, _jacobi_ser = parallel_and_serial(_jacobi_py, cache=True)
+_thomas_par, _thomas_ser = parallel_and_serial(_thomas_py, cache=True)
+
+
+# --------------------------------------------------------------------------------------
+# geometry and coefficients
+# --------------------------------------------------------------------------------------
+
+def _check_faces(faces):
+    if len(faces) != 3:
+        raise ValueError(f"faces must be three 1-D arrays (xf, yf, zf), got {len(faces)}")
+    out = []
+    for ax, f in enumerate(faces):
+        f = np.ascontiguousarray(f, dtype=np.float64)
+        if f.ndim != 1 or f.size < 2:
+            raise ValueError(f"faces[{ax}] must be 1-D with at least 2 entries, got shape "
+                             f"{f.shape}")
+        if not np.all(np.isfinite(f)) or np.any(np.diff(f) <= 0.0):
+            raise ValueError(f"faces[{ax}] must be finite and strictly increasing")
+        out.append(f)
+    return tuple(out)
+
+
+def _half_distances(f, periodic):
+    """(h_l, h_r) per lower face i of cell i: distance from the centre of cell i-1 (wrapped
+    on a periodic axis) and of cell i to face i. Face 0 of a non-periodic axis: (1, 1), unused."""
+    c = 0.5 * (f[:-1] + f[1:])
+    hl = np.empty(c.size)
+    hr = np.empty(c.size)
+    hl[1:] = f[1:-1] - c[:-1]
+    hr[1:] = c[1:] - f[1:-1]
+    if periodic:
+        hl[0] = f[-1] - c[-1]
+        hr[0] = c[0] - f[0]
+    else:
+        hl[0] = hr[0] = 1.0
+    return hl, hr
+
+
+def _face_eps(eps, faces, periodic):
+    """Face coefficients (3) on the lower face of every cell, per axis."""
+    out = []
+    for ax in range(3):
+        hl, hr = _half_distances(faces[ax], periodic[ax])
+        shape = [1, 1, 1]
+        shape[ax] = -1
+        hl = hl.reshape(shape)
+        hr = hr.reshape(shape)
+        lo = np.roll(eps, 1, axis=ax)
+        out.append((hl + hr) / (hl / lo + hr / eps))
+    return out
+
+
+def _transmissibilities(face_eps, faces, periodic):
+    """T_f = eps_f a_f / (h_l + h_r) of eq. (2); zero on non-periodic boundary faces."""
+    widths = [np.diff(f) for f in faces]
+    out = []
+    for ax in range(3):
+        hl, hr = _half_distances(faces[ax], periodic[ax])
+        geo = 1.0 / (hl + hr)
+        if not periodic[ax] or faces[ax].size == 2:
+            geo[0] = 0.0
+        a, b = [d for d in range(3) if d != ax]
+        shape = [1, 1, 1]
+        shape[ax] = -1
+        g = geo.reshape(shape)
+        sa = [1, 1, 1]
+        sa[a] = -1
+        sb = [1, 1, 1]
+        sb[b] = -1
+        area = widths[a].reshape(sa) * widths[b].reshape(sb)
+        out.append(np.ascontiguousarray(face_eps[ax] * g * area))
+    return out
+
+
+def _block_starts(n, coarsen):
+    return np.arange(0, n, 2) if coarsen else np.arange(n)
+
+
+def _block_mean(values, weights, starts, axis):
+    """Weighted mean of ``values`` over blocks starting at ``starts`` along ``axis``."""
+    shape = [1, 1, 1]
+    shape[axis] = -1
+    w = weights.reshape(shape)
+    return (np.add.reduceat(values * w, starts, axis=axis)
+            / np.add.reduceat(w, starts, axis=axis))
+
+
+def _coarsen_face_eps(face_eps, faces, starts):
+    """Coarse face coefficients: area-weighted mean of the fine face coefficients over the
+    fine faces that make up each coarse face."""
+    widths = [np.diff(f) for f in faces]
+    out = []
+    for ax in range(3):
+        e = np.take(face_eps[ax], starts[ax], axis=ax)
+        for other in range(3):
+            if other != ax:
+                e = _block_mean(e, widths[other], starts[other], other)
+        out.append(e)
+    return out
+
+
+def _interpolation_1d(fine, coarse, periodic):
+    """Linear interpolation (n_fine x n_coarse, CSR) from coarse to fine cell centres."""
+    xf = 0.5 * (fine[:-1] + fine[1:])
+    xc = 0.5 * (coarse[:-1] + coarse[1:])
+    nf, nc = xf.size, xc.size
+    if nf == nc:
+        return scipy.sparse.identity(nf, format="csr")
+    if periodic:
+        length = fine[-1] - fine[0]
+        ext = np.concatenate(([xc[-1] - length], xc, [xc[0] + length]))
+        idx = np.concatenate(([nc - 1], np.arange(nc), [0]))
+    else:
+        ext = np.concatenate(([xc[0] - 1.0], xc, [xc[-1] + 1.0]))
+        idx = np.concatenate(([0], np.arange(nc), [nc - 1]))
+    hi = np.clip(np.searchsorted(ext, xf, side="right"), 1, ext.size - 1)
+    lo = hi - 1
+    w_hi = (xf - ext[lo]) / (ext[hi] - ext[lo])
+    if not periodic:  # constant extrapolation next to a wall
+        w_hi = np.where(lo == 0, 1.0, w_hi)
+        w_hi = np.where(hi == ext.size - 1, 0.0, w_hi)
+    rows = np.concatenate((np.arange(nf), np.arange(nf)))
+    cols = np.concatenate((idx[lo], idx[hi]))
+    vals = np.concatenate((1.0 - w_hi, w_hi))
+    return scipy.sparse.csr_matrix((vals, (rows, cols)), shape=(nf, nc))
+
+
+def _apply_along(mats, u):
+    """Apply one sparse matrix along each axis of the 3-D array ``u`` (tensor product)."""
+    for ax in range(3):
+        m = mats[ax]
+        if m is None:
+            continue
+        v = np.moveaxis(u, ax, 0)
+        shp = v.shape
+        w = m @ v.reshape(shp[0], -1)
+        u = np.moveaxis(w.reshape((m.shape[0],) + shp[1:]), 0, ax)
+    return np.ascontiguousarray(u)
+
+
+class _Level:
+    """One multigrid level: geometry, transmissibilities, transfers to the next coarser."""
+
+    def __init__(self, faces, periodic, face_eps):
+        self.faces = faces
+        self.periodic = periodic
+        self.shape = tuple(f.size - 1 for f in faces)
+        self.ncell = int(np.prod(self.shape))
+        self.face_eps = face_eps
+        self.t = _transmissibilities(face_eps, faces, periodic)
+        serial = self.ncell < _SERIAL_BELOW
+        self.residual_kernel = _residual_ser if serial else _residual_par
+        self.rbgs_kernel = _rbgs_ser if serial else _rbgs_par
+        self.jacobi_kernel = _jacobi_ser if serial else _jacobi_par
+        self.red_black = all(not p or n % 2 == 0 or n == 1
+                             for p, n in zip(periodic, self.shape))
+        self.prolong = None
+        self.restrict = None
+        self.pinv = None
+
+    def residual(self, phi, b):
+        r = np.empty_like(phi)
+        self.residual_kernel(phi, b, self.t[0], self.t[1], self.t[2], r)
+        return r
+
+    def smooth(self, phi, b, sweeps, reverse):
+        tx, ty, tz = self.t
+        if self.red_black:
+            order = (1, 0) if reverse else (0, 1)
+            for _ in range(sweeps):
+                for color in order:
+                    self.rbgs_kernel(phi, b, tx, ty, tz, color)
+            return phi
+        tmp = np.empty_like(phi)
+        for _ in range(sweeps):
+            self.jacobi_kernel(phi, b, tx, ty, tz, 0.8, tmp)
+            phi, tmp = tmp, phi
+        return phi
+
+    def dense_matrix(self):
+        n = self.ncell
+        a = np.empty((n, n))
+        e = np.zeros(self.shape)
+        zero = np.zeros(self.shape)
+        for c in range(n):
+            e.flat[c] = 1.0
+            a[:, c] = -self.residual(e, zero).ravel()
+            e.flat[c] = 0.0
+        return a
+
+
+# --------------------------------------------------------------------------------------
+# public solver
+# --------------------------------------------------------------------------------------
+
+class PoissonSolver:
+    """Solver for div(eps grad phi) = rhs on a stretched cell-centred grid (module docstring).
+
+    Parameters
+    ----------
+    faces : tuple of three 1-D arrays
+        Face coordinates ``(xf, yf, zf)`` [m], each strictly increasing, length ``n + 1``.
+    periodic : tuple of three bool
+        Periodic axes; the others have homogeneous Neumann (zero-flux) faces.
+    method : {"mgpcg", "fft", "auto"}
+        Multigrid-preconditioned CG (any eps > 0, any grid); FFT direct solve (eps constant,
+        all axes periodic and uniform, or two periodic uniform axes and one Neumann axis);
+        ``"auto"`` picks ``"fft"`` where it applies.
+    smoothing_sweeps : int
+        Red-black Gauss-Seidel sweeps before and after the coarse correction.
+    coarse_cells : int
+        Coarsening stops at or below this many cells (dense pseudo-inverse there).
+
+    Notes
+    -----
+    Equations (1)-(3) of the module docstring. eps defaults to 1; set it with
+    :meth:`set_coefficient` (dimensionless, > 0, shape ``(n_x, n_y, n_z)``).
+    """
+
+    def __init__(self, faces, periodic=(True, True, True), method="auto",
+                 smoothing_sweeps=2, coarse_cells=512):
+        self.faces = _check_faces(faces)
+        if len(periodic) != 3:
+            raise ValueError(f"periodic must have three entries, got {len(periodic)}")
+        self.periodic = tuple(bool(p) for p in periodic)
+        if method not in ("mgpcg", "fft", "auto"):
+            raise ValueError(f"method must be 'mgpcg', 'fft' or 'auto', got {method!r}")
+        self.method = method
+        self.shape = tuple(f.size - 1 for f in self.faces)
+        self.widths = [np.diff(f) for f in self.faces]
+        self.volume = (self.widths[0][:, None, None] * self.widths[1][None, :, None]
+                       * self.widths[2][None, None, :])
+        self.total_volume = float(self.volume.sum())
+        self.smoothing_sweeps = int(smoothing_sweeps)
+        self.coarse_cells = int(coarse_cells)
+        self.fft_axis = self._fft_layout()
+        if method == "fft" and self.fft_axis is None:
+            raise ValueError("method='fft' needs every axis periodic and uniform, or two "
+                             "periodic uniform axes and one non-periodic axis; got periodic="
+                             f"{self.periodic}, uniform={self._uniform()}")
+        self.eps_constant = 1.0
+        self._levels = None
+        self._fft_data = None
+        self.set_coefficient(np.ones(self.shape))
+
+    # ---------------------------------------------------------------- setup
+    def _uniform(self):
+        return tuple(bool(np.allclose(w, w[0], rtol=1e-10, atol=0.0)) for w in self.widths)
+
+    def _fft_layout(self):
+        """-1: all periodic uniform; 0/1/2: the non-periodic (tridiagonal) axis; None."""
+        uni = self._uniform()
+        ok = [p and u for p, u in zip(self.periodic, uni)]
+        if all(ok):
+            return -1
+        if sum(ok) == 2:
+            axis = ok.index(False)
+            if not self.periodic[axis]:
+                return axis
+        return None
+
+    def set_coefficient(self, eps):
+        """Set the cell coefficient eps (dimensionless, > 0, shape ``(n_x, n_y, n_z)``) and
+        rebuild the multigrid hierarchy (face values by eq. (3))."""
+        eps = np.asarray(eps, dtype=np.float64)
+        if eps.ndim == 0:
+            eps = np.full(self.shape, float(eps))
+        if eps.shape != self.shape:
+            raise ValueError(f"eps has shape {eps.shape}, the grid has {self.shape} cells")
+        if not np.all(np.isfinite(eps)) or np.any(eps <= 0.0):
+            raise ValueError(f"eps must be finite and > 0; min(eps) = {np.nanmin(eps):.6g}")
+        self.eps = np.ascontiguousarray(eps)
+        e0 = self.eps.flat[0]
+        self.eps_constant = float(e0) if np.all(self.eps == e0) else None
+        if self.method == "fft" and self.eps_constant is None:
+            raise ValueError("method='fft' needs a constant eps; use 'mgpcg' or 'auto'")
+        self._levels = None  # built lazily (the FFT path does not need it)
+        self._fft_data = None
+        self._fine = _Level(self.faces, self.periodic,
+                            _face_eps(self.eps, self.faces, self.periodic))
+
+    def _build_levels(self):
+        levels = [self._fine]
+        while True:
+            lev = levels[-1]
+            coarsen = [n > 2 for n in lev.shape]
+            if lev.ncell <= self.coarse_cells or not any(coarsen):
+                break
+            starts = [_block_starts(n, c) for n, c in zip(lev.shape, coarsen)]
+            faces = tuple(np.concatenate((f[s], f[-1:])) for f, s in zip(lev.faces, starts))
+            coarse = _Level(faces, self.periodic, _coarsen_face_eps(lev.face_eps, lev.faces,
+                                                                    starts))
+            lev.prolong = [None if not c else _interpolation_1d(ff, fc, p)
+                           for ff, fc, p, c in zip(lev.faces, faces, self.periodic, coarsen)]
+            lev.restrict = [None if m is None else m.T.tocsr() for m in lev.prolong]
+            levels.append(coarse)
+        last = levels[-1]
+        if last.ncell > 4 * self.coarse_cells:
+            raise ValueError(f"grid {self.shape} cannot be coarsened below {last.shape}")
+        last.pinv = np.linalg.pinv(last.dense_matrix(), hermitian=True)
+        self._levels = levels
+
+    # ---------------------------------------------------------------- operator
+    def apply(self, phi):
+        """Discrete div(eps grad phi) [phi units / m^2]: (A phi)_c / V_c of eq. (2)."""
+        phi = self._check_field(phi, "phi")
+        return -self._fine.residual(phi, np.zeros(self.shape)) / self.volume
+
+    def _check_field(self, a, name):
+        a = np.asarray(a, dtype=np.float64)
+        if a.shape != self.shape:
+            raise ValueError(f"{name} has shape {a.shape}, the grid has {self.shape} cells")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} contains non-finite values")
+        return np.ascontiguousarray(a)
+
+    def _remove_mean(self, phi):
+        return phi - float((phi * self.volume).sum()) / self.total_volume
+
+    # ---------------------------------------------------------------- multigrid
+    def _vcycle(self, index, b):
+        lev = self._levels[index]
+        if lev.pinv is not None:
+            return (lev.pinv @ b.ravel()).reshape(lev.shape)
+        x = lev.smooth(np.zeros(lev.shape), b, self.smoothing_sweeps, reverse=False)
+        r = lev.residual(x, b)
+        xc = self._vcycle(index + 1, _apply_along(lev.restrict, r))
+        x += _apply_along(lev.prolong, xc)
+        return lev.smooth(x, b, self.smoothing_sweeps, reverse=True)
+
+    def _precondition(self, r):
+        z = self._vcycle(0, r)
+        return z - z.mean()  # stay orthogonal to the null space (constants)
+
+    def _mgpcg(self, b, x, tolerance, max_iterations):
+        if self._levels is None:
+            self._build_levels()
+        fine = self._fine
+        bnorm = math.sqrt(float(np.vdot(b, b)))
+        r = fine.residual(x, b)
+        res = math.sqrt(float(np.vdot(r, r))) / bnorm
+        if res <= tolerance:
+            return x, 0, res
+        z = self._precondition(r)
+        p = z.copy()
+        rz = float(np.vdot(r, z))
+        zero = np.zeros(self.shape)
+        for it in range(1, max_iterations + 1):
+            ap = -fine.residual(p, zero)
+            alpha = rz / float(np.vdot(p, ap))
+            x += alpha * p
+            r -= alpha * ap
+            res = math.sqrt(float(np.vdot(r, r))) / bnorm
+            if res <= tolerance:
+                return x, it, res
+            z = self._precondition(r)
+            rz_new = float(np.vdot(r, z))
+            p *= rz_new / rz
+            p += z
+            rz = rz_new
+        raise ValueError(f"MG-PCG did not converge: relative residual {res:.3e} after "
+                         f"{max_iterations} iterations (tolerance {tolerance:.1e})")
+
+    # ---------------------------------------------------------------- FFT
+    def _fft_setup(self):
+        axis = self.fft_axis
+        t = self._fine.t
+        per = [a for a in range(3) if a != axis] if axis >= 0 else [0, 1, 2]
+        shape_hat = list(self.shape)
+        shape_hat[per[-1]] = self.shape[per[-1]] // 2 + 1
+
+        def reduced(arr):  # constant along the uniform periodic axes: keep index 0 there
+            for a in per:
+                arr = np.take(arr, [0], axis=a)
+            return arr
+
+        eig = np.zeros(shape_hat)
+        for a in per:
+            k = np.arange(shape_hat[a])
+            s = [1, 1, 1]
+            s[a] = -1
+            eig = eig + reduced(t[a]) * (2.0 * np.cos(2.0 * np.pi * k / self.shape[a])
+                                         - 2.0).reshape(s)
+        if axis < 0:
+            eig.flat[0] = 1.0  # zero mode, set to zero after the division
+            self._fft_data = (per, eig)
+            return
+        tn = np.moveaxis(reduced(t[axis]), axis, 1)  # (1, n, 1): lower-face T along the axis
+        eig_n = np.moveaxis(eig, axis, 1)
+        m, n, l = eig_n.shape
+        low = np.broadcast_to(tn, (m, n, l)).copy()
+        low[:, 0] = 0.0
+        upp = np.zeros((m, n, l))
+        upp[:, :-1] = low[:, 1:]
+        diag = np.ascontiguousarray(eig_n - low - upp)
+        pin = np.zeros((m, l), dtype=np.bool_)
+        pin[0, 0] = True
+        self._fft_data = (per, eig, low, upp, diag, pin)
+
+    def _fft(self, b):
+        if self._fft_data is None:
+            self._fft_setup()
+        data = self._fft_data
+        per = data[0]
+        bh = scipy.fft.rfftn(b, axes=per, workers=-1)
+        if self.fft_axis < 0:
+            ph = bh / data[1]
+            ph.flat[0] = 0.0
+        else:
+            _, _, low, upp, diag, pin = data
+            axis = self.fft_axis
+            ph = np.ascontiguousarray(np.moveaxis(bh, axis, 1))
+            kernel = _thomas_ser if b.size < _SERIAL_BELOW else _thomas_par
+            kernel(low, diag, upp, ph, pin)
+            ph = np.moveaxis(ph, 1, axis)
+        phi = scipy.fft.irfftn(ph, s=[self.shape[a] for a in per], axes=per, workers=-1)
+        return np.ascontiguousarray(phi)  # T already carries eps
+
+    # ---------------------------------------------------------------- solve
+    def solve(self, rhs, tolerance=1e-8, max_iterations=200, x0=None):
+        """Solve div(eps grad phi) = rhs (eq. 1) with zero-flux/periodic boundaries.
+
+        Parameters
+        ----------
+        rhs : ndarray (n_x, n_y, n_z)
+            Right-hand side [phi units / m^2]; its volume-weighted mean is removed first
+            (solvability), and reported.
+        tolerance : float
+            Relative residual ||b - A phi||_2 / ||b||_2 of the integrated system (2).
+        max_iterations : int
+            MG-PCG iteration limit (ValueError when reached).
+        x0 : ndarray, optional
+            Initial guess (MG-PCG only).
+
+        Returns
+        -------
+        phi : ndarray
+            Solution with zero volume-weighted mean.
+        info : dict
+            ``iterations``, ``relative_residual``, ``removed_mean`` (the volume-weighted mean
+            of rhs that was projected out), ``method``.
+        """
+        rhs = self._check_field(rhs, "rhs")
+        removed = float((rhs * self.volume).sum()) / self.total_volume
+        b = (rhs - removed) * self.volume
+        bnorm = math.sqrt(float(np.vdot(b, b)))
+        method = self.method
+        if method == "auto":
+            method = "fft" if (self.fft_axis is not None and self.eps_constant is not None) \
+                else "mgpcg"
+        if method == "fft" and self.eps_constant is None:
+            raise ValueError("the FFT path needs a constant eps")
+        info = dict(iterations=0, relative_residual=0.0, removed_mean=removed, method=method)
+        if bnorm == 0.0:
+            return np.zeros(self.shape), info
+        if method == "fft":
+            phi = self._fft(b)
+            r = self._fine.residual(phi, b)
+            info["iterations"] = 1
+            info["relative_residual"] = math.sqrt(float(np.vdot(r, r))) / bnorm
+        else:
+            x = np.zeros(self.shape) if x0 is None else self._check_field(x0, "x0").copy()
+            phi, its, res = self._mgpcg(b, x, tolerance, max_iterations)
+            info["iterations"] = its
+            info["relative_residual"] = res
+        return self._remove_mean(phi), info

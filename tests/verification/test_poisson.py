@@ -1,0 +1,119 @@
+"""Verification of the variable-coefficient Poisson solver (grainflow.numerics.poisson)."""
+
+import numpy as np
+import pytest
+
+from grainflow.numerics.poisson import PoissonSolver
+
+
+def _faces(n, stretch, periodic):
+    """Unit-cube faces; non-periodic axes stretched by the smooth map s - a sin(2 pi s)/(2 pi)
+    (cell-size ratio (1 + a)/(1 - a))."""
+    out = []
+    for p in periodic:
+        s = np.linspace(0.0, 1.0, n + 1)
+        out.append(s if p else s - stretch * np.sin(2 * np.pi * s) / (2 * np.pi))
+    return tuple(out)
+
+
+def _manufactured(faces, periodic):
+    """phi = cos(k_x x) cos(k_y y) cos(k_z z), k = 2 pi (periodic) or pi (zero flux at walls);
+    eps = 1 + 0.5 sin(2 pi x) sin(pi y); rhs = eps lap phi + grad eps . grad phi."""
+    X, Y, Z = np.meshgrid(*[0.5 * (f[:-1] + f[1:]) for f in faces], indexing="ij")
+    k = [2 * np.pi if p else np.pi for p in periodic]
+    cx, cy, cz = np.cos(k[0] * X), np.cos(k[1] * Y), np.cos(k[2] * Z)
+    phi = cx * cy * cz
+    eps = 1.0 + 0.5 * np.sin(2 * np.pi * X) * np.sin(np.pi * Y)
+    ex = np.pi * np.cos(2 * np.pi * X) * np.sin(np.pi * Y)
+    ey = 0.5 * np.pi * np.sin(2 * np.pi * X) * np.cos(np.pi * Y)
+    px = -k[0] * np.sin(k[0] * X) * cy * cz
+    py = -k[1] * cx * np.sin(k[1] * Y) * cz
+    rhs = -eps * sum(q * q for q in k) * phi + ex * px + ey * py
+    return phi, eps, rhs
+
+
+def _error(n, stretch, periodic):
+    faces = _faces(n, stretch, periodic)
+    phi, eps, rhs = _manufactured(faces, periodic)
+    solver = PoissonSolver(faces, periodic, method="mgpcg")
+    solver.set_coefficient(eps)
+    sol, info = solver.solve(rhs, tolerance=1e-10)
+    assert info["relative_residual"] <= 1e-10
+    v = solver.volume
+    err = sol - (phi - (phi * v).sum() / v.sum())
+    return np.sqrt((err ** 2 * v).sum() / v.sum()), info["iterations"]
+
+
+@pytest.mark.parametrize("stretch,periodic", [(0.0, (True, False, True)),
+                                              (0.5, (True, False, True)),
+                                              (0.4, (False, False, False))])
+def test_manufactured_solution_second_order(stretch, periodic):
+    ns = (8, 16, 32)
+    errors = [_error(n, stretch, periodic)[0] for n in ns]
+    slope = -np.polyfit(np.log(ns), np.log(errors), 1)[0]
+    assert abs(slope - 2.0) < 0.2, (errors, slope)
+
+
+def test_mgpcg_iterations_independent_of_grid():
+    its = [_error(n, 0.5, (True, False, True))[1] for n in (16, 32)]
+    assert its[1] <= its[0] + 3 and its[1] <= 15, its
+
+
+@pytest.mark.parametrize("periodic", [(True, True, True), (True, False, True)])
+def test_fft_matches_mgpcg(periodic):
+    rng = np.random.default_rng(1)
+    shape = (16, 12, 8)
+    faces = [np.linspace(0.0, 1.0 + a, n + 1) for a, n in enumerate(shape)]
+    if not periodic[1]:
+        s = faces[1]
+        faces[1] = s - 0.5 * np.sin(2 * np.pi * s / s[-1]) * s[-1] / (2 * np.pi)
+    rhs = rng.standard_normal(shape)
+    fft = PoissonSolver(faces, periodic, method="fft")
+    mg = PoissonSolver(faces, periodic, method="mgpcg")
+    assert PoissonSolver(faces, periodic, method="auto").solve(rhs)[1]["method"] == "fft"
+    a, ia = fft.solve(rhs)
+    b, ib = mg.solve(rhs, tolerance=1e-11)
+    assert ia["relative_residual"] < 1e-12
+    assert np.abs(a - b).max() < 1e-8 * np.abs(b).max()
+    # the removed mean makes the problem solvable: A phi = rhs - mean
+    assert np.allclose(fft.apply(a), rhs - ia["removed_mean"], atol=1e-9 * np.abs(rhs).max())
+
+
+def test_apply_symmetric_with_constant_null_space():
+    rng = np.random.default_rng(2)
+    shape = (6, 5, 4)
+    periodic = (True, False, False)
+    faces = [np.sort(rng.uniform(0, 1, n + 1)) for n in shape]
+    solver = PoissonSolver(faces, periodic)
+    solver.set_coefficient(rng.uniform(0.35, 1.0, shape))
+    x, y = rng.standard_normal(shape), rng.standard_normal(shape)
+    v = solver.volume  # apply returns A phi / V; A itself is symmetric
+    xay = np.vdot(x, solver.apply(y) * v)
+    yax = np.vdot(y, solver.apply(x) * v)
+    assert abs(xay - yax) < 1e-12 * abs(xay)
+    assert np.abs(solver.apply(np.full(shape, 3.0))).max() < 1e-12
+    assert np.vdot(x, solver.apply(x) * v) < 0.0  # negative definite off the constants
+    # null space is only the constants: dense A has exactly one zero eigenvalue
+    a = np.column_stack([(solver.apply(e.reshape(shape)) * v).ravel()
+                         for e in np.eye(v.size)])
+    w = np.linalg.eigvalsh(0.5 * (a + a.T))
+    assert np.sum(np.abs(w) < 1e-10 * np.abs(w).max()) == 1
+
+
+def test_errors():
+    f = (np.linspace(0, 1, 5),) * 3
+    s = PoissonSolver(f, (True, True, True))
+    with pytest.raises(ValueError, match="shape"):
+        s.set_coefficient(np.ones((4, 4, 3)))
+    with pytest.raises(ValueError, match="> 0"):
+        s.set_coefficient(np.zeros((4, 4, 4)))
+    with pytest.raises(ValueError, match="shape"):
+        s.solve(np.ones((3, 4, 4)))
+    with pytest.raises(ValueError, match="strictly increasing"):
+        PoissonSolver((np.array([0.0, 1.0, 0.5]),) * 3, (True,) * 3)
+    with pytest.raises(ValueError, match="fft"):
+        PoissonSolver((f[0], f[0] ** 2, f[0]), (True, True, True), method="fft")
+    mg = PoissonSolver((np.linspace(0, 1, 17),) * 3, (True, False, True), method="mgpcg")
+    rhs = np.random.default_rng(3).standard_normal((16, 16, 16))
+    with pytest.raises(ValueError, match="2 iterations"):
+        mg.solve(rhs, tolerance=1e-14, max_iterations=2)
