@@ -132,6 +132,16 @@ def cmd_bench_history(args):
     return 0
 
 
+def cmd_bench_poisson(args):
+    from grainflow.bench_poisson import format_poisson_bench, run_poisson_bench
+
+    rows = run_poisson_bench(tolerance=args.tolerance)
+    print(format_poisson_bench(rows), flush=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=2, default=str))
+    return 0
+
+
 def cmd_validate(args):
     from grainflow.validation import VALIDATIONS
 
@@ -186,6 +196,11 @@ def build_parser():
     history.add_argument("--json", help="also write the results to this JSON file")
     history.add_argument("--plot", help="also plot cost against n into this PNG")
     history.set_defaults(func=cmd_bench_history)
+    poisson = bench_sub.add_parser("poisson", help="pressure Poisson solver: iterations and "
+                                                   "cell-solves per second")
+    poisson.add_argument("--tolerance", type=float, default=1e-6)
+    poisson.add_argument("--json", help="also write the results to this JSON file")
+    poisson.set_defaults(func=cmd_bench_poisson)
 
     val = sub.add_parser("validate", help="run a validation case: figures + metrics.json")
     val.add_argument("name", help="validation name or 'all'")
