@@ -366,8 +366,13 @@ def check_ranges(obj, prefix=""):
                         + (f" ({meta['note']})" if meta["note"] else ""))
 
 
-def config_error(key, value, unit, allowed):
-    return ConfigError(f"{key} = {value!r} {unit}: {allowed}")
+def check_choice(key, value, allowed):
+    """Raise ConfigError unless ``value`` is one of ``allowed`` (with a 'did you mean')."""
+    if value not in allowed:
+        close = difflib.get_close_matches(str(value), [str(a) for a in allowed], n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise ConfigError(f"{key} = {value!r}: allowed {', '.join(repr(a) for a in allowed)}"
+                          + hint)
 
 
 def check_consistency(config):

@@ -27,7 +27,8 @@ import math
 import typing
 from dataclasses import dataclass, field
 
-from grainflow.config import ConfigError, apply_override, check_ranges, from_dict, spec
+from grainflow.config import (ConfigError, apply_override, check_choice, check_ranges,
+                              from_dict, spec)
 
 KIND = "particles-in-fluid"
 TABLES = ("", "settling", "oscillating", "bouncing")
@@ -150,16 +151,6 @@ class ParticlesInFluidConfig:
 
 
 # ---------------------------------------------------------------------- reference tables
-def _choice(key, value, allowed):
-    if value not in allowed:
-        import difflib
-
-        close = difflib.get_close_matches(str(value), [str(a) for a in allowed], n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise ConfigError(f"{key} = {value!r}: allowed {', '.join(repr(a) for a in allowed)}"
-                          + hint)
-
-
 def _pick(rows, key, run, table):
     ids = [r[key] for r in rows]
     if run not in ids:
@@ -266,7 +257,7 @@ def load_pif_config(data, overrides=()):
         run = case["run"]
         case["run"] = str(int(run)) if float(run).is_integer() else str(run)
     config = from_dict(ParticlesInFluidConfig, data)
-    _choice("case.table", config.case.table, TABLES)
+    check_choice("case.table", config.case.table, TABLES)
     if config.case.table:
         if not config.case.run:
             table_values(config.case.table, "")        # raises, listing the allowed ids
@@ -300,10 +291,10 @@ def check_pif_consistency(config):
     """Cross-field checks: names, vector shapes, mode combinations, history options."""
     if config.kind != KIND:
         raise ConfigError(f"kind = {config.kind!r}: this loader reads {KIND!r} cases")
-    _choice("fluid.flow", config.fluid.flow, FLOWS)
-    _choice("forces.set", config.forces.set, FORCE_SETS)
-    _choice("forces.lift", config.forces.lift, ("none",))
-    _choice("motion.kind", config.motion.kind, MOTIONS)
+    check_choice("fluid.flow", config.fluid.flow, FLOWS)
+    check_choice("forces.set", config.forces.set, FORCE_SETS)
+    check_choice("forces.lift", config.forces.lift, ("none",))
+    check_choice("motion.kind", config.motion.kind, MOTIONS)
     for key, value, unit in (("gravity", config.gravity, "m/s^2"),
                              ("fluid.velocity", config.fluid.velocity, "m/s"),
                              ("particle.initial_velocity", config.particle.initial_velocity,
@@ -318,7 +309,7 @@ def check_pif_consistency(config):
     if config.forces.history_model:
         from grainflow.physics.history import HISTORY_MODELS
 
-        _choice("forces.history_model", config.forces.history_model,
+        check_choice("forces.history_model", config.forces.history_model,
                 tuple(HISTORY_MODELS.names()))
         if config.forces.set != "all" and config.forces.history_model != "none":
             raise ConfigError(f"forces.history_model = {config.forces.history_model!r}: "

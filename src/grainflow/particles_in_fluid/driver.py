@@ -55,7 +55,6 @@ coefficient [kg/s], E [N], I [kg/s].
 
 from __future__ import annotations
 
-import difflib
 import functools
 import math
 from dataclasses import dataclass, field
@@ -63,7 +62,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-from grainflow.config import ConfigError
+from grainflow.config import ConfigError, check_choice
 
 FORCE_SETS = ("drag", "drag+added-mass", "all")
 FLOWS = ("quiescent", "uniform", "oscillating")
@@ -80,14 +79,6 @@ DEFAULT_HISTORY_MODEL = "reduced"
 
 def _error(key, value, unit, allowed):
     return ConfigError(f"{key} = {value!r} {unit}: allowed {allowed}")
-
-
-def _choice(key, value, allowed):
-    if value not in allowed:
-        close = difflib.get_close_matches(str(value), [str(a) for a in allowed], n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise ConfigError(f"{key} = {value!r}: allowed one of {', '.join(map(repr, allowed))}"
-                          + hint)
 
 
 def _positive(key, value, unit, allow_zero=False):
@@ -237,9 +228,9 @@ class ParticleInFluid:
         if np.ndim(self.added_mass_coefficient) != 0:
             raise _error("added_mass_coefficient", self.added_mass_coefficient, "-",
                          "a scalar >= 0")
-        _choice("forces", self.forces, FORCE_SETS)
-        _choice("flow", self.flow, FLOWS)
-        _choice("lift", self.lift, LIFT_MODELS)
+        check_choice("forces", self.forces, FORCE_SETS)
+        check_choice("flow", self.flow, FLOWS)
+        check_choice("lift", self.lift, LIFT_MODELS)
         sizes = {np.size(d), np.size(rho_p)} - {1}
         if len(sizes) > 1:
             raise _error("particle_density", self.particle_density, "kg/m^3",
@@ -268,7 +259,7 @@ class ParticleInFluid:
 
             names = HISTORY_MODELS.names() if hasattr(HISTORY_MODELS, "names") \
                 else list(HISTORY_MODELS)
-            _choice("history_model", self.history_model, tuple(names))
+            check_choice("history_model", self.history_model, tuple(names))
             if self.forces != "all" and self.history_model != "none":
                 raise _error("history_model", self.history_model, "",
                              "'none' unless forces='all' (the history force is part of the "
