@@ -1,0 +1,6 @@
+"""Continuous-phase (fluid) solvers: projection and fractional-step time advancement."""
+
+from grainflow.fluid.projection import Projection
+from grainflow.fluid.solver import IncompressibleFlow
+
+__all__ = ["Projection", "IncompressibleFlow"]

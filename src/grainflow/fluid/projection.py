@@ -1,0 +1,94 @@
+"""Pressure projection on the collocated grid with divergence-consistent face fluxes.
+
+Given a provisional cell-centred velocity ``u*`` (halo filled), the projection
+
+1. interpolates ``u*`` linearly to the faces, ``U*_f = (u*)_f . n`` (``operators.face_interpolate``);
+2. solves ``div(grad phi) = div(U*_f) / dt`` with ``PoissonSolver``. Its operator is the
+   integrated 7-point flux form with face coefficient ``T_f = a_f / (h_l + h_r)``, i.e.
+   exactly ``sum_f a_f (phi_R - phi_L)/(x_R - x_L)``, which is ``operators.face_gradient``
+   times the face area: the *same* face discretisation is used for the correction below;
+3. corrects the face fluxes with the compact face gradient
+   ``U_f = U*_f - dt (phi_R - phi_L)/(x_R - x_L)``, so that
+   ``sum_f U_f a_f / V = div(U*_f) - dt A(phi)/V`` vanishes to the Poisson solver's
+   tolerance (the discrete continuity equation);
+4. corrects the cell velocity with the cell-centre (central, wide-stencil) gradient,
+   ``u = u* - dt (grad phi)_c``.
+
+The corrected face fluxes are kept as separate state (they are *not* re-interpolated from
+the cell velocity): this is the collocated fractional-step method of Zang, Street & Koseff
+(1994, J. Comput. Phys. 114), equivalent in effect to a Rhie-Chow momentum interpolation
+(the face flux carries the compact pressure gradient, the cell velocity the wide one, and
+their difference is an O(dx^2) third-derivative pressure term that suppresses checkerboard
+modes). The cell velocity is divergence-free only to O(dt dx^2).
+
+eps (fluid volume fraction) is accepted for the later VANS form; only eps = 1 is
+implemented in this first piece.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from grainflow.numerics.boundaries import BoundaryConditions, fill_halo
+from grainflow.numerics.operators import face_gradient, face_interpolate, flux_divergence, \
+    gradient
+from grainflow.numerics.poisson import PoissonSolver
+
+
+class Projection:
+    """Projection operator for one grid and set of periodic flags.
+
+    Parameters
+    ----------
+    grid : StructuredGrid
+    periodic : tuple of 3 bool
+        Only all-periodic boxes are supported in this first piece.
+    eps : None, float or ndarray (nx, ny, nz)
+        Fluid volume fraction; only 1 is implemented (NotImplementedError otherwise).
+    method : str
+        PoissonSolver method ("auto": FFT on uniform periodic grids).
+    tolerance : float
+        Relative residual of the pressure solve (MG-PCG path).
+    """
+
+    def __init__(self, grid, periodic=(True, True, True), eps=None, method="auto",
+                 tolerance=1e-10):
+        self.grid = grid
+        self.periodic = tuple(bool(p) for p in periodic)
+        if not all(self.periodic):
+            raise NotImplementedError("Projection: only fully periodic boxes are implemented "
+                                      f"so far, got periodic = {self.periodic}")
+        if eps is not None and not np.all(np.asarray(eps) == 1.0):
+            raise NotImplementedError("Projection: variable eps (VANS) not implemented yet; "
+                                      "pass eps=None or 1")
+        self.tolerance = float(tolerance)
+        self.solver = PoissonSolver(grid.faces, self.periodic, method)
+        self.bcs = BoundaryConditions.all_periodic()
+        self.areas = [grid.face_area(a) for a in range(3)]
+        self.last_info = None
+
+    def face_velocity(self, u):
+        """Face-normal velocities (3 arrays, n_a + 1 faces on axis a) interpolated from the
+        cell field ``u`` (halo filled)."""
+        return [face_interpolate(u, a, self.periodic)[a] for a in range(3)]
+
+    def divergence(self, uf):
+        """Finite-volume divergence ``sum_f U_f a_f / V`` [1/s] of face velocities."""
+        return flux_divergence([uf[a] * self.areas[a] for a in range(3)], self.grid)
+
+    def __call__(self, u, dt, phi_field):
+        """Project in place: ``u`` (cell Field, halo filled, interior overwritten) and return
+        the corrected face velocities. ``phi_field`` is a scratch scalar Field (halo 1) that
+        receives phi (units m^2/s; the kinematic pressure increment is phi / dt * dt = phi)."""
+        uf = self.face_velocity(u)
+        rhs = self.divergence(uf) / dt
+        phi, info = self.solver.solve(rhs, tolerance=self.tolerance)
+        self.last_info = info
+        phi_field.interior[0] = phi
+        fill_halo(phi_field, self.bcs)
+        for a in range(3):
+            uf[a] = uf[a] - dt * face_gradient(phi_field, a, self.periodic)[0]
+        g = gradient(phi_field, self.periodic)[0]  # (3, nx, ny, nz)
+        u.interior[...] -= dt * g
+        return uf
+
