@@ -117,3 +117,52 @@ def test_errors():
     rhs = np.random.default_rng(3).standard_normal((16, 16, 16))
     with pytest.raises(ValueError, match="2 iterations"):
         mg.solve(rhs, tolerance=1e-14, max_iterations=2)
+
+
+def _tanh_channel(n, g=2.5):
+    """Unit cube, periodic uniform x and z, zero flux in y with tanh clustering towards y = 0
+    (first/last cell-size ratio about 40 at g = 2.5: strong y coupling at the wall, weak in
+    the core)."""
+    s = np.linspace(0.0, 1.0, n + 1)
+    y = 1.0 - np.tanh(g * (1.0 - s)) / np.tanh(g)
+    return (s, y, s), (True, False, True)
+
+
+def _iterations(faces, periodic, eps=1.0, tolerance=1e-8):
+    shape = tuple(f.size - 1 for f in faces)
+    solver = PoissonSolver(faces, periodic, method="mgpcg")
+    solver.set_coefficient(eps)
+    rhs = np.random.default_rng(4).standard_normal(shape)
+    phi, info = solver.solve(rhs, tolerance=tolerance)
+    assert info["relative_residual"] <= tolerance
+    # the result solves the same discrete system (2) as before: check against apply
+    assert np.allclose(solver.apply(phi), rhs - info["removed_mean"],
+                       atol=1e3 * tolerance * np.abs(rhs).max())
+    return info["iterations"]
+
+
+@pytest.mark.parametrize("n", [32, 64])
+def test_mgpcg_iterations_on_stretched_grid_match_uniform(n):
+    uniform = _iterations((np.linspace(0.0, 1.0, n + 1),) * 3, (True, False, True))
+    faces, periodic = _tanh_channel(n)
+    X = np.meshgrid(*[0.5 * (f[:-1] + f[1:]) for f in faces], indexing="ij")
+    eps = 0.7 + 0.3 * np.sin(2 * np.pi * X[0]) * np.cos(2 * np.pi * X[2])
+    stretched = _iterations(faces, periodic)
+    stretched_eps = _iterations(faces, periodic, eps)
+    assert stretched <= uniform + 3 and stretched_eps <= uniform + 3, (uniform, stretched,
+                                                                        stretched_eps)
+    assert stretched <= 10, stretched
+
+
+def test_line_relaxation_on_channel_grid_and_other_axes():
+    # the 120 x 65 x 60 sediment-channel layout (coarser here): iterations stay low
+    s = np.linspace(0.0, 1.0, 33)
+    y = 1.0 - np.tanh(2.5 * (1.0 - np.linspace(0.0, 1.0, 34))) / np.tanh(2.5)
+    assert _iterations((2.0 * np.linspace(0.0, 1.0, 61), y, s), (True, False, True)) <= 10
+    # stretched axis along x or z (transposed line kernels) and odd periodic cross counts
+    # (line Jacobi): same iteration count as the axis-1 layout, within a few
+    ref = _iterations((s, y, s), (True, False, True))
+    assert _iterations((y, s, s), (False, True, True)) <= ref + 2
+    assert _iterations((s, s, y), (True, True, False)) <= ref + 2
+    odd = np.linspace(0.0, 1.0, 32)
+    assert _iterations((odd, y, odd), (True, False, True)) <= ref + 6

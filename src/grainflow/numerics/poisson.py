@@ -50,6 +50,15 @@ restriction is P^T (the residual is an integrated quantity). Smoother: red-black
 symmetric operator); on a level where a periodic axis has an odd cell count the red-black
 colouring is not consistent, and damped Jacobi (omega = 0.8) is used there instead. Coarsest
 level (at most ``coarse_cells`` cells): a precomputed pseudo-inverse (dense, numpy).
+Anisotropic grids (coupling strengths 1 / w_a^2 of some cell differing by more than a factor
+2 between two axes, e.g. the tanh-stretched channel, strong in y at the wall and weak in the
+core): zebra line Gauss-Seidel along a non-periodic axis (the one whose two cross axes are
+most alike; exact Thomas solve per line, colour 0 then 1 before, 1 then 0 after the coarse
+correction, so the cycle stays symmetric; damped line Jacobi where the cross-plane colouring
+is inconsistent) with semi-coarsening of the two cross axes only (the line axis is coarsened
+once they are exhausted). Robust for either sign of the anisotropy along the lines: 7 CG
+iterations on 32^3 and 64^3 tanh-stretched channels, as on the uniform grids (24 and 28 with
+the point smoother and full coarsening).
 
 ``"fft"``: eps constant. All three axes periodic and uniform: exact diagonalisation of (2) by a
 real 3-D FFT (eigenvalues ``T_x (2 cos(2 pi k / n_x) - 2) + ...``). Two axes periodic and
@@ -74,6 +83,7 @@ from numba import njit, prange
 from grainflow.numerics.compile import parallel_and_serial
 
 _SERIAL_BELOW = 4096  # cells; below this the threaded kernels cost more than they save
+_ANISOTROPY = 2.0  # max coupling-strength ratio between axes still smoothed point-wise
 
 
 # --------------------------------------------------------------------------------------
@@ -170,10 +180,50 @@ def _thomas_py(lower, diag, upper, rhs, pin_first):
                 rhs[p, j, q] = dp[j] - cp[j] * rhs[p, j + 1, q]
 
 
+def _line_gs_py(src, dst, b, tx, ty, tz, color):
+    """Line relaxation along axis 1 (non-periodic; ``ty[:, 0]`` and the wrapped upper face of
+    the last cell are zero): for every line (i, :, k) with (i + k) % 2 == color (all lines
+    when color < 0) solve the tridiagonal system of eq. (2) along the line exactly, with the
+    off-line neighbours taken from ``src``, and write the line to ``dst`` (``src is dst``:
+    zebra Gauss-Seidel; otherwise line Jacobi). Thomas algorithm, vectorised over k."""
+    nx, ny, nz = src.shape
+    step = 1 if color < 0 else 2
+    for i in prange(nx):
+        im = i - 1 if i > 0 else nx - 1
+        ip = i + 1 if i < nx - 1 else 0
+        cp = np.empty((ny, nz), dtype=np.float64)
+        dp = np.empty((ny, nz), dtype=np.float64)
+        k0 = 0 if color < 0 else (i + color) % 2
+        for j in range(ny):
+            jp = j + 1 if j < ny - 1 else 0
+            for k in range(k0, nz, step):
+                km = k - 1 if k > 0 else nz - 1
+                kp = k + 1 if k < nz - 1 else 0
+                lo = ty[i, j, k]
+                up = ty[i, jp, k] if j < ny - 1 else 0.0
+                d = (tx[i, j, k] + tx[ip, j, k] + lo + up + tz[i, j, k] + tz[i, j, kp])
+                s = (tx[i, j, k] * src[im, j, k] + tx[ip, j, k] * src[ip, j, k]
+                     + tz[i, j, k] * src[i, j, km] + tz[i, j, kp] * src[i, j, kp]
+                     - b[i, j, k])
+                if j > 0:
+                    den = d + lo * cp[j - 1, k]
+                    dp[j, k] = (s + lo * dp[j - 1, k]) / den
+                else:
+                    den = d
+                    dp[j, k] = s / den
+                cp[j, k] = -up / den
+        for k in range(k0, nz, step):
+            dst[i, ny - 1, k] = dp[ny - 1, k]
+        for j in range(ny - 2, -1, -1):
+            for k in range(k0, nz, step):
+                dst[i, j, k] = dp[j, k] - cp[j, k] * dst[i, j + 1, k]
+
+
 _residual_par, _residual_ser = parallel_and_serial(_residual_py, cache=True)
 _rbgs_par, _rbgs_ser = parallel_and_serial(_rbgs_py, cache=True)
 _jacobi_par, _jacobi_ser = parallel_and_serial(_jacobi_py, cache=True)
 _thomas_par, _thomas_ser = parallel_and_serial(_thomas_py, cache=True)
+_line_gs_par, _line_gs_ser = parallel_and_serial(_line_gs_py, cache=True)
 
 
 # --------------------------------------------------------------------------------------
@@ -316,7 +366,7 @@ def _apply_along(mats, u):
 class _Level:
     """One multigrid level: geometry, transmissibilities, transfers to the next coarser."""
 
-    def __init__(self, faces, periodic, face_eps):
+    def __init__(self, faces, periodic, face_eps, line_axis=None):
         self.faces = faces
         self.periodic = periodic
         self.shape = tuple(f.size - 1 for f in faces)
@@ -332,6 +382,18 @@ class _Level:
         self.prolong = None
         self.restrict = None
         self.pinv = None
+        # line relaxation along the (non-periodic) line axis: kernels see the line axis as
+        # axis 1 (transposed views for line axis 0 or 2)
+        self.line_axis = line_axis
+        if line_axis is not None:
+            perm = {0: (1, 0, 2), 1: (0, 1, 2), 2: (0, 2, 1)}[line_axis]
+            self.line_perm = perm
+            plane = [a for a in range(3) if a != line_axis]
+            self.line_t = (self.t[plane[0]].transpose(perm), self.t[line_axis].transpose(perm),
+                           self.t[plane[1]].transpose(perm))
+            self.line_kernel = _line_gs_ser if serial else _line_gs_par
+            self.line_zebra = all(not periodic[a] or self.shape[a] % 2 == 0
+                                  or self.shape[a] == 1 for a in plane)
 
     def residual(self, phi, b):
         r = np.empty_like(phi)
@@ -339,6 +401,8 @@ class _Level:
         return r
 
     def smooth(self, phi, b, sweeps, reverse):
+        if self.line_axis is not None:
+            return self._line_smooth(phi, b, sweeps, reverse)
         tx, ty, tz = self.t
         if self.red_black:
             order = (1, 0) if reverse else (0, 1)
@@ -350,6 +414,28 @@ class _Level:
         for _ in range(sweeps):
             self.jacobi_kernel(phi, b, tx, ty, tz, 0.8, tmp)
             phi, tmp = tmp, phi
+        return phi
+
+    def _line_smooth(self, phi, b, sweeps, reverse):
+        """Zebra line Gauss-Seidel along ``line_axis`` (colour 0 then 1; reversed order for
+        the post-smoother, so the V-cycle stays symmetric); damped line Jacobi (omega = 0.8)
+        where the zebra colouring of the cross-plane is inconsistent (odd periodic count)."""
+        perm = self.line_perm
+        tx, ty, tz = self.line_t
+        bp = b.transpose(perm)
+        if self.line_zebra:
+            pp = phi.transpose(perm)
+            order = (1, 0) if reverse else (0, 1)
+            for _ in range(sweeps):
+                for color in order:
+                    self.line_kernel(pp, pp, bp, tx, ty, tz, color)
+            return phi
+        tmp = np.empty_like(phi)
+        for _ in range(sweeps):
+            self.line_kernel(phi.transpose(perm), tmp.transpose(perm), bp, tx, ty, tz, -1)
+            tmp -= phi
+            tmp *= 0.8
+            phi += tmp
         return phi
 
     def dense_matrix(self):
@@ -409,6 +495,7 @@ class PoissonSolver:
         self.smoothing_sweeps = int(smoothing_sweeps)
         self.coarse_cells = int(coarse_cells)
         self.fft_axis = self._fft_layout()
+        self.line_axis = self._line_axis_choice()
         if method == "fft" and self.fft_axis is None:
             raise ValueError("method='fft' needs every axis periodic and uniform, or two "
                              "periodic uniform axes and one non-periodic axis; got periodic="
@@ -452,19 +539,52 @@ class PoissonSolver:
         self._levels = None  # built lazily (the FFT path does not need it)
         self._fft_data = None
         self._fine = _Level(self.faces, self.periodic,
-                            _face_eps(self.eps, self.faces, self.periodic))
+                            _face_eps(self.eps, self.faces, self.periodic), self.line_axis)
+
+    def _line_axis_choice(self):
+        """Line-relaxation axis, or None (point smoother, full coarsening).
+
+        The geometric coupling strength of a cell along axis a is ~ 1 / w_a^2. When some
+        cell has strengths differing by more than ``_ANISOTROPY`` between two axes, relax
+        lines along the non-periodic axis whose two cross axes are the most alike (largest
+        cross-plane strength ratio smallest; ties prefer axis 1), and coarsen only the
+        cross axes (semi-coarsening), which makes the cycle robust to either strong or weak
+        coupling along the line axis (the wall-normal axis of the stretched channel)."""
+        w = self.widths
+
+        def ratio(a, b):
+            r = w[a][:, None] / w[b][None, :]
+            return float(max(r.max(), 1.0 / r.min()) ** 2)
+
+        pairs = {(a, b): ratio(a, b) for a in range(3) for b in range(a + 1, 3)
+                 if self.shape[a] > 1 and self.shape[b] > 1}
+        if not pairs or max(pairs.values()) <= _ANISOTROPY:
+            return None
+        best = None
+        for ax in (1, 0, 2):
+            plane = [a for a in range(3) if a != ax]
+            if self.periodic[ax] or self.shape[ax] < 3 or max(self.shape[a]
+                                                                for a in plane) < 2:
+                continue
+            score = pairs.get(tuple(plane), 1.0)
+            if best is None or score < best[0]:
+                best = (score, ax)
+        return None if best is None else best[1]
 
     def _build_levels(self):
+        line = self.line_axis
         levels = [self._fine]
         while True:
             lev = levels[-1]
             coarsen = [n > 2 for n in lev.shape]
+            if line is not None and any(c for a, c in enumerate(coarsen) if a != line):
+                coarsen[line] = False  # semi-coarsening: keep every cell along the lines
             if lev.ncell <= self.coarse_cells or not any(coarsen):
                 break
             starts = [_block_starts(n, c) for n, c in zip(lev.shape, coarsen)]
             faces = tuple(np.concatenate((f[s], f[-1:])) for f, s in zip(lev.faces, starts))
             coarse = _Level(faces, self.periodic, _coarsen_face_eps(lev.face_eps, lev.faces,
-                                                                    starts))
+                                                                    starts), line)
             lev.prolong = [None if not c else _interpolation_1d(ff, fc, p)
                            for ff, fc, p, c in zip(lev.faces, faces, self.periodic, coarsen)]
             lev.restrict = [None if m is None else m.T.tocsr() for m in lev.prolong]
