@@ -21,6 +21,14 @@ the cell velocity): this is the collocated fractional-step method of Zang, Stree
 their difference is an O(dx^2) third-derivative pressure term that suppresses checkerboard
 modes). The cell velocity is divergence-free only to O(dt dx^2).
 
+Walls: a non-periodic axis carries a wall on both of its faces, given by the velocity boundary
+conditions ``velocity_bcs`` (``Dirichlet`` with zero normal component, a no-slip or moving
+wall; or ``FreeSlip``). The face-normal velocity on a wall face is set to the wall's normal
+velocity (zero) and never corrected; phi gets the homogeneous Neumann condition of the
+PoissonSolver (ghost ``phi_g = phi_m``), so its compact face gradient at a wall is zero and the
+zero-flux pressure problem is consistent (the right-hand side integrates to zero exactly).
+Inflow/outflow walls (non-zero normal velocity, Neumann velocity) are not implemented.
+
 eps (fluid volume fraction) is accepted for the later VANS form; only eps = 1 is
 implemented in this first piece.
 """
@@ -29,7 +37,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from grainflow.numerics.boundaries import BoundaryConditions, fill_halo
+from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSlip, Neumann, \
+    Periodic, _face_array, fill_halo
 from grainflow.numerics.operators import face_gradient, face_interpolate, flux_divergence, \
     gradient
 from grainflow.numerics.poisson import PoissonSolver
@@ -42,35 +51,51 @@ class Projection:
     ----------
     grid : StructuredGrid
     periodic : tuple of 3 bool
-        Only all-periodic boxes are supported in this first piece.
+        Periodic axes; each non-periodic axis has a wall on both faces.
     eps : None, float or ndarray (nx, ny, nz)
         Fluid volume fraction; only 1 is implemented (NotImplementedError otherwise).
     method : str
         PoissonSolver method ("auto": FFT on uniform periodic grids).
     tolerance : float
         Relative residual of the pressure solve (MG-PCG path).
+    velocity_bcs : None or BoundaryConditions
+        Velocity conditions (their periodic flags must equal ``periodic``); None: no-slip
+        ``Dirichlet(0)`` walls on the non-periodic axes. Walls must have zero normal velocity.
     """
 
     def __init__(self, grid, periodic=(True, True, True), eps=None, method="auto",
-                 tolerance=1e-10):
+                 tolerance=1e-10, velocity_bcs=None):
         self.grid = grid
         self.periodic = tuple(bool(p) for p in periodic)
-        if not all(self.periodic):
-            raise NotImplementedError("Projection: only fully periodic boxes are implemented "
-                                      f"so far, got periodic = {self.periodic}")
+        if velocity_bcs is None:
+            velocity_bcs = velocity_conditions(self.periodic)
+        if tuple(velocity_bcs.periodic) != self.periodic:
+            raise ValueError(f"Projection: velocity_bcs periodic flags {velocity_bcs.periodic} "
+                             f"differ from periodic = {self.periodic}")
+        self.velocity_bcs = velocity_bcs
+        self.wall_velocity = _wall_normal_velocities(grid, velocity_bcs)
         if eps is not None and not np.all(np.asarray(eps) == 1.0):
             raise NotImplementedError("Projection: variable eps (VANS) not implemented yet; "
                                       "pass eps=None or 1")
         self.tolerance = float(tolerance)
         self.solver = PoissonSolver(grid.faces, self.periodic, method)
-        self.bcs = BoundaryConditions.all_periodic()
+        self.bcs = pressure_conditions(self.periodic)
         self.areas = [grid.face_area(a) for a in range(3)]
         self.last_info = None
 
     def face_velocity(self, u):
         """Face-normal velocities (3 arrays, n_a + 1 faces on axis a) interpolated from the
         cell field ``u`` (halo filled)."""
-        return [face_interpolate(u, a, self.periodic)[a] for a in range(3)]
+        return self._set_walls([face_interpolate(u, a, self.periodic)[a] for a in range(3)])
+
+    def _set_walls(self, uf):
+        """Set the face-normal velocity on wall faces to the wall's normal velocity."""
+        for a, sides in self.wall_velocity.items():
+            idx = [slice(None)] * 3
+            for s, value in zip((0, -1), sides):
+                idx[a] = s
+                uf[a][tuple(idx)] = value
+        return uf
 
     def divergence(self, uf):
         """Finite-volume divergence ``sum_f U_f a_f / V`` [1/s] of face velocities."""
@@ -88,7 +113,54 @@ class Projection:
         fill_halo(phi_field, self.bcs)
         for a in range(3):
             uf[a] = uf[a] - dt * face_gradient(phi_field, a, self.periodic)[0]
+        self._set_walls(uf)  # wall-normal fluxes are prescribed, never corrected
         g = gradient(phi_field, self.periodic)[0]  # (3, nx, ny, nz)
         u.interior[...] -= dt * g
         return uf
 
+
+
+def velocity_conditions(periodic):
+    """Default velocity conditions: periodic axes, no-slip ``Dirichlet(0)`` walls elsewhere."""
+    return BoundaryConditions.from_axes(*(Periodic() if p else Dirichlet(0.0)
+                                          for p in periodic))
+
+
+def pressure_conditions(periodic):
+    """Pressure / phi conditions: periodic axes, homogeneous Neumann (zero flux) elsewhere,
+    the condition the PoissonSolver imposes on non-periodic faces."""
+    return BoundaryConditions.from_axes(*(Periodic() if p else Neumann(0.0)
+                                          for p in periodic))
+
+
+def _wall_normal_velocities(grid, bcs):
+    """{axis: (lower, upper)} wall-normal velocity [m/s] on the walls of each non-periodic
+    axis (0 for every supported wall); raises NotImplementedError for through-flow walls."""
+    from grainflow.numerics.fields import Field
+
+    probe = Field(grid, 3, 1, "velocity")
+    out = {}
+    for a in range(3):
+        if bcs.periodic[a]:
+            continue
+        sides = []
+        for s in range(2):
+            bc = bcs.face(a, s)
+            name = f"{'xyz'[a]}_{('lower', 'upper')[s]}"
+            if isinstance(bc, FreeSlip):
+                sides.append(0.0)
+            elif isinstance(bc, Dirichlet):
+                v = _face_array(bc.value, probe, a, name)
+                vn = v[a] if v.shape[0] == 3 else v[0]
+                if np.any(vn != 0.0):
+                    raise NotImplementedError(
+                        f"{name} = {bc!r}: a non-zero wall-normal velocity (inlet/outlet) is "
+                        f"not implemented; the pressure solve is zero-flux on walls (give the "
+                        f"value per component, e.g. (U, 0, 0), with normal component 0)")
+                sides.append(0.0)
+            else:
+                raise NotImplementedError(
+                    f"{name} = {bc!r}: only Periodic, Dirichlet (zero normal velocity) and "
+                    f"FreeSlip velocity conditions are implemented")
+        out[a] = tuple(sides)
+    return out

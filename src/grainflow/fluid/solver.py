@@ -26,7 +26,18 @@ the cell velocity. Viscous term: flux-form Laplacian (``operators.laplacian``, t
 compact two-point face gradient as the pressure operator). P is ``projection.Projection``
 (face fluxes divergence-free to solver tolerance; cell velocity corrected with the cell
 gradient). Explicit stability: advective CFL ``dt sum_a |u_a| / dx_a`` below about 1 and
-viscous ``nu dt sum_a 2 / dx_a^2`` below about 1.
+viscous ``nu dt sum_a 2 / dx_a^2`` below about 1 (``dx_a`` the smallest width; on a
+stretched wall-normal axis the first cell at the wall sets the limit).
+
+Walls: a non-periodic axis has a wall on both faces, set by ``boundary_conditions`` (velocity,
+``boundaries.BoundaryConditions``): ``Dirichlet(value)`` is a no-slip wall moving with
+``value`` (tangential components only, e.g. ``(U, 0, 0)``; the normal one must be 0) and
+``FreeSlip()`` a free-slip wall. The velocity halo is filled with ``boundaries.fill_halo``
+(Dirichlet ghost ``2 u_wall - u_m``, so the linear face interpolation and the compact face
+gradient used by the flux-form advection and the stretched-grid Laplacian see the wall value
+and the wall shear); the pressure and phi use the homogeneous Neumann ghost, matching the
+zero-flux Poisson problem. The face-normal velocity on a wall is the wall's normal velocity
+(zero) and is never corrected (``projection.Projection``). Inlets/outlets are not implemented.
 """
 
 from __future__ import annotations
@@ -35,20 +46,22 @@ import time
 
 import numpy as np
 
-from grainflow.fluid.projection import Projection
-from grainflow.numerics.boundaries import BoundaryConditions, fill_halo
+from grainflow.fluid.projection import Projection, pressure_conditions, velocity_conditions
+from grainflow.numerics.boundaries import fill_halo
 from grainflow.numerics.fields import Field
 from grainflow.numerics.operators import face_interpolate, gradient, laplacian
 
 
 class IncompressibleFlow:
-    """Fractional-step incompressible solver (periodic boxes, explicit Heun + projection).
+    """Fractional-step incompressible solver (periodic axes and walls, explicit Heun +
+    projection).
 
     Parameters
     ----------
     grid : StructuredGrid
-    periodic : tuple of 3 bool
-        Must all be True in this first piece.
+    periodic : None or tuple of 3 bool
+        Periodic axes (default: all, or those of ``boundary_conditions``); a non-periodic axis
+        has walls on both faces.
     viscosity : float
         Kinematic viscosity nu [m^2/s].
     density : float
@@ -58,6 +71,9 @@ class IncompressibleFlow:
     eps : None or ndarray
         Fluid volume fraction (only 1 implemented).
     pressure_method, pressure_tolerance : passed to the PoissonSolver.
+    boundary_conditions : None or BoundaryConditions
+        Velocity conditions; None: no-slip ``Dirichlet(0)`` walls on the non-periodic axes.
+        Allowed on wall faces: ``Dirichlet`` with zero normal component, ``FreeSlip``.
 
     Attributes
     ----------
@@ -68,11 +84,19 @@ class IncompressibleFlow:
     time, steps, timings (seconds spent in 'momentum' and 'pressure')
     """
 
-    def __init__(self, grid, periodic=(True, True, True), viscosity=1.0e-3, density=1.0,
+    def __init__(self, grid, periodic=None, viscosity=1.0e-3, density=1.0,
                  body_force=(0.0, 0.0, 0.0), eps=None, pressure_method="auto",
-                 pressure_tolerance=1e-10):
+                 pressure_tolerance=1e-10, boundary_conditions=None):
         self.grid = grid
-        self.periodic = tuple(bool(p) for p in periodic)
+        if boundary_conditions is None:
+            periodic = (True, True, True) if periodic is None else periodic
+            self.periodic = tuple(bool(p) for p in periodic)
+            boundary_conditions = velocity_conditions(self.periodic)
+        else:
+            self.periodic = tuple(boundary_conditions.periodic)
+            if periodic is not None and tuple(bool(p) for p in periodic) != self.periodic:
+                raise ValueError(f"periodic = {tuple(periodic)} differs from the periodic "
+                                 f"faces of boundary_conditions, {self.periodic}")
         self.nu = float(viscosity)
         self.rho = float(density)
         if not (self.nu >= 0.0 and self.rho > 0.0):
@@ -80,8 +104,9 @@ class IncompressibleFlow:
                              f"{density!r} kg/m^3 must be > 0")
         self.body_force = np.asarray(body_force, dtype=np.float64).reshape(3)
         self.projection = Projection(grid, self.periodic, eps, pressure_method,
-                                     pressure_tolerance)
-        self.bcs = BoundaryConditions.all_periodic()
+                                     pressure_tolerance, boundary_conditions)
+        self.bcs = boundary_conditions
+        self.pressure_bcs = pressure_conditions(self.periodic)
         self.velocity = Field(grid, 3, 1, "velocity")
         self._phi = Field(grid, 1, 1, "phi")
         self.momentum_source = np.zeros((3,) + tuple(grid.shape))
@@ -111,7 +136,7 @@ class IncompressibleFlow:
         return self._p.interior[0].copy()
 
     def _grad_p(self):
-        fill_halo(self._p, self.bcs)
+        fill_halo(self._p, self.pressure_bcs)
         return gradient(self._p, self.periodic)[0]
 
     def _rhs(self, u, uf):
