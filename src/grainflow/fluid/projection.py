@@ -29,8 +29,23 @@ PoissonSolver (ghost ``phi_g = phi_m``), so its compact face gradient at a wall 
 zero-flux pressure problem is consistent (the right-hand side integrates to zero exactly).
 Inflow/outflow walls (non-zero normal velocity, Neumann velocity) are not implemented.
 
-eps (fluid volume fraction) is accepted for the later VANS form; only eps = 1 is
-implemented in this first piece.
+VANS (models.md 3.2), time-constant eps
+---------------------------------------
+With a cell field ``eps`` (fluid volume fraction, values in (0, 1], constant in time) the
+projected quantity is the *superficial* face flux ``eps_f U_f`` (``U_f`` the interstitial
+face-normal velocity, ``eps_f`` the distance-weighted harmonic face mean of the
+PoissonSolver, eq. (3) of ``numerics.poisson``). The discrete continuity equation is
+``sum_f eps_f U_f a_f / V = 0`` (d eps/dt = 0; a time-varying eps is not implemented). The
+pressure equation is ``div(k grad phi) = div(eps_f U*_f) / dt`` with the PoissonSolver
+coefficient ``k`` and the correction ``eps_f U_f = eps_f U*_f - dt k_f grad_f phi`` (cell:
+``eps u = eps u* - dt k (grad phi)_c``), so ``div(eps_f U_f) = 0`` to solver tolerance:
+
+* ``pressure_model="B"`` (Gidaspow model B, default; -grad p acts on the fluid without an eps
+  factor): ``k = 1``, i.e. ``U_f = U*_f - dt grad_f phi / eps_f``.
+* ``pressure_model="A"`` (-eps grad p): ``k = eps``, i.e. ``div(eps grad phi) =
+  div(eps_f U*_f) / dt`` and ``U_f = U*_f - dt grad_f phi``.
+
+``eps=None`` keeps the incompressible path (identical arithmetic to the eps = 1 solver).
 """
 
 from __future__ import annotations
@@ -41,7 +56,7 @@ from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSli
     Periodic, _face_array, fill_halo
 from grainflow.numerics.operators import face_gradient, face_interpolate, flux_divergence, \
     gradient
-from grainflow.numerics.poisson import PoissonSolver
+from grainflow.numerics.poisson import PoissonSolver, _face_eps
 
 
 class Projection:
@@ -53,7 +68,10 @@ class Projection:
     periodic : tuple of 3 bool
         Periodic axes; each non-periodic axis has a wall on both faces.
     eps : None, float or ndarray (nx, ny, nz)
-        Fluid volume fraction; only 1 is implemented (NotImplementedError otherwise).
+        Fluid volume fraction, constant in time, values in (0, 1]; None: incompressible
+        (eps = 1) path. A float or array (even all ones) selects the VANS path.
+    pressure_model : "B" or "A"
+        VANS pressure model (module docstring); ignored for eps = None.
     method : str
         PoissonSolver method ("auto": FFT on uniform periodic grids).
     tolerance : float
@@ -64,7 +82,7 @@ class Projection:
     """
 
     def __init__(self, grid, periodic=(True, True, True), eps=None, method="auto",
-                 tolerance=1e-10, velocity_bcs=None):
+                 tolerance=1e-10, velocity_bcs=None, pressure_model="B"):
         self.grid = grid
         self.periodic = tuple(bool(p) for p in periodic)
         if velocity_bcs is None:
@@ -74,14 +92,48 @@ class Projection:
                              f"differ from periodic = {self.periodic}")
         self.velocity_bcs = velocity_bcs
         self.wall_velocity = _wall_normal_velocities(grid, velocity_bcs)
-        if eps is not None and not np.all(np.asarray(eps) == 1.0):
-            raise NotImplementedError("Projection: variable eps (VANS) not implemented yet; "
-                                      "pass eps=None or 1")
+        if pressure_model not in ("A", "B"):
+            raise ValueError(f"pressure_model = {pressure_model!r}: use 'A' or 'B'")
+        self.pressure_model = pressure_model
         self.tolerance = float(tolerance)
         self.solver = PoissonSolver(grid.faces, self.periodic, method)
+        self.eps = None
+        if eps is not None:
+            self._set_eps(eps)
         self.bcs = pressure_conditions(self.periodic)
         self.areas = [grid.face_area(a) for a in range(3)]
         self.last_info = None
+
+    def _set_eps(self, eps):
+        """VANS set-up: cell eps, face eps_f (harmonic, as the PoissonSolver), Poisson
+        coefficient k (model B: 1, model A: eps) and the correction factors k / eps."""
+        shape = tuple(self.grid.shape)
+        eps = np.asarray(eps, dtype=np.float64)
+        eps = np.full(shape, float(eps)) if eps.ndim == 0 else eps
+        if eps.shape != shape:
+            raise ValueError(f"eps has shape {eps.shape}, the grid has {shape} cells")
+        if not np.all(np.isfinite(eps)) or np.any(eps <= 0.0) or np.any(eps > 1.0):
+            raise ValueError("eps must lie in (0, 1]")
+        self.eps = np.ascontiguousarray(eps)
+        lower = _face_eps(self.eps, self.solver.faces, self.periodic)
+        self.eps_face = []
+        for a in range(3):
+            idx = [slice(None)] * 3
+            idx[a] = slice(0, 1)
+            last = lower[a][tuple(idx)] if self.periodic[a] else \
+                np.take(self.eps, [-1], axis=a)
+            f = np.concatenate([lower[a], last], axis=a)
+            if not self.periodic[a]:  # wall faces (flux prescribed): the adjacent cell's eps
+                idx[a] = 0
+                f[tuple(idx)] = np.take(self.eps, 0, axis=a)
+            self.eps_face.append(f)
+        if self.pressure_model == "A":
+            self.solver.set_coefficient(self.eps)
+            self.k_over_eps_face = [np.ones_like(f) for f in self.eps_face]
+            self.k_over_eps_cell = np.ones(shape)
+        else:
+            self.k_over_eps_face = [1.0 / f for f in self.eps_face]
+            self.k_over_eps_cell = 1.0 / self.eps
 
     def face_velocity(self, u):
         """Face-normal velocities (3 arrays, n_a + 1 faces on axis a) interpolated from the
@@ -98,7 +150,11 @@ class Projection:
         return uf
 
     def divergence(self, uf):
-        """Finite-volume divergence ``sum_f U_f a_f / V`` [1/s] of face velocities."""
+        """Finite-volume divergence ``sum_f U_f a_f / V`` [1/s] of face velocities; on the
+        VANS path that of the superficial flux, ``sum_f eps_f U_f a_f / V``."""
+        if self.eps is not None:
+            return flux_divergence([self.eps_face[a] * uf[a] * self.areas[a]
+                                    for a in range(3)], self.grid)
         return flux_divergence([uf[a] * self.areas[a] for a in range(3)], self.grid)
 
     def __call__(self, u, dt, phi_field):
@@ -111,6 +167,14 @@ class Projection:
         self.last_info = info
         phi_field.interior[0] = phi
         fill_halo(phi_field, self.bcs)
+        if self.eps is not None:
+            for a in range(3):
+                uf[a] = uf[a] - dt * self.k_over_eps_face[a] \
+                    * face_gradient(phi_field, a, self.periodic)[0]
+            self._set_walls(uf)
+            g = gradient(phi_field, self.periodic)[0]
+            u.interior[...] -= dt * self.k_over_eps_cell[None] * g
+            return uf
         for a in range(3):
             uf[a] = uf[a] - dt * face_gradient(phi_field, a, self.periodic)[0]
         self._set_walls(uf)  # wall-normal fluxes are prescribed, never corrected

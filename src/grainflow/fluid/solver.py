@@ -29,6 +29,26 @@ gradient). Explicit stability: advective CFL ``dt sum_a |u_a| / dx_a`` below abo
 viscous ``nu dt sum_a 2 / dx_a^2`` below about 1 (``dx_a`` the smallest width; on a
 stretched wall-normal axis the first cell at the wall sets the limit).
 
+VANS (models.md 3.2, Gidaspow model B by default), eps a *time-constant* cell field in (0, 1]
+(``eps`` not None selects this path; eps = None is the incompressible solver above, unchanged).
+Momentum is advanced in the conservative form for the superficial velocity ``m = eps u``
+(kinematic, divided by the constant rho)::
+
+    dm/dt + div(eps u u) = -k grad p + nu lap u + (beta + s) / rho,   div(eps u) = 0
+
+with ``k = 1`` (model B: the pressure gradient acts on the fluid without an eps factor) or
+``k = eps`` (``pressure_model="A"``). The convective flux is ``F_f u_f`` with ``F_f =
+eps_f U_f a_f`` the projected superficial face flux (divergence-free to solver tolerance) and
+``u_f`` the linearly interpolated interstitial velocity; the cell state stays the interstitial
+velocity ``u = m / eps``. The same Heun stages are applied to m, and the projection
+(``projection.Projection``, VANS section) corrects ``eps u`` by ``-dt k grad phi``.
+Simplifications (not verified, stated): the viscous term is ``nu lap u``, the div(tau) of
+3.2 as written there (no eps in front of tau), with the ``grad u^T`` part omitted (it vanishes
+only where div u = 0, i.e. for eps uniform); body
+force and source act per unit mixture volume without an eps factor (the beta_x e_x and -f_p
+terms of 3.2; an ``eps rho g`` gravity term is not included), and d eps/dt = 0 (a
+time-varying eps is not implemented: eps is fixed at construction).
+
 Walls: a non-periodic axis has a wall on both faces, set by ``boundary_conditions`` (velocity,
 ``boundaries.BoundaryConditions``): ``Dirichlet(value)`` is a no-slip wall moving with
 ``value`` (tangential components only, e.g. ``(U, 0, 0)``; the normal one must be 0) and
@@ -68,8 +88,11 @@ class IncompressibleFlow:
         rho [kg/m^3] (divides body force and source).
     body_force : 3 floats
         Constant body force per unit volume beta [N/m^3] (mean pressure gradient).
-    eps : None or ndarray
-        Fluid volume fraction (only 1 implemented).
+    eps : None, float or ndarray (nx, ny, nz)
+        Fluid volume fraction, constant in time, in (0, 1]; None: incompressible path. Any
+        other value (even all ones) selects the VANS path (module docstring).
+    pressure_model : "B" (default) or "A"
+        VANS pressure model (ignored for eps = None).
     pressure_method, pressure_tolerance : passed to the PoissonSolver.
     boundary_conditions : None or BoundaryConditions
         Velocity conditions; None: no-slip ``Dirichlet(0)`` walls on the non-periodic axes.
@@ -86,7 +109,7 @@ class IncompressibleFlow:
 
     def __init__(self, grid, periodic=None, viscosity=1.0e-3, density=1.0,
                  body_force=(0.0, 0.0, 0.0), eps=None, pressure_method="auto",
-                 pressure_tolerance=1e-10, boundary_conditions=None):
+                 pressure_tolerance=1e-10, boundary_conditions=None, pressure_model="B"):
         self.grid = grid
         if boundary_conditions is None:
             periodic = (True, True, True) if periodic is None else periodic
@@ -104,7 +127,9 @@ class IncompressibleFlow:
                              f"{density!r} kg/m^3 must be > 0")
         self.body_force = np.asarray(body_force, dtype=np.float64).reshape(3)
         self.projection = Projection(grid, self.periodic, eps, pressure_method,
-                                     pressure_tolerance, boundary_conditions)
+                                     pressure_tolerance, boundary_conditions,
+                                     pressure_model)
+        self.eps = self.projection.eps  # None or the cell field
         self.bcs = boundary_conditions
         self.pressure_bcs = pressure_conditions(self.periodic)
         self.velocity = Field(grid, 3, 1, "velocity")
@@ -152,6 +177,48 @@ class IncompressibleFlow:
         total += (self.body_force[:, None, None, None] + self.momentum_source) / self.rho
         return total
 
+    def _rhs_vans(self, u, uf):
+        """Explicit right-hand side of the superficial momentum m = eps u (no pressure)."""
+        total = np.zeros(self.velocity.shape)
+        for a in range(3):
+            flux = self.projection.eps_face[a] * uf[a] * self._areas[a]
+            ufa = face_interpolate(u, a, self.periodic)
+            total -= np.diff(flux[None] * ufa, axis=a + 1)
+        total /= self.grid.cell_volumes[None]
+        if self.nu > 0.0:
+            total += self.nu * laplacian(u, self.periodic)
+        total += (self.body_force[:, None, None, None] + self.momentum_source) / self.rho
+        return total
+
+    def _grad_p_vans(self):
+        g = self._grad_p()
+        return g if self.projection.pressure_model == "B" else self.eps[None] * g
+
+    def _step_vans(self, dt):
+        eps = self.eps[None]
+        u0 = self.velocity
+        t0 = time.perf_counter()
+        u1 = u0.copy("u1")
+        u1.interior[...] = (eps * u0.interior
+                            + dt * (self._rhs_vans(u0, self.face_velocity)
+                                    - self._grad_p_vans())) / eps
+        fill_halo(u1, self.bcs)
+        self.timings["momentum"] += time.perf_counter() - t0
+        uf1 = self._project(u1, dt)
+        self._p.interior[0] += self._phi.interior[0]
+        t0 = time.perf_counter()
+        r1 = self._rhs_vans(u1, uf1) - self._grad_p_vans()
+        u2 = u0.copy("velocity")
+        u2.interior[...] = 0.5 * (eps * u0.interior + eps * u1.interior + dt * r1) / eps
+        fill_halo(u2, self.bcs)
+        self.timings["momentum"] += time.perf_counter() - t0
+        self.face_velocity = self._project(u2, 0.5 * dt)
+        self._p.interior[0] += 0.5 * self._phi.interior[0]
+        self.velocity = u2
+        self.time += dt
+        self.steps += 1
+        return self
+
     def _project(self, u, dt):
         t0 = time.perf_counter()
         uf = self.projection(u, dt, self._phi)
@@ -165,6 +232,8 @@ class IncompressibleFlow:
         if self.face_velocity is None:
             self.set_velocity(self.velocity.interior.copy())
         dt = float(dt)
+        if self.eps is not None:
+            return self._step_vans(dt)
         u0 = self.velocity
         t0 = time.perf_counter()
         u1 = u0.copy("u1")
@@ -188,7 +257,8 @@ class IncompressibleFlow:
 
     # ------------------------------------------------------------------ diagnostics
     def divergence(self):
-        """Face-flux divergence ``sum_f U_f a_f / V`` [1/s], shape (nx, ny, nz)."""
+        """Face-flux divergence ``sum_f U_f a_f / V`` [1/s], shape (nx, ny, nz); on the VANS
+        path that of the superficial flux, ``sum_f eps_f U_f a_f / V``."""
         return self.projection.divergence(self.face_velocity)
 
     def max_divergence(self, relative=False):
