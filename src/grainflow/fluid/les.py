@@ -1,0 +1,317 @@
+"""LES subgrid-scale (eddy-viscosity) models on stretched collocated grids.
+
+Conventions
+-----------
+* Velocity gradient ``g[i, j] = du_i/dx_j`` (``operators.gradient`` layout, shape
+  ``(3, 3, nx, ny, nz)``); strain rate ``S_ij = (g_ij + g_ji)/2``; ``|S| = sqrt(2 S_ij S_ij)``
+  [1/s].
+* Grid filter width ``Delta = (dx dy dz)^(1/3)`` per cell [m].
+* Static Smagorinsky: ``nu_t = (C_s Delta)^2 |S|`` [m^2/s]; the argument ``coefficient`` is
+  the Smagorinsky **constant C_s** (not C_s^2), default 0.1.
+* Dynamic Smagorinsky (Germano et al. 1991, least squares of Lilly 1992), written in the
+  **C Delta^2 form** ``tau_ij - (1/3) tau_kk delta_ij = -2 C Delta^2 |S| S_ij`` with
+  ``C = C_s^2``; ``nu_t = C Delta^2 |S|``. The *local* C is clipped to ``clip`` (default
+  [0, 0.04], i.e. C_s <= 0.2, as in the dissertation).
+
+  With ``<.>`` the test filter and ``Delta_hat = test_filter_ratio * Delta``:
+
+  - Leonard (Germano) term ``L_ij = <u_i u_j> - <u_i><u_j>``;
+  - ``M_ij = 2 ( <Delta^2 |S| S_ij> - Delta_hat^2 |S_hat| S_hat_ij )`` with
+    ``S_hat = S(<u>)``, so the Germano identity reads ``L_ij^d ~= C M_ij``;
+  - ``C = <L_ij^d M_ij^d>_h / <M_kl^d M_kl^d>_h`` (``^d``: deviatoric part; ``<.>_h``: optional
+    volume-weighted average over homogeneous axes ``average_axes``), with ``C = 0`` where the
+    denominator is below ``tiny * max(M:M)`` (safe denominator), then clipped.
+
+Test filter
+-----------
+Along each axis the 3-point trapezoidal box filter centred on cell ``i``:
+``<f>_i = w_- f_{i-1} + f_i / 2 + w_+ f_{i+1}``, ``w_- = h+/(2(h- + h+))``,
+``w_+ = h-/(2(h- + h+))`` (``h-``/``h+`` the centre spacings to the neighbours, ghost geometry
+of ``StructuredGrid.extended_centers``). It is the trapezoidal-rule mean of the piecewise-linear
+interpolant over ``[x_i - a, x_i + a]``, ``a = 2 h- h+/(h- + h+)``; on a uniform grid it is
+``(1/4, 1/2, 1/4)`` (width 2 dx, hence ``test_filter_ratio = 2``). Weights are positive and sum
+to 1 and the first moment vanishes, so constants and linear fields are preserved exactly on any
+stretched grid; the second moment is ``sum w (x - x_i)^2 = h- h+ / 2``. The 3-D filter is the
+tensor product x, y, z and reads the velocity halo (filled with ``fill_halo``: periodic copies
+or boundary ghosts); it covers the interior only. Derived cell quantities (``|S| S_ij``,
+``<u>``) are given ghost values by periodic wrapping or, on non-periodic axes, linear
+extrapolation to the mirrored ghost centres (exact for linear fields).
+
+Note on a linear velocity field (e.g. pure shear ``u = (G y, 0, 0)``): the filter preserves
+``u`` but not the quadratic ``u_i u_j``, so ``L_11 = G^2 h- h+ / 2 != 0``; yet ``L`` is diagonal
+while ``M`` only has the 12/21 entries, so ``L^d : M^d = 0`` and the dynamic ``C = 0`` exactly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from grainflow.numerics.fields import Field
+from grainflow.numerics.operators import gradient
+from grainflow.registry import family
+
+_NO_PERIODIC = (False, False, False)
+
+__all__ = ["strain_rate", "strain_rate_magnitude", "filter_width", "test_filter",
+           "smagorinsky_viscosity", "germano_terms", "dynamic_smagorinsky_coefficient",
+           "dynamic_smagorinsky_viscosity", "NoModel", "Smagorinsky", "DynamicSmagorinsky",
+           "LES_MODELS", "make_les_model"]
+
+
+# --------------------------------------------------------------------------- kinematics
+def strain_rate(velocity_gradient):
+    """Symmetric part ``S_ij = (g_ij + g_ji)/2`` of ``g[i, j] = du_i/dx_j`` [1/s]."""
+    g = np.asarray(velocity_gradient, dtype=np.float64)
+    if g.ndim < 2 or g.shape[:2] != (3, 3):
+        raise ValueError(f"velocity_gradient shape = {g.shape}: expected (3, 3, ...)")
+    return 0.5 * (g + np.swapaxes(g, 0, 1))
+
+
+def strain_rate_magnitude(velocity_gradient):
+    """``|S| = sqrt(2 S_ij S_ij)`` [1/s] from ``g[i, j] = du_i/dx_j``, shape ``g.shape[2:]``."""
+    s = strain_rate(velocity_gradient)
+    return np.sqrt(2.0 * np.einsum("ij...,ij...->...", s, s))
+
+
+def filter_width(grid):
+    """Grid filter width ``Delta = (dx_i dy_j dz_k)^(1/3)`` [m], shape ``(nx, ny, nz)``."""
+    return np.cbrt(grid.cell_volumes)
+
+
+def _check(velocity_field, grid, periodic):
+    if not isinstance(velocity_field, Field) or velocity_field.components != 3:
+        raise ValueError("velocity_field: expected a 3-component Field")
+    if velocity_field.halo < 1:
+        raise ValueError(f"{velocity_field.name!r}: LES models need halo >= 1")
+    if grid is None:
+        grid = velocity_field.grid
+    if tuple(grid.shape) != tuple(velocity_field.grid.shape):
+        raise ValueError(f"grid shape {grid.shape} != field grid shape "
+                         f"{velocity_field.grid.shape}")
+    periodic = tuple(bool(p) for p in periodic)
+    if len(periodic) != 3:
+        raise ValueError(f"periodic = {periodic!r}: expected 3 flags")
+    return grid, periodic
+
+
+# --------------------------------------------------------------------------- test filter
+def _weights(grid, axis, halo, periodic):
+    n = grid.shape[axis]
+    xe = grid.extended_centers(axis, halo, bool(periodic))
+    hm = xe[halo:halo + n] - xe[halo - 1:halo + n - 1]
+    hp = xe[halo + 1:halo + n + 1] - xe[halo:halo + n]
+    return hp / (2.0 * (hm + hp)), hm / (2.0 * (hm + hp))
+
+
+def _filter_axis(data, grid, axis, halo, periodic, trim):
+    """Filter array axis ``-3 + axis`` (length n + 2 halo); keep n (trim) or n + 2 halo."""
+    ax = data.ndim - 3 + axis
+    n = grid.shape[axis]
+    wm, wp = _weights(grid, axis, halo, periodic)
+    shape = [1] * data.ndim
+    shape[ax] = n
+    wm, wp = wm.reshape(shape), wp.reshape(shape)
+
+    def take(lo):
+        idx = [slice(None)] * data.ndim
+        idx[ax] = slice(lo, lo + n)
+        return data[tuple(idx)]
+
+    return wm * take(halo - 1) + 0.5 * take(halo) + wp * take(halo + 1)
+
+
+def _filter_full(data, grid, halo, periodic):
+    """Tensor-product test filter of ``data`` shaped ``(..., nx+2h, ny+2h, nz+2h)`` ->
+    ``(..., nx, ny, nz)``."""
+    out = np.asarray(data, dtype=np.float64)
+    for a in range(3):
+        out = _filter_axis(out, grid, a, halo, periodic[a], True)
+    return out
+
+
+def test_filter(field, periodic=_NO_PERIODIC):
+    """Box test filter (3-point trapezoidal per axis, see module notes) of a Field with a
+    filled halo; returns the interior ``(components, nx, ny, nz)``."""
+    if field.halo < 1:
+        raise ValueError(f"{field.name!r}: the test filter needs halo >= 1")
+    return _filter_full(field.data, field.grid, field.halo, tuple(bool(p) for p in periodic))
+
+
+test_filter.__test__ = False  # not a pytest test
+
+
+def _pad(values, grid, halo, periodic):
+    """Interior array ``(..., nx, ny, nz)`` -> ``(..., nx+2h, ny+2h, nz+2h)`` with ghost values
+    wrapped (periodic) or linearly extrapolated to the mirrored ghost centres."""
+    out = np.asarray(values, dtype=np.float64)
+    for a in range(3):
+        ax = out.ndim - 3 + a
+        n = grid.shape[a]
+        mode = "wrap" if periodic[a] else "edge"
+        pad = [(0, 0)] * out.ndim
+        pad[ax] = (halo, halo)
+        ext = np.pad(out, pad, mode=mode)
+        if not periodic[a] and n >= 2:
+            xe = grid.extended_centers(a, halo, False)
+            c = grid.centers[a]
+            view = np.moveaxis(ext, ax, 0)
+            f0, f1 = view[halo], view[halo + 1]
+            g0, g1 = view[halo + n - 1], view[halo + n - 2]
+            for k in range(halo):
+                lo, hi = halo - 1 - k, halo + n + k
+                view[lo] = f0 + (f1 - f0) * (xe[lo] - c[0]) / (c[1] - c[0])
+                view[hi] = g0 + (g1 - g0) * (xe[hi] - c[n - 1]) / (c[n - 2] - c[n - 1])
+        out = ext
+    return out
+
+
+# --------------------------------------------------------------------------- models
+def smagorinsky_viscosity(velocity_field, grid=None, periodic=_NO_PERIODIC, coefficient=0.1):
+    """Static Smagorinsky eddy viscosity ``nu_t = (C_s Delta)^2 |S|`` [m^2/s].
+
+    ``coefficient`` is the constant **C_s** (not C_s^2). The velocity halo must be filled.
+    Returns shape ``(nx, ny, nz)``.
+    """
+    grid, periodic = _check(velocity_field, grid, periodic)
+    cs = float(coefficient)
+    if not np.isfinite(cs) or cs < 0.0:
+        raise ValueError(f"coefficient = {coefficient!r}: allowed a finite C_s >= 0")
+    s = strain_rate_magnitude(gradient(velocity_field, periodic))
+    return (cs * filter_width(grid)) ** 2 * s
+
+
+def _deviatoric(t):
+    tr = np.einsum("ii...->...", t) / 3.0
+    out = t.copy()
+    for i in range(3):
+        out[i, i] -= tr
+    return out
+
+
+def germano_terms(velocity_field, grid=None, periodic=_NO_PERIODIC, test_filter_ratio=2):
+    """Germano-identity tensors ``(L_ij, M_ij)``, each ``(3, 3, nx, ny, nz)`` (module notes):
+    ``L = <u_i u_j> - <u_i><u_j>`` [m^2/s^2] and
+    ``M = 2 (<Delta^2 |S| S_ij> - (ratio Delta)^2 |S_hat| S_hat_ij)`` [m^2/s^2], so that
+    ``L^d ~= C M`` with ``C = C_s^2``."""
+    grid, periodic = _check(velocity_field, grid, periodic)
+    ratio = float(test_filter_ratio)
+    if not np.isfinite(ratio) or ratio <= 0.0:
+        raise ValueError(f"test_filter_ratio = {test_filter_ratio!r}: allowed a number > 0")
+    h = velocity_field.halo
+    u = velocity_field.data
+    u_hat = _filter_full(u, grid, h, periodic)
+    uu_hat = _filter_full(u[:, None] * u[None, :], grid, h, periodic)
+    lij = uu_hat - u_hat[:, None] * u_hat[None, :]
+
+    delta2 = filter_width(grid) ** 2
+    g = gradient(velocity_field, periodic)
+    s = strain_rate(g)
+    s_mag = np.sqrt(2.0 * np.einsum("ij...,ij...->...", s, s))
+    term = _filter_full(_pad(delta2 * s_mag * s, grid, 1, periodic), grid, 1, periodic)
+
+    hat_field = Field(grid, 3, 1, "filtered velocity", _pad(u_hat, grid, 1, periodic))
+    s_hat = strain_rate(gradient(hat_field, periodic))
+    s_hat_mag = np.sqrt(2.0 * np.einsum("ij...,ij...->...", s_hat, s_hat))
+    mij = 2.0 * (term - ratio ** 2 * delta2 * s_hat_mag * s_hat)
+    return lij, mij
+
+
+def _average(values, grid, axes):
+    if not axes:
+        return values
+    w = grid.cell_volumes
+    return (np.sum(values * w, axis=axes, keepdims=True)
+            / np.sum(w, axis=axes, keepdims=True)) * np.ones_like(values)
+
+
+def _axes(average_axes):
+    if average_axes is None:
+        return ()
+    axes = tuple(sorted({int(a) for a in np.atleast_1d(average_axes)}))
+    if any(a not in (0, 1, 2) for a in axes):
+        raise ValueError(f"average_axes = {average_axes!r}: allowed axes 0, 1, 2")
+    return axes
+
+
+def dynamic_smagorinsky_coefficient(velocity_field, grid=None, periodic=_NO_PERIODIC,
+                                    clip=(0.0, 0.04), test_filter_ratio=2, average_axes=None,
+                                    tiny=1e-12):
+    """Local dynamic coefficient ``C = C_s^2 = <L^d:M^d>_h / <M^d:M^d>_h`` clipped to ``clip``
+    (``None`` for no clipping), shape ``(nx, ny, nz)``; 0 where ``<M:M>_h <= tiny max <M:M>_h``
+    or ``M = 0``. ``average_axes``: homogeneous axes to average numerator and denominator over
+    (volume-weighted)."""
+    grid, periodic = _check(velocity_field, grid, periodic)
+    axes = _axes(average_axes)
+    lij, mij = germano_terms(velocity_field, grid, periodic, test_filter_ratio)
+    md = _deviatoric(mij)
+    num = _average(np.einsum("ij...,ij...->...", _deviatoric(lij), md), grid, axes)
+    den = _average(np.einsum("ij...,ij...->...", md, md), grid, axes)
+    floor = max(float(tiny) * float(np.max(den)), np.finfo(np.float64).tiny) \
+        if den.size else 0.0
+    safe = den > floor
+    c = np.where(safe, num / np.where(safe, den, 1.0), 0.0)
+    if clip is not None:
+        lo, hi = float(clip[0]), float(clip[1])
+        if not lo <= hi:
+            raise ValueError(f"clip = {clip!r}: need lower <= upper")
+        c = np.clip(c, lo, hi)
+    return c
+
+
+def dynamic_smagorinsky_viscosity(velocity_field, grid=None, periodic=_NO_PERIODIC,
+                                  clip=(0.0, 0.04), test_filter_ratio=2, average_axes=None):
+    """Dynamic Smagorinsky (Germano-Lilly) ``nu_t = C Delta^2 |S|`` [m^2/s], ``C = C_s^2``
+    from ``dynamic_smagorinsky_coefficient`` (local, clipped to ``clip`` = [0, 0.04] by
+    default). Shape ``(nx, ny, nz)``."""
+    grid, periodic = _check(velocity_field, grid, periodic)
+    c = dynamic_smagorinsky_coefficient(velocity_field, grid, periodic, clip,
+                                        test_filter_ratio, average_axes)
+    s = strain_rate_magnitude(gradient(velocity_field, periodic))
+    return c * filter_width(grid) ** 2 * s
+
+
+# --------------------------------------------------------------------------- registry
+class NoModel:
+    """No subgrid model: ``nu_t = 0``."""
+
+    def viscosity(self, velocity_field, grid=None, periodic=_NO_PERIODIC):
+        grid, _ = _check(velocity_field, grid, periodic)
+        return np.zeros(tuple(grid.shape))
+
+
+class Smagorinsky:
+    """Static Smagorinsky model; ``coefficient`` is C_s."""
+
+    def __init__(self, coefficient=0.1):
+        self.coefficient = float(coefficient)
+
+    def viscosity(self, velocity_field, grid=None, periodic=_NO_PERIODIC):
+        return smagorinsky_viscosity(velocity_field, grid, periodic, self.coefficient)
+
+
+class DynamicSmagorinsky:
+    """Dynamic Smagorinsky (Germano-Lilly) model; ``clip`` bounds C = C_s^2."""
+
+    def __init__(self, clip=(0.0, 0.04), test_filter_ratio=2, average_axes=None):
+        self.clip = clip
+        self.test_filter_ratio = test_filter_ratio
+        self.average_axes = average_axes
+
+    def viscosity(self, velocity_field, grid=None, periodic=_NO_PERIODIC):
+        return dynamic_smagorinsky_viscosity(velocity_field, grid, periodic, self.clip,
+                                             self.test_filter_ratio, self.average_axes)
+
+
+LES_MODELS = family("les_model")
+if "none" not in LES_MODELS:
+    LES_MODELS.register("none", NoModel, "no subgrid model (nu_t = 0)")
+    LES_MODELS.register("smagorinsky", Smagorinsky,
+                        "static Smagorinsky nu_t = (C_s Delta)^2 |S| (option: coefficient = C_s)")
+    LES_MODELS.register("dynamic-smagorinsky", DynamicSmagorinsky,
+                        "dynamic Smagorinsky, Germano-Lilly, local C = C_s^2 clipped to "
+                        "[0, 0.04] (options: clip, test_filter_ratio, average_axes)")
+
+
+def make_les_model(name, **options):
+    """Instantiate the registered LES model ``name`` with ``options``."""
+    return LES_MODELS.get(name, "les_model")(**options)

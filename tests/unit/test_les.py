@@ -1,0 +1,210 @@
+"""LES subgrid models: strain rate, Smagorinsky, test filter, dynamic Germano-Lilly model."""
+
+import numpy as np
+import pytest
+
+from grainflow.fluid.les import (LES_MODELS, DynamicSmagorinsky, NoModel, Smagorinsky,
+                                 dynamic_smagorinsky_coefficient, dynamic_smagorinsky_viscosity,
+                                 filter_width, germano_terms, make_les_model,
+                                 smagorinsky_viscosity, strain_rate_magnitude, test_filter)
+from grainflow.numerics.boundaries import BoundaryConditions, fill_halo
+from grainflow.numerics.fields import Field
+from grainflow.numerics.grids import Geometric, StructuredGrid, Tanh, Uniform
+from grainflow.numerics.operators import gradient
+
+NP = (False, False, False)
+PER = (True, True, True)
+
+
+def uniform_grid(n=8):
+    return StructuredGrid.uniform((0, 0, 0), (1.0, 1.0, 1.0), (n, n, n))
+
+
+def stretched_grid(n=8):
+    return StructuredGrid.stretched(Tanh(0.0, 1.0, n, 1.5),
+                                    Geometric(0.0, n, 1.1, upper=1.0),
+                                    Uniform(0.0, 0.5, n))
+
+
+GRIDS = [uniform_grid, stretched_grid]
+
+
+def sampled(grid, fn, periodic=NP):
+    return Field.from_function(grid, fn, 3, 1, "u", periodic=periodic, include_halo=True)
+
+
+def random_periodic(grid, seed=0):
+    rng = np.random.default_rng(seed)
+    f = Field(grid, 3, 1, "u")
+    f.set_interior(rng.standard_normal(f.shape))
+    fill_halo(f, BoundaryConditions.all_periodic())
+    return f
+
+
+# --------------------------------------------------------------------------- kinematics
+@pytest.mark.parametrize("G", [3.0, -2.5])
+@pytest.mark.parametrize("make", GRIDS)
+def test_pure_shear_strain_magnitude_is_abs_G(make, G):
+    grid = make()
+    u = sampled(grid, lambda x, y, z: np.stack([G * y, 0 * x, 0 * x]))
+    s = strain_rate_magnitude(gradient(u, NP))
+    np.testing.assert_allclose(s, abs(G), rtol=1e-12)
+
+
+def test_strain_magnitude_analytic_tensor():
+    g = np.zeros((3, 3, 2))
+    g[0, 1] = 4.0
+    g[1, 0] = 4.0           # S_12 = 4 -> |S| = sqrt(2 * 2 * 16) = 8
+    g[2, 2] = 1.0           # adds 2 * 1
+    np.testing.assert_allclose(strain_rate_magnitude(g), np.sqrt(64.0 + 2.0))
+
+
+@pytest.mark.parametrize("make", GRIDS)
+def test_filter_width_is_cube_root_of_volume(make):
+    grid = make()
+    w = grid.widths
+    expected = np.cbrt(w[0][:, None, None] * w[1][None, :, None] * w[2][None, None, :])
+    np.testing.assert_allclose(filter_width(grid), expected, rtol=1e-14)
+
+
+# --------------------------------------------------------------------------- Smagorinsky
+@pytest.mark.parametrize("make", GRIDS)
+def test_smagorinsky_pure_shear(make):
+    grid, G, cs = make(), 2.0, 0.17
+    u = sampled(grid, lambda x, y, z: np.stack([G * y, 0 * x, 0 * x]))
+    nu = smagorinsky_viscosity(u, grid, NP, coefficient=cs)
+    np.testing.assert_allclose(nu, (cs * filter_width(grid)) ** 2 * abs(G), rtol=1e-12)
+    assert nu.shape == grid.shape
+
+
+@pytest.mark.parametrize("make", GRIDS)
+@pytest.mark.parametrize("kind", ["rotation", "uniform"])
+def test_no_strain_gives_zero_viscosity(make, kind):
+    grid, om = make(), 1.7
+    if kind == "rotation":   # solid-body rotation about z: u = omega x r
+        fn = lambda x, y, z: np.stack([-om * (y - 0.5), om * (x - 0.5), 0 * x])  # noqa: E731
+    else:
+        fn = lambda x, y, z: np.stack([1.0 + 0 * x, -2.0 + 0 * x, 0.5 + 0 * x])  # noqa: E731
+    u = sampled(grid, fn)
+    scale = om * 1.0
+    assert np.max(np.abs(smagorinsky_viscosity(u, grid, NP))) <= 1e-13 * scale
+    assert np.max(np.abs(dynamic_smagorinsky_viscosity(u, grid, NP))) <= 1e-13 * scale
+
+
+# --------------------------------------------------------------------------- test filter
+@pytest.mark.parametrize("make", GRIDS)
+def test_filter_preserves_constants_and_linears_extended(make):
+    grid = make()
+    fn = lambda x, y, z: np.stack([3.0 + 0 * x, 1 + 2 * x - 3 * y + 0.5 * z,  # noqa: E731
+                                   x + y + z])
+    f = sampled(grid, fn)
+    exact = Field.from_function(grid, fn, 3, 1).interior
+    np.testing.assert_allclose(test_filter(f, NP), exact, rtol=0, atol=1e-13)
+
+
+def test_filter_preserves_constants_periodic_and_conserves_mean():
+    grid = stretched_grid()
+    f = Field(grid, 1, 1)
+    f.set_interior(4.25)
+    fill_halo(f, BoundaryConditions.all_periodic())
+    np.testing.assert_allclose(test_filter(f, PER), 4.25, rtol=1e-14)
+    # uniform periodic: (1/4, 1/2, 1/4) weights, so the plain mean is conserved
+    g = random_periodic(uniform_grid())
+    np.testing.assert_allclose(test_filter(g, PER).mean(axis=(1, 2, 3)),
+                               g.interior.mean(axis=(1, 2, 3)), atol=1e-14)
+
+
+def test_filter_weights_uniform_periodic():
+    grid = StructuredGrid.uniform((0, 0, 0), (1, 1, 1), (6, 4, 4))
+    f = Field(grid, 1, 1)
+    f.interior[0, 2, :, :] = 1.0        # a plane x = x_2
+    fill_halo(f, BoundaryConditions.all_periodic())
+    out = test_filter(f, PER)[0, :, 0, 0]
+    np.testing.assert_allclose(out, [0, 0.25, 0.5, 0.25, 0, 0], atol=1e-15)
+
+
+@pytest.mark.parametrize("make", GRIDS)
+def test_filter_second_moment(make):
+    """<y^2> - y^2 = h- h+ / 2 (the filter is linear-exact, not quadratic-exact)."""
+    grid = make()
+    f = Field.from_function(grid, lambda x, y, z: y ** 2, 1, 1, include_halo=True)
+    ye = grid.extended_centers(1, 1, False)
+    hm, hp = np.diff(ye)[:-1], np.diff(ye)[1:]
+    expected = (grid.centers[1] ** 2 + 0.5 * hm * hp)[None, None, :, None]
+    np.testing.assert_allclose(test_filter(f, NP), np.broadcast_to(expected, f.shape),
+                               rtol=1e-12)
+
+
+# --------------------------------------------------------------------------- dynamic model
+@pytest.mark.parametrize("make", GRIDS)
+def test_dynamic_coefficient_random_field_in_clip_range(make):
+    grid = make()
+    u = random_periodic(grid, seed=3)
+    c = dynamic_smagorinsky_coefficient(u, grid, PER)
+    assert c.shape == grid.shape and np.all(np.isfinite(c))
+    assert c.min() >= 0.0 and c.max() <= 0.04
+    raw = dynamic_smagorinsky_coefficient(u, grid, PER, clip=None)
+    assert raw.min() < 0.0 or raw.max() > 0.04          # the clip is actually active
+    np.testing.assert_array_equal(c, np.clip(raw, 0.0, 0.04))
+    nu = dynamic_smagorinsky_viscosity(u, grid, PER)
+    assert nu.min() >= 0.0
+
+
+@pytest.mark.parametrize("make", GRIDS)
+def test_dynamic_pure_shear_coefficient_zero(make):
+    """Linear field: L is diagonal (L_11 = G^2 h- h+/2 != 0) and M is 12/21 only, so
+    L:M = 0 and C = 0 (it is NOT that L vanishes)."""
+    grid, G = make(), 2.0
+    u = sampled(grid, lambda x, y, z: np.stack([G * y, 0 * x, 0 * x]))
+    lij, mij = germano_terms(u, grid, NP)
+    ye = grid.extended_centers(1, 1, False)
+    hm, hp = np.diff(ye)[:-1], np.diff(ye)[1:]
+    np.testing.assert_allclose(lij[0, 0], np.broadcast_to(
+        (G ** 2 * 0.5 * hm * hp)[None, :, None], grid.shape), rtol=1e-10)
+    off = np.ones((3, 3), bool)
+    off[0, 0] = False
+    assert np.max(np.abs(lij[off])) <= 1e-12 * G ** 2
+    assert np.max(np.abs(mij[[0, 1, 2], [0, 1, 2]])) <= 1e-12 * np.max(np.abs(mij))
+    assert np.max(np.abs(mij[0, 1])) > 0.0
+    c = dynamic_smagorinsky_coefficient(u, grid, NP, clip=None)
+    assert np.max(np.abs(c)) <= 1e-10
+    assert np.max(dynamic_smagorinsky_viscosity(u, grid, NP)) <= 1e-10 * G
+
+
+def test_dynamic_axis_permutation_invariance():
+    n = 8
+    grid = StructuredGrid.uniform((0, 0, 0), (1, 1, 1), (n, n, n))
+    u = random_periodic(grid, seed=11)
+    c0 = dynamic_smagorinsky_coefficient(u, grid, PER, clip=None)
+    nu0 = dynamic_smagorinsky_viscosity(u, grid, PER)
+    for perm in [(1, 2, 0), (2, 0, 1), (1, 0, 2)]:
+        v = Field(grid, 3, 1, "v")
+        # v_a(x_perm) : component a of the new field is component perm[a] of the old one
+        v.data[...] = np.transpose(u.data[list(perm)], (0,) + tuple(p + 1 for p in perm))
+        c1 = dynamic_smagorinsky_coefficient(v, grid, PER, clip=None)
+        nu1 = dynamic_smagorinsky_viscosity(v, grid, PER)
+        np.testing.assert_allclose(c1, np.transpose(c0, perm), rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(nu1, np.transpose(nu0, perm), rtol=1e-9, atol=1e-14)
+
+
+def test_dynamic_homogeneous_average():
+    grid = uniform_grid()
+    u = random_periodic(grid, seed=5)
+    c = dynamic_smagorinsky_coefficient(u, grid, PER, clip=None, average_axes=(0, 2))
+    np.testing.assert_allclose(c, c[:1, :, :1] * np.ones_like(c), rtol=1e-12)
+    assert np.ptp(c[0, :, 0]) > 0.0
+
+
+# --------------------------------------------------------------------------- registry
+def test_registry_models():
+    assert LES_MODELS.names() == ["none", "smagorinsky", "dynamic-smagorinsky"]
+    grid = stretched_grid()
+    u = sampled(grid, lambda x, y, z: np.stack([2 * y, 0 * x, 0 * x]))
+    assert isinstance(make_les_model("none"), NoModel)
+    np.testing.assert_array_equal(make_les_model("none").viscosity(u, grid, NP), 0.0)
+    m = make_les_model("smagorinsky", coefficient=0.2)
+    assert isinstance(m, Smagorinsky)
+    np.testing.assert_allclose(m.viscosity(u, grid, NP), smagorinsky_viscosity(u, grid, NP, 0.2))
+    assert isinstance(make_les_model("dynamic-smagorinsky"), DynamicSmagorinsky)
+    with pytest.raises(KeyError, match="did you mean"):
+        make_les_model("smagorinski")
