@@ -41,7 +41,6 @@ atomically with :func:`grainflow.io.rundir.atomic_write_text`.
 
 from __future__ import annotations
 
-import math
 import os
 import pathlib
 import xml.etree.ElementTree as ET
@@ -54,6 +53,7 @@ from grainflow.numerics.fields import Field
 from grainflow.numerics.grids import StructuredGrid
 
 from .rundir import atomic_write_text
+from .snapshot_log import GROUP, SnapshotLog, complete_groups, drop_incomplete
 from .snapshots import _data_item
 
 __all__ = [
@@ -66,7 +66,6 @@ __all__ = [
 
 FORMAT_NAME = "grainflow-fluid"
 FORMAT_VERSION = 1
-_GROUP = "snapshots"
 _GRID = "grid"
 _FACES = ("x_faces", "y_faces", "z_faces")
 _COMPONENTS_ATTR = "components"
@@ -82,17 +81,6 @@ class _Entry:
     name: str
     time: float
     fields: tuple  # ((name, stored shape, dtype, components), ...)
-
-
-def _complete_groups(snapshots: h5py.Group) -> list[tuple[int, h5py.Group]]:
-    """Complete snapshot groups sorted by index."""
-    groups = []
-    for name, group in snapshots.items():
-        if (name.isdigit() and isinstance(group, h5py.Group)
-                and group.attrs.get("complete", False)):
-            groups.append((int(name), group))
-    groups.sort(key=lambda item: item[0])
-    return groups
 
 
 def _entry(index: int, group: h5py.Group) -> _Entry:
@@ -116,7 +104,7 @@ def xdmf_document(h5_name: str, shape: tuple, entries: list[_Entry]) -> str:
     node_dims = f"{nz + 1} {ny + 1} {nx + 1}"
     face_counts = (nx + 1, ny + 1, nz + 1)
     for entry in entries:
-        prefix = f"{h5_name}:/{_GROUP}/{entry.name}/"
+        prefix = f"{h5_name}:/{GROUP}/{entry.name}/"
         grid = ET.SubElement(series, "Grid", Name=f"fluid_{entry.name}", GridType="Uniform")
         ET.SubElement(grid, "Time", Value=repr(entry.time))
         ET.SubElement(grid, "Topology", TopologyType="3DRectMesh", Dimensions=node_dims)
@@ -182,7 +170,7 @@ def _grid_faces(grid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return tuple(np.asarray(f, dtype=np.float64) for f in grid.faces)
 
 
-class FieldWriter:
+class FieldWriter(SnapshotLog):
     """Append cell-centred fluid snapshots to ``run_dir/filename``, indexed in XDMF.
 
     Parameters
@@ -216,7 +204,7 @@ class FieldWriter:
         self.path = self.run_dir / filename
         self.xdmf_path = self.path.with_suffix(".xdmf")
         with h5py.File(self.path, "a") as h5:
-            if _GROUP not in h5:
+            if GROUP not in h5:
                 h5.attrs["format"] = FORMAT_NAME
                 h5.attrs["format_version"] = FORMAT_VERSION
                 h5.attrs["units"] = "SI"
@@ -228,7 +216,7 @@ class FieldWriter:
                 grid_group.attrs["shape"] = np.array(self.shape, dtype=np.int64)
                 for face_name, f in zip(_FACES, faces):
                     grid_group.create_dataset(face_name, data=f)
-                h5.create_group(_GROUP)
+                h5.create_group(GROUP)
             else:
                 if h5.attrs.get("format") != FORMAT_NAME or _GRID not in h5:
                     raise ValueError(f"{self.path} is not a grainflow fluid-field file")
@@ -237,22 +225,8 @@ class FieldWriter:
                     if stored.shape != f.shape or not np.array_equal(stored, f):
                         raise ValueError(f"{self.path}: grid {face_name} differs from the "
                                          f"grid stored in the file")
-            snapshots = h5[_GROUP]
-            complete = {group.name.rsplit("/", 1)[-1] for _, group in _complete_groups(snapshots)}
-            for name in [name for name in snapshots if name not in complete]:
-                del snapshots[name]  # left behind by a crash during a write
-            self._entries = [_entry(i, g) for i, g in _complete_groups(snapshots)]
+            self._entries = [_entry(i, g) for i, g in drop_incomplete(h5[GROUP])]
         self._update_xdmf()
-
-    @property
-    def count(self) -> int:
-        """Number of complete snapshots in the file."""
-        return len(self._entries)
-
-    @property
-    def next_index(self) -> int:
-        """Index that the next :meth:`write` will use."""
-        return self._entries[-1].index + 1 if self._entries else 0
 
     def write(self, time: float, step: int, fields: dict) -> int:
         """Store one snapshot of cell-centred fields and refresh the XDMF index.
@@ -275,52 +249,21 @@ class FieldWriter:
         int
             Index of the new snapshot (its group is ``/snapshots/{index:06d}``).
         """
-        time = float(time)
-        if not math.isfinite(time):
-            raise ValueError(f"time must be finite, got {time}")
-        if self._entries and time < self._entries[-1].time:
-            raise ValueError(f"time {time} precedes the last snapshot ({self._entries[-1].time})")
+        time = self._checked_time(time)
         arrays = _prepare_fields(fields, self.grid)
         index = self.next_index
-        name = f"{index:06d}"
-        with h5py.File(self.path, "a") as h5:
-            group = h5[_GROUP].create_group(name)
-            try:
-                group.attrs["time"] = time
-                group.attrs["step"] = int(step)
-                group.attrs["complete"] = False
-                for field, (array, components) in arrays.items():
-                    is_bool = array.dtype.kind == "b"
-                    dataset = group.create_dataset(
-                        field, data=array.astype(np.uint8) if is_bool else array)
-                    dataset.attrs[_COMPONENTS_ATTR] = components
-                    if is_bool:
-                        dataset.attrs[_BOOL_ATTR] = "bool"
-                group.attrs["complete"] = True
-            except BaseException:
-                del h5[_GROUP][name]
-                raise
-            self._entries.append(_entry(index, group))
+        with self._new_group(time, step) as group:
+            for field, (array, components) in arrays.items():
+                is_bool = array.dtype.kind == "b"
+                dataset = group.create_dataset(
+                    field, data=array.astype(np.uint8) if is_bool else array)
+                dataset.attrs[_COMPONENTS_ATTR] = components
+                if is_bool:
+                    dataset.attrs[_BOOL_ATTR] = "bool"
+            entry = _entry(index, group)
+        self._entries.append(entry)
         self._update_xdmf()
         return index
-
-    def truncate_after_time(self, t: float) -> int:
-        """Delete the snapshots with time > ``t``; numbering continues after the rest.
-
-        Returns
-        -------
-        int
-            Number of snapshots deleted.
-        """
-        t = float(t)
-        doomed = [entry for entry in self._entries if entry.time > t]
-        if doomed:
-            with h5py.File(self.path, "a") as h5:
-                for entry in doomed:
-                    del h5[_GROUP][entry.name]
-            self._entries = [entry for entry in self._entries if entry.time <= t]
-            self._update_xdmf()
-        return len(doomed)
 
     def _update_xdmf(self) -> None:
         if self._entries:
@@ -331,9 +274,9 @@ class FieldWriter:
 
 
 def _open_snapshots(h5: h5py.File) -> list[tuple[int, h5py.Group]]:
-    if _GROUP not in h5 or h5.attrs.get("format") != FORMAT_NAME:
+    if GROUP not in h5 or h5.attrs.get("format") != FORMAT_NAME:
         raise ValueError(f"{h5.filename} is not a grainflow fluid-field file")
-    return _complete_groups(h5[_GROUP])
+    return complete_groups(h5[GROUP])
 
 
 def read_field_snapshot(path, index: int = -1) -> tuple[float, int, dict[str, np.ndarray]]:

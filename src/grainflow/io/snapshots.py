@@ -23,7 +23,6 @@ per snapshot, that references the HDF5 datasets by relative path.
 
 from __future__ import annotations
 
-import math
 import os
 import pathlib
 import xml.etree.ElementTree as ET
@@ -33,12 +32,12 @@ import h5py
 import numpy as np
 
 from .rundir import atomic_write_text
+from .snapshot_log import GROUP, SnapshotLog, complete_groups, drop_incomplete
 
 __all__ = ["SnapshotWriter", "count_snapshots", "read_snapshot", "snapshot_times"]
 
 FORMAT_NAME = "grainflow-particles"
 FORMAT_VERSION = 1
-_GROUP = "snapshots"
 _TOPOLOGY = "_xdmf_topology"
 _BOOL_ATTR = "grainflow_dtype"
 
@@ -52,17 +51,6 @@ class _Entry:
     time: float
     n: int
     fields: tuple  # ((name, shape, dtype), ...), reserved datasets included
-
-
-def _complete_groups(snapshots: h5py.Group) -> list[tuple[int, h5py.Group]]:
-    """Complete snapshot groups sorted by index."""
-    groups = []
-    for name, group in snapshots.items():
-        if (name.isdigit() and isinstance(group, h5py.Group)
-                and group.attrs.get("complete", False)):
-            groups.append((int(name), group))
-    groups.sort(key=lambda item: item[0])
-    return groups
 
 
 def _entry(index: int, group: h5py.Group) -> _Entry:
@@ -110,7 +98,7 @@ def xdmf_document(h5_name: str, entries: list[_Entry]) -> str:
     for entry in entries:
         if entry.n == 0:
             continue
-        prefix = f"{h5_name}:/{_GROUP}/{entry.name}/"
+        prefix = f"{h5_name}:/{GROUP}/{entry.name}/"
         fields = {name: (shape, dtype) for name, shape, dtype in entry.fields}
         grid = ET.SubElement(series, "Grid", Name=f"particles_{entry.name}", GridType="Uniform")
         ET.SubElement(grid, "Time", Value=repr(entry.time))
@@ -156,7 +144,7 @@ def _prepare_fields(fields: dict) -> tuple[int, dict[str, np.ndarray]]:
     return n, arrays
 
 
-class SnapshotWriter:
+class SnapshotWriter(SnapshotLog):
     """Append particle snapshots to ``run_dir/filename`` and index them in XDMF.
 
     Parameters
@@ -185,29 +173,15 @@ class SnapshotWriter:
         self.path = self.run_dir / filename
         self.xdmf_path = self.path.with_suffix(".xdmf")
         with h5py.File(self.path, "a") as h5:
-            if _GROUP not in h5:
+            if GROUP not in h5:
                 h5.attrs["format"] = FORMAT_NAME
                 h5.attrs["format_version"] = FORMAT_VERSION
                 h5.attrs["units"] = "SI"
                 for key, value in (metadata or {}).items():
                     h5.attrs[str(key)] = str(value)
-                h5.create_group(_GROUP)
-            snapshots = h5[_GROUP]
-            complete = {group.name.rsplit("/", 1)[-1] for _, group in _complete_groups(snapshots)}
-            for name in [name for name in snapshots if name not in complete]:
-                del snapshots[name]  # left behind by a crash during a write
-            self._entries = [_entry(i, g) for i, g in _complete_groups(snapshots)]
+                h5.create_group(GROUP)
+            self._entries = [_entry(i, g) for i, g in drop_incomplete(h5[GROUP])]
         self._update_xdmf()
-
-    @property
-    def count(self) -> int:
-        """Number of complete snapshots in the file."""
-        return len(self._entries)
-
-    @property
-    def next_index(self) -> int:
-        """Index that the next :meth:`write` will use."""
-        return self._entries[-1].index + 1 if self._entries else 0
 
     def write(self, time: float, step: int, fields: dict) -> int:
         """Store one snapshot and refresh the XDMF index.
@@ -229,58 +203,22 @@ class SnapshotWriter:
         int
             Index of the new snapshot (its group is ``/snapshots/{index:06d}``).
         """
-        time = float(time)
-        if not math.isfinite(time):
-            raise ValueError(f"time must be finite, got {time}")
-        if self._entries and time < self._entries[-1].time:
-            raise ValueError(f"time {time} precedes the last snapshot ({self._entries[-1].time})")
+        time = self._checked_time(time)
         n, arrays = _prepare_fields(fields)
         index = self.next_index
-        name = f"{index:06d}"
-        with h5py.File(self.path, "a") as h5:
-            group = h5[_GROUP].create_group(name)
-            try:
-                group.attrs["time"] = time
-                group.attrs["step"] = int(step)
-                group.attrs["n_particles"] = n
-                group.attrs["complete"] = False
-                for field, array in arrays.items():
-                    stored = array.astype(np.uint8) if array.dtype.kind == "b" else array
-                    dataset = group.create_dataset(field, data=stored)
-                    if array.dtype.kind == "b":
-                        dataset.attrs[_BOOL_ATTR] = "bool"
-                ids = np.arange(n, dtype=np.int32 if n < 2**31 else np.int64)
-                group.create_dataset(_TOPOLOGY, data=ids)
-                group.attrs["complete"] = True
-            except BaseException:
-                del h5[_GROUP][name]
-                raise
-            self._entries.append(_entry(index, group))
+        with self._new_group(time, step) as group:
+            group.attrs["n_particles"] = n
+            for field, array in arrays.items():
+                stored = array.astype(np.uint8) if array.dtype.kind == "b" else array
+                dataset = group.create_dataset(field, data=stored)
+                if array.dtype.kind == "b":
+                    dataset.attrs[_BOOL_ATTR] = "bool"
+            ids = np.arange(n, dtype=np.int32 if n < 2**31 else np.int64)
+            group.create_dataset(_TOPOLOGY, data=ids)
+            entry = _entry(index, group)
+        self._entries.append(entry)
         self._update_xdmf()
         return index
-
-    def truncate_after_time(self, t: float) -> int:
-        """Delete the snapshots with time > ``t``; numbering continues after the rest.
-
-        Parameters
-        ----------
-        t : float
-            Time [s] of the checkpoint a run restarts from.
-
-        Returns
-        -------
-        int
-            Number of snapshots deleted.
-        """
-        t = float(t)
-        doomed = [entry for entry in self._entries if entry.time > t]
-        if doomed:
-            with h5py.File(self.path, "a") as h5:
-                for entry in doomed:
-                    del h5[_GROUP][entry.name]
-            self._entries = [entry for entry in self._entries if entry.time <= t]
-            self._update_xdmf()
-        return len(doomed)
 
     def _update_xdmf(self) -> None:
         if any(entry.n > 0 for entry in self._entries):
@@ -290,9 +228,9 @@ class SnapshotWriter:
 
 
 def _open_snapshots(h5: h5py.File) -> list[tuple[int, h5py.Group]]:
-    if _GROUP not in h5:
+    if GROUP not in h5:
         raise ValueError(f"{h5.filename} is not a grainflow snapshot file")
-    return _complete_groups(h5[_GROUP])
+    return complete_groups(h5[GROUP])
 
 
 def read_snapshot(path, index: int = -1) -> tuple[float, int, dict[str, np.ndarray]]:
