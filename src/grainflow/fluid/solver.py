@@ -164,11 +164,17 @@ class IncompressibleFlow:
         fill_halo(self._p, self.pressure_bcs)
         return gradient(self._p, self.periodic)[0]
 
-    def _rhs(self, u, uf):
-        """Explicit right-hand side R(u, U_f) on the interior, shape (3, nx, ny, nz)."""
+    def _rhs(self, u, uf, face_weight=None):
+        """Explicit right-hand side R(u, U_f) on the interior, shape (3, nx, ny, nz).
+
+        ``face_weight`` (eps_f per axis) makes the advecting flux the superficial one.
+        """
         total = np.zeros(self.velocity.shape)
         for a in range(3):
-            flux = uf[a] * self._areas[a]  # (nx.., n_a + 1, ..)
+            if face_weight is None:
+                flux = uf[a] * self._areas[a]  # (nx.., n_a + 1, ..)
+            else:  # superficial flux eps_f U_f a_f (VANS)
+                flux = face_weight[a] * uf[a] * self._areas[a]
             ufa = face_interpolate(u, a, self.periodic)  # (3, ...)
             total -= np.diff(flux[None] * ufa, axis=a + 1)
         total /= self.grid.cell_volumes[None]
@@ -179,16 +185,7 @@ class IncompressibleFlow:
 
     def _rhs_vans(self, u, uf):
         """Explicit right-hand side of the superficial momentum m = eps u (no pressure)."""
-        total = np.zeros(self.velocity.shape)
-        for a in range(3):
-            flux = self.projection.eps_face[a] * uf[a] * self._areas[a]
-            ufa = face_interpolate(u, a, self.periodic)
-            total -= np.diff(flux[None] * ufa, axis=a + 1)
-        total /= self.grid.cell_volumes[None]
-        if self.nu > 0.0:
-            total += self.nu * laplacian(u, self.periodic)
-        total += (self.body_force[:, None, None, None] + self.momentum_source) / self.rho
-        return total
+        return self._rhs(u, uf, face_weight=self.projection.eps_face)
 
     def _grad_p_vans(self):
         g = self._grad_p()
