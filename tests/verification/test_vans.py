@@ -14,9 +14,12 @@ from grainflow.numerics.grids import StructuredGrid
 L = 2.0 * np.pi
 
 
-def _taylor_green(eps, nu=0.1, n=16, steps=10, dt=0.05):
+def _taylor_green(eps, nu=0.1, n=16, steps=10, dt=0.05, scheme="ab2cn"):
+    # the grad u^T stress (on by default on the VANS path) is off so that both paths solve
+    # the same discrete equations
     grid = StructuredGrid.uniform((0.0, 0.0, 0.0), (L, L, L * 4 / n), (n, n, 4))
-    flow = IncompressibleFlow(grid, (True, True, True), viscosity=nu, eps=eps)
+    flow = IncompressibleFlow(grid, (True, True, True), viscosity=nu, eps=eps,
+                              viscous_transpose=False, time_scheme=scheme)
     X, Y, _ = np.meshgrid(*grid.centers, indexing="ij")
     flow.set_velocity(np.stack([np.sin(X) * np.cos(Y), -np.cos(X) * np.sin(Y), 0.0 * X]))
     for _ in range(steps):
@@ -24,10 +27,11 @@ def _taylor_green(eps, nu=0.1, n=16, steps=10, dt=0.05):
     return flow
 
 
-def test_eps_one_reproduces_incompressible_taylor_green():
+@pytest.mark.parametrize("scheme", ["ab2cn", "heun"])
+def test_eps_one_reproduces_incompressible_taylor_green(scheme):
     # measured: identical to the last bit (0.0) for u, U_f and p
-    ref = _taylor_green(None)
-    vans = _taylor_green(np.ones((16, 16, 4)))
+    ref = _taylor_green(None, scheme=scheme)
+    vans = _taylor_green(np.ones((16, 16, 4)), scheme=scheme)
     assert vans.eps is not None and ref.eps is None
     assert np.max(np.abs(vans.velocity.interior - ref.velocity.interior)) <= 1e-12
     assert np.max(np.abs(vans.pressure - ref.pressure)) <= 1e-12
@@ -70,21 +74,24 @@ def streamwise():
 
 
 def test_superficial_velocity_stays_uniform_eps_along_flow(streamwise):
-    # measured (400 steps, t = 12.6 s (n=16) and 6.3 s (n=32)): max over all steps
-    # 6.8e-4 (n=16), 4.0e-5 (n=32), a start-up transient of the collocated cell correction
-    # (the pressure starts at 0); after 400 steps 7.0e-12 and 2.8e-12
-    tol = {16: 2e-3, 32: 2e-4}
+    # measured with ab2cn (400 steps, t = 12.6 s (n=16) and 6.3 s (n=32)): max over all
+    # steps 3.0e-3 (n=16), 4.6e-4 (n=32), a start-up transient of the collocated cell
+    # correction (the pressure starts at 0) that shrinks with dx; after 400 steps 2.0e-8 and
+    # 6.2e-11 (the Heun scheme of the first version: 6.8e-4, 4.0e-5; 7e-12, 3e-12)
+    tol = {16: 4e-3, 32: 7e-4}
+    final = {16: 1e-7, 32: 1e-9}
     for n, (_, _, _, err) in streamwise.items():
         assert err.max() < tol[n], f"n={n}: max |eps u - U_s| = {err.max():.2e}"
-        assert err[-1] < 1e-9, f"n={n}: final |eps u - U_s| = {err[-1]:.2e}"
+        assert err[-1] < final[n], f"n={n}: final |eps u - U_s| = {err[-1]:.2e}"
 
 
 def test_model_b_steady_pressure(streamwise):
     # steady model B balance d/dx(U_s^2 / eps) = -dp/dx: p = -U_s^2 / eps + const;
-    # measured deviation (peak to peak) 1.6e-10 (16), 1.8e-10 (32) of a 1.46 range
+    # measured deviation (peak to peak, ab2cn, the start-up transient still decaying)
+    # 3.5e-7 (16) of a 1.46 range (Heun: 1.6e-10)
     for n, (flow, eps, _, _) in streamwise.items():
         dev = np.ptp(flow.pressure + 1.0 / eps)
-        assert dev < 1e-8, f"n={n}: pressure deviates from -U_s^2/eps by {dev:.2e}"
+        assert dev < 1e-6, f"n={n}: pressure deviates from -U_s^2/eps by {dev:.2e}"
 
 
 def test_superficial_flux_divergence_free_every_step(streamwise):

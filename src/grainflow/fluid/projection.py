@@ -21,22 +21,32 @@ the cell velocity): this is the collocated fractional-step method of Zang, Stree
 their difference is an O(dx^2) third-derivative pressure term that suppresses checkerboard
 modes). The cell velocity is divergence-free only to O(dt dx^2).
 
-Walls: a non-periodic axis carries a wall on both of its faces, given by the velocity boundary
-conditions ``velocity_bcs`` (``Dirichlet`` with zero normal component, a no-slip or moving
-wall; or ``FreeSlip``). The face-normal velocity on a wall face is set to the wall's normal
-velocity (zero) and never corrected; phi gets the homogeneous Neumann condition of the
-PoissonSolver (ghost ``phi_g = phi_m``), so its compact face gradient at a wall is zero and the
-zero-flux pressure problem is consistent (the right-hand side integrates to zero exactly).
-Inflow/outflow walls (non-zero normal velocity, Neumann velocity) are not implemented.
+Boundary faces: every non-periodic face carries a *prescribed* normal flux that the correction
+never changes, and phi gets the homogeneous Neumann condition of the PoissonSolver (ghost
+``phi_g = phi_m``, zero compact face gradient), so the pressure problem is a pure Neumann one:
 
-VANS (models.md 3.2), time-constant eps
----------------------------------------
+* walls (``Dirichlet`` with zero normal component, no-slip or moving tangentially;
+  ``FreeSlip``): zero normal flux;
+* ``Inflow(u_s)``: the superficial flux ``eps_f U_f = u_s . n_in`` (a distributor);
+* ``Outflow()``: the zero-gradient value ``U_f = u*_n`` of the adjacent cell, plus one uniform
+  correction over all outflow faces chosen so that the net outflow equals the inflow minus the
+  growth of the fluid volume, ``sum_out eps_f U_f a_f = sum_in u_s a_f - sum_c V_c d eps/dt``.
+  The Poisson right-hand side then integrates to zero (solvability) and the pressure is
+  defined up to a constant (the solver reports it with zero volume mean).
+
+A Dirichlet *pressure* outlet (fixed p on a face) is not implemented: it is replaced by this
+flux-corrected outflow, which gives the same velocity field for incompressible flow and leaves
+pressure differences (what probes measure) unchanged.
+
+VANS (models.md 3.2), eps varying in space and time
+---------------------------------------------------
 With a cell field ``eps`` (fluid volume fraction, values in (0, 1], constant in time) the
 projected quantity is the *superficial* face flux ``eps_f U_f`` (``U_f`` the interstitial
 face-normal velocity, ``eps_f`` the distance-weighted harmonic face mean of the
 PoissonSolver, eq. (3) of ``numerics.poisson``). The discrete continuity equation is
-``sum_f eps_f U_f a_f / V = 0`` (d eps/dt = 0; a time-varying eps is not implemented). The
-pressure equation is ``div(k grad phi) = div(eps_f U*_f) / dt`` with the PoissonSolver
+``sum_f eps_f U_f a_f / V + d eps/dt = 0`` with ``d eps/dt`` given per cell (``deps_dt``
+argument; ``set_eps`` changes eps between steps, e.g. ``(eps^{n+1} - eps^n) / dt``). The
+pressure equation is ``div(k grad phi) = (div(eps_f U*_f) + d eps/dt) / dt`` with the PoissonSolver
 coefficient ``k`` and the correction ``eps_f U_f = eps_f U*_f - dt k_f grad_f phi`` (cell:
 ``eps u = eps u* - dt k (grad phi)_c``), so ``div(eps_f U_f) = 0`` to solver tolerance:
 
@@ -52,33 +62,35 @@ from __future__ import annotations
 
 import numpy as np
 
-from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSlip, Neumann, \
-    Periodic, _face_array, fill_halo
+from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSlip, Inflow, \
+    Neumann, Outflow, Periodic, _face_array, fill_halo
 from grainflow.numerics.operators import face_gradient, face_interpolate, flux_divergence, \
     gradient
 from grainflow.numerics.poisson import PoissonSolver, _face_eps
 
 
 class Projection:
-    """Projection operator for one grid and set of periodic flags.
+    """Projection operator for one grid and set of boundary conditions.
 
     Parameters
     ----------
     grid : StructuredGrid
     periodic : tuple of 3 bool
-        Periodic axes; each non-periodic axis has a wall on both faces.
+        Periodic axes (must match ``velocity_bcs``).
     eps : None, float or ndarray (nx, ny, nz)
-        Fluid volume fraction, constant in time, values in (0, 1]; None: incompressible
-        (eps = 1) path. A float or array (even all ones) selects the VANS path.
-    pressure_model : "B" or "A"
-        VANS pressure model (module docstring); ignored for eps = None.
+        Fluid volume fraction, values in (0, 1]; None: incompressible (eps = 1) path. A float
+        or array (even all ones) selects the VANS path; ``set_eps`` changes it later.
     method : str
-        PoissonSolver method ("auto": FFT on uniform periodic grids).
+        PoissonSolver method ("auto": FFT on uniform periodic grids when eps is constant
+        in model A, always for model B).
     tolerance : float
         Relative residual of the pressure solve (MG-PCG path).
     velocity_bcs : None or BoundaryConditions
-        Velocity conditions (their periodic flags must equal ``periodic``); None: no-slip
-        ``Dirichlet(0)`` walls on the non-periodic axes. Walls must have zero normal velocity.
+        Velocity conditions; None: no-slip ``Dirichlet(0)`` walls on the non-periodic axes.
+        Allowed on non-periodic faces: ``Dirichlet`` (zero normal component), ``FreeSlip``,
+        ``Inflow``, ``Outflow``.
+    pressure_model : "B" or "A"
+        VANS pressure model (module docstring); ignored for eps = None.
     """
 
     def __init__(self, grid, periodic=(True, True, True), eps=None, method="auto",
@@ -91,29 +103,33 @@ class Projection:
             raise ValueError(f"Projection: velocity_bcs periodic flags {velocity_bcs.periodic} "
                              f"differ from periodic = {self.periodic}")
         self.velocity_bcs = velocity_bcs
-        self.wall_velocity = _wall_normal_velocities(grid, velocity_bcs)
+        self.boundary_faces = _boundary_faces(grid, velocity_bcs)
         if pressure_model not in ("A", "B"):
             raise ValueError(f"pressure_model = {pressure_model!r}: use 'A' or 'B'")
         self.pressure_model = pressure_model
         self.tolerance = float(tolerance)
         self.solver = PoissonSolver(grid.faces, self.periodic, method)
         self.eps = None
+        self.eps_face = None
         if eps is not None:
-            self._set_eps(eps)
+            self.set_eps(eps)
         self.bcs = pressure_conditions(self.periodic)
         self.areas = [grid.face_area(a) for a in range(3)]
         self.last_info = None
 
-    def _set_eps(self, eps):
-        """VANS set-up: cell eps, face eps_f (harmonic, as the PoissonSolver), Poisson
-        coefficient k (model B: 1, model A: eps) and the correction factors k / eps."""
+    def set_eps(self, eps):
+        """Set the cell fluid fraction eps (float or (nx, ny, nz), values in (0, 1]); updates
+        the face eps_f (harmonic, as the PoissonSolver), the Poisson coefficient k (model B:
+        1, model A: eps) and the correction factors k / eps."""
         shape = tuple(self.grid.shape)
         eps = np.asarray(eps, dtype=np.float64)
         eps = np.full(shape, float(eps)) if eps.ndim == 0 else eps
         if eps.shape != shape:
             raise ValueError(f"eps has shape {eps.shape}, the grid has {shape} cells")
         if not np.all(np.isfinite(eps)) or np.any(eps <= 0.0) or np.any(eps > 1.0):
-            raise ValueError("eps must lie in (0, 1]")
+            bad = float(np.nanmin(eps)) if np.any(eps <= 0.0) else float(np.nanmax(eps))
+            raise ValueError(f"eps (fluid volume fraction) = {bad!r} [-]: must be finite and "
+                             f"lie in (0, 1]")
         self.eps = np.ascontiguousarray(eps)
         lower = _face_eps(self.eps, self.solver.faces, self.periodic)
         self.eps_face = []
@@ -123,7 +139,7 @@ class Projection:
             last = lower[a][tuple(idx)] if self.periodic[a] else \
                 np.take(self.eps, [-1], axis=a)
             f = np.concatenate([lower[a], last], axis=a)
-            if not self.periodic[a]:  # wall faces (flux prescribed): the adjacent cell's eps
+            if not self.periodic[a]:  # boundary faces (flux prescribed): the adjacent cell's
                 idx[a] = 0
                 f[tuple(idx)] = np.take(self.eps, 0, axis=a)
             self.eps_face.append(f)
@@ -135,18 +151,48 @@ class Projection:
             self.k_over_eps_face = [1.0 / f for f in self.eps_face]
             self.k_over_eps_cell = 1.0 / self.eps
 
-    def face_velocity(self, u):
+    def face_velocity(self, u, deps_dt=None):
         """Face-normal velocities (3 arrays, n_a + 1 faces on axis a) interpolated from the
-        cell field ``u`` (halo filled)."""
-        return self._set_walls([face_interpolate(u, a, self.periodic)[a] for a in range(3)])
+        cell field ``u`` (halo filled), with the prescribed boundary fluxes set."""
+        return self._set_boundary([face_interpolate(u, a, self.periodic)[a] for a in range(3)],
+                                  deps_dt)
 
-    def _set_walls(self, uf):
-        """Set the face-normal velocity on wall faces to the wall's normal velocity."""
-        for a, sides in self.wall_velocity.items():
+    def _eps_on_face(self, axis, side):
+        """eps_f on the boundary face ``side`` of ``axis`` (1 on the incompressible path)."""
+        if self.eps_face is None:
+            return 1.0
+        idx = [slice(None)] * 3
+        idx[axis] = 0 if side == 0 else -1
+        return self.eps_face[axis][tuple(idx)]
+
+    def _set_boundary(self, uf, deps_dt=None):
+        """Set the prescribed normal velocity on every boundary face (module docstring):
+        walls 0, inflow ``u_s . n / eps_f``, outflow zero-gradient plus the uniform global
+        continuity correction."""
+        outflow, net_in = [], 0.0
+        if deps_dt is not None:
+            net_in -= float(np.sum(deps_dt * self.grid.cell_volumes))
+        for (a, s), (kind, value) in self.boundary_faces.items():
             idx = [slice(None)] * 3
-            for s, value in zip((0, -1), sides):
-                idx[a] = s
-                uf[a][tuple(idx)] = value
+            idx[a] = 0 if s == 0 else -1
+            idx = tuple(idx)
+            eps_f = self._eps_on_face(a, s)
+            area = self.areas[a][idx]
+            sign = 1.0 if s == 0 else -1.0  # inward normal . e_a
+            if kind == "wall":
+                uf[a][idx] = 0.0
+            elif kind == "inflow":
+                uf[a][idx] = value / eps_f
+                net_in += sign * float(np.sum(value * area))
+            else:  # outflow: keep the interpolated (zero-gradient) value, correct below
+                net_in += sign * float(np.sum(eps_f * uf[a][idx] * area))
+                outflow.append((a, s, idx, eps_f, area))
+        if outflow:  # uniform outward superficial correction so that the net inflow is zero
+            total = sum(float(np.sum(area)) for *_, area in outflow)
+            q = net_in / total
+            for a, s, idx, eps_f, _ in outflow:
+                sign = 1.0 if s == 0 else -1.0
+                uf[a][idx] += sign * (-q) / eps_f
         return uf
 
     def divergence(self, uf):
@@ -157,31 +203,29 @@ class Projection:
                                     for a in range(3)], self.grid)
         return flux_divergence([uf[a] * self.areas[a] for a in range(3)], self.grid)
 
-    def __call__(self, u, dt, phi_field):
+    def __call__(self, u, dt, phi_field, deps_dt=None):
         """Project in place: ``u`` (cell Field, halo filled, interior overwritten) and return
         the corrected face velocities. ``phi_field`` is a scratch scalar Field (halo 1) that
-        receives phi (units m^2/s; the kinematic pressure increment is phi / dt * dt = phi)."""
-        uf = self.face_velocity(u)
-        rhs = self.divergence(uf) / dt
-        phi, info = self.solver.solve(rhs, tolerance=self.tolerance)
+        receives phi (kinematic pressure increment [m^2/s^2]). ``deps_dt`` (cell array [1/s]
+        or None) is the rate of change of eps in the continuity equation."""
+        uf = self.face_velocity(u, deps_dt)
+        rhs = self.divergence(uf)
+        if deps_dt is not None:
+            rhs = rhs + deps_dt
+        phi, info = self.solver.solve(rhs / dt, tolerance=self.tolerance)
         self.last_info = info
         phi_field.interior[0] = phi
         fill_halo(phi_field, self.bcs)
-        if self.eps is not None:
-            for a in range(3):
-                uf[a] = uf[a] - dt * self.k_over_eps_face[a] \
-                    * face_gradient(phi_field, a, self.periodic)[0]
-            self._set_walls(uf)
-            g = gradient(phi_field, self.periodic)[0]
-            u.interior[...] -= dt * self.k_over_eps_cell[None] * g
-            return uf
+        face_factor = self.k_over_eps_face if self.eps is not None else [1.0, 1.0, 1.0]
         for a in range(3):
-            uf[a] = uf[a] - dt * face_gradient(phi_field, a, self.periodic)[0]
-        self._set_walls(uf)  # wall-normal fluxes are prescribed, never corrected
+            uf[a] = uf[a] - dt * face_factor[a] * face_gradient(phi_field, a, self.periodic)[0]
+        # boundary faces keep their prescribed flux: the Neumann ghost of phi makes the
+        # compact face gradient there exactly zero
         g = gradient(phi_field, self.periodic)[0]  # (3, nx, ny, nz)
+        if self.eps is not None:
+            g = self.k_over_eps_cell[None] * g
         u.interior[...] -= dt * g
         return uf
-
 
 
 def velocity_conditions(periodic):
@@ -197,9 +241,11 @@ def pressure_conditions(periodic):
                                           for p in periodic))
 
 
-def _wall_normal_velocities(grid, bcs):
-    """{axis: (lower, upper)} wall-normal velocity [m/s] on the walls of each non-periodic
-    axis (0 for every supported wall); raises NotImplementedError for through-flow walls."""
+def _boundary_faces(grid, bcs):
+    """{(axis, side): (kind, value)} for every non-periodic face: kind "wall" (value 0),
+    "inflow" (value: the inward superficial normal velocity u_s . n_in [m/s] over the face,
+    shape broadcastable to the face) or "outflow" (value None). Raises NotImplementedError for
+    a wall with a non-zero normal velocity and for a Neumann velocity condition."""
     from grainflow.numerics.fields import Field
 
     probe = Field(grid, 3, 1, "velocity")
@@ -207,24 +253,35 @@ def _wall_normal_velocities(grid, bcs):
     for a in range(3):
         if bcs.periodic[a]:
             continue
-        sides = []
         for s in range(2):
             bc = bcs.face(a, s)
             name = f"{'xyz'[a]}_{('lower', 'upper')[s]}"
+            sl = (slice(None),) + tuple(slice(1, -1) for b in range(3) if b != a)
             if isinstance(bc, FreeSlip):
-                sides.append(0.0)
+                out[(a, s)] = ("wall", 0.0)
             elif isinstance(bc, Dirichlet):
                 v = _face_array(bc.value, probe, a, name)
                 vn = v[a] if v.shape[0] == 3 else v[0]
                 if np.any(vn != 0.0):
                     raise NotImplementedError(
-                        f"{name} = {bc!r}: a non-zero wall-normal velocity (inlet/outlet) is "
-                        f"not implemented; the pressure solve is zero-flux on walls (give the "
-                        f"value per component, e.g. (U, 0, 0), with normal component 0)")
-                sides.append(0.0)
+                        f"{name} = {bc!r}: a wall with a non-zero normal velocity; use "
+                        f"Inflow(superficial_velocity) for an inlet and Outflow() for an outlet "
+                        f"(give a wall's value per component, e.g. (U, 0, 0))")
+                out[(a, s)] = ("wall", 0.0)
+            elif isinstance(bc, Inflow):
+                v = _face_array(bc.superficial_velocity, probe, a, name)
+                if v.shape[0] != 3:
+                    raise ValueError(f"{name} = {bc!r}: give the superficial velocity per "
+                                     f"component, e.g. (0, U, 0) [m/s]")
+                vn = np.broadcast_to(v[a], v.shape[1:])[sl[1:]]
+                if s == 0 and np.any(vn < 0.0) or s == 1 and np.any(vn > 0.0):
+                    raise ValueError(f"{name} = {bc!r}: the normal component must point into "
+                                     f"the domain (outflow through an inlet)")
+                out[(a, s)] = ("inflow", np.expand_dims(np.ascontiguousarray(vn), a))
+            elif isinstance(bc, Outflow):
+                out[(a, s)] = ("outflow", None)
             else:
                 raise NotImplementedError(
-                    f"{name} = {bc!r}: only Periodic, Dirichlet (zero normal velocity) and "
-                    f"FreeSlip velocity conditions are implemented")
-        out[a] = tuple(sides)
+                    f"{name} = {bc!r}: allowed velocity conditions on a boundary face are "
+                    f"Dirichlet (zero normal velocity), FreeSlip, Inflow and Outflow")
     return out

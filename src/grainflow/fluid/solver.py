@@ -1,63 +1,60 @@
-"""Incompressible fractional-step flow solver on the collocated grid (first piece).
+"""Volume-averaged incompressible flow solver (fractional step, collocated finite volumes).
 
-Equations (eps = 1; the VANS form of models.md 3.2 comes later)::
+Equations (models.md 3.2, Gidaspow model B; kinematic: divided by the constant rho)::
 
-    du/dt + div(u u) = -grad p / rho + nu lap u + (beta + s) / rho,   div u = 0
+    d eps/dt + div(eps u) = 0
+    d(eps u)/dt + div(eps u u) = -k grad p + div(nu_e (grad u + grad u^T)) + eps g
+                                 + (beta + s - K u) / rho
 
-with ``beta`` a constant body force per unit volume [N/m^3] (mean pressure gradient
-``-dP/dx`` of a Patankar-decomposed periodic channel) and ``s`` a momentum source field
-[N/m^3] (for particle coupling).
+with ``eps`` the fluid volume fraction (``eps=None``: the incompressible equations, eps = 1),
+``p`` the kinematic pressure, ``k = 1`` (model B) or ``k = eps`` (model A),
+``nu_e = nu + nu_t`` (``nu_t`` from the LES model, ``les``), ``g`` gravity [m/s^2], ``beta`` a
+uniform body force per unit volume [N/m^3] (the mean pressure gradient ``-dP/dx`` of a
+Patankar-decomposed periodic channel, or the one found each step to hold a target bulk
+velocity), ``s`` an explicit momentum source field [N/m^3] and ``K u`` an implicitly treated
+drag sink with coefficient field ``K`` [kg/(m^3 s)] (the particle coupling sets
+``s - K u = -f_p``, ``f_p = sum_p beta_p V_p (u - v_p) / V``). Body force, sources and the
+viscous stress act per unit mixture volume (no eps factor), as written in 3.2.
 
-Time integration: Heun's method (explicit two-stage second-order Runge-Kutta, SSP-RK2) with
-an incremental-pressure projection after each stage (p kinematic pressure, G_c cell gradient)::
+Time integration (``time_scheme``)
+----------------------------------
+``"ab2cn"`` (default), semi-implicit: advection, the source terms and the diffusion along the
+axes other than the implicit one by second-order Adams-Bashforth (variable dt:
+``(1 + r/2) H^n - (r/2) H^{n-1}``, ``r = dt_n / dt_{n-1}``; the first step is Euler); diffusion
+along the ``implicit_axis`` (default: the non-periodic axis with the smallest cell, the
+wall-normal axis of a stretched channel, whose first cell would otherwise limit dt) by
+Crank-Nicolson, one tridiagonal (Thomas) solve per grid line; the drag sink implicitly::
 
-    u(1)    = P[ u^n + dt (R(u^n, U^n) - G_c p^n) ],           p(1) = p^n + phi(1)
-    u^{n+1} = P[ (u^n + u(1) + dt (R(u(1), U(1)) - G_c p(1))) / 2 ],  p^{n+1} = p(1) + phi(2)/2
+    (eps^{n+1} + dt K / rho) u* - dt/2 L_m(u*) = eps^n u^n + dt [AB2(H) + L_m(u^n)/2
+                                                + S - k grad p^n]
 
-(the second projection is solved with dt/2). Only the pressure *increment* phi goes through
-the approximate collocated projection, so the non-solenoidal residue it leaves in the cell
-velocity is O(dt^2 dx^2) rather than O(dt dx^2) (a pressure-free projection measured first
-order in time on a fixed grid).
+followed by one incremental-pressure projection (``projection.Projection``):
+``div(k_f grad phi) = (div(eps_f U*_f) + (eps^{n+1} - eps^n) / dt) / dt``,
+``eps_f U_f = eps_f U*_f - dt k_f grad_f phi``, ``eps u = eps u* - dt k grad_c phi``,
+``p^{n+1} = p^n + phi``. Second order in time (measured, tests). Explicit limits: advective
+CFL ``dt sum_a |u_a| / dx_a`` below about 0.5 (AB2) and ``nu_e dt sum_{a != m} 4 / dx_a^2``
+below about 1 on the explicit axes.
 
-``R`` = -conv + nu lap u + (beta + s)/rho, all explicit. Advection is the central,
-conservative flux form ``conv_i = (1/V) sum_f F_f u_f`` with ``F_f = U_f a_f`` the
-*projected, divergence-free* face fluxes of the stage and ``u_f`` the linear interpolation of
-the cell velocity. Viscous term: flux-form Laplacian (``operators.laplacian``, the same
-compact two-point face gradient as the pressure operator). P is ``projection.Projection``
-(face fluxes divergence-free to solver tolerance; cell velocity corrected with the cell
-gradient). Explicit stability: advective CFL ``dt sum_a |u_a| / dx_a`` below about 1 and
-viscous ``nu dt sum_a 2 / dx_a^2`` below about 1 (``dx_a`` the smallest width; on a
-stretched wall-normal axis the first cell at the wall sets the limit).
+``"heun"``: the explicit two-stage SSP-RK2 with a projection per stage of the first version
+(``(u^n + u(1) + dt R(u(1))) / 2``), all diffusion explicit, kept as a reference scheme.
 
-VANS (models.md 3.2, Gidaspow model B by default), eps a *time-constant* cell field in (0, 1]
-(``eps`` not None selects this path; eps = None is the incompressible solver above, unchanged).
-Momentum is advanced in the conservative form for the superficial velocity ``m = eps u``
-(kinematic, divided by the constant rho)::
+Space (both schemes): advection is the conservative central flux form ``sum_f F_f u_f / V`` with
+``F_f = eps_f U_f a_f`` the projected superficial face flux (divergence-consistent to solver
+tolerance) and ``u_f`` the linear interpolation; diffusion the flux form with the compact
+two-point face gradient and ``nu_e`` interpolated arithmetically to the faces
+(``kernels._momentum_terms_py``). The ``grad u^T`` part of the stress (``viscous_transpose``;
+it vanishes for uniform nu_e and div u = 0) is added explicitly from central cell gradients,
+with zero-gradient ghosts of ``nu_e grad u`` on non-periodic faces (an O(dx) approximation at
+walls, where it is small).
 
-    dm/dt + div(eps u u) = -k grad p + nu lap u + (beta + s) / rho,   div(eps u) = 0
+Boundaries (``boundary_conditions``, ``numerics.boundaries``): periodic; ``Dirichlet(value)``
+no-slip (moving tangentially) wall; ``FreeSlip()``; ``Inflow(superficial_velocity)`` (velocity
+inlet / distributor: interstitial ghost value ``u_s / eps``); ``Outflow()`` (zero-gradient,
+flux-corrected outlet; also the "permeable top"). The velocity halo uses the ghost relations of
+``boundaries.fill_halo``; the implicit solve imposes the same relations on u*.
 
-with ``k = 1`` (model B: the pressure gradient acts on the fluid without an eps factor) or
-``k = eps`` (``pressure_model="A"``). The convective flux is ``F_f u_f`` with ``F_f =
-eps_f U_f a_f`` the projected superficial face flux (divergence-free to solver tolerance) and
-``u_f`` the linearly interpolated interstitial velocity; the cell state stays the interstitial
-velocity ``u = m / eps``. The same Heun stages are applied to m, and the projection
-(``projection.Projection``, VANS section) corrects ``eps u`` by ``-dt k grad phi``.
-Simplifications (not verified, stated): the viscous term is ``nu lap u``, the div(tau) of
-3.2 as written there (no eps in front of tau), with the ``grad u^T`` part omitted (it vanishes
-only where div u = 0, i.e. for eps uniform); body
-force and source act per unit mixture volume without an eps factor (the beta_x e_x and -f_p
-terms of 3.2; an ``eps rho g`` gravity term is not included), and d eps/dt = 0 (a
-time-varying eps is not implemented: eps is fixed at construction).
-
-Walls: a non-periodic axis has a wall on both faces, set by ``boundary_conditions`` (velocity,
-``boundaries.BoundaryConditions``): ``Dirichlet(value)`` is a no-slip wall moving with
-``value`` (tangential components only, e.g. ``(U, 0, 0)``; the normal one must be 0) and
-``FreeSlip()`` a free-slip wall. The velocity halo is filled with ``boundaries.fill_halo``
-(Dirichlet ghost ``2 u_wall - u_m``, so the linear face interpolation and the compact face
-gradient used by the flux-form advection and the stretched-grid Laplacian see the wall value
-and the wall shear); the pressure and phi use the homogeneous Neumann ghost, matching the
-zero-flux Poisson problem. The face-normal velocity on a wall is the wall's normal velocity
-(zero) and is never corrected (``projection.Projection``). Inlets/outlets are not implemented.
+References: Zang, Street & Koseff (1994) J. Comput. Phys. 114 (collocated fractional step);
+Kim & Moin (1985) J. Comput. Phys. 59 (AB2/CN with incremental pressure); models.md 3.2.
 """
 
 from __future__ import annotations
@@ -66,50 +63,75 @@ import time
 
 import numpy as np
 
+from grainflow.fluid import kernels
+from grainflow.fluid.les import make_les_model
 from grainflow.fluid.projection import Projection, pressure_conditions, velocity_conditions
-from grainflow.numerics.boundaries import fill_halo
+from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSlip, Inflow, \
+    Neumann, Outflow, Periodic, _face_array, fill_halo
 from grainflow.numerics.fields import Field
-from grainflow.numerics.operators import face_interpolate, gradient, laplacian
+from grainflow.numerics.operators import gradient
+
+TIME_SCHEMES = ("ab2cn", "heun")
+STATE_KEYS = ("velocity", "face_x", "face_y", "face_z", "pressure", "h_previous", "eps",
+              "scalars")
 
 
-class IncompressibleFlow:
-    """Fractional-step incompressible solver (periodic axes and walls, explicit Heun +
-    projection).
+class FlowSolver:
+    """Fractional-step VANS / incompressible solver on a structured (stretched) grid.
 
     Parameters
     ----------
     grid : StructuredGrid
     periodic : None or tuple of 3 bool
-        Periodic axes (default: all, or those of ``boundary_conditions``); a non-periodic axis
-        has walls on both faces.
+        Periodic axes when ``boundary_conditions`` is None (default: all periodic).
     viscosity : float
-        Kinematic viscosity nu [m^2/s].
+        Kinematic viscosity nu [m^2/s], >= 0.
     density : float
-        rho [kg/m^3] (divides body force and source).
+        rho [kg/m^3] (divides body force, source and drag coefficient).
     body_force : 3 floats
-        Constant body force per unit volume beta [N/m^3] (mean pressure gradient).
+        Uniform body force per unit volume beta [N/m^3] (mean pressure gradient).
+    gravity : 3 floats
+        g [m/s^2], entering as ``eps g`` (default zero: for single-phase flow it only adds a
+        hydrostatic pressure).
     eps : None, float or ndarray (nx, ny, nz)
-        Fluid volume fraction, constant in time, in (0, 1]; None: incompressible path. Any
-        other value (even all ones) selects the VANS path (module docstring).
+        Fluid volume fraction in (0, 1]; None: incompressible path. Change it between steps
+        with ``set_void_fraction``.
     pressure_model : "B" (default) or "A"
-        VANS pressure model (ignored for eps = None).
+    time_scheme : "ab2cn" (default) or "heun"
+    implicit_axis : "auto", None or 0/1/2
+        Axis of Crank-Nicolson diffusion (ab2cn only; must be non-periodic). "auto": the
+        non-periodic axis with the smallest cell, None if all axes are periodic.
+    les : None, str or model object
+        Subgrid model: None / "none", "smagorinsky", "dynamic-smagorinsky" (``fluid.les``),
+        or an object with ``viscosity(velocity_field, grid, periodic)``.
+    les_options : dict
+        Options of the named LES model (e.g. ``{"average_axes": (0, 2)}``).
+    viscous_transpose : "auto" or bool
+        Include ``div(nu_e grad u^T)``; "auto": when eps or an LES model is present.
+    target_bulk_velocity : None or float
+        Hold the volume-mean superficial velocity along ``drive_axis`` at this value [m/s] by
+        a uniform body force found each step (reported in ``driving_force``).
+    drive_axis : int
     pressure_method, pressure_tolerance : passed to the PoissonSolver.
-    boundary_conditions : None or BoundaryConditions
-        Velocity conditions; None: no-slip ``Dirichlet(0)`` walls on the non-periodic axes.
-        Allowed on wall faces: ``Dirichlet`` with zero normal component, ``FreeSlip``.
+    boundary_conditions : None or BoundaryConditions (velocity)
 
     Attributes
     ----------
-    velocity : Field (3 components, halo 1) [m/s]
-    face_velocity : list of 3 arrays, normal velocity on the faces of each axis [m/s]
-    momentum_source : ndarray (3, nx, ny, nz) [N/m^3], zero by default (set it freely)
-    pressure : ndarray (nx, ny, nz), kinematic pressure p/rho [m^2/s^2] of the last step
-    time, steps, timings (seconds spent in 'momentum' and 'pressure')
+    velocity : Field (3 components, halo 1), interstitial velocity [m/s]
+    face_velocity : list of 3 arrays, interstitial normal velocity on the faces [m/s]
+    momentum_source : ndarray (3, nx, ny, nz) [N/m^3]
+    drag_coefficient : ndarray (nx, ny, nz) [kg/(m^3 s)], the implicit sink K
+    eddy_viscosity : ndarray (nx, ny, nz) [m^2/s], nu_t of the last step
+    driving_force : ndarray (3,), body force of the last step incl. bulk driving [N/m^3]
+    time, steps, timings (seconds in 'momentum', 'les', 'pressure')
     """
 
     def __init__(self, grid, periodic=None, viscosity=1.0e-3, density=1.0,
                  body_force=(0.0, 0.0, 0.0), eps=None, pressure_method="auto",
-                 pressure_tolerance=1e-10, boundary_conditions=None, pressure_model="B"):
+                 pressure_tolerance=1e-10, boundary_conditions=None, pressure_model="B",
+                 time_scheme="ab2cn", implicit_axis="auto", les=None, les_options=None,
+                 viscous_transpose="auto", gravity=(0.0, 0.0, 0.0),
+                 target_bulk_velocity=None, drive_axis=0):
         self.grid = grid
         if boundary_conditions is None:
             periodic = (True, True, True) if periodic is None else periodic
@@ -125,24 +147,102 @@ class IncompressibleFlow:
         if not (self.nu >= 0.0 and self.rho > 0.0):
             raise ValueError(f"viscosity = {viscosity!r} m^2/s must be >= 0, density = "
                              f"{density!r} kg/m^3 must be > 0")
+        if time_scheme not in TIME_SCHEMES:
+            raise ValueError(f"time_scheme = {time_scheme!r}: allowed {TIME_SCHEMES}")
+        self.time_scheme = time_scheme
         self.body_force = np.asarray(body_force, dtype=np.float64).reshape(3)
+        self.gravity = np.asarray(gravity, dtype=np.float64).reshape(3)
+        self.user_bcs = boundary_conditions
         self.projection = Projection(grid, self.periodic, eps, pressure_method,
-                                     pressure_tolerance, boundary_conditions,
-                                     pressure_model)
-        self.eps = self.projection.eps  # None or the cell field
-        self.bcs = boundary_conditions
+                                     pressure_tolerance, boundary_conditions, pressure_model)
         self.pressure_bcs = pressure_conditions(self.periodic)
+        self.implicit_axis = self._choose_implicit_axis(implicit_axis)
+        if les is None or isinstance(les, str):
+            self.les = None if les in (None, "none") else make_les_model(les,
+                                                                         **(les_options or {}))
+        else:
+            self.les = les
+        self.viscous_transpose = (self.les is not None or eps is not None) \
+            if viscous_transpose == "auto" else bool(viscous_transpose)
+        self.target_bulk_velocity = None if target_bulk_velocity is None \
+            else float(target_bulk_velocity)
+        self.drive_axis = int(drive_axis)
+        if self.target_bulk_velocity is not None and not self.periodic[self.drive_axis]:
+            raise ValueError(f"target_bulk_velocity needs a periodic drive_axis; axis "
+                             f"{self.drive_axis} is not periodic")
         self.velocity = Field(grid, 3, 1, "velocity")
         self._phi = Field(grid, 1, 1, "phi")
-        self.momentum_source = np.zeros((3,) + tuple(grid.shape))
-        self.face_velocity = None
         self._p = Field(grid, 1, 1, "pressure")
+        self._nu_field = Field(grid, 1, 1, "effective viscosity")
+        shape = tuple(grid.shape)
+        self.momentum_source = np.zeros((3,) + shape)
+        self.drag_coefficient = np.zeros(shape)
+        self.eddy_viscosity = np.zeros(shape)
+        self.driving_force = self.body_force.copy()
+        self.face_velocity = None
+        self._h_previous = None
+        self._dt_previous = None
+        self._eps_previous = None if self.eps is None else self.eps.copy()
+        self.bcs = None
+        self._refresh_bcs()
         self.time = 0.0
         self.steps = 0
-        self.timings = {"momentum": 0.0, "pressure": 0.0}
-        self._areas = [grid.face_area(a) for a in range(3)]
+        self.timings = {"momentum": 0.0, "les": 0.0, "pressure": 0.0}
+        self._geometry = [self._axis_geometry(a) for a in range(3)]
 
     # ------------------------------------------------------------------ set-up
+    @property
+    def eps(self):
+        """Cell fluid fraction (None on the incompressible path)."""
+        return self.projection.eps
+
+    def _choose_implicit_axis(self, choice):
+        if self.time_scheme != "ab2cn" or choice is None:
+            return None
+        open_axes = [a for a in range(3) if not self.periodic[a]]
+        if choice == "auto":
+            if not open_axes:
+                return None
+            return min(open_axes, key=lambda a: float(np.min(self.grid.widths[a])))
+        if choice not in (0, 1, 2) or self.periodic[choice]:
+            raise ValueError(f"implicit_axis = {choice!r}: allowed 'auto', None or a "
+                             f"non-periodic axis among {open_axes}")
+        return choice
+
+    def _axis_geometry(self, a):
+        """(w, 1/(x_R - x_L), 1/dx) of axis ``a`` (``kernels`` conventions)."""
+        xe = self.grid.extended_centers(a, 1, self.periodic[a])
+        xl, xr = xe[:-1], xe[1:]
+        w = (self.grid.faces[a] - xl) / (xr - xl)
+        return (np.ascontiguousarray(w), np.ascontiguousarray(1.0 / (xr - xl)),
+                np.ascontiguousarray(1.0 / self.grid.widths[a]))
+
+    def _refresh_bcs(self):
+        """Velocity halo conditions: Inflow -> Dirichlet(u_s / eps of the adjacent cells),
+        Outflow -> Neumann(0); the others as given."""
+        faces = {}
+        for a in range(3):
+            for s in range(2):
+                bc = self.user_bcs.face(a, s)
+                name = f"{'xyz'[a]}_{('lower', 'upper')[s]}"
+                if isinstance(bc, Inflow):
+                    value = self._face_values(bc.superficial_velocity, a, name)
+                    if self.eps is not None:
+                        e = np.take(self.eps, 0 if s == 0 else -1, axis=a)
+                        value = np.broadcast_to(value, (3,) + e.shape) / e[None]
+                    bc = Dirichlet(value if value.shape[1:] != (1, 1) else value[:, 0, 0])
+                elif isinstance(bc, Outflow):
+                    bc = Neumann(0.0)
+                faces[f"{'xyz'[a]}_{('lower', 'upper')[s]}"] = bc
+        self.bcs = BoundaryConditions(**faces)
+
+    def _face_values(self, raw, axis, name):
+        """Boundary values over the interior face cells, shape (3, n_b, n_c) or (3, 1, 1)."""
+        v = _face_array(raw, self.velocity, axis, name)
+        if v.shape[1] > 1 or v.shape[2] > 1:
+            v = v[:, 1:-1, 1:-1]
+        return np.broadcast_to(v, (3,) + v.shape[1:])
+
     def set_velocity(self, values, project=True):
         """Set the interior velocity (broadcastable to (3, nx, ny, nz)) and, with
         ``project``, make the face fluxes divergence-free (dt = 1 projection)."""
@@ -153,6 +253,20 @@ class IncompressibleFlow:
             fill_halo(self.velocity, self.bcs)
         else:
             self.face_velocity = self.projection.face_velocity(self.velocity)
+        self._h_previous = None
+
+    def set_void_fraction(self, eps):
+        """Set eps^{n+1} for the next step (VANS path only); the step then solves the
+        continuity equation with ``d eps/dt = (eps^{n+1} - eps^n) / dt``."""
+        if self.eps is None:
+            raise ValueError("set_void_fraction: this solver was built with eps=None "
+                             "(incompressible); build it with an eps field for VANS")
+        self._eps_previous = self.eps.copy() if self._eps_previous is None \
+            else self._eps_previous
+        self.projection.set_eps(eps)
+        if any(isinstance(self.user_bcs.face(a, s), Inflow) for a in range(3)
+               for s in range(2)):
+            self._refresh_bcs()
 
     # ------------------------------------------------------------------ terms
     @property
@@ -162,95 +276,249 @@ class IncompressibleFlow:
 
     def _grad_p(self):
         fill_halo(self._p, self.pressure_bcs)
-        return gradient(self._p, self.periodic)[0]
+        g = gradient(self._p, self.periodic)[0]
+        if self.eps is not None and self.projection.pressure_model == "A":
+            g = self.eps[None] * g
+        return g
 
-    def _rhs(self, u, uf, face_weight=None):
-        """Explicit right-hand side R(u, U_f) on the interior, shape (3, nx, ny, nz).
-
-        ``face_weight`` (eps_f per axis) makes the advecting flux the superficial one.
-        """
-        total = np.zeros(self.velocity.shape)
-        for a in range(3):
-            if face_weight is None:
-                flux = uf[a] * self._areas[a]  # (nx.., n_a + 1, ..)
-            else:  # superficial flux eps_f U_f a_f (VANS)
-                flux = face_weight[a] * uf[a] * self._areas[a]
-            ufa = face_interpolate(u, a, self.periodic)  # (3, ...)
-            total -= np.diff(flux[None] * ufa, axis=a + 1)
-        total /= self.grid.cell_volumes[None]
-        if self.nu > 0.0:
-            total += self.nu * laplacian(u, self.periodic)
-        total += (self.body_force[:, None, None, None] + self.momentum_source) / self.rho
-        return total
-
-    def _rhs_vans(self, u, uf):
-        """Explicit right-hand side of the superficial momentum m = eps u (no pressure)."""
-        return self._rhs(u, uf, face_weight=self.projection.eps_face)
-
-    def _grad_p_vans(self):
-        g = self._grad_p()
-        return g if self.projection.pressure_model == "B" else self.eps[None] * g
-
-    def _step_vans(self, dt):
-        eps = self.eps[None]
-        u0 = self.velocity
+    def _effective_viscosity(self, u):
+        """nu + nu_t as a 1-component Field with a zero-gradient / periodic halo."""
         t0 = time.perf_counter()
-        u1 = u0.copy("u1")
-        u1.interior[...] = (eps * u0.interior
-                            + dt * (self._rhs_vans(u0, self.face_velocity)
-                                    - self._grad_p_vans())) / eps
-        fill_halo(u1, self.bcs)
-        self.timings["momentum"] += time.perf_counter() - t0
-        uf1 = self._project(u1, dt)
-        self._p.interior[0] += self._phi.interior[0]
-        t0 = time.perf_counter()
-        r1 = self._rhs_vans(u1, uf1) - self._grad_p_vans()
-        u2 = u0.copy("velocity")
-        u2.interior[...] = 0.5 * (eps * u0.interior + eps * u1.interior + dt * r1) / eps
-        fill_halo(u2, self.bcs)
-        self.timings["momentum"] += time.perf_counter() - t0
-        self.face_velocity = self._project(u2, 0.5 * dt)
-        self._p.interior[0] += 0.5 * self._phi.interior[0]
-        self.velocity = u2
+        if self.les is not None:
+            self.eddy_viscosity = np.asarray(self.les.viscosity(u, self.grid, self.periodic))
+            self._nu_field.interior[0] = self.nu + self.eddy_viscosity
+        else:
+            self._nu_field.interior[0] = self.nu
+        fill_halo(self._nu_field, self.pressure_bcs)
+        self.timings["les"] += time.perf_counter() - t0
+        return self._nu_field
+
+    def _superficial_faces(self, uf):
+        if self.eps is None:
+            return [np.ascontiguousarray(f) for f in uf]
+        return [np.ascontiguousarray(self.projection.eps_face[a] * uf[a]) for a in range(3)]
+
+    def _terms(self, u, uf, nu_field, implicit_axis):
+        """(H, D): advection + explicit diffusion, and diffusion along ``implicit_axis``
+        (``kernels._momentum_terms_py``), plus the transpose stress term in H."""
+        fx, fy, fz = self._superficial_faces(uf)
+        g = self._geometry
+        shape = (3,) + tuple(self.grid.shape)
+        h = np.empty(shape)
+        d = np.empty(shape)
+        kernels.momentum_terms(self.grid.num_cells, u.data, fx, fy, fz, nu_field.data[0],
+                               g[0][0], g[1][0], g[2][0], g[0][1], g[1][1], g[2][1],
+                               g[0][2], g[1][2], g[2][2], 1.0,
+                               -1 if implicit_axis is None else implicit_axis, 1.0, h, d)
+        if self.viscous_transpose:
+            h += self._transpose_stress(u, nu_field)
+        return h, d
+
+    def _transpose_stress(self, u, nu_field):
+        """``div(nu_e grad u^T)_i = d/dx_j (nu_e du_j/dx_i)`` by central differences."""
+        g = gradient(u, self.periodic)  # g[i, j] = du_i/dx_j
+        q = Field(self.grid, 9, 1, "nu grad u^T")
+        nu = nu_field.interior[0]
+        for i in range(3):
+            for j in range(3):
+                q.interior[3 * i + j] = nu * g[j, i]
+        fill_halo(q, BoundaryConditions.from_axes(
+            *(Periodic() if p else Neumann(0.0) for p in self.periodic)))
+        dq = gradient(q, self.periodic)  # dq[3i+j, a]
+        out = np.zeros((3,) + tuple(self.grid.shape))
+        for i in range(3):
+            for j in range(3):
+                out[i] += dq[3 * i + j, j]
+        return out
+
+    def _sources(self):
+        """Explicit source per unit volume (kinematic): (beta + s) / rho + eps g."""
+        s = (self.body_force[:, None, None, None] + self.momentum_source) / self.rho
+        if np.any(self.gravity != 0.0):
+            e = 1.0 if self.eps is None else self.eps[None]
+            s = s + e * self.gravity[:, None, None, None]
+        return s
+
+    def _rhs(self, u, uf):
+        """Full explicit right-hand side R(u, U_f) (all diffusion explicit, no pressure),
+        shape (3, nx, ny, nz); the Heun stages use it."""
+        h, _ = self._terms(u, uf, self._effective_viscosity(u), None)
+        return h + self._sources()
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, dt):
+        """Advance one step of ``dt`` [s]."""
+        if self.face_velocity is None:
+            self.set_velocity(self.velocity.interior.copy())
+        dt = float(dt)
+        if not (dt > 0.0 and np.isfinite(dt)):
+            raise ValueError(f"dt = {dt!r} s: must be a positive finite number")
+        if self.time_scheme == "heun":
+            self._step_heun(dt)
+        else:
+            self._step_ab2cn(dt)
+        self._eps_previous = None if self.eps is None else self.eps.copy()
+        self._dt_previous = dt
         self.time += dt
         self.steps += 1
         return self
 
-    def _project(self, u, dt):
+    def _eps_pair(self):
+        """(eps^n, eps^{n+1}) broadcastable to (3, ...) (1.0 on the incompressible path)."""
+        if self.eps is None:
+            return 1.0, 1.0
+        return self._eps_previous[None], self.eps[None]
+
+    def _deps_dt(self, dt):
+        if self.eps is None:
+            return None
+        rate = (self.eps - self._eps_previous) / dt
+        return rate if np.any(rate != 0.0) else None
+
+    def _step_ab2cn(self, dt):
+        u0 = self.velocity
+        e_old, e_new = self._eps_pair()
+        nu_field = self._effective_viscosity(u0)
         t0 = time.perf_counter()
-        uf = self.projection(u, dt, self._phi)
+        m = self.implicit_axis
+        h, d = self._terms(u0, self.face_velocity, nu_field, m)
+        h += self._sources()
+        if self._h_previous is None:
+            hab = h
+        else:
+            r = dt / self._dt_previous
+            hab = (1.0 + 0.5 * r) * h - 0.5 * r * self._h_previous
+        self._h_previous = h
+        rhs = e_old * u0.interior + dt * (hab - self._grad_p())
+        diag = e_new + dt * self.drag_coefficient[None] / self.rho
+        u1 = u0.copy("velocity")
+        if m is None:
+            u1.interior[...] = rhs / diag
+        else:
+            rhs += 0.5 * dt * d
+            u1.interior[...] = self._implicit_solve(rhs, diag, nu_field, m, 0.5 * dt)
+        self._drive_bulk(u1, dt)
+        fill_halo(u1, self.bcs)
+        self.timings["momentum"] += time.perf_counter() - t0
+        self.face_velocity = self._project(u1, dt, self._deps_dt(dt))
+        self._p.interior[0] += self._phi.interior[0]
+        self.velocity = u1
+
+    def _implicit_solve(self, rhs, diag, nu_field, m, theta_dt):
+        """Crank-Nicolson lines along axis ``m`` (``kernels._implicit_lines_py``)."""
+        n = self.grid.shape[m]
+        lines = np.ascontiguousarray(np.moveaxis(rhs, m + 1, -1))
+        diag = np.ascontiguousarray(np.moveaxis(np.broadcast_to(
+            diag, (3,) + tuple(self.grid.shape))[0], m, -1))
+        nuc = np.moveaxis(nu_field.data[0], m, -1)
+        inner = tuple(slice(1, -1) for _ in range(2))
+        nuc = nuc[inner]
+        nu_face = np.ascontiguousarray(0.5 * (nuc[..., :-1] + nuc[..., 1:]))
+        alpha, beta = self._line_boundary(m, lines.shape[1:3])
+        _, d_inv, r_inv = self._geometry[m]
+        out = np.empty_like(lines)
+        kernels.implicit_lines(self.grid.num_cells, lines, diag, nu_face, d_inv, r_inv,
+                               theta_dt, alpha, beta, out)
+        assert nu_face.shape[-1] == n + 1
+        return np.moveaxis(out, -1, m + 1)
+
+    def _line_boundary(self, m, face_shape):
+        """Ghost relations ``u_g = alpha u_mirror + beta`` of the two faces of axis ``m``."""
+        alpha = np.ones((3, 2))
+        beta = np.zeros((3, 2) + tuple(face_shape))
+        for s in range(2):
+            bc = self.bcs.face(m, s)
+            name = f"{'xyz'[m]}_{('lower', 'upper')[s]}"
+            if isinstance(bc, Dirichlet):
+                alpha[:, s] = -1.0
+                beta[:, s] = 2.0 * self._face_values(bc.value, m, name)
+            elif isinstance(bc, FreeSlip):
+                alpha[m, s] = -1.0
+            elif isinstance(bc, Neumann):
+                width = self.grid.widths[m][0 if s == 0 else -1]
+                beta[:, s] = width * self._face_values(bc.gradient, m, name)
+        return alpha, beta
+
+    def _drive_bulk(self, u, dt):
+        """Uniform body force holding the superficial bulk velocity (``target_bulk_velocity``)."""
+        self.driving_force = self.body_force.copy()
+        if self.target_bulk_velocity is None:
+            return
+        a = self.drive_axis
+        _, e_new = self._eps_pair()
+        vol = self.grid.cell_volumes
+        bulk = float(np.sum((e_new * u.interior)[a] * vol) / np.sum(vol))
+        dm = self.target_bulk_velocity - bulk
+        u.interior[a] += dm / (e_new[0] if self.eps is not None else 1.0)
+        self.driving_force[a] += self.rho * dm / dt
+
+    def _step_heun(self, dt):
+        e_old, e_new = self._eps_pair()
+        u0 = self.velocity
+        deps = self._deps_dt(dt)
+        t0 = time.perf_counter()
+        diag = e_new + dt * self.drag_coefficient[None] / self.rho
+        u1 = u0.copy("u1")
+        u1.interior[...] = (e_old * u0.interior
+                            + dt * (self._rhs(u0, self.face_velocity) - self._grad_p())) / diag
+        fill_halo(u1, self.bcs)
+        self.timings["momentum"] += time.perf_counter() - t0
+        uf1 = self._project(u1, dt, deps)
+        self._p.interior[0] += self._phi.interior[0]
+        t0 = time.perf_counter()
+        r1 = self._rhs(u1, uf1) - self._grad_p()
+        u2 = u0.copy("velocity")
+        u2.interior[...] = 0.5 * (e_old * u0.interior + diag * u1.interior + dt * r1) / diag
+        self._drive_bulk(u2, dt)
+        fill_halo(u2, self.bcs)
+        self.timings["momentum"] += time.perf_counter() - t0
+        self.face_velocity = self._project(u2, 0.5 * dt, None if deps is None else deps)
+        self._p.interior[0] += 0.5 * self._phi.interior[0]
+        self.velocity = u2
+
+    def _project(self, u, dt, deps_dt=None):
+        t0 = time.perf_counter()
+        uf = self.projection(u, dt, self._phi, deps_dt)
         fill_halo(u, self.bcs)
         self.timings["pressure"] += time.perf_counter() - t0
         return uf
 
-    # ------------------------------------------------------------------ stepping
-    def step(self, dt):
-        """Advance one step of ``dt`` [s] (Heun / SSP-RK2 with a projection per stage)."""
+    # ------------------------------------------------------------------ checkpoint
+    def state(self):
+        """The solver state as a dict of arrays (for checkpoints; ``load_state`` restores
+        it so that a restarted run continues bit for bit)."""
         if self.face_velocity is None:
             self.set_velocity(self.velocity.interior.copy())
-        dt = float(dt)
-        if self.eps is not None:
-            return self._step_vans(dt)
-        u0 = self.velocity
-        t0 = time.perf_counter()
-        u1 = u0.copy("u1")
-        u1.interior[...] += dt * (self._rhs(u0, self.face_velocity) - self._grad_p())
-        fill_halo(u1, self.bcs)
-        self.timings["momentum"] += time.perf_counter() - t0
-        uf1 = self._project(u1, dt)
-        self._p.interior[0] += self._phi.interior[0]  # p(1) = p^n + phi(1)
-        t0 = time.perf_counter()
-        r1 = self._rhs(u1, uf1) - self._grad_p()
-        u2 = u0.copy("velocity")
-        u2.interior[...] = 0.5 * (u0.interior + u1.interior + dt * r1)
-        fill_halo(u2, self.bcs)
-        self.timings["momentum"] += time.perf_counter() - t0
-        self.face_velocity = self._project(u2, 0.5 * dt)
-        self._p.interior[0] += 0.5 * self._phi.interior[0]  # p^{n+1} = p(1) + phi(2)/2
-        self.velocity = u2
-        self.time += dt
-        self.steps += 1
-        return self
+        scalars = np.array([self.time, self.steps,
+                            np.nan if self._dt_previous is None else self._dt_previous])
+        empty = np.zeros((0,))
+        return {"velocity": self.velocity.data.copy(),
+                "face_x": self.face_velocity[0].copy(), "face_y": self.face_velocity[1].copy(),
+                "face_z": self.face_velocity[2].copy(), "pressure": self._p.data.copy(),
+                "h_previous": empty if self._h_previous is None else self._h_previous.copy(),
+                "eps": empty if self.eps is None else self.eps.copy(),
+                "scalars": scalars}
+
+    def load_state(self, state):
+        """Restore a ``state()`` dict (same grid and configuration)."""
+        missing = [k for k in STATE_KEYS if k not in state]
+        if missing:
+            raise KeyError(f"fluid state lacks {missing}")
+        if state["velocity"].shape != self.velocity.data.shape:
+            raise ValueError(f"fluid state velocity shape {state['velocity'].shape} differs "
+                             f"from the grid's {self.velocity.data.shape}")
+        self.velocity.data[...] = state["velocity"]
+        self.face_velocity = [np.array(state[k]) for k in ("face_x", "face_y", "face_z")]
+        self._p.data[...] = state["pressure"]
+        h = state["h_previous"]
+        self._h_previous = None if h.size == 0 else np.array(h)
+        if state["eps"].size:
+            self.projection.set_eps(state["eps"])
+            self._eps_previous = self.eps.copy()
+            self._refresh_bcs()
+        t, n, dtp = state["scalars"]
+        self.time, self.steps = float(t), int(n)
+        self._dt_previous = None if np.isnan(dtp) else float(dtp)
 
     # ------------------------------------------------------------------ diagnostics
     def divergence(self):
@@ -272,6 +540,34 @@ class IncompressibleFlow:
         u = self.velocity.interior
         return 0.5 * float(np.sum(np.sum(u * u, axis=0) * self.grid.cell_volumes))
 
+    def bulk_velocity(self, axis=0):
+        """Volume-mean superficial velocity ``sum eps u_a V / sum V`` [m/s]."""
+        e = 1.0 if self.eps is None else self.eps
+        vol = self.grid.cell_volumes
+        return float(np.sum(e * self.velocity.interior[axis] * vol) / np.sum(vol))
+
+    def plane_average(self, values, axis=1):
+        """Area-weighted average of a cell field (..., nx, ny, nz) over planes normal to
+        ``axis``; returns (..., n_axis)."""
+        vol = self.grid.cell_volumes
+        others = tuple(b for b in range(3) if b != axis)
+        nd = np.ndim(values) - 3
+        axes = tuple(nd + b for b in others)
+        return np.sum(values * vol, axis=axes) / np.sum(vol, axis=others)
+
+    def probe(self, points):
+        """Velocity [m/s] and kinematic pressure at ``points`` (n, 3) [m], nearest cell
+        centre (cell-averaged values; use ``coupling.interpolation`` for trilinear)."""
+        points = np.atleast_2d(np.asarray(points, dtype=np.float64))
+        idx = []
+        for a in range(3):
+            c = self.grid.centers[a]
+            i = np.clip(np.searchsorted(self.grid.faces[a], points[:, a]) - 1, 0, c.size - 1)
+            idx.append(i)
+        u = self.velocity.interior[:, idx[0], idx[1], idx[2]].T
+        p = self._p.interior[0][idx[0], idx[1], idx[2]]
+        return u, p
+
     def cfl(self, dt):
         """Advective CFL number max_cells dt sum_a |u_a| / dx_a [-]."""
         u = self.velocity.interior
@@ -281,3 +577,19 @@ class IncompressibleFlow:
             shape[a] = -1
             c += np.abs(u[a]) / self.grid.widths[a].reshape(shape)
         return float(dt * np.max(c))
+
+    def diffusion_number(self, dt):
+        """Explicit diffusion number ``max nu_e dt sum_{a explicit} 4 / dx_a^2`` [-] (the AB2
+        limit is about 1)."""
+        nu = self.nu + (self.eddy_viscosity if self.les is not None else 0.0)
+        c = np.zeros(self.grid.shape)
+        for a in range(3):
+            if a == self.implicit_axis:
+                continue
+            shape = [1, 1, 1]
+            shape[a] = -1
+            c += 4.0 / self.grid.widths[a].reshape(shape) ** 2
+        return float(dt * np.max(nu * c))
+
+
+IncompressibleFlow = FlowSolver  # the name of the first version (same class)

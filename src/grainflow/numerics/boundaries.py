@@ -72,6 +72,27 @@ class FreeSlip:
     """Free-slip wall for a 3-component vector: ``u_n = 0``, ``du_t/dn = 0``."""
 
 
+@dataclasses.dataclass(frozen=True, eq=False)
+class Inflow:
+    """Velocity inlet through a permeable face (the fluidized bed's distributor).
+
+    ``superficial_velocity``: per-component sequence ``(u_x, u_y, u_z)`` [m/s] (or a face array
+    as ``Dirichlet.value``), the superficial velocity ``eps u`` entering the domain. The flow
+    solver imposes the face flux ``eps_f U_f = u_s . n`` and the interstitial Dirichlet value
+    ``u_s / eps`` of the adjacent cell; ``fill_halo`` alone (no eps known) treats it as
+    ``Dirichlet(superficial_velocity)``.
+    """
+
+    superficial_velocity: object = 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Outflow:
+    """Outflow / pressure-outlet face: zero normal gradient of the velocity (``Neumann(0)``),
+    with the flow solver correcting the outgoing face fluxes uniformly so that the discrete
+    continuity equation holds globally (inflow plus the change of fluid volume)."""
+
+
 @dataclasses.dataclass(frozen=True)
 class BoundaryConditions:
     """One condition per face of the box, named ``x_lower``, ``x_upper``, ..., ``z_upper``."""
@@ -86,9 +107,10 @@ class BoundaryConditions:
     def __post_init__(self):
         for name in FACE_NAMES:
             bc = getattr(self, name)
-            if not isinstance(bc, (Periodic, Dirichlet, Neumann, FreeSlip)):
+            if not isinstance(bc, (Periodic, Dirichlet, Neumann, FreeSlip, Inflow, Outflow)):
                 raise BoundaryError(f"{name} = {bc!r}: allowed Periodic(), Dirichlet(value), "
-                                    f"Neumann(gradient), FreeSlip()")
+                                    f"Neumann(gradient), FreeSlip(), "
+                                    f"Inflow(superficial_velocity), Outflow()")
         for a in AXES:
             lo, hi = getattr(self, f"{a}_lower"), getattr(self, f"{a}_upper")
             if isinstance(lo, Periodic) != isinstance(hi, Periodic):
@@ -126,9 +148,17 @@ class BoundaryConditions:
                     raise BoundaryError(f"{name} = FreeSlip() on {field.name!r} with "
                                         f"{field.components} components: allowed only for "
                                         f"3-component vector fields")
-                if isinstance(bc, (Dirichlet, Neumann)):
-                    raw = bc.value if isinstance(bc, Dirichlet) else bc.gradient
-                    _face_array(raw, field, a, name)
+                if isinstance(bc, (Dirichlet, Neumann, Inflow)):
+                    _face_array(_raw_value(bc), field, a, name)
+
+
+def _raw_value(bc):
+    """The value or gradient carried by a Dirichlet, Neumann or Inflow condition."""
+    if isinstance(bc, Dirichlet):
+        return bc.value
+    if isinstance(bc, Inflow):
+        return bc.superficial_velocity
+    return bc.gradient
 
 
 def _face_array(raw, field, axis, name):
@@ -197,9 +227,11 @@ def fill_halo(field, bcs):
             dist = dist[None, :, None, None]
             if isinstance(bc, Periodic):
                 view[:, ghost] = view[:, wrap]
-            elif isinstance(bc, Dirichlet):
-                v = _face_array(bc.value, field, axis, name)[:, None]
+            elif isinstance(bc, (Dirichlet, Inflow)):
+                v = _face_array(_raw_value(bc), field, axis, name)[:, None]
                 view[:, ghost] = 2.0 * v - view[:, mirror]
+            elif isinstance(bc, Outflow):
+                view[:, ghost] = view[:, mirror]
             elif isinstance(bc, Neumann):
                 g = _face_array(bc.gradient, field, axis, name)[:, None]
                 view[:, ghost] = view[:, mirror] + g * dist
