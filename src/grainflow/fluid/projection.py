@@ -256,7 +256,7 @@ def _boundary_faces(grid, bcs):
         for s in range(2):
             bc = bcs.face(a, s)
             name = f"{'xyz'[a]}_{('lower', 'upper')[s]}"
-            sl = (slice(None),) + tuple(slice(1, -1) for b in range(3) if b != a)
+            face_shape = tuple(n for b, n in enumerate(grid.shape) if b != a)
             if isinstance(bc, FreeSlip):
                 out[(a, s)] = ("wall", 0.0)
             elif isinstance(bc, Dirichlet):
@@ -273,11 +273,12 @@ def _boundary_faces(grid, bcs):
                 if v.shape[0] != 3:
                     raise ValueError(f"{name} = {bc!r}: give the superficial velocity per "
                                      f"component, e.g. (0, U, 0) [m/s]")
-                vn = np.broadcast_to(v[a], v.shape[1:])[sl[1:]]
+                vn = v[a] if v.shape[1] == 1 and v.shape[2] == 1 else v[a, 1:-1, 1:-1]
+                vn = np.ascontiguousarray(np.broadcast_to(vn, face_shape))
                 if s == 0 and np.any(vn < 0.0) or s == 1 and np.any(vn > 0.0):
                     raise ValueError(f"{name} = {bc!r}: the normal component must point into "
                                      f"the domain (outflow through an inlet)")
-                out[(a, s)] = ("inflow", np.expand_dims(np.ascontiguousarray(vn), a))
+                out[(a, s)] = ("inflow", vn)
             elif isinstance(bc, Outflow):
                 out[(a, s)] = ("outflow", None)
             else:

@@ -179,6 +179,7 @@ class FlowSolver:
         self.drag_coefficient = np.zeros(shape)
         self.eddy_viscosity = np.zeros(shape)
         self.driving_force = self.body_force.copy()
+        self._drive_extra = 0.0  # bulk-driving force found so far [N/m^3], on drive_axis
         self.face_velocity = None
         self._h_previous = None
         self._dt_previous = None
@@ -333,7 +334,7 @@ class FlowSolver:
 
     def _sources(self):
         """Explicit source per unit volume (kinematic): (beta + s) / rho + eps g."""
-        s = (self.body_force[:, None, None, None] + self.momentum_source) / self.rho
+        s = (self.driving_force[:, None, None, None] + self.momentum_source) / self.rho
         if np.any(self.gravity != 0.0):
             e = 1.0 if self.eps is None else self.eps[None]
             s = s + e * self.gravity[:, None, None, None]
@@ -440,8 +441,12 @@ class FlowSolver:
         return alpha, beta
 
     def _drive_bulk(self, u, dt):
-        """Uniform body force holding the superficial bulk velocity (``target_bulk_velocity``)."""
-        self.driving_force = self.body_force.copy()
+        """Uniform body force holding the superficial bulk velocity (``target_bulk_velocity``).
+
+        The predictor already carries the force found at the previous step
+        (``driving_force``); the remaining bulk deficit ``dm = U_target - <eps u*>`` is added
+        to ``eps u*`` uniformly and ``rho dm / dt`` to the force, so that at a steady state
+        the correction vanishes and the force equals the wall shear exactly."""
         if self.target_bulk_velocity is None:
             return
         a = self.drive_axis
@@ -450,7 +455,9 @@ class FlowSolver:
         bulk = float(np.sum((e_new * u.interior)[a] * vol) / np.sum(vol))
         dm = self.target_bulk_velocity - bulk
         u.interior[a] += dm / (e_new[0] if self.eps is not None else 1.0)
-        self.driving_force[a] += self.rho * dm / dt
+        self._drive_extra += self.rho * dm / dt
+        self.driving_force = self.body_force.copy()
+        self.driving_force[a] += self._drive_extra
 
     def _step_heun(self, dt):
         e_old, e_new = self._eps_pair()
@@ -490,7 +497,8 @@ class FlowSolver:
         if self.face_velocity is None:
             self.set_velocity(self.velocity.interior.copy())
         scalars = np.array([self.time, self.steps,
-                            np.nan if self._dt_previous is None else self._dt_previous])
+                            np.nan if self._dt_previous is None else self._dt_previous,
+                            self._drive_extra])
         empty = np.zeros((0,))
         return {"velocity": self.velocity.data.copy(),
                 "face_x": self.face_velocity[0].copy(), "face_y": self.face_velocity[1].copy(),
@@ -516,8 +524,12 @@ class FlowSolver:
             self.projection.set_eps(state["eps"])
             self._eps_previous = self.eps.copy()
             self._refresh_bcs()
-        t, n, dtp = state["scalars"]
+        t, n, dtp, extra = state["scalars"]
         self.time, self.steps = float(t), int(n)
+        self._drive_extra = float(extra)
+        self.driving_force = self.body_force.copy()
+        if self.target_bulk_velocity is not None:
+            self.driving_force[self.drive_axis] += self._drive_extra
         self._dt_previous = None if np.isnan(dtp) else float(dtp)
 
     # ------------------------------------------------------------------ diagnostics
