@@ -196,3 +196,24 @@ def test_rejects_bad_inputs():
     flow = FlowSolver(grid, eps=0.5)
     with pytest.raises(ValueError, match=r"\(0, 1\]"):
         flow.set_void_fraction(np.full((4, 4, 4), 1.5))
+
+
+def test_transpose_stress_exact_for_linear_fields():
+    # u = (b x, 0, 0), nu = 1 + 0.5 x: div(nu grad u^T)_x = d/dx(nu b) = 0.5 b exactly (the
+    # central derivative is exact for linear data) away from the walls' ghost closure
+    grid = StructuredGrid.stretched(Tanh(0.0, 2.0, 10, 1.2), Uniform(0.0, 1.0, 4),
+                                    Uniform(0.0, 1.0, 4))
+    bcs = BoundaryConditions.from_axes(Dirichlet(0.0), Periodic(), Periodic())
+    flow = FlowSolver(grid, boundary_conditions=bcs, viscous_transpose=True)
+    x = np.meshgrid(*grid.centers, indexing="ij")[0]
+    b = 0.7
+    flow.set_velocity(np.stack([b * x, 0 * x, 0 * x]), project=False)
+    flow.velocity.data[0, 0] = b * (2 * 0.0 - grid.centers[0][0])  # linear ghost values
+    flow.velocity.data[0, -1] = b * (2 * 2.0 - grid.centers[0][-1])
+    nu = flow._nu_field
+    nu.interior[0] = 1.0 + 0.5 * x
+    nu.data[0, 0] = 1.0 + 0.5 * (-grid.centers[0][0])
+    nu.data[0, -1] = 1.0 + 0.5 * (4.0 - grid.centers[0][-1])
+    t = flow._transpose_stress(flow.velocity, nu)
+    assert np.allclose(t[0, 2:-2], 0.5 * b, rtol=1e-10)
+    assert np.allclose(t[1:], 0.0, atol=1e-12)

@@ -150,3 +150,70 @@ def implicit_lines(cells, *args):
     """Dispatch ``_implicit_lines_py`` to the serial build below ``SERIAL_BELOW`` cells."""
     kernel = implicit_lines_serial if cells < SERIAL_BELOW else implicit_lines_parallel
     kernel(*args)
+
+
+def _scaled_gradient_py(u, nu, cx, cy, cz, out):
+    """``out[3 a + b] = nu du_b/dx_a`` on the interior (3-point Lagrange central derivative,
+    coefficient triples ``c*`` (3, n) for the cells i-1, i, i+1; ``u`` with halo 1)."""
+    nx = u.shape[1] - 2
+    ny = u.shape[2] - 2
+    nz = u.shape[3] - 2
+    for i in prange(nx):
+        ii = i + 1
+        for j in range(ny):
+            jj = j + 1
+            for k in range(nz):
+                kk = k + 1
+                n = nu[ii, jj, kk]
+                for b in range(3):
+                    out[b, i, j, k] = n * (cx[0, i] * u[b, ii - 1, jj, kk]
+                                           + cx[1, i] * u[b, ii, jj, kk]
+                                           + cx[2, i] * u[b, ii + 1, jj, kk])
+                    out[3 + b, i, j, k] = n * (cy[0, j] * u[b, ii, jj - 1, kk]
+                                               + cy[1, j] * u[b, ii, jj, kk]
+                                               + cy[2, j] * u[b, ii, jj + 1, kk])
+                    out[6 + b, i, j, k] = n * (cz[0, k] * u[b, ii, jj, kk - 1]
+                                               + cz[1, k] * u[b, ii, jj, kk]
+                                               + cz[2, k] * u[b, ii, jj, kk + 1])
+
+
+def _transpose_divergence_py(q, cx, cy, cz, out):
+    """``out[a] = sum_b d/dx_b q[3 a + b]`` (central, ``q`` with halo 1): with
+    ``q[3a+b] = nu du_b/dx_a`` this is ``div(nu grad u^T)_a``."""
+    nx = q.shape[1] - 2
+    ny = q.shape[2] - 2
+    nz = q.shape[3] - 2
+    for i in prange(nx):
+        ii = i + 1
+        for j in range(ny):
+            jj = j + 1
+            for k in range(nz):
+                kk = k + 1
+                for a in range(3):
+                    out[a, i, j, k] = (
+                        cx[0, i] * q[3 * a, ii - 1, jj, kk] + cx[1, i] * q[3 * a, ii, jj, kk]
+                        + cx[2, i] * q[3 * a, ii + 1, jj, kk]
+                        + cy[0, j] * q[3 * a + 1, ii, jj - 1, kk]
+                        + cy[1, j] * q[3 * a + 1, ii, jj, kk]
+                        + cy[2, j] * q[3 * a + 1, ii, jj + 1, kk]
+                        + cz[0, k] * q[3 * a + 2, ii, jj, kk - 1]
+                        + cz[1, k] * q[3 * a + 2, ii, jj, kk]
+                        + cz[2, k] * q[3 * a + 2, ii, jj, kk + 1])
+
+
+scaled_gradient_parallel, scaled_gradient_serial = parallel_and_serial(
+    _scaled_gradient_py, cache=True)
+transpose_divergence_parallel, transpose_divergence_serial = parallel_and_serial(
+    _transpose_divergence_py, cache=True)
+
+
+def scaled_gradient(cells, *args):
+    """Dispatch ``_scaled_gradient_py`` (serial below ``SERIAL_BELOW`` cells)."""
+    (scaled_gradient_serial if cells < SERIAL_BELOW else scaled_gradient_parallel)(*args)
+
+
+def transpose_divergence(cells, *args):
+    """Dispatch ``_transpose_divergence_py`` (serial below ``SERIAL_BELOW`` cells)."""
+    (transpose_divergence_serial if cells < SERIAL_BELOW else transpose_divergence_parallel)(
+        *args)
+

@@ -190,6 +190,9 @@ class FlowSolver:
         self.steps = 0
         self.timings = {"momentum": 0.0, "les": 0.0, "pressure": 0.0}
         self._geometry = [self._axis_geometry(a) for a in range(3)]
+        self._lagrange = [self._lagrange_coefficients(a) for a in range(3)]
+        self._tensor_bcs = BoundaryConditions.from_axes(
+            *(Periodic() if p else Neumann(0.0) for p in self.periodic))
 
     # ------------------------------------------------------------------ set-up
     @property
@@ -217,6 +220,15 @@ class FlowSolver:
         w = (self.grid.faces[a] - xl) / (xr - xl)
         return (np.ascontiguousarray(w), np.ascontiguousarray(1.0 / (xr - xl)),
                 np.ascontiguousarray(1.0 / self.grid.widths[a]))
+
+    def _lagrange_coefficients(self, a):
+        """(3, n) weights of cells i-1, i, i+1 in the central derivative on axis ``a``
+        (``operators.gradient``, exact for quadratics)."""
+        xe = self.grid.extended_centers(a, 1, self.periodic[a])
+        hm = xe[1:-1] - xe[:-2]
+        hp = xe[2:] - xe[1:-1]
+        return np.ascontiguousarray(np.stack([-hp / (hm * (hm + hp)), (hp - hm) / (hm * hp),
+                                              hm / (hp * (hm + hp))]))
 
     def _refresh_bcs(self):
         """Velocity halo conditions: Inflow -> Dirichlet(u_s / eps of the adjacent cells),
@@ -316,20 +328,16 @@ class FlowSolver:
         return h, d
 
     def _transpose_stress(self, u, nu_field):
-        """``div(nu_e grad u^T)_i = d/dx_j (nu_e du_j/dx_i)`` by central differences."""
-        g = gradient(u, self.periodic)  # g[i, j] = du_i/dx_j
+        """``div(nu_e grad u^T)_i = d/dx_j (nu_e du_j/dx_i)``: central cell gradients
+        (``kernels._scaled_gradient_py``), zero-gradient / periodic ghosts of
+        ``nu_e grad u``, central divergence (``kernels._transpose_divergence_py``)."""
+        cells = self.grid.num_cells
         q = Field(self.grid, 9, 1, "nu grad u^T")
-        nu = nu_field.interior[0]
-        for i in range(3):
-            for j in range(3):
-                q.interior[3 * i + j] = nu * g[j, i]
-        fill_halo(q, BoundaryConditions.from_axes(
-            *(Periodic() if p else Neumann(0.0) for p in self.periodic)))
-        dq = gradient(q, self.periodic)  # dq[3i+j, a]
-        out = np.zeros((3,) + tuple(self.grid.shape))
-        for i in range(3):
-            for j in range(3):
-                out[i] += dq[3 * i + j, j]
+        c = self._lagrange
+        kernels.scaled_gradient(cells, u.data, nu_field.data[0], c[0], c[1], c[2], q.interior)
+        fill_halo(q, self._tensor_bcs)
+        out = np.empty((3,) + tuple(self.grid.shape))
+        kernels.transpose_divergence(cells, q.data, c[0], c[1], c[2], out)
         return out
 
     def _sources(self):
