@@ -18,12 +18,14 @@ viscous stress act per unit mixture volume (no eps factor), as written in 3.2.
 
 Time integration (``time_scheme``)
 ----------------------------------
-``"ab2cn"`` (default), semi-implicit: advection, the source terms and the diffusion along the
+``"ab2cn"`` (default), semi-implicit: advection and the diffusion along the
 axes other than the implicit one by second-order Adams-Bashforth (variable dt:
 ``(1 + r/2) H^n - (r/2) H^{n-1}``, ``r = dt_n / dt_{n-1}``; the first step is Euler); diffusion
 along the ``implicit_axis`` (default: the non-periodic axis with the smallest cell, the
 wall-normal axis of a stretched channel, whose first cell would otherwise limit dt) by
-Crank-Nicolson, one tridiagonal (Thomas) solve per grid line; the drag sink implicitly::
+Crank-Nicolson, one tridiagonal (Thomas) solve per grid line; the drag sink implicitly; the
+sources S (body force, momentum source, eps g) as given for the step (not extrapolated, so
+that a coupling source exchanges exactly ``dt S V`` of momentum)::
 
     (eps^{n+1} + dt K / rho) u* - dt/2 L_m(u*) = eps^n u^n + dt [AB2(H) + L_m(u^n)/2
                                                 + S - k grad p^n]
@@ -46,6 +48,13 @@ two-point face gradient and ``nu_e`` interpolated arithmetically to the faces
 it vanishes for uniform nu_e and div u = 0) is added explicitly from central cell gradients,
 with zero-gradient ghosts of ``nu_e grad u`` on non-periodic faces (an O(dx) approximation at
 walls, where it is small).
+
+Gravity: ``eps g = g - (1 - eps) g``; the gradient part ``g = grad(g . x)`` is balanced
+analytically by the hydrostatic pressure ``g . (x - x_0)`` (``hydrostatic_pressure``,
+reported in ``total_pressure``), and only ``-(1 - eps) g`` enters the momentum equation (zero
+for a pure fluid). On the collocated grid this keeps a fluid at rest exactly at rest; solving
+for the full hydrostatic pressure would leave a spurious velocity in the wall cells, whose
+zero-gradient pressure ghost cannot carry ``dp/dn = g_n``.
 
 Boundaries (``boundary_conditions``, ``numerics.boundaries``): periodic; ``Dirichlet(value)``
 no-slip (moving tangentially) wall; ``FreeSlip()``; ``Inflow(superficial_velocity)`` (velocity
@@ -343,10 +352,23 @@ class FlowSolver:
     def _sources(self):
         """Explicit source per unit volume (kinematic): (beta + s) / rho + eps g."""
         s = (self.driving_force[:, None, None, None] + self.momentum_source) / self.rho
-        if np.any(self.gravity != 0.0):
-            e = 1.0 if self.eps is None else self.eps[None]
-            s = s + e * self.gravity[:, None, None, None]
+        if np.any(self.gravity != 0.0) and self.eps is not None:
+            s = s + (self.eps[None] - 1.0) * self.gravity[:, None, None, None]
         return s
+
+    def hydrostatic_pressure(self):
+        """Kinematic hydrostatic pressure ``g . (x - x_0)`` [m^2/s^2] on the cells (``x_0``
+        the domain centre), the part of the pressure that balances ``g`` of a pure fluid and
+        is not carried by the solved pressure (module docstring)."""
+        x = np.meshgrid(*self.grid.centers, indexing="ij")
+        centre = 0.5 * (self.grid.lower + self.grid.upper)
+        return sum(self.gravity[a] * (x[a] - centre[a]) for a in range(3))
+
+    @property
+    def total_pressure(self):
+        """Kinematic pressure including the hydrostatic part, ``p + g . (x - x_0)``
+        [m^2/s^2] (what a pressure probe measures, divided by rho)."""
+        return self.pressure + self.hydrostatic_pressure()
 
     def _rhs(self, u, uf):
         """Full explicit right-hand side R(u, U_f) (all diffusion explicit, no pressure),
@@ -391,14 +413,15 @@ class FlowSolver:
         t0 = time.perf_counter()
         m = self.implicit_axis
         h, d = self._terms(u0, self.face_velocity, nu_field, m)
-        h += self._sources()
         if self._h_previous is None:
             hab = h
         else:
             r = dt / self._dt_previous
             hab = (1.0 + 0.5 * r) * h - 0.5 * r * self._h_previous
         self._h_previous = h
-        rhs = e_old * u0.interior + dt * (hab - self._grad_p())
+        # sources are not extrapolated: they hold for the step (the coupling gives the mean
+        # particle force over it), so the exchanged momentum is exactly dt S V
+        rhs = e_old * u0.interior + dt * (hab + self._sources() - self._grad_p())
         diag = e_new + dt * self.drag_coefficient[None] / self.rho
         u1 = u0.copy("velocity")
         if m is None:

@@ -1,0 +1,308 @@
+"""CFD-DEM time loop: the flow solver and the DEM engine joined by vertex weighting
+(models.md 3, the dissertation's chapters 2 and 4).
+
+One coupled step of ``dt_f = substeps * dt_p`` (models.md 3.4 / 3.6):
+
+1. the fluid fraction ``eps^{n}`` of the particles (``coupling`` mapper, vertex weighting or
+   the dual grid) is given to the flow solver (``full`` mode: VANS with
+   ``d eps/dt = (eps^n - eps^{n-1}) / dt_f`` in the continuity equation; the other modes keep
+   a single-phase fluid), with the particles' momentum exchange (``exchange`` below);
+2. the fluid advances from ``u^n`` to ``u^{n+1}`` (``fluid.FlowSolver``);
+3. the particles take ``substeps`` DEM steps; at each the fluid velocity is the linear
+   interpolation in time between ``u^n`` and ``u^{n+1}`` at the sub-step midpoint, trilinearly
+   interpolated to the particle centres, and the fluid force on a particle is
+
+       model B:  F_p = beta_p V_p (u_p - v_p) / eps_p - rho_f V_p g      (drag + buoyancy)
+       model A:  F_p = beta_p V_p (u_p - v_p) - V_p grad p               (p incl. hydrostatic)
+
+   (``physics.dense_drag``: beta_p = beta / eps_s of the chosen law, the
+   Gidaspow / Huilin-Gidaspow blend by default; eq. 2.3 of the dissertation for model B).
+   The DEM adds the weight ``m g`` and the contacts. Each sub-step's forces are deposited
+   (vertex weighting at the positions they act at) and averaged over the sub-steps for the
+   next fluid step (step 1).
+
+Momentum exchange (``exchange``):
+
+* ``"implicit"`` (default): at the start of the step the drag is linearised in the cell
+  fluid velocity, ``F_p = c_p (u - v_p) + F_other`` with ``c_p`` the drag coefficient of step
+  1's state, and the fluid gets the sink ``K u^{n+1}`` (``K = sum_p c_p / V`` by vertex
+  weighting, ``FlowSolver.drag_coefficient``) and the source ``sum_p (c_p v_p - F_other) / V``:
+  stable for any ``dt_f K / (eps rho)`` (dense and fixed beds). The particles then see the
+  interpolated velocity, so the two sides exchange equal momentum only up to the
+  interpolation / deposition mismatch and the change of ``c_p`` over the step (measured in
+  tests).
+* ``"explicit"``: the fluid receives exactly ``-dt_f sum_p <F_p>`` one step after the
+  particles did (a one-step lag); ``P_fluid + P_particles - dt_f sum_p <F_p>^{last}`` is then
+  conserved to round-off in a closed periodic box without gravity (``total_momentum``;
+  tested). Stable only for ``dt_f K / (eps rho)`` below about 1.
+
+Coupling modes (models.md 3.5; ``MODES``):
+
+* ``full``: eps in the fluid equations and the drag source;
+* ``partial``: single-phase fluid (eps = 1 in its equations), drag source kept, eps still in
+  the drag law;
+* ``revised-partial-interstitial``: partial, the drag sees ``u / eps_p`` [OPEN variant 1];
+* ``revised-partial-flux``: partial, the drag sees ``(u - (1 - eps_p) v_p) / eps_p`` [OPEN
+  variant 2];
+* ``one-way``: single-phase fluid without the particles' source.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from grainflow.coupling.dual_grid import make_void_fraction_mapper
+from grainflow.numerics.boundaries import fill_halo
+from grainflow.numerics.operators import gradient
+from grainflow.physics.dense_drag import dense_drag_law
+
+MODES = ("full", "partial", "revised-partial-interstitial", "revised-partial-flux", "one-way")
+PRESSURE_MODELS = ("A", "B")
+EXCHANGES = ("implicit", "explicit")
+
+
+class CoupledModel:
+    """A coupled CFD-DEM system.
+
+    Parameters
+    ----------
+    flow : fluid.FlowSolver
+        Built with an ``eps`` field for ``mode="full"`` and ``eps=None`` otherwise; its
+        ``gravity`` should equal the DEM's (the fluid weight ``eps rho g``).
+    dem : dem.model.DEMModel
+        Its ``dt`` is the particle step ``dt_p``.
+    fluid_density : float
+        rho_f [kg/m^3] (the flow solver's density).
+    dynamic_viscosity : float
+        mu_f [Pa s] (``rho_f nu``).
+    substeps : int
+        DEM steps per fluid step (``dt_f = substeps dt_p``).
+    mode : str
+        One of ``MODES``.
+    drag_law : str
+        A registered dense drag law (``grainflow list dense_drag_law``).
+    pressure_model : "A" or "B"
+        Must match the flow solver's.
+    mapper : str or mapper object
+        "single" (vertex weighting on the fluid grid) or "dual" (``particle_cell_size``).
+    particle_cell_size : float, optional
+        Dual-grid cell size [m] (default 3 mean diameters).
+    min_fluid_fraction : float
+        Lower clip of eps given to the fluid equations and the drag law [-].
+    fixed_particles : bool
+        Particles do not move (a fixed packed bed); the fluid still feels them.
+    """
+
+    def __init__(self, flow, dem, fluid_density, dynamic_viscosity, substeps=1, mode="full",
+                 drag_law="gidaspow-blend", pressure_model="B", mapper="single",
+                 particle_cell_size=None, min_fluid_fraction=0.2, fixed_particles=False,
+                 exchange="implicit"):
+        if mode not in MODES:
+            raise ValueError(f"coupling.mode = {mode!r}: allowed {MODES}")
+        if pressure_model not in PRESSURE_MODELS:
+            raise ValueError(f"coupling.pressure_model = {pressure_model!r}: allowed 'A', 'B'")
+        if (mode == "full") != (flow.eps is not None):
+            raise ValueError(f"coupling.mode = {mode!r} needs a flow solver built with "
+                             f"{'an eps field' if mode == 'full' else 'eps=None'}")
+        if flow.eps is not None and flow.projection.pressure_model != pressure_model:
+            raise ValueError(f"coupling.pressure_model = {pressure_model!r} differs from the "
+                             f"flow solver's {flow.projection.pressure_model!r}")
+        if exchange not in EXCHANGES:
+            raise ValueError(f"coupling.exchange = {exchange!r}: allowed {EXCHANGES}")
+        if int(substeps) < 1:
+            raise ValueError(f"coupling.substeps = {substeps!r}: must be an integer >= 1")
+        if not 0.0 < min_fluid_fraction < 1.0:
+            raise ValueError(f"coupling.min_fluid_fraction = {min_fluid_fraction!r} [-]: "
+                             f"allowed (0, 1)")
+        dense_drag_law(drag_law)  # raises with a did-you-mean for unknown names
+        self.flow, self.dem = flow, dem
+        self.rho = float(fluid_density)
+        self.mu = float(dynamic_viscosity)
+        self.substeps = int(substeps)
+        self.mode = mode
+        self.drag_law = drag_law
+        self.pressure_model = pressure_model
+        self.min_fluid_fraction = float(min_fluid_fraction)
+        self.fixed_particles = bool(fixed_particles)
+        self.exchange = exchange
+        self._law = dense_drag_law(drag_law)
+        p = dem.particles
+        if isinstance(mapper, str):
+            if mapper == "dual" and particle_cell_size is None:
+                particle_cell_size = 3.0 * 2.0 * float(np.mean(p.radius))
+            mapper = make_void_fraction_mapper(mapper, flow.grid, flow.periodic,
+                                               particle_cell_size)
+        self.mapper = mapper
+        self.dt_fluid = self.substeps * dem.dt
+        self.fluid_force = np.zeros((p.count, 3))  # fluid force of the last sub-step [N]
+        # source density [N/m^3] of the last step's mean force and its total [N], given to
+        # the fluid at the next step (grids do not depend on the DEM's particle order)
+        self.pending_source = np.zeros((3,) + tuple(flow.grid.shape))
+        self.pending_total = np.zeros(3)
+        self.fluid_fraction = None
+        self.time = 0.0
+        self.steps = 0
+        self.timings = {"fluid": 0.0, "coupling": 0.0, "dem": 0.0}
+        self._update_fluid_fraction(initial=True)
+
+    # ------------------------------------------------------------------ coupling terms
+    def _update_fluid_fraction(self, initial=False):
+        p = self.dem.particles
+        eps = self.mapper.fluid_fraction(p.position, p.radius)
+        self.fluid_fraction = np.clip(eps, self.min_fluid_fraction, 1.0)
+        if self.mode == "full":
+            if initial:
+                self.flow.projection.set_eps(self.fluid_fraction)
+                self.flow._eps_previous = self.flow.eps.copy()
+                self.flow._refresh_bcs()
+            else:
+                self.flow.set_void_fraction(self.fluid_fraction)
+
+    def _fluid_at_particles(self, u_field):
+        """Interpolated fluid velocity and fluid fraction at the particle centres."""
+        p = self.dem.particles
+        u = self.mapper.interpolate(u_field, p.position)
+        eps = np.clip(self.mapper.interpolate(self.fluid_fraction, p.position),
+                      self.min_fluid_fraction, 1.0).reshape(-1)
+        return u, eps
+
+    def particle_forces(self, u_field, grad_p=None):
+        """Fluid force on every particle [N], shape (N, 3), for the cell velocity ``u_field``
+        ((3, nx, ny, nz) [m/s]) and, for model A, the kinematic pressure gradient
+        ``grad_p`` ((3, nx, ny, nz) [m/s^2])."""
+        p = self.dem.particles
+        u, eps = self._fluid_at_particles(u_field)
+        if self.mode == "revised-partial-interstitial":
+            u = u / eps[:, None]
+        elif self.mode == "revised-partial-flux":
+            u = (u - (1.0 - eps)[:, None] * p.velocity) / eps[:, None]
+        slip = u - p.velocity
+        coefficient = self._drag_coefficients(eps, slip)
+        return coefficient[:, None] * slip + self._other_forces(grad_p)
+
+    def _drag_coefficients(self, eps, slip):
+        """Per-particle drag coefficient c_p [kg/s], ``F_drag = c_p (u_p - v_p)``:
+        ``beta_p V_p`` (model A) or ``beta_p V_p / eps_p`` (model B)."""
+        p = self.dem.particles
+        speed = np.sqrt(np.einsum("ij,ij->i", slip, slip))
+        d = 2.0 * p.radius
+        c = self._law.particle_coefficient(eps, speed, d, self.rho, self.mu) * (np.pi / 6.0) \
+            * d ** 3
+        return c / eps if self.pressure_model == "B" else c
+
+    def _other_forces(self, grad_p):
+        """Buoyancy (model B: ``-rho_f V_p g``) or the pressure-gradient force (model A:
+        ``-V_p grad p``, p including the hydrostatic part), shape (N, 3) [N]."""
+        p = self.dem.particles
+        volume = (4.0 / 3.0) * np.pi * p.radius[:, None] ** 3
+        if self.pressure_model == "B":
+            return -self.rho * volume * self.dem.gravity[None, :]
+        if grad_p is None:
+            return np.zeros((p.count, 3))
+        return -self.rho * volume * self.mapper.interpolate(grad_p, p.position)
+
+    def _implicit_exchange(self, grad_p):
+        """Fluid sink ``K u`` and source ``s`` with ``s - K u_cell = -sum_p F_p / V`` for
+        ``F_p = c_p (u_cell - v_p) + F_other`` (the drag implicit in the fluid velocity)."""
+        flow, p = self.flow, self.dem.particles
+        u, eps = self._fluid_at_particles(flow.velocity.interior)
+        if self.mode == "revised-partial-interstitial":
+            u = u / eps[:, None]
+        elif self.mode == "revised-partial-flux":
+            u = (u - (1.0 - eps)[:, None] * p.velocity) / eps[:, None]
+        c = self._drag_coefficients(eps, u - p.velocity)
+        column = np.zeros((p.count, 3))
+        column[:, 0] = c
+        flow.drag_coefficient[...] = self.mapper.deposit_force(p.position, column)[0]
+        flow.momentum_source[...] = self.mapper.deposit_force(
+            p.position, c[:, None] * p.velocity - self._other_forces(grad_p))
+
+    def _pressure_gradient(self):
+        """Kinematic gradient of the total pressure (with its hydrostatic part g) [m/s^2]."""
+        flow = self.flow
+        fill_halo(flow._p, flow.pressure_bcs)
+        return gradient(flow._p, flow.periodic)[0] + flow.gravity[:, None, None, None]
+
+    # ------------------------------------------------------------------ stepping
+    def step(self):
+        """One fluid step and ``substeps`` particle steps."""
+        flow, dem = self.flow, self.dem
+        p = dem.particles
+        t0 = time.perf_counter()
+        self._update_fluid_fraction()
+        grad_p = self._pressure_gradient() if self.pressure_model == "A" else None
+        if self.mode != "one-way":
+            if self.exchange == "explicit":
+                flow.momentum_source[...] = -self.pending_source
+            else:
+                self._implicit_exchange(grad_p)
+        self.timings["coupling"] += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        u_old = flow.velocity.interior.copy()
+        flow.step(self.dt_fluid)
+        u_new = flow.velocity.interior
+        self.timings["fluid"] += time.perf_counter() - t0
+        if self.pressure_model == "A":
+            grad_p = self._pressure_gradient()
+        self.pending_source = np.zeros_like(self.pending_source)
+        self.pending_total = np.zeros(3)
+        for s in range(self.substeps):
+            t0 = time.perf_counter()
+            frac = (s + 0.5) / self.substeps
+            force = self.particle_forces(u_old + frac * (u_new - u_old), grad_p)
+            # deposit at the positions the force acts at (before the particles move)
+            self.pending_source += self.mapper.deposit_force(p.position, force) / self.substeps
+            self.pending_total += np.sum(force, axis=0) / self.substeps
+            self.timings["coupling"] += time.perf_counter() - t0
+            t0 = time.perf_counter()
+            if not self.fixed_particles:
+                dem.external_force = force
+                dem.step()
+            self.timings["dem"] += time.perf_counter() - t0
+        self.fluid_force = force
+        self.time += self.dt_fluid
+        self.steps += 1
+        return self
+
+    def run(self, steps):
+        for _ in range(int(steps)):
+            self.step()
+        return self
+
+    # ------------------------------------------------------------------ diagnostics
+    def total_momentum(self):
+        """``P_fluid + P_particles - dt_f sum <F_p>`` [kg m/s] (module docstring): the fluid
+        momentum ``rho sum eps u V``, the particles' ``sum m v``, and the exchange the fluid
+        will receive at the next step."""
+        flow = self.flow
+        e = 1.0 if flow.eps is None else flow.eps
+        vol = flow.grid.cell_volumes
+        fluid = self.rho * np.sum(e * flow.velocity.interior * vol, axis=(1, 2, 3))
+        p = self.dem.particles
+        particles = np.sum(p.mass[:, None] * p.velocity, axis=0)
+        pending = 0.0 if self.mode == "one-way" or self.exchange == "implicit" else \
+            self.dt_fluid * self.pending_total
+        return fluid + particles - pending
+
+    def pressure(self):
+        """Pressure [Pa] on the cells, with the hydrostatic part (``total_pressure``)."""
+        return self.rho * self.flow.total_pressure
+
+    def plane_pressure(self, axis, position):
+        """Pressure [Pa] averaged over the cell plane containing ``position`` on ``axis``."""
+        faces = self.flow.grid.faces[axis]
+        i = int(np.clip(np.searchsorted(faces, position) - 1, 0, faces.size - 2))
+        p = np.take(self.pressure(), i, axis=axis)
+        others = [b for b in range(3) if b != axis]
+        w = np.multiply.outer(self.flow.grid.widths[others[0]], self.flow.grid.widths[others[1]])
+        return float(np.sum(p * w) / np.sum(w))
+
+    def guidance(self):
+        """Warnings about parameter ratios users get wrong (``coupling.guidance``)."""
+        try:
+            from grainflow.coupling import guidance
+        except ImportError:  # pragma: no cover - module optional
+            return []
+        return guidance.check(self) if hasattr(guidance, "check") else []

@@ -1,0 +1,140 @@
+"""Verification of the CFD-DEM coupling (issue 5): Ergun pressure drop through a fixed bed,
+a particle settling in a coupled fluid at the single-particle terminal velocity, and exact
+momentum conservation of fluid plus particles in a closed periodic box.
+"""
+
+import numpy as np
+import pytest
+
+from grainflow.cfd_dem import CoupledModel
+from grainflow.fluid import FlowSolver
+from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Inflow, Outflow, \
+    Periodic
+from grainflow.numerics.grids import StructuredGrid
+from grainflow.particles_in_fluid.driver import terminal_velocity
+
+from conftest import make_model
+
+RHO, MU = 1000.0, 1.0e-3  # water
+
+
+def _fixed_bed(superficial, drag_law="ergun"):
+    """Simple cubic lattice of 1 mm spheres, spacing s = 1.05 d, one per fluid cell, filling
+    y in [6 s, 18 s) of a 4 x 24 x 4 cell column (x, z periodic), upflow through it."""
+    d, s = 1.0e-3, 1.05e-3
+    grid = StructuredGrid.uniform((0.0, 0.0, 0.0), (4 * s, 24 * s, 4 * s), (4, 24, 4))
+    i, j, k = np.meshgrid(np.arange(4), np.arange(6, 18), np.arange(4), indexing="ij")
+    pos = (np.stack([i, j, k], axis=-1).reshape(-1, 3) + 0.5) * s
+    dem = make_model(pos, radius=0.5 * d, density=2500.0, lower=(0.0, 0.0, 0.0),
+                     upper=(4 * s, 24 * s, 4 * s), periodic=(True, False, True))
+    bcs = BoundaryConditions.from_axes(Periodic(), (Inflow((0.0, superficial, 0.0)),
+                                                    Outflow()), Periodic())
+    flow = FlowSolver(grid, viscosity=MU / RHO, density=RHO, eps=1.0, boundary_conditions=bcs,
+                      pressure_tolerance=1e-10)
+    model = CoupledModel(flow, dem, RHO, MU, mode="full", drag_law=drag_law,
+                         fixed_particles=True)
+    flow.set_velocity(np.zeros((3,) + grid.shape) + np.array([0, superficial, 0])[:, None,
+                                                                                None, None])
+    return model, d, s
+
+
+def _ergun(superficial, eps, d):
+    phi = 1.0 - eps
+    return (150.0 * phi ** 2 * MU * superficial / (eps ** 3 * d ** 2)
+            + 1.75 * phi * RHO * superficial ** 2 / (eps ** 3 * d))
+
+
+@pytest.mark.parametrize("superficial", [2e-3, 1e-2, 4e-2])
+def test_ergun_pressure_drop_through_fixed_bed(superficial):
+    # measured pressure gradient inside the bed (planes 9 and 15) against Ergun with the
+    # bed's deposited eps (0.548 = 1 - (pi/6)/1.05^3); Re_p = 2, 10, 40
+    model, d, s = _fixed_bed(superficial)
+    eps_bed = float(model.fluid_fraction[0, 12, 0])
+    assert eps_bed == pytest.approx(1.0 - np.pi / 6.0 / 1.05 ** 3, rel=1e-12)
+    dt = 0.2 * s / (superficial / eps_bed)
+    model.dem.dt = dt  # particles fixed: only the fluid step matters
+    model.dt_fluid = dt
+    for _ in range(150):
+        model.step()
+    p = model.pressure()[0, :, 0]
+    y = model.flow.grid.centers[1]
+    gradient = -(p[15] - p[9]) / (y[15] - y[9])
+    expected = _ergun(superficial, eps_bed, d)
+    assert gradient == pytest.approx(expected, rel=0.05), \
+        f"U = {superficial}: -dp/dy = {gradient:.4g} Pa/m, Ergun {expected:.4g}"
+
+
+def test_particle_settles_at_single_particle_terminal_velocity():
+    # one 0.5 mm glass sphere (2500 kg/m^3) in water, fluid cells of 4 d, walls at y = 0 and
+    # H, Wen-Yu drag (Schiller-Naumann at eps -> 1), model B, full two-way coupling; the
+    # particle's own momentum source disturbs the fluid in its cell; measured 0.07351 m/s,
+    # +0.10 % of the single-particle solver's 0.07344 m/s (one-way: 0.07327, -0.22 %, the
+    # hindrance of the particle's own volume in the Wen-Yu law)
+    d = 0.5e-3
+    h = 4 * d
+    n = (4, 24, 4)
+    grid = StructuredGrid.uniform((0.0, 0.0, 0.0), (n[0] * h, n[1] * h, n[2] * h), n)
+    g = np.array([0.0, -9.81, 0.0])
+    dem = make_model([[2 * h, 20 * h, 2 * h]], radius=0.5 * d, density=2500.0,
+                     lower=(0.0, 0.0, 0.0), upper=(n[0] * h, n[1] * h, n[2] * h),
+                     periodic=(True, False, True), gravity=g, dt=2e-4)
+    bcs = BoundaryConditions.from_axes(Periodic(), Dirichlet(0.0), Periodic())
+    flow = FlowSolver(grid, viscosity=MU / RHO, density=RHO, eps=1.0, boundary_conditions=bcs,
+                      gravity=g)
+    model = CoupledModel(flow, dem, RHO, MU, substeps=5, mode="full", drag_law="wen-yu")
+    v_t = terminal_velocity(d, 2500.0, RHO, MU)
+    for _ in range(100):  # 0.1 s
+        model.step()
+    v = -float(dem.particles.velocity[0, 1])
+    assert v == pytest.approx(v_t, rel=0.02), f"settling {v:.4g} m/s vs {v_t:.4g} m/s"
+    # one-way coupling: the undisturbed fluid gives the single-particle value closely
+    dem2 = make_model([[2 * h, 20 * h, 2 * h]], radius=0.5 * d, density=2500.0,
+                      lower=(0.0, 0.0, 0.0), upper=(n[0] * h, n[1] * h, n[2] * h),
+                      periodic=(True, False, True), gravity=g, dt=2e-4)
+    flow2 = FlowSolver(grid, viscosity=MU / RHO, density=RHO, boundary_conditions=bcs,
+                       gravity=g)
+    one_way = CoupledModel(flow2, dem2, RHO, MU, substeps=5, mode="one-way",
+                           drag_law="wen-yu")
+    one_way.run(100)
+    v1 = -float(dem2.particles.velocity[0, 1])
+    # the particle's own volume (eps = 0.999 in its cell) raises the Wen-Yu drag by ~0.4 %
+    assert v1 == pytest.approx(v_t, rel=5e-3)
+
+
+def test_momentum_conserved_in_closed_periodic_box():
+    # 27 particles with random velocities in a fully periodic fluid box, no gravity:
+    # fluid + particle momentum (with the one-step exchange in transit) is conserved to
+    # round-off while the particles lose most of their momentum to the fluid
+    rng = np.random.default_rng(3)
+    d = 1.0e-3
+    L = 8e-3
+    grid = StructuredGrid.uniform((0.0, 0.0, 0.0), (L, L, L), (4, 4, 4))
+    i = np.arange(3)
+    pos = (np.stack(np.meshgrid(i, i, i, indexing="ij"), -1).reshape(-1, 3) + 0.5) * L / 3
+    pos += 0.1e-3 * rng.standard_normal(pos.shape)
+    vel = 0.05 * rng.standard_normal(pos.shape)
+    dem = make_model(pos, radius=0.5 * d, density=2500.0, velocity=vel, lower=(0.0,) * 3,
+                     upper=(L,) * 3, periodic=(True,) * 3, dt=2e-5)
+    flow = FlowSolver(grid, viscosity=MU / RHO, density=RHO, eps=1.0,
+                      periodic=(True, True, True))
+    model = CoupledModel(flow, dem, RHO, MU, substeps=4, mode="full", exchange="explicit")
+    p0 = model.total_momentum()
+    particles0 = np.sum(dem.particles.mass[:, None] * dem.particles.velocity, axis=0)
+    scale = float(np.sum(dem.particles.mass * np.linalg.norm(vel, axis=1)))
+    for _ in range(300):
+        model.step()
+        assert np.allclose(model.total_momentum(), p0, rtol=0.0, atol=1e-12 * scale)
+    particles = np.sum(dem.particles.mass[:, None] * dem.particles.velocity, axis=0)
+    assert np.linalg.norm(particles) < 0.5 * np.linalg.norm(particles0)
+
+
+def test_coupled_input_errors():
+    model, _, _ = _fixed_bed(1e-2)
+    with pytest.raises(ValueError, match="coupling.mode"):
+        CoupledModel(model.flow, model.dem, RHO, MU, mode="two-way")
+    with pytest.raises(ValueError, match="eps=None"):
+        CoupledModel(model.flow, model.dem, RHO, MU, mode="partial")
+    with pytest.raises(KeyError):
+        CoupledModel(model.flow, model.dem, RHO, MU, drag_law="gidaspw")
+    with pytest.raises(ValueError, match="substeps"):
+        CoupledModel(model.flow, model.dem, RHO, MU, substeps=0)
