@@ -32,7 +32,8 @@ from grainflow.config import (ConfigError, apply_override, check_choice, check_r
 
 KIND = "particles-in-fluid"
 TABLES = ("", "settling", "oscillating", "bouncing")
-FLOWS = ("quiescent", "uniform", "oscillating")
+FLOWS = ("quiescent", "uniform", "oscillating", "linear")
+LIFTS = ("none", "saffman-mei", "magnus", "saffman-mei+magnus")
 FORCE_SETS = ("drag", "drag+added-mass", "all")
 MOTIONS = ("free", "oscillating")
 
@@ -43,10 +44,14 @@ class FluidConfig:
 
     density: float = spec(1000.0, "kg/m^3", 0.0, None, low_open=True)
     dynamic_viscosity: float = spec(1.0e-3, "Pa s", 0.0, None, low_open=True)
-    flow: str = spec("quiescent", note="quiescent | uniform | oscillating")
+    flow: str = spec("quiescent", note="quiescent | uniform | oscillating | linear")
     velocity: list[float] = spec([0.0, 0.0, 0.0], "m/s",
-                                 note="uniform velocity, or the oscillation amplitude vector")
+                                 note="uniform velocity, the oscillation amplitude vector, or "
+                                      "the linear flow's velocity at x = 0")
     angular_frequency: float = spec(0.0, "rad/s", 0.0, None, note="> 0 for flow = oscillating")
+    velocity_gradient: list[float] = spec(
+        [0.0] * 9, "1/s", note="flow = linear: u = velocity + A x, A_ij = du_i/dx_j as 9 "
+                               "numbers, row-major (simple shear u_x = G y: [0, G, 0, 0, ...])")
 
 
 @dataclass
@@ -58,7 +63,9 @@ class ParticleConfig:
     count: int = spec(1, "-", 1, None)
     initial_velocity: list[float] = spec([0.0, 0.0, 0.0], "m/s")
     initial_position: list[float] = spec([0.0, 0.0, 0.0], "m",
-                                         note="centre; used with [wall]")
+                                         note="centre; used with [wall] and flow = linear")
+    initial_angular_velocity: list[float] = spec([0.0, 0.0, 0.0], "rad/s",
+                                                 note="spin; enters the Magnus lift")
 
 
 @dataclass
@@ -76,7 +83,8 @@ class ForcesConfig:
                          note="basset, mei-adrian, window: stored increments; 0 = whole run")
     history_initial_slip: bool = True
     added_mass_coefficient: float = spec(0.5, "-", 0.0, None)
-    lift: str = spec("none", note="lift is not implemented")
+    lift: str = spec("none", note="none | saffman-mei | magnus | saffman-mei+magnus "
+                                  "(free particles only; Saffman-Mei needs flow = linear)")
     activate_at_contact: bool = spec(
         False, note="with [wall]: fall under weight and buoyancy only until the first contact, "
                     "then switch the force set on (history starts at the collision)")
@@ -293,16 +301,28 @@ def check_pif_consistency(config):
         raise ConfigError(f"kind = {config.kind!r}: this loader reads {KIND!r} cases")
     check_choice("fluid.flow", config.fluid.flow, FLOWS)
     check_choice("forces.set", config.forces.set, FORCE_SETS)
-    check_choice("forces.lift", config.forces.lift, ("none",))
+    check_choice("forces.lift", config.forces.lift, LIFTS)
     check_choice("motion.kind", config.motion.kind, MOTIONS)
     for key, value, unit in (("gravity", config.gravity, "m/s^2"),
                              ("fluid.velocity", config.fluid.velocity, "m/s"),
                              ("particle.initial_velocity", config.particle.initial_velocity,
                               "m/s"),
                              ("particle.initial_position", config.particle.initial_position,
-                              "m")):
+                              "m"),
+                             ("particle.initial_angular_velocity",
+                              config.particle.initial_angular_velocity, "rad/s")):
         if len(value) != 3:
             raise ConfigError(f"{key} = {value!r} {unit}: needs 3 components")
+    if len(config.fluid.velocity_gradient) != 9:
+        raise ConfigError(f"fluid.velocity_gradient = {config.fluid.velocity_gradient!r} 1/s: "
+                          "allowed 9 numbers (row-major du_i/dx_j)")
+    if config.fluid.flow != "linear" and any(config.fluid.velocity_gradient):
+        raise ConfigError(f"fluid.velocity_gradient = {config.fluid.velocity_gradient!r} 1/s: "
+                          "allowed all zero unless fluid.flow = 'linear'")
+    if config.forces.lift != "none" and (config.wall.enabled
+                                         or config.motion.kind != "free"):
+        raise ConfigError(f"forces.lift = {config.forces.lift!r}: allowed 'none' with [wall] "
+                          "enabled or a prescribed [motion] (lift acts on free particles)")
     if config.fluid.flow == "oscillating" and config.fluid.angular_frequency <= 0:
         raise ConfigError(f"fluid.angular_frequency = {config.fluid.angular_frequency!r} rad/s:"
                           " allowed > 0 for fluid.flow = 'oscillating'")

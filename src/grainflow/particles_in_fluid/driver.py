@@ -6,14 +6,22 @@ Equation of motion of each particle (dissertation eq. 3.1; models.md section 1):
                           + beta(|U|) (u - v)              Schiller-Naumann drag
                           + (1 + c_m) m_f Du/Dt            added mass (fluid part) + fluid stress
                           + F_H                            history force (models.md 2)
+                          + F_L                            lift (optional, ``lift``)
 
 with m_f = rho_f pi d^3 / 6 the displaced fluid mass, U = u - v the slip, and
 ``beta = drag_force_coefficient(|U|, d, rho_f, mu_f)`` [kg/s] (F_drag = beta U). The
 added-mass force F_am = c_m m_f (Du/Dt - dv/dt) is treated implicitly: its dv/dt part sits
 in the effective mass on the left. The fluid stress (undisturbed-flow) force is m_f Du/Dt.
-Lift is not applied (``lift = "none"`` only): the laws exist (``grainflow.physics.lift``,
-Saffman-Mei and Magnus), but the prescribed flows here are uniform in space and the driver
-carries no particle spin, so both would vanish; they need a sheared flow (coupled solver).
+Lift (``lift``, off by default): ``"saffman-mei"`` (shear lift, Saffman 1965 with Mei's 1992
+correction), ``"magnus"`` (Rubinow & Keller 1961, on the relative rotation
+Omega = w_p - curl(u)/2) or ``"saffman-mei+magnus"``; the pointwise laws of
+``grainflow.physics.lift``. Both vanish in the spatially uniform flows; the Saffman lift
+needs vorticity, i.e. ``flow = "linear"``. The lift is explicit: evaluated with the slip,
+vorticity and relative rotation at the start of the step (like the drag coefficient).
+
+Particle spin w_p is integrated in every run (it enters only the Magnus lift): Stokes
+rotational drag, torque T = pi mu d^3 (curl(u)/2 - w_p), I = m_p d^2 / 10, backward Euler
+(a torque-free sphere relaxes to the local fluid rotation curl(u)/2).
 
 Force sets (``forces``), as compared in the dissertation's chapter 3:
 
@@ -26,13 +34,18 @@ Force sets (``forces``), as compared in the dissertation's chapter 3:
 Flows (``flow``): ``"quiescent"`` (u = 0), ``"uniform"`` (u = ``fluid_velocity``,
 constant), ``"oscillating"`` (u(t) = ``fluid_velocity`` sin(omega t), omega =
 ``angular_frequency``; ``fluid_velocity`` is the amplitude vector, so its direction is the
-axis). The flow is uniform in space, so Du/Dt = du/dt, known analytically.
+axis), and ``"linear"``: the steady linear flow u(x) = ``fluid_velocity`` + A x with the
+constant velocity gradient A_ij = du_i/dx_j (``velocity_gradient``), e.g. a simple shear
+u = (G y, 0, 0). The first three are uniform in space, so Du/Dt = du/dt, known analytically;
+in the linear flow the fluid velocity is taken at the particle position at the start of the
+step, x^n (positions are integrated as x^{n+1} = x^n + dt v^{n+1}), its vorticity is the
+constant curl(u) = (A_zy - A_yz, A_xz - A_zx, A_yx - A_xy), and Du/Dt = A u(x^n) (steady).
 
 Time stepping (first order, semi-implicit; backward Euler for the linear terms)::
 
     (M/dt + beta^n + I^{n+1}) v^{n+1} = M v^n / dt + (m_p - m_f) g + beta^n u^{n+1}
                                         + (1 + c_m) m_f <Du/Dt>^{n+1}
-                                        + E^{n+1} + I^{n+1} (u^{n+1} - U^n)
+                                        + E^{n+1} + I^{n+1} (u^{n+1} - U^n) + F_L^n
 
 * M = m_p + c_m m_f (m_p without added mass); beta^n = beta(|U^n|) lagged one step, so drag
   is implicit in the velocity but the drag coefficient is explicit;
@@ -65,9 +78,9 @@ import numpy as np
 from grainflow.config import ConfigError, check_choice
 
 FORCE_SETS = ("drag", "drag+added-mass", "all")
-FLOWS = ("quiescent", "uniform", "oscillating")
-LIFT_MODELS = ("none",)
-FORCE_TERMS = ("weight", "drag", "added_mass", "fluid_stress", "history")
+FLOWS = ("quiescent", "uniform", "oscillating", "linear")
+LIFT_MODELS = ("none", "saffman-mei", "magnus", "saffman-mei+magnus")
+FORCE_TERMS = ("weight", "drag", "added_mass", "fluid_stress", "history", "lift")
 
 #: history models that store increments; ``run`` sizes their ``capacity`` to the whole run
 #: unless ``history_options`` sets it
@@ -129,6 +142,59 @@ def _drag_kernel():
     return kernel
 
 
+@functools.lru_cache(maxsize=None)
+def _lift_kernel():
+    """Loop kernel over the pointwise lift laws of ``grainflow.physics.lift``:
+    ``kernel(slip (n,3), vorticity (n,3), rotation (n,3), d (n,), rho_f, mu, saffman, magnus,
+    out (n,3))``; ``rotation`` is the relative rotation w_p - curl(u)/2."""
+    from numba import njit
+
+    from grainflow.physics.lift import rubinow_keller_lift, saffman_mei_lift
+
+    @njit
+    def kernel(slip, vort, rot, diameter, fluid_density, dynamic_viscosity, saffman, magnus,
+               out):
+        for i in range(slip.shape[0]):
+            fx = fy = fz = 0.0
+            if saffman:
+                ax, ay, az = saffman_mei_lift(slip[i, 0], slip[i, 1], slip[i, 2], vort[i, 0],
+                                              vort[i, 1], vort[i, 2], diameter[i],
+                                              fluid_density, dynamic_viscosity)
+                fx += ax
+                fy += ay
+                fz += az
+            if magnus:
+                ax, ay, az = rubinow_keller_lift(slip[i, 0], slip[i, 1], slip[i, 2], rot[i, 0],
+                                                 rot[i, 1], rot[i, 2], diameter[i],
+                                                 fluid_density)
+                fx += ax
+                fy += ay
+                fz += az
+            out[i, 0] = fx
+            out[i, 1] = fy
+            out[i, 2] = fz
+    return kernel
+
+
+def lift_forces(slip, vorticity, rotation, diameter, fluid_density, dynamic_viscosity,
+                saffman=True, magnus=False):
+    """Lift [N] per particle, shape (n, 3): Saffman-Mei and/or Magnus over arrays.
+
+    ``slip`` U = u - v (n, 3) [m/s], ``vorticity`` curl(u) (n, 3) or (3,) [1/s], ``rotation``
+    the relative rotation w_p - curl(u)/2 (n, 3) or (3,) [rad/s], ``diameter`` scalar or (n,)
+    [m]; laws and references in ``grainflow.physics.lift``.
+    """
+    slip = np.ascontiguousarray(slip, dtype=float)
+    n = slip.shape[0]
+    vort = np.ascontiguousarray(np.broadcast_to(np.asarray(vorticity, float), (n, 3)))
+    rot = np.ascontiguousarray(np.broadcast_to(np.asarray(rotation, float), (n, 3)))
+    d = np.ascontiguousarray(np.broadcast_to(np.asarray(diameter, float), (n,)))
+    out = np.empty((n, 3))
+    _lift_kernel()(slip, vort, rot, d, float(fluid_density), float(dynamic_viscosity),
+                   bool(saffman), bool(magnus), out)
+    return out
+
+
 def drag_coefficients(slip_speed, diameter, fluid_density, dynamic_viscosity):
     """beta [kg/s] per particle: ``drag_force_coefficient`` over arrays (n,) of |U| and d."""
     speed = np.ascontiguousarray(slip_speed, dtype=float)
@@ -185,11 +251,16 @@ class ParticleInFluid:
         the full models' capacity defaults to the number of steps of the run)
     history_initial_slip : bool, the initial slip enters the first history increment
     added_mass_coefficient : c_m [-], >= 0, default 0.5
-    lift : "none" (see the module docstring: both lift laws vanish in these flows)
-    flow : "quiescent" | "uniform" | "oscillating"
-    fluid_velocity : 3-vector [m/s]: the uniform velocity, or the oscillation amplitude
+    lift : "none" (default) | "saffman-mei" | "magnus" | "saffman-mei+magnus"
+    flow : "quiescent" | "uniform" | "oscillating" | "linear"
+    fluid_velocity : 3-vector [m/s]: the uniform velocity, the oscillation amplitude, or the
+        linear flow's velocity at x = 0
     angular_frequency : omega [rad/s] of the oscillating flow, > 0 there
+    velocity_gradient : (3, 3) or 9 numbers (row-major) [1/s], A_ij = du_i/dx_j of the
+        linear flow; zero (default) unless flow = "linear"
     initial_velocity : 3-vector or (n, 3) [m/s], default 0
+    initial_position : 3-vector or (n, 3) [m], default 0 (matters only in the linear flow)
+    initial_angular_velocity : 3-vector or (n, 3) [rad/s], default 0
     n_particles : int or None (None: from the array lengths, else 1)
     record_every : int >= 1, keep every k-th step in the output (plus t = 0)
     """
@@ -209,6 +280,9 @@ class ParticleInFluid:
     fluid_velocity: Any = (0.0, 0.0, 0.0)
     angular_frequency: float = 0.0
     initial_velocity: Any = (0.0, 0.0, 0.0)
+    velocity_gradient: Any = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    initial_position: Any = (0.0, 0.0, 0.0)
+    initial_angular_velocity: Any = (0.0, 0.0, 0.0)
     n_particles: Optional[int] = None
     record_every: int = 1
 
@@ -246,6 +320,17 @@ class ParticleInFluid:
         _vector("gravity", self.gravity, "m/s^2")
         _vector("fluid_velocity", self.fluid_velocity, "m/s")
         _vector("initial_velocity", self.initial_velocity, "m/s", n)
+        _vector("initial_position", self.initial_position, "m", n)
+        _vector("initial_angular_velocity", self.initial_angular_velocity, "rad/s", n)
+        grad = np.asarray(self.velocity_gradient, float) \
+            if _is_number_like(self.velocity_gradient) else None
+        if grad is None or grad.size != 9 or grad.ndim not in (1, 2) or \
+                (grad.ndim == 2 and grad.shape != (3, 3)) or not np.all(np.isfinite(grad)):
+            raise _error("velocity_gradient", self.velocity_gradient, "1/s",
+                         "a finite (3, 3) array or 9 numbers (row-major du_i/dx_j)")
+        if self.flow != "linear" and np.any(grad != 0):
+            raise _error("velocity_gradient", self.velocity_gradient, "1/s",
+                         "zero unless flow='linear'")
         if not _is_number_like(self.angular_frequency) or np.ndim(self.angular_frequency) or \
                 not math.isfinite(float(self.angular_frequency)) or \
                 float(self.angular_frequency) < 0 or \
@@ -290,13 +375,29 @@ class ParticleInFluid:
             return "none"
         return self.history_model or DEFAULT_HISTORY_MODEL
 
-    def fluid_velocity_at(self, t):
-        """u(t) [m/s], shape (3,)."""
+    @property
+    def gradient(self):
+        """The linear flow's velocity gradient A_ij = du_i/dx_j [1/s], shape (3, 3)."""
+        return np.asarray(self.velocity_gradient, float).reshape(3, 3)
+
+    @property
+    def vorticity(self):
+        """curl(u) [1/s], shape (3,): constant (zero except in the linear flow)."""
+        a = self.gradient
+        return np.array([a[2, 1] - a[1, 2], a[0, 2] - a[2, 0], a[1, 0] - a[0, 1]])
+
+    def fluid_velocity_at(self, t, position=None):
+        """u(t) [m/s], shape (3,); in the linear flow u(x) at ``position`` (n, 3) -> (n, 3)
+        (at x = 0 without it)."""
         u0 = np.asarray(self.fluid_velocity, float)
         if self.flow == "quiescent":
             return np.zeros(3)
         if self.flow == "uniform":
             return u0.copy()
+        if self.flow == "linear":
+            if position is None:
+                return u0.copy()
+            return u0[None, :] + np.asarray(position, float) @ self.gradient.T
         return u0 * math.sin(float(self.angular_frequency) * t)
 
     def fluid_acceleration_at(self, t):
@@ -319,9 +420,12 @@ class ParticleInFluid:
         """Integrate from t = 0 to ``end_time`` with step ``dt`` (both in s).
 
         Returns a dict of arrays: ``t`` (r,), ``velocity``, ``slip`` (r, n, 3) [m/s],
-        ``fluid_velocity`` (r, 3), ``reynolds`` (r, n), ``force_<term>`` (r, n, 3) [N] for
-        term in weight, drag, added_mass, fluid_stress, history (zero when switched off),
-        plus the scalars ``dt``, ``steps`` and the strings ``forces``, ``history_model``.
+        ``fluid_velocity`` (r, 3) (in the linear flow: at particle 0),
+        ``fluid_velocity_at_particles`` (r, n, 3), ``position`` (r, n, 3) [m],
+        ``angular_velocity`` (r, n, 3) [rad/s], ``reynolds`` (r, n), ``force_<term>``
+        (r, n, 3) [N] for term in weight, drag, added_mass, fluid_stress, history, lift (zero
+        when switched off), plus the scalars ``dt``, ``steps`` and the strings ``forces``,
+        ``history_model``, ``lift``.
         r = steps // record_every + 1 (t = 0 is always kept, and the last step).
         """
         self.check()
@@ -364,8 +468,31 @@ class ParticleInFluid:
             state = history.init_state(n, dt)
 
         v = np.broadcast_to(np.asarray(self.initial_velocity, float), (n, 3)).copy()
-        u = self.fluid_velocity_at(0.0)
-        slip = u[None, :] - v
+        x = np.broadcast_to(np.asarray(self.initial_position, float), (n, 3)).copy()
+        w_p = np.broadcast_to(np.asarray(self.initial_angular_velocity, float), (n, 3)).copy()
+        linear = self.flow == "linear"
+        grad, vort = self.gradient, self.vorticity
+        saffman = self.lift in ("saffman-mei", "saffman-mei+magnus")
+        magnus = self.lift in ("magnus", "saffman-mei+magnus")
+        # Stokes rotational drag pi mu d^3 and moment of inertia m_p d^2 / 10 (spin, implicit)
+        c_rot = math.pi * mu * d**3
+        inertia = m_p * d**2 / 10.0
+
+        def fluid_at(t, pos):
+            """u at the particles (n, 3) (or (3,) when uniform in space)."""
+            return self.fluid_velocity_at(t, pos) if linear else self.fluid_velocity_at(t)
+
+        def rows(a):
+            return a if a.ndim == 2 else a[None, :]
+
+        def lift_of(slip_now, spin):
+            if not (saffman or magnus):
+                return zeros
+            return lift_forces(slip_now, vort, spin - 0.5 * vort[None, :], d, rho_f, mu,
+                               saffman, magnus)
+
+        u = fluid_at(0.0, x)
+        slip = rows(u) - v
         slip_hist = np.zeros((n, 3)) if self.history_initial_slip else slip.copy()
 
         every = int(self.record_every)
@@ -374,43 +501,56 @@ class ParticleInFluid:
             rec_idx.append(steps)
         r = len(rec_idx)
         out = {"t": np.empty(r), "velocity": np.empty((r, n, 3)), "slip": np.empty((r, n, 3)),
-               "fluid_velocity": np.empty((r, 3)), "reynolds": np.empty((r, n))}
+               "fluid_velocity": np.empty((r, 3)), "reynolds": np.empty((r, n)),
+               "fluid_velocity_at_particles": np.empty((r, n, 3)),
+               "position": np.empty((r, n, 3)), "angular_velocity": np.empty((r, n, 3))}
         for term in FORCE_TERMS:
             out["force_" + term] = np.zeros((r, n, 3))
 
         def speed_of(s):
             return np.sqrt(np.einsum("ij,ij->i", s, s))
 
+        zeros = np.zeros((n, 3))
         # forces at t = 0 from the instantaneous equation (no history yet)
         beta = drag_coefficients(speed_of(slip), d, rho_f, mu)
-        a_f = self.fluid_acceleration_at(0.0)
+        a_f = rows(u) @ grad.T if linear else self.fluid_acceleration_at(0.0)
         drag = beta[:, None] * slip
-        stress = (m_f[:, None] * a_f[None, :]) if added else np.zeros((n, 3))
-        accel = (weight + drag + ((1 + cm) * m_f)[:, None] * a_f[None, :] * added) / mass[:, None]
-        f_am = (cm * m_f)[:, None] * (a_f[None, :] - accel)
+        stress = (m_f[:, None] * rows(a_f)) if added else np.zeros((n, 3))
+        f_lift = lift_of(slip, w_p)
+        accel = (weight + drag + ((1 + cm) * m_f)[:, None] * rows(a_f) * added
+                 + f_lift) / mass[:, None]
+        f_am = (cm * m_f)[:, None] * (rows(a_f) - accel)
         k = 0
         self._record(out, k, 0.0, v, u, slip, d, rho_f, mu, weight, drag, f_am, stress,
-                     np.zeros((n, 3)))
+                     np.zeros((n, 3)), f_lift, x, w_p)
         k += 1
 
         inv_dt = 1.0 / dt
-        zeros = np.zeros((n, 3))
         for step in range(1, steps + 1):
             t1 = step * dt
-            u1 = self.fluid_velocity_at(t1)
-            a_f = (u1 - u) * inv_dt          # exact step mean of the analytic Du/Dt
+            u1 = fluid_at(t1, x)             # linear flow: at x^n
+            if linear:
+                a_f = u1 @ grad.T            # Du/Dt = (u . grad) u of the steady linear flow
+            else:
+                a_f = (u1 - u) * inv_dt      # exact step mean of the analytic Du/Dt
             beta = drag_coefficients(speed_of(slip), d, rho_f, mu)
-            rhs = (mass * inv_dt)[:, None] * v + weight + beta[:, None] * u1[None, :]
+            f_lift = lift_of(slip, w_p)      # explicit: slip and spin at t^n
+            rhs = (mass * inv_dt)[:, None] * v + weight + beta[:, None] * rows(u1)
             diag = mass * inv_dt + beta
             if added:
-                rhs += ((1 + cm) * m_f)[:, None] * a_f[None, :]
+                rhs += ((1 + cm) * m_f)[:, None] * rows(a_f)
+            if saffman or magnus:
+                rhs += f_lift
             if history is not None:
                 explicit, implicit = history.split(state, d_arg, rho_f, mu, dt)
                 implicit = np.broadcast_to(np.asarray(implicit, float), (n,))
-                rhs += explicit + implicit[:, None] * (u1[None, :] - slip_hist)
+                rhs += explicit + implicit[:, None] * (rows(u1) - slip_hist)
                 diag = diag + implicit
             v_new = rhs / diag[:, None]
-            slip_new = u1[None, :] - v_new
+            slip_new = rows(u1) - v_new
+            x = x + dt * v_new
+            w_p = ((inertia * inv_dt)[:, None] * w_p + c_rot[:, None] * 0.5 * vort[None, :]) \
+                / (inertia * inv_dt + c_rot)[:, None]
             if history is not None:
                 increment = slip_new - slip_hist
                 f_hist = explicit + implicit[:, None] * increment
@@ -422,25 +562,30 @@ class ParticleInFluid:
                 accel = (v_new - v) * inv_dt
                 drag = beta[:, None] * slip_new
                 if added:
-                    stress = m_f[:, None] * a_f[None, :]
-                    f_am = (cm * m_f)[:, None] * (a_f[None, :] - accel)
+                    stress = m_f[:, None] * rows(a_f)
+                    f_am = (cm * m_f)[:, None] * (rows(a_f) - accel)
                 else:
                     stress = f_am = zeros
                 self._record(out, k, t1, v_new, u1, slip_new, d, rho_f, mu, weight, drag, f_am,
-                             stress, f_hist)
+                             stress, f_hist, f_lift, x, w_p)
                 k += 1
             v, u, slip = v_new, u1, slip_new
             if not np.all(np.isfinite(v)):
                 raise FloatingPointError(f"particle velocity not finite at t = {t1:g} s "
                                          f"(step {step}, dt = {dt:g} s)")
-        out.update({"dt": dt, "steps": steps, "forces": self.forces, "history_model": name})
+        out.update({"dt": dt, "steps": steps, "forces": self.forces, "history_model": name,
+                    "lift": self.lift})
         return out
 
     @staticmethod
-    def _record(out, k, t, v, u, slip, d, rho_f, mu, weight, drag, f_am, stress, f_hist):
+    def _record(out, k, t, v, u, slip, d, rho_f, mu, weight, drag, f_am, stress, f_hist,
+                f_lift, x, w_p):
         out["t"][k] = t
         out["velocity"][k] = v
-        out["fluid_velocity"][k] = u
+        out["fluid_velocity"][k] = u if u.ndim == 1 else u[0]
+        out["fluid_velocity_at_particles"][k] = u
+        out["position"][k] = x
+        out["angular_velocity"][k] = w_p
         out["slip"][k] = slip
         out["reynolds"][k] = rho_f * np.sqrt(np.einsum("ij,ij->i", slip, slip)) * d / mu
         out["force_weight"][k] = weight
@@ -448,3 +593,4 @@ class ParticleInFluid:
         out["force_added_mass"][k] = f_am
         out["force_fluid_stress"][k] = stress
         out["force_history"][k] = f_hist
+        out["force_lift"][k] = f_lift

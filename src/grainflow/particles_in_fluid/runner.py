@@ -78,7 +78,10 @@ def _driver(config, record_every=1):
         added_mass_coefficient=f.added_mass_coefficient, lift=f.lift, flow=config.fluid.flow,
         fluid_velocity=tuple(config.fluid.velocity),
         angular_frequency=config.fluid.angular_frequency,
+        velocity_gradient=tuple(config.fluid.velocity_gradient),
         initial_velocity=tuple(config.particle.initial_velocity),
+        initial_position=tuple(config.particle.initial_position),
+        initial_angular_velocity=tuple(config.particle.initial_angular_velocity),
         n_particles=config.particle.count, record_every=record_every)
 
 
