@@ -138,3 +138,42 @@ def test_coupled_input_errors():
         CoupledModel(model.flow, model.dem, RHO, MU, drag_law="gidaspw")
     with pytest.raises(ValueError, match="substeps"):
         CoupledModel(model.flow, model.dem, RHO, MU, substeps=0)
+
+
+def test_fluidized_bed_pressure_drop_equals_buoyant_weight():
+    # 360 glass spheres (1 mm, 2500 kg/m^3) in water, 8 x 80 x 8 mm column (x, z periodic,
+    # fluid cells of 2 d), inflow 0.03 m/s (above minimum fluidization: the loose start
+    # sinks to a fluidized bed), soft spheres k = 100 N/m, 10 sub-steps, model B, full coupling.
+    # The dynamic pressure drop from inlet to outlet, (p_in - p_out - rho g H) A, carries the
+    # solids' buoyant weight; measured 0.970-0.982 of it over t = 0.15-0.2 s (the bed still
+    # settling slowly; particles resting on the floor carry the rest)
+    from grainflow.dem.walls import PlaneWall
+
+    d, h, n = 1.0e-3, 2.0e-3, (4, 40, 4)
+    size = (n[0] * h, n[1] * h, n[2] * h)
+    s = size[0] / 6
+    i, j, k = np.meshgrid(np.arange(6), np.arange(10), np.arange(6), indexing="ij")
+    pos = np.stack([(i + 0.5) * s, (j + 0.5) * s + 0.2e-3, (k + 0.5) * s], -1).reshape(-1, 3)
+    pos += 0.1e-3 * np.random.default_rng(0).uniform(-1.0, 1.0, pos.shape)
+    g = np.array([0.0, -9.81, 0.0])
+    walls = [PlaneWall((0, 0, 0), (0, 1, 0)), PlaneWall((0, size[1], 0), (0, -1, 0))]
+    dem = make_model(pos, radius=0.5 * d, density=2500.0, lower=(0, 0, 0), upper=size,
+                     periodic=(True, False, True), gravity=g, walls=walls, stiffness=100.0,
+                     restitution=0.5, friction=0.3, dt=2.5e-5)
+    grid = StructuredGrid.uniform((0, 0, 0), size, n)
+    bcs = BoundaryConditions.from_axes(Periodic(), (Inflow((0, 0.03, 0)), Outflow()),
+                                       Periodic())
+    flow = FlowSolver(grid, viscosity=MU / RHO, density=RHO, eps=1.0, boundary_conditions=bcs,
+                      gravity=g, pressure_tolerance=1e-8)
+    model = CoupledModel(flow, dem, RHO, MU, substeps=10, mode="full")
+    flow.set_velocity(np.zeros((3,) + grid.shape) + np.array([0, 0.03, 0])[:, None, None, None])
+    weight = float(np.sum(dem.particles.mass)) * (1.0 - RHO / 2500.0) * 9.81 / (size[0] * size[2])
+    ratios = []
+    for step in range(800):
+        model.step()
+        if step >= 600 and step % 20 == 0:
+            dp = model.plane_pressure(1, 0.5 * h) - model.plane_pressure(1, size[1] - 0.5 * h) \
+                - RHO * 9.81 * (size[1] - h)
+            ratios.append(dp / weight)
+    assert np.mean(ratios) == pytest.approx(1.0, abs=0.05), f"dp / W = {ratios}"
+    assert float(dem.particles.position[:, 1].min()) > 0.0
