@@ -58,6 +58,11 @@ from grainflow.numerics.boundaries import fill_halo
 from grainflow.numerics.operators import gradient
 from grainflow.physics.dense_drag import dense_drag_law
 
+from grainflow.dem.model import InstabilityError
+from grainflow.simulation.columns import DEM_COLUMNS
+
+FLUID_COLUMNS = ("fluid_kinetic_energy", "max_fluid_speed", "min_fluid_fraction",
+                 "max_continuity_residual", "fluid_cfl", "pressure_iterations")
 MODES = ("full", "partial", "revised-partial-interstitial", "revised-partial-flux", "one-way")
 PRESSURE_MODELS = ("A", "B")
 EXCHANGES = ("implicit", "explicit")
@@ -98,7 +103,7 @@ class CoupledModel:
     def __init__(self, flow, dem, fluid_density, dynamic_viscosity, substeps=1, mode="full",
                  drag_law="gidaspow-blend", pressure_model="B", mapper="single",
                  particle_cell_size=None, min_fluid_fraction=0.2, fixed_particles=False,
-                 exchange="implicit"):
+                 exchange="implicit", probes=None):
         if mode not in MODES:
             raise ValueError(f"coupling.mode = {mode!r}: allowed {MODES}")
         if pressure_model not in PRESSURE_MODELS:
@@ -129,11 +134,13 @@ class CoupledModel:
         self.exchange = exchange
         self._law = dense_drag_law(drag_law)
         p = dem.particles
+        self.mapper_cell_size = particle_cell_size
         if isinstance(mapper, str):
             if mapper == "dual" and particle_cell_size is None:
                 particle_cell_size = 3.0 * 2.0 * float(np.mean(p.radius))
             mapper = make_void_fraction_mapper(mapper, flow.grid, flow.periodic,
                                                particle_cell_size)
+            self.mapper_cell_size = particle_cell_size
         self.mapper = mapper
         self.dt_fluid = self.substeps * dem.dt
         self.fluid_force = np.zeros((p.count, 3))  # fluid force of the last sub-step [N]
@@ -145,6 +152,8 @@ class CoupledModel:
         self.time = 0.0
         self.steps = 0
         self.timings = {"fluid": 0.0, "coupling": 0.0, "dem": 0.0}
+        self.probes = {str(k): np.asarray(v, float).reshape(3) for k, v in (probes or {}).items()}
+        self.COLUMNS = DEM_COLUMNS + FLUID_COLUMNS + tuple(f"p_{k}" for k in self.probes)
         self._update_fluid_fraction(initial=True)
 
     # ------------------------------------------------------------------ coupling terms
@@ -252,9 +261,10 @@ class CoupledModel:
             t0 = time.perf_counter()
             frac = (s + 0.5) / self.substeps
             force = self.particle_forces(u_old + frac * (u_new - u_old), grad_p)
-            # deposit at the positions the force acts at (before the particles move)
-            self.pending_source += self.mapper.deposit_force(p.position, force) / self.substeps
-            self.pending_total += np.sum(force, axis=0) / self.substeps
+            if self.exchange == "explicit":  # deposit where the force acts (before the move)
+                self.pending_source += self.mapper.deposit_force(p.position, force) \
+                    / self.substeps
+                self.pending_total += np.sum(force, axis=0) / self.substeps
             self.timings["coupling"] += time.perf_counter() - t0
             t0 = time.perf_counter()
             if not self.fixed_particles:
@@ -264,7 +274,22 @@ class CoupledModel:
         self.fluid_force = force
         self.time += self.dt_fluid
         self.steps += 1
+        self._check_fluid()
         return self
+
+    def _check_fluid(self):
+        u = self.flow.velocity.interior
+        if not np.all(np.isfinite(u)):
+            bad = np.argwhere(~np.isfinite(u))[0]
+            raise InstabilityError(
+                f"fluid velocity is not finite in cell {tuple(int(i) for i in bad[1:])} at "
+                f"t = {self.time:.6g} s (fluid step {self.steps}); reduce time.dt or "
+                f"coupling.substeps (fluid dt = {self.dt_fluid:.3g} s)", -1, "nan")
+        cfl = self.flow.cfl(self.dt_fluid)
+        if cfl > 2.0:
+            raise InstabilityError(
+                f"fluid CFL number {cfl:.3g} > 2 at t = {self.time:.6g} s; reduce time.dt or "
+                f"coupling.substeps (fluid dt = {self.dt_fluid:.3g} s)", -1, "cfl")
 
     def run(self, steps):
         for _ in range(int(steps)):
@@ -299,10 +324,72 @@ class CoupledModel:
         w = np.multiply.outer(self.flow.grid.widths[others[0]], self.flow.grid.widths[others[1]])
         return float(np.sum(p * w) / np.sum(w))
 
-    def guidance(self):
-        """Warnings about parameter ratios users get wrong (``coupling.guidance``)."""
-        try:
-            from grainflow.coupling import guidance
-        except ImportError:  # pragma: no cover - module optional
-            return []
-        return guidance.check(self) if hasattr(guidance, "check") else []
+    # ------------------------------------------------------------------ run-loop interface
+    @property
+    def particles(self):
+        return self.dem.particles
+
+    @property
+    def dt(self):
+        """The fluid (outer) step [s]."""
+        return self.dt_fluid
+
+    @property
+    def step_count(self):
+        return self.steps
+
+    @property
+    def timers(self):
+        return {**self.timings, **{f"dem.{k}": v for k, v in self.dem.timers.items()},
+                **{f"fluid.{k}": v for k, v in self.flow.timings.items()}}
+
+    def diagnostics(self):
+        """DEM diagnostics plus fluid scalars and probe pressures (``COLUMNS``)."""
+        out = dict(self.dem.diagnostics())
+        out["time"], out["step"] = self.time, self.steps
+        flow = self.flow
+        u = flow.velocity.interior
+        info = flow.projection.last_info or {}
+        out.update({
+            "fluid_kinetic_energy": self.rho * flow.kinetic_energy(),
+            "max_fluid_speed": float(np.sqrt(np.max(np.sum(u * u, axis=0)))),
+            "min_fluid_fraction": float(np.min(self.fluid_fraction)),
+            "max_continuity_residual": float(np.max(np.abs(flow.continuity_residual())))
+            if flow.face_velocity is not None else 0.0,
+            "fluid_cfl": flow.cfl(self.dt_fluid),
+            "pressure_iterations": int(info.get("iterations", 0))})
+        if self.probes:
+            names = list(self.probes)
+            points = np.stack([self.probes[k] for k in names])
+            values = self.mapper.interpolate(self.pressure(), points).reshape(-1)
+            out.update({f"p_{k}": float(v) for k, v in zip(names, values)})
+        return out
+
+    def fluid_fields(self):
+        """Cell fields for the fluid snapshot file: velocity [m/s], pressure [Pa], fluid
+        fraction [-]."""
+        return {"velocity": self.flow.velocity.interior.copy(), "pressure": self.pressure(),
+                "fluid_fraction": self.fluid_fraction.copy()}
+
+    def state_dict(self):
+        """DEM state, fluid state (``fluid.*``) and the coupling's pending exchange."""
+        state = dict(self.dem.state_dict())
+        state.update({f"fluid.{k}": v for k, v in self.flow.state().items()})
+        state.update({"coupling.pending_source": self.pending_source,
+                      "coupling.pending_total": self.pending_total,
+                      "coupling.fluid_fraction": self.fluid_fraction,
+                      "coupling.fluid_force": self.fluid_force,
+                      "coupling.counters": np.array([self.steps]),
+                      "coupling.time": np.array([self.time])})
+        return state
+
+    def load_state_dict(self, state):
+        self.dem.load_state_dict(state)
+        self.flow.load_state({k[len("fluid."):]: v for k, v in state.items()
+                              if k.startswith("fluid.")})
+        self.pending_source = np.array(state["coupling.pending_source"])
+        self.pending_total = np.array(state["coupling.pending_total"])
+        self.fluid_fraction = np.array(state["coupling.fluid_fraction"])
+        self.fluid_force = np.array(state["coupling.fluid_force"])
+        self.steps = int(state["coupling.counters"][0])
+        self.time = float(state["coupling.time"][0])

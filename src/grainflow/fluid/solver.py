@@ -191,6 +191,7 @@ class FlowSolver:
         self._drive_extra = 0.0  # bulk-driving force found so far [N/m^3], on drive_axis
         self.face_velocity = None
         self._h_previous = None
+        self._last_deps_dt = None
         self._dt_previous = None
         self._eps_previous = None if self.eps is None else self.eps.copy()
         self.bcs = None
@@ -432,7 +433,8 @@ class FlowSolver:
         self._drive_bulk(u1, dt)
         fill_halo(u1, self.bcs)
         self.timings["momentum"] += time.perf_counter() - t0
-        self.face_velocity = self._project(u1, dt, self._deps_dt(dt))
+        self._last_deps_dt = self._deps_dt(dt)
+        self.face_velocity = self._project(u1, dt, self._last_deps_dt)
         self._p.interior[0] += self._phi.interior[0]
         self.velocity = u1
 
@@ -493,7 +495,7 @@ class FlowSolver:
     def _step_heun(self, dt):
         e_old, e_new = self._eps_pair()
         u0 = self.velocity
-        deps = self._deps_dt(dt)
+        deps = self._last_deps_dt = self._deps_dt(dt)
         t0 = time.perf_counter()
         diag = e_new + dt * self.drag_coefficient[None] / self.rho
         u1 = u0.copy("u1")
@@ -568,6 +570,12 @@ class FlowSolver:
         """Face-flux divergence ``sum_f U_f a_f / V`` [1/s], shape (nx, ny, nz); on the VANS
         path that of the superficial flux, ``sum_f eps_f U_f a_f / V``."""
         return self.projection.divergence(self.face_velocity)
+
+    def continuity_residual(self):
+        """``sum_f eps_f U_f a_f / V + d eps/dt`` of the last step [1/s] (zero to solver
+        tolerance), shape (nx, ny, nz)."""
+        r = self.divergence()
+        return r if self._last_deps_dt is None else r + self._last_deps_dt
 
     def max_divergence(self, relative=False):
         """max |div U_f| [1/s]; with ``relative``, scaled by min(dx) / max|u| (dimensionless)."""

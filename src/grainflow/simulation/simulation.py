@@ -28,13 +28,13 @@ from grainflow.dem.insertion import packing_fraction
 from grainflow.dem.model import InstabilityError
 from grainflow.io.plots import summary_plot
 from grainflow.io.rundir import atomic_write_text, collect_versions, prepare_run_directory
+from grainflow.io.fields import FieldWriter
 from grainflow.io.snapshots import SnapshotWriter
 from grainflow.io.timeseries import TimeSeriesWriter
 from grainflow.simulation.checkpoint import load_checkpoint, save_checkpoint
+from grainflow.simulation.columns import DEM_COLUMNS
 
-COLUMNS = ("time", "step", "kinetic_energy", "translational_energy", "rotational_energy",
-           "max_overlap_fraction", "contact_count", "coordination_number", "max_speed",
-           "momentum_x", "momentum_y", "momentum_z", "neighbor_rebuilds")
+COLUMNS = DEM_COLUMNS
 
 
 class RunStopped(RuntimeError):
@@ -74,7 +74,15 @@ class Simulation:
         self.output = Path(output_dir)
         self.progress = progress
         self.stream = stream or sys.stderr
-        self.model, self.info = build_model(config)
+        if hasattr(config, "fluid"):  # a coupled CFD-DEM case
+            from grainflow.cfd_dem.builder import build_coupled
+
+            self.model, self.info = build_coupled(config)
+        else:
+            self.model, self.info = build_model(config)
+        if progress:
+            for warning in self.info.get("warnings", []):
+                print(f"warning: {warning}", file=self.stream, flush=True)
         self.resolved_toml = to_toml(config)
         self.checkpoint_path = self.output / "checkpoint.npz"
         if restart:
@@ -92,9 +100,15 @@ class Simulation:
         self.end_step = int(math.ceil(config.time.end_time / dt - 1e-9))
         metadata = {"config_toml": self.resolved_toml, "versions": json.dumps(collect_versions())}
         self.snapshots = SnapshotWriter(self.output, metadata=metadata)
-        self.timeseries = TimeSeriesWriter(self.output / "timeseries.csv", COLUMNS)
+        self.fields = None
+        if hasattr(self.model, "fluid_fields") and config.fluid.snapshot_fields:
+            self.fields = FieldWriter(self.output, self.model.flow.grid, metadata=metadata)
+        self.timeseries = TimeSeriesWriter(self.output / "timeseries.csv",
+                                           getattr(self.model, "COLUMNS", COLUMNS))
         if restart:
             self.snapshots.truncate_after_time(self.model.time + 0.5 * dt)
+            if self.fields is not None:
+                self.fields.truncate_after_time(self.model.time + 0.5 * dt)
             self.timeseries.truncate_after("step", self.model.step_count)
         self._interrupted = None
 
@@ -109,6 +123,8 @@ class Simulation:
             "position": p.position[order], "velocity": p.velocity[order],
             "angular_velocity": p.angular_velocity[order], "radius": p.radius[order],
             "material": p.material[order], "ident": p.ident[order]})
+        if self.fields is not None:
+            self.fields.write(self.model.time, self.model.step_count, self.model.fluid_fields())
 
     def write_checkpoint(self, path=None):
         return save_checkpoint(path or self.checkpoint_path, self.model.state_dict(),
@@ -130,7 +146,7 @@ class Simulation:
         handlers = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         start_wall = last_progress = last_checkpoint = _time.perf_counter()
         start_step = model.step_count
-        n = model.particles.count
+        n = model.particles.count * getattr(model, "substeps", 1)  # particle steps per step
         try:
             while model.step_count < stop_step:
                 try:
@@ -183,7 +199,8 @@ class Simulation:
         summary.update({"case": self.config.name, "particles": p.count, "dt": model.dt,
                         "collision_time": self.info["collision_time"], "wall_time": wall,
                         "steps_this_run": steps,
-                        "particle_steps_per_second": p.count * steps / wall if wall > 0 else 0.0,
+                        "particle_steps_per_second": p.count * getattr(model, "substeps", 1)
+                        * steps / wall if wall > 0 else 0.0,
                         "completed": model.step_count >= self.end_step,
                         "timers": dict(model.timers)})
         g = np.asarray(self.config.gravity, float)

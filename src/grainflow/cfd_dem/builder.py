@@ -1,0 +1,67 @@
+"""Build a CoupledModel from a checked ``CoupledCaseConfig``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from grainflow.cases.builder import build_model
+from grainflow.cfd_dem.coupled import CoupledModel
+from grainflow.config import ConfigError
+from grainflow.coupling.guidance import check_coupling
+from grainflow.fluid import FlowSolver
+from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSlip, Inflow, \
+    Outflow, Periodic
+from grainflow.numerics.grids import StructuredGrid
+
+
+def _face(kind, inflow):
+    return {"wall": Dirichlet(0.0), "free-slip": FreeSlip(), "periodic": Periodic(),
+            "inflow": Inflow(tuple(inflow)), "outflow": Outflow()}[kind]
+
+
+def build_flow(config):
+    """The FlowSolver of ``config.fluid`` on the DEM domain."""
+    f = config.fluid
+    d = config.domain
+    grid = StructuredGrid.uniform(tuple(d.lower), tuple(d.upper), tuple(f.cells))
+    faces = {f"{a}_{s}": _face(getattr(f, f"{a}_{s}"), f.inflow_velocity)
+             for a in "xyz" for s in ("lower", "upper")}
+    bcs = BoundaryConditions(**faces)
+    les_options = {"coefficient": f.smagorinsky_constant} if f.les == "smagorinsky" else {}
+    eps = 1.0 if config.coupling.mode == "full" else None
+    return FlowSolver(grid, viscosity=f.dynamic_viscosity / f.density, density=f.density,
+                      body_force=tuple(f.body_force), eps=eps, boundary_conditions=bcs,
+                      pressure_model=f.pressure_model, pressure_tolerance=f.pressure_tolerance,
+                      time_scheme=f.time_scheme, les=f.les, les_options=les_options,
+                      gravity=tuple(config.gravity))
+
+
+def build_coupled(config):
+    """Return ``(model, info)`` like ``cases.builder.build_model``."""
+    dem, info = build_model(config)
+    flow = build_flow(config)
+    c = config.coupling
+    model = CoupledModel(flow, dem, config.fluid.density, config.fluid.dynamic_viscosity,
+                         substeps=c.substeps, mode=c.mode, drag_law=c.drag_law,
+                         pressure_model=config.fluid.pressure_model, mapper=c.mapper,
+                         particle_cell_size=c.particle_cell_size,
+                         min_fluid_fraction=c.min_fluid_fraction,
+                         fixed_particles=c.fixed_particles, exchange=c.exchange,
+                         probes={p.name: p.point for p in config.probes})
+    if config.fluid.initial_velocity is not None:
+        u0 = np.asarray(config.fluid.initial_velocity, float)
+    else:
+        u0 = np.asarray(config.fluid.inflow_velocity, float)
+    e = flow.eps if flow.eps is not None else 1.0
+    flow.set_velocity(u0[:, None, None, None] / e)
+    p = dem.particles
+    advice = check_coupling(flow.grid, 2.0 * p.radius, c.mapper, model.mapper_cell_size,
+                            dem.dt, info["collision_time"], model.dt,
+                            float(np.mean(p.mass / ((4.0 / 3.0) * np.pi * p.radius ** 3))),
+                            config.fluid.density, config.fluid.dynamic_viscosity)
+    severe = [a for a in advice if a.level == "severe"]
+    if severe:
+        raise ConfigError("coupling parameters: " + "; ".join(str(a) for a in severe))
+    info["warnings"] = [str(a) for a in advice]
+    info.update({"fluid_dt": model.dt, "fluid_cells": flow.grid.num_cells})
+    return model, info

@@ -1,0 +1,152 @@
+"""Case configuration of coupled CFD-DEM runs (``kind = "cfd-dem"``).
+
+A coupled case file is a DEM case file (``grainflow.config.CaseConfig``: domain, materials,
+contact, walls, particles, time, output ...) plus three tables:
+
+``[fluid]``
+    grid cells, fluid properties and the boundary condition of each face; the fluid domain
+    is the DEM domain (``domain.lower`` .. ``domain.upper``).
+``[coupling]``
+    mode, drag law, sub-steps, void-fraction mapper, momentum exchange.
+``[[probes]]``
+    pressure probes recorded in ``timeseries.csv`` (columns ``p_<name>`` [Pa]).
+
+``time.dt`` is the particle step dt_p; the fluid step is ``coupling.substeps * dt_p``.
+
+Example (the SSCP-I bed, ``grainflow show-config sscp1``)::
+
+    kind = "cfd-dem"
+    [fluid]
+    cells = [40, 100, 6]
+    density = 1.205
+    dynamic_viscosity = 1.8e-5
+    y_lower = "inflow"
+    y_upper = "outflow"
+    inflow_velocity = [0.0, 2.19, 0.0]
+    les = "dynamic-smagorinsky"
+    [coupling]
+    mode = "full"
+    substeps = 10
+"""
+
+from __future__ import annotations
+
+import copy
+import typing
+from dataclasses import dataclass, field
+
+from grainflow.config import CaseConfig, ConfigError, apply_override, check_choice, \
+    check_consistency, check_ranges, from_dict, spec
+
+FACE_KINDS = ("wall", "free-slip", "periodic", "inflow", "outflow")
+LES_NAMES = ("none", "smagorinsky", "dynamic-smagorinsky")
+
+
+@dataclass
+class FluidConfig:
+    """Continuous phase: grid, properties, boundaries (faces: wall | free-slip | periodic |
+    inflow | outflow), LES, pressure solve."""
+
+    cells: list[int] = spec([10, 10, 10], "-", 1, None)
+    density: float = spec(1.205, "kg/m^3", 0.0, None, low_open=True)
+    dynamic_viscosity: float = spec(1.8e-5, "Pa s", 0.0, None, low_open=True)
+    x_lower: str = "wall"
+    x_upper: str = "wall"
+    y_lower: str = "wall"
+    y_upper: str = "wall"
+    z_lower: str = "wall"
+    z_upper: str = "wall"
+    inflow_velocity: list[float] = spec([0.0, 0.0, 0.0], "m/s",
+                                        note="superficial velocity through inflow faces")
+    body_force: list[float] = spec([0.0, 0.0, 0.0], "N/m^3",
+                                   note="mean pressure gradient -dP/dx of a periodic channel")
+    les: str = spec("none", note="none | smagorinsky | dynamic-smagorinsky")
+    smagorinsky_constant: float = spec(0.1, "-", 0.0, 0.5)
+    pressure_model: str = spec("B", note="Gidaspow model B (default) or A")
+    pressure_tolerance: float = spec(1e-6, "-", 0.0, 1.0, low_open=True, high_open=True)
+    time_scheme: str = spec("ab2cn", note="ab2cn | heun")
+    initial_velocity: typing.Optional[list[float]] = spec(
+        None, "m/s", note="unset: the superficial inflow velocity / eps (uniform)")
+    snapshot_fields: bool = True
+
+
+@dataclass
+class CouplingConfig:
+    """Fluid-particle coupling (models.md 3)."""
+
+    mode: str = spec("full", note="full | partial | revised-partial-interstitial | "
+                                  "revised-partial-flux | one-way")
+    drag_law: str = spec("gidaspow-blend", note="grainflow list dense_drag_law")
+    substeps: int = spec(10, "-", 1, None, note="particle steps per fluid step")
+    mapper: str = spec("single", note="single (vertex weighting) | dual (particle grid)")
+    particle_cell_size: typing.Optional[float] = spec(
+        None, "m", 0.0, None, low_open=True, note="dual grid cell; unset = 3 mean diameters")
+    exchange: str = spec("implicit", note="implicit | explicit (exactly conservative)")
+    min_fluid_fraction: float = spec(0.2, "-", 0.0, 1.0, low_open=True, high_open=True)
+    fixed_particles: bool = False
+
+
+@dataclass
+class ProbeConfig:
+    """A pressure probe: the trilinear pressure at ``point`` [m], timeseries column
+    ``p_<name>`` [Pa] (with the hydrostatic part)."""
+
+    name: str = "probe"
+    point: list[float] = spec([0.0, 0.0, 0.0], "m")
+
+
+@dataclass
+class CoupledCaseConfig(CaseConfig):
+    """A coupled CFD-DEM case: the DEM case plus ``fluid``, ``coupling`` and ``probes``."""
+
+    fluid: FluidConfig = field(default_factory=FluidConfig)
+    coupling: CouplingConfig = field(default_factory=CouplingConfig)
+    probes: list[ProbeConfig] = field(default_factory=list)
+    kind: str = "cfd-dem"
+
+
+def check_coupled_consistency(config):
+    """Cross-field checks of the fluid and coupling tables (names, faces, probes)."""
+    from grainflow.cfd_dem.coupled import EXCHANGES, MODES
+    from grainflow.physics.dense_drag import DENSE_DRAG_LAWS
+
+    f, c = config.fluid, config.coupling
+    if len(f.cells) != 3:
+        raise ConfigError(f"fluid.cells = {f.cells!r}: give three cell counts [nx, ny, nz]")
+    for axis, name in enumerate("xyz"):
+        lo, hi = getattr(f, f"{name}_lower"), getattr(f, f"{name}_upper")
+        check_choice(f"fluid.{name}_lower", lo, FACE_KINDS)
+        check_choice(f"fluid.{name}_upper", hi, FACE_KINDS)
+        periodic = config.domain.periodic[axis]
+        if (lo == "periodic") != periodic or (hi == "periodic") != periodic:
+            raise ConfigError(f"fluid.{name}_lower = {lo!r}, fluid.{name}_upper = {hi!r}: "
+                              f"must both be 'periodic' exactly when domain.periodic[{axis}] "
+                              f"is true (it is {periodic})")
+    check_choice("fluid.les", f.les, LES_NAMES)
+    check_choice("fluid.pressure_model", f.pressure_model, ("A", "B"))
+    check_choice("fluid.time_scheme", f.time_scheme, ("ab2cn", "heun"))
+    check_choice("coupling.mode", c.mode, MODES)
+    check_choice("coupling.exchange", c.exchange, EXCHANGES)
+    check_choice("coupling.mapper", c.mapper, ("single", "dual"))
+    check_choice("coupling.drag_law", c.drag_law, tuple(DENSE_DRAG_LAWS.names()))
+    names = [p.name for p in config.probes]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"probes: names must be unique, got {names}")
+    for k, p in enumerate(config.probes):
+        if len(p.point) != 3 or any(not lo <= x <= hi for x, lo, hi in
+                                    zip(p.point, config.domain.lower, config.domain.upper)):
+            raise ConfigError(f"probes[{k}].point = {p.point} m: must lie in the domain "
+                              f"{config.domain.lower} .. {config.domain.upper}")
+
+
+def load_coupled_config(data, overrides=()):
+    """Checked CoupledCaseConfig from a parsed TOML dict plus ``--set`` overrides."""
+    data = copy.deepcopy(data)
+    for assignment in overrides:
+        apply_override(data, assignment)
+    data.setdefault("kind", "cfd-dem")
+    config = from_dict(CoupledCaseConfig, data)
+    check_ranges(config)
+    check_consistency(config)
+    check_coupled_consistency(config)
+    return config

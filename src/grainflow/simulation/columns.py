@@ -1,0 +1,5 @@
+"""Time-series columns of the run loop (``timeseries.csv``), SI units."""
+
+DEM_COLUMNS = ("time", "step", "kinetic_energy", "translational_energy", "rotational_energy",
+               "max_overlap_fraction", "contact_count", "coordination_number", "max_speed",
+               "momentum_x", "momentum_y", "momentum_z", "neighbor_rebuilds")
