@@ -1,0 +1,230 @@
+"""Single/dual-grid mappers (coupling/dual_grid.py, models.md 3.4), coupling modes,
+sub-stepping and representative particles (coupling/modes.py), guidance (coupling/guidance.py)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from grainflow.coupling import (CouplingMode, RepresentativeParticle, SubStepping,
+                                check_coupling, coupling_mode, format_advice,
+                                make_void_fraction_mapper)
+from grainflow.coupling.dual_grid import overlap_matrix, particle_grid_for
+from grainflow.coupling.void_fraction import sphere_volumes
+from grainflow.numerics.fields import Field
+from grainflow.numerics.grids import Geometric, StructuredGrid, Uniform, WallRefined
+
+D = 1e-3
+
+
+def fluid_grid():
+    return StructuredGrid.stretched(Uniform(0.0, 0.024, 12),
+                                    WallRefined(0.0, 0.03, 14, 1e-3, 4),
+                                    Geometric(0.0, 5, 1.2, upper=0.012))
+
+
+def cloud(grid, n, seed):
+    rng = np.random.default_rng(seed)
+    positions = rng.uniform(grid.lower - 0.5 * D, grid.upper + 0.5 * D, (n, 3))
+    return positions, np.full(n, 0.5 * D), rng.normal(size=(n, 3))
+
+
+@pytest.mark.parametrize("periodic", [(False, False, False), (True, False, True)])
+@pytest.mark.parametrize("kind", ["single", "dual"])
+def test_volume_and_force_totals_conserved_on_the_fluid_grid(kind, periodic):
+    grid = fluid_grid()
+    positions, radii, forces = cloud(grid, 2000, 1)
+    mapper = make_void_fraction_mapper(kind, grid, periodic, particle_cell_size=3 * D)
+    eps = mapper.fluid_fraction(positions, radii)
+    assert eps.shape == grid.shape
+    assert float(np.sum((1 - eps) * grid.cell_volumes)) == pytest.approx(
+        sphere_volumes(radii).sum(), rel=1e-12)
+    density = mapper.deposit_force(positions, forces)
+    np.testing.assert_allclose(np.einsum("qijk,ijk->q", density, grid.cell_volumes),
+                               forces.sum(axis=0), atol=1e-12 * np.abs(forces).sum())
+    eps2, density2 = mapper.deposit(positions, radii, forces)
+    np.testing.assert_allclose(eps2, eps, atol=1e-14)
+    np.testing.assert_allclose(density2, density, rtol=1e-12, atol=1e-9)
+
+
+def test_particle_grid_size_and_overlap_weights():
+    grid = fluid_grid()
+    pg = particle_grid_for(grid, 3 * D)
+    assert pg.shape == (8, 10, 4)
+    assert np.all(np.abs(np.concatenate(pg.widths) / (3 * D) - 1) < 0.26)
+    o = overlap_matrix(grid.y_faces, pg.y_faces)
+    # each fluid cell is covered exactly once, each particle cell exactly once
+    np.testing.assert_allclose(o.sum(axis=1), grid.widths[1], rtol=1e-13)
+    np.testing.assert_allclose(o.sum(axis=0), pg.widths[1], rtol=1e-13)
+
+
+def test_dual_grid_maps_a_uniform_suspension_to_a_uniform_fluid_field():
+    grid = fluid_grid()
+    mapper = make_void_fraction_mapper("dual", grid, (True, True, True), 3 * D)
+    phi = np.full(mapper.particle_grid.shape, 0.37)
+    np.testing.assert_allclose(mapper.to_fluid_grid(phi), 0.37, rtol=1e-13)
+
+
+def test_dual_grid_with_particle_grid_equal_to_fluid_grid_is_the_single_grid_method():
+    grid = StructuredGrid.uniform((0, 0, 0), (0.03, 0.03, 0.012), (10, 10, 4))
+    positions, radii, forces = cloud(grid, 800, 2)
+    single = make_void_fraction_mapper("single", grid, (True, False, False))
+    dual = make_void_fraction_mapper("dual", grid, (True, False, False), particle_cell_size=3e-3)
+    assert dual.particle_grid.shape == grid.shape
+    np.testing.assert_allclose(dual.fluid_fraction(positions, radii),
+                               single.fluid_fraction(positions, radii), atol=1e-13)
+    np.testing.assert_allclose(dual.deposit_force(positions, forces),
+                               single.deposit_force(positions, forces), rtol=1e-12, atol=1e-9)
+
+
+def test_dual_grid_is_smoother_than_single_grid_on_fine_cells():
+    """The point of the dual grid: with fluid cells of ~1 d the single-grid eps_f scatters
+    strongly; the 3 d particle grid brings the scatter down (random packing, eps ~ 0.6)."""
+    grid = StructuredGrid.uniform((0, 0, 0), (0.024, 0.024, 0.024), (24, 24, 24))
+    n = int(0.4 * 0.024 ** 3 / sphere_volumes(0.5 * D))
+    positions = np.random.default_rng(3).uniform(0.0, 0.024, (n, 3))
+    radii = np.full(n, 0.5 * D)
+    spread = {}
+    for kind in ("single", "dual"):
+        m = make_void_fraction_mapper(kind, grid, (True, True, True), particle_cell_size=3 * D)
+        spread[kind] = float(np.std(m.fluid_fraction(positions, radii)))
+    assert spread["dual"] < 0.5 * spread["single"]
+
+
+def linear3(x, y, z):
+    return np.stack([1 + 3 * x - y, 2 * z + 0.5, -x + y + z])
+
+
+def test_single_grid_interpolation_of_a_linear_field_is_exact():
+    grid = fluid_grid()
+    field = Field.from_function(grid, linear3, components=3)
+    mapper = make_void_fraction_mapper("single", grid)
+    positions = np.random.default_rng(4).uniform(grid.lower, grid.upper, (300, 3))
+    np.testing.assert_allclose(mapper.interpolate(field.interior, positions),
+                               linear3(*positions.T).T, atol=1e-12)
+
+
+def test_dual_grid_interpolation_exact_when_nested_second_order_otherwise():
+    """Restriction averages the fluid cell values over each particle cell: exact for a linear
+    field when the particle cells are unions of fluid cells; otherwise the piecewise-constant
+    cell values are split at the particle-cell faces, an error below |grad| h_fluid / 2."""
+    positions = np.random.default_rng(4).uniform(0.0, 1.0, (300, 3)) * np.array(
+        [0.024, 0.03, 0.012])
+    nested = StructuredGrid.uniform((0, 0, 0), (0.024, 0.03, 0.012), (12, 15, 6))
+    mapper = make_void_fraction_mapper("dual", nested, particle_cell_size=(6e-3, 6e-3, 4e-3))
+    assert mapper.particle_grid.shape == (4, 5, 3)
+    field = Field.from_function(nested, linear3, components=3)
+    np.testing.assert_allclose(mapper.interpolate(field.interior, positions),
+                               linear3(*positions.T).T, atol=1e-12)
+    grid = fluid_grid()
+    mapper = make_void_fraction_mapper("dual", grid, particle_cell_size=3 * D)
+    field = Field.from_function(grid, linear3, components=3)
+    error = np.abs(mapper.interpolate(field.interior, positions) - linear3(*positions.T).T)
+    h = max(w.max() for w in grid.widths)
+    assert 0.0 < error.max() < 0.5 * 3.0 * h
+
+
+def test_restriction_conserves_the_fluid_integral():
+    grid = fluid_grid()
+    mapper = make_void_fraction_mapper("dual", grid, particle_cell_size=3 * D)
+    u = np.random.default_rng(5).normal(size=grid.shape)
+    coarse = mapper.to_particle_grid(u)
+    assert float(np.sum(coarse * mapper.particle_grid.cell_volumes)) == pytest.approx(
+        float(np.sum(u * grid.cell_volumes)), rel=1e-12)
+
+
+def test_mapper_factory_errors():
+    grid = fluid_grid()
+    with pytest.raises(KeyError, match="did you mean 'dual'"):
+        make_void_fraction_mapper("duall", grid)
+    with pytest.raises(ValueError, match="particle_cell_size"):
+        make_void_fraction_mapper("dual", grid)
+
+
+# ------------------------------------------------------------------ modes (models.md 3.5-3.7)
+
+
+def test_coupling_modes_fluid_side():
+    eps = np.array([0.5, 0.9])
+    src = np.array([1.0, -2.0])
+    full, partial, one_way = (coupling_mode(n) for n in ("full", "partial", "one-way"))
+    np.testing.assert_array_equal(full.fluid_fraction_for_fluid(eps), eps)
+    np.testing.assert_array_equal(partial.fluid_fraction_for_fluid(eps), 1.0)
+    np.testing.assert_array_equal(partial.fluid_sources(src), src)
+    np.testing.assert_array_equal(one_way.fluid_sources(src), 0.0)
+    with pytest.raises(KeyError, match="did you mean"):
+        coupling_mode("revised_partial")
+
+
+def test_revised_partial_velocities():
+    u = np.array([[1.0, 0.0, 0.0], [0.3, 0.2, 0.0]])
+    eps = np.array([0.5, 0.8])
+    rp = CouplingMode.REVISED_PARTIAL.particle_fluid_velocity(u, eps, u)
+    rpf = CouplingMode.REVISED_PARTIAL_FLUX.particle_fluid_velocity(u, eps, u)
+    # particles moving with the fluid: only the flux form leaves no slip
+    np.testing.assert_allclose(rpf, u, rtol=1e-14)
+    np.testing.assert_allclose(rp, u / eps[:, None], rtol=1e-14)
+    # particles at rest: both give the interstitial velocity u / eps (flux eps u_f = u)
+    v0 = np.zeros_like(u)
+    np.testing.assert_allclose(
+        CouplingMode.REVISED_PARTIAL_FLUX.particle_fluid_velocity(u, eps, v0), rp, rtol=1e-14)
+    # the volume flux of fluid plus particles equals u in the flux form
+    v = np.array([[0.2, 0.0, 0.1], [-0.1, 0.4, 0.0]])
+    uf = CouplingMode.REVISED_PARTIAL_FLUX.particle_fluid_velocity(u, eps, v)
+    np.testing.assert_allclose(eps[:, None] * uf + (1 - eps[:, None]) * v, u, rtol=1e-14)
+    np.testing.assert_array_equal(CouplingMode.FULL.particle_fluid_velocity(u, eps, v), u)
+
+
+def test_substepping_reaches_the_new_fluid_level_and_is_linear():
+    s = SubStepping.for_particle_step(2e-4, 3e-5)
+    assert s.substeps == 7 and s.particle_time_step == pytest.approx(2e-4 / 7)
+    assert s.particle_time_step <= 3e-5
+    old, new = np.array([1.0, -2.0]), np.array([3.0, 2.0])
+    np.testing.assert_allclose(s.fluid_value(old, new, 7), new)
+    steps = np.array([s.fluid_value(old, new, k) for k in range(1, 8)])
+    np.testing.assert_allclose(np.diff(steps, axis=0), np.tile((new - old) / 7, (6, 1)),
+                               rtol=1e-12)
+    mid = SubStepping(2e-4, 4, "midpoint")
+    assert mid.fraction(1) == pytest.approx(0.125)
+    with pytest.raises(ValueError):
+        SubStepping(2e-4, 0)
+
+
+def test_representative_particle_keeps_collision_time_and_acceleration():
+    rp = RepresentativeParticle(2.0)
+    m, k = 1e-5, 800.0
+    assert rp.particles_per_parcel == 8.0
+    assert math.sqrt(rp.mass(m) / rp.stiffness(k)) == pytest.approx(math.sqrt(m / k))
+    f = np.array([1e-4, 0.0, -2e-4])
+    np.testing.assert_allclose(rp.drag_force(f) / rp.mass(m), f / m, rtol=1e-14)
+    assert rp.diameter(1e-3) == pytest.approx(2e-3)
+    # a parcel's volume is that of its n_p particles: eps_f unchanged by coarse graining
+    assert sphere_volumes(rp.diameter(1e-3) / 2) == pytest.approx(8 * sphere_volumes(0.5e-3))
+
+
+# ------------------------------------------------------------------ guidance
+
+
+def test_guidance_flags_what_users_get_wrong_and_passes_good_setups():
+    grid = StructuredGrid.uniform((0, 0, 0), (0.23, 1.22, 0.076), (40, 100, 6))  # SSCP-I
+    d = 3.256e-3
+    tc = 3.55e-4
+    good = check_coupling(grid, d, "single", particle_time_step=2e-5, collision_time=tc,
+                          fluid_time_step=2e-5)
+    assert good == [] and format_advice(good) == "coupling parameters OK"
+    fine = StructuredGrid.uniform((0, 0, 0), (0.23, 1.22, 0.076), (160, 400, 24))
+    bad = check_coupling(fine, d, "single", particle_time_step=1e-4, collision_time=tc,
+                         fluid_time_step=2.5e-4)
+    text = format_advice(bad)
+    assert {a.quantity for a in bad} == {"smallest fluid cell / particle diameter",
+                                         "particle time step / collision time",
+                                         "sub-steps fluid dt / particle dt"}
+    assert "kind = 'dual'" in text and "use 3 sub-steps" in text
+    dual = check_coupling(grid, d, "dual", particle_cell_size=1.0 * d)
+    assert {a.quantity for a in dual} == {"particle-grid cell / particle diameter",
+                                          "particle-grid cell / largest fluid cell"}
+    # explicit drag relaxation: 100 um glass in water at dt = 1e-4 s is too stiff
+    stiff = check_coupling(StructuredGrid.uniform((0, 0, 0), (0.01,) * 3, (20, 20, 20)),
+                           1e-4, particle_time_step=1e-4, particle_density=2500.0,
+                           fluid_density=1000.0, dynamic_viscosity=1e-3)
+    assert [a.quantity for a in stiff] == ["particle time step / drag relaxation time"]
