@@ -208,3 +208,69 @@ def test_registry_models():
     assert isinstance(make_les_model("dynamic-smagorinsky"), DynamicSmagorinsky)
     with pytest.raises(KeyError, match="did you mean"):
         make_les_model("smagorinski")
+
+
+# --------------------------------------------------------------------------- Numba kernels
+def mixed_grid_field(shape, halo, seed):
+    """Random velocity (halo included) on a grid stretched on all three axes."""
+    nx, ny, nz = shape
+    grid = StructuredGrid.stretched(Tanh(0.0, 1.0, nx, 1.5), Geometric(0.0, ny, 1.1, upper=1.0),
+                                    Geometric(0.0, nz, 0.9, upper=0.5))
+    u = Field(grid, 3, halo, "u")
+    u.data[...] = np.random.default_rng(seed).standard_normal(u.data.shape)
+    return grid, u
+
+
+def assert_close_rel(a, b, rtol=1e-12):
+    assert a.shape == b.shape
+    np.testing.assert_allclose(a, b, rtol=rtol, atol=rtol * np.max(np.abs(b)))
+
+
+# serial builds (< 8192 cells) and parallel builds (>= 8192 cells); x, z periodic / y walls
+# and the other mixes; halo 2 reads only the first ghost layer
+NUMBA_CASES = [((7, 9, 6), (True, False, True), 1), ((7, 9, 6), (False, True, False), 2),
+               ((24, 20, 18), (True, False, True), 1), ((24, 20, 18), (False, False, True), 1)]
+
+
+@pytest.mark.parametrize("shape, periodic, halo", NUMBA_CASES)
+def test_numba_smagorinsky_equals_numpy(shape, periodic, halo):
+    grid, u = mixed_grid_field(shape, halo, seed=21)
+    a = smagorinsky_viscosity(u, grid, periodic, 0.13, backend="numba")
+    b = smagorinsky_viscosity(u, grid, periodic, 0.13, backend="numpy")
+    assert_close_rel(a, b)
+
+
+@pytest.mark.parametrize("average_axes", [None, (0, 2), 1])
+@pytest.mark.parametrize("shape, periodic, halo", NUMBA_CASES)
+def test_numba_dynamic_equals_numpy(shape, periodic, halo, average_axes):
+    grid, u = mixed_grid_field(shape, halo, seed=22)
+    for clip in [None, (0.0, 0.04)]:
+        kw = dict(clip=clip, average_axes=average_axes)
+        assert_close_rel(dynamic_smagorinsky_coefficient(u, grid, periodic, backend="numba", **kw),
+                         dynamic_smagorinsky_coefficient(u, grid, periodic, backend="numpy", **kw))
+        assert_close_rel(dynamic_smagorinsky_viscosity(u, grid, periodic, backend="numba", **kw),
+                         dynamic_smagorinsky_viscosity(u, grid, periodic, backend="numpy", **kw))
+    # non-default test-filter ratio
+    assert_close_rel(dynamic_smagorinsky_viscosity(u, grid, periodic, test_filter_ratio=1.7,
+                                                   average_axes=average_axes, backend="numba"),
+                     dynamic_smagorinsky_viscosity(u, grid, periodic, test_filter_ratio=1.7,
+                                                   average_axes=average_axes, backend="numpy"))
+
+
+def test_numba_models_and_repeated_calls():
+    grid, u = mixed_grid_field((24, 20, 18), 1, seed=23)
+    per = (True, False, True)
+    for cls, kw in [(Smagorinsky, {"coefficient": 0.15}),
+                    (DynamicSmagorinsky, {"average_axes": (0, 2)}), (DynamicSmagorinsky, {})]:
+        fast, ref = cls(**kw), cls(backend="numpy", **kw)
+        first = fast.viscosity(u, grid, per)
+        assert_close_rel(first, ref.viscosity(u, grid, per))
+        # the reused scratch arrays do not leak into returned results
+        u2 = Field(grid, 3, 1, "u2", 0.5 * u.data)
+        second = fast.viscosity(u2, grid, per)
+        assert_close_rel(first, fast.viscosity(u, grid, per), rtol=0.0)
+        assert_close_rel(second, ref.viscosity(u2, grid, per))
+    with pytest.raises(ValueError, match="backend"):
+        Smagorinsky(backend="fortran")
+    with pytest.raises(ValueError, match="clip"):
+        dynamic_smagorinsky_coefficient(u, grid, per, clip=(0.1, 0.0))

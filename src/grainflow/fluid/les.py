@@ -37,6 +37,13 @@ or boundary ghosts); it covers the interior only. Derived cell quantities (``|S|
 ``<u>``) are given ghost values by periodic wrapping or, on non-periodic axes, linear
 extrapolation to the mirrored ghost centres (exact for linear fields).
 
+Backends
+--------
+``backend="numba"`` (default) runs the fused kernels of ``fluid/les_kernels.py`` (serial
+builds below 8192 cells); ``backend="numpy"`` runs the NumPy reference in this module
+(array operations as written above). The two agree to round-off (tested to 1e-12 relative).
+``germano_terms`` (the full L and M tensors, a diagnostic) is NumPy only.
+
 Note on a linear velocity field (e.g. pure shear ``u = (G y, 0, 0)``): the filter preserves
 ``u`` but not the quadratic ``u_i u_j``, so ``L_11 = G^2 h- h+ / 2 != 0``; yet ``L`` is diagonal
 while ``M`` only has the 12/21 entries, so ``L^d : M^d = 0`` and the dynamic ``C = 0`` exactly.
@@ -51,6 +58,7 @@ from grainflow.numerics.operators import gradient
 from grainflow.registry import family
 
 _NO_PERIODIC = (False, False, False)
+BACKENDS = ("numba", "numpy")
 
 __all__ = ["strain_rate", "strain_rate_magnitude", "filter_width", "test_filter",
            "smagorinsky_viscosity", "germano_terms", "dynamic_smagorinsky_coefficient",
@@ -92,6 +100,17 @@ def _check(velocity_field, grid, periodic):
     if len(periodic) != 3:
         raise ValueError(f"periodic = {periodic!r}: expected 3 flags")
     return grid, periodic
+
+
+def _backend(backend):
+    if backend not in BACKENDS:
+        raise ValueError(f"backend = {backend!r}: allowed {', '.join(map(repr, BACKENDS))}")
+    return backend
+
+
+def _kernels():
+    from grainflow.fluid import les_kernels
+    return les_kernels
 
 
 # --------------------------------------------------------------------------- test filter
@@ -166,16 +185,21 @@ def _pad(values, grid, halo, periodic):
 
 
 # --------------------------------------------------------------------------- models
-def smagorinsky_viscosity(velocity_field, grid=None, periodic=_NO_PERIODIC, coefficient=0.1):
+def smagorinsky_viscosity(velocity_field, grid=None, periodic=_NO_PERIODIC, coefficient=0.1,
+                          backend="numba"):
     """Static Smagorinsky eddy viscosity ``nu_t = (C_s Delta)^2 |S|`` [m^2/s].
 
     ``coefficient`` is the constant **C_s** (not C_s^2). The velocity halo must be filled.
+    ``backend``: ``"numba"`` (fused kernel) or ``"numpy"`` (reference).
     Returns shape ``(nx, ny, nz)``.
     """
     grid, periodic = _check(velocity_field, grid, periodic)
     cs = float(coefficient)
     if not np.isfinite(cs) or cs < 0.0:
         raise ValueError(f"coefficient = {coefficient!r}: allowed a finite C_s >= 0")
+    if _backend(backend) == "numba":
+        k = _kernels()
+        return k.smagorinsky(velocity_field, k.geometry(grid, periodic), cs)
     s = strain_rate_magnitude(gradient(velocity_field, periodic))
     return (cs * filter_width(grid)) ** 2 * s
 
@@ -233,14 +257,43 @@ def _axes(average_axes):
     return axes
 
 
+def _ratio(test_filter_ratio):
+    ratio = float(test_filter_ratio)
+    if not np.isfinite(ratio) or ratio <= 0.0:
+        raise ValueError(f"test_filter_ratio = {test_filter_ratio!r}: allowed a number > 0")
+    return ratio
+
+
+def _clip(clip):
+    if clip is not None:
+        lo, hi = float(clip[0]), float(clip[1])
+        if not lo <= hi:
+            raise ValueError(f"clip = {clip!r}: need lower <= upper")
+    return clip
+
+
+def _dynamic_numba(velocity_field, grid, periodic, clip, test_filter_ratio, average_axes,
+                   tiny=1e-12, want_coefficient=True):
+    """``(C, nu_t)`` from the fused kernels (``les_kernels.dynamic``)."""
+    axes = _axes(average_axes)
+    ratio = _ratio(test_filter_ratio)
+    clip = _clip(clip)
+    k = _kernels()
+    return k.dynamic(velocity_field, k.geometry(grid, periodic), clip, ratio, axes, tiny,
+                     want_coefficient)
+
+
 def dynamic_smagorinsky_coefficient(velocity_field, grid=None, periodic=_NO_PERIODIC,
                                     clip=(0.0, 0.04), test_filter_ratio=2, average_axes=None,
-                                    tiny=1e-12):
+                                    tiny=1e-12, backend="numba"):
     """Local dynamic coefficient ``C = C_s^2 = <L^d:M^d>_h / <M^d:M^d>_h`` clipped to ``clip``
     (``None`` for no clipping), shape ``(nx, ny, nz)``; 0 where ``<M:M>_h <= tiny max <M:M>_h``
     or ``M = 0``. ``average_axes``: homogeneous axes to average numerator and denominator over
-    (volume-weighted)."""
+    (volume-weighted). ``backend``: ``"numba"`` (fused kernels) or ``"numpy"`` (reference)."""
     grid, periodic = _check(velocity_field, grid, periodic)
+    if _backend(backend) == "numba":
+        return _dynamic_numba(velocity_field, grid, periodic, clip, test_filter_ratio,
+                              average_axes, tiny)[0]
     axes = _axes(average_axes)
     lij, mij = germano_terms(velocity_field, grid, periodic, test_filter_ratio)
     md = _deviatoric(mij)
@@ -259,13 +312,17 @@ def dynamic_smagorinsky_coefficient(velocity_field, grid=None, periodic=_NO_PERI
 
 
 def dynamic_smagorinsky_viscosity(velocity_field, grid=None, periodic=_NO_PERIODIC,
-                                  clip=(0.0, 0.04), test_filter_ratio=2, average_axes=None):
+                                  clip=(0.0, 0.04), test_filter_ratio=2, average_axes=None,
+                                  backend="numba"):
     """Dynamic Smagorinsky (Germano-Lilly) ``nu_t = C Delta^2 |S|`` [m^2/s], ``C = C_s^2``
     from ``dynamic_smagorinsky_coefficient`` (local, clipped to ``clip`` = [0, 0.04] by
-    default). Shape ``(nx, ny, nz)``."""
+    default). Shape ``(nx, ny, nz)``. ``backend``: ``"numba"`` or ``"numpy"``."""
     grid, periodic = _check(velocity_field, grid, periodic)
+    if _backend(backend) == "numba":
+        return _dynamic_numba(velocity_field, grid, periodic, clip, test_filter_ratio,
+                              average_axes, want_coefficient=False)[1]
     c = dynamic_smagorinsky_coefficient(velocity_field, grid, periodic, clip,
-                                        test_filter_ratio, average_axes)
+                                        test_filter_ratio, average_axes, backend="numpy")
     s = strain_rate_magnitude(gradient(velocity_field, periodic))
     return c * filter_width(grid) ** 2 * s
 
@@ -280,36 +337,43 @@ class NoModel:
 
 
 class Smagorinsky:
-    """Static Smagorinsky model; ``coefficient`` is C_s."""
+    """Static Smagorinsky model; ``coefficient`` is C_s; ``backend`` "numba" or "numpy"."""
 
-    def __init__(self, coefficient=0.1):
+    def __init__(self, coefficient=0.1, backend="numba"):
         self.coefficient = float(coefficient)
+        self.backend = _backend(backend)
 
     def viscosity(self, velocity_field, grid=None, periodic=_NO_PERIODIC):
-        return smagorinsky_viscosity(velocity_field, grid, periodic, self.coefficient)
+        return smagorinsky_viscosity(velocity_field, grid, periodic, self.coefficient,
+                                     self.backend)
 
 
 class DynamicSmagorinsky:
-    """Dynamic Smagorinsky (Germano-Lilly) model; ``clip`` bounds C = C_s^2."""
+    """Dynamic Smagorinsky (Germano-Lilly) model; ``clip`` bounds C = C_s^2; ``backend``
+    "numba" or "numpy"."""
 
-    def __init__(self, clip=(0.0, 0.04), test_filter_ratio=2, average_axes=None):
+    def __init__(self, clip=(0.0, 0.04), test_filter_ratio=2, average_axes=None,
+                 backend="numba"):
         self.clip = clip
         self.test_filter_ratio = test_filter_ratio
         self.average_axes = average_axes
+        self.backend = _backend(backend)
 
     def viscosity(self, velocity_field, grid=None, periodic=_NO_PERIODIC):
         return dynamic_smagorinsky_viscosity(velocity_field, grid, periodic, self.clip,
-                                             self.test_filter_ratio, self.average_axes)
+                                             self.test_filter_ratio, self.average_axes,
+                                             self.backend)
 
 
 LES_MODELS = family("les_model")
 if "none" not in LES_MODELS:
     LES_MODELS.register("none", NoModel, "no subgrid model (nu_t = 0)")
     LES_MODELS.register("smagorinsky", Smagorinsky,
-                        "static Smagorinsky nu_t = (C_s Delta)^2 |S| (option: coefficient = C_s)")
+                        "static Smagorinsky nu_t = (C_s Delta)^2 |S| (options: coefficient = C_s, "
+                        "backend)")
     LES_MODELS.register("dynamic-smagorinsky", DynamicSmagorinsky,
                         "dynamic Smagorinsky, Germano-Lilly, local C = C_s^2 clipped to "
-                        "[0, 0.04] (options: clip, test_filter_ratio, average_axes)")
+                        "[0, 0.04] (options: clip, test_filter_ratio, average_axes, backend)")
 
 
 def make_les_model(name, **options):
