@@ -127,6 +127,10 @@ def _insert(config, index, spec, rng):
             inside = np.all((pos >= lower + margin) & (pos <= upper - margin), axis=1)
             pos = pos[inside]
         if spec.count:
+            # fill from the floor up: order the lattice points along -g (then x, y, z)
+            g = np.asarray(config.gravity, float)
+            height = -pos @ g if np.any(g != 0.0) else pos[:, 1]
+            pos = pos[np.lexsort((pos[:, 2], pos[:, 1], pos[:, 0], np.round(height, 12)))]
             if len(pos) < spec.count:
                 raise ConfigError(f"{key}.count = {spec.count}: the {spec.method} lattice holds "
                                   f"only {len(pos)} particles in the region")
@@ -166,8 +170,13 @@ def check_inside(config, particles):
 
 
 def choose_time_step(config, particles, table):
-    t_c = minimum_collision_time(particles, table, config.contact.normal_model,
-                                 config.time.impact_velocity)
+    if config.contact.collision_model == "hard_sphere":  # no stiffness: diameter crossing time
+        from grainflow.dem.hard_sphere import crossing_time
+
+        t_c = crossing_time(particles, config.time.impact_velocity)
+    else:
+        t_c = minimum_collision_time(particles, table, config.contact.normal_model,
+                                     config.time.impact_velocity)
     if config.time.dt is None:
         if not math.isfinite(t_c):
             raise ConfigError("time.dt is unset and no finite collision time exists "
@@ -176,8 +185,18 @@ def choose_time_step(config, particles, table):
     if config.time.dt > t_c / 10.0:
         raise ConfigError(
             f"time.dt = {config.time.dt:g} s: must be <= t_c/10 = {t_c / 10:.4g} s "
-            f"(collision time t_c = {t_c:.4g} s of the smallest particle pair)")
+            + ("(hard spheres: t_c = smallest diameter / time.impact_velocity = "
+               f"{t_c:.4g} s)" if config.contact.collision_model == "hard_sphere" else
+               f"(collision time t_c = {t_c:.4g} s of the smallest particle pair)"))
     return config.time.dt, t_c
+
+
+def _hard_sphere_parameters(config):
+    if config.contact.collision_model != "hard_sphere":
+        return None
+    from grainflow.dem.hard_sphere import HardSphereParameters
+
+    return HardSphereParameters.from_contact_config(config.contact)
 
 
 def build_model(config):
@@ -205,7 +224,8 @@ def build_model(config):
         rolling_model=config.contact.rolling_model, integrator=config.time.integrator,
         skin=skin, sort_every=config.neighbors.sort_every,
         max_overlap_fraction=config.safety.max_overlap_fraction,
-        fastmath=config.kernels.fastmath)
+        fastmath=config.kernels.fastmath, collision_model=config.contact.collision_model,
+        hard_sphere=_hard_sphere_parameters(config))
     ratio = model.max_overlap / (2.0 * particles.radius)
     if particles.count and ratio.max() > config.particles.initial_overlap_limit:
         i = int(np.argmax(ratio))

@@ -82,7 +82,8 @@ from numba import njit, prange
 
 from grainflow.numerics.compile import parallel_and_serial
 
-_SERIAL_BELOW = 4096  # cells; below this the threaded kernels cost more than they save
+_SERIAL_BELOW = 65536  # cells; below this the threaded kernels cost more than they save
+# (measured on a loaded 2-core machine: a 24,000-cell line sweep 22 ms threaded, 0.4 ms serial)
 _ANISOTROPY = 2.0  # max coupling-strength ratio between axes still smoothed point-wise
 
 
