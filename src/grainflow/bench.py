@@ -4,6 +4,11 @@ The bed (issue 2, section 5): SSCP-I beads (d = 3.256 mm, 1131 kg/m^3), linear
 spring-dashpot with tangential history (model A), e = 0.84, f = 0.35, k = 800 N/m,
 dt = 2e-5 s, skin 0.5 mm, on an FCC lattice with nearest-neighbour distance 0.99 d, periodic
 in x and z, floor wall at y = 0, gravity -y. Timed over ``steps`` after ``warmup`` steps.
+
+``--model hard_sphere`` times the same bed with the time-driven hard-sphere model
+(``grainflow.dem.hard_sphere``, same e, f) at its own, larger time step (default 10 x
+2e-5 s), and the soft-sphere model A bed beside it, so particle-steps/s and simulated seconds
+per wall second compare on one machine.
 """
 
 import math
@@ -27,9 +32,19 @@ DENSITY = 1131.0
 SIZES = {"10k": (12, 19, 12), "100k": (25, 40, 25), "1M": (54, 86, 54)}
 
 
-def bench_bed(cells, tangential_model="A", fastmath=False, integrator="euler"):
-    """Build the benchmark bed with ``cells`` FCC cells per axis (x, y, z)."""
-    spacing = 0.99 * DIAMETER
+#: soft-sphere time step of the bed [s]; the hard-sphere default is HARD_SPHERE_DT_FACTOR x
+SOFT_SPHERE_DT = 2e-5
+HARD_SPHERE_DT_FACTOR = 10.0
+
+
+def bench_bed(cells, tangential_model="A", fastmath=False, integrator="euler",
+              collision_model="soft_sphere", dt=None, spacing_fraction=0.99):
+    """Build the benchmark bed with ``cells`` FCC cells per axis (x, y, z).
+
+    ``spacing_fraction``: nearest-neighbour distance / d (the hard-sphere comparison uses
+    1.0: hard spheres cannot start 1 % overlapped everywhere, there is no spring to push out).
+    """
+    spacing = spacing_fraction * DIAMETER
     a = spacing * math.sqrt(2.0)
     cells = np.asarray(cells)
     positions = fcc_lattice(cells, spacing, (0.25 * a, 0.5 * DIAMETER, 0.25 * a))
@@ -37,9 +52,12 @@ def bench_bed(cells, tangential_model="A", fastmath=False, integrator="euler"):
     table = pair_table([Material("bead", DENSITY)],
                        lambda i, j: PairParameters(800.0, 800.0, 0.84, 0.35))
     upper = (cells[0] * a, 2.0 * cells[1] * a + 0.05, cells[2] * a)
+    if dt is None:
+        dt = SOFT_SPHERE_DT * (HARD_SPHERE_DT_FACTOR if collision_model == "hard_sphere" else 1)
     return DEMModel(particles, table, [PlaneWall((0, 0, 0), (0, 1, 0))], (0, 0, 0), upper,
-                    (True, False, True), (0, -9.81, 0), 2e-5, tangential_model=tangential_model,
-                    integrator=integrator, skin=0.5e-3, fastmath=fastmath)
+                    (True, False, True), (0, -9.81, 0), dt, tangential_model=tangential_model,
+                    integrator=integrator, skin=0.5e-3, fastmath=fastmath,
+                    collision_model=collision_model)
 
 
 def state_bytes(model):
@@ -63,17 +81,23 @@ def resident_bytes():
 
 
 def run_dem_bench(size="100k", steps=2000, warmup=500, tangential_model="A", fastmath=False,
-                  integrator="euler"):
+                  integrator="euler", collision_model="soft_sphere", dt=None,
+                  spacing_fraction=0.99):
     """Time the bed; returns a dict of figures."""
     rss_before = resident_bytes()
     build_start = time.perf_counter()
-    model = bench_bed(SIZES[size], tangential_model, fastmath, integrator)
+    model = bench_bed(SIZES[size], tangential_model, fastmath, integrator, collision_model, dt,
+                      spacing_fraction)
     n = model.particles.count
     model.run(warmup)
     build_wall = time.perf_counter() - build_start
     for key in model.timers:
         model.timers[key] = 0.0
     rebuilds = model.rebuild_count
+    hard = model._hard
+    if hard is not None:
+        for key in hard.stats:
+            hard.stats[key] = 0
     start = time.perf_counter()
     model.run(steps)
     wall = time.perf_counter() - start
@@ -95,10 +119,18 @@ def run_dem_bench(size="100k", steps=2000, warmup=500, tangential_model="A", fas
         "state_bytes_per_particle": state_bytes(model) / n,
         "rss_growth_bytes_per_particle": rss_growth / n,
         "setup_and_warmup_seconds": build_wall,
+        "collision_model": collision_model, "dt": model.dt,
+        "spacing_fraction": spacing_fraction,
+        "simulated_seconds_per_wall_second": steps * model.dt / wall,
+        "max_overlap_fraction": float((model.max_overlap / (2 * model.particles.radius)).max()),
         "threads": numba.get_num_threads(),
         "machine": f"{platform.machine()} {platform.processor() or ''} "
                    f"{os.cpu_count()} cpus".strip(),
     }
+    if hard is not None:
+        result["sweeps_per_step"] = hard.stats["sweeps"] / steps
+        result["collisions_per_particle_step"] = hard.stats["collisions"] / (n * steps)
+        result["tangential_model"] = "impulse"
     return result
 
 
@@ -112,3 +144,22 @@ def format_result(r):
             f"{r['state_bytes_per_particle']:.0f} B/particle, RSS growth "
             f"{r['rss_growth_bytes_per_particle']:.0f} B/particle  [{r['threads']} threads, "
             f"{r['machine']}]")
+
+
+def format_hard_sphere_comparison(hard, soft):
+    """Hard- against soft-sphere lines of ``--model hard_sphere``."""
+    lines = []
+    for r in (hard, soft):
+        extra = (f", {r['sweeps_per_step']:.1f} sweeps and "
+                 f"{r['collisions_per_particle_step']:.2f} collisions per particle per step"
+                 if "sweeps_per_step" in r else "")
+        lines.append(f"{r['collision_model']:>11} {r['particles']:>8d} particles  dt = "
+                     f"{r['dt']:.3g} s  {r['particle_steps_per_second']:.3g} particle-steps/s  "
+                     f"{r['simulated_seconds_per_wall_second']:.3g} simulated s per wall s  "
+                     f"max overlap {r['max_overlap_fraction']:.2%} of d{extra}  "
+                     f"[{r['threads']} threads, {r['machine']}]")
+    ratio = hard["simulated_seconds_per_wall_second"] / soft["simulated_seconds_per_wall_second"]
+    lines.append(f"hard/soft: {ratio:.3g}x simulated time per wall second, "
+                 f"{hard['particle_steps_per_second'] / soft['particle_steps_per_second']:.3g}x "
+                 f"particle-steps/s, dt ratio {hard['dt'] / soft['dt']:.3g}")
+    return "\n".join(lines)

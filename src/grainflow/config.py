@@ -73,7 +73,18 @@ class ContactConfig:
     restitution_coefficient: float = spec(0.84, "-", 0.0, 1.0)
     friction_coefficient: float = spec(0.35, "-", 0.0, None)
     rolling_friction_coefficient: float = spec(0.0, "-", 0.0, None)
-    tangential_restitution: float = spec(0.0, "-", -1.0, 1.0, note="beta_0 of model D")
+    tangential_restitution: float = spec(0.0, "-", -1.0, 1.0,
+                                         note="beta_0 of model D and of hard spheres")
+    collision_model: str = spec("soft_sphere", note="soft_sphere | hard_sphere")
+    restitution_model: str = spec("constant", note="hard_sphere: constant | thornton")
+    yield_pressure: float = spec(0.0, "Pa", 0.0, None,
+                                 note="limiting contact pressure p_y of restitution_model = "
+                                      "'thornton'")
+    max_collision_sweeps: int = spec(1000, "-", 1, None,
+                                     note="hard_sphere: bound on collision sweeps per step")
+    collision_overlap_tolerance: float = spec(
+        1e-3, "-", 0.0, 0.1, low_open=True,
+        note="hard_sphere: overlaps below this x (r_i + r_j) are not collisions")
     pairs: list[PairConfig] = field(default_factory=list)
 
 
@@ -296,7 +307,7 @@ def apply_override(data, assignment):
 
 
 #: the top-level ``kind`` values of a case file; "dem" (the default) is a CaseConfig
-KINDS = ("dem", "particles-in-fluid")
+KINDS = ("dem", "particles-in-fluid", "cfd-dem")
 
 
 def load_config(data, overrides=()):
@@ -304,7 +315,8 @@ def load_config(data, overrides=()):
 
     The top-level ``kind`` picks the configuration: "dem" (default) gives a CaseConfig (which
     has no ``kind`` field: an explicit ``kind = "dem"`` is accepted and dropped);
-    "particles-in-fluid" gives ``grainflow.particles_in_fluid.config.ParticlesInFluidConfig``.
+    "particles-in-fluid" gives ``grainflow.particles_in_fluid.config.ParticlesInFluidConfig``;
+    "cfd-dem" gives ``grainflow.cfd_dem.config.CoupledCaseConfig``.
     """
     data = copy.deepcopy(data)
     for assignment in overrides:
@@ -316,6 +328,10 @@ def load_config(data, overrides=()):
         from grainflow.particles_in_fluid.config import load_pif_config
 
         return load_pif_config({"kind": kind, **data})
+    if kind == "cfd-dem":
+        from grainflow.cfd_dem.config import load_coupled_config
+
+        return load_coupled_config({"kind": kind, **data})
     config = from_dict(CaseConfig, data)
     check_ranges(config)
     check_consistency(config)
@@ -388,6 +404,21 @@ def check_consistency(config):
             registry.get(getattr(config.contact, key.split(".")[1]), key)
         except KeyError as exc:
             raise ConfigError(exc.args[0]) from None
+    c = config.contact
+    check_choice("contact.collision_model", c.collision_model, ("soft_sphere", "hard_sphere"))
+    check_choice("contact.restitution_model", c.restitution_model, ("constant", "thornton"))
+    if c.restitution_model == "thornton":
+        if c.collision_model != "hard_sphere":
+            raise ConfigError(f"contact.restitution_model = 'thornton': only used with "
+                              f"contact.collision_model = 'hard_sphere', got "
+                              f"{c.collision_model!r}")
+        if c.yield_pressure <= 0.0:
+            raise ConfigError(f"contact.yield_pressure = {c.yield_pressure} Pa: must be > 0 "
+                              f"for contact.restitution_model = 'thornton'")
+        for k, m in enumerate(config.materials):
+            if m.youngs_modulus <= 0:
+                raise ConfigError(f"materials[{k}].youngs_modulus = {m.youngs_modulus} Pa: "
+                                  f"must be > 0 for contact.restitution_model = 'thornton'")
     if config.time.integrator not in INTEGRATORS:
         raise ConfigError(f"time.integrator = {config.time.integrator!r}: allowed "
                           f"{', '.join(INTEGRATORS)}")

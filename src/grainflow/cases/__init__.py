@@ -2,8 +2,9 @@
 
 ``load_case(name_or_path, overrides)`` accepts a registered name or a path to a TOML file.
 The top-level ``kind`` picks the configuration: ``"dem"`` (default; ``grainflow.config
-.CaseConfig``) or ``"particles-in-fluid"``
-(``grainflow.particles_in_fluid.config.ParticlesInFluidConfig``).
+.CaseConfig``), ``"particles-in-fluid"``
+(``grainflow.particles_in_fluid.config.ParticlesInFluidConfig``) or ``"cfd-dem"``
+(``grainflow.cfd_dem.config.CoupledCaseConfig``).
 """
 
 import tomllib
@@ -19,7 +20,10 @@ DEFAULT_CASE = "settle-box"
 for _name, _file in (("settle-box", "settle_box.toml"), ("fcc-bed", "fcc_bed.toml"),
                      ("settling-sphere", "settling_sphere.toml"),
                      ("oscillating-sphere", "oscillating_sphere.toml"),
-                     ("bouncing-sphere", "bouncing_sphere.toml")):
+                     ("bouncing-sphere", "bouncing_sphere.toml"),
+                     ("hard-sphere-bed", "hard_sphere_bed.toml"),
+                     ("fluidized-column", "fluidized_column.toml"),
+                     ("sscp1", "sscp1.toml")):
     _text = resources.files(__package__).joinpath(_file).read_text()
     CASES.register(_name, _file, tomllib.loads(_text).get("description", ""))
 

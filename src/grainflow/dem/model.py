@@ -30,6 +30,9 @@ from grainflow.physics.contact.parameters import linear_collision_time
 #: systems with fewer particles run the serial kernels (thread start-up dominates below)
 PARALLEL_THRESHOLD = 1024
 
+#: ``collision_model`` values: force-based soft spheres or impulse-based hard spheres
+COLLISION_MODELS = ("soft_sphere", "hard_sphere")
+
 
 class InstabilityError(RuntimeError):
     """A run went unstable; ``particle`` is the permanent id of the offending particle."""
@@ -82,12 +85,17 @@ class DEMModel:
     sort_every : int  reorder particles by cell every this many rebuilds (0: never)
     max_overlap_fraction : float  stop when an overlap exceeds this fraction of the diameter
     fastmath : bool  build the force kernels with LLVM fast-math (see build_force_kernels)
+    collision_model : {"soft_sphere", "hard_sphere"}
+        "hard_sphere": time-driven binary impulses (``grainflow.dem.hard_sphere``); the
+        normal/tangential/rolling laws and the integrator are then not used.
+    hard_sphere : grainflow.dem.hard_sphere.HardSphereParameters, optional
     """
 
     def __init__(self, particles, pair_table, walls, lower, upper, periodic, gravity, dt,
                  normal_model="linear", tangential_model="A-limited", rolling_model="none",
                  integrator="velocity_verlet", skin=None, sort_every=20,
-                 max_overlap_fraction=0.1, fastmath=False):
+                 max_overlap_fraction=0.1, fastmath=False, collision_model="soft_sphere",
+                 hard_sphere=None):
         self.particles = particles
         self.table = np.ascontiguousarray(pair_table, np.float64)
         self.walls = list(walls)
@@ -106,11 +114,17 @@ class DEMModel:
         self.model_names = (normal_model, tangential_model, rolling_model)
         n = particles.count
         self.parallel = n >= PARALLEL_THRESHOLD
-        kernels = ss.build_force_kernels(
-            NORMAL_LAWS.get(normal_model, "contact.normal_model"),
-            TANGENTIAL_LAWS.get(tangential_model, "contact.tangential_model"),
-            ROLLING_LAWS.get(rolling_model, "contact.rolling_model"), fastmath)
-        self._pair_kernel, self._wall_kernel = kernels["parallel" if self.parallel else "serial"]
+        if collision_model not in COLLISION_MODELS:
+            raise ValueError(f"collision_model = {collision_model!r}: allowed {COLLISION_MODELS}")
+        self.collision_model = collision_model
+        self._hard = None
+        if collision_model == "soft_sphere":
+            kernels = ss.build_force_kernels(
+                NORMAL_LAWS.get(normal_model, "contact.normal_model"),
+                TANGENTIAL_LAWS.get(tangential_model, "contact.tangential_model"),
+                ROLLING_LAWS.get(rolling_model, "contact.rolling_model"), fastmath)
+            self._pair_kernel, self._wall_kernel = kernels["parallel" if self.parallel
+                                                           else "serial"]
         self._kick_kernel = integ.kick if self.parallel else integ.kick_serial
         self._drift_kernel = integ.drift if self.parallel else integ.drift_serial
         rmin = float(particles.radius.min()) if n else 1.0
@@ -127,6 +141,9 @@ class DEMModel:
         self._reduce = ss.reduce_buffers if self.parallel else ss.reduce_buffers_serial
         self.force = np.zeros((n, 3))
         self.torque = np.zeros((n, 3))
+        #: optional (n, 3) per-particle force [N] added in every kick (fluid forces of a
+        #: coupled run); None: none
+        self.external_force = None
         self.max_overlap = np.zeros(n)
         self.contact_count = np.zeros(n, np.int32)
         self.wall_history = np.zeros((n, len(self.wall_type), 3))
@@ -136,7 +153,13 @@ class DEMModel:
         self._allocate_rows(32)
         self.neighbor_count[:] = 0
         self._rebuild(sort=False, fit_width=True)
-        self._compute_forces()
+        if collision_model == "hard_sphere":
+            from grainflow.dem.hard_sphere import HardSphereCollisions
+
+            self._hard = HardSphereCollisions(self, hard_sphere)
+            self._hard.summarise(self)
+        else:
+            self._compute_forces()
 
     # ------------------------------------------------------------------ neighbour lists
     def _allocate_rows(self, width, keep_history=False):
@@ -171,6 +194,8 @@ class DEMModel:
         for name in ("force", "torque", "max_overlap", "contact_count", "wall_history",
                      "history", "neighbor_count", "position_at_build"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
+        if self.external_force is not None:
+            self.external_force = np.ascontiguousarray(self.external_force[order])
         self.neighbors = np.ascontiguousarray(inverse[self.neighbors[order]].astype(np.int32))
 
     def _rebuild(self, sort=True, fit_width=False):
@@ -214,11 +239,18 @@ class DEMModel:
 
     def _kick(self, dt):
         p = self.particles
-        self._kick_kernel(p.velocity, p.angular_velocity, self.force, self.torque, p.mass, p.inertia,
-                   self.gravity, dt)
+        force = self.force if self.external_force is None else self.force + self.external_force
+        self._kick_kernel(p.velocity, p.angular_velocity, force, self.torque, p.mass, p.inertia,
+                          self.gravity, dt)
 
     def step(self):
         """Advance one time step; raises InstabilityError when the state goes bad."""
+        if self._hard is not None:
+            self._hard.step(self)
+            self.step_count += 1
+            self.time = self.step_count * self.dt
+            self._check_overlap()
+            return
         p = self.particles
         start = _time.perf_counter()
         verlet = self.integrator == "velocity_verlet"
