@@ -172,10 +172,10 @@ class CoupledModel:
     def _fluid_at_particles(self, u_field):
         """Interpolated fluid velocity and fluid fraction at the particle centres."""
         p = self.dem.particles
-        u = self.mapper.interpolate(u_field, p.position)
-        eps = np.clip(self.mapper.interpolate(self.fluid_fraction, p.position),
-                      self.min_fluid_fraction, 1.0).reshape(-1)
-        return u, eps
+        both = self.mapper.interpolate(np.concatenate([u_field, self.fluid_fraction[None]]),
+                                       p.position)  # one cell search for u and eps
+        eps = np.clip(both[:, 3], self.min_fluid_fraction, 1.0)
+        return both[:, :3], eps
 
     def particle_forces(self, u_field, grad_p=None):
         """Fluid force on every particle [N], shape (N, 3), for the cell velocity ``u_field``
