@@ -242,30 +242,18 @@ class HardSphereCollisions:
         """One hard-sphere time step of ``model`` (see the module docstring)."""
         import time as _time
 
-        from grainflow.dem.model import _scan
-
         p = model.particles
         start = _time.perf_counter()
         model._kick(model.dt)
         model._drift_kernel(p.position, p.velocity, model.lower, model.period, model.dt)
-        disp2, bad, kind = _scan(p.position, model.position_at_build, model.lower, model.upper,
-                                 model.period, model.inv_period, model.escape_margin)
         model.timers["integration"] += _time.perf_counter() - start
-        if kind:
-            model._raise_bad(bad, kind)
-        if disp2 > (0.5 * model.skin) ** 2:
-            model._rebuild()
+        if model.rebuild_if_moved():
             self._pairs_capacity = -1
         start = _time.perf_counter()
         self.resolve(model)
         model.timers["forces"] += _time.perf_counter() - start
         # relocation moved particles: keep the Verlet guarantee for the next step's sweeps
-        disp2, bad, kind = _scan(p.position, model.position_at_build, model.lower, model.upper,
-                                 model.period, model.inv_period, model.escape_margin)
-        if kind:
-            model._raise_bad(bad, kind)
-        if disp2 > (0.5 * model.skin) ** 2:
-            model._rebuild()
+        if model.rebuild_if_moved():
             self._pairs_capacity = -1
             start = _time.perf_counter()
             self.resolve(model)

@@ -256,13 +256,8 @@ class DEMModel:
         verlet = self.integrator == "velocity_verlet"
         self._kick(0.5 * self.dt if verlet else self.dt)
         self._drift_kernel(p.position, p.velocity, self.lower, self.period, self.dt)
-        disp2, bad, kind = _scan(p.position, self.position_at_build, self.lower, self.upper,
-                                 self.period, self.inv_period, self.escape_margin)
         self.timers["integration"] += _time.perf_counter() - start
-        if kind:
-            self._raise_bad(bad, kind)
-        if disp2 > (0.5 * self.skin) ** 2:
-            self._rebuild()
+        self.rebuild_if_moved()
         self._compute_forces()
         if verlet:
             start = _time.perf_counter()
@@ -271,6 +266,20 @@ class DEMModel:
         self.step_count += 1
         self.time = self.step_count * self.dt
         self._check_overlap()
+
+    def rebuild_if_moved(self):
+        """Stop on an escaped or non-finite particle (InstabilityError) and rebuild the
+        neighbour lists when a particle moved more than half the skin since the last build.
+        Returns True when it rebuilt."""
+        p = self.particles
+        disp2, bad, kind = _scan(p.position, self.position_at_build, self.lower, self.upper,
+                                 self.period, self.inv_period, self.escape_margin)
+        if kind:
+            self._raise_bad(bad, kind)
+        if disp2 > (0.5 * self.skin) ** 2:
+            self._rebuild()
+            return True
+        return False
 
     def run(self, steps):
         for _ in range(int(steps)):
