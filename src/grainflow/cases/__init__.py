@@ -23,7 +23,9 @@ for _name, _file in (("settle-box", "settle_box.toml"), ("fcc-bed", "fcc_bed.tom
                      ("bouncing-sphere", "bouncing_sphere.toml"),
                      ("hard-sphere-bed", "hard_sphere_bed.toml"),
                      ("fluidized-column", "fluidized_column.toml"),
-                     ("sscp1", "sscp1.toml")):
+                     ("bubbling-bed", "bubbling_bed.toml"),
+                     ("sscp1", "sscp1.toml"),
+                     ("sediment-channel", "sediment_channel.toml")):
     _text = resources.files(__package__).joinpath(_file).read_text()
     CASES.register(_name, _file, tomllib.loads(_text).get("description", ""))
 

@@ -11,7 +11,7 @@ from grainflow.coupling.guidance import check_coupling
 from grainflow.fluid import FlowSolver
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSlip, Inflow, \
     Outflow, Periodic
-from grainflow.numerics.grids import StructuredGrid
+from grainflow.numerics.grids import StructuredGrid, Uniform, WallRefined
 
 
 def _face(kind, inflow):
@@ -19,11 +19,38 @@ def _face(kind, inflow):
             "inflow": Inflow(tuple(inflow)), "outflow": Outflow()}[kind]
 
 
+def fluid_grid(config):
+    """The fluid grid: uniform, or wall-refined on the axes with ``fluid.<a>_first_width``
+    (``numerics.grids.WallRefined`` at the lower face: ``<a>_uniform_cells`` cells of that
+    width, then geometric growth)."""
+    f, d = config.fluid, config.domain
+    laws = []
+    for axis, name in enumerate("xyz"):
+        first = getattr(f, f"{name}_first_width")
+        if first is None:
+            laws.append(Uniform(d.lower[axis], d.upper[axis], f.cells[axis]))
+        else:
+            laws.append(WallRefined(d.lower[axis], d.upper[axis], f.cells[axis], first,
+                                    getattr(f, f"{name}_uniform_cells")))
+    if all(isinstance(law, Uniform) for law in laws):
+        return StructuredGrid.uniform(tuple(d.lower), tuple(d.upper), tuple(f.cells))
+    return StructuredGrid.stretched(*laws)
+
+
+def _perturbation(config, grid, u0):
+    """Seeded random perturbations of relative amplitude ``fluid.initial_perturbation`` x
+    |u0| (uniform in [-a, a] per component; the first projection removes the divergence)."""
+    a = config.fluid.initial_perturbation * float(np.linalg.norm(u0))
+    if a == 0.0:
+        return 0.0
+    rng = np.random.default_rng([int(config.seed), 6])
+    return a * rng.uniform(-1.0, 1.0, (3,) + tuple(grid.shape))
+
+
 def build_flow(config):
     """The FlowSolver of ``config.fluid`` on the DEM domain."""
     f = config.fluid
-    d = config.domain
-    grid = StructuredGrid.uniform(tuple(d.lower), tuple(d.upper), tuple(f.cells))
+    grid = fluid_grid(config)
     faces = {f"{a}_{s}": _face(getattr(f, f"{a}_{s}"), f.inflow_velocity)
              for a in "xyz" for s in ("lower", "upper")}
     bcs = BoundaryConditions(**faces)
@@ -37,23 +64,32 @@ def build_flow(config):
 
 
 def build_coupled(config):
-    """Return ``(model, info)`` like ``cases.builder.build_model``."""
+    """Return ``(model, info)`` like ``cases.builder.build_model``.
+
+    ``[sediment]`` and ``coupling.parcel_factor`` values are derived on a copy
+    (``cfd_dem.sediment.resolve_config``): drive, initial velocity, bed count, parcels."""
+    from grainflow.cfd_dem import sediment
+
+    original = config
+    config = sediment.resolve_config(config)
     dem, info = build_model(config)
     flow = build_flow(config)
     c = config.coupling
+    extra = sediment.channel_diagnostics(original) if original.sediment is not None else None
     model = CoupledModel(flow, dem, config.fluid.density, config.fluid.dynamic_viscosity,
                          substeps=c.substeps, mode=c.mode, drag_law=c.drag_law,
                          pressure_model=config.fluid.pressure_model, mapper=c.mapper,
                          particle_cell_size=c.particle_cell_size,
                          min_fluid_fraction=c.min_fluid_fraction,
                          fixed_particles=c.fixed_particles, exchange=c.exchange,
-                         probes={p.name: p.point for p in config.probes})
+                         probes={p.name: p.point for p in config.probes},
+                         parcel_factor=c.parcel_factor, extra_diagnostics=extra)
     if config.fluid.initial_velocity is not None:
         u0 = np.asarray(config.fluid.initial_velocity, float)
     else:
         u0 = np.asarray(config.fluid.inflow_velocity, float)
     e = flow.eps if flow.eps is not None else 1.0
-    flow.set_velocity(u0[:, None, None, None] / e)
+    flow.set_velocity(u0[:, None, None, None] / e + _perturbation(config, flow.grid, u0))
     p = dem.particles
     advice = check_coupling(flow.grid, 2.0 * p.radius, c.mapper, model.mapper_cell_size,
                             dem.dt, info["collision_time"], model.dt,
@@ -63,5 +99,6 @@ def build_coupled(config):
     if severe:
         raise ConfigError("coupling parameters: " + "; ".join(str(a) for a in severe))
     info["warnings"] = [str(a) for a in advice]
-    info.update({"fluid_dt": model.dt, "fluid_cells": flow.grid.num_cells})
+    info.update({"fluid_dt": model.dt, "fluid_cells": flow.grid.num_cells,
+                 "parcel_factor": c.parcel_factor, "body_force": list(flow.body_force)})
     return model, info

@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 
 from grainflow.config import CaseConfig, ConfigError, apply_override, check_choice, \
     check_consistency, check_ranges, from_dict, spec
+from grainflow.numerics.grids import GridError, WallRefined
 
 FACE_KINDS = ("wall", "free-slip", "periodic", "inflow", "outflow")
 LES_NAMES = ("none", "smagorinsky", "dynamic-smagorinsky")
@@ -67,6 +68,23 @@ class FluidConfig:
     time_scheme: str = spec("ab2cn", note="ab2cn | heun")
     initial_velocity: typing.Optional[list[float]] = spec(
         None, "m/s", note="unset: the superficial inflow velocity / eps (uniform)")
+    initial_perturbation: float = spec(
+        0.0, "-", 0.0, None, note="relative amplitude of seeded random perturbations added to "
+                                  "the initial velocity (x |initial velocity|); the first "
+                                  "projection removes their divergence")
+    x_first_width: typing.Optional[float] = spec(
+        None, "m", 0.0, None, low_open=True,
+        note="wall-refined x axis: x_uniform_cells cells of this width at the lower face, "
+             "then geometric growth (numerics.grids.WallRefined); unset = uniform")
+    x_uniform_cells: int = spec(0, "-", 0, None, note="see x_first_width")
+    y_first_width: typing.Optional[float] = spec(
+        None, "m", 0.0, None, low_open=True,
+        note="wall-refined y axis (lower wall), e.g. 2e-4 with y_uniform_cells = 20 for the "
+             "sediment channel; unset = uniform")
+    y_uniform_cells: int = spec(0, "-", 0, None, note="see y_first_width")
+    z_first_width: typing.Optional[float] = spec(
+        None, "m", 0.0, None, low_open=True, note="wall-refined z axis; unset = uniform")
+    z_uniform_cells: int = spec(0, "-", 0, None, note="see z_first_width")
     snapshot_fields: bool = True
 
 
@@ -84,6 +102,12 @@ class CouplingConfig:
     exchange: str = spec("implicit", note="implicit | explicit (exactly conservative)")
     min_fluid_fraction: float = spec(0.2, "-", 0.0, 1.0, low_open=True, high_open=True)
     fixed_particles: bool = False
+    parcel_factor: float = spec(
+        1.0, "-", 1.0, None,
+        note="representative particles (models.md 3.7): the [[particles.insert]] tables give "
+             "the original particles; parcels of diameter l d hold n_p = l^3 of them "
+             "(count / l^3 parcels), stiffness and damping x n_p, drag = n_p x the drag of "
+             "one original particle")
 
 
 @dataclass
@@ -96,12 +120,36 @@ class ProbeConfig:
 
 
 @dataclass
+class SedimentConfig:
+    """Open-channel sediment transport (``[sediment]``, ``cfd_dem.sediment``): with ``case``
+    = 1..10 (``sediment_cases.csv``) or a ``friction_velocity`` the builder drives the
+    channel with the mean pressure gradient ``rho u_tau^2 / height`` along x, starts the fluid
+    at ``initial_velocity_factor u_tau`` and sets the bed's particle count; the run records
+    ``u_b``, ``q_star`` and ``C_f`` in ``timeseries.csv``. None of these derived values is
+    written back into the configuration."""
+
+    case: int = spec(0, "-", 0, 10, note="1..10 = the dissertation's cases; 0 = none")
+    friction_velocity: typing.Optional[float] = spec(
+        None, "m/s", 0.0, None, low_open=True, note="unset = the case's Re_tau nu / H")
+    height: typing.Optional[float] = spec(None, "m", 0.0, None, low_open=True,
+                                          note="channel depth H; unset = the domain's y extent")
+    bed_particles: typing.Optional[int] = spec(
+        None, "-", 1, None, note="count of particles.insert[0] (original particles); unset "
+                                 "= 115,728 (bedload cases 1-5) / 330,028 (suspended 6-10), "
+                                 "or the insert table's count when case = 0")
+    initial_velocity_factor: float = spec(
+        16.0, "-", 0.0, None, note="initial fluid velocity = this x u_tau along x; 0 = leave "
+                                   "fluid.initial_velocity")
+
+
+@dataclass
 class CoupledCaseConfig(CaseConfig):
     """A coupled CFD-DEM case: the DEM case plus ``fluid``, ``coupling`` and ``probes``."""
 
     fluid: FluidConfig = field(default_factory=FluidConfig)
     coupling: CouplingConfig = field(default_factory=CouplingConfig)
     probes: list[ProbeConfig] = field(default_factory=list)
+    sediment: typing.Optional[SedimentConfig] = None
     kind: str = "cfd-dem"
 
 
@@ -129,6 +177,34 @@ def check_coupled_consistency(config):
     check_choice("coupling.exchange", c.exchange, EXCHANGES)
     check_choice("coupling.mapper", c.mapper, ("single", "dual"))
     check_choice("coupling.drag_law", c.drag_law, tuple(DENSE_DRAG_LAWS.names()))
+    for axis, name in enumerate("xyz"):
+        first = getattr(f, f"{name}_first_width")
+        uniform = getattr(f, f"{name}_uniform_cells")
+        key = f"fluid.{name}_first_width"
+        if first is None:
+            if uniform:
+                raise ConfigError(f"fluid.{name}_uniform_cells = {uniform!r}: needs "
+                                  f"{key} [m] (unset: a uniform {name} axis)")
+            continue
+        if config.domain.periodic[axis]:
+            raise ConfigError(f"{key} = {first!r} m: a periodic axis must be uniform "
+                              f"(unset {key})")
+        try:
+            WallRefined(config.domain.lower[axis], config.domain.upper[axis],
+                        f.cells[axis], first, uniform).growth_ratio(f"fluid.{name}")
+        except GridError as exc:
+            message = str(exc).replace(f"fluid.{name}.", f"fluid.{name}_")
+            raise ConfigError(f"{message} (fluid.{name}_uniform_cells = {uniform}, "
+                              f"fluid.cells[{axis}] = {f.cells[axis]})") from None
+    if c.parcel_factor != 1.0 and (config.contact.normal_model != "linear"
+                                   or config.contact.collision_model != "soft_sphere"):
+        raise ConfigError(f"coupling.parcel_factor = {c.parcel_factor!r}: representative "
+                          f"particles need contact.normal_model = 'linear' and "
+                          f"contact.collision_model = 'soft_sphere' (stiffness x l^3)")
+    if config.sediment is not None:
+        from grainflow.cfd_dem.sediment import check_sediment_config
+
+        check_sediment_config(config)
     names = [p.name for p in config.probes]
     if len(set(names)) != len(names):
         raise ConfigError(f"probes: names must be unique, got {names}")

@@ -98,12 +98,20 @@ class CoupledModel:
         Lower clip of eps given to the fluid equations and the drag law [-].
     fixed_particles : bool
         Particles do not move (a fixed packed bed); the fluid still feels them.
+    parcel_factor : float
+        Representative particles of diameter l d (models.md 3.7): the drag coefficient is
+        l^3 times that of one original particle of diameter d (the builder scales counts,
+        diameters and stiffness).
+    extra_diagnostics : callable, optional
+        ``f(model) -> dict`` of more ``diagnostics()`` columns, named by ``f.columns``
+        (``cfd_dem.sediment.ChannelDiagnostics``: u_b, q_star, C_f).
     """
 
     def __init__(self, flow, dem, fluid_density, dynamic_viscosity, substeps=1, mode="full",
                  drag_law="gidaspow-blend", pressure_model="B", mapper="single",
                  particle_cell_size=None, min_fluid_fraction=0.2, fixed_particles=False,
-                 exchange="implicit", probes=None):
+                 exchange="implicit", probes=None, parcel_factor=1.0,
+                 extra_diagnostics=None):
         if mode not in MODES:
             raise ValueError(f"coupling.mode = {mode!r}: allowed {MODES}")
         if pressure_model not in PRESSURE_MODELS:
@@ -153,7 +161,10 @@ class CoupledModel:
         self.steps = 0
         self.timings = {"fluid": 0.0, "coupling": 0.0, "dem": 0.0}
         self.probes = {str(k): np.asarray(v, float).reshape(3) for k, v in (probes or {}).items()}
-        self.COLUMNS = DEM_COLUMNS + FLUID_COLUMNS + tuple(f"p_{k}" for k in self.probes)
+        self.parcel_factor = float(parcel_factor)
+        self.extra_diagnostics = extra_diagnostics
+        self.COLUMNS = DEM_COLUMNS + FLUID_COLUMNS + tuple(f"p_{k}" for k in self.probes) \
+            + tuple(getattr(extra_diagnostics, "columns", ()))
         self._update_fluid_fraction(initial=True)
 
     # ------------------------------------------------------------------ coupling terms
@@ -193,12 +204,15 @@ class CoupledModel:
 
     def _drag_coefficients(self, eps, slip):
         """Per-particle drag coefficient c_p [kg/s], ``F_drag = c_p (u_p - v_p)``:
-        ``beta_p V_p`` (model A) or ``beta_p V_p / eps_p`` (model B)."""
+        ``beta_p V_p`` (model A) or ``beta_p V_p / eps_p`` (model B). Representative
+        particles (``parcel_factor`` l, models.md 3.7): n_p = l^3 times the coefficient of one
+        original particle of diameter d = d_parcel / l."""
         p = self.dem.particles
         speed = np.sqrt(np.einsum("ij,ij->i", slip, slip))
-        d = 2.0 * p.radius
+        lam = self.parcel_factor
+        d = 2.0 * p.radius / lam
         c = self._law.particle_coefficient(eps, speed, d, self.rho, self.mu) * (np.pi / 6.0) \
-            * d ** 3
+            * d ** 3 * lam ** 3
         return c / eps if self.pressure_model == "B" else c
 
     def _other_forces(self, grad_p):
@@ -363,6 +377,8 @@ class CoupledModel:
             points = np.stack([self.probes[k] for k in names])
             values = self.mapper.interpolate(self.pressure(), points).reshape(-1)
             out.update({f"p_{k}": float(v) for k, v in zip(names, values)})
+        if self.extra_diagnostics is not None:  # e.g. cfd_dem.sediment.ChannelDiagnostics
+            out.update(self.extra_diagnostics(self))
         return out
 
     def fluid_fields(self):

@@ -28,7 +28,8 @@ from grainflow.physics.contact.parameters import linear_collision_time
 
 
 #: systems with fewer particles run the serial kernels (thread start-up dominates below)
-PARALLEL_THRESHOLD = 1024
+PARALLEL_THRESHOLD = 8192  # particles; fewer run the serial kernels (a threaded kernel launch
+# costs ~15 ms on a loaded 2-core machine: 3000 particles ran 30x slower threaded)
 
 #: ``collision_model`` values: force-based soft spheres or impulse-based hard spheres
 COLLISION_MODELS = ("soft_sphere", "hard_sphere")

@@ -1,0 +1,248 @@
+"""Open-channel sediment transport with CFD-DEM (dissertation chapters 4-5; issue 6).
+
+The ``[sediment]`` table of a coupled case (``cfd_dem.config.SedimentConfig``) makes it a
+sediment channel: x streamwise (periodic), y vertical (no-slip bed, free-slip top), z
+spanwise (periodic). With ``case = 1..10`` (``CASES``, the dissertation's table 4.1) or an
+explicit ``friction_velocity`` u_tau the builder (``resolve_config``) derives, without
+writing them back into the configuration:
+
+* the mean pressure gradient ``fluid.body_force = [rho u_tau^2 / H, 0, 0]`` [N/m^3] that
+  balances the wall shear stress ``rho u_tau^2`` of a channel of depth H at steady state
+  (the particles' drag is part of that wall stress once a bed is present);
+* the initial fluid velocity ``initial_velocity_factor u_tau`` along x (16 u_tau in the
+  dissertation), with ``fluid.initial_perturbation`` for the seeded perturbations;
+* the count of the first ``[[particles.insert]]`` table (the bed): 115,728 (cases 1-5,
+  bedload) or 330,028 (6-10, suspended), or ``sediment.bed_particles``.
+
+Diagnostics (models.md 5; ``ChannelDiagnostics``, columns in ``timeseries.csv``):
+
+* ``u_b``: bulk velocity, the volume mean of the superficial streamwise velocity over the
+  whole channel (bed included) [m/s];
+* ``q_star``: Einstein number ``q / sqrt((s - 1) g d^3)`` with the volumetric flux per unit
+  width ``q = sum_p V_p v_x,p / (L_x L_z)`` [m^2/s] and d the original particle diameter
+  (parcels carry n_p original volumes, so q does not change with the parcel factor);
+* ``C_f``: friction coefficient ``(u_tau / u_b)^2`` (models.md 5, ``physics.sediment
+  .friction_factor``; some texts carry a factor 2, 2 (u_tau/u_b)^2 = tau_w / (rho u_b^2 / 2)).
+
+``slab_profiles`` gives the solids fraction and the solids velocity in horizontal slabs one
+particle diameter thick (dissertation figs. 4.8-4.9), with the exact sphere-slab volumes.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+
+from grainflow.config import ConfigError
+from grainflow.physics.sediment import shields_parameter
+
+#: water near 25 C and the channel depth of the dissertation's runs (sediment_cases.csv)
+NU_WATER = 8.9e-7  # m^2/s
+CHANNEL_HEIGHT = 0.04  # m
+BEDLOAD_PARTICLES = 115_728
+SUSPENDED_PARTICLES = 330_028
+
+#: case -> (regime, Re_tau); u_tau = Re_tau nu / H. (The u_tau column of sediment_cases.csv
+#: is shifted by one row for cases 6-9; Re_tau and the Shields column agree with each other.)
+CASE_TABLE = {1: ("bedload", 584), 2: ("bedload", 998), 3: ("bedload", 1346),
+              4: ("bedload", 1762), 5: ("bedload", 2170), 6: ("suspended", 3382),
+              7: ("suspended", 3754), 8: ("suspended", 4240), 9: ("suspended", 4680),
+              10: ("suspended", 5080)}
+#: the Shields numbers of the table (for checks): u_tau^2 / ((2650/1000 - 1) g d)
+CASE_SHIELDS = {1: 0.0209, 2: 0.061, 3: 0.111, 4: 0.19, 5: 0.288, 6: 0.7, 7: 0.862, 8: 1.1,
+                9: 1.34, 10: 1.58}
+
+COLUMNS = ("u_b", "q_star", "C_f")
+
+
+def case_friction_velocity(case):
+    """u_tau [m/s] of case 1..10: ``Re_tau nu / H``."""
+    if case not in CASE_TABLE:
+        raise ConfigError(f"sediment.case = {case!r}: allowed 1..10 (0 = no table case)")
+    return CASE_TABLE[case][1] * NU_WATER / CHANNEL_HEIGHT
+
+
+def case_bed_particles(case):
+    """Number of particles of case 1..10 (bedload 115,728, suspended 330,028)."""
+    return BEDLOAD_PARTICLES if CASE_TABLE[case][0] == "bedload" else SUSPENDED_PARTICLES
+
+
+def friction_velocity(config):
+    """u_tau [m/s] of a config's ``[sediment]`` table (None when it sets none)."""
+    s = config.sediment
+    if s is None:
+        return None
+    if s.friction_velocity is not None:
+        return float(s.friction_velocity)
+    return case_friction_velocity(s.case) if s.case else None
+
+
+def channel_height(config):
+    s = config.sediment
+    if s is not None and s.height is not None:
+        return float(s.height)
+    return float(config.domain.upper[1] - config.domain.lower[1])
+
+
+def check_sediment_config(config):
+    """Cross checks of ``[sediment]`` (called by ``check_coupled_consistency``)."""
+    s = config.sediment
+    f = config.fluid
+    if s.case:
+        case_friction_velocity(s.case)
+    if not config.domain.periodic[0]:
+        raise ConfigError("sediment: the channel needs a periodic x axis "
+                          "(domain.periodic[0] = true)")
+    u_tau = friction_velocity(config)
+    if u_tau is not None:
+        if any(v != 0.0 for v in f.body_force):
+            raise ConfigError(f"fluid.body_force = {f.body_force} N/m^3: the [sediment] table "
+                              f"sets the driving pressure gradient rho u_tau^2 / H; leave "
+                              f"fluid.body_force unset (or set sediment.case = 0 without "
+                              f"sediment.friction_velocity)")
+        if s.initial_velocity_factor > 0.0 and f.initial_velocity is not None:
+            raise ConfigError(f"fluid.initial_velocity = {f.initial_velocity} m/s: the "
+                              f"[sediment] table sets it to initial_velocity_factor u_tau; "
+                              f"unset it or set sediment.initial_velocity_factor = 0")
+    if (s.case or s.bed_particles is not None) and not config.particles.insert:
+        raise ConfigError("sediment: the bed count applies to particles.insert[0]; add a "
+                          "[[particles.insert]] table")
+
+
+def resolve_config(config):
+    """A copy of ``config`` with the derived sediment and parcel values (module docstring;
+    ``coupling.parcel_factor``: counts / l^3, diameters x l, stiffness x l^3) for the
+    builder; the config itself is left alone (its TOML stays rerunnable)."""
+    out = copy.deepcopy(config)
+    s = out.sediment
+    if s is not None:
+        u_tau = friction_velocity(out)
+        if u_tau is not None:
+            out.fluid.body_force = [out.fluid.density * u_tau ** 2 / channel_height(out),
+                                    0.0, 0.0]
+            if s.initial_velocity_factor > 0.0:
+                out.fluid.initial_velocity = [s.initial_velocity_factor * u_tau, 0.0, 0.0]
+        if s.bed_particles is not None:
+            out.particles.insert[0].count = int(s.bed_particles)
+        elif s.case:
+            out.particles.insert[0].count = case_bed_particles(s.case)
+    lam = float(out.coupling.parcel_factor)
+    if lam != 1.0:
+        n_p = lam ** 3
+        for ins in out.particles.insert:
+            if ins.count:
+                ins.count = max(1, int(round(ins.count / n_p)))
+            ins.diameter *= lam
+            if ins.diameter_max is not None:
+                ins.diameter_max *= lam
+        c = out.contact
+        c.normal_stiffness *= n_p
+        if c.tangential_stiffness is not None:
+            c.tangential_stiffness *= n_p
+        for pair in c.pairs:
+            if pair.normal_stiffness is not None:
+                pair.normal_stiffness *= n_p
+            if pair.tangential_stiffness is not None:
+                pair.tangential_stiffness *= n_p
+    return out
+
+
+# ---------------------------------------------------------------------- diagnostics
+def particle_volumes(particles):
+    return (4.0 / 3.0) * np.pi * particles.radius ** 3
+
+
+def sediment_flux(particles, bed_area):
+    """Volumetric particle flux per unit width ``sum V_p v_x / (L_x L_z)`` [m^2/s]."""
+    return float(np.sum(particle_volumes(particles) * particles.velocity[:, 0]) / bed_area)
+
+
+class ChannelDiagnostics:
+    """Callable ``(model) -> {u_b, q_star, C_f}`` given to ``CoupledModel(extra_diagnostics=)``.
+
+    Parameters
+    ----------
+    diameter : float
+        Original particle diameter d [m] (not the parcel's).
+    particle_density, fluid_density : float
+        rho_p, rho_f [kg/m^3] (s = rho_p / rho_f).
+    bed_area : float
+        L_x L_z [m^2].
+    friction_velocity : float or None
+        u_tau [m/s] for C_f (NaN without it).
+    gravity : float
+        |g| [m/s^2].
+    """
+
+    columns = COLUMNS
+
+    def __init__(self, diameter, particle_density, fluid_density, bed_area,
+                 friction_velocity=None, gravity=9.81):
+        self.d = float(diameter)
+        self.s = float(particle_density) / float(fluid_density)
+        self.area = float(bed_area)
+        self.u_tau = None if friction_velocity is None else float(friction_velocity)
+        self.g = float(gravity)
+        self.scale = math.sqrt((self.s - 1.0) * self.g * self.d ** 3)
+
+    def __call__(self, model):
+        u_b = model.flow.bulk_velocity(0)
+        q = sediment_flux(model.dem.particles, self.area)
+        cf = (self.u_tau / u_b) ** 2 if self.u_tau is not None and u_b != 0.0 else math.nan
+        return {"u_b": u_b, "q_star": q / self.scale, "C_f": cf}
+
+
+def channel_diagnostics(config):
+    """The ``ChannelDiagnostics`` of a (checked) config with a ``[sediment]`` table."""
+    d = config.particles.insert[0].diameter  # the original diameter (config, not resolved)
+    mat = config.materials[[m.name for m in config.materials].index(
+        config.particles.insert[0].material)] if config.particles.insert[0].material \
+        else config.materials[0]
+    lo, hi = np.asarray(config.domain.lower, float), np.asarray(config.domain.upper, float)
+    return ChannelDiagnostics(d, mat.density, config.fluid.density,
+                              (hi[0] - lo[0]) * (hi[2] - lo[2]), friction_velocity(config),
+                              float(np.linalg.norm(config.gravity)) or 9.81)
+
+
+def case_shields(config):
+    """tau* of a config's u_tau for its particles (None without u_tau)."""
+    u_tau = friction_velocity(config)
+    if u_tau is None:
+        return None
+    dg = channel_diagnostics(config)
+    return float(shields_parameter(u_tau, dg.d, dg.s, dg.g))
+
+
+def _below(y, centre, radius):
+    """Volume of spheres (centres ``centre``, radii ``radius``) below the plane at ``y``."""
+    z = np.clip(y - centre, -radius, radius)
+    return np.pi * (radius ** 2 * z - z ** 3 / 3.0 + 2.0 * radius ** 3 / 3.0)
+
+
+def slab_profiles(position, velocity, radius, lower, upper, thickness, axis=1):
+    """Solids fraction and solids velocity in slabs normal to ``axis``.
+
+    Each sphere's volume is split exactly among the slabs it crosses; the solids fraction is
+    the solid volume / slab volume, the solids velocity the volume-weighted mean particle
+    velocity (NaN in empty slabs).
+
+    Returns
+    -------
+    dict with ``centre`` (n,) [m], ``solids_fraction`` (n,) [-], ``velocity`` (n, 3) [m/s].
+    """
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    n = max(1, int(round((upper[axis] - lower[axis]) / thickness)))
+    edges = lower[axis] + thickness * np.arange(n + 1)
+    y = np.asarray(position, float)[:, axis]
+    r = np.asarray(radius, float)
+    cum = np.stack([_below(e, y, r) for e in edges])  # (n+1, N)
+    part = np.diff(cum, axis=0)  # (n, N) volume of sphere j in slab i
+    vol = np.sum(part, axis=1)
+    area = np.prod([upper[b] - lower[b] for b in range(3) if b != axis])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        vel = (part @ np.asarray(velocity, float)) / vol[:, None]
+    vel[vol <= 0.0] = np.nan
+    return {"centre": 0.5 * (edges[:-1] + edges[1:]), "solids_fraction": vol / (area * thickness),
+            "velocity": vel}

@@ -1,0 +1,200 @@
+"""Post-processing of sediment-channel runs (issue 6; dissertation chapters 4-5).
+
+Reads one or more run directories of coupled cases with a ``[sediment]`` table (the
+registered ``sediment-channel`` case or a scaled-down channel) and writes into
+``validation/sediment_channel/`` (or ``--output``):
+
+* ``q_star_time.png``: q* and u_b against time per run, with the averaging window;
+* ``profiles.png``: solids fraction and streamwise solids velocity in slabs one original
+  particle diameter thick (``cfd_dem.sediment.slab_profiles``), averaged over the particle
+  snapshots in the window (dissertation figs. 4.8-4.9);
+* ``q_star_shields.png``: q* against the Shields number: the runs (mean +- standard
+  deviation over the window), Meyer-Peter & Mueller (8 (tau* - 0.047)^1.5) and its Wong-Parker
+  form (3.97 (tau* - 0.05)^1.5, the dissertation's threshold), Engelund-Hansen
+  (0.05 tau*^2.5 / C_f, for the dissertation's C_f at tau* = 0.021 and 1.56), and the
+  dissertation's values (table 5.4: 4.42e-3, 0.394, 15.06 at tau* = 0.021, 0.288, 1.56;
+  table 4.2: 10.95 at 1.58 with partial coupling);
+* ``metrics.json``: per run the configuration facts (Shields number, parcel factor, mode,
+  particles, cells), the simulated time, the window, and mean / std of q*, u_b, C_f, with
+  a ``what_was_run`` note. The standard deviation is of the samples in the window (not a
+  standard error: the samples are correlated).
+
+Usage::
+
+    python -m grainflow.validation.sediment_channel RUN_DIR [RUN_DIR ...] [--discard 0.5]
+        [--output validation/sediment_channel] [--note "what these runs are"]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from grainflow.cfd_dem import sediment
+from grainflow.config import load_config
+from grainflow.io.snapshots import count_snapshots, read_snapshot
+from grainflow.io.timeseries import read_timeseries
+from grainflow.physics.sediment import engelund_hansen, meyer_peter_mueller, wong_parker
+
+#: dissertation values: (tau*, q*, u_b or None, label)
+DISSERTATION = [(0.021, 4.42e-3, 0.174, "table 5.4"), (0.288, 0.3944, 0.505, "table 5.4"),
+                (1.56, 15.0637, 1.19, "table 5.4"), (1.58, 10.95, None, "table 4.2 (partial)")]
+#: C_f = (u_tau / u_b)^2 of the dissertation's runs (u_tau of cases 1 and 10, table 5.4 u_b)
+DISSERTATION_CF = {0.021: (584 * sediment.NU_WATER / 0.04 / 0.174) ** 2,
+                   1.56: (5080 * sediment.NU_WATER / 0.04 / 1.19) ** 2}
+
+
+def _config(run):
+    return load_config(tomllib.loads((Path(run) / "config.toml").read_text()))
+
+
+def analyse_run(run, discard=0.5):
+    """Window statistics and profiles of one run; ``discard`` is the fraction of the
+    simulated time left out at the start."""
+    run = Path(run)
+    config = _config(run)
+    ts = read_timeseries(run / "timeseries.csv")
+    t = ts["time"]
+    t0 = t[0] + discard * (t[-1] - t[0])
+    sel = t >= t0
+    out = {"run": str(run), "name": config.name, "simulated_time": float(t[-1]),
+           "window": [float(t0), float(t[-1])], "samples": int(np.sum(sel)),
+           "shields": sediment.case_shields(config),
+           "case": config.sediment.case if config.sediment else None,
+           "parcel_factor": config.coupling.parcel_factor, "mode": config.coupling.mode,
+           "fluid_cells": config.fluid.cells,
+           "particles": sediment.resolve_config(config).particles.insert[0].count}
+    for col in ("q_star", "u_b", "C_f"):
+        if col in ts:
+            v = ts[col][sel]
+            out[col] = {"mean": float(np.mean(v)), "std": float(np.std(v)),
+                        "std_over_mean": float(np.std(v) / abs(np.mean(v)))
+                        if np.mean(v) else None}
+    series = {"time": t, "q_star": ts.get("q_star"), "u_b": ts.get("u_b")}
+    profiles = None
+    path = run / "particles.h5"
+    if path.exists():
+        d = sediment.channel_diagnostics(config).d
+        acc, n = None, 0
+        for k in range(count_snapshots(path)):
+            time, _, data = read_snapshot(path, k)
+            if time < t0 - 1e-12:
+                continue
+            prof = sediment.slab_profiles(data["position"], data["velocity"], data["radius"],
+                                          config.domain.lower, config.domain.upper, d)
+            if acc is None:
+                acc = {"centre": prof["centre"], "solids_fraction": prof["solids_fraction"],
+                       "u_solids": np.nan_to_num(prof["velocity"][:, 0])
+                       * prof["solids_fraction"]}
+            else:
+                acc["solids_fraction"] = acc["solids_fraction"] + prof["solids_fraction"]
+                acc["u_solids"] = acc["u_solids"] + np.nan_to_num(prof["velocity"][:, 0]) \
+                    * prof["solids_fraction"]
+            n += 1
+        if acc is not None:
+            with np.errstate(invalid="ignore", divide="ignore"):
+                u = acc["u_solids"] / acc["solids_fraction"]
+            profiles = {"y": acc["centre"], "solids_fraction": acc["solids_fraction"] / n,
+                        "u_solids": u, "snapshots": n}
+            out["profile_snapshots"] = n
+    return out, series, profiles
+
+
+def analyse(runs, output, discard=0.5, note=""):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    output = Path(output)
+    output.mkdir(parents=True, exist_ok=True)
+    results = [analyse_run(r, discard) for r in runs]
+    label = [f"{m['name']} l={m['parcel_factor']:g} {m['mode']}" for m, _, _ in results]
+
+    fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for (m, s, _), lab in zip(results, label):
+        axes[0].plot(s["time"], s["q_star"], label=lab)
+        axes[1].plot(s["time"], s["u_b"], label=lab)
+        for ax in axes:
+            ax.axvline(m["window"][0], color="0.7", ls=":")
+    axes[0].set_ylabel("q* [-]")
+    axes[1].set_ylabel("u_b [m/s]")
+    axes[1].set_xlabel("t [s]")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(output / "q_star_time.png", dpi=120)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, 2, figsize=(8, 4), sharey=True)
+    for (m, _, p), lab in zip(results, label):
+        if p is None:
+            continue
+        axes[0].plot(p["solids_fraction"], p["y"] * 1e3, label=lab)
+        axes[1].plot(p["u_solids"], p["y"] * 1e3, label=lab)
+    axes[0].set_xlabel("solids fraction [-]")
+    axes[1].set_xlabel("solids velocity u_p [m/s]")
+    axes[0].set_ylabel("y [mm]")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(output / "profiles.png", dpi=120)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    tau = np.logspace(np.log10(0.01), np.log10(3.0), 200)
+    ax.loglog(tau, meyer_peter_mueller(tau), "k-", label="MPM 8(tau*-0.047)^1.5")
+    ax.loglog(tau, wong_parker(tau, critical_shields=0.05), "k--",
+              label="MPM Wong-Parker 3.97(tau*-0.05)^1.5")
+    for ts_, cf in DISSERTATION_CF.items():
+        ax.loglog(tau, engelund_hansen(tau, cf), ":", label=f"Engelund-Hansen C_f={cf:.2e}")
+    for t_, q_, _, src in DISSERTATION:
+        ax.loglog([t_], [q_], "s" if "5.4" in src else "D", mfc="none", color="C3",
+                  label=f"dissertation {src}" if t_ in (0.021, 1.58) else None)
+    for (m, _, _), lab in zip(results, label):
+        if m.get("shields") and "q_star" in m and m["q_star"]["mean"] > 0:
+            ax.errorbar([m["shields"]], [m["q_star"]["mean"]], yerr=[m["q_star"]["std"]],
+                        fmt="o", label=lab)
+    ax.set_xlabel("Shields number tau* [-]")
+    ax.set_ylabel("Einstein number q* [-]")
+    ax.set_ylim(1e-5, 1e3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(output / "q_star_shields.png", dpi=120)
+    plt.close(fig)
+
+    metrics = {"what_was_run": note, "discard_fraction": discard,
+               "runs": [m for m, _, _ in results],
+               "dissertation": [{"shields": t_, "q_star": q_, "u_b": u_, "source": s_}
+                                for t_, q_, u_, s_ in DISSERTATION],
+               "dissertation_C_f": {str(k): v for k, v in DISSERTATION_CF.items()},
+               "formulas_at_runs": [
+                   {"shields": m["shields"], "mpm": float(meyer_peter_mueller(m["shields"])),
+                    "wong_parker": float(wong_parker(m["shields"], critical_shields=0.05)),
+                    "engelund_hansen_run_Cf": float(engelund_hansen(
+                        m["shields"], m["C_f"]["mean"])) if "C_f" in m else None}
+                   for m, _, _ in results if m.get("shields")]}
+    (output / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    return metrics
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="+")
+    parser.add_argument("--discard", type=float, default=0.5,
+                        help="fraction of the simulated time discarded at the start")
+    parser.add_argument("--output", default="validation/sediment_channel")
+    parser.add_argument("--note", default="", help="what these runs are (goes to metrics)")
+    args = parser.parse_args(argv)
+    metrics = analyse(args.runs, args.output, args.discard, args.note)
+    for m in metrics["runs"]:
+        q = m.get("q_star", {})
+        print(f"{m['run']}: tau* = {m['shields']}, l = {m['parcel_factor']:g}, "
+              f"t = {m['simulated_time']:.4g} s, q* = {q.get('mean', float('nan')):.4g} "
+              f"+- {q.get('std', float('nan')):.3g}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,158 @@
+"""A scaled-down sediment channel (issue 6) in CI: 12 x 16 x 8 fluid cells (y wall-refined:
+8 cells of 0.25 mm, then stretched), 800 sand grains of 0.5 mm (l = 1) or 100 parcels of
+l = 2, water driven by rho u_tau^2 / H (u_tau = 0.05 m/s, H = 8 mm), dual grid, full
+coupling, k = 100 N/m, e = 0.01, f = 0.6. Checks physical facts, not numbers of a long run:
+
+* momentum balance from rest: the x momentum of fluid plus particles equals the impulse of
+  the driving pressure gradient less the wall loss, which stays below the Stokes-layer value
+  (4/3) sqrt(nu t / pi) / H of the impulse (the bed shelters the floor);
+* started at 16 u_tau: u_b, q* and C_f are recorded in timeseries.csv, finite, q* >= 0; the
+  bed stays in the channel; particle count and volume are conserved; parcels deposit the
+  same solid volume as the particles they stand for;
+* a run restarted from its checkpoint reproduces the uninterrupted run bit for bit.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from grainflow.cfd_dem.builder import build_coupled
+from grainflow.cases import load_case
+from grainflow.config import ConfigError, load_config
+from grainflow.io.timeseries import read_timeseries
+from grainflow.simulation.simulation import Simulation
+
+H, LX, LZ = 0.008, 0.012, 0.008
+NU = 8.9e-7
+D = 5.0e-4
+
+
+def small_channel(parcel_factor=1.0, factor=16.0, end_time=0.032, overrides=()):
+    data = {
+        "kind": "cfd-dem", "name": "sediment-channel-small", "seed": 11,
+        "gravity": [0.0, -9.81, 0.0],
+        "domain": {"lower": [0, 0, 0], "upper": [LX, H, LZ],
+                   "periodic": [True, False, True], "walls": ["y-", "y+"]},
+        "materials": [{"name": "sand", "density": 2650.0}],
+        "contact": {"normal_stiffness": 100.0, "restitution_coefficient": 0.01,
+                    "friction_coefficient": 0.6},
+        "particles": {"insert": [{"method": "random", "count": 800, "diameter": D,
+                                  "region_lower": [0, 0, 0],
+                                  "region_upper": [LX, 0.003, LZ]}]},
+        "time": {"dt": 1.6e-5, "end_time": end_time},
+        "neighbors": {"skin": 1e-4},
+        "fluid": {"cells": [12, 16, 8], "density": 1000.0, "dynamic_viscosity": 8.9e-4,
+                  "x_lower": "periodic", "x_upper": "periodic", "z_lower": "periodic",
+                  "z_upper": "periodic", "y_lower": "wall", "y_upper": "free-slip",
+                  "y_first_width": 2.5e-4, "y_uniform_cells": 8,
+                  "initial_perturbation": 0.1},
+        "coupling": {"mode": "full", "substeps": 10, "mapper": "dual",
+                     "parcel_factor": parcel_factor},
+        "sediment": {"friction_velocity": 0.05, "initial_velocity_factor": factor},
+        "output": {"snapshot_interval": 0.0, "timeseries_interval": 0.0016, "plot": False,
+                   "progress_interval": 1e6},
+    }
+    return load_config(data, overrides)
+
+
+def test_momentum_balance_from_rest():
+    model, info = build_coupled(small_channel(factor=0.0))
+    force = info["body_force"][0]
+    assert force == pytest.approx(1000.0 * 0.05 ** 2 / H)
+    volume = LX * H * LZ
+    for n in (5, 20, 60):
+        model.run(n - model.steps)
+        ratio = model.total_momentum()[0] / (force * volume * model.time)
+        stokes = 4.0 / 3.0 * math.sqrt(NU * model.time / math.pi) / H
+        assert 1.0 - 1.5 * stokes < ratio <= 1.0 + 1e-9, (n, ratio, stokes)
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    out = {}
+    for lam in (1.0, 2.0):
+        path = tmp_path_factory.mktemp(f"sed{lam:g}")
+        sim = Simulation(small_channel(lam), path, progress=False)
+        volume0 = float(np.sum(sim.model.particles.radius ** 3))
+        count0 = sim.model.particles.count
+        sim.run()
+        out[lam] = (path, sim, volume0, count0)
+    return out
+
+
+def test_channel_diagnostics_and_bed(runs):
+    for lam, (path, sim, volume0, count0) in runs.items():
+        ts = read_timeseries(path / "timeseries.csv")
+        for col in ("u_b", "q_star", "C_f"):
+            assert np.all(np.isfinite(ts[col])), col
+        assert len(ts["q_star"]) == 21
+        assert ts["q_star"].min() >= 0.0 and ts["q_star"][-1] > 0.0
+        assert ts["u_b"][0] == pytest.approx(16 * 0.05, rel=0.05)  # 16 u_tau (superficial)
+        assert ts["C_f"][-1] == pytest.approx((0.05 / ts["u_b"][-1]) ** 2)
+        p = sim.model.particles
+        assert p.count == count0 == (800 if lam == 1.0 else 100)
+        assert float(np.sum(p.radius ** 3)) == volume0
+        y, r = p.position[:, 1], p.radius
+        assert np.all(y - r > -0.1 * r) and np.all(y + r < H + 0.1 * r)
+        # deposited solid volume = the original particles' volume, (800 pi/6 d^3)
+        mapper = sim.model.mapper
+        solid = np.sum((1.0 - mapper.fluid_fraction(p.position, p.radius))
+                       * sim.model.flow.grid.cell_volumes)
+        assert solid == pytest.approx(800 * math.pi / 6.0 * D ** 3, rel=1e-9)
+    # same flux scale at l = 1 and l = 2 over this short start-up (q* of the same order)
+    q1 = read_timeseries(runs[1.0][0] / "timeseries.csv")["q_star"][-1]
+    q2 = read_timeseries(runs[2.0][0] / "timeseries.csv")["q_star"][-1]
+    assert 0.5 < q2 / q1 < 2.0
+
+
+def test_restart_reproduces_the_run_bit_for_bit(runs, tmp_path):
+    path_full, sim_full, _, _ = runs[1.0]
+    config = small_channel(1.0)
+    first = Simulation(config, tmp_path, progress=False)
+    first.run(stop_time=0.016)
+    second = Simulation(config, tmp_path, restart=True, progress=False)
+    second.run()
+    a, b = sim_full.model.state_dict(), second.model.state_dict()
+    for key in ("position", "velocity", "fluid.velocity"):
+        k = key if key in a else next(k for k in a if k.endswith(key))
+        assert np.array_equal(np.asarray(a[k]), np.asarray(b[k])), k
+    assert (tmp_path / "timeseries.csv").read_text() == \
+        (path_full / "timeseries.csv").read_text()
+
+
+def test_registered_case_selects_the_dissertation_cases():
+    from grainflow.cfd_dem import sediment
+
+    c1 = load_case("sediment-channel")
+    assert c1.sediment.case == 1 and c1.fluid.cells == [120, 65, 60]
+    r1 = sediment.resolve_config(c1)
+    assert r1.particles.insert[0].count == 115_728
+    assert r1.fluid.body_force[0] == pytest.approx(1000.0 * (584 * NU / 0.04) ** 2 / 0.04)
+    assert r1.fluid.initial_velocity[0] == pytest.approx(16 * 584 * NU / 0.04)
+    for case, shields in sediment.CASE_SHIELDS.items():
+        c = load_case("sediment-channel", [f"sediment.case={case}"])
+        assert sediment.case_shields(c) == pytest.approx(shields, rel=0.01), case
+        assert sediment.resolve_config(c).particles.insert[0].count == (
+            115_728 if case <= 5 else 330_028)
+    with pytest.raises(ConfigError, match="sediment.case = 11"):
+        load_case("sediment-channel", ["sediment.case=11"])
+    with pytest.raises(ConfigError, match="fluid.body_force"):
+        load_case("sediment-channel", ["fluid.body_force=[1.0,0,0]"])
+    with pytest.raises(ConfigError, match="fluid.y_first_width"):
+        load_case("sediment-channel", ["fluid.y_first_width=0.01"])
+
+
+def test_slab_profiles_split_sphere_volumes_exactly():
+    from grainflow.cfd_dem.sediment import slab_profiles
+
+    rng = np.random.default_rng(1)
+    pos = rng.uniform([0, 0.00025, 0], [LX, H - 0.00025, LZ], (50, 3))
+    vel = np.tile([0.2, 0.0, 0.0], (50, 1))
+    r = np.full(50, 0.5 * D)
+    prof = slab_profiles(pos, vel, r, (0, 0, 0), (LX, H, LZ), D)
+    assert prof["centre"].size == 16
+    solid = np.sum(prof["solids_fraction"]) * D * LX * LZ
+    assert solid == pytest.approx(50 * math.pi / 6 * D ** 3, rel=1e-12)
+    full = prof["solids_fraction"] > 0
+    assert np.allclose(prof["velocity"][full, 0], 0.2)

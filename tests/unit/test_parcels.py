@@ -1,0 +1,114 @@
+"""Representative particles (coarse graining, models.md 3.7; ``coupling.parcel_factor``):
+a parcel of l = 2 settling alone in a quiescent coupled fluid reaches the terminal velocity of
+one original particle, its deposited volume is that of the n_p = 8 particles it stands for,
+and the builder scales counts, diameters and stiffness (same collision time)."""
+
+import numpy as np
+import pytest
+
+from grainflow.cfd_dem import CoupledModel
+from grainflow.cfd_dem import sediment
+from grainflow.config import ConfigError, load_config
+from grainflow.dem.model import minimum_collision_time
+from grainflow.cases.builder import build_pair_table, build_particles
+from grainflow.fluid import FlowSolver
+from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Periodic
+from grainflow.numerics.grids import StructuredGrid
+from grainflow.particles_in_fluid.driver import terminal_velocity
+
+from conftest import make_model
+
+RHO, MU = 1000.0, 1.0e-3
+D = 0.5e-3  # original particle
+
+
+def _settle(lam, steps=100):
+    """One parcel (diameter lam d, 2500 kg/m^3) settling in water, fluid cells of 8 d (4 parcel
+    diameters at l = 2: the parcel's own eps stays ~0.99 in its cell), walls at y = 0 and H,
+    full two-way coupling, Wen-Yu drag, model B."""
+    h = 8 * D
+    n = (4, 16, 4)
+    upper = (n[0] * h, n[1] * h, n[2] * h)
+    grid = StructuredGrid.uniform((0.0, 0.0, 0.0), upper, n)
+    g = np.array([0.0, -9.81, 0.0])
+    dem = make_model([[2 * h, 13 * h, 2 * h]], radius=0.5 * lam * D, density=2500.0,
+                     lower=(0.0, 0.0, 0.0), upper=upper, periodic=(True, False, True),
+                     gravity=g, dt=2e-4)
+    bcs = BoundaryConditions.from_axes(Periodic(), Dirichlet(0.0), Periodic())
+    flow = FlowSolver(grid, viscosity=MU / RHO, density=RHO, eps=1.0, boundary_conditions=bcs,
+                      gravity=g)
+    model = CoupledModel(flow, dem, RHO, MU, substeps=5, mode="full", drag_law="wen-yu",
+                         parcel_factor=lam)
+    model.run(steps)  # 0.1 s, ~20 relaxation times
+    return model, -float(dem.particles.velocity[0, 1])
+
+
+def test_parcel_settles_at_the_original_particles_terminal_velocity():
+    v_t = terminal_velocity(D, 2500.0, RHO, MU)
+    _, v1 = _settle(1.0)
+    model, v2 = _settle(2.0)
+    # without the parcel model a 1 mm sphere falls at about 2.2 x this speed
+    v_big = terminal_velocity(2 * D, 2500.0, RHO, MU)
+    assert v_big > 1.8 * v_t
+    assert v2 == pytest.approx(v_t, rel=0.03), f"parcel {v2:.5g} m/s vs particle {v_t:.5g}"
+    assert v2 == pytest.approx(v1, rel=0.03), f"parcel {v2:.5g} m/s vs l = 1 run {v1:.5g}"
+    # deposited volume: the parcel's volume = 8 original particle volumes
+    solid = np.sum((1.0 - model.fluid_fraction) * model.flow.grid.cell_volumes)
+    assert solid == pytest.approx(8 * np.pi / 6 * D ** 3, rel=1e-10)
+
+
+def test_parcel_factor_one_is_the_plain_model():
+    m1, v1 = _settle(1.0, steps=20)
+    h = 8 * D
+    dem = make_model([[2 * h, 13 * h, 2 * h]], radius=0.5 * D, density=2500.0,
+                     lower=(0.0, 0.0, 0.0), upper=(4 * h, 16 * h, 4 * h),
+                     periodic=(True, False, True), gravity=(0.0, -9.81, 0.0), dt=2e-4)
+    flow = FlowSolver(StructuredGrid.uniform((0.0, 0.0, 0.0), (4 * h, 16 * h, 4 * h),
+                                             (4, 16, 4)),
+                      viscosity=MU / RHO, density=RHO, eps=1.0, gravity=(0.0, -9.81, 0.0),
+                      boundary_conditions=BoundaryConditions.from_axes(
+                          Periodic(), Dirichlet(0.0), Periodic()))
+    m0 = CoupledModel(flow, dem, RHO, MU, substeps=5, mode="full", drag_law="wen-yu")
+    m0.run(20)
+    assert np.array_equal(m0.dem.particles.velocity, m1.dem.particles.velocity)
+
+
+def _config(lam, count=800):
+    data = {
+        "kind": "cfd-dem", "seed": 3, "gravity": [0.0, -9.81, 0.0],
+        "domain": {"lower": [0, 0, 0], "upper": [0.012, 0.016, 0.008],
+                   "periodic": [True, False, True]},
+        "materials": [{"name": "sand", "density": 2650.0}],
+        "contact": {"normal_stiffness": 100.0, "restitution_coefficient": 0.01,
+                    "friction_coefficient": 0.6},
+        "particles": {"insert": [{"method": "random", "count": count, "diameter": D,
+                                  "region_lower": [0, 0.001, 0],
+                                  "region_upper": [0.012, 0.009, 0.008]}]},
+        "time": {"dt": 1.5e-5, "end_time": 0.01},
+        "fluid": {"cells": [6, 8, 4], "density": 1000.0, "dynamic_viscosity": 8.9e-4,
+                  "x_lower": "periodic", "x_upper": "periodic", "z_lower": "periodic",
+                  "z_upper": "periodic", "y_upper": "free-slip"},
+        "coupling": {"parcel_factor": lam, "substeps": 10},
+    }
+    return load_config(data)
+
+
+def test_builder_scales_count_diameter_and_stiffness_keeping_the_collision_time():
+    base, parcels = (sediment.resolve_config(_config(lam)) for lam in (1.0, 2.0))
+    assert parcels.particles.insert[0].count == 100
+    assert parcels.particles.insert[0].diameter == pytest.approx(2 * D)
+    assert parcels.contact.normal_stiffness == pytest.approx(800.0)
+    rng = np.random.default_rng(0)
+    p1, p2 = build_particles(base, rng), build_particles(parcels, rng)
+    # the deposited (solid) volume is conserved: 100 parcels = 800 particles
+    assert np.sum(p2.radius ** 3) == pytest.approx(np.sum(p1.radius ** 3), rel=1e-12)
+    t1 = minimum_collision_time(p1, build_pair_table(base), "linear")
+    t2 = minimum_collision_time(p2, build_pair_table(parcels), "linear")
+    assert t2 == pytest.approx(t1, rel=1e-12)
+    # the user's config is left alone (rerunnable resolved TOML)
+    assert _config(2.0).particles.insert[0].count == 800
+
+
+def test_parcel_factor_checked():
+    with pytest.raises(ConfigError, match="coupling.parcel_factor = 0.5"):
+        _config(0.5)
