@@ -94,10 +94,25 @@ def cmd_show_config(args):
 
 
 def cmd_bench(args):
-    from grainflow.bench import SIZES, format_result, run_dem_bench
+    from grainflow.bench import (SIZES, format_hard_sphere_comparison, format_result,
+                                 run_dem_bench)
 
     sizes = list(SIZES) if args.size == "all" else [args.size]
     results = []
+    if args.model == "hard_sphere":
+        for size in sizes:
+            steps = args.steps if args.steps else (50 if size == "1M" else 200)
+            hard = run_dem_bench(size, steps=steps, warmup=args.warmup, fastmath=args.fastmath,
+                                 collision_model="hard_sphere", dt=args.dt,
+                                 spacing_fraction=1.0)
+            soft = run_dem_bench(size, steps=steps * 10, warmup=args.warmup,
+                                 tangential_model="A", fastmath=args.fastmath,
+                                 integrator=args.integrator, spacing_fraction=1.0)
+            print(format_hard_sphere_comparison(hard, soft), flush=True)
+            results += [hard, soft]
+        if args.json:
+            Path(args.json).write_text(json.dumps(results, indent=2))
+        return 0
     for size in sizes:
         steps = args.steps if args.steps else (500 if size == "1M" else 2000)
         result = run_dem_bench(size, steps=steps, warmup=args.warmup,
@@ -144,6 +159,27 @@ def cmd_bench_poisson(args):
     return 0
 
 
+def cmd_bench_fluid(args):
+    from grainflow.bench_fluid import run_fluid_bench, format_fluid_bench, write_readme_section
+
+    threads = [None if t in ("", "default") else int(t) for t in args.threads.split(",")]
+    result = run_fluid_bench(quick=args.quick, steps=args.steps, isolate=not args.in_process,
+                             threads=threads)
+    result["command"] = "grainflow bench fluid" + (" --quick" if args.quick else "") + \
+        (f" --steps {args.steps}" if args.steps else "") + \
+        (f" --threads {args.threads}" if args.threads != "default" else "")
+    table = format_fluid_bench(result)
+    print(table, flush=True)
+    json_path = args.json or (None if args.quick else "benchmarks/fluid_bench.json")
+    if json_path:
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(json.dumps(result, indent=2, default=str) + "\n")
+    readme = args.readme or (None if args.quick else "benchmarks/README.md")
+    if readme:
+        write_readme_section(readme, result)
+    return 0
+
+
 def cmd_validate(args):
     from grainflow.validation import VALIDATIONS
 
@@ -187,7 +223,9 @@ def build_parser():
     dem.add_argument("--size", default="100k", choices=["10k", "100k", "1M", "all"])
     dem.add_argument("--steps", type=int, default=0, help="timed steps (default 2000; 1M: 500)")
     dem.add_argument("--warmup", type=int, default=500)
-    dem.add_argument("--model", default="A", help="tangential model")
+    dem.add_argument("--model", default="A", help="tangential model, or hard_sphere: the "
+                     "hard-sphere model against soft-sphere model A on the same bed")
+    dem.add_argument("--dt", type=float, help="hard_sphere time step [s] (default 2e-4)")
     dem.add_argument("--integrator", default="euler")
     dem.add_argument("--fastmath", action="store_true", help="LLVM fast-math force kernels")
     dem.add_argument("--json", help="also write the results to this JSON file")
@@ -203,6 +241,21 @@ def build_parser():
     poisson.add_argument("--tolerance", type=float, default=1e-6)
     poisson.add_argument("--json", help="also write the results to this JSON file")
     poisson.set_defaults(func=cmd_bench_poisson)
+
+    fluid = bench_sub.add_parser("fluid", help="flow solver: cell-steps per second on the "
+                                               "sediment-channel and fluidized-bed grids")
+    fluid.add_argument("--quick", action="store_true", help="small grids, few steps (CI)")
+    fluid.add_argument("--steps", type=int, default=None, help="timed steps per case")
+    fluid.add_argument("--in-process", action="store_true",
+                       help="run the cases in this process (peak RSS is then cumulative)")
+    fluid.add_argument("--threads", default="default",
+                       help="comma list of thread counts (NUMBA/OpenBLAS/OMP) to run every "
+                            "case with, e.g. 'default,1'")
+    fluid.add_argument("--json", help="results JSON (default benchmarks/fluid_bench.json; "
+                                      "none with --quick)")
+    fluid.add_argument("--readme", help="markdown file to update with the table (default "
+                                        "benchmarks/README.md; none with --quick)")
+    fluid.set_defaults(func=cmd_bench_fluid)
 
     val = sub.add_parser("validate", help="run a validation case: figures + metrics.json")
     val.add_argument("name", help="validation name or 'all'")

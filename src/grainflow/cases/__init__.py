@@ -15,7 +15,7 @@ from grainflow.config import ConfigError, load_config
 from grainflow.registry import family
 
 CASES = family("case")
-DEFAULT_CASE = "settle-box"
+DEFAULT_CASE = "bubbling-bed"
 
 for _name, _file in (("settle-box", "settle_box.toml"), ("fcc-bed", "fcc_bed.toml"),
                      ("settling-sphere", "settling_sphere.toml"),

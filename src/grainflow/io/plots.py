@@ -189,3 +189,41 @@ def plot_xy(
         ax.legend(fontsize="small")
     ax.grid(True, alpha=0.3)
     return _save(figure, png_path, dpi=120)
+
+
+def void_fraction_frames(fluid_h5, png_path, frames: int = 8, vertical_axis: int = 1,
+                         title: str = "") -> pathlib.Path:
+    """Montage of fluid-fraction snapshots (averaged over the depth axis) from a fluid-field
+    file (``io.fields.FieldWriter``): up to ``frames`` snapshots evenly spaced in time, the
+    horizontal axis across and ``vertical_axis`` up; colour 0.35 (packed) .. 1 (gas).
+    """
+    from .fields import count_field_snapshots, read_field_grid, read_field_snapshot
+
+    count = count_field_snapshots(fluid_h5)
+    if count == 0:
+        raise ValueError(f"{fluid_h5}: no fluid snapshots")
+    grid = read_field_grid(fluid_h5)
+    picks = np.unique(np.linspace(0, count - 1, min(frames, count)).round().astype(int))
+    horizontal = 0 if vertical_axis != 0 else 2
+    depth = 3 - horizontal - vertical_axis
+    xf, yf = grid.faces[horizontal], grid.faces[vertical_axis]
+    aspect = float((yf[-1] - yf[0]) / (xf[-1] - xf[0]))
+    width = 1.6 * len(picks)
+    fig, axes = _new_figure(1, len(picks), (width, min(1.6 * aspect + 0.8, 9.0)))
+    axes = axes[0]
+    image = None
+    for ax, k in zip(axes, picks):
+        t, _, data = read_field_snapshot(fluid_h5, int(k))
+        eps = data["fluid_fraction"].mean(axis=depth)
+        if horizontal > vertical_axis:
+            eps = eps.T
+        image = ax.pcolormesh(xf, yf, eps.T, vmin=0.35, vmax=1.0, cmap="viridis_r")
+        ax.set_aspect("equal")
+        ax.set_title(f"t = {t:.2f} s", fontsize=8)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    if image is not None:
+        fig.colorbar(image, ax=list(axes), fraction=0.03, label="fluid fraction")
+    if title:
+        fig.suptitle(title, fontsize=9)
+    return _save(fig, png_path, dpi=110)

@@ -26,7 +26,7 @@ from grainflow.cases.builder import build_model
 from grainflow.config import to_toml
 from grainflow.dem.insertion import packing_fraction
 from grainflow.dem.model import InstabilityError
-from grainflow.io.plots import summary_plot
+from grainflow.io.plots import summary_plot, void_fraction_frames
 from grainflow.io.rundir import atomic_write_text, collect_versions, prepare_run_directory
 from grainflow.io.fields import FieldWriter
 from grainflow.io.snapshots import SnapshotWriter
@@ -216,6 +216,10 @@ class Simulation:
         if self.config.output.plot:
             summary_plot(self.output / "timeseries.csv", self.output / "summary.png",
                          title=self.config.name)
+            if self.fields is not None:
+                vertical = int(np.argmax(np.abs(g))) if np.any(g != 0) else 1
+                void_fraction_frames(self.output / "fluid.h5", self.output / "void_fraction.png",
+                                     vertical_axis=vertical, title=self.config.name)
         return summary
 
 

@@ -119,6 +119,27 @@ def _bouncing_sphere(output_dir, quick=False):
     return run(output_dir, quick=quick)
 
 
+def _channel_180(output_dir, quick=False):
+    from grainflow.validation.channel_flow import run
+
+    return run(output_dir, quick=quick)
+
+
+def _hard_soft_bed(output_dir, quick=False):
+    from grainflow.validation.hard_soft_bed import run
+
+    return run(output_dir, quick=quick)
+
+
+if "hard-soft-fluidized-bed" not in VALIDATIONS:
+    VALIDATIONS.register(
+        "hard-soft-fluidized-bed", _hard_soft_bed,
+        "coupled fluidized column with hard spheres (10x, 40x dt) vs soft spheres: pressure "
+        "drop / weight, bed fluid fraction, wall time")
+if "channel-180" not in VALIDATIONS:
+    VALIDATIONS.register(
+        "channel-180", _channel_180,
+        "turbulent channel Re_tau = 180, LES: u+(y+) vs log law, C_f vs Dean, rms profiles")
 if "oblique-impact" not in VALIDATIONS:
     VALIDATIONS.register(
         "oblique-impact", _oblique_impact,

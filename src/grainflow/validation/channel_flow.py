@@ -1,0 +1,669 @@
+"""Turbulent channel flow at Re_tau = 180 (LES): mean velocity, skin friction, rms profiles.
+
+Set-up (wall units = outer units: h = 1, u_tau = 1, rho = 1)
+--------------------------------------------------------------
+* Walls (no-slip, ``Dirichlet(0)``) at y = 0 and y = 2h, periodic x and z; domain
+  ``2 pi h x 2 h x pi h``; default grid 32 x 48 x 32, uniform in x and z, two-sided ``Tanh``
+  clustering in y (``beta`` = 1.8: first cell height y+ = 1.6, centre spacing at most
+  dy+ = 14; dx+ = 35, dz+ = 18).
+* ``nu = 1 / Re_tau``; driven by a uniform mean pressure gradient (``body_force`` = 1 along x)
+  so that in the statistically steady state the wall shear stress tau_w = rho u_tau^2 = 1
+  balances it (force balance over the channel: 2 tau_w = 2 h beta).
+* LES: dynamic Smagorinsky (Germano-Lilly), numerator and denominator averaged over the
+  homogeneous axes (0, 2), C clipped to [0, 0.04].
+* Initial condition: Reichardt's turbulent mean profile (u_tau = 1) plus streamwise vortices
+  (a divergence-free stream function in the y-z plane modulated in x), streamwise streaks and
+  random noise; projected to zero divergence.
+* dt from the advective CFL number (``cfl`` = 0.35, recomputed each step from the state, so a
+  restarted run reproduces the straight one bit for bit), capped by ``dt_max``.
+
+Running (resumable): ``ChannelRun(run_dir, config).advance(...)`` steps in chunks and writes an
+atomic checkpoint (``np.savez`` to a temporary file, then ``os.replace``) every
+``checkpoint_seconds`` of wall time, on SIGTERM / SIGINT, on the stop file
+``run_dir/STOP`` and at the end. ``python -m grainflow.validation.channel_flow --run-dir
+runs/channel_180 --end-time 40 --wall-limit 3600`` starts or resumes; ``--postprocess
+validation/channel_180`` writes figures and metrics from whatever the run holds.
+
+Statistics (after ``stats_start`` [h/u_tau]): every ``stats_every`` steps, plane averages over
+x and z of u, v, w, u^2, v^2, w^2, uv, nu_t; averaged in time (equal weights per sample) and
+folded over the two halves. Reported: u+(y+) (u_tau = 1 nominal and u_tau measured from the
+mean wall shear), the rms deviation of u+ from the log law u+ = ln(y+)/0.41 + 5.2 over
+30 < y+ < 150, u+ at the centre, U_b, Re_b = 2 h U_b / nu, C_f = 2 u_tau^2 / U_b^2 against
+Dean's C_f = 0.073 Re_b^-0.25, and u', v', w' rms profiles (resolved part only).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from grainflow.fluid.solver import FlowSolver
+from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Periodic
+from grainflow.numerics.grids import StructuredGrid, Tanh, Uniform, axis_faces
+
+KAPPA = 0.41
+B_LOG = 5.2
+CHECKPOINT = "checkpoint.npz"
+STOP_FILE = "STOP"
+STAT_NAMES = ("u", "v", "w", "uu", "vv", "ww", "uv", "nut")
+SERIES_NAMES = ("step", "time", "dt", "cfl", "bulk_velocity", "u_tau_lower", "u_tau_upper",
+                "v_rms_centre", "wall_seconds")
+
+
+@dataclasses.dataclass
+class ChannelConfig:
+    """Channel parameters (outer units: h = 1, u_tau = 1 nominal)."""
+
+    nx: int = 32
+    ny: int = 48
+    nz: int = 32
+    lx: float = 2.0 * math.pi
+    lz: float = math.pi
+    re_tau: float = 180.0
+    beta: float = 1.8
+    body_force: float = 1.0
+    les: str | None = "dynamic-smagorinsky"
+    average_axes: tuple | None = (0, 2)
+    cfl: float = 0.35
+    dt_max: float = 0.01
+    end_time: float = 40.0
+    stats_start: float = 10.0
+    stats_window: float = 1.0
+    stats_every: int = 10
+    series_every: int = 10
+    progress_every: int = 100
+    checkpoint_seconds: float = 300.0
+    pressure_tolerance: float = 1e-8
+    seed: int = 12345
+    initial: str = "turbulent"  # "turbulent" (Reichardt + perturbations) or "rest"
+    vortex_amplitude: float = 2.0
+    noise_amplitude: float = 2.0
+
+    @property
+    def nu(self):
+        return 1.0 / self.re_tau
+
+    def to_json(self):
+        d = dataclasses.asdict(self)
+        d["average_axes"] = None if self.average_axes is None else list(self.average_axes)
+        return json.dumps(d, sort_keys=True)
+
+    @classmethod
+    def from_json(cls, text):
+        d = json.loads(text)
+        if d.get("average_axes") is not None:
+            d["average_axes"] = tuple(d["average_axes"])
+        return cls(**{k: v for k, v in d.items() if k in {f.name for f in
+                                                          dataclasses.fields(cls)}})
+
+
+def make_grid(cfg):
+    return StructuredGrid(axis_faces(Uniform(0.0, cfg.lx, cfg.nx)),
+                          axis_faces(Tanh(0.0, 2.0, cfg.ny, cfg.beta)),
+                          axis_faces(Uniform(0.0, cfg.lz, cfg.nz)))
+
+
+def make_solver(cfg, grid=None):
+    grid = make_grid(cfg) if grid is None else grid
+    bcs = BoundaryConditions.from_axes(Periodic(), Dirichlet(0.0), Periodic())
+    les_options = {"average_axes": cfg.average_axes} if cfg.les == "dynamic-smagorinsky" \
+        else None
+    return FlowSolver(grid, viscosity=cfg.nu, density=1.0,
+                      body_force=(cfg.body_force, 0.0, 0.0), boundary_conditions=bcs,
+                      les=cfg.les, les_options=les_options,
+                      pressure_tolerance=cfg.pressure_tolerance)
+
+
+def reichardt(yplus):
+    """Reichardt (1951) mean-velocity profile u+(y+), kappa = 0.41."""
+    return (np.log(1.0 + KAPPA * yplus) / KAPPA
+            + 7.8 * (1.0 - np.exp(-yplus / 11.0) - yplus / 11.0 * np.exp(-yplus / 3.0)))
+
+
+def _lowpass_noise(rng, grid, kx_max, kz_max, passes=3):
+    """Random field (3, nx, ny, nz), Fourier modes |k_x| <= kx_max, |k_z| <= kz_max in the
+    periodic directions, smoothed ``passes`` times by (1, 2, 1)/4 in y; unit rms."""
+    nx, ny, nz = grid.shape
+    n = rng.standard_normal((3, nx, ny, nz))
+    f = np.fft.fft(np.fft.fft(n, axis=1), axis=3)
+    kx = np.abs(np.fft.fftfreq(nx, 1.0 / nx))
+    kz = np.abs(np.fft.fftfreq(nz, 1.0 / nz))
+    mask = (kx[:, None] <= kx_max) & (kz[None, :] <= kz_max)
+    f *= mask[None, :, None, :]
+    n = np.real(np.fft.ifft(np.fft.ifft(f, axis=3), axis=1))
+    for _ in range(passes):
+        p = np.concatenate([n[:, :, :1], n, n[:, :, -1:]], axis=2)
+        n = 0.25 * p[:, :, :-2] + 0.5 * p[:, :, 1:-1] + 0.25 * p[:, :, 2:]
+    rms = np.sqrt(np.mean(n ** 2, axis=(1, 2, 3), keepdims=True))
+    return n / np.where(rms > 0, rms, 1.0)
+
+
+def initial_velocity(cfg, grid):
+    """Reichardt mean + near-wall streamwise vortices and streaks + low-pass random noise,
+    shape (3, nx, ny, nz) (the solver projects it to zero divergence)."""
+    x, y, z = np.meshgrid(*grid.centers, indexing="ij")
+    u = np.zeros((3,) + tuple(grid.shape))
+    if cfg.initial == "rest":
+        return u
+    eta = np.minimum(y, 2.0 - y)  # distance to the nearest wall [h]
+    side = np.where(y < 1.0, 1.0, -1.0)  # +1 lower half, -1 upper (normal into the flow)
+    u[0] = reichardt(eta * cfg.re_tau)
+    rng = np.random.default_rng(cfg.seed)
+    a = cfg.vortex_amplitude
+    # streamwise vortices centred at y+ ~ 20-30 with spanwise wavelength pi h / 4
+    # (lambda_z+ ~ 140), modulated in x: psi = a d g(eta) sin(beta z) (1 + 0.5 sin(alpha x)),
+    # g = (eta/d)^2 exp(-(eta/d)^2 / 2)... written with q = eta/d, d = 0.15 h
+    alpha, beta = 2.0 * 2.0 * math.pi / cfg.lx, 4.0 * 2.0 * math.pi / cfg.lz
+    d = 0.15
+    q = eta / d
+    g = q * q * np.exp(-0.5 * q * q)
+    dg = (2.0 * q - q ** 3) * np.exp(-0.5 * q * q) / d * side  # d g / d y
+    mod = 1.0 + 0.5 * np.sin(alpha * x + side * 1.0)
+    u[1] += a * g * np.cos(beta * z) * mod  # v = dpsi/dz / beta-normalised
+    u[2] += -a * dg * np.sin(beta * z) * mod / beta  # w = -dpsi/dy, same normalisation
+    u[0] += 2.0 * a * g * np.sin(beta * z) * np.cos(alpha * x)  # streaks
+    envelope = np.tanh(eta / 0.1)  # noise vanishing at the walls
+    u += cfg.noise_amplitude * envelope[None] * _lowpass_noise(rng, grid, 4, 8)
+    return u
+
+
+def wall_shear(solver):
+    """(tau_lower, tau_upper): nu d<u>/dy at the walls from the first cell centres
+    (the finite-volume wall flux of the solver: ghost = -u_1)."""
+    grid = solver.grid
+    ubar = solver.plane_average(solver.velocity.interior[0], axis=1)
+    yc = grid.centers[1]
+    return solver.nu * ubar[0] / (yc[0] - grid.faces[1][0]), \
+        solver.nu * ubar[-1] / (grid.faces[1][-1] - yc[-1])
+
+
+class ChannelRun:
+    """A resumable channel run in ``run_dir`` (checkpoint, config, progress)."""
+
+    def __init__(self, run_dir, config=None, progress=True):
+        self.run_dir = Path(run_dir)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.progress = progress
+        path = self.run_dir / CHECKPOINT
+        if path.exists():
+            with np.load(path) as data:
+                saved = ChannelConfig.from_json(str(data["config"]))
+                if config is not None:  # run-time settings may change, the physics not
+                    for key in ("end_time", "checkpoint_seconds", "progress_every",
+                                "stats_start"):
+                        setattr(saved, key, getattr(config, key))
+                self.cfg = saved
+                self.solver = make_solver(self.cfg)
+                state = {k[len("solver_"):]: np.array(data[k]) for k in data.files
+                         if k.startswith("solver_")}
+                self.solver.load_state(state)
+                self.stats = np.array(data["stats"])
+                self.samples = np.array(data["samples"])
+                self.series = [list(r) for r in np.array(data["series"])]
+                self.wall_total = float(data["wall_total"])
+                self.solver_timings = dict(zip(("momentum", "les", "pressure"),
+                                               np.array(data["timings"]).tolist()))
+            self.resumed = True
+        else:
+            self.cfg = config or ChannelConfig()
+            self.solver = make_solver(self.cfg)
+            self.solver.set_velocity(initial_velocity(self.cfg, self.solver.grid))
+            self.stats = np.zeros((0, len(STAT_NAMES), self.cfg.ny))
+            self.samples = np.zeros((0,), dtype=np.int64)
+            self.series = []
+            self.wall_total = 0.0
+            self.solver_timings = {"momentum": 0.0, "les": 0.0, "pressure": 0.0}
+            self.resumed = False
+        self._stop = False
+
+    # ------------------------------------------------------------------ helpers
+    def dt(self):
+        rate = self.solver.cfl(1.0)
+        return min(self.cfg.dt_max, self.cfg.cfl / rate) if rate > 0 else self.cfg.dt_max
+
+    def _sample(self):
+        s = self.solver
+        u = s.velocity.interior
+        avg = s.plane_average
+        rows = [avg(u[0]), avg(u[1]), avg(u[2]), avg(u[0] * u[0]), avg(u[1] * u[1]),
+                avg(u[2] * u[2]), avg(u[0] * u[1]), avg(s.eddy_viscosity)]
+        k = int(math.floor(s.time / self.cfg.stats_window))
+        if k >= self.samples.size:
+            extra = k + 1 - self.samples.size
+            self.stats = np.concatenate([self.stats, np.zeros((extra,) + self.stats.shape[1:])])
+            self.samples = np.concatenate([self.samples, np.zeros(extra, dtype=np.int64)])
+        self.stats[k] += np.array(rows)
+        self.samples[k] += 1
+
+    def _series_row(self, dt, wall):
+        s = self.solver
+        lo, hi = wall_shear(s)
+        v = s.velocity.interior[1]
+        jc = self.cfg.ny // 2
+        vc = float(np.sqrt(np.mean(v[:, jc - 1:jc + 1, :] ** 2)))
+        return [s.steps, s.time, dt, s.cfl(dt), s.bulk_velocity(0),
+                math.sqrt(max(lo, 0.0)), math.sqrt(max(hi, 0.0)), vc, wall]
+
+    def checkpoint(self):
+        """Atomic checkpoint: np.savez to a temporary file, then os.replace."""
+        timings = np.array([self.solver_timings[k] + self.solver.timings[k]
+                            for k in ("momentum", "les", "pressure")])
+        data = {f"solver_{k}": v for k, v in self.solver.state().items()}
+        data.update(stats=self.stats, samples=np.array(self.samples),
+                    series=np.array(self.series, dtype=np.float64).reshape(-1,
+                                                                           len(SERIES_NAMES)),
+                    wall_total=np.array(self.wall_total), timings=timings,
+                    config=np.array(self.cfg.to_json()))
+        final = self.run_dir / CHECKPOINT
+        tmp = self.run_dir / (CHECKPOINT + ".tmp.npz")
+        with open(tmp, "wb") as handle:
+            np.savez(handle, **data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, final)
+        self._write_series()
+        return final
+
+    def _write_series(self):
+        path = self.run_dir / "timeseries.csv"
+        tmp = path.with_suffix(".csv.tmp")
+        with open(tmp, "w") as handle:
+            handle.write(",".join(SERIES_NAMES) + "\n")
+            for r in self.series:
+                handle.write(",".join(f"{v:.10g}" for v in r) + "\n")
+        os.replace(tmp, path)
+
+    def _log(self, text):
+        if self.progress:
+            print(text, flush=True)
+
+    def request_stop(self, *_):
+        self._stop = True
+
+    # ------------------------------------------------------------------ stepping
+    def advance(self, steps=None, end_time=None, wall_limit=None, handle_signals=False):
+        """Step until ``steps`` more steps, ``end_time`` (default config.end_time), the wall
+        limit [s], a signal or the stop file; checkpoint periodically and at the end.
+        Returns the reason for stopping."""
+        cfg = self.cfg
+        end_time = cfg.end_time if end_time is None else end_time
+        old = {}
+        if handle_signals:
+            for sig in (signal.SIGTERM, signal.SIGINT):
+                old[sig] = signal.signal(sig, self.request_stop)
+        s = self.solver
+        start = time.perf_counter()
+        last_ckpt = start
+        last_wall = start
+        done = 0
+        reason = "end_time"
+        self._log(f"channel: {cfg.nx}x{cfg.ny}x{cfg.nz}, Re_tau {cfg.re_tau:g}, les "
+                  f"{cfg.les}, {'resumed at' if self.resumed else 'starting at'} step "
+                  f"{s.steps}, t = {s.time:.4f}, target t = {end_time:g} -> {self.run_dir}")
+        try:
+            while True:
+                if s.time >= end_time - 1e-12:
+                    reason = "end_time"
+                    break
+                if steps is not None and done >= steps:
+                    reason = "steps"
+                    break
+                now = time.perf_counter()
+                if wall_limit is not None and now - start >= wall_limit:
+                    reason = "wall_limit"
+                    break
+                if self._stop or (self.run_dir / STOP_FILE).exists():
+                    reason = "stop requested"
+                    break
+                dt = min(self.dt(), end_time - s.time) if end_time - s.time > 1e-9 \
+                    else self.dt()
+                s.step(dt)
+                done += 1
+                if not np.isfinite(s.bulk_velocity(0)):
+                    raise FloatingPointError(f"channel diverged at step {s.steps}")
+                now = time.perf_counter()
+                self.wall_total += now - last_wall
+                last_wall = now
+                if s.steps % cfg.stats_every == 0:
+                    self._sample()
+                if s.steps % cfg.series_every == 0:
+                    self.series.append(self._series_row(dt, self.wall_total))
+                if s.steps % cfg.progress_every == 0:
+                    r = self._series_row(dt, self.wall_total)
+                    self._log(f"step {s.steps:7d} t {s.time:9.4f} dt {dt:.3e} cfl {r[3]:.3f} "
+                              f"U_b {r[4]:8.4f} u_tau {r[5]:.4f}/{r[6]:.4f} v'c {r[7]:.4f} "
+                              f"samples {int(self.samples.sum())} wall {self.wall_total:8.1f} s")
+                if now - last_ckpt >= cfg.checkpoint_seconds:
+                    self.checkpoint()
+                    last_ckpt = now
+                    self._log(f"checkpoint at step {s.steps}, t = {s.time:.4f}")
+        finally:
+            self.checkpoint()
+            for sig, handler in old.items():
+                signal.signal(sig, handler)
+        self._log(f"stopped ({reason}) at step {s.steps}, t = {s.time:.4f}; checkpoint "
+                  f"written")
+        return reason
+
+    # ------------------------------------------------------------------ statistics
+    def statistics(self, stats_start=None):
+        """Folded, time-averaged profiles and the headline metrics (dict), from the
+        statistics windows starting at or after ``stats_start`` (default config)."""
+        t0 = self.cfg.stats_start if stats_start is None else float(stats_start)
+        first = int(math.ceil(t0 / self.cfg.stats_window - 1e-9))
+        stats = self.stats[first:].sum(axis=0) if self.stats.shape[0] > first else None
+        samples = int(self.samples[first:].sum()) if self.samples.size > first else 0
+        return channel_statistics(self.solver.grid, self.cfg, stats, samples,
+                                  self.series, self.solver.time, self.wall_total,
+                                  self.solver.steps, first * self.cfg.stats_window)
+
+
+def channel_statistics(grid, cfg, stats, samples, series, sim_time, wall_total, steps,
+                       t_first):
+    yc = np.asarray(grid.centers[1])
+    ny = yc.size
+    half = ny // 2
+    out = {"samples": int(samples)}
+    series = np.asarray(series, dtype=np.float64).reshape(-1, len(SERIES_NAMES))
+    if samples == 0:
+        out["converged"] = False
+        return out, None
+    m = stats / samples
+    u, v, w, uu, vv, ww, uv, nut = m
+    fold = (lambda q, sign=1.0: 0.5 * (q[:half] + sign * q[::-1][:half]))
+    eta = yc[:half]
+    U = fold(u)
+    urms = np.sqrt(np.maximum(fold(uu - u * u), 0.0))
+    vrms = np.sqrt(np.maximum(fold(vv - v * v), 0.0))
+    wrms = np.sqrt(np.maximum(fold(ww - w * w), 0.0))
+    uvp = fold(uv - u * v, -1.0)
+    nu = cfg.nu
+    tau_meas = nu * U[0] / eta[0]
+    u_tau_meas = math.sqrt(max(tau_meas, 0.0))
+    widths = np.asarray(grid.widths[1])
+    ub = float(np.sum(u * widths) / np.sum(widths))
+    re_b = 2.0 * ub / nu
+    cf_dean = 0.073 * re_b ** -0.25
+    ub_dean = 15.0  # Dean's U_b at the nominal u_tau = 1: 2 / U_b^2 = 0.073 (2 U_b / nu)^-1/4
+    for _ in range(100):
+        ub_dean = math.sqrt(2.0 / (0.073 * (2.0 * ub_dean / nu) ** -0.25))
+    asym = float(np.max(np.abs(u[:half] - u[::-1][:half])) / max(abs(U).max(), 1e-300))
+    cf_nominal = 2.0 * 1.0 / ub ** 2
+    cf_meas = 2.0 * tau_meas / ub ** 2
+    yplus = eta / nu  # u_tau = 1
+    uplus = U
+    loglaw = np.log(yplus) / KAPPA + B_LOG
+    band = (yplus > 30.0) & (yplus < 150.0)
+    rms_dev = float(np.sqrt(np.mean((uplus[band] - loglaw[band]) ** 2))) if band.any() \
+        else float("nan")
+    yplus_m = eta * u_tau_meas / nu
+    uplus_m = U / u_tau_meas if u_tau_meas > 0 else U * np.nan
+    band_m = (yplus_m > 30.0) & (yplus_m < 150.0)
+    rms_dev_m = float(np.sqrt(np.mean((uplus_m[band_m] - np.log(yplus_m[band_m]) / KAPPA
+                                       - B_LOG) ** 2))) if band_m.any() else float("nan")
+    # centre: mean of the two cells adjacent to y = h (even ny) or the middle cell
+    uc = float(0.5 * (u[half - 1] + u[ny - half])) if ny % 2 == 0 else float(u[half])
+    t_window = float(sim_time - t_first)
+    out.update({
+        "averaging_window": [float(t_first), float(sim_time)],
+        "averaging_duration": t_window,
+        "bulk_velocity": ub, "bulk_velocity_dean": ub_dean, "re_b": re_b,
+        "half_asymmetry": asym,
+        "u_tau_nominal": 1.0, "u_tau_measured": u_tau_meas,
+        "cf_nominal": cf_nominal, "cf_measured": cf_meas, "cf_dean": cf_dean,
+        "cf_error_nominal": cf_nominal / cf_dean - 1.0,
+        "cf_error_measured": cf_meas / cf_dean - 1.0,
+        "uplus_centre": uc, "uplus_centre_loglaw": math.log(cfg.re_tau) / KAPPA + B_LOG,
+        "loglaw_rms_deviation_30_150": rms_dev,
+        "loglaw_rms_deviation_30_150_measured_utau": rms_dev_m,
+        "first_cell_yplus": float(grid.widths[1][0] / nu),
+        "max_urms_plus": float(urms.max()), "yplus_max_urms": float(yplus[np.argmax(urms)]),
+        "max_vrms_plus": float(vrms.max()), "max_wrms_plus": float(wrms.max()),
+        "simulated_time": float(sim_time), "steps": int(steps), "wall_seconds": wall_total,
+    })
+    profiles = dict(y=eta, yplus=yplus, uplus=uplus, urms=urms, vrms=vrms, wrms=wrms,
+                    uv=uvp, nut_over_nu=fold(nut) / nu, yplus_m=yplus_m, uplus_m=uplus_m)
+    return out, profiles
+
+
+# ---------------------------------------------------------------------- output
+def write_outputs(run, output_dir, command="", note=""):
+    """Figures, profiles.csv, metrics.json and README.md of a (finished or stopped) run."""
+    from matplotlib.figure import Figure
+
+    from grainflow.validation import write_json
+
+    out = Path(output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = run.cfg
+    metrics, prof = run.statistics()
+    series = np.asarray(run.series, dtype=np.float64).reshape(-1, len(SERIES_NAMES))
+    timings = {k: run.solver_timings[k] + run.solver.timings[k]
+               for k in ("momentum", "les", "pressure")}
+    dts = series[:, 2] if series.size else None
+    metrics.update(config=json.loads(cfg.to_json()),
+                   dt_min=None if dts is None else float(dts.min()),
+                   dt_max=None if dts is None else float(dts.max()),
+                   dt_mean=None if dts is None else float(dts.mean()),
+                   solver_seconds=timings)
+    # transition diagnostics from the time series
+    if series.size:
+        late = series[series[:, 1] >= max(cfg.stats_start, 0.0)]
+        if late.size:
+            metrics["series_window_mean"] = {
+                "bulk_velocity": float(late[:, 4].mean()),
+                "u_tau_lower": float(late[:, 5].mean()),
+                "u_tau_upper": float(late[:, 6].mean()),
+                "v_rms_centre": float(late[:, 7].mean())}
+    converged = bool(prof is not None and metrics.get("averaging_duration", 0.0) >= 20.0
+                     and abs(metrics.get("u_tau_measured", 0.0) - 1.0) < 0.05)
+    # statistically converged: a long window, the mean wall shear balancing the body force
+    # (stationary U_b). This says nothing about the accuracy of the LES itself.
+    metrics["statistically_converged"] = converged
+    metrics["summary"] = {k: metrics.get(k) for k in
+                          ("bulk_velocity", "bulk_velocity_dean", "cf_error_nominal",
+                           "uplus_centre", "loglaw_rms_deviation_30_150", "u_tau_measured",
+                           "averaging_duration", "statistically_converged")}
+
+    fig = Figure(figsize=(10, 4))
+    ax1, ax2 = fig.subplots(1, 2)
+    if series.size:
+        ax1.plot(series[:, 1], series[:, 4], label="U_b")
+        ax1.set_xlabel("t u_tau / h")
+        ax1.set_ylabel("U_b / u_tau")
+        axb = ax1.twinx()
+        axb.plot(series[:, 1], series[:, 5], "r-", lw=0.8, label="u_tau lower")
+        axb.plot(series[:, 1], series[:, 6], "m-", lw=0.8, label="u_tau upper")
+        axb.plot(series[:, 1], series[:, 7], "g-", lw=0.8, label="v' centre")
+        axb.set_ylabel("u_tau (wall shear), v'_rms centre")
+        axb.legend(loc="lower right", fontsize=7)
+        ax1.axvline(cfg.stats_start, color="k", ls=":", lw=0.8)
+        ax1.set_title("history (dotted: start of averaging)")
+    if prof is not None:
+        yp = np.logspace(-0.5, math.log10(cfg.re_tau), 100)
+        ax2.semilogx(prof["yplus"], prof["uplus"], "o-", ms=3, label="LES (u_tau = 1)")
+        ax2.semilogx(prof["yplus_m"], prof["uplus_m"], "s", ms=2, mfc="none",
+                     label=f"LES (measured u_tau = {metrics['u_tau_measured']:.3f})")
+        ax2.semilogx(yp[yp < 15], yp[yp < 15], "k--", lw=0.8, label="u+ = y+")
+        ax2.semilogx(yp[yp > 5], np.log(yp[yp > 5]) / KAPPA + B_LOG, "k-", lw=0.8,
+                     label="log law 0.41, 5.2")
+        ax2.set_xlabel("y+")
+        ax2.set_ylabel("u+")
+        ax2.legend(fontsize=7)
+        ax2.set_title(f"mean velocity, averaged t = {metrics['averaging_window'][0]:g}.."
+                      f"{run.solver.time:.1f}")
+    fig.tight_layout()
+    fig.savefig(out / "uplus_yplus.png", dpi=120)
+
+    if prof is not None:
+        fig = Figure(figsize=(6, 4))
+        ax = fig.subplots()
+        ax.plot(prof["yplus"], prof["urms"], label="u'")
+        ax.plot(prof["yplus"], prof["vrms"], label="v'")
+        ax.plot(prof["yplus"], prof["wrms"], label="w'")
+        ax.plot(prof["yplus"], -prof["uv"], label="-u'v'")
+        ax.set_xlabel("y+")
+        ax.set_ylabel("rms / u_tau (resolved)")
+        ax.set_title("resolved rms velocity (no reference data plotted)")
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(out / "rms_profiles.png", dpi=120)
+        with open(out / "profiles.csv", "w") as handle:
+            keys = ("y", "yplus", "uplus", "urms", "vrms", "wrms", "uv", "nut_over_nu")
+            handle.write(",".join(keys) + "\n")
+            for i in range(prof["y"].size):
+                handle.write(",".join(f"{prof[k][i]:.8g}" for k in keys) + "\n")
+    write_json(out / "metrics.json", _jsonable(metrics))
+    (out / "README.md").write_text(_readme(run, metrics, command, note))
+    return metrics
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {k: _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        return None if not np.isfinite(obj) else float(obj)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
+
+
+def _fmt(x, spec=".4g"):
+    return "n/a" if x is None or (isinstance(x, float) and not np.isfinite(x)) \
+        else format(x, spec)
+
+
+def _readme(run, m, command, note):
+    cfg = run.cfg
+    g = run.solver.grid
+    dy = np.asarray(g.widths[1])
+    lines = [
+        "# Turbulent channel, Re_tau = 180 (LES)",
+        "",
+        "Generated by `grainflow.validation.channel_flow` (`grainflow validate channel-180`).",
+        "",
+        "## What was run",
+        "",
+        f"- Command: `{command}`" if command else "- Command: (see below)",
+        f"- Domain {cfg.lx:.4f} x 2 x {cfg.lz:.4f} (2 pi h x 2 h x pi h), h = 1, "
+        f"nu = 1/{cfg.re_tau:g}, body force (mean pressure gradient) {cfg.body_force:g}, rho = 1",
+        f"- Grid {cfg.nx} x {cfg.ny} x {cfg.nz} = {cfg.nx * cfg.ny * cfg.nz} cells; uniform x, z "
+        f"(dx+ = {cfg.lx / cfg.nx * cfg.re_tau:.1f}, dz+ = {cfg.lz / cfg.nz * cfg.re_tau:.1f}); "
+        f"y: Tanh(beta = {cfg.beta:g}) both walls, first cell y+ = {dy[0] * cfg.re_tau:.2f}, "
+        f"largest dy+ = {dy.max() * cfg.re_tau:.1f}",
+        f"- LES: {cfg.les}, average_axes = {cfg.average_axes}, clip [0, 0.04]",
+        f"- Time step: CFL {cfg.cfl:g} (dt max {cfg.dt_max:g}); dt used "
+        f"{_fmt(m.get('dt_min'))} .. {_fmt(m.get('dt_max'))} (mean {_fmt(m.get('dt_mean'))})",
+        f"- Simulated time {run.solver.time:.3f} h/u_tau in {run.solver.steps} steps; "
+        f"wall time {run.wall_total:.0f} s (2 shared cores); solver split momentum / les / "
+        f"pressure = " + " / ".join(f"{v:.0f} s" for v in m["solver_seconds"].values()),
+        f"- Initial condition: {cfg.initial} (Reichardt mean + vortices amplitude "
+        f"{cfg.vortex_amplitude:g} + noise {cfg.noise_amplitude:g}), seed {cfg.seed}",
+        f"- Averaging: from t = {(m.get('averaging_window') or [cfg.stats_start])[0]:g} to "
+        f"t = {run.solver.time:.3f} ({_fmt(m.get('averaging_duration'), '.2f')} h/u_tau), "
+        f"every {cfg.stats_every} steps, {m.get('samples', 0)} samples, over x and z and "
+        f"both halves (folded)",
+        "",
+        "## Results",
+        "",
+        "| quantity | value | reference |",
+        "|---|---|---|",
+        f"| U_b / u_tau | {_fmt(m.get('bulk_velocity'))} | Dean at u_tau = 1: "
+        f"{_fmt(m.get('bulk_velocity_dean'))} |",
+        f"| Re_b = 2 h U_b / nu | {_fmt(m.get('re_b'), '.0f')} | |",
+        f"| C_f = 2 u_tau^2/U_b^2 (u_tau = 1) | {_fmt(m.get('cf_nominal'))} | Dean "
+        f"{_fmt(m.get('cf_dean'))} (error {_fmt(m.get('cf_error_nominal'), '+.1%')}) |",
+        f"| C_f with measured wall shear | {_fmt(m.get('cf_measured'))} | error "
+        f"{_fmt(m.get('cf_error_measured'), '+.1%')} |",
+        f"| u_tau from mean wall shear | {_fmt(m.get('u_tau_measured'))} | 1 (force balance) |",
+        f"| u+ at centre | {_fmt(m.get('uplus_centre'))} | log law at y+ = 180: "
+        f"{_fmt(m.get('uplus_centre_loglaw'))} |",
+        f"| rms(u+ - log law), 30 < y+ < 150 | {_fmt(m.get('loglaw_rms_deviation_30_150'))} | "
+        f"0 |",
+        f"| same with measured u_tau | "
+        f"{_fmt(m.get('loglaw_rms_deviation_30_150_measured_utau'))} | 0 |",
+        f"| max u'+ (at y+) | {_fmt(m.get('max_urms_plus'))} "
+        f"({_fmt(m.get('yplus_max_urms'), '.1f')}) | |",
+        f"| max v'+, w'+ | {_fmt(m.get('max_vrms_plus'))}, {_fmt(m.get('max_wrms_plus'))} | |",
+        f"| max difference of the two halves' mean u / max u | "
+        f"{_fmt(m.get('half_asymmetry'))} | 0 (symmetry; statistical error) |",
+        "",
+        f"Statistically converged (averaging >= 20 h/u_tau and measured u_tau within 5% of 1): "
+        f"**{m.get('statistically_converged')}** (this is about the averaging, not about the "
+        f"accuracy of the LES against the references).",
+        "",
+        "Figures: `uplus_yplus.png` (history of U_b, wall u_tau and centre v'; u+ vs y+ with "
+        "the log law and u+ = y+), `rms_profiles.png` (resolved u', v', w', -u'v'; no "
+        "reference DNS data are plotted: none is stored in the shared folder). Data: "
+        "`profiles.csv`, `metrics.json`.",
+        "",
+    ]
+    if note:
+        lines += ["## Notes", "", note, ""]
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------- registry entry
+def run(output_dir, quick=False):
+    """``grainflow validate channel-180``: resume/continue ``runs/channel_180`` to the
+    configured end time (default 40 h/u_tau) and write the outputs; ``quick``: a tiny
+    short run in ``output_dir/run`` (for tests)."""
+    out = Path(output_dir)
+    if quick:
+        cfg = ChannelConfig(nx=8, ny=16, nz=8, end_time=0.05, stats_start=0.0, stats_every=2,
+                            progress_every=10 ** 9)
+        r = ChannelRun(out / "run", cfg, progress=False)
+        r.advance()
+        return write_outputs(r, out, "grainflow validate channel-180 --quick",
+                             "Quick mode: a smoke run only, no physics to compare.")
+    r = ChannelRun(Path("runs") / "channel_180", ChannelConfig())
+    r.advance(handle_signals=True)
+    return write_outputs(r, out, "grainflow validate channel-180")
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--run-dir", default="runs/channel_180")
+    p.add_argument("--end-time", type=float, default=None, help="simulated time [h/u_tau]")
+    p.add_argument("--wall-limit", type=float, default=None, help="stop after [s] of wall time")
+    p.add_argument("--steps", type=int, default=None)
+    p.add_argument("--nx", type=int, default=32)
+    p.add_argument("--ny", type=int, default=48)
+    p.add_argument("--nz", type=int, default=32)
+    p.add_argument("--stats-start", type=float, default=10.0,
+                   help="start of the averaging window [h/u_tau] (statistics are kept in "
+                        "windows of stats_window from t = 0, so this may change later)")
+    p.add_argument("--checkpoint-seconds", type=float, default=300.0)
+    p.add_argument("--postprocess", metavar="DIR", help="only write outputs into DIR")
+    p.add_argument("--note", default="")
+    args = p.parse_args(argv)
+    cfg = ChannelConfig(nx=args.nx, ny=args.ny, nz=args.nz, stats_start=args.stats_start,
+                        checkpoint_seconds=args.checkpoint_seconds,
+                        end_time=args.end_time if args.end_time is not None else 40.0)
+    r = ChannelRun(args.run_dir, cfg)
+    if args.postprocess:
+        words = list(sys.argv[1:] if argv is None else argv)
+        if "--note" in words:  # the note goes into the README's notes, not the command
+            i = words.index("--note")
+            words = words[:i] + words[i + 2:]
+        m = write_outputs(r, args.postprocess, "python -m grainflow.validation.channel_flow "
+                          + " ".join(words) + (" --note ..." if args.note else ""), args.note)
+        print(json.dumps(m["summary"]))
+        return 0
+    r.advance(steps=args.steps, wall_limit=args.wall_limit, handle_signals=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,76 @@
+"""Channel-flow driver (grainflow.validation.channel_flow) at tiny sizes: exact restart from
+its checkpoint and the laminar Poiseuille steady state."""
+
+import json
+
+import numpy as np
+
+from grainflow.validation.channel_flow import (CHECKPOINT, ChannelConfig, ChannelRun,
+                                               wall_shear, write_outputs)
+
+
+def _tiny(**kw):
+    base = dict(nx=8, ny=12, nz=8, stats_start=0.0, stats_window=0.01, stats_every=2,
+                series_every=1, progress_every=10 ** 9, checkpoint_seconds=1e9,
+                end_time=1e9)
+    base.update(kw)
+    return ChannelConfig(**base)
+
+
+def test_checkpoint_restart_continues_bit_for_bit(tmp_path):
+    steps = 8
+    straight = ChannelRun(tmp_path / "straight", _tiny(), progress=False)
+    assert straight.advance(steps=steps) == "steps"
+    split = ChannelRun(tmp_path / "split", _tiny(), progress=False)
+    split.advance(steps=steps // 2)
+    assert (tmp_path / "split" / CHECKPOINT).exists()
+    resumed = ChannelRun(tmp_path / "split", progress=False)  # a new process would do this
+    assert resumed.resumed and resumed.solver.steps == steps // 2
+    resumed.advance(steps=steps - steps // 2)
+    a, b = straight.solver, resumed.solver
+    assert b.steps == a.steps == steps
+    assert b.time == a.time
+    np.testing.assert_array_equal(b.velocity.data, a.velocity.data)
+    np.testing.assert_array_equal(b.pressure, a.pressure)
+    for fa, fb in zip(a.face_velocity, b.face_velocity):
+        np.testing.assert_array_equal(fb, fa)
+    np.testing.assert_array_equal(resumed.stats, straight.stats)
+    # the last series column is wall time
+    np.testing.assert_array_equal(np.array(resumed.series)[:, :-1],
+                                  np.array(straight.series)[:, :-1])
+    assert np.all(np.isfinite(a.velocity.data))
+
+
+def test_laminar_poiseuille_steady_state(tmp_path):
+    # nu = 1 (re_tau = 1), body force G = 1, h = 1: u = G y (2h - y) / (2 nu),
+    # u_max = G h^2 / (2 nu) = 1.5 U_b, wall shear nu du/dy = G h at each wall
+    # dt: with dt = 0.05 the stiffest wall-normal modes (diffusion number nu dt / dy^2 ~ 250)
+    # ring under Crank-Nicolson (amplification ~ -1) and the wall shear alternates by
+    # +-0.3 % from step to step at t = 8; dt = 0.01 damps them to 1e-9
+    cfg = _tiny(nx=4, ny=31, nz=4, re_tau=1.0, les=None, initial="rest", dt_max=0.01,
+                end_time=8.0, stats_every=10 ** 9, series_every=10 ** 9)
+    run = ChannelRun(tmp_path / "laminar", cfg, progress=False)
+    assert run.advance() == "end_time"
+    s = run.solver
+    u = s.velocity.interior[0]
+    assert np.max(np.abs(u - u[:1, :, :1])) < 1e-10  # uniform in x and z
+    u_max = float(u[0, cfg.ny // 2, 0])  # odd ny, symmetric tanh: a centre at y = h
+    # second-order error of the stretched grid: 1.6 % at ny = 15, 0.38 % at ny = 31
+    assert abs(u_max - 0.5) < 0.01 * 0.5
+    ub = s.bulk_velocity(0)
+    assert abs(u_max / ub - 1.5) < 0.01 * 1.5
+    lower, upper = wall_shear(s)
+    assert abs(lower - 1.0) < 1e-3 and abs(upper - 1.0) < 1e-3  # steady: force balance
+    np.testing.assert_allclose(s.velocity.interior[1:], 0.0, atol=1e-10)
+
+
+def test_outputs_from_a_short_run(tmp_path):
+    run = ChannelRun(tmp_path / "run", _tiny(), progress=False)
+    run.advance(steps=6)
+    metrics = write_outputs(run, tmp_path / "out", "test")
+    saved = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert saved["samples"] == metrics["samples"] == 3
+    assert saved["statistically_converged"] is False
+    for name in ("uplus_yplus.png", "rms_profiles.png", "README.md", "profiles.csv"):
+        assert (tmp_path / "out" / name).exists()
+    assert np.isfinite(saved["bulk_velocity"]) and saved["bulk_velocity"] > 0
