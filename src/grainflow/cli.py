@@ -180,6 +180,18 @@ def cmd_bench_fluid(args):
     return 0
 
 
+def cmd_bench_coupled(args):
+    from grainflow.bench_coupled import format_coupled_bench, run_coupled_bench
+
+    result = run_coupled_bench(args.case, steps=args.steps, warmup=args.warmup,
+                               overrides=args.set or [])
+    print(format_coupled_bench(result), flush=True)
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(result, indent=2, default=str) + "\n")
+    return 0
+
+
 def cmd_validate(args):
     from grainflow.validation import VALIDATIONS
 
@@ -198,7 +210,7 @@ def build_parser():
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="run a case (registered name or case.toml)")
-    run.add_argument("case", nargs="?", help="case name or TOML file (default: settle-box)")
+    run.add_argument("case", nargs="?", help="case name or TOML file (default: bubbling-bed)")
     run.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
                      help="override a config value (repeatable)")
     run.add_argument("--output", help="run directory (default: runs/CASE)")
@@ -256,6 +268,15 @@ def build_parser():
     fluid.add_argument("--readme", help="markdown file to update with the table (default "
                                         "benchmarks/README.md; none with --quick)")
     fluid.set_defaults(func=cmd_bench_fluid)
+
+    sscp = bench_sub.add_parser("sscp1", help="coupled CFD-DEM: wall time per simulated "
+                                              "second of the SSCP-I bed (or --case)")
+    sscp.add_argument("--case", default="sscp1", help="a registered coupled case")
+    sscp.add_argument("--steps", type=int, default=10, help="timed fluid steps")
+    sscp.add_argument("--warmup", type=int, default=3)
+    sscp.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
+    sscp.add_argument("--json", help="also write the results to this JSON file")
+    sscp.set_defaults(func=cmd_bench_coupled)
 
     val = sub.add_parser("validate", help="run a validation case: figures + metrics.json")
     val.add_argument("name", help="validation name or 'all'")

@@ -1,0 +1,75 @@
+"""``grainflow bench sscp1``: wall time per simulated second of a coupled case.
+
+Builds the registered case (default ``sscp1``: 92,948 beads, 40 x 100 x 6 fluid cells,
+10 sub-steps), runs ``warmup`` fluid steps (compilation, start-up), then times ``steps``
+fluid steps and reports the wall time per simulated second with the split into fluid
+(momentum / LES / pressure), coupling (interpolation, drag, deposition) and DEM
+(neighbours / forces / integration), the particle-steps per second, the peak resident
+memory and the machine. The bed starts from its packed state, so the first steps are the
+costly start-up of fluidization (more contacts than the bubbling state): the figure is an
+upper bound for the developed bed.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import resource
+import time
+
+import numba
+
+
+def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=()):
+    """Time ``steps`` fluid steps of ``case`` after ``warmup``; returns a dict."""
+    from grainflow.cases import load_case
+    from grainflow.cfd_dem.builder import build_coupled
+
+    config = load_case(case, list(overrides))
+    start = time.perf_counter()
+    model, info = build_coupled(config)
+    build = time.perf_counter() - start
+    for _ in range(warmup):
+        model.step()
+    for timers in (model.timings, model.flow.timings, model.dem.timers):
+        for key in timers:
+            timers[key] = 0.0
+    start = time.perf_counter()
+    for _ in range(steps):
+        model.step()
+    wall = time.perf_counter() - start
+    simulated = steps * model.dt
+    n = model.particles.count
+    per = {k: v / simulated for k, v in model.timings.items()}
+    return {
+        "case": case, "particles": n, "fluid_cells": model.flow.grid.num_cells,
+        "fluid_dt": model.dt, "substeps": model.substeps, "timed_fluid_steps": steps,
+        "warmup_steps": warmup, "build_seconds": build,
+        "wall_seconds_per_simulated_second": wall / simulated,
+        "minutes_per_simulated_second": wall / simulated / 60.0,
+        "split_seconds_per_simulated_second": per,
+        "fluid_split": {k: v / simulated for k, v in model.flow.timings.items()},
+        "dem_split": {k: v / simulated for k, v in model.dem.timers.items()},
+        "particle_steps_per_second": n * model.substeps * steps / wall,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "machine": {"cores": os.cpu_count(), "numba_threads": numba.get_num_threads(),
+                    "platform": platform.platform(), "load_average": os.getloadavg()},
+    }
+
+
+def format_coupled_bench(r):
+    s = r["split_seconds_per_simulated_second"]
+    lines = [
+        f"{r['case']}: {r['particles']} particles, {r['fluid_cells']} fluid cells, "
+        f"fluid dt {r['fluid_dt']:.3g} s x {r['timed_fluid_steps']} steps "
+        f"({r['substeps']} sub-steps), {r['machine']['numba_threads']} Numba threads, "
+        f"load average {r['machine']['load_average'][0]:.1f}",
+        f"  wall time per simulated second: {r['wall_seconds_per_simulated_second']:.4g} s "
+        f"({r['minutes_per_simulated_second']:.3g} min)",
+        "  split [s per simulated s]: " + ", ".join(f"{k} {v:.4g}" for k, v in s.items()),
+        "  fluid: " + ", ".join(f"{k} {v:.4g}" for k, v in r["fluid_split"].items()),
+        "  DEM: " + ", ".join(f"{k} {v:.4g}" for k, v in r["dem_split"].items()),
+        f"  particle-steps/s {r['particle_steps_per_second']:.3g}, peak RSS "
+        f"{r['peak_rss_mb']:.0f} MB, build {r['build_seconds']:.1f} s",
+    ]
+    return "\n".join(lines)
