@@ -3,12 +3,13 @@
 The dissertation's claim: time-driven hard spheres give the same bubbling-bed results as soft
 spheres at a much larger time step (about 23 times cheaper). Here the registered
 ``fluidized-column`` case (360 glass beads fluidized by water at 0.03 m/s, coupled CFD-DEM,
-model B) is run three ways over the same simulated time:
+model B) is run four ways over the same simulated time:
 
 * ``soft``: linear spring-dashpot, k = 100 N/m, dt_p = 2.5e-5 s (t_c / 10), 10 sub-steps per
   fluid step of 2.5e-4 s;
 * ``hard``: hard spheres (e = 0.5, f = 0.3), dt_p = dt_f = 2.5e-4 s (10 x the soft step);
-* ``hard-large``: hard spheres, dt_p = dt_f = 1e-3 s (40 x).
+* ``hard-large``: hard spheres, dt_p = dt_f = 1e-3 s (40 x);
+* ``hard-100x``: hard spheres, dt_p = dt_f = 2.5e-3 s (100 x).
 
 Compared: the dynamic pressure drop over the column divided by the buoyant weight of the
 solids (mean and rms after ``DISCARD``), the bed's mean fluid fraction and height, and the
@@ -37,6 +38,10 @@ RUNS = {
              "time.impact_velocity=0.1"],
     "hard-large": ["contact.collision_model=hard_sphere", "time.dt=1e-3",
                    "coupling.substeps=1", "time.impact_velocity=0.1"],
+    # the time-step check takes t_c = d / impact_velocity for hard spheres: 0.04 m/s (the
+    # bed's particle speeds are a few cm/s) admits 100 x the soft step
+    "hard-100x": ["contact.collision_model=hard_sphere", "time.dt=2.5e-3",
+                  "coupling.substeps=1", "time.impact_velocity=0.04"],
 }
 
 
@@ -115,7 +120,7 @@ def run(output_dir, quick=False):
                         for k, v in results.items()}}
     metrics["summary"] = {
         f"{k}: mean dp/W": round(v["mean_dp_over_weight"], 4) for k, v in results.items()}
-    for k in ("hard", "hard-large"):
+    for k in ("hard", "hard-large", "hard-100x"):
         metrics["summary"][f"{k}: wall-time speed-up"] = round(
             soft["wall_time_s"] / results[k]["wall_time_s"], 2)
         metrics["summary"][f"{k}: DEM speed-up"] = round(
