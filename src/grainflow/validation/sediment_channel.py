@@ -198,3 +198,24 @@ def main(argv=None):
 
 if __name__ == "__main__":
     main()
+
+
+# ---------------------------------------------------------------------- issue 6 additions
+def quadrant_report(probe_csv, output, hole=0.0, reference="time", note=""):
+    """Quadrant table (table 4.4) and figure from a ``cfd_dem.quadrant.QuadrantProbe``
+    record (``probe.csv``) into ``output`` (``quadrant.csv``, ``quadrant.json``,
+    ``quadrant.png`` next to the seed's values); returns the rows."""
+    from grainflow.cfd_dem import quadrant
+
+    a = quadrant.read_probe(probe_csv)
+    result = quadrant.quadrant_analysis(a["u"], a["v"], a["flux"], hole, reference,
+                                        a["u_plane"], a["v_plane"])
+    return quadrant.write_quadrant_table(result, output, note=note)
+
+
+def sensitivity_report(run_dir, parameter, values, window, output, **options):
+    """The chapter-5 sensitivity table and time series (``cfd_dem.sensitivity
+    .run_sensitivity``) of one reference run directory, written into ``output``."""
+    from grainflow.cfd_dem.sensitivity import run_sensitivity
+
+    return run_sensitivity(run_dir, parameter, values, window, output, **options)

@@ -1,0 +1,115 @@
+"""Sensitivity driver (cfd_dem.sensitivity; issue 6, chapter 5) on the small CI channel of
+test_sediment_channel: restart from a reference checkpoint with one contact parameter changed.
+
+* the restarted reference (parameter unchanged) reproduces the reference run's own
+  continuation (``Simulation`` restart) bit for bit: every state array and q*;
+* a changed friction / restitution coefficient is in the rebuilt model's DEM pair table, the
+  state is the reference's at the restart, and the run diverges from the reference;
+* a 10x stiffer contact raises the sub-steps so dt_p <= t_c / steps_per_collision with the same
+  fluid step;
+* the table has finite means and standard deviations; the CLI writes table, series, figure.
+"""
+
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+from grainflow.cfd_dem import sensitivity as sens
+from grainflow.dem import soft_sphere as ss
+from grainflow.io.timeseries import read_timeseries
+from grainflow.simulation.simulation import Simulation
+from tests.regression.test_sediment_channel import small_channel
+
+T1 = 0.0064  # reference checkpoint after 40 fluid steps of 1.6e-4 s
+WINDOW = 0.0032  # 20 fluid steps
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    path = tmp_path_factory.mktemp("sens_ref")
+    Simulation(small_channel(end_time=T1 + WINDOW), path, progress=False).run(stop_time=T1)
+    keep = tmp_path_factory.mktemp("sens_ckpt") / "checkpoint.npz"
+    shutil.copy(path / "checkpoint.npz", keep)  # the continuation below overwrites it
+    return path, keep
+
+
+def test_unchanged_parameter_reproduces_the_reference_continuation(reference):
+    path, ckpt = reference
+    model, _, config = sens.restart_model(path, "friction", 0.6, checkpoint=ckpt)
+    assert model.steps == 40
+    series = sens.run_window(model, 20, every=1)
+    cont = Simulation(small_channel(end_time=T1 + WINDOW), path, restart=True, progress=False)
+    cont.run()
+    assert cont.model.steps == model.steps == 60
+    a, b = model.state_dict(), cont.model.state_dict()
+    assert set(a) == set(b)
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+    end = cont.model.extra_diagnostics(cont.model)
+    assert series["q_star"][-1] == end["q_star"] and series["u_b"][-1] == end["u_b"]
+    ts = read_timeseries(path / "timeseries.csv")  # every 10 steps, printed to 9 digits
+    for step in (50, 60):
+        i = int(np.flatnonzero(ts["step"] == step)[0])
+        j = int(np.flatnonzero(series["step"] == step)[0])
+        assert series["q_star"][j] == pytest.approx(ts["q_star"][i], rel=1e-8, abs=0)
+        assert series["u_b"][j] == pytest.approx(ts["u_b"][i], rel=1e-8, abs=0)
+
+
+def test_changed_parameters_are_in_the_pair_table(reference):
+    path, ckpt = reference
+    state, _ = sens.reference_state(path, ckpt)
+    ref, ref_info, _ = sens.restart_model(path, "friction", 0.6, checkpoint=ckpt)
+    spc = ref_info["collision_time"] / ref.dem.dt
+    for parameter, value in (("friction", 0.25), ("restitution", 0.6)):
+        model, info, config = sens.restart_model(path, parameter, value, checkpoint=ckpt)
+        assert model.dem.table[0, 0, sens.PARAMETERS[parameter][1]] == value
+        assert np.array_equal(model.dem.particles.position, state["particles.position"])
+        assert model.dem.dt <= info["collision_time"] / spc * (1 + 1e-12)
+        assert model.dt == pytest.approx(ref.dt, rel=1e-12)
+    # friction leaves t_c alone; less damping (e 0.01 -> 0.6) shortens the damped t_c
+    # (pi / sqrt(k/m* (1 - alpha^2/4))): more sub-steps
+    assert model.substeps > 10
+    assert sens.restart_model(path, "friction", 0.25, checkpoint=ckpt)[0].substeps == 10
+    assert ref.dem.table[0, 0, ss.P_FRICTION] == 0.6
+    # damping follows the restitution: a different damping factor
+    assert model.dem.table[0, 0, ss.P_DAMPING_FACTOR] != ref.dem.table[0, 0, ss.P_DAMPING_FACTOR]
+
+
+def test_stiffer_contacts_raise_the_substeps(reference):
+    path, ckpt = reference
+    ref, ref_info, _ = sens.restart_model(path, "stiffness", 100.0, checkpoint=ckpt)
+    model, info, config = sens.restart_model(path, "stiffness", 1000.0, checkpoint=ckpt)
+    assert model.dem.table[0, 0, ss.P_NORMAL_STIFFNESS] == 1000.0
+    assert model.dem.table[0, 0, ss.P_TANGENTIAL_STIFFNESS] == 1000.0  # follows k_n
+    spc = ref_info["collision_time"] / ref.dem.dt  # the reference's resolution, 10.25
+    assert info["collision_time"] == pytest.approx(ref_info["collision_time"] / math.sqrt(10),
+                                                   rel=0.02)
+    assert model.dem.dt <= info["collision_time"] / spc * (1 + 1e-12)
+    assert model.substeps == math.ceil(ref.dt * spc / info["collision_time"] - 1e-9) > 10
+    assert model.dt == pytest.approx(ref.dt, rel=1e-12)
+    soft, _, _ = sens.restart_model(path, "stiffness", 10.0, checkpoint=ckpt)
+    assert soft.substeps == 10 and soft.dem.dt == ref.dem.dt
+
+
+def test_table_and_cli(reference, tmp_path):
+    path, ckpt = reference
+    out = tmp_path / "sens"
+    sens.main([str(path), "--parameter", "friction", "--values", "0.25,0.01", "--window",
+               "0.0016", "--output", str(out), "--checkpoint", str(ckpt)])
+    import csv
+
+    with open(out / "sensitivity_friction.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [float(r["value"]) for r in rows] == [0.6, 0.25, 0.01]
+    for r in rows:
+        assert float(r["pair_table_value"]) == float(r["value"])
+        assert int(r["samples"]) == 10
+        for k in ("q_star", "u_b", "C_f"):
+            assert math.isfinite(float(r[f"mean_{k}"])) and math.isfinite(float(r[f"std_{k}"]))
+            assert float(r[f"std_{k}"]) >= 0.0
+    assert float(rows[0]["change_q_star_pct"]) == 0.0
+    assert float(rows[1]["mean_q_star"]) != float(rows[0]["mean_q_star"])
+    assert (out / "sensitivity_friction.png").exists()
+    assert (out / "series_friction_0.25.csv").exists()
