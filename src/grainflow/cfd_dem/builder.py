@@ -83,7 +83,9 @@ def build_coupled(config):
                          min_fluid_fraction=c.min_fluid_fraction,
                          fixed_particles=c.fixed_particles, exchange=c.exchange,
                          probes={p.name: p.point for p in config.probes},
-                         parcel_factor=c.parcel_factor, extra_diagnostics=extra)
+                         parcel_factor=c.parcel_factor, extra_diagnostics=extra,
+                         added_mass=c.added_mass, fluid_stress=c.fluid_stress, lift=c.lift,
+                         history_model=c.history_model, history_capacity=c.history_capacity)
     if config.fluid.initial_velocity is not None:
         u0 = np.asarray(config.fluid.initial_velocity, float)
     else:

@@ -108,6 +108,14 @@ class CouplingConfig:
              "the original particles; parcels of diameter l d hold n_p = l^3 of them "
              "(count / l^3 parcels), stiffness and damping x n_p, drag = n_p x the drag of "
              "one original particle")
+    added_mass: bool = spec(False, note="added mass c_m rho_f V (Du/Dt - dv/dt), c_m = 0.5 "
+                                        "(cfd_dem.point_forces)")
+    fluid_stress: bool = spec(False, note="undisturbed-flow force rho_f V Du/Dt (model B only)")
+    lift: str = spec("none", note="none | saffman-mei | magnus | saffman-mei+magnus")
+    history_model: str = spec("none", note="none | basset | mei-adrian | window | reduced")
+    history_capacity: int = spec(10000, "-", 1, None,
+                                 note="stored increments of basset / mei-adrian (>= the run's "
+                                      "DEM steps) and the window's ring buffer")
 
 
 @dataclass
@@ -156,6 +164,7 @@ class CoupledCaseConfig(CaseConfig):
 def check_coupled_consistency(config):
     """Cross-field checks of the fluid and coupling tables (names, faces, probes)."""
     from grainflow.cfd_dem.coupled import EXCHANGES, MODES
+    from grainflow.cfd_dem.point_forces import HISTORY_MODELS, LIFT_MODELS
     from grainflow.physics.dense_drag import DENSE_DRAG_LAWS
 
     f, c = config.fluid, config.coupling
@@ -177,6 +186,11 @@ def check_coupled_consistency(config):
     check_choice("coupling.exchange", c.exchange, EXCHANGES)
     check_choice("coupling.mapper", c.mapper, ("single", "dual"))
     check_choice("coupling.drag_law", c.drag_law, tuple(DENSE_DRAG_LAWS.names()))
+    check_choice("coupling.lift", c.lift, LIFT_MODELS)
+    check_choice("coupling.history_model", c.history_model, HISTORY_MODELS)
+    if c.fluid_stress and f.pressure_model == "A":
+        raise ConfigError("coupling.fluid_stress = True: needs fluid.pressure_model = 'B' "
+                          "(model A's -V_p grad p already holds the fluid stress)")
     for axis, name in enumerate("xyz"):
         first = getattr(f, f"{name}_first_width")
         uniform = getattr(f, f"{name}_uniform_cells")

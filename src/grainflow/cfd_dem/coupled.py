@@ -53,6 +53,8 @@ import time
 
 import numpy as np
 
+from grainflow.cfd_dem.point_forces import HISTORY_MODELS, LIFT_MODELS, PointForces, \
+    any_point_force
 from grainflow.coupling.dual_grid import make_void_fraction_mapper
 from grainflow.numerics.boundaries import fill_halo
 from grainflow.numerics.operators import gradient
@@ -111,7 +113,8 @@ class CoupledModel:
                  drag_law="gidaspow-blend", pressure_model="B", mapper="single",
                  particle_cell_size=None, min_fluid_fraction=0.2, fixed_particles=False,
                  exchange="implicit", probes=None, parcel_factor=1.0,
-                 extra_diagnostics=None):
+                 extra_diagnostics=None, added_mass=False, fluid_stress=False, lift="none",
+                 history_model="none", history_capacity=10000, added_mass_coefficient=0.5):
         if mode not in MODES:
             raise ValueError(f"coupling.mode = {mode!r}: allowed {MODES}")
         if pressure_model not in PRESSURE_MODELS:
@@ -130,6 +133,12 @@ class CoupledModel:
             raise ValueError(f"coupling.min_fluid_fraction = {min_fluid_fraction!r} [-]: "
                              f"allowed (0, 1)")
         dense_drag_law(drag_law)  # raises with a did-you-mean for unknown names
+        self.point_forces = None  # extra per-particle forces (cfd_dem.point_forces), off
+        if any_point_force(added_mass, fluid_stress, lift, history_model) or \
+                lift not in LIFT_MODELS or history_model not in HISTORY_MODELS:
+            self.point_forces = PointForces(added_mass, fluid_stress, lift, history_model,
+                                            history_capacity, added_mass_coefficient,
+                                            pressure_model)
         self.flow, self.dem = flow, dem
         self.rho = float(fluid_density)
         self.mu = float(dynamic_viscosity)
@@ -200,7 +209,10 @@ class CoupledModel:
             u = (u - (1.0 - eps)[:, None] * p.velocity) / eps[:, None]
         slip = u - p.velocity
         coefficient = self._drag_coefficients(eps, slip)
-        return coefficient[:, None] * slip + self._other_forces(grad_p)
+        force = coefficient[:, None] * slip + self._other_forces(grad_p)
+        if self.point_forces is not None:  # added mass, fluid stress, lift, history
+            force = force + self.point_forces.forces(self, u_field, slip, force)
+        return force
 
     def _drag_coefficients(self, eps, slip):
         """Per-particle drag coefficient c_p [kg/s], ``F_drag = c_p (u_p - v_p)``:
@@ -239,8 +251,11 @@ class CoupledModel:
         column = np.zeros((p.count, 3))
         column[:, 0] = c
         flow.drag_coefficient[...] = self.mapper.deposit_force(p.position, column)[0]
+        other = self._other_forces(grad_p)
+        if self.point_forces is not None:  # last step's mean extra forces, explicit
+            other = other + self.point_forces.exchange_force(p, self.dem.dt)
         flow.momentum_source[...] = self.mapper.deposit_force(
-            p.position, c[:, None] * p.velocity - self._other_forces(grad_p))
+            p.position, c[:, None] * p.velocity - other)
 
     def _pressure_gradient(self):
         """Kinematic gradient of the total pressure (with its hydrostatic part g) [m/s^2]."""
