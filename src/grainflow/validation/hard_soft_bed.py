@@ -129,3 +129,80 @@ def run(output_dir, quick=False):
             = round(results[k]["bed_fluid_fraction"], 4)
     (output_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     return metrics
+
+
+def compare_bubbling_runs(soft_dir, hard_dir, output_dir, discard=0.2):
+    """Compare two ``bubbling-bed`` run directories (soft and hard spheres): dynamic pressure
+    drop over the bed / buoyant weight (mean, rms after ``discard``), the time-averaged
+    fluid-fraction profile and the wall times; writes ``bubbling.png`` and
+    ``bubbling_metrics.json``. The runs (module docstring of the README)::
+
+        grainflow run bubbling-bed --set time.end_time=0.5 --output runs/bb_soft
+        grainflow run bubbling-bed --set time.end_time=0.5 --output runs/bb_hard \\
+            --set contact.collision_model=hard_sphere --set time.dt=5e-4 \\
+            --set coupling.substeps=1 --set time.impact_velocity=0.5
+    """
+    import tomllib
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from grainflow.io.fields import count_field_snapshots, read_field_grid, read_field_snapshot
+
+    output_dir = Path(output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    out, series = {}, {}
+    for name, run_dir in (("soft", Path(soft_dir)), ("hard", Path(hard_dir))):
+        with open(run_dir / "config.toml", "rb") as handle:
+            cfg = tomllib.load(handle)
+        lo, hi = cfg["domain"]["lower"], cfg["domain"]["upper"]
+        area = (hi[0] - lo[0]) * (hi[2] - lo[2])
+        ins = cfg["particles"]["insert"][0]
+        rho_f, rho_p = cfg["fluid"]["density"], cfg["materials"][0]["density"]
+        weight = ins["count"] * np.pi / 6 * ins["diameter"] ** 3 * (rho_p - rho_f) * 9.81 / area
+        probes = {p["name"]: p["point"] for p in cfg["probes"]}
+        ts = read_timeseries(run_dir / "timeseries.csv")
+        dy = probes["top"][1] - probes["bottom"][1]
+        ratio = (ts["p_bottom"] - ts["p_top"] - rho_f * 9.81 * dy) / weight
+        window = ts["time"] >= discard
+        fluid = run_dir / "fluid.h5"
+        grid = read_field_grid(fluid)
+        eps = [read_field_snapshot(fluid, k)[2]["fluid_fraction"]
+               for k in range(count_field_snapshots(fluid))
+               if read_field_snapshot(fluid, k)[0] >= discard]
+        profile = np.mean(eps, axis=0).mean(axis=(0, 2))
+        summary = json.loads((run_dir / "summary.json").read_text())
+        series[name] = (ts["time"], ratio, grid.centers[1], profile)
+        out[name] = {"particle_dt_s": cfg["time"]["dt"],
+                     "mean_dp_over_weight": float(np.mean(ratio[window])),
+                     "rms_dp_over_weight": float(np.std(ratio[window])),
+                     "samples": int(np.count_nonzero(window)),
+                     "fluid_fraction_profile": profile.tolist(),
+                     "max_overlap_fraction": summary["max_overlap_fraction"],
+                     "wall_time_s": summary["wall_time"],
+                     "split_s": {k: v for k, v in summary["timers"].items() if "." not in k}}
+    out["wall_time_ratio"] = out["soft"]["wall_time_s"] / out["hard"]["wall_time_s"]
+    out["max_profile_difference"] = float(np.max(np.abs(
+        np.array(out["soft"]["fluid_fraction_profile"])
+        - np.array(out["hard"]["fluid_fraction_profile"]))))
+    out["discard_s"] = discard
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), gridspec_kw={"width_ratios": [2, 1]})
+    for name, (t, ratio, y, profile) in series.items():
+        axes[0].plot(t, ratio, lw=0.9, label=f"{name} (dt_p = {out[name]['particle_dt_s']:.2g} s)")
+        axes[1].plot(profile, y, label=name)
+    axes[0].axhline(1.0, color="k", lw=0.6, ls="--")
+    axes[0].axvline(discard, color="gray", lw=0.6, ls=":")
+    axes[0].set_xlabel("t [s]")
+    axes[0].set_ylabel("dynamic pressure drop / buoyant weight")
+    axes[0].legend(fontsize=8)
+    axes[1].set_xlabel(f"fluid fraction (t > {discard} s)")
+    axes[1].set_ylabel("y [m]")
+    axes[1].legend(fontsize=8)
+    fig.suptitle("bubbling-bed: hard vs soft spheres")
+    fig.tight_layout()
+    fig.savefig(output_dir / "bubbling.png", dpi=120)
+    plt.close(fig)
+    (output_dir / "bubbling_metrics.json").write_text(json.dumps(out, indent=2))
+    return out
