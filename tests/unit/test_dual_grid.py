@@ -219,7 +219,7 @@ def test_guidance_flags_what_users_get_wrong_and_passes_good_setups():
     assert {a.quantity for a in bad} == {"smallest fluid cell / particle diameter",
                                          "particle time step / collision time",
                                          "sub-steps fluid dt / particle dt"}
-    assert "kind = 'dual'" in text and "use 3 sub-steps" in text
+    assert "coupling.mapper = 'dual'" in text and "use 3 sub-steps" in text
     dual = check_coupling(grid, d, "dual", particle_cell_size=1.0 * d)
     assert {a.quantity for a in dual} == {"particle-grid cell / particle diameter",
                                           "particle-grid cell / largest fluid cell"}

@@ -106,8 +106,8 @@ def check_coupling(fluid_grid, particle_diameter, kind="single", particle_cell_s
             level, "smallest fluid cell / particle diameter", ratio, f">= {FLUID_CELL_MIN:g}",
             f"cells of {smallest:.4g} m are too small for particles of {d_max:.4g} m: eps_f "
             f"will be noisy and may fall below the packing limit. Coarsen the fluid grid to "
-            f">= {FLUID_CELL_MIN * d_max:.4g} m, or use kind = 'dual' with particle_cell_size "
-            f"= {3 * d_max:.4g} m (3 d)."))
+            f">= {FLUID_CELL_MIN * d_max:.4g} m, or use coupling.mapper = 'dual' with "
+            f"coupling.particle_cell_size = {3 * d_max:.4g} m (3 d)."))
     if largest / d_max > FLUID_CELL_MAX_NOTE:
         advice.append(Advice(
             "note", "largest fluid cell / particle diameter", largest / d_max,
@@ -129,7 +129,8 @@ def check_coupling(fluid_grid, particle_diameter, kind="single", particle_cell_s
             advice.append(Advice(
                 "warning", "particle-grid cell / largest fluid cell", size / largest, ">= 1",
                 f"the particle grid ({size:.4g} m) is finer than the fluid grid "
-                f"({largest:.4g} m), so the dual grid adds nothing: use kind = 'single'."))
+                f"({largest:.4g} m), so the dual grid adds nothing: use coupling.mapper = "
+                f"'single'."))
     if particle_time_step is not None and collision_time is not None:
         r = particle_time_step / collision_time
         if r > DT_COLLISION_MAX:
