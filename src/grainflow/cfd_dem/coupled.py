@@ -203,16 +203,22 @@ class CoupledModel:
         ``grad_p`` ((3, nx, ny, nz) [m/s^2])."""
         p = self.dem.particles
         u, eps = self._fluid_at_particles(u_field)
-        if self.mode == "revised-partial-interstitial":
-            u = u / eps[:, None]
-        elif self.mode == "revised-partial-flux":
-            u = (u - (1.0 - eps)[:, None] * p.velocity) / eps[:, None]
-        slip = u - p.velocity
+        slip = self._drag_velocity(u, eps, p.velocity) - p.velocity
         coefficient = self._drag_coefficients(eps, slip)
         force = coefficient[:, None] * slip + self._other_forces(grad_p)
         if self.point_forces is not None:  # added mass, fluid stress, lift, history
             force = force + self.point_forces.forces(self, u_field, slip, force)
         return force
+
+    def _drag_velocity(self, u, eps, v):
+        """The fluid velocity the drag sees (models.md 3.5): ``u`` (full, partial, one-way),
+        ``u / eps`` (revised-partial-interstitial) or ``(u - (1 - eps) v) / eps``
+        (revised-partial-flux)."""
+        if self.mode == "revised-partial-interstitial":
+            return u / eps[:, None]
+        if self.mode == "revised-partial-flux":
+            return (u - (1.0 - eps)[:, None] * v) / eps[:, None]
+        return u
 
     def _drag_coefficients(self, eps, slip):
         """Per-particle drag coefficient c_p [kg/s], ``F_drag = c_p (u_p - v_p)``:
@@ -243,11 +249,7 @@ class CoupledModel:
         ``F_p = c_p (u_cell - v_p) + F_other`` (the drag implicit in the fluid velocity)."""
         flow, p = self.flow, self.dem.particles
         u, eps = self._fluid_at_particles(flow.velocity.interior)
-        if self.mode == "revised-partial-interstitial":
-            u = u / eps[:, None]
-        elif self.mode == "revised-partial-flux":
-            u = (u - (1.0 - eps)[:, None] * p.velocity) / eps[:, None]
-        c = self._drag_coefficients(eps, u - p.velocity)
+        c = self._drag_coefficients(eps, self._drag_velocity(u, eps, p.velocity) - p.velocity)
         column = np.zeros((p.count, 3))
         column[:, 0] = c
         flow.drag_coefficient[...] = self.mapper.deposit_force(p.position, column)[0]
