@@ -18,7 +18,7 @@ from conftest import make_model
 RHO, MU = 1000.0, 1.0e-3  # water
 
 
-def _fixed_bed(superficial, drag_law="ergun"):
+def _fixed_bed(superficial, drag_law="ergun", mode="full"):
     """Simple cubic lattice of 1 mm spheres, spacing s = 1.05 d, one per fluid cell, filling
     y in [6 s, 18 s) of a 4 x 24 x 4 cell column (x, z periodic), upflow through it."""
     d, s = 1.0e-3, 1.05e-3
@@ -29,13 +29,38 @@ def _fixed_bed(superficial, drag_law="ergun"):
                      upper=(4 * s, 24 * s, 4 * s), periodic=(True, False, True))
     bcs = BoundaryConditions.from_axes(Periodic(), (Inflow((0.0, superficial, 0.0)),
                                                     Outflow()), Periodic())
-    flow = FlowSolver(grid, viscosity=MU / RHO, density=RHO, eps=1.0, boundary_conditions=bcs,
+    flow = FlowSolver(grid, viscosity=MU / RHO, density=RHO,
+                      eps=1.0 if mode == "full" else None, boundary_conditions=bcs,
                       pressure_tolerance=1e-10)
-    model = CoupledModel(flow, dem, RHO, MU, mode="full", drag_law=drag_law,
+    model = CoupledModel(flow, dem, RHO, MU, mode=mode, drag_law=drag_law,
                          fixed_particles=True)
     flow.set_velocity(np.zeros((3,) + grid.shape) + np.array([0, superficial, 0])[:, None,
                                                                                 None, None])
     return model, d, s
+
+
+@pytest.mark.parametrize("mode, expected_ratio", [("revised-partial-interstitial", 1.0),
+                                                  ("revised-partial-flux", 1.0),
+                                                  ("partial", None)])
+def test_partial_coupling_variants_through_a_fixed_bed(mode, expected_ratio):
+    # partial coupling: a single-phase fluid (its velocity is the superficial U) with the
+    # drag sources. The revised variants give the drag the interstitial velocity U / eps
+    # (fixed particles: both variants coincide), so the bed's pressure gradient is Ergun's
+    # again; plain partial coupling feeds the drag U and underestimates it (measured
+    # -50 % at eps = 0.548, Re_p = 10; the revised variants: 0.99996 of Ergun)
+    superficial = 1e-2
+    model, d, s = _fixed_bed(superficial, mode=mode)
+    eps_bed = 1.0 - np.pi / 6.0 / 1.05 ** 3
+    dt = 0.2 * s / (superficial / eps_bed)
+    model.dem.dt = model.dt_fluid = dt
+    model.run(150)
+    p = model.pressure()[0, :, 0]
+    y = model.flow.grid.centers[1]
+    ratio = -(p[15] - p[9]) / (y[15] - y[9]) / _ergun(superficial, eps_bed, d)
+    if expected_ratio is None:
+        assert ratio < 0.6, f"{mode}: dp/dy / Ergun = {ratio:.3f}"
+    else:
+        assert ratio == pytest.approx(expected_ratio, rel=0.05), f"{mode}: ratio {ratio:.3f}"
 
 
 def _ergun(superficial, eps, d):

@@ -210,15 +210,21 @@ class CoupledModel:
             force = force + self.point_forces.forces(self, u_field, slip, force)
         return force
 
-    def _drag_velocity(self, u, eps, v):
-        """The fluid velocity the drag sees (models.md 3.5): ``u`` (full, partial, one-way),
-        ``u / eps`` (revised-partial-interstitial) or ``(u - (1 - eps) v) / eps``
-        (revised-partial-flux)."""
+    def _drag_velocity_weights(self, eps):
+        """(a, b) of the fluid velocity the drag sees, ``u_d = a u + b v`` (models.md 3.5):
+        (1, 0) for full, partial and one-way coupling; (1/eps, 0) for
+        revised-partial-interstitial (``u / eps``); (1/eps, -(1 - eps)/eps) for
+        revised-partial-flux (``(u - (1 - eps) v) / eps``)."""
         if self.mode == "revised-partial-interstitial":
-            return u / eps[:, None]
+            return 1.0 / eps, np.zeros_like(eps)
         if self.mode == "revised-partial-flux":
-            return (u - (1.0 - eps)[:, None] * v) / eps[:, None]
-        return u
+            return 1.0 / eps, -(1.0 - eps) / eps
+        return np.ones_like(eps), np.zeros_like(eps)
+
+    def _drag_velocity(self, u, eps, v):
+        """The fluid velocity the drag sees, ``a u + b v`` (``_drag_velocity_weights``)."""
+        a, b = self._drag_velocity_weights(eps)
+        return a[:, None] * u + b[:, None] * v
 
     def _drag_coefficients(self, eps, slip):
         """Per-particle drag coefficient c_p [kg/s], ``F_drag = c_p (u_p - v_p)``:
@@ -246,18 +252,21 @@ class CoupledModel:
 
     def _implicit_exchange(self, grad_p):
         """Fluid sink ``K u`` and source ``s`` with ``s - K u_cell = -sum_p F_p / V`` for
-        ``F_p = c_p (u_cell - v_p) + F_other`` (the drag implicit in the fluid velocity)."""
+        ``F_p = c_p (a u_cell + b v_p - v_p) + F_other`` (the drag implicit in the fluid
+        velocity; ``a, b`` of ``_drag_velocity_weights``)."""
         flow, p = self.flow, self.dem.particles
         u, eps = self._fluid_at_particles(flow.velocity.interior)
         c = self._drag_coefficients(eps, self._drag_velocity(u, eps, p.velocity) - p.velocity)
+        # F_p = c (a u + b v - v) = c a u - c (1 - b) v: sink c a, source c (1 - b) v
+        a, b = self._drag_velocity_weights(eps)
         column = np.zeros((p.count, 3))
-        column[:, 0] = c
+        column[:, 0] = c * a
         flow.drag_coefficient[...] = self.mapper.deposit_force(p.position, column)[0]
         other = self._other_forces(grad_p)
         if self.point_forces is not None:  # last step's mean extra forces, explicit
             other = other + self.point_forces.exchange_force(p, self.dem.dt)
         flow.momentum_source[...] = self.mapper.deposit_force(
-            p.position, c[:, None] * p.velocity - other)
+            p.position, (c * (1.0 - b))[:, None] * p.velocity - other)
 
     def _pressure_gradient(self):
         """Kinematic gradient of the total pressure (with its hydrostatic part g) [m/s^2]."""
