@@ -39,8 +39,9 @@ Momentum exchange (``exchange``):
 Coupling modes (models.md 3.5; ``MODES``):
 
 * ``full``: eps in the fluid equations and the drag source;
-* ``partial``: single-phase fluid (eps = 1 in its equations), drag source kept, eps still in
-  the drag law;
+* ``partial``: single-phase fluid (eps = 1 in its equations) that receives the drag only
+  (its full-volume weight already carries the particles' buoyancy, so the buoyancy, pressure
+  gradient and point-force reactions are not given to it), eps still in the drag law;
 * ``revised-partial-interstitial``: partial, the drag sees ``u / eps_p`` [OPEN variant 1];
 * ``revised-partial-flux``: partial, the drag sees ``(u - (1 - eps_p) v_p) / eps_p`` [OPEN
   variant 2];
@@ -205,7 +206,8 @@ class CoupledModel:
         u, eps = self._fluid_at_particles(u_field)
         slip = self._drag_velocity(u, eps, p.velocity) - p.velocity
         coefficient = self._drag_coefficients(eps, slip)
-        force = coefficient[:, None] * slip + self._other_forces(grad_p)
+        self._last_drag = coefficient[:, None] * slip
+        force = self._last_drag + self._other_forces(grad_p)
         if self.point_forces is not None:  # added mass, fluid stress, lift, history
             force = force + self.point_forces.forces(self, u_field, slip, force)
         return force
@@ -262,9 +264,12 @@ class CoupledModel:
         column = np.zeros((p.count, 3))
         column[:, 0] = c * a
         flow.drag_coefficient[...] = self.mapper.deposit_force(p.position, column)[0]
-        other = self._other_forces(grad_p)
-        if self.point_forces is not None:  # last step's mean extra forces, explicit
-            other = other + self.point_forces.exchange_force(p, self.dem.dt)
+        if self.mode == "full":
+            other = self._other_forces(grad_p)
+            if self.point_forces is not None:  # last step's mean extra forces, explicit
+                other = other + self.point_forces.exchange_force(p, self.dem.dt)
+        else:  # partial modes: the single-phase fluid receives the drag only
+            other = np.zeros((p.count, 3))
         flow.momentum_source[...] = self.mapper.deposit_force(
             p.position, (c * (1.0 - b))[:, None] * p.velocity - other)
 
@@ -302,9 +307,10 @@ class CoupledModel:
             frac = (s + 0.5) / self.substeps
             force = self.particle_forces(u_old + frac * (u_new - u_old), grad_p)
             if self.exchange == "explicit":  # deposit where the force acts (before the move)
-                self.pending_source += self.mapper.deposit_force(p.position, force) \
+                reaction = force if self.mode == "full" else self._last_drag
+                self.pending_source += self.mapper.deposit_force(p.position, reaction) \
                     / self.substeps
-                self.pending_total += np.sum(force, axis=0) / self.substeps
+                self.pending_total += np.sum(reaction, axis=0) / self.substeps
             self.timings["coupling"] += time.perf_counter() - t0
             t0 = time.perf_counter()
             if not self.fixed_particles:

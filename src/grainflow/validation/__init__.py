@@ -131,6 +131,17 @@ def _hard_soft_bed(output_dir, quick=False):
     return run(output_dir, quick=quick)
 
 
+def _coupling_modes(output_dir, quick=False):
+    from grainflow.validation.coupling_modes import run
+
+    return run(output_dir, quick=quick)
+
+
+if "coupling-modes" not in VALIDATIONS:
+    VALIDATIONS.register(
+        "coupling-modes", _coupling_modes,
+        "fluidized column with full, partial and the two revised-partial couplings: "
+        "pressure drop / weight, bed fluid fraction and height")
 if "hard-soft-fluidized-bed" not in VALIDATIONS:
     VALIDATIONS.register(
         "hard-soft-fluidized-bed", _hard_soft_bed,

@@ -1,0 +1,65 @@
+"""Coupling modes in a fluidized bed (models.md 3.5, dissertation chapter 6).
+
+The registered ``fluidized-column`` case (360 glass beads fluidized by water, coupled
+CFD-DEM) run with full coupling, plain partial coupling and the two revised-partial variants
+(``u / eps`` and ``(u - (1 - eps) v) / eps`` seen by the drag), same everything else:
+compared are the dynamic pressure drop over the column / buoyant weight, the bed's mean
+fluid fraction and height. ``grainflow validate coupling-modes`` writes ``modes.png`` and
+``metrics.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from grainflow.cases import load_case
+from grainflow.simulation.simulation import Simulation
+from grainflow.validation.hard_soft_bed import DISCARD, _bed_metrics
+
+MODES = ("full", "partial", "revised-partial-interstitial", "revised-partial-flux")
+
+
+def run(output_dir, quick=False):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    output_dir = Path(output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    end = 0.2 if quick else 0.3
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for mode in MODES:
+            config = load_case("fluidized-column", [
+                f"coupling.mode={mode}", f"time.end_time={end}", "output.plot=false",
+                "output.snapshot_interval=0.1", "output.timeseries_interval=0.005"])
+            run_dir = Path(tmp) / mode
+            Simulation(config, run_dir, progress=False).run()
+            results[mode] = _bed_metrics(run_dir, config)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for mode, r in results.items():
+        ax.plot(r["time"], r["dp_over_weight"], label=mode)
+    ax.axhline(1.0, color="k", lw=0.6, ls="--")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("dynamic pressure drop / buoyant weight")
+    ax.set_title("fluidized-column: coupling modes")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(output_dir / "modes.png", dpi=120)
+    plt.close(fig)
+    metrics = {"case": "fluidized-column", "end_time_s": end, "discard_s": DISCARD,
+               "runs": {k: {kk: vv for kk, vv in v.items() if kk not in ("time",
+                                                                         "dp_over_weight")}
+                        for k, v in results.items()}}
+    metrics["summary"] = {f"{k}: dp/W, bed eps, mean height [mm]":
+                          [round(v["mean_dp_over_weight"], 4),
+                           round(v["bed_fluid_fraction"], 4),
+                           round(1e3 * v["mean_particle_height_m"], 3)]
+                          for k, v in results.items()}
+    (output_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    return metrics
