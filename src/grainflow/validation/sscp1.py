@@ -5,7 +5,8 @@ Reads a run directory of the ``sscp1`` case and writes, into ``validation/sscp1/
 * ``pressure.png``: the pressure drop between the ports (0.0413 and 0.3461 m above the
   distributor) against time, and its mean and rms over the averaging window next to the
   experiment's and the dissertation's values (``sscp1_bed.csv``);
-* ``void_fraction.png``: the time-averaged fluid fraction, averaged over the depth (x-y map);
+* ``void_fraction.png``: the time-averaged fluid fraction, averaged over the depth (x-y map),
+  with the mean solids velocity vectors; ``void_fraction_frames.png``: snapshots;
 * ``solids_velocity.png``: time-averaged solids velocity vectors (depth-averaged, binned on
   the fluid grid) and the PIV-window statistics: five 0.0457 m windows across the width
   centred 0.0762 m above the distributor, particles with centres within 3 mm of the front
@@ -194,6 +195,10 @@ def analyse(run, output, discard=1.0, velocity=None):
     fig.savefig(output / "pressure.png", dpi=120)
     plt.close(fig)
     if (run / "fluid.h5").exists():
+        from grainflow.io.plots import void_fraction_frames
+
+        void_fraction_frames(run / "fluid.h5", output / "void_fraction_frames.png", frames=10,
+                             title=f"SSCP-I, U = {u_sup} m/s: fluid fraction (depth averaged)")
         grid, eps, vel, frames = field_averages(run, discard)
         metrics["field_frames"] = frames
         x, y = grid.centers[0], grid.centers[1]
