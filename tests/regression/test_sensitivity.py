@@ -20,7 +20,7 @@ from grainflow.cfd_dem import sensitivity as sens
 from grainflow.dem import soft_sphere as ss
 from grainflow.io.timeseries import read_timeseries
 from grainflow.simulation.simulation import Simulation
-from tests.regression.test_sediment_channel import small_channel
+from sediment_helpers import small_channel
 
 T1 = 0.0064  # reference checkpoint after 40 fluid steps of 1.6e-4 s
 WINDOW = 0.0032  # 20 fluid steps

@@ -101,7 +101,7 @@ def test_seed_table_and_writer(tmp_path):
 
 def test_probe_on_the_small_channel(tmp_path):
     from grainflow.cfd_dem.builder import build_coupled
-    from tests.regression.test_sediment_channel import small_channel
+    from sediment_helpers import small_channel
 
     model, _ = build_coupled(small_channel())
     probe = qa.QuadrantProbe(point=[0.006, 0.0035, 0.004], flux_box=[0.012, 0.001, 0.008])
@@ -136,7 +136,7 @@ def test_probe_on_the_small_channel(tmp_path):
 def test_probe_cli_from_a_run_directory(tmp_path):
     from grainflow.simulation.simulation import Simulation
     from grainflow.validation.sediment_channel import quadrant_report
-    from tests.regression.test_sediment_channel import small_channel
+    from sediment_helpers import small_channel
 
     run = tmp_path / "run"
     Simulation(small_channel(end_time=0.0016), run, progress=False).run()

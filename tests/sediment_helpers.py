@@ -1,0 +1,36 @@
+"""The scaled-down sediment channel shared by the sediment tests (imported as a plain
+module: tests/ is on sys.path through its conftest.py)."""
+
+from grainflow.config import load_config
+
+H, LX, LZ = 0.008, 0.012, 0.008
+NU = 8.9e-7
+D = 5.0e-4
+
+
+def small_channel(parcel_factor=1.0, factor=16.0, end_time=0.032, overrides=()):
+    data = {
+        "kind": "cfd-dem", "name": "sediment-channel-small", "seed": 11,
+        "gravity": [0.0, -9.81, 0.0],
+        "domain": {"lower": [0, 0, 0], "upper": [LX, H, LZ],
+                   "periodic": [True, False, True], "walls": ["y-", "y+"]},
+        "materials": [{"name": "sand", "density": 2650.0}],
+        "contact": {"normal_stiffness": 100.0, "restitution_coefficient": 0.01,
+                    "friction_coefficient": 0.6},
+        "particles": {"insert": [{"method": "random", "count": 800, "diameter": D,
+                                  "region_lower": [0, 0, 0],
+                                  "region_upper": [LX, 0.003, LZ]}]},
+        "time": {"dt": 1.6e-5, "end_time": end_time},
+        "neighbors": {"skin": 1e-4},
+        "fluid": {"cells": [12, 16, 8], "density": 1000.0, "dynamic_viscosity": 8.9e-4,
+                  "x_lower": "periodic", "x_upper": "periodic", "z_lower": "periodic",
+                  "z_upper": "periodic", "y_lower": "wall", "y_upper": "free-slip",
+                  "y_first_width": 2.5e-4, "y_uniform_cells": 8,
+                  "initial_perturbation": 0.1},
+        "coupling": {"mode": "full", "substeps": 10, "mapper": "dual",
+                     "parcel_factor": parcel_factor},
+        "sediment": {"friction_velocity": 0.05, "initial_velocity_factor": factor},
+        "output": {"snapshot_interval": 0.0, "timeseries_interval": 0.0016, "plot": False,
+                   "progress_interval": 1e6},
+    }
+    return load_config(data, overrides)
