@@ -49,8 +49,15 @@ from grainflow.coupling.interpolation import Interpolator
 
 QUADRANTS = ("outward_interaction", "ejection", "inward_interaction", "sweep")
 REFERENCES = ("time", "running", "plane", "none")
-SEED_TABLE = Path(__file__).resolve().parents[3].parent / "shared" / "reference" / "tables" \
-    / "sediment_quadrant.csv"
+SEED_TABLE = None  # default: validation.shared_dir() / reference/tables/sediment_quadrant.csv
+
+
+def seed_table_path():
+    """Path of table 4.4 (``sediment_quadrant.csv``) in the shared folder
+    (``grainflow.validation.shared_dir``: $GRAINFLOW_SHARED or ``<repo>/../shared``)."""
+    from grainflow.validation import shared_dir
+
+    return shared_dir() / "reference" / "tables" / "sediment_quadrant.csv"
 
 
 # ---------------------------------------------------------------------- pure analysis
@@ -283,6 +290,7 @@ def read_probe(path):
 def read_seed_table(path=SEED_TABLE):
     """{event: {pct_sediment_transport, pct_event_time, integrated_measure}} of table 4.4."""
     out = {}
+    path = seed_table_path() if path is None else path
     with open(path, newline="") as handle:
         for row in csv.DictReader(line for line in handle if not line.startswith("#")):
             out[row["event"]] = {k: float(v) for k, v in row.items() if k != "event"}
@@ -299,6 +307,11 @@ def write_quadrant_table(result, output, seed=SEED_TABLE, note=""):
 
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
+    if seed is None:
+        try:
+            seed = seed_table_path()
+        except FileNotFoundError:  # no shared folder: write our numbers alone
+            seed = None
     ref = read_seed_table(seed) if seed is not None and Path(seed).exists() else {}
     rows = []
     for name in QUADRANTS:
