@@ -53,7 +53,8 @@ from grainflow.numerics.fields import Field
 from grainflow.numerics.grids import StructuredGrid
 
 from .rundir import atomic_write_text
-from .snapshot_log import GROUP, SnapshotLog, complete_groups, drop_incomplete
+from .snapshot_log import (GROUP, SnapshotLog, complete_groups, count_groups, drop_incomplete,
+                           group_times, read_group)
 from .snapshots import _data_item
 
 __all__ = [
@@ -279,6 +280,17 @@ def _open_snapshots(h5: h5py.File) -> list[tuple[int, h5py.Group]]:
     return complete_groups(h5[GROUP])
 
 
+def _decode(dataset) -> np.ndarray:
+    """Stored (z, y, x) order back to grainflow's (components, x, y, z), C-contiguous."""
+    stored = dataset[()]
+    if int(dataset.attrs.get(_COMPONENTS_ATTR, 0)) == 0:
+        array = stored.transpose(2, 1, 0)
+    else:
+        array = stored.transpose(3, 2, 1, 0)
+    array = np.ascontiguousarray(array)
+    return array.astype(bool) if dataset.attrs.get(_BOOL_ATTR) == "bool" else array
+
+
 def read_field_snapshot(path, index: int = -1) -> tuple[float, int, dict[str, np.ndarray]]:
     """Read one fluid snapshot, in grainflow's axis order.
 
@@ -298,25 +310,7 @@ def read_field_snapshot(path, index: int = -1) -> tuple[float, int, dict[str, np
         Scalars as ``(nx, ny, nz)``, k-component fields as
         ``(k, nx, ny, nz)`` (C-contiguous), with the dtype as written.
     """
-    with h5py.File(path, "r") as h5:
-        groups = _open_snapshots(h5)
-        if not -len(groups) <= index < len(groups):
-            raise IndexError(f"snapshot index {index} out of range ({len(groups)} snapshots)")
-        group = groups[index][1]
-        fields = {}
-        for name, dataset in group.items():
-            if name.startswith("_"):
-                continue
-            stored = dataset[()]
-            if int(dataset.attrs.get(_COMPONENTS_ATTR, 0)) == 0:
-                array = stored.transpose(2, 1, 0)
-            else:
-                array = stored.transpose(3, 2, 1, 0)
-            array = np.ascontiguousarray(array)
-            if dataset.attrs.get(_BOOL_ATTR) == "bool":
-                array = array.astype(bool)
-            fields[name] = array
-        return float(group.attrs["time"]), int(group.attrs["step"]), fields
+    return read_group(path, index, _open_snapshots, _decode)
 
 
 def read_field_grid(path) -> StructuredGrid:
@@ -328,11 +322,9 @@ def read_field_grid(path) -> StructuredGrid:
 
 def count_field_snapshots(path) -> int:
     """Number of complete snapshots in the fluid-field file ``path``."""
-    with h5py.File(path, "r") as h5:
-        return len(_open_snapshots(h5))
+    return count_groups(path, _open_snapshots)
 
 
 def field_snapshot_times(path) -> np.ndarray:
     """Times [s] of the complete snapshots in ``path``, in storage order."""
-    with h5py.File(path, "r") as h5:
-        return np.array([g.attrs["time"] for _, g in _open_snapshots(h5)], dtype=np.float64)
+    return group_times(path, _open_snapshots)

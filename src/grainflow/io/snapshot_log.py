@@ -13,6 +13,7 @@ import math
 from contextlib import contextmanager
 
 import h5py
+import numpy as np
 
 GROUP = "snapshots"
 
@@ -35,6 +36,33 @@ def drop_incomplete(snapshots: h5py.Group) -> list[tuple[int, h5py.Group]]:
     for name in [name for name in snapshots if name not in complete]:
         del snapshots[name]
     return groups
+
+
+def read_group(path, index, open_groups, decode):
+    """``(time, step, fields)`` of complete snapshot ``index`` (negative counts from the end)
+    of the HDF5 file ``path``; ``open_groups(h5)`` checks the file kind and returns the
+    complete groups, ``decode(dataset)`` turns a stored dataset into the array returned
+    (reserved ``_`` datasets are skipped)."""
+    with h5py.File(path, "r") as h5:
+        groups = open_groups(h5)
+        if not -len(groups) <= index < len(groups):
+            raise IndexError(f"snapshot index {index} out of range ({len(groups)} snapshots)")
+        group = groups[index][1]
+        fields = {name: decode(dataset) for name, dataset in group.items()
+                  if not name.startswith("_")}
+        return float(group.attrs["time"]), int(group.attrs["step"]), fields
+
+
+def count_groups(path, open_groups):
+    """Number of complete snapshots in ``path`` (``open_groups`` as in ``read_group``)."""
+    with h5py.File(path, "r") as h5:
+        return len(open_groups(h5))
+
+
+def group_times(path, open_groups):
+    """Times [s] of the complete snapshots in ``path``, in storage order."""
+    with h5py.File(path, "r") as h5:
+        return np.array([g.attrs["time"] for _, g in open_groups(h5)], dtype=np.float64)
 
 
 class SnapshotLog:

@@ -32,7 +32,8 @@ import h5py
 import numpy as np
 
 from .rundir import atomic_write_text
-from .snapshot_log import GROUP, SnapshotLog, complete_groups, drop_incomplete
+from .snapshot_log import (GROUP, SnapshotLog, complete_groups, count_groups, drop_incomplete,
+                           group_times, read_group)
 
 __all__ = ["SnapshotWriter", "count_snapshots", "read_snapshot", "snapshot_times"]
 
@@ -233,6 +234,11 @@ def _open_snapshots(h5: h5py.File) -> list[tuple[int, h5py.Group]]:
     return complete_groups(h5[GROUP])
 
 
+def _decode(dataset) -> np.ndarray:
+    array = dataset[()]
+    return array.astype(bool) if dataset.attrs.get(_BOOL_ATTR) == "bool" else array
+
+
 def read_snapshot(path, index: int = -1) -> tuple[float, int, dict[str, np.ndarray]]:
     """Read one snapshot.
 
@@ -251,28 +257,14 @@ def read_snapshot(path, index: int = -1) -> tuple[float, int, dict[str, np.ndarr
     fields : dict of str to numpy.ndarray
         The arrays as written (reserved ``_`` datasets omitted).
     """
-    with h5py.File(path, "r") as h5:
-        groups = _open_snapshots(h5)
-        if not -len(groups) <= index < len(groups):
-            raise IndexError(f"snapshot index {index} out of range ({len(groups)} snapshots)")
-        group = groups[index][1]
-        fields = {}
-        for name, dataset in group.items():
-            if name.startswith("_"):
-                continue
-            array = dataset[()]
-            is_bool = dataset.attrs.get(_BOOL_ATTR) == "bool"
-            fields[name] = array.astype(bool) if is_bool else array
-        return float(group.attrs["time"]), int(group.attrs["step"]), fields
+    return read_group(path, index, _open_snapshots, _decode)
 
 
 def count_snapshots(path) -> int:
     """Number of complete snapshots in the HDF5 file ``path``."""
-    with h5py.File(path, "r") as h5:
-        return len(_open_snapshots(h5))
+    return count_groups(path, _open_snapshots)
 
 
 def snapshot_times(path) -> np.ndarray:
     """Times [s] of the complete snapshots in ``path``, in storage order."""
-    with h5py.File(path, "r") as h5:
-        return np.array([g.attrs["time"] for _, g in _open_snapshots(h5)], dtype=np.float64)
+    return group_times(path, _open_snapshots)
