@@ -89,89 +89,44 @@ def write_csv(path, fieldnames, rows):
             writer.writerow(row)
 
 
-def _oblique_impact(output_dir, quick=False):
-    from grainflow.validation.oblique_impact import run
+def _lazy_run(module):
+    """``run(output_dir, quick)`` of ``grainflow.validation.<module>``, imported on call (the
+    validation modules pull in matplotlib and the models)."""
+    def run(output_dir, quick=False):
+        import importlib
 
-    return run(output_dir, quick=quick)
-
-
-def _sliding_sphere(output_dir, quick=False):
-    from grainflow.validation.sliding_sphere import run
-
-    return run(output_dir, quick=quick)
-
-
-def _settling_sphere(output_dir, quick=False):
-    from grainflow.validation.settling_sphere import run
-
-    return run(output_dir, quick=quick)
+        return importlib.import_module(f"grainflow.validation.{module}").run(output_dir,
+                                                                             quick=quick)
+    run.__name__ = f"run_{module}"
+    return run
 
 
-def _oscillating_sphere(output_dir, quick=False):
-    from grainflow.validation.oscillating_sphere import run
-
-    return run(output_dir, quick=quick)
-
-
-def _bouncing_sphere(output_dir, quick=False):
-    from grainflow.validation.bouncing_sphere import run
-
-    return run(output_dir, quick=quick)
-
-
-def _channel_180(output_dir, quick=False):
-    from grainflow.validation.channel_flow import run
-
-    return run(output_dir, quick=quick)
-
-
-def _hard_soft_bed(output_dir, quick=False):
-    from grainflow.validation.hard_soft_bed import run
-
-    return run(output_dir, quick=quick)
-
-
-def _coupling_modes(output_dir, quick=False):
-    from grainflow.validation.coupling_modes import run
-
-    return run(output_dir, quick=quick)
-
-
-if "coupling-modes" not in VALIDATIONS:
-    VALIDATIONS.register(
-        "coupling-modes", _coupling_modes,
-        "fluidized column with full, partial and the two revised-partial couplings: "
-        "pressure drop / weight, bed fluid fraction and height")
-if "hard-soft-fluidized-bed" not in VALIDATIONS:
-    VALIDATIONS.register(
-        "hard-soft-fluidized-bed", _hard_soft_bed,
-        "coupled fluidized column with hard spheres (10x, 40x dt) vs soft spheres: pressure "
-        "drop / weight, bed fluid fraction, wall time")
-if "channel-180" not in VALIDATIONS:
-    VALIDATIONS.register(
-        "channel-180", _channel_180,
-        "turbulent channel Re_tau = 180, LES: u+(y+) vs log law, C_f vs Dean, rms profiles")
-if "oblique-impact" not in VALIDATIONS:
-    VALIDATIONS.register(
-        "oblique-impact", _oblique_impact,
-        "Kharaz et al. 2001 oblique sphere-wall impact: rebound angle, tangential "
-        "restitution, spin vs impact angle, every tangential model")
-if "sliding-sphere" not in VALIDATIONS:
-    VALIDATIONS.register(
-        "sliding-sphere", _sliding_sphere,
-        "MFiX DEM04 sphere sliding on a floor: slip-to-roll time 2/7, rolling at 5/7 u0, "
-        "rolling drift, every tangential model")
-if "settling-sphere" not in VALIDATIONS:
-    VALIDATIONS.register(
-        "settling-sphere", _settling_sphere,
-        "sphere settling from rest (Moorman, Mordant & Pinton, ten Cate): velocity history "
-        "and terminal Re for each force set and history model")
-if "oscillating-sphere" not in VALIDATIONS:
-    VALIDATIONS.register(
-        "oscillating-sphere", _oscillating_sphere,
-        "Odar & Hamilton oscillating sphere: drag, added mass and history forces over one "
-        "cycle for each history model (model-vs-model)")
-if "bouncing-sphere" not in VALIDATIONS:
-    VALIDATIONS.register(
-        "bouncing-sphere", _bouncing_sphere,
-        "Gondret et al. bouncing spheres: rebound height and rebound Re for each force set")
+#: (name, module, description), in the order ``grainflow validate all`` runs them
+_REGISTERED = (
+    ("coupling-modes", "coupling_modes",
+     "fluidized column with full, partial and the two revised-partial couplings: "
+     "pressure drop / weight, bed fluid fraction and height"),
+    ("hard-soft-fluidized-bed", "hard_soft_bed",
+     "coupled fluidized column with hard spheres (10x, 40x, 100x dt) vs soft spheres: "
+     "pressure drop / weight, bed fluid fraction, wall time"),
+    ("channel-180", "channel_flow",
+     "turbulent channel Re_tau = 180, LES: u+(y+) vs log law, C_f vs Dean, rms profiles"),
+    ("oblique-impact", "oblique_impact",
+     "Kharaz et al. 2001 oblique sphere-wall impact: rebound angle, tangential "
+     "restitution, spin vs impact angle, every tangential model"),
+    ("sliding-sphere", "sliding_sphere",
+     "MFiX DEM04 sphere sliding on a floor: slip-to-roll time 2/7, rolling at 5/7 u0, "
+     "rolling drift, every tangential model"),
+    ("settling-sphere", "settling_sphere",
+     "sphere settling from rest (Moorman, Mordant & Pinton, ten Cate): velocity history "
+     "and terminal Re for each force set and history model"),
+    ("oscillating-sphere", "oscillating_sphere",
+     "Odar & Hamilton oscillating sphere: drag, added mass and history forces over one "
+     "cycle for each history model (model-vs-model)"),
+    ("bouncing-sphere", "bouncing_sphere",
+     "Gondret et al. bouncing spheres: rebound height and rebound Re for each force set"),
+)
+for _name, _module, _text in _REGISTERED:
+    if _name not in VALIDATIONS:
+        VALIDATIONS.register(_name, _lazy_run(_module), _text)
+del _name, _module, _text
