@@ -11,14 +11,10 @@ fluid fraction and height. ``grainflow validate coupling-modes`` writes ``modes.
 from __future__ import annotations
 
 import json
-import tempfile
 from pathlib import Path
 
-import numpy as np
 
-from grainflow.cases import load_case
-from grainflow.simulation.simulation import Simulation
-from grainflow.validation.hard_soft_bed import DISCARD, _bed_metrics
+from grainflow.validation.hard_soft_bed import DISCARD, run_column_variants
 
 MODES = ("full", "partial", "revised-partial-interstitial", "revised-partial-flux")
 
@@ -32,15 +28,7 @@ def run(output_dir, quick=False):
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     end = 0.2 if quick else 0.3
-    results = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        for mode in MODES:
-            config = load_case("fluidized-column", [
-                f"coupling.mode={mode}", f"time.end_time={end}", "output.plot=false",
-                "output.snapshot_interval=0.1", "output.timeseries_interval=0.005"])
-            run_dir = Path(tmp) / mode
-            Simulation(config, run_dir, progress=False).run()
-            results[mode] = _bed_metrics(run_dir, config)
+    results = run_column_variants({m: [f"coupling.mode={m}"] for m in MODES}, end)
     fig, ax = plt.subplots(figsize=(7, 4))
     for mode, r in results.items():
         ax.plot(r["time"], r["dp_over_weight"], label=mode)

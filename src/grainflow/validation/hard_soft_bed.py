@@ -81,8 +81,23 @@ def _bed_metrics(run_dir, config):
             "height": h}
 
 
+def run_column_variants(variants, end):
+    """Run ``fluidized-column`` to ``end`` [s] once per ``{name: [overrides]}`` in a
+    temporary folder; returns ``{name: _bed_metrics}``."""
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, overrides in variants.items():
+            config = load_case("fluidized-column", list(overrides) + [
+                f"time.end_time={end}", "output.snapshot_interval=0.1", "output.plot=false",
+                "output.timeseries_interval=0.005"])
+            run_dir = Path(tmp) / name
+            Simulation(config, run_dir, progress=False).run()
+            results[name] = _bed_metrics(run_dir, config)
+    return results
+
+
 def run(output_dir, quick=False):
-    """Run the three variants and write the comparison; returns the metrics."""
+    """Run the four variants and write the comparison; returns the metrics."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -91,15 +106,7 @@ def run(output_dir, quick=False):
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     end = 0.2 if quick else 0.3
-    results = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        for name, overrides in RUNS.items():
-            config = load_case("fluidized-column", overrides + [
-                f"time.end_time={end}", "output.snapshot_interval=0.1", "output.plot=false",
-                "output.timeseries_interval=0.005"])
-            run_dir = Path(tmp) / name
-            Simulation(config, run_dir, progress=False).run()
-            results[name] = _bed_metrics(run_dir, config)
+    results = run_column_variants(RUNS, end)
     fig, ax = plt.subplots(figsize=(7, 4))
     for name, r in results.items():
         ax.plot(r["time"], r["dp_over_weight"],
