@@ -59,7 +59,8 @@ from grainflow.cfd_dem.point_forces import HISTORY_MODELS, LIFT_MODELS, PointFor
 from grainflow.coupling.dual_grid import make_void_fraction_mapper
 from grainflow.numerics.boundaries import fill_halo
 from grainflow.numerics.operators import gradient
-from grainflow.physics.dense_drag import dense_drag_law
+from grainflow.cfd_dem.fluid_force_kernel import FluidForceKernel
+from grainflow.physics.dense_drag import dense_drag_law, law_number
 
 from grainflow.dem.model import InstabilityError
 from grainflow.simulation.columns import DEM_COLUMNS
@@ -150,7 +151,9 @@ class CoupledModel:
         self.min_fluid_fraction = float(min_fluid_fraction)
         self.fixed_particles = bool(fixed_particles)
         self.exchange = exchange
-        self._law = dense_drag_law(drag_law)
+        self._kernel = FluidForceKernel(
+            None, law_number(drag_law), self.rho, self.mu, parcel_factor, pressure_model,
+            self.min_fluid_fraction, mode, dem.gravity)
         p = dem.particles
         self.mapper_cell_size = particle_cell_size
         if isinstance(mapper, str):
@@ -160,6 +163,7 @@ class CoupledModel:
                                                particle_cell_size)
             self.mapper_cell_size = particle_cell_size
         self.mapper = mapper
+        self._kernel.mapper = mapper
         self.dt_fluid = self.substeps * dem.dt
         self.fluid_force = np.zeros((p.count, 3))  # fluid force of the last sub-step [N]
         # source density [N/m^3] of the last step's mean force and its total [N], given to
@@ -190,26 +194,25 @@ class CoupledModel:
             else:
                 self.flow.set_void_fraction(self.fluid_fraction)
 
-    def _fluid_at_particles(self, u_field):
-        """Interpolated fluid velocity and fluid fraction at the particle centres."""
-        p = self.dem.particles
-        both = self.mapper.interpolate(np.concatenate([u_field, self.fluid_fraction[None]]),
-                                       p.position)  # one cell search for u and eps
-        eps = np.clip(both[:, 3], self.min_fluid_fraction, 1.0)
-        return both[:, :3], eps
+    def _kernel_fields(self, u_field, grad_p=None):
+        """The stacked fields the force kernel samples: u (3), eps (1) and, for model A, the
+        kinematic pressure gradient (3), shape (4 or 7, nx, ny, nz)."""
+        parts = [u_field, self.fluid_fraction[None]]
+        if self.pressure_model == "A" and grad_p is not None:
+            parts.append(grad_p)
+        return np.concatenate(parts)
 
     def particle_forces(self, u_field, grad_p=None):
         """Fluid force on every particle [N], shape (N, 3), for the cell velocity ``u_field``
         ((3, nx, ny, nz) [m/s]) and, for model A, the kinematic pressure gradient
-        ``grad_p`` ((3, nx, ny, nz) [m/s^2])."""
+        ``grad_p`` ((3, nx, ny, nz) [m/s^2]): drag plus buoyancy (B) or pressure-gradient
+        force (A) in one fused pass (``cfd_dem.fluid_force_kernel``), then the point forces.
+        The drag part, the slip ``u_d - v`` and ``c_p`` stay in ``self._kernel``."""
         p = self.dem.particles
-        u, eps = self._fluid_at_particles(u_field)
-        slip = self._drag_velocity(u, eps, p.velocity) - p.velocity
-        coefficient = self._drag_coefficients(eps, slip)
-        self._last_drag = coefficient[:, None] * slip
-        force = self._last_drag + self._other_forces(grad_p)
+        force = self._kernel(p.position, p.velocity, p.radius,
+                             self._kernel_fields(u_field, grad_p))
         if self.point_forces is not None:  # added mass, fluid stress, lift, history
-            force = force + self.point_forces.forces(self, u_field, slip, force)
+            force = force + self.point_forces.forces(self, u_field, self._kernel.slip, force)
         return force
 
     def _drag_velocity_weights(self, eps):
@@ -223,49 +226,26 @@ class CoupledModel:
             return 1.0 / eps, -(1.0 - eps) / eps
         return np.ones_like(eps), np.zeros_like(eps)
 
-    def _drag_velocity(self, u, eps, v):
-        """The fluid velocity the drag sees, ``a u + b v`` (``_drag_velocity_weights``)."""
-        a, b = self._drag_velocity_weights(eps)
-        return a[:, None] * u + b[:, None] * v
-
-    def _drag_coefficients(self, eps, slip):
-        """Per-particle drag coefficient c_p [kg/s], ``F_drag = c_p (u_p - v_p)``:
-        ``beta_p V_p`` (model A) or ``beta_p V_p / eps_p`` (model B). Representative
-        particles (``parcel_factor`` l, models.md 3.7): n_p = l^3 times the coefficient of one
-        original particle of diameter d = d_parcel / l."""
-        p = self.dem.particles
-        speed = np.sqrt(np.einsum("ij,ij->i", slip, slip))
-        lam = self.parcel_factor
-        d = 2.0 * p.radius / lam
-        c = self._law.particle_coefficient(eps, speed, d, self.rho, self.mu) * (np.pi / 6.0) \
-            * d ** 3 * lam ** 3
-        return c / eps if self.pressure_model == "B" else c
-
-    def _other_forces(self, grad_p):
-        """Buoyancy (model B: ``-rho_f V_p g``) or the pressure-gradient force (model A:
-        ``-V_p grad p``, p including the hydrostatic part), shape (N, 3) [N]."""
-        p = self.dem.particles
-        volume = (4.0 / 3.0) * np.pi * p.radius[:, None] ** 3
-        if self.pressure_model == "B":
-            return -self.rho * volume * self.dem.gravity[None, :]
-        if grad_p is None:
-            return np.zeros((p.count, 3))
-        return -self.rho * volume * self.mapper.interpolate(grad_p, p.position)
-
     def _implicit_exchange(self, grad_p):
         """Fluid sink ``K u`` and source ``s`` with ``s - K u_cell = -sum_p F_p / V`` for
         ``F_p = c_p (a u_cell + b v_p - v_p) + F_other`` (the drag implicit in the fluid
         velocity; ``a, b`` of ``_drag_velocity_weights``)."""
         flow, p = self.flow, self.dem.particles
-        u, eps = self._fluid_at_particles(flow.velocity.interior)
-        c = self._drag_coefficients(eps, self._drag_velocity(u, eps, p.velocity) - p.velocity)
+        kernel = self._kernel
+        force = kernel(p.position, p.velocity, p.radius,
+                       self._kernel_fields(flow.velocity.interior, grad_p))
+        c = kernel.coefficient
+        # eps_p as the kernel clipped it, recovered from u_d - v = a u + (b - 1) v is not
+        # needed: interpolate eps once more (one cheap pass per fluid step)
+        eps = np.clip(self.mapper.interpolate(self.fluid_fraction, p.position),
+                      self.min_fluid_fraction, 1.0)
         # F_p = c (a u + b v - v) = c a u - c (1 - b) v: sink c a, source c (1 - b) v
         a, b = self._drag_velocity_weights(eps)
         column = np.zeros((p.count, 3))
         column[:, 0] = c * a
         flow.drag_coefficient[...] = self.mapper.deposit_force(p.position, column)[0]
         if self.mode == "full":
-            other = self._other_forces(grad_p)
+            other = force - kernel.drag  # buoyancy (B) or pressure-gradient force (A)
             if self.point_forces is not None:  # last step's mean extra forces, explicit
                 other = other + self.point_forces.exchange_force(p, self.dem.dt)
         else:  # partial modes: the single-phase fluid receives the drag only
@@ -307,7 +287,7 @@ class CoupledModel:
             frac = (s + 0.5) / self.substeps
             force = self.particle_forces(u_old + frac * (u_new - u_old), grad_p)
             if self.exchange == "explicit":  # deposit where the force acts (before the move)
-                reaction = force if self.mode == "full" else self._last_drag
+                reaction = force if self.mode == "full" else self._kernel.drag
                 self.pending_source += self.mapper.deposit_force(p.position, reaction) \
                     / self.substeps
                 self.pending_total += np.sum(reaction, axis=0) / self.substeps
@@ -317,7 +297,7 @@ class CoupledModel:
                 dem.external_force = force
                 dem.step()
             self.timings["dem"] += time.perf_counter() - t0
-        self.fluid_force = force
+        self.fluid_force = np.array(force)  # the kernel reuses its output buffers
         self.time += self.dt_fluid
         self.steps += 1
         self._check_fluid()

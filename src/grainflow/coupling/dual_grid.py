@@ -170,6 +170,16 @@ class SingleGridMapper:
         ``(m, nx, ny, nz)``) at ``positions`` [m]: ``(N,)`` or ``(N, m)``."""
         return self.interpolator(field, positions)
 
+    def interpolation_samples(self, field):
+        """``(values, coordinates, bin tables, axis modes, lower, upper)`` that
+        :meth:`interpolate` samples for a bare ``(m, nx, ny, nz)`` fluid-grid ``field``
+        (for fused kernels, ``cfd_dem.fluid_force_kernel``)."""
+        values, coords, tables, modes, _ = self.interpolator.samples(self._restrict(field))
+        return values, coords, tables, modes, self.interpolator.lower, self.interpolator.upper
+
+    def _restrict(self, field):
+        return field
+
 
 class DualGridMapper(SingleGridMapper):
     """Dual-grid mapper (Deb & Tafti 2013; models.md 3.4), see the module docstring.
@@ -225,7 +235,10 @@ class DualGridMapper(SingleGridMapper):
     def interpolate(self, field, positions):
         """Fluid-grid ``field`` restricted to the particle grid, then trilinear at
         ``positions`` [m]."""
-        return self.interpolator(np.ascontiguousarray(self.to_particle_grid(field)), positions)
+        return self.interpolator(self._restrict(field), positions)
+
+    def _restrict(self, field):
+        return np.ascontiguousarray(self.to_particle_grid(field))
 
 
 VOID_FRACTION_MAPPERS = family("void_fraction_mapper")

@@ -188,27 +188,33 @@ def syamlal_obrien_particle(eps, w, d, rho, mu):
 
 
 @njit(cache=True)
+def pointwise_by_number(law, eps, w, d, rho, mu):
+    """``beta_p`` [kg/(m^3 s)] of law number ``law`` (index into ``_LAWS``,
+    :func:`law_number`) at one point: the dispatcher for kernels that pick the law at run
+    time (``cfd_dem.fluid_force_kernel``)."""
+    if law == 0:
+        return gidaspow_blend_particle(eps, w, d, rho, mu)
+    if law == 1:
+        return gidaspow_particle(eps, w, d, rho, mu)
+    if law == 2:
+        return wen_yu_particle(eps, w, d, rho, mu)
+    if law == 3:
+        return ergun_particle(eps, w, d, rho, mu)
+    if law == 4:
+        return di_felice_particle(eps, w, d, rho, mu)
+    if law == 5:
+        return beetstra_particle(eps, w, d, rho, mu)
+    return syamlal_obrien_particle(eps, w, d, rho, mu)
+
+
+@njit(cache=True)
 def _evaluate(law, eps, w, d, rho, mu, exchange, out):
     """Loop kernel: ``out[i] = beta_p`` (or ``beta`` if ``exchange``) of law number ``law``
     (index into ``_LAWS``) for flat, equally long input arrays."""
     for i in range(out.size):
-        e, s, di, r, m = eps[i], w[i], d[i], rho[i], mu[i]
-        if law == 0:
-            value = gidaspow_blend_particle(e, s, di, r, m)
-        elif law == 1:
-            value = gidaspow_particle(e, s, di, r, m)
-        elif law == 2:
-            value = wen_yu_particle(e, s, di, r, m)
-        elif law == 3:
-            value = ergun_particle(e, s, di, r, m)
-        elif law == 4:
-            value = di_felice_particle(e, s, di, r, m)
-        elif law == 5:
-            value = beetstra_particle(e, s, di, r, m)
-        else:
-            value = syamlal_obrien_particle(e, s, di, r, m)
+        value = pointwise_by_number(law, eps[i], w[i], d[i], rho[i], mu[i])
         if exchange:
-            value *= 1.0 - min(max(e, 0.0), 1.0)
+            value *= 1.0 - min(max(eps[i], 0.0), 1.0)
         out[i] = value
 
 
@@ -264,6 +270,12 @@ for _number, (_name, _law, _text) in enumerate(_LAWS):
 #: accepted alternative names (not listed as separate laws)
 ALIASES = {"bvk": "beetstra", "huilin-gidaspow": "gidaspow-blend"}
 del _number, _name, _law, _text, _particle, _exchange
+
+
+def law_number(name):
+    """Index of the law ``name`` (aliases accepted) for :func:`pointwise_by_number`."""
+    canonical = dense_drag_law(name).name
+    return [entry[0] for entry in _LAWS].index(canonical)
 
 
 def dense_drag_law(name):

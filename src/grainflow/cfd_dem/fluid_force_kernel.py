@@ -1,0 +1,155 @@
+"""One fused pass for the fluid force on every particle of a coupled step (numerics layer).
+
+Per particle p at position x_p with velocity v_p and radius r_p, in one loop (models.md 3.1,
+3.3, 3.5; the module docstring of ``cfd_dem.coupled``):
+
+1. trilinear interpolation (``coupling.interpolation.bracket``) of the sampled fields:
+   the fluid velocity u (components 0-2), the fluid fraction eps (component 3) and, for
+   model A, the kinematic pressure gradient G (components 4-6);
+   ``eps_p = clip(eps(x_p), eps_min, 1)``;
+2. the velocity the drag sees, ``u_d = a u + b v_p`` with (a, b) of the coupling mode
+   (``DRAG_VELOCITY_MODES``): (1, 0); (1/eps_p, 0) interstitial; (1/eps_p, -(1-eps_p)/eps_p)
+   flux;
+3. ``c_p = beta_p(eps_p, |u_d - v_p|, d, rho_f, mu_f) (pi/6) d^3 l^3 [/ eps_p for model B]``
+   with d = 2 r_p / l (representative particles of factor l, models.md 3.7) and beta_p of the
+   dense drag law (``physics.dense_drag.pointwise_by_number``);
+4. ``F_p = c_p (u_d - v_p) + F_other`` with ``F_other = -rho_f V_p g`` (model B, buoyancy) or
+   ``-rho_f V_p G(x_p)`` (model A, G with its hydrostatic part), ``V_p = 4/3 pi r_p^3``.
+
+It replaces a chain of NumPy array operations (interpolation, slip, coefficient, buoyancy:
+about 22 ms per sub-step for the 92,948 SSCP-I beads, measured) by one Numba loop; the
+composable NumPy forms (``coupling.Interpolator`` and ``physics.dense_drag``) remain the
+reference it is tested against (``tests/unit/test_fluid_force_kernel.py``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from grainflow.coupling.interpolation import bracket
+from grainflow.numerics.compile import parallel_and_serial
+from grainflow.physics.dense_drag import pointwise_by_number
+
+#: index of each coupling mode's drag-velocity weights (step 2 above)
+DRAG_VELOCITY_MODES = {"full": 0, "partial": 0, "one-way": 0,
+                       "revised-partial-interstitial": 1, "revised-partial-flux": 2}
+#: below this many particles the serial build runs (thread start-up dominates)
+PARALLEL_THRESHOLD = 20000
+
+
+@njit(cache=True, inline="always")
+def _trilinear(values, q, i, i1, j, j1, k, k1, tx, ty, tz):
+    """Trilinear value of component ``q`` between the bracketing samples (weights 1-t, t)."""
+    sx, sy, sz = 1.0 - tx, 1.0 - ty, 1.0 - tz
+    return (sz * (sy * (sx * values[q, i, j, k] + tx * values[q, i1, j, k])
+                  + ty * (sx * values[q, i, j1, k] + tx * values[q, i1, j1, k]))
+            + tz * (sy * (sx * values[q, i, j, k1] + tx * values[q, i1, j, k1])
+                    + ty * (sx * values[q, i, j1, k1] + tx * values[q, i1, j1, k1])))
+
+
+def _fluid_forces(positions, velocity, radius, values, cx, cy, cz, tx_, ty_, tz_, modes,
+                  lower, upper, law, rho, mu, parcel, model_b, min_eps, drag_mode, gravity,
+                  force, drag, slip_out, coefficient):
+    """Fill ``force``, ``drag``, ``slip_out`` (N, 3) [N, N, m/s] and ``coefficient`` (N,)
+    [kg/s] (module docstring); ``values`` (4 or 7, ...) sampled on ``cx x cy x cz``."""
+    has_gradient = values.shape[0] >= 7
+    shape = math.pi / 6.0 * parcel ** 3
+    for p in prange(positions.shape[0]):
+        i, i1, tx = bracket(positions[p, 0], cx, tx_, modes[0], lower[0], upper[0])
+        j, j1, ty = bracket(positions[p, 1], cy, ty_, modes[1], lower[1], upper[1])
+        k, k1, tz = bracket(positions[p, 2], cz, tz_, modes[2], lower[2], upper[2])
+        eps = _trilinear(values, 3, i, i1, j, j1, k, k1, tx, ty, tz)
+        eps = min(max(eps, min_eps), 1.0)
+        a, b = 1.0, 0.0
+        if drag_mode == 1:
+            a = 1.0 / eps
+        elif drag_mode == 2:
+            a, b = 1.0 / eps, -(1.0 - eps) / eps
+        s0 = a * _trilinear(values, 0, i, i1, j, j1, k, k1, tx, ty, tz) \
+            + (b - 1.0) * velocity[p, 0]
+        s1 = a * _trilinear(values, 1, i, i1, j, j1, k, k1, tx, ty, tz) \
+            + (b - 1.0) * velocity[p, 1]
+        s2 = a * _trilinear(values, 2, i, i1, j, j1, k, k1, tx, ty, tz) \
+            + (b - 1.0) * velocity[p, 2]
+        d = 2.0 * radius[p] / parcel
+        c = pointwise_by_number(law, eps, math.sqrt(s0 * s0 + s1 * s1 + s2 * s2), d, rho,
+                                mu) * shape * d * d * d
+        if model_b:
+            c /= eps
+        coefficient[p] = c
+        slip_out[p, 0], slip_out[p, 1], slip_out[p, 2] = s0, s1, s2
+        drag[p, 0], drag[p, 1], drag[p, 2] = c * s0, c * s1, c * s2
+        weight = -rho * (4.0 / 3.0) * math.pi * radius[p] ** 3
+        if model_b:
+            g0, g1, g2 = gravity[0], gravity[1], gravity[2]
+        elif has_gradient:
+            g0 = _trilinear(values, 4, i, i1, j, j1, k, k1, tx, ty, tz)
+            g1 = _trilinear(values, 5, i, i1, j, j1, k, k1, tx, ty, tz)
+            g2 = _trilinear(values, 6, i, i1, j, j1, k, k1, tx, ty, tz)
+        else:
+            g0 = g1 = g2 = 0.0
+        force[p, 0] = c * s0 + weight * g0
+        force[p, 1] = c * s1 + weight * g1
+        force[p, 2] = c * s2 + weight * g2
+
+
+_fluid_forces_parallel, _fluid_forces_serial = parallel_and_serial(_fluid_forces, cache=True)
+
+
+class FluidForceKernel:
+    """Preallocated outputs and the call of the fused kernel for one particle set.
+
+    Parameters
+    ----------
+    mapper : coupling mapper
+        Its ``interpolation_samples(fields)`` gives the sampled values, coordinates, bin
+        tables and axis modes (single grid: the fluid grid; dual grid: the particle grid).
+    law : int
+        ``physics.dense_drag.law_number`` of the drag law.
+    rho, mu : float
+        Fluid density [kg/m^3] and dynamic viscosity [Pa s].
+    parcel : float
+        Representative-particle factor l [-].
+    pressure_model : "A" or "B"
+    min_fluid_fraction : float
+        eps_min [-].
+    mode : str
+        Coupling mode (``DRAG_VELOCITY_MODES``).
+    gravity : array (3,)
+        [m/s^2].
+
+    After :meth:`__call__`, ``force``, ``drag``, ``slip`` (N, 3) and ``coefficient`` (N,) hold
+    the results (overwritten by the next call).
+    """
+
+    def __init__(self, mapper, law, rho, mu, parcel, pressure_model, min_fluid_fraction, mode,
+                 gravity):
+        self.mapper = mapper
+        self.args = (int(law), float(rho), float(mu), float(parcel), pressure_model == "B",
+                     float(min_fluid_fraction), DRAG_VELOCITY_MODES[mode],
+                     np.ascontiguousarray(gravity, dtype=np.float64))
+        self.force = self.drag = self.slip = self.coefficient = None
+
+    def _outputs(self, n):
+        if self.force is None or self.force.shape[0] != n:
+            self.force, self.drag, self.slip = (np.empty((n, 3)) for _ in range(3))
+            self.coefficient = np.empty(n)
+
+    def __call__(self, positions, velocity, radius, fields):
+        """Evaluate for ``fields`` = (u (3), eps (1)[, G (3)]) stacked, shape (4 or 7, nx, ny,
+        nz) on the fluid grid; returns ``force`` (N, 3) [N]."""
+        positions = np.ascontiguousarray(positions, dtype=np.float64)
+        n = positions.shape[0]
+        self._outputs(n)
+        values, coords, tables, modes, lower, upper = self.mapper.interpolation_samples(fields)
+        parallel = n >= PARALLEL_THRESHOLD and numba.get_num_threads() > 1
+        kernel = _fluid_forces_parallel if parallel else _fluid_forces_serial
+        kernel(positions, np.ascontiguousarray(velocity, dtype=np.float64),
+               np.ascontiguousarray(radius, dtype=np.float64), values, *coords, *tables,
+               modes, lower, upper, *self.args, self.force, self.drag, self.slip,
+               self.coefficient)
+        return self.force

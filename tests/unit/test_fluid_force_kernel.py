@@ -1,0 +1,102 @@
+"""The fused fluid-force kernel against the composable NumPy forms it replaces.
+
+Reference: trilinear interpolation by ``coupling`` mappers, the vectorised dense drag laws of
+``physics.dense_drag`` and the force expressions of models.md 3.1 / 3.5 written out in NumPy
+here (independently of the kernel's loop). Agreement to round-off (1e-12 relative) for every
+drag law, both momentum models, every coupling mode's drag velocity, single and dual grids,
+representative particles, and the serial and parallel builds.
+"""
+
+import numpy as np
+import pytest
+
+from grainflow.cfd_dem import fluid_force_kernel as ffk
+from grainflow.coupling.dual_grid import make_void_fraction_mapper
+from grainflow.numerics.grids import StructuredGrid
+from grainflow.physics.dense_drag import dense_drag_law, law_number
+
+RHO, MU = 1.2, 1.8e-5
+GRAVITY = np.array([0.0, -9.81, 0.0])
+
+
+def _setup(n=500, seed=3):
+    rng = np.random.default_rng(seed)
+    grid = StructuredGrid.uniform([0, 0, 0], [0.06, 0.09, 0.03], (6, 9, 3))
+    shape = grid.shape
+    u = rng.normal(0.0, 1.0, (3,) + shape)
+    eps = rng.uniform(0.35, 1.0, shape)
+    grad = rng.normal(0.0, 5.0, (3,) + shape)
+    pos = rng.uniform([0, 0, 0], [0.06, 0.09, 0.03], (n, 3))
+    vel = rng.normal(0.0, 0.5, (n, 3))
+    radius = rng.uniform(0.5e-3, 1.5e-3, n)
+    return grid, u, eps, grad, pos, vel, radius
+
+
+def _reference(mapper, law, u, eps_field, grad, pos, vel, radius, parcel, model, mode, eps_min):
+    ui = mapper.interpolate(u, pos)
+    eps = np.clip(mapper.interpolate(eps_field, pos), eps_min, 1.0)
+    a = np.ones_like(eps)
+    b = np.zeros_like(eps)
+    if mode == "revised-partial-interstitial":
+        a = 1.0 / eps
+    elif mode == "revised-partial-flux":
+        a, b = 1.0 / eps, -(1.0 - eps) / eps
+    slip = a[:, None] * ui + b[:, None] * vel - vel
+    d = 2.0 * radius / parcel
+    c = dense_drag_law(law).particle_coefficient(eps, np.linalg.norm(slip, axis=1), d, RHO,
+                                                 MU) * np.pi / 6.0 * d ** 3 * parcel ** 3
+    if model == "B":
+        c = c / eps
+        other = -RHO * (4.0 / 3.0) * np.pi * radius[:, None] ** 3 * GRAVITY[None]
+    else:
+        other = -RHO * (4.0 / 3.0) * np.pi * radius[:, None] ** 3 * mapper.interpolate(grad, pos)
+    return c[:, None] * slip + other, c, slip
+
+
+CASES = [(law, "B", "full", "single", 1.0) for law in
+         ("gidaspow-blend", "gidaspow", "wen-yu", "ergun", "di-felice", "beetstra",
+          "syamlal-obrien")] + [
+    ("gidaspow-blend", "A", "full", "single", 1.0),
+    ("gidaspow-blend", "B", "revised-partial-interstitial", "single", 1.0),
+    ("di-felice", "B", "revised-partial-flux", "dual", 1.0),
+    ("gidaspow-blend", "A", "partial", "dual", 2.0),
+]
+
+
+@pytest.mark.parametrize("law, model, mode, kind, parcel", CASES)
+@pytest.mark.parametrize("parallel", [False, True])
+def test_kernel_matches_numpy_reference(law, model, mode, kind, parcel, parallel, monkeypatch):
+    grid, u, eps, grad, pos, vel, radius = _setup()
+    mapper = make_void_fraction_mapper(kind, grid, (False, False, False), 0.02)
+    kernel = ffk.FluidForceKernel(mapper, law_number(law), RHO, MU, parcel, model, 0.3, mode,
+                                  GRAVITY)
+    monkeypatch.setattr(ffk, "PARALLEL_THRESHOLD", 0 if parallel else 10 ** 9)
+    fields = np.concatenate([u, eps[None]] + ([grad] if model == "A" else []))
+    force = kernel(pos, vel, radius, fields)
+    ref_force, ref_c, ref_slip = _reference(mapper, law, u, eps, grad, pos, vel, radius,
+                                            parcel, model, mode, 0.3)
+    scale = np.max(np.abs(ref_force))
+    assert np.max(np.abs(force - ref_force)) <= 1e-12 * scale
+    np.testing.assert_allclose(kernel.coefficient, ref_c, rtol=1e-12)
+    np.testing.assert_allclose(kernel.slip, ref_slip, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(kernel.drag, ref_c[:, None] * ref_slip, rtol=1e-12, atol=1e-18)
+
+
+def test_uniform_state_gives_the_drag_law_exactly():
+    """Uniform u and eps: every particle gets c (u - v) + buoyancy with c of the pointwise law
+    (interpolation of a constant is exact)."""
+    grid, _, _, _, pos, vel, radius = _setup(n=50)
+    mapper = make_void_fraction_mapper("single", grid)
+    kernel = ffk.FluidForceKernel(mapper, law_number("wen-yu"), RHO, MU, 1.0, "B", 0.2, "full",
+                                  GRAVITY)
+    u = np.zeros((4,) + grid.shape)
+    u[1] = 2.0
+    u[3] = 0.6
+    kernel(pos, vel, radius, u)
+    slip = np.array([0.0, 2.0, 0.0])[None] - vel
+    w = np.linalg.norm(slip, axis=1)
+    law = dense_drag_law("wen-yu").pointwise
+    for p in range(5):
+        c = law(0.6, w[p], 2 * radius[p], RHO, MU) * np.pi / 6 * (2 * radius[p]) ** 3 / 0.6
+        expected = c * slip[p] - RHO * 4 / 3 * np.pi * radius[p] ** 3 * GRAVITY
+        np.testing.assert_allclose(kernel.force[p], expected, rtol=1e-13)
