@@ -138,6 +138,47 @@ def run(output_dir, quick=False):
     return metrics
 
 
+def bubbling_run_metrics(run_dir, discard):
+    """Metrics of one ``bubbling-bed`` run directory: the dynamic pressure drop over the bed
+    (probes ``bottom`` and ``top``, the air column removed) over the buoyant weight of the
+    solids (series, and mean / rms after ``discard`` [s]), the time-averaged fluid-fraction
+    profile over the height, the deepest overlap and the wall-time split."""
+    import tomllib
+
+    from grainflow.io.fields import count_field_snapshots, read_field_grid, read_field_snapshot
+
+    run_dir = Path(run_dir)
+    with open(run_dir / "config.toml", "rb") as handle:
+        cfg = tomllib.load(handle)
+    lo, hi = cfg["domain"]["lower"], cfg["domain"]["upper"]
+    area = (hi[0] - lo[0]) * (hi[2] - lo[2])
+    ins = cfg["particles"]["insert"][0]
+    rho_f, rho_p = cfg["fluid"]["density"], cfg["materials"][0]["density"]
+    weight = ins["count"] * np.pi / 6 * ins["diameter"] ** 3 * (rho_p - rho_f) * 9.81 / area
+    probes = {p["name"]: p["point"] for p in cfg["probes"]}
+    ts = read_timeseries(run_dir / "timeseries.csv")
+    dy = probes["top"][1] - probes["bottom"][1]
+    ratio = (ts["p_bottom"] - ts["p_top"] - rho_f * 9.81 * dy) / weight
+    window = ts["time"] >= discard
+    fluid = run_dir / "fluid.h5"
+    grid = read_field_grid(fluid)
+    eps = [read_field_snapshot(fluid, k)[2]["fluid_fraction"]
+           for k in range(count_field_snapshots(fluid))
+           if read_field_snapshot(fluid, k)[0] >= discard]
+    profile = np.mean(eps, axis=0).mean(axis=(0, 2))
+    summary = json.loads((run_dir / "summary.json").read_text())
+    return {"particle_dt_s": cfg["time"]["dt"],
+            "time": ts["time"].tolist(), "dp_over_weight": ratio.tolist(),
+            "mean_dp_over_weight": float(np.mean(ratio[window])),
+            "rms_dp_over_weight": float(np.std(ratio[window])),
+            "samples": int(np.count_nonzero(window)),
+            "fluid_fraction_profile": profile.tolist(),
+            "profile_heights_m": grid.centers[1].tolist(),
+            "max_overlap_fraction": summary["max_overlap_fraction"],
+            "wall_time_s": summary["wall_time"],
+            "split_s": {k: v for k, v in summary["timers"].items() if "." not in k}}
+
+
 def compare_bubbling_runs(soft_dir, hard_dir, output_dir, discard=0.2):
     """Compare two ``bubbling-bed`` run directories (soft and hard spheres): dynamic pressure
     drop over the bed / buoyant weight (mean, rms after ``discard``), the time-averaged
@@ -149,47 +190,17 @@ def compare_bubbling_runs(soft_dir, hard_dir, output_dir, discard=0.2):
             --set contact.collision_model=hard_sphere --set time.dt=5e-4 \\
             --set coupling.substeps=1 --set time.impact_velocity=0.5
     """
-    import tomllib
-
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from grainflow.io.fields import count_field_snapshots, read_field_grid, read_field_snapshot
-
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
-    out, series = {}, {}
-    for name, run_dir in (("soft", Path(soft_dir)), ("hard", Path(hard_dir))):
-        with open(run_dir / "config.toml", "rb") as handle:
-            cfg = tomllib.load(handle)
-        lo, hi = cfg["domain"]["lower"], cfg["domain"]["upper"]
-        area = (hi[0] - lo[0]) * (hi[2] - lo[2])
-        ins = cfg["particles"]["insert"][0]
-        rho_f, rho_p = cfg["fluid"]["density"], cfg["materials"][0]["density"]
-        weight = ins["count"] * np.pi / 6 * ins["diameter"] ** 3 * (rho_p - rho_f) * 9.81 / area
-        probes = {p["name"]: p["point"] for p in cfg["probes"]}
-        ts = read_timeseries(run_dir / "timeseries.csv")
-        dy = probes["top"][1] - probes["bottom"][1]
-        ratio = (ts["p_bottom"] - ts["p_top"] - rho_f * 9.81 * dy) / weight
-        window = ts["time"] >= discard
-        fluid = run_dir / "fluid.h5"
-        grid = read_field_grid(fluid)
-        eps = [read_field_snapshot(fluid, k)[2]["fluid_fraction"]
-               for k in range(count_field_snapshots(fluid))
-               if read_field_snapshot(fluid, k)[0] >= discard]
-        profile = np.mean(eps, axis=0).mean(axis=(0, 2))
-        summary = json.loads((run_dir / "summary.json").read_text())
-        series[name] = (ts["time"], ratio, grid.centers[1], profile)
-        out[name] = {"particle_dt_s": cfg["time"]["dt"],
-                     "mean_dp_over_weight": float(np.mean(ratio[window])),
-                     "rms_dp_over_weight": float(np.std(ratio[window])),
-                     "samples": int(np.count_nonzero(window)),
-                     "fluid_fraction_profile": profile.tolist(),
-                     "max_overlap_fraction": summary["max_overlap_fraction"],
-                     "wall_time_s": summary["wall_time"],
-                     "split_s": {k: v for k, v in summary["timers"].items() if "." not in k}}
+    out = {name: bubbling_run_metrics(run_dir, discard)
+           for name, run_dir in (("soft", Path(soft_dir)), ("hard", Path(hard_dir)))}
+    series = {name: (r.pop("time"), r.pop("dp_over_weight"), r["profile_heights_m"],
+                     r["fluid_fraction_profile"]) for name, r in out.items()}
     out["wall_time_ratio"] = out["soft"]["wall_time_s"] / out["hard"]["wall_time_s"]
     out["max_profile_difference"] = float(np.max(np.abs(
         np.array(out["soft"]["fluid_fraction_profile"])

@@ -13,7 +13,9 @@ Reads a run directory of the ``sscp1`` case and writes, into ``validation/sscp1/
   wall (z = 0); per frame the window's mean velocity, then the fluctuations' rms, skewness
   and kurtosis about that frame mean, time-averaged (the experiment's local-averaging method
   as the dissertation describes it);
-* ``metrics.json``: every number above, the averaging window and the simulated time.
+* ``metrics.json``: every number above, the averaging window, the simulated time and the
+  standard errors of the mean pressure drops (integral time scale and batch means,
+  ``validation.statistics``).
 
 Usage::
 
@@ -33,6 +35,7 @@ from grainflow.io.fields import count_field_snapshots, read_field_grid, read_fie
 from grainflow.io.snapshots import count_snapshots, read_snapshot
 from grainflow.io.timeseries import read_timeseries
 from grainflow.validation import shared_dir
+from grainflow.validation.statistics import mean_with_uncertainty
 
 WINDOW_SIZE = 0.0457  # m
 WINDOW_HEIGHT = 0.0762  # m, centre above the distributor
@@ -159,11 +162,20 @@ def analyse(run, output, discard=1.0, velocity=None):
                "samples": int(np.count_nonzero(window)),
                "sample_interval_s": float(np.median(np.diff(t))) if t.size > 1 else None}
     if np.count_nonzero(window) >= 2:
+        sample_dt = float(np.median(np.diff(t)))
         metrics.update({
             "port_dp_mean_kPa": float(np.mean(dp[window])),
             "port_dp_rms_kPa": float(np.std(dp[window])),
             "bed_dp_mean_kPa": float(np.mean(bed[window])),
-            "bed_dp_over_solids_weight": float(np.mean(bed[window]) / SOLIDS_WEIGHT_KPA)})
+            "bed_dp_over_solids_weight": float(np.mean(bed[window]) / SOLIDS_WEIGHT_KPA),
+            # standard error of the window means (correlated samples, validation.statistics)
+            "port_dp_uncertainty": mean_with_uncertainty(dp[window], sample_dt),
+            "bed_dp_uncertainty": mean_with_uncertainty(bed[window], sample_dt)})
+        if ref:
+            metrics["port_dp_mean_error_vs_experiment"] = \
+                metrics["port_dp_mean_kPa"] / ref["exp_mean_dp_kPa"] - 1.0
+            metrics["dissertation_mean_error_vs_experiment"] = \
+                ref["sim_mean_dp_kPa"] / ref["exp_mean_dp_kPa"] - 1.0
     if ref:
         metrics["reference"] = {"experiment_mean_kPa": ref["exp_mean_dp_kPa"],
                                 "experiment_rms_kPa": ref["exp_rms_dp_kPa"],

@@ -1,0 +1,178 @@
+"""Largest stable particle time step of soft and hard spheres in the bubbling bed (issue 7).
+
+The default ``bubbling-bed`` case (3000 nylon beads in air, coupled CFD-DEM) is run to
+``END`` seconds once per time step of each collision model:
+
+* soft spheres (linear spring-dashpot, k = 800 N/m, e = 0.84; t_c = 3.56e-4 s): dt_p =
+  t_c / 18 (the dissertation's 2e-5 s), t_c / 10 (the largest the case builder accepts), and
+  t_c / 5, t_c / 3, t_c / 2 with the builder's t_c / 10 check lifted (``_unchecked_soft``),
+  to find where the model itself fails; the fluid step stays 2e-4 s (sub-steps
+  2e-4 / dt_p, at least 1);
+* hard spheres (time-driven, e = 0.84): dt = dt_f = 5e-4, 1e-3 and 2e-3 s (25, 50 and 100
+  times the soft step; ``time.impact_velocity`` lowered so that the builder's diameter-
+  crossing check admits them; one sub-step).
+
+A run counts as *stable* when it reaches ``END`` without an instability stop (NaN, fluid
+CFL > 2, overlap above ``safety.max_overlap_fraction`` = 0.1 d, unresolved hard-sphere
+sweeps). For each stable run: the dynamic bed pressure drop over the buoyant weight after
+``DISCARD`` (mean, rms), the time-averaged fluid-fraction profile and its largest difference
+from the reference run (soft, t_c / 18), the deepest overlap and the wall time split.
+The window is the bed's start-up plus a few bubbles, so means carry a statistical
+uncertainty of several per cent (see ``validation/hard-soft-fluidized-bed/README.md``).
+
+Usage::
+
+    python -m grainflow.validation.time_step_study validation/hard-soft-fluidized-bed
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from grainflow.cases import load_case
+from grainflow.dem.model import InstabilityError
+from grainflow.simulation.simulation import Simulation
+
+END = 0.5  # s
+DISCARD = 0.2  # s
+FLUID_DT = 2e-4  # s (soft runs)
+SOFT_COLLISION_TIME = 3.56e-4  # s, printed by the builder for k = 800 N/m, e = 0.84
+SOFT_FRACTIONS = (18, 10, 5, 3, 2)  # dt_p = t_c / fraction
+HARD_STEPS = ((5e-4, 0.5), (1e-3, 0.3), (2e-3, 0.15))  # (dt, time.impact_velocity)
+
+
+def variants():
+    """``{name: (collision model, particle dt [s], overrides)}`` of the study."""
+    out = {}
+    for fraction in SOFT_FRACTIONS:
+        dt = SOFT_COLLISION_TIME / fraction
+        substeps = max(1, int(round(FLUID_DT / dt)))
+        out[f"soft t_c/{fraction}"] = ("soft", dt, [f"time.dt={dt!r}",
+                                                    f"coupling.substeps={substeps}"])
+    for dt, impact in HARD_STEPS:
+        out[f"hard {dt:g} s"] = ("hard", dt, [
+            "contact.collision_model=hard_sphere", f"time.dt={dt!r}", "coupling.substeps=1",
+            f"time.impact_velocity={impact}"])
+    return out
+
+
+@contextlib.contextmanager
+def _unchecked_soft():
+    """Lift the case builder's dt <= t_c / 10 check (soft spheres only; the study's purpose
+    is to find where the model fails, so steps the builder refuses must be run)."""
+    from grainflow.cases import builder
+
+    original = builder.choose_time_step
+
+    def unchecked(config, particles, table):
+        relaxed = dataclasses.replace(config, time=dataclasses.replace(config.time, dt=None))
+        _, t_c = original(relaxed, particles, table)
+        return config.time.dt, t_c
+
+    builder.choose_time_step = unchecked
+    try:
+        yield
+    finally:
+        builder.choose_time_step = original
+
+
+def _run_one(name, overrides, model, dt, run_dir):
+    from grainflow.validation.hard_soft_bed import bubbling_run_metrics
+
+    config = load_case("bubbling-bed", list(overrides) + [
+        f"time.end_time={END}", "output.snapshot_interval=0.05", "output.plot=false",
+        "output.checkpoint_wall_interval=0"])
+    guard = _unchecked_soft() if model == "soft" and dt > SOFT_COLLISION_TIME / 10 \
+        else contextlib.nullcontext()
+    with guard:
+        sim = Simulation(config, run_dir, progress=False)
+    try:
+        sim.run()
+    except InstabilityError as error:
+        return {"stable": False, "particle_dt_s": dt, "reason": str(error).split(";")[0]}
+    out = bubbling_run_metrics(run_dir, DISCARD)
+    out.update({"stable": True, "particle_dt_s": dt, "model": model})
+    return out
+
+
+def run_study(output_dir, names=None):
+    """Run the variants (``names`` to select some), write ``time_step_study.json`` and
+    ``time_step_study.png`` into ``output_dir``; returns the metrics."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    output_dir = Path(output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, (model, dt, overrides) in variants().items():
+            if names and name not in names:
+                continue
+            print(f"time-step study: {name} (dt_p = {dt:.3g} s)", file=sys.stderr, flush=True)
+            results[name] = _run_one(name, overrides, model, dt, Path(tmp) / name.replace(
+                " ", "_").replace("/", "_"))
+    reference = results.get(f"soft t_c/{SOFT_FRACTIONS[0]}")
+    for name, r in results.items():
+        if r["stable"] and reference and reference["stable"]:
+            r["max_profile_difference_vs_reference"] = float(np.max(np.abs(
+                np.array(r["fluid_fraction_profile"])
+                - np.array(reference["fluid_fraction_profile"]))))
+            r["wall_time_ratio_vs_reference"] = reference["wall_time_s"] / r["wall_time_s"]
+    for model in ("soft", "hard"):
+        stable = [r["particle_dt_s"] for r in results.values()
+                  if r.get("model") == model and r["stable"]]
+        results[f"largest stable {model} dt_s"] = max(stable) if stable else None
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), gridspec_kw={"width_ratios": [2, 1]})
+    for name, r in results.items():
+        if isinstance(r, dict) and r.get("stable"):
+            axes[0].plot(r["time"], r["dp_over_weight"], lw=0.8, label=name)
+            axes[1].plot(r["fluid_fraction_profile"], r["profile_heights_m"], lw=0.8,
+                         label=name)
+    axes[0].axhline(1.0, color="k", lw=0.6, ls="--")
+    axes[0].axvline(DISCARD, color="gray", lw=0.6, ls=":")
+    axes[0].set_xlabel("t [s]")
+    axes[0].set_ylabel("dynamic pressure drop / buoyant weight")
+    axes[0].legend(fontsize=7)
+    axes[1].set_xlabel(f"fluid fraction (t > {DISCARD} s)")
+    axes[1].set_ylabel("y [m]")
+    fig.suptitle("bubbling-bed: soft and hard spheres across time steps")
+    fig.tight_layout()
+    fig.savefig(output_dir / "time_step_study.png", dpi=120)
+    plt.close(fig)
+    slim = {k: ({kk: vv for kk, vv in v.items() if kk not in ("time", "dp_over_weight")}
+                if isinstance(v, dict) else v) for k, v in results.items()}
+    (output_dir / "time_step_study.json").write_text(json.dumps(slim, indent=2))
+    return slim
+
+
+def main(argv=None):
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("output", help="output folder")
+    parser.add_argument("--only", nargs="*", default=None, help="variant names to run")
+    args = parser.parse_args(argv)
+    metrics = run_study(args.output, args.only)
+    for name, r in metrics.items():
+        if isinstance(r, dict):
+            line = f"{name}: " + ("stable" if r["stable"] else f"UNSTABLE ({r['reason']})")
+            if r["stable"]:
+                line += (f", dp/W {r['mean_dp_over_weight']:.3f} +- "
+                         f"{r['rms_dp_over_weight']:.3f}, max overlap "
+                         f"{r['max_overlap_fraction']:.4f}, wall {r['wall_time_s']:.1f} s")
+            print(line)
+        else:
+            print(f"{name}: {r}")
+
+
+if __name__ == "__main__":
+    main()
