@@ -1,14 +1,12 @@
-"""Single/dual-grid mappers (coupling/dual_grid.py, models.md 3.4), coupling modes,
-sub-stepping and representative particles (coupling/modes.py), guidance (coupling/guidance.py)."""
+"""Single/dual-grid mappers (coupling/dual_grid.py, models.md 3.4) and the coupling guidance
+(coupling/guidance.py). The coupling modes are tested through the coupled model
+(tests/verification/test_cfd_dem.py) and its force kernel (tests/unit/test_fluid_force_kernel.py)."""
 
-import math
 
 import numpy as np
 import pytest
 
-from grainflow.coupling import (CouplingMode, RepresentativeParticle, SubStepping,
-                                check_coupling, coupling_mode, format_advice,
-                                make_void_fraction_mapper)
+from grainflow.coupling import check_coupling, format_advice, make_void_fraction_mapper
 from grainflow.coupling.dual_grid import overlap_matrix, particle_grid_for
 from grainflow.coupling.void_fraction import sphere_volumes
 from grainflow.numerics.fields import Field
@@ -139,67 +137,6 @@ def test_mapper_factory_errors():
         make_void_fraction_mapper("duall", grid)
     with pytest.raises(ValueError, match="particle_cell_size"):
         make_void_fraction_mapper("dual", grid)
-
-
-# ------------------------------------------------------------------ modes (models.md 3.5-3.7)
-
-
-def test_coupling_modes_fluid_side():
-    eps = np.array([0.5, 0.9])
-    src = np.array([1.0, -2.0])
-    full, partial, one_way = (coupling_mode(n) for n in ("full", "partial", "one-way"))
-    np.testing.assert_array_equal(full.fluid_fraction_for_fluid(eps), eps)
-    np.testing.assert_array_equal(partial.fluid_fraction_for_fluid(eps), 1.0)
-    np.testing.assert_array_equal(partial.fluid_sources(src), src)
-    np.testing.assert_array_equal(one_way.fluid_sources(src), 0.0)
-    with pytest.raises(KeyError, match="did you mean"):
-        coupling_mode("revised_partial")
-
-
-def test_revised_partial_velocities():
-    u = np.array([[1.0, 0.0, 0.0], [0.3, 0.2, 0.0]])
-    eps = np.array([0.5, 0.8])
-    rp = CouplingMode.REVISED_PARTIAL.particle_fluid_velocity(u, eps, u)
-    rpf = CouplingMode.REVISED_PARTIAL_FLUX.particle_fluid_velocity(u, eps, u)
-    # particles moving with the fluid: only the flux form leaves no slip
-    np.testing.assert_allclose(rpf, u, rtol=1e-14)
-    np.testing.assert_allclose(rp, u / eps[:, None], rtol=1e-14)
-    # particles at rest: both give the interstitial velocity u / eps (flux eps u_f = u)
-    v0 = np.zeros_like(u)
-    np.testing.assert_allclose(
-        CouplingMode.REVISED_PARTIAL_FLUX.particle_fluid_velocity(u, eps, v0), rp, rtol=1e-14)
-    # the volume flux of fluid plus particles equals u in the flux form
-    v = np.array([[0.2, 0.0, 0.1], [-0.1, 0.4, 0.0]])
-    uf = CouplingMode.REVISED_PARTIAL_FLUX.particle_fluid_velocity(u, eps, v)
-    np.testing.assert_allclose(eps[:, None] * uf + (1 - eps[:, None]) * v, u, rtol=1e-14)
-    np.testing.assert_array_equal(CouplingMode.FULL.particle_fluid_velocity(u, eps, v), u)
-
-
-def test_substepping_reaches_the_new_fluid_level_and_is_linear():
-    s = SubStepping.for_particle_step(2e-4, 3e-5)
-    assert s.substeps == 7 and s.particle_time_step == pytest.approx(2e-4 / 7)
-    assert s.particle_time_step <= 3e-5
-    old, new = np.array([1.0, -2.0]), np.array([3.0, 2.0])
-    np.testing.assert_allclose(s.fluid_value(old, new, 7), new)
-    steps = np.array([s.fluid_value(old, new, k) for k in range(1, 8)])
-    np.testing.assert_allclose(np.diff(steps, axis=0), np.tile((new - old) / 7, (6, 1)),
-                               rtol=1e-12)
-    mid = SubStepping(2e-4, 4, "midpoint")
-    assert mid.fraction(1) == pytest.approx(0.125)
-    with pytest.raises(ValueError):
-        SubStepping(2e-4, 0)
-
-
-def test_representative_particle_keeps_collision_time_and_acceleration():
-    rp = RepresentativeParticle(2.0)
-    m, k = 1e-5, 800.0
-    assert rp.particles_per_parcel == 8.0
-    assert math.sqrt(rp.mass(m) / rp.stiffness(k)) == pytest.approx(math.sqrt(m / k))
-    f = np.array([1e-4, 0.0, -2e-4])
-    np.testing.assert_allclose(rp.drag_force(f) / rp.mass(m), f / m, rtol=1e-14)
-    assert rp.diameter(1e-3) == pytest.approx(2e-3)
-    # a parcel's volume is that of its n_p particles: eps_f unchanged by coarse graining
-    assert sphere_volumes(rp.diameter(1e-3) / 2) == pytest.approx(8 * sphere_volumes(0.5e-3))
 
 
 # ------------------------------------------------------------------ guidance

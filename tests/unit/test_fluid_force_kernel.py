@@ -100,3 +100,23 @@ def test_uniform_state_gives_the_drag_law_exactly():
         c = law(0.6, w[p], 2 * radius[p], RHO, MU) * np.pi / 6 * (2 * radius[p]) ** 3 / 0.6
         expected = c * slip[p] - RHO * 4 / 3 * np.pi * radius[p] ** 3 * GRAVITY
         np.testing.assert_allclose(kernel.force[p], expected, rtol=1e-13)
+
+
+def test_revised_partial_variants_differ_for_particles_moving_with_the_fluid():
+    """v = u: the flux variant (u - (1 - eps) v) / eps sees no slip (no drag, buoyancy only);
+    the interstitial variant u / eps a spurious slip u (1/eps - 1)."""
+    grid, _, _, _, pos, _, radius = _setup(n=40)
+    mapper = make_void_fraction_mapper("single", grid)
+    fields = np.zeros((4,) + grid.shape)
+    fields[0], fields[2], fields[3] = 0.7, -0.2, 0.55
+    vel = np.tile([0.7, 0.0, -0.2], (pos.shape[0], 1))
+    flux = ffk.FluidForceKernel(mapper, law_number("ergun"), RHO, MU, 1.0, "B", 0.2,
+                                "revised-partial-flux", GRAVITY)
+    flux(pos, vel, radius, fields)
+    assert np.max(np.abs(flux.slip)) < 1e-15
+    buoyancy = -RHO * (4.0 / 3.0) * np.pi * radius[:, None] ** 3 * GRAVITY[None]
+    np.testing.assert_allclose(flux.force, buoyancy, rtol=1e-14, atol=1e-18)
+    inter = ffk.FluidForceKernel(mapper, law_number("ergun"), RHO, MU, 1.0, "B", 0.2,
+                                 "revised-partial-interstitial", GRAVITY)
+    inter(pos, vel, radius, fields)
+    np.testing.assert_allclose(inter.slip, vel * (1.0 / 0.55 - 1.0), rtol=1e-12)

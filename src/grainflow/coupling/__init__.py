@@ -4,7 +4,6 @@
 * ``interpolation``: trilinear interpolation of cell-centred fields to particles
 * ``dual_grid``: single-grid and dual-grid mappers behind one interface
   (``make_void_fraction_mapper``)
-* ``modes``: coupling modes, sub-stepping, representative-particle scaling
 * ``guidance``: pre-run checks of the coupling ratios
 
 See docs/physics/coupling.md.
@@ -14,14 +13,11 @@ from grainflow.coupling.dual_grid import (DualGridMapper, SingleGridMapper,
                                           make_void_fraction_mapper)
 from grainflow.coupling.guidance import Advice, check_coupling, format_advice
 from grainflow.coupling.interpolation import Interpolator, interpolate
-from grainflow.coupling.modes import (CouplingMode, RepresentativeParticle, SubStepping,
-                                      coupling_mode, interpolate_in_time)
 from grainflow.coupling.void_fraction import (VertexDeposition, fluid_fraction, force_density,
                                               solids_fraction, sphere_volumes)
 
 __all__ = [
-    "Advice", "CouplingMode", "DualGridMapper", "Interpolator", "RepresentativeParticle",
-    "SingleGridMapper", "SubStepping", "VertexDeposition", "check_coupling", "coupling_mode",
-    "fluid_fraction", "force_density", "format_advice", "interpolate", "interpolate_in_time",
+    "Advice", "DualGridMapper", "Interpolator", "SingleGridMapper", "VertexDeposition",
+    "check_coupling", "fluid_fraction", "force_density", "format_advice", "interpolate",
     "make_void_fraction_mapper", "solids_fraction", "sphere_volumes",
 ]
