@@ -42,7 +42,7 @@ WINDOW_HEIGHT = 0.0762  # m, centre above the distributor
 WALL_BAND = 3.0e-3  # m, particle centres within this distance of the front wall
 PORT_SPACING = 0.3461 - 0.0413  # m
 BED_WIDTH = 0.23  # m
-SOLIDS_WEIGHT_KPA = 1.081  # whole-bed drop = solids weight / area (table note)
+SOLIDS_WEIGHT_KPA = 1.081  # the table note's whole-bed reference [kPa]
 
 
 def reference_rows():
@@ -64,6 +64,25 @@ def _moments(values):
         return 0.0, np.nan, np.nan
     return np.sqrt(m2), float(np.mean(values ** 3)) / m2 ** 1.5, \
         float(np.mean(values ** 4)) / m2 ** 2
+
+
+def _nan_mean(values):
+    """Mean of the finite entries; NaN (without a warning) when there are none."""
+    finite = values[np.isfinite(values)]
+    return float(np.mean(finite)) if finite.size else float("nan")
+
+
+def solids_weight_kpa(config):
+    """Buoyant weight of the solids per bed cross-section [kPa] of a case config (dict of
+    the run's config.toml): ``N (pi/6) d^3 (rho_p - rho_f) g / A``. For the full case
+    1.066 kPa, 1.4 % below the table's 1.081 kPa (``SOLIDS_WEIGHT_KPA``; the table's bed mass
+    1.9 kg gives 1.066 kPa too)."""
+    lo, hi = config["domain"]["lower"], config["domain"]["upper"]
+    area = (hi[0] - lo[0]) * (hi[2] - lo[2])
+    volume = sum(i["count"] * np.pi / 6.0 * i["diameter"] ** 3
+                 for i in config["particles"]["insert"])
+    rho_p = float(config["materials"][0]["density"])
+    return volume * (rho_p - float(config["fluid"]["density"])) * 9.81 / area / 1000.0
 
 
 def piv_statistics(run, discard):
@@ -95,7 +114,7 @@ def piv_statistics(run, discard):
     for k, rows in enumerate(per_window):
         a = np.array(rows) if rows else np.full((1, len(names)), np.nan)
         entry = {"window": k + 1, "x_centre_m": float(centres[k]), "frames": len(rows)}
-        entry.update({n: float(np.nanmean(a[:, j])) for j, n in enumerate(names)})
+        entry.update({n: _nan_mean(a[:, j]) for j, n in enumerate(names)})
         out.append(entry)
     return out, frames
 
@@ -155,6 +174,7 @@ def analyse(run, output, discard=1.0, velocity=None):
     span = 1.2139 - 0.0061
     bed = bed - rho_f * 9.81 * span / 1000.0  # remove the air column's hydrostatic part
     window = t >= discard
+    weight = solids_weight_kpa(config)
     ref = reference_rows().get(round(u_sup, 2))
     metrics = {"case": "sscp1", "superficial_velocity_m_s": u_sup,
                "simulated_time_s": float(t[-1]), "discarded_s": discard,
@@ -167,7 +187,8 @@ def analyse(run, output, discard=1.0, velocity=None):
             "port_dp_mean_kPa": float(np.mean(dp[window])),
             "port_dp_rms_kPa": float(np.std(dp[window])),
             "bed_dp_mean_kPa": float(np.mean(bed[window])),
-            "bed_dp_over_solids_weight": float(np.mean(bed[window]) / SOLIDS_WEIGHT_KPA),
+            "solids_weight_kPa": weight,
+            "bed_dp_over_solids_weight": float(np.mean(bed[window]) / weight),
             # standard error of the window means (correlated samples, validation.statistics)
             "port_dp_uncertainty": mean_with_uncertainty(dp[window], sample_dt),
             "bed_dp_uncertainty": mean_with_uncertainty(bed[window], sample_dt)})
@@ -186,7 +207,7 @@ def analyse(run, output, discard=1.0, velocity=None):
     axes[0].plot(t, dp, lw=0.8, label="ports 1-2")
     axes[0].plot(t, bed, lw=0.8, label="whole bed (air column removed)")
     axes[0].axvline(discard, color="k", ls=":", lw=0.8)
-    axes[0].axhline(SOLIDS_WEIGHT_KPA, color="gray", ls="--", lw=0.8, label="solids weight / A")
+    axes[0].axhline(weight, color="gray", ls="--", lw=0.8, label="buoyant solids weight / A")
     axes[0].set_xlabel("t [s]")
     axes[0].set_ylabel("pressure drop [kPa]")
     axes[0].set_title(f"SSCP-I, U = {u_sup} m/s")
