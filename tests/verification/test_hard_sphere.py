@@ -256,3 +256,51 @@ def test_case_file_runs_hard_spheres_and_config_errors_name_the_key(tmp_path):
     with pytest.raises(ConfigError, match=r"time\.dt = 0\.001 s: must be <= t_c/10.*hard "
                        r"spheres"):
         build_model(load_case("hard-sphere-bed", ["time.dt=1e-3"]))
+
+
+def test_active_set_sweeps_are_complete_and_independent_of_the_thread_count():
+    """A dense, overlapping 2197-sphere block (periodic in x, on a floor) takes the parallel
+    paths (above PARALLEL_MINIMUM) in the first sweeps and the active-set sweeps after them.
+    The parallel build with 1 and 2 threads equals the serial build bit for bit, and after a
+    converged resolve a full scan finds no pair (or wall contact) left to collide."""
+    import numba
+
+    from grainflow.dem import hard_sphere_kernels as hk
+
+    d, k, spacing = 2e-3, 13, 0.98
+    g = np.arange(k)
+    lattice = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
+    rng = np.random.default_rng(11)
+    position = lattice * spacing * d + rng.uniform(-0.01, 0.01, lattice.shape) * d
+    velocity = rng.normal(scale=0.05, size=position.shape)
+    period = k * spacing * d
+    lower = (-0.5 * spacing * d, -0.01, -0.01)
+    upper = (lower[0] + period, 0.04, 0.04)
+    builds = [("serial", 1), ("parallel", 1), ("parallel", min(2, numba.config.NUMBA_NUM_THREADS))]
+    threads_before = numba.get_num_threads()
+    states = []
+    try:
+        for build, threads in builds:
+            numba.set_num_threads(threads)
+            m = hard_model(position, radius=d / 2, velocity=velocity, dt=2e-4, lower=lower,
+                           upper=upper, periodic=(True, False, False),
+                           walls=[PlaneWall((0, -0.49 * d, 0), (0, 1, 0))], restitution=0.3)
+            hard = m._hard
+            hard._resolve = hk.resolve_serial if build == "serial" else hk.resolve
+            hard.resolve(m)
+            first = dict(hard.stats)
+            hard.resolve(m)         # full first sweep: nothing left
+            assert hard.stats["sweeps"] == first["sweeps"]
+            assert hard.stats["collisions"] == first["collisions"]
+            p = m.particles
+            states.append((first, p.position.copy(), p.velocity.copy(),
+                           p.angular_velocity.copy()))
+    finally:
+        numba.set_num_threads(threads_before)
+    first, position0, velocity0, spin0 = states[0]
+    assert first["collisions"] > 2 * hk.PARALLEL_MINIMUM and first["sweeps"] > 3
+    for stats, position1, velocity1, spin1 in states[1:]:
+        assert stats == first
+        assert np.array_equal(position1, position0)
+        assert np.array_equal(velocity1, velocity0)
+        assert np.array_equal(spin1, spin0)

@@ -8,7 +8,8 @@ driven). One step of ``DEMModel`` with ``collision_model = "hard_sphere"``::
     [rebuild neighbour lists]
     repeat (sweep):                          (at most max_sweeps times)
         list the pairs (and particle-wall contacts) that overlap by more than
-            overlap_tolerance (r_i + r_j)
+            overlap_tolerance (r_i + r_j)   (first sweep: all; later: those of a
+            particle hit in the previous sweep)
         none left -> done
         colour the list; for each colour, in parallel over its pairs:
             approaching (g_n > velocity tolerance):
@@ -54,7 +55,12 @@ How the [OPEN] points of models.md 4.3 are resolved here
   ``overlap_tolerance (r_i + r_j)`` (default 1e-3); "approaching" means
   ``g_n > 1e-3 overlap_tolerance d_min / dt``. Without the tolerance, Gauss-Seidel sweeps on
   a resting bed converge only geometrically. So the deepest overlap after a converged step
-  is at most the tolerance. Only pairs with a partner that changed in the previous sweep are re-tested.
+  is at most the tolerance.
+* **Active set.** The first sweep of a step tests every pair; a later sweep only the pairs
+  and wall contacts of the particles hit in the previous sweep, found through their own
+  neighbour-list rows and a reverse adjacency of the half list built once per resolve, so it
+  costs O(active particles x neighbours), not O(n x neighbours)
+  (``hard_sphere_kernels`` module docstring).
 * **Parallel scheme.** Greedy graph colouring of each sweep's collision list (no particle
   twice in one colour); a colour's pairs run in a ``prange``, colours in sequence (Gauss-
   Seidel between colours, so every collision is a true binary collision with up-to-date
@@ -169,6 +175,8 @@ class HardSphereCollisions:
         self._wall_summary = hk.wall_summary if self.parallel else hk.wall_summary_serial
         self.active = np.zeros(n, np.uint8)
         self.next_active = np.zeros(n, np.uint8)
+        self.active_list = np.zeros(n, np.int64)
+        self.reverse_start = np.zeros(n + 1, np.int64)
         self.row_count = np.zeros(n, np.int64)
         self.row_start = np.zeros(n, np.int64)
         self.mask = np.zeros(n, np.int64)
@@ -185,6 +193,7 @@ class HardSphereCollisions:
             self.pair_j = np.zeros(capacity, np.int32)
             self.colour = np.zeros(capacity, np.int64)
             self.order = np.zeros(capacity, np.int64)
+            self.reverse_owner = np.zeros(max(model.neighbors.size, 1), np.int32)
             self._pairs_capacity = capacity
 
     def resolve(self, model):
@@ -201,9 +210,10 @@ class HardSphereCollisions:
                       model.wall_type, model.wall_geometry, model.wall_material, model.period,
                       model.inv_period, model.lower, model.dt, self.kind,
                       float(par.yield_pressure), self.tol_overlap, self.tol_velocity,
-                      int(par.max_sweeps), self.active, self.next_active, self.row_count,
-                      self.row_start, self.pair_i, self.pair_j, self.mask, self.colour,
-                      self.colour_start, self.order, self.result)
+                      int(par.max_sweeps), self.active, self.next_active, self.active_list,
+                      self.reverse_start, self.reverse_owner, self.row_count, self.row_start,
+                      self.pair_i, self.pair_j, self.mask, self.colour, self.colour_start,
+                      self.order, self.result)
         r = self.result
         sweeps = int(r[hk.R_SWEEPS])
         self.stats["sweeps"] += sweeps

@@ -16,6 +16,16 @@ twice in a colour (63 colours, bit masks); the pairs of one colour are processed
 find no free colour among the 63 go into an overflow colour processed serially. The colouring
 follows the list order, which does not depend on the thread count, so results are bit-for-bit
 reproducible for any number of threads.
+
+Active set. A pair can only become a collision again after one of its particles was hit, so
+only the first sweep of a ``resolve`` call scans all n rows of the (half) neighbour list.
+The particles hit in a sweep form the next sweep's *active list* (built from the collided
+pairs, in ascending index order, never by a loop over n), and the next candidate list holds
+only the pairs with an active particle: for each active particle a, its own row, the pairs
+(i, a) of rows it appears in (from a reverse CSR adjacency of the half list, built once per
+``resolve`` call before the second sweep) whose owner i is inactive (an active owner lists
+the pair in its own row, so no pair is listed twice), and its walls. A later sweep costs
+O(active particles x neighbours + pairs), not O(n x neighbours).
 """
 
 import math
@@ -133,31 +143,97 @@ def _wall_test(i, w, position, velocity, radius, wall_type, wall_geometry, tol_o
 
 
 @njit(cache=True)
-def _row_candidates(i, fill, start, position, velocity, radius, neighbors, neighbor_count,
-                    wall_type, wall_geometry, period, inv_period, tol_overlap, tol_velocity,
-                    active, pair_i, pair_j):
-    """Count (``fill`` False) or store from ``start`` the candidate pairs owned by row i."""
+def _pair_candidate(i, j, fill, slot, position, velocity, radius, period, inv_period,
+                    tol_overlap, tol_velocity, pair_i, pair_j):
+    """1 if pair (i, j) is a candidate (stored at ``slot`` when ``fill``), else 0."""
+    hit, overlap, gn = _pair_test(i, j, position, velocity, radius, period, inv_period,
+                                  tol_overlap, tol_velocity)
+    if not hit:
+        return 0
+    if fill:
+        pair_i[slot] = i
+        pair_j[slot] = j
+    return 1
+
+
+@njit(cache=True)
+def _particle_candidates(a, fill, start, position, velocity, radius, neighbors, neighbor_count,
+                         reverse_start, reverse_owner, wall_type, wall_geometry, period,
+                         inv_period, tol_overlap, tol_velocity, active, pair_i, pair_j):
+    """Count (``fill`` False) or store from ``start`` the candidate pairs of active particle a.
+
+    Its own row, the pairs (i, a) of the rows it appears in (``reverse_start``,
+    ``reverse_owner``) whose owner i is inactive (an active owner lists them itself), and its
+    walls (j = -1 - wall). Call it with a literal ``fill``: inlined with a constant, each pass
+    compiles to its own loop (measured: a run-time flag made the passes several times slower).
+    """
     count = 0
-    for k in range(neighbor_count[i]):
-        j = neighbors[i, k]
-        if active[i] == 0 and active[j] == 0:
-            continue
-        hit, overlap, gn = _pair_test(i, j, position, velocity, radius, period, inv_period,
-                                      tol_overlap, tol_velocity)
+    for k in range(neighbor_count[a]):
+        count += _pair_candidate(a, neighbors[a, k], fill, start + count, position, velocity,
+                                 radius, period, inv_period, tol_overlap, tol_velocity,
+                                 pair_i, pair_j)
+    for r in range(reverse_start[a], reverse_start[a + 1]):
+        i = reverse_owner[r]
+        if active[i] == 0:
+            count += _pair_candidate(i, a, fill, start + count, position, velocity, radius,
+                                     period, inv_period, tol_overlap, tol_velocity, pair_i,
+                                     pair_j)
+    for w in range(wall_type.shape[0]):
+        hit, overlap, gn = _wall_test(a, w, position, velocity, radius, wall_type,
+                                      wall_geometry, tol_overlap, tol_velocity)
         if hit:
             if fill:
-                pair_i[start + count] = i
-                pair_j[start + count] = j
+                pair_i[start + count] = a
+                pair_j[start + count] = -1 - w
             count += 1
-    if active[i] != 0:
-        for w in range(wall_type.shape[0]):
-            hit, overlap, gn = _wall_test(i, w, position, velocity, radius, wall_type,
-                                          wall_geometry, tol_overlap, tol_velocity)
-            if hit:
-                if fill:
-                    pair_i[start + count] = i
-                    pair_j[start + count] = -1 - w
+    return count
+
+
+@njit(cache=True)
+def _build_reverse(neighbors, neighbor_count, reverse_start, reverse_owner, cursor):
+    """Reverse (transposed) CSR adjacency of the half list: the owners i of the pairs (i, a)
+    are ``reverse_owner[reverse_start[a]:reverse_start[a + 1]]``, in ascending row order."""
+    n = neighbor_count.shape[0]
+    reverse_start[:] = 0
+    for i in range(n):
+        for k in range(neighbor_count[i]):
+            reverse_start[neighbors[i, k] + 1] += 1
+    for a in range(n):
+        reverse_start[a + 1] += reverse_start[a]
+        cursor[a] = reverse_start[a]
+    for i in range(n):
+        for k in range(neighbor_count[i]):
+            a = neighbors[i, k]
+            reverse_owner[cursor[a]] = i
+            cursor[a] += 1
+
+
+@njit(cache=True)
+def _offsets(count, start, items):
+    """Exclusive prefix sum of ``count[:items]`` into ``start``; returns the total."""
+    total = 0
+    for q in range(items):
+        start[q] = total
+        total += count[q]
+    return total
+
+
+@njit(cache=True)
+def _next_active(total, pair_i, pair_j, active, next_active, active_list, n_active):
+    """The particles hit in this sweep (``next_active``, set by ``_collide``) become the active
+    list, in ascending index order; the flags of the previous list are cleared. O(active +
+    pairs). Returns the new list's length."""
+    for q in range(n_active):
+        active[active_list[q]] = 0
+    count = 0
+    for p in range(total):
+        for x in (pair_i[p], pair_j[p]):
+            if x >= 0 and next_active[x] != 0:
+                next_active[x] = 0
+                active[x] = 1
+                active_list[count] = x
                 count += 1
+    active_list[:count].sort()
     return count
 
 
@@ -385,9 +461,14 @@ def _colour(total, pair_i, pair_j, mask, colour, colour_start, order):
 def _resolve_py(position, velocity, angular_velocity, radius, mass, inertia, material,
                 neighbors, neighbor_count, table, wall_type, wall_geometry, wall_material,
                 period, inv_period, lower, dt, kind, yield_pressure, tol_overlap,
-                tol_velocity, max_sweeps, active, next_active, row_count, row_start, pair_i,
-                pair_j, mask, colour, colour_start, order, result):
+                tol_velocity, max_sweeps, active, next_active, active_list, reverse_start,
+                reverse_owner, row_count, row_start, pair_i, pair_j, mask, colour,
+                colour_start, order, result):
     """Sweep until no overlapping pair approaches, at most ``max_sweeps`` times.
+
+    The first sweep tests every pair and wall contact; later ones only those of the
+    particles hit in the previous sweep (``active_list``, see the module docstring).
+    ``row_count`` and ``row_start`` are indexed by the position in ``active_list``.
 
     Writes ``result`` (R_* indices): sweeps, collisions, status (0 converged, 1 not), and
     for status 1 the first unresolved pair (i, j; j < 0 a wall), its overlap and approach
@@ -397,43 +478,51 @@ def _resolve_py(position, velocity, angular_velocity, radius, mass, inertia, mat
     for i in prange(n):
         active[i] = 1
         next_active[i] = 0
+        active_list[i] = i
+        reverse_start[i + 1] = 0  # first sweep: no reverse pairs (every owner is active)
+    reverse_start[0] = 0
+    n_active = n
     sweeps = 0
     collisions = 0
     result[R_STATUS] = 0
-    changed = n
     while True:
-        if changed >= PARALLEL_MINIMUM:
-            for i in prange(n):
-                row_count[i] = _row_candidates(i, False, 0, position, velocity, radius,
-                                               neighbors, neighbor_count, wall_type,
-                                               wall_geometry, period, inv_period, tol_overlap,
-                                               tol_velocity, active, pair_i, pair_j)
-        else:
-            for i in range(n):
-                row_count[i] = _row_candidates(i, False, 0, position, velocity, radius,
-                                               neighbors, neighbor_count, wall_type,
-                                               wall_geometry, period, inv_period, tol_overlap,
-                                               tol_velocity, active, pair_i, pair_j)
-        total = 0
-        for i in range(n):
-            row_start[i] = total
-            total += row_count[i]
+        if sweeps == 1:
+            _build_reverse(neighbors, neighbor_count, reverse_start, reverse_owner, row_count)
+        if n_active >= PARALLEL_MINIMUM:  # count, offsets, fill
+            for q in prange(n_active):
+                row_count[q] = _particle_candidates(active_list[q], False, 0, position, velocity,
+                                                    radius, neighbors, neighbor_count,
+                                                    reverse_start, reverse_owner, wall_type,
+                                                    wall_geometry, period, inv_period,
+                                                    tol_overlap, tol_velocity, active, pair_i,
+                                                    pair_j)
+            total = _offsets(row_count, row_start, n_active)
+            if total >= PARALLEL_MINIMUM:
+                for q in prange(n_active):
+                    if row_count[q] > 0:
+                        _particle_candidates(active_list[q], True, row_start[q], position,
+                                             velocity, radius, neighbors, neighbor_count,
+                                             reverse_start, reverse_owner, wall_type,
+                                             wall_geometry, period, inv_period, tol_overlap,
+                                             tol_velocity, active, pair_i, pair_j)
+            else:
+                for q in range(n_active):
+                    if row_count[q] > 0:
+                        _particle_candidates(active_list[q], True, row_start[q], position,
+                                             velocity, radius, neighbors, neighbor_count,
+                                             reverse_start, reverse_owner, wall_type,
+                                             wall_geometry, period, inv_period, tol_overlap,
+                                             tol_velocity, active, pair_i, pair_j)
+        else:  # serially in one pass: the same list as count and fill
+            total = 0
+            for q in range(n_active):
+                total += _particle_candidates(active_list[q], True, total, position, velocity,
+                                              radius, neighbors, neighbor_count, reverse_start,
+                                              reverse_owner, wall_type, wall_geometry, period,
+                                              inv_period, tol_overlap, tol_velocity, active,
+                                              pair_i, pair_j)
         if total == 0:
             break
-        if total >= PARALLEL_MINIMUM:
-            for i in prange(n):
-                if row_count[i] > 0:
-                    _row_candidates(i, True, row_start[i], position, velocity, radius,
-                                    neighbors, neighbor_count, wall_type, wall_geometry, period,
-                                    inv_period, tol_overlap, tol_velocity, active, pair_i,
-                                    pair_j)
-        else:
-            for i in range(n):
-                if row_count[i] > 0:
-                    _row_candidates(i, True, row_start[i], position, velocity, radius,
-                                    neighbors, neighbor_count, wall_type, wall_geometry, period,
-                                    inv_period, tol_overlap, tol_velocity, active, pair_i,
-                                    pair_j)
         if sweeps >= max_sweeps:
             i = pair_i[0]
             j = pair_j[0]
@@ -471,11 +560,8 @@ def _resolve_py(position, velocity, angular_velocity, radius, mass, inertia, mat
                                      inv_period, dt, kind, yield_pressure, tol_overlap,
                                      tol_velocity, next_active)
             collisions += hits
-        changed = 0
-        for i in range(n):
-            active[i] = next_active[i]
-            changed += next_active[i]
-            next_active[i] = 0
+        n_active = _next_active(total, pair_i, pair_j, active, next_active, active_list,
+                                n_active)
         sweeps += 1
     for i in prange(n):
         for d in range(3):
