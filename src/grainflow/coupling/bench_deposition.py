@@ -3,8 +3,9 @@
 ``python -m grainflow.coupling.bench_deposition [particles] [repeats]`` times, for ``particles``
 spheres (default 1e5, d = 3.256 mm) in the SSCP-I box on its 40 x 100 x 6 fluid grid, the
 serial and parallel kernels of: volume deposition (eps_f), force deposition (3 components),
-both together (4 components), trilinear interpolation of a 3-component field, and the
-dual-grid mapper. Prints the best of ``repeats`` times in ms as "wall / cpu" (cpu: process
+both together (4 components), trilinear interpolation of a 3-component field, the
+dual-grid mapper, and the coupled model's fused fluid-force pass
+(``cfd_dem.fluid_force_kernel``: u and eps interpolated, Huilin-Gidaspow drag, buoyancy). Prints the best of ``repeats`` times in ms as "wall / cpu" (cpu: process
 time of all threads, less sensitive to other jobs on shared cores) and the thread count.
 """
 
@@ -65,6 +66,29 @@ def main(argv=None):
               f"{_both(lambda: mapper.fluid_fraction(positions, radii), repeats)}"
               f" | deposit {_both(lambda: mapper.deposit(positions, radii, forces), repeats)}"
               f" | interpolate {_both(lambda: mapper.interpolate(field, positions), repeats)}")
+    _fluid_force_kernel(grid, positions, rng, repeats)
+
+
+def _fluid_force_kernel(grid, positions, rng, repeats):
+    from grainflow.cfd_dem import fluid_force_kernel as ffk
+    from grainflow.physics.dense_drag import law_number
+
+    n = positions.shape[0]
+    fields = np.concatenate([rng.normal(size=(3,) + grid.shape),
+                             rng.uniform(0.4, 1.0, (1,) + grid.shape)])
+    velocity = rng.normal(0.0, 0.3, (n, 3))
+    radii = np.full(n, 0.5 * 3.256e-3)
+    mapper = make_void_fraction_mapper("single", grid, (False, False, True))
+    kernel = ffk.FluidForceKernel(mapper, law_number("gidaspow-blend"), 1.205, 1.8e-5, 1.0,
+                                  "B", 0.2, "full", np.array([0.0, -9.81, 0.0]))
+    threshold = ffk.PARALLEL_THRESHOLD
+    try:
+        for label, value in (("serial  ", 10 ** 12), ("parallel", 0)):
+            ffk.PARALLEL_THRESHOLD = value
+            print(f"{label} fluid force kernel (u, eps, drag, buoyancy) "
+                  f"{_both(lambda: kernel(positions, velocity, radii, fields), repeats)}")
+    finally:
+        ffk.PARALLEL_THRESHOLD = threshold
 
 
 if __name__ == "__main__":

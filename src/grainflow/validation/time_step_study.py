@@ -3,7 +3,7 @@
 The default ``bubbling-bed`` case (3000 nylon beads in air, coupled CFD-DEM) is run to
 ``END`` seconds once per time step of each collision model:
 
-* soft spheres (linear spring-dashpot, k = 800 N/m, e = 0.84; t_c = 3.56e-4 s): dt_p =
+* soft spheres (linear spring-dashpot, k = 800 N/m, e = 0.84; t_c = 3.556e-4 s): dt_p =
   t_c / 18 (the dissertation's 2e-5 s), t_c / 10 (the largest the case builder accepts), and
   t_c / 5, t_c / 3, t_c / 2 with the builder's t_c / 10 check lifted (``_unchecked_soft``),
   to find where the model itself fails; the fluid step stays 2e-4 s (sub-steps
@@ -38,12 +38,12 @@ import numpy as np
 
 from grainflow.cases import load_case
 from grainflow.dem.model import InstabilityError
-from grainflow.simulation.simulation import Simulation
+from grainflow.simulation.simulation import RunStopped, Simulation
 
 END = 0.5  # s
 DISCARD = 0.2  # s
 FLUID_DT = 2e-4  # s (soft runs)
-SOFT_COLLISION_TIME = 3.56e-4  # s, printed by the builder for k = 800 N/m, e = 0.84
+SOFT_COLLISION_TIME = 3.556e-4  # s, the builder's t_c for k = 800 N/m, e = 0.84 (3.5564e-4)
 SOFT_FRACTIONS = (18, 10, 5, 3, 2)  # dt_p = t_c / fraction
 HARD_STEPS = ((5e-4, 0.5), (1e-3, 0.3), (2e-3, 0.15))  # (dt, time.impact_velocity)
 
@@ -83,26 +83,26 @@ def _unchecked_soft():
         builder.choose_time_step = original
 
 
-def _run_one(name, overrides, model, dt, run_dir):
+def _run_one(name, overrides, model, dt, run_dir, end=END):
     from grainflow.validation.hard_soft_bed import bubbling_run_metrics
 
     config = load_case("bubbling-bed", list(overrides) + [
-        f"time.end_time={END}", "output.snapshot_interval=0.05", "output.plot=false",
-        "output.checkpoint_wall_interval=0"])
+        f"time.end_time={end}", "output.snapshot_interval=0.05", "output.plot=false"])
     guard = _unchecked_soft() if model == "soft" and dt > SOFT_COLLISION_TIME / 10 \
         else contextlib.nullcontext()
     with guard:
         sim = Simulation(config, run_dir, progress=False)
     try:
         sim.run()
-    except InstabilityError as error:
-        return {"stable": False, "particle_dt_s": dt, "reason": str(error).split(";")[0]}
+    except (InstabilityError, RunStopped) as error:
+        return {"stable": False, "particle_dt_s": dt, "model": model,
+                "reason": str(error).split(";")[0].replace("run stopped: ", "")}
     out = bubbling_run_metrics(run_dir, DISCARD)
     out.update({"stable": True, "particle_dt_s": dt, "model": model})
     return out
 
 
-def run_study(output_dir, names=None):
+def run_study(output_dir, names=None, end=END):
     """Run the variants (``names`` to select some), write ``time_step_study.json`` and
     ``time_step_study.png`` into ``output_dir``; returns the metrics."""
     import matplotlib
@@ -119,7 +119,7 @@ def run_study(output_dir, names=None):
                 continue
             print(f"time-step study: {name} (dt_p = {dt:.3g} s)", file=sys.stderr, flush=True)
             results[name] = _run_one(name, overrides, model, dt, Path(tmp) / name.replace(
-                " ", "_").replace("/", "_"))
+                " ", "_").replace("/", "_"), end)
     reference = results.get(f"soft t_c/{SOFT_FRACTIONS[0]}")
     for name, r in results.items():
         if r["stable"] and reference and reference["stable"]:
@@ -127,9 +127,9 @@ def run_study(output_dir, names=None):
                 np.array(r["fluid_fraction_profile"])
                 - np.array(reference["fluid_fraction_profile"]))))
             r["wall_time_ratio_vs_reference"] = reference["wall_time_s"] / r["wall_time_s"]
+    runs = list(results.values())
     for model in ("soft", "hard"):
-        stable = [r["particle_dt_s"] for r in results.values()
-                  if r.get("model") == model and r["stable"]]
+        stable = [r["particle_dt_s"] for r in runs if r.get("model") == model and r["stable"]]
         results[f"largest stable {model} dt_s"] = max(stable) if stable else None
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), gridspec_kw={"width_ratios": [2, 1]})
     for name, r in results.items():
@@ -160,8 +160,9 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("output", help="output folder")
     parser.add_argument("--only", nargs="*", default=None, help="variant names to run")
+    parser.add_argument("--end", type=float, default=END, help="simulated time [s]")
     args = parser.parse_args(argv)
-    metrics = run_study(args.output, args.only)
+    metrics = run_study(args.output, args.only, args.end)
     for name, r in metrics.items():
         if isinstance(r, dict):
             line = f"{name}: " + ("stable" if r["stable"] else f"UNSTABLE ({r['reason']})")
