@@ -63,3 +63,6 @@ def test_sscp1_miniature_runs_and_is_analysed(tmp_path):
     unc = metrics["port_dp_uncertainty"]
     assert np.isfinite(unc["standard_error_batch_means"])
     assert unc["std"] == pytest.approx(metrics["port_dp_rms_kPa"], rel=1e-12)
+    split = metrics["solids_distribution"]
+    assert split["below_port1"] + split["between_ports"] + split["above_port2"] == \
+        pytest.approx(1.0, abs=1e-12)

@@ -40,7 +40,8 @@ from grainflow.validation.statistics import mean_with_uncertainty
 WINDOW_SIZE = 0.0457  # m
 WINDOW_HEIGHT = 0.0762  # m, centre above the distributor
 WALL_BAND = 3.0e-3  # m, particle centres within this distance of the front wall
-PORT_SPACING = 0.3461 - 0.0413  # m
+PORT_HEIGHTS = (0.0413, 0.3461)  # m above the distributor
+PORT_SPACING = PORT_HEIGHTS[1] - PORT_HEIGHTS[0]  # m
 BED_WIDTH = 0.23  # m
 SOLIDS_WEIGHT_KPA = 1.081  # the table note's whole-bed reference [kPa]
 
@@ -117,6 +118,32 @@ def piv_statistics(run, discard):
         entry.update({n: _nan_mean(a[:, j]) for j, n in enumerate(names)})
         out.append(entry)
     return out, frames
+
+
+def solids_distribution(run, discard):
+    """Time-averaged fractions of the solids (by particle volume) below port 1, between the
+    ports and above port 2, and the mean and 99th-percentile particle heights [m], from the
+    particle snapshots after ``discard``. Without wall friction and particle acceleration the
+    port pressure drop is the between-ports fraction times the solids weight per area, so
+    this splits an error in the mean port drop into where the bed sits."""
+    path = run / "particles.h5"
+    rows = []
+    for index in range(count_snapshots(path)):
+        t, _, data = read_snapshot(path, index)
+        if t < discard:
+            continue
+        y, volume = data["position"][:, 1], data["radius"] ** 3
+        total = volume.sum()
+        rows.append([volume[y < PORT_HEIGHTS[0]].sum() / total,
+                     volume[(y >= PORT_HEIGHTS[0]) & (y < PORT_HEIGHTS[1])].sum() / total,
+                     volume[y >= PORT_HEIGHTS[1]].sum() / total,
+                     float(np.mean(y)), float(np.percentile(y, 99))])
+    if not rows:
+        return {"frames": 0}
+    mean = np.mean(rows, axis=0)
+    return {"frames": len(rows), "below_port1": float(mean[0]),
+            "between_ports": float(mean[1]), "above_port2": float(mean[2]),
+            "mean_height_m": float(mean[3]), "height_99_percent_m": float(mean[4])}
 
 
 def field_averages(run, discard):
@@ -254,6 +281,11 @@ def analyse(run, output, discard=1.0, velocity=None):
         plt.close(fig)
         metrics["mean_bed_fluid_fraction_below_0.2m"] = float(np.mean(eps[:, y < 0.2]))
     if (run / "particles.h5").exists():
+        split = solids_distribution(run, discard)
+        metrics["solids_distribution"] = split
+        if "between_ports" in split:
+            # the port drop that the solids between the ports alone would carry
+            metrics["port_dp_from_solids_between_ports_kPa"] = split["between_ports"] * weight
         windows, frames = piv_statistics(run, discard)
         metrics["piv_windows"] = windows
         metrics["piv_frames"] = frames
