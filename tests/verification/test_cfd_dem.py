@@ -204,33 +204,47 @@ def test_fluidized_bed_pressure_drop_equals_buoyant_weight():
     assert float(dem.particles.position[:, 1].min()) > 0.0
 
 
-def test_minimum_fluidization_velocity_against_wen_yu():
-    # fixed body-centred-cubic bed of 1 mm glass spheres in water, cube edge 1.2039 d (eps =
-    # 0.400, uniform under vertex weighting with one fluid cell per cube); U_mf is where the
-    # measured pressure gradient carries the bed's buoyant weight (1 - eps)(rho_p - rho) g,
-    # found by interpolating two runs; Wen & Yu (1966): Re_mf = sqrt(33.7^2 + 0.0408 Ar) - 33.7.
-    # Measured: U_mf = 8.86e-3 m/s, the Ergun balance at eps = 0.400 gives 8.90e-3 (-0.4 %),
-    # Wen-Yu 7.97e-3 (+11 %: its constants 1/eps^3 = 14 and (1 - eps)/eps^3 = 11 imply
-    # eps_mf = 0.415 and 0.383; at 0.400 the correlation sits 11 % below Ergun) -- the issue's
-    # 10 % is not met at this voidage; asserted: Ergun within 2 %, Wen-Yu within 15 %
-    d, rho_p = 1.0e-3, 2500.0
-    a = 1.2039e-3
+# (fluid density, viscosity, particle diameter, density, the two superficial velocities that
+# bracket U_mf, Wen-Yu tolerance): 1 mm glass in water (Ar = 1.5e4, viscous-inertial) and the
+# SSCP-I nylon beads in air (Ar = 1.4e6, inertial)
+MINIMUM_FLUIDIZATION_CASES = {
+    "glass-water": (RHO, MU, 1.0e-3, 2500.0, 6e-3, 1.1e-2, 0.15),
+    "nylon-air": (1.205, 1.8e-5, 3.256e-3, 1131.0, 0.8, 1.2, 0.10),
+}
+
+
+@pytest.mark.parametrize("case", list(MINIMUM_FLUIDIZATION_CASES))
+def test_minimum_fluidization_velocity_against_wen_yu(case):
+    # fixed body-centred-cubic bed, cube edge 1.2039 d (eps = 0.400, uniform under vertex
+    # weighting with one fluid cell per cube); U_mf is where the measured pressure gradient
+    # carries the bed's buoyant weight (1 - eps)(rho_p - rho) g, found by interpolating two
+    # runs; Wen & Yu (1966): Re_mf = sqrt(33.7^2 + 0.0408 Ar) - 33.7, i.e. Ergun with the
+    # constants 1650 Re + 24.5 Re^2 = Ar, where Ergun at eps = 0.400 has 1406 and 27.3.
+    # Measured, glass in water: U_mf = 8.86e-3 m/s, Ergun 8.90e-3 (-0.4 %), Wen-Yu 7.97e-3
+    # (+11 %: in this viscous-inertial regime the correlation's larger viscous constant, an
+    # eps_mf of 0.383, puts it 11 % below Ergun at 0.400 -- the issue's 10 % is not met here);
+    # nylon beads in air (the SSCP-I particles, inertial regime, where the two constants'
+    # differences nearly cancel): U_mf = 0.923 m/s, Ergun -1.2 %, Wen-Yu 0.962 m/s (-4.0 %;
+    # the SSCP-I table's U_mf ~ 1.05 m/s is 14 % above the measured value).
+    # Asserted: Ergun within 2 %, Wen-Yu within 15 % (water) / 10 % (air)
+    rho, mu, d, rho_p, u1, u2, tolerance = MINIMUM_FLUIDIZATION_CASES[case]
+    a = 1.2039 * d
     grid = StructuredGrid.uniform((0.0, 0.0, 0.0), (4 * a, 24 * a, 4 * a), (4, 24, 4))
     i, j, k = np.meshgrid(np.arange(4), np.arange(6, 18), np.arange(4), indexing="ij")
     corners = np.stack([i, j, k], axis=-1).reshape(-1, 3) * a  # on the cell vertices
     centres = (np.stack([i, j, k], axis=-1).reshape(-1, 3) + 0.5) * a
     pos = np.concatenate([corners, centres])
     eps_bed = 1.0 - 2 * (np.pi / 6) * d ** 3 / a ** 3
-    weight_gradient = (1.0 - eps_bed) * (rho_p - RHO) * 9.81
+    weight_gradient = (1.0 - eps_bed) * (rho_p - rho) * 9.81
 
     def gradient_at(superficial):
         dem = make_model(pos, radius=0.5 * d, density=rho_p, lower=(0.0, 0.0, 0.0),
                          upper=(4 * a, 24 * a, 4 * a), periodic=(True, False, True))
         bcs = BoundaryConditions.from_axes(Periodic(), (Inflow((0.0, superficial, 0.0)),
                                                         Outflow()), Periodic())
-        flow = FlowSolver(grid, viscosity=MU / RHO, density=RHO, eps=1.0,
+        flow = FlowSolver(grid, viscosity=mu / rho, density=rho, eps=1.0,
                           boundary_conditions=bcs, pressure_tolerance=1e-10)
-        model = CoupledModel(flow, dem, RHO, MU, mode="full", fixed_particles=True)
+        model = CoupledModel(flow, dem, rho, mu, mode="full", fixed_particles=True)
         flow.set_velocity(np.zeros((3,) + grid.shape)
                           + np.array([0, superficial, 0])[:, None, None, None])
         assert float(model.fluid_fraction[0, 12, 0]) == pytest.approx(eps_bed, rel=1e-9)
@@ -240,14 +254,16 @@ def test_minimum_fluidization_velocity_against_wen_yu():
         y = grid.centers[1]
         return -(p[15] - p[9]) / (y[15] - y[9])
 
-    u1, u2 = 6e-3, 1.1e-2
     g1, g2 = gradient_at(u1), gradient_at(u2)
     u_mf = u1 + (weight_gradient - g1) * (u2 - u1) / (g2 - g1)
-    ar = d ** 3 * RHO * (rho_p - RHO) * 9.81 / MU ** 2
-    u_wen_yu = (np.sqrt(33.7 ** 2 + 0.0408 * ar) - 33.7) * MU / (RHO * d)
-    ergun = [(150 * (1 - eps_bed) ** 2 * MU / (eps_bed ** 3 * d ** 2)),
-             1.75 * (1 - eps_bed) * RHO / (eps_bed ** 3 * d)]
+    ar = d ** 3 * rho * (rho_p - rho) * 9.81 / mu ** 2
+    u_wen_yu = (np.sqrt(33.7 ** 2 + 0.0408 * ar) - 33.7) * mu / (rho * d)
+    ergun = [(150 * (1 - eps_bed) ** 2 * mu / (eps_bed ** 3 * d ** 2)),
+             1.75 * (1 - eps_bed) * rho / (eps_bed ** 3 * d)]
     u_ergun = (-ergun[0] + np.sqrt(ergun[0] ** 2 + 4 * ergun[1] * weight_gradient)) \
         / (2 * ergun[1])
+    print(f"{case}: U_mf {u_mf:.4g}, Ergun {u_ergun:.4g} ({u_mf / u_ergun - 1:+.2%}), "
+          f"Wen-Yu {u_wen_yu:.4g} ({u_mf / u_wen_yu - 1:+.2%})")
     assert u_mf == pytest.approx(u_ergun, rel=0.02), f"U_mf {u_mf:.4g} vs Ergun {u_ergun:.4g}"
-    assert u_mf == pytest.approx(u_wen_yu, rel=0.15), f"U_mf {u_mf:.4g} vs Wen-Yu {u_wen_yu:.4g}"
+    assert u_mf == pytest.approx(u_wen_yu, rel=tolerance), \
+        f"U_mf {u_mf:.4g} vs Wen-Yu {u_wen_yu:.4g}"

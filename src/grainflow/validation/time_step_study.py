@@ -83,7 +83,7 @@ def _unchecked_soft():
         builder.choose_time_step = original
 
 
-def _run_one(name, overrides, model, dt, run_dir, end=END):
+def _run_one(name, overrides, model, dt, run_dir, end=END, discard=DISCARD):
     from grainflow.validation.hard_soft_bed import bubbling_run_metrics
 
     config = load_case("bubbling-bed", list(overrides) + [
@@ -97,14 +97,15 @@ def _run_one(name, overrides, model, dt, run_dir, end=END):
     except (InstabilityError, RunStopped) as error:
         return {"stable": False, "particle_dt_s": dt, "model": model,
                 "reason": str(error).split(";")[0].replace("run stopped: ", "")}
-    out = bubbling_run_metrics(run_dir, DISCARD)
+    out = bubbling_run_metrics(run_dir, discard)
     out.update({"stable": True, "particle_dt_s": dt, "model": model})
     return out
 
 
-def run_study(output_dir, names=None, end=END):
-    """Run the variants (``names`` to select some), write ``time_step_study.json`` and
-    ``time_step_study.png`` into ``output_dir``; returns the metrics."""
+def run_study(output_dir, names=None, end=END, discard=DISCARD, label="time_step_study"):
+    """Run the variants (``names`` to select some) to ``end`` [s], average after ``discard``
+    [s], write ``<label>.json`` and ``<label>.png`` into ``output_dir``; returns the
+    metrics."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -119,7 +120,7 @@ def run_study(output_dir, names=None, end=END):
                 continue
             print(f"time-step study: {name} (dt_p = {dt:.3g} s)", file=sys.stderr, flush=True)
             results[name] = _run_one(name, overrides, model, dt, Path(tmp) / name.replace(
-                " ", "_").replace("/", "_"), end)
+                " ", "_").replace("/", "_"), end, discard)
     reference = results.get(f"soft t_c/{SOFT_FRACTIONS[0]}")
     for name, r in results.items():
         if r["stable"] and reference and reference["stable"]:
@@ -138,19 +139,20 @@ def run_study(output_dir, names=None, end=END):
             axes[1].plot(r["fluid_fraction_profile"], r["profile_heights_m"], lw=0.8,
                          label=name)
     axes[0].axhline(1.0, color="k", lw=0.6, ls="--")
-    axes[0].axvline(DISCARD, color="gray", lw=0.6, ls=":")
+    axes[0].axvline(discard, color="gray", lw=0.6, ls=":")
     axes[0].set_xlabel("t [s]")
     axes[0].set_ylabel("dynamic pressure drop / buoyant weight")
     axes[0].legend(fontsize=7)
-    axes[1].set_xlabel(f"fluid fraction (t > {DISCARD} s)")
+    axes[1].set_xlabel(f"fluid fraction (t > {discard} s)")
     axes[1].set_ylabel("y [m]")
     fig.suptitle("bubbling-bed: soft and hard spheres across time steps")
     fig.tight_layout()
-    fig.savefig(output_dir / "time_step_study.png", dpi=120)
+    fig.savefig(output_dir / f"{label}.png", dpi=120)
     plt.close(fig)
     slim = {k: ({kk: vv for kk, vv in v.items() if kk not in ("time", "dp_over_weight")}
                 if isinstance(v, dict) else v) for k, v in results.items()}
-    (output_dir / "time_step_study.json").write_text(json.dumps(slim, indent=2))
+    slim.update({"end_time_s": end, "discard_s": discard})
+    (output_dir / f"{label}.json").write_text(json.dumps(slim, indent=2))
     return slim
 
 
@@ -161,10 +163,12 @@ def main(argv=None):
     parser.add_argument("output", help="output folder")
     parser.add_argument("--only", nargs="*", default=None, help="variant names to run")
     parser.add_argument("--end", type=float, default=END, help="simulated time [s]")
+    parser.add_argument("--discard", type=float, default=DISCARD, help="start-up [s]")
+    parser.add_argument("--label", default="time_step_study", help="output file stem")
     args = parser.parse_args(argv)
-    metrics = run_study(args.output, args.only, args.end)
+    metrics = run_study(args.output, args.only, args.end, args.discard, args.label)
     for name, r in metrics.items():
-        if isinstance(r, dict):
+        if isinstance(r, dict) and "stable" in r:
             line = f"{name}: " + ("stable" if r["stable"] else f"UNSTABLE ({r['reason']})")
             if r["stable"]:
                 line += (f", dp/W {r['mean_dp_over_weight']:.3f} +- "
