@@ -179,6 +179,31 @@ def bubbling_run_metrics(run_dir, discard):
             "split_s": {k: v for k, v in summary["timers"].items() if "." not in k}}
 
 
+def plot_bubbling_runs(runs, discard, title, path):
+    """Two panels: the dynamic drop / buoyant weight against time and the time-averaged
+    fluid-fraction profile, for ``runs = {label: (t, dp / W, heights, profile)}``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), gridspec_kw={"width_ratios": [2, 1]})
+    for label, (t, ratio, y, profile) in runs.items():
+        axes[0].plot(t, ratio, lw=0.8, label=label)
+        axes[1].plot(profile, y, lw=0.8, label=label)
+    axes[0].axhline(1.0, color="k", lw=0.6, ls="--")
+    axes[0].axvline(discard, color="gray", lw=0.6, ls=":")
+    axes[0].set_xlabel("t [s]")
+    axes[0].set_ylabel("dynamic pressure drop / buoyant weight")
+    axes[0].legend(fontsize=7)
+    axes[1].set_xlabel(f"fluid fraction (t > {discard} s)")
+    axes[1].set_ylabel("y [m]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def compare_bubbling_runs(soft_dir, hard_dir, output_dir, discard=0.2):
     """Compare two ``bubbling-bed`` run directories (soft and hard spheres): dynamic pressure
     drop over the bed / buoyant weight (mean, rms after ``discard``), the time-averaged
@@ -190,11 +215,6 @@ def compare_bubbling_runs(soft_dir, hard_dir, output_dir, discard=0.2):
             --set contact.collision_model=hard_sphere --set time.dt=5e-4 \\
             --set coupling.substeps=1 --set time.impact_velocity=0.5
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     out = {name: bubbling_run_metrics(run_dir, discard)
@@ -206,21 +226,8 @@ def compare_bubbling_runs(soft_dir, hard_dir, output_dir, discard=0.2):
         np.array(out["soft"]["fluid_fraction_profile"])
         - np.array(out["hard"]["fluid_fraction_profile"]))))
     out["discard_s"] = discard
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), gridspec_kw={"width_ratios": [2, 1]})
-    for name, (t, ratio, y, profile) in series.items():
-        axes[0].plot(t, ratio, lw=0.9, label=f"{name} (dt_p = {out[name]['particle_dt_s']:.2g} s)")
-        axes[1].plot(profile, y, label=name)
-    axes[0].axhline(1.0, color="k", lw=0.6, ls="--")
-    axes[0].axvline(discard, color="gray", lw=0.6, ls=":")
-    axes[0].set_xlabel("t [s]")
-    axes[0].set_ylabel("dynamic pressure drop / buoyant weight")
-    axes[0].legend(fontsize=8)
-    axes[1].set_xlabel(f"fluid fraction (t > {discard} s)")
-    axes[1].set_ylabel("y [m]")
-    axes[1].legend(fontsize=8)
-    fig.suptitle("bubbling-bed: hard vs soft spheres")
-    fig.tight_layout()
-    fig.savefig(output_dir / "bubbling.png", dpi=120)
-    plt.close(fig)
+    plot_bubbling_runs({f"{name} (dt_p = {out[name]['particle_dt_s']:.2g} s)": curves
+                        for name, curves in series.items()}, discard,
+                       "bubbling-bed: hard vs soft spheres", output_dir / "bubbling.png")
     (output_dir / "bubbling_metrics.json").write_text(json.dumps(out, indent=2))
     return out

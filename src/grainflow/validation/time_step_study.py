@@ -106,10 +106,7 @@ def run_study(output_dir, names=None, end=END, discard=DISCARD, label="time_step
     """Run the variants (``names`` to select some) to ``end`` [s], average after ``discard``
     [s], write ``<label>.json`` and ``<label>.png`` into ``output_dir``; returns the
     metrics."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from grainflow.validation.hard_soft_bed import plot_bubbling_runs
 
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
@@ -132,23 +129,11 @@ def run_study(output_dir, names=None, end=END, discard=DISCARD, label="time_step
     for model in ("soft", "hard"):
         stable = [r["particle_dt_s"] for r in runs if r.get("model") == model and r["stable"]]
         results[f"largest stable {model} dt_s"] = max(stable) if stable else None
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), gridspec_kw={"width_ratios": [2, 1]})
-    for name, r in results.items():
-        if isinstance(r, dict) and r.get("stable"):
-            axes[0].plot(r["time"], r["dp_over_weight"], lw=0.8, label=name)
-            axes[1].plot(r["fluid_fraction_profile"], r["profile_heights_m"], lw=0.8,
-                         label=name)
-    axes[0].axhline(1.0, color="k", lw=0.6, ls="--")
-    axes[0].axvline(discard, color="gray", lw=0.6, ls=":")
-    axes[0].set_xlabel("t [s]")
-    axes[0].set_ylabel("dynamic pressure drop / buoyant weight")
-    axes[0].legend(fontsize=7)
-    axes[1].set_xlabel(f"fluid fraction (t > {discard} s)")
-    axes[1].set_ylabel("y [m]")
-    fig.suptitle("bubbling-bed: soft and hard spheres across time steps")
-    fig.tight_layout()
-    fig.savefig(output_dir / f"{label}.png", dpi=120)
-    plt.close(fig)
+    plot_bubbling_runs({name: (r["time"], r["dp_over_weight"], r["profile_heights_m"],
+                               r["fluid_fraction_profile"])
+                        for name, r in results.items() if isinstance(r, dict) and r["stable"]},
+                       discard, "bubbling-bed: soft and hard spheres across time steps",
+                       output_dir / f"{label}.png")
     slim = {k: ({kk: vv for kk, vv in v.items() if kk not in ("time", "dp_over_weight")}
                 if isinstance(v, dict) else v) for k, v in results.items()}
     slim.update({"end_time_s": end, "discard_s": discard})
