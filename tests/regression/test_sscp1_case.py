@@ -13,7 +13,7 @@ import pytest
 from grainflow.cases import load_case
 from grainflow.cli import main
 from grainflow.validation import read_reference_csv, shared_dir
-from grainflow.validation.sscp1 import SOLIDS_WEIGHT_KPA, analyse, solids_weight_kpa
+from grainflow.validation.sscp1 import SOLIDS_WEIGHT_KPA, analyse, solids_weight_kpa, summarise
 
 
 def test_sscp1_case_matches_table_2_1():
@@ -66,3 +66,7 @@ def test_sscp1_miniature_runs_and_is_analysed(tmp_path):
     split = metrics["solids_distribution"]
     assert split["below_port1"] + split["between_ports"] + split["above_port2"] == \
         pytest.approx(1.0, abs=1e-12)
+    rows = summarise(tmp_path)
+    assert [r["label"] for r in rows] == ["out"] and (tmp_path / "summary.png").exists()
+    assert rows[0]["mean_error_vs_experiment"] == pytest.approx(
+        metrics["port_dp_mean_kPa"] / 0.69 - 1.0, rel=1e-12)

@@ -13,6 +13,8 @@ Reads a run directory of the ``sscp1`` case and writes, into ``validation/sscp1/
   wall (z = 0); per frame the window's mean velocity, then the fluctuations' rms, skewness
   and kurtosis about that frame mean, time-averaged (the experiment's local-averaging method
   as the dissertation describes it);
+* ``../summary.png``, ``../summary.json``: every analysed velocity side by side
+  (:func:`summarise`);
 * ``metrics.json``: every number above, the averaging window, the simulated time and the
   standard errors of the mean pressure drops (integral time scale and batch means,
   ``validation.statistics``).
@@ -307,6 +309,61 @@ def analyse(run, output, discard=1.0, velocity=None):
     return metrics
 
 
+def summarise(folder):
+    """Bar chart of the mean and rms port pressure drop of every analysed velocity
+    (``folder/*/metrics.json``) against the experiment and the dissertation, with the
+    standard error of the simulated mean as an error bar; writes ``summary.png`` and
+    ``summary.json`` (errors relative to the experiment) into ``folder``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    folder = Path(folder)
+    rows = []
+    for path in sorted(folder.glob("*/metrics.json")):
+        m = json.loads(path.read_text())
+        ref = reference_rows().get(round(m["superficial_velocity_m_s"], 2))
+        if "port_dp_mean_kPa" not in m or not ref:
+            continue
+        unc = m.get("port_dp_uncertainty", {})
+        rows.append({
+            "label": path.parent.name, "U_m_s": m["superficial_velocity_m_s"],
+            "window_s": [m["discarded_s"], m["simulated_time_s"]],
+            "mean_kPa": m["port_dp_mean_kPa"], "rms_kPa": m["port_dp_rms_kPa"],
+            "mean_standard_error_kPa": unc.get("standard_error_from_time_scale"),
+            "experiment_mean_kPa": ref["exp_mean_dp_kPa"],
+            "experiment_rms_kPa": ref["exp_rms_dp_kPa"],
+            "dissertation_mean_kPa": ref["sim_mean_dp_kPa"],
+            "dissertation_rms_kPa": ref["sim_rms_dp_kPa"],
+            "mean_error_vs_experiment": m["port_dp_mean_kPa"] / ref["exp_mean_dp_kPa"] - 1,
+            "dissertation_error_vs_experiment":
+                ref["sim_mean_dp_kPa"] / ref["exp_mean_dp_kPa"] - 1})
+    rows.sort(key=lambda r: r["U_m_s"])
+    (folder / "summary.json").write_text(json.dumps(rows, indent=2))
+    if not rows:
+        return rows
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    x = np.arange(len(rows))
+    for ax, key, name in ((axes[0], "mean", "mean"), (axes[1], "rms", "rms")):
+        sim = [r[f"{key}_kPa"] for r in rows]
+        err = [r["mean_standard_error_kPa"] or 0.0 for r in rows] if key == "mean" else None
+        ax.bar(x - 0.27, sim, 0.27, yerr=err, capsize=3, label="grainflow")
+        ax.bar(x, [r[f"experiment_{key}_kPa"] for r in rows], 0.27, label="experiment")
+        ax.bar(x + 0.27, [r[f"dissertation_{key}_kPa"] for r in rows], 0.27,
+               label="dissertation")
+        ax.set_xticks(x, [f"U = {r['U_m_s']} m/s\n{r['window_s'][0]:.1f}-"
+                          f"{r['window_s'][1]:.1f} s" for r in rows], fontsize=8)
+        ax.set_ylabel(f"port pressure drop, {name} [kPa]")
+        ax.legend(fontsize=8)
+    fig.suptitle("SSCP-I: pressure drop between the ports (error bar: standard error of the "
+                 "mean)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(folder / "summary.png", dpi=120)
+    plt.close(fig)
+    return rows
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("run", help="run directory of an sscp1 case")
@@ -318,6 +375,7 @@ def main(argv=None):
     out = Path(args.output) if args.output else Path("validation") / "sscp1" / (
         args.label or run.name)
     metrics = analyse(run, out, args.discard)
+    summarise(out.parent)
     print(json.dumps({k: v for k, v in metrics.items() if k != "piv_windows"}, indent=2))
 
 
