@@ -267,3 +267,39 @@ def test_minimum_fluidization_velocity_against_wen_yu(case):
     assert u_mf == pytest.approx(u_ergun, rel=0.02), f"U_mf {u_mf:.4g} vs Ergun {u_ergun:.4g}"
     assert u_mf == pytest.approx(u_wen_yu, rel=tolerance), \
         f"U_mf {u_mf:.4g} vs Wen-Yu {u_wen_yu:.4g}"
+
+
+def test_inflow_ramp_raises_the_flux_linearly_then_holds_it():
+    """fluid.inflow_ramp_time: the volume flux leaving the top of a fixed-bed column is
+    min(1, t / T) of the full superficial flux at the end of every step (the outflow is
+    flux-corrected, so continuity makes it equal the inflow), and after T the boundary
+    conditions are the original ones; a restart continues on the ramp."""
+    u_s = 0.01
+    model, d, s = _fixed_bed(u_s)
+    flow = model.flow
+    flow.set_velocity(np.zeros((3,) + flow.grid.shape))
+    model.dt_fluid = model.dem.dt = 1e-3
+    model.inflow_ramp_time = 10e-3
+    area = float(np.sum(flow.grid.face_area(1)[:, -1, :]))
+
+    def top_flux(m):
+        f = m.flow
+        top = f.face_velocity[1][:, -1, :] * f.projection.eps_face[1][:, -1, :]
+        return float(np.sum(top * f.grid.face_area(1)[:, -1, :])) / area
+
+    fluxes, saved = [], None
+    for k in range(14):
+        model.step()
+        fluxes.append(top_flux(model))
+        if k == 4:
+            saved = {key: np.array(v) for key, v in model.state_dict().items()}
+    expected = [min(1.0, (k + 1) / 10.0) * u_s for k in range(14)]
+    np.testing.assert_allclose(fluxes, expected, rtol=1e-9)
+    assert flow.user_bcs is model._full_bcs
+    again, _, _ = _fixed_bed(u_s)  # restart from step 5: the ramp follows the model time
+    again.dt_fluid = again.dem.dt = 1e-3
+    again.inflow_ramp_time = 10e-3
+    again.load_state_dict(saved)
+    for k in range(5, 14):
+        again.step()
+        assert top_flux(again) == pytest.approx(fluxes[k], rel=1e-12)

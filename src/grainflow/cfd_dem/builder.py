@@ -85,9 +85,12 @@ def build_coupled(config):
                          probes={p.name: p.point for p in config.probes},
                          parcel_factor=c.parcel_factor, extra_diagnostics=extra,
                          added_mass=c.added_mass, fluid_stress=c.fluid_stress, lift=c.lift,
-                         history_model=c.history_model, history_capacity=c.history_capacity)
+                         history_model=c.history_model, history_capacity=c.history_capacity,
+                         inflow_ramp_time=config.fluid.inflow_ramp_time)
     if config.fluid.initial_velocity is not None:
         u0 = np.asarray(config.fluid.initial_velocity, float)
+    elif config.fluid.inflow_ramp_time > 0.0:
+        u0 = np.zeros(3)
     else:
         u0 = np.asarray(config.fluid.inflow_velocity, float)
     e = flow.eps if flow.eps is not None else 1.0

@@ -59,6 +59,9 @@ class FluidConfig:
     z_upper: str = "wall"
     inflow_velocity: list[float] = spec([0.0, 0.0, 0.0], "m/s",
                                         note="superficial velocity through inflow faces")
+    inflow_ramp_time: float = spec(
+        0.0, "s", 0.0, None, note="inflow velocity raised linearly from 0 over this time "
+                                  "(0: full from the start); the fluid then starts at rest")
     body_force: list[float] = spec([0.0, 0.0, 0.0], "N/m^3",
                                    note="mean pressure gradient -dP/dx of a periodic channel")
     les: str = spec("none", note="none | smagorinsky | dynamic-smagorinsky")

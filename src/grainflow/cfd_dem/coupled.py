@@ -57,7 +57,7 @@ import numpy as np
 from grainflow.cfd_dem.point_forces import HISTORY_MODELS, LIFT_MODELS, PointForces, \
     any_point_force
 from grainflow.coupling.dual_grid import make_void_fraction_mapper
-from grainflow.numerics.boundaries import fill_halo
+from grainflow.numerics.boundaries import BoundaryConditions, Inflow, fill_halo
 from grainflow.numerics.operators import gradient
 from grainflow.cfd_dem.fluid_force_kernel import FluidForceKernel
 from grainflow.physics.dense_drag import dense_drag_law, law_number
@@ -106,6 +106,11 @@ class CoupledModel:
         Representative particles of diameter l d (models.md 3.7): the drag coefficient is
         l^3 times that of one original particle of diameter d (the builder scales counts,
         diameters and stiffness).
+    inflow_ramp_time : float
+        The superficial velocity of every ``Inflow`` face of the flow solver is raised
+        linearly from 0 to its value over this time [s] (``u_s(t) = min(1, t / T) u_s``, at
+        the end of each fluid step), so that a packed bed is fluidized gradually instead of
+        lifting as a plug; 0: full inflow from the start.
     extra_diagnostics : callable, optional
         ``f(model) -> dict`` of more ``diagnostics()`` columns, named by ``f.columns``
         (``cfd_dem.sediment.ChannelDiagnostics``: u_b, q_star, C_f).
@@ -116,7 +121,8 @@ class CoupledModel:
                  particle_cell_size=None, min_fluid_fraction=0.2, fixed_particles=False,
                  exchange="implicit", probes=None, parcel_factor=1.0,
                  extra_diagnostics=None, added_mass=False, fluid_stress=False, lift="none",
-                 history_model="none", history_capacity=10000, added_mass_coefficient=0.5):
+                 history_model="none", history_capacity=10000, added_mass_coefficient=0.5,
+                 inflow_ramp_time=0.0):
         if mode not in MODES:
             raise ValueError(f"coupling.mode = {mode!r}: allowed {MODES}")
         if pressure_model not in PRESSURE_MODELS:
@@ -176,6 +182,10 @@ class CoupledModel:
         self.timings = {"fluid": 0.0, "coupling": 0.0, "dem": 0.0}
         self.probes = {str(k): np.asarray(v, float).reshape(3) for k, v in (probes or {}).items()}
         self.parcel_factor = float(parcel_factor)
+        if not inflow_ramp_time >= 0.0:
+            raise ValueError(f"fluid.inflow_ramp_time = {inflow_ramp_time!r} s: allowed >= 0")
+        self.inflow_ramp_time = float(inflow_ramp_time)
+        self._full_bcs = flow.user_bcs  # the boundary conditions at the end of the ramp
         self.extra_diagnostics = extra_diagnostics
         self.COLUMNS = DEM_COLUMNS + FLUID_COLUMNS + tuple(f"p_{k}" for k in self.probes) \
             + tuple(getattr(extra_diagnostics, "columns", ()))
@@ -253,6 +263,21 @@ class CoupledModel:
         flow.momentum_source[...] = self.mapper.deposit_force(
             p.position, (c * (1.0 - b))[:, None] * p.velocity - other)
 
+    def _ramp_inflow(self):
+        """Scale the Inflow faces for the coming step (``inflow_ramp_time``)."""
+        if self.time >= self.inflow_ramp_time:
+            if self.flow.user_bcs is not self._full_bcs:
+                self.flow.set_boundary_conditions(self._full_bcs)
+            return
+        scale = min(1.0, (self.time + self.dt_fluid) / self.inflow_ramp_time)
+        faces = {}
+        for name in ("x_lower", "x_upper", "y_lower", "y_upper", "z_lower", "z_upper"):
+            bc = getattr(self._full_bcs, name)
+            if isinstance(bc, Inflow):
+                bc = Inflow(scale * np.asarray(bc.superficial_velocity, float))
+            faces[name] = bc
+        self.flow.set_boundary_conditions(BoundaryConditions(**faces))
+
     def _pressure_gradient(self):
         """Kinematic gradient of the total pressure (with its hydrostatic part g) [m/s^2]."""
         flow = self.flow
@@ -265,6 +290,8 @@ class CoupledModel:
         flow, dem = self.flow, self.dem
         p = dem.particles
         t0 = time.perf_counter()
+        if self.inflow_ramp_time > 0.0:
+            self._ramp_inflow()
         self._update_fluid_fraction()
         grad_p = self._pressure_gradient() if self.pressure_model == "A" else None
         if self.mode != "one-way":

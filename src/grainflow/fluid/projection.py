@@ -117,6 +117,14 @@ class Projection:
         self.areas = [grid.face_area(a) for a in range(3)]
         self.last_info = None
 
+    def set_velocity_bcs(self, velocity_bcs):
+        """Replace the velocity conditions (same periodic axes): e.g. a ramped inflow."""
+        if tuple(velocity_bcs.periodic) != self.periodic:
+            raise ValueError(f"Projection: velocity_bcs periodic flags {velocity_bcs.periodic} "
+                             f"differ from periodic = {self.periodic}")
+        self.velocity_bcs = velocity_bcs
+        self.boundary_faces = _boundary_faces(self.grid, velocity_bcs)
+
     def set_eps(self, eps):
         """Set the cell fluid fraction eps (float or (nx, ny, nz), values in (0, 1]); updates
         the face eps_f (harmonic, as the PoissonSolver), the Poisson coefficient k (model B:

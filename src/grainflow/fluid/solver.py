@@ -278,6 +278,13 @@ class FlowSolver:
             self.face_velocity = self.projection.face_velocity(self.velocity)
         self._h_previous = None
 
+    def set_boundary_conditions(self, boundary_conditions):
+        """Replace the velocity boundary conditions (the same periodic axes), e.g. an inflow
+        velocity that changes in time; the next step uses them."""
+        self.projection.set_velocity_bcs(boundary_conditions)
+        self.user_bcs = boundary_conditions
+        self._refresh_bcs()
+
     def set_void_fraction(self, eps):
         """Set eps^{n+1} for the next step (VANS path only); the step then solves the
         continuity equation with ``d eps/dt = (eps^{n+1} - eps^n) / dt``."""
