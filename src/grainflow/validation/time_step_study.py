@@ -1,7 +1,7 @@
 """Largest stable particle time step of soft and hard spheres in the bubbling bed (issue 7).
 
-The default ``bubbling-bed`` case (3000 nylon beads in air, coupled CFD-DEM) is run to
-``END`` seconds once per time step of each collision model:
+The default ``bubbling-bed`` case (3000 nylon beads in air, coupled CFD-DEM, inflow ramped up
+over 0.4 s) is run to ``END`` = 2 s once per time step of each collision model:
 
 * soft spheres (linear spring-dashpot, k = 800 N/m, e = 0.84; t_c = 3.556e-4 s): dt_p =
   t_c / 18 (the dissertation's 2e-5 s), t_c / 10 (the largest the case builder accepts), and
@@ -15,10 +15,10 @@ The default ``bubbling-bed`` case (3000 nylon beads in air, coupled CFD-DEM) is 
 A run counts as *stable* when it reaches ``END`` without an instability stop (NaN, fluid
 CFL > 2, overlap above ``safety.max_overlap_fraction`` = 0.1 d, unresolved hard-sphere
 sweeps). For each stable run: the dynamic bed pressure drop over the buoyant weight after
-``DISCARD`` (mean, rms), the time-averaged fluid-fraction profile and its largest difference
-from the reference run (soft, t_c / 18), the deepest overlap and the wall time split.
-The window is the bed's start-up plus a few bubbles, so means carry a statistical
-uncertainty of several per cent (see ``validation/hard-soft-fluidized-bed/README.md``).
+``DISCARD`` = 0.6 s (mean, rms), the time-averaged fluid-fraction profile and its largest
+difference from the reference run (soft, t_c / 18), the deepest overlap and the wall time
+split. The 1.4 s window holds about three slugs of this narrow bed, so the means carry a
+statistical uncertainty of several per cent (``validation/hard-soft-fluidized-bed/README.md``).
 
 Usage::
 
@@ -40,8 +40,8 @@ from grainflow.cases import load_case
 from grainflow.dem.model import InstabilityError
 from grainflow.simulation.simulation import RunStopped, Simulation
 
-END = 0.5  # s
-DISCARD = 0.2  # s
+END = 2.0  # s
+DISCARD = 0.6  # s
 FLUID_DT = 2e-4  # s (soft runs)
 SOFT_COLLISION_TIME = 3.556e-4  # s, the builder's t_c for k = 800 N/m, e = 0.84 (3.5564e-4)
 SOFT_FRACTIONS = (18, 10, 5, 3, 2)  # dt_p = t_c / fraction
