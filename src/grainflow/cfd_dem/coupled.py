@@ -54,12 +54,12 @@ import time
 
 import numpy as np
 
+from grainflow.cfd_dem.fluid_force_kernel import FluidForceKernel
 from grainflow.cfd_dem.point_forces import HISTORY_MODELS, LIFT_MODELS, PointForces, \
     any_point_force
 from grainflow.coupling.dual_grid import make_void_fraction_mapper
 from grainflow.numerics.boundaries import BoundaryConditions, Inflow, fill_halo
 from grainflow.numerics.operators import gradient
-from grainflow.cfd_dem.fluid_force_kernel import FluidForceKernel
 from grainflow.physics.dense_drag import dense_drag_law, law_number
 
 from grainflow.dem.model import InstabilityError
@@ -245,8 +245,7 @@ class CoupledModel:
         force = kernel(p.position, p.velocity, p.radius,
                        self._kernel_fields(flow.velocity.interior, grad_p))
         c = kernel.coefficient
-        # eps_p as the kernel clipped it, recovered from u_d - v = a u + (b - 1) v is not
-        # needed: interpolate eps once more (one cheap pass per fluid step)
+        # eps_p, clipped as in the kernel, for the drag-velocity weights (once per fluid step)
         eps = np.clip(self.mapper.interpolate(self.fluid_fraction, p.position),
                       self.min_fluid_fraction, 1.0)
         # F_p = c (a u + b v - v) = c a u - c (1 - b) v: sink c a, source c (1 - b) v
