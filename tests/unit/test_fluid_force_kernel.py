@@ -120,3 +120,22 @@ def test_revised_partial_variants_differ_for_particles_moving_with_the_fluid():
                                  "revised-partial-interstitial", GRAVITY)
     inter(pos, vel, radius, fields)
     np.testing.assert_allclose(inter.slip, vel * (1.0 / 0.55 - 1.0), rtol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["single", "dual"])
+def test_blended_samples_equal_the_samples_of_the_blended_field(kind):
+    """The coupled loop samples u^n and u^{n+1} once per fluid step and blends the samples at
+    every sub-step: equal (to round-off) to sampling the time-interpolated field, on the
+    single grid and through the dual grid's restriction, with periodic padding."""
+    grid, u, eps, _, pos, vel, radius = _setup()
+    mapper = make_void_fraction_mapper(kind, grid, (True, False, True), 0.02)
+    kernel = ffk.FluidForceKernel(mapper, law_number("gidaspow-blend"), RHO, MU, 1.0, "B", 0.3,
+                                  "full", GRAVITY)
+    u_new = u + np.random.default_rng(9).normal(0.0, 0.3, u.shape)
+    old = kernel.samples(np.concatenate([u, eps[None]]))
+    new = kernel.samples(np.concatenate([u_new, eps[None]]))
+    for frac in (0.05, 0.5, 0.95):
+        direct = np.array(kernel(pos, vel, radius, np.concatenate(
+            [u + frac * (u_new - u), eps[None]])))
+        blended = kernel.evaluate(pos, vel, radius, kernel.blend(old, new, frac))
+        np.testing.assert_allclose(blended, direct, rtol=1e-12, atol=1e-15 * np.abs(direct).max())

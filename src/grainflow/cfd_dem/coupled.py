@@ -308,10 +308,21 @@ class CoupledModel:
             grad_p = self._pressure_gradient()
         self.pending_source = np.zeros_like(self.pending_source)
         self.pending_total = np.zeros(3)
+        t0 = time.perf_counter()
+        kernel = self._kernel
+        if self.point_forces is None:  # sample u^n and u^{n+1} once, blend per sub-step
+            s_old = kernel.samples(self._kernel_fields(u_old, grad_p))
+            s_new = kernel.samples(self._kernel_fields(u_new, grad_p))
+            buffer = np.empty_like(s_old[0])
+        self.timings["coupling"] += time.perf_counter() - t0
         for s in range(self.substeps):
             t0 = time.perf_counter()
             frac = (s + 0.5) / self.substeps
-            force = self.particle_forces(u_old + frac * (u_new - u_old), grad_p)
+            if self.point_forces is None:
+                force = kernel.evaluate(p.position, p.velocity, p.radius,
+                                        kernel.blend(s_old, s_new, frac, buffer))
+            else:  # the point forces need the fluid-grid field of the sub-step
+                force = self.particle_forces(u_old + frac * (u_new - u_old), grad_p)
             if self.exchange == "explicit":  # deposit where the force acts (before the move)
                 reaction = force if self.mode == "full" else self._kernel.drag
                 self.pending_source += self.mapper.deposit_force(p.position, reaction) \

@@ -139,13 +139,30 @@ class FluidForceKernel:
             self.force, self.drag, self.slip = (np.empty((n, 3)) for _ in range(3))
             self.coefficient = np.empty(n)
 
-    def __call__(self, positions, velocity, radius, fields):
-        """Evaluate for ``fields`` = (u (3), eps (1)[, G (3)]) stacked, shape (4 or 7, nx, ny,
-        nz) on the fluid grid; returns ``force`` (N, 3) [N]."""
+    def samples(self, fields):
+        """The interpolation samples of ``fields`` = (u (3), eps (1)[, G (3)]) stacked, shape
+        (4 or 7, nx, ny, nz) on the fluid grid: ``(values, coordinates, bin tables, axis
+        modes, lower, upper)`` of the mapper (a copy of the values: the dual grid's
+        restriction, the periodic padding). Linear in ``fields``, so the samples of a time
+        interpolation ``a + f (b - a)`` are ``S(a) + f (S(b) - S(a))`` (:meth:`blend`)."""
+        values, coords, tables, modes, lower, upper = self.mapper.interpolation_samples(fields)
+        return np.array(values), coords, tables, modes, lower, upper
+
+    @staticmethod
+    def blend(old, new, fraction, out=None):
+        """Samples of ``old + fraction (new - old)`` from two :meth:`samples` results (values
+        written into ``out`` when given)."""
+        values = np.subtract(new[0], old[0], out=out)
+        values *= fraction
+        values += old[0]
+        return (values,) + tuple(old[1:])
+
+    def evaluate(self, positions, velocity, radius, samples):
+        """Evaluate at the particles for prepared ``samples``; returns ``force`` (N, 3) [N]."""
         positions = np.ascontiguousarray(positions, dtype=np.float64)
         n = positions.shape[0]
         self._outputs(n)
-        values, coords, tables, modes, lower, upper = self.mapper.interpolation_samples(fields)
+        values, coords, tables, modes, lower, upper = samples
         parallel = n >= PARALLEL_THRESHOLD and numba.get_num_threads() > 1
         kernel = _fluid_forces_parallel if parallel else _fluid_forces_serial
         kernel(positions, np.ascontiguousarray(velocity, dtype=np.float64),
@@ -153,3 +170,9 @@ class FluidForceKernel:
                modes, lower, upper, *self.args, self.force, self.drag, self.slip,
                self.coefficient)
         return self.force
+
+    def __call__(self, positions, velocity, radius, fields):
+        """Evaluate for ``fields`` = (u (3), eps (1)[, G (3)]) stacked, shape (4 or 7, nx, ny,
+        nz) on the fluid grid; returns ``force`` (N, 3) [N]."""
+        samples = self.mapper.interpolation_samples(fields)
+        return self.evaluate(positions, velocity, radius, samples)
