@@ -195,7 +195,8 @@ def plot_bubbling_runs(runs, discard, title, path):
     axes[0].axvline(discard, color="gray", lw=0.6, ls=":")
     axes[0].set_xlabel("t [s]")
     axes[0].set_ylabel("dynamic pressure drop / buoyant weight")
-    axes[0].legend(fontsize=7)
+    if runs:
+        axes[0].legend(fontsize=7)
     axes[1].set_xlabel(f"fluid fraction (t > {discard} s)")
     axes[1].set_ylabel("y [m]")
     fig.suptitle(title)

@@ -10,7 +10,8 @@ over 0.4 s) is run to ``END`` = 2 s once per time step of each collision model:
   2e-4 / dt_p, at least 1);
 * hard spheres (time-driven, e = 0.84): dt = dt_f = 5e-4, 1e-3 and 2e-3 s (25, 50 and 100
   times the soft step; ``time.impact_velocity`` lowered so that the builder's diameter-
-  crossing check admits them; one sub-step).
+  crossing check admits them; one sub-step), and 2e-4 s with the sweep bound raised to
+  20,000 (``HARD_SMALL_STEP``: below the fluid's CFL bound, through the settled bed).
 
 A run counts as *stable* when it reaches ``END`` without an instability stop (NaN, fluid
 CFL > 2, overlap above ``safety.max_overlap_fraction`` = 0.1 d, unresolved hard-sphere
@@ -46,6 +47,8 @@ FLUID_DT = 2e-4  # s (soft runs)
 SOFT_COLLISION_TIME = 3.556e-4  # s, the builder's t_c for k = 800 N/m, e = 0.84 (3.5564e-4)
 SOFT_FRACTIONS = (18, 10, 5, 3, 2)  # dt_p = t_c / fraction
 HARD_STEPS = ((5e-4, 0.5), (1e-3, 0.3), (2e-3, 0.15))  # (dt, time.impact_velocity)
+#: hard spheres below the fluid's CFL bound, with the sweep bound raised for the settled bed
+HARD_SMALL_STEP = (2e-4, 0.5, 20000)  # (dt, time.impact_velocity, max_collision_sweeps)
 
 
 def variants():
@@ -60,6 +63,10 @@ def variants():
         out[f"hard {dt:g} s"] = ("hard", dt, [
             "contact.collision_model=hard_sphere", f"time.dt={dt!r}", "coupling.substeps=1",
             f"time.impact_velocity={impact}"])
+    dt, impact, sweeps = HARD_SMALL_STEP
+    out[f"hard {dt:g} s, {sweeps} sweeps"] = ("hard", dt, [
+        "contact.collision_model=hard_sphere", f"time.dt={dt!r}", "coupling.substeps=1",
+        f"time.impact_velocity={impact}", f"contact.max_collision_sweeps={sweeps}"])
     return out
 
 
