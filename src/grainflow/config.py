@@ -80,8 +80,9 @@ class ContactConfig:
     yield_pressure: float = spec(0.0, "Pa", 0.0, None,
                                  note="limiting contact pressure p_y of restitution_model = "
                                       "'thornton'")
-    max_collision_sweeps: int = spec(1000, "-", 1, None,
-                                     note="hard_sphere: bound on collision sweeps per step")
+    max_collision_sweeps: int = spec(20000, "-", 1, None,
+                                     note="hard_sphere: bound on collision sweeps per step "
+                                          "(settled beds of ~20 layers need thousands)")
     collision_overlap_tolerance: float = spec(
         1e-3, "-", 0.0, 0.1, low_open=True,
         note="hard_sphere: overlaps below this x (r_i + r_j) are not collisions")

@@ -103,14 +103,16 @@ class HardSphereParameters:
     yield_pressure : float
         Limiting contact pressure p_y [Pa] of the Thornton model (> 0 when used).
     max_sweeps : int
-        Bound on collision sweeps per step (>= 1).
+        Bound on collision sweeps per step (>= 1). The default 20,000: a bubbling bed of
+        3000 beads needed more than 1000 while it lay settled on the distributor
+        (validation/hard-soft-fluidized-bed).
     overlap_tolerance : float
         Overlaps below this fraction of r_i + r_j are not collisions [-], in (0, 0.1].
     """
 
     restitution_model: str = "constant"
     yield_pressure: float = 0.0
-    max_sweeps: int = 1000
+    max_sweeps: int = 20000
     overlap_tolerance: float = 1e-3
 
     def __post_init__(self):

@@ -60,9 +60,9 @@ def variants():
         out[f"soft t_c/{fraction}"] = ("soft", dt, [f"time.dt={dt!r}",
                                                     f"coupling.substeps={substeps}"])
     for dt, impact in HARD_STEPS:
-        out[f"hard {dt:g} s"] = ("hard", dt, [
+        out[f"hard {dt:g} s"] = ("hard", dt, [  # the bound of the README's table
             "contact.collision_model=hard_sphere", f"time.dt={dt!r}", "coupling.substeps=1",
-            f"time.impact_velocity={impact}"])
+            f"time.impact_velocity={impact}", "contact.max_collision_sweeps=1000"])
     dt, impact, sweeps = HARD_SMALL_STEP
     out[f"hard {dt:g} s, {sweeps} sweeps"] = ("hard", dt, [
         "contact.collision_model=hard_sphere", f"time.dt={dt!r}", "coupling.substeps=1",
