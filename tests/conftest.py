@@ -31,3 +31,28 @@ def model_factory():
 
 
 TANGENTIAL_MODELS = ["A", "A-limited", "B", "C", "D"]
+
+
+def periodic_particle_box(rho=1000.0, mu=1.0e-3, **coupled_options):
+    """27 glass spheres (1 mm) with seeded random velocities in a fully periodic 8 mm fluid
+    box (4^3 cells), no gravity, explicitly exchanged full coupling with 4 sub-steps: the
+    closed system of the momentum-conservation tests. Returns ``(model, initial velocities)``;
+    ``coupled_options`` go to ``CoupledModel`` (e.g. point forces)."""
+    from grainflow.cfd_dem import CoupledModel
+    from grainflow.fluid import FlowSolver
+    from grainflow.numerics.grids import StructuredGrid
+
+    rng = np.random.default_rng(3)
+    d, length = 1.0e-3, 8e-3
+    grid = StructuredGrid.uniform((0.0, 0.0, 0.0), (length,) * 3, (4, 4, 4))
+    i = np.arange(3)
+    pos = (np.stack(np.meshgrid(i, i, i, indexing="ij"), -1).reshape(-1, 3) + 0.5) * length / 3
+    pos += 0.1e-3 * rng.standard_normal(pos.shape)
+    vel = 0.05 * rng.standard_normal(pos.shape)
+    dem = make_model(pos, radius=0.5 * d, density=2500.0, velocity=vel, lower=(0.0,) * 3,
+                     upper=(length,) * 3, periodic=(True,) * 3, dt=2e-5)
+    flow = FlowSolver(grid, viscosity=mu / rho, density=rho, eps=1.0,
+                      periodic=(True, True, True))
+    model = CoupledModel(flow, dem, rho, mu, substeps=4, mode="full", exchange="explicit",
+                         **coupled_options)
+    return model, vel

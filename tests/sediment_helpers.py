@@ -34,3 +34,26 @@ def small_channel(parcel_factor=1.0, factor=16.0, end_time=0.032, overrides=()):
                    "progress_interval": 1e6},
     }
     return load_config(data, overrides)
+
+
+def sand_box(count, diameter=D, **coupling):
+    """A tiny box of sand grains in water for builder and input-check tests: 0.012 x 0.016
+    x 0.008 m, 6 x 8 x 4 cells, x and z periodic, free-slip top, ``count`` grains inserted
+    in y in [0.001, 0.009] m, 10 sub-steps plus ``coupling`` options."""
+    data = {
+        "kind": "cfd-dem", "seed": 3, "gravity": [0.0, -9.81, 0.0],
+        "domain": {"lower": [0, 0, 0], "upper": [0.012, 0.016, 0.008],
+                   "periodic": [True, False, True]},
+        "materials": [{"name": "sand", "density": 2650.0}],
+        "contact": {"normal_stiffness": 100.0, "restitution_coefficient": 0.01,
+                    "friction_coefficient": 0.6},
+        "particles": {"insert": [{"method": "random", "count": count, "diameter": diameter,
+                                  "region_lower": [0, 0.001, 0],
+                                  "region_upper": [0.012, 0.009, 0.008]}]},
+        "time": {"dt": 1.5e-5, "end_time": 0.01},
+        "fluid": {"cells": [6, 8, 4], "density": 1000.0, "dynamic_viscosity": 8.9e-4,
+                  "x_lower": "periodic", "x_upper": "periodic", "z_lower": "periodic",
+                  "z_upper": "periodic", "y_upper": "free-slip"},
+        "coupling": {"substeps": 10, **coupling},
+    }
+    return load_config(data)

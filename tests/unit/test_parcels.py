@@ -8,7 +8,7 @@ import pytest
 
 from grainflow.cfd_dem import CoupledModel
 from grainflow.cfd_dem import sediment
-from grainflow.config import ConfigError, load_config
+from grainflow.config import ConfigError
 from grainflow.dem.model import minimum_collision_time
 from grainflow.cases.builder import build_pair_table, build_particles
 from grainflow.fluid import FlowSolver
@@ -17,6 +17,7 @@ from grainflow.numerics.grids import StructuredGrid
 from grainflow.particles_in_fluid.driver import terminal_velocity
 
 from conftest import make_model
+from sediment_helpers import sand_box
 
 RHO, MU = 1000.0, 1.0e-3
 D = 0.5e-3  # original particle
@@ -74,23 +75,7 @@ def test_parcel_factor_one_is_the_plain_model():
 
 
 def _config(lam, count=800):
-    data = {
-        "kind": "cfd-dem", "seed": 3, "gravity": [0.0, -9.81, 0.0],
-        "domain": {"lower": [0, 0, 0], "upper": [0.012, 0.016, 0.008],
-                   "periodic": [True, False, True]},
-        "materials": [{"name": "sand", "density": 2650.0}],
-        "contact": {"normal_stiffness": 100.0, "restitution_coefficient": 0.01,
-                    "friction_coefficient": 0.6},
-        "particles": {"insert": [{"method": "random", "count": count, "diameter": D,
-                                  "region_lower": [0, 0.001, 0],
-                                  "region_upper": [0.012, 0.009, 0.008]}]},
-        "time": {"dt": 1.5e-5, "end_time": 0.01},
-        "fluid": {"cells": [6, 8, 4], "density": 1000.0, "dynamic_viscosity": 8.9e-4,
-                  "x_lower": "periodic", "x_upper": "periodic", "z_lower": "periodic",
-                  "z_upper": "periodic", "y_upper": "free-slip"},
-        "coupling": {"parcel_factor": lam, "substeps": 10},
-    }
-    return load_config(data)
+    return sand_box(count, D, parcel_factor=lam)
 
 
 def test_builder_scales_count_diameter_and_stiffness_keeping_the_collision_time():

@@ -13,7 +13,7 @@ from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Inflow,
 from grainflow.numerics.grids import StructuredGrid
 from grainflow.particles_in_fluid.driver import terminal_velocity
 
-from conftest import make_model
+from conftest import make_model, periodic_particle_box
 
 RHO, MU = 1000.0, 1.0e-3  # water
 
@@ -130,19 +130,8 @@ def test_momentum_conserved_in_closed_periodic_box():
     # 27 particles with random velocities in a fully periodic fluid box, no gravity:
     # fluid + particle momentum (with the one-step exchange in transit) is conserved to
     # round-off while the particles lose most of their momentum to the fluid
-    rng = np.random.default_rng(3)
-    d = 1.0e-3
-    L = 8e-3
-    grid = StructuredGrid.uniform((0.0, 0.0, 0.0), (L, L, L), (4, 4, 4))
-    i = np.arange(3)
-    pos = (np.stack(np.meshgrid(i, i, i, indexing="ij"), -1).reshape(-1, 3) + 0.5) * L / 3
-    pos += 0.1e-3 * rng.standard_normal(pos.shape)
-    vel = 0.05 * rng.standard_normal(pos.shape)
-    dem = make_model(pos, radius=0.5 * d, density=2500.0, velocity=vel, lower=(0.0,) * 3,
-                     upper=(L,) * 3, periodic=(True,) * 3, dt=2e-5)
-    flow = FlowSolver(grid, viscosity=MU / RHO, density=RHO, eps=1.0,
-                      periodic=(True, True, True))
-    model = CoupledModel(flow, dem, RHO, MU, substeps=4, mode="full", exchange="explicit")
+    model, vel = periodic_particle_box(RHO, MU)
+    dem = model.dem
     p0 = model.total_momentum()
     particles0 = np.sum(dem.particles.mass[:, None] * dem.particles.velocity, axis=0)
     scale = float(np.sum(dem.particles.mass * np.linalg.norm(vel, axis=1)))

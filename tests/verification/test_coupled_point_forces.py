@@ -11,7 +11,8 @@ from grainflow.numerics.grids import StructuredGrid
 from grainflow.particles_in_fluid import driver as pif
 from grainflow.physics.lift import saffman_mei_lift
 
-from conftest import make_model
+from conftest import make_model, periodic_particle_box
+from sediment_helpers import sand_box
 
 RHO, MU = 1000.0, 1.0e-3  # water
 D = 0.5e-3
@@ -205,20 +206,10 @@ def test_point_force_momentum_conserved_with_explicit_exchange():
     # the closed periodic box of test_cfd_dem (27 particles, no gravity) with every point force
     # on: the fluid gets exactly the particles' force, so fluid + particle momentum (with the
     # step in transit) stays conserved to round-off
-    rng = np.random.default_rng(3)
-    d, L = 1.0e-3, 8e-3
-    grid = StructuredGrid.uniform((0.0, 0.0, 0.0), (L, L, L), (4, 4, 4))
-    i = np.arange(3)
-    pos = (np.stack(np.meshgrid(i, i, i, indexing="ij"), -1).reshape(-1, 3) + 0.5) * L / 3
-    pos += 0.1e-3 * rng.standard_normal(pos.shape)
-    vel = 0.05 * rng.standard_normal(pos.shape)
-    dem = make_model(pos, radius=0.5 * d, density=2500.0, velocity=vel, lower=(0.0,) * 3,
-                     upper=(L,) * 3, periodic=(True,) * 3, dt=2e-5)
-    flow = FlowSolver(grid, viscosity=MU / RHO, density=RHO, eps=1.0,
-                      periodic=(True, True, True))
-    model = CoupledModel(flow, dem, RHO, MU, substeps=4, mode="full", exchange="explicit",
-                         added_mass=True, fluid_stress=True, lift="saffman-mei+magnus",
-                         history_model="window", history_capacity=200)
+    model, vel = periodic_particle_box(
+        RHO, MU, added_mass=True, fluid_stress=True, lift="saffman-mei+magnus",
+        history_model="window", history_capacity=200)
+    dem = model.dem
     p0 = model.total_momentum()
     scale = float(np.sum(dem.particles.mass * np.linalg.norm(vel, axis=1)))
     for _ in range(100):
@@ -241,25 +232,7 @@ def test_point_force_input_errors():
 
 
 def _case(**coupling):
-    from grainflow.config import load_config
-
-    data = {
-        "kind": "cfd-dem", "seed": 3, "gravity": [0.0, -9.81, 0.0],
-        "domain": {"lower": [0, 0, 0], "upper": [0.012, 0.016, 0.008],
-                   "periodic": [True, False, True]},
-        "materials": [{"name": "sand", "density": 2650.0}],
-        "contact": {"normal_stiffness": 100.0, "restitution_coefficient": 0.01,
-                    "friction_coefficient": 0.6},
-        "particles": {"insert": [{"method": "random", "count": 20, "diameter": 0.5e-3,
-                                  "region_lower": [0, 0.001, 0],
-                                  "region_upper": [0.012, 0.009, 0.008]}]},
-        "time": {"dt": 1.5e-5, "end_time": 0.01},
-        "fluid": {"cells": [6, 8, 4], "density": 1000.0, "dynamic_viscosity": 8.9e-4,
-                  "x_lower": "periodic", "x_upper": "periodic", "z_lower": "periodic",
-                  "z_upper": "periodic", "y_upper": "free-slip"},
-        "coupling": {"substeps": 10, **coupling},
-    }
-    return load_config(data)
+    return sand_box(20, 0.5e-3, **coupling)
 
 
 def test_case_file_keys_reach_the_coupled_model():
