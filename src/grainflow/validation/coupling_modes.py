@@ -14,32 +14,17 @@ import json
 from pathlib import Path
 
 
-from grainflow.validation.hard_soft_bed import DISCARD, run_column_variants
+from grainflow.validation.hard_soft_bed import DISCARD, plot_column_runs, run_column_variants
 
 MODES = ("full", "partial", "revised-partial-interstitial", "revised-partial-flux")
 
 
 def run(output_dir, quick=False):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     end = 0.2 if quick else 0.3
     results = run_column_variants({m: [f"coupling.mode={m}"] for m in MODES}, end)
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for mode, r in results.items():
-        ax.plot(r["time"], r["dp_over_weight"], label=mode)
-    ax.axhline(1.0, color="k", lw=0.6, ls="--")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("dynamic pressure drop / buoyant weight")
-    ax.set_title("fluidized-column: coupling modes")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(output_dir / "modes.png", dpi=120)
-    plt.close(fig)
+    plot_column_runs(results, "fluidized-column: coupling modes", output_dir / "modes.png")
     metrics = {"case": "fluidized-column", "end_time_s": end, "discard_s": DISCARD,
                "runs": {k: {kk: vv for kk, vv in v.items() if kk not in ("time",
                                                                          "dp_over_weight")}

@@ -96,30 +96,39 @@ def run_column_variants(variants, end):
     return results
 
 
-def run(output_dir, quick=False):
-    """Run the four variants and write the comparison; returns the metrics."""
+def plot_column_runs(runs, title, path, discard=None):
+    """Dynamic pressure drop / buoyant weight against time of ``{label: _bed_metrics}``,
+    with the averaging start ``discard`` [s] marked when given."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for label, r in runs.items():
+        ax.plot(r["time"], r["dp_over_weight"], label=label)
+    ax.axhline(1.0, color="k", lw=0.6, ls="--")
+    if discard is not None:
+        ax.axvline(discard, color="gray", lw=0.6, ls=":")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("dynamic pressure drop / buoyant weight")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def run(output_dir, quick=False):
+    """Run the four variants and write the comparison; returns the metrics."""
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     end = 0.2 if quick else 0.3
     results = run_column_variants(RUNS, end)
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for name, r in results.items():
-        ax.plot(r["time"], r["dp_over_weight"],
-                label=f"{name} (dt_p = {r['particle_dt_s']:.2g} s, {r['wall_time_s']:.0f} s wall)")
-    ax.axhline(1.0, color="k", lw=0.6, ls="--")
-    ax.axvline(DISCARD, color="gray", lw=0.6, ls=":")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("dynamic pressure drop / buoyant weight")
-    ax.set_title("fluidized-column: hard vs soft spheres")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(output_dir / "comparison.png", dpi=120)
-    plt.close(fig)
+    plot_column_runs({f"{name} (dt_p = {r['particle_dt_s']:.2g} s, {r['wall_time_s']:.0f} s "
+                      f"wall)": r for name, r in results.items()},
+                     "fluidized-column: hard vs soft spheres", output_dir / "comparison.png",
+                     DISCARD)
     soft = results["soft"]
     metrics = {"case": "fluidized-column", "end_time_s": end, "discard_s": DISCARD,
                "runs": {k: {kk: vv for kk, vv in v.items() if kk not in ("time",
