@@ -157,9 +157,6 @@ class CoupledModel:
         self.min_fluid_fraction = float(min_fluid_fraction)
         self.fixed_particles = bool(fixed_particles)
         self.exchange = exchange
-        self._kernel = FluidForceKernel(
-            None, law_number(drag_law), self.rho, self.mu, parcel_factor, pressure_model,
-            self.min_fluid_fraction, mode, dem.gravity)
         p = dem.particles
         self.mapper_cell_size = particle_cell_size
         if isinstance(mapper, str):
@@ -169,7 +166,9 @@ class CoupledModel:
                                                particle_cell_size)
             self.mapper_cell_size = particle_cell_size
         self.mapper = mapper
-        self._kernel.mapper = mapper
+        self._kernel = FluidForceKernel(
+            mapper, law_number(drag_law), self.rho, self.mu, parcel_factor, pressure_model,
+            self.min_fluid_fraction, mode, dem.gravity)
         self.dt_fluid = self.substeps * dem.dt
         self.fluid_force = np.zeros((p.count, 3))  # fluid force of the last sub-step [N]
         # source density [N/m^3] of the last step's mean force and its total [N], given to
