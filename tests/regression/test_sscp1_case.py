@@ -66,6 +66,8 @@ def test_sscp1_miniature_runs_and_is_analysed(tmp_path):
     split = metrics["solids_distribution"]
     assert split["below_port1"] + split["between_ports"] + split["above_port2"] == \
         pytest.approx(1.0, abs=1e-12)
+    (tmp_path / "other").mkdir()  # another validation's metrics beside it are skipped
+    (tmp_path / "other" / "metrics.json").write_text(json.dumps({"case": "channel-180"}))
     rows = summarise(tmp_path)
     assert [r["label"] for r in rows] == ["out"] and (tmp_path / "summary.png").exists()
     assert rows[0]["mean_error_vs_experiment"] == pytest.approx(

@@ -88,16 +88,21 @@ def solids_weight_kpa(config):
     return volume * (rho_p - float(config["fluid"]["density"])) * 9.81 / area / 1000.0
 
 
+def particle_frames(run, discard):
+    """The particle snapshots of ``run`` from time ``discard`` [s] on (dicts of arrays)."""
+    path = run / "particles.h5"
+    for index in range(count_snapshots(path)):
+        t, _, data = read_snapshot(path, index)
+        if t >= discard:
+            yield data
+
+
 def piv_statistics(run, discard):
     """Frame-averaged window statistics of both velocity components (module docstring)."""
-    path = run / "particles.h5"
     centres = (np.arange(5) + 0.5) * BED_WIDTH / 5
     per_window = [[] for _ in range(5)]
     frames = 0
-    for index in range(count_snapshots(path)):
-        t, _, data = read_snapshot(path, index)
-        if t < discard:
-            continue
+    for data in particle_frames(run, discard):
         frames += 1
         x, v = data["position"], data["velocity"]
         near = (x[:, 2] < WALL_BAND) & (np.abs(x[:, 1] - WINDOW_HEIGHT) < 0.5 * WINDOW_SIZE)
@@ -128,12 +133,8 @@ def solids_distribution(run, discard):
     particle snapshots after ``discard``. Without wall friction and particle acceleration the
     port pressure drop is the between-ports fraction times the solids weight per area, so
     this splits an error in the mean port drop into where the bed sits."""
-    path = run / "particles.h5"
     rows = []
-    for index in range(count_snapshots(path)):
-        t, _, data = read_snapshot(path, index)
-        if t < discard:
-            continue
+    for data in particle_frames(run, discard):
         y, volume = data["position"][:, 1], data["radius"] ** 3
         total = volume.sum()
         rows.append([volume[y < PORT_HEIGHTS[0]].sum() / total,
@@ -162,14 +163,10 @@ def field_averages(run, discard):
         n += 1
     eps = eps_sum / max(n, 1)
     # solids velocity: particle snapshots binned on the x-y cells (depth averaged)
-    ppath = run / "particles.h5"
     xf, yf = grid.faces[0], grid.faces[1]
     mom = np.zeros((2, grid.shape[0], grid.shape[1]))
     count = np.zeros((grid.shape[0], grid.shape[1]))
-    for index in range(count_snapshots(ppath)):
-        t, _, data = read_snapshot(ppath, index)
-        if t < discard:
-            continue
+    for data in particle_frames(run, discard):
         x, v = data["position"], data["velocity"]
         i = np.clip(np.searchsorted(xf, x[:, 0]) - 1, 0, grid.shape[0] - 1)
         j = np.clip(np.searchsorted(yf, x[:, 1]) - 1, 0, grid.shape[1] - 1)
@@ -323,6 +320,8 @@ def summarise(folder):
     rows = []
     for path in sorted(folder.glob("*/metrics.json")):
         m = json.loads(path.read_text())
+        if m.get("case") != "sscp1":  # another validation's metrics in the same folder
+            continue
         ref = reference_rows().get(round(m["superficial_velocity_m_s"], 2))
         if "port_dp_mean_kPa" not in m or not ref:
             continue
