@@ -6,8 +6,8 @@ fluid steps and reports the wall time per simulated second with the split into f
 (momentum / LES / pressure), coupling (interpolation, drag, deposition) and DEM
 (neighbours / forces / integration), the particle-steps per second, the peak resident
 memory and the machine. The bed starts from its packed state, so the first steps are the
-costly start-up of fluidization (more contacts than the bubbling state): the figure is an
-upper bound for the developed bed.
+start-up of fluidization; ``--from-run RUN_DIR`` starts from a run's checkpoint instead
+(the developed bubbling bed: faster particles, so more neighbour-list rebuilds).
 """
 
 from __future__ import annotations
@@ -16,19 +16,31 @@ import os
 import platform
 import resource
 import time
+from pathlib import Path
 
 import numba
 
 
-def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=()):
-    """Time ``steps`` fluid steps of ``case`` after ``warmup``; returns a dict."""
+def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=None):
+    """Time ``steps`` fluid steps of ``case`` after ``warmup``; returns a dict.
+
+    ``from_run``: a run directory whose ``config.toml`` (with ``overrides``) is built and
+    whose ``checkpoint.npz`` is loaded, to time a developed state (``case`` is then only
+    its label)."""
     from grainflow.cases import load_case
     from grainflow.cfd_dem.builder import build_coupled
+    from grainflow.simulation.checkpoint import load_checkpoint
 
-    config = load_case(case, list(overrides))
+    source = case if from_run is None else str(Path(from_run) / "config.toml")
+    config = load_case(source, list(overrides))
     start = time.perf_counter()
     model, info = build_coupled(config)
     build = time.perf_counter() - start
+    simulated_start = 0.0
+    if from_run is not None:
+        state, _ = load_checkpoint(Path(from_run) / "checkpoint.npz")
+        model.load_state_dict(state)
+        simulated_start = model.time
     for _ in range(warmup):
         model.step()
     for timers in (model.timings, model.flow.timings, model.dem.timers):
@@ -42,7 +54,8 @@ def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=()):
     n = model.particles.count
     per = {k: v / simulated for k, v in model.timings.items()}
     return {
-        "case": case, "particles": n, "fluid_cells": model.flow.grid.num_cells,
+        "case": case, "from_run": None if from_run is None else str(from_run),
+        "start_time": simulated_start, "particles": n, "fluid_cells": model.flow.grid.num_cells,
         "fluid_dt": model.dt, "substeps": model.substeps, "timed_fluid_steps": steps,
         "warmup_steps": warmup, "build_seconds": build,
         "wall_seconds_per_simulated_second": wall / simulated,
@@ -63,7 +76,9 @@ def format_coupled_bench(r):
         f"{r['case']}: {r['particles']} particles, {r['fluid_cells']} fluid cells, "
         f"fluid dt {r['fluid_dt']:.3g} s x {r['timed_fluid_steps']} steps "
         f"({r['substeps']} sub-steps), {r['machine']['numba_threads']} Numba threads, "
-        f"load average {r['machine']['load_average'][0]:.1f}",
+        f"load average {r['machine']['load_average'][0]:.1f}"
+        + (f", from {r['from_run']} at t = {r['start_time']:.3g} s" if r.get("from_run") else
+           ", from the case's start"),
         f"  wall time per simulated second: {r['wall_seconds_per_simulated_second']:.4g} s "
         f"({r['minutes_per_simulated_second']:.3g} min)",
         "  split [s per simulated s]: " + ", ".join(f"{k} {v:.4g}" for k, v in s.items()),

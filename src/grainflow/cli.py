@@ -184,7 +184,7 @@ def cmd_bench_coupled(args):
     from grainflow.bench_coupled import format_coupled_bench, run_coupled_bench
 
     result = run_coupled_bench(args.case, steps=args.steps, warmup=args.warmup,
-                               overrides=args.set or [])
+                               overrides=args.set or [], from_run=args.from_run)
     print(format_coupled_bench(result), flush=True)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
@@ -275,6 +275,9 @@ def build_parser():
     sscp.add_argument("--steps", type=int, default=10, help="timed fluid steps")
     sscp.add_argument("--warmup", type=int, default=3)
     sscp.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
+    sscp.add_argument("--from-run", metavar="RUN_DIR",
+                      help="start from this run directory's config.toml and checkpoint.npz "
+                           "(a developed bed) instead of the case's packed start")
     sscp.add_argument("--json", help="also write the results to this JSON file")
     sscp.set_defaults(func=cmd_bench_coupled)
 

@@ -139,3 +139,43 @@ def test_blended_samples_equal_the_samples_of_the_blended_field(kind):
             [u + frac * (u_new - u), eps[None]])))
         blended = kernel.evaluate(pos, vel, radius, kernel.blend(old, new, frac))
         np.testing.assert_allclose(blended, direct, rtol=1e-12, atol=1e-15 * np.abs(direct).max())
+
+
+@pytest.mark.parametrize("model, mode", [("B", "full"), ("A", "full"),
+                                         ("B", "revised-partial-flux")])
+def test_frozen_substep_force_against_numpy(model, mode):
+    """Frozen-coefficient sub-steps: ``F = c^n (a u(f) + (b - 1) v) + F_other`` with c^n and
+    eps_p (so a, b) of the pass with u^n, ``u(f) = u^n + f (u^{n+1} - u^n)`` at the step's
+    start positions, F_other of the pass with u^{n+1} (model A: G^{n+1}) and v the sub-step's
+    particle velocity; against the NumPy forms to round-off."""
+    grid, u, eps, grad, pos, vel, radius = _setup()
+    rng = np.random.default_rng(11)
+    mapper = make_void_fraction_mapper("single", grid)
+    law = "gidaspow-blend"
+    kernel = ffk.FluidForceKernel(mapper, law_number(law), RHO, MU, 1.0, model, 0.3, mode,
+                                  GRAVITY)
+    u_new = u + rng.normal(0.0, 0.3, u.shape)
+    grad_new = grad + rng.normal(0.0, 1.0, grad.shape)
+    extra = (lambda g: [g] if model == "A" else [])
+    kernel(pos, vel, radius, np.concatenate([u, eps[None]] + extra(grad)))
+    state = kernel.frozen_start()
+    kernel.frozen_end(state, pos, vel, radius,
+                      np.concatenate([u_new, eps[None]] + extra(grad_new)))
+    _, c_start, _ = _reference(mapper, law, u, eps, grad, pos, vel, radius, 1.0, model, mode,
+                               0.3)
+    end_force, c_end, slip_end = _reference(mapper, law, u_new, eps, grad_new, pos, vel,
+                                            radius, 1.0, model, mode, 0.3)
+    other = end_force - c_end[:, None] * slip_end
+    eps_p = np.clip(mapper.interpolate(eps, pos), 0.3, 1.0)
+    a, b = np.ones_like(eps_p), np.zeros_like(eps_p)
+    if mode == "revised-partial-flux":
+        a, b = 1.0 / eps_p, -(1.0 - eps_p) / eps_p
+    np.testing.assert_allclose(state[:, 1], eps_p, rtol=1e-13)
+    v_sub = vel + rng.normal(0.0, 0.1, vel.shape)
+    for frac in (0.05, 0.5, 0.95):
+        u_frac = mapper.interpolate(u + frac * (u_new - u), pos)
+        slip = a[:, None] * u_frac + (b[:, None] - 1.0) * v_sub
+        expected = c_start[:, None] * slip + other
+        force = kernel.substep(v_sub, state, frac)
+        assert np.max(np.abs(force - expected)) <= 1e-12 * np.max(np.abs(expected))
+        np.testing.assert_allclose(kernel.slip, slip, rtol=1e-12, atol=1e-14)

@@ -89,7 +89,8 @@ def test_ergun_pressure_drop_through_fixed_bed(superficial):
         f"U = {superficial}: -dp/dy = {gradient:.4g} Pa/m, Ergun {expected:.4g}"
 
 
-def test_particle_settles_at_single_particle_terminal_velocity():
+@pytest.mark.parametrize("substep_drag", ["frozen", "resample"])
+def test_particle_settles_at_single_particle_terminal_velocity(substep_drag):
     # one 0.5 mm glass sphere (2500 kg/m^3) in water, fluid cells of 4 d, walls at y = 0 and
     # H, Wen-Yu drag (Schiller-Naumann at eps -> 1), model B, full two-way coupling; the
     # particle's own momentum source disturbs the fluid in its cell; measured 0.07351 m/s,
@@ -106,7 +107,8 @@ def test_particle_settles_at_single_particle_terminal_velocity():
     bcs = BoundaryConditions.from_axes(Periodic(), Dirichlet(0.0), Periodic())
     flow = FlowSolver(grid, viscosity=MU / RHO, density=RHO, eps=1.0, boundary_conditions=bcs,
                       gravity=g)
-    model = CoupledModel(flow, dem, RHO, MU, substeps=5, mode="full", drag_law="wen-yu")
+    model = CoupledModel(flow, dem, RHO, MU, substeps=5, mode="full", drag_law="wen-yu",
+                         substep_drag=substep_drag)
     v_t = terminal_velocity(d, 2500.0, RHO, MU)
     for _ in range(100):  # 0.1 s
         model.step()
@@ -142,6 +144,28 @@ def test_momentum_conserved_in_closed_periodic_box():
     assert np.linalg.norm(particles) < 0.5 * np.linalg.norm(particles0)
 
 
+def test_frozen_substep_state_follows_the_particles_through_resorting():
+    """The frozen-coefficient state is per particle and the DEM re-sorts its arrays on
+    neighbour rebuilds: a run that sorts at every rebuild must give the trajectory of one
+    that never sorts (particles matched by permanent id; round-off only). A state left in
+    the old order would give other particles' drag."""
+    runs = []
+    for sort_every in (0, 1):
+        model, _ = periodic_particle_box(RHO, MU)
+        model.dem.sort_every = sort_every
+        model.dem.skin = 2e-5  # rebuild (and sort) often
+        for _ in range(200):
+            model.step()
+        p = model.dem.particles
+        order = np.argsort(p.ident)
+        runs.append((p.position[order].copy(), p.velocity[order].copy(),
+                     model.dem.rebuild_count, not np.array_equal(p.ident, np.sort(p.ident))))
+    (x0, v0, _, _), (x1, v1, rebuilds, shuffled) = runs
+    assert rebuilds > 20 and shuffled  # the sorted run did re-sort the particles
+    assert np.max(np.abs(v1 - v0)) <= 1e-9 * np.max(np.abs(v0))
+    assert np.max(np.abs(x1 - x0)) <= 1e-12
+
+
 def test_coupled_input_errors():
     model, _, _ = _fixed_bed(1e-2)
     with pytest.raises(ValueError, match="coupling.mode"):
@@ -152,6 +176,8 @@ def test_coupled_input_errors():
         CoupledModel(model.flow, model.dem, RHO, MU, drag_law="gidaspw")
     with pytest.raises(ValueError, match="substeps"):
         CoupledModel(model.flow, model.dem, RHO, MU, substeps=0)
+    with pytest.raises(ValueError, match="coupling.substep_drag"):
+        CoupledModel(model.flow, model.dem, RHO, MU, substep_drag="frozen-ish")
 
 
 def test_fluidized_bed_pressure_drop_equals_buoyant_weight():

@@ -82,6 +82,7 @@ def build_coupled(config):
                          particle_cell_size=c.particle_cell_size,
                          min_fluid_fraction=c.min_fluid_fraction,
                          fixed_particles=c.fixed_particles, exchange=c.exchange,
+                         substep_drag=c.substep_drag,
                          probes={p.name: p.point for p in config.probes},
                          parcel_factor=c.parcel_factor, extra_diagnostics=extra,
                          added_mass=c.added_mass, fluid_stress=c.fluid_stress, lift=c.lift,

@@ -103,6 +103,12 @@ class CouplingConfig:
     particle_cell_size: typing.Optional[float] = spec(
         None, "m", 0.0, None, low_open=True, note="dual grid cell; unset = 3 mean diameters")
     exchange: str = spec("implicit", note="implicit | explicit (exactly conservative)")
+    substep_drag: str = spec(
+        "resample", note="resample (interpolate at each sub-step's positions and evaluate "
+                         "the drag law anew) | frozen (drag coefficient, eps_p, buoyancy and "
+                         "the fluid velocity at the positions of the fluid step's start, "
+                         "linear in time; only the particle velocity changes per sub-step: "
+                         "faster, an O(dt_f) change of the coefficient)")
     min_fluid_fraction: float = spec(0.2, "-", 0.0, 1.0, low_open=True, high_open=True)
     fixed_particles: bool = False
     parcel_factor: float = spec(
@@ -166,7 +172,7 @@ class CoupledCaseConfig(CaseConfig):
 
 def check_coupled_consistency(config):
     """Cross-field checks of the fluid and coupling tables (names, faces, probes)."""
-    from grainflow.cfd_dem.coupled import EXCHANGES, MODES
+    from grainflow.cfd_dem.coupled import EXCHANGES, MODES, SUBSTEP_DRAG
     from grainflow.cfd_dem.point_forces import HISTORY_MODELS, LIFT_MODELS
     from grainflow.physics.dense_drag import DENSE_DRAG_LAWS
 
@@ -187,6 +193,7 @@ def check_coupled_consistency(config):
     check_choice("fluid.time_scheme", f.time_scheme, ("ab2cn", "heun"))
     check_choice("coupling.mode", c.mode, MODES)
     check_choice("coupling.exchange", c.exchange, EXCHANGES)
+    check_choice("coupling.substep_drag", c.substep_drag, SUBSTEP_DRAG)
     check_choice("coupling.mapper", c.mapper, ("single", "dual"))
     check_choice("coupling.drag_law", c.drag_law, tuple(DENSE_DRAG_LAWS.names()))
     check_choice("coupling.lift", c.lift, LIFT_MODELS)

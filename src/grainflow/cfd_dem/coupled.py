@@ -10,7 +10,10 @@ One coupled step of ``dt_f = substeps * dt_p`` (models.md 3.4 / 3.6):
 2. the fluid advances from ``u^n`` to ``u^{n+1}`` (``fluid.FlowSolver``);
 3. the particles take ``substeps`` DEM steps; at each the fluid velocity is the linear
    interpolation in time between ``u^n`` and ``u^{n+1}`` at the sub-step midpoint, trilinearly
-   interpolated to the particle centres, and the fluid force on a particle is
+   interpolated to the particle centres (``substep_drag = "resample"``, the default: at the
+   sub-step's positions, the drag law evaluated anew; ``"frozen"``: at the positions of the
+   step's start, with the drag coefficient, eps_p and the buoyancy / pressure force of the
+   step's start, ``cfd_dem.fluid_force_kernel``), and the fluid force on a particle is
 
        model B:  F_p = beta_p V_p (u_p - v_p) / eps_p - rho_f V_p g      (drag + buoyancy)
        model A:  F_p = beta_p V_p (u_p - v_p) - V_p grad p               (p incl. hydrostatic)
@@ -23,14 +26,13 @@ One coupled step of ``dt_f = substeps * dt_p`` (models.md 3.4 / 3.6):
 
 Momentum exchange (``exchange``):
 
-* ``"implicit"`` (default): at the start of the step the drag is linearised in the cell
-  fluid velocity, ``F_p = c_p (u - v_p) + F_other`` with ``c_p`` the drag coefficient of step
-  1's state, and the fluid gets the sink ``K u^{n+1}`` (``K = sum_p c_p / V`` by vertex
-  weighting, ``FlowSolver.drag_coefficient``) and the source ``sum_p (c_p v_p - F_other) / V``:
-  stable for any ``dt_f K / (eps rho)`` (dense and fixed beds). The particles then see the
-  interpolated velocity, so the two sides exchange equal momentum only up to the
-  interpolation / deposition mismatch and the change of ``c_p`` over the step (measured in
-  tests).
+* ``"implicit"`` (default): the drag is linearised in the cell fluid velocity in delta
+  form: the fluid gets ``-D[F_p^n] - K (u^{n+1} - u^n)`` (``F_p^n`` the particles' fluid
+  force at the step's start, ``D`` the deposition, ``K = D[c_p]`` the implicit sink,
+  ``FlowSolver.drag_coefficient``): stable for any ``dt_f K / (eps rho)`` (dense and fixed
+  beds), and at ``u^{n+1} = u^n`` exactly the reaction of the particles; the two sides then
+  differ only by the change of u, v (and, resampling, c_p) over the step (tested in a
+  sheared sediment bed, ``tests/regression/test_sediment_channel.py``).
 * ``"explicit"``: the fluid receives exactly ``-dt_f sum_p <F_p>`` one step after the
   particles did (a one-step lag); ``P_fluid + P_particles - dt_f sum_p <F_p>^{last}`` is then
   conserved to round-off in a closed periodic box without gravity (``total_momentum``;
@@ -70,6 +72,7 @@ FLUID_COLUMNS = ("fluid_kinetic_energy", "max_fluid_speed", "min_fluid_fraction"
 MODES = ("full", "partial", "revised-partial-interstitial", "revised-partial-flux", "one-way")
 PRESSURE_MODELS = ("A", "B")
 EXCHANGES = ("implicit", "explicit")
+SUBSTEP_DRAG = ("resample", "frozen")
 
 
 class CoupledModel:
@@ -111,6 +114,13 @@ class CoupledModel:
         linearly from 0 to its value over this time [s] (``u_s(t) = min(1, t / T) u_s``, at
         the end of each fluid step), so that a packed bed is fluidized gradually instead of
         lifting as a plug; 0: full inflow from the start.
+    substep_drag : {"frozen", "resample"}
+        How the sub-steps see the fluid (step 3 of the module docstring): "frozen" evaluates
+        the fused fluid-force pass twice per fluid step (u^n and u^{n+1} at the step's start)
+        and applies ``c_p (a_p u_p(t) + (b_p - 1) v_p) + F_other`` per sub-step; "resample"
+        interpolates at the current positions and evaluates the drag law at every sub-step.
+        With point forces (added mass, fluid stress, lift, history) the sub-steps always
+        resample (they need the fluid-grid field of the sub-step).
     extra_diagnostics : callable, optional
         ``f(model) -> dict`` of more ``diagnostics()`` columns, named by ``f.columns``
         (``cfd_dem.sediment.ChannelDiagnostics``: u_b, q_star, C_f).
@@ -122,7 +132,7 @@ class CoupledModel:
                  exchange="implicit", probes=None, parcel_factor=1.0,
                  extra_diagnostics=None, added_mass=False, fluid_stress=False, lift="none",
                  history_model="none", history_capacity=10000, added_mass_coefficient=0.5,
-                 inflow_ramp_time=0.0):
+                 inflow_ramp_time=0.0, substep_drag="resample"):
         if mode not in MODES:
             raise ValueError(f"coupling.mode = {mode!r}: allowed {MODES}")
         if pressure_model not in PRESSURE_MODELS:
@@ -135,6 +145,8 @@ class CoupledModel:
                              f"flow solver's {flow.projection.pressure_model!r}")
         if exchange not in EXCHANGES:
             raise ValueError(f"coupling.exchange = {exchange!r}: allowed {EXCHANGES}")
+        if substep_drag not in SUBSTEP_DRAG:
+            raise ValueError(f"coupling.substep_drag = {substep_drag!r}: allowed {SUBSTEP_DRAG}")
         if int(substeps) < 1:
             raise ValueError(f"coupling.substeps = {substeps!r}: must be an integer >= 1")
         if not 0.0 < min_fluid_fraction < 1.0:
@@ -157,6 +169,7 @@ class CoupledModel:
         self.min_fluid_fraction = float(min_fluid_fraction)
         self.fixed_particles = bool(fixed_particles)
         self.exchange = exchange
+        self.frozen = substep_drag == "frozen" and self.point_forces is None
         p = dem.particles
         self.mapper_cell_size = particle_cell_size
         if isinstance(mapper, str):
@@ -235,31 +248,36 @@ class CoupledModel:
             return 1.0 / eps, -(1.0 - eps) / eps
         return np.ones_like(eps), np.zeros_like(eps)
 
-    def _implicit_exchange(self, grad_p):
-        """Fluid sink ``K u`` and source ``s`` with ``s - K u_cell = -sum_p F_p / V`` for
-        ``F_p = c_p (a u_cell + b v_p - v_p) + F_other`` (the drag implicit in the fluid
-        velocity; ``a, b`` of ``_drag_velocity_weights``)."""
+    def _implicit_exchange(self, force):
+        """Fluid sink ``K u`` and source ``s`` in delta form: the fluid's force density from
+        the particles in the coming step is
+
+            s - K u^{n+1} = -D[F_p^n] - K (u^{n+1} - u^n),   K = D[c_p a_p],
+
+        with ``D`` the deposition (vertex weighting or the dual grid) and ``F_p^n`` the
+        particles' fluid force at the step's start (``force``, from the fused pass just run:
+        full coupling all of it, partial modes the drag only; ``a`` of
+        ``_drag_velocity_weights``). At ``u^{n+1} = u^n`` the fluid receives exactly
+        ``-sum_p F_p``; the implicit increment keeps the step stable for any drag relaxation
+        time. (Linearising ``K u^{n+1} - D[c_p v_p]`` about the cell velocity instead, as
+        before, lost momentum wherever u varies inside the deposition stencil: the dual
+        grid's coarse cells at the top of a sediment bed spread K over the fast fluid above
+        it and drained the channel's momentum, 2.7 x its driving force.)"""
         flow, p = self.flow, self.dem.particles
         kernel = self._kernel
-        force = kernel(p.position, p.velocity, p.radius,
-                       self._kernel_fields(flow.velocity.interior, grad_p))
-        c = kernel.coefficient
-        # eps_p, clipped as in the kernel, for the drag-velocity weights (once per fluid step)
-        eps = np.clip(self.mapper.interpolate(self.fluid_fraction, p.position),
-                      self.min_fluid_fraction, 1.0)
-        # F_p = c (a u + b v - v) = c a u - c (1 - b) v: sink c a, source c (1 - b) v
-        a, b = self._drag_velocity_weights(eps)
-        column = np.zeros((p.count, 3))
-        column[:, 0] = c * a
-        flow.drag_coefficient[...] = self.mapper.deposit_force(p.position, column)[0]
+        a, _ = self._drag_velocity_weights(kernel.fluid_fraction)
         if self.mode == "full":
-            other = force - kernel.drag  # buoyancy (B) or pressure-gradient force (A)
+            reaction = np.array(force)  # drag + buoyancy (B) or pressure-gradient force (A)
             if self.point_forces is not None:  # last step's mean extra forces, explicit
-                other = other + self.point_forces.exchange_force(p, self.dem.dt)
+                reaction += self.point_forces.exchange_force(p, self.dem.dt)
         else:  # partial modes: the single-phase fluid receives the drag only
-            other = np.zeros((p.count, 3))
-        flow.momentum_source[...] = self.mapper.deposit_force(
-            p.position, (c * (1.0 - b))[:, None] * p.velocity - other)
+            reaction = np.array(kernel.drag)
+        values = np.empty((p.count, 4))
+        values[:, 0] = kernel.coefficient * a
+        values[:, 1:] = reaction
+        density = self.mapper.deposit_density(p.position, values)
+        flow.drag_coefficient[...] = density[0]
+        flow.momentum_source[...] = density[0][None] * flow.velocity.interior - density[1:]
 
     def _ramp_inflow(self):
         """Scale the Inflow faces for the coming step (``inflow_ramp_time``)."""
@@ -292,11 +310,15 @@ class CoupledModel:
             self._ramp_inflow()
         self._update_fluid_fraction()
         grad_p = self._pressure_gradient() if self.pressure_model == "A" else None
-        if self.mode != "one-way":
-            if self.exchange == "explicit":
-                flow.momentum_source[...] = -self.pending_source
-            else:
-                self._implicit_exchange(grad_p)
+        implicit = self.mode != "one-way" and self.exchange == "implicit"
+        if implicit or self.frozen:  # the fused pass at (x^n, v^n) with u^n
+            force = self._kernel(p.position, p.velocity, p.radius,
+                                 self._kernel_fields(flow.velocity.interior, grad_p))
+            frozen = self._kernel.frozen_start() if self.frozen else None
+        if implicit:
+            self._implicit_exchange(force)
+        elif self.mode != "one-way":
+            flow.momentum_source[...] = -self.pending_source
         self.timings["coupling"] += time.perf_counter() - t0
         t0 = time.perf_counter()
         u_old = flow.velocity.interior.copy()
@@ -309,7 +331,11 @@ class CoupledModel:
         self.pending_total = np.zeros(3)
         t0 = time.perf_counter()
         kernel = self._kernel
-        if self.point_forces is None:  # sample u^n and u^{n+1} once, blend per sub-step
+        if self.frozen:  # u^{n+1} and F_other (model A: G^{n+1}) at the step's start;
+            # the DEM carries the state through its re-sorts of the particles
+            dem.carried["coupling.frozen"] = kernel.frozen_end(
+                frozen, p.position, p.velocity, p.radius, self._kernel_fields(u_new, grad_p))
+        elif self.point_forces is None:  # sample u^n and u^{n+1} once, blend per sub-step
             s_old = kernel.samples(self._kernel_fields(u_old, grad_p))
             s_new = kernel.samples(self._kernel_fields(u_new, grad_p))
             buffer = np.empty_like(s_old[0])
@@ -317,7 +343,9 @@ class CoupledModel:
         for s in range(self.substeps):
             t0 = time.perf_counter()
             frac = (s + 0.5) / self.substeps
-            if self.point_forces is None:
+            if self.frozen:
+                force = kernel.substep(p.velocity, dem.carried["coupling.frozen"], frac)
+            elif self.point_forces is None:
                 force = kernel.evaluate(p.position, p.velocity, p.radius,
                                         kernel.blend(s_old, s_new, frac, buffer))
             else:  # the point forces need the fluid-grid field of the sub-step

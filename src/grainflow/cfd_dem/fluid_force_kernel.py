@@ -20,6 +20,20 @@ It replaces a chain of NumPy array operations (interpolation, slip, coefficient,
 about 22 ms per sub-step for the 92,948 SSCP-I beads, measured) by one Numba loop; the
 composable NumPy forms (``coupling.Interpolator`` and ``physics.dense_drag``) remain the
 reference it is tested against (``tests/unit/test_fluid_force_kernel.py``).
+
+Frozen-coefficient sub-steps (``coupling.substep_drag = "frozen"``; ``FluidForceKernel``'s
+``frozen_start``, ``frozen_end`` and ``substep``): the pass above runs twice per fluid step
+at the particles' positions x^n and velocities v^n of the step's start, with u^n and with
+u^{n+1}; each sub-step then applies
+
+    F_p(t) = c_p (a_p u_p(t) + (b_p - 1) v_p(t)) + F_other,p,
+    u_p(t) = u^n(x^n_p) + f (u^{n+1}(x^n_p) - u^n(x^n_p)),  f = (s + 1/2) / N_sub,
+
+with c_p, eps_p (so a_p, b_p) of the first pass (the coefficient the fluid's implicit sink
+uses) and F_other of the second (model A: G^{n+1}). Only the particle velocity changes
+inside the fluid step; the interpolation point is x^n instead of the sub-step's position
+(an O(|v| dt_f / dx) change; SSCP-I: 0.2 mm of a 5.75 mm cell) and the drag law is not
+re-evaluated for the changing slip (Re^0.687 and the Ergun inertial term).
 """
 
 from __future__ import annotations
@@ -42,6 +56,16 @@ PARALLEL_THRESHOLD = 20000
 
 
 @njit(cache=True, inline="always")
+def _mode_weights(eps, drag_mode):
+    """(a, b) of the drag velocity ``u_d = a u + b v`` for ``DRAG_VELOCITY_MODES`` (step 2)."""
+    if drag_mode == 1:
+        return 1.0 / eps, 0.0
+    if drag_mode == 2:
+        return 1.0 / eps, -(1.0 - eps) / eps
+    return 1.0, 0.0
+
+
+@njit(cache=True, inline="always")
 def _trilinear(values, q, i, i1, j, j1, k, k1, tx, ty, tz):
     """Trilinear value of component ``q`` between the bracketing samples (weights 1-t, t)."""
     sx, sy, sz = 1.0 - tx, 1.0 - ty, 1.0 - tz
@@ -53,9 +77,11 @@ def _trilinear(values, q, i, i1, j, j1, k, k1, tx, ty, tz):
 
 def _fluid_forces(positions, velocity, radius, values, cx, cy, cz, tx_, ty_, tz_, modes,
                   lower, upper, law, rho, mu, parcel, model_b, min_eps, drag_mode, gravity,
-                  force, drag, slip_out, coefficient):
-    """Fill ``force``, ``drag``, ``slip_out`` (N, 3) [N, N, m/s] and ``coefficient`` (N,)
-    [kg/s] (module docstring); ``values`` (4 or 7, ...) sampled on ``cx x cy x cz``."""
+                  force, drag, slip_out, coefficient, fluid_velocity, fluid_fraction):
+    """Fill ``force``, ``drag``, ``slip_out``, ``fluid_velocity`` (N, 3) [N, N, m/s, m/s],
+    ``coefficient`` (N,) [kg/s] and ``fluid_fraction`` (N,) [-] (module docstring; the
+    fluid velocity is the interpolated u, before the mode weights; the fraction is the
+    clipped eps_p); ``values`` (4 or 7, ...) sampled on ``cx x cy x cz``."""
     has_gradient = values.shape[0] >= 7
     shape = math.pi / 6.0 * parcel ** 3
     for p in prange(positions.shape[0]):
@@ -64,17 +90,15 @@ def _fluid_forces(positions, velocity, radius, values, cx, cy, cz, tx_, ty_, tz_
         k, k1, tz = bracket(positions[p, 2], cz, tz_, modes[2], lower[2], upper[2])
         eps = _trilinear(values, 3, i, i1, j, j1, k, k1, tx, ty, tz)
         eps = min(max(eps, min_eps), 1.0)
-        a, b = 1.0, 0.0
-        if drag_mode == 1:
-            a = 1.0 / eps
-        elif drag_mode == 2:
-            a, b = 1.0 / eps, -(1.0 - eps) / eps
-        s0 = a * _trilinear(values, 0, i, i1, j, j1, k, k1, tx, ty, tz) \
-            + (b - 1.0) * velocity[p, 0]
-        s1 = a * _trilinear(values, 1, i, i1, j, j1, k, k1, tx, ty, tz) \
-            + (b - 1.0) * velocity[p, 1]
-        s2 = a * _trilinear(values, 2, i, i1, j, j1, k, k1, tx, ty, tz) \
-            + (b - 1.0) * velocity[p, 2]
+        a, b = _mode_weights(eps, drag_mode)
+        u0 = _trilinear(values, 0, i, i1, j, j1, k, k1, tx, ty, tz)
+        u1 = _trilinear(values, 1, i, i1, j, j1, k, k1, tx, ty, tz)
+        u2 = _trilinear(values, 2, i, i1, j, j1, k, k1, tx, ty, tz)
+        fluid_velocity[p, 0], fluid_velocity[p, 1], fluid_velocity[p, 2] = u0, u1, u2
+        fluid_fraction[p] = eps
+        s0 = a * u0 + (b - 1.0) * velocity[p, 0]
+        s1 = a * u1 + (b - 1.0) * velocity[p, 1]
+        s2 = a * u2 + (b - 1.0) * velocity[p, 2]
         d = 2.0 * radius[p] / parcel
         c = pointwise_by_number(law, eps, math.sqrt(s0 * s0 + s1 * s1 + s2 * s2), d, rho,
                                 mu) * shape * d * d * d
@@ -99,6 +123,28 @@ def _fluid_forces(positions, velocity, radius, values, cx, cy, cz, tx_, ty_, tz_
 
 _fluid_forces_parallel, _fluid_forces_serial = parallel_and_serial(_fluid_forces, cache=True)
 
+#: columns of the frozen per-particle state (:meth:`FluidForceKernel.frozen_state`)
+FROZEN_COLUMNS = 11
+
+
+def _frozen_forces(velocity, state, fraction, drag_mode, force, drag, slip_out):
+    """Sub-step force of the frozen-coefficient scheme (module docstring): ``state`` rows
+    ``[c_p, eps_p, u_start (3), u_end (3), F_other (3)]``; fills ``force``, ``drag``,
+    ``slip_out`` (N, 3) [N, N, m/s] for the particle ``velocity`` [m/s] at the time
+    fraction ``fraction`` of the fluid step."""
+    for p in prange(velocity.shape[0]):
+        c = state[p, 0]
+        a, b = _mode_weights(state[p, 1], drag_mode)
+        for d in range(3):
+            u = state[p, 2 + d] + fraction * (state[p, 5 + d] - state[p, 2 + d])
+            slip = a * u + (b - 1.0) * velocity[p, d]
+            slip_out[p, d] = slip
+            drag[p, d] = c * slip
+            force[p, d] = c * slip + state[p, 8 + d]
+
+
+_frozen_parallel, _frozen_serial = parallel_and_serial(_frozen_forces, cache=True)
+
 
 class FluidForceKernel:
     """Preallocated outputs and the call of the fused kernel for one particle set.
@@ -122,8 +168,9 @@ class FluidForceKernel:
     gravity : array (3,)
         [m/s^2].
 
-    After :meth:`__call__`, ``force``, ``drag``, ``slip`` (N, 3) and ``coefficient`` (N,) hold
-    the results (overwritten by the next call).
+    After :meth:`__call__`, ``force``, ``drag``, ``slip``, ``fluid_velocity`` (N, 3),
+    ``coefficient`` and ``fluid_fraction`` (N,) hold the results (overwritten by the next
+    call; :meth:`substep` overwrites ``force``, ``drag`` and ``slip``).
     """
 
     def __init__(self, mapper, law, rho, mu, parcel, pressure_model, min_fluid_fraction, mode,
@@ -132,12 +179,19 @@ class FluidForceKernel:
         self.args = (int(law), float(rho), float(mu), float(parcel), pressure_model == "B",
                      float(min_fluid_fraction), DRAG_VELOCITY_MODES[mode],
                      np.ascontiguousarray(gravity, dtype=np.float64))
+        self.drag_mode = DRAG_VELOCITY_MODES[mode]
         self.force = self.drag = self.slip = self.coefficient = None
+        self.fluid_velocity = self.fluid_fraction = None
 
     def _outputs(self, n):
         if self.force is None or self.force.shape[0] != n:
-            self.force, self.drag, self.slip = (np.empty((n, 3)) for _ in range(3))
-            self.coefficient = np.empty(n)
+            self.force, self.drag, self.slip, self.fluid_velocity = (
+                np.empty((n, 3)) for _ in range(4))
+            self.coefficient, self.fluid_fraction = np.empty(n), np.empty(n)
+
+    @staticmethod
+    def _parallel(n):
+        return n >= PARALLEL_THRESHOLD and numba.get_num_threads() > 1
 
     def samples(self, fields):
         """The interpolation samples of ``fields`` = (u (3), eps (1)[, G (3)]) stacked, shape
@@ -163,12 +217,11 @@ class FluidForceKernel:
         n = positions.shape[0]
         self._outputs(n)
         values, coords, tables, modes, lower, upper = samples
-        parallel = n >= PARALLEL_THRESHOLD and numba.get_num_threads() > 1
-        kernel = _fluid_forces_parallel if parallel else _fluid_forces_serial
+        kernel = _fluid_forces_parallel if self._parallel(n) else _fluid_forces_serial
         kernel(positions, np.ascontiguousarray(velocity, dtype=np.float64),
                np.ascontiguousarray(radius, dtype=np.float64), values, *coords, *tables,
                modes, lower, upper, *self.args, self.force, self.drag, self.slip,
-               self.coefficient)
+               self.coefficient, self.fluid_velocity, self.fluid_fraction)
         return self.force
 
     def __call__(self, positions, velocity, radius, fields):
@@ -176,3 +229,37 @@ class FluidForceKernel:
         nz) on the fluid grid; returns ``force`` (N, 3) [N]."""
         samples = self.mapper.interpolation_samples(fields)
         return self.evaluate(positions, velocity, radius, samples)
+
+    def frozen_start(self):
+        """Per-particle state of the frozen-coefficient sub-steps (module docstring), shape
+        (N, ``FROZEN_COLUMNS``) = ``[c_p, eps_p, u_start (3), u_end (3), F_other (3)]``, with
+        the first five columns from the outputs of the last call (the pass with u^n at the
+        step's start); :meth:`frozen_end` fills the rest."""
+        n = self.coefficient.shape[0]
+        state = np.empty((n, FROZEN_COLUMNS))
+        state[:, 0] = self.coefficient
+        state[:, 1] = self.fluid_fraction
+        state[:, 2:5] = self.fluid_velocity
+        return state
+
+    def frozen_end(self, state, positions, velocity, radius, end_fields):
+        """Fill ``u_end`` and ``F_other`` of ``state`` from a pass with ``end_fields``
+        (u^{n+1}, eps[, G^{n+1}]) at the step's start ``positions`` and ``velocity``
+        (overwrites the kernel's outputs); returns ``state``."""
+        force = self(positions, velocity, radius, end_fields)
+        state[:, 5:8] = self.fluid_velocity
+        state[:, 8:11] = force - self.drag
+        return state
+
+    def substep(self, velocity, state, fraction):
+        """Fluid force [N] (N, 3) of the frozen-coefficient scheme at the time ``fraction``
+        of the fluid step for the particle ``velocity`` [m/s]; ``drag`` and ``slip`` are
+        filled alongside (``coefficient``, ``fluid_velocity`` and ``fluid_fraction`` keep
+        the step's start)."""
+        velocity = np.ascontiguousarray(velocity, dtype=np.float64)
+        n = velocity.shape[0]
+        self._outputs(n)
+        kernel = _frozen_parallel if self._parallel(n) else _frozen_serial
+        kernel(velocity, state, float(fraction), self.drag_mode, self.force, self.drag,
+               self.slip)
+        return self.force

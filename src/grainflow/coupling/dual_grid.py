@@ -154,8 +154,13 @@ class SingleGridMapper:
     def deposit_force(self, positions, forces):
         """Force density [N/m^3] of per-particle ``forces`` [N] on the fluid grid,
         shape ``(3, nx, ny, nz)``; ``sum density * V_cell = sum forces``."""
-        forces = np.asarray(forces, dtype=np.float64).reshape(-1, 3)
-        return self._to_fluid(self._deposit(positions, forces))
+        return self.deposit_density(positions, np.asarray(forces).reshape(-1, 3))
+
+    def deposit_density(self, positions, values):
+        """Density [unit/m^3] of per-particle ``values`` (N, m) [unit] on the fluid grid,
+        shape ``(m, nx, ny, nz)``, in one pass; ``sum density * V_cell = sum values``."""
+        values = np.asarray(values, dtype=np.float64)
+        return self._to_fluid(self._deposit(positions, values.reshape(values.shape[0], -1)))
 
     def deposit(self, positions, radii, forces):
         """``(eps_f, force_density)`` in one deposition pass (4 components)."""

@@ -15,13 +15,16 @@ from numba import prange
 from grainflow.numerics.compile import parallel_and_serial
 
 
-def _kick(velocity, angular_velocity, force, torque, mass, inertia, gravity, dt):
-    """``v += (F/m + g) dt``, ``w += T/I dt`` for every particle."""
+def _kick(velocity, angular_velocity, force, external, torque, mass, inertia, gravity, dt):
+    """``v += ((F + F_ext)/m + g) dt``, ``w += T/I dt`` for every particle; ``external``
+    (N, 3) [N] (e.g. the fluid force) or an empty (0, 3) array for none."""
+    has_external = external.shape[0] == velocity.shape[0]
     for i in prange(velocity.shape[0]):
         inv_m = dt / mass[i]
         inv_i = dt / inertia[i]
         for d in range(3):
-            velocity[i, d] += force[i, d] * inv_m + gravity[d] * dt
+            f = force[i, d] + external[i, d] if has_external else force[i, d]
+            velocity[i, d] += f * inv_m + gravity[d] * dt
             angular_velocity[i, d] += torque[i, d] * inv_i
 
 

@@ -17,12 +17,13 @@ import time as _time
 
 import numba
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from grainflow.dem import integrators as integ
 from grainflow.dem import soft_sphere as ss
 from grainflow.dem.walls import expand_walls
 from grainflow.numerics import neighbors as nb
+from grainflow.numerics.compile import parallel_and_serial
 from grainflow.physics.contact import NORMAL_LAWS, ROLLING_LAWS, TANGENTIAL_LAWS
 from grainflow.physics.contact.parameters import linear_collision_time
 
@@ -42,6 +43,10 @@ class InstabilityError(RuntimeError):
         super().__init__(message)
         self.particle = particle
         self.reason = reason
+
+
+#: the kick's "no external force" argument
+_NO_FORCE = np.zeros((0, 3))
 
 
 @njit(cache=True)
@@ -65,6 +70,30 @@ def _scan(position, position_at_build, lower, upper, period, inv_period, margin)
         if d2 > worst:
             worst = d2
     return worst, -1, 0
+
+
+def _max_displacement_py(position, position_at_build, lower, upper, period, inv_period,
+                         margin):
+    """``(max_disp2, bad)``: the largest squared displacement since the last build and
+    whether any particle is non-finite or outside the domain by more than ``margin`` (one
+    branch-light pass for every step; :func:`_scan` then names the first bad particle)."""
+    worst = 0.0
+    bad = 0
+    for i in prange(position.shape[0]):
+        d2 = 0.0
+        for d in range(3):
+            x = position[i, d]
+            outside = period[d] == 0.0 and (x < lower[d] - margin or x > upper[d] + margin)
+            if outside or not math.isfinite(x):
+                bad += 1
+            dx = nb.minimum_image(x - position_at_build[i, d], period[d], inv_period[d])
+            d2 += dx * dx
+        worst = max(worst, d2)
+    return worst, bad
+
+
+_max_displacement, _max_displacement_serial = parallel_and_serial(_max_displacement_py,
+                                                                  cache=True)
 
 
 class DEMModel:
@@ -145,6 +174,9 @@ class DEMModel:
         #: optional (n, 3) per-particle force [N] added in every kick (fluid forces of a
         #: coupled run); None: none
         self.external_force = None
+        # per-particle arrays of other layers (first axis N), permuted with the particles
+        # when they are re-sorted (e.g. the coupling's frozen fluid state)
+        self.carried = {}
         self.max_overlap = np.zeros(n)
         self.contact_count = np.zeros(n, np.int32)
         self.wall_history = np.zeros((n, len(self.wall_type), 3))
@@ -197,6 +229,8 @@ class DEMModel:
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
         if self.external_force is not None:
             self.external_force = np.ascontiguousarray(self.external_force[order])
+        for key, values in self.carried.items():
+            self.carried[key] = np.ascontiguousarray(values[order])
         self.neighbors = np.ascontiguousarray(inverse[self.neighbors[order]].astype(np.int32))
 
     def _rebuild(self, sort=True, fit_width=False):
@@ -240,9 +274,9 @@ class DEMModel:
 
     def _kick(self, dt):
         p = self.particles
-        force = self.force if self.external_force is None else self.force + self.external_force
-        self._kick_kernel(p.velocity, p.angular_velocity, force, self.torque, p.mass, p.inertia,
-                          self.gravity, dt)
+        external = _NO_FORCE if self.external_force is None else self.external_force
+        self._kick_kernel(p.velocity, p.angular_velocity, self.force, external, self.torque,
+                          p.mass, p.inertia, self.gravity, dt)
 
     def step(self):
         """Advance one time step; raises InstabilityError when the state goes bad."""
@@ -273,10 +307,13 @@ class DEMModel:
         neighbour lists when a particle moved more than half the skin since the last build.
         Returns True when it rebuilt."""
         p = self.particles
-        disp2, bad, kind = _scan(p.position, self.position_at_build, self.lower, self.upper,
-                                 self.period, self.inv_period, self.escape_margin)
-        if kind:
-            self._raise_bad(bad, kind)
+        scan = _max_displacement if self.parallel else _max_displacement_serial
+        disp2, bad = scan(p.position, self.position_at_build, self.lower, self.upper,
+                          self.period, self.inv_period, self.escape_margin)
+        if bad:
+            _, index, kind = _scan(p.position, self.position_at_build, self.lower, self.upper,
+                                   self.period, self.inv_period, self.escape_margin)
+            self._raise_bad(index, kind)
         if disp2 > (0.5 * self.skin) ** 2:
             self._rebuild()
             return True

@@ -155,8 +155,11 @@ class Simulation:
                     failed = self.write_checkpoint(self.output / "checkpoint_unstable.npz")
                     self._record()
                     self._snapshot()
+                    last = (f"last good checkpoint {self.checkpoint_path}"
+                            if self.checkpoint_path.exists() else
+                            "no checkpoint was written before (rerun without --restart)")
                     raise RunStopped(f"run stopped: {exc}\nstate at failure written to {failed}; "
-                                     f"last good checkpoint {self.checkpoint_path}", 3) from exc
+                                     f"{last}", 3) from exc
                 s = model.step_count
                 if s % self.every_timeseries == 0:
                     self._record()

@@ -13,6 +13,9 @@ over 0.4 s) is run to ``END`` = 2 s once per time step of each collision model:
   crossing check admits them; one sub-step), and 2e-4 s with the sweep bound raised to
   20,000 (``HARD_SMALL_STEP``: below the fluid's CFL bound, through the settled bed).
 
+and the reference step once more with ``coupling.substep_drag = "frozen"`` (the drag
+coefficient and the sampling positions of the fluid step's start for all its sub-steps).
+
 A run counts as *stable* when it reaches ``END`` without an instability stop (NaN, fluid
 CFL > 2, overlap above ``safety.max_overlap_fraction`` = 0.1 d, unresolved hard-sphere
 sweeps). For each stable run: the dynamic bed pressure drop over the buoyant weight after
@@ -67,6 +70,10 @@ def variants():
     out[f"hard {dt:g} s, {sweeps} sweeps"] = ("hard", dt, [
         "contact.collision_model=hard_sphere", f"time.dt={dt!r}", "coupling.substeps=1",
         f"time.impact_velocity={impact}", f"contact.max_collision_sweeps={sweeps}"])
+    # the reference step with the drag coefficient frozen over the fluid step (the default
+    # resamples the fluid at every sub-step, ``coupling.substep_drag``)
+    name, (model, dt, overrides) = next(iter(out.items()))
+    out[f"{name} frozen"] = (model, dt, overrides + ["coupling.substep_drag=frozen"])
     return out
 
 
