@@ -128,20 +128,24 @@ def test_slab_profiles_split_sphere_volumes_exactly():
     assert np.allclose(prof["velocity"][full, 0], 0.2)
 
 
-@pytest.mark.parametrize("substep_drag", ["resample", "frozen"])
-def test_implicit_exchange_gives_the_fluid_the_particles_reaction(substep_drag):
+@pytest.mark.parametrize("exchange, substep_drag, bound", [
+    ("implicit-delta", "resample", 0.05), ("implicit-delta", "frozen", 0.05),
+    ("implicit", "resample", None)])
+def test_implicit_exchange_gives_the_fluid_the_particles_reaction(exchange, substep_drag,
+                                                                  bound):
     """A sheared start (u_x rising linearly from 0 at y = 1 mm to 0.8 m/s at 3 mm, across
     the top of the bed and inside the dual grid's 1.5 mm particle cells; grains at rest):
-    per fluid step, the force the implicit exchange gives the fluid,
+    per fluid step, the force the delta-form exchange gives the fluid,
     ``sum_c (s - K u^{n+1}) V``, equals minus the mean fluid force on the particles over the
     sub-steps up to the change of u, v (and, resampling, of c_p) over the step: measured
     2.5-2.7 % (resample) and 1.1-1.2 % (frozen) over the first 10 steps; asserted 5 %. The
-    former linearisation about the cell velocity, ``D[c v] - K u``, gave 13-15 % here and
-    growing (the coarse cells spread K over the faster fluid above the grains): in the
-    channel started at 16 u_tau the fluid lost up to 3 x its driving force and the flow in
-    the bed reversed after 0.25 s."""
+    ``"implicit"`` linearisation about the cell velocity, ``D[c v] - K u``, does not give
+    the reaction here (the coarse cells spread K over the faster fluid above the grains):
+    13-15 % and growing, asserted above 8 % (in the channel started at 16 u_tau it lost up
+    to 3 x the driving force and the flow in the bed reversed after 0.25 s)."""
     model, _ = build_coupled(small_channel(1.0, overrides=[
-        "sediment.initial_velocity_factor=0", f"coupling.substep_drag={substep_drag}"]))
+        "sediment.initial_velocity_factor=0", f"coupling.substep_drag={substep_drag}",
+        f"coupling.exchange={exchange}"]))
     flow = model.flow
     y = flow.grid.centers[1]
     u = np.zeros((3,) + tuple(flow.grid.shape))
@@ -157,6 +161,7 @@ def test_implicit_exchange_gives_the_fluid_the_particles_reaction(substep_drag):
         dem_step()
 
     model.dem.step = recorded_step
+    mismatch = []
     for step in range(10):
         mean_force["sum"][:] = 0.0
         mean_force["count"] = 0
@@ -164,5 +169,8 @@ def test_implicit_exchange_gives_the_fluid_the_particles_reaction(substep_drag):
         particles = mean_force["sum"] / mean_force["count"]
         fluid = np.sum((flow.momentum_source - flow.drag_coefficient[None]
                         * flow.velocity.interior) * volume, axis=(1, 2, 3))
-        assert np.linalg.norm(fluid + particles) <= 0.05 * np.linalg.norm(particles), \
-            (step, fluid, particles)
+        mismatch.append(np.linalg.norm(fluid + particles) / np.linalg.norm(particles))
+    if bound is None:  # the cell-linearised form
+        assert min(mismatch[3:]) > 0.08, mismatch
+    else:
+        assert max(mismatch) <= bound, mismatch

@@ -26,13 +26,22 @@ One coupled step of ``dt_f = substeps * dt_p`` (models.md 3.4 / 3.6):
 
 Momentum exchange (``exchange``):
 
-* ``"implicit"`` (default): the drag is linearised in the cell fluid velocity in delta
-  form: the fluid gets ``-D[F_p^n] - K (u^{n+1} - u^n)`` (``F_p^n`` the particles' fluid
-  force at the step's start, ``D`` the deposition, ``K = D[c_p]`` the implicit sink,
-  ``FlowSolver.drag_coefficient``): stable for any ``dt_f K / (eps rho)`` (dense and fixed
-  beds), and at ``u^{n+1} = u^n`` exactly the reaction of the particles; the two sides then
-  differ only by the change of u, v (and, resampling, c_p) over the step (tested in a
-  sheared sediment bed, ``tests/regression/test_sediment_channel.py``).
+* ``"implicit"`` (default): at the start of the step the drag is linearised in the cell
+  fluid velocity, ``F_p = c_p (u - v_p) + F_other`` with ``c_p`` of step 1's state, and the
+  fluid gets the sink ``K u^{n+1}`` (``K = D[c_p]``, ``D`` the deposition,
+  ``FlowSolver.drag_coefficient``) and the source ``D[c_p v_p - F_other]``: stable for any
+  ``dt_f K / (eps rho)`` (dense and fixed beds), and it damps grid-scale fluid modes the
+  particles do not see. The particles see the interpolated velocity, so where u varies
+  inside the deposition stencil the fluid does not get their reaction: 0.3 % of the bed
+  weight in the SSCP-I bed (single grid, measured), but in the sediment channel (the dual
+  grid's 1.5 mm cells at the top of the bed spread K over the fast fluid above it) the
+  fluid lost up to 3 x its driving force and the flow in the bed reversed after 0.25 s.
+* ``"implicit-delta"``: the same sink in delta form, the fluid gets
+  ``-D[F_p^n] - K (u^{n+1} - u^n)``: at ``u^{n+1} = u^n`` exactly the particles' reaction
+  (tested in a sheared bed: 1.2-2.7 % per step, from the change of u, v, c_p over the step;
+  the ``"implicit"`` form 13-15 %). It no longer damps grid-scale modes the particles cannot
+  see: the gas bubbling bed then grows an odd-even mode in the freeboard and stops by the
+  fluid CFL at 0.34 s (the ``"implicit"`` form runs on). Used by the sediment channel.
 * ``"explicit"``: the fluid receives exactly ``-dt_f sum_p <F_p>`` one step after the
   particles did (a one-step lag); ``P_fluid + P_particles - dt_f sum_p <F_p>^{last}`` is then
   conserved to round-off in a closed periodic box without gravity (``total_momentum``;
@@ -71,7 +80,7 @@ FLUID_COLUMNS = ("fluid_kinetic_energy", "max_fluid_speed", "min_fluid_fraction"
                  "max_continuity_residual", "fluid_cfl", "pressure_iterations")
 MODES = ("full", "partial", "revised-partial-interstitial", "revised-partial-flux", "one-way")
 PRESSURE_MODELS = ("A", "B")
-EXCHANGES = ("implicit", "explicit")
+EXCHANGES = ("implicit", "implicit-delta", "explicit")
 SUBSTEP_DRAG = ("resample", "frozen")
 
 
@@ -249,23 +258,22 @@ class CoupledModel:
         return np.ones_like(eps), np.zeros_like(eps)
 
     def _implicit_exchange(self, force):
-        """Fluid sink ``K u`` and source ``s`` in delta form: the fluid's force density from
-        the particles in the coming step is
+        """Fluid sink ``K u^{n+1}`` (``K = D[c_p a_p]``, ``D`` the deposition: vertex
+        weighting or the dual grid) and source ``s`` from the fused pass just run at the
+        step's start (``force``; the kernel's ``drag``, ``coefficient``, ``fluid_fraction``),
+        deposited in one 4-component pass; ``F_p = c_p (a u + b v_p - v_p) + F_other``
+        (``a, b`` of ``_drag_velocity_weights``):
 
-            s - K u^{n+1} = -D[F_p^n] - K (u^{n+1} - u^n),   K = D[c_p a_p],
+        * ``"implicit"``: ``s = D[c_p (1 - b) v_p - F_other]``, the drag linearised about
+          the *cell* velocity (module docstring);
+        * ``"implicit-delta"``: ``s = K u^n - D[F_p^n]``, so that the fluid gets
+          ``-D[F_p^n] - K (u^{n+1} - u^n)``.
 
-        with ``D`` the deposition (vertex weighting or the dual grid) and ``F_p^n`` the
-        particles' fluid force at the step's start (``force``, from the fused pass just run:
-        full coupling all of it, partial modes the drag only; ``a`` of
-        ``_drag_velocity_weights``). At ``u^{n+1} = u^n`` the fluid receives exactly
-        ``-sum_p F_p``; the implicit increment keeps the step stable for any drag relaxation
-        time. (Linearising ``K u^{n+1} - D[c_p v_p]`` about the cell velocity instead, as
-        before, lost momentum wherever u varies inside the deposition stencil: the dual
-        grid's coarse cells at the top of a sediment bed spread K over the fast fluid above
-        it and drained the channel's momentum, 2.7 x its driving force.)"""
+        Full coupling gives the fluid all of ``F_p`` (with the point forces' exchange
+        force), the partial modes the drag only."""
         flow, p = self.flow, self.dem.particles
         kernel = self._kernel
-        a, _ = self._drag_velocity_weights(kernel.fluid_fraction)
+        a, b = self._drag_velocity_weights(kernel.fluid_fraction)
         if self.mode == "full":
             reaction = np.array(force)  # drag + buoyancy (B) or pressure-gradient force (A)
             if self.point_forces is not None:  # last step's mean extra forces, explicit
@@ -274,10 +282,18 @@ class CoupledModel:
             reaction = np.array(kernel.drag)
         values = np.empty((p.count, 4))
         values[:, 0] = kernel.coefficient * a
-        values[:, 1:] = reaction
+        if self.exchange == "implicit-delta":
+            values[:, 1:] = reaction
+        else:  # F_p = c a u - c (1 - b) v + F_other: source c (1 - b) v - F_other
+            values[:, 1:] = (kernel.coefficient * (1.0 - b))[:, None] * p.velocity \
+                - (reaction - kernel.drag)
         density = self.mapper.deposit_density(p.position, values)
         flow.drag_coefficient[...] = density[0]
-        flow.momentum_source[...] = density[0][None] * flow.velocity.interior - density[1:]
+        if self.exchange == "implicit-delta":
+            flow.momentum_source[...] = density[0][None] * flow.velocity.interior \
+                - density[1:]
+        else:
+            flow.momentum_source[...] = density[1:]
 
     def _ramp_inflow(self):
         """Scale the Inflow faces for the coming step (``inflow_ramp_time``)."""
@@ -310,7 +326,7 @@ class CoupledModel:
             self._ramp_inflow()
         self._update_fluid_fraction()
         grad_p = self._pressure_gradient() if self.pressure_model == "A" else None
-        implicit = self.mode != "one-way" and self.exchange == "implicit"
+        implicit = self.mode != "one-way" and self.exchange != "explicit"
         if implicit or self.frozen:  # the fused pass at (x^n, v^n) with u^n
             force = self._kernel(p.position, p.velocity, p.radius,
                                  self._kernel_fields(flow.velocity.interior, grad_p))
