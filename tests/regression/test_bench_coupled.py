@@ -1,0 +1,27 @@
+"""``grainflow bench sscp1`` machinery on a small registered case: the packed start and the
+``--from-run`` start from a run directory's checkpoint (the developed-bed timing)."""
+
+import numpy as np
+
+from grainflow.bench_coupled import format_coupled_bench, run_coupled_bench
+from grainflow.cases import load_case
+from grainflow.simulation.simulation import Simulation
+
+
+def test_coupled_bench_from_the_case_start_and_from_a_run(tmp_path):
+    config = load_case("fluidized-column", ["time.end_time=0.005", "output.plot=false",
+                                            "output.snapshot_interval=0"])
+    sim = Simulation(config, tmp_path / "run", progress=False)
+    sim.run()
+    assert (tmp_path / "run" / "checkpoint.npz").exists()
+    fresh = run_coupled_bench("fluidized-column", steps=2, warmup=1)
+    developed = run_coupled_bench("fluidized-column", steps=2, warmup=1,
+                                  from_run=tmp_path / "run")
+    assert fresh["start_time"] == 0.0 and fresh["from_run"] is None
+    # the run's checkpoint time (end of the run), not the case's start
+    assert developed["start_time"] == sim.model.time > 0.0
+    for r in (fresh, developed):
+        split = sum(r["split_seconds_per_simulated_second"].values())
+        assert 0.0 < split <= r["wall_seconds_per_simulated_second"] * (1 + 1e-9)
+        assert r["particle_steps_per_second"] > 0.0 and np.isfinite(r["peak_rss_mb"])
+    assert "from " in format_coupled_bench(developed)
