@@ -129,17 +129,17 @@ def test_slab_profiles_split_sphere_volumes_exactly():
 
 
 @pytest.mark.parametrize("exchange, substep_drag, bound", [
-    ("implicit-delta", "resample", 0.05), ("implicit-delta", "frozen", 0.05),
-    ("implicit", "resample", None)])
+    ("implicit", "resample", 0.05), ("implicit", "frozen", 0.05),
+    ("implicit-cell", "resample", None)])
 def test_implicit_exchange_gives_the_fluid_the_particles_reaction(exchange, substep_drag,
                                                                   bound):
     """A sheared start (u_x rising linearly from 0 at y = 1 mm to 0.8 m/s at 3 mm, across
     the top of the bed and inside the dual grid's 1.5 mm particle cells; grains at rest):
-    per fluid step, the force the delta-form exchange gives the fluid,
+    per fluid step, the force the implicit exchange gives the fluid,
     ``sum_c (s - K u^{n+1}) V``, equals minus the mean fluid force on the particles over the
     sub-steps up to the change of u, v (and, resampling, of c_p) over the step: measured
     2.5-2.7 % (resample) and 1.1-1.2 % (frozen) over the first 10 steps; asserted 5 %. The
-    ``"implicit"`` linearisation about the cell velocity, ``D[c v] - K u``, does not give
+    ``"implicit-cell"`` linearisation about the cell velocity, ``D[c v] - K u``, does not give
     the reaction here (the coarse cells spread K over the faster fluid above the grains):
     13-15 % and growing, asserted above 8 % (in the channel started at 16 u_tau it lost up
     to 3 x the driving force and the flow in the bed reversed after 0.25 s)."""

@@ -316,3 +316,25 @@ def test_divergence_theorem_to_round_off():
     assert abs(total - boundary) < 1e-13 * scale
     assert np.allclose(fy[:, 0], fy[:, -1])  # periodic faces carry the same flux
     assert np.allclose(fz[:, :, [0, -1]], 0.0, atol=1e-15)  # free slip: no flux through wall
+
+
+def test_conservative_filter_keeps_the_integral_and_removes_the_odd_even_mode():
+    """``conservative_filter``: the volume integral of every component is unchanged (walls
+    and periodic axes, a stretched grid), and the odd-even mode of a uniform axis is removed
+    exactly while a linear field away from the walls is kept."""
+    from grainflow.numerics.operators import conservative_filter
+
+    rng = np.random.default_rng(0)
+    volumes = rng.uniform(0.5, 2.0, (6, 5, 3))
+    density = rng.normal(size=(3, 6, 5, 3))
+    for periodic in ((False, False, False), (True, False, True)):
+        out = conservative_filter(density, volumes, periodic)
+        np.testing.assert_allclose((out * volumes).sum(axis=(1, 2, 3)),
+                                   (density * volumes).sum(axis=(1, 2, 3)), rtol=1e-13)
+    odd_even = np.ones((1, 8, 4, 2))
+    odd_even[0, ::2] = -1.0
+    assert np.abs(conservative_filter(odd_even, np.ones((8, 4, 2)), (True, True, True))).max() \
+        < 1e-15
+    linear = np.broadcast_to(np.arange(8.0)[:, None, None], (8, 4, 2))[None]
+    out = conservative_filter(linear, np.ones((8, 4, 2)))
+    np.testing.assert_allclose(out[0, 1:-1], linear[0, 1:-1], rtol=1e-14)

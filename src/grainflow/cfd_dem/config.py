@@ -102,10 +102,11 @@ class CouplingConfig:
     mapper: str = spec("single", note="single (vertex weighting) | dual (particle grid)")
     particle_cell_size: typing.Optional[float] = spec(
         None, "m", 0.0, None, low_open=True, note="dual grid cell; unset = 3 mean diameters")
-    exchange: str = spec("implicit", note="implicit (sink about the cell velocity; damps "
-                                          "grid-scale modes) | implicit-delta (delta form: "
-                                          "the fluid gets the particles' reaction) | "
-                                          "explicit (exactly conservative, lagged)")
+    exchange: str = spec("implicit", note="implicit (sink in u, source so that the fluid gets "
+                                          "the particles' reaction) | implicit-cell (sink "
+                                          "about the cell velocity only: loses momentum where "
+                                          "u varies inside the deposition stencil) | explicit "
+                                          "(exactly conservative, lagged)")
     substep_drag: str = spec(
         "resample", note="resample (interpolate at each sub-step's positions and evaluate "
                          "the drag law anew) | frozen (drag coefficient, eps_p, buoyancy and "

@@ -26,22 +26,26 @@ One coupled step of ``dt_f = substeps * dt_p`` (models.md 3.4 / 3.6):
 
 Momentum exchange (``exchange``):
 
-* ``"implicit"`` (default): at the start of the step the drag is linearised in the cell
-  fluid velocity, ``F_p = c_p (u - v_p) + F_other`` with ``c_p`` of step 1's state, and the
-  fluid gets the sink ``K u^{n+1}`` (``K = D[c_p]``, ``D`` the deposition,
-  ``FlowSolver.drag_coefficient``) and the source ``D[c_p v_p - F_other]``: stable for any
-  ``dt_f K / (eps rho)`` (dense and fixed beds), and it damps grid-scale fluid modes the
-  particles do not see. The particles see the interpolated velocity, so where u varies
-  inside the deposition stencil the fluid does not get their reaction: 0.3 % of the bed
-  weight in the SSCP-I bed (single grid, measured), but in the sediment channel (the dual
-  grid's 1.5 mm cells at the top of the bed spread K over the fast fluid above it) the
-  fluid lost up to 3 x its driving force and the flow in the bed reversed after 0.25 s.
-* ``"implicit-delta"``: the same sink in delta form, the fluid gets
-  ``-D[F_p^n] - K (u^{n+1} - u^n)``: at ``u^{n+1} = u^n`` exactly the particles' reaction
-  (tested in a sheared bed: 1.2-2.7 % per step, from the change of u, v, c_p over the step;
-  the ``"implicit"`` form 13-15 %). It no longer damps grid-scale modes the particles cannot
-  see: the gas bubbling bed then grows an odd-even mode in the freeboard and stops by the
-  fluid CFL at 0.34 s (the ``"implicit"`` form runs on). Used by the sediment channel.
+* ``"implicit"`` (default): the drag is linearised in the cell fluid velocity with the
+  implicit sink ``K u^{n+1}`` (``K = D[c_p]``, ``D`` the deposition,
+  ``FlowSolver.drag_coefficient``), and the source makes the fluid receive the particles'
+  reaction: ``s = D[c_p v_p - F_other] + filter(K u^n - D[F_p^n] - D[c_p v_p - F_other])``,
+  so that at ``u^{n+1} = u^n`` the fluid gets exactly ``-sum_p F_p^n`` in total. Stable for
+  any ``dt_f K / (eps rho)`` (dense and fixed beds). The correction (the difference between
+  the sink on the cell velocity and the drag on the interpolated one) is applied through
+  ``numerics.operators.conservative_filter`` (1/4, 1/2, 1/4 along each axis, its integral
+  kept): unfiltered, its grid-scale part cancels the sink's damping of the odd-even fluid
+  modes the particles cannot see, and the gas bubbling bed grew one in the freeboard and
+  stopped by the fluid CFL at 0.34 s (filtered it runs on like the cell form). Tested in a
+  sheared sediment bed: the fluid's force is minus the particles' to 1.2-2.7 % per step
+  (the change of u, v, c_p over the step).
+* ``"implicit-cell"``: the same sink with the source ``D[c_p v_p - F_other]`` only, the
+  drag linearised about the *cell* velocity (the default before session 4). Where u varies
+  inside the deposition stencil the fluid then does not get the particles' reaction: 0.3 %
+  of the bed weight in the developed SSCP-I bed (single grid, gas; measured), but in the
+  sediment channel the dual grid's 1.5 mm cells at the top of the bed spread K over the
+  fast fluid above it: the fluid lost up to 3 x its driving force and the flow in the bed
+  reversed after 0.25 s (13-15 % per step in the sheared-bed test).
 * ``"explicit"``: the fluid receives exactly ``-dt_f sum_p <F_p>`` one step after the
   particles did (a one-step lag); ``P_fluid + P_particles - dt_f sum_p <F_p>^{last}`` is then
   conserved to round-off in a closed periodic box without gravity (``total_momentum``;
@@ -70,7 +74,7 @@ from grainflow.cfd_dem.point_forces import HISTORY_MODELS, LIFT_MODELS, PointFor
     any_point_force
 from grainflow.coupling.dual_grid import make_void_fraction_mapper
 from grainflow.numerics.boundaries import BoundaryConditions, Inflow, fill_halo
-from grainflow.numerics.operators import gradient
+from grainflow.numerics.operators import conservative_filter, gradient
 from grainflow.physics.dense_drag import dense_drag_law, law_number
 
 from grainflow.dem.model import InstabilityError
@@ -80,7 +84,7 @@ FLUID_COLUMNS = ("fluid_kinetic_energy", "max_fluid_speed", "min_fluid_fraction"
                  "max_continuity_residual", "fluid_cfl", "pressure_iterations")
 MODES = ("full", "partial", "revised-partial-interstitial", "revised-partial-flux", "one-way")
 PRESSURE_MODELS = ("A", "B")
-EXCHANGES = ("implicit", "implicit-delta", "explicit")
+EXCHANGES = ("implicit", "implicit-cell", "explicit")
 SUBSTEP_DRAG = ("resample", "frozen")
 
 
@@ -259,16 +263,12 @@ class CoupledModel:
 
     def _implicit_exchange(self, force):
         """Fluid sink ``K u^{n+1}`` (``K = D[c_p a_p]``, ``D`` the deposition: vertex
-        weighting or the dual grid) and source ``s`` from the fused pass just run at the
-        step's start (``force``; the kernel's ``drag``, ``coefficient``, ``fluid_fraction``),
-        deposited in one 4-component pass; ``F_p = c_p (a u + b v_p - v_p) + F_other``
-        (``a, b`` of ``_drag_velocity_weights``):
-
-        * ``"implicit"``: ``s = D[c_p (1 - b) v_p - F_other]``, the drag linearised about
-          the *cell* velocity (module docstring);
-        * ``"implicit-delta"``: ``s = K u^n - D[F_p^n]``, so that the fluid gets
-          ``-D[F_p^n] - K (u^{n+1} - u^n)``.
-
+        weighting or the dual grid) and source from the fused pass just run at the step's
+        start (``force``; the kernel's ``drag``, ``coefficient``, ``fluid_fraction``),
+        deposited in one pass; ``F_p = c_p (a u + b v_p - v_p) + F_other`` (``a, b`` of
+        ``_drag_velocity_weights``). ``"implicit-cell"``: source
+        ``D[c_p (1 - b) v_p - F_other]``; ``"implicit"``: plus the conservatively filtered
+        correction ``K u^n - D[F_p^n] - D[c_p (1 - b) v_p - F_other]`` (module docstring).
         Full coupling gives the fluid all of ``F_p`` (with the point forces' exchange
         force), the partial modes the drag only."""
         flow, p = self.flow, self.dem.particles
@@ -280,20 +280,21 @@ class CoupledModel:
                 reaction += self.point_forces.exchange_force(p, self.dem.dt)
         else:  # partial modes: the single-phase fluid receives the drag only
             reaction = np.array(kernel.drag)
-        values = np.empty((p.count, 4))
+        delta = self.exchange == "implicit"
+        values = np.empty((p.count, 7 if delta else 4))
         values[:, 0] = kernel.coefficient * a
-        if self.exchange == "implicit-delta":
-            values[:, 1:] = reaction
-        else:  # F_p = c a u - c (1 - b) v + F_other: source c (1 - b) v - F_other
-            values[:, 1:] = (kernel.coefficient * (1.0 - b))[:, None] * p.velocity \
-                - (reaction - kernel.drag)
+        # F_p = c a u - c (1 - b) v + F_other: the cell form's source c (1 - b) v - F_other
+        values[:, 1:4] = (kernel.coefficient * (1.0 - b))[:, None] * p.velocity \
+            - (reaction - kernel.drag)
+        if delta:
+            values[:, 4:] = reaction
         density = self.mapper.deposit_density(p.position, values)
         flow.drag_coefficient[...] = density[0]
-        if self.exchange == "implicit-delta":
-            flow.momentum_source[...] = density[0][None] * flow.velocity.interior \
-                - density[1:]
-        else:
-            flow.momentum_source[...] = density[1:]
+        flow.momentum_source[...] = density[1:4]
+        if delta:  # + the correction to the reaction, K u^n - D[F^n] - D[c v - F_other]
+            mismatch = density[0][None] * flow.velocity.interior - density[4:] - density[1:4]
+            flow.momentum_source[...] += conservative_filter(
+                mismatch, flow.grid.cell_volumes, flow.periodic)
 
     def _ramp_inflow(self):
         """Scale the Inflow faces for the coming step (``inflow_ramp_time``)."""

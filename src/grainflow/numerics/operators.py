@@ -154,3 +154,28 @@ def laplacian(field, periodic=_NO_PERIODIC, coefficient=None):
                 flux = flux * float(coefficient)
         total += np.diff(flux, axis=a + 1)
     return total / grid.cell_volumes[None]
+
+
+def conservative_filter(density, volumes, periodic=_NO_PERIODIC):
+    """Binomial (1/4, 1/2, 1/4) filter of a cell density that keeps its volume integral.
+
+    The cell totals ``q_i = density_i V_i`` are spread along each axis in turn, half kept
+    and a quarter to each neighbour; on a periodic axis the last cell's neighbour is the
+    first, at a wall the quarter that would leave the domain stays in the cell. So
+    ``sum q`` is unchanged exactly and the grid-scale (odd-even) component of a uniform
+    grid is removed. Parameters: ``density`` (m, nx, ny, nz) [unit/m^3], ``volumes``
+    (nx, ny, nz) [m^3], ``periodic`` per axis. Returns the filtered density."""
+    q = np.asarray(density, dtype=np.float64) * volumes[None]
+    for axis in range(3):
+        a = axis + 1
+        if q.shape[a] == 1:
+            continue
+        if periodic[axis]:
+            q = 0.5 * q + 0.25 * (np.roll(q, 1, axis=a) + np.roll(q, -1, axis=a))
+            continue
+        lower = np.concatenate([np.take(q, [0], axis=a), np.take(q, range(q.shape[a] - 1),
+                                                               axis=a)], axis=a)
+        upper = np.concatenate([np.take(q, range(1, q.shape[a]), axis=a),
+                                np.take(q, [q.shape[a] - 1], axis=a)], axis=a)
+        q = 0.5 * q + 0.25 * (lower + upper)
+    return q / volumes[None]
