@@ -83,3 +83,26 @@ def test_tangential_springs_survive_rebuilds_and_sorting():
                                rtol=0, atol=1e-12)
     np.testing.assert_allclose(small_skin.force[order], big_skin.force, rtol=1e-6,
                                atol=1e-9 * np.abs(big_skin.force).max())
+
+
+def test_parallel_displacement_scan_matches_the_serial_scan():
+    """The per-step scan (parallel max / count reductions) gives the serial scan's largest
+    squared displacement (minimum image on the periodic axis) and counts the bad particles
+    (outside a wall-bounded axis beyond the margin, non-finite); the serial ``_scan`` then
+    names the first one."""
+    from grainflow.dem.model import _max_displacement, _max_displacement_serial, _scan
+
+    rng = np.random.default_rng(1)
+    x = rng.uniform(0.0, 1.0, (50000, 3))
+    x0 = x + rng.normal(0.0, 1e-3, x.shape)
+    x0[:, 0] = np.mod(x0[:, 0], 1.0)  # the periodic axis wrapped
+    args = (np.zeros(3), np.ones(3), np.array([1.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]), 0.01)
+    expected = _scan(x, x0, *args)[0]
+    for scan in (_max_displacement, _max_displacement_serial):
+        worst, bad = scan(x, x0, *args)
+        assert worst == pytest.approx(expected, rel=1e-15) and bad == 0
+    assert expected < 1e-4  # the wrap at x = 0 / 1 is not a jump of one box length
+    x[777, 1] = 1.5
+    x[5000, 2] = np.nan
+    assert _max_displacement(x, x0, *args)[1] == 2
+    assert _scan(x, x0, *args)[1:] == (777, 2)
