@@ -174,3 +174,19 @@ def test_implicit_exchange_gives_the_fluid_the_particles_reaction(exchange, subs
         assert min(mismatch[3:]) > 0.08, mismatch
     else:
         assert max(mismatch) <= bound, mismatch
+
+
+def test_particles_start_at_the_fluid_velocity_or_at_rest():
+    """``sediment.particles_start``: "fluid" (default, the dissertation's start) gives every
+    grain the fluid velocity interpolated to its centre (16 u_tau along x plus the seeded
+    perturbations, interstitial in the bed); "rest" leaves them at rest; other values are
+    refused naming the key."""
+    model, _ = build_coupled(small_channel(1.0))
+    p = model.dem.particles
+    expected = model.mapper.interpolate(model.flow.velocity.interior, p.position)
+    np.testing.assert_allclose(p.velocity, expected, rtol=1e-14, atol=1e-15)
+    assert np.mean(p.velocity[:, 0]) >= 16 * 0.05  # 0.8 m/s superficial, more in the bed
+    rest, _ = build_coupled(small_channel(1.0, overrides=["sediment.particles_start=rest"]))
+    assert not np.any(rest.dem.particles.velocity)
+    with pytest.raises(ConfigError, match="sediment.particles_start"):
+        build_coupled(small_channel(1.0, overrides=["sediment.particles_start=moving"]))

@@ -97,6 +97,9 @@ def build_coupled(config):
     e = flow.eps if flow.eps is not None else 1.0
     flow.set_velocity(u0[:, None, None, None] / e + _perturbation(config, flow.grid, u0))
     p = dem.particles
+    if config.sediment is not None and config.sediment.particles_start == "fluid":
+        # the dissertation's start: each particle at the fluid velocity at its centre
+        p.velocity[...] = model.mapper.interpolate(flow.velocity.interior, p.position)
     advice = check_coupling(flow.grid, 2.0 * p.radius, c.mapper, model.mapper_cell_size,
                             dem.dt, info["collision_time"], model.dt,
                             float(np.mean(p.mass / ((4.0 / 3.0) * np.pi * p.radius ** 3))),

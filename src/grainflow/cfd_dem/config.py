@@ -161,6 +161,9 @@ class SedimentConfig:
     initial_velocity_factor: float = spec(
         16.0, "-", 0.0, None, note="initial fluid velocity = this x u_tau along x; 0 = leave "
                                    "fluid.initial_velocity")
+    particles_start: str = spec(
+        "fluid", note="fluid (every particle starts at the fluid velocity interpolated to its "
+                      "centre, as the dissertation did) | rest")
 
 
 @dataclass
@@ -198,6 +201,9 @@ def check_coupled_consistency(config):
     check_choice("coupling.mode", c.mode, MODES)
     check_choice("coupling.exchange", c.exchange, EXCHANGES)
     check_choice("coupling.substep_drag", c.substep_drag, SUBSTEP_DRAG)
+    if config.sediment is not None:
+        check_choice("sediment.particles_start", config.sediment.particles_start,
+                     ("fluid", "rest"))
     check_choice("coupling.mapper", c.mapper, ("single", "dual"))
     check_choice("coupling.drag_law", c.drag_law, tuple(DENSE_DRAG_LAWS.names()))
     check_choice("coupling.lift", c.lift, LIFT_MODELS)
