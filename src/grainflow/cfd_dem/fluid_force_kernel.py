@@ -52,7 +52,7 @@ from grainflow.physics.dense_drag import pointwise_by_number
 DRAG_VELOCITY_MODES = {"full": 0, "partial": 0, "one-way": 0,
                        "revised-partial-interstitial": 1, "revised-partial-flux": 2}
 #: below this many particles the serial build runs (thread start-up dominates)
-PARALLEL_THRESHOLD = 20000
+PARALLEL_THRESHOLD = 4000
 
 
 @njit(cache=True, inline="always")
