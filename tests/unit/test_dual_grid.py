@@ -165,3 +165,21 @@ def test_guidance_flags_what_users_get_wrong_and_passes_good_setups():
                            1e-4, particle_time_step=1e-4, particle_density=2500.0,
                            fluid_density=1000.0, dynamic_viscosity=1e-3)
     assert [a.quantity for a in stiff] == ["particle time step / drag relaxation time"]
+
+
+def test_threaded_transfer_equals_the_serial_one():
+    """The dual grid's tensor map gives the same prolongation and restriction threaded
+    (chosen from ``PARALLEL_MAP_WORK`` multiply-adds on) as serial, bit for bit (each
+    output is one independent sum)."""
+    from grainflow.coupling import dual_grid
+
+    grid = fluid_grid()
+    mapper = make_void_fraction_mapper("dual", grid, (True, False, True), 3 * D)
+    rng = np.random.default_rng(4)
+    fine = rng.normal(size=(4,) + tuple(grid.shape))
+    coarse = rng.normal(size=(4,) + tuple(mapper.particle_grid.shape))
+    for sparse, values in ((mapper.restriction, fine), (mapper.prolongation, coarse)):
+        serial = dual_grid._apply_axes(sparse, values, parallel=False)
+        threaded = dual_grid._apply_axes(sparse, values, parallel=True)
+        assert np.array_equal(serial, threaded)
+        assert np.array_equal(dual_grid._apply_axes(sparse, values), serial)
