@@ -87,7 +87,7 @@ def _build_rows_py(position, radius, skin, period, inv_period, shape, cell_of, c
                 cell_particles, neighbors, neighbor_count, ident, half):
     """Fill each particle's neighbour row; counts beyond the row width are still counted.
 
-    Written for speed (measured on the 92,948 SSCP-I beads, about 2x the plain form):
+    Written for speed (the 92,948 SSCP-I beads: 38 -> 25 ms per build against the plain form):
     neighbouring cell indices are folded by a compare instead of ``%``, the minimum image
     is taken only on periodic axes, and candidates are appended without a data-dependent
     branch (the free slot after the row's last neighbour takes every candidate; the count
