@@ -29,7 +29,8 @@ Momentum exchange (``exchange``):
 * ``"implicit"`` (default): the drag is linearised in the cell fluid velocity with the
   implicit sink ``K u^{n+1}`` (``K = D[c_p]``, ``D`` the deposition,
   ``FlowSolver.drag_coefficient``), and the source makes the fluid receive the particles'
-  reaction: ``s = D[c_p v_p - F_other] + filter(K u^n - D[F_p^n] - D[c_p v_p - F_other])``,
+  reaction: ``s = D[c_p v_p - F_other] + filter(K u^n - D[c_p u_p^n])`` (``u_p`` the fluid
+  velocity interpolated to the particle),
   so that at ``u^{n+1} = u^n`` the fluid gets exactly ``-sum_p F_p^n`` in total. Stable for
   any ``dt_f K / (eps rho)`` (dense and fixed beds). The correction (the difference between
   the sink on the cell velocity and the drag on the interpolated one) is applied through
@@ -268,33 +269,33 @@ class CoupledModel:
         deposited in one pass; ``F_p = c_p (a u + b v_p - v_p) + F_other`` (``a, b`` of
         ``_drag_velocity_weights``). ``"implicit-cell"``: source
         ``D[c_p (1 - b) v_p - F_other]``; ``"implicit"``: plus the conservatively filtered
-        correction ``K u^n - D[F_p^n] - D[c_p (1 - b) v_p - F_other]`` (module docstring).
-        Full coupling gives the fluid all of ``F_p`` (with the point forces' exchange
-        force), the partial modes the drag only."""
+        correction ``K u^n - D[c_p a_p u_p^n]``, the sink on the cell velocity minus the
+        drag on the interpolated one (``u_p^n`` the kernel's ``fluid_velocity``; module
+        docstring). Full coupling gives the fluid all of ``F_p`` (with the point forces'
+        exchange force), the partial modes the drag only."""
         flow, p = self.flow, self.dem.particles
         kernel = self._kernel
         a, b = self._drag_velocity_weights(kernel.fluid_fraction)
         if self.mode == "full":
-            reaction = np.array(force)  # drag + buoyancy (B) or pressure-gradient force (A)
+            other = force - kernel.drag  # buoyancy (B) or pressure-gradient force (A)
             if self.point_forces is not None:  # last step's mean extra forces, explicit
-                reaction += self.point_forces.exchange_force(p, self.dem.dt)
+                other = other + self.point_forces.exchange_force(p, self.dem.dt)
         else:  # partial modes: the single-phase fluid receives the drag only
-            reaction = np.array(kernel.drag)
-        delta = self.exchange == "implicit"
-        values = np.empty((p.count, 7 if delta else 4))
+            other = np.zeros((p.count, 3))
+        corrected = self.exchange == "implicit"
+        values = np.empty((p.count, 7 if corrected else 4))
         values[:, 0] = kernel.coefficient * a
-        # F_p = c a u - c (1 - b) v + F_other: the cell form's source c (1 - b) v - F_other
-        values[:, 1:4] = (kernel.coefficient * (1.0 - b))[:, None] * p.velocity \
-            - (reaction - kernel.drag)
-        if delta:
-            values[:, 4:] = reaction
+        # F_p = c a u - c (1 - b) v + F_other: sink c a, source c (1 - b) v - F_other
+        values[:, 1:4] = (kernel.coefficient * (1.0 - b))[:, None] * p.velocity - other
+        if corrected:
+            values[:, 4:] = values[:, :1] * kernel.fluid_velocity
         density = self.mapper.deposit_density(p.position, values)
         flow.drag_coefficient[...] = density[0]
         flow.momentum_source[...] = density[1:4]
-        if delta:  # + the correction to the reaction, K u^n - D[F^n] - D[c v - F_other]
-            mismatch = density[0][None] * flow.velocity.interior - density[4:] - density[1:4]
+        if corrected:  # + filter(K u^n - D[c a u_p^n]): the fluid gets the reaction
             flow.momentum_source[...] += conservative_filter(
-                mismatch, flow.grid.cell_volumes, flow.periodic)
+                density[0][None] * flow.velocity.interior - density[4:],
+                flow.grid.cell_volumes, flow.periodic)
 
     def _ramp_inflow(self):
         """Scale the Inflow faces for the coming step (``inflow_ramp_time``)."""
