@@ -17,7 +17,7 @@ import time as _time
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
 from grainflow.dem import integrators as integ
 from grainflow.dem import soft_sphere as ss
@@ -49,47 +49,37 @@ class InstabilityError(RuntimeError):
 _NO_FORCE = np.zeros((0, 3))
 
 
-@njit(cache=True)
-def _scan(position, position_at_build, lower, upper, period, inv_period, margin):
-    """Largest squared displacement since the last build, and the first bad particle.
-
-    Returns ``(max_disp2, index, kind)`` with kind 0 = fine, 1 = NaN/inf, 2 = outside the
-    domain on a non-periodic axis by more than ``margin``.
-    """
-    worst = 0.0
-    for i in range(position.shape[0]):
-        d2 = 0.0
-        for d in range(3):
-            x = position[i, d]
-            if not math.isfinite(x):
-                return worst, i, 1
-            if period[d] == 0.0 and (x < lower[d] - margin or x > upper[d] + margin):
-                return worst, i, 2
-            dx = nb.minimum_image(x - position_at_build[i, d], period[d], inv_period[d])
-            d2 += dx * dx
-        if d2 > worst:
-            worst = d2
-    return worst, -1, 0
-
-
 def _max_displacement_py(position, position_at_build, lower, upper, period, inv_period,
                          margin):
-    """``(max_disp2, bad)``: the largest squared displacement since the last build and
-    whether any particle is non-finite or outside the domain by more than ``margin`` (one
-    branch-light pass for every step; :func:`_scan` then names the first bad particle)."""
+    """``(max_disp2, first_bad)``: the largest squared displacement since the last build and
+    the lowest index of a particle that is non-finite or outside the domain on a
+    non-periodic axis by more than ``margin`` (``N`` when none; :func:`_bad_kind` says
+    which). One parallel pass per step (max and min reductions)."""
+    n = position.shape[0]
     worst = 0.0
-    bad = 0
-    for i in prange(position.shape[0]):
+    first_bad = n
+    for i in prange(n):
         d2 = 0.0
         for d in range(3):
             x = position[i, d]
             outside = period[d] == 0.0 and (x < lower[d] - margin or x > upper[d] + margin)
             if outside or not math.isfinite(x):
-                bad += 1
+                first_bad = min(first_bad, i)
             dx = nb.minimum_image(x - position_at_build[i, d], period[d], inv_period[d])
             d2 += dx * dx
         worst = max(worst, d2)
-    return worst, bad
+    return worst, first_bad
+
+
+def _bad_kind(x, lower, upper, period, margin):
+    """1 for a non-finite position ``x`` (3,), 2 for one outside the domain on a
+    non-periodic axis by more than ``margin`` (the first axis that fails decides)."""
+    for d in range(3):
+        if not math.isfinite(x[d]):
+            return 1
+        if period[d] == 0.0 and (x[d] < lower[d] - margin or x[d] > upper[d] + margin):
+            return 2
+    return 0
 
 
 _max_displacement, _max_displacement_serial = parallel_and_serial(_max_displacement_py,
@@ -310,10 +300,9 @@ class DEMModel:
         scan = _max_displacement if self.parallel else _max_displacement_serial
         disp2, bad = scan(p.position, self.position_at_build, self.lower, self.upper,
                           self.period, self.inv_period, self.escape_margin)
-        if bad:
-            _, index, kind = _scan(p.position, self.position_at_build, self.lower, self.upper,
-                                   self.period, self.inv_period, self.escape_margin)
-            self._raise_bad(index, kind)
+        if bad < p.count:
+            self._raise_bad(bad, _bad_kind(p.position[bad], self.lower, self.upper,
+                                           self.period, self.escape_margin))
         if disp2 > (0.5 * self.skin) ** 2:
             self._rebuild()
             return True
