@@ -70,7 +70,7 @@ import time
 
 import numpy as np
 
-from grainflow.cfd_dem.fluid_force_kernel import FluidForceKernel
+from grainflow.cfd_dem.fluid_force_kernel import FluidForceKernel, drag_velocity_weights
 from grainflow.cfd_dem.point_forces import HISTORY_MODELS, LIFT_MODELS, PointForces, \
     any_point_force
 from grainflow.coupling.dual_grid import make_void_fraction_mapper
@@ -251,23 +251,12 @@ class CoupledModel:
             force = force + self.point_forces.forces(self, u_field, self._kernel.slip, force)
         return force
 
-    def _drag_velocity_weights(self, eps):
-        """(a, b) of the fluid velocity the drag sees, ``u_d = a u + b v`` (models.md 3.5):
-        (1, 0) for full, partial and one-way coupling; (1/eps, 0) for
-        revised-partial-interstitial (``u / eps``); (1/eps, -(1 - eps)/eps) for
-        revised-partial-flux (``(u - (1 - eps) v) / eps``)."""
-        if self.mode == "revised-partial-interstitial":
-            return 1.0 / eps, np.zeros_like(eps)
-        if self.mode == "revised-partial-flux":
-            return 1.0 / eps, -(1.0 - eps) / eps
-        return np.ones_like(eps), np.zeros_like(eps)
-
     def _implicit_exchange(self, force):
         """Fluid sink ``K u^{n+1}`` (``K = D[c_p a_p]``, ``D`` the deposition: vertex
         weighting or the dual grid) and source from the fused pass just run at the step's
         start (``force``; the kernel's ``drag``, ``coefficient``, ``fluid_fraction``),
-        deposited in one pass; ``F_p = c_p (a u + b v_p - v_p) + F_other`` (``a, b`` of
-        ``_drag_velocity_weights``). ``"implicit-cell"``: source
+        deposited in one pass; ``F_p = c_p (a u + b v_p - v_p) + F_other`` (``a, b`` of the coupling
+        mode, ``fluid_force_kernel.drag_velocity_weights``). ``"implicit-cell"``: source
         ``D[c_p (1 - b) v_p - F_other]``; ``"implicit"``: plus the conservatively filtered
         correction ``K u^n - D[c_p a_p u_p^n]``, the sink on the cell velocity minus the
         drag on the interpolated one (``u_p^n`` the kernel's ``fluid_velocity``; module
@@ -275,7 +264,7 @@ class CoupledModel:
         exchange force), the partial modes the drag only."""
         flow, p = self.flow, self.dem.particles
         kernel = self._kernel
-        a, b = self._drag_velocity_weights(kernel.fluid_fraction)
+        a, b = drag_velocity_weights(kernel.fluid_fraction, self.mode)
         if self.mode == "full":
             other = force - kernel.drag  # buoyancy (B) or pressure-gradient force (A)
             if self.point_forces is not None:  # last step's mean extra forces, explicit

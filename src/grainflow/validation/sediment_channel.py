@@ -8,16 +8,21 @@ registered ``sediment-channel`` case or a scaled-down channel) and writes into
 * ``profiles.png``: solids fraction and streamwise solids velocity in slabs one original
   particle diameter thick (``cfd_dem.sediment.slab_profiles``), averaged over the particle
   snapshots in the window (dissertation figs. 4.8-4.9);
-* ``q_star_shields.png``: q* against the Shields number: the runs (mean +- standard
-  deviation over the window), Meyer-Peter & Mueller (8 (tau* - 0.047)^1.5) and its Wong-Parker
+* ``q_star_shields.png``: q* against the Shields number: the runs (window mean +- its
+  standard error from the integral time scale, ``validation.statistics``; runs of one
+  configuration joined as one series), Meyer-Peter & Mueller (8 (tau* - 0.047)^1.5) and its Wong-Parker
   form (3.97 (tau* - 0.05)^1.5, the dissertation's threshold), Engelund-Hansen
   (0.05 tau*^2.5 / C_f, for the dissertation's C_f at tau* = 0.021 and 1.56), and the
   dissertation's values (table 5.4: 4.42e-3, 0.394, 15.06 at tau* = 0.021, 0.288, 1.56;
   table 4.2: 10.95 at 1.58 with partial coupling);
-* ``metrics.json``: per run the configuration facts (Shields number, parcel factor, mode,
-  particles, cells), the simulated time, the window, and mean / std of q*, u_b, C_f, with
-  a ``what_was_run`` note. The standard deviation is of the samples in the window (not a
-  standard error: the samples are correlated).
+* ``friction_coefficient.png``: C_f = (u_tau / u_b)^2 against u_tau / w_s (w_s = 0.057 m/s,
+  the dissertation's Dietrich settling velocity, table 4.1), with the dissertation's C_f
+  (table 5.4 u_b; table 4.2);
+* ``metrics.json``: per run the configuration facts (Shields number, u_tau / w_s, parcel
+  factor, mode, particles, cells), the simulated time, the window, and for q*, u_b, C_f the
+  mean, the standard deviation of the samples in the window and the standard error of the
+  mean (integral time scale and batch means: the samples are correlated), with a
+  ``what_was_run`` note.
 
 Usage::
 
@@ -29,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import tomllib
 from pathlib import Path
 
@@ -39,6 +45,7 @@ from grainflow.config import load_config
 from grainflow.io.snapshots import count_snapshots, read_snapshot
 from grainflow.io.timeseries import read_timeseries
 from grainflow.physics.sediment import engelund_hansen, meyer_peter_mueller, wong_parker
+from grainflow.validation.statistics import mean_with_uncertainty
 
 #: dissertation values: (tau*, q*, u_b or None, label)
 DISSERTATION = [(0.021, 4.42e-3, 0.174, "table 5.4"), (0.288, 0.3944, 0.505, "table 5.4"),
@@ -46,6 +53,36 @@ DISSERTATION = [(0.021, 4.42e-3, 0.174, "table 5.4"), (0.288, 0.3944, 0.505, "ta
 #: C_f = (u_tau / u_b)^2 of the dissertation's runs (u_tau of cases 1 and 10, table 5.4 u_b)
 DISSERTATION_CF = {0.021: (584 * sediment.NU_WATER / 0.04 / 0.174) ** 2,
                    1.56: (5080 * sediment.NU_WATER / 0.04 / 1.19) ** 2}
+#: (u_tau / w_s, C_f, label) of the dissertation: cases 1, 5, 10 from table 5.4's u_b, the
+#: grid study's baseline (table 4.2, partial coupling)
+DISSERTATION_CF_POINTS = [(0.239, (0.013 / 0.174) ** 2, "table 5.4"),
+                          (0.848, (0.0483 / 0.505) ** 2, "table 5.4"),
+                          (1.97, (0.113 / 1.19) ** 2, "table 5.4"),
+                          (1.97, 0.0105, "table 4.2 (partial)")]
+#: settling velocity of the 0.5 mm sand of the cases (table 4.1, Dietrich) [m/s]
+SETTLING_VELOCITY = 0.057
+
+
+def window_statistics(values, dt):
+    """Mean, standard deviation and standard error of the mean (``validation.statistics.
+    mean_with_uncertainty``) of a correlated window sampled every ``dt`` [s], with
+    ``std_over_mean`` and ``standard_error`` (the integral-time-scale estimate, or the
+    batch-means one where the time scale is undefined)."""
+    stats = mean_with_uncertainty(values, dt)
+    error = stats["standard_error_from_time_scale"]
+    if not np.isfinite(error):
+        error = stats["standard_error_batch_means"]
+    stats["standard_error"] = error
+    stats["std_over_mean"] = stats["std"] / abs(stats["mean"]) if stats["mean"] else None
+    return stats
+
+
+def series_groups(labels):
+    """Indices of equal labels in first-seen order: ``{label: [index, ...]}``."""
+    groups = {}
+    for k, label in enumerate(labels):
+        groups.setdefault(label, []).append(k)
+    return groups
 
 
 def _config(run):
@@ -61,19 +98,19 @@ def analyse_run(run, discard=0.5):
     t = ts["time"]
     t0 = t[0] + discard * (t[-1] - t[0])
     sel = t >= t0
+    u_tau = sediment.friction_velocity(config)
     out = {"run": str(run), "name": config.name, "simulated_time": float(t[-1]),
            "window": [float(t0), float(t[-1])], "samples": int(np.sum(sel)),
-           "shields": sediment.case_shields(config),
+           "shields": sediment.case_shields(config), "friction_velocity": u_tau,
+           "u_tau_over_ws": u_tau / SETTLING_VELOCITY if u_tau else None,
            "case": config.sediment.case if config.sediment else None,
            "parcel_factor": config.coupling.parcel_factor, "mode": config.coupling.mode,
            "fluid_cells": config.fluid.cells,
            "particles": sediment.resolve_config(config).particles.insert[0].count}
+    dt = float(np.median(np.diff(t[sel]))) if np.sum(sel) > 1 else math.nan
     for col in ("q_star", "u_b", "C_f"):
         if col in ts:
-            v = ts[col][sel]
-            out[col] = {"mean": float(np.mean(v)), "std": float(np.std(v)),
-                        "std_over_mean": float(np.std(v) / abs(np.mean(v)))
-                        if np.mean(v) else None}
+            out[col] = window_statistics(ts[col][sel], dt)
     series = {"time": t, "q_star": ts.get("q_star"), "u_b": ts.get("u_b")}
     profiles = None
     path = run / "particles.h5"
@@ -153,10 +190,16 @@ def analyse(runs, output, discard=0.5, note=""):
     for t_, q_, _, src in DISSERTATION:
         ax.loglog([t_], [q_], "s" if "5.4" in src else "D", mfc="none", color="C3",
                   label=f"dissertation {src}" if t_ in (0.021, 1.58) else None)
-    for (m, _, _), lab in zip(results, label):
-        if m.get("shields") and "q_star" in m and m["q_star"]["mean"] > 0:
-            ax.errorbar([m["shields"]], [m["q_star"]["mean"]], yerr=[m["q_star"]["std"]],
-                        fmt="o", label=lab)
+    groups = series_groups(label)
+    for lab, members in groups.items():
+        pts = sorted((results[k][0]["shields"], results[k][0]["q_star"]["mean"],
+                      results[k][0]["q_star"]["standard_error"]) for k in members
+                     if results[k][0].get("shields") and "q_star" in results[k][0]
+                     and results[k][0]["q_star"]["mean"] > 0)
+        if pts:
+            x, y, e = np.array(pts).T
+            ax.errorbar(x, y, yerr=np.nan_to_num(e), fmt="o-" if len(pts) > 1 else "o",
+                        capsize=2, label=lab)
     ax.set_xlabel("Shields number tau* [-]")
     ax.set_ylabel("Einstein number q* [-]")
     ax.set_ylim(1e-5, 1e3)
@@ -165,11 +208,33 @@ def analyse(runs, output, discard=0.5, note=""):
     fig.savefig(output / "q_star_shields.png", dpi=120)
     plt.close(fig)
 
+    fig, ax = plt.subplots(figsize=(6.0, 4.2))
+    labelled = set()
+    for x_, cf, src in DISSERTATION_CF_POINTS:
+        ax.plot([x_], [cf], "s" if "5.4" in src else "D", mfc="none", color="C3",
+                label=None if src in labelled else f"dissertation {src}")
+        labelled.add(src)
+    for lab, members in groups.items():
+        pts = sorted((results[k][0]["u_tau_over_ws"], results[k][0]["C_f"]["mean"],
+                      results[k][0]["C_f"]["standard_error"]) for k in members
+                     if results[k][0].get("u_tau_over_ws") and "C_f" in results[k][0])
+        if pts:
+            x, y, e = np.array(pts).T
+            ax.errorbar(x, y, yerr=np.nan_to_num(e), fmt="o-" if len(pts) > 1 else "o",
+                        capsize=2, label=lab)
+    ax.set_xlabel("u_tau / w_s [-]  (w_s = 0.057 m/s)")
+    ax.set_ylabel("C_f = (u_tau / u_b)^2 [-]")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(output / "friction_coefficient.png", dpi=120)
+    plt.close(fig)
+
     metrics = {"what_was_run": note, "discard_fraction": discard,
                "runs": [m for m, _, _ in results],
                "dissertation": [{"shields": t_, "q_star": q_, "u_b": u_, "source": s_}
                                 for t_, q_, u_, s_ in DISSERTATION],
-               "dissertation_C_f": {str(k): v for k, v in DISSERTATION_CF.items()},
+               "dissertation_C_f": [{"u_tau_over_ws": x_, "C_f": cf, "source": src}
+                                    for x_, cf, src in DISSERTATION_CF_POINTS],
                "formulas_at_runs": [
                    {"shields": m["shields"], "mpm": float(meyer_peter_mueller(m["shields"])),
                     "wong_parker": float(wong_parker(m["shields"], critical_shields=0.05)),
@@ -193,7 +258,8 @@ def main(argv=None):
         q = m.get("q_star", {})
         print(f"{m['run']}: tau* = {m['shields']}, l = {m['parcel_factor']:g}, "
               f"t = {m['simulated_time']:.4g} s, q* = {q.get('mean', float('nan')):.4g} "
-              f"+- {q.get('std', float('nan')):.3g}")
+              f"+- {q.get('standard_error', float('nan')):.3g} (std "
+              f"{q.get('std', float('nan')):.3g})")
 
 
 if __name__ == "__main__":
