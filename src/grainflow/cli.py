@@ -69,6 +69,7 @@ def cmd_list(args):
     import grainflow.cases  # noqa: F401  (registers cases)
     import grainflow.physics.contact  # noqa: F401  (registers laws)
     import grainflow.physics.drag  # noqa: F401
+    import grainflow.physics.dense_drag  # noqa: F401
     import grainflow.physics.history  # noqa: F401
     import grainflow.validation  # noqa: F401  (registers validations)
     from grainflow.registry import FAMILIES

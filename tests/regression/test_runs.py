@@ -4,6 +4,7 @@ import json
 import os
 import signal
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -100,6 +101,21 @@ def test_poured_bed_packing_fraction(tmp_path):
     # settled: kinetic energy below 1e-6 of the potential energy released by a 5 cm fall
     assert summary["kinetic_energy"] < 1e-6 * 800 * 2.04e-5 * 9.81 * 0.05
     assert 0.55 <= summary["packing_fraction"] <= 0.64
+
+
+def test_cli_lists_every_family_the_docs_name(capsys):
+    """Each ``grainflow list FAMILY`` named in a docstring or config note must print the
+    family (the dense drag laws were once unregistered at ``list`` time)."""
+    import re
+
+    root = Path(__file__).resolve().parents[2] / "src" / "grainflow"
+    named = set()
+    for path in root.rglob("*.py"):
+        named.update(re.findall(r"grainflow list ([a-z_]+)", path.read_text()))
+    assert "dense_drag_law" in named
+    for family in sorted(named):
+        assert main(["list", family]) == 0, family
+        assert capsys.readouterr().out.startswith(f"{family}:")
 
 
 def test_cli_commands(tmp_path, capsys):
