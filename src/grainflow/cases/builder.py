@@ -12,7 +12,8 @@ import numpy as np
 from grainflow.config import ConfigError
 from grainflow.dem.insertion import cubic_lattice, fcc_lattice, random_fill, sample_radii
 from grainflow.dem.interactions import Material, PairParameters, pair_table
-from grainflow.dem.model import DEMModel, minimum_collision_time
+from grainflow.dem.model import DENSE_DAMPING_NUMBER_MAX, DEMModel, \
+    maximum_damping_rate, minimum_collision_time
 from grainflow.dem.particles import Particles
 from grainflow.dem.walls import BoxWall, PlaneWall
 
@@ -233,5 +234,16 @@ def build_model(config):
             f"particle {int(particles.ident[i])} at {particles.position[i].tolist()} m overlaps "
             f"by {ratio[i]:.3g} of its diameter at start; allowed <= "
             f"particles.initial_overlap_limit = {config.particles.initial_overlap_limit}")
-    return model, {"dt": dt, "collision_time": t_c, "particles": particles.count,
-                   "skin": skin}
+    info = {"dt": dt, "collision_time": t_c, "particles": particles.count, "skin": skin,
+            "warnings": []}
+    rate = maximum_damping_rate(particles, table, config.contact.normal_model)
+    if config.contact.collision_model != "hard_sphere" and math.isfinite(rate):
+        info["damping_number"] = dt * rate
+        if dt * rate > DENSE_DAMPING_NUMBER_MAX:
+            info["warnings"].append(
+                f"[warning] time.dt x normal dashpot rate eta_n/m* = {dt * rate:.3g} "
+                f"(recommended <= {DENSE_DAMPING_NUMBER_MAX:g} for packed beds): the explicit "
+                f"dashpots of a particle's ~6 contacts keep a settled bed jittering; reduce "
+                f"time.dt to <= {DENSE_DAMPING_NUMBER_MAX / rate:.3g} s (dilute flows with "
+                f"few contacts are not affected)")
+    return model, info

@@ -107,7 +107,7 @@ def build_coupled(config):
     severe = [a for a in advice if a.level == "severe"]
     if severe:
         raise ConfigError("coupling parameters: " + "; ".join(str(a) for a in severe))
-    info["warnings"] = [str(a) for a in advice]
+    info["warnings"] = info.get("warnings", []) + [str(a) for a in advice]
     info.update({"fluid_dt": model.dt, "fluid_cells": flow.grid.num_cells,
                  "parcel_factor": c.parcel_factor, "body_force": list(flow.body_force)})
     return model, info

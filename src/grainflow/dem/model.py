@@ -389,6 +389,38 @@ class DEMModel:
         self._work = None
 
 
+#: largest ``dt eta_n / m*`` at which a settled, densely packed bed stays at rest
+#: (``maximum_damping_rate``; measured, see its docstring)
+DENSE_DAMPING_NUMBER_MAX = 0.5
+
+
+def maximum_damping_rate(particles, table, normal_model):
+    """Largest normal dashpot rate ``eta_n / m* = alpha sqrt(k / m*)`` [1/s] of a particle
+    pair (smallest particles, m* = m/2) of the linear law; NaN for Hertz (its dashpot
+    depends on the overlap).
+
+    The explicit update of a dashpot is stable for one contact up to about
+    ``dt eta_n / m* = 2``, but a particle in a packed bed has Z ~ 6 contacts whose dashpots
+    act together, so the bound falls by about Z/2. Measured on a settled periodic bed of 1400
+    sand grains (d = 0.5 mm, k = 100 N/m, e = 0.01, f = 0.6, five layers on a wall;
+    ``validation/sediment_channel/small/bed_jitter.py``): at ``dt eta_n / m* = 0.9`` (dt = 1.6e-5 s)
+    the bed never comes to rest (kinetic energy 1e-10 - 1e-8 J, grains at 0.03-0.15 m/s,
+    spin about the vertical); at 0.6 it jitters at 1e-12 J, at 0.45 and 0.22 it decays
+    to the same 2e-13 J (``DENSE_DAMPING_NUMBER_MAX = 0.5``).
+    """
+    if normal_model != "linear" or particles.count == 0:
+        return math.nan
+    best = 0.0
+    for mat in np.unique(particles.material):
+        sel = particles.material == mat
+        m_eff = 0.5 * float(particles.mass[sel].min())
+        for other in range(table.shape[1]):
+            row = table[mat, other]
+            rate = row[ss.P_DAMPING_FACTOR] * math.sqrt(row[ss.P_NORMAL_STIFFNESS] / m_eff)
+            best = max(best, rate)
+    return best
+
+
 def minimum_collision_time(particles, table, normal_model, velocity_scale=1.0, walls=True):
     """Shortest contact duration among the particle sizes and material pairs [s].
 
