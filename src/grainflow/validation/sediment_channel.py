@@ -105,6 +105,7 @@ def analyse_run(run, discard=0.5):
            "u_tau_over_ws": u_tau / SETTLING_VELOCITY if u_tau else None,
            "case": config.sediment.case if config.sediment else None,
            "parcel_factor": config.coupling.parcel_factor, "mode": config.coupling.mode,
+           "particle_dt": config.time.dt,
            "fluid_cells": config.fluid.cells,
            "particles": sediment.resolve_config(config).particles.insert[0].count}
     dt = float(np.median(np.diff(t[sel]))) if np.sum(sel) > 1 else math.nan
@@ -150,7 +151,9 @@ def analyse(runs, output, discard=0.5, note=""):
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
     results = [analyse_run(r, discard) for r in runs]
-    label = [f"{m['name']} l={m['parcel_factor']:g} {m['mode']}" for m, _, _ in results]
+    label = [f"{m['name']} l={m['parcel_factor']:g} {m['mode']} dt_p="
+             + (f"{m['particle_dt']:.3g} s" if m["particle_dt"] else "auto")
+             for m, _, _ in results]
 
     fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     for (m, s, _), lab in zip(results, label):

@@ -1,14 +1,15 @@
 """Run the scaled-down sediment channel of the CI tests (``tests/sediment_helpers.
 small_channel``: 0.012 x 0.008 x 0.008 m, 12 x 16 x 8 cells, 800 grains of 0.5 mm, u_tau
-0.05 m/s, started at 16 u_tau) for the session-4 comparisons in this folder.
+0.05 m/s, started at 16 u_tau) for the comparisons in this folder, at the packed bed's stable
+particle step dt_p = 8e-6 s with 20 sub-steps (dt eta_n/m* = 0.45; the CI tests keep 1.6e-5 s,
+0.90, at which a settled bed jitters: docs/cases/sediment-channel.md).
 
 Usage (from the repository root)::
 
     python validation/sediment_channel/small/run_small_channel.py OUTPUT END [L] [KEY=VALUE ...]
 
-e.g. ``runs/small_l/l1 3.0 1``, ``runs/small_l/l2 3.0 2``,
-``runs/small_l/frozen 1.5 1 coupling.substep_drag=frozen``,
-``runs/small_l/partial 3.0 1 coupling.mode=partial``. Time series every 8 ms, field
+e.g. ``runs/small5/l1 3.0 1``, ``runs/small5/l2 3.0 2``,
+``runs/small5/partial 3.0 1 coupling.mode=partial``. Time series every 8 ms, field
 snapshots every 0.1 s, overlap bound 0.5 d (k = 100 N/m grains hit at ~1 m/s overlap by
 0.1 d); continue with ``grainflow run --output OUTPUT --restart --set time.end_time=...``.
 """
@@ -29,7 +30,8 @@ def main(argv):
     overrides = [a for a in argv[2:] if "=" in a]
     config = small_channel(parcel, end_time=end, overrides=[
         "output.timeseries_interval=0.008", "output.snapshot_interval=0.1",
-        "output.progress_interval=30", "safety.max_overlap_fraction=0.5"] + overrides)
+        "output.progress_interval=30", "safety.max_overlap_fraction=0.5", "time.dt=8e-6",
+        "coupling.substeps=20"] + overrides)
     Simulation(config, output, progress=True).run()
 
 
