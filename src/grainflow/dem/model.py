@@ -403,10 +403,10 @@ def maximum_damping_rate(particles, table, normal_model):
     ``dt eta_n / m* = 2``, but a particle in a packed bed has Z ~ 6 contacts whose dashpots
     act together, so the bound falls by about Z/2. Measured on a settled periodic bed of 1400
     sand grains (d = 0.5 mm, k = 100 N/m, e = 0.01, f = 0.6, five layers on a wall;
-    ``validation/sediment_channel/small/bed_jitter.py``): at ``dt eta_n / m* = 0.9`` (dt = 1.6e-5 s)
-    the bed never comes to rest (kinetic energy 1e-10 - 1e-8 J, grains at 0.03-0.15 m/s,
-    spin about the vertical); at 0.6 it jitters at 1e-12 J, at 0.45 and 0.22 it decays
-    to the same 2e-13 J (``DENSE_DAMPING_NUMBER_MAX = 0.5``).
+    ``validation/sediment_channel/small/bed_jitter.py``): at ``dt eta_n / m* = 0.9``
+    (dt = 1.6e-5 s) the bed never comes to rest (kinetic energy 1e-10 - 1e-8 J, grains at
+    0.03-0.15 m/s, spin about the vertical); at 0.6 it jitters at 1e-12 J, at 0.45 and 0.22
+    it decays to the same 2e-13 J (``DENSE_DAMPING_NUMBER_MAX = 0.5``).
     """
     if normal_model != "linear" or particles.count == 0:
         return math.nan

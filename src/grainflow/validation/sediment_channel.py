@@ -10,8 +10,8 @@ registered ``sediment-channel`` case or a scaled-down channel) and writes into
   snapshots in the window (dissertation figs. 4.8-4.9);
 * ``q_star_shields.png``: q* against the Shields number: the runs (window mean +- its
   standard error from the integral time scale, ``validation.statistics``; runs of one
-  configuration joined as one series), Meyer-Peter & Mueller (8 (tau* - 0.047)^1.5) and its Wong-Parker
-  form (3.97 (tau* - 0.05)^1.5, the dissertation's threshold), Engelund-Hansen
+  configuration joined as one series), Meyer-Peter & Mueller (8 (tau* - 0.047)^1.5) and its
+  Wong-Parker form (3.97 (tau* - 0.05)^1.5, the dissertation's threshold), Engelund-Hansen
   (0.05 tau*^2.5 / C_f, for the dissertation's C_f at tau* = 0.021 and 1.56), and the
   dissertation's values (table 5.4: 4.42e-3, 0.394, 15.06 at tau* = 0.021, 0.288, 1.56;
   table 4.2: 10.95 at 1.58 with partial coupling);
