@@ -142,6 +142,21 @@ def analyse_run(run, discard=0.5):
     return out, series, profiles
 
 
+def _plot_series(ax, groups, metrics, x_key, y_key, positive=False):
+    """One errorbar series per label group: ``metrics[k][x_key]`` against the window mean
+    of ``metrics[k][y_key]`` +- its standard error, sorted by x (runs without the value, or
+    with a mean <= 0 when ``positive``, are left out)."""
+    for label, members in groups.items():
+        points = sorted((metrics[k][x_key], metrics[k][y_key]["mean"],
+                         metrics[k][y_key]["standard_error"]) for k in members
+                        if metrics[k].get(x_key) and y_key in metrics[k]
+                        and (metrics[k][y_key]["mean"] > 0 or not positive))
+        if points:
+            x, y, e = np.array(points).T
+            ax.errorbar(x, y, yerr=np.nan_to_num(e), fmt="o-" if len(points) > 1 else "o",
+                        capsize=2, label=label)
+
+
 def analyse(runs, output, discard=0.5, note=""):
     import matplotlib
 
@@ -194,15 +209,8 @@ def analyse(runs, output, discard=0.5, note=""):
         ax.loglog([t_], [q_], "s" if "5.4" in src else "D", mfc="none", color="C3",
                   label=f"dissertation {src}" if t_ in (0.021, 1.58) else None)
     groups = series_groups(label)
-    for lab, members in groups.items():
-        pts = sorted((results[k][0]["shields"], results[k][0]["q_star"]["mean"],
-                      results[k][0]["q_star"]["standard_error"]) for k in members
-                     if results[k][0].get("shields") and "q_star" in results[k][0]
-                     and results[k][0]["q_star"]["mean"] > 0)
-        if pts:
-            x, y, e = np.array(pts).T
-            ax.errorbar(x, y, yerr=np.nan_to_num(e), fmt="o-" if len(pts) > 1 else "o",
-                        capsize=2, label=lab)
+    metrics_of = [m for m, _, _ in results]
+    _plot_series(ax, groups, metrics_of, "shields", "q_star", positive=True)
     ax.set_xlabel("Shields number tau* [-]")
     ax.set_ylabel("Einstein number q* [-]")
     ax.set_ylim(1e-5, 1e3)
@@ -217,14 +225,7 @@ def analyse(runs, output, discard=0.5, note=""):
         ax.plot([x_], [cf], "s" if "5.4" in src else "D", mfc="none", color="C3",
                 label=None if src in labelled else f"dissertation {src}")
         labelled.add(src)
-    for lab, members in groups.items():
-        pts = sorted((results[k][0]["u_tau_over_ws"], results[k][0]["C_f"]["mean"],
-                      results[k][0]["C_f"]["standard_error"]) for k in members
-                     if results[k][0].get("u_tau_over_ws") and "C_f" in results[k][0])
-        if pts:
-            x, y, e = np.array(pts).T
-            ax.errorbar(x, y, yerr=np.nan_to_num(e), fmt="o-" if len(pts) > 1 else "o",
-                        capsize=2, label=lab)
+    _plot_series(ax, groups, metrics_of, "u_tau_over_ws", "C_f")
     ax.set_xlabel("u_tau / w_s [-]  (w_s = 0.057 m/s)")
     ax.set_ylabel("C_f = (u_tau / u_b)^2 [-]")
     ax.legend(fontsize=7)
