@@ -193,7 +193,8 @@ def analyse(runs, output, discard=0.5, note=""):
     axes[0].set_xlabel("solids fraction [-]")
     axes[1].set_xlabel("solids velocity u_p [m/s]")
     axes[0].set_ylabel("y [mm]")
-    axes[0].legend(fontsize=7)
+    if any(p is not None for _, _, p in results):
+        axes[0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(output / "profiles.png", dpi=120)
     plt.close(fig)
