@@ -89,6 +89,15 @@ def _config(run):
     return load_config(tomllib.loads((Path(run) / "config.toml").read_text()))
 
 
+def _particles_start(run, config):
+    """``sediment.particles_start`` of a run; runs whose stored configuration predates the
+    key (session 4) started their grains at rest."""
+    if config.sediment is None:
+        return None
+    stored = tomllib.loads((Path(run) / "config.toml").read_text()).get("sediment", {})
+    return config.sediment.particles_start if "particles_start" in stored else "rest"
+
+
 def analyse_run(run, discard=0.5):
     """Window statistics and profiles of one run; ``discard`` is the fraction of the
     simulated time left out at the start."""
@@ -106,6 +115,7 @@ def analyse_run(run, discard=0.5):
            "case": config.sediment.case if config.sediment else None,
            "parcel_factor": config.coupling.parcel_factor, "mode": config.coupling.mode,
            "particle_dt": config.time.dt,
+           "particles_start": _particles_start(run, config),
            "fluid_cells": config.fluid.cells,
            "particles": sediment.resolve_config(config).particles.insert[0].count}
     dt = float(np.median(np.diff(t[sel]))) if np.sum(sel) > 1 else math.nan
@@ -168,6 +178,7 @@ def analyse(runs, output, discard=0.5, note=""):
     results = [analyse_run(r, discard) for r in runs]
     label = [f"{m['name']} l={m['parcel_factor']:g} {m['mode']} dt_p="
              + (f"{m['particle_dt']:.3g} s" if m["particle_dt"] else "auto")
+             + (f" from {m['particles_start']}" if m["particles_start"] else "")
              for m, _, _ in results]
 
     fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
