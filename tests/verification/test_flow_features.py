@@ -93,6 +93,25 @@ def test_inflow_outflow_plug_flow_through_variable_eps():
     assert err < 1e-3 * 0.5, f"superficial velocity deviates by {err:.2e} m/s"
 
 
+def test_outflow_admits_no_backflow():
+    """A downward jet in the top cells of a plug flow (0.5 m/s up, the jet -2 m/s in one
+    column): the outlet's face flux never points into the domain (zero-gradient where the
+    fluid leaves, zero where it would enter), the outflow still carries the inflow, and the
+    jet decays instead of feeding itself through the outlet."""
+    flow = _bed(np.ones((4, 24, 4)))
+    u = np.zeros((3, 4, 24, 4))
+    u[1] = 0.5
+    u[1, 1, -4:, 1] = -2.0
+    flow.set_velocity(u)
+    area = 0.05 * 0.05
+    for _ in range(40):
+        flow.step(2e-3)
+        top = flow.face_velocity[1][:, -1, :]
+        assert np.all(top >= -1e-12), f"backflow through the outlet: {top.min():.3g} m/s"
+        assert np.sum(top) * area == pytest.approx(0.5 * 0.2 * 0.2, rel=1e-9)
+    assert flow.velocity.interior[1].min() > -1.0, "the jet at the outlet did not decay"
+
+
 def test_time_varying_eps_satisfies_discrete_continuity():
     # eps changes between steps (a 'bed' expanding); after each step
     # sum_f eps_f U_f a_f / V + (eps^{n+1} - eps^n) / dt = 0 to solver tolerance, and the

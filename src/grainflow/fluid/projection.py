@@ -28,9 +28,15 @@ never changes, and phi gets the homogeneous Neumann condition of the PoissonSolv
 * walls (``Dirichlet`` with zero normal component, no-slip or moving tangentially;
   ``FreeSlip``): zero normal flux;
 * ``Inflow(u_s)``: the superficial flux ``eps_f U_f = u_s . n_in`` (a distributor);
-* ``Outflow()``: the zero-gradient value ``U_f = u*_n`` of the adjacent cell, plus one uniform
-  correction over all outflow faces chosen so that the net outflow equals the inflow minus the
-  growth of the fluid volume, ``sum_out eps_f U_f a_f = sum_in u_s a_f - sum_c V_c d eps/dt``.
+* ``Outflow()``: the zero-gradient value ``U_f = u*_n`` of the adjacent cell where it points
+  out of the domain and zero where it points in (no backflow through an outlet, as OpenFOAM's
+  ``inletOutlet`` with a zero inflow value: with the flux taken from the predictor, an inward
+  face carried the interior's momentum back in, and a downward jet at the top of the bubbling
+  bed fed itself to 56 m/s), then corrected so that the net outflow equals the inflow minus
+  the growth of the fluid volume, ``sum_out eps_f U_f a_f = sum_in u_s a_f - sum_c V_c d
+  eps/dt``: a missing outflow is added as one uniform superficial velocity over all outflow
+  faces, an excess removed by scaling the outgoing fluxes (so that blocked faces stay
+  closed; uniform again in the rare case that fluid must enter through the outlet).
   The Poisson right-hand side then integrates to zero (solvability) and the pressure is
   defined up to a constant (the solver reports it with zero volume mean).
 
@@ -192,15 +198,25 @@ class Projection:
             elif kind == "inflow":
                 uf[a][idx] = value / eps_f
                 net_in += sign * float(np.sum(value * area))
-            else:  # outflow: keep the interpolated (zero-gradient) value, correct below
+            else:  # outflow: the interpolated (zero-gradient) value without backflow,
+                # corrected below
+                face = uf[a][idx]
+                uf[a][idx] = np.minimum(face, 0.0) if s == 0 else np.maximum(face, 0.0)
                 net_in += sign * float(np.sum(eps_f * uf[a][idx] * area))
                 outflow.append((a, s, idx, eps_f, area))
-        if outflow:  # uniform outward superficial correction so that the net inflow is zero
-            total = sum(float(np.sum(area)) for *_, area in outflow)
-            q = net_in / total
-            for a, s, idx, eps_f, _ in outflow:
-                sign = 1.0 if s == 0 else -1.0
-                uf[a][idx] += sign * (-q) / eps_f
+        if outflow:  # correct the outflow so that the net inflow is zero
+            out = sum(-(1.0 if s == 0 else -1.0) * float(np.sum(eps_f * uf[a][idx] * area))
+                      for a, s, idx, eps_f, area in outflow)
+            if net_in < 0.0 and out + net_in >= 0.0:  # too much leaves: scale the outgoing
+                # fluxes down (keeps the no-backflow faces at zero)
+                for a, s, idx, _, _ in outflow:
+                    uf[a][idx] *= (out + net_in) / out
+            else:  # too little leaves (or fluid must enter): uniform outward superficial
+                total = sum(float(np.sum(area)) for *_, area in outflow)
+                q = net_in / total
+                for a, s, idx, eps_f, _ in outflow:
+                    sign = 1.0 if s == 0 else -1.0
+                    uf[a][idx] += sign * (-q) / eps_f
         return uf
 
     def divergence(self, uf):
