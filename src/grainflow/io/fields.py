@@ -52,6 +52,7 @@ import numpy as np
 from grainflow.numerics.fields import Field
 from grainflow.numerics.grids import StructuredGrid
 
+from .h5 import open_for_reading, open_for_writing
 from .rundir import atomic_write_text
 from .snapshot_log import (GROUP, SnapshotLog, complete_groups, count_groups, drop_incomplete,
                            group_times, read_group)
@@ -204,7 +205,7 @@ class FieldWriter(SnapshotLog):
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.path = self.run_dir / filename
         self.xdmf_path = self.path.with_suffix(".xdmf")
-        with h5py.File(self.path, "a") as h5:
+        with open_for_writing(self.path) as h5:
             if GROUP not in h5:
                 h5.attrs["format"] = FORMAT_NAME
                 h5.attrs["format_version"] = FORMAT_VERSION
@@ -315,7 +316,7 @@ def read_field_snapshot(path, index: int = -1) -> tuple[float, int, dict[str, np
 
 def read_field_grid(path) -> StructuredGrid:
     """The :class:`StructuredGrid` stored in a fluid-field file."""
-    with h5py.File(path, "r") as h5:
+    with open_for_reading(path) as h5:
         _open_snapshots(h5)
         return StructuredGrid(*(h5[_GRID][name][()] for name in _FACES))
 

@@ -15,6 +15,8 @@ from contextlib import contextmanager
 import h5py
 import numpy as np
 
+from .h5 import open_for_reading, open_for_writing
+
 GROUP = "snapshots"
 
 
@@ -43,7 +45,7 @@ def read_group(path, index, open_groups, decode):
     of the HDF5 file ``path``; ``open_groups(h5)`` checks the file kind and returns the
     complete groups, ``decode(dataset)`` turns a stored dataset into the array returned
     (reserved ``_`` datasets are skipped)."""
-    with h5py.File(path, "r") as h5:
+    with open_for_reading(path) as h5:
         groups = open_groups(h5)
         if not -len(groups) <= index < len(groups):
             raise IndexError(f"snapshot index {index} out of range ({len(groups)} snapshots)")
@@ -55,13 +57,13 @@ def read_group(path, index, open_groups, decode):
 
 def count_groups(path, open_groups):
     """Number of complete snapshots in ``path`` (``open_groups`` as in ``read_group``)."""
-    with h5py.File(path, "r") as h5:
+    with open_for_reading(path) as h5:
         return len(open_groups(h5))
 
 
 def group_times(path, open_groups):
     """Times [s] of the complete snapshots in ``path``, in storage order."""
-    with h5py.File(path, "r") as h5:
+    with open_for_reading(path) as h5:
         return np.array([g.attrs["time"] for _, g in open_groups(h5)], dtype=np.float64)
 
 
@@ -96,7 +98,7 @@ class SnapshotLog:
     def _new_group(self, time: float, step: int):
         """Create the next group (attrs time, step); mark it complete, or delete it on error."""
         name = f"{self.next_index:06d}"
-        with h5py.File(self.path, "a") as h5:
+        with open_for_writing(self.path) as h5:
             group = h5[GROUP].create_group(name)
             try:
                 group.attrs["time"] = time
@@ -124,7 +126,7 @@ class SnapshotLog:
         t = float(t)
         doomed = [entry for entry in self._entries if entry.time > t]
         if doomed:
-            with h5py.File(self.path, "a") as h5:
+            with open_for_writing(self.path) as h5:
                 for entry in doomed:
                     del h5[GROUP][entry.name]
             self._entries = [entry for entry in self._entries if entry.time <= t]

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import h5py
 import numpy as np
 
+from .h5 import open_for_writing
 from .rundir import atomic_write_text
 from .snapshot_log import (GROUP, SnapshotLog, complete_groups, count_groups, drop_incomplete,
                            group_times, read_group)
@@ -173,7 +174,7 @@ class SnapshotWriter(SnapshotLog):
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.path = self.run_dir / filename
         self.xdmf_path = self.path.with_suffix(".xdmf")
-        with h5py.File(self.path, "a") as h5:
+        with open_for_writing(self.path) as h5:
             if GROUP not in h5:
                 h5.attrs["format"] = FORMAT_NAME
                 h5.attrs["format_version"] = FORMAT_VERSION
