@@ -77,7 +77,8 @@ def analyse(run):
 
 def main(root):
     root = Path(root)
-    rows = [analyse(root / name) for name in RUNS if (root / name / "timeseries.csv").exists()]
+    rows = [analyse(root / name) for name in RUNS if (root / name / "summary.json").exists()
+            and (root / name / "timeseries.csv").exists()]  # finished runs only
     here = Path(__file__).resolve().parent
     ref = rows[0]
     for r in rows:
