@@ -17,7 +17,7 @@ import time as _time
 
 import numba
 import numpy as np
-from numba import prange
+from numba import njit, prange
 
 from grainflow.dem import integrators as integ
 from grainflow.dem import soft_sphere as ss
@@ -49,6 +49,17 @@ class InstabilityError(RuntimeError):
 _NO_FORCE = np.zeros((0, 3))
 
 
+@njit(cache=True, inline="always")
+def _coordinate_fault(x, lower, upper, period, margin):
+    """0 for a usable coordinate ``x`` [m], 1 when it is not finite, 2 when it lies outside
+    [lower - margin, upper + margin] on a non-periodic axis (``period`` 0)."""
+    if not math.isfinite(x):
+        return 1
+    if period == 0.0 and (x < lower - margin or x > upper + margin):
+        return 2
+    return 0
+
+
 def _max_displacement_py(position, position_at_build, lower, upper, period, inv_period,
                          margin):
     """``(max_disp2, first_bad)``: the largest squared displacement since the last build and
@@ -62,8 +73,7 @@ def _max_displacement_py(position, position_at_build, lower, upper, period, inv_
         d2 = 0.0
         for d in range(3):
             x = position[i, d]
-            outside = period[d] == 0.0 and (x < lower[d] - margin or x > upper[d] + margin)
-            if outside or not math.isfinite(x):
+            if _coordinate_fault(x, lower[d], upper[d], period[d], margin):
                 first_bad = min(first_bad, i)
             dx = nb.minimum_image(x - position_at_build[i, d], period[d], inv_period[d])
             d2 += dx * dx
@@ -75,10 +85,9 @@ def _bad_kind(x, lower, upper, period, margin):
     """1 for a non-finite position ``x`` (3,), 2 for one outside the domain on a
     non-periodic axis by more than ``margin`` (the first axis that fails decides)."""
     for d in range(3):
-        if not math.isfinite(x[d]):
-            return 1
-        if period[d] == 0.0 and (x[d] < lower[d] - margin or x[d] > upper[d] + margin):
-            return 2
+        fault = _coordinate_fault(x[d], lower[d], upper[d], period[d], margin)
+        if fault:
+            return fault
     return 0
 
 
@@ -389,6 +398,19 @@ class DEMModel:
         self._work = None
 
 
+def _lightest_pairs(particles, table):
+    """``(m, r, row)`` for the lightest particle of every material present [kg, m] with each
+    of its pair-table rows (the pairs with the shortest contact time and the fastest
+    dashpot)."""
+    for mat in np.unique(particles.material):
+        sel = particles.material == mat
+        lightest = int(np.argmin(particles.mass[sel]))
+        m = float(particles.mass[sel][lightest])
+        r = float(particles.radius[sel][lightest])
+        for other in range(table.shape[1]):
+            yield m, r, table[mat, other]
+
+
 #: largest ``dt eta_n / m*`` at which a settled, densely packed bed stays at rest
 #: (``maximum_damping_rate``; measured, see its docstring)
 DENSE_DAMPING_NUMBER_MAX = 0.5
@@ -410,15 +432,8 @@ def maximum_damping_rate(particles, table, normal_model):
     """
     if normal_model != "linear" or particles.count == 0:
         return math.nan
-    best = 0.0
-    for mat in np.unique(particles.material):
-        sel = particles.material == mat
-        m_eff = 0.5 * float(particles.mass[sel].min())
-        for other in range(table.shape[1]):
-            row = table[mat, other]
-            rate = row[ss.P_DAMPING_FACTOR] * math.sqrt(row[ss.P_NORMAL_STIFFNESS] / m_eff)
-            best = max(best, rate)
-    return best
+    return max(row[ss.P_DAMPING_FACTOR] * math.sqrt(row[ss.P_NORMAL_STIFFNESS] / (0.5 * m))
+               for m, _, row in _lightest_pairs(particles, table))
 
 
 def minimum_collision_time(particles, table, normal_model, velocity_scale=1.0, walls=True):
@@ -431,20 +446,15 @@ def minimum_collision_time(particles, table, normal_model, velocity_scale=1.0, w
     if particles.count == 0:
         return math.inf
     best = math.inf
-    for mat in np.unique(particles.material):
-        sel = particles.material == mat
-        m = float(particles.mass[sel].min())
-        r = float(particles.radius[sel][np.argmin(particles.mass[sel])])
-        for other in range(table.shape[1]):
-            row = table[mat, other]
-            for m_eff, r_eff in ((0.5 * m, 0.5 * r), (m, r)):
-                if normal_model == "hertz":
-                    e_star = row[ss.P_EFFECTIVE_YOUNGS]
-                    if e_star <= 0:
-                        continue
-                    t = 2.87 * (m_eff**2 / (r_eff * e_star**2 * velocity_scale)) ** 0.2
-                else:
-                    t = linear_collision_time(row[ss.P_NORMAL_STIFFNESS], m_eff,
-                                              row[ss.P_DAMPING_FACTOR])
-                best = min(best, t)
+    for m, r, row in _lightest_pairs(particles, table):
+        for m_eff, r_eff in ((0.5 * m, 0.5 * r), (m, r)):
+            if normal_model == "hertz":
+                e_star = row[ss.P_EFFECTIVE_YOUNGS]
+                if e_star <= 0:
+                    continue
+                t = 2.87 * (m_eff**2 / (r_eff * e_star**2 * velocity_scale)) ** 0.2
+            else:
+                t = linear_collision_time(row[ss.P_NORMAL_STIFFNESS], m_eff,
+                                          row[ss.P_DAMPING_FACTOR])
+            best = min(best, t)
     return best
