@@ -101,3 +101,61 @@ def test_random_fill_has_no_overlap_and_respects_the_box():
     d = np.linalg.norm(pos[:, None] - pos[None], axis=2) - kept[:, None] - kept[None]
     np.fill_diagonal(d, 1.0)
     assert d.min() >= 0.0
+
+
+def _bouncing_on_floor(**kw):
+    """A sphere thrown obliquely onto a frictional floor under strong gravity (it slides,
+    rebounds and lands again 0.5 ms later): a wall contact that ends and later ones."""
+    return make_model([[-0.015, R + 2e-5, 0]], R, velocity=[[0.5, -0.3, 0]], restitution=0.8,
+                      friction=0.3, walls=[PlaneWall((0, 0, 0), (0, 1, 0))],
+                      gravity=(0, -100 * G, 0), dt_fraction=100, **kw)
+
+
+def test_wall_contact_state_is_forgotten_between_contacts():
+    """The tangential spring of a wall contact is reset when the contact ends (the wall
+    kernel's contact flags decide where to look): the second landing of a bouncing sphere
+    is the same as that of a fresh model started in flight with no stored state."""
+    m = _bouncing_on_floor()
+    while m.wall_contacts[0] == 0:
+        m.step()
+    assert m.particles.position[0, 1] < R  # flagged: touching
+    m.step()
+    assert np.any(m.wall_history[0, 0] != 0.0)  # sliding: the spring is loaded
+    while m.wall_contacts[0] == 1:
+        m.step()
+    assert m.particles.position[0, 1] >= R and np.all(m.wall_history[0, 0] == 0.0)
+    fresh = _bouncing_on_floor()
+    fresh.particles.position[:] = m.particles.position
+    fresh.particles.velocity[:] = m.particles.velocity
+    fresh.particles.angular_velocity[:] = m.particles.angular_velocity
+    fresh.force[:], fresh.torque[:] = m.force, m.torque
+    landings = 0
+    for model in (m, fresh):  # through the next landings
+        for _ in range(4000):
+            before = model.wall_contacts[0]
+            model.step()
+            landings += model is m and before == 0 and model.wall_contacts[0] == 1
+    assert landings >= 2
+    np.testing.assert_allclose(m.particles.velocity, fresh.particles.velocity, rtol=0,
+                               atol=1e-12)
+    np.testing.assert_allclose(m.particles.angular_velocity, fresh.particles.angular_velocity,
+                               rtol=0, atol=1e-9)
+
+
+def test_wall_contact_flags_rebuilt_from_a_checkpoint_mid_contact():
+    """A run restarted from its state dictionary in the middle of a sliding wall contact
+    (the flags are not stored: they follow from the tangential state) continues exactly."""
+    m = _bouncing_on_floor()
+    while m.wall_contacts[0] == 0:
+        m.step()
+    m.step()
+    state = {k: np.array(v) for k, v in m.state_dict().items()}
+    restarted = _bouncing_on_floor()
+    restarted.load_state_dict(state)
+    assert restarted.wall_contacts[0] == 1
+    for model in (m, restarted):
+        for _ in range(3000):
+            model.step()
+    np.testing.assert_array_equal(m.particles.position, restarted.particles.position)
+    np.testing.assert_array_equal(m.particles.angular_velocity,
+                                  restarted.particles.angular_velocity)

@@ -50,6 +50,8 @@ N_PAIR_PARAMETERS = 9
 
 WALL_PLANE = 0
 WALL_BOX_OUTSIDE = 1
+#: walls whose contacts the wall kernel flags in one int64 per particle (bit w)
+FLAGGED_WALLS = 62
 
 BUFFER_COLUMNS = 8
 
