@@ -159,8 +159,7 @@ def test_frozen_substep_force_against_numpy(model, mode):
     extra = (lambda g: [g] if model == "A" else [])
     kernel(pos, vel, radius, np.concatenate([u, eps[None]] + extra(grad)))
     state = kernel.frozen_start()
-    kernel.frozen_end(state, pos, vel, radius,
-                      np.concatenate([u_new, eps[None]] + extra(grad_new)))
+    kernel.frozen_end(state, pos, radius, np.concatenate([u_new, eps[None]] + extra(grad_new)))
     _, c_start, _ = _reference(mapper, law, u, eps, grad, pos, vel, radius, 1.0, model, mode,
                                0.3)
     end_force, c_end, slip_end = _reference(mapper, law, u_new, eps, grad_new, pos, vel,

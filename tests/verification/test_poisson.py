@@ -166,3 +166,30 @@ def test_line_relaxation_on_channel_grid_and_other_axes():
     assert _iterations((s, s, y), (True, True, False)) <= ref + 2
     odd = np.linspace(0.0, 1.0, 32)
     assert _iterations((odd, y, odd), (True, False, True)) <= ref + 6
+
+
+@pytest.mark.parametrize("periodic", [(False, False, False), (True, False, True),
+                                      (True, True, True)])
+def test_coarse_direct_solve_is_the_pseudo_inverse(periodic):
+    """The coarsest level's factored solve gives the pseudo-inverse's zero-mean solution of
+    A x = b (also for a b with a non-zero sum), and the assembled matrix is the operator the
+    smoother and residual use (A e_c column by column)."""
+    from grainflow.numerics.poisson import _Level, _face_eps
+    rng = np.random.default_rng(4)
+    faces = (np.cumsum(np.r_[0, rng.uniform(0.5, 1.5, 6)]), np.linspace(0, 1, 4),
+             np.cumsum(np.r_[0, rng.uniform(0.5, 1.5, 2)]))
+    eps = rng.uniform(0.3, 1.0, (6, 3, 2))
+    level = _Level(faces, periodic, _face_eps(eps, faces, periodic))
+    a = level.dense_matrix()
+    zero = np.zeros(level.shape)
+    for c in range(level.ncell):
+        e = np.zeros(level.shape)
+        e.flat[c] = 1.0
+        np.testing.assert_allclose(a[:, c], -level.residual(e, zero).ravel(), rtol=0,
+                                   atol=1e-14 * np.abs(a).max())
+    level.factor_coarse()
+    assert level.coarse_factor is not None
+    b = rng.normal(size=level.shape)
+    expected = np.linalg.pinv(a, hermitian=True) @ b.ravel()
+    np.testing.assert_allclose(level.coarse_solve(b).ravel(), expected, rtol=0,
+                               atol=1e-10 * np.abs(expected).max())

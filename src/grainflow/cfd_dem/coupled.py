@@ -130,8 +130,8 @@ class CoupledModel:
         lifting as a plug; 0: full inflow from the start.
     substep_drag : {"frozen", "resample"}
         How the sub-steps see the fluid (step 3 of the module docstring): "frozen" evaluates
-        the fused fluid-force pass twice per fluid step (u^n and u^{n+1} at the step's start)
-        and applies ``c_p (a_p u_p(t) + (b_p - 1) v_p) + F_other`` per sub-step; "resample"
+        the fused fluid-force pass once per fluid step (u^n at the step's start; u^{n+1}
+        interpolated at the same points) and applies ``c_p (a_p u_p(t) + (b_p - 1) v_p) + F_other`` per sub-step; "resample"
         interpolates at the current positions and evaluates the drag law at every sub-step.
         With point forces (added mass, fluid stress, lift, history) the sub-steps always
         resample (they need the fluid-grid field of the sub-step).
@@ -341,7 +341,7 @@ class CoupledModel:
         if self.frozen:  # u^{n+1} and F_other (model A: G^{n+1}) at the step's start;
             # the DEM carries the state through its re-sorts of the particles
             dem.carried["coupling.frozen"] = kernel.frozen_end(
-                frozen, p.position, p.velocity, p.radius, self._kernel_fields(u_new, grad_p))
+                frozen, p.position, p.radius, self._kernel_fields(u_new, grad_p))
         elif self.point_forces is None:  # sample u^n and u^{n+1} once, blend per sub-step
             s_old = kernel.samples(self._kernel_fields(u_old, grad_p))
             s_new = kernel.samples(self._kernel_fields(u_new, grad_p))

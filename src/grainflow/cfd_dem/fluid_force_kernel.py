@@ -22,15 +22,15 @@ composable NumPy forms (``coupling.Interpolator`` and ``physics.dense_drag``) re
 reference it is tested against (``tests/unit/test_fluid_force_kernel.py``).
 
 Frozen-coefficient sub-steps (``coupling.substep_drag = "frozen"``; ``FluidForceKernel``'s
-``frozen_start``, ``frozen_end`` and ``substep``): the pass above runs twice per fluid step
-at the particles' positions x^n and velocities v^n of the step's start, with u^n and with
-u^{n+1}; each sub-step then applies
+``frozen_start``, ``frozen_end`` and ``substep``): the pass above runs once per fluid step at
+the particles' positions x^n and velocities v^n of the step's start with u^n, and u^{n+1}
+(model A: G^{n+1}) is interpolated at the same points (no drag law); each sub-step applies
 
     F_p(t) = c_p (a_p u_p(t) + (b_p - 1) v_p(t)) + F_other,p,
     u_p(t) = u^n(x^n_p) + f (u^{n+1}(x^n_p) - u^n(x^n_p)),  f = (s + 1/2) / N_sub,
 
-with c_p, eps_p (so a_p, b_p) of the first pass (the coefficient the fluid's implicit sink
-uses) and F_other of the second (model A: G^{n+1}). Only the particle velocity changes
+with c_p, eps_p (so a_p, b_p) of the pass (the coefficient the fluid's implicit sink
+uses) and F_other at the step's end (model A: G^{n+1}). Only the particle velocity changes
 inside the fluid step; the interpolation point is x^n instead of the sub-step's position
 (an O(|v| dt_f / dx) change; SSCP-I: 0.2 mm of a 5.75 mm cell) and the drag law is not
 re-evaluated for the changing slip (Re^0.687 and the Ergun inertial term).
@@ -162,6 +162,32 @@ def _frozen_forces(velocity, state, fraction, drag_mode, force, drag, slip_out):
 _frozen_parallel, _frozen_serial = parallel_and_serial(_frozen_forces, cache=True)
 
 
+def _frozen_end_state(positions, radius, values, cx, cy, cz, tx_, ty_, tz_, modes, lower,
+                      upper, rho, model_b, gravity, state):
+    """Fill ``u_end`` (columns 5-7) and ``F_other`` (8-10) of the frozen ``state`` from the
+    samples of (u^{n+1}, eps[, G^{n+1}]) at ``positions`` (step 4 of the module docstring
+    without the drag law: ``F_other = -rho_f V_p g`` (model B) or ``-rho_f V_p G(x_p)``)."""
+    has_gradient = values.shape[0] >= 7
+    for p in prange(positions.shape[0]):
+        i, i1, tx = bracket(positions[p, 0], cx, tx_, modes[0], lower[0], upper[0])
+        j, j1, ty = bracket(positions[p, 1], cy, ty_, modes[1], lower[1], upper[1])
+        k, k1, tz = bracket(positions[p, 2], cz, tz_, modes[2], lower[2], upper[2])
+        for d in range(3):
+            state[p, 5 + d] = _trilinear(values, d, i, i1, j, j1, k, k1, tx, ty, tz)
+        weight = -rho * (4.0 / 3.0) * math.pi * radius[p] ** 3
+        for d in range(3):
+            if model_b:
+                g = gravity[d]
+            elif has_gradient:
+                g = _trilinear(values, 4 + d, i, i1, j, j1, k, k1, tx, ty, tz)
+            else:
+                g = 0.0
+            state[p, 8 + d] = weight * g
+
+
+_end_state_parallel, _end_state_serial = parallel_and_serial(_frozen_end_state, cache=True)
+
+
 class FluidForceKernel:
     """Preallocated outputs and the call of the fused kernel for one particle set.
 
@@ -258,13 +284,19 @@ class FluidForceKernel:
         state[:, 2:5] = self.fluid_velocity
         return state
 
-    def frozen_end(self, state, positions, velocity, radius, end_fields):
-        """Fill ``u_end`` and ``F_other`` of ``state`` from a pass with ``end_fields``
-        (u^{n+1}, eps[, G^{n+1}]) at the step's start ``positions`` and ``velocity``
-        (overwrites the kernel's outputs); returns ``state``."""
-        force = self(positions, velocity, radius, end_fields)
-        state[:, 5:8] = self.fluid_velocity
-        state[:, 8:11] = force - self.drag
+    def frozen_end(self, state, positions, radius, end_fields):
+        """Fill ``u_end`` and ``F_other`` of ``state`` from ``end_fields`` (u^{n+1}, eps[,
+        G^{n+1}]) interpolated at the step's start ``positions`` (no drag law: the frozen
+        sub-steps keep the coefficient of the start); returns ``state``. The kernel's
+        outputs are not touched."""
+        positions = np.ascontiguousarray(positions, dtype=np.float64)
+        values, coords, tables, modes, lower, upper = self.mapper.interpolation_samples(
+            end_fields)
+        _, rho, _, _, model_b, _, _, gravity = self.args
+        kernel = _end_state_parallel if self._parallel(positions.shape[0]) \
+            else _end_state_serial
+        kernel(positions, np.ascontiguousarray(radius, dtype=np.float64), values, *coords,
+               *tables, modes, lower, upper, rho, model_b, gravity, state)
         return state
 
     def substep(self, velocity, state, fraction):

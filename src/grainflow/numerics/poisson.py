@@ -49,7 +49,12 @@ restriction is P^T (the residual is an integrated quantity). Smoother: red-black
 (``nu`` red-black pre-sweeps, the same number black-red post-sweeps, so the V-cycle is a
 symmetric operator); on a level where a periodic axis has an odd cell count the red-black
 colouring is not consistent, and damped Jacobi (omega = 0.8) is used there instead. Coarsest
-level (at most ``coarse_cells`` cells): a precomputed pseudo-inverse (dense, numpy).
+level (at most ``coarse_cells`` cells): a direct solve for the zero-mean solution, the
+Cholesky factor of ``-A + (s/n) 1 1^T`` (SPD: the rank-one term fills the constant null
+space; s the mean diagonal), applied to the zero-sum part of the right-hand side, which equals
+the pseudo-inverse's answer (and is used where the factorisation fails). The matrix is
+assembled from the transmissibilities and factored once per coefficient (every fluid step of
+a coupled run): an eigendecomposition for the pseudo-inverse cost ~15 ms there.
 Anisotropic grids (coupling strengths 1 / w_a^2 of some cell differing by more than a factor
 2 between two axes, e.g. the tanh-stretched channel, strong in y at the wall and weak in the
 core): zebra line Gauss-Seidel along a non-periodic axis (the one whose two cross axes are
@@ -77,6 +82,7 @@ import math
 
 import numpy as np
 import scipy.fft
+import scipy.linalg
 import scipy.sparse
 from numba import njit, prange
 
@@ -181,43 +187,53 @@ def _thomas_py(lower, diag, upper, rhs, pin_first):
                 rhs[p, j, q] = dp[j] - cp[j] * rhs[p, j + 1, q]
 
 
-def _line_gs_py(src, dst, b, tx, ty, tz, color):
+def _line_factor_py(tx, ty, tz, cp, inv_den):
+    """Thomas factors of the line systems of :func:`_line_gs_py` (they depend on the
+    coefficients only, so they are computed once per level and coefficient): for every line
+    (i, :, k), ``cp[i, j, k] = -T_up / den_j`` and ``inv_den[i, j, k] = 1 / den_j`` with
+    ``den_j = d_j + T_lo cp_{j-1}`` (``d`` the sum of the cell's six T)."""
+    nx, ny, nz = tx.shape
+    for i in prange(nx):
+        ip = i + 1 if i < nx - 1 else 0
+        for j in range(ny):
+            jp = j + 1 if j < ny - 1 else 0
+            for k in range(nz):
+                kp = k + 1 if k < nz - 1 else 0
+                lo = ty[i, j, k]
+                up = ty[i, jp, k] if j < ny - 1 else 0.0
+                d = (tx[i, j, k] + tx[ip, j, k] + lo + up + tz[i, j, k] + tz[i, j, kp])
+                den = d + lo * cp[i, j - 1, k] if j > 0 else d
+                inv_den[i, j, k] = 1.0 / den
+                cp[i, j, k] = -up / den
+
+
+def _line_gs_py(src, dst, b, tx, ty, tz, cp, inv_den, color):
     """Line relaxation along axis 1 (non-periodic; ``ty[:, 0]`` and the wrapped upper face of
     the last cell are zero): for every line (i, :, k) with (i + k) % 2 == color (all lines
     when color < 0) solve the tridiagonal system of eq. (2) along the line exactly, with the
     off-line neighbours taken from ``src``, and write the line to ``dst`` (``src is dst``:
-    zebra Gauss-Seidel; otherwise line Jacobi). Thomas algorithm, vectorised over k."""
+    zebra Gauss-Seidel; otherwise line Jacobi). Thomas algorithm with the factors ``cp``,
+    ``inv_den`` of :func:`_line_factor_py`, vectorised over k; ``dst`` holds the forward
+    sweep until the back substitution overwrites it (each line's own cells only)."""
     nx, ny, nz = src.shape
     step = 1 if color < 0 else 2
     for i in prange(nx):
         im = i - 1 if i > 0 else nx - 1
         ip = i + 1 if i < nx - 1 else 0
-        cp = np.empty((ny, nz), dtype=np.float64)
-        dp = np.empty((ny, nz), dtype=np.float64)
         k0 = 0 if color < 0 else (i + color) % 2
         for j in range(ny):
-            jp = j + 1 if j < ny - 1 else 0
             for k in range(k0, nz, step):
                 km = k - 1 if k > 0 else nz - 1
                 kp = k + 1 if k < nz - 1 else 0
-                lo = ty[i, j, k]
-                up = ty[i, jp, k] if j < ny - 1 else 0.0
-                d = (tx[i, j, k] + tx[ip, j, k] + lo + up + tz[i, j, k] + tz[i, j, kp])
                 s = (tx[i, j, k] * src[im, j, k] + tx[ip, j, k] * src[ip, j, k]
                      + tz[i, j, k] * src[i, j, km] + tz[i, j, kp] * src[i, j, kp]
                      - b[i, j, k])
                 if j > 0:
-                    den = d + lo * cp[j - 1, k]
-                    dp[j, k] = (s + lo * dp[j - 1, k]) / den
-                else:
-                    den = d
-                    dp[j, k] = s / den
-                cp[j, k] = -up / den
-        for k in range(k0, nz, step):
-            dst[i, ny - 1, k] = dp[ny - 1, k]
+                    s += ty[i, j, k] * dst[i, j - 1, k]
+                dst[i, j, k] = s * inv_den[i, j, k]
         for j in range(ny - 2, -1, -1):
             for k in range(k0, nz, step):
-                dst[i, j, k] = dp[j, k] - cp[j, k] * dst[i, j + 1, k]
+                dst[i, j, k] -= cp[i, j, k] * dst[i, j + 1, k]
 
 
 _residual_par, _residual_ser = parallel_and_serial(_residual_py, cache=True)
@@ -225,6 +241,7 @@ _rbgs_par, _rbgs_ser = parallel_and_serial(_rbgs_py, cache=True)
 _jacobi_par, _jacobi_ser = parallel_and_serial(_jacobi_py, cache=True)
 _thomas_par, _thomas_ser = parallel_and_serial(_thomas_py, cache=True)
 _line_gs_par, _line_gs_ser = parallel_and_serial(_line_gs_py, cache=True)
+_line_factor_par, _line_factor_ser = parallel_and_serial(_line_factor_py, cache=True)
 
 
 # --------------------------------------------------------------------------------------
@@ -383,6 +400,8 @@ class _Level:
         self.prolong = None
         self.restrict = None
         self.pinv = None
+        self.coarse_factor = None
+        self.coarsest = False
         # line relaxation along the (non-periodic) line axis: kernels see the line axis as
         # axis 1 (transposed views for line axis 0 or 2)
         self.line_axis = line_axis
@@ -393,6 +412,10 @@ class _Level:
             self.line_t = (self.t[plane[0]].transpose(perm), self.t[line_axis].transpose(perm),
                            self.t[plane[1]].transpose(perm))
             self.line_kernel = _line_gs_ser if serial else _line_gs_par
+            shape = tuple(self.shape[a] for a in perm)
+            self.line_cp, self.line_inv_den = np.empty(shape), np.empty(shape)
+            (_line_factor_ser if serial else _line_factor_par)(*self.line_t, self.line_cp,
+                                                               self.line_inv_den)
             self.line_zebra = all(not periodic[a] or self.shape[a] % 2 == 0
                                   or self.shape[a] == 1 for a in plane)
 
@@ -429,26 +452,54 @@ class _Level:
             order = (1, 0) if reverse else (0, 1)
             for _ in range(sweeps):
                 for color in order:
-                    self.line_kernel(pp, pp, bp, tx, ty, tz, color)
+                    self.line_kernel(pp, pp, bp, tx, ty, tz, self.line_cp,
+                                     self.line_inv_den, color)
             return phi
         tmp = np.empty_like(phi)
         for _ in range(sweeps):
-            self.line_kernel(phi.transpose(perm), tmp.transpose(perm), bp, tx, ty, tz, -1)
+            self.line_kernel(phi.transpose(perm), tmp.transpose(perm), bp, tx, ty, tz,
+                             self.line_cp, self.line_inv_den, -1)
             tmp -= phi
             tmp *= 0.8
             phi += tmp
         return phi
 
     def dense_matrix(self):
+        """A of eq. (2) as a dense (n, n) array, cells in C order: per axis, each cell's
+        lower face (the wrapped neighbour on a periodic axis; zero T on a wall) joins it to
+        its lower neighbour with weight T_f."""
         n = self.ncell
-        a = np.empty((n, n))
-        e = np.zeros(self.shape)
-        zero = np.zeros(self.shape)
-        for c in range(n):
-            e.flat[c] = 1.0
-            a[:, c] = -self.residual(e, zero).ravel()
-            e.flat[c] = 0.0
+        a = np.zeros((n, n))
+        index = np.arange(n).reshape(self.shape)
+        for ax in range(3):
+            weight = self.t[ax].ravel()
+            cell = index.ravel()
+            below = np.roll(index, 1, axis=ax).ravel()
+            np.add.at(a, (cell, cell), -weight)
+            np.add.at(a, (below, below), -weight)
+            np.add.at(a, (cell, below), weight)
+            np.add.at(a, (below, cell), weight)
         return a
+
+    def factor_coarse(self):
+        """Prepare :meth:`coarse_solve` (module docstring, coarsest level)."""
+        b = -self.dense_matrix()
+        n = self.ncell
+        shift = float(np.mean(np.diag(b))) if n else 1.0
+        try:
+            self.coarse_factor = scipy.linalg.cho_factor(b + shift / n, lower=False)
+            self.pinv = None
+        except np.linalg.LinAlgError:  # not connected: the pseudo-inverse
+            self.coarse_factor = None
+            self.pinv = np.linalg.pinv(-b, hermitian=True)
+
+    def coarse_solve(self, rhs):
+        """Zero-mean solution of A x = rhs (the pseudo-inverse's), shape of the level."""
+        flat = rhs.ravel()
+        if self.coarse_factor is None:
+            return (self.pinv @ flat).reshape(self.shape)
+        x = scipy.linalg.cho_solve(self.coarse_factor, flat - flat.mean())
+        return (-x).reshape(self.shape)
 
 
 # --------------------------------------------------------------------------------------
@@ -593,7 +644,8 @@ class PoissonSolver:
         last = levels[-1]
         if last.ncell > 4 * self.coarse_cells:
             raise ValueError(f"grid {self.shape} cannot be coarsened below {last.shape}")
-        last.pinv = np.linalg.pinv(last.dense_matrix(), hermitian=True)
+        last.coarsest = True
+        last.factor_coarse()
         self._levels = levels
 
     # ---------------------------------------------------------------- operator
@@ -616,8 +668,8 @@ class PoissonSolver:
     # ---------------------------------------------------------------- multigrid
     def _vcycle(self, index, b):
         lev = self._levels[index]
-        if lev.pinv is not None:
-            return (lev.pinv @ b.ravel()).reshape(lev.shape)
+        if lev.coarsest:
+            return lev.coarse_solve(b)
         x = lev.smooth(np.zeros(lev.shape), b, self.smoothing_sweeps, reverse=False)
         r = lev.residual(x, b)
         xc = self._vcycle(index + 1, _apply_along(lev.restrict, r))
