@@ -132,12 +132,21 @@ def _deposit_vertices(positions, values, xf, yf, zf, lx, ly, lz, px, py, pz, buf
 
 
 def _vertices_to_cells(buffers, inv_vertex_volume, px, py, pz, out):
-    """``out[q, cell] = (1/8) sum_{vertices v of cell} inv_vertex_volume[v] sum_chunks buf``."""
+    """``out[q, cell] = (1/8) sum_{vertices v of cell} inv_vertex_volume[v] sum_chunks buf``
+    (first the vertex densities, chunk sums times the inverse volume, then the cell means,
+    so each vertex is summed once instead of once per cell it touches)."""
     chunks = buffers.shape[0]
     m = out.shape[0]
     nx, ny, nz = out.shape[1], out.shape[2], out.shape[3]
     nvx, nvy, nvz = inv_vertex_volume.shape
     inv = inv_vertex_volume.reshape(nvx * nvy * nvz)
+    density = np.empty((nvx * nvy * nvz, m))
+    for v in prange(nvx * nvy * nvz):
+        for q in range(m):
+            total = 0.0
+            for c in range(chunks):
+                total += buffers[c, v, q]
+            density[v, q] = total * inv[v]
     for i in prange(nx):
         i1 = upper_vertex(i, nvx, px)
         for j in range(ny):
@@ -151,11 +160,7 @@ def _vertices_to_cells(buffers, inv_vertex_volume, px, py, pz, out):
                         for b in range(2):
                             jb = j + b * (j1 - j)
                             for e in range(2):
-                                v = (ia * nvy + jb) * nvz + k + e * (k1 - k)
-                                total = 0.0
-                                for c in range(chunks):
-                                    total += buffers[c, v, q]
-                                s += total * inv[v]
+                                s += density[(ia * nvy + jb) * nvz + k + e * (k1 - k), q]
                     out[q, i, j, k] = 0.125 * s
 
 
