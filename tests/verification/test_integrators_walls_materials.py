@@ -159,3 +159,36 @@ def test_wall_contact_flags_rebuilt_from_a_checkpoint_mid_contact():
     np.testing.assert_array_equal(m.particles.position, restarted.particles.position)
     np.testing.assert_array_equal(m.particles.angular_velocity,
                                   restarted.particles.angular_velocity)
+
+
+def test_threaded_kernels_match_the_serial_ones(monkeypatch):
+    """The threaded force kernels (per-thread buffers over the row ranges each chunk writes)
+    give the serial kernels' motion to round-off: 1200 grains of a loose lattice, shaken
+    with random velocities in a walled box, colliding for 300 steps."""
+    import grainflow.dem.model as dem_model
+    from grainflow.dem.insertion import fcc_lattice
+    rng = np.random.default_rng(8)
+    r = 0.45e-3
+    pos = fcc_lattice((5, 12, 5), 2.05 * r, origin=(0.5e-3, 0.5e-3, 0.5e-3))
+    lower, upper = np.zeros(3), np.array([7.5e-3, 0.03, 7.5e-3])
+    vel = rng.normal(0.0, 0.2, pos.shape)
+    walls = [PlaneWall(lower, (0, 1, 0)), PlaneWall(lower, (1, 0, 0)),
+             PlaneWall(upper, (-1, 0, 0)), PlaneWall(lower, (0, 0, 1)),
+             PlaneWall(upper, (0, 0, -1))]
+    runs = {}
+    for threshold in (10**9, 0):
+        monkeypatch.setattr(dem_model, "PARALLEL_THRESHOLD", threshold)
+        m = make_model(pos, r, velocity=vel, walls=walls, gravity=(0, -G, 0), lower=lower,
+                       upper=upper, dt_fraction=30)
+        m.run(300)
+        runs[m.parallel] = m
+    serial, threaded = runs[False], runs[True]
+    assert serial.chunks == 1
+    if threaded.chunks > 1:  # the chunks' row ranges are narrower than the whole set
+        assert threaded._chunk_rows[0, 1] < threaded.particles.count
+    assert np.sum(serial.contact_count) > 100  # the grains do collide
+    np.testing.assert_array_equal(serial.contact_count, threaded.contact_count)
+    np.testing.assert_allclose(threaded.particles.position, serial.particles.position,
+                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(threaded.particles.velocity, serial.particles.velocity,
+                               rtol=0, atol=1e-9)

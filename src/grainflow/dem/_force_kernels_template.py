@@ -57,8 +57,7 @@ def contact(s0, s1, s2, overlap, nx, ny, nz, vcx, vcy, vcz, wrx, wry, wrz,
 @njit(inline="always")
 def _forget(history, i, k):
     """Zero the tangential state of contact ``k`` of particle ``i`` once it has ended (only
-    when it is non-zero: most neighbours are not touching, and the unconditional store
-    made every step write the whole history array back to memory)."""
+    when it is non-zero: used for the wall state, where a particle's flag says when to look)."""
     if history[i, k, 0] != 0.0 or history[i, k, 1] != 0.0 or history[i, k, 2] != 0.0:
         history[i, k, 0] = 0.0
         history[i, k, 1] = 0.0
@@ -67,11 +66,11 @@ def _forget(history, i, k):
 
 def pair_kernel(position, velocity, angular_velocity, radius, mass, material, neighbors,
                 neighbor_count, history, table, period, inv_period, dt, buffer,
-                chunk_bounds):
+                chunk_bounds, chunk_rows):
     nchunk = buffer.shape[0]
     for c in prange(nchunk):
         buf = buffer[c]
-        buf[:, :] = 0.0
+        buf[chunk_rows[c, 0]:chunk_rows[c, 1], :] = 0.0  # the rows this chunk writes
         for i in range(chunk_bounds[c], chunk_bounds[c + 1]):
             ri = radius[i]
             mi = material[i]
@@ -92,7 +91,9 @@ def pair_kernel(position, velocity, angular_velocity, radius, mass, material, ne
                 rj = radius[j]
                 rsum = ri + rj
                 if d2 >= rsum * rsum:
-                    _forget(history, i, k)
+                    history[i, k, 0] = 0.0
+                    history[i, k, 1] = 0.0
+                    history[i, k, 2] = 0.0
                     continue
                 dist = math.sqrt(d2)
                 overlap = rsum - dist

@@ -167,6 +167,9 @@ class DEMModel:
         self.chunks = numba.get_num_threads() if self.parallel else 1
         self._buffer = np.zeros((self.chunks, n, ss.BUFFER_COLUMNS))
         self._chunk_bounds = np.linspace(0, n, self.chunks + 1).astype(np.int64)
+        #: buffer rows [lo, hi) each chunk writes (``soft_sphere.chunk_rows``, per rebuild)
+        self._all_rows = np.tile(np.array([0, n], np.int64), (self.chunks, 1))
+        self._chunk_rows = self._all_rows.copy()
         self._reduce = ss.reduce_buffers if self.parallel else ss.reduce_buffers_serial
         self.force = np.zeros((n, 3))
         self.torque = np.zeros((n, 3))
@@ -254,8 +257,13 @@ class DEMModel:
         self.neighbors, self._spare_neighbors = self._spare_neighbors, self.neighbors
         self.neighbor_count, self._spare_count = self._spare_count, self.neighbor_count
         self.position_at_build[:] = p.position
+        self._update_chunk_rows()
         self.rebuild_count += 1
         self.timers["neighbors"] += _time.perf_counter() - start
+
+    def _update_chunk_rows(self):
+        (ss.chunk_rows if self.parallel else ss.chunk_rows_serial)(
+            self.neighbors, self.neighbor_count, self._chunk_bounds, self._chunk_rows)
 
     # ------------------------------------------------------------------ forces and steps
     def _compute_forces(self):
@@ -264,8 +272,9 @@ class DEMModel:
         self._pair_kernel(p.position, p.velocity, p.angular_velocity, p.radius, p.mass,
                           p.material, self.neighbors, self.neighbor_count, self.history,
                           self.table, self.period, self.inv_period, self.dt, self._buffer,
-                          self._chunk_bounds)
-        self._reduce(self._buffer, self.force, self.torque, self.max_overlap, self.contact_count)
+                          self._chunk_bounds, self._chunk_rows)
+        self._reduce(self._buffer, self._chunk_rows, self.force, self.torque, self.max_overlap,
+                     self.contact_count)
         if self.wall_type.size:
             self._wall_kernel(p.position, p.velocity, p.angular_velocity, p.radius, p.mass,
                               p.material, self.wall_type, self.wall_geometry,
@@ -395,6 +404,7 @@ class DEMModel:
         # the wall kernel's contact flags follow from the tangential state: a contact with
         # zero state needs no reset when it ends
         self.wall_contacts = _wall_flags(self.wall_history)
+        self._update_chunk_rows()
         width = self.neighbors.shape[1]
         self._spare_neighbors = np.zeros_like(self.neighbors)
         self._spare_count = np.zeros_like(self.neighbor_count)
