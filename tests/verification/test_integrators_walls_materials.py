@@ -111,19 +111,22 @@ def _bouncing_on_floor(**kw):
                       gravity=(0, -100 * G, 0), dt_fraction=100, **kw)
 
 
+def _touching(model):
+    return model.particles.position[0, 1] < R  # the floor contact of the last force pass
+
+
 def test_wall_contact_state_is_forgotten_between_contacts():
-    """The tangential spring of a wall contact is reset when the contact ends (the wall
-    kernel's contact flags decide where to look): the second landing of a bouncing sphere
-    is the same as that of a fresh model started in flight with no stored state."""
+    """The tangential spring of a wall contact is reset when the contact ends: the next
+    landings of a bouncing sphere are the same as those of a fresh model started in flight
+    with no stored state."""
     m = _bouncing_on_floor()
-    while m.wall_contacts[0] == 0:
+    while not _touching(m):
         m.step()
-    assert m.particles.position[0, 1] < R  # flagged: touching
     m.step()
     assert np.any(m.wall_history[0, 0] != 0.0)  # sliding: the spring is loaded
-    while m.wall_contacts[0] == 1:
+    while _touching(m):
         m.step()
-    assert m.particles.position[0, 1] >= R and np.all(m.wall_history[0, 0] == 0.0)
+    assert np.all(m.wall_history[0, 0] == 0.0)
     fresh = _bouncing_on_floor()
     fresh.particles.position[:] = m.particles.position
     fresh.particles.velocity[:] = m.particles.velocity
@@ -132,9 +135,9 @@ def test_wall_contact_state_is_forgotten_between_contacts():
     landings = 0
     for model in (m, fresh):  # through the next landings
         for _ in range(4000):
-            before = model.wall_contacts[0]
+            before = _touching(model)
             model.step()
-            landings += model is m and before == 0 and model.wall_contacts[0] == 1
+            landings += model is m and not before and _touching(model)
     assert landings >= 2
     np.testing.assert_allclose(m.particles.velocity, fresh.particles.velocity, rtol=0,
                                atol=1e-12)
@@ -142,17 +145,16 @@ def test_wall_contact_state_is_forgotten_between_contacts():
                                rtol=0, atol=1e-9)
 
 
-def test_wall_contact_flags_rebuilt_from_a_checkpoint_mid_contact():
+def test_restart_in_the_middle_of_a_sliding_wall_contact():
     """A run restarted from its state dictionary in the middle of a sliding wall contact
-    (the flags are not stored: they follow from the tangential state) continues exactly."""
+    (tangential state stored) continues exactly."""
     m = _bouncing_on_floor()
-    while m.wall_contacts[0] == 0:
+    while not _touching(m):
         m.step()
     m.step()
     state = {k: np.array(v) for k, v in m.state_dict().items()}
     restarted = _bouncing_on_floor()
     restarted.load_state_dict(state)
-    assert restarted.wall_contacts[0] == 1
     for model in (m, restarted):
         for _ in range(3000):
             model.step()
@@ -162,8 +164,8 @@ def test_wall_contact_flags_rebuilt_from_a_checkpoint_mid_contact():
 
 
 def test_threaded_kernels_match_the_serial_ones(monkeypatch):
-    """The threaded force kernels (per-thread buffers over the row ranges each chunk writes)
-    give the serial kernels' motion to round-off: 1200 grains of a loose lattice, shaken
+    """The threaded force kernels (one force buffer per thread, summed afterwards) give the
+    serial kernels' motion to round-off: 1200 grains of a loose lattice, shaken
     with random velocities in a walled box, colliding for 300 steps."""
     import grainflow.dem.model as dem_model
     from grainflow.dem.insertion import fcc_lattice
@@ -184,8 +186,6 @@ def test_threaded_kernels_match_the_serial_ones(monkeypatch):
         runs[m.parallel] = m
     serial, threaded = runs[False], runs[True]
     assert serial.chunks == 1
-    if threaded.chunks > 1:  # the chunks' row ranges are narrower than the whole set
-        assert threaded._chunk_rows[0, 1] < threaded.particles.count
     assert np.sum(serial.contact_count) > 100  # the grains do collide
     np.testing.assert_array_equal(serial.contact_count, threaded.contact_count)
     np.testing.assert_allclose(threaded.particles.position, serial.particles.position,

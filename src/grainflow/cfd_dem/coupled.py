@@ -131,10 +131,11 @@ class CoupledModel:
     substep_drag : {"frozen", "resample"}
         How the sub-steps see the fluid (step 3 of the module docstring): "frozen" evaluates
         the fused fluid-force pass once per fluid step (u^n at the step's start; u^{n+1}
-        interpolated at the same points) and applies ``c_p (a_p u_p(t) + (b_p - 1) v_p) + F_other`` per sub-step; "resample"
-        interpolates at the current positions and evaluates the drag law at every sub-step.
-        With point forces (added mass, fluid stress, lift, history) the sub-steps always
-        resample (they need the fluid-grid field of the sub-step).
+        interpolated at the same points) and applies
+        ``c_p (a_p u_p(t) + (b_p - 1) v_p) + F_other`` per sub-step; "resample" interpolates
+        at the current positions and evaluates the drag law at every sub-step. With point
+        forces (added mass, fluid stress, lift, history) the sub-steps always resample (they
+        need the fluid-grid field of the sub-step).
     extra_diagnostics : callable, optional
         ``f(model) -> dict`` of more ``diagnostics()`` columns, named by ``f.columns``
         (``cfd_dem.sediment.ChannelDiagnostics``: u_b, q_star, C_f).

@@ -15,7 +15,7 @@ from grainflow.dem.soft_sphere import (P_DAMPING_FACTOR, P_EFFECTIVE_SHEAR,
                                        P_EFFECTIVE_YOUNGS, P_FRICTION, P_NORMAL_STIFFNESS,
                                        P_RESTITUTION, P_ROLLING_FRICTION,
                                        P_TANGENTIAL_RESTITUTION, P_TANGENTIAL_STIFFNESS,
-                                       FLAGGED_WALLS, WALL_PLANE)
+                                       WALL_PLANE)
 from grainflow.numerics.compile import parallel_and_serial
 from grainflow.numerics.neighbors import minimum_image
 
@@ -54,23 +54,13 @@ def contact(s0, s1, s2, overlap, nx, ny, nz, vcx, vcy, vcz, wrx, wry, wrz,
             ny * ftz - nz * fty, nz * ftx - nx * ftz, nx * fty - ny * ftx,
             mrx, mry, mrz, s0, s1, s2)
 
-@njit(inline="always")
-def _forget(history, i, k):
-    """Zero the tangential state of contact ``k`` of particle ``i`` once it has ended (only
-    when it is non-zero: used for the wall state, where a particle's flag says when to look)."""
-    if history[i, k, 0] != 0.0 or history[i, k, 1] != 0.0 or history[i, k, 2] != 0.0:
-        history[i, k, 0] = 0.0
-        history[i, k, 1] = 0.0
-        history[i, k, 2] = 0.0
-
-
 def pair_kernel(position, velocity, angular_velocity, radius, mass, material, neighbors,
                 neighbor_count, history, table, period, inv_period, dt, buffer,
-                chunk_bounds, chunk_rows):
+                chunk_bounds):
     nchunk = buffer.shape[0]
     for c in prange(nchunk):
         buf = buffer[c]
-        buf[chunk_rows[c, 0]:chunk_rows[c, 1], :] = 0.0  # the rows this chunk writes
+        buf[:, :] = 0.0
         for i in range(chunk_bounds[c], chunk_bounds[c + 1]):
             ri = radius[i]
             mi = material[i]
@@ -148,85 +138,64 @@ def pair_kernel(position, velocity, angular_velocity, radius, mass, material, ne
             if deepest > buf[i, 7]:
                 buf[i, 7] = deepest
 
-@njit(inline="always")
-def _wall_distance(x0, x1, x2, kind, geometry, w):
-    """Distance [m] from the point (x0, x1, x2) to wall ``w`` and the unit normal from the
-    point towards the wall: a plane (point g[0:3], normal g[3:6] into the domain) or the
-    outside of a box (corners g[0:3], g[3:6]; zero normal inside it)."""
-    if kind == WALL_PLANE:
-        dist = ((x0 - geometry[w, 0]) * geometry[w, 3] + (x1 - geometry[w, 1]) * geometry[w, 4]
-                + (x2 - geometry[w, 2]) * geometry[w, 5])
-        return dist, -geometry[w, 3], -geometry[w, 4], -geometry[w, 5]
-    cx = min(max(x0, geometry[w, 0]), geometry[w, 3]) - x0
-    cy = min(max(x1, geometry[w, 1]), geometry[w, 4]) - x1
-    cz = min(max(x2, geometry[w, 2]), geometry[w, 5]) - x2
-    dist = math.sqrt(cx * cx + cy * cy + cz * cz)
-    if dist > 0.0:
-        return dist, cx / dist, cy / dist, cz / dist
-    return dist, 0.0, 0.0, 0.0
-
-
-@njit(fastmath=FASTMATH)
-def _wall_contact(i, w, ri, overlap, lever, nx, ny, nz, velocity, angular_velocity, mass,
-                  material, wall_material, wall_history, table, dt, force, torque,
-                  max_overlap):
-    """Add the force and torque of the contact of particle ``i`` (radius ``ri``) with wall
-    ``w`` (overlap and lever arm [m], unit normal towards the wall) and advance its tangential state
-    (a separate function: the loop over the particles and walls stays small)."""
-    ax = lever * angular_velocity[i, 0]
-    ay = lever * angular_velocity[i, 1]
-    az = lever * angular_velocity[i, 2]
-    vcx = velocity[i, 0] + (ay * nz - az * ny)
-    vcy = velocity[i, 1] + (az * nx - ax * nz)
-    vcz = velocity[i, 2] + (ax * ny - ay * nx)
-    fx, fy, fz, cx, cy, cz, mx, my, mz, s0, s1, s2 = contact(
-        wall_history[i, w, 0], wall_history[i, w, 1], wall_history[i, w, 2],
-        overlap, nx, ny, nz, vcx, vcy, vcz,
-        angular_velocity[i, 0], angular_velocity[i, 1], angular_velocity[i, 2],
-        mass[i], ri, table, material[i], wall_material[w], dt)
-    wall_history[i, w, 0] = s0
-    wall_history[i, w, 1] = s1
-    wall_history[i, w, 2] = s2
-    force[i, 0] += fx
-    force[i, 1] += fy
-    force[i, 2] += fz
-    torque[i, 0] += lever * cx + mx
-    torque[i, 1] += lever * cy + my
-    torque[i, 2] += lever * cz + mz
-    if overlap > max_overlap[i]:
-        max_overlap[i] = overlap
-
-
 def wall_kernel(position, velocity, angular_velocity, radius, mass, material, wall_type,
-                wall_geometry, wall_material, wall_history, wall_contacts, table, dt, force,
-                torque, max_overlap):
-    """Add wall forces to ``force``/``torque`` (after the pair forces are reduced).
-
-    ``wall_contacts[i]`` has bit w set while particle i touches wall w (w <
-    ``FLAGGED_WALLS``; the state of walls beyond is checked in memory), so that a particle
-    away from the walls does not read its tangential state (``wall_history``, 3 numbers per
-    wall) at every step."""
+                wall_geometry, wall_material, wall_history, table, dt, force, torque,
+                max_overlap):
+    """Add wall forces to ``force``/``torque`` (after the pair forces are reduced)."""
     n = position.shape[0]
     nw = wall_type.shape[0]
     for i in prange(n):
         ri = radius[i]
-        flags = wall_contacts[i]
-        x0 = position[i, 0]
-        x1 = position[i, 1]
-        x2 = position[i, 2]
         for w in range(nw):
-            bit = (1 << w) if w < FLAGGED_WALLS else 0
-            dist, nx, ny, nz = _wall_distance(x0, x1, x2, wall_type[w], wall_geometry, w)
+            g = wall_geometry[w]
+            if wall_type[w] == WALL_PLANE:
+                dist = ((position[i, 0] - g[0]) * g[3] + (position[i, 1] - g[1]) * g[4]
+                        + (position[i, 2] - g[2]) * g[5])
+                nx = -g[3]
+                ny = -g[4]
+                nz = -g[5]
+            else:
+                cx = min(max(position[i, 0], g[0]), g[3]) - position[i, 0]
+                cy = min(max(position[i, 1], g[1]), g[4]) - position[i, 1]
+                cz = min(max(position[i, 2], g[2]), g[5]) - position[i, 2]
+                dist = math.sqrt(cx * cx + cy * cy + cz * cz)
+                if dist > 0.0:
+                    nx = cx / dist
+                    ny = cy / dist
+                    nz = cz / dist
+                else:
+                    nx = 0.0
+                    ny = 0.0
+                    nz = 0.0
             if dist >= ri:
-                if bit == 0 or flags & bit:
-                    _forget(wall_history, i, w)
-                    flags &= ~bit
+                wall_history[i, w, 0] = 0.0
+                wall_history[i, w, 1] = 0.0
+                wall_history[i, w, 2] = 0.0
                 continue
-            flags |= bit
-            _wall_contact(i, w, ri, ri - dist, dist, nx, ny, nz, velocity, angular_velocity,
-                          mass, material, wall_material, wall_history, table, dt, force,
-                          torque, max_overlap)
-        wall_contacts[i] = flags
+            overlap = ri - dist
+            lever = dist
+            ax = lever * angular_velocity[i, 0]
+            ay = lever * angular_velocity[i, 1]
+            az = lever * angular_velocity[i, 2]
+            vcx = velocity[i, 0] + (ay * nz - az * ny)
+            vcy = velocity[i, 1] + (az * nx - ax * nz)
+            vcz = velocity[i, 2] + (ax * ny - ay * nx)
+            fx, fy, fz, cx, cy, cz, mx, my, mz, s0, s1, s2 = contact(
+                wall_history[i, w, 0], wall_history[i, w, 1], wall_history[i, w, 2],
+                overlap, nx, ny, nz, vcx, vcy, vcz,
+                angular_velocity[i, 0], angular_velocity[i, 1], angular_velocity[i, 2],
+                mass[i], ri, table, material[i], wall_material[w], dt)
+            wall_history[i, w, 0] = s0
+            wall_history[i, w, 1] = s1
+            wall_history[i, w, 2] = s2
+            force[i, 0] += fx
+            force[i, 1] += fy
+            force[i, 2] += fz
+            torque[i, 0] += lever * cx + mx
+            torque[i, 1] += lever * cy + my
+            torque[i, 2] += lever * cz + mz
+            if overlap > max_overlap[i]:
+                max_overlap[i] = overlap
 
 
 pair_kernels = parallel_and_serial(pair_kernel, fastmath=FASTMATH, cache=CACHE)

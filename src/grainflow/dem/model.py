@@ -167,9 +167,6 @@ class DEMModel:
         self.chunks = numba.get_num_threads() if self.parallel else 1
         self._buffer = np.zeros((self.chunks, n, ss.BUFFER_COLUMNS))
         self._chunk_bounds = np.linspace(0, n, self.chunks + 1).astype(np.int64)
-        #: buffer rows [lo, hi) each chunk writes (``soft_sphere.chunk_rows``, per rebuild)
-        self._all_rows = np.tile(np.array([0, n], np.int64), (self.chunks, 1))
-        self._chunk_rows = self._all_rows.copy()
         self._reduce = ss.reduce_buffers if self.parallel else ss.reduce_buffers_serial
         self.force = np.zeros((n, 3))
         self.torque = np.zeros((n, 3))
@@ -182,8 +179,6 @@ class DEMModel:
         self.max_overlap = np.zeros(n)
         self.contact_count = np.zeros(n, np.int32)
         self.wall_history = np.zeros((n, len(self.wall_type), 3))
-        #: bit w set while a particle touches wall w (the wall kernel's contact flags)
-        self.wall_contacts = np.zeros(n, np.int64)
         self.position_at_build = particles.position.copy()
         self.timers = {"neighbors": 0.0, "forces": 0.0, "integration": 0.0}
         self._work = None
@@ -229,7 +224,7 @@ class DEMModel:
         inverse[order] = np.arange(order.size)
         p.permute(order)
         for name in ("force", "torque", "max_overlap", "contact_count", "wall_history",
-                     "wall_contacts", "history", "neighbor_count", "position_at_build"):
+                     "history", "neighbor_count", "position_at_build"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
         if self.external_force is not None:
             self.external_force = np.ascontiguousarray(self.external_force[order])
@@ -257,13 +252,8 @@ class DEMModel:
         self.neighbors, self._spare_neighbors = self._spare_neighbors, self.neighbors
         self.neighbor_count, self._spare_count = self._spare_count, self.neighbor_count
         self.position_at_build[:] = p.position
-        self._update_chunk_rows()
         self.rebuild_count += 1
         self.timers["neighbors"] += _time.perf_counter() - start
-
-    def _update_chunk_rows(self):
-        (ss.chunk_rows if self.parallel else ss.chunk_rows_serial)(
-            self.neighbors, self.neighbor_count, self._chunk_bounds, self._chunk_rows)
 
     # ------------------------------------------------------------------ forces and steps
     def _compute_forces(self):
@@ -272,14 +262,12 @@ class DEMModel:
         self._pair_kernel(p.position, p.velocity, p.angular_velocity, p.radius, p.mass,
                           p.material, self.neighbors, self.neighbor_count, self.history,
                           self.table, self.period, self.inv_period, self.dt, self._buffer,
-                          self._chunk_bounds, self._chunk_rows)
-        self._reduce(self._buffer, self._chunk_rows, self.force, self.torque, self.max_overlap,
-                     self.contact_count)
+                          self._chunk_bounds)
+        self._reduce(self._buffer, self.force, self.torque, self.max_overlap, self.contact_count)
         if self.wall_type.size:
             self._wall_kernel(p.position, p.velocity, p.angular_velocity, p.radius, p.mass,
                               p.material, self.wall_type, self.wall_geometry,
-                              self.wall_material, self.wall_history, self.wall_contacts,
-                              self.table, self.dt,
+                              self.wall_material, self.wall_history, self.table, self.dt,
                               self.force, self.torque, self.max_overlap)
         self.timers["forces"] += _time.perf_counter() - start
 
@@ -401,10 +389,6 @@ class DEMModel:
             setattr(self.particles, name, np.ascontiguousarray(state[f"particles.{name}"]))
         for name in self.STATE_ARRAYS:
             setattr(self, name, np.ascontiguousarray(state[name]))
-        # the wall kernel's contact flags follow from the tangential state: a contact with
-        # zero state needs no reset when it ends
-        self.wall_contacts = _wall_flags(self.wall_history)
-        self._update_chunk_rows()
         width = self.neighbors.shape[1]
         self._spare_neighbors = np.zeros_like(self.neighbors)
         self._spare_count = np.zeros_like(self.neighbor_count)
@@ -412,16 +396,6 @@ class DEMModel:
         self.step_count, self.rebuild_count = (int(v) for v in state["counters"])
         self.time = float(state["time"][0])
         self._work = None
-
-
-def _wall_flags(wall_history):
-    """Contact flags (bit w: non-zero tangential state with wall w) of ``wall_history``
-    (N, walls, 3)."""
-    touching = np.any(wall_history != 0.0, axis=2)
-    flags = np.zeros(wall_history.shape[0], np.int64)
-    for w in range(min(touching.shape[1], ss.FLAGGED_WALLS)):
-        flags |= touching[:, w].astype(np.int64) << w
-    return flags
 
 
 def _lightest_pairs(particles, table):

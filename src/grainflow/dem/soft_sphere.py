@@ -50,57 +50,34 @@ N_PAIR_PARAMETERS = 9
 
 WALL_PLANE = 0
 WALL_BOX_OUTSIDE = 1
-#: walls whose contacts the wall kernel flags in one int64 per particle (bit w)
-FLAGGED_WALLS = 62
 
 BUFFER_COLUMNS = 8
 
 _KERNELS = {}
 
 
-def _reduce_buffers(buffer, rows, force, torque, max_overlap, contact_count):
-    """Sum the chunk buffers into per-particle force, torque, contact count, overlap; chunk
-    c holds rows ``rows[c, 0] <= i < rows[c, 1]`` (the others are not zeroed nor read)."""
+def _reduce_buffers(buffer, force, torque, max_overlap, contact_count):
+    """Sum the chunk buffers into per-particle force, torque, contact count, overlap."""
     nchunk = buffer.shape[0]
     for i in prange(buffer.shape[1]):
         for d in range(3):
             f = 0.0
             t = 0.0
             for c in range(nchunk):
-                if rows[c, 0] <= i < rows[c, 1]:
-                    f += buffer[c, i, d]
-                    t += buffer[c, i, 3 + d]
+                f += buffer[c, i, d]
+                t += buffer[c, i, 3 + d]
             force[i, d] = f
             torque[i, d] = t
         count = 0.0
         deepest = 0.0
         for c in range(nchunk):
-            if rows[c, 0] <= i < rows[c, 1]:
-                count += buffer[c, i, 6]
-                deepest = max(deepest, buffer[c, i, 7])
+            count += buffer[c, i, 6]
+            deepest = max(deepest, buffer[c, i, 7])
         contact_count[i] = int(count)
         max_overlap[i] = deepest
 
 
-def _chunk_rows(neighbors, neighbor_count, chunk_bounds, rows):
-    """``rows[c] = [lo, hi)``: the buffer rows the pair kernel's chunk c writes (its own
-    particles and every neighbour in their rows). With the particles sorted by cell the
-    chunks overlap only at their edges, so zeroing and reducing just these rows halves the
-    buffer traffic of two threads."""
-    for c in prange(chunk_bounds.shape[0] - 1):
-        lo = chunk_bounds[c]
-        hi = chunk_bounds[c + 1]
-        for i in range(chunk_bounds[c], chunk_bounds[c + 1]):
-            for k in range(neighbor_count[i]):
-                j = neighbors[i, k]
-                lo = min(lo, j)
-                hi = max(hi, j + 1)
-        rows[c, 0] = lo
-        rows[c, 1] = hi
-
-
 reduce_buffers, reduce_buffers_serial = parallel_and_serial(_reduce_buffers, cache=True)
-chunk_rows, chunk_rows_serial = parallel_and_serial(_chunk_rows, cache=True)
 
 
 #: source files whose change must invalidate the cached kernels
