@@ -54,7 +54,8 @@ Cholesky factor of ``-A + (s/n) 1 1^T`` (SPD: the rank-one term fills the consta
 space; s the mean diagonal), applied to the zero-sum part of the right-hand side, which equals
 the pseudo-inverse's answer (and is used where the factorisation fails). The matrix is
 assembled from the transmissibilities and factored once per coefficient (every fluid step of
-a coupled run): an eigendecomposition for the pseudo-inverse cost ~15 ms there.
+a coupled run): on the SSCP-I grid the eigendecomposition of the pseudo-inverse had cost
+15-37 ms of every step (320 coarse cells), the factorisation costs under 2 ms.
 Anisotropic grids (coupling strengths 1 / w_a^2 of some cell differing by more than a factor
 2 between two axes, e.g. the tanh-stretched channel, strong in y at the wall and weak in the
 core): zebra line Gauss-Seidel along a non-periodic axis (the one whose two cross axes are
