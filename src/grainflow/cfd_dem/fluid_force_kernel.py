@@ -91,6 +91,21 @@ def _trilinear(values, q, i, i1, j, j1, k, k1, tx, ty, tz):
                     + ty * (sx * values[q, i, j1, k1] + tx * values[q, i1, j1, k1])))
 
 
+@njit(cache=True, inline="always")
+def _other_force(values, model_b, gravity, rho, r, i, i1, j, j1, k, k1, tx, ty, tz):
+    """``F_other`` [N] of step 4: ``-rho_f V_p g`` (model B) or ``-rho_f V_p G(x_p)`` with G
+    the trilinear value of components 4-6 of ``values`` (model A; zero when ``values`` has
+    no gradient), ``V_p = 4/3 pi r^3``."""
+    weight = -rho * (4.0 / 3.0) * math.pi * r ** 3
+    if model_b:
+        return weight * gravity[0], weight * gravity[1], weight * gravity[2]
+    if values.shape[0] >= 7:
+        return (weight * _trilinear(values, 4, i, i1, j, j1, k, k1, tx, ty, tz),
+                weight * _trilinear(values, 5, i, i1, j, j1, k, k1, tx, ty, tz),
+                weight * _trilinear(values, 6, i, i1, j, j1, k, k1, tx, ty, tz))
+    return 0.0, 0.0, 0.0
+
+
 def _fluid_forces(positions, velocity, radius, values, cx, cy, cz, tx_, ty_, tz_, modes,
                   lower, upper, law, rho, mu, parcel, model_b, min_eps, drag_mode, gravity,
                   force, drag, slip_out, coefficient, fluid_velocity, fluid_fraction):
@@ -98,7 +113,6 @@ def _fluid_forces(positions, velocity, radius, values, cx, cy, cz, tx_, ty_, tz_
     ``coefficient`` (N,) [kg/s] and ``fluid_fraction`` (N,) [-] (module docstring; the
     fluid velocity is the interpolated u, before the mode weights; the fraction is the
     clipped eps_p); ``values`` (4 or 7, ...) sampled on ``cx x cy x cz``."""
-    has_gradient = values.shape[0] >= 7
     shape = math.pi / 6.0 * parcel ** 3
     for p in prange(positions.shape[0]):
         i, i1, tx = bracket(positions[p, 0], cx, tx_, modes[0], lower[0], upper[0])
@@ -123,18 +137,11 @@ def _fluid_forces(positions, velocity, radius, values, cx, cy, cz, tx_, ty_, tz_
         coefficient[p] = c
         slip_out[p, 0], slip_out[p, 1], slip_out[p, 2] = s0, s1, s2
         drag[p, 0], drag[p, 1], drag[p, 2] = c * s0, c * s1, c * s2
-        weight = -rho * (4.0 / 3.0) * math.pi * radius[p] ** 3
-        if model_b:
-            g0, g1, g2 = gravity[0], gravity[1], gravity[2]
-        elif has_gradient:
-            g0 = _trilinear(values, 4, i, i1, j, j1, k, k1, tx, ty, tz)
-            g1 = _trilinear(values, 5, i, i1, j, j1, k, k1, tx, ty, tz)
-            g2 = _trilinear(values, 6, i, i1, j, j1, k, k1, tx, ty, tz)
-        else:
-            g0 = g1 = g2 = 0.0
-        force[p, 0] = c * s0 + weight * g0
-        force[p, 1] = c * s1 + weight * g1
-        force[p, 2] = c * s2 + weight * g2
+        f0, f1, f2 = _other_force(values, model_b, gravity, rho, radius[p], i, i1, j, j1, k,
+                                  k1, tx, ty, tz)
+        force[p, 0] = c * s0 + f0
+        force[p, 1] = c * s1 + f1
+        force[p, 2] = c * s2 + f2
 
 
 _fluid_forces_parallel, _fluid_forces_serial = parallel_and_serial(_fluid_forces, cache=True)
@@ -167,22 +174,14 @@ def _frozen_end_state(positions, radius, values, cx, cy, cz, tx_, ty_, tz_, mode
     """Fill ``u_end`` (columns 5-7) and ``F_other`` (8-10) of the frozen ``state`` from the
     samples of (u^{n+1}, eps[, G^{n+1}]) at ``positions`` (step 4 of the module docstring
     without the drag law: ``F_other = -rho_f V_p g`` (model B) or ``-rho_f V_p G(x_p)``)."""
-    has_gradient = values.shape[0] >= 7
     for p in prange(positions.shape[0]):
         i, i1, tx = bracket(positions[p, 0], cx, tx_, modes[0], lower[0], upper[0])
         j, j1, ty = bracket(positions[p, 1], cy, ty_, modes[1], lower[1], upper[1])
         k, k1, tz = bracket(positions[p, 2], cz, tz_, modes[2], lower[2], upper[2])
         for d in range(3):
             state[p, 5 + d] = _trilinear(values, d, i, i1, j, j1, k, k1, tx, ty, tz)
-        weight = -rho * (4.0 / 3.0) * math.pi * radius[p] ** 3
-        for d in range(3):
-            if model_b:
-                g = gravity[d]
-            elif has_gradient:
-                g = _trilinear(values, 4 + d, i, i1, j, j1, k, k1, tx, ty, tz)
-            else:
-                g = 0.0
-            state[p, 8 + d] = weight * g
+        state[p, 8], state[p, 9], state[p, 10] = _other_force(
+            values, model_b, gravity, rho, radius[p], i, i1, j, j1, k, k1, tx, ty, tz)
 
 
 _end_state_parallel, _end_state_serial = parallel_and_serial(_frozen_end_state, cache=True)

@@ -402,7 +402,6 @@ class _Level:
         self.restrict = None
         self.pinv = None
         self.coarse_factor = None
-        self.coarsest = False
         # line relaxation along the (non-periodic) line axis: kernels see the line axis as
         # axis 1 (transposed views for line axis 0 or 2)
         self.line_axis = line_axis
@@ -472,9 +471,9 @@ class _Level:
         n = self.ncell
         a = np.zeros((n, n))
         index = np.arange(n).reshape(self.shape)
+        cell = index.ravel()
         for ax in range(3):
             weight = self.t[ax].ravel()
-            cell = index.ravel()
             below = np.roll(index, 1, axis=ax).ravel()
             np.add.at(a, (cell, cell), -weight)
             np.add.at(a, (below, below), -weight)
@@ -484,15 +483,15 @@ class _Level:
 
     def factor_coarse(self):
         """Prepare :meth:`coarse_solve` (module docstring, coarsest level)."""
-        b = -self.dense_matrix()
-        n = self.ncell
-        shift = float(np.mean(np.diag(b))) if n else 1.0
+        negative = -self.dense_matrix()  # -A: positive semi-definite
+        shift = float(np.mean(np.diag(negative)))
         try:
-            self.coarse_factor = scipy.linalg.cho_factor(b + shift / n, lower=False)
+            self.coarse_factor = scipy.linalg.cho_factor(negative + shift / self.ncell,
+                                                         lower=False)
             self.pinv = None
         except np.linalg.LinAlgError:  # not connected: the pseudo-inverse
             self.coarse_factor = None
-            self.pinv = np.linalg.pinv(-b, hermitian=True)
+            self.pinv = np.linalg.pinv(-negative, hermitian=True)
 
     def coarse_solve(self, rhs):
         """Zero-mean solution of A x = rhs (the pseudo-inverse's), shape of the level."""
@@ -645,7 +644,6 @@ class PoissonSolver:
         last = levels[-1]
         if last.ncell > 4 * self.coarse_cells:
             raise ValueError(f"grid {self.shape} cannot be coarsened below {last.shape}")
-        last.coarsest = True
         last.factor_coarse()
         self._levels = levels
 
@@ -669,7 +667,7 @@ class PoissonSolver:
     # ---------------------------------------------------------------- multigrid
     def _vcycle(self, index, b):
         lev = self._levels[index]
-        if lev.coarsest:
+        if index == len(self._levels) - 1:
             return lev.coarse_solve(b)
         x = lev.smooth(np.zeros(lev.shape), b, self.smoothing_sweeps, reverse=False)
         r = lev.residual(x, b)
