@@ -190,3 +190,33 @@ def test_particles_start_at_the_fluid_velocity_or_at_rest():
     assert not np.any(rest.dem.particles.velocity)
     with pytest.raises(ConfigError, match="sediment.particles_start"):
         build_coupled(small_channel(1.0, overrides=["sediment.particles_start=moving"]))
+
+
+def test_medium_channel_is_the_registered_case_on_a_quarter_of_the_bed():
+    """validation/sediment_channel/medium/medium_channel.toml: the full depth and the same
+    cells and bed (grains per unit bed area, bed region height, driving gradient) as the
+    registered case, over 0.06 x 0.03 m instead of 0.12 x 0.06 m."""
+    from pathlib import Path
+
+    from grainflow.cfd_dem import sediment
+
+    path = Path(__file__).resolve().parents[2] / "validation/sediment_channel/medium/medium_channel.toml"
+    full = sediment.resolve_config(load_case("sediment-channel", ["sediment.case=5"]))
+    med = sediment.resolve_config(load_case(str(path)))
+    lo_f, hi_f = np.array(full.domain.lower), np.array(full.domain.upper)
+    lo_m, hi_m = np.array(med.domain.lower), np.array(med.domain.upper)
+    assert hi_m[1] - lo_m[1] == hi_f[1] - lo_f[1]  # full depth
+    area_f = (hi_f[0] - lo_f[0]) * (hi_f[2] - lo_f[2])
+    area_m = (hi_m[0] - lo_m[0]) * (hi_m[2] - lo_m[2])
+    assert area_m == pytest.approx(area_f / 4)
+    cell_f = (hi_f - lo_f) / np.array(full.fluid.cells)
+    cell_m = (hi_m - lo_m) / np.array(med.fluid.cells)
+    assert cell_m[[0, 2]] == pytest.approx(cell_f[[0, 2]])
+    assert med.fluid.cells[1] == full.fluid.cells[1]
+    assert med.fluid.y_first_width == full.fluid.y_first_width
+    assert med.fluid.y_uniform_cells == full.fluid.y_uniform_cells
+    ins_f, ins_m = full.particles.insert[0], med.particles.insert[0]
+    assert ins_m.count / area_m == pytest.approx(ins_f.count / area_f)
+    assert ins_m.region_upper[1] == ins_f.region_upper[1]
+    assert med.fluid.body_force == pytest.approx(full.fluid.body_force)
+    assert sediment.case_shields(med) == pytest.approx(0.288, rel=0.01)
