@@ -91,6 +91,34 @@ def test_restart_reproduces_the_run_bit_for_bit(runs, tmp_path):
         (path_full / "timeseries.csv").read_text()
 
 
+
+def test_restart_may_change_the_fluid_step(runs, tmp_path):
+    """After a stop (e.g. the fluid CFL bound) a run continues with a smaller fluid step
+    (``--restart --set coupling.substeps=5``): it ends at the same simulated time, the time
+    series goes on from the checkpoint at the new step, and the state stays close to the
+    uninterrupted run at the old step (the step only changes the discretisation error)."""
+    path_full, sim_full, _, _ = runs[1.0]
+    first = Simulation(small_channel(1.0), tmp_path, progress=False)
+    first.run(stop_time=0.016)
+    assert first.model.steps == 100 and first.model.time == pytest.approx(0.016)
+    finer = small_channel(1.0, overrides=["coupling.substeps=5"])  # fluid dt 1.6e-4 -> 8e-5 s
+    second = Simulation(finer, tmp_path, restart=True, progress=False)
+    assert second.end_step == 100 + 200
+    assert "substeps = 5" in (tmp_path / "config.toml").read_text()  # what it goes on with
+    second.run()
+    assert second.model.time == pytest.approx(0.032, abs=1e-12)
+    assert second.model.steps == 300
+    ts = read_timeseries(tmp_path / "timeseries.csv")
+    assert np.all(np.diff(ts["time"]) > 0.0) and np.all(np.diff(ts["step"]) > 0)
+    assert ts["time"][-1] == pytest.approx(0.032, abs=1e-12)
+    assert np.diff(ts["time"])[-1] == pytest.approx(0.0016, rel=1e-6)  # every 20 new steps
+    full = read_timeseries(path_full / "timeseries.csv")
+    assert ts["u_b"][-1] == pytest.approx(full["u_b"][-1], rel=2e-3)
+    assert ts["q_star"][-1] == pytest.approx(full["q_star"][-1], rel=0.1)
+    assert not np.array_equal(second.model.particles.position,
+                              sim_full.model.particles.position)  # it did take the new step
+
+
 def test_registered_case_selects_the_dissertation_cases():
     from grainflow.cfd_dem import sediment
 

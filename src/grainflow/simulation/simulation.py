@@ -1,7 +1,10 @@
 """The run loop: schedules, outputs, progress, checkpoints, signals and instabilities.
 
 Schedules are in steps (``round(interval / dt)``), so a run restarted from a checkpoint
-writes exactly the rows and snapshots the uninterrupted run would.
+writes exactly the rows and snapshots the uninterrupted run would. The end (``time.end_time``,
+``stop_time``) is counted in steps from the checkpoint's time, so a restart may change the step
+(``--restart --set coupling.substeps=N`` after a CFL stop): it then ends at the same simulated
+time, the steps after the checkpoint numbered on from the checkpoint's step.
 
 Run directory layout::
 
@@ -88,8 +91,11 @@ class Simulation:
         if restart:
             if not self.checkpoint_path.exists():
                 raise FileNotFoundError(f"--restart: no checkpoint at {self.checkpoint_path}")
-            state, _ = load_checkpoint(self.checkpoint_path)
+            state, saved_toml = load_checkpoint(self.checkpoint_path)
             self.model.load_state_dict(state)
+            if saved_toml != self.resolved_toml:  # a restart with changed settings:
+                # config.toml then holds what the run goes on with
+                atomic_write_text(self.output / "config.toml", self.resolved_toml)
         else:
             prepare_run_directory(self.output, self.resolved_toml)
         dt = self.model.dt
@@ -97,7 +103,7 @@ class Simulation:
         self.every_timeseries = max(1, round(out.timeseries_interval / dt))
         self.every_snapshot = max(1, round(out.snapshot_interval / dt)) if out.snapshot_interval else 0
         self.every_checkpoint = max(1, round(out.checkpoint_interval / dt)) if out.checkpoint_interval else 0
-        self.end_step = int(math.ceil(config.time.end_time / dt - 1e-9))
+        self.end_step = self._step_at(config.time.end_time)
         metadata = {"config_toml": self.resolved_toml, "versions": json.dumps(collect_versions())}
         self.snapshots = SnapshotWriter(self.output, metadata=metadata)
         self.fields = None
@@ -111,6 +117,14 @@ class Simulation:
                 self.fields.truncate_after_time(self.model.time + 0.5 * dt)
             self.timeseries.truncate_after("step", self.model.step_count)
         self._interrupted = None
+
+    def _step_at(self, time):
+        """The step count at which the model reaches ``time`` [s] (at least its present
+        count): counted from the model's present time and step, ``ceil(t / dt)`` from the
+        start, also when a restart changed dt."""
+        model = self.model
+        ahead = int(math.ceil((time - model.time) / model.dt - 1e-9))
+        return model.step_count + max(0, ahead)
 
     # ------------------------------------------------------------------ outputs
     def _record(self):
@@ -139,7 +153,7 @@ class Simulation:
         model = self.model
         stop_step = self.end_step
         if stop_time is not None:
-            stop_step = min(stop_step, int(math.ceil(stop_time / model.dt - 1e-9)))
+            stop_step = min(stop_step, self._step_at(stop_time))
         if model.step_count == 0:
             self._record()
             self._snapshot()
@@ -155,7 +169,9 @@ class Simulation:
                     failed = self.write_checkpoint(self.output / "checkpoint_unstable.npz")
                     self._record()
                     self._snapshot()
-                    last = (f"last good checkpoint {self.checkpoint_path}"
+                    last = (f"last good checkpoint {self.checkpoint_path} (continue with "
+                            f"--restart; --set time.dt=... or coupling.substeps=... there "
+                            f"changes the step and keeps the end time)"
                             if self.checkpoint_path.exists() else
                             "no checkpoint was written before (rerun without --restart)")
                     raise RunStopped(f"run stopped: {exc}\nstate at failure written to {failed}; "
@@ -180,7 +196,8 @@ class Simulation:
                     last_progress = now
                     rate = (s - start_step) / (now - start_wall)
                     eta = (stop_step - s) / rate if rate > 0 else math.inf
-                    print(f"t = {model.time:.4g}/{stop_step * model.dt:.4g} s  step {s}  "
+                    end = model.time + (stop_step - s) * model.dt
+                    print(f"t = {model.time:.4g}/{end:.4g} s  step {s}  "
                           f"{rate * n:.3g} particle-steps/s  ETA {_format_duration(eta)}",
                           file=self.stream, flush=True)
         finally:
