@@ -166,3 +166,22 @@ def test_shields_diagram_places_the_ten_cases(tmp_path):
     for c in cases:
         assert c["above_bagnold"] == (c["regime"] == "suspended"), c
     assert cases[0]["excess_over_critical"] < 1 < cases[1]["excess_over_critical"]
+
+
+def test_floor_layer_motion_tells_rolling_from_sliding():
+    from grainflow.cfd_dem.sediment import floor_layer_motion
+
+    r = 2.5e-4
+    pos = np.array([[0.0, r, 0.0], [1e-3, r * 1.05, 0.0], [2e-3, 3 * r, 0.0]])
+    vel = np.array([[0.02, 0.0, 0.0], [0.04, 0.0, 0.0], [0.5, 0.0, 0.0]])
+    rad = np.full(3, r)
+    # grain 0 rolls without slip (w_z = -v/r), grain 1 slides, grain 2 is off the floor
+    omega = np.array([[0.0, 0.0, -0.02 / r], [0.0, 0.0, 0.0], [0.0, 0.0, 123.0]])
+    m = floor_layer_motion(pos, vel, omega, rad)
+    assert m["count"] == 2
+    assert m["velocity"] == pytest.approx(0.03)
+    assert m["slip"] == pytest.approx(0.02)  # (0 + 0.04) / 2
+    assert m["rolling_fraction"] == pytest.approx(1.0 - 0.02 / 0.03)
+    rolling = floor_layer_motion(pos[:1], vel[:1], omega[:1], rad[:1])
+    assert rolling["rolling_fraction"] == pytest.approx(1.0) and abs(rolling["slip"]) < 1e-15
+    assert floor_layer_motion(pos[2:], vel[2:], omega[2:], rad[2:])["count"] == 0

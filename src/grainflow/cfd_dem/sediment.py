@@ -246,3 +246,46 @@ def slab_profiles(position, velocity, radius, lower, upper, thickness, axis=1):
     vel[vol <= 0.0] = np.nan
     return {"centre": 0.5 * (edges[:-1] + edges[1:]), "solids_fraction": vol / (area * thickness),
             "velocity": vel}
+
+
+def floor_layer_motion(position, velocity, angular_velocity, radius, floor=0.0, axis=1,
+                       flow_axis=0, touch=0.1):
+    """Motion of the grains that rest on the channel floor: are they sliding or rolling?
+
+    A grain touches the floor (the plane ``x_axis = floor``, normal ``n`` = +e_axis) when its
+    gap ``x_axis - r - floor`` is below ``touch r``. The velocity of its contact point is
+    ``v_c = v + w x (-r n)``; for the flow direction e_f this gives the slip
+    ``v_c . e_f`` (for y up and x downstream ``v_x + w_z r``): zero for rolling without
+    slip, ``v_x`` for sliding without rotation.
+
+    Parameters
+    ----------
+    position, velocity, angular_velocity : (N, 3) ndarray  [m], [m/s], [1/s]
+    radius : (N,) ndarray  [m]
+    floor : float  floor position along ``axis`` [m]
+    axis, flow_axis : int  floor normal and flow direction
+    touch : float  contact gap bound as a fraction of the radius [-]
+
+    Returns
+    -------
+    dict with ``count`` (grains on the floor), ``velocity`` (their mean velocity along the
+    flow [m/s]), ``slip`` (mean contact-point slip along the flow [m/s]) and
+    ``rolling_fraction`` ``1 - slip / velocity`` (1: pure rolling, 0: pure sliding; NaN when
+    they do not move).
+    """
+    x = np.asarray(position, float)
+    r = np.asarray(radius, float)
+    on = x[:, axis] - r - float(floor) < touch * r
+    n = np.zeros(3)
+    n[axis] = 1.0
+    v = np.asarray(velocity, float)[on]
+    w = np.asarray(angular_velocity, float)[on]
+    contact = v + np.cross(w, -r[on, None] * n[None, :])
+    count = int(np.count_nonzero(on))
+    if count == 0:
+        return {"count": 0, "velocity": math.nan, "slip": math.nan,
+                "rolling_fraction": math.nan}
+    mean_v = float(np.mean(v[:, flow_axis]))
+    slip = float(np.mean(contact[:, flow_axis]))
+    return {"count": count, "velocity": mean_v, "slip": slip,
+            "rolling_fraction": 1.0 - slip / mean_v if mean_v != 0.0 else math.nan}

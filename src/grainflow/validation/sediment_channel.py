@@ -126,14 +126,20 @@ def analyse_run(run, discard=0.5):
     profiles = None
     path = run / "particles.h5"
     if path.exists():
-        d = sediment.channel_diagnostics(config).d
-        acc, n = None, 0
+        diagnostics = sediment.channel_diagnostics(config)
+        d = diagnostics.d
+        acc, n, floor_sums = None, 0, {}
         for k in range(count_snapshots(path)):
             time, _, data = read_snapshot(path, k)
             if time < t0 - 1e-12:
                 continue
             prof = sediment.slab_profiles(data["position"], data["velocity"], data["radius"],
                                           config.domain.lower, config.domain.upper, d)
+            floor = sediment.floor_layer_motion(
+                data["position"], data["velocity"], data["angular_velocity"], data["radius"],
+                floor=config.domain.lower[1])
+            for key in ("count", "velocity", "slip"):
+                floor_sums[key] = floor_sums.get(key, 0.0) + floor[key]
             if acc is None:
                 acc = {"centre": prof["centre"], "solids_fraction": prof["solids_fraction"],
                        "u_solids": np.nan_to_num(prof["velocity"][:, 0])
@@ -146,9 +152,20 @@ def analyse_run(run, discard=0.5):
         if acc is not None:
             with np.errstate(invalid="ignore", divide="ignore"):
                 u = acc["u_solids"] / acc["solids_fraction"]
+            # q* carried by each slab: solids fraction x solids velocity x slab thickness
+            flux = acc["u_solids"] / n * d / diagnostics.scale
             profiles = {"y": acc["centre"], "solids_fraction": acc["solids_fraction"] / n,
-                        "u_solids": u, "snapshots": n}
+                        "u_solids": u, "q_star_slab": flux, "snapshots": n}
             out["profile_snapshots"] = n
+            out["q_star_by_slab"] = {"y_mm": [round(float(y) * 1e3, 4) for y in acc["centre"]],
+                                     "q_star": [float(q) for q in flux]}
+            v, slip = floor_sums["velocity"] / n, floor_sums["slip"] / n
+            out["floor_layer"] = {
+                "grains": floor_sums["count"] / n, "velocity": v, "slip": slip,
+                "rolling_fraction": 1.0 - slip / v if v else math.nan,
+                "note": "grains touching the floor (gap < 0.1 r), snapshot means: mean "
+                        "velocity along the flow, contact-point slip v_x + w_z r, "
+                        "1 - slip / velocity (1 = rolling without slip)"}
     return out, series, profiles
 
 
@@ -195,14 +212,16 @@ def analyse(runs, output, discard=0.5, note=""):
     fig.savefig(output / "q_star_time.png", dpi=120)
     plt.close(fig)
 
-    fig, axes = plt.subplots(1, 2, figsize=(8, 4), sharey=True)
+    fig, axes = plt.subplots(1, 3, figsize=(11, 4), sharey=True)
     for (m, _, p), lab in zip(results, label):
         if p is None:
             continue
         axes[0].plot(p["solids_fraction"], p["y"] * 1e3, label=lab)
         axes[1].plot(p["u_solids"], p["y"] * 1e3, label=lab)
+        axes[2].plot(p["q_star_slab"], p["y"] * 1e3, label=lab)
     axes[0].set_xlabel("solids fraction [-]")
     axes[1].set_xlabel("solids velocity u_p [m/s]")
+    axes[2].set_xlabel("q* carried per slab of one d [-]")
     axes[0].set_ylabel("y [mm]")
     if any(p is not None for _, _, p in results):
         axes[0].legend(fontsize=7)
