@@ -98,6 +98,15 @@ def _particles_start(run, config):
     return config.sediment.particles_start if "particles_start" in stored else "rest"
 
 
+def _bed_solid_depth(config):
+    """Solid volume of the bed per unit bed area [m] (the bed's depth at packing 1):
+    ``N pi D^3 / 6 / (L_x L_z)`` of the first insertion (parcels and grains alike)."""
+    ins = sediment.resolve_config(config).particles.insert[0]
+    lo, hi = config.domain.lower, config.domain.upper
+    area = (hi[0] - lo[0]) * (hi[2] - lo[2])
+    return ins.count * math.pi / 6.0 * ins.diameter ** 3 / area
+
+
 def analyse_run(run, discard=0.5):
     """Window statistics and profiles of one run; ``discard`` is the fraction of the
     simulated time left out at the start."""
@@ -117,7 +126,8 @@ def analyse_run(run, discard=0.5):
            "particle_dt": config.time.dt,
            "particles_start": _particles_start(run, config),
            "fluid_cells": config.fluid.cells,
-           "particles": sediment.resolve_config(config).particles.insert[0].count}
+           "particles": sediment.resolve_config(config).particles.insert[0].count,
+           "bed_solid_depth": _bed_solid_depth(config)}
     dt = float(np.median(np.diff(t[sel]))) if np.sum(sel) > 1 else math.nan
     for col in ("q_star", "u_b", "C_f"):
         if col in ts:
@@ -196,6 +206,7 @@ def analyse(runs, output, discard=0.5, note=""):
     label = [f"{m['name']} l={m['parcel_factor']:g} {m['mode']} dt_p="
              + (f"{m['particle_dt']:.3g} s" if m["particle_dt"] else "auto")
              + (f" from {m['particles_start']}" if m["particles_start"] else "")
+             + f" bed {m['bed_solid_depth'] * 1e3:.2f} mm solid"
              for m, _, _ in results]
 
     fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
