@@ -248,3 +248,26 @@ def test_medium_channel_is_the_registered_case_on_a_quarter_of_the_bed():
     assert ins_m.region_upper[1] == ins_f.region_upper[1]
     assert med.fluid.body_force == pytest.approx(full.fluid.body_force)
     assert sediment.case_shields(med) == pytest.approx(0.288, rel=0.01)
+
+
+def test_thin_parcel_bed_is_reported():
+    """The case's bed (115,728 grains of 0.5 mm over 0.12 x 0.06 m: 1.05 mm of solid) is
+    3.5 grain diameters deep at packing 0.6 and 1.75 parcel diameters at l = 2, which the
+    builder reports; twice the grains make a parcel bed 3.5 diameters deep again."""
+    from grainflow.cfd_dem import sediment
+
+    c1 = load_case("sediment-channel", ["sediment.case=5"])
+    assert sediment.bed_depth_in_diameters(c1) == pytest.approx(
+        115_728 * math.pi / 6 * D ** 3 / (0.12 * 0.06) / 0.6 / D)
+    assert sediment.bed_depth_in_diameters(c1) == pytest.approx(3.51, abs=0.01)
+    assert sediment.bed_depth_advice(c1) == []
+    c2 = load_case("sediment-channel", ["sediment.case=5", "coupling.parcel_factor=2"])
+    assert sediment.bed_depth_in_diameters(c2) == pytest.approx(3.51 / 2, abs=0.01)
+    (msg,) = sediment.bed_depth_advice(c2)
+    assert "1.75 parcel diameters deep" in msg and "sediment.bed_particles" in msg
+    deep = load_case("sediment-channel", ["sediment.case=5", "coupling.parcel_factor=2",
+                                          "sediment.bed_particles=231456"])
+    assert sediment.bed_depth_advice(deep) == []
+    # the builder passes it on (the small CI channel: 800 grains, 1.75 mm of bed at l = 2)
+    _, info = build_coupled(small_channel(2.0))
+    assert any("sediment bed" in w for w in info["warnings"])

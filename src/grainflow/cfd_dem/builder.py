@@ -108,6 +108,8 @@ def build_coupled(config):
     if severe:
         raise ConfigError("coupling parameters: " + "; ".join(str(a) for a in severe))
     info["warnings"] = info.get("warnings", []) + [str(a) for a in advice]
+    if original.sediment is not None:
+        info["warnings"] += sediment.bed_depth_advice(original)
     info.update({"fluid_dt": model.dt, "fluid_cells": flow.grid.num_cells,
                  "parcel_factor": c.parcel_factor, "body_force": list(flow.body_force)})
     return model, info

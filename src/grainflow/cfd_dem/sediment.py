@@ -149,6 +149,45 @@ def resolve_config(config):
     return out
 
 
+#: random loose packing used to turn the bed's solid volume into a depth
+BED_PACKING = 0.6
+#: beds thinner than this many particle (parcel) diameters creep as a whole on the floor
+MIN_BED_DIAMETERS = 3.0
+
+
+def bed_solid_depth(config):
+    """Solid volume of the bed (``particles.insert[0]``, resolved count and diameter) per
+    unit bed area, ``N pi D^3 / 6 / (L_x L_z)`` [m]: the same for grains and their parcels."""
+    ins = resolve_config(config).particles.insert[0]
+    lo, hi = config.domain.lower, config.domain.upper
+    return ins.count * math.pi / 6.0 * ins.diameter ** 3 / ((hi[0] - lo[0]) * (hi[2] - lo[2]))
+
+
+def bed_depth_in_diameters(config):
+    """Depth of the bed in its own particle diameters, ``bed_solid_depth / BED_PACKING / D``
+    (a parcel of factor l has l^3 fewer members of l times the diameter, so the bed is l times
+    fewer parcel diameters deep than grain diameters)."""
+    diameter = resolve_config(config).particles.insert[0].diameter
+    return bed_solid_depth(config) / BED_PACKING / diameter
+
+
+def bed_depth_advice(config):
+    """Warnings (strings) about a bed too thin for its particle size (empty when fine)."""
+    if config.sediment is None or not config.particles.insert:
+        return []
+    n = bed_depth_in_diameters(config)
+    if n >= MIN_BED_DIAMETERS:
+        return []
+    lam = float(config.coupling.parcel_factor)
+    what = "parcel" if lam != 1.0 else "particle"
+    return [f"sediment bed: {n:.2f} {what} diameters deep (solid volume over the bed area at "
+            f"packing {BED_PACKING}); a bed thinner than {MIN_BED_DIAMETERS:g} diameters "
+            f"creeps as a whole on the floor (medium channel, l = 2, tau* = 0.288: a bed "
+            f"1.75 parcel diameters deep carried q* = 1.4, one 3.5 deep 0.3, "
+            f"docs/cases/sediment-channel.md); raise sediment.bed_particles by "
+            f"x{MIN_BED_DIAMETERS / n:.2g} or more"]
+
+
 # ---------------------------------------------------------------------- diagnostics
 def particle_volumes(particles):
     return (4.0 / 3.0) * np.pi * particles.radius ** 3

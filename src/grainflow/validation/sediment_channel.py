@@ -98,15 +98,6 @@ def _particles_start(run, config):
     return config.sediment.particles_start if "particles_start" in stored else "rest"
 
 
-def _bed_solid_depth(config):
-    """Solid volume of the bed per unit bed area [m] (the bed's depth at packing 1):
-    ``N pi D^3 / 6 / (L_x L_z)`` of the first insertion (parcels and grains alike)."""
-    ins = sediment.resolve_config(config).particles.insert[0]
-    lo, hi = config.domain.lower, config.domain.upper
-    area = (hi[0] - lo[0]) * (hi[2] - lo[2])
-    return ins.count * math.pi / 6.0 * ins.diameter ** 3 / area
-
-
 def analyse_run(run, discard=0.5):
     """Window statistics and profiles of one run; ``discard`` is the fraction of the
     simulated time left out at the start."""
@@ -127,7 +118,7 @@ def analyse_run(run, discard=0.5):
            "particles_start": _particles_start(run, config),
            "fluid_cells": config.fluid.cells,
            "particles": sediment.resolve_config(config).particles.insert[0].count,
-           "bed_solid_depth": _bed_solid_depth(config)}
+           "bed_solid_depth": sediment.bed_solid_depth(config)}
     dt = float(np.median(np.diff(t[sel]))) if np.sum(sel) > 1 else math.nan
     for col in ("q_star", "u_b", "C_f"):
         if col in ts:
