@@ -176,7 +176,7 @@ def bed_depth_advice(config):
     if config.sediment is None or not config.particles.insert:
         return []
     n = bed_depth_in_diameters(config)
-    if n >= MIN_BED_DIAMETERS:
+    if n >= MIN_BED_DIAMETERS or n == 0.0:  # deep enough, or no bed at all
         return []
     lam = float(config.coupling.parcel_factor)
     what = "parcel" if lam != 1.0 else "particle"
