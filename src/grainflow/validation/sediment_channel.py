@@ -224,9 +224,13 @@ def analyse(runs, output, discard=0.5, note=""):
     axes[0].set_xlabel("solids fraction [-]")
     axes[1].set_xlabel("solids velocity u_p [m/s]")
     axes[2].set_xlabel("q* carried per slab of one d [-]")
+    tops = [float(np.max(p["y"][p["solids_fraction"] > 1e-3])) for _, _, p in results
+            if p is not None and np.any(p["solids_fraction"] > 1e-3)]
+    if tops:  # the bed and the transport layer, not the empty water column
+        axes[0].set_ylim(0.0, 1.3e3 * max(tops))
     axes[0].set_ylabel("y [mm]")
     if any(p is not None for _, _, p in results):
-        axes[0].legend(fontsize=7)
+        axes[2].legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(output / "profiles.png", dpi=120)
     plt.close(fig)
