@@ -91,7 +91,6 @@ def test_restart_reproduces_the_run_bit_for_bit(runs, tmp_path):
         (path_full / "timeseries.csv").read_text()
 
 
-
 def test_restart_may_change_the_fluid_step(runs, tmp_path):
     """After a stop (e.g. the fluid CFL bound) a run continues with a smaller fluid step
     (``--restart --set coupling.substeps=5``): it ends at the same simulated time, the time

@@ -155,20 +155,25 @@ BED_PACKING = 0.6
 MIN_BED_DIAMETERS = 3.0
 
 
+def _bed_solid_depth_and_diameter(config):
+    ins = resolve_config(config).particles.insert[0]
+    lo, hi = config.domain.lower, config.domain.upper
+    depth = ins.count * math.pi / 6.0 * ins.diameter ** 3 / ((hi[0] - lo[0]) * (hi[2] - lo[2]))
+    return depth, ins.diameter
+
+
 def bed_solid_depth(config):
     """Solid volume of the bed (``particles.insert[0]``, resolved count and diameter) per
     unit bed area, ``N pi D^3 / 6 / (L_x L_z)`` [m]: the same for grains and their parcels."""
-    ins = resolve_config(config).particles.insert[0]
-    lo, hi = config.domain.lower, config.domain.upper
-    return ins.count * math.pi / 6.0 * ins.diameter ** 3 / ((hi[0] - lo[0]) * (hi[2] - lo[2]))
+    return _bed_solid_depth_and_diameter(config)[0]
 
 
 def bed_depth_in_diameters(config):
     """Depth of the bed in its own particle diameters, ``bed_solid_depth / BED_PACKING / D``
     (a parcel of factor l has l^3 fewer members of l times the diameter, so the bed is l times
     fewer parcel diameters deep than grain diameters)."""
-    diameter = resolve_config(config).particles.insert[0].diameter
-    return bed_solid_depth(config) / BED_PACKING / diameter
+    depth, diameter = _bed_solid_depth_and_diameter(config)
+    return depth / BED_PACKING / diameter
 
 
 def bed_depth_advice(config):
