@@ -113,3 +113,48 @@ def test_table_and_cli(reference, tmp_path):
     assert float(rows[1]["mean_q_star"]) != float(rows[0]["mean_q_star"])
     assert (out / "sensitivity_friction.png").exists()
     assert (out / "series_friction_0.25.csv").exists()
+
+
+def test_run_directories_resume_and_reproduce_the_continuations(reference, tmp_path):
+    """Resumable mode: the reference value's run directory reproduces the reference run's
+    own continuation row for row; a value interrupted half-way and continued by running the
+    study again ends in the state of an uninterrupted in-process run, bit for bit; a third
+    call runs nothing and gives the same table."""
+    path, ckpt = reference
+    state, toml = sens.reference_state(path, ckpt)
+    cont = tmp_path / "continuation"
+    cont.mkdir()
+    shutil.copy(ckpt, cont / "checkpoint.npz")
+    Simulation(small_channel(end_time=T1 + WINDOW), cont, restart=True, progress=False).run()
+    out = tmp_path / "dirs"
+    half = sens.value_directory(out, "friction", 0.25)
+    config = sens.prepare_value_directory(half, sens.modified_config(toml, "friction", 0.25)[0],
+                                          state, T1 + WINDOW)
+    Simulation(config, half, restart=True, progress=False).run(stop_time=T1 + WINDOW / 2)
+    assert read_timeseries(half / "timeseries.csv")["step"].tolist() == [50]
+
+    first = sens.run_sensitivity(path, "friction", [0.25], WINDOW, out, checkpoint=ckpt,
+                                 run_dirs=True)
+    ref_ts = read_timeseries(sens.value_directory(out, "friction", 0.6) / "timeseries.csv")
+    cont_ts = read_timeseries(cont / "timeseries.csv")
+    assert ref_ts["step"].tolist() == [50, 60]
+    for k in ("q_star", "u_b", "C_f"):
+        keep = np.isin(cont_ts["step"], ref_ts["step"])
+        assert np.array_equal(ref_ts[k], cont_ts[k][keep]), k
+    model, _, _ = sens.restart_model(path, "friction", 0.25, checkpoint=ckpt)
+    sens.run_window(model, 20)
+    resumed, _ = sens.reference_state(half)
+    final = model.state_dict()
+    valid = np.arange(final["neighbors"].shape[1]) < final["neighbor_count"][:, None]
+    for k, v in final.items():  # neighbour-list slots past each particle's count are scratch
+        assert np.array_equal(resumed[k][valid] if k == "neighbors" else resumed[k],
+                              v[valid] if k == "neighbors" else v), k
+    rows = {r["value"]: r for r in first["rows"]}
+    assert rows[0.6]["mean_q_star"] == pytest.approx(np.mean(ref_ts["q_star"]), rel=1e-12)
+    assert rows[0.25]["pair_table_value"] == 0.25 and rows[0.25]["samples"] == 2
+    assert (out / "sensitivity_friction.csv").exists()
+
+    again = sens.run_sensitivity(path, "friction", [0.25], WINDOW, out, checkpoint=ckpt,
+                                 run_dirs=True)
+    assert [r["mean_q_star"] for r in again["rows"]] == [r["mean_q_star"] for r in first["rows"]]
+    assert read_timeseries(half / "timeseries.csv")["step"].tolist() == [50, 60]

@@ -28,11 +28,20 @@ the reference value in %), ``series_<parameter>_<value>.csv`` (time, step, q_sta
 ``sensitivity_<parameter>.png`` (q* and u_b against time per value, like figs. 5.3-5.5) and
 ``sensitivity_<parameter>.json``.
 
+Resumable mode (``run_dirs=True``, ``--run-dirs``; for windows of simulated seconds at full
+size): each value runs as an ordinary run directory ``DIR/<parameter>_<value>/``
+(``prepare_value_directory``: its ``config.toml`` is the modified configuration with
+``time.end_time`` = restart time + window, its ``checkpoint.npz`` the reference state) through
+the run loop (``Simulation``): progress lines, wall-clock checkpoints, signal and instability
+stops. Running the same command again continues every unfinished value from its own
+checkpoint and skips the finished ones; the samples are then the ``timeseries.csv`` rows
+after the restart time (every ``output.timeseries_interval``; ``--every`` is not used).
+
 Usage::
 
     python -m grainflow.cfd_dem.sensitivity RUN_DIR --parameter friction --values 0.25,0.01 \
         --window 0.5 --output DIR [--checkpoint PATH] [--every 1] [--steps-per-collision X] \
-        [--no-reference]
+        [--no-reference] [--run-dirs]
 """
 
 from __future__ import annotations
@@ -41,6 +50,7 @@ import argparse
 import csv
 import json
 import math
+import sys
 import tomllib
 from pathlib import Path
 
@@ -49,10 +59,12 @@ import numpy as np
 from grainflow.cases.builder import build_pair_table
 from grainflow.cfd_dem import sediment
 from grainflow.cfd_dem.builder import build_coupled
-from grainflow.config import ConfigError, load_config
+from grainflow.config import ConfigError, load_config, to_toml
 from grainflow.dem import soft_sphere as ss
 from grainflow.dem.model import minimum_collision_time
-from grainflow.simulation.checkpoint import load_checkpoint
+from grainflow.io.rundir import atomic_write_text
+from grainflow.io.timeseries import read_timeseries
+from grainflow.simulation.checkpoint import load_checkpoint, save_checkpoint
 
 #: parameter name -> (contact key, pair-table column)
 PARAMETERS = {"friction": ("friction_coefficient", ss.P_FRICTION),
@@ -167,12 +179,71 @@ def window_statistics(series):
     return out
 
 
+def _row(parameter, value, ref_value, model, info, start_time, steps, series):
+    """One table row: the value, what the rebuilt model uses, and the window statistics."""
+    stats = window_statistics(series)
+    return {"parameter": parameter, "value": value, "reference": value == ref_value,
+            "pair_table_value": float(model.dem.table[0, 0, PARAMETERS[parameter][1]]),
+            "substeps": model.substeps, "dt_p": model.dem.dt, "dt_f": model.dt,
+            "collision_time": info["collision_time"], "start_time": start_time,
+            "window": steps * model.dt, "samples": stats["samples"],
+            **{f"mean_{k}": stats[k]["mean"] for k in QUANTITIES},
+            **{f"std_{k}": stats[k]["std"] for k in QUANTITIES}}
+
+
+def value_directory(output, parameter, value):
+    """``output/<parameter>_<value>``: the run directory of one value (resumable mode)."""
+    return Path(output) / f"{parameter}_{float(value):g}"
+
+
+def prepare_value_directory(directory, config, state, end_time):
+    """Write a run directory that continues the reference ``state`` with ``config`` up to
+    ``end_time`` [s]: ``config.toml`` (``time.end_time`` set) and ``checkpoint.npz`` (the
+    state, with that configuration). A directory that holds a checkpoint already is left
+    alone, so a rerun continues from where it stopped. Returns the configuration."""
+    directory = Path(directory)
+    config.time.end_time = float(end_time)
+    if (directory / "checkpoint.npz").exists():
+        return config
+    directory.mkdir(parents=True, exist_ok=True)
+    toml = to_toml(config)
+    atomic_write_text(directory / "config.toml", toml)
+    save_checkpoint(directory / "checkpoint.npz", state, toml)
+    return config
+
+
+def _series_from_timeseries(path, start_time):
+    """The q*, u_b, C_f rows of a run's ``timeseries.csv`` after ``start_time``."""
+    ts = read_timeseries(path)
+    keep = ts["time"] > start_time + 1e-12
+    return {k: ts[k][keep] for k in ("time", "step") + QUANTITIES}
+
+
+def run_value_directory(directory, config, progress=True):
+    """Run (or continue) one value's directory to its end; returns ``(model, info)``.
+    A finished directory (its checkpoint at the end time) is loaded, not run again."""
+    from grainflow.simulation.simulation import Simulation
+
+    sim = Simulation(config, directory, restart=True, progress=progress)
+    if sim.model.step_count < sim.end_step:
+        if progress:
+            print(f"sensitivity: {directory} from t = {sim.model.time:.4g} s to "
+                  f"{config.time.end_time:.4g} s", file=sim.stream, flush=True)
+        sim.run()
+    return sim.model, sim.info
+
+
 def run_sensitivity(run_dir, parameter, values, window, output=None, checkpoint=None,
-                    every=1, steps_per_collision=None, include_reference=True):
+                    every=1, steps_per_collision=None, include_reference=True,
+                    run_dirs=False, progress=False):
     """Run the reference value (unless ``include_reference`` is false or it is in
     ``values``) and every value of ``values`` for ``window`` seconds of simulated time from
     the reference checkpoint; returns ``{"rows": [...], "series": {value: arrays}}`` and
-    writes the outputs (module docstring) when ``output`` is given."""
+    writes the outputs (module docstring) when ``output`` is given. ``run_dirs``: the
+    resumable mode (module docstring; needs ``output``), the table rewritten after every
+    value so finished values survive an interruption; ``progress``: its progress lines."""
+    if run_dirs and output is None:
+        raise ValueError("run_dirs=True needs an output directory")
     cache = reference_state(run_dir, checkpoint)
     ref_config = load_config(tomllib.loads(cache[1]))
     ref_value = reference_value(ref_config, parameter)
@@ -182,35 +253,41 @@ def run_sensitivity(run_dir, parameter, values, window, output=None, checkpoint=
     ref_model, _ = build_coupled(ref_config)
     dt_f = ref_model.dt
     steps = max(1, int(round(window / dt_f)))
-    rows, all_series = [], {}
+    start_time = float(cache[0]["coupling.time"][0])
+    result = {"run": str(run_dir), "parameter": parameter, "reference_value": ref_value,
+              "window": window, "steps": steps, "rows": [], "series": {}}
     for value in values:
-        config, substeps, dt_p = modified_config(cache[1], parameter, value,
-                                                 ref_model.dem.particles, steps_per_collision)
-        model, info = build_coupled(config)
-        model.load_state_dict(cache[0])
-        col = PARAMETERS[parameter][1]
-        s = run_window(model, steps, every)
-        stats = window_statistics(s)
-        rows.append({"parameter": parameter, "value": value, "reference": value == ref_value,
-                     "pair_table_value": float(model.dem.table[0, 0, col]),
-                     "substeps": model.substeps, "dt_p": model.dem.dt, "dt_f": model.dt,
-                     "collision_time": info["collision_time"],
-                     "start_time": float(cache[0]["coupling.time"][0]),
-                     "window": steps * model.dt, "samples": stats["samples"],
-                     **{f"mean_{k}": stats[k]["mean"] for k in QUANTITIES},
-                     **{f"std_{k}": stats[k]["std"] for k in QUANTITIES}})
-        all_series[value] = s
+        config = modified_config(cache[1], parameter, value, ref_model.dem.particles,
+                                 steps_per_collision)[0]
+        if run_dirs:
+            directory = value_directory(output, parameter, value)
+            config = prepare_value_directory(directory, config, cache[0],
+                                             start_time + steps * dt_f)
+            model, info = run_value_directory(directory, config, progress)
+            s = _series_from_timeseries(directory / "timeseries.csv", start_time)
+        else:
+            model, info = build_coupled(config)
+            model.load_state_dict(cache[0])
+            s = run_window(model, steps, every)
+        result["rows"].append(_row(parameter, value, ref_value, model, info, start_time,
+                                   steps, s))
+        result["series"][value] = s
+        _changes(result["rows"], ref_value)
+        if run_dirs:
+            write_outputs(result, output)
+    if output is not None and not run_dirs:
+        write_outputs(result, output)
+    return result
+
+
+def _changes(rows, ref_value):
+    """Add the change of each mean against the reference row's in % (nan without one)."""
     ref_row = next((r for r in rows if r["value"] == ref_value), None)
     for r in rows:
         for k in QUANTITIES:
             m0 = ref_row[f"mean_{k}"] if ref_row is not None else float("nan")
             r[f"change_{k}_pct"] = 100.0 * (r[f"mean_{k}"] - m0) / abs(m0) if m0 else \
                 float("nan")
-    result = {"run": str(run_dir), "parameter": parameter, "reference_value": ref_value,
-              "window": window, "steps": steps, "rows": rows, "series": all_series}
-    if output is not None:
-        write_outputs(result, output)
-    return result
 
 
 def write_outputs(result, output):
@@ -265,12 +342,23 @@ def main(argv=None):
     parser.add_argument("--every", type=int, default=1, help="sample every N fluid steps")
     parser.add_argument("--steps-per-collision", type=float, default=None)
     parser.add_argument("--no-reference", action="store_true")
+    parser.add_argument("--run-dirs", action="store_true",
+                        help="one resumable run directory per value under OUTPUT "
+                             "(progress, checkpoints; rerun to continue)")
     args = parser.parse_args(argv)
     values = [float(v) for v in args.values.split(",") if v.strip()]
     output = args.output or str(Path(args.run_dir) / "sensitivity")
-    result = run_sensitivity(args.run_dir, args.parameter, values, args.window, output,
-                             args.checkpoint, args.every, args.steps_per_collision,
-                             not args.no_reference)
+    from grainflow.simulation.simulation import RunStopped
+
+    try:
+        result = run_sensitivity(args.run_dir, args.parameter, values, args.window, output,
+                                 args.checkpoint, args.every, args.steps_per_collision,
+                                 not args.no_reference, run_dirs=args.run_dirs,
+                                 progress=args.run_dirs)
+    except RunStopped as exc:  # a value's run went unstable or was interrupted
+        print(f"{exc}\nthe values finished so far are in {output}; run the same command "
+              f"again to continue" if args.run_dirs else str(exc), file=sys.stderr)
+        raise SystemExit(exc.exit_code) from None
     for r in result["rows"]:
         print(f"{r['parameter']} = {r['value']:g} (substeps {r['substeps']}): q* = "
               f"{r['mean_q_star']:.4g} +- {r['std_q_star']:.3g} "
