@@ -164,6 +164,14 @@ class SedimentConfig:
     particles_start: str = spec(
         "fluid", note="fluid (every particle starts at the fluid velocity interpolated to its "
                       "centre, as the dissertation did) | rest")
+    bed: str = spec(
+        "lattice", note="lattice (particles.insert[0] as given; the registered cases: an FCC "
+                        "lattice from the floor up) | poured (the same particles placed at "
+                        "random in a loose layer over the insert region's footprint and "
+                        "settled under buoyant gravity for pour_time before the flow starts, "
+                        "as the dissertation prepared its bed)")
+    pour_time: float = spec(0.15, "s", 0.0, None, low_open=True,
+                            note="settling time of a poured bed (DEM alone, no fluid)")
 
 
 @dataclass
@@ -204,6 +212,7 @@ def check_coupled_consistency(config):
     if config.sediment is not None:
         check_choice("sediment.particles_start", config.sediment.particles_start,
                      ("fluid", "rest"))
+        check_choice("sediment.bed", config.sediment.bed, ("lattice", "poured"))
     check_choice("coupling.mapper", c.mapper, ("single", "dual"))
     check_choice("coupling.drag_law", c.drag_law, tuple(DENSE_DRAG_LAWS.names()))
     check_choice("coupling.lift", c.lift, LIFT_MODELS)

@@ -13,6 +13,12 @@ writing them back into the configuration:
   dissertation), with ``fluid.initial_perturbation`` for the seeded perturbations;
 * the count of the first ``[[particles.insert]]`` table (the bed): 115,728 (cases 1-5,
   bedload) or 330,028 (6-10, suspended), or ``sediment.bed_particles``.
+* with ``bed = "poured"``: that table placed at random (``method = "random"``) in a loose
+  layer of solids fraction ``POUR_PACKING`` over its footprint, ``bed_solid_depth /
+  POUR_PACKING`` deep from its lower face; the builder then lets it settle under buoyant
+  gravity ``g (1 - rho_f / rho_p)`` with the DEM alone for ``pour_time`` and starts the run
+  from that bed at rest (``pour_bed``) - the dissertation poured and settled its bed before
+  the flow started.
 
 Diagnostics (models.md 5; ``ChannelDiagnostics``, columns in ``timeseries.csv``):
 
@@ -128,6 +134,8 @@ def resolve_config(config):
             out.particles.insert[0].count = int(s.bed_particles)
         elif s.case:
             out.particles.insert[0].count = case_bed_particles(s.case)
+        if s.bed == "poured" and out.particles.insert:
+            _loose_layer(out)
     lam = float(out.coupling.parcel_factor)
     if lam != 1.0:
         n_p = lam ** 3
@@ -151,6 +159,74 @@ def resolve_config(config):
 
 #: random loose packing used to turn the bed's solid volume into a depth
 BED_PACKING = 0.6
+#: solids fraction of the loose random layer a poured bed starts from (random sequential
+#: placement jams near 0.38 and fails to place the last of many grains from about 0.25)
+POUR_PACKING = 0.2
+
+
+def _vertical_axis(config):
+    g = np.asarray(config.gravity, float)
+    return int(np.argmax(np.abs(g))) if np.any(g != 0) else 1
+
+
+def _loose_layer(config):
+    """Turn ``particles.insert[0]`` of ``config`` (in place, original particles) into the
+    loose random layer of a poured bed (module docstring)."""
+    ins = config.particles.insert[0]
+    axis = _vertical_axis(config)
+    lo = np.array(ins.region_lower if ins.region_lower is not None else config.domain.lower,
+                  float)
+    hi = np.array(ins.region_upper if ins.region_upper is not None else config.domain.upper,
+                  float)
+    footprint = float(np.prod(np.delete(hi - lo, axis)))
+    solid = ins.count * math.pi / 6.0 * ins.diameter ** 3
+    # the centres keep a radius from each face: one diameter more for the same fraction
+    top = lo[axis] + solid / footprint / POUR_PACKING + ins.diameter
+    if top > config.domain.upper[axis]:
+        raise ConfigError(f"sediment.bed = 'poured': the loose layer of "
+                          f"{ins.count} particles at solids fraction {POUR_PACKING} would "
+                          f"reach {top:.4g} m, above the domain's top "
+                          f"{config.domain.upper[axis]:.4g} m: use bed = 'lattice' or a taller "
+                          f"domain")
+    hi[axis] = top
+    ins.method = "random"
+    ins.region_lower, ins.region_upper = lo.tolist(), hi.tolist()
+
+
+def pour_bed(dem, duration, fluid_density):
+    """Let the particles of ``dem`` settle for ``duration`` [s] with the DEM alone under
+    buoyant gravity ``g (1 - rho_f / rho_p)`` (``rho_p`` the mean particle density), then
+    put them at rest and set the DEM clock back to zero.
+
+    Returns
+    -------
+    dict
+        ``steps``; ``max_speed`` and ``kinetic_energy`` [m/s, J] just before the particles
+        were put at rest (how settled the bed was); ``bed_top`` [m], the highest particle top
+        along gravity.
+    """
+    p = dem.particles
+    gravity = dem.gravity.copy()
+    rho_p = float(np.sum(p.mass) / np.sum(particle_volumes(p)))
+    dem.gravity = gravity * (1.0 - fluid_density / rho_p)
+    steps = int(math.ceil(duration / dem.dt - 1e-9))
+    try:
+        for _ in range(steps):
+            dem.step()
+    finally:
+        dem.gravity = gravity
+    speed = np.sqrt(np.sum(p.velocity ** 2, axis=1))
+    kinetic = 0.5 * float(np.sum(p.mass * speed ** 2))
+    p.velocity[...] = 0.0
+    p.angular_velocity[...] = 0.0
+    dem.step_count, dem.time = 0, 0.0
+    axis = int(np.argmax(np.abs(gravity))) if np.any(gravity != 0) else 1
+    if gravity[axis] <= 0.0:  # the bed's top: the highest particle top against gravity
+        top = float(np.max(p.position[:, axis] + p.radius))
+    else:
+        top = float(np.min(p.position[:, axis] - p.radius))
+    return {"steps": steps, "max_speed": float(speed.max()) if speed.size else 0.0,
+            "kinetic_energy": kinetic, "bed_top": top}
 #: beds thinner than this many particle (parcel) diameters creep as a whole on the floor
 MIN_BED_DIAMETERS = 3.0
 

@@ -124,7 +124,7 @@ def modified_config(config_toml, parameter, value, particles=None, steps_per_col
                 pair["tangential_stiffness"] *= ratio
     new = load_config(data)
     if particles is None:
-        particles = build_coupled(ref)[0].dem.particles
+        particles = build_coupled(ref, prepare_bed=False)[0].dem.particles
     t_ref = _collision_time(ref, particles)
     t_new = _collision_time(new, particles)
     dt_p = ref.time.dt if ref.time.dt is not None else t_ref / ref.time.steps_per_collision
@@ -148,7 +148,7 @@ def restart_model(run_dir, parameter, value, checkpoint=None, steps_per_collisio
         config = load_config(tomllib.loads(toml))
     else:
         config = modified_config(toml, parameter, value, None, steps_per_collision)[0]
-    model, info = build_coupled(config)
+    model, info = build_coupled(config, prepare_bed=False)
     model.load_state_dict(state)
     return model, info, config
 
@@ -250,7 +250,7 @@ def run_sensitivity(run_dir, parameter, values, window, output=None, checkpoint=
     values = [float(v) for v in values]
     if include_reference and ref_value not in values:
         values = [ref_value] + values
-    ref_model, _ = build_coupled(ref_config)
+    ref_model, _ = build_coupled(ref_config, prepare_bed=False)
     dt_f = ref_model.dt
     steps = max(1, int(round(window / dt_f)))
     start_time = float(cache[0]["coupling.time"][0])
@@ -266,7 +266,7 @@ def run_sensitivity(run_dir, parameter, values, window, output=None, checkpoint=
             model, info = run_value_directory(directory, config, progress)
             s = _series_from_timeseries(directory / "timeseries.csv", start_time)
         else:
-            model, info = build_coupled(config)
+            model, info = build_coupled(config, prepare_bed=False)
             model.load_state_dict(cache[0])
             s = run_window(model, steps, every)
         result["rows"].append(_row(parameter, value, ref_value, model, info, start_time,

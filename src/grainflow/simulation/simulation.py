@@ -80,12 +80,18 @@ class Simulation:
         if hasattr(config, "fluid"):  # a coupled CFD-DEM case
             from grainflow.cfd_dem.builder import build_coupled
 
-            self.model, self.info = build_coupled(config)
+            self.model, self.info = build_coupled(config, prepare_bed=not restart)
         else:
             self.model, self.info = build_model(config)
         if progress:
             for warning in self.info.get("warnings", []):
                 print(f"warning: {warning}", file=self.stream, flush=True)
+            pour = self.info.get("pour")
+            if pour is not None:
+                print(f"poured bed: settled for {pour['steps']} DEM steps; before it was put "
+                      f"at rest its fastest particle moved at {pour['max_speed']:.3g} m/s, "
+                      f"kinetic energy {pour['kinetic_energy']:.3g} J; bed top at "
+                      f"{pour['bed_top']:.4g} m", file=self.stream, flush=True)
         self.resolved_toml = to_toml(config)
         self.checkpoint_path = self.output / "checkpoint.npz"
         if restart:
