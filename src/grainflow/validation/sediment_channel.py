@@ -116,6 +116,7 @@ def analyse_run(run, discard=0.5):
            "parcel_factor": config.coupling.parcel_factor, "mode": config.coupling.mode,
            "particle_dt": config.time.dt,
            "particles_start": _particles_start(run, config),
+           "bed": config.sediment.bed if config.sediment else None,
            "fluid_cells": config.fluid.cells,
            "particles": sediment.resolve_config(config).particles.insert[0].count,
            "bed_solid_depth": sediment.bed_solid_depth(config)}
@@ -198,6 +199,7 @@ def analyse(runs, output, discard=0.5, note=""):
              + (f"{m['particle_dt']:.3g} s" if m["particle_dt"] else "auto")
              + (f" from {m['particles_start']}" if m["particles_start"] else "")
              + f" bed {m['bed_solid_depth'] * 1e3:.2f} mm solid"
+             + (" poured" if m["bed"] == "poured" else "")
              for m, _, _ in results]
 
     fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
