@@ -159,6 +159,8 @@ def resolve_config(config):
 
 #: random loose packing used to turn the bed's solid volume into a depth
 BED_PACKING = 0.6
+#: beds thinner than this many particle (parcel) diameters creep as a whole on the floor
+MIN_BED_DIAMETERS = 3.0
 #: solids fraction of the loose random layer a poured bed starts from (random sequential
 #: placement jams near 0.38 and fails to place the last of many grains from about 0.25)
 POUR_PACKING = 0.2
@@ -227,8 +229,6 @@ def pour_bed(dem, duration, fluid_density):
         top = float(np.min(p.position[:, axis] - p.radius))
     return {"steps": steps, "max_speed": float(speed.max()) if speed.size else 0.0,
             "kinetic_energy": kinetic, "bed_top": top}
-#: beds thinner than this many particle (parcel) diameters creep as a whole on the floor
-MIN_BED_DIAMETERS = 3.0
 
 
 def _bed_solid_depth_and_diameter(config):
