@@ -7,9 +7,11 @@ alone before the flow starts (the dissertation's preparation, section 4.2).
   energy the grains released, and its solids fraction is that of a random packing of
   frictional spheres (0.55-0.64, random loose to random close), not the 0.70 of the FCC
   lattice the registered cases start from;
-* the run starts at t = 0 with the grains at rest; a model built to load a checkpoint
+* the run starts at t = 0 with the grains at rest (progress lines during the pour); a model built to load a checkpoint
   (``prepare_bed=False``) does not pour.
 """
+
+import io
 
 import numpy as np
 import pytest
@@ -40,7 +42,8 @@ def test_a_poured_bed_settles_into_a_random_packing():
     area = (upper[0] - lower[0]) * (upper[2] - lower[2])
     assert solid / area / (layer.region_upper[1] - D) == pytest.approx(sediment.POUR_PACKING,
                                                                         rel=1e-9)
-    model, info = build_coupled(config)
+    log = io.StringIO()
+    model, info = build_coupled(config, stream=log)
     p = model.dem.particles
     g_buoyant = 9.81 * (1.0 - 1000.0 / 2650.0)
     released = _potential(lp, g_buoyant) - _potential(p, g_buoyant)
@@ -50,6 +53,7 @@ def test_a_poured_bed_settles_into_a_random_packing():
     assert 0.55 <= fraction <= 0.64
     assert info["pour"]["bed_top"] == pytest.approx(float(np.max(p.position[:, 1] + p.radius)))
     assert model.time == 0.0 and model.steps == 0 and model.dem.step_count == 0
+    assert log.getvalue().splitlines()[-1] == "pouring the bed: t = 0.09/0.1 s (90 %)"
     assert not np.any(p.velocity) and not np.any(p.angular_velocity)
     # grains at their loose-layer places in the model built to load a checkpoint
     assert float(np.max(lp.position[:, 1])) > info["pour"]["bed_top"]

@@ -63,21 +63,22 @@ def build_flow(config):
                       gravity=tuple(config.gravity))
 
 
-def build_coupled(config, prepare_bed=True):
+def build_coupled(config, prepare_bed=True, stream=None):
     """Return ``(model, info)`` like ``cases.builder.build_model``.
 
     ``[sediment]`` and ``coupling.parcel_factor`` values are derived on a copy
     (``cfd_dem.sediment.resolve_config``): drive, initial velocity, bed count, parcels.
     A poured sediment bed (``sediment.bed = 'poured'``) is settled here
     (``sediment.pour_bed``; ``info['pour']``) unless ``prepare_bed`` is false (a model that
-    is about to load a checkpoint)."""
+    is about to load a checkpoint); its progress lines go to ``stream`` (None: none)."""
     from grainflow.cfd_dem import sediment
 
     original = config
     config = sediment.resolve_config(config)
     dem, info = build_model(config)
     if prepare_bed and config.sediment is not None and config.sediment.bed == "poured":
-        info["pour"] = sediment.pour_bed(dem, config.sediment.pour_time, config.fluid.density)
+        info["pour"] = sediment.pour_bed(dem, config.sediment.pour_time, config.fluid.density,
+                                         stream)
     flow = build_flow(config)
     c = config.coupling
     extra = sediment.channel_diagnostics(original) if original.sediment is not None else None

@@ -195,10 +195,11 @@ def _loose_layer(config):
     ins.region_lower, ins.region_upper = lo.tolist(), hi.tolist()
 
 
-def pour_bed(dem, duration, fluid_density):
+def pour_bed(dem, duration, fluid_density, stream=None):
     """Let the particles of ``dem`` settle for ``duration`` [s] with the DEM alone under
     buoyant gravity ``g (1 - rho_f / rho_p)`` (``rho_p`` the mean particle density), then
-    put them at rest and set the DEM clock back to zero.
+    put them at rest and set the DEM clock back to zero. ``stream``: progress lines (every
+    tenth of the steps) go there.
 
     Returns
     -------
@@ -212,9 +213,13 @@ def pour_bed(dem, duration, fluid_density):
     rho_p = float(np.sum(p.mass) / np.sum(particle_volumes(p)))
     dem.gravity = gravity * (1.0 - fluid_density / rho_p)
     steps = int(math.ceil(duration / dem.dt - 1e-9))
+    every = max(1, steps // 10)
     try:
-        for _ in range(steps):
+        for i in range(steps):
             dem.step()
+            if stream is not None and (i + 1) % every == 0 and i + 1 < steps:
+                print(f"pouring the bed: t = {dem.time:.3g}/{duration:.3g} s "
+                      f"({100 * (i + 1) // steps} %)", file=stream, flush=True)
     finally:
         dem.gravity = gravity
     speed = np.sqrt(np.sum(p.velocity ** 2, axis=1))

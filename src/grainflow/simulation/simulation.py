@@ -80,7 +80,8 @@ class Simulation:
         if hasattr(config, "fluid"):  # a coupled CFD-DEM case
             from grainflow.cfd_dem.builder import build_coupled
 
-            self.model, self.info = build_coupled(config, prepare_bed=not restart)
+            self.model, self.info = build_coupled(config, prepare_bed=not restart,
+                                                  stream=self.stream if progress else None)
         else:
             self.model, self.info = build_model(config)
         if progress:
