@@ -166,22 +166,28 @@ MIN_BED_DIAMETERS = 3.0
 POUR_PACKING = 0.2
 
 
-def _vertical_axis(config):
-    g = np.asarray(config.gravity, float)
+def _vertical_axis(gravity):
+    """The axis along gravity (y without gravity)."""
+    g = np.asarray(gravity, float)
     return int(np.argmax(np.abs(g))) if np.any(g != 0) else 1
+
+
+def _solid_volume(insert):
+    """Solid volume of an insert table's spheres, ``N pi D^3 / 6`` [m^3]."""
+    return insert.count * math.pi / 6.0 * insert.diameter ** 3
 
 
 def _loose_layer(config):
     """Turn ``particles.insert[0]`` of ``config`` (in place, original particles) into the
     loose random layer of a poured bed (module docstring)."""
     ins = config.particles.insert[0]
-    axis = _vertical_axis(config)
+    axis = _vertical_axis(config.gravity)
     lo = np.array(ins.region_lower if ins.region_lower is not None else config.domain.lower,
                   float)
     hi = np.array(ins.region_upper if ins.region_upper is not None else config.domain.upper,
                   float)
     footprint = float(np.prod(np.delete(hi - lo, axis)))
-    solid = ins.count * math.pi / 6.0 * ins.diameter ** 3
+    solid = _solid_volume(ins)
     # the centres keep a radius from each face: one diameter more for the same fraction
     top = lo[axis] + solid / footprint / POUR_PACKING + ins.diameter
     if top > config.domain.upper[axis]:
@@ -227,7 +233,7 @@ def pour_bed(dem, duration, fluid_density, stream=None):
     p.velocity[...] = 0.0
     p.angular_velocity[...] = 0.0
     dem.step_count, dem.time = 0, 0.0
-    axis = int(np.argmax(np.abs(gravity))) if np.any(gravity != 0) else 1
+    axis = _vertical_axis(gravity)
     if gravity[axis] <= 0.0:  # the bed's top: the highest particle top against gravity
         top = float(np.max(p.position[:, axis] + p.radius))
     else:
@@ -239,7 +245,7 @@ def pour_bed(dem, duration, fluid_density, stream=None):
 def _bed_solid_depth_and_diameter(config):
     ins = resolve_config(config).particles.insert[0]
     lo, hi = config.domain.lower, config.domain.upper
-    depth = ins.count * math.pi / 6.0 * ins.diameter ** 3 / ((hi[0] - lo[0]) * (hi[2] - lo[2]))
+    depth = _solid_volume(ins) / ((hi[0] - lo[0]) * (hi[2] - lo[2]))
     return depth, ins.diameter
 
 
