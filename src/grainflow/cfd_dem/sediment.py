@@ -42,6 +42,7 @@ import math
 import numpy as np
 
 from grainflow.config import ConfigError
+from grainflow.dem.insertion import vertical_axis
 from grainflow.physics.sediment import shields_parameter
 
 #: water near 25 C and the channel depth of the dissertation's runs (sediment_cases.csv)
@@ -166,12 +167,6 @@ MIN_BED_DIAMETERS = 3.0
 POUR_PACKING = 0.2
 
 
-def _vertical_axis(gravity):
-    """The axis along gravity (y without gravity)."""
-    g = np.asarray(gravity, float)
-    return int(np.argmax(np.abs(g))) if np.any(g != 0) else 1
-
-
 def _solid_volume(insert):
     """Solid volume of an insert table's spheres, ``N pi D^3 / 6`` [m^3]."""
     return insert.count * math.pi / 6.0 * insert.diameter ** 3
@@ -181,7 +176,7 @@ def _loose_layer(config):
     """Turn ``particles.insert[0]`` of ``config`` (in place, original particles) into the
     loose random layer of a poured bed (module docstring)."""
     ins = config.particles.insert[0]
-    axis = _vertical_axis(config.gravity)
+    axis = vertical_axis(config.gravity)
     lo = np.array(ins.region_lower if ins.region_lower is not None else config.domain.lower,
                   float)
     hi = np.array(ins.region_upper if ins.region_upper is not None else config.domain.upper,
@@ -233,7 +228,7 @@ def pour_bed(dem, duration, fluid_density, stream=None):
     p.velocity[...] = 0.0
     p.angular_velocity[...] = 0.0
     dem.step_count, dem.time = 0, 0.0
-    axis = _vertical_axis(gravity)
+    axis = vertical_axis(gravity)
     if gravity[axis] <= 0.0:  # the bed's top: the highest particle top against gravity
         top = float(np.max(p.position[:, axis] + p.radius))
     else:

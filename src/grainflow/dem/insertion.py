@@ -98,6 +98,13 @@ def random_fill(lower, upper, radii, rng, max_attempts=200, gap=0.0, periodic=(F
     return np.array(placed).reshape(-1, 3), np.array(kept)
 
 
+def vertical_axis(gravity):
+    """Index of the axis along gravity ``(3,)`` [m/s^2] (the largest component; 1, i.e. y,
+    without gravity)."""
+    g = np.asarray(gravity, float)
+    return int(np.argmax(np.abs(g))) if np.any(g != 0) else 1
+
+
 def packing_fraction(position, radius, lower, upper, vertical_axis=1, margin=None):
     """Solid volume fraction of a settled bed [-].
 

@@ -27,7 +27,7 @@ import numpy as np
 
 from grainflow.cases.builder import build_model
 from grainflow.config import to_toml
-from grainflow.dem.insertion import packing_fraction
+from grainflow.dem.insertion import packing_fraction, vertical_axis
 from grainflow.dem.model import InstabilityError
 from grainflow.io.plots import summary_plot, void_fraction_frames
 from grainflow.io.rundir import atomic_write_text, collect_versions, prepare_run_directory
@@ -232,11 +232,10 @@ class Simulation:
                         "timers": dict(model.timers)})
         g = np.asarray(self.config.gravity, float)
         if np.any(g != 0) and p.count:
-            axis = int(np.argmax(np.abs(g)))
             try:
                 summary["packing_fraction"] = packing_fraction(
                     p.position, p.radius, self.config.domain.lower, self.config.domain.upper,
-                    vertical_axis=axis)
+                    vertical_axis=vertical_axis(g))
             except ValueError:
                 pass
         atomic_write_text(self.output / "summary.json", json.dumps(summary, indent=2))
@@ -244,9 +243,8 @@ class Simulation:
             summary_plot(self.output / "timeseries.csv", self.output / "summary.png",
                          title=self.config.name)
             if self.fields is not None:
-                vertical = int(np.argmax(np.abs(g))) if np.any(g != 0) else 1
                 void_fraction_frames(self.output / "fluid.h5", self.output / "void_fraction.png",
-                                     vertical_axis=vertical, title=self.config.name)
+                                     vertical_axis=vertical_axis(g), title=self.config.name)
         return summary
 
 
