@@ -111,33 +111,3 @@ def test_parallel_displacement_scan_matches_the_serial_scan():
     lower, upper, period, _, margin = args
     assert _bad_kind(x[777], lower, upper, period, margin) == 2
     assert _bad_kind(x[5000], lower, upper, period, margin) == 1
-
-
-@pytest.mark.parametrize("parallel", [True, False])
-def test_chunk_reach_covers_every_row_a_chunk_writes(parallel):
-    """``chunk_reach`` bounds, per thread chunk, the particle rows the pair kernel writes (the
-    chunk's own particles and all their partners), and for a bed sorted by cell it is a
-    small part of the array beyond the chunk itself (the saving it exists for)."""
-    from grainflow.dem.soft_sphere import chunk_reach, chunk_reach_serial
-
-    rng = np.random.default_rng(3)
-    n = 3000
-    lower, upper = np.zeros(3), np.array([0.06, 0.02, 0.02])
-    pos = rng.uniform(lower, upper, (n, 3))
-    radius = np.full(n, 0.5e-3)
-    cell = np.floor(pos / 1.3e-3).astype(np.int64)  # sort by an x-major cell index
-    order = np.lexsort((cell[:, 2], cell[:, 1], cell[:, 0]))
-    pos = pos[order]
-    nbr = np.zeros((n, 64), np.int32)
-    cnt = np.zeros(n, np.int32)
-    build_neighbor_list(pos, radius, 0.3e-3, lower, upper, np.zeros(3), np.zeros(3), nbr, cnt,
-                        ident=rng.permutation(n).astype(np.int64))
-    bounds = np.linspace(0, n, 5).astype(np.int64)
-    reach = np.zeros((4, 2), np.int64)
-    (chunk_reach if parallel else chunk_reach_serial)(nbr, cnt, bounds, reach)
-    for c in range(4):
-        rows = np.arange(bounds[c], bounds[c + 1])
-        partners = np.concatenate([nbr[i, :cnt[i]] for i in rows])
-        written = np.concatenate([rows, partners])
-        assert reach[c, 0] == written.min() and reach[c, 1] == written.max() + 1
-        assert reach[c, 1] - reach[c, 0] < 0.5 * n  # a quarter of the rows plus a slab

@@ -55,20 +55,12 @@ def contact(s0, s1, s2, overlap, nx, ny, nz, vcx, vcy, vcz, wrx, wry, wrz,
             mrx, mry, mrz, s0, s1, s2)
 
 def pair_kernel(position, velocity, angular_velocity, radius, mass, material, neighbors,
-                neighbor_count, history, pair_touch, table, period, inv_period, dt, buffer,
-                chunk_bounds, chunk_reach):
-    """Pair forces over the half rows into the chunk buffers (``soft_sphere``).
-
-    ``pair_touch[i, k]`` (uint8) is 1 while the pair (i, neighbors[i, k]) touches (its spring
-    ``history[i, k]`` may be non-zero): the spring of a released pair is zeroed once, and the
-    (N, width, 3) spring array is read only for pairs in contact, not for every list pair."""
+                neighbor_count, history, table, period, inv_period, dt, buffer,
+                chunk_bounds):
     nchunk = buffer.shape[0]
-    px = period[0] > 0.0
-    py = period[1] > 0.0
-    pz = period[2] > 0.0
     for c in prange(nchunk):
         buf = buffer[c]
-        buf[chunk_reach[c, 0]:chunk_reach[c, 1], :] = 0.0  # the rows this chunk writes
+        buf[:, :] = 0.0
         for i in range(chunk_bounds[c], chunk_bounds[c + 1]):
             ri = radius[i]
             mi = material[i]
@@ -82,24 +74,16 @@ def pair_kernel(position, velocity, angular_velocity, radius, mass, material, ne
             deepest = 0.0
             for k in range(neighbor_count[i]):
                 j = neighbors[i, k]
-                dx = position[j, 0] - position[i, 0]
-                dy = position[j, 1] - position[i, 1]
-                dz = position[j, 2] - position[i, 2]
-                if px:  # minimum image on periodic axes only
-                    dx = minimum_image(dx, period[0], inv_period[0])
-                if py:
-                    dy = minimum_image(dy, period[1], inv_period[1])
-                if pz:
-                    dz = minimum_image(dz, period[2], inv_period[2])
+                dx = minimum_image(position[j, 0] - position[i, 0], period[0], inv_period[0])
+                dy = minimum_image(position[j, 1] - position[i, 1], period[1], inv_period[1])
+                dz = minimum_image(position[j, 2] - position[i, 2], period[2], inv_period[2])
                 d2 = dx * dx + dy * dy + dz * dz
                 rj = radius[j]
                 rsum = ri + rj
                 if d2 >= rsum * rsum:
-                    if pair_touch[i, k] != 0:  # released: the spring starts from zero again
-                        history[i, k, 0] = 0.0
-                        history[i, k, 1] = 0.0
-                        history[i, k, 2] = 0.0
-                        pair_touch[i, k] = 0
+                    history[i, k, 0] = 0.0
+                    history[i, k, 1] = 0.0
+                    history[i, k, 2] = 0.0
                     continue
                 dist = math.sqrt(d2)
                 overlap = rsum - dist
@@ -127,7 +111,6 @@ def pair_kernel(position, velocity, angular_velocity, radius, mass, material, ne
                 history[i, k, 0] = s0
                 history[i, k, 1] = s1
                 history[i, k, 2] = s2
-                pair_touch[i, k] = 1
                 fxi += fx
                 fyi += fy
                 fzi += fz
@@ -156,13 +139,9 @@ def pair_kernel(position, velocity, angular_velocity, radius, mass, material, ne
                 buf[i, 7] = deepest
 
 def wall_kernel(position, velocity, angular_velocity, radius, mass, material, wall_type,
-                wall_geometry, wall_material, wall_history, wall_touch, table, dt, force,
-                torque, max_overlap):
-    """Add wall forces to ``force``/``torque`` (after the pair forces are reduced).
-
-    ``wall_touch[i, w]`` (uint8) is 1 while particle i touches wall w (its spring
-    ``wall_history[i, w]`` may be non-zero): the spring of a released contact is zeroed once,
-    and the (N, walls, 3) spring array is not swept for the many particles far from walls."""
+                wall_geometry, wall_material, wall_history, table, dt, force, torque,
+                max_overlap):
+    """Add wall forces to ``force``/``torque`` (after the pair forces are reduced)."""
     n = position.shape[0]
     nw = wall_type.shape[0]
     for i in prange(n):
@@ -189,13 +168,10 @@ def wall_kernel(position, velocity, angular_velocity, radius, mass, material, wa
                     ny = 0.0
                     nz = 0.0
             if dist >= ri:
-                if wall_touch[i, w] != 0:
-                    wall_history[i, w, 0] = 0.0
-                    wall_history[i, w, 1] = 0.0
-                    wall_history[i, w, 2] = 0.0
-                    wall_touch[i, w] = 0
+                wall_history[i, w, 0] = 0.0
+                wall_history[i, w, 1] = 0.0
+                wall_history[i, w, 2] = 0.0
                 continue
-            wall_touch[i, w] = 1
             overlap = ri - dist
             lever = dist
             ax = lever * angular_velocity[i, 0]

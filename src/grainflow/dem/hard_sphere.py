@@ -243,8 +243,8 @@ class HardSphereCollisions:
         p = model.particles
         self._summary(p.position, p.radius, model.neighbors, model.neighbor_count,
                       model.period, model.inv_period, TOUCH_FRACTION, model._buffer,
-                      model._chunk_bounds, model._chunk_reach)
-        model._reduce(model._buffer, model._chunk_reach, model.force, model.torque, model.max_overlap,
+                      model._chunk_bounds)
+        model._reduce(model._buffer, model.force, model.torque, model.max_overlap,
                       model.contact_count)
         if model.wall_type.size:
             self._wall_summary(p.position, p.radius, model.wall_type, model.wall_geometry,

@@ -593,14 +593,14 @@ def _collide(p, pair_i, pair_j, position, velocity, angular_velocity, radius, ma
 
 
 def _contact_summary_py(position, radius, neighbors, neighbor_count, period, inv_period,
-                        touch, buffer, chunk_bounds, chunk_reach):
+                        touch, buffer, chunk_bounds):
     """Per-chunk contact counts (column 6) and deepest overlaps (column 7); 0-5 zeroed.
 
     A pair counts as in contact when its gap is below ``touch`` (r_i + r_j).
     """
     for c in prange(buffer.shape[0]):
         buf = buffer[c]
-        buf[chunk_reach[c, 0]:chunk_reach[c, 1], :] = 0.0  # the rows this chunk writes
+        buf[:, :] = 0.0
         for i in range(chunk_bounds[c], chunk_bounds[c + 1]):
             for k in range(neighbor_count[i]):
                 j = neighbors[i, k]

@@ -10,31 +10,9 @@ Positions on periodic axes are wrapped into ``[lower, lower + L)`` after every d
 
 import math
 
-from numba import njit, prange
+from numba import prange
 
 from grainflow.numerics.compile import parallel_and_serial
-
-
-@njit(cache=True, inline="always")
-def kick_particle(i, velocity, angular_velocity, force, external, has_external, torque, mass,
-                  inertia, gravity, dt):
-    """Particle i: ``v += ((F + F_ext)/m + g) dt``, ``w += T/I dt``."""
-    inv_m = dt / mass[i]
-    inv_i = dt / inertia[i]
-    for d in range(3):
-        f = force[i, d] + external[i, d] if has_external else force[i, d]
-        velocity[i, d] += f * inv_m + gravity[d] * dt
-        angular_velocity[i, d] += torque[i, d] * inv_i
-
-
-@njit(cache=True, inline="always")
-def drift_particle(i, position, velocity, lower, period, dt):
-    """Particle i: ``x += v dt`` then wrap periodic axes."""
-    for d in range(3):
-        x = position[i, d] + velocity[i, d] * dt
-        if period[d] > 0.0:
-            x -= period[d] * math.floor((x - lower[d]) / period[d])
-        position[i, d] = x
 
 
 def _kick(velocity, angular_velocity, force, external, torque, mass, inertia, gravity, dt):
@@ -42,14 +20,22 @@ def _kick(velocity, angular_velocity, force, external, torque, mass, inertia, gr
     (N, 3) [N] (e.g. the fluid force) or an empty (0, 3) array for none."""
     has_external = external.shape[0] == velocity.shape[0]
     for i in prange(velocity.shape[0]):
-        kick_particle(i, velocity, angular_velocity, force, external, has_external, torque,
-                      mass, inertia, gravity, dt)
+        inv_m = dt / mass[i]
+        inv_i = dt / inertia[i]
+        for d in range(3):
+            f = force[i, d] + external[i, d] if has_external else force[i, d]
+            velocity[i, d] += f * inv_m + gravity[d] * dt
+            angular_velocity[i, d] += torque[i, d] * inv_i
 
 
 def _drift(position, velocity, lower, period, dt):
     """``x += v dt`` then wrap periodic axes."""
     for i in prange(position.shape[0]):
-        drift_particle(i, position, velocity, lower, period, dt)
+        for d in range(3):
+            x = position[i, d] + velocity[i, d] * dt
+            if period[d] > 0.0:
+                x -= period[d] * math.floor((x - lower[d]) / period[d])
+            position[i, d] = x
 
 
 kick, kick_serial = parallel_and_serial(_kick, cache=True)

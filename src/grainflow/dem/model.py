@@ -95,35 +95,6 @@ _max_displacement, _max_displacement_serial = parallel_and_serial(_max_displacem
                                                                   cache=True)
 
 
-def _kick_drift_scan_py(velocity, angular_velocity, force, external, torque, mass, inertia,
-                        gravity, kick_dt, position, lower, upper, period, inv_period, dt,
-                        position_at_build, margin):
-    """The first part of a step fused into one pass over the particles (the same arithmetic
-    as ``integrators.kick``, then ``integrators.drift``, then ``_max_displacement``, one
-    memory sweep instead of three): kick by ``kick_dt``, drift by ``dt``, and return
-    ``(max_disp2, first_bad)`` of the new positions."""
-    n = position.shape[0]
-    has_external = external.shape[0] == n
-    worst = 0.0
-    first_bad = n
-    for i in prange(n):
-        integ.kick_particle(i, velocity, angular_velocity, force, external, has_external,
-                            torque, mass, inertia, gravity, kick_dt)
-        integ.drift_particle(i, position, velocity, lower, period, dt)
-        d2 = 0.0
-        for d in range(3):
-            x = position[i, d]
-            if _coordinate_fault(x, lower[d], upper[d], period[d], margin):
-                first_bad = min(first_bad, i)
-            dx = nb.minimum_image(x - position_at_build[i, d], period[d], inv_period[d])
-            d2 += dx * dx
-        worst = max(worst, d2)
-    return worst, first_bad
-
-
-_kick_drift_scan, _kick_drift_scan_serial = parallel_and_serial(_kick_drift_scan_py, cache=True)
-
-
 class DEMModel:
     """Soft-sphere DEM system.
 
@@ -196,9 +167,6 @@ class DEMModel:
         self.chunks = numba.get_num_threads() if self.parallel else 1
         self._buffer = np.zeros((self.chunks, n, ss.BUFFER_COLUMNS))
         self._chunk_bounds = np.linspace(0, n, self.chunks + 1).astype(np.int64)
-        # buffer rows each chunk writes (its particles and their partners), set per rebuild
-        self._chunk_reach = np.zeros((self.chunks, 2), np.int64)
-        self._reach_kernel = ss.chunk_reach if self.parallel else ss.chunk_reach_serial
         self._reduce = ss.reduce_buffers if self.parallel else ss.reduce_buffers_serial
         self.force = np.zeros((n, 3))
         self.torque = np.zeros((n, 3))
@@ -211,7 +179,6 @@ class DEMModel:
         self.max_overlap = np.zeros(n)
         self.contact_count = np.zeros(n, np.int32)
         self.wall_history = np.zeros((n, len(self.wall_type), 3))
-        self.wall_touch = np.zeros((n, len(self.wall_type)), np.uint8)  # 1: touching now
         self.position_at_build = particles.position.copy()
         self.timers = {"neighbors": 0.0, "forces": 0.0, "integration": 0.0}
         self._work = None
@@ -236,13 +203,10 @@ class DEMModel:
         if old_neighbors is not None:
             w = min(width, old_neighbors.shape[1])
             self.neighbors[:, :w] = old_neighbors[:, :w]
-        old_touch = getattr(self, "pair_touch", None) if keep_history else None
         self.history = np.zeros((n, width, 3))
-        self.pair_touch = np.zeros((n, width), np.uint8)  # 1: the pair's spring may be set
         if old_history is not None:
             w = min(width, old_history.shape[1])
             self.history[:, :w] = old_history[:, :w]
-            self.pair_touch[:, :w] = old_touch[:, :w]
         if not keep_history:
             self.neighbor_count = np.zeros(n, np.int32)
         self._spare_count = np.zeros(n, np.int32)
@@ -260,8 +224,7 @@ class DEMModel:
         inverse[order] = np.arange(order.size)
         p.permute(order)
         for name in ("force", "torque", "max_overlap", "contact_count", "wall_history",
-                     "wall_touch", "history", "pair_touch", "neighbor_count",
-                     "position_at_build"):
+                     "history", "neighbor_count", "position_at_build"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
         if self.external_force is not None:
             self.external_force = np.ascontiguousarray(self.external_force[order])
@@ -285,13 +248,10 @@ class DEMModel:
             self._allocate_rows(max(needed + 6, 8), keep_history=True)
             fit_width = False
         nb.transfer_history(self.neighbors, self.neighbor_count, self._spare_neighbors,
-                            self._spare_count, self.history, parallel=self.parallel,
-                            touch=self.pair_touch)
+                            self._spare_count, self.history, parallel=self.parallel)
         self.neighbors, self._spare_neighbors = self._spare_neighbors, self.neighbors
         self.neighbor_count, self._spare_count = self._spare_count, self.neighbor_count
         self.position_at_build[:] = p.position
-        self._reach_kernel(self.neighbors, self.neighbor_count, self._chunk_bounds,
-                           self._chunk_reach)
         self.rebuild_count += 1
         self.timers["neighbors"] += _time.perf_counter() - start
 
@@ -301,15 +261,13 @@ class DEMModel:
         p = self.particles
         self._pair_kernel(p.position, p.velocity, p.angular_velocity, p.radius, p.mass,
                           p.material, self.neighbors, self.neighbor_count, self.history,
-                          self.pair_touch, self.table, self.period, self.inv_period, self.dt,
-                          self._buffer, self._chunk_bounds, self._chunk_reach)
-        self._reduce(self._buffer, self._chunk_reach, self.force, self.torque, self.max_overlap,
-                     self.contact_count)
+                          self.table, self.period, self.inv_period, self.dt, self._buffer,
+                          self._chunk_bounds)
+        self._reduce(self._buffer, self.force, self.torque, self.max_overlap, self.contact_count)
         if self.wall_type.size:
             self._wall_kernel(p.position, p.velocity, p.angular_velocity, p.radius, p.mass,
                               p.material, self.wall_type, self.wall_geometry,
-                              self.wall_material, self.wall_history, self.wall_touch,
-                              self.table, self.dt,
+                              self.wall_material, self.wall_history, self.table, self.dt,
                               self.force, self.torque, self.max_overlap)
         self.timers["forces"] += _time.perf_counter() - start
 
@@ -330,14 +288,10 @@ class DEMModel:
         p = self.particles
         start = _time.perf_counter()
         verlet = self.integrator == "velocity_verlet"
-        external = _NO_FORCE if self.external_force is None else self.external_force
-        scan = _kick_drift_scan if self.parallel else _kick_drift_scan_serial
-        disp2, bad = scan(p.velocity, p.angular_velocity, self.force, external, self.torque,
-                          p.mass, p.inertia, self.gravity, 0.5 * self.dt if verlet else self.dt,
-                          p.position, self.lower, self.upper, self.period, self.inv_period,
-                          self.dt, self.position_at_build, self.escape_margin)
+        self._kick(0.5 * self.dt if verlet else self.dt)
+        self._drift_kernel(p.position, p.velocity, self.lower, self.period, self.dt)
         self.timers["integration"] += _time.perf_counter() - start
-        self._rebuild_if_needed(disp2, bad)
+        self.rebuild_if_moved()
         self._compute_forces()
         if verlet:
             start = _time.perf_counter()
@@ -355,11 +309,6 @@ class DEMModel:
         scan = _max_displacement if self.parallel else _max_displacement_serial
         disp2, bad = scan(p.position, self.position_at_build, self.lower, self.upper,
                           self.period, self.inv_period, self.escape_margin)
-        return self._rebuild_if_needed(disp2, bad)
-
-    def _rebuild_if_needed(self, disp2, bad):
-        """The decision of :meth:`rebuild_if_moved` for a scan's ``(max_disp2, first_bad)``."""
-        p = self.particles
         if bad < p.count:
             self._raise_bad(bad, _bad_kind(p.position[bad], self.lower, self.upper,
                                            self.period, self.escape_margin))
@@ -444,11 +393,6 @@ class DEMModel:
         self._spare_neighbors = np.zeros_like(self.neighbors)
         self._spare_count = np.zeros_like(self.neighbor_count)
         assert self.history.shape[1] == width
-        # derived state: a wall spring that may be non-zero, and the chunks' buffer rows
-        self.wall_touch = np.any(self.wall_history != 0.0, axis=2).astype(np.uint8)
-        self.pair_touch = np.any(self.history != 0.0, axis=2).astype(np.uint8)
-        self._reach_kernel(self.neighbors, self.neighbor_count, self._chunk_bounds,
-                           self._chunk_reach)
         self.step_count, self.rebuild_count = (int(v) for v in state["counters"])
         self.time = float(state["time"][0])
         self._work = None

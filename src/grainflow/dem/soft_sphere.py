@@ -56,53 +56,28 @@ BUFFER_COLUMNS = 8
 _KERNELS = {}
 
 
-def _chunk_reach_py(neighbors, neighbor_count, chunk_bounds, reach):
-    """Rows ``[reach[c, 0], reach[c, 1])`` of the buffers that chunk ``c`` writes: its own
-    particles ``chunk_bounds[c] .. chunk_bounds[c + 1] - 1`` and all their row partners.
-
-    With particles sorted by cell, partners lie within about one cell slab of the chunk, so a
-    chunk zeroes and the reduction reads little more than ``1 / chunks`` of each buffer."""
-    width = neighbors.shape[1]
-    for c in prange(chunk_bounds.shape[0] - 1):
-        lo = chunk_bounds[c]
-        hi = chunk_bounds[c + 1]
-        for i in range(chunk_bounds[c], chunk_bounds[c + 1]):
-            for k in range(min(neighbor_count[i], width)):
-                j = neighbors[i, k]
-                lo = min(lo, j)
-                hi = max(hi, j + 1)
-        reach[c, 0] = lo
-        reach[c, 1] = hi
-
-
-def _reduce_buffers(buffer, chunk_reach, force, torque, max_overlap, contact_count):
-    """Sum the chunk buffers into per-particle force, torque, contact count, overlap.
-
-    Chunk ``c`` contributes to rows ``chunk_reach[c, 0] <= i < chunk_reach[c, 1]`` only (it
-    wrote nothing elsewhere, so skipping it adds exactly the zeros it would have held)."""
+def _reduce_buffers(buffer, force, torque, max_overlap, contact_count):
+    """Sum the chunk buffers into per-particle force, torque, contact count, overlap."""
     nchunk = buffer.shape[0]
     for i in prange(buffer.shape[1]):
         for d in range(3):
             f = 0.0
             t = 0.0
             for c in range(nchunk):
-                if chunk_reach[c, 0] <= i < chunk_reach[c, 1]:
-                    f += buffer[c, i, d]
-                    t += buffer[c, i, 3 + d]
+                f += buffer[c, i, d]
+                t += buffer[c, i, 3 + d]
             force[i, d] = f
             torque[i, d] = t
         count = 0.0
         deepest = 0.0
         for c in range(nchunk):
-            if chunk_reach[c, 0] <= i < chunk_reach[c, 1]:
-                count += buffer[c, i, 6]
-                deepest = max(deepest, buffer[c, i, 7])
+            count += buffer[c, i, 6]
+            deepest = max(deepest, buffer[c, i, 7])
         contact_count[i] = int(count)
         max_overlap[i] = deepest
 
 
 reduce_buffers, reduce_buffers_serial = parallel_and_serial(_reduce_buffers, cache=True)
-chunk_reach, chunk_reach_serial = parallel_and_serial(_chunk_reach_py, cache=True)
 
 
 #: source files whose change must invalidate the cached kernels

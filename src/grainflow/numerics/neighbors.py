@@ -135,14 +135,12 @@ def _build_rows_py(position, radius, skin, period, inv_period, shape, cell_of, c
         neighbor_count[i] = count
 
 
-def _transfer_history_py(old_neighbors, old_count, new_neighbors, new_count, history, touch):
+def _transfer_history_py(old_neighbors, old_count, new_neighbors, new_count, history):
     """Move per-contact state rows from the old to the new neighbour order, in place.
 
     ``history[i, k]`` belongs to pair (i, old_neighbors[i, k]) on entry and to
-    (i, new_neighbors[i, k]) on exit; pairs that are new get zero state. ``touch`` (N, W)
-    uint8, unless empty, is set to 1 where the moved state is non-zero, else 0.
+    (i, new_neighbors[i, k]) on exit; pairs that are new get zero state.
     """
-    flags = touch.shape[0] > 0
     n = history.shape[0]
     width = history.shape[1]
     depth = history.shape[2]
@@ -162,29 +160,18 @@ def _transfer_history_py(old_neighbors, old_count, new_neighbors, new_count, his
                     if old_neighbors[i, m] == j:
                         found = m
                         break
-                nonzero = False
                 for d in range(depth):
-                    value = scratch[found, d] if found >= 0 else 0.0
-                    history[i, k, d] = value
-                    nonzero = nonzero or value != 0.0
-                if flags:
-                    touch[i, k] = nonzero
+                    history[i, k, d] = scratch[found, d] if found >= 0 else 0.0
 
 
 _build_rows, _build_rows_serial = parallel_and_serial(_build_rows_py, cache=True)
 _transfer_parallel, _transfer_serial = parallel_and_serial(_transfer_history_py, cache=True)
 
 
-def transfer_history(old_neighbors, old_count, new_neighbors, new_count, history, parallel=True,
-                     touch=None):
-    """Move per-contact state to the new neighbour order (see ``_transfer_history_py``);
-    ``touch`` (N, W) uint8, optional, receives the flags of non-zero state."""
+def transfer_history(old_neighbors, old_count, new_neighbors, new_count, history, parallel=True):
+    """Move per-contact state to the new neighbour order (see ``_transfer_history_py``)."""
     kernel = _transfer_parallel if parallel else _transfer_serial
-    kernel(old_neighbors, old_count, new_neighbors, new_count, history,
-           _NO_FLAGS if touch is None else touch)
-
-
-_NO_FLAGS = np.zeros((0, 0), np.uint8)
+    kernel(old_neighbors, old_count, new_neighbors, new_count, history)
 
 
 def build_neighbor_list(position, radius, skin, lower, upper, period, inv_period, neighbors,
