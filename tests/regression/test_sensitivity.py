@@ -135,7 +135,7 @@ def test_run_directories_resume_and_reproduce_the_continuations(reference, tmp_p
 
     first = sens.run_sensitivity(path, "friction", [0.25], WINDOW, out, checkpoint=ckpt,
                                  run_dirs=True)
-    ref_ts = read_timeseries(sens.value_directory(out, "friction", 0.6) / "timeseries.csv")
+    ref_ts = read_timeseries(sens.reference_directory(out) / "timeseries.csv")
     cont_ts = read_timeseries(cont / "timeseries.csv")
     assert ref_ts["step"].tolist() == [50, 60]
     for k in ("q_star", "u_b", "C_f"):
@@ -158,3 +158,11 @@ def test_run_directories_resume_and_reproduce_the_continuations(reference, tmp_p
                                  run_dirs=True)
     assert [r["mean_q_star"] for r in again["rows"]] == [r["mean_q_star"] for r in first["rows"]]
     assert read_timeseries(half / "timeseries.csv")["step"].tolist() == [50, 60]
+    # another parameter's study in the same directory finds the reference run finished
+    other = sens.run_sensitivity(path, "restitution", [], WINDOW, out, checkpoint=ckpt,
+                                 run_dirs=True)
+    assert [r["reference"] for r in other["rows"]] == [True]
+    assert other["rows"][0]["mean_q_star"] == rows[0.6]["mean_q_star"]
+    assert not sens.value_directory(out, "restitution", 0.01).exists()
+    assert read_timeseries(sens.reference_directory(out) / "timeseries.csv")["step"].tolist() \
+        == [50, 60]

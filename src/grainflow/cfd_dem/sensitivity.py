@@ -29,13 +29,15 @@ the reference value in %), ``series_<parameter>_<value>.csv`` (time, step, q_sta
 ``sensitivity_<parameter>.json``.
 
 Resumable mode (``run_dirs=True``, ``--run-dirs``; for windows of simulated seconds at full
-size): each value runs as an ordinary run directory ``DIR/<parameter>_<value>/``
-(``prepare_value_directory``: its ``config.toml`` is the modified configuration with
+size): each value runs as an ordinary run directory ``DIR/<parameter>_<value>/`` (the
+reference value ``DIR/reference/``, shared by the studies of every parameter written to the
+same ``DIR``, so it is run once) (``prepare_value_directory``: its ``config.toml`` is the modified configuration with
 ``time.end_time`` = restart time + window, its ``checkpoint.npz`` the reference state) through
 the run loop (``Simulation``): progress lines, wall-clock checkpoints, signal and instability
 stops. Running the same command again continues every unfinished value from its own
 checkpoint and skips the finished ones; the samples are then the ``timeseries.csv`` rows
-after the restart time (every ``output.timeseries_interval``; ``--every`` is not used).
+of the window after the restart time (every ``output.timeseries_interval``; ``--every`` is not
+used).
 
 Usage::
 
@@ -196,6 +198,13 @@ def value_directory(output, parameter, value):
     return Path(output) / f"{parameter}_{float(value):g}"
 
 
+def reference_directory(output):
+    """``output/reference``: the run directory of the unchanged reference configuration in the
+    resumable mode, shared by the studies of all parameters written to ``output`` (the
+    reference is run once, not once per parameter)."""
+    return Path(output) / "reference"
+
+
 def prepare_value_directory(directory, config, state, end_time):
     """Write a run directory that continues the reference ``state`` with ``config`` up to
     ``end_time`` [s]: ``config.toml`` (``time.end_time`` set) and ``checkpoint.npz`` (the
@@ -212,10 +221,11 @@ def prepare_value_directory(directory, config, state, end_time):
     return config
 
 
-def _series_from_timeseries(path, start_time):
-    """The q*, u_b, C_f rows of a run's ``timeseries.csv`` after ``start_time``."""
+def _series_from_timeseries(path, start_time, end_time):
+    """The q*, u_b, C_f rows of a run's ``timeseries.csv`` in ``(start_time, end_time]`` (a
+    shared reference directory may have been run further by a longer window)."""
     ts = read_timeseries(path)
-    keep = ts["time"] > start_time + 1e-12
+    keep = (ts["time"] > start_time + 1e-12) & (ts["time"] <= end_time + 1e-12)
     return {k: ts[k][keep] for k in ("time", "step") + QUANTITIES}
 
 
@@ -260,11 +270,12 @@ def run_sensitivity(run_dir, parameter, values, window, output=None, checkpoint=
         config = modified_config(cache[1], parameter, value, ref_model.dem.particles,
                                  steps_per_collision)[0]
         if run_dirs:
-            directory = value_directory(output, parameter, value)
-            config = prepare_value_directory(directory, config, cache[0],
-                                             start_time + steps * dt_f)
+            directory = (reference_directory(output) if value == ref_value
+                         else value_directory(output, parameter, value))
+            end_time = start_time + steps * dt_f
+            config = prepare_value_directory(directory, config, cache[0], end_time)
             model, info = run_value_directory(directory, config, progress)
-            s = _series_from_timeseries(directory / "timeseries.csv", start_time)
+            s = _series_from_timeseries(directory / "timeseries.csv", start_time, end_time)
         else:
             model, info = build_coupled(config, prepare_bed=False)
             model.load_state_dict(cache[0])
