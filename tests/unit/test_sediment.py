@@ -185,3 +185,22 @@ def test_floor_layer_motion_tells_rolling_from_sliding():
     rolling = floor_layer_motion(pos[:1], vel[:1], omega[:1], rad[:1])
     assert rolling["rolling_fraction"] == pytest.approx(1.0) and abs(rolling["slip"]) < 1e-15
     assert floor_layer_motion(pos[2:], vel[2:], omega[2:], rad[2:])["count"] == 0
+
+
+def test_bed_top_of_a_lattice_bed_under_a_sparse_bedload_layer():
+    """A simple-cubic bed of six layers (solids fraction pi/6 per slab) is 6 d high; the
+    threshold crossing (0.3) lies within a tenth of a diameter of it, and a sparse layer of
+    moving grains (fraction ~0.03) two diameters above does not raise it."""
+    from grainflow.cfd_dem.sediment import bed_top_height, slab_profiles
+
+    d, width = 1e-3, 10
+    grid = np.stack(np.meshgrid(np.arange(width), np.arange(6), np.arange(width),
+                                indexing="ij"), -1).reshape(-1, 3)
+    bed = (grid + 0.5) * d
+    loose = np.array([[2.5, 8.5, 2.5], [7.5, 8.5, 7.5], [4.5, 8.5, 1.5]]) * d
+    lower, upper = np.zeros(3), np.array([width, 12, width]) * d
+    for position in (bed, np.vstack([bed, loose])):
+        prof = slab_profiles(position, np.zeros_like(position), np.full(len(position), d / 2),
+                             lower, upper, d)
+        assert prof["solids_fraction"][2] == pytest.approx(math.pi / 6, rel=1e-9)
+        assert abs(bed_top_height(prof["centre"], prof["solids_fraction"]) - 6 * d) < 0.1 * d

@@ -374,6 +374,28 @@ def slab_profiles(position, velocity, radius, lower, upper, thickness, axis=1):
             "velocity": vel}
 
 
+def bed_top_height(centre, solids_fraction, threshold=0.3):
+    """Top of the bed [m]: the first height, going up from the floor, where the slab solids
+    fraction falls below ``threshold`` [-] (linear between slab centres; about half the
+    packed fraction by default, so the bed-load layer above does not count).
+
+    ``centre`` (n,) slab centres [m] and ``solids_fraction`` (n,) from :func:`slab_profiles`.
+    Returns the lowest centre when no slab reaches the threshold, the highest when none falls
+    below it."""
+    centre = np.asarray(centre, float)
+    phi = np.asarray(solids_fraction, float)
+    dense = np.nonzero(phi >= threshold)[0]
+    if dense.size == 0:
+        return float(centre[0])
+    first = int(dense[0])
+    below = np.nonzero(phi[first:] < threshold)[0]
+    if below.size == 0:
+        return float(centre[-1])
+    k = first + int(below[0])  # phi[k - 1] >= threshold > phi[k]
+    w = (phi[k - 1] - threshold) / (phi[k - 1] - phi[k])
+    return float(centre[k - 1] + w * (centre[k] - centre[k - 1]))
+
+
 def floor_layer_motion(position, velocity, angular_velocity, radius, floor=0.0, axis=1,
                        flow_axis=0, touch=0.1):
     """Motion of the grains that rest on the channel floor: are they sliding or rolling?
