@@ -29,8 +29,10 @@ from grainflow.physics.contact.parameters import linear_collision_time
 
 
 #: systems with fewer particles run the serial kernels (thread start-up dominates below)
-PARALLEL_THRESHOLD = 8192  # particles; fewer run the serial kernels (a threaded kernel launch
-# costs ~15 ms on a loaded 2-core machine: 3000 particles ran 30x slower threaded)
+PARALLEL_THRESHOLD = 6000  # particles; fewer run the serial kernels (a threaded kernel launch
+# costs ~15 ms on a loaded 2-core machine: 3000 particles ran 30x slower threaded; the
+# medium channel's 7233 parcels, idle machine, session 9: DEM 0.13 s per fluid step serial
+# against 0.073 s threaded, the whole coupled step 1.46x faster)
 
 #: ``collision_model`` values: force-based soft spheres or impulse-based hard spheres
 COLLISION_MODELS = ("soft_sphere", "hard_sphere")
