@@ -1,6 +1,6 @@
 """Bed-top height against time of medium-channel runs (session 9).
 
-For every particle snapshot of each run: the slab solids-fraction profile (slabs one
+For every particle snapshot of each run: the slab solids-fraction profile (slabs half a
 diameter of the run's particles or parcels thick, ``cfd_dem.sediment.slab_profiles``), the
 bed top where it first falls below 0.3 (``cfd_dem.sediment.bed_top_height``), the mean solids
 fraction of the bed below it, and the run's u_b and q* at the snapshot time (nearest
@@ -37,7 +37,7 @@ def bed_top_rows(label, run):
     for k in range(count_snapshots(path)):
         time, _, data = read_snapshot(path, k)
         radius = data["radius"]
-        thickness = 2.0 * float(np.median(radius))
+        thickness = float(np.median(radius))  # half a diameter: the beds are few deep
         prof = sediment.slab_profiles(data["position"], data["velocity"], radius, lower, upper,
                                       thickness)
         top = sediment.bed_top_height(prof["centre"], prof["solids_fraction"])
@@ -57,9 +57,13 @@ def main(argv=None):
     parser.add_argument("--output", default=str(Path(__file__).parent))
     args = parser.parse_args(argv)
     rows = []
-    for item in args.runs:
+    last = {}
+    for item in args.runs:  # a label may name several directories (a run and its restart)
         label, run = item.split("=", 1)
-        rows += bed_top_rows(label, run)
+        for row in bed_top_rows(label, run):
+            if row["time"] > last.get(label, -1.0) + 0.01:  # the end snapshot, steps after the last
+                last[label] = row["time"]
+                rows.append(row)
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "bed_top.csv", "w", newline="") as handle:
