@@ -29,15 +29,15 @@ the reference value in %), ``series_<parameter>_<value>.csv`` (time, step, q_sta
 ``sensitivity_<parameter>.json``.
 
 Resumable mode (``run_dirs=True``, ``--run-dirs``; for windows of simulated seconds at full
-size): each value runs as an ordinary run directory ``DIR/<parameter>_<value>/`` (the
-reference value ``DIR/reference/``, shared by the studies of every parameter written to the
-same ``DIR``, so it is run once) (``prepare_value_directory``: its ``config.toml`` is the modified configuration with
-``time.end_time`` = restart time + window, its ``checkpoint.npz`` the reference state) through
-the run loop (``Simulation``): progress lines, wall-clock checkpoints, signal and instability
-stops. Running the same command again continues every unfinished value from its own
-checkpoint and skips the finished ones; the samples are then the ``timeseries.csv`` rows
-of the window after the restart time (every ``output.timeseries_interval``; ``--every`` is not
-used).
+size): each value runs as an ordinary run directory ``DIR/<parameter>_<value>/``, the
+reference value as ``DIR/reference/``, shared by the studies of every parameter written to the
+same ``DIR`` so that it runs once (``prepare_value_directory``: its ``config.toml`` is the
+modified configuration with ``time.end_time`` = restart time + window, its ``checkpoint.npz``
+the reference state), through the run loop (``Simulation``): progress lines, wall-clock
+checkpoints, signal and instability stops. Running the same command again continues every
+unfinished value from its own checkpoint and skips the finished ones; the samples are then
+the ``timeseries.csv`` rows of the window after the restart time (every
+``output.timeseries_interval``; ``--every`` is not used).
 
 Usage::
 
