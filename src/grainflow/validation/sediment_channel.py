@@ -85,7 +85,8 @@ def series_groups(labels):
     return groups
 
 
-def _config(run):
+def run_config(run):
+    """The configuration a run directory ``run`` stores (``config.toml``)."""
     return load_config(tomllib.loads((Path(run) / "config.toml").read_text()))
 
 
@@ -102,7 +103,7 @@ def analyse_run(run, discard=0.5):
     """Window statistics and profiles of one run; ``discard`` is the fraction of the
     simulated time left out at the start."""
     run = Path(run)
-    config = _config(run)
+    config = run_config(run)
     ts = read_timeseries(run / "timeseries.csv")
     t = ts["time"]
     t0 = t[0] + discard * (t[-1] - t[0])

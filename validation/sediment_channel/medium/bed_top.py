@@ -16,22 +16,23 @@ Usage (from the repository root)::
 
 import argparse
 import csv
-import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from grainflow.cfd_dem import sediment
-from grainflow.config import load_config
+from grainflow.dem.insertion import vertical_axis
 from grainflow.io.snapshots import count_snapshots, read_snapshot
 from grainflow.io.timeseries import read_timeseries
+from grainflow.validation.sediment_channel import run_config
 
 
 def bed_top_rows(label, run):
     run = Path(run)
-    config = load_config(tomllib.loads((run / "config.toml").read_text()))
+    config = run_config(run)
     ts = read_timeseries(run / "timeseries.csv")
     lower, upper = np.asarray(config.domain.lower, float), np.asarray(config.domain.upper, float)
+    axis = vertical_axis(config.gravity)
     rows = []
     path = run / "particles.h5"
     for k in range(count_snapshots(path)):
@@ -39,12 +40,12 @@ def bed_top_rows(label, run):
         radius = data["radius"]
         thickness = float(np.median(radius))  # half a diameter: the beds are few deep
         prof = sediment.slab_profiles(data["position"], data["velocity"], radius, lower, upper,
-                                      thickness)
+                                      thickness, axis=axis)
         top = sediment.bed_top_height(prof["centre"], prof["solids_fraction"])
         inside = prof["centre"] < top
         i = int(np.argmin(np.abs(ts["time"] - time)))
         rows.append({"run": label, "time": round(float(time), 6), "bed_top_mm": top * 1e3,
-                     "clear_depth_mm": (upper[1] - top) * 1e3,
+                     "clear_depth_mm": (upper[axis] - top) * 1e3,
                      "bed_solids_fraction": float(np.mean(prof["solids_fraction"][inside]))
                      if np.any(inside) else float("nan"),
                      "u_b": float(ts["u_b"][i]), "q_star": float(ts["q_star"][i])})
@@ -61,7 +62,8 @@ def main(argv=None):
     for item in args.runs:  # a label may name several directories (a run and its restart)
         label, run = item.split("=", 1)
         for row in bed_top_rows(label, run):
-            if row["time"] > last.get(label, -1.0) + 0.01:  # the end snapshot, steps after the last
+            # the end snapshot can follow the last regular one by a few steps: keep one
+            if row["time"] > last.get(label, -1.0) + 0.01:
                 last[label] = row["time"]
                 rows.append(row)
     out = Path(args.output)
