@@ -148,3 +148,44 @@ def test_probe_cli_from_a_run_directory(tmp_path):
     assert (out / "quadrant.png").exists()
     rows = quadrant_report(out / "probe.csv", tmp_path / "again", reference="plane")
     assert len(rows) == 4 and sum(r["pct_event_time"] for r in rows) <= 100.0 + 1e-9
+
+
+def test_run_records_the_probes_of_its_config(tmp_path):
+    """``sediment.probe_points`` puts each probe's record into timeseries.csv: a flux box
+    over the whole channel (2 H high about either probe) gives q / (2 H), i.e. the run's own
+    q* times sqrt((s-1) g d^3) / (2 H);
+    the recorded probe feeds the CLI's analysis of a window (``--recorded``, ``--between``)."""
+    from grainflow.simulation.simulation import Simulation
+    from grainflow.io.timeseries import read_timeseries
+    from sediment_helpers import D, H, LX, LZ, small_channel
+
+    points = "sediment.probe_points=[[0.006,0.0035,0.004],[0.006,0.005,0.004]]"
+    whole = f"sediment.probe_flux_box=[{LX},{2 * H},{LZ}]"
+    config = small_channel(end_time=0.0048, overrides=[points, whole])
+    run = tmp_path / "run"
+    Simulation(config, run, progress=False).run()
+    table = read_timeseries(run / "timeseries.csv")
+    assert all(c in table for c in qa.recorded_columns(1))
+    scale = math.sqrt((2.65 - 1.0) * 9.81 * D ** 3)
+    q_star = table["q_star"]
+    for probe in (0, 1):
+        flux = qa.read_recorded_probe(run, probe)["flux"]
+        assert flux * 2 * H / scale == pytest.approx(q_star, rel=1e-9)
+    assert np.any(q_star != 0.0)
+    part = qa.read_recorded_probe(run, 0, start=0.0016, end=0.0048)
+    assert part["time"].size == 2 and np.all(part["time"] > 0.0016)
+    qa.main([str(run), "--recorded", "0", "--between", "0.0,0.0048", "--reference", "plane",
+             "--output", str(tmp_path / "quad")])
+    assert (tmp_path / "quad" / "quadrant.png").exists()
+    with pytest.raises(ValueError, match="no probe 2"):
+        qa.read_recorded_probe(run, 2)
+
+
+def test_probe_outside_the_channel_is_refused():
+    from grainflow.config import ConfigError
+    from sediment_helpers import small_channel
+
+    with pytest.raises(ConfigError, match=r"sediment.probe_points\[0\].*inside the domain"):
+        small_channel(overrides=["sediment.probe_points=[[0.006,0.02,0.004]]"])
+    with pytest.raises(ConfigError, match="sediment.probe_flux_box"):
+        small_channel(overrides=["sediment.probe_flux_box=[0.01,0.0,0.01]"])

@@ -172,6 +172,13 @@ class SedimentConfig:
                         "as the dissertation prepared its bed)")
     pour_time: float = spec(0.15, "s", 0.0, None, low_open=True,
                             note="settling time of a poured bed (DEM alone, no fluid)")
+    probe_points: list[list[float]] = spec(
+        [], "m", note="quadrant probes above the bed, each [x, y, z]: probe<i>_u, _v, "
+                      "_u_plane, _v_plane, _flux [m/s] and _particles [-] in timeseries.csv "
+                      "(cfd_dem.quadrant; table 4.4)")
+    probe_flux_box: list[float] = spec(
+        [0.01, 0.0015, 0.01], "m", note="edges of the particle-flux box centred on each "
+                                        "probe (default: 1 x 1 cm^2, 1.5 mm high)")
 
 
 @dataclass

@@ -218,6 +218,14 @@ class QuadrantProbe:
         return float(np.sum(vol * p.velocity[inside, 0]) / np.prod(self.flux_box)), \
             int(np.sum(inside))
 
+    def sample(self, model):
+        """``(u, v, u_plane, v_plane, flux, particles_in_box)`` of ``model`` now (the
+        recorded fields after time and step)."""
+        uv = self._velocity(model)
+        plane = self._plane(model)
+        flux, count = self._flux(model)
+        return float(uv[0]), float(uv[1]), float(plane[0]), float(plane[1]), flux, count
+
     def record(self, model, force=False):
         """Sample ``model`` now (every ``interval``-th step, once per step; ``force``
         samples regardless of the interval)."""
@@ -225,11 +233,7 @@ class QuadrantProbe:
         if step == self._last_step or (not force and step % self.interval):
             return False
         self._last_step = step
-        uv = self._velocity(model)
-        plane = self._plane(model)
-        flux, count = self._flux(model)
-        for k, val in zip(self.fields, (model.time, step, uv[0], uv[1], plane[0], plane[1],
-                                        flux, count)):
+        for k, val in zip(self.fields, (model.time, step) + self.sample(model)):
             self.data[k].append(float(val) if k != "step" else int(val))
         return True
 
@@ -284,6 +288,41 @@ def read_probe(path):
         rows = list(csv.reader(handle))
     head = rows[0]
     return {k: np.array([float(r[i]) for r in rows[1:]]) for i, k in enumerate(head)}
+
+
+#: timeseries.csv column suffixes of a probe recorded by the run (``sediment.probe_points``),
+#: in the order of ``QuadrantProbe.sample``
+RECORDED_SUFFIXES = ("u", "v", "u_plane", "v_plane", "flux", "particles")
+
+
+def recorded_columns(index):
+    """The timeseries.csv columns of the run's probe ``index`` (``probe<index>_u`` ...)."""
+    return tuple(f"probe{index}_{suffix}" for suffix in RECORDED_SUFFIXES)
+
+
+def read_recorded_probe(run_dir, index=0, start=None, end=None):
+    """The record of probe ``index`` that a run with ``sediment.probe_points`` wrote into its
+    ``timeseries.csv``, as the arrays of ``read_probe`` (``time``, ``u``, ``v``, ``u_plane``,
+    ``v_plane``, ``flux``, ``particles_in_box``), cut to ``start < time <= end`` [s]."""
+    from grainflow.io.timeseries import read_timeseries
+
+    table = read_timeseries(Path(run_dir) / "timeseries.csv")
+    names = recorded_columns(index)
+    missing = [c for c in names if c not in table]
+    if missing:
+        raise ValueError(f"{run_dir}/timeseries.csv has no probe {index} (columns {missing} "
+                         f"missing; record one with sediment.probe_points)")
+    t = np.asarray(table["time"], float)
+    keep = np.ones(t.size, bool)
+    if start is not None:
+        keep &= t > start
+    if end is not None:
+        keep &= t <= end
+    out = {"time": t[keep]}
+    for suffix, column in zip(RECORDED_SUFFIXES, names):
+        out["particles_in_box" if suffix == "particles" else suffix] = \
+            np.asarray(table[column], float)[keep]
+    return out
 
 
 # ---------------------------------------------------------------------- post-processing
@@ -390,10 +429,20 @@ def main(argv=None):
     parser.add_argument("--checkpoint", default=None)
     parser.add_argument("--output", required=True)
     parser.add_argument("--note", default="")
+    parser.add_argument("--recorded", type=int, default=None, metavar="I",
+                        help="analyse probe I that the run recorded in its timeseries.csv "
+                             "(sediment.probe_points) instead of continuing it")
+    parser.add_argument("--between", default=None, metavar="A,B",
+                        help="with --recorded: the samples with A < time <= B [s]")
     args = parser.parse_args(argv)
     source = Path(args.source)
-    if source.suffix == ".csv":
-        a = read_probe(source)
+    if args.recorded is not None or source.suffix == ".csv":
+        if args.recorded is not None:
+            start, end = (None, None) if args.between is None else \
+                [float(v) for v in args.between.split(",")]
+            a = read_recorded_probe(source, args.recorded, start, end)
+        else:
+            a = read_probe(source)
         result = quadrant_analysis(a["u"], a["v"], a["flux"], args.hole, args.reference,
                                    a["u_plane"], a["v_plane"])
         write_quadrant_table(result, args.output, note=args.note)

@@ -29,6 +29,10 @@ Diagnostics (models.md 5; ``ChannelDiagnostics``, columns in ``timeseries.csv``)
   (parcels carry n_p original volumes, so q does not change with the parcel factor);
 * ``C_f``: friction coefficient ``(u_tau / u_b)^2`` (models.md 5, ``physics.sediment
   .friction_factor``; some texts carry a factor 2, 2 (u_tau/u_b)^2 = tau_w / (rho u_b^2 / 2)).
+* with ``probe_points``: per probe i the quadrant-probe record of ``cfd_dem.quadrant``
+  (``probe<i>_u``, ``_v``, ``_u_plane``, ``_v_plane``, ``_flux``, ``_particles``), so the
+  quadrant analysis of table 4.4 can take any window of the run
+  (``python -m grainflow.cfd_dem.quadrant RUN_DIR --recorded I --between A,B``).
 
 ``slab_profiles`` gives the solids fraction and the solids velocity in horizontal slabs one
 particle diameter thick (dissertation figs. 4.8-4.9), with the exact sphere-slab volumes.
@@ -42,6 +46,7 @@ import math
 import numpy as np
 
 from grainflow.config import ConfigError
+from grainflow.cfd_dem.quadrant import QuadrantProbe, recorded_columns
 from grainflow.dem.insertion import vertical_axis
 from grainflow.physics.sediment import shields_parameter
 
@@ -116,6 +121,14 @@ def check_sediment_config(config):
     if (s.case or s.bed_particles is not None) and not config.particles.insert:
         raise ConfigError("sediment: the bed count applies to particles.insert[0]; add a "
                           "[[particles.insert]] table")
+    lo, hi = config.domain.lower, config.domain.upper
+    for i, point in enumerate(s.probe_points):
+        if len(point) != 3 or not all(lo[a] <= point[a] <= hi[a] for a in range(3)):
+            raise ConfigError(f"sediment.probe_points[{i}] = {point} m: expected [x, y, z] "
+                              f"inside the domain {list(lo)} .. {list(hi)} m")
+    if len(s.probe_flux_box) != 3 or min(s.probe_flux_box) <= 0.0:
+        raise ConfigError(f"sediment.probe_flux_box = {s.probe_flux_box} m: expected three "
+                          f"positive edge lengths [x, y, z]")
 
 
 def resolve_config(config):
@@ -300,24 +313,31 @@ class ChannelDiagnostics:
         u_tau [m/s] for C_f (NaN without it).
     gravity : float
         |g| [m/s^2].
+    probes : sequence of cfd_dem.quadrant.QuadrantProbe, optional
+        Quadrant probes sampled with the other columns (``sediment.probe_points``): probe i
+        adds ``cfd_dem.quadrant.recorded_columns(i)``.
     """
 
-    columns = COLUMNS
-
     def __init__(self, diameter, particle_density, fluid_density, bed_area,
-                 friction_velocity=None, gravity=9.81):
+                 friction_velocity=None, gravity=9.81, probes=()):
         self.d = float(diameter)
         self.s = float(particle_density) / float(fluid_density)
         self.area = float(bed_area)
         self.u_tau = None if friction_velocity is None else float(friction_velocity)
         self.g = float(gravity)
         self.scale = math.sqrt((self.s - 1.0) * self.g * self.d ** 3)
+        self.probes = list(probes)
+        self.columns = COLUMNS + tuple(c for i in range(len(self.probes))
+                                       for c in recorded_columns(i))
 
     def __call__(self, model):
         u_b = model.flow.bulk_velocity(0)
         q = sediment_flux(model.dem.particles, self.area)
         cf = (self.u_tau / u_b) ** 2 if self.u_tau is not None and u_b != 0.0 else math.nan
-        return {"u_b": u_b, "q_star": q / self.scale, "C_f": cf}
+        out = {"u_b": u_b, "q_star": q / self.scale, "C_f": cf}
+        for i, probe in enumerate(self.probes):
+            out.update(zip(recorded_columns(i), probe.sample(model)))
+        return out
 
 
 def channel_diagnostics(config):
@@ -327,9 +347,11 @@ def channel_diagnostics(config):
         config.particles.insert[0].material)] if config.particles.insert[0].material \
         else config.materials[0]
     lo, hi = np.asarray(config.domain.lower, float), np.asarray(config.domain.upper, float)
+    probes = [QuadrantProbe(point, config.sediment.probe_flux_box)
+              for point in config.sediment.probe_points]
     return ChannelDiagnostics(d, mat.density, config.fluid.density,
                               (hi[0] - lo[0]) * (hi[2] - lo[2]), friction_velocity(config),
-                              float(np.linalg.norm(config.gravity)) or 9.81)
+                              float(np.linalg.norm(config.gravity)) or 9.81, probes)
 
 
 def case_shields(config):
