@@ -35,10 +35,9 @@ def test_series_groups_keep_first_seen_order():
     assert series_groups(["b", "a", "b", "c", "a"]) == {"b": [0, 2], "a": [1, 4], "c": [3]}
 
 
-def test_analyse_two_synthetic_runs(tmp_path):
-    """Two runs of one configuration (different u_tau): one joined series, the window
-    holds the last half, and the metrics carry tau* and u_tau / w_s of each run."""
-    rng = np.random.default_rng(5)
+def _synthetic_runs(tmp_path, rng):
+    """Two runs of one configuration (u_tau 0.03 and 0.05 m/s): q* = 5 up to t = 2 s, then
+    1 and 2 (+ 5 % noise), 4 s at 0.004 s, u_b = 0.7 m/s."""
     runs = []
     for k, u_tau in enumerate((0.03, 0.05)):
         run = tmp_path / f"run{k}"
@@ -52,6 +51,13 @@ def test_analyse_two_synthetic_runs(tmp_path):
             for row in zip(t, q, np.full(t.size, 0.7), np.full(t.size, (u_tau / 0.7) ** 2)):
                 f.write(",".join(f"{v:.9g}" for v in row) + "\n")
         runs.append(run)
+    return runs
+
+
+def test_analyse_two_synthetic_runs(tmp_path):
+    """Two runs of one configuration (different u_tau): one joined series, the window
+    holds the last half, and the metrics carry tau* and u_tau / w_s of each run."""
+    runs = _synthetic_runs(tmp_path, np.random.default_rng(5))
     metrics = analyse(runs, tmp_path / "out", discard=0.5)
     first, second = metrics["runs"]
     assert first["window"][0] == pytest.approx(1.998, abs=0.003)
@@ -64,3 +70,26 @@ def test_analyse_two_synthetic_runs(tmp_path):
         assert (tmp_path / "out" / name).stat().st_size > 0
     assert json.loads((tmp_path / "out" / "metrics.json").read_text())["runs"][1]["C_f"][
         "mean"] == pytest.approx((0.05 / 0.7) ** 2)
+
+
+def test_explicit_windows_labels_and_comparison(tmp_path):
+    """Per-run windows replace the discarded fraction (a window inside the q* = 5 start
+    gives 5, one past the end is cut to the last sample), labels are kept, and an earlier
+    metrics.json is drawn beside the runs; a window beyond a run is refused."""
+    runs = _synthetic_runs(tmp_path, np.random.default_rng(6))
+    analyse(runs, tmp_path / "before", discard=0.5)
+    metrics = analyse(runs, tmp_path / "out", windows=[(0.5, 1.5), (3.0, 99.0)],
+                      labels=["full depth", "full depth"],
+                      compare=[("before", tmp_path / "before" / "metrics.json")])
+    first, second = metrics["runs"]
+    assert first["q_star"]["mean"] == pytest.approx(5.0, abs=0.01)
+    assert first["window"] == [0.5, 1.5] and first["samples"] == 251
+    assert second["q_star"]["mean"] == pytest.approx(2.0, abs=0.01)
+    assert second["window"][1] == pytest.approx(3.996)
+    assert [m["label"] for m in metrics["runs"]] == ["full depth"] * 2
+    assert metrics["discard_fraction"] is None
+    assert metrics["compared_with"][0]["label"] == "before"
+    with pytest.raises(ValueError, match="beyond its last sample"):
+        analyse(runs, tmp_path / "bad", windows=[(5.0, 6.0), (1.0, 2.0)])
+    with pytest.raises(ValueError, match="one per run"):
+        analyse(runs, tmp_path / "bad", windows=[(1.0, 2.0)])

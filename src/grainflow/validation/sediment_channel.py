@@ -28,6 +28,11 @@ Usage::
 
     python -m grainflow.validation.sediment_channel RUN_DIR [RUN_DIR ...] [--discard 0.5]
         [--output validation/sediment_channel] [--note "what these runs are"]
+        [--window START,END ...] [--label LABEL ...] [--compare LABEL=METRICS_JSON ...]
+
+``--window`` (one per run) replaces the discarded fraction by explicit averaging windows,
+``--label`` (one per run) names the series (runs with one label are joined), ``--compare``
+draws an earlier ``metrics.json`` of this module beside them.
 """
 
 from __future__ import annotations
@@ -99,18 +104,25 @@ def _particles_start(run, config):
     return config.sediment.particles_start if "particles_start" in stored else "rest"
 
 
-def analyse_run(run, discard=0.5):
+def analyse_run(run, discard=0.5, window=None):
     """Window statistics and profiles of one run; ``discard`` is the fraction of the
-    simulated time left out at the start."""
+    simulated time left out at the start, or ``window = (start, end)`` [s] the averaging
+    window itself (``end`` past the run's last sample: to its end)."""
     run = Path(run)
     config = run_config(run)
     ts = read_timeseries(run / "timeseries.csv")
     t = ts["time"]
-    t0 = t[0] + discard * (t[-1] - t[0])
-    sel = t >= t0
+    if window is None:
+        t0, t1 = t[0] + discard * (t[-1] - t[0]), t[-1]
+    else:
+        t0, t1 = float(window[0]), min(float(window[1]), float(t[-1]))
+        if t1 <= t0:
+            raise ValueError(f"{run}: window {window} s lies beyond its last sample at "
+                             f"t = {t[-1]:.4g} s")
+    sel = (t >= t0) & (t <= t1 + 1e-9)
     u_tau = sediment.friction_velocity(config)
     out = {"run": str(run), "name": config.name, "simulated_time": float(t[-1]),
-           "window": [float(t0), float(t[-1])], "samples": int(np.sum(sel)),
+           "window": [float(t0), float(t1)], "samples": int(np.sum(sel)),
            "shields": sediment.case_shields(config), "friction_velocity": u_tau,
            "u_tau_over_ws": u_tau / SETTLING_VELOCITY if u_tau else None,
            "case": config.sediment.case if config.sediment else None,
@@ -134,7 +146,7 @@ def analyse_run(run, discard=0.5):
         acc, n, floor_sums = None, 0, {}
         for k in range(count_snapshots(path)):
             time, _, data = read_snapshot(path, k)
-            if time < t0 - 1e-12:
+            if time < t0 - 1e-12 or time > t1 + 1e-9:
                 continue
             prof = sediment.slab_profiles(data["position"], data["velocity"], data["radius"],
                                           config.domain.lower, config.domain.upper, d)
@@ -187,7 +199,25 @@ def _plot_series(ax, groups, metrics, x_key, y_key, positive=False):
                         capsize=2, label=label)
 
 
-def analyse(runs, output, discard=0.5, note=""):
+def read_comparison(path):
+    """The run metrics (``runs``) of an earlier ``metrics.json`` of this module, to be drawn
+    beside new runs in ``q_star_shields.png`` and ``friction_coefficient.png``."""
+    return json.loads(Path(path).read_text())["runs"]
+
+
+def analyse(runs, output, discard=0.5, note="", windows=None, labels=None, compare=()):
+    """Figures and ``metrics.json`` of ``runs`` (module docstring).
+
+    Parameters
+    ----------
+    windows : sequence of (start, end) or None, optional
+        Averaging window [s] of each run (default: ``discard``).
+    labels : sequence of str or None, optional
+        Legend label of each run; runs with one label form one series (default: the
+        configuration, so the runs of one configuration form one series).
+    compare : sequence of (label, metrics.json path)
+        Earlier results drawn as further series in the Shields and C_f figures.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -195,13 +225,21 @@ def analyse(runs, output, discard=0.5, note=""):
 
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
-    results = [analyse_run(r, discard) for r in runs]
+    windows = list(windows) if windows else [None] * len(runs)
+    if len(windows) != len(runs):
+        raise ValueError(f"{len(windows)} windows for {len(runs)} runs: give one per run")
+    results = [analyse_run(r, discard, w) for r, w in zip(runs, windows)]
     label = [f"{m['name']} l={m['parcel_factor']:g} {m['mode']} dt_p="
              + (f"{m['particle_dt']:.3g} s" if m["particle_dt"] else "auto")
              + (f" from {m['particles_start']}" if m["particles_start"] else "")
              + f" bed {m['bed_solid_depth'] * 1e3:.2f} mm solid"
              + (" poured" if m["bed"] == "poured" else "")
              for m, _, _ in results]
+    if labels:
+        if len(labels) != len(runs):
+            raise ValueError(f"{len(labels)} labels for {len(runs)} runs: give one per run")
+        label = list(labels)
+    compared = [(lab, read_comparison(path)) for lab, path in compare]
 
     fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     for (m, s, _), lab in zip(results, label):
@@ -250,6 +288,8 @@ def analyse(runs, output, discard=0.5, note=""):
                   label=f"dissertation {src}" if t_ in (0.021, 1.58) else None)
     groups = series_groups(label)
     metrics_of = [m for m, _, _ in results]
+    for lab, ms in compared:
+        _plot_series(ax, {lab: range(len(ms))}, ms, "shields", "q_star", positive=True)
     _plot_series(ax, groups, metrics_of, "shields", "q_star", positive=True)
     ax.set_xlabel("Shields number tau* [-]")
     ax.set_ylabel("Einstein number q* [-]")
@@ -265,6 +305,8 @@ def analyse(runs, output, discard=0.5, note=""):
         ax.plot([x_], [cf], "s" if "5.4" in src else "D", mfc="none", color="C3",
                 label=None if src in labelled else f"dissertation {src}")
         labelled.add(src)
+    for lab, ms in compared:
+        _plot_series(ax, {lab: range(len(ms))}, ms, "u_tau_over_ws", "C_f")
     _plot_series(ax, groups, metrics_of, "u_tau_over_ws", "C_f")
     ax.set_xlabel("u_tau / w_s [-]  (w_s = 0.057 m/s)")
     ax.set_ylabel("C_f = (u_tau / u_b)^2 [-]")
@@ -273,8 +315,11 @@ def analyse(runs, output, discard=0.5, note=""):
     fig.savefig(output / "friction_coefficient.png", dpi=120)
     plt.close(fig)
 
-    metrics = {"what_was_run": note, "discard_fraction": discard,
-               "runs": [m for m, _, _ in results],
+    metrics = {"what_was_run": note,
+               "discard_fraction": discard if not any(windows) else None,
+               "runs": [dict(m, label=lab) for (m, _, _), lab in zip(results, label)],
+               "compared_with": [{"label": lab, "metrics": str(path)}
+                                 for lab, path in compare],
                "dissertation": [{"shields": t_, "q_star": q_, "u_b": u_, "source": s_}
                                 for t_, q_, u_, s_ in DISSERTATION],
                "dissertation_C_f": [{"u_tau_over_ws": x_, "C_f": cf, "source": src}
@@ -296,8 +341,20 @@ def main(argv=None):
                         help="fraction of the simulated time discarded at the start")
     parser.add_argument("--output", default="validation/sediment_channel")
     parser.add_argument("--note", default="", help="what these runs are (goes to metrics)")
+    parser.add_argument("--window", action="append", default=None, metavar="START,END",
+                        help="averaging window [s], once per run in run order (instead of "
+                             "--discard)")
+    parser.add_argument("--label", action="append", default=None,
+                        help="legend label, once per run in run order (one label, one "
+                             "series)")
+    parser.add_argument("--compare", action="append", default=[], metavar="LABEL=METRICS",
+                        help="draw an earlier metrics.json of this module as a series")
     args = parser.parse_args(argv)
-    metrics = analyse(args.runs, args.output, args.discard, args.note)
+    windows = None if args.window is None else \
+        [tuple(float(v) for v in w.split(",")) for w in args.window]
+    compare = [tuple(c.split("=", 1)) for c in args.compare]
+    metrics = analyse(args.runs, args.output, args.discard, args.note, windows, args.label,
+                      compare)
     for m in metrics["runs"]:
         q = m.get("q_star", {})
         print(f"{m['run']}: tau* = {m['shields']}, l = {m['parcel_factor']:g}, "
