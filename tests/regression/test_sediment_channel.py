@@ -270,3 +270,56 @@ def test_thin_parcel_bed_is_reported():
     # the builder passes it on (the small CI channel: 800 grains, 1.75 mm of bed at l = 2)
     _, info = build_coupled(small_channel(2.0))
     assert any("sediment bed" in w for w in info["warnings"])
+
+
+def _fixed_bed_patch(particle_cell_size):
+    """A 12 x 6 mm patch of the medium channel at full depth (case 1 drive, u_tau = 0.013
+    m/s), l = 2 parcels of the twice-deep poured bed held fixed, 0.3 s from the 16 u_tau
+    start: the plane-mean u(y) [m/s], the cell centres y [m] and the bed top [m]."""
+    from pathlib import Path
+
+    from grainflow.cfd_dem import sediment
+    from grainflow.config import load_toml
+
+    path = Path(__file__).resolve().parents[2] / "validation/sediment_channel/medium/medium_channel.toml"
+    config = load_toml(path, [
+        "domain.upper=[0.012,0.04,0.006]", "fluid.cells=[12,65,6]", "sediment.case=1",
+        "sediment.bed=poured", "sediment.bed_particles=2315", "coupling.parcel_factor=2",
+        "sediment.particles_start=rest", "coupling.substeps=66",
+        "coupling.fixed_particles=true", "particles.insert.0.region_upper=[0.012,0.008,0.006]"])
+    config.coupling.particle_cell_size = particle_cell_size
+    model, _ = build_coupled(config)
+    while model.time < 0.3 - 1e-9:
+        model.step()
+    flow = model.flow
+    y = np.asarray(flow.grid.centers[1])
+    u = flow.plane_average(flow.velocity.interior[:1], axis=1)[0]
+    p = model.dem.particles
+    profile = sediment.slab_profiles(p.position, p.velocity, p.radius, config.domain.lower,
+                                     config.domain.upper, float(p.radius[0]))
+    top = sediment.bed_top_height(profile["centre"], profile["solids_fraction"])
+    return y, u, top, model
+
+
+def test_parcel_particle_grid_keeps_the_bed_top_sharp():
+    """Parcels (l = 2, d_RP = 1 mm) on the dissertation's particle grid of 3 *original*
+    diameters (1.5 mm, the default) against 3 parcel diameters (3 mm, the default before
+    session 10): over a fixed bed the coarse grid's solids fraction (0.2) reaches 2.5 mm
+    above the bed top and the fluid 1.4 mm above it nearly stops (measured 0.006 m/s against
+    0.10 m/s with 1.5 mm cells, the clear flow 0.21 m/s), with a backflow of 10 % of that in
+    the bed; the 1.5 mm grid's backflow stays below 3 %."""
+    from grainflow.cfd_dem.coupled import default_particle_cell_size
+
+    y, u, top, model = _fixed_bed_patch(None)
+    assert model.mapper_cell_size == pytest.approx(
+        default_particle_cell_size(model.dem.particles.radius, 2.0))
+    assert model.mapper_cell_size == pytest.approx(1.5e-3)
+    clear = float(np.interp(0.012, y, u))
+    above = float(np.interp(top + 1.4e-3, y, u))
+    inside = u[y < top]
+    assert 0.15 < clear < 0.25
+    assert above > 0.3 * clear
+    assert inside.min() > -0.03 * clear
+    y3, u3, top3, _ = _fixed_bed_patch(3.0e-3)
+    assert float(np.interp(top3 + 1.4e-3, y3, u3)) < 0.1 * clear
+    assert u3[y3 < top3].min() < -0.05 * clear

@@ -160,6 +160,13 @@ def test_guidance_flags_what_users_get_wrong_and_passes_good_setups():
     dual = check_coupling(grid, d, "dual", particle_cell_size=1.0 * d)
     assert {a.quantity for a in dual} == {"particle-grid cell / particle diameter",
                                           "particle-grid cell / largest fluid cell"}
+    # parcels (l = 2, d_RP = 2 d): the particle grid is judged against the original d, the
+    # dissertation's choice (3 d, section 4.5), so 3 d passes and 3 d_RP = 6 d is flagged
+    assert check_coupling(fine, 2 * d, "dual", particle_cell_size=3 * d, parcel_factor=2) == []
+    (wide,) = check_coupling(fine, 2 * d, "dual", particle_cell_size=6 * d + 1e-9,
+                             parcel_factor=2)
+    assert wide.quantity.startswith("particle-grid cell / original particle diameter")
+    assert f"{3 * d:.4g} m (3 d)" in wide.message
     # explicit drag relaxation: 100 um glass in water at dt = 1e-4 s is too stiff
     stiff = check_coupling(StructuredGrid.uniform((0, 0, 0), (0.01,) * 3, (20, 20, 20)),
                            1e-4, particle_time_step=1e-4, particle_density=2500.0,

@@ -109,7 +109,8 @@ def build_coupled(config, prepare_bed=True, stream=None):
     advice = check_coupling(flow.grid, 2.0 * p.radius, c.mapper, model.mapper_cell_size,
                             dem.dt, info["collision_time"], model.dt,
                             float(np.mean(p.mass / ((4.0 / 3.0) * np.pi * p.radius ** 3))),
-                            config.fluid.density, config.fluid.dynamic_viscosity)
+                            config.fluid.density, config.fluid.dynamic_viscosity,
+                            parcel_factor=c.parcel_factor)
     severe = [a for a in advice if a.level == "severe"]
     if severe:
         raise ConfigError("coupling parameters: " + "; ".join(str(a) for a in severe))

@@ -101,7 +101,9 @@ class CouplingConfig:
     substeps: int = spec(10, "-", 1, None, note="particle steps per fluid step")
     mapper: str = spec("single", note="single (vertex weighting) | dual (particle grid)")
     particle_cell_size: typing.Optional[float] = spec(
-        None, "m", 0.0, None, low_open=True, note="dual grid cell; unset = 3 mean diameters")
+        None, "m", 0.0, None, low_open=True,
+        note="dual grid cell; unset = 3 mean diameters of the original particles (with "
+             "parcels 3 d, not 3 l d: the dissertation's l = 2 runs)")
     exchange: str = spec("implicit", note="implicit (sink in u, source so that the fluid gets "
                                           "the particles' reaction) | implicit-cell (sink "
                                           "about the cell velocity only: loses momentum where "

@@ -89,6 +89,19 @@ EXCHANGES = ("implicit", "implicit-cell", "explicit")
 SUBSTEP_DRAG = ("resample", "frozen")
 
 
+def default_particle_cell_size(radius, parcel_factor=1.0):
+    """Default dual-grid cell size [m]: ``3 d / l``, three mean diameters of the original
+    particles (``d = 2 mean(radius)`` of the particles or parcels, ``l`` the parcel factor).
+
+    The dissertation's representative-particle runs kept the particle grid of the original
+    particles (section 4.5: "the particle grid is mapped to three times the unscaled particle
+    diameter"); 3 parcel diameters would smear the bed top of a sediment bed over twice the
+    height at l = 2 (measured in session 10: a porous lid of solids fraction 0.2 over a
+    fixed bed and a backflow of 10 % of u_b inside it, docs/cfd-dem.md).
+    """
+    return 3.0 * 2.0 * float(np.mean(radius)) / float(parcel_factor)
+
+
 class CoupledModel:
     """A coupled CFD-DEM system.
 
@@ -113,8 +126,10 @@ class CoupledModel:
         Must match the flow solver's.
     mapper : str or mapper object
         "single" (vertex weighting on the fluid grid) or "dual" (``particle_cell_size``).
-    particle_cell_size : float, optional
-        Dual-grid cell size [m] (default 3 mean diameters).
+    particle_cell_size : float or sequence of 3 float, optional
+        Dual-grid cell size [m] (default 3 mean diameters of the *original* particles: with
+        parcels 3 d_RP / l, not 3 d_RP, as the dissertation's l = 2 runs, section 4.5: "the
+        particle grid is mapped to three times the unscaled particle diameter").
     min_fluid_fraction : float
         Lower clip of eps given to the fluid equations and the drag law [-].
     fixed_particles : bool
@@ -189,7 +204,7 @@ class CoupledModel:
         self.mapper_cell_size = particle_cell_size
         if isinstance(mapper, str):
             if mapper == "dual" and particle_cell_size is None:
-                particle_cell_size = 3.0 * 2.0 * float(np.mean(p.radius))
+                particle_cell_size = default_particle_cell_size(p.radius, parcel_factor)
             mapper = make_void_fraction_mapper(mapper, flow.grid, flow.periodic,
                                                particle_cell_size)
             self.mapper_cell_size = particle_cell_size

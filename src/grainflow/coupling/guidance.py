@@ -66,7 +66,7 @@ class Advice:
 def check_coupling(fluid_grid, particle_diameter, kind="single", particle_cell_size=None,
                    particle_time_step=None, collision_time=None, fluid_time_step=None,
                    particle_density=None, fluid_density=None, dynamic_viscosity=None,
-                   packed_fluid_fraction=0.4):
+                   packed_fluid_fraction=0.4, parcel_factor=1.0):
     """Check the coupling ratios before a run (see the module docstring).
 
     Parameters
@@ -83,6 +83,10 @@ def check_coupling(fluid_grid, particle_diameter, kind="single", particle_cell_s
         rho_p, rho_f [kg/m^3], mu_f [Pa s] for the drag relaxation check.
     packed_fluid_fraction : float
         eps_f at which the drag relaxation time is evaluated (densest expected, default 0.4).
+    parcel_factor : float
+        l of representative particles (``particle_diameter`` is then the parcels'): the
+        particle-grid cell is judged against the original diameter d_RP / l, the grid the
+        dissertation kept for its l = 2 runs (section 4.5).
 
     Returns
     -------
@@ -118,13 +122,16 @@ def check_coupling(fluid_grid, particle_diameter, kind="single", particle_cell_s
         if particle_cell_size is None:
             raise ValueError("particle_cell_size [m] is required to check kind = 'dual'")
         size = float(np.max(particle_cell_size))
-        r = size / d_max
+        d_original = d_max / float(parcel_factor)
+        r = size / d_original
         lo, hi = PARTICLE_CELL_RANGE
         if not lo <= r <= hi:
+            what = "particle diameter" if parcel_factor == 1.0 else \
+                "original particle diameter (parcel diameter / l)"
             advice.append(Advice(
-                "warning", "particle-grid cell / particle diameter", r, f"{lo:g} - {hi:g}",
-                f"set particle_cell_size to about {3 * d_max:.4g} m (3 d): smaller cells give "
-                f"noisy eps_f, larger ones smear the bed structure."))
+                "warning", f"particle-grid cell / {what}", r, f"{lo:g} - {hi:g}",
+                f"set particle_cell_size to about {3 * d_original:.4g} m (3 d): smaller "
+                f"cells give noisy eps_f, larger ones smear the bed structure."))
         if size < largest:
             advice.append(Advice(
                 "warning", "particle-grid cell / largest fluid cell", size / largest, ">= 1",
