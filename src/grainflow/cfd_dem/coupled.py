@@ -97,7 +97,7 @@ def default_particle_cell_size(radius, parcel_factor=1.0):
     particles (section 4.5: "the particle grid is mapped to three times the unscaled particle
     diameter"); 3 parcel diameters would smear the bed top of a sediment bed over twice the
     height at l = 2 (measured in session 10: a porous lid of solids fraction 0.2 over a
-    fixed bed and a backflow of 10 % of u_b inside it, docs/cfd-dem.md).
+    fixed bed and a backflow of 9-20 % of the clear flow inside it, docs/cfd-dem.md).
     """
     return 3.0 * 2.0 * float(np.mean(radius)) / float(parcel_factor)
 
