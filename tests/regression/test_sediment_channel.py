@@ -251,8 +251,10 @@ def test_medium_channel_is_the_registered_case_on_a_quarter_of_the_bed():
 
 def test_thin_parcel_bed_is_reported():
     """The case's bed (115,728 grains of 0.5 mm over 0.12 x 0.06 m: 1.05 mm of solid) is
-    3.5 grain diameters deep at packing 0.6 and 1.75 parcel diameters at l = 2, which the
-    builder reports; twice the grains make a parcel bed 3.5 diameters deep again."""
+    3.5 grain diameters deep at packing 0.6 and 1.75 parcel diameters at l = 2: deep enough
+    on the particle grid of 3 original diameters (session 10: its floor layer moved at under
+    1 mm/s); the small CI channel's 800 grains make 0.9 parcel diameters at l = 2 (that bed
+    slid at 0.18 m/s), which the builder reports."""
     from grainflow.cfd_dem import sediment
 
     c1 = load_case("sediment-channel", ["sediment.case=5"])
@@ -262,12 +264,12 @@ def test_thin_parcel_bed_is_reported():
     assert sediment.bed_depth_advice(c1) == []
     c2 = load_case("sediment-channel", ["sediment.case=5", "coupling.parcel_factor=2"])
     assert sediment.bed_depth_in_diameters(c2) == pytest.approx(3.51 / 2, abs=0.01)
-    (msg,) = sediment.bed_depth_advice(c2)
-    assert "1.75 parcel diameters deep" in msg and "sediment.bed_particles" in msg
-    deep = load_case("sediment-channel", ["sediment.case=5", "coupling.parcel_factor=2",
-                                          "sediment.bed_particles=231456"])
-    assert sediment.bed_depth_advice(deep) == []
-    # the builder passes it on (the small CI channel: 800 grains, 1.75 mm of bed at l = 2)
+    assert sediment.bed_depth_advice(c2) == []
+    thin = load_case("sediment-channel", ["sediment.case=5", "coupling.parcel_factor=2",
+                                          "sediment.bed_particles=57864"])
+    (msg,) = sediment.bed_depth_advice(thin)
+    assert "0.88 parcel diameters deep" in msg and "sediment.bed_particles" in msg
+    # the builder passes it on (the small CI channel: 800 grains, 0.9 parcel diameters at l = 2)
     _, info = build_coupled(small_channel(2.0))
     assert any("sediment bed" in w for w in info["warnings"])
 

@@ -173,8 +173,11 @@ def resolve_config(config):
 
 #: random loose packing used to turn the bed's solid volume into a depth
 BED_PACKING = 0.6
-#: beds thinner than this many particle (parcel) diameters creep as a whole on the floor
-MIN_BED_DIAMETERS = 3.0
+#: beds thinner than this many particle (parcel) diameters slide as a whole on the floor
+#: (session 10, particle grid of 3 original diameters: a parcel bed 0.9 parcel diameters
+#: deep slid at 0.18 m/s, one 1.75 deep moved its floor layer at under 1 mm/s; sessions 7-9,
+#: on 3 parcel diameters, had the 1.75 deep bed creep at 12 mm/s and set the bound at 3)
+MIN_BED_DIAMETERS = 1.5
 #: solids fraction of the loose random layer a poured bed starts from (random sequential
 #: placement jams near 0.38 and fails to place the last of many grains from about 0.25)
 POUR_PACKING = 0.2
@@ -282,9 +285,9 @@ def bed_depth_advice(config):
     what = "parcel" if lam != 1.0 else "particle"
     return [f"sediment bed: {n:.2f} {what} diameters deep (solid volume over the bed area at "
             f"packing {BED_PACKING}); a bed thinner than {MIN_BED_DIAMETERS:g} diameters "
-            f"creeps as a whole on the floor (medium channel, l = 2, tau* = 0.288: a bed "
-            f"1.75 parcel diameters deep carried q* = 1.4, one 3.5 deep 0.3, "
-            f"docs/cases/sediment-channel.md); raise sediment.bed_particles by "
+            f"slides as a whole on the floor (scaled-down channel, l = 2, tau* = 0.31: a bed "
+            f"0.9 parcel diameters deep slid at 0.18 m/s and carried 1.75 x the q* of its "
+            f"grains, docs/cases/sediment-channel.md); raise sediment.bed_particles by "
             f"x{MIN_BED_DIAMETERS / n:.2g} or more"]
 
 

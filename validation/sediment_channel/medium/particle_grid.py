@@ -5,7 +5,8 @@ grains from rest. The l = 2 runs of sessions 7-9 had the dual grid's former defa
 three *parcel* diameters (3 mm); the dissertation kept the grid of the original grains for its
 parcels (three grain diameters, 1.5 mm, section 4.5), the default since session 10. This script
 averages the new run over the windows of the earlier runs (``windows.py``) and draws q* and u_b
-per window beside the rows of the earlier runs in ``../windows.csv`` (l = 2 on 3 mm cells,
+per window (and one more window from the last of those to the run's end) beside the rows of
+the earlier runs in ``../windows.csv`` (l = 2 on 3 mm cells,
 session 7; l = 1, sessions 7-8) and the dissertation's l = 1 values after 10 s (table 5.4).
 Writes ``windows.csv``, ``windows.json`` and ``particle_grid.png`` into ``--output``.
 
@@ -25,6 +26,8 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 from windows import window_rows  # noqa: E402
+
+from grainflow.io.timeseries import read_timeseries  # noqa: E402
 
 #: rows of ../windows.csv drawn for comparison: label there -> legend label
 EARLIER = {"l2-case-bed": "l = 2, 3 mm particle grid (sessions 7-9 default)",
@@ -92,8 +95,10 @@ def main(argv=None):
     spans = windows_of(earlier)
     earlier = [r for r in earlier
                if (float(r["window_start"]), float(r["window_end"])) in spans]
+    end = float(read_timeseries(Path(args.run) / "timeseries.csv")["time"][-1])
+    beyond = [(spans[-1][1], round(end, 2))] if end > spans[-1][1] + 1.0 else []
     new = [dict(r, label=NEW) for r in window_rows([("l2-case-bed-grid1.5", args.run)],
-                                                  spans + [(11.2, 14.0)])]
+                                                  spans + beyond)]
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "windows.csv", "w", newline="") as handle:
