@@ -352,7 +352,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     windows = None if args.window is None else \
         [tuple(float(v) for v in w.split(",")) for w in args.window]
-    compare = [tuple(c.split("=", 1)) for c in args.compare]
+    compare = [tuple(c.rsplit("=", 1)) for c in args.compare]  # labels may hold "="
     metrics = analyse(args.runs, args.output, args.discard, args.note, windows, args.label,
                       compare)
     for m in metrics["runs"]:
