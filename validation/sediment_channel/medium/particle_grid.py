@@ -18,14 +18,13 @@ Usage (from the repository root)::
 
 import argparse
 import csv
-import json
 import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from windows import window_rows  # noqa: E402
+from windows import window_rows, write_rows  # noqa: E402
 
 from grainflow.io.timeseries import read_timeseries  # noqa: E402
 
@@ -99,13 +98,7 @@ def main(argv=None):
     beyond = [(spans[-1][1], round(end, 2))] if end > spans[-1][1] + 1.0 else []
     new = [dict(r, label=NEW) for r in window_rows([("l2-case-bed-grid1.5", args.run)],
                                                   spans + beyond)]
-    out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / "windows.csv", "w", newline="") as handle:
-        w = csv.DictWriter(handle, fieldnames=list(new[0]))
-        w.writeheader()
-        w.writerows(new)
-    (out / "windows.json").write_text(json.dumps(new, indent=2))
+    out = write_rows(new, args.output)
     plot(earlier + new, out)
     for r in new:
         print(f"{r['window_start']:.2f}-{r['window_end']:.2f} s: q* = {r['q_star_mean']:.3f} "

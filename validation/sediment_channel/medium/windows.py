@@ -44,6 +44,18 @@ def window_rows(runs, windows):
     return rows
 
 
+def write_rows(rows, output):
+    """``windows.csv`` and ``windows.json`` of ``rows`` in ``output`` (created)."""
+    out = Path(output)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "windows.csv", "w", newline="") as handle:
+        w = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    (out / "windows.json").write_text(json.dumps(rows, indent=2))
+    return out
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", help="LABEL=RUN_DIR")
@@ -53,13 +65,7 @@ def main(argv=None):
     runs = [tuple(r.split("=", 1)) for r in args.runs]
     windows = [tuple(float(v) for v in w.split(",")) for w in args.window]
     rows = window_rows(runs, windows)
-    out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / "windows.csv", "w", newline="") as handle:
-        w = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    (out / "windows.json").write_text(json.dumps(rows, indent=2))
+    write_rows(rows, args.output)
     for r in rows:
         print(f"{r['run']:>12s} {r['window_start']:.2f}-{r['window_end']:.2f} s: "
               f"q* = {r['q_star_mean']:.3f} +- {r['q_star_standard_error']:.3f}, "
