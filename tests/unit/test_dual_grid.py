@@ -159,7 +159,7 @@ def test_guidance_flags_what_users_get_wrong_and_passes_good_setups():
     assert "coupling.mapper = 'dual'" in text and "use 3 sub-steps" in text
     dual = check_coupling(grid, d, "dual", particle_cell_size=1.0 * d)
     assert {a.quantity for a in dual} == {"particle-grid cell / particle diameter",
-                                          "particle-grid cell / largest fluid cell"}
+                                          "particle-grid cell / smallest fluid cell"}
     # parcels (l = 2, d_RP = 2 d): the particle grid is judged against the original d, the
     # dissertation's choice (3 d, section 4.5), so 3 d passes and 3 d_RP = 6 d is flagged
     assert check_coupling(fine, 2 * d, "dual", particle_cell_size=3 * d, parcel_factor=2) == []
@@ -167,6 +167,15 @@ def test_guidance_flags_what_users_get_wrong_and_passes_good_setups():
                              parcel_factor=2)
     assert wide.quantity.startswith("particle-grid cell / original particle diameter")
     assert f"{3 * d:.4g} m (3 d)" in wide.message
+    # a stretched channel grid (0.2 mm at the bed, 2 mm at the top): a 1.5 mm particle grid
+    # is coarser than the cells where the particles are, so the dual grid is not flagged
+    from grainflow.numerics.grids import Uniform, WallRefined
+    channel = StructuredGrid.stretched(Uniform(0.0, 0.12, 120),
+                                       WallRefined(0.0, 0.04, 65, 2e-4, 20),
+                                       Uniform(0.0, 0.06, 60))
+    assert max(channel.widths[1]) > 1.5e-3
+    assert check_coupling(channel, 1e-3, "dual", particle_cell_size=1.5e-3,
+                          parcel_factor=2) == []
     # explicit drag relaxation: 100 um glass in water at dt = 1e-4 s is too stiff
     stiff = check_coupling(StructuredGrid.uniform((0, 0, 0), (0.01,) * 3, (20, 20, 20)),
                            1e-4, particle_time_step=1e-4, particle_density=2500.0,

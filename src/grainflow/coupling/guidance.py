@@ -16,8 +16,10 @@ fluid cell / d (largest width)         <= 10 (note)         the drag laws assume
                                                             suspension, but flow structures finer
                                                             than the cell are lost
 particle-grid cell / d (dual)          2 - 5, ~3            Deb & Tafti (2013): ~3 d
-particle-grid cell / fluid cell        >= 1 (dual)          a particle grid finer than the fluid
-                                                            grid gains nothing: use "single"
+particle-grid cell / smallest fluid    >= 1 (dual)          a particle grid finer than every
+cell                                                        fluid cell gains nothing: use
+                                                            "single" (on a stretched grid the
+                                                            dual grid acts where cells are finer)
 particle dt / collision time           <= 1/10, ~1/15-1/50  soft-sphere integration of a contact
                                                             (dissertation: dt ~ t_c / 15);
                                        >= 1/200 (note)      smaller only costs time
@@ -132,12 +134,13 @@ def check_coupling(fluid_grid, particle_diameter, kind="single", particle_cell_s
                 "warning", f"particle-grid cell / {what}", r, f"{lo:g} - {hi:g}",
                 f"set particle_cell_size to about {3 * d_original:.4g} m (3 d): smaller "
                 f"cells give noisy eps_f, larger ones smear the bed structure."))
-        if size < largest:
+        finest = float(widths.min())
+        if size < finest:
             advice.append(Advice(
-                "warning", "particle-grid cell / largest fluid cell", size / largest, ">= 1",
-                f"the particle grid ({size:.4g} m) is finer than the fluid grid "
-                f"({largest:.4g} m), so the dual grid adds nothing: use coupling.mapper = "
-                f"'single'."))
+                "warning", "particle-grid cell / smallest fluid cell", size / finest, ">= 1",
+                f"the particle grid ({size:.4g} m) is finer than every fluid cell "
+                f"(smallest {finest:.4g} m), so the dual grid adds nothing: use "
+                f"coupling.mapper = 'single'."))
     if particle_time_step is not None and collision_time is not None:
         r = particle_time_step / collision_time
         if r > DT_COLLISION_MAX:
