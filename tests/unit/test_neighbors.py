@@ -19,9 +19,12 @@ def _brute_force(pos, radius, skin, period):
 
 @pytest.mark.parametrize("periodic", [(False, False, False), (True, False, True), (True, True, True)])
 @pytest.mark.parametrize("parallel", [True, False])
-def test_neighbor_list_equals_brute_force(periodic, parallel):
+@pytest.mark.parametrize("depth", [0.012, 0.0035])
+def test_neighbor_list_equals_brute_force(periodic, parallel, depth):
+    """Full and half lists against all pairs; ``depth`` gives 8 cells along z or 2 (the
+    row builder scans z as runs of consecutive cells, which wrap on a periodic axis)."""
     rng = np.random.default_rng(7)
-    lower, upper = np.zeros(3), np.array([0.02, 0.015, 0.012])
+    lower, upper = np.zeros(3), np.array([0.02, 0.015, depth])
     pos = rng.uniform(lower, upper, (400, 3))
     radius = rng.uniform(0.4e-3, 0.6e-3, 400)
     period = np.where(periodic, upper - lower, 0.0)

@@ -88,11 +88,11 @@ def _z_runs(index, count, periodic):
     """The neighbouring cells along the last (fastest) axis as at most two runs of
     consecutive cell indices ``[a0, a1)`` and ``[b0, b1)`` (the second empty unless a
     periodic range wraps), so that each run is one contiguous slice of the cell list."""
-    if not periodic or count <= 2:
-        lo, hi = _axis_range(index, count, periodic)
-        if periodic:  # 1 or 2 cells: every cell once, in any order
-            return 0, count, 0, 0
+    if not periodic:
+        lo, hi = _axis_range(index, count, False)
         return index + lo, index + hi + 1, 0, 0
+    if count <= 2:  # every cell once, in any order
+        return 0, count, 0, 0
     if index == 0:
         return 0, 2, count - 1, count
     if index == count - 1:
@@ -130,8 +130,8 @@ def _build_rows_py(position, radius, skin, period, inv_period, shape, cell_of, c
                 cell_particles, neighbors, neighbor_count, ident, half):
     """Fill each particle's neighbour row; counts beyond the row width are still counted.
 
-    Written for speed (the developed SSCP-I bed of 92,948 beads: 45 -> 31 ms per build,
-    one thread): the cells along the last axis are visited as runs of consecutive cells,
+    Written for speed (the developed SSCP-I bed of 92,948 beads: 45 -> 36 ms of CPU per
+    build, one thread): the cells along the last axis are visited as runs of consecutive cells,
     each one slice of the cell list (``_z_runs``), neighbouring cell indices are folded by a
     compare instead of ``%``, the minimum image is taken only on periodic axes, and
     candidates are appended without a data-dependent branch (the free slot after the row's
