@@ -169,7 +169,6 @@ def test_guidance_flags_what_users_get_wrong_and_passes_good_setups():
     assert f"{3 * d:.4g} m (3 d)" in wide.message
     # a stretched channel grid (0.2 mm at the bed, 2 mm at the top): a 1.5 mm particle grid
     # is coarser than the cells where the particles are, so the dual grid is not flagged
-    from grainflow.numerics.grids import Uniform, WallRefined
     channel = StructuredGrid.stretched(Uniform(0.0, 0.12, 120),
                                        WallRefined(0.0, 0.04, 65, 2e-4, 20),
                                        Uniform(0.0, 0.06, 60))
