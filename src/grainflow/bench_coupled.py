@@ -8,12 +8,16 @@ fluid steps and reports the wall time per simulated second with the split into f
 memory and the machine. The bed starts from its packed state, so the first steps are the
 start-up of fluidization; ``--from-run RUN_DIR`` starts from a run's checkpoint instead
 (the developed bubbling bed: faster particles, so more neighbour-list rebuilds).
+``profile = k`` also lists the ``k`` functions (Numba kernels included) that took the most
+wall time inside the timed steps (``cProfile`` with a wall clock), in ms per fluid step.
 """
 
 from __future__ import annotations
 
+import cProfile
 import os
 import platform
+import pstats
 import resource
 import time
 from pathlib import Path
@@ -21,12 +25,30 @@ from pathlib import Path
 import numba
 
 
-def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=None):
+def kernel_profile(profiler, steps, top):
+    """The ``top`` functions of a finished ``cProfile.Profile`` by their own time (not
+    counting callees): ``[{"function", "calls_per_step", "ms_per_step", "share"}]`` with
+    ``share`` the fraction of all profiled time, per step of ``steps``."""
+    stats = pstats.Stats(profiler).stats
+    total = sum(entry[2] for entry in stats.values())
+    rows = []
+    for (filename, line, name), (_, calls, own, _, _) in stats.items():
+        where = f"{Path(filename).name}:{line}" if line else filename
+        rows.append({"function": f"{name} ({where})", "calls_per_step": calls / steps,
+                     "ms_per_step": 1e3 * own / steps,
+                     "share": own / total if total > 0 else 0.0})
+    rows.sort(key=lambda r: -r["ms_per_step"])
+    return rows[:top]
+
+
+def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=None,
+                      profile=0):
     """Time ``steps`` fluid steps of ``case`` after ``warmup``; returns a dict.
 
     ``from_run``: a run directory whose ``config.toml`` (with ``overrides``) is built and
     whose ``checkpoint.npz`` is loaded, to time a developed state (``case`` is then only
-    its label)."""
+    its label). ``profile``: also list that many functions by their wall time in the
+    timed steps (``kernel_profile``; the profiler adds a few per cent to the wall time)."""
     from grainflow.cases import load_case
     from grainflow.cfd_dem.builder import build_coupled
     from grainflow.simulation.checkpoint import load_checkpoint
@@ -46,9 +68,14 @@ def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=N
     for timers in (model.timings, model.flow.timings, model.dem.timers):
         for key in timers:
             timers[key] = 0.0
+    profiler = cProfile.Profile(time.perf_counter) if profile else None
     start = time.perf_counter()
+    if profiler is not None:
+        profiler.enable()
     for _ in range(steps):
         model.step()
+    if profiler is not None:
+        profiler.disable()
     wall = time.perf_counter() - start
     simulated = steps * model.dt
     n = model.particles.count
@@ -67,6 +94,7 @@ def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=N
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "machine": {"cores": os.cpu_count(), "numba_threads": numba.get_num_threads(),
                     "platform": platform.platform(), "load_average": os.getloadavg()},
+        "kernels": kernel_profile(profiler, steps, profile) if profiler is not None else [],
     }
 
 
@@ -87,4 +115,9 @@ def format_coupled_bench(r):
         f"  particle-steps/s {r['particle_steps_per_second']:.3g}, peak RSS "
         f"{r['peak_rss_mb']:.0f} MB, build {r['build_seconds']:.1f} s",
     ]
+    if r.get("kernels"):
+        step_ms = 1e3 * r["wall_seconds_per_simulated_second"] * r["fluid_dt"]
+        lines.append(f"  most time per fluid step ({step_ms:.1f} ms, profiled):")
+        lines += [f"    {k['ms_per_step']:8.2f} ms {100 * k['share']:5.1f} %  "
+                  f"{k['calls_per_step']:6.1f} calls  {k['function']}" for k in r["kernels"]]
     return "\n".join(lines)

@@ -185,8 +185,21 @@ def cmd_bench_coupled(args):
     from grainflow.bench_coupled import format_coupled_bench, run_coupled_bench
 
     result = run_coupled_bench(args.case, steps=args.steps, warmup=args.warmup,
-                               overrides=args.set or [], from_run=args.from_run)
+                               overrides=args.set or [], from_run=args.from_run,
+                               profile=args.profile)
     print(format_coupled_bench(result), flush=True)
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(result, indent=2, default=str) + "\n")
+    return 0
+
+
+def cmd_bench_machine(args):
+    from grainflow.bench_machine import format_machine_bench, run_machine_bench
+
+    threads = [int(t) for t in args.threads.split(",")] if args.threads else None
+    result = run_machine_bench(threads=threads, repeats=args.repeats, megabytes=args.megabytes)
+    print(format_machine_bench(result), flush=True)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(result, indent=2, default=str) + "\n")
@@ -279,8 +292,19 @@ def build_parser():
     sscp.add_argument("--from-run", metavar="RUN_DIR",
                       help="start from this run directory's config.toml and checkpoint.npz "
                            "(a developed bed) instead of the case's packed start")
+    sscp.add_argument("--profile", type=int, default=0, metavar="K",
+                      help="also list the K functions (kernels) with the most wall time")
     sscp.add_argument("--json", help="also write the results to this JSON file")
     sscp.set_defaults(func=cmd_bench_coupled)
+
+    machine = bench_sub.add_parser("machine", help="how this machine's cores scale: a "
+                                   "compute-bound and a bandwidth-bound kernel at 1..N threads")
+    machine.add_argument("--threads", help="comma-separated thread counts (default 1..N)")
+    machine.add_argument("--repeats", type=int, default=3)
+    machine.add_argument("--megabytes", type=float, default=160.0,
+                         help="size of each stream array [MB] (default 160)")
+    machine.add_argument("--json", help="also write the results to this JSON file")
+    machine.set_defaults(func=cmd_bench_machine)
 
     val = sub.add_parser("validate", help="run a validation case: figures + metrics.json")
     val.add_argument("name", help="validation name or 'all'")

@@ -16,7 +16,7 @@ def test_coupled_bench_from_the_case_start_and_from_a_run(tmp_path):
     assert (tmp_path / "run" / "checkpoint.npz").exists()
     fresh = run_coupled_bench("fluidized-column", steps=2, warmup=1)
     developed = run_coupled_bench("fluidized-column", steps=2, warmup=1,
-                                  from_run=tmp_path / "run")
+                                  from_run=tmp_path / "run", profile=5)
     assert fresh["start_time"] == 0.0 and fresh["from_run"] is None
     # the run's checkpoint time (end of the run), not the case's start
     assert developed["start_time"] == sim.model.time > 0.0
@@ -25,3 +25,12 @@ def test_coupled_bench_from_the_case_start_and_from_a_run(tmp_path):
         assert 0.0 < split <= r["wall_seconds_per_simulated_second"] * (1 + 1e-9)
         assert r["particle_steps_per_second"] > 0.0 and np.isfinite(r["peak_rss_mb"])
     assert "from " in format_coupled_bench(developed)
+    # the profile: the five functions with the most own time, in order, within the step
+    kernels = developed["kernels"]
+    assert len(kernels) == 5 and fresh["kernels"] == []
+    times = [k["ms_per_step"] for k in kernels]
+    assert times == sorted(times, reverse=True) and times[-1] > 0.0
+    step_ms = 1e3 * developed["wall_seconds_per_simulated_second"] * developed["fluid_dt"]
+    assert sum(times) <= step_ms * (1 + 1e-6)
+    assert 0.0 < sum(k["share"] for k in kernels) <= 1.0 + 1e-12
+    assert "most time per fluid step" in format_coupled_bench(developed)
