@@ -1,5 +1,7 @@
 """A settled bed of heavily damped grains must come to rest: the explicit dashpot limit of a
-packed bed (``dem.model.maximum_damping_rate``, ``DENSE_DAMPING_NUMBER_MAX``).
+packed bed (``dem.model.maximum_damping_rate``, ``DENSE_DAMPING_NUMBER_MAX``), and the
+builder's warnings at that limit and at the lower one of a sheared bed
+(``SHEARED_BED_DAMPING_NUMBER_MAX``).
 
 480 sand grains (d = 0.5 mm, 2650 kg/m^3, k = 100 N/m, e = 0.01, f = 0.6: the sediment
 channel's contacts) dropped as five staggered layers onto a wall in a periodic box, buoyant
@@ -12,7 +14,8 @@ import numpy as np
 import pytest
 from conftest import make_model
 
-from grainflow.dem.model import DENSE_DAMPING_NUMBER_MAX, maximum_damping_rate
+from grainflow.dem.model import DENSE_DAMPING_NUMBER_MAX, SHEARED_BED_DAMPING_NUMBER_MAX, \
+    maximum_damping_rate
 from grainflow.dem.walls import PlaneWall
 
 D = 5e-4
@@ -62,5 +65,12 @@ def test_builder_warns_beyond_the_damping_limit():
     assert any("dashpot" in w and "8.91e-06 s" in w for w in info["warnings"])
     _, info = build_coupled(small_channel(1.0, overrides=["time.dt=8e-6",
                                                           "coupling.substeps=20"]))
-    assert info["damping_number"] <= 0.5
+    assert 0.25 < info["damping_number"] <= 0.5  # no jitter, but a sheared bed creeps
+    dashpot = [w for w in info["warnings"] if "dashpot" in w]
+    advised = 8e-6 * SHEARED_BED_DAMPING_NUMBER_MAX / info["damping_number"]  # 4.46e-6 s
+    assert len(dashpot) == 1 and "threshold of motion" in dashpot[0]
+    assert f"{advised:.3g} s" in dashpot[0]
+    _, info = build_coupled(small_channel(1.0, overrides=["time.dt=4e-6",
+                                                          "coupling.substeps=40"]))
+    assert info["damping_number"] <= SHEARED_BED_DAMPING_NUMBER_MAX
     assert not any("dashpot" in w for w in info["warnings"])

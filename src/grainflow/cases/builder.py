@@ -13,7 +13,7 @@ from grainflow.config import ConfigError
 from grainflow.dem.insertion import cubic_lattice, fcc_lattice, random_fill, sample_radii
 from grainflow.dem.interactions import Material, PairParameters, pair_table
 from grainflow.dem.model import DENSE_DAMPING_NUMBER_MAX, DEMModel, \
-    maximum_damping_rate, minimum_collision_time
+    SHEARED_BED_DAMPING_NUMBER_MAX, maximum_damping_rate, minimum_collision_time
 from grainflow.dem.particles import Particles
 from grainflow.dem.walls import BoxWall, PlaneWall
 
@@ -246,4 +246,12 @@ def build_model(config):
                 f"dashpots of a particle's ~6 contacts keep a settled bed jittering; reduce "
                 f"time.dt to <= {DENSE_DAMPING_NUMBER_MAX / rate:.3g} s (dilute flows with "
                 f"few contacts are not affected)")
+        elif dt * rate > SHEARED_BED_DAMPING_NUMBER_MAX:
+            info["warnings"].append(
+                f"[warning] time.dt x normal dashpot rate eta_n/m* = {dt * rate:.3g} "
+                f"(recommended <= {SHEARED_BED_DAMPING_NUMBER_MAX:g} for a bed sheared below "
+                f"its threshold of motion): the explicit dashpots let such a bed creep (the "
+                f"sediment channel's case 1: q* 1.5e-4 at 0.45, 1.4e-6 at 0.225); for "
+                f"transport near the threshold reduce time.dt to <= "
+                f"{SHEARED_BED_DAMPING_NUMBER_MAX / rate:.3g} s")
     return model, info

@@ -416,6 +416,9 @@ def _lightest_pairs(particles, table):
 #: largest ``dt eta_n / m*`` at which a settled, densely packed bed stays at rest
 #: (``maximum_damping_rate``; measured, see its docstring)
 DENSE_DAMPING_NUMBER_MAX = 0.5
+#: largest ``dt eta_n / m*`` at which a bed sheared by a flow below its threshold of motion
+#: does not creep (measured in the sediment channel, see ``maximum_damping_rate``)
+SHEARED_BED_DAMPING_NUMBER_MAX = 0.25
 
 
 def maximum_damping_rate(particles, table, normal_model):
@@ -431,6 +434,14 @@ def maximum_damping_rate(particles, table, normal_model):
     (dt = 1.6e-5 s) the bed never comes to rest (kinetic energy 1e-10 - 1e-8 J, grains at
     0.03-0.15 m/s, spin about the vertical); at 0.6 it jitters at 1e-12 J, at 0.45 and 0.22
     it decays to the same 2e-13 J (``DENSE_DAMPING_NUMBER_MAX = 0.5``).
+
+    A bed that a flow shears below its threshold of motion needs about half that: in the
+    sediment channel's case 1 (tau* = 0.021, full depth, parcels of l = 2, a poured bed of
+    3.5 parcel diameters; ``validation/sediment_channel/medium/README.md``, session 12) the
+    bed's top crept downstream at ``dt eta_n / m* = 0.45`` (q* = 1.46e-4 +- 0.14e-4 over
+    1.5 s) and stood still at 0.225 (q* = 1.4e-6 +- 1.1e-6, the same state and window;
+    ``SHEARED_BED_DAMPING_NUMBER_MAX = 0.25``): the transport near the threshold is then
+    numerical, not entrainment.
     """
     if normal_model != "linear" or particles.count == 0:
         return math.nan
