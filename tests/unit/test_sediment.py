@@ -15,6 +15,8 @@
   natural sand slower than spheres; the dissertation's w_s = 0.057 m/s for its 0.5 mm sand
   (models.md 5, "Dietrich") is what the natural-sand law gives in water at about 10 C
   (nu = 1.30e-6 m^2/s), while the sediment table's nu = 8.9e-7 (25 C) gives 0.067 m/s.
+* Rough-wall log law: the depth-averaged velocity equals the quadrature of the law over the
+  depth, and the equivalent roughness inverts it.
 """
 
 import math
@@ -204,3 +206,21 @@ def test_bed_top_of_a_lattice_bed_under_a_sparse_bedload_layer():
                              lower, upper, d)
         assert prof["solids_fraction"][2] == pytest.approx(math.pi / 6, rel=1e-9)
         assert abs(bed_top_height(prof["centre"], prof["solids_fraction"]) - 6 * d) < 0.1 * d
+
+
+def test_rough_wall_mean_velocity_is_the_depth_average_of_the_log_law_and_inverts():
+    from scipy.integrate import quad
+
+    u_tau, h, k_s = 0.0483, 0.038, 1.2e-3
+
+    def law(y):
+        return u_tau * (np.log(y / k_s) / sed.KARMAN + sed.ROUGH_WALL_INTERCEPT)
+
+    mean = quad(law, 0.0, h, limit=200)[0] / h  # the log singularity at y = 0 is integrable
+    assert sed.rough_wall_mean_velocity(u_tau, h, k_s) == pytest.approx(mean, rel=1e-9)
+    assert sed.equivalent_roughness(u_tau, mean, h) == pytest.approx(k_s, rel=1e-9)
+    # rougher bed, slower flow at the same u_tau; arrays broadcast
+    ks = np.array([0.5e-3, 1e-3, 4e-3])
+    u = sed.rough_wall_mean_velocity(u_tau, h, ks)
+    assert np.all(np.diff(u) < 0.0)
+    assert np.allclose(sed.equivalent_roughness(u_tau, u, h), ks, rtol=1e-12)

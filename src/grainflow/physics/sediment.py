@@ -20,11 +20,15 @@ Equations::
     Brownlie (1981)         tau*_c = 0.22 R_p^-0.6 + 0.06 * 10^(-7.7 R_p^-0.6)  (Shields curve fit)
     Dietrich (1982)         W* = R3 10^(R1 + R2),  D* = (s - 1) g d^3 / nu^2 = R_p^2,
                             W* = w_s^3 / ((s - 1) g nu)
+    rough-wall log law      u / u_tau = ln(y / k_s) / kappa + B_r   (Nikuradse 1933: kappa
+                            0.41, B_r = 8.5), averaged over the flow depth h:
+                            U / u_tau = (ln(h / k_s) - 1) / kappa + B_r
 
 References: Meyer-Peter & Mueller (1948), Proc. 2nd IAHR Congress; Wong & Parker (2006), J.
 Hydraul. Eng. 132(11); Engelund & Hansen (1967), A monograph on sediment transport in alluvial
 streams, Teknisk Forlag; Brownlie (1981), Caltech W. M. Keck Lab. Report KH-R-43A (form as in
-Garcia 2008, ASCE Manual 110, eq. 2-59); Dietrich (1982), Water Resour. Res. 18(6), 1615-1626.
+Garcia 2008, ASCE Manual 110, eq. 2-59); Dietrich (1982), Water Resour. Res. 18(6), 1615-1626;
+Nikuradse (1933), VDI-Forschungsheft 361 (the rough-wall law as in Garcia 2008, ch. 2).
 """
 
 from __future__ import annotations
@@ -38,6 +42,10 @@ QUARTZ_SPECIFIC_GRAVITY = 2.65
 #: Dietrich's (1982) values for natural sand: Corey shape factor and Powers roundness
 NATURAL_SAND_COREY = 0.7
 NATURAL_SAND_POWERS = 3.5
+#: von Karman constant
+KARMAN = 0.41
+#: intercept of the fully rough log law u / u_tau = ln(y / k_s) / kappa + B_r (Nikuradse)
+ROUGH_WALL_INTERCEPT = 8.5
 #: below this D* Dietrich's fit is not used: Stokes' law (Dietrich 1982: "D* < 0.05")
 DIETRICH_STOKES_LIMIT = 0.05
 
@@ -121,6 +129,24 @@ def sediment_flux_from_einstein(einstein, diameter, specific_gravity=QUARTZ_SPEC
 def friction_factor(friction_velocity, bulk_velocity):
     """Friction factor ``C_f = (u_tau / u_b)^2`` [-] (models.md 5; dissertation fig. 4.6)."""
     return _out((_f(friction_velocity) / _f(bulk_velocity)) ** 2)
+
+
+def rough_wall_mean_velocity(friction_velocity, depth, roughness):
+    """Depth-averaged velocity of a fully rough log-law flow [m/s]:
+    ``U = u_tau ((ln(h / k_s) - 1) / kappa + B_r)`` (the log law ``u / u_tau = ln(y / k_s) /
+    kappa + B_r`` averaged over ``0 < y < h``; module docstring) for the flow depth ``h`` [m]
+    and Nikuradse's equivalent sand roughness ``k_s`` [m]."""
+    ratio = (np.log(_f(depth) / _f(roughness)) - 1.0) / KARMAN + ROUGH_WALL_INTERCEPT
+    return _out(_f(friction_velocity) * ratio)
+
+
+def equivalent_roughness(friction_velocity, mean_velocity, depth):
+    """Nikuradse's equivalent sand roughness ``k_s`` [m] that makes a fully rough log-law
+    flow of depth ``h`` carry the depth-averaged velocity ``U`` at ``u_tau``: the inverse of
+    :func:`rough_wall_mean_velocity`, ``k_s = h exp(-1 - kappa (U / u_tau - B_r))``. A way to
+    read a bed's flow resistance (``C_f``) as a length, in grain diameters."""
+    exponent = -1.0 - KARMAN * (_f(mean_velocity) / _f(friction_velocity) - ROUGH_WALL_INTERCEPT)
+    return _out(_f(depth) * np.exp(exponent))
 
 
 def explicit_particle_reynolds_number(diameter, kinematic_viscosity,
