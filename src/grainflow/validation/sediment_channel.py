@@ -12,7 +12,8 @@ registered ``sediment-channel`` case or a scaled-down channel) and writes into
   standard error from the integral time scale, ``validation.statistics``; runs of one
   configuration joined as one series), Meyer-Peter & Mueller (8 (tau* - 0.047)^1.5) and its
   Wong-Parker form (3.97 (tau* - 0.05)^1.5, the dissertation's threshold), Engelund-Hansen
-  (0.05 tau*^2.5 / C_f, for the dissertation's C_f at tau* = 0.021 and 1.56), and the
+  (0.05 tau*^2.5 / C_f, for the dissertation's C_f at tau* = 0.021 and 1.56, and a cross at
+  each run's own C_f), and the
   dissertation's values (table 5.4: 4.42e-3, 0.394, 15.06 at tau* = 0.021, 0.288, 1.56;
   table 4.2: 10.95 at 1.58 with partial coupling);
 * ``friction_coefficient.png``: C_f = (u_tau / u_b)^2 against u_tau / w_s (w_s = 0.057 m/s,
@@ -291,6 +292,10 @@ def analyse(runs, output, discard=0.5, note="", windows=None, labels=None, compa
     for lab, ms in compared:
         _plot_series(ax, {lab: range(len(ms))}, ms, "shields", "q_star", positive=True)
     _plot_series(ax, groups, metrics_of, "shields", "q_star", positive=True)
+    own = [(m["shields"], float(engelund_hansen(m["shields"], m["C_f"]["mean"])))
+           for m in metrics_of if m.get("shields") and "C_f" in m and m["C_f"]["mean"] > 0]
+    if own:  # the total-load formula with each run's own friction coefficient
+        ax.loglog(*zip(*own), "x", color="C2", ms=8, label="Engelund-Hansen at the run's C_f")
     ax.set_xlabel("Shields number tau* [-]")
     ax.set_ylabel("Einstein number q* [-]")
     ax.set_ylim(1e-5, 1e3)
