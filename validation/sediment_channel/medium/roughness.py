@@ -41,32 +41,33 @@ def bed_thickness(grains, area, diameter=DIAMETER):
     return grains * np.pi / 6.0 * diameter ** 3 / area / PACKING
 
 
+def roughness_row(case, cases, run, window, u_b, thickness):
+    """The row of ``roughness.csv``: ``u_b`` [m/s] (whole-channel mean) over a bed of
+    ``thickness`` [m] read as k_s / d and k_s+ at the case's u_tau."""
+    ref = cases[case]
+    u_tau = float(ref["u_tau"])
+    depth = HEIGHT - thickness
+    k_s = equivalent_roughness(u_tau, u_b * HEIGHT / depth, depth)
+    return {"case": case, "shields": float(ref["shields"]), "u_tau": u_tau, "run": run,
+            "window": window, "u_b": u_b, "bed_thickness_mm": 1e3 * thickness,
+            "k_s_over_d": k_s / DIAMETER, "k_s_plus": u_tau * k_s / VISCOSITY}
+
+
 def run_row(case, run, start, end, cases):
     config = load_case(str(Path(run) / "config.toml"), [])
     lower, upper = np.asarray(config.domain.lower), np.asarray(config.domain.upper)
     area = (upper[0] - lower[0]) * (upper[2] - lower[2])
-    grains = config.sediment.bed_particles
     ts = read_timeseries(Path(run) / "timeseries.csv")
     sel = (ts["time"] >= start) & (ts["time"] <= end + 1e-9)
-    u_b = float(np.mean(ts["u_b"][sel]))
-    ref = cases[case]
-    u_tau = float(ref["u_tau"])
-    thickness = bed_thickness(grains, area)
-    k_s = equivalent_roughness(u_tau, u_b * HEIGHT / (HEIGHT - thickness), HEIGHT - thickness)
-    return {"case": case, "shields": float(ref["shields"]), "u_tau": u_tau, "run": str(run),
-            "window": f"{start:g}-{end:g}", "u_b": u_b, "bed_thickness_mm": 1e3 * thickness,
-            "k_s_over_d": k_s / DIAMETER, "k_s_plus": u_tau * k_s / VISCOSITY}
+    return roughness_row(case, cases, str(run), f"{start:g}-{end:g}",
+                         float(np.mean(ts["u_b"][sel])),
+                         bed_thickness(config.sediment.bed_particles, area))
 
 
 def dissertation_row(case, u_b, cases):
-    ref = cases[case]
-    u_tau = float(ref["u_tau"])
-    thickness = bed_thickness(DISSERTATION_GRAINS[ref["regime"]], DISSERTATION_AREA)
-    k_s = equivalent_roughness(u_tau, u_b * HEIGHT / (HEIGHT - thickness), HEIGHT - thickness)
-    return {"case": case, "shields": float(ref["shields"]), "u_tau": u_tau,
-            "run": "dissertation table 5.4", "window": "15-25", "u_b": u_b,
-            "bed_thickness_mm": 1e3 * thickness, "k_s_over_d": k_s / DIAMETER,
-            "k_s_plus": u_tau * k_s / VISCOSITY}
+    grains = DISSERTATION_GRAINS[cases[case]["regime"]]
+    return roughness_row(case, cases, "dissertation table 5.4", "15-25", u_b,
+                         bed_thickness(grains, DISSERTATION_AREA))
 
 
 def main(argv=None):
