@@ -13,9 +13,12 @@ Cases (issue 4, "Speed"):
               ``Inflow((0, 2.19, 0))`` m/s at y_lower, ``Outflow`` at y_upper, no-slip
               walls in x and z; air (nu = 1.5e-5, rho = 1.2); a fixed non-uniform void
               fraction (0.45 in the bottom 20 %, 1 above, tanh transition of width 0.05 m)
-              so the VANS projection with MG-PCG is used; dynamic Smagorinsky LES.
-``bed-2x``    the bed at twice the resolution per axis (80 x 200 x 12), for the pressure
-              iteration count against grid size only.
+              (VANS, model B: a constant pressure coefficient, so the solver picks the
+              direct fast-diagonalisation path ``eigen``); dynamic Smagorinsky LES.
+``bed-mgpcg`` the bed with the MG-PCG pressure solver forced (the path of model A and of
+              grids too large for ``eigen``), and
+``bed-2x``    the same at twice the resolution per axis (80 x 200 x 12): the MG-PCG
+              iteration count against grid size.
 
 Each case starts from the nominal flow (0.3 m/s in x, resp. u_s / eps in y) plus 5 % random
 noise, takes a fixed dt from an advective CFL of 0.3, runs ``warmup`` steps (compilation,
@@ -40,8 +43,13 @@ import time
 import numpy as np
 
 #: (nx, ny, nz) of the named cases; quick variants for CI
-FULL_SHAPES = {"sediment": (120, 65, 60), "bed": (40, 100, 6), "bed-2x": (80, 200, 12)}
-QUICK_SHAPES = {"sediment": (24, 32, 12), "bed": (20, 50, 6), "bed-2x": (40, 100, 12)}
+FULL_SHAPES = {"sediment": (120, 65, 60), "bed": (40, 100, 6), "bed-mgpcg": (40, 100, 6),
+               "bed-2x": (80, 200, 12)}
+QUICK_SHAPES = {"sediment": (24, 32, 12), "bed": (20, 50, 6), "bed-mgpcg": (20, 50, 6),
+                "bed-2x": (40, 100, 12)}
+#: pressure solver of each case ("auto": what the FlowSolver picks)
+PRESSURE_METHODS = {"sediment": "auto", "bed": "auto", "bed-mgpcg": "mgpcg",
+                    "bed-2x": "mgpcg"}
 CFL = 0.3
 
 
@@ -75,7 +83,7 @@ def bed_eps(grid, height=1.22):
     return np.broadcast_to(e[None, :, None], tuple(grid.shape)).copy()
 
 
-def bed_solver(shape=(40, 100, 6)):
+def bed_solver(shape=(40, 100, 6), pressure_method="auto"):
     from grainflow.fluid.solver import FlowSolver
     from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Inflow, Outflow
     from grainflow.numerics.grids import StructuredGrid, Uniform, axis_faces
@@ -89,7 +97,8 @@ def bed_solver(shape=(40, 100, 6)):
                                        Dirichlet(0.0))
     eps = bed_eps(grid)
     solver = FlowSolver(grid, viscosity=1.5e-5, density=1.2, boundary_conditions=bcs,
-                        eps=eps, les="dynamic-smagorinsky", pressure_tolerance=1e-6)
+                        eps=eps, les="dynamic-smagorinsky", pressure_tolerance=1e-6,
+                        pressure_method=pressure_method)
     rng = np.random.default_rng(2)
     u = np.zeros((3,) + tuple(grid.shape))
     u[1] = us / eps
@@ -102,9 +111,11 @@ def run_case(name, shape, steps, warmup):
     """Time one case in this process; returns a dict (module docstring)."""
     import numba
 
-    build = sediment_solver if name == "sediment" else bed_solver
     t0 = time.perf_counter()
-    solver = build(tuple(shape))
+    if name == "sediment":
+        solver = sediment_solver(tuple(shape))
+    else:
+        solver = bed_solver(tuple(shape), PRESSURE_METHODS[name])
     setup = time.perf_counter() - t0
     dt = CFL / solver.cfl(1.0)
     for _ in range(warmup):
@@ -166,7 +177,8 @@ def machine():
 THREAD_VARIABLES = ("NUMBA_NUM_THREADS", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
 
 
-def run_fluid_bench(quick=False, steps=None, warmup=None, cases=("sediment", "bed", "bed-2x"),
+def run_fluid_bench(quick=False, steps=None, warmup=None,
+                    cases=("sediment", "bed", "bed-mgpcg", "bed-2x"),
                     isolate=True, threads=(None,)):
     """Run each case (in its own subprocess with ``isolate``, else in this process: the
     Numba compilation is then paid once, and ``peak_rss_mb`` is cumulative); returns the
@@ -203,10 +215,10 @@ def run_fluid_bench(quick=False, steps=None, warmup=None, cases=("sediment", "be
     result = {"quick": bool(quick), "isolated_processes": bool(isolate),
               "machine": machine(), "cases": rows,
               "command": "grainflow bench fluid" + (" --quick" if quick else "")}
-    if "bed" in by and "bed-2x" in by:
+    if "bed-mgpcg" in by and "bed-2x" in by:
         result["pressure_iterations_vs_size"] = {
             "x".join(map(str, by[k]["shape"])): by[k]["pressure_iterations_mean"]
-            for k in ("bed", "bed-2x")}
+            for k in ("bed-mgpcg", "bed-2x")}
     return result
 
 
@@ -243,7 +255,8 @@ def _notes(result):
     m = result["machine"]
     text = ("`threads` is the Numba thread count of the case's process (1: NUMBA_NUM_THREADS = "
             "OPENBLAS_NUM_THREADS = OMP_NUM_THREADS = 1). The sediment grid takes the FFT "
-            "pressure path (1 direct solve per step), the bed the MG-PCG path.")
+            "pressure path (1 direct solve per step), the bed the direct fast-diagonalisation "
+            "path (`eigen`), `bed-mgpcg` and `bed-2x` the MG-PCG path.")
     if m["load_average"][0] > m["cores"]:
         text += (f" The machine was oversubscribed during this run (load average "
                  f"{m['load_average'][0]:.1f} on {m['cores']} cores, other jobs): "

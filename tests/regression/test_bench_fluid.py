@@ -20,7 +20,7 @@ def test_bench_fluid_quick(tmp_path):
     result = json.loads(out.read_text())
     assert result["machine"]["cores"] >= 1
     cases = {r["case"]: r for r in result["cases"]}
-    assert set(cases) == {"sediment", "bed", "bed-2x"}
+    assert set(cases) == {"sediment", "bed", "bed-mgpcg", "bed-2x"}
     for r in cases.values():
         assert r["finite"]
         for key in ("seconds_per_step", "cell_steps_per_second", "peak_rss_mb", "dt",
@@ -30,11 +30,12 @@ def test_bench_fluid_quick(tmp_path):
             assert _positive_finite(r["split_seconds_per_step"][key]), (r["case"], key)
         assert r["pressure_relative_residual"] <= 1e-6
     assert cases["sediment"]["pressure_method"] == "fft"
-    assert cases["bed"]["pressure_method"] == "mgpcg"
+    assert cases["bed"]["pressure_method"] == "eigen"
+    assert cases["bed-mgpcg"]["pressure_method"] == "mgpcg"
     # MG-PCG iterations independent of the grid size: 2x the cells per axis, at most 2 more
     it = result["pressure_iterations_vs_size"]
     assert len(it) == 2
-    small, large = cases["bed"]["pressure_iterations_mean"], \
+    small, large = cases["bed-mgpcg"]["pressure_iterations_mean"], \
         cases["bed-2x"]["pressure_iterations_mean"]
     assert abs(small - large) <= 2.0
     text = readme.read_text()

@@ -100,6 +100,60 @@ def test_apply_symmetric_with_constant_null_space():
     assert np.sum(np.abs(w) < 1e-10 * np.abs(w).max()) == 1
 
 
+@pytest.mark.parametrize("periodic,stretch,auto_method", [((False, False, False), 0.4, "eigen"),
+                                                           ((True, False, True), 0.5, "fft"),
+                                                           ((False, True, False), 0.3, "eigen")])
+def test_eigen_direct_solve_matches_mgpcg(periodic, stretch, auto_method):
+    """The fast diagonalisation (eq. 4) solves the discrete system (2) to round-off, on
+    stretched grids with walls and periodic axes, for a constant eps != 1 (the model-B VANS
+    projection of the fluidized bed takes this path under "auto")."""
+    rng = np.random.default_rng(5)
+    shape = (12, 10, 7)
+    faces = []
+    for n, p in zip(shape, periodic):
+        s = np.linspace(0.0, 1.0, n + 1)
+        faces.append(s if p else s - stretch * np.sin(2 * np.pi * s) / (2 * np.pi))
+    rhs = rng.standard_normal(shape)
+    eig = PoissonSolver(faces, periodic, method="eigen")
+    mg = PoissonSolver(faces, periodic, method="mgpcg")
+    for solver in (eig, mg):
+        solver.set_coefficient(0.6)
+    auto = PoissonSolver(faces, periodic)
+    auto.set_coefficient(0.6)
+    assert auto.solve(rhs)[1]["method"] == auto_method
+    a, ia = eig.solve(rhs)
+    b, _ = mg.solve(rhs, tolerance=1e-12)
+    assert ia["relative_residual"] < 1e-12
+    assert np.abs(a - b).max() < 1e-9 * np.abs(b).max()
+    assert abs((a * eig.volume).sum()) < 1e-12 * np.abs(a * eig.volume).sum()  # zero mean
+    assert np.allclose(eig.apply(a), rhs - ia["removed_mean"], atol=1e-9 * np.abs(rhs).max())
+    # second order on the manufactured problem with eps = 1 (the eps term vanishes)
+    errors = []
+    for n in (8, 16, 32):
+        f = _faces(n, stretch, periodic)
+        phi, _, _ = _manufactured(f, periodic)
+        k2 = sum((2 * np.pi if p else np.pi) ** 2 for p in periodic)
+        solver = PoissonSolver(f, periodic, method="eigen")
+        sol, _ = solver.solve(-k2 * phi)
+        v = solver.volume
+        err = sol - (phi - (phi * v).sum() / v.sum())
+        errors.append(np.sqrt((err ** 2 * v).sum() / v.sum()))
+    slope = -np.polyfit(np.log([8, 16, 32]), np.log(errors), 1)[0]
+    assert abs(slope - 2.0) < 0.2, (errors, slope)
+
+
+def test_eigen_needs_constant_eps_and_auto_falls_back():
+    f = (np.linspace(0, 1, 7),) * 3
+    eig = PoissonSolver(f, (False, False, False), method="eigen")
+    eps = 1.0 + 0.1 * np.arange(216).reshape(6, 6, 6) / 216
+    with pytest.raises(ValueError, match="constant eps"):
+        eig.set_coefficient(eps)
+    auto = PoissonSolver(f, (False, False, False))
+    auto.set_coefficient(eps)
+    assert auto.solve(np.random.default_rng(6).standard_normal((6, 6, 6)))[1]["method"] \
+        == "mgpcg"
+
+
 def test_errors():
     f = (np.linspace(0, 1, 5),) * 3
     s = PoissonSolver(f, (True, True, True))

@@ -72,7 +72,24 @@ uniform, the third Neumann and possibly stretched (the sediment channel): FFT in
 axes and one tridiagonal (Thomas) solve per wavenumber pair in the third. Both are direct
 solves of the same discrete system (2), so they agree with ``"mgpcg"`` to solver tolerance.
 
-``"auto"``: ``"fft"`` when the grid allows it and eps is constant, otherwise ``"mgpcg"``.
+``"eigen"``: eps constant, any grid (stretched, every mix of periodic and Neumann axes): fast
+diagonalisation (Lynch, Rice & Thomas 1964, Numer. Math. 6). With eps constant, A of (2) is
+the Kronecker sum ``eps (L_x (x) W_y (x) W_z + W_x (x) L_y (x) W_z + W_x (x) W_y (x) L_z)`` of
+the 1-D flux operators ``L_a`` (symmetric tridiagonal, plus the wrap entries on a periodic
+axis; off-diagonal ``1 / (h_l + h_r)``) and the diagonal cell-width matrices ``W_a``. The
+generalised eigenproblems ``L_a Q_a = W_a Q_a Lambda_a`` with ``Q_a^T W_a Q_a = I`` give
+``S^T A S = eps (Lambda_x (+) Lambda_y (+) Lambda_z)`` for ``S = Q_x (x) Q_y (x) Q_z``, so
+
+    phi = S D^-1 S^T b / eps,   D_ijk = lambda_x,i + lambda_y,j + lambda_z,k          (4)
+
+with the one zero entry of D (the constants, every axis having a zero eigenvalue) mapped to a
+zero coefficient (the zero-mean solution). Each application of ``S`` or ``S^T`` is three dense
+matrix products along the axes (BLAS), ``2 n_cells (n_x + n_y + n_z)`` flops, so the solve is
+exact to round-off at the cost of a few multigrid sweeps on grids of up to a few hundred
+cells per axis (the SSCP-I grid, 40 x 100 x 6: 0.6 ms against 23 ms for MG-PCG at 1e-6).
+
+``"auto"``: ``"fft"`` when the grid allows it and eps is constant, otherwise ``"eigen"`` when eps
+is constant and ``n_x + n_y + n_z <= EIGEN_AXIS_SUM_MAX``, otherwise ``"mgpcg"``.
 
 Kernel locals use short math names: ``tx, ty, tz`` face transmissibilities [m] of the lower
 face of each cell (index 0 on a non-periodic axis is zero; on a periodic axis it couples the
@@ -92,6 +109,8 @@ from grainflow.numerics.compile import parallel_and_serial
 _SERIAL_BELOW = 65536  # cells; below this the threaded kernels cost more than they save
 # (measured on a loaded 2-core machine: a 24,000-cell line sweep 22 ms threaded, 0.4 ms serial)
 _ANISOTROPY = 2.0  # max coupling-strength ratio between axes still smoothed point-wise
+EIGEN_AXIS_SUM_MAX = 1024  # "auto": fast diagonalisation up to this n_x + n_y + n_z (measured:
+# 128^3 walls 0.10 s against 1.1 s for MG-PCG at 1e-6; the cost grows as n_cells * sum n_a)
 
 
 # --------------------------------------------------------------------------------------
@@ -382,6 +401,40 @@ def _apply_along(mats, u):
     return np.ascontiguousarray(u)
 
 
+def _axis_operator(f, periodic):
+    """1-D flux operator ``L_a`` of eq. (4) (dense, n x n, symmetric, negative semi-definite):
+    ``(L phi)_i = sum over the faces of cell i of (phi_nb - phi_i) / (h_l + h_r)`` [1/m]."""
+    n = f.size - 1
+    hl, hr = _half_distances(f, periodic)
+    geo = 1.0 / (hl + hr)
+    if not periodic or n == 1:
+        geo[0] = 0.0
+    op = np.zeros((n, n))
+    for i in range(n):  # face i joins cell i to cell i - 1 (cell n - 1 across a periodic face)
+        j = (i - 1) % n
+        op[i, j] += geo[i]
+        op[j, i] += geo[i]
+        op[i, i] -= geo[i]
+        op[j, j] -= geo[i]
+    return op
+
+
+def _axis_eigenbasis(f, periodic):
+    """Generalised eigenpairs ``L Q = W Q Lambda``, ``Q^T W Q = I`` of one axis (eq. 4).
+    The largest eigenvalue (the constant mode, zero up to round-off) is set to exactly 0."""
+    lam, q = scipy.linalg.eigh(_axis_operator(f, periodic), np.diag(np.diff(f)))
+    lam[np.argmax(lam)] = 0.0
+    return lam, np.ascontiguousarray(q)
+
+
+def _dense_along(mats, u):
+    """Apply one dense matrix along each axis of the 3-D array ``u`` (BLAS products)."""
+    n0, n1, n2 = u.shape
+    u = (mats[0] @ u.reshape(n0, n1 * n2)).reshape(mats[0].shape[0], n1, n2)
+    u = mats[1] @ u
+    return np.ascontiguousarray(u @ mats[2].T)
+
+
 class _Level:
     """One multigrid level: geometry, transmissibilities, transfers to the next coarser."""
 
@@ -515,10 +568,12 @@ class PoissonSolver:
         Face coordinates ``(xf, yf, zf)`` [m], each strictly increasing, length ``n + 1``.
     periodic : tuple of three bool
         Periodic axes; the others have homogeneous Neumann (zero-flux) faces.
-    method : {"mgpcg", "fft", "auto"}
+    method : {"mgpcg", "fft", "eigen", "auto"}
         Multigrid-preconditioned CG (any eps > 0, any grid); FFT direct solve (eps constant,
         all axes periodic and uniform, or two periodic uniform axes and one Neumann axis);
-        ``"auto"`` picks ``"fft"`` where it applies.
+        fast-diagonalisation direct solve (eps constant, any grid; eq. 4); ``"auto"`` picks
+        ``"fft"`` where it applies, else ``"eigen"`` for a constant eps on grids with
+        ``n_x + n_y + n_z <= EIGEN_AXIS_SUM_MAX``, else ``"mgpcg"``.
     smoothing_sweeps : int
         Red-black Gauss-Seidel sweeps before and after the coarse correction.
     coarse_cells : int
@@ -536,8 +591,9 @@ class PoissonSolver:
         if len(periodic) != 3:
             raise ValueError(f"periodic must have three entries, got {len(periodic)}")
         self.periodic = tuple(bool(p) for p in periodic)
-        if method not in ("mgpcg", "fft", "auto"):
-            raise ValueError(f"method must be 'mgpcg', 'fft' or 'auto', got {method!r}")
+        if method not in ("mgpcg", "fft", "eigen", "auto"):
+            raise ValueError(f"method must be 'mgpcg', 'fft', 'eigen' or 'auto', got "
+                             f"{method!r}")
         self.method = method
         self.shape = tuple(f.size - 1 for f in self.faces)
         self.widths = [np.diff(f) for f in self.faces]
@@ -555,6 +611,7 @@ class PoissonSolver:
         self.eps_constant = 1.0
         self._levels = None
         self._fft_data = None
+        self._eigen_data = None
         self.set_coefficient(np.ones(self.shape))
 
     # ---------------------------------------------------------------- setup
@@ -586,8 +643,9 @@ class PoissonSolver:
         self.eps = np.ascontiguousarray(eps)
         e0 = self.eps.flat[0]
         self.eps_constant = float(e0) if np.all(self.eps == e0) else None
-        if self.method == "fft" and self.eps_constant is None:
-            raise ValueError("method='fft' needs a constant eps; use 'mgpcg' or 'auto'")
+        if self.method in ("fft", "eigen") and self.eps_constant is None:
+            raise ValueError(f"method={self.method!r} needs a constant eps; use 'mgpcg' or "
+                             f"'auto'")
         self._levels = None  # built lazily (the FFT path does not need it)
         self._fft_data = None
         self._fine = _Level(self.faces, self.periodic,
@@ -763,6 +821,29 @@ class PoissonSolver:
         phi = scipy.fft.irfftn(ph, s=[self.shape[a] for a in per], axes=per, workers=-1)
         return np.ascontiguousarray(phi)  # T already carries eps
 
+    # ---------------------------------------------------------------- eigen
+    def _eigen(self, b):
+        """Fast diagonalisation, eq. (4); eps constant (``eps_constant``)."""
+        if self._eigen_data is None:
+            pairs = [_axis_eigenbasis(f, p) for f, p in zip(self.faces, self.periodic)]
+            lam = (pairs[0][0][:, None, None] + pairs[1][0][None, :, None]
+                   + pairs[2][0][None, None, :])
+            zero = lam == 0.0
+            inv = np.where(zero, 0.0, 1.0 / np.where(zero, 1.0, lam))
+            basis = [q for _, q in pairs]
+            self._eigen_data = (basis, [q.T.copy() for q in basis], inv)
+        basis, basis_t, inv = self._eigen_data
+        coeff = _dense_along(basis_t, b)
+        coeff *= inv
+        return _dense_along(basis, coeff) / self.eps_constant
+
+    def _auto_method(self):
+        if self.eps_constant is None:
+            return "mgpcg"
+        if self.fft_axis is not None:
+            return "fft"
+        return "eigen" if sum(self.shape) <= EIGEN_AXIS_SUM_MAX else "mgpcg"
+
     # ---------------------------------------------------------------- solve
     def solve(self, rhs, tolerance=1e-8, max_iterations=200, x0=None):
         """Solve div(eps grad phi) = rhs (eq. 1) with zero-flux/periodic boundaries.
@@ -791,17 +872,12 @@ class PoissonSolver:
         removed = float((rhs * self.volume).sum()) / self.total_volume
         b = (rhs - removed) * self.volume
         bnorm = math.sqrt(float(np.vdot(b, b)))
-        method = self.method
-        if method == "auto":
-            method = "fft" if (self.fft_axis is not None and self.eps_constant is not None) \
-                else "mgpcg"
-        if method == "fft" and self.eps_constant is None:
-            raise ValueError("the FFT path needs a constant eps")
+        method = self._auto_method() if self.method == "auto" else self.method
         info = dict(iterations=0, relative_residual=0.0, removed_mean=removed, method=method)
         if bnorm == 0.0:
             return np.zeros(self.shape), info
-        if method == "fft":
-            phi = self._fft(b)
+        if method in ("fft", "eigen"):
+            phi = self._fft(b) if method == "fft" else self._eigen(b)
             r = self._fine.residual(phi, b)
             info["iterations"] = 1
             info["relative_residual"] = math.sqrt(float(np.vdot(r, r))) / bnorm
