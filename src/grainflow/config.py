@@ -162,6 +162,8 @@ class NeighborConfig:
     skin: typing.Optional[float] = spec(None, "m", 0.0, None, low_open=True,
                                         note="unset = 0.15 x smallest diameter")
     sort_every: int = spec(20, "-", 0, None, note="reorder by cell every N rebuilds (0: never)")
+    #: skip the tests of pairs and walls that cannot touch yet (exact: same forces)
+    skip_tests: bool = True
 
 
 @dataclass

@@ -132,6 +132,7 @@ def test_wall_contact_state_is_forgotten_between_contacts():
     fresh.particles.velocity[:] = m.particles.velocity
     fresh.particles.angular_velocity[:] = m.particles.angular_velocity
     fresh.force[:], fresh.torque[:] = m.force, m.torque
+    fresh.invalidate_skipped_tests()  # moved by hand, not by step()
     landings = 0
     for model in (m, fresh):  # through the next landings
         for _ in range(4000):
@@ -192,3 +193,45 @@ def test_threaded_kernels_match_the_serial_ones(monkeypatch):
                                rtol=0, atol=1e-12)
     np.testing.assert_allclose(threaded.particles.velocity, serial.particles.velocity,
                                rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+def test_skipped_contact_tests_are_exact(monkeypatch, parallel):
+    """Skipping the tests of pairs and walls that the travel bound says cannot touch yet
+    (soft_sphere, skipped tests) changes no bit of the motion: 1200 shaken grains under
+    gravity in a box with walls and one periodic axis, 400 steps of collisions, against the
+    same run testing every pair and wall at every step; and most tests were skipped."""
+    import grainflow.dem.model as dem_model
+    from grainflow.dem.insertion import fcc_lattice
+    monkeypatch.setattr(dem_model, "PARALLEL_THRESHOLD", 0 if parallel else 10**9)
+    rng = np.random.default_rng(9)
+    r = 0.45e-3
+    pos = fcc_lattice((5, 12, 5), 2.05 * r, origin=(0.5e-3, 0.5e-3, 0.5e-3))
+    lower, upper = np.zeros(3), np.array([7.5e-3, 0.03, 7.5e-3])
+    vel = rng.normal(0.0, 0.3, pos.shape)
+    walls = [PlaneWall(lower, (0, 1, 0)), PlaneWall(lower, (0, 0, 1)),
+             PlaneWall(upper, (0, 0, -1))]
+    runs = {}
+    skipped = []
+    for skip in (True, False):
+        m = make_model(pos, r, velocity=vel, walls=walls, gravity=(0, -G, 0), lower=lower,
+                       upper=upper, periodic=(True, False, False), dt_fraction=30,
+                       skip_contact_tests=skip)
+        for step in range(400):
+            m.step()
+            if skip and step % 50 == 49:  # entries the next force pass will not test
+                rows = np.arange(m.retest.shape[1])[None, :] < m.neighbor_count[:, None]
+                path = m.path_length[:, None] + m.path_length[m.neighbors]
+                skipped.append((np.sum((m.retest > path) & rows) / rows.sum(),
+                                np.mean(m.wall_retest > m.path_length)))
+        runs[skip] = m
+    on, off = runs[True], runs[False]
+    assert on.parallel == parallel and on.rebuild_count > 3
+    assert np.sum(off.contact_count) > 100  # the grains do collide
+    for name in ("position", "velocity", "angular_velocity"):
+        np.testing.assert_array_equal(getattr(on.particles, name), getattr(off.particles, name))
+    np.testing.assert_array_equal(on.contact_count, off.contact_count)
+    np.testing.assert_array_equal(on.history, off.history)
+    np.testing.assert_array_equal(on.wall_history, off.wall_history)
+    pair_share, wall_share = np.mean(skipped, axis=0)
+    assert pair_share > 0.3 and wall_share > 0.5, skipped

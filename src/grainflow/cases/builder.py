@@ -226,7 +226,8 @@ def build_model(config):
         skin=skin, sort_every=config.neighbors.sort_every,
         max_overlap_fraction=config.safety.max_overlap_fraction,
         fastmath=config.kernels.fastmath, collision_model=config.contact.collision_model,
-        hard_sphere=_hard_sphere_parameters(config))
+        hard_sphere=_hard_sphere_parameters(config),
+        skip_contact_tests=config.neighbors.skip_tests)
     ratio = model.max_overlap / (2.0 * particles.radius)
     if particles.count and ratio.max() > config.particles.initial_overlap_limit:
         i = int(np.argmax(ratio))

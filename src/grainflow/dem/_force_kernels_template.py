@@ -15,7 +15,7 @@ from grainflow.dem.soft_sphere import (P_DAMPING_FACTOR, P_EFFECTIVE_SHEAR,
                                        P_EFFECTIVE_YOUNGS, P_FRICTION, P_NORMAL_STIFFNESS,
                                        P_RESTITUTION, P_ROLLING_FRICTION,
                                        P_TANGENTIAL_RESTITUTION, P_TANGENTIAL_STIFFNESS,
-                                       WALL_PLANE)
+                                       WALL_PLANE, retest_threshold)
 from grainflow.numerics.compile import parallel_and_serial
 from grainflow.numerics.neighbors import minimum_image
 
@@ -55,8 +55,11 @@ def contact(s0, s1, s2, overlap, nx, ny, nz, vcx, vcy, vcz, wrx, wry, wrz,
             mrx, mry, mrz, s0, s1, s2)
 
 def pair_kernel(position, velocity, angular_velocity, radius, mass, material, neighbors,
-                neighbor_count, history, table, period, inv_period, dt, buffer,
-                chunk_bounds):
+                neighbor_count, history, retest, path_length, table, period, inv_period, dt,
+                buffer, chunk_bounds):
+    """Pair forces over the half rows into the chunk buffers. A pair found apart by a gap g
+    is not tested again until the two particles' path lengths have grown by g together
+    (``retest[i, k]``; ``soft_sphere``, skipped tests): it cannot touch before."""
     nchunk = buffer.shape[0]
     for c in prange(nchunk):
         buf = buffer[c]
@@ -72,8 +75,12 @@ def pair_kernel(position, velocity, angular_velocity, radius, mass, material, ne
             tzi = 0.0
             touching = 0.0
             deepest = 0.0
+            path_i = path_length[i]
             for k in range(neighbor_count[i]):
                 j = neighbors[i, k]
+                travel = path_i + path_length[j]
+                if retest[i, k] > travel:
+                    continue
                 dx = minimum_image(position[j, 0] - position[i, 0], period[0], inv_period[0])
                 dy = minimum_image(position[j, 1] - position[i, 1], period[1], inv_period[1])
                 dz = minimum_image(position[j, 2] - position[i, 2], period[2], inv_period[2])
@@ -84,6 +91,7 @@ def pair_kernel(position, velocity, angular_velocity, radius, mass, material, ne
                     history[i, k, 0] = 0.0
                     history[i, k, 1] = 0.0
                     history[i, k, 2] = 0.0
+                    retest[i, k] = retest_threshold(travel, math.sqrt(d2) - rsum, rsum)
                     continue
                 dist = math.sqrt(d2)
                 overlap = rsum - dist
@@ -139,13 +147,18 @@ def pair_kernel(position, velocity, angular_velocity, radius, mass, material, ne
                 buf[i, 7] = deepest
 
 def wall_kernel(position, velocity, angular_velocity, radius, mass, material, wall_type,
-                wall_geometry, wall_material, wall_history, table, dt, force, torque,
-                max_overlap):
-    """Add wall forces to ``force``/``torque`` (after the pair forces are reduced)."""
+                wall_geometry, wall_material, wall_history, wall_retest, path_length, table,
+                dt, force, torque, max_overlap):
+    """Add wall forces to ``force``/``torque`` (after the pair forces are reduced). A
+    particle whose nearest wall (static) was a gap g away is not tested again until its path
+    length has grown by g (``wall_retest[i]``)."""
     n = position.shape[0]
     nw = wall_type.shape[0]
     for i in prange(n):
+        if wall_retest[i] > path_length[i]:
+            continue
         ri = radius[i]
+        nearest = math.inf
         for w in range(nw):
             g = wall_geometry[w]
             if wall_type[w] == WALL_PLANE:
@@ -167,6 +180,7 @@ def wall_kernel(position, velocity, angular_velocity, radius, mass, material, wa
                     nx = 0.0
                     ny = 0.0
                     nz = 0.0
+            nearest = min(nearest, dist - ri)
             if dist >= ri:
                 wall_history[i, w, 0] = 0.0
                 wall_history[i, w, 1] = 0.0
@@ -196,6 +210,7 @@ def wall_kernel(position, velocity, angular_velocity, radius, mass, material, wa
             torque[i, 2] += lever * cz + mz
             if overlap > max_overlap[i]:
                 max_overlap[i] = overlap
+        wall_retest[i] = retest_threshold(path_length[i], nearest, ri)
 
 
 pair_kernels = parallel_and_serial(pair_kernel, fastmath=FASTMATH, cache=CACHE)

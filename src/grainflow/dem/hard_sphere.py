@@ -257,7 +257,7 @@ class HardSphereCollisions:
         p = model.particles
         start = _time.perf_counter()
         model._kick(model.dt)
-        model._drift_kernel(p.position, p.velocity, model.lower, model.period, model.dt)
+        model.drift()
         model.timers["integration"] += _time.perf_counter() - start
         if model.rebuild_if_moved():
             self._pairs_capacity = -1

@@ -28,14 +28,20 @@ def _kick(velocity, angular_velocity, force, external, torque, mass, inertia, gr
             angular_velocity[i, d] += torque[i, d] * inv_i
 
 
-def _drift(position, velocity, lower, period, dt):
-    """``x += v dt`` then wrap periodic axes."""
+def _drift(position, velocity, lower, period, dt, path_length, rounding):
+    """``x += v dt`` then wrap periodic axes; ``path_length += |v| dt + rounding`` [m] (each
+    particle's travel bound, ``soft_sphere``: skipped tests; ``rounding`` covers the
+    round-off of the position update)."""
     for i in prange(position.shape[0]):
+        step2 = 0.0
         for d in range(3):
-            x = position[i, d] + velocity[i, d] * dt
+            step = velocity[i, d] * dt
+            x = position[i, d] + step
             if period[d] > 0.0:
                 x -= period[d] * math.floor((x - lower[d]) / period[d])
             position[i, d] = x
+            step2 += step * step
+        path_length[i] += math.sqrt(step2) + rounding
 
 
 kick, kick_serial = parallel_and_serial(_kick, cache=True)

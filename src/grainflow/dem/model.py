@@ -8,8 +8,10 @@ One step (forces are valid at the end of every step, which a checkpoint stores):
 Pairs are kept in half neighbour lists (one row per pair, owned by the smaller permanent id)
 and their forces accumulated in one buffer per thread chunk (``soft_sphere``); results are
 bit-for-bit reproducible for a given thread count. The neighbour list is rebuilt when some
-particle has moved more than half the skin since the last build; every ``sort_every`` rebuilds the particles are reordered by cell for memory
-locality (``particles.ident`` keeps their permanent ids).
+particle has moved more than half the skin since the last build; every ``sort_every``
+rebuilds the particles are reordered by cell for memory locality (``particles.ident`` keeps
+their permanent ids). Pairs and walls known to be apart are not tested again until the
+particles' path lengths say they could touch (``soft_sphere``, skipped tests; exact).
 """
 
 import math
@@ -120,13 +122,16 @@ class DEMModel:
         "hard_sphere": time-driven binary impulses (``grainflow.dem.hard_sphere``); the
         normal/tangential/rolling laws and the integrator are then not used.
     hard_sphere : grainflow.dem.hard_sphere.HardSphereParameters, optional
+    skip_contact_tests : bool
+        Skip the tests of pairs and walls that cannot touch yet (``soft_sphere``; the
+        forces are identical either way); False tests all of them at every step.
     """
 
     def __init__(self, particles, pair_table, walls, lower, upper, periodic, gravity, dt,
                  normal_model="linear", tangential_model="A-limited", rolling_model="none",
                  integrator="velocity_verlet", skin=None, sort_every=20,
                  max_overlap_fraction=0.1, fastmath=False, collision_model="soft_sphere",
-                 hard_sphere=None):
+                 hard_sphere=None, skip_contact_tests=True):
         self.particles = particles
         self.table = np.ascontiguousarray(pair_table, np.float64)
         self.walls = list(walls)
@@ -181,6 +186,14 @@ class DEMModel:
         self.max_overlap = np.zeros(n)
         self.contact_count = np.zeros(n, np.int32)
         self.wall_history = np.zeros((n, len(self.wall_type), 3))
+        #: path lengths [m] and the thresholds of the skipped contact tests (soft_sphere;
+        #: infinite path lengths never skip), and the round-off bound of one position
+        #: update [m] that the drift adds to them
+        self.skip_contact_tests = bool(skip_contact_tests)
+        self.path_length = np.full(n, 0.0 if self.skip_contact_tests else math.inf)
+        self.wall_retest = np.zeros(n)
+        self.position_rounding = 4.0 * np.finfo(float).eps * float(
+            max(np.abs(self.lower).max(), np.abs(self.upper).max()))
         self.position_at_build = particles.position.copy()
         self.timers = {"neighbors": 0.0, "forces": 0.0, "integration": 0.0}
         self._work = None
@@ -206,6 +219,7 @@ class DEMModel:
             w = min(width, old_neighbors.shape[1])
             self.neighbors[:, :w] = old_neighbors[:, :w]
         self.history = np.zeros((n, width, 3))
+        self.retest = np.zeros((n, width))
         if old_history is not None:
             w = min(width, old_history.shape[1])
             self.history[:, :w] = old_history[:, :w]
@@ -226,7 +240,8 @@ class DEMModel:
         inverse[order] = np.arange(order.size)
         p.permute(order)
         for name in ("force", "torque", "max_overlap", "contact_count", "wall_history",
-                     "history", "neighbor_count", "position_at_build"):
+                     "wall_retest", "path_length", "history", "retest", "neighbor_count",
+                     "position_at_build"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
         if self.external_force is not None:
             self.external_force = np.ascontiguousarray(self.external_force[order])
@@ -250,7 +265,8 @@ class DEMModel:
             self._allocate_rows(max(needed + 6, 8), keep_history=True)
             fit_width = False
         nb.transfer_history(self.neighbors, self.neighbor_count, self._spare_neighbors,
-                            self._spare_count, self.history, parallel=self.parallel)
+                            self._spare_count, self.history, parallel=self.parallel,
+                            retest=self.retest)
         self.neighbors, self._spare_neighbors = self._spare_neighbors, self.neighbors
         self.neighbor_count, self._spare_count = self._spare_count, self.neighbor_count
         self.position_at_build[:] = p.position
@@ -263,14 +279,15 @@ class DEMModel:
         p = self.particles
         self._pair_kernel(p.position, p.velocity, p.angular_velocity, p.radius, p.mass,
                           p.material, self.neighbors, self.neighbor_count, self.history,
-                          self.table, self.period, self.inv_period, self.dt, self._buffer,
-                          self._chunk_bounds)
+                          self.retest, self.path_length, self.table, self.period,
+                          self.inv_period, self.dt, self._buffer, self._chunk_bounds)
         self._reduce(self._buffer, self.force, self.torque, self.max_overlap, self.contact_count)
         if self.wall_type.size:
             self._wall_kernel(p.position, p.velocity, p.angular_velocity, p.radius, p.mass,
                               p.material, self.wall_type, self.wall_geometry,
-                              self.wall_material, self.wall_history, self.table, self.dt,
-                              self.force, self.torque, self.max_overlap)
+                              self.wall_material, self.wall_history, self.wall_retest,
+                              self.path_length, self.table, self.dt, self.force, self.torque,
+                              self.max_overlap)
         self.timers["forces"] += _time.perf_counter() - start
 
     def _kick(self, dt):
@@ -291,7 +308,7 @@ class DEMModel:
         start = _time.perf_counter()
         verlet = self.integrator == "velocity_verlet"
         self._kick(0.5 * self.dt if verlet else self.dt)
-        self._drift_kernel(p.position, p.velocity, self.lower, self.period, self.dt)
+        self.drift()
         self.timers["integration"] += _time.perf_counter() - start
         self.rebuild_if_moved()
         self._compute_forces()
@@ -302,6 +319,12 @@ class DEMModel:
         self.step_count += 1
         self.time = self.step_count * self.dt
         self._check_overlap()
+
+    def drift(self):
+        """``x += v dt`` (periodic axes wrapped), path lengths advanced."""
+        p = self.particles
+        self._drift_kernel(p.position, p.velocity, self.lower, self.period, self.dt,
+                           self.path_length, self.position_rounding)
 
     def rebuild_if_moved(self):
         """Stop on an escaped or non-finite particle (InstabilityError) and rebuild the
@@ -398,6 +421,15 @@ class DEMModel:
         self.step_count, self.rebuild_count = (int(v) for v in state["counters"])
         self.time = float(state["time"][0])
         self._work = None
+        self.invalidate_skipped_tests()
+
+    def invalidate_skipped_tests(self):
+        """Test every pair and wall at the next force evaluation (call after moving
+        particles other than by :meth:`step`; ``soft_sphere``, skipped tests)."""
+        self.path_length = np.full(self.particles.count,
+                                   0.0 if self.skip_contact_tests else math.inf)
+        self.retest = np.zeros(self.neighbors.shape)
+        self.wall_retest = np.zeros(self.particles.count)
 
 
 def _lightest_pairs(particles, table):

@@ -11,6 +11,20 @@
   with the same thread count);
 * particle-wall forces over the wall list (wall effective mass = particle mass).
 
+Skipped tests (exact). Every particle carries a path length ``s_i`` [m], the sum of its
+step lengths ``|v_i| dt`` (plus the round-off bound of the position update; the drift adds
+them), which bounds how far it can have moved since any earlier time. Two spheres found
+apart by a gap ``g = |x_j - x_i| - r_i - r_j > 0`` when their path lengths summed to
+``S_0`` cannot touch while ``s_i + s_j < S_0 + g``, and a sphere a gap ``g`` from its
+nearest (static) wall not while ``s_i < s_i,0 + g``. The kernels store these thresholds
+(``retest`` per neighbour-row entry, carried with the pair across list rebuilds like its
+spring; ``wall_retest`` per particle), less a round-off margin (``retest_threshold``), and
+skip the distance test until the path lengths reach them. A skipped test would have found
+no contact and left the pair's zero spring unchanged, so the forces are bit-for-bit those
+of testing every pair at every step. In the bubbling bed most particles are in flight and
+slow against the fastest, and most tests are skipped. A threshold of zero means "test
+now" (new pairs; every pair after a restart).
+
 Geometry (particle i, partner j, n the unit vector from i to j, delta the overlap)::
 
     lever arms   l_i = r_i - delta/2,  l_j = r_j - delta/2     (l_i + l_j = |x_j - x_i|)
@@ -33,7 +47,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from numba import prange
+from numba import njit, prange
 
 from grainflow.numerics.compile import parallel_and_serial
 
@@ -48,12 +62,24 @@ P_RESTITUTION = 7
 P_TANGENTIAL_RESTITUTION = 8
 N_PAIR_PARAMETERS = 9
 
+#: relative round-off margin of the skipped-test thresholds (``retest_threshold``)
+RETEST_MARGIN = 1e-12
 WALL_PLANE = 0
 WALL_BOX_OUTSIDE = 1
 
 BUFFER_COLUMNS = 8
 
 _KERNELS = {}
+
+
+@njit(cache=True, inline="always")
+def retest_threshold(path, gap, length):
+    """Path length [m] below which a contact a ``gap`` [m] apart cannot close (module
+    docstring, skipped tests): ``path + gap`` less ``RETEST_MARGIN (path + gap + length)``
+    for the round-off of the sums (``length``: the contact's size scale, r_i + r_j or r_i).
+    A gap within the margin, or a contact (gap <= 0), gives a threshold at or below
+    ``path``: test again at the next step."""
+    return path + gap - RETEST_MARGIN * (path + abs(gap) + length)
 
 
 def _reduce_buffers(buffer, force, torque, max_overlap, contact_count):

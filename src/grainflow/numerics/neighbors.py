@@ -168,24 +168,30 @@ def _build_rows_py(position, radius, skin, period, inv_period, shape, cell_of, c
         neighbor_count[i] = count
 
 
-def _transfer_history_py(old_neighbors, old_count, new_neighbors, new_count, history):
+def _transfer_history_py(old_neighbors, old_count, new_neighbors, new_count, history,
+                         retest):
     """Move per-contact state rows from the old to the new neighbour order, in place.
 
-    ``history[i, k]`` belongs to pair (i, old_neighbors[i, k]) on entry and to
-    (i, new_neighbors[i, k]) on exit; pairs that are new get zero state.
+    ``history[i, k]`` (and ``retest[i, k]``, when ``retest`` has columns) belongs to pair
+    (i, old_neighbors[i, k]) on entry and to (i, new_neighbors[i, k]) on exit; pairs that
+    are new get zero state.
     """
     n = history.shape[0]
     width = history.shape[1]
     depth = history.shape[2]
+    carry = retest.shape[1] > 0
     chunk = 256
     nchunk = (n + chunk - 1) // chunk
     for c in prange(nchunk):
         scratch = np.empty((width, depth))
+        scratch_retest = np.empty(width)
         for i in range(c * chunk, min(n, (c + 1) * chunk)):
             m_old = min(old_count[i], width)
             for k in range(m_old):
                 for d in range(depth):
                     scratch[k, d] = history[i, k, d]
+                if carry:
+                    scratch_retest[k] = retest[i, k]
             for k in range(min(new_count[i], width)):
                 j = new_neighbors[i, k]
                 found = -1
@@ -195,16 +201,22 @@ def _transfer_history_py(old_neighbors, old_count, new_neighbors, new_count, his
                         break
                 for d in range(depth):
                     history[i, k, d] = scratch[found, d] if found >= 0 else 0.0
+                if carry:
+                    retest[i, k] = scratch_retest[found] if found >= 0 else 0.0
 
 
 _build_rows, _build_rows_serial = parallel_and_serial(_build_rows_py, cache=True)
 _transfer_parallel, _transfer_serial = parallel_and_serial(_transfer_history_py, cache=True)
 
 
-def transfer_history(old_neighbors, old_count, new_neighbors, new_count, history, parallel=True):
-    """Move per-contact state to the new neighbour order (see ``_transfer_history_py``)."""
+def transfer_history(old_neighbors, old_count, new_neighbors, new_count, history, parallel=True,
+                     retest=None):
+    """Move per-contact state (``history`` (N, W, D), optionally ``retest`` (N, W)) to the
+    new neighbour order (see ``_transfer_history_py``)."""
     kernel = _transfer_parallel if parallel else _transfer_serial
-    kernel(old_neighbors, old_count, new_neighbors, new_count, history)
+    if retest is None:
+        retest = np.zeros((history.shape[0], 0))
+    kernel(old_neighbors, old_count, new_neighbors, new_count, history, retest)
 
 
 def build_neighbor_list(position, radius, skin, lower, upper, period, inv_period, neighbors,
