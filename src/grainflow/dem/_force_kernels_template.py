@@ -56,15 +56,28 @@ def contact(s0, s1, s2, overlap, nx, ny, nz, vcx, vcy, vcz, wrx, wry, wrz,
 
 def pair_kernel(position, velocity, angular_velocity, radius, mass, material, neighbors,
                 neighbor_count, history, retest, path_length, table, period, inv_period, dt,
-                buffer, chunk_bounds):
-    """Pair forces over the half rows into the chunk buffers. A pair found apart by a gap g
-    is not tested again until the two particles' path lengths have grown by g together
-    (``retest[i, k]``; ``soft_sphere``, skipped tests): it cannot touch before."""
-    nchunk = buffer.shape[0]
+                force, torque, contact_count, max_overlap, spill, band, chunk_bounds):
+    """Pair forces over the half rows, per particle range (``soft_sphere``, chunks): sums
+    for the chunk's own particles go to ``force``, ``torque``, ``contact_count`` and
+    ``max_overlap`` (overwritten), those for other chunks' particles to ``spill[c]``
+    (zero on entry; ``band[c]`` the range of rows written) for ``add_spill``. A pair found
+    apart by a gap g is not tested again until the two particles' path lengths have grown
+    by g together (``retest[i, k]``; skipped tests): it cannot touch before."""
+    nchunk = spill.shape[0]
+    n = position.shape[0]
     for c in prange(nchunk):
-        buf = buffer[c]
-        buf[:, :] = 0.0
-        for i in range(chunk_bounds[c], chunk_bounds[c + 1]):
+        own_lo = chunk_bounds[c]
+        own_hi = chunk_bounds[c + 1]
+        for i in range(own_lo, own_hi):
+            for d in range(3):
+                force[i, d] = 0.0
+                torque[i, d] = 0.0
+            contact_count[i] = 0
+            max_overlap[i] = 0.0
+        buf = spill[c]
+        band_lo = n
+        band_hi = -1
+        for i in range(own_lo, own_hi):
             ri = radius[i]
             mi = material[i]
             fxi = 0.0
@@ -73,7 +86,7 @@ def pair_kernel(position, velocity, angular_velocity, radius, mass, material, ne
             txi = 0.0
             tyi = 0.0
             tzi = 0.0
-            touching = 0.0
+            touching = 0
             deepest = 0.0
             path_i = path_length[i]
             for k in range(neighbor_count[i]):
@@ -125,26 +138,41 @@ def pair_kernel(position, velocity, angular_velocity, radius, mass, material, ne
                 txi += li * cx + mx
                 tyi += li * cy + my
                 tzi += li * cz + mz
-                touching += 1.0
+                touching += 1
                 deepest = max(deepest, overlap)
-                buf[j, 0] -= fx
-                buf[j, 1] -= fy
-                buf[j, 2] -= fz
-                buf[j, 3] += lj * cx - mx
-                buf[j, 4] += lj * cy - my
-                buf[j, 5] += lj * cz - mz
-                buf[j, 6] += 1.0
-                if overlap > buf[j, 7]:
-                    buf[j, 7] = overlap
-            buf[i, 0] += fxi
-            buf[i, 1] += fyi
-            buf[i, 2] += fzi
-            buf[i, 3] += txi
-            buf[i, 4] += tyi
-            buf[i, 5] += tzi
-            buf[i, 6] += touching
-            if deepest > buf[i, 7]:
-                buf[i, 7] = deepest
+                if own_lo <= j < own_hi:
+                    force[j, 0] -= fx
+                    force[j, 1] -= fy
+                    force[j, 2] -= fz
+                    torque[j, 0] += lj * cx - mx
+                    torque[j, 1] += lj * cy - my
+                    torque[j, 2] += lj * cz - mz
+                    contact_count[j] += 1
+                    if overlap > max_overlap[j]:
+                        max_overlap[j] = overlap
+                else:
+                    buf[j, 0] -= fx
+                    buf[j, 1] -= fy
+                    buf[j, 2] -= fz
+                    buf[j, 3] += lj * cx - mx
+                    buf[j, 4] += lj * cy - my
+                    buf[j, 5] += lj * cz - mz
+                    buf[j, 6] += 1.0
+                    if overlap > buf[j, 7]:
+                        buf[j, 7] = overlap
+                    band_lo = min(band_lo, j)
+                    band_hi = max(band_hi, j)
+            force[i, 0] += fxi
+            force[i, 1] += fyi
+            force[i, 2] += fzi
+            torque[i, 0] += txi
+            torque[i, 1] += tyi
+            torque[i, 2] += tzi
+            contact_count[i] += touching
+            if deepest > max_overlap[i]:
+                max_overlap[i] = deepest
+        band[c, 0] = band_lo
+        band[c, 1] = band_hi + 1
 
 def wall_kernel(position, velocity, angular_velocity, radius, mass, material, wall_type,
                 wall_geometry, wall_material, wall_history, wall_retest, path_length, table,

@@ -175,6 +175,8 @@ class HardSphereCollisions:
         self._resolve = hk.resolve if self.parallel else hk.resolve_serial
         self._summary = hk.contact_summary if self.parallel else hk.contact_summary_serial
         self._wall_summary = hk.wall_summary if self.parallel else hk.wall_summary_serial
+        self._reduce_summary = hk.reduce_summary if self.parallel else hk.reduce_summary_serial
+        self._summary_buffer = np.zeros((model.chunks, model.particles.count, 8))
         self.active = np.zeros(n, np.uint8)
         self.next_active = np.zeros(n, np.uint8)
         self.active_list = np.zeros(n, np.int64)
@@ -241,11 +243,13 @@ class HardSphereCollisions:
     def summarise(self, model):
         """Contact counts and deepest overlaps into the model; contact force/torque = 0."""
         p = model.particles
+        if self._summary_buffer.shape[1] != p.count:
+            self._summary_buffer = np.zeros((model.chunks, p.count, 8))
         self._summary(p.position, p.radius, model.neighbors, model.neighbor_count,
-                      model.period, model.inv_period, TOUCH_FRACTION, model._buffer,
+                      model.period, model.inv_period, TOUCH_FRACTION, self._summary_buffer,
                       model._chunk_bounds)
-        model._reduce(model._buffer, model.force, model.torque, model.max_overlap,
-                      model.contact_count)
+        self._reduce_summary(self._summary_buffer, model.force, model.torque,
+                             model.max_overlap, model.contact_count)
         if model.wall_type.size:
             self._wall_summary(p.position, p.radius, model.wall_type, model.wall_geometry,
                                model.max_overlap)
@@ -257,9 +261,8 @@ class HardSphereCollisions:
         p = model.particles
         start = _time.perf_counter()
         model._kick(model.dt)
-        model.drift()
         model.timers["integration"] += _time.perf_counter() - start
-        if model.rebuild_if_moved():
+        if model.drift():
             self._pairs_capacity = -1
         start = _time.perf_counter()
         self.resolve(model)

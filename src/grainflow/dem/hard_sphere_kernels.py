@@ -594,7 +594,8 @@ def _collide(p, pair_i, pair_j, position, velocity, angular_velocity, radius, ma
 
 def _contact_summary_py(position, radius, neighbors, neighbor_count, period, inv_period,
                         touch, buffer, chunk_bounds):
-    """Per-chunk contact counts (column 6) and deepest overlaps (column 7); 0-5 zeroed.
+    """Per-chunk contact counts (column 6) and deepest overlaps (column 7) into ``buffer``
+    (chunks, N, 8); columns 0-5 zeroed.
 
     A pair counts as in contact when its gap is below ``touch`` (r_i + r_j).
     """
@@ -618,6 +619,23 @@ def _contact_summary_py(position, radius, neighbors, neighbor_count, period, inv
                         buf[j, 7] = overlap
 
 
+def _reduce_summary_py(buffer, force, torque, max_overlap, contact_count):
+    """Sum the chunk buffers of ``_contact_summary_py`` into per-particle contact counts and
+    deepest overlaps; contact force and torque are zero (impulses act in ``resolve``)."""
+    nchunk = buffer.shape[0]
+    for i in prange(buffer.shape[1]):
+        for d in range(3):
+            force[i, d] = 0.0
+            torque[i, d] = 0.0
+        count = 0.0
+        deepest = 0.0
+        for c in range(nchunk):
+            count += buffer[c, i, 6]
+            deepest = max(deepest, buffer[c, i, 7])
+        contact_count[i] = int(count)
+        max_overlap[i] = deepest
+
+
 def _wall_summary_py(position, radius, wall_type, wall_geometry, max_overlap):
     """Raise ``max_overlap`` by the particle-wall overlaps."""
     for i in prange(position.shape[0]):
@@ -635,3 +653,4 @@ def _wall_summary_py(position, radius, wall_type, wall_geometry, max_overlap):
 resolve, resolve_serial = parallel_and_serial(_resolve_py, cache=True)
 contact_summary, contact_summary_serial = parallel_and_serial(_contact_summary_py, cache=True)
 wall_summary, wall_summary_serial = parallel_and_serial(_wall_summary_py, cache=True)
+reduce_summary, reduce_summary_serial = parallel_and_serial(_reduce_summary_py, cache=True)

@@ -10,9 +10,10 @@ Positions on periodic axes are wrapped into ``[lower, lower + L)`` after every d
 
 import math
 
-from numba import prange
+from numba import njit, prange
 
 from grainflow.numerics.compile import parallel_and_serial
+from grainflow.numerics.neighbors import minimum_image
 
 
 def _kick(velocity, angular_velocity, force, external, torque, mass, inertia, gravity, dt):
@@ -28,12 +29,34 @@ def _kick(velocity, angular_velocity, force, external, torque, mass, inertia, gr
             angular_velocity[i, d] += torque[i, d] * inv_i
 
 
-def _drift(position, velocity, lower, period, dt, path_length, rounding):
-    """``x += v dt`` then wrap periodic axes; ``path_length += |v| dt + rounding`` [m] (each
-    particle's travel bound, ``soft_sphere``: skipped tests; ``rounding`` covers the
-    round-off of the position update)."""
-    for i in prange(position.shape[0]):
+@njit(cache=True, inline="always")
+def coordinate_fault(x, lower, upper, period, margin):
+    """0 for a usable coordinate ``x`` [m], 1 when it is not finite, 2 when it lies outside
+    [lower - margin, upper + margin] on a non-periodic axis (``period`` 0)."""
+    if not math.isfinite(x):
+        return 1
+    if period == 0.0 and (x < lower - margin or x > upper + margin):
+        return 2
+    return 0
+
+
+def _drift(position, velocity, lower, upper, period, inv_period, dt, path_length, rounding,
+           reference, margin):
+    """``x += v dt`` then wrap periodic axes, and ``path_length += |v| dt + rounding`` [m]
+    (each particle's travel bound, ``soft_sphere``: skipped tests; ``rounding`` covers the
+    round-off of the position update).
+
+    Returns ``(max_disp2, first_bad)``: the largest squared displacement [m^2] from
+    ``reference`` (minimum image; the positions at the last neighbour-list build) and the
+    lowest index of a particle whose new position is non-finite or outside the domain on a
+    non-periodic axis by more than ``margin`` (``N`` when none; ``coordinate_fault``). One
+    pass for the step's drift and the list's rebuild test."""
+    n = position.shape[0]
+    worst = 0.0
+    first_bad = n
+    for i in prange(n):
         step2 = 0.0
+        disp2 = 0.0
         for d in range(3):
             step = velocity[i, d] * dt
             x = position[i, d] + step
@@ -41,7 +64,13 @@ def _drift(position, velocity, lower, period, dt, path_length, rounding):
                 x -= period[d] * math.floor((x - lower[d]) / period[d])
             position[i, d] = x
             step2 += step * step
+            if coordinate_fault(x, lower[d], upper[d], period[d], margin):
+                first_bad = min(first_bad, i)
+            dx = minimum_image(x - reference[i, d], period[d], inv_period[d])
+            disp2 += dx * dx
         path_length[i] += math.sqrt(step2) + rounding
+        worst = max(worst, disp2)
+    return worst, first_bad
 
 
 kick, kick_serial = parallel_and_serial(_kick, cache=True)

@@ -53,17 +53,6 @@ class InstabilityError(RuntimeError):
 _NO_FORCE = np.zeros((0, 3))
 
 
-@njit(cache=True, inline="always")
-def _coordinate_fault(x, lower, upper, period, margin):
-    """0 for a usable coordinate ``x`` [m], 1 when it is not finite, 2 when it lies outside
-    [lower - margin, upper + margin] on a non-periodic axis (``period`` 0)."""
-    if not math.isfinite(x):
-        return 1
-    if period == 0.0 and (x < lower - margin or x > upper + margin):
-        return 2
-    return 0
-
-
 def _max_displacement_py(position, position_at_build, lower, upper, period, inv_period,
                          margin):
     """``(max_disp2, first_bad)``: the largest squared displacement since the last build and
@@ -77,7 +66,7 @@ def _max_displacement_py(position, position_at_build, lower, upper, period, inv_
         d2 = 0.0
         for d in range(3):
             x = position[i, d]
-            if _coordinate_fault(x, lower[d], upper[d], period[d], margin):
+            if integ.coordinate_fault(x, lower[d], upper[d], period[d], margin):
                 first_bad = min(first_bad, i)
             dx = nb.minimum_image(x - position_at_build[i, d], period[d], inv_period[d])
             d2 += dx * dx
@@ -89,7 +78,7 @@ def _bad_kind(x, lower, upper, period, margin):
     """1 for a non-finite position ``x`` (3,), 2 for one outside the domain on a
     non-periodic axis by more than ``margin`` (the first axis that fails decides)."""
     for d in range(3):
-        fault = _coordinate_fault(x[d], lower[d], upper[d], period[d], margin)
+        fault = integ.coordinate_fault(x[d], lower[d], upper[d], period[d], margin)
         if fault:
             return fault
     return 0
@@ -172,9 +161,11 @@ class DEMModel:
         self.step_count = 0
         self.rebuild_count = 0
         self.chunks = numba.get_num_threads() if self.parallel else 1
-        self._buffer = np.zeros((self.chunks, n, ss.BUFFER_COLUMNS))
+        # sums for other chunks' particles (zero between force passes) and the rows written
+        self._spill = np.zeros((self.chunks, n if self.chunks > 1 else 0, ss.BUFFER_COLUMNS))
+        self._band = np.zeros((self.chunks, 2), np.int64)
         self._chunk_bounds = np.linspace(0, n, self.chunks + 1).astype(np.int64)
-        self._reduce = ss.reduce_buffers if self.parallel else ss.reduce_buffers_serial
+        self._add_spill = ss.add_spill if self.parallel else ss.add_spill_serial
         self.force = np.zeros((n, 3))
         self.torque = np.zeros((n, 3))
         #: optional (n, 3) per-particle force [N] added in every kick (fluid forces of a
@@ -280,8 +271,12 @@ class DEMModel:
         self._pair_kernel(p.position, p.velocity, p.angular_velocity, p.radius, p.mass,
                           p.material, self.neighbors, self.neighbor_count, self.history,
                           self.retest, self.path_length, self.table, self.period,
-                          self.inv_period, self.dt, self._buffer, self._chunk_bounds)
-        self._reduce(self._buffer, self.force, self.torque, self.max_overlap, self.contact_count)
+                          self.inv_period, self.dt, self.force, self.torque,
+                          self.contact_count, self.max_overlap, self._spill, self._band,
+                          self._chunk_bounds)
+        if self.chunks > 1:
+            self._add_spill(self._spill, self._band, self.force, self.torque,
+                            self.max_overlap, self.contact_count)
         if self.wall_type.size:
             self._wall_kernel(p.position, p.velocity, p.angular_velocity, p.radius, p.mass,
                               p.material, self.wall_type, self.wall_geometry,
@@ -308,9 +303,8 @@ class DEMModel:
         start = _time.perf_counter()
         verlet = self.integrator == "velocity_verlet"
         self._kick(0.5 * self.dt if verlet else self.dt)
-        self.drift()
         self.timers["integration"] += _time.perf_counter() - start
-        self.rebuild_if_moved()
+        self.drift()
         self._compute_forces()
         if verlet:
             start = _time.perf_counter()
@@ -321,10 +315,28 @@ class DEMModel:
         self._check_overlap()
 
     def drift(self):
-        """``x += v dt`` (periodic axes wrapped), path lengths advanced."""
+        """``x += v dt`` (periodic axes wrapped), path lengths advanced; then stop on an
+        escaped or non-finite particle (InstabilityError) and rebuild the neighbour lists
+        when a particle moved more than half the skin since the last build. Returns True
+        when it rebuilt."""
         p = self.particles
-        self._drift_kernel(p.position, p.velocity, self.lower, self.period, self.dt,
-                           self.path_length, self.position_rounding)
+        start = _time.perf_counter()
+        disp2, bad = self._drift_kernel(p.position, p.velocity, self.lower, self.upper,
+                                        self.period, self.inv_period, self.dt,
+                                        self.path_length, self.position_rounding,
+                                        self.position_at_build, self.escape_margin)
+        self.timers["integration"] += _time.perf_counter() - start
+        return self._rebuild_on(disp2, bad)
+
+    def _rebuild_on(self, disp2, bad):
+        p = self.particles
+        if bad < p.count:
+            self._raise_bad(bad, _bad_kind(p.position[bad], self.lower, self.upper,
+                                           self.period, self.escape_margin))
+        if disp2 > (0.5 * self.skin) ** 2:
+            self._rebuild()
+            return True
+        return False
 
     def rebuild_if_moved(self):
         """Stop on an escaped or non-finite particle (InstabilityError) and rebuild the
@@ -334,13 +346,7 @@ class DEMModel:
         scan = _max_displacement if self.parallel else _max_displacement_serial
         disp2, bad = scan(p.position, self.position_at_build, self.lower, self.upper,
                           self.period, self.inv_period, self.escape_margin)
-        if bad < p.count:
-            self._raise_bad(bad, _bad_kind(p.position[bad], self.lower, self.upper,
-                                           self.period, self.escape_margin))
-        if disp2 > (0.5 * self.skin) ** 2:
-            self._rebuild()
-            return True
-        return False
+        return self._rebuild_on(disp2, bad)
 
     def run(self, steps):
         for _ in range(int(steps)):

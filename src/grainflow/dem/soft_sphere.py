@@ -5,10 +5,12 @@
 
 * particle-particle forces over **half** neighbour rows (each pair once, in the row of the
   particle with the smaller permanent id). The particle range is split into one chunk per
-  thread; a chunk adds the pair force to both particles in its own buffer
-  ``buffer[chunk, particle, :]``, and ``reduce_buffers`` sums the chunks. No thread writes
-  another's memory, and the result depends only on the chunk count (so a restart is exact
-  with the same thread count);
+  thread; a chunk writes the sums of its own particles straight into the per-particle
+  arrays and those of its pairs' partners in other chunks into its own ``spill[chunk]``
+  buffer, which ``add_spill`` adds afterwards over the rows written (``band``; a narrow
+  range, the particles being ordered by cell). No thread writes another's memory, and the
+  result depends only on the chunk count (so a restart is exact with the same thread
+  count; with two chunks it is the same bit for bit as summing full per-chunk buffers);
 * particle-wall forces over the wall list (wall effective mass = particle mass).
 
 Skipped tests (exact). Every particle carries a path length ``s_i`` [m], the sum of its
@@ -37,7 +39,7 @@ With these lever arms the pair forces conserve linear and angular momentum exact
 Pair parameter table ``table[mi, mj, :]`` columns are named by the ``P_*`` constants.
 Wall geometry rows: plane ``(px, py, pz, nx, ny, nz)`` with n pointing into the domain;
 outside box ``(lo_x, lo_y, lo_z, hi_x, hi_y, hi_z)``.
-Buffer columns: force (0-2), torque (3-5), contact count (6), deepest overlap (7).
+Spill buffer columns: force (0-2), torque (3-5), contact count (6), deepest overlap (7).
 """
 
 import hashlib
@@ -82,28 +84,23 @@ def retest_threshold(path, gap, length):
     return path + gap - RETEST_MARGIN * (path + abs(gap) + length)
 
 
-def _reduce_buffers(buffer, force, torque, max_overlap, contact_count):
-    """Sum the chunk buffers into per-particle force, torque, contact count, overlap."""
-    nchunk = buffer.shape[0]
-    for i in prange(buffer.shape[1]):
-        for d in range(3):
-            f = 0.0
-            t = 0.0
-            for c in range(nchunk):
-                f += buffer[c, i, d]
-                t += buffer[c, i, 3 + d]
-            force[i, d] = f
-            torque[i, d] = t
-        count = 0.0
-        deepest = 0.0
-        for c in range(nchunk):
-            count += buffer[c, i, 6]
-            deepest = max(deepest, buffer[c, i, 7])
-        contact_count[i] = int(count)
-        max_overlap[i] = deepest
+def _add_spill(spill, band, force, torque, max_overlap, contact_count):
+    """Add the chunks' sums for other chunks' particles (``spill[c]``, rows
+    ``band[c, 0]:band[c, 1]``) to the per-particle force, torque, contact count and deepest
+    overlap, chunk by chunk (a fixed order), and zero those rows again."""
+    for c in range(spill.shape[0]):
+        buf = spill[c]
+        for i in prange(band[c, 0], band[c, 1]):
+            for d in range(3):
+                force[i, d] += buf[i, d]
+                torque[i, d] += buf[i, 3 + d]
+            contact_count[i] += int(buf[i, 6])
+            max_overlap[i] = max(max_overlap[i], buf[i, 7])
+            for col in range(BUFFER_COLUMNS):
+                buf[i, col] = 0.0
 
 
-reduce_buffers, reduce_buffers_serial = parallel_and_serial(_reduce_buffers, cache=True)
+add_spill, add_spill_serial = parallel_and_serial(_add_spill, cache=True)
 
 
 #: source files whose change must invalidate the cached kernels
