@@ -19,13 +19,18 @@ def _brute_force(pos, radius, skin, period):
 
 @pytest.mark.parametrize("periodic", [(False, False, False), (True, False, True), (True, True, True)])
 @pytest.mark.parametrize("parallel", [True, False])
-@pytest.mark.parametrize("depth", [0.012, 0.0035])
+@pytest.mark.parametrize("depth", [0.012, 0.0046, 0.0039, 0.0035, 0.0012])
 def test_neighbor_list_equals_brute_force(periodic, parallel, depth):
-    """Full and half lists against all pairs; ``depth`` gives 8 cells along z or 2 (the
-    row builder scans z as runs of consecutive cells, which wrap on a periodic axis)."""
+    """Full and half lists against all pairs; ``depth`` gives 16, 6, 5, 4 or 1 search cells
+    along z (cells of half the cutoff, 1.5 mm; a particle scans two cells either side, and
+    the row builder scans z as runs of consecutive cells, which wrap on a periodic axis
+    longer than five cells and visit every cell once on a shorter one)."""
     rng = np.random.default_rng(7)
     lower, upper = np.zeros(3), np.array([0.02, 0.015, depth])
     pos = rng.uniform(lower, upper, (400, 3))
+    for axis in np.flatnonzero(~np.asarray(periodic)):  # a few just outside closed faces,
+        pos[:6, axis] = lower[axis] - rng.uniform(0, 1e-3, 6)  # as escaping particles are
+        pos[6:12, axis] = upper[axis] + rng.uniform(0, 1e-3, 6)  # before the run stops
     radius = rng.uniform(0.4e-3, 0.6e-3, 400)
     period = np.where(periodic, upper - lower, 0.0)
     inv = np.where(periodic, 1.0 / (upper - lower), 0.0)

@@ -26,6 +26,7 @@ extrapolations. Second-order face-normal stencils (``operators``) never read cor
 from __future__ import annotations
 
 import dataclasses
+import weakref
 
 import numpy as np
 
@@ -149,7 +150,21 @@ class BoundaryConditions:
                                         f"{field.components} components: allowed only for "
                                         f"3-component vector fields")
                 if isinstance(bc, (Dirichlet, Neumann, Inflow)):
-                    _face_array(_raw_value(bc), field, a, name)
+                    _cached_face_array(bc, field, a, name)
+
+
+#: checked, padded face arrays per condition object (conditions are frozen, compared by
+#: identity) and field layout: ``fill_halo`` runs several times per fluid step
+_FACE_ARRAYS = weakref.WeakKeyDictionary()
+
+
+def _cached_face_array(bc, field, axis, name):
+    """``_face_array`` of the condition's value, computed once per field layout."""
+    key = (field.components, field.halo, tuple(field.grid.shape), axis)
+    per_bc = _FACE_ARRAYS.setdefault(bc, {})
+    if key not in per_bc:
+        per_bc[key] = _face_array(_raw_value(bc), field, axis, name)
+    return per_bc[key]
 
 
 def _raw_value(bc):
@@ -211,30 +226,30 @@ def fill_halo(field, bcs):
     for axis in range(3):
         n = grid.shape[axis]
         view = np.moveaxis(field.data, axis + 1, 1)  # (c, N_axis, N_b, N_c), a view
-        centres, faces = grid.centers[axis], grid.faces[axis]
         for side in range(2):
             bc = bcs.face(axis, side)
             name = f"{AXES[axis]}_{SIDES[side]}"
-            ks = np.arange(h)
+            # ghost k (k = 0..h-1 outward) mirrors interior cell k (inward) and wraps to
+            # the interior cell k from the opposite face; basic slices (views, no copies)
+            inward_from_upper = slice(h + n - 1, n - 1, -1)  # h + n - 1, ..., n (n >= 1)
             if side == 0:
-                ghost, mirror = h - 1 - ks, h + ks
-                dist = 2.0 * (centres[ks] - faces[0])
-                wrap = h + n - 1 - ks
+                ghost, mirror, wrap = slice(h - 1, None, -1), slice(h, 2 * h), inward_from_upper
             else:
-                ghost, mirror = h + n + ks, h + n - 1 - ks
-                dist = 2.0 * (faces[-1] - centres[n - 1 - ks])
-                wrap = h + ks
-            dist = dist[None, :, None, None]
+                ghost, mirror, wrap = slice(h + n, 2 * h + n), inward_from_upper, slice(h, 2 * h)
             if isinstance(bc, Periodic):
                 view[:, ghost] = view[:, wrap]
             elif isinstance(bc, (Dirichlet, Inflow)):
-                v = _face_array(_raw_value(bc), field, axis, name)[:, None]
+                v = _cached_face_array(bc, field, axis, name)[:, None]
                 view[:, ghost] = 2.0 * v - view[:, mirror]
             elif isinstance(bc, Outflow):
                 view[:, ghost] = view[:, mirror]
             elif isinstance(bc, Neumann):
-                g = _face_array(bc.gradient, field, axis, name)[:, None]
-                view[:, ghost] = view[:, mirror] + g * dist
+                ks = np.arange(h)
+                centres, faces = grid.centers[axis], grid.faces[axis]
+                dist = 2.0 * (centres[ks] - faces[0]) if side == 0 else \
+                    2.0 * (faces[-1] - centres[n - 1 - ks])
+                g = _cached_face_array(bc, field, axis, name)[:, None]
+                view[:, ghost] = view[:, mirror] + g * dist[None, :, None, None]
             else:  # FreeSlip
                 tangential = [c for c in range(3) if c != axis]
                 view[axis, ghost] = -view[axis, mirror]
