@@ -81,12 +81,17 @@ def test_tangential_springs_survive_rebuilds_and_sorting():
     big_skin = make_model(pos, 1e-3, skin=3e-3, sort_every=0, **common)
     small_skin = make_model(pos, 1e-3, skin=5e-6, sort_every=1, **common)
     built = big_skin.rebuild_count
+    loaded_rebuilds = 0  # rebuilds (each with a re-sort) while springs were loaded
     for _ in range(600):
+        before = small_skin.rebuild_count
         big_skin.step()
         small_skin.step()
+        rows = np.arange(small_skin.history.shape[1]) < small_skin.neighbor_count[:, None]
+        loaded = np.abs(small_skin.history[rows]).max(initial=0.0) > 0.0
+        loaded_rebuilds += small_skin.rebuild_count > before and loaded
     assert small_skin.rebuild_count > 10 and big_skin.rebuild_count == built
+    assert loaded_rebuilds >= 2
     order = np.argsort(small_skin.particles.ident)
-    assert np.abs(small_skin.history).max() > 0  # springs were loaded
     np.testing.assert_allclose(small_skin.particles.position[order], big_skin.particles.position,
                                rtol=0, atol=1e-12)
     np.testing.assert_allclose(small_skin.force[order], big_skin.force, rtol=1e-6,

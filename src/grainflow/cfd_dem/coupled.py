@@ -367,7 +367,8 @@ class CoupledModel:
             t0 = time.perf_counter()
             frac = (s + 0.5) / self.substeps
             if self.frozen:
-                force = kernel.substep(p.velocity, dem.carried["coupling.frozen"], frac)
+                force = kernel.substep(p.velocity, dem.carried["coupling.frozen"], frac,
+                                       with_drag=self.exchange == "explicit")
             elif self.point_forces is None:
                 force = kernel.evaluate(p.position, p.velocity, p.radius,
                                         kernel.blend(s_old, s_new, frac, buffer))

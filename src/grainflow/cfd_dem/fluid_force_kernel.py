@@ -150,19 +150,20 @@ _fluid_forces_parallel, _fluid_forces_serial = parallel_and_serial(_fluid_forces
 FROZEN_COLUMNS = 11
 
 
-def _frozen_forces(velocity, state, fraction, drag_mode, force, drag, slip_out):
+def _frozen_forces(velocity, state, fraction, drag_mode, force, drag, slip_out, with_drag):
     """Sub-step force of the frozen-coefficient scheme (module docstring): ``state`` rows
-    ``[c_p, eps_p, u_start (3), u_end (3), F_other (3)]``; fills ``force``, ``drag``,
-    ``slip_out`` (N, 3) [N, N, m/s] for the particle ``velocity`` [m/s] at the time
-    fraction ``fraction`` of the fluid step."""
+    ``[c_p, eps_p, u_start (3), u_end (3), F_other (3)]``; fills ``force`` and, with
+    ``with_drag``, ``drag`` and ``slip_out`` (N, 3) [N, N, m/s] for the particle
+    ``velocity`` [m/s] at the time fraction ``fraction`` of the fluid step."""
     for p in prange(velocity.shape[0]):
         c = state[p, 0]
         a, b = _mode_weights(state[p, 1], drag_mode)
         for d in range(3):
             u = state[p, 2 + d] + fraction * (state[p, 5 + d] - state[p, 2 + d])
             slip = a * u + (b - 1.0) * velocity[p, d]
-            slip_out[p, d] = slip
-            drag[p, d] = c * slip
+            if with_drag:
+                slip_out[p, d] = slip
+                drag[p, d] = c * slip
             force[p, d] = c * slip + state[p, 8 + d]
 
 
@@ -298,15 +299,16 @@ class FluidForceKernel:
                *tables, modes, lower, upper, rho, model_b, gravity, state)
         return state
 
-    def substep(self, velocity, state, fraction):
+    def substep(self, velocity, state, fraction, with_drag=True):
         """Fluid force [N] (N, 3) of the frozen-coefficient scheme at the time ``fraction``
-        of the fluid step for the particle ``velocity`` [m/s]; ``drag`` and ``slip`` are
-        filled alongside (``coefficient``, ``fluid_velocity`` and ``fluid_fraction`` keep
-        the step's start)."""
+        of the fluid step for the particle ``velocity`` [m/s]; with ``with_drag``, ``drag``
+        and ``slip`` are filled alongside (else they keep the step's start, as
+        ``coefficient``, ``fluid_velocity`` and ``fluid_fraction`` do: the implicit
+        exchange needs only the force, and writing them cost a third of the pass)."""
         velocity = np.ascontiguousarray(velocity, dtype=np.float64)
         n = velocity.shape[0]
         self._outputs(n)
         kernel = _frozen_parallel if self._parallel(n) else _frozen_serial
         kernel(velocity, state, float(fraction), self.drag_mode, self.force, self.drag,
-               self.slip)
+               self.slip, bool(with_drag))
         return self.force

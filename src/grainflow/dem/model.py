@@ -211,6 +211,8 @@ class DEMModel:
             self.neighbors[:, :w] = old_neighbors[:, :w]
         self.history = np.zeros((n, width, 3))
         self.retest = np.zeros((n, width))
+        self._spare_history = np.zeros((n, width, 3))  # targets of the re-sort
+        self._spare_retest = np.zeros((n, width))
         if old_history is not None:
             w = min(width, old_history.shape[1])
             self.history[:, :w] = old_history[:, :w]
@@ -230,15 +232,19 @@ class DEMModel:
         inverse = np.empty_like(order)
         inverse[order] = np.arange(order.size)
         p.permute(order)
+        spares = (self._spare_neighbors, self._spare_history, self._spare_retest)
+        current = (self.neighbors, self.history, self.retest)
+        self.neighbors, self.history, self.retest = nb.permute_rows(
+            order, inverse, self.neighbors, self.neighbor_count, self.history, self.retest,
+            spares, self.parallel)
+        self._spare_neighbors, self._spare_history, self._spare_retest = current
         for name in ("force", "torque", "max_overlap", "contact_count", "wall_history",
-                     "wall_retest", "path_length", "history", "retest", "neighbor_count",
-                     "position_at_build"):
+                     "wall_retest", "path_length", "neighbor_count", "position_at_build"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
         if self.external_force is not None:
             self.external_force = np.ascontiguousarray(self.external_force[order])
         for key, values in self.carried.items():
             self.carried[key] = np.ascontiguousarray(values[order])
-        self.neighbors = np.ascontiguousarray(inverse[self.neighbors[order]].astype(np.int32))
 
     def _rebuild(self, sort=True, fit_width=False):
         start = _time.perf_counter()
@@ -435,6 +441,8 @@ class DEMModel:
         self.path_length = np.full(self.particles.count,
                                    0.0 if self.skip_contact_tests else math.inf)
         self.retest = np.zeros(self.neighbors.shape)
+        self._spare_history = np.zeros_like(self.history)
+        self._spare_retest = np.zeros_like(self.retest)
         self.wall_retest = np.zeros(self.particles.count)
 
 

@@ -213,7 +213,33 @@ def _transfer_history_py(old_neighbors, old_count, new_neighbors, new_count, his
                     retest[i, k] = scratch_retest[found] if found >= 0 else 0.0
 
 
+def _permute_rows_py(order, inverse, neighbors, count, history, retest, new_neighbors,
+                     new_history, new_retest):
+    """Neighbour rows and their per-pair state after reordering the particles (new particle
+    r = old particle ``order[r]``, ``inverse`` the inverse permutation): row r becomes old
+    row ``order[r]`` with its neighbour indices renumbered; only the ``count`` valid entries
+    are copied (the rows' tails are never read)."""
+    depth = history.shape[2]
+    for r in prange(order.shape[0]):
+        o = order[r]
+        for k in range(count[o]):
+            new_neighbors[r, k] = inverse[neighbors[o, k]]
+            new_retest[r, k] = retest[o, k]
+            for d in range(depth):
+                new_history[r, k, d] = history[o, k, d]
+
+
+def permute_rows(order, inverse, neighbors, count, history, retest, out, parallel=True):
+    """Write ``(neighbors, history, retest)`` reordered (``_permute_rows_py``) into the
+    arrays ``out`` (same shapes; reused spares: a 40 MB allocation costs more in page faults
+    than the copy) and return them."""
+    kernel = _permute_parallel if parallel else _permute_serial
+    kernel(order, inverse, neighbors, count, history, retest, *out)
+    return out
+
+
 _build_rows, _build_rows_serial = parallel_and_serial(_build_rows_py, cache=True)
+_permute_parallel, _permute_serial = parallel_and_serial(_permute_rows_py, cache=True)
 _transfer_parallel, _transfer_serial = parallel_and_serial(_transfer_history_py, cache=True)
 
 
