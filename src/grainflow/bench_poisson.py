@@ -3,8 +3,10 @@
 Cubic shapes: unit-aspect uniform grids periodic in all axes. Other shapes (the sediment
 channel, 120 x 65 x 60): periodic in x and z, uniform there (L_x = 2, L_z = 1), zero flux in
 y (L_y = 1) with tanh clustering towards y = 0 (first cell about 0.2 of the uniform size).
-Methods: ``mgpcg`` and ``fft`` with eps = 1, and ``mgpcg-eps`` with a smooth eps in
-[0.4, 1]; the right-hand side is a fixed random field.
+``BED_SHAPE`` (40 x 100 x 6): the SSCP-I fluidized-bed grid, 0.23 x 1.22 x 0.076 m, zero flux
+on every face. Methods: ``fft`` (where the grid allows it), ``eigen`` and ``mgpcg`` with
+eps = 1, and ``mgpcg-eps`` with a smooth eps in [0.4, 1]; the right-hand side is a fixed
+random field.
 """
 
 import time
@@ -14,7 +16,13 @@ import numpy as np
 from grainflow.numerics.poisson import PoissonSolver
 
 
+BED_SHAPE = (40, 100, 6)
+
+
 def _bench_grid(shape):
+    if tuple(shape) == BED_SHAPE:
+        return (tuple(np.linspace(0.0, length, n + 1) for n, length in
+                      zip(shape, (0.23, 1.22, 0.076))), (False, False, False))
     if len(set(shape)) == 1:
         return tuple(np.linspace(0.0, 1.0, n + 1) for n in shape), (True, True, True)
     s = np.linspace(0.0, 1.0, shape[1] + 1)
@@ -24,8 +32,8 @@ def _bench_grid(shape):
             (True, False, True))
 
 
-def run_poisson_bench(shapes=((32, 32, 32), (64, 64, 64), (120, 65, 60)), tolerance=1e-6,
-                      repeats=2):
+def run_poisson_bench(shapes=((32, 32, 32), (64, 64, 64), (120, 65, 60), BED_SHAPE),
+                      tolerance=1e-6, repeats=2):
     """Time solves per shape and method.
 
     Returns
@@ -41,9 +49,12 @@ def run_poisson_bench(shapes=((32, 32, 32), (64, 64, 64), (120, 65, 60)), tolera
         rhs = rng.standard_normal(shape)
         X = np.meshgrid(*[0.5 * (f[:-1] + f[1:]) for f in faces], indexing="ij")
         eps_var = 0.7 + 0.3 * np.sin(np.pi * X[0]) * np.cos(2 * np.pi * X[2])
-        for name, method, eps in (("fft", "fft", 1.0), ("mgpcg", "mgpcg", 1.0),
-                                  ("mgpcg-eps", "mgpcg", eps_var)):
-            solver = PoissonSolver(faces, periodic, method=method)
+        for name, method, eps in (("fft", "fft", 1.0), ("eigen", "eigen", 1.0),
+                                  ("mgpcg", "mgpcg", 1.0), ("mgpcg-eps", "mgpcg", eps_var)):
+            try:
+                solver = PoissonSolver(faces, periodic, method=method)
+            except ValueError:  # the FFT path needs periodic uniform axes
+                continue
             solver.set_coefficient(eps)
             solver.solve(rhs, tolerance=tolerance)  # warm-up: compilation, hierarchy
             best = np.inf
