@@ -146,9 +146,11 @@ def test_run_directories_resume_and_reproduce_the_continuations(reference, tmp_p
     resumed, _ = sens.reference_state(half)
     final = model.state_dict()
     valid = np.arange(final["neighbors"].shape[1]) < final["neighbor_count"][:, None]
-    for k, v in final.items():  # neighbour-list slots past each particle's count are scratch
-        assert np.array_equal(resumed[k][valid] if k == "neighbors" else resumed[k],
-                              v[valid] if k == "neighbors" else v), k
+    for k, v in final.items():  # neighbour-list slots past each particle's count (and
+        # their springs) are scratch
+        rows = k in ("neighbors", "history")
+        assert np.array_equal(resumed[k][valid] if rows else resumed[k],
+                              v[valid] if rows else v), k
     rows = {r["value"]: r for r in first["rows"]}
     assert rows[0.6]["mean_q_star"] == pytest.approx(np.mean(ref_ts["q_star"]), rel=1e-12)
     assert rows[0.25]["pair_table_value"] == 0.25 and rows[0.25]["samples"] == 2

@@ -70,7 +70,7 @@ import time
 
 import numpy as np
 
-from grainflow.cfd_dem.fluid_force_kernel import FluidForceKernel, drag_velocity_weights
+from grainflow.cfd_dem.fluid_force_kernel import FluidForceKernel
 from grainflow.cfd_dem.point_forces import HISTORY_MODELS, LIFT_MODELS, PointForces, \
     any_point_force
 from grainflow.coupling.dual_grid import make_void_fraction_mapper
@@ -280,20 +280,16 @@ class CoupledModel:
         exchange force), the partial modes the drag only."""
         flow, p = self.flow, self.dem.particles
         kernel = self._kernel
-        a, b = drag_velocity_weights(kernel.fluid_fraction, self.mode)
-        if self.mode == "full":
-            other = force - kernel.drag  # buoyancy (B) or pressure-gradient force (A)
-            if self.point_forces is not None:  # last step's mean extra forces, explicit
-                other = other + self.point_forces.exchange_force(p, self.dem.dt)
-        else:  # partial modes: the single-phase fluid receives the drag only
-            other = np.zeros((p.count, 3))
         corrected = self.exchange == "implicit"
-        values = np.empty((p.count, 7 if corrected else 4))
-        values[:, 0] = kernel.coefficient * a
-        # F_p = c a u - c (1 - b) v + F_other: sink c a, source c (1 - b) v - F_other
-        values[:, 1:4] = (kernel.coefficient * (1.0 - b))[:, None] * p.velocity - other
-        if corrected:
-            values[:, 4:] = values[:, :1] * kernel.fluid_velocity
+        full = self.mode == "full"
+        # F_p = c a u - c (1 - b) v + F_other: sink c a, source c (1 - b) v - F_other, with
+        # F_other = force - drag (buoyancy (B) or pressure-gradient force (A)) for full
+        # coupling; the partial modes give the single-phase fluid the drag only
+        if force is not kernel.force:
+            raise ValueError("_implicit_exchange needs the force of the kernel's last pass")
+        values = kernel.exchange_values(p.velocity, full, corrected)
+        if full and self.point_forces is not None:  # last step's mean extra forces, explicit
+            values[:, 1:4] -= self.point_forces.exchange_force(p, self.dem.dt)
         density = self.mapper.deposit_density(p.position, values)
         flow.drag_coefficient[...] = density[0]
         flow.momentum_source[...] = density[1:4]

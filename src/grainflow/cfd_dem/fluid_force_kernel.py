@@ -188,6 +188,40 @@ def _frozen_end_state(positions, radius, values, cx, cy, cz, tx_, ty_, tz_, mode
 _end_state_parallel, _end_state_serial = parallel_and_serial(_frozen_end_state, cache=True)
 
 
+def _exchange_values(coefficient, fluid_fraction, velocity, force, drag, fluid_velocity,
+                     drag_mode, full, corrected, out):
+    """Per-particle columns of the implicit exchange (``CoupledModel._implicit_exchange``):
+    ``[c a, c (1 - b) v - F_other (3)]`` and, with ``corrected``, ``c a u_p (3)``, with
+    ``(a, b)`` of the coupling mode at the particle's ``fluid_fraction`` and
+    ``F_other = force - drag`` for full coupling (zero for the partial modes)."""
+    for p in prange(velocity.shape[0]):
+        c = coefficient[p]
+        a, b = _mode_weights(fluid_fraction[p], drag_mode)
+        sink = c * a
+        out[p, 0] = sink
+        for d in range(3):
+            other = force[p, d] - drag[p, d] if full else 0.0
+            out[p, 1 + d] = c * (1.0 - b) * velocity[p, d] - other
+            if corrected:
+                out[p, 4 + d] = sink * fluid_velocity[p, d]
+
+
+_exchange_parallel, _exchange_serial = parallel_and_serial(_exchange_values, cache=True)
+
+
+def _frozen_start_state(coefficient, fluid_fraction, fluid_velocity, state):
+    """Columns 0-4 of the frozen state: ``c_p, eps_p, u_start (3)``."""
+    for p in prange(coefficient.shape[0]):
+        state[p, 0] = coefficient[p]
+        state[p, 1] = fluid_fraction[p]
+        for d in range(3):
+            state[p, 2 + d] = fluid_velocity[p, d]
+
+
+_start_state_parallel, _start_state_serial = parallel_and_serial(_frozen_start_state,
+                                                                 cache=True)
+
+
 class FluidForceKernel:
     """Preallocated outputs and the call of the fused kernel for one particle set.
 
@@ -279,10 +313,20 @@ class FluidForceKernel:
         step's start); :meth:`frozen_end` fills the rest."""
         n = self.coefficient.shape[0]
         state = np.empty((n, FROZEN_COLUMNS))
-        state[:, 0] = self.coefficient
-        state[:, 1] = self.fluid_fraction
-        state[:, 2:5] = self.fluid_velocity
+        kernel = _start_state_parallel if self._parallel(n) else _start_state_serial
+        kernel(self.coefficient, self.fluid_fraction, self.fluid_velocity, state)
         return state
+
+    def exchange_values(self, velocity, full, corrected):
+        """Per-particle columns of the implicit exchange from the outputs of the last call
+        (``_exchange_values``): shape (N, 7 if ``corrected`` else 4)."""
+        velocity = np.ascontiguousarray(velocity, dtype=np.float64)
+        n = velocity.shape[0]
+        out = np.empty((n, 7 if corrected else 4))
+        kernel = _exchange_parallel if self._parallel(n) else _exchange_serial
+        kernel(self.coefficient, self.fluid_fraction, velocity, self.force, self.drag,
+               self.fluid_velocity, self.drag_mode, bool(full), bool(corrected), out)
+        return out
 
     def frozen_end(self, state, positions, radius, end_fields):
         """Fill ``u_end`` and ``F_other`` of ``state`` from ``end_fields`` (u^{n+1}, eps[,

@@ -291,7 +291,7 @@ class VertexDeposition:
 def sphere_volumes(radii):
     """Sphere volumes ``4/3 pi r^3`` [m^3] of radii [m]."""
     r = np.asarray(radii, dtype=np.float64)
-    return (4.0 / 3.0 * np.pi) * r ** 3
+    return (4.0 / 3.0 * np.pi) * (r * r * r)  # (r ** 3 calls pow: 14 x slower)
 
 
 def solids_fraction(deposition, positions, radii):
