@@ -44,8 +44,9 @@ def test_neighbor_list_equals_brute_force(periodic, parallel, depth):
     ident = rng.permutation(400).astype(np.int64)
     build_neighbor_list(pos, radius, 0.3e-3, lower, upper, period, inv, nbr, cnt,
                         parallel=parallel, ident=ident)
-    half = {(i, int(nbr[i, k])) for i in range(400) for k in range(cnt[i])}
-    assert half == {(i, j) for i, j in got if ident[i] < ident[j]}
+    half = [(i, int(nbr[i, k])) for i in range(400) for k in range(cnt[i])]
+    assert len(half) == len(set(half)) == len(got) // 2  # each pair once,
+    assert {(min(i, j), max(i, j)) for i, j in half} == {p for p in got if p[0] < p[1]}
 
 
 def test_row_overflow_is_reported():
@@ -58,16 +59,30 @@ def test_row_overflow_is_reported():
 
 
 def test_transfer_history_follows_pairs():
-    old = np.array([[3, 1, 2], [0, 2, 0]], np.int32)
-    old_count = np.array([3, 2], np.int32)
-    history = np.zeros((2, 3, 3))
-    history[0, :, 0] = [30.0, 10.0, 20.0]
-    history[1, :2, 0] = [100.0, 120.0]
-    new = np.array([[2, 4, 3], [2, 0, 0]], np.int32)
-    new_count = np.array([3, 2], np.int32)
-    transfer_history(old, old_count, new, new_count, history)
-    assert history[0, :, 0].tolist() == [20.0, 0.0, 30.0]
-    assert history[1, :2, 0].tolist() == [120.0, 100.0]
+    """State follows its pair to its new slot, and to the partner's row (sign by parity)
+    when the pair changes owner; new pairs start at zero."""
+    old = np.array([[3, 1, 2, 0], [4, 2, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0],
+                    [0, 0, 0, 0]], np.int32)
+    old_count = np.array([3, 2, 0, 0, 0], np.int32)
+    history = np.zeros((5, 4, 2))
+    history[0, :3, 0] = [30.0, 10.0, 20.0]
+    history[0, :3, 1] = [3.0, 1.0, 2.0]
+    history[1, :2, 0] = [140.0, 120.0]
+    retest = np.zeros((5, 4))
+    retest[0, :3] = [0.3, 0.1, 0.2]
+    new = np.array([[2, 4, 3, 0], [2, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0],
+                    [1, 0, 0, 0]], np.int32)
+    new_count = np.array([3, 1, 0, 0, 1], np.int32)
+    # pair (0, 1) now owned by 1; pair (1, 4) by 4; (1, 2) stays in row 1
+    new[1, :2] = [2, 0]
+    new_count[1] = 2
+    transfer_history(old, old_count, new, new_count, history, parallel=False, retest=retest,
+                     parity=(-1.0, 1.0))
+    assert history[0, :3, 0].tolist() == [20.0, 0.0, 30.0]
+    assert retest[0, :3].tolist() == [0.2, 0.0, 0.3]
+    assert history[1, :2, 0].tolist() == [120.0, -10.0] and history[1, 1, 1] == 1.0
+    assert retest[1, 1] == 0.1
+    assert history[4, 0, 0] == -140.0 and history[4, 0, 1] == 0.0
 
 
 def test_tangential_springs_survive_rebuilds_and_sorting():
@@ -86,9 +101,10 @@ def test_tangential_springs_survive_rebuilds_and_sorting():
         before = small_skin.rebuild_count
         big_skin.step()
         small_skin.step()
-        rows = np.arange(small_skin.history.shape[1]) < small_skin.neighbor_count[:, None]
-        loaded = np.abs(small_skin.history[rows]).max(initial=0.0) > 0.0
-        loaded_rebuilds += small_skin.rebuild_count > before and loaded
+        m = small_skin
+        rows = np.arange(m.history.shape[1]) < m.neighbor_count[:, None]
+        loaded = np.abs(m.history).max(axis=2) > 0.0
+        loaded_rebuilds += m.rebuild_count > before and bool(np.any(loaded & rows))
     assert small_skin.rebuild_count > 10 and big_skin.rebuild_count == built
     assert loaded_rebuilds >= 2
     order = np.argsort(small_skin.particles.ident)
@@ -124,3 +140,44 @@ def test_parallel_displacement_scan_matches_the_serial_scan():
     lower, upper, period, _, margin = args
     assert _bad_kind(x[777], lower, upper, period, margin) == 2
     assert _bad_kind(x[5000], lower, upper, period, margin) == 1
+
+
+def test_spring_changes_owner_with_the_cell_order():
+    """Sphere 1 rides on sphere 0, both sliding along a floor under strong gravity and
+    across a face of the search cells, 1 slightly behind 0 and a little faster (a loaded
+    spring): when 0 crosses the face first the pair moves to 1's row (half lists: the owner
+    is the particle in the lower x cell; module docstring of numerics.neighbors), its spring
+    negated, and back when 1 follows. The motion equals that of a list built once."""
+    from grainflow.dem.walls import PlaneWall
+    r = 1.0e-3
+    # two spheres resting on the floor at the ends fix the search grid (the particles'
+    # bounding box, 18 mm in x: 17 cells of half the 2.01 mm cutoff)
+    face = -9.0e-3 + 9 * 18.0e-3 / 17
+    y0 = r - 4e-6
+    pos = [[face - 0.1e-3, y0, 0.0],
+           [face - 0.2e-3, y0 + np.sqrt((2 * r - 2e-6) ** 2 - 0.1e-3 ** 2), 0.0],
+           [-9.0e-3, y0, 0.0], [9.0e-3, y0, 0.0]]
+    vel = [[0.4, 0.0, 0.0], [0.45, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    common = dict(velocity=vel, tangential="A-limited", friction=0.5, dt_fraction=60,
+                  lower=(-0.01, 0.0, -0.01), upper=(0.01, 0.02, 0.01), stiffness=1e3,
+                  gravity=(0.0, -981.0, 0.0), walls=[PlaneWall((0, 0, 0), (0, 1, 0))])
+    once = make_model(pos, r, skin=9e-3, sort_every=0, **common)
+    rebuilt = make_model(pos, r, skin=1e-5, sort_every=1, **common)
+    owners = []
+    for _ in range(300):
+        once.step()
+        rebuilt.step()
+        m = rebuilt
+        for i in range(4):
+            for k in range(m.neighbor_count[i]):
+                j = m.neighbors[i, k]
+                if {int(m.particles.ident[i]), int(m.particles.ident[j])} == {0, 1} \
+                        and np.any(m.history[i, k] != 0.0):
+                    owners.append(int(m.particles.ident[i]))
+    assert once.rebuild_count == 1 and rebuilt.rebuild_count > 20
+    assert len(owners) == 300 and set(owners) == {0, 1}  # the loaded spring changed rows
+    order = np.argsort(rebuilt.particles.ident)
+    np.testing.assert_allclose(rebuilt.particles.position[order], once.particles.position,
+                               rtol=0, atol=1e-13)
+    np.testing.assert_allclose(rebuilt.particles.velocity[order], once.particles.velocity,
+                               rtol=0, atol=1e-9)

@@ -26,7 +26,8 @@ from grainflow.dem import soft_sphere as ss
 from grainflow.dem.walls import expand_walls
 from grainflow.numerics import neighbors as nb
 from grainflow.numerics.compile import parallel_and_serial
-from grainflow.physics.contact import NORMAL_LAWS, ROLLING_LAWS, TANGENTIAL_LAWS
+from grainflow.physics.contact import NORMAL_LAWS, ROLLING_LAWS, TANGENTIAL_LAWS, \
+    TANGENTIAL_STATE_PARITY
 from grainflow.physics.contact.parameters import linear_collision_time
 
 
@@ -150,6 +151,14 @@ class DEMModel:
                 ROLLING_LAWS.get(rolling_model, "contact.rolling_model"), fastmath)
             self._pair_kernel, self._wall_kernel = kernels["parallel" if self.parallel
                                                            else "serial"]
+        # the pair state's signs when a pair changes owner (hard spheres store none)
+        self._state_parity = np.array(TANGENTIAL_STATE_PARITY.get(tangential_model,
+                                                                  (-1.0, -1.0, -1.0)))
+        if collision_model == "soft_sphere" and tangential_model not in \
+                TANGENTIAL_STATE_PARITY:
+            raise ValueError(f"contact.tangential_model = {tangential_model!r}: no state "
+                             f"parity known (physics.contact.TANGENTIAL_STATE_PARITY); "
+                             f"allowed {sorted(TANGENTIAL_STATE_PARITY)}")
         self._kick_kernel = integ.kick if self.parallel else integ.kick_serial
         self._drift_kernel = integ.drift if self.parallel else integ.drift_serial
         rmin = float(particles.radius.min()) if n else 1.0
@@ -261,9 +270,12 @@ class DEMModel:
                 break
             self._allocate_rows(max(needed + 6, 8), keep_history=True)
             fit_width = False
-        nb.transfer_history(self.neighbors, self.neighbor_count, self._spare_neighbors,
-                            self._spare_count, self.history, parallel=self.parallel,
-                            retest=self.retest)
+        current = (self.history, self.retest)
+        self.history, self.retest = nb.transfer_history(
+            self.neighbors, self.neighbor_count, self._spare_neighbors, self._spare_count,
+            self.history, parallel=self.parallel, retest=self.retest,
+            parity=self._state_parity, out=(self._spare_history, self._spare_retest))
+        self._spare_history, self._spare_retest = current
         self.neighbors, self._spare_neighbors = self._spare_neighbors, self.neighbors
         self.neighbor_count, self._spare_count = self._spare_count, self.neighbor_count
         self.position_at_build[:] = p.position

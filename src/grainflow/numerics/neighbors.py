@@ -2,11 +2,17 @@
 
 Neighbour pairs are all ``j != i`` with ``|x_j - x_i| < r_i + r_j + skin`` (minimum image on
 periodic axes). A *full* list keeps each pair in both rows; a *half* list keeps it only in the
-row of the particle with the smaller permanent id (``ident``), so the owner of a pair does not
-change when the arrays are reordered. Rows are fixed-width ``(N, max_neighbors)`` int32; a row longer than the
-width raises the overflow count returned by the builder, and the launcher widens and rebuilds.
-Per-contact state (tangential springs) follows its pair across rebuilds: ``transfer_history``
-looks up each new pair in the particle's old row.
+row of its owner: the particle whose search cell comes first (the cell offset to the
+partner's cell is positive in x, or zero in x and positive in y, or zero in both and positive
+in z), in a shared cell the one with the smaller permanent id (``ident``, so that a re-sort
+of the arrays does not change it). Each particle then scans only the forward half of its
+block of cells (half the candidates of scanning it all and keeping the pairs of one side).
+Rows are fixed-width ``(N, max_neighbors)`` int32; a row longer than the width raises the
+overflow count returned by the builder, and the launcher widens and rebuilds. Per-contact
+state (tangential springs) follows its pair across rebuilds, also when the pair changes
+owner because a particle crossed a cell face (``transfer_history``: the pair is looked up in
+the new owner's old row, then in the partner's, and the state components that change sign
+with the pair's order are negated).
 
 Periodic axes are described by ``period`` (box length, 0 for non-periodic) and
 ``inv_period`` (1/length or 0), so minimum imaging is branch-free:
@@ -106,7 +112,7 @@ def _z_runs(index, lo, hi, count):
 
 @njit(cache=True, inline="always")
 def _scan_cells(position, radius, period, inv_period, px, py, pz, cell_particles, first,
-                last, i, xi, yi, zi, reach_i, own, ident, half, neighbors, width, count):
+                last, i, xi, yi, zi, reach_i, neighbors, width, count):
     """Append the neighbours of particle i among ``cell_particles[first:last]`` to its
     row; returns the new count."""
     for slot in range(first, last):
@@ -122,11 +128,51 @@ def _scan_cells(position, radius, period, inv_period, px, py, pz, cell_particles
             dz = minimum_image(dz, period[2], inv_period[2])
         reach = reach_i + radius[j]
         keep = (j != i) & (dx * dx + dy * dy + dz * dz < reach * reach)
-        if half:
-            keep = keep & (ident[j] >= own)
         if count < width:
             neighbors[i, count] = j
         count += np.int64(keep)
+    return count
+
+
+@njit(cache=True, inline="always")
+def _scan_own_cell(position, radius, period, inv_period, px, py, pz, cell_particles, first,
+                   last, i, xi, yi, zi, reach_i, own, ident, neighbors, width, count):
+    """``_scan_cells`` for particle i's own cell in a half list: partners of larger
+    ``ident`` only."""
+    for slot in range(first, last):
+        j = cell_particles[slot]
+        dx = position[j, 0] - xi
+        dy = position[j, 1] - yi
+        dz = position[j, 2] - zi
+        if px:
+            dx = minimum_image(dx, period[0], inv_period[0])
+        if py:
+            dy = minimum_image(dy, period[1], inv_period[1])
+        if pz:
+            dz = minimum_image(dz, period[2], inv_period[2])
+        reach = reach_i + radius[j]
+        keep = (ident[j] > own) & (dx * dx + dy * dy + dz * dz < reach * reach)
+        if count < width:
+            neighbors[i, count] = j
+        count += np.int64(keep)
+    return count
+
+
+@njit(cache=True, inline="always")
+def _scan_run(position, radius, period, inv_period, px, py, pz, cell_particles, cell_start,
+              row, index, lo, hi, count_z, i, xi, yi, zi, reach_i, neighbors, width, count):
+    """``_scan_cells`` over the cells ``index + lo .. index + hi`` of one column along the
+    last axis (``row``: the column's first cell), as one or two runs (``_z_runs``)."""
+    if hi < lo:
+        return count
+    a0, a1, b0, b1 = _z_runs(index, lo, hi, count_z)
+    count = _scan_cells(position, radius, period, inv_period, px, py, pz, cell_particles,
+                        cell_start[row + a0], cell_start[row + a1], i, xi, yi, zi, reach_i,
+                        neighbors, width, count)
+    if b1 > b0:
+        count = _scan_cells(position, radius, period, inv_period, px, py, pz,
+                            cell_particles, cell_start[row + b0], cell_start[row + b1], i,
+                            xi, yi, zi, reach_i, neighbors, width, count)
     return count
 
 
@@ -134,15 +180,19 @@ def _build_rows_py(position, radius, skin, period, inv_period, shape, cell_of, c
                    cell_particles, neighbors, neighbor_count, ident, half):
     """Fill each particle's neighbour row; counts beyond the row width are still counted.
 
-    Written for speed (the developed SSCP-I bed of 92,948 beads: 45 -> 36 ms of CPU per
-    build, one thread, with cells of the cutoff; 40 ms against 60 with cells of half the
-    cutoff, ``CELL_REACH``): the cells along the last axis are visited as runs of
-    consecutive cells, each one slice of the cell list (``_z_runs``), neighbouring cell
-    indices are folded by a compare instead of ``%``, the minimum image is taken only on
-    periodic axes, and candidates are appended without a data-dependent branch (the free
-    slot after the row's last neighbour takes every candidate; the count advances only for a
-    neighbour). Pruning the block's columns and z ranges by their distance to the particle
-    was tried and doubled the cost (77 against 42 ms, one thread)."""
+    A half list scans the forward half of the block (module docstring: the columns with a
+    positive x offset, or a zero x and positive y offset, whole; the particle's own column
+    from its own cell on, its own cell for larger ids only). Written for speed (the
+    developed SSCP-I bed of 92,948 beads, one thread: 45 -> 36 ms of CPU per build with
+    cells of the cutoff; 40 ms against 60 with cells of half the cutoff, ``CELL_REACH``; the
+    forward half instead of the whole block with an id filter, session 13): the cells along
+    the last axis are visited as runs of consecutive cells, each one slice of the cell list
+    (``_z_runs``), neighbouring cell indices are folded by a compare instead of ``%``, the
+    minimum image is taken only on periodic axes, and candidates are appended without a
+    data-dependent branch (the free slot after the row's last neighbour takes every
+    candidate; the count advances only for a neighbour). Pruning the block's columns and z
+    ranges by their distance to the particle was tried and doubled the cost (77 against
+    42 ms, one thread)."""
     n = position.shape[0]
     width = neighbors.shape[1]
     s0, s1, s2 = shape[0], shape[1], shape[2]
@@ -155,62 +205,70 @@ def _build_rows_py(position, radius, skin, period, inv_period, shape, cell_of, c
         xlo, xhi = _axis_range(cx, s0, px)
         ylo, yhi = _axis_range(cy, s1, py)
         zlo, zhi = _axis_range(cz, s2, pz)
-        a0, a1, b0, b1 = _z_runs(cz, zlo, zhi, s2)
         xi, yi, zi = position[i, 0], position[i, 1], position[i, 2]
         reach_i = radius[i] + skin
         own = ident[i] if half else 0
         count = 0
-        for ox in range(xlo, xhi + 1):
+        for ox in range(0 if half else xlo, xhi + 1):
             nx = _wrap_cell(cx + ox, s0)
-            for oy in range(ylo, yhi + 1):
+            for oy in range(0 if half and ox == 0 else ylo, yhi + 1):
                 row = (nx * s1 + _wrap_cell(cy + oy, s1)) * s2
-                count = _scan_cells(position, radius, period, inv_period, px, py, pz,
-                                    cell_particles, cell_start[row + a0],
-                                    cell_start[row + a1], i, xi, yi, zi, reach_i, own,
-                                    ident, half, neighbors, width, count)
-                if b1 > b0:
-                    count = _scan_cells(position, radius, period, inv_period, px, py, pz,
-                                        cell_particles, cell_start[row + b0],
-                                        cell_start[row + b1], i, xi, yi, zi, reach_i, own,
-                                        ident, half, neighbors, width, count)
+                lo = zlo
+                if half and ox == 0 and oy == 0:  # own column: own cell by id, then forward
+                    count = _scan_own_cell(position, radius, period, inv_period, px, py, pz,
+                                           cell_particles, cell_start[row + cz],
+                                           cell_start[row + cz + 1], i, xi, yi, zi, reach_i,
+                                           own, ident, neighbors, width, count)
+                    lo = 1
+                count = _scan_run(position, radius, period, inv_period, px, py, pz,
+                                  cell_particles, cell_start, row, cz, lo, zhi, s2, i, xi,
+                                  yi, zi, reach_i, neighbors, width, count)
         neighbor_count[i] = count
 
 
-def _transfer_history_py(old_neighbors, old_count, new_neighbors, new_count, history,
-                         retest):
-    """Move per-contact state rows from the old to the new neighbour order, in place.
+def _transfer_history_py(old_neighbors, old_count, new_neighbors, new_count, old_history,
+                         new_history, old_retest, new_retest, parity):
+    """Per-contact state in the new neighbour order (out of place).
 
-    ``history[i, k]`` (and ``retest[i, k]``, when ``retest`` has columns) belongs to pair
-    (i, old_neighbors[i, k]) on entry and to (i, new_neighbors[i, k]) on exit; pairs that
-    are new get zero state.
-    """
-    n = history.shape[0]
-    width = history.shape[1]
-    depth = history.shape[2]
-    carry = retest.shape[1] > 0
-    chunk = 256
-    nchunk = (n + chunk - 1) // chunk
-    for c in prange(nchunk):
-        scratch = np.empty((width, depth))
-        scratch_retest = np.empty(width)
-        for i in range(c * chunk, min(n, (c + 1) * chunk)):
-            m_old = min(old_count[i], width)
-            for k in range(m_old):
-                for d in range(depth):
-                    scratch[k, d] = history[i, k, d]
-                if carry:
-                    scratch_retest[k] = retest[i, k]
-            for k in range(min(new_count[i], width)):
-                j = new_neighbors[i, k]
-                found = -1
-                for m in range(m_old):
-                    if old_neighbors[i, m] == j:
-                        found = m
+    ``old_history[i, k]`` (and ``old_retest[i, k]`` when it has columns) belongs to pair
+    (i, old_neighbors[i, k]); on exit ``new_history[i, k]`` (``new_retest``) belongs to
+    (i, new_neighbors[i, k]). A pair is looked up in row i of the old lists, else (it changed
+    owner) in the old row of its partner, its state components then multiplied by
+    ``parity`` (-1 for those that change sign with the pair's order, such as a tangential
+    spring, +1 for the others); pairs that are new get zero state."""
+    n = new_history.shape[0]
+    width = new_history.shape[1]
+    depth = new_history.shape[2]
+    carry = new_retest.shape[1] > 0
+    for i in prange(n):
+        m_old = min(old_count[i], width)
+        for k in range(min(new_count[i], width)):
+            j = new_neighbors[i, k]
+            kept = -1  # slot in i's old row
+            for m in range(m_old):
+                if old_neighbors[i, m] == j:
+                    kept = m
+                    break
+            moved = -1  # slot in j's old row (the pair changed owner)
+            if kept < 0:
+                for m in range(min(old_count[j], width)):
+                    if old_neighbors[j, m] == i:
+                        moved = m
                         break
-                for d in range(depth):
-                    history[i, k, d] = scratch[found, d] if found >= 0 else 0.0
-                if carry:
-                    retest[i, k] = scratch_retest[found] if found >= 0 else 0.0
+            for d in range(depth):
+                if kept >= 0:
+                    new_history[i, k, d] = old_history[i, kept, d]
+                elif moved >= 0:
+                    new_history[i, k, d] = parity[d] * old_history[j, moved, d]
+                else:
+                    new_history[i, k, d] = 0.0
+            if carry:
+                if kept >= 0:
+                    new_retest[i, k] = old_retest[i, kept]
+                elif moved >= 0:
+                    new_retest[i, k] = old_retest[j, moved]
+                else:
+                    new_retest[i, k] = 0.0
 
 
 def _permute_rows_py(order, inverse, neighbors, count, history, retest, new_neighbors,
@@ -244,13 +302,27 @@ _transfer_parallel, _transfer_serial = parallel_and_serial(_transfer_history_py,
 
 
 def transfer_history(old_neighbors, old_count, new_neighbors, new_count, history, parallel=True,
-                     retest=None):
-    """Move per-contact state (``history`` (N, W, D), optionally ``retest`` (N, W)) to the
-    new neighbour order (see ``_transfer_history_py``)."""
+                     retest=None, parity=None, out=None):
+    """Per-contact state in the new neighbour order (``_transfer_history_py``).
+
+    ``history`` (N, W, D) and optionally ``retest`` (N, W) in the old order; ``parity`` (D,)
+    the sign each state component takes when a pair changes owner (default all -1, the
+    tangential spring). Written into ``out = (history, retest)`` arrays of the same shapes
+    when given (reused spares) and returned; without ``out``, ``history`` and ``retest`` are
+    updated in place (through a copy)."""
     kernel = _transfer_parallel if parallel else _transfer_serial
+    depth = history.shape[2]
+    parity = -np.ones(depth) if parity is None else np.asarray(parity, np.float64)
     if retest is None:
         retest = np.zeros((history.shape[0], 0))
-    kernel(old_neighbors, old_count, new_neighbors, new_count, history, retest)
+    if out is None:
+        old_history, old_retest = history.copy(), retest.copy()
+        kernel(old_neighbors, old_count, new_neighbors, new_count, old_history, history,
+               old_retest, retest, parity)
+        return history, retest
+    kernel(old_neighbors, old_count, new_neighbors, new_count, history, out[0], retest,
+           out[1], parity)
+    return out
 
 
 def build_neighbor_list(position, radius, skin, lower, upper, period, inv_period, neighbors,

@@ -21,6 +21,14 @@ TANGENTIAL_LAWS.register("C", tangential.model_c,
 TANGENTIAL_LAWS.register("D", tangential.model_d,
                          "no spring: F_t = -lambda |F_n| t0, Maw-Barber-Fawcett impulse ratio")
 
+#: sign each contact-state component (s0, s1, s2) takes when a pair's order is reversed
+#: (the neighbour lists move a pair to its partner's row when a particle crosses a cell
+#: face): the spring of A, A-limited and B is the displacement of one contact point against
+#: the other (odd), C has no state, D stores an impulse ratio and a flag (even)
+TANGENTIAL_STATE_PARITY = {"A": (-1.0, -1.0, -1.0), "A-limited": (-1.0, -1.0, -1.0),
+                           "B": (-1.0, -1.0, -1.0), "C": (1.0, 1.0, 1.0),
+                           "D": (1.0, 1.0, 1.0)}
+
 ROLLING_LAWS = family("rolling_model")
 ROLLING_LAWS.register("none", rolling.no_rolling_resistance, "no rolling resistance")
 ROLLING_LAWS.register("constant_torque", rolling.constant_torque,
