@@ -5,8 +5,9 @@ One step (forces are valid at the end of every step, which a checkpoint stores):
     euler            v += a dt;   x += v dt;   [rebuild];  forces(x, v)
     velocity_verlet  v += a dt/2; x += v dt;   [rebuild];  forces(x, v);  v += a dt/2
 
-Pairs are kept in half neighbour lists (one row per pair, owned by the smaller permanent id)
-and their forces accumulated in one buffer per thread chunk (``soft_sphere``); results are
+Pairs are kept in half neighbour lists (one row per pair, owned by the particle in the
+earlier search cell, see ``numerics.neighbors``) and their forces accumulated per thread
+chunk (``soft_sphere``); results are
 bit-for-bit reproducible for a given thread count. The neighbour list is rebuilt when some
 particle has moved more than half the skin since the last build; every ``sort_every``
 rebuilds the particles are reordered by cell for memory locality (``particles.ident`` keeps

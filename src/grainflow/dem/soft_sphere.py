@@ -3,8 +3,8 @@
 ``build_force_kernels(normal, tangential, rolling)`` composes three pointwise laws from
 ``grainflow.physics.contact`` into loop kernels (no per-contact branching on the model):
 
-* particle-particle forces over **half** neighbour rows (each pair once, in the row of the
-  particle with the smaller permanent id). The particle range is split into one chunk per
+* particle-particle forces over **half** neighbour rows (each pair once, in the row of its
+  owner, ``numerics.neighbors``). The particle range is split into one chunk per
   thread; a chunk writes the sums of its own particles straight into the per-particle
   arrays and those of its pairs' partners in other chunks into its own ``spill[chunk]``
   buffer, which ``add_spill`` adds afterwards over the rows written (``band``; a narrow

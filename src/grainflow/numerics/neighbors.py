@@ -346,7 +346,8 @@ def build_neighbor_list(position, radius, skin, lower, upper, period, inv_period
     parallel : bool
         Use the multi-threaded row builder (the serial one is faster for small systems).
     ident : (N,) int64, optional
-        Permanent particle ids; given, the list is a half list owned by the smaller id.
+        Permanent particle ids; given, the list is a half list (module docstring: owned by
+        the particle in the earlier cell, in a shared cell by the smaller id).
 
     Returns
     -------
