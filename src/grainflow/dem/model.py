@@ -265,7 +265,10 @@ class DEMModel:
             needed, self._work = nb.build_neighbor_list(
                 p.position, p.radius, self.skin, self.lower, self.upper, self.period,
                 self.inv_period, self._spare_neighbors, self._spare_count, self._work,
-                parallel=self.parallel, ident=p.ident)
+                parallel=True, ident=p.ident)  # the threaded build at every size: its
+            # compiled loop is 4-5 x faster than the serial build's even on one thread
+            # (500 / 3000 / 20,000 random beads: 0.11 / 0.58 / 5.1 ms against 0.54 / 3.5 /
+            # 27 ms, idle machine, session 13)
             width = self.neighbors.shape[1]
             if needed <= width and not (fit_width and width > needed + 8):
                 break

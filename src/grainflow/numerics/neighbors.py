@@ -111,23 +111,31 @@ def _z_runs(index, lo, hi, count):
 
 
 @njit(cache=True, inline="always")
+def _within_reach(position, radius, period, inv_period, px, py, pz, j, xi, yi, zi, reach_i):
+    """Whether particle j lies within ``reach_i + r_j`` of the point (xi, yi, zi) (minimum
+    image on the periodic axes ``px, py, pz``)."""
+    dx = position[j, 0] - xi
+    dy = position[j, 1] - yi
+    dz = position[j, 2] - zi
+    if px:
+        dx = minimum_image(dx, period[0], inv_period[0])
+    if py:
+        dy = minimum_image(dy, period[1], inv_period[1])
+    if pz:
+        dz = minimum_image(dz, period[2], inv_period[2])
+    reach = reach_i + radius[j]
+    return dx * dx + dy * dy + dz * dz < reach * reach
+
+
+@njit(cache=True, inline="always")
 def _scan_cells(position, radius, period, inv_period, px, py, pz, cell_particles, first,
                 last, i, xi, yi, zi, reach_i, neighbors, width, count):
     """Append the neighbours of particle i among ``cell_particles[first:last]`` to its
     row; returns the new count."""
     for slot in range(first, last):
         j = cell_particles[slot]
-        dx = position[j, 0] - xi
-        dy = position[j, 1] - yi
-        dz = position[j, 2] - zi
-        if px:
-            dx = minimum_image(dx, period[0], inv_period[0])
-        if py:
-            dy = minimum_image(dy, period[1], inv_period[1])
-        if pz:
-            dz = minimum_image(dz, period[2], inv_period[2])
-        reach = reach_i + radius[j]
-        keep = (j != i) & (dx * dx + dy * dy + dz * dz < reach * reach)
+        keep = (j != i) & _within_reach(position, radius, period, inv_period, px, py, pz, j,
+                                        xi, yi, zi, reach_i)
         if count < width:
             neighbors[i, count] = j
         count += np.int64(keep)
@@ -141,17 +149,8 @@ def _scan_own_cell(position, radius, period, inv_period, px, py, pz, cell_partic
     ``ident`` only."""
     for slot in range(first, last):
         j = cell_particles[slot]
-        dx = position[j, 0] - xi
-        dy = position[j, 1] - yi
-        dz = position[j, 2] - zi
-        if px:
-            dx = minimum_image(dx, period[0], inv_period[0])
-        if py:
-            dy = minimum_image(dy, period[1], inv_period[1])
-        if pz:
-            dz = minimum_image(dz, period[2], inv_period[2])
-        reach = reach_i + radius[j]
-        keep = (ident[j] > own) & (dx * dx + dy * dy + dz * dz < reach * reach)
+        keep = (ident[j] > own) & _within_reach(position, radius, period, inv_period, px, py,
+                                                pz, j, xi, yi, zi, reach_i)
         if count < width:
             neighbors[i, count] = j
         count += np.int64(keep)
@@ -183,9 +182,11 @@ def _build_rows_py(position, radius, skin, period, inv_period, shape, cell_of, c
     A half list scans the forward half of the block (module docstring: the columns with a
     positive x offset, or a zero x and positive y offset, whole; the particle's own column
     from its own cell on, its own cell for larger ids only). Written for speed (the
-    developed SSCP-I bed of 92,948 beads, one thread: 45 -> 36 ms of CPU per build with
-    cells of the cutoff; 40 ms against 60 with cells of half the cutoff, ``CELL_REACH``; the
-    forward half instead of the whole block with an id filter, session 13): the cells along
+    developed SSCP-I bed of 92,948 beads, the threaded build: 26 ms on two threads with the
+    whole block and an id filter, 11-16 ms with the forward half; 25 ms on one thread;
+    cells of half the cutoff, ``CELL_REACH``, were 1.5 x faster than cells of the cutoff,
+    session 13; the serial build of this loop compiles 4-5 x slower and is not used by the
+    DEM): the cells along
     the last axis are visited as runs of consecutive cells, each one slice of the cell list
     (``_z_runs``), neighbouring cell indices are folded by a compare instead of ``%``, the
     minimum image is taken only on periodic axes, and candidates are appended without a
@@ -344,7 +345,8 @@ def build_neighbor_list(position, radius, skin, lower, upper, period, inv_period
     work : dict, optional
         Reused cell-list arrays (``cell_of`` also returned for sorting).
     parallel : bool
-        Use the multi-threaded row builder (the serial one is faster for small systems).
+        Use the multi-threaded row builder (faster at every size measured, session 13: the
+        serial build compiles to a 4-5 x slower loop).
     ident : (N,) int64, optional
         Permanent particle ids; given, the list is a half list (module docstring: owned by
         the particle in the earlier cell, in a shared cell by the smaller id).
