@@ -68,7 +68,7 @@ def _bin_particles(position, lower, cell_size, shape, cell_of, cell_start, cell_
 #: cells per cutoff length of the search grid: cells of edge >= cutoff / CELL_REACH, and each
 #: particle scans the (2 CELL_REACH + 1)^3 block around its cell. Two (a 5^3 block of half-size
 #: cells, 15.6 cutoff^3) scans 42 % less volume than one (3^3 cells of the cutoff, 27
-#: cutoff^3): the developed SSCP-I bed's build went from 28 to XX ms.
+#: cutoff^3): the developed SSCP-I bed's serial row build went from about 60 to 40 ms.
 CELL_REACH = 2
 
 
