@@ -164,17 +164,25 @@ def test_restart_in_the_middle_of_a_sliding_wall_contact():
                                   restarted.particles.angular_velocity)
 
 
+LATTICE_RADIUS = 0.45e-3
+LATTICE_LOWER, LATTICE_UPPER = np.zeros(3), np.array([7.5e-3, 0.03, 7.5e-3])
+
+
+def _shaken_lattice(seed, speed):
+    """1200 grains (r = 0.45 mm) of a loose FCC lattice in a 7.5 x 30 x 7.5 mm box with
+    seeded random velocities of standard deviation ``speed`` [m/s]: (positions, velocities)."""
+    from grainflow.dem.insertion import fcc_lattice
+    pos = fcc_lattice((5, 12, 5), 2.05 * LATTICE_RADIUS, origin=(0.5e-3, 0.5e-3, 0.5e-3))
+    return pos, np.random.default_rng(seed).normal(0.0, speed, pos.shape)
+
+
 def test_threaded_kernels_match_the_serial_ones(monkeypatch):
-    """The threaded force kernels (one force buffer per thread, summed afterwards) give the
+    """The threaded force kernels (per-thread particle ranges with spill bands) give the
     serial kernels' motion to round-off: 1200 grains of a loose lattice, shaken
     with random velocities in a walled box, colliding for 300 steps."""
     import grainflow.dem.model as dem_model
-    from grainflow.dem.insertion import fcc_lattice
-    rng = np.random.default_rng(8)
-    r = 0.45e-3
-    pos = fcc_lattice((5, 12, 5), 2.05 * r, origin=(0.5e-3, 0.5e-3, 0.5e-3))
-    lower, upper = np.zeros(3), np.array([7.5e-3, 0.03, 7.5e-3])
-    vel = rng.normal(0.0, 0.2, pos.shape)
+    r, lower, upper = LATTICE_RADIUS, LATTICE_LOWER, LATTICE_UPPER
+    pos, vel = _shaken_lattice(8, 0.2)
     walls = [PlaneWall(lower, (0, 1, 0)), PlaneWall(lower, (1, 0, 0)),
              PlaneWall(upper, (-1, 0, 0)), PlaneWall(lower, (0, 0, 1)),
              PlaneWall(upper, (0, 0, -1))]
@@ -202,13 +210,9 @@ def test_skipped_contact_tests_are_exact(monkeypatch, parallel):
     gravity in a box with walls and one periodic axis, 400 steps of collisions, against the
     same run testing every pair and wall at every step; and most tests were skipped."""
     import grainflow.dem.model as dem_model
-    from grainflow.dem.insertion import fcc_lattice
     monkeypatch.setattr(dem_model, "PARALLEL_THRESHOLD", 0 if parallel else 10**9)
-    rng = np.random.default_rng(9)
-    r = 0.45e-3
-    pos = fcc_lattice((5, 12, 5), 2.05 * r, origin=(0.5e-3, 0.5e-3, 0.5e-3))
-    lower, upper = np.zeros(3), np.array([7.5e-3, 0.03, 7.5e-3])
-    vel = rng.normal(0.0, 0.3, pos.shape)
+    r, lower, upper = LATTICE_RADIUS, LATTICE_LOWER, LATTICE_UPPER
+    pos, vel = _shaken_lattice(9, 0.3)
     walls = [PlaneWall(lower, (0, 1, 0)), PlaneWall(lower, (0, 0, 1)),
              PlaneWall(upper, (0, 0, -1))]
     runs = {}
