@@ -267,12 +267,12 @@ class CoupledModel:
             force = force + self.point_forces.forces(self, u_field, self._kernel.slip, force)
         return force
 
-    def _implicit_exchange(self, force):
+    def _implicit_exchange(self):
         """Fluid sink ``K u^{n+1}`` (``K = D[c_p a_p]``, ``D`` the deposition: vertex
         weighting or the dual grid) and source from the fused pass just run at the step's
-        start (``force``; the kernel's ``drag``, ``coefficient``, ``fluid_fraction``),
-        deposited in one pass; ``F_p = c_p (a u + b v_p - v_p) + F_other`` (``a, b`` of the coupling
-        mode, ``fluid_force_kernel.drag_velocity_weights``). ``"implicit-cell"``: source
+        start (the kernel's ``force``, ``drag``, ``coefficient``, ``fluid_fraction``),
+        deposited in one pass; ``F_p = c_p (a u + b v_p - v_p) + F_other`` (``a, b`` of the
+        coupling mode, ``fluid_force_kernel._mode_weights``). ``"implicit-cell"``: source
         ``D[c_p (1 - b) v_p - F_other]``; ``"implicit"``: plus the conservatively filtered
         correction ``K u^n - D[c_p a_p u_p^n]``, the sink on the cell velocity minus the
         drag on the interpolated one (``u_p^n`` the kernel's ``fluid_velocity``; module
@@ -285,8 +285,6 @@ class CoupledModel:
         # F_p = c a u - c (1 - b) v + F_other: sink c a, source c (1 - b) v - F_other, with
         # F_other = force - drag (buoyancy (B) or pressure-gradient force (A)) for full
         # coupling; the partial modes give the single-phase fluid the drag only
-        if force is not kernel.force:
-            raise ValueError("_implicit_exchange needs the force of the kernel's last pass")
         values = kernel.exchange_values(p.velocity, full, corrected)
         if full and self.point_forces is not None:  # last step's mean extra forces, explicit
             values[:, 1:4] -= self.point_forces.exchange_force(p, self.dem.dt)
@@ -330,12 +328,13 @@ class CoupledModel:
         self._update_fluid_fraction()
         grad_p = self._pressure_gradient() if self.pressure_model == "A" else None
         implicit = self.mode != "one-way" and self.exchange != "explicit"
-        if implicit or self.frozen:  # the fused pass at (x^n, v^n) with u^n
-            force = self._kernel(p.position, p.velocity, p.radius,
-                                 self._kernel_fields(flow.velocity.interior, grad_p))
+        if implicit or self.frozen:  # the fused pass at (x^n, v^n) with u^n (its outputs
+            # feed the implicit exchange and the frozen state)
+            self._kernel(p.position, p.velocity, p.radius,
+                         self._kernel_fields(flow.velocity.interior, grad_p))
             frozen = self._kernel.frozen_start() if self.frozen else None
         if implicit:
-            self._implicit_exchange(force)
+            self._implicit_exchange()
         elif self.mode != "one-way":
             flow.momentum_source[...] = -self.pending_source
         self.timings["coupling"] += time.perf_counter() - t0

@@ -65,21 +65,6 @@ def _mode_weights(eps, drag_mode):
     return 1.0, 0.0
 
 
-@njit(cache=True)
-def _mode_weights_array(eps, drag_mode, a, b):
-    for p in range(eps.shape[0]):
-        a[p], b[p] = _mode_weights(eps[p], drag_mode)
-
-
-def drag_velocity_weights(eps, mode):
-    """Arrays (a, b) of the drag velocity ``u_d = a u + b v`` at the particle fluid
-    fractions ``eps`` (N,) for the coupling ``mode`` (step 2 of the module docstring; the
-    same ``_mode_weights`` the fused pass uses)."""
-    eps = np.ascontiguousarray(eps, dtype=np.float64)
-    a, b = np.empty_like(eps), np.empty_like(eps)
-    _mode_weights_array(eps, DRAG_VELOCITY_MODES[mode], a, b)
-    return a, b
-
 
 @njit(cache=True, inline="always")
 def _trilinear(values, q, i, i1, j, j1, k, k1, tx, ty, tz):
