@@ -40,6 +40,14 @@ def coordinate_fault(x, lower, upper, period, margin):
     return 0
 
 
+@njit(cache=True, inline="always")
+def coordinate_check(x, reference, lower, upper, period, inv_period, margin):
+    """``(fault, dx2)`` of one coordinate ``x`` [m]: ``coordinate_fault`` and the squared
+    displacement from ``reference`` [m^2] (minimum image on a periodic axis)."""
+    dx = minimum_image(x - reference, period, inv_period)
+    return coordinate_fault(x, lower, upper, period, margin), dx * dx
+
+
 def _drift(position, velocity, lower, upper, period, inv_period, dt, path_length, rounding,
            reference, margin):
     """``x += v dt`` then wrap periodic axes, and ``path_length += |v| dt + rounding`` [m]
@@ -64,10 +72,11 @@ def _drift(position, velocity, lower, upper, period, inv_period, dt, path_length
                 x -= period[d] * math.floor((x - lower[d]) / period[d])
             position[i, d] = x
             step2 += step * step
-            if coordinate_fault(x, lower[d], upper[d], period[d], margin):
+            fault, dx2 = coordinate_check(x, reference[i, d], lower[d], upper[d], period[d],
+                                          inv_period[d], margin)
+            if fault:
                 first_bad = min(first_bad, i)
-            dx = minimum_image(x - reference[i, d], period[d], inv_period[d])
-            disp2 += dx * dx
+            disp2 += dx2
         path_length[i] += math.sqrt(step2) + rounding
         worst = max(worst, disp2)
     return worst, first_bad

@@ -60,18 +60,20 @@ def _max_displacement_py(position, position_at_build, lower, upper, period, inv_
     """``(max_disp2, first_bad)``: the largest squared displacement since the last build and
     the lowest index of a particle that is non-finite or outside the domain on a
     non-periodic axis by more than ``margin`` (``N`` when none; :func:`_bad_kind` says
-    which). One parallel pass per step (max and min reductions)."""
+    which). The drift's scan without the drift (``integrators._drift``), for positions moved
+    otherwise (hard-sphere relocation)."""
     n = position.shape[0]
     worst = 0.0
     first_bad = n
     for i in prange(n):
         d2 = 0.0
         for d in range(3):
-            x = position[i, d]
-            if integ.coordinate_fault(x, lower[d], upper[d], period[d], margin):
+            fault, dx2 = integ.coordinate_check(position[i, d], position_at_build[i, d],
+                                                lower[d], upper[d], period[d],
+                                                inv_period[d], margin)
+            if fault:
                 first_bad = min(first_bad, i)
-            dx = nb.minimum_image(x - position_at_build[i, d], period[d], inv_period[d])
-            d2 += dx * dx
+            d2 += dx2
         worst = max(worst, d2)
     return worst, first_bad
 
