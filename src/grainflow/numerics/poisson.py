@@ -86,7 +86,8 @@ with the one zero entry of D (the constants, every axis having a zero eigenvalue
 zero coefficient (the zero-mean solution). Each application of ``S`` or ``S^T`` is three dense
 matrix products along the axes (BLAS), ``2 n_cells (n_x + n_y + n_z)`` flops, so the solve is
 exact to round-off at the cost of a few multigrid sweeps on grids of up to a few hundred
-cells per axis (the SSCP-I grid, 40 x 100 x 6: 0.6 ms against 23 ms for MG-PCG at 1e-6).
+cells per axis (the SSCP-I grid, 40 x 100 x 6: 1.5 ms with the residual check against 29 ms
+for MG-PCG at 1e-6, ``grainflow bench poisson``).
 
 ``"auto"``: ``"fft"`` when the grid allows it and eps is constant, otherwise ``"eigen"`` when eps
 is constant and ``n_x + n_y + n_z <= EIGEN_AXIS_SUM_MAX``, otherwise ``"mgpcg"``.
@@ -313,15 +314,23 @@ def _face_eps(eps, faces, periodic):
     return out
 
 
+def _face_conductance(f, periodic):
+    """``1 / (h_l + h_r)`` [1/m] of the lower face of every cell of one axis (eq. 2 without
+    eps and area); zero on a non-periodic boundary face and on the single face of a one-cell
+    periodic axis."""
+    hl, hr = _half_distances(f, periodic)
+    geo = 1.0 / (hl + hr)
+    if not periodic or f.size == 2:
+        geo[0] = 0.0
+    return geo
+
+
 def _transmissibilities(face_eps, faces, periodic):
     """T_f = eps_f a_f / (h_l + h_r) of eq. (2); zero on non-periodic boundary faces."""
     widths = [np.diff(f) for f in faces]
     out = []
     for ax in range(3):
-        hl, hr = _half_distances(faces[ax], periodic[ax])
-        geo = 1.0 / (hl + hr)
-        if not periodic[ax] or faces[ax].size == 2:
-            geo[0] = 0.0
+        geo = _face_conductance(faces[ax], periodic[ax])
         a, b = [d for d in range(3) if d != ax]
         shape = [1, 1, 1]
         shape[ax] = -1
@@ -405,10 +414,7 @@ def _axis_operator(f, periodic):
     """1-D flux operator ``L_a`` of eq. (4) (dense, n x n, symmetric, negative semi-definite):
     ``(L phi)_i = sum over the faces of cell i of (phi_nb - phi_i) / (h_l + h_r)`` [1/m]."""
     n = f.size - 1
-    hl, hr = _half_distances(f, periodic)
-    geo = 1.0 / (hl + hr)
-    if not periodic or n == 1:
-        geo[0] = 0.0
+    geo = _face_conductance(f, periodic)
     op = np.zeros((n, n))
     for i in range(n):  # face i joins cell i to cell i - 1 (cell n - 1 across a periodic face)
         j = (i - 1) % n
