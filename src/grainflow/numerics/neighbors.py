@@ -181,19 +181,19 @@ def _build_rows_py(position, radius, skin, period, inv_period, shape, cell_of, c
 
     A half list scans the forward half of the block (module docstring: the columns with a
     positive x offset, or a zero x and positive y offset, whole; the particle's own column
-    from its own cell on, its own cell for larger ids only). Written for speed (the
-    developed SSCP-I bed of 92,948 beads, the threaded build: 26 ms on two threads with the
-    whole block and an id filter, 11-16 ms with the forward half; 25 ms on one thread;
-    cells of half the cutoff, ``CELL_REACH``, were 1.5 x faster than cells of the cutoff,
-    session 13; the serial build of this loop compiles 4-5 x slower and is not used by the
-    DEM): the cells along
-    the last axis are visited as runs of consecutive cells, each one slice of the cell list
-    (``_z_runs``), neighbouring cell indices are folded by a compare instead of ``%``, the
-    minimum image is taken only on periodic axes, and candidates are appended without a
-    data-dependent branch (the free slot after the row's last neighbour takes every
-    candidate; the count advances only for a neighbour). Pruning the block's columns and z
-    ranges by their distance to the particle was tried and doubled the cost (77 against
-    42 ms, one thread)."""
+    from its own cell on, its own cell for larger ids only).
+
+    Written for speed: the cells along the last axis are visited as runs of consecutive
+    cells, each one slice of the cell list (``_z_runs``), neighbouring cell indices are
+    folded by a compare instead of ``%``, the minimum image is taken only on periodic axes,
+    and candidates are appended without a data-dependent branch (the free slot after the
+    row's last neighbour takes every candidate; the count advances only for a neighbour).
+    Measured on the developed SSCP-I bed of 92,948 beads (session 13): threaded build 26 ms
+    on two threads with the whole block and an id filter, 11-16 ms with the forward half,
+    25 ms on one thread; cells of half the cutoff (``CELL_REACH``) 1.5 x faster than cells of
+    the cutoff. The serial build of this loop compiles 4-5 x slower (not understood) and is
+    not used by the DEM. Pruning the block's columns and z ranges by their distance to the
+    particle doubled the cost and was dropped."""
     n = position.shape[0]
     width = neighbors.shape[1]
     s0, s1, s2 = shape[0], shape[1], shape[2]
