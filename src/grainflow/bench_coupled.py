@@ -10,6 +10,11 @@ start-up of fluidization; ``--from-run RUN_DIR`` starts from a run's checkpoint 
 (the developed bubbling bed: faster particles, so more neighbour-list rebuilds).
 ``profile = k`` also lists the ``k`` functions (Numba kernels included) that took the most
 wall time inside the timed steps (``cProfile`` with a wall clock), in ms per fluid step.
+
+``repeats = R`` times the same ``steps`` fluid steps R times, each from the state after the
+warm-up (reloaded), and reports the median with the fastest and slowest: the work is the
+same in every repetition, so their spread is the machine's (on the 2-core development
+machine up to 25 % within minutes). The split is summed over all repetitions.
 """
 
 from __future__ import annotations
@@ -42,13 +47,19 @@ def kernel_profile(profiler, steps, top):
 
 
 def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=None,
-                      profile=0):
+                      profile=0, repeats=1):
     """Time ``steps`` fluid steps of ``case`` after ``warmup``; returns a dict.
 
     ``from_run``: a run directory whose ``config.toml`` (with ``overrides``) is built and
     whose ``checkpoint.npz`` is loaded, to time a developed state (``case`` is then only
     its label). ``profile``: also list that many functions by their wall time in the
-    timed steps (``kernel_profile``; the profiler adds a few per cent to the wall time)."""
+    timed steps (``kernel_profile``; the profiler adds a few per cent to the wall time).
+    ``repeats``: time the same steps that many times from the reloaded post-warm-up state
+    (module docstring); the reported wall time is their median."""
+    import numpy as np
+
+    if int(repeats) < 1:
+        raise ValueError(f"bench sscp1 --repeat = {repeats!r}: must be an integer >= 1")
     from grainflow.cases import load_case
     from grainflow.cfd_dem.builder import build_coupled
     from grainflow.simulation.checkpoint import load_checkpoint
@@ -68,34 +79,54 @@ def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=N
     for timers in (model.timings, model.flow.timings, model.dem.timers):
         for key in timers:
             timers[key] = 0.0
+    start_state = {k: np.array(v, copy=True) for k, v in model.state_dict().items()} \
+        if repeats > 1 else None
     profiler = cProfile.Profile(time.perf_counter) if profile else None
-    start = time.perf_counter()
-    if profiler is not None:
-        profiler.enable()
-    for _ in range(steps):
-        model.step()
-    if profiler is not None:
-        profiler.disable()
-    wall = time.perf_counter() - start
+    walls = []
+    for _ in range(int(repeats)):
+        if start_state is not None:  # the same work in every repetition
+            model.load_state_dict({k: v.copy() for k, v in start_state.items()})
+        start = time.perf_counter()
+        if profiler is not None:
+            profiler.enable()
+        for _ in range(steps):
+            model.step()
+        if profiler is not None:
+            profiler.disable()
+        walls.append(time.perf_counter() - start)
+    wall = float(np.median(walls))
     simulated = steps * model.dt
+    total_simulated = simulated * len(walls)
     n = model.particles.count
-    per = {k: v / simulated for k, v in model.timings.items()}
+    per = {k: v / total_simulated for k, v in model.timings.items()}
     return {
         "case": case, "from_run": None if from_run is None else str(from_run),
-        "start_time": simulated_start, "particles": n, "fluid_cells": model.flow.grid.num_cells,
+        "start_time": simulated_start, "end_time": model.time, "particles": n, "fluid_cells": model.flow.grid.num_cells,
         "fluid_dt": model.dt, "substeps": model.substeps, "timed_fluid_steps": steps,
         "warmup_steps": warmup, "build_seconds": build,
         "wall_seconds_per_simulated_second": wall / simulated,
         "minutes_per_simulated_second": wall / simulated / 60.0,
+        "repeats": len(walls),
+        "repeat_minutes_per_simulated_second": [w / simulated / 60.0 for w in walls],
         "split_seconds_per_simulated_second": per,
-        "fluid_split": {k: v / simulated for k, v in model.flow.timings.items()},
-        "dem_split": {k: v / simulated for k, v in model.dem.timers.items()},
+        "fluid_split": {k: v / total_simulated for k, v in model.flow.timings.items()},
+        "dem_split": {k: v / total_simulated for k, v in model.dem.timers.items()},
         "particle_steps_per_second": n * model.substeps * steps / wall,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "machine": {"cores": os.cpu_count(), "numba_threads": numba.get_num_threads(),
                     "platform": platform.platform(), "load_average": os.getloadavg()},
-        "kernels": kernel_profile(profiler, steps, profile) if profiler is not None else [],
+        "kernels": kernel_profile(profiler, steps * len(walls), profile)
+        if profiler is not None else [],
     }
+
+
+def _spread(r):
+    """`` (median of R; fastest a, slowest b min)`` for a repeated bench, else ``""``."""
+    minutes = r.get("repeat_minutes_per_simulated_second", [])
+    if len(minutes) < 2:
+        return ""
+    return (f", median of {len(minutes)}; fastest {min(minutes):.3g}, slowest "
+            f"{max(minutes):.3g} min")
 
 
 def format_coupled_bench(r):
@@ -108,7 +139,7 @@ def format_coupled_bench(r):
         + (f", from {r['from_run']} at t = {r['start_time']:.3g} s" if r.get("from_run") else
            ", from the case's start"),
         f"  wall time per simulated second: {r['wall_seconds_per_simulated_second']:.4g} s "
-        f"({r['minutes_per_simulated_second']:.3g} min)",
+        f"({r['minutes_per_simulated_second']:.3g} min)" + _spread(r),
         "  split [s per simulated s]: " + ", ".join(f"{k} {v:.4g}" for k, v in s.items()),
         "  fluid: " + ", ".join(f"{k} {v:.4g}" for k, v in r["fluid_split"].items()),
         "  DEM: " + ", ".join(f"{k} {v:.4g}" for k, v in r["dem_split"].items()),

@@ -186,7 +186,7 @@ def cmd_bench_coupled(args):
 
     result = run_coupled_bench(args.case, steps=args.steps, warmup=args.warmup,
                                overrides=args.set or [], from_run=args.from_run,
-                               profile=args.profile)
+                               profile=args.profile, repeats=args.repeat)
     print(format_coupled_bench(result), flush=True)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
@@ -294,6 +294,9 @@ def build_parser():
                            "(a developed bed) instead of the case's packed start")
     sscp.add_argument("--profile", type=int, default=0, metavar="K",
                       help="also list the K functions (kernels) with the most wall time")
+    sscp.add_argument("--repeat", type=int, default=1, metavar="R",
+                      help="time the same steps R times from the state after the warm-up "
+                           "and report the median, fastest and slowest (the machine's spread)")
     sscp.add_argument("--json", help="also write the results to this JSON file")
     sscp.set_defaults(func=cmd_bench_coupled)
 

@@ -34,3 +34,19 @@ def test_coupled_bench_from_the_case_start_and_from_a_run(tmp_path):
     assert sum(times) <= step_ms * (1 + 1e-6)
     assert 0.0 < sum(k["share"] for k in kernels) <= 1.0 + 1e-12
     assert "most time per fluid step" in format_coupled_bench(developed)
+
+
+def test_repeated_bench_times_the_same_steps_from_the_same_state():
+    """``--repeat R``: R timings of the same steps, each from the reloaded post-warm-up
+    state (the model ends where one repetition ends, not R x steps later); the median lies
+    between the fastest and slowest, the split (summed over the repetitions) within their
+    mean."""
+    once = run_coupled_bench("fluidized-column", steps=2, warmup=1)
+    three = run_coupled_bench("fluidized-column", steps=2, warmup=1, repeats=3)
+    assert three["repeats"] == 3 and once["repeats"] == 1
+    assert three["end_time"] == once["end_time"] == 3 * once["fluid_dt"]
+    minutes = three["repeat_minutes_per_simulated_second"]
+    assert len(minutes) == 3 and min(minutes) <= three["minutes_per_simulated_second"] <= max(minutes)
+    split = sum(three["split_seconds_per_simulated_second"].values())
+    assert 0.0 < split <= 60.0 * float(np.mean(minutes)) * (1 + 1e-9)
+    assert "median of 3" in format_coupled_bench(three)
