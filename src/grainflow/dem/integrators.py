@@ -16,17 +16,25 @@ from grainflow.numerics.compile import parallel_and_serial
 from grainflow.numerics.neighbors import minimum_image
 
 
+@njit(cache=True, inline="always")
+def _kick_one(i, velocity, angular_velocity, force, external, torque, mass, inertia, gravity,
+              dt, has_external):
+    """Particle i: ``v += ((F + F_ext)/m + g) dt``, ``w += T/I dt``."""
+    inv_m = dt / mass[i]
+    inv_i = dt / inertia[i]
+    for d in range(3):
+        f = force[i, d] + external[i, d] if has_external else force[i, d]
+        velocity[i, d] += f * inv_m + gravity[d] * dt
+        angular_velocity[i, d] += torque[i, d] * inv_i
+
+
 def _kick(velocity, angular_velocity, force, external, torque, mass, inertia, gravity, dt):
     """``v += ((F + F_ext)/m + g) dt``, ``w += T/I dt`` for every particle; ``external``
     (N, 3) [N] (e.g. the fluid force) or an empty (0, 3) array for none."""
     has_external = external.shape[0] == velocity.shape[0]
     for i in prange(velocity.shape[0]):
-        inv_m = dt / mass[i]
-        inv_i = dt / inertia[i]
-        for d in range(3):
-            f = force[i, d] + external[i, d] if has_external else force[i, d]
-            velocity[i, d] += f * inv_m + gravity[d] * dt
-            angular_velocity[i, d] += torque[i, d] * inv_i
+        _kick_one(i, velocity, angular_velocity, force, external, torque, mass, inertia,
+                  gravity, dt, has_external)
 
 
 @njit(cache=True, inline="always")
@@ -48,6 +56,31 @@ def coordinate_check(x, reference, lower, upper, period, inv_period, margin):
     return coordinate_fault(x, lower, upper, period, margin), dx * dx
 
 
+@njit(cache=True, inline="always")
+def _drift_one(i, position, velocity, lower, upper, period, inv_period, dt, path_length,
+               rounding, reference, margin):
+    """Particle i: ``x += v dt`` (periodic axes wrapped), ``path_length += |v| dt +
+    rounding``; returns ``(fault, disp2)`` (any ``coordinate_fault`` of the new position,
+    squared displacement from ``reference``)."""
+    step2 = 0.0
+    disp2 = 0.0
+    faulty = 0
+    for d in range(3):
+        step = velocity[i, d] * dt
+        x = position[i, d] + step
+        if period[d] > 0.0:
+            x -= period[d] * math.floor((x - lower[d]) / period[d])
+        position[i, d] = x
+        step2 += step * step
+        fault, dx2 = coordinate_check(x, reference[i, d], lower[d], upper[d], period[d],
+                                      inv_period[d], margin)
+        if fault:
+            faulty = 1
+        disp2 += dx2
+    path_length[i] += math.sqrt(step2) + rounding
+    return faulty, disp2
+
+
 def _drift(position, velocity, lower, upper, period, inv_period, dt, path_length, rounding,
            reference, margin):
     """``x += v dt`` then wrap periodic axes, and ``path_length += |v| dt + rounding`` [m]
@@ -63,26 +96,37 @@ def _drift(position, velocity, lower, upper, period, inv_period, dt, path_length
     worst = 0.0
     first_bad = n
     for i in prange(n):
-        step2 = 0.0
-        disp2 = 0.0
-        for d in range(3):
-            step = velocity[i, d] * dt
-            x = position[i, d] + step
-            if period[d] > 0.0:
-                x -= period[d] * math.floor((x - lower[d]) / period[d])
-            position[i, d] = x
-            step2 += step * step
-            fault, dx2 = coordinate_check(x, reference[i, d], lower[d], upper[d], period[d],
-                                          inv_period[d], margin)
-            if fault:
-                first_bad = min(first_bad, i)
-            disp2 += dx2
-        path_length[i] += math.sqrt(step2) + rounding
+        fault, disp2 = _drift_one(i, position, velocity, lower, upper, period, inv_period,
+                                  dt, path_length, rounding, reference, margin)
+        if fault:
+            first_bad = min(first_bad, i)
+        worst = max(worst, disp2)
+    return worst, first_bad
+
+
+def _kick_drift(velocity, angular_velocity, force, external, torque, mass, inertia, gravity,
+                dt_kick, position, lower, upper, period, inv_period, dt, path_length,
+                rounding, reference, margin):
+    """``_kick`` by ``dt_kick`` then ``_drift`` by ``dt``, particle by particle in one pass
+    (the same arithmetic as the two passes, so the same bits); returns ``_drift``'s
+    ``(max_disp2, first_bad)``."""
+    n = position.shape[0]
+    has_external = external.shape[0] == n
+    worst = 0.0
+    first_bad = n
+    for i in prange(n):
+        _kick_one(i, velocity, angular_velocity, force, external, torque, mass, inertia,
+                  gravity, dt_kick, has_external)
+        fault, disp2 = _drift_one(i, position, velocity, lower, upper, period, inv_period,
+                                  dt, path_length, rounding, reference, margin)
+        if fault:
+            first_bad = min(first_bad, i)
         worst = max(worst, disp2)
     return worst, first_bad
 
 
 kick, kick_serial = parallel_and_serial(_kick, cache=True)
 drift, drift_serial = parallel_and_serial(_drift, cache=True)
+kick_drift, kick_drift_serial = parallel_and_serial(_kick_drift, cache=True)
 
 INTEGRATORS = ("euler", "velocity_verlet")

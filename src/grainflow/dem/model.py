@@ -164,6 +164,7 @@ class DEMModel:
                              f"allowed {sorted(TANGENTIAL_STATE_PARITY)}")
         self._kick_kernel = integ.kick if self.parallel else integ.kick_serial
         self._drift_kernel = integ.drift if self.parallel else integ.drift_serial
+        self._kick_drift_kernel = integ.kick_drift if self.parallel else integ.kick_drift_serial
         rmin = float(particles.radius.min()) if n else 1.0
         self.skin = float(skin) if skin is not None else 0.3 * rmin  # 0.15 x diameter
         self.sort_every = int(sort_every)
@@ -323,12 +324,11 @@ class DEMModel:
             self.time = self.step_count * self.dt
             self._check_overlap()
             return
-        p = self.particles
         start = _time.perf_counter()
         verlet = self.integrator == "velocity_verlet"
-        self._kick(0.5 * self.dt if verlet else self.dt)
+        disp2, bad = self._kick_and_drift(0.5 * self.dt if verlet else self.dt)
         self.timers["integration"] += _time.perf_counter() - start
-        self.drift()
+        self._rebuild_on(disp2, bad)
         self._compute_forces()
         if verlet:
             start = _time.perf_counter()
@@ -337,6 +337,17 @@ class DEMModel:
         self.step_count += 1
         self.time = self.step_count * self.dt
         self._check_overlap()
+
+    def _kick_and_drift(self, dt_kick):
+        """The kick by ``dt_kick`` and the drift (``drift``) in one pass (the same bits as
+        ``_kick`` then the drift); returns the drift's ``(max_disp2, first_bad)``."""
+        p = self.particles
+        external = _NO_FORCE if self.external_force is None else self.external_force
+        return self._kick_drift_kernel(
+            p.velocity, p.angular_velocity, self.force, external, self.torque, p.mass,
+            p.inertia, self.gravity, dt_kick, p.position, self.lower, self.upper,
+            self.period, self.inv_period, self.dt, self.path_length, self.position_rounding,
+            self.position_at_build, self.escape_margin)
 
     def drift(self):
         """``x += v dt`` (periodic axes wrapped), path lengths advanced; then stop on an
