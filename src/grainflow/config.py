@@ -164,6 +164,11 @@ class NeighborConfig:
     sort_every: int = spec(20, "-", 0, None, note="reorder by cell every N rebuilds (0: never)")
     #: skip the tests of pairs and walls that cannot touch yet (exact: same forces)
     skip_tests: bool = True
+    skin_min: typing.Optional[float] = spec(None, "m", 0.0, None, low_open=True,
+                                            note="smallest per-particle skin (unset = skin)")
+    skin_lookahead: float = spec(0.0, "s", 0.0, None,
+                                 note="per-particle skins clip(2 |v| tau, skin_min, skin); "
+                                      "0 = one skin for all")
 
 
 @dataclass

@@ -116,28 +116,33 @@ def test_tangential_springs_survive_rebuilds_and_sorting():
 
 def test_parallel_displacement_scan_matches_the_serial_scan():
     """The per-step scan (parallel max / min reductions) gives the serial build's largest
-    squared displacement (minimum image on the periodic axis) and the lowest index of a bad
-    particle (outside a wall-bounded axis beyond the margin, or non-finite; ``N`` when none),
-    whose kind ``_bad_kind`` names."""
+    squared displacement (minimum image on the periodic axis) less each particle's allowance
+    (its squared half skin) and the lowest index of a bad particle (outside a wall-bounded
+    axis beyond the margin, or non-finite; ``N`` when none), whose kind ``_bad_kind``
+    names."""
     from grainflow.dem.model import _bad_kind, _max_displacement, _max_displacement_serial
 
     rng = np.random.default_rng(1)
     x = rng.uniform(0.0, 1.0, (50000, 3))
     x0 = x + rng.normal(0.0, 1e-3, x.shape)
     x0[:, 0] = np.mod(x0[:, 0], 1.0)  # the periodic axis wrapped
-    args = (np.zeros(3), np.ones(3), np.array([1.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]), 0.01)
+    allowed2 = rng.uniform(0.0, 4e-6, x.shape[0])
+    args = (np.zeros(3), np.ones(3), np.array([1.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]), 0.01,
+            allowed2)
     d = x - x0
     d[:, 0] -= np.floor(d[:, 0] + 0.5)
-    expected = float(np.max(np.sum(d * d, axis=1)))
+    disp2 = np.sum(d * d, axis=1)
+    expected = float(np.max(disp2 - allowed2))
+    assert np.argmax(disp2 - allowed2) != np.argmax(disp2)  # the allowance matters
     for scan in (_max_displacement, _max_displacement_serial):
         worst, bad = scan(x, x0, *args)
-        assert worst == pytest.approx(expected, rel=1e-12) and bad == x.shape[0]
-    assert expected < 1e-4  # the wrap at x = 0 / 1 is not a jump of one box length
+        assert worst == expected and bad == x.shape[0]
+    assert np.max(disp2) < 1e-4  # the wrap at x = 0 / 1 is not a jump of one box length
     x[5000, 2] = np.nan
     x[777, 1] = 1.5
     for scan in (_max_displacement, _max_displacement_serial):
         assert scan(x, x0, *args)[1] == 777
-    lower, upper, period, _, margin = args
+    lower, upper, period, _, margin, _ = args
     assert _bad_kind(x[777], lower, upper, period, margin) == 2
     assert _bad_kind(x[5000], lower, upper, period, margin) == 1
 

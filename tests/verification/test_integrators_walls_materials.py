@@ -239,3 +239,87 @@ def test_skipped_contact_tests_are_exact(monkeypatch, parallel):
     np.testing.assert_array_equal(on.wall_history, off.wall_history)
     pair_share, wall_share = np.mean(skipped, axis=0)
     assert pair_share > 0.3 and wall_share > 0.5, skipped
+
+
+def _touching_pairs(position, radius, period):
+    """Number of pairs closer than r_i + r_j (brute force by k-d tree, minimum image on
+    the axes with ``period`` > 0)."""
+    from scipy.spatial import cKDTree
+    box = np.where(period > 0.0, period, 0.0)
+    if np.any(box > 0.0):  # a periodic k-d tree needs a box on every axis
+        box = np.where(box > 0.0, box, 1e3)
+        tree = cKDTree(np.mod(position, box), boxsize=box)
+    else:
+        tree = cKDTree(position)
+    pairs = tree.query_pairs(2.0 * radius.max(), output_type="ndarray")
+    d = position[pairs[:, 1]] - position[pairs[:, 0]]
+    d -= period * np.round(d / np.where(period > 0.0, period, 1.0))
+    return int(np.sum(np.einsum("ij,ij->i", d, d)
+                      < (radius[pairs[:, 0]] + radius[pairs[:, 1]]) ** 2))
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+def test_per_particle_skins_keep_every_contact(monkeypatch, parallel):
+    """Per-particle skins (``skin_lookahead``: ``s_i = clip(2 |v_i| tau, skin_min, skin)``,
+    rebuilt when a particle has moved half its own skin) lose no contact: 1200 shaken
+    grains of random radii at 1 m/s in a box with walls and a periodic axis, 600 steps of
+    collisions; at every step the pair kernel finds exactly the touching pairs a brute-force
+    search finds, while the rows are shorter than with the uniform skin and the list is
+    rebuilt less often than with the smallest skin. The skins follow a checkpoint. (An
+    allowance of the whole skin instead of its half misses contacts at 10 of these steps.)"""
+    import grainflow.dem.model as dem_model
+    monkeypatch.setattr(dem_model, "PARALLEL_THRESHOLD", 0 if parallel else 10**9)
+    lower, upper = LATTICE_LOWER, LATTICE_UPPER
+    pos, vel = _shaken_lattice(11, 1.0)
+    radius = np.random.default_rng(12).uniform(0.3e-3, 0.45e-3, pos.shape[0])
+    walls = [PlaneWall(lower, (0, 1, 0)), PlaneWall(lower, (0, 0, 1)),
+             PlaneWall(upper, (0, 0, -1))]
+    common = dict(velocity=vel, walls=walls, gravity=(0, -G, 0), lower=lower, upper=upper,
+                  periodic=(True, False, False), dt_fraction=30)
+    skin, skin_min = 0.2e-3, 0.02e-3
+    m = make_model(pos, radius, skin=skin, skin_min=skin_min, skin_lookahead=0.0,
+                   **common)
+    tau = 100 * m.dt  # 2 |v| tau spans skin_min..skin for the grains' speeds
+    adaptive = make_model(pos, radius, skin=skin, skin_min=skin_min, skin_lookahead=tau,
+                          **common)
+    smallest = make_model(pos, radius, skin=skin_min, **common)
+    period = adaptive.period
+    rows = []
+    for step in range(600):
+        for model in (m, adaptive, smallest):
+            model.step()
+        expected = _touching_pairs(adaptive.particles.position, adaptive.particles.radius,
+                                   period)
+        assert np.sum(adaptive.contact_count) == 2 * expected, step
+        rows.append((adaptive.neighbor_count.mean(), m.neighbor_count.mean()))
+        if step == 299:  # continue a copy from the checkpoint state: the same bits
+            half = np.sqrt(adaptive.half_skin2)
+            state = {k: np.array(v, copy=True) for k, v in adaptive.state_dict().items()}
+            twin = make_model(pos, radius, skin=skin, skin_min=skin_min,
+                              skin_lookahead=tau, **common)
+            twin.load_state_dict(state)
+    assert np.sum(m.contact_count) > 100  # the grains do collide
+    for _ in range(300):
+        twin.step()
+    for name in ("position", "velocity", "angular_velocity"):
+        np.testing.assert_array_equal(getattr(twin.particles, name),
+                                      getattr(adaptive.particles, name))
+    valid = np.arange(twin.history.shape[1])[None, :] < twin.neighbor_count[:, None]
+    np.testing.assert_array_equal(twin.neighbor_count, adaptive.neighbor_count)
+    np.testing.assert_array_equal(twin.history[valid], adaptive.history[valid])  # springs
+    # (slots past a row's count are scratch)
+    assert half.min() >= 0.5 * skin_min * (1 - 1e-12) and half.max() <= 0.5 * skin * (1 + 1e-12)
+    assert half.max() > 2.0 * half.min()  # the skins do differ
+    shorter, uniform = np.mean(rows, axis=0)
+    assert shorter < 0.9 * uniform, (shorter, uniform)
+    assert adaptive.rebuild_count < smallest.rebuild_count, (adaptive.rebuild_count,
+                                                            smallest.rebuild_count)
+
+
+def test_per_particle_skin_bounds_are_checked():
+    """A smallest skin above the skin, or a negative look-ahead, is refused by name."""
+    pos, vel = _shaken_lattice(1, 0.1)
+    with pytest.raises(ValueError, match="skin_min"):
+        make_model(pos, LATTICE_RADIUS, skin=1e-4, skin_min=2e-4)
+    with pytest.raises(ValueError, match="skin_lookahead"):
+        make_model(pos, LATTICE_RADIUS, skin=1e-4, skin_lookahead=-1.0)

@@ -210,6 +210,10 @@ def build_model(config):
     skin = config.neighbors.skin
     if skin is None:
         skin = 0.15 * 2.0 * float(particles.radius.min())
+    skin_min = config.neighbors.skin_min
+    if skin_min is not None and skin_min > skin:
+        raise ConfigError(f"neighbors.skin_min = {skin_min:g} m: must be <= neighbors.skin = "
+                          f"{skin:g} m (the per-particle skins lie between the two)")
     cutoff = 2.0 * float(particles.radius.max()) + skin
     for axis in range(3):
         length = config.domain.upper[axis] - config.domain.lower[axis]
@@ -227,7 +231,8 @@ def build_model(config):
         max_overlap_fraction=config.safety.max_overlap_fraction,
         fastmath=config.kernels.fastmath, collision_model=config.contact.collision_model,
         hard_sphere=_hard_sphere_parameters(config),
-        skip_contact_tests=config.neighbors.skip_tests)
+        skip_contact_tests=config.neighbors.skip_tests, skin_min=config.neighbors.skin_min,
+        skin_lookahead=config.neighbors.skin_lookahead)
     ratio = model.max_overlap / (2.0 * particles.radius)
     if particles.count and ratio.max() > config.particles.initial_overlap_limit:
         i = int(np.argmax(ratio))

@@ -9,10 +9,20 @@ Pairs are kept in half neighbour lists (one row per pair, owned by the particle 
 earlier search cell, see ``numerics.neighbors``) and their forces accumulated per thread
 chunk (``soft_sphere``); results are
 bit-for-bit reproducible for a given thread count. The neighbour list is rebuilt when some
-particle has moved more than half the skin since the last build; every ``sort_every``
+particle has moved more than half its skin since the last build (the skin is the same for
+every particle, or with ``skin_lookahead`` each particle's own, from its speed: below); every
+``sort_every``
 rebuilds the particles are reordered by cell for memory locality (``particles.ident`` keeps
 their permanent ids). Pairs and walls known to be apart are not tested again until the
 particles' path lengths say they could touch (``soft_sphere``, skipped tests; exact).
+
+Per-particle skins (``skin_lookahead`` tau > 0): at each build particle i gets the skin
+``s_i = clip(2 |v_i| tau, skin_min, skin)`` and the list holds every pair closer than
+``r_i + r_j + (s_i + s_j) / 2``; it is rebuilt when some particle has moved more than its
+own ``s_i / 2``. A pair left out was at least ``(s_i + s_j) / 2`` apart at the build, and
+neither has moved its half since, so it cannot touch: the list is exact as with one skin.
+Slow beads in a dense bed get short rows, fast ones (which set when a uniform list goes
+stale) a skin that lasts about tau. With ``skin_min = skin`` it is the uniform list.
 """
 
 import math
@@ -56,14 +66,15 @@ _NO_FORCE = np.zeros((0, 3))
 
 
 def _max_displacement_py(position, position_at_build, lower, upper, period, inv_period,
-                         margin):
-    """``(max_disp2, first_bad)``: the largest squared displacement since the last build and
-    the lowest index of a particle that is non-finite or outside the domain on a
-    non-periodic axis by more than ``margin`` (``N`` when none; :func:`_bad_kind` says
-    which). The drift's scan without the drift (``integrators._drift``), for positions moved
-    otherwise (hard-sphere relocation)."""
+                         margin, allowed2):
+    """``(excess, first_bad)``: the largest squared displacement since the last build less
+    the particle's ``allowed2`` (its squared half skin; the list is stale when > 0) and the
+    lowest index of a particle that is non-finite or outside the domain on a non-periodic
+    axis by more than ``margin`` (``N`` when none; :func:`_bad_kind` says which). The
+    drift's scan without the drift (``integrators._drift``), for positions moved otherwise
+    (hard-sphere relocation)."""
     n = position.shape[0]
-    worst = 0.0
+    worst = -math.inf
     first_bad = n
     for i in prange(n):
         d2 = 0.0
@@ -74,7 +85,7 @@ def _max_displacement_py(position, position_at_build, lower, upper, period, inv_
             if fault:
                 first_bad = min(first_bad, i)
             d2 += dx2
-        worst = max(worst, d2)
+        worst = max(worst, d2 - allowed2[i])
     return worst, first_bad
 
 
@@ -107,7 +118,13 @@ class DEMModel:
     dt : float  time step [s]
     normal_model, tangential_model, rolling_model : str  registered law names
     integrator : {"euler", "velocity_verlet"}
-    skin : float  Verlet skin [m] (default 0.15 x the smallest diameter)
+    skin : float  Verlet skin [m] (default 0.15 x the smallest diameter); with
+        ``skin_lookahead`` the largest per-particle skin
+    skin_min : float, optional
+        Smallest per-particle skin [m] (default ``skin``: one skin for all).
+    skin_lookahead : float
+        tau [s] of the per-particle skins ``clip(2 |v| tau, skin_min, skin)`` (module
+        docstring); 0 (default): every particle has ``skin``.
     sort_every : int  reorder particles by cell every this many rebuilds (0: never)
     max_overlap_fraction : float  stop when an overlap exceeds this fraction of the diameter
     fastmath : bool  build the force kernels with LLVM fast-math (see build_force_kernels)
@@ -124,7 +141,8 @@ class DEMModel:
                  normal_model="linear", tangential_model="A-limited", rolling_model="none",
                  integrator="velocity_verlet", skin=None, sort_every=20,
                  max_overlap_fraction=0.1, fastmath=False, collision_model="soft_sphere",
-                 hard_sphere=None, skip_contact_tests=True):
+                 hard_sphere=None, skip_contact_tests=True, skin_min=None,
+                 skin_lookahead=0.0):
         self.particles = particles
         self.table = np.ascontiguousarray(pair_table, np.float64)
         self.walls = list(walls)
@@ -167,6 +185,16 @@ class DEMModel:
         self._kick_drift_kernel = integ.kick_drift if self.parallel else integ.kick_drift_serial
         rmin = float(particles.radius.min()) if n else 1.0
         self.skin = float(skin) if skin is not None else 0.3 * rmin  # 0.15 x diameter
+        self.skin_min = self.skin if skin_min is None else float(skin_min)
+        self.skin_lookahead = float(skin_lookahead)
+        if not 0.0 < self.skin_min <= self.skin:
+            raise ValueError(f"neighbors.skin_min = {self.skin_min!r} m: must be > 0 and <= "
+                             f"neighbors.skin = {self.skin!r} m")
+        if not self.skin_lookahead >= 0.0:
+            raise ValueError(f"neighbors.skin_lookahead = {self.skin_lookahead!r} s: must be "
+                             f">= 0 (0: one skin for every particle)")
+        #: each particle's squared half skin [m^2] at the last build (the drift's allowance)
+        self.half_skin2 = np.full(n, (0.5 * self.skin) ** 2)
         self.sort_every = int(sort_every)
         self.max_overlap_fraction = float(max_overlap_fraction)
         self.escape_margin = 2.0 * (float(particles.radius.max()) if n else 0.0)
@@ -252,21 +280,36 @@ class DEMModel:
             spares, self.parallel)
         self._spare_neighbors, self._spare_history, self._spare_retest = current
         for name in ("force", "torque", "max_overlap", "contact_count", "wall_history",
-                     "wall_retest", "path_length", "neighbor_count", "position_at_build"):
+                     "wall_retest", "path_length", "neighbor_count", "position_at_build",
+                     "half_skin2"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
         if self.external_force is not None:
             self.external_force = np.ascontiguousarray(self.external_force[order])
         for key, values in self.carried.items():
             self.carried[key] = np.ascontiguousarray(values[order])
 
+    def _search_radii(self):
+        """``(radius, skin)`` for the list build: the particle radii and the skin, or with
+        per-particle skins ``s_i`` (module docstring) the radii ``r_i + s_i / 2`` and 0
+        (pairs closer than ``r_i + r_j + (s_i + s_j) / 2``); sets ``half_skin2``."""
+        p = self.particles
+        if self.skin_lookahead == 0.0:
+            self.half_skin2[:] = (0.5 * self.skin) ** 2
+            return p.radius, self.skin
+        speed = np.sqrt(np.einsum("ij,ij->i", p.velocity, p.velocity))
+        half = 0.5 * np.clip(2.0 * self.skin_lookahead * speed, self.skin_min, self.skin)
+        np.multiply(half, half, out=self.half_skin2)
+        return p.radius + half, 0.0
+
     def _rebuild(self, sort=True, fit_width=False):
         start = _time.perf_counter()
         if sort and self.sort_every > 0 and self.rebuild_count % self.sort_every == 0:
             self._sort_by_cell()
         p = self.particles
+        search_radius, skin = self._search_radii()
         while True:
             needed, self._work = nb.build_neighbor_list(
-                p.position, p.radius, self.skin, self.lower, self.upper, self.period,
+                p.position, search_radius, skin, self.lower, self.upper, self.period,
                 self.inv_period, self._spare_neighbors, self._spare_count, self._work,
                 parallel=True, ident=p.ident)  # the threaded build at every size: its
             # compiled loop is 4-5 x faster than the serial build's even on one thread
@@ -326,9 +369,9 @@ class DEMModel:
             return
         start = _time.perf_counter()
         verlet = self.integrator == "velocity_verlet"
-        disp2, bad = self._kick_and_drift(0.5 * self.dt if verlet else self.dt)
+        excess, bad = self._kick_and_drift(0.5 * self.dt if verlet else self.dt)
         self.timers["integration"] += _time.perf_counter() - start
-        self._rebuild_on(disp2, bad)
+        self._rebuild_on(excess, bad)
         self._compute_forces()
         if verlet:
             start = _time.perf_counter()
@@ -340,48 +383,52 @@ class DEMModel:
 
     def _kick_and_drift(self, dt_kick):
         """The kick by ``dt_kick`` and the drift (``drift``) in one pass (the same bits as
-        ``_kick`` then the drift); returns the drift's ``(max_disp2, first_bad)``."""
+        ``_kick`` then the drift); returns the drift's ``(excess, first_bad)``
+        (``integrators._drift``)."""
         p = self.particles
         external = _NO_FORCE if self.external_force is None else self.external_force
         return self._kick_drift_kernel(
             p.velocity, p.angular_velocity, self.force, external, self.torque, p.mass,
             p.inertia, self.gravity, dt_kick, p.position, self.lower, self.upper,
             self.period, self.inv_period, self.dt, self.path_length, self.position_rounding,
-            self.position_at_build, self.escape_margin)
+            self.position_at_build, self.escape_margin, self.half_skin2)
 
     def drift(self):
         """``x += v dt`` (periodic axes wrapped), path lengths advanced; then stop on an
         escaped or non-finite particle (InstabilityError) and rebuild the neighbour lists
-        when a particle moved more than half the skin since the last build. Returns True
+        when a particle moved more than half its skin since the last build. Returns True
         when it rebuilt."""
         p = self.particles
         start = _time.perf_counter()
-        disp2, bad = self._drift_kernel(p.position, p.velocity, self.lower, self.upper,
-                                        self.period, self.inv_period, self.dt,
-                                        self.path_length, self.position_rounding,
-                                        self.position_at_build, self.escape_margin)
+        excess, bad = self._drift_kernel(p.position, p.velocity, self.lower, self.upper,
+                                         self.period, self.inv_period, self.dt,
+                                         self.path_length, self.position_rounding,
+                                         self.position_at_build, self.escape_margin,
+                                         self.half_skin2)
         self.timers["integration"] += _time.perf_counter() - start
-        return self._rebuild_on(disp2, bad)
+        return self._rebuild_on(excess, bad)
 
-    def _rebuild_on(self, disp2, bad):
+    def _rebuild_on(self, excess, bad):
+        """Stop on particle ``bad`` (< N) or rebuild when ``excess`` > 0 (some particle moved
+        more than half its skin); True when it rebuilt."""
         p = self.particles
         if bad < p.count:
             self._raise_bad(bad, _bad_kind(p.position[bad], self.lower, self.upper,
                                            self.period, self.escape_margin))
-        if disp2 > (0.5 * self.skin) ** 2:
+        if excess > 0.0:
             self._rebuild()
             return True
         return False
 
     def rebuild_if_moved(self):
         """Stop on an escaped or non-finite particle (InstabilityError) and rebuild the
-        neighbour lists when a particle moved more than half the skin since the last build.
+        neighbour lists when a particle moved more than half its skin since the last build.
         Returns True when it rebuilt."""
         p = self.particles
         scan = _max_displacement if self.parallel else _max_displacement_serial
-        disp2, bad = scan(p.position, self.position_at_build, self.lower, self.upper,
-                          self.period, self.inv_period, self.escape_margin)
-        return self._rebuild_on(disp2, bad)
+        excess, bad = scan(p.position, self.position_at_build, self.lower, self.upper,
+                           self.period, self.inv_period, self.escape_margin, self.half_skin2)
+        return self._rebuild_on(excess, bad)
 
     def run(self, steps):
         for _ in range(int(steps)):
@@ -446,6 +493,7 @@ class DEMModel:
         """Every array and counter needed to continue the run exactly."""
         state = {f"particles.{k}": v for k, v in self.particles.arrays().items()}
         state.update({name: getattr(self, name) for name in self.STATE_ARRAYS})
+        state["half_skin2"] = self.half_skin2
         state["counters"] = np.array([self.step_count, self.rebuild_count], np.int64)
         state["time"] = np.array([self.time])
         return state
@@ -455,6 +503,10 @@ class DEMModel:
             setattr(self.particles, name, np.ascontiguousarray(state[f"particles.{name}"]))
         for name in self.STATE_ARRAYS:
             setattr(self, name, np.ascontiguousarray(state[name]))
+        # the skins the stored list was built with; a checkpoint written before they were
+        # stored does not say, so its list is rebuilt as soon as a particle moves
+        self.half_skin2 = np.array(state["half_skin2"]) if "half_skin2" in state else \
+            np.zeros(self.particles.count)
         width = self.neighbors.shape[1]
         self._spare_neighbors = np.zeros_like(self.neighbors)
         self._spare_count = np.zeros_like(self.neighbor_count)
