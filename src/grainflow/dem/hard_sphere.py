@@ -258,11 +258,7 @@ class HardSphereCollisions:
         """One hard-sphere time step of ``model`` (see the module docstring)."""
         import time as _time
 
-        p = model.particles
-        start = _time.perf_counter()
-        model._kick(model.dt)
-        model.timers["integration"] += _time.perf_counter() - start
-        if model.drift():
+        if model.kick_and_drift(model.dt):
             self._pairs_capacity = -1
         start = _time.perf_counter()
         self.resolve(model)

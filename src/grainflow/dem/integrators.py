@@ -81,36 +81,22 @@ def _drift_one(i, position, velocity, lower, upper, period, inv_period, dt, path
     return faulty, disp2
 
 
-def _drift(position, velocity, lower, upper, period, inv_period, dt, path_length, rounding,
-           reference, margin, allowed2):
-    """``x += v dt`` then wrap periodic axes, and ``path_length += |v| dt + rounding`` [m]
-    (each particle's travel bound, ``soft_sphere``: skipped tests; ``rounding`` covers the
-    round-off of the position update).
+def _kick_drift(velocity, angular_velocity, force, external, torque, mass, inertia, gravity,
+                dt_kick, position, lower, upper, period, inv_period, dt, path_length,
+                rounding, reference, margin, allowed2):
+    """``_kick`` by ``dt_kick`` then the drift by ``dt``, particle by particle in one pass
+    (the same arithmetic as a kick pass then a drift pass, so the same bits): ``x += v dt``
+    then wrap periodic axes, and ``path_length += |v| dt + rounding`` [m] (each particle's
+    travel bound, ``soft_sphere``: skipped tests; ``rounding`` covers the round-off of the
+    position update).
 
     Returns ``(excess, first_bad)``: the largest ``|x - reference|^2 - allowed2[i]`` [m^2]
     (minimum image; ``reference`` the positions at the last neighbour-list build,
     ``allowed2`` each particle's squared half skin: the list is stale when it is > 0; -inf
     for no particles) and the lowest index of a particle whose new position is non-finite
     or outside the domain on a non-periodic axis by more than ``margin`` (``N`` when none;
-    ``coordinate_fault``). One pass for the step's drift and the list's rebuild test."""
-    n = position.shape[0]
-    worst = -math.inf
-    first_bad = n
-    for i in prange(n):
-        fault, disp2 = _drift_one(i, position, velocity, lower, upper, period, inv_period,
-                                  dt, path_length, rounding, reference, margin)
-        if fault:
-            first_bad = min(first_bad, i)
-        worst = max(worst, disp2 - allowed2[i])
-    return worst, first_bad
-
-
-def _kick_drift(velocity, angular_velocity, force, external, torque, mass, inertia, gravity,
-                dt_kick, position, lower, upper, period, inv_period, dt, path_length,
-                rounding, reference, margin, allowed2):
-    """``_kick`` by ``dt_kick`` then ``_drift`` by ``dt``, particle by particle in one pass
-    (the same arithmetic as the two passes, so the same bits); returns ``_drift``'s
-    ``(excess, first_bad)``."""
+    ``coordinate_fault``). One pass for the step's kick, drift and the list's rebuild
+    test."""
     n = position.shape[0]
     has_external = external.shape[0] == n
     worst = -math.inf
@@ -127,7 +113,6 @@ def _kick_drift(velocity, angular_velocity, force, external, torque, mass, inert
 
 
 kick, kick_serial = parallel_and_serial(_kick, cache=True)
-drift, drift_serial = parallel_and_serial(_drift, cache=True)
 kick_drift, kick_drift_serial = parallel_and_serial(_kick_drift, cache=True)
 
 INTEGRATORS = ("euler", "velocity_verlet")

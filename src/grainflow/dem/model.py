@@ -71,7 +71,7 @@ def _max_displacement_py(position, position_at_build, lower, upper, period, inv_
     the particle's ``allowed2`` (its squared half skin; the list is stale when > 0) and the
     lowest index of a particle that is non-finite or outside the domain on a non-periodic
     axis by more than ``margin`` (``N`` when none; :func:`_bad_kind` says which). The
-    drift's scan without the drift (``integrators._drift``), for positions moved otherwise
+    scan of the drift (``integrators._kick_drift``) alone, for positions moved otherwise
     (hard-sphere relocation)."""
     n = position.shape[0]
     worst = -math.inf
@@ -181,7 +181,6 @@ class DEMModel:
                              f"parity known (physics.contact.TANGENTIAL_STATE_PARITY); "
                              f"allowed {sorted(TANGENTIAL_STATE_PARITY)}")
         self._kick_kernel = integ.kick if self.parallel else integ.kick_serial
-        self._drift_kernel = integ.drift if self.parallel else integ.drift_serial
         self._kick_drift_kernel = integ.kick_drift if self.parallel else integ.kick_drift_serial
         rmin = float(particles.radius.min()) if n else 1.0
         self.skin = float(skin) if skin is not None else 0.3 * rmin  # 0.15 x diameter
@@ -367,11 +366,8 @@ class DEMModel:
             self.time = self.step_count * self.dt
             self._check_overlap()
             return
-        start = _time.perf_counter()
         verlet = self.integrator == "velocity_verlet"
-        excess, bad = self._kick_and_drift(0.5 * self.dt if verlet else self.dt)
-        self.timers["integration"] += _time.perf_counter() - start
-        self._rebuild_on(excess, bad)
+        self.kick_and_drift(0.5 * self.dt if verlet else self.dt)
         self._compute_forces()
         if verlet:
             start = _time.perf_counter()
@@ -381,30 +377,20 @@ class DEMModel:
         self.time = self.step_count * self.dt
         self._check_overlap()
 
-    def _kick_and_drift(self, dt_kick):
-        """The kick by ``dt_kick`` and the drift (``drift``) in one pass (the same bits as
-        ``_kick`` then the drift); returns the drift's ``(excess, first_bad)``
-        (``integrators._drift``)."""
+    def kick_and_drift(self, dt_kick):
+        """The kick ``v += a dt_kick`` (the forces of the last evaluation) and the drift
+        ``x += v dt`` (periodic axes wrapped, path lengths advanced) in one pass; then stop
+        on an escaped or non-finite particle (InstabilityError) and rebuild the neighbour
+        lists when a particle moved more than half its skin since the last build. Returns
+        True when it rebuilt."""
         p = self.particles
+        start = _time.perf_counter()
         external = _NO_FORCE if self.external_force is None else self.external_force
-        return self._kick_drift_kernel(
+        excess, bad = self._kick_drift_kernel(
             p.velocity, p.angular_velocity, self.force, external, self.torque, p.mass,
             p.inertia, self.gravity, dt_kick, p.position, self.lower, self.upper,
             self.period, self.inv_period, self.dt, self.path_length, self.position_rounding,
             self.position_at_build, self.escape_margin, self.half_skin2)
-
-    def drift(self):
-        """``x += v dt`` (periodic axes wrapped), path lengths advanced; then stop on an
-        escaped or non-finite particle (InstabilityError) and rebuild the neighbour lists
-        when a particle moved more than half its skin since the last build. Returns True
-        when it rebuilt."""
-        p = self.particles
-        start = _time.perf_counter()
-        excess, bad = self._drift_kernel(p.position, p.velocity, self.lower, self.upper,
-                                         self.period, self.inv_period, self.dt,
-                                         self.path_length, self.position_rounding,
-                                         self.position_at_build, self.escape_margin,
-                                         self.half_skin2)
         self.timers["integration"] += _time.perf_counter() - start
         return self._rebuild_on(excess, bad)
 
