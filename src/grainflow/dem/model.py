@@ -7,14 +7,13 @@ One step (forces are valid at the end of every step, which a checkpoint stores):
 
 Pairs are kept in half neighbour lists (one row per pair, owned by the particle in the
 earlier search cell, see ``numerics.neighbors``) and their forces accumulated per thread
-chunk (``soft_sphere``); results are
-bit-for-bit reproducible for a given thread count. The neighbour list is rebuilt when some
-particle has moved more than half its skin since the last build (the skin is the same for
-every particle, or with ``skin_lookahead`` each particle's own, from its speed: below); every
-``sort_every``
-rebuilds the particles are reordered by cell for memory locality (``particles.ident`` keeps
-their permanent ids). Pairs and walls known to be apart are not tested again until the
-particles' path lengths say they could touch (``soft_sphere``, skipped tests; exact).
+chunk (``soft_sphere``); results are bit-for-bit reproducible for a given thread count. The
+neighbour list is rebuilt when some particle has moved more than half its skin since the last
+build (one skin for every particle, or with ``skin_lookahead`` each particle's own, from its
+speed: below); every ``sort_every`` rebuilds the particles are reordered by cell for memory
+locality (``particles.ident`` keeps their permanent ids). Pairs and walls known to be apart
+are not tested again until the particles' path lengths say they could touch
+(``soft_sphere``, skipped tests; exact).
 
 Per-particle skins (``skin_lookahead`` tau > 0): at each build particle i gets the skin
 ``s_i = clip(2 |v_i| tau, skin_min, skin)`` and the list holds every pair closer than
