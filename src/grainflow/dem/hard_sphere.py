@@ -176,7 +176,8 @@ class HardSphereCollisions:
         self._summary = hk.contact_summary if self.parallel else hk.contact_summary_serial
         self._wall_summary = hk.wall_summary if self.parallel else hk.wall_summary_serial
         self._reduce_summary = hk.reduce_summary if self.parallel else hk.reduce_summary_serial
-        self._summary_buffer = np.zeros((model.chunks, model.particles.count, 8))
+        self._summary_buffer = np.zeros((model.chunks, model.particles.count,
+                                         hk.SUMMARY_COLUMNS))
         self.active = np.zeros(n, np.uint8)
         self.next_active = np.zeros(n, np.uint8)
         self.active_list = np.zeros(n, np.int64)
@@ -244,7 +245,7 @@ class HardSphereCollisions:
         """Contact counts and deepest overlaps into the model; contact force/torque = 0."""
         p = model.particles
         if self._summary_buffer.shape[1] != p.count:
-            self._summary_buffer = np.zeros((model.chunks, p.count, 8))
+            self._summary_buffer = np.zeros((model.chunks, p.count, hk.SUMMARY_COLUMNS))
         self._summary(p.position, p.radius, model.neighbors, model.neighbor_count,
                       model.period, model.inv_period, TOUCH_FRACTION, self._summary_buffer,
                       model._chunk_bounds)

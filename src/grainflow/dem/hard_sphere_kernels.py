@@ -592,10 +592,14 @@ def _collide(p, pair_i, pair_j, position, velocity, angular_velocity, radius, ma
     return hit
 
 
+#: columns of the per-chunk contact summary (count, deepest overlap)
+SUMMARY_COLUMNS = 2
+
+
 def _contact_summary_py(position, radius, neighbors, neighbor_count, period, inv_period,
                         touch, buffer, chunk_bounds):
-    """Per-chunk contact counts (column 6) and deepest overlaps (column 7) into ``buffer``
-    (chunks, N, 8); columns 0-5 zeroed.
+    """Per-chunk contact counts (column 0) and deepest overlaps (column 1) into ``buffer``
+    (chunks, N, ``SUMMARY_COLUMNS``), zeroed first.
 
     A pair counts as in contact when its gap is below ``touch`` (r_i + r_j).
     """
@@ -611,12 +615,12 @@ def _contact_summary_py(position, radius, neighbors, neighbor_count, period, inv
                 sigma = radius[i] + radius[j]
                 overlap = sigma - math.sqrt(dx * dx + dy * dy + dz * dz)
                 if overlap > -touch * sigma:
-                    buf[i, 6] += 1.0
-                    buf[j, 6] += 1.0
-                    if overlap > buf[i, 7]:
-                        buf[i, 7] = overlap
-                    if overlap > buf[j, 7]:
-                        buf[j, 7] = overlap
+                    buf[i, 0] += 1.0
+                    buf[j, 0] += 1.0
+                    if overlap > buf[i, 1]:
+                        buf[i, 1] = overlap
+                    if overlap > buf[j, 1]:
+                        buf[j, 1] = overlap
 
 
 def _reduce_summary_py(buffer, force, torque, max_overlap, contact_count):
@@ -630,8 +634,8 @@ def _reduce_summary_py(buffer, force, torque, max_overlap, contact_count):
         count = 0.0
         deepest = 0.0
         for c in range(nchunk):
-            count += buffer[c, i, 6]
-            deepest = max(deepest, buffer[c, i, 7])
+            count += buffer[c, i, 0]
+            deepest = max(deepest, buffer[c, i, 1])
         contact_count[i] = int(count)
         max_overlap[i] = deepest
 
