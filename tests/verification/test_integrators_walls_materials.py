@@ -203,6 +203,72 @@ def test_threaded_kernels_match_the_serial_ones(monkeypatch):
                                rtol=0, atol=1e-9)
 
 
+def test_balanced_chunk_bounds_split_the_work_evenly():
+    """``balanced_chunk_bounds`` gives every thread chunk the even share of the work
+    ``1 + n_i + CONTACT_WORK c_i`` to within one particle's weight, in order and covering
+    every particle; equal weights give equal particle counts."""
+    from grainflow.dem.model import CONTACT_WORK, balanced_chunk_bounds
+    rng = np.random.default_rng(3)
+    entries = rng.integers(0, 30, 5000)
+    contacts = rng.integers(0, 12, 5000)
+    contacts[:1500] *= 6  # a dense bed in the first particles of the cell order
+    weight = 1.0 + entries + CONTACT_WORK * contacts
+    for chunks in (1, 2, 3, 8):
+        bounds = balanced_chunk_bounds(entries, contacts, chunks)
+        assert bounds[0] == 0 and bounds[-1] == entries.size and np.all(np.diff(bounds) >= 0)
+        shares = [weight[bounds[c]:bounds[c + 1]].sum() for c in range(chunks)]
+        assert np.max(np.abs(np.array(shares) - weight.sum() / chunks)) <= weight.max()
+    flat = balanced_chunk_bounds(np.zeros(1000, np.int32), np.zeros(1000, np.int32), 4)
+    np.testing.assert_array_equal(flat, [0, 250, 500, 750, 1000])
+    assert list(balanced_chunk_bounds(np.zeros(0, np.int32), np.zeros(0, np.int32), 2)) == [0, 0, 0]
+
+
+def test_threaded_pair_forces_do_not_depend_on_the_chunk_bounds(monkeypatch):
+    """With a dense packing in the first half of the particle order and a loose one in the
+    second, the threaded model moves the chunk bound into the dense half (even work, not
+    even counts), and the forces, torques and contact counts are those of equal-count
+    chunks to round-off. A checkpoint restores the bounds it was written with (the sums'
+    order, for an exact restart)."""
+    import numba
+
+    import grainflow.dem.model as dem_model
+    from grainflow.dem.insertion import fcc_lattice
+    if numba.get_num_threads() < 2:
+        pytest.skip("needs two threads")
+    monkeypatch.setattr(dem_model, "PARALLEL_THRESHOLD", 0)
+    r = LATTICE_RADIUS
+    dense = fcc_lattice((4, 8, 4), 1.99 * r, origin=(0.5e-3, 0.5e-3, 0.5e-3))
+    loose = fcc_lattice((4, 8, 4), 2.6 * r, origin=(0.5e-3, 0.5e-3, 9.0e-3))
+    pos = np.vstack([dense, loose])
+    vel = np.random.default_rng(5).normal(0.0, 0.05, pos.shape)
+    m = make_model(pos, r, velocity=vel, lower=(0, 0, 0), upper=(0.012, 0.024, 0.022),
+                   dt_fraction=30)
+    m.run(3)
+    assert m.chunks >= 2
+    half = pos.shape[0] // 2
+    assert np.sum(m.contact_count[:half]) > 10 * max(np.sum(m.contact_count[half:]), 1)
+    balanced = m._chunk_bounds.copy()
+    assert balanced[1] < 0.9 * pos.shape[0] / m.chunks, balanced
+    reference = [np.array(a, copy=True) for a in (m.force, m.torque, m.contact_count)]
+    m._chunk_bounds = np.linspace(0, pos.shape[0], m.chunks + 1).astype(np.int64)
+    m.invalidate_skipped_tests()
+    m.history[:] = 0.0  # the springs of the next evaluation must not differ either:
+    state = {k: np.array(v, copy=True) for k, v in m.state_dict().items()}
+    m._compute_forces()
+    equal = [np.array(a, copy=True) for a in (m.force, m.torque, m.contact_count)]
+    m.load_state_dict(state)  # a checkpoint keeps the chunks its forces were summed in
+    np.testing.assert_array_equal(m._chunk_bounds, state["chunk_bounds"])
+    assert not np.array_equal(m._chunk_bounds, balanced)
+    m._chunk_bounds = balanced
+    m._compute_forces()
+    scale = np.abs(reference[0]).max()
+    np.testing.assert_allclose(m.force, equal[0], rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(m.torque, equal[1], rtol=0,
+                               atol=1e-12 * np.abs(equal[1]).max() + 1e-300)
+    np.testing.assert_array_equal(m.contact_count, equal[2])
+    np.testing.assert_array_equal(m.contact_count, reference[2])
+
+
 @pytest.mark.parametrize("parallel", [False, True])
 def test_skipped_contact_tests_are_exact(monkeypatch, parallel):
     """Skipping the tests of pairs and walls that the travel bound says cannot touch yet

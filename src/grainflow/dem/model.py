@@ -47,8 +47,32 @@ PARALLEL_THRESHOLD = 6000  # particles; fewer run the serial kernels (a threaded
 # medium channel's 7233 parcels, idle machine, session 9: DEM 0.13 s per fluid step serial
 # against 0.073 s threaded, the whole coupled step 1.46x faster)
 
+#: cost of one contact in the pair kernel [in neighbour-row entries] for the balance of the
+#: thread chunks (``balanced_chunk_bounds``): the force arithmetic of a touching pair against
+#: the skipped or distance-only test of a row entry. Measured on the SSCP-I bed at 5.8 s
+#: (session 15, 2 threads, ``runs/chunk_balance2.py``): a contact costs about 170 ns, an
+#: entry 13 ns; the pair kernel's time, median of 6 rounds of the best of 8, was 4.97 ms
+#: with equal particle counts and 4.68 / 4.66 / 4.65 / 4.75 ms with 6 / 10 / 14 / 20.
+CONTACT_WORK = 10.0
+
 #: ``collision_model`` values: force-based soft spheres or impulse-based hard spheres
 COLLISION_MODELS = ("soft_sphere", "hard_sphere")
+
+
+def balanced_chunk_bounds(neighbor_count, contact_count, chunks):
+    """Particle-index bounds ``(chunks + 1,)`` of the pair kernel's thread chunks, splitting
+    the work ``w_i = 1 + n_i + CONTACT_WORK c_i`` evenly (``n_i`` the entries of particle
+    i's half row, ``c_i`` its contacts at the last force evaluation): in a bubbling bed the
+    dense half of the domain holds 1.5 x the contacts of the other, and equal particle
+    counts leave one thread idle for a tenth of the pass. Any bounds give correct forces;
+    the sums' order, and so the last bits, depend on them (``soft_sphere``)."""
+    n = neighbor_count.shape[0]
+    if n == 0 or chunks <= 1:
+        return np.linspace(0, n, chunks + 1).astype(np.int64)
+    work = np.cumsum(1.0 + neighbor_count + CONTACT_WORK * contact_count)
+    # chunk c ends after the first particle whose running work reaches c / chunks of it
+    inner = np.searchsorted(work, work[-1] * np.arange(1, chunks) / chunks) + 1
+    return np.concatenate(([0], inner, [n])).astype(np.int64)
 
 
 class InstabilityError(RuntimeError):
@@ -203,10 +227,10 @@ class DEMModel:
         # sums for other chunks' particles (zero between force passes) and the rows written
         self._spill = np.zeros((self.chunks, n if self.chunks > 1 else 0, ss.BUFFER_COLUMNS))
         self._band = np.zeros((self.chunks, 2), np.int64)
-        self._chunk_bounds = np.linspace(0, n, self.chunks + 1).astype(np.int64)
         self._add_spill = ss.add_spill if self.parallel else ss.add_spill_serial
         self.force = np.zeros((n, 3))
         self.torque = np.zeros((n, 3))
+        self.contact_count = np.zeros(n, np.int32)
         #: optional (n, 3) per-particle force [N] added in every kick (fluid forces of a
         #: coupled run); None: none
         self.external_force = None
@@ -214,7 +238,6 @@ class DEMModel:
         # when they are re-sorted (e.g. the coupling's frozen fluid state)
         self.carried = {}
         self.max_overlap = np.zeros(n)
-        self.contact_count = np.zeros(n, np.int32)
         self.wall_history = np.zeros((n, len(self.wall_type), 3))
         #: path lengths [m] and the thresholds of the skipped contact tests (soft_sphere;
         #: infinite path lengths never skip), and the round-off bound of one position
@@ -327,6 +350,8 @@ class DEMModel:
         self.neighbors, self._spare_neighbors = self._spare_neighbors, self.neighbors
         self.neighbor_count, self._spare_count = self._spare_count, self.neighbor_count
         self.position_at_build[:] = p.position
+        self._chunk_bounds = balanced_chunk_bounds(self.neighbor_count, self.contact_count,
+                                                   self.chunks)
         self.rebuild_count += 1
         self.timers["neighbors"] += _time.perf_counter() - start
 
@@ -479,6 +504,7 @@ class DEMModel:
         state = {f"particles.{k}": v for k, v in self.particles.arrays().items()}
         state.update({name: getattr(self, name) for name in self.STATE_ARRAYS})
         state["half_skin2"] = self.half_skin2
+        state["chunk_bounds"] = self._chunk_bounds
         state["counters"] = np.array([self.step_count, self.rebuild_count], np.int64)
         state["time"] = np.array([self.time])
         return state
@@ -496,6 +522,15 @@ class DEMModel:
         self._spare_neighbors = np.zeros_like(self.neighbors)
         self._spare_count = np.zeros_like(self.neighbor_count)
         assert self.history.shape[1] == width
+        # the thread chunks the stored forces were summed in; a checkpoint of another thread
+        # count, or one written before the bounds were stored, gets them anew
+        bounds = state["chunk_bounds"] if "chunk_bounds" in state else None
+        if bounds is not None and len(bounds) == self.chunks + 1 and \
+                int(bounds[-1]) == self.particles.count:
+            self._chunk_bounds = np.array(bounds, np.int64)
+        else:
+            self._chunk_bounds = balanced_chunk_bounds(self.neighbor_count,
+                                                       self.contact_count, self.chunks)
         self.step_count, self.rebuild_count = (int(v) for v in state["counters"])
         self.time = float(state["time"][0])
         self._work = None
