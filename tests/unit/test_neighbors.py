@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from conftest import make_model
-from grainflow.numerics.neighbors import build_neighbor_list, transfer_history
+from grainflow.numerics.neighbors import PackedRows, build_neighbor_list
 
 
 def _brute_force(pos, radius, skin, period):
@@ -60,7 +60,8 @@ def test_row_overflow_is_reported():
 
 def test_transfer_history_follows_pairs():
     """State follows its pair to its new slot, and to the partner's row (sign by parity)
-    when the pair changes owner; new pairs start at zero."""
+    when the pair changes owner; new pairs start at zero (packed rows, ``PackedRows``);
+    a re-sort moves rows whole and renumbers the partners."""
     old = np.array([[3, 1, 2, 0], [4, 2, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0],
                     [0, 0, 0, 0]], np.int32)
     old_count = np.array([3, 2, 0, 0, 0], np.int32)
@@ -68,21 +69,30 @@ def test_transfer_history_follows_pairs():
     history[0, :3, 0] = [30.0, 10.0, 20.0]
     history[0, :3, 1] = [3.0, 1.0, 2.0]
     history[1, :2, 0] = [140.0, 120.0]
-    retest = np.zeros((5, 4))
-    retest[0, :3] = [0.3, 0.1, 0.2]
+    rows = PackedRows(5, 2)
+    rows.load(old, old_count, history, parallel=False)
+    assert rows.entries == 5 and rows.counts.tolist() == old_count.tolist()
+    rows.retest[:5] = [0.3, 0.1, 0.2, 0.0, 0.0]
     new = np.array([[2, 4, 3, 0], [2, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0],
                     [1, 0, 0, 0]], np.int32)
-    new_count = np.array([3, 1, 0, 0, 1], np.int32)
+    new_count = np.array([3, 2, 0, 0, 1], np.int32)
     # pair (0, 1) now owned by 1; pair (1, 4) by 4; (1, 2) stays in row 1
-    new[1, :2] = [2, 0]
-    new_count[1] = 2
-    transfer_history(old, old_count, new, new_count, history, parallel=False, retest=retest,
-                     parity=(-1.0, 1.0))
+    moved = rows.transferred(new, new_count, (-1.0, 1.0), PackedRows(5, 2), parallel=False)
+    history, retest = moved.unpacked(4, parallel=False)
     assert history[0, :3, 0].tolist() == [20.0, 0.0, 30.0]
     assert retest[0, :3].tolist() == [0.2, 0.0, 0.3]
     assert history[1, :2, 0].tolist() == [120.0, -10.0] and history[1, 1, 1] == 1.0
     assert retest[1, 1] == 0.1
     assert history[4, 0, 0] == -140.0 and history[4, 0, 1] == 0.0
+    order = np.array([4, 1, 2, 3, 0])  # swap particles 0 and 4
+    inverse = np.argsort(order)
+    swapped = moved.permuted(order, inverse, PackedRows(5, 2), parallel=False)
+    assert swapped.counts.tolist() == [1, 2, 0, 0, 3]
+    s0, s1 = swapped.row_start[0], swapped.row_start[4]
+    assert swapped.neighbors[s0] == 1 and swapped.neighbors[s1:s1 + 3].tolist() == [2, 0, 3]
+    h2, r2 = swapped.unpacked(4, parallel=False)
+    np.testing.assert_array_equal(h2[4], history[0])
+    np.testing.assert_array_equal(r2[1], retest[1])
 
 
 def test_tangential_springs_survive_rebuilds_and_sorting():

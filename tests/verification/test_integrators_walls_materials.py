@@ -251,9 +251,8 @@ def test_threaded_pair_forces_do_not_depend_on_the_chunk_bounds(monkeypatch):
     assert balanced[1] < 0.9 * pos.shape[0] / m.chunks, balanced
     reference = [np.array(a, copy=True) for a in (m.force, m.torque, m.contact_count)]
     m._chunk_bounds = np.linspace(0, pos.shape[0], m.chunks + 1).astype(np.int64)
-    m.invalidate_skipped_tests()
-    m.history[:] = 0.0  # the springs of the next evaluation must not differ either:
     state = {k: np.array(v, copy=True) for k, v in m.state_dict().items()}
+    m.load_state_dict(state)  # both evaluations from the same springs
     m._compute_forces()
     equal = [np.array(a, copy=True) for a in (m.force, m.torque, m.contact_count)]
     m.load_state_dict(state)  # a checkpoint keeps the chunks its forces were summed in

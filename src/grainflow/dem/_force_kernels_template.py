@@ -55,14 +55,16 @@ def contact(s0, s1, s2, overlap, nx, ny, nz, vcx, vcy, vcz, wrx, wry, wrz,
             mrx, mry, mrz, s0, s1, s2)
 
 def pair_kernel(position, velocity, angular_velocity, radius, mass, material, neighbors,
-                neighbor_count, history, retest, path_length, table, period, inv_period, dt,
+                row_start, history, retest, path_length, table, period, inv_period, dt,
                 force, torque, contact_count, max_overlap, spill, band, chunk_bounds):
-    """Pair forces over the half rows, per particle range (``soft_sphere``, chunks): sums
+    """Pair forces over the packed half rows (``numerics.neighbors.PackedRows``: particle
+    i's partners ``neighbors[row_start[i]:row_start[i + 1]]``, their springs ``history``
+    and test thresholds ``retest`` alike), per particle range (``soft_sphere``, chunks): sums
     for the chunk's own particles go to ``force``, ``torque``, ``contact_count`` and
     ``max_overlap`` (overwritten), those for other chunks' particles to ``spill[c]``
     (zero on entry; ``band[c]`` the range of rows written) for ``add_spill``. A pair found
     apart by a gap g is not tested again until the two particles' path lengths have grown
-    by g together (``retest[i, k]``; skipped tests): it cannot touch before."""
+    by g together (``retest[e]``; skipped tests): it cannot touch before."""
     nchunk = spill.shape[0]
     n = position.shape[0]
     for c in prange(nchunk):
@@ -89,10 +91,10 @@ def pair_kernel(position, velocity, angular_velocity, radius, mass, material, ne
             touching = 0
             deepest = 0.0
             path_i = path_length[i]
-            for k in range(neighbor_count[i]):
-                j = neighbors[i, k]
+            for e in range(row_start[i], row_start[i + 1]):
+                j = neighbors[e]
                 travel = path_i + path_length[j]
-                if retest[i, k] > travel:
+                if retest[e] > travel:
                     continue
                 dx = minimum_image(position[j, 0] - position[i, 0], period[0], inv_period[0])
                 dy = minimum_image(position[j, 1] - position[i, 1], period[1], inv_period[1])
@@ -101,10 +103,10 @@ def pair_kernel(position, velocity, angular_velocity, radius, mass, material, ne
                 rj = radius[j]
                 rsum = ri + rj
                 if d2 >= rsum * rsum:
-                    history[i, k, 0] = 0.0
-                    history[i, k, 1] = 0.0
-                    history[i, k, 2] = 0.0
-                    retest[i, k] = retest_threshold(travel, math.sqrt(d2) - rsum, rsum)
+                    history[e, 0] = 0.0
+                    history[e, 1] = 0.0
+                    history[e, 2] = 0.0
+                    retest[e] = retest_threshold(travel, math.sqrt(d2) - rsum, rsum)
                     continue
                 dist = math.sqrt(d2)
                 overlap = rsum - dist
@@ -123,15 +125,15 @@ def pair_kernel(position, velocity, angular_velocity, radius, mass, material, ne
                 m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
                 r_eff = ri * rj / rsum
                 fx, fy, fz, cx, cy, cz, mx, my, mz, s0, s1, s2 = contact(
-                    history[i, k, 0], history[i, k, 1], history[i, k, 2], overlap,
+                    history[e, 0], history[e, 1], history[e, 2], overlap,
                     nx, ny, nz, vcx, vcy, vcz,
                     angular_velocity[i, 0] - angular_velocity[j, 0],
                     angular_velocity[i, 1] - angular_velocity[j, 1],
                     angular_velocity[i, 2] - angular_velocity[j, 2],
                     m_eff, r_eff, table, mi, material[j], dt)
-                history[i, k, 0] = s0
-                history[i, k, 1] = s1
-                history[i, k, 2] = s2
+                history[e, 0] = s0
+                history[e, 1] = s1
+                history[e, 2] = s2
                 fxi += fx
                 fyi += fy
                 fzi += fz

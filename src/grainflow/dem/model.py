@@ -6,8 +6,11 @@ One step (forces are valid at the end of every step, which a checkpoint stores):
     velocity_verlet  v += a dt/2; x += v dt;   [rebuild];  forces(x, v);  v += a dt/2
 
 Pairs are kept in half neighbour lists (one row per pair, owned by the particle in the
-earlier search cell, see ``numerics.neighbors``) and their forces accumulated per thread
-chunk (``soft_sphere``); results are bit-for-bit reproducible for a given thread count. The
+earlier search cell, see ``numerics.neighbors``; the builder's fixed-width rows are
+``neighbors``, the pairs with their springs and test thresholds are stored packed,
+``numerics.neighbors.PackedRows``) and their forces accumulated per thread chunk
+(``soft_sphere``, chunks balanced by work); results are bit-for-bit reproducible for a
+given thread count. The
 neighbour list is rebuilt when some particle has moved more than half its skin since the last
 build (one skin for every particle, or with ``skin_lookahead`` each particle's own, from its
 speed: below); every ``sort_every`` rebuilds the particles are reordered by cell for memory
@@ -250,6 +253,10 @@ class DEMModel:
         self.position_at_build = particles.position.copy()
         self.timers = {"neighbors": 0.0, "forces": 0.0, "integration": 0.0}
         self._work = None
+        # the pairs and their state (springs, test thresholds), packed (nb.PackedRows; the
+        # builder's fixed-width rows are ``neighbors``), and the target of the next transfer
+        self._rows = nb.PackedRows(n, 3)
+        self._spare_rows = nb.PackedRows(n, 3)
         self._allocate_rows(32)
         self.neighbor_count[:] = 0
         self._rebuild(sort=False, fit_width=True)
@@ -262,23 +269,34 @@ class DEMModel:
             self._compute_forces()
 
     # ------------------------------------------------------------------ neighbour lists
-    def _allocate_rows(self, width, keep_history=False):
+    @property
+    def history(self):
+        """Per-pair contact state (N, width, 3) in the layout of ``neighbors`` (tangential
+        springs; zero past a row's ``neighbor_count``): a read-only copy of the packed
+        state (``nb.PackedRows``)."""
+        history, _ = self._rows.unpacked(self.neighbors.shape[1], self.parallel)
+        history.flags.writeable = False
+        return history
+
+    @property
+    def retest(self):
+        """Skipped-test thresholds (N, width) [m] in the layout of ``neighbors``
+        (``soft_sphere``): a read-only copy, as ``history``."""
+        _, retest = self._rows.unpacked(self.neighbors.shape[1], self.parallel)
+        retest.flags.writeable = False
+        return retest
+
+    def _allocate_rows(self, width, keep_counts=False):
+        """Fixed-width rows of ``width`` for the builder (``neighbors`` and its spare); the
+        current rows are kept (widened) with ``keep_counts``."""
         n = self.particles.count
-        old_history = getattr(self, "history", None) if keep_history else None
-        old_neighbors = getattr(self, "neighbors", None) if keep_history else None
+        old_neighbors = getattr(self, "neighbors", None) if keep_counts else None
         self.neighbors = np.zeros((n, width), np.int32)
         self._spare_neighbors = np.zeros((n, width), np.int32)
         if old_neighbors is not None:
             w = min(width, old_neighbors.shape[1])
             self.neighbors[:, :w] = old_neighbors[:, :w]
-        self.history = np.zeros((n, width, 3))
-        self.retest = np.zeros((n, width))
-        self._spare_history = np.zeros((n, width, 3))  # targets of the re-sort
-        self._spare_retest = np.zeros((n, width))
-        if old_history is not None:
-            w = min(width, old_history.shape[1])
-            self.history[:, :w] = old_history[:, :w]
-        if not keep_history:
+        if not keep_counts:
             self.neighbor_count = np.zeros(n, np.int32)
         self._spare_count = np.zeros(n, np.int32)
 
@@ -294,12 +312,10 @@ class DEMModel:
         inverse = np.empty_like(order)
         inverse[order] = np.arange(order.size)
         p.permute(order)
-        spares = (self._spare_neighbors, self._spare_history, self._spare_retest)
-        current = (self.neighbors, self.history, self.retest)
-        self.neighbors, self.history, self.retest = nb.permute_rows(
-            order, inverse, self.neighbors, self.neighbor_count, self.history, self.retest,
-            spares, self.parallel)
-        self._spare_neighbors, self._spare_history, self._spare_retest = current
+        # the pairs (the transfer's old lists) follow; the builder's fixed-width rows are
+        # stale until the build that follows every re-sort (``_rebuild``)
+        self._rows, self._spare_rows = (
+            self._rows.permuted(order, inverse, self._spare_rows, self.parallel), self._rows)
         for name in ("force", "torque", "max_overlap", "contact_count", "wall_history",
                      "wall_retest", "path_length", "neighbor_count", "position_at_build",
                      "half_skin2"):
@@ -339,14 +355,12 @@ class DEMModel:
             width = self.neighbors.shape[1]
             if needed <= width and not (fit_width and width > needed + 8):
                 break
-            self._allocate_rows(max(needed + 6, 8), keep_history=True)
+            self._allocate_rows(max(needed + 6, 8), keep_counts=True)
             fit_width = False
-        current = (self.history, self.retest)
-        self.history, self.retest = nb.transfer_history(
-            self.neighbors, self.neighbor_count, self._spare_neighbors, self._spare_count,
-            self.history, parallel=self.parallel, retest=self.retest,
-            parity=self._state_parity, out=(self._spare_history, self._spare_retest))
-        self._spare_history, self._spare_retest = current
+        self._rows, self._spare_rows = (
+            self._rows.transferred(self._spare_neighbors, self._spare_count,
+                                   self._state_parity, self._spare_rows, self.parallel),
+            self._rows)
         self.neighbors, self._spare_neighbors = self._spare_neighbors, self.neighbors
         self.neighbor_count, self._spare_count = self._spare_count, self.neighbor_count
         self.position_at_build[:] = p.position
@@ -359,9 +373,10 @@ class DEMModel:
     def _compute_forces(self):
         start = _time.perf_counter()
         p = self.particles
+        rows = self._rows
         self._pair_kernel(p.position, p.velocity, p.angular_velocity, p.radius, p.mass,
-                          p.material, self.neighbors, self.neighbor_count, self.history,
-                          self.retest, self.path_length, self.table, self.period,
+                          p.material, rows.neighbors, rows.row_start, rows.history,
+                          rows.retest, self.path_length, self.table, self.period,
                           self.inv_period, self.dt, self.force, self.torque,
                           self.contact_count, self.max_overlap, self._spill, self._band,
                           self._chunk_bounds)
@@ -513,7 +528,12 @@ class DEMModel:
         for name in self.particles.FIELDS:
             setattr(self.particles, name, np.ascontiguousarray(state[f"particles.{name}"]))
         for name in self.STATE_ARRAYS:
-            setattr(self, name, np.ascontiguousarray(state[name]))
+            if name != "history":
+                setattr(self, name, np.ascontiguousarray(state[name]))
+        self._rows = nb.PackedRows(self.particles.count, 3)
+        self._spare_rows = nb.PackedRows(self.particles.count, 3)
+        self._rows.load(self.neighbors, self.neighbor_count,
+                        np.ascontiguousarray(state["history"]), self.parallel)
         # the skins the stored list was built with; a checkpoint written before they were
         # stored does not say, so its list is rebuilt as soon as a particle moves
         self.half_skin2 = np.array(state["half_skin2"]) if "half_skin2" in state else \
@@ -521,7 +541,7 @@ class DEMModel:
         width = self.neighbors.shape[1]
         self._spare_neighbors = np.zeros_like(self.neighbors)
         self._spare_count = np.zeros_like(self.neighbor_count)
-        assert self.history.shape[1] == width
+        assert state["history"].shape[1] == width
         # the thread chunks the stored forces were summed in; a checkpoint of another thread
         # count, or one written before the bounds were stored, gets them anew
         bounds = state["chunk_bounds"] if "chunk_bounds" in state else None
@@ -541,9 +561,7 @@ class DEMModel:
         particles other than by :meth:`step`; ``soft_sphere``, skipped tests)."""
         self.path_length = np.full(self.particles.count,
                                    0.0 if self.skip_contact_tests else math.inf)
-        self.retest = np.zeros(self.neighbors.shape)
-        self._spare_history = np.zeros_like(self.history)
-        self._spare_retest = np.zeros_like(self.retest)
+        self._rows.retest[:] = 0.0
         self.wall_retest = np.zeros(self.particles.count)
 
 

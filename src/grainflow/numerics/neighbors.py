@@ -7,10 +7,11 @@ partner's cell is positive in x, or zero in x and positive in y, or zero in both
 in z), in a shared cell the one with the smaller permanent id (``ident``, so that a re-sort
 of the arrays does not change it). Each particle then scans only the forward half of its
 block of cells (half the candidates of scanning it all and keeping the pairs of one side).
-Rows are fixed-width ``(N, max_neighbors)`` int32; a row longer than the width raises the
-overflow count returned by the builder, and the launcher widens and rebuilds. Per-contact
-state (tangential springs) follows its pair across rebuilds, also when the pair changes
-owner because a particle crossed a cell face (``transfer_history``: the pair is looked up in
+The builder writes fixed-width ``(N, max_neighbors)`` int32 rows; a row longer than the width
+raises the overflow count returned by the builder, and the launcher widens and rebuilds.
+The lists and their per-pair state are kept packed (``PackedRows``). Per-contact state
+(tangential springs) follows its pair across rebuilds, also when the pair changes owner
+because a particle crossed a cell face (``PackedRows.transferred``: the pair is looked up in
 the new owner's old row, then in the partner's, and the state components that change sign
 with the pair's order are negated).
 
@@ -227,103 +228,175 @@ def _build_rows_py(position, radius, skin, period, inv_period, shape, cell_of, c
         neighbor_count[i] = count
 
 
-def _transfer_history_py(old_neighbors, old_count, new_neighbors, new_count, old_history,
-                         new_history, old_retest, new_retest, parity):
-    """Per-contact state in the new neighbour order (out of place).
+def _transfer_packed_py(old_start, old_neighbors, old_history, old_retest, new_rows,
+                        new_count, new_start, new_neighbors, new_history, new_retest, parity):
+    """Per-pair state in the new neighbour order (``PackedRows.transferred``).
 
-    ``old_history[i, k]`` (and ``old_retest[i, k]`` when it has columns) belongs to pair
-    (i, old_neighbors[i, k]); on exit ``new_history[i, k]`` (``new_retest``) belongs to
-    (i, new_neighbors[i, k]). A pair is looked up in row i of the old lists, else (it changed
-    owner) in the old row of its partner, its state components then multiplied by
-    ``parity`` (-1 for those that change sign with the pair's order, such as a tangential
-    spring, +1 for the others); pairs that are new get zero state."""
-    n = new_history.shape[0]
-    width = new_history.shape[1]
-    depth = new_history.shape[2]
-    carry = new_retest.shape[1] > 0
-    for i in prange(n):
-        m_old = min(old_count[i], width)
-        for k in range(min(new_count[i], width)):
-            j = new_neighbors[i, k]
-            kept = -1  # slot in i's old row
-            for m in range(m_old):
-                if old_neighbors[i, m] == j:
-                    kept = m
+    Old entry e of row i (``old_start[i] <= e < old_start[i + 1]``) holds pair
+    (i, old_neighbors[e]); new entry ``new_start[i] + k`` gets pair (i, new_rows[i, k])
+    (``new_rows`` the fixed-width rows of the builder) with its state: the pair is looked up
+    in row i of the old lists, else (it changed owner) in the old row of its partner, its
+    state components then multiplied by ``parity`` (-1 for those that change sign with the
+    pair's order, such as a tangential spring, +1 for the others); new pairs get zero state
+    and a zero test threshold (test at the next pass)."""
+    depth = new_history.shape[1]
+    for i in prange(new_count.shape[0]):
+        base = new_start[i]
+        for k in range(new_count[i]):
+            j = new_rows[i, k]
+            e = base + k
+            new_neighbors[e] = j
+            source = -1
+            sign = 1
+            for m in range(old_start[i], old_start[i + 1]):
+                if old_neighbors[m] == j:
+                    source = m
                     break
-            moved = -1  # slot in j's old row (the pair changed owner)
-            if kept < 0:
-                for m in range(min(old_count[j], width)):
-                    if old_neighbors[j, m] == i:
-                        moved = m
+            if source < 0:  # the pair changed owner: in j's old row
+                for m in range(old_start[j], old_start[j + 1]):
+                    if old_neighbors[m] == i:
+                        source = m
+                        sign = -1
                         break
-            for d in range(depth):
-                if kept >= 0:
-                    new_history[i, k, d] = old_history[i, kept, d]
-                elif moved >= 0:
-                    new_history[i, k, d] = parity[d] * old_history[j, moved, d]
-                else:
-                    new_history[i, k, d] = 0.0
-            if carry:
-                if kept >= 0:
-                    new_retest[i, k] = old_retest[i, kept]
-                elif moved >= 0:
-                    new_retest[i, k] = old_retest[j, moved]
-                else:
-                    new_retest[i, k] = 0.0
+            if source < 0:
+                for d in range(depth):
+                    new_history[e, d] = 0.0
+                new_retest[e] = 0.0
+            else:
+                for d in range(depth):
+                    new_history[e, d] = parity[d] * old_history[source, d] if sign < 0 \
+                        else old_history[source, d]
+                new_retest[e] = old_retest[source]
 
 
-def _permute_rows_py(order, inverse, neighbors, count, history, retest, new_neighbors,
-                     new_history, new_retest):
-    """Neighbour rows and their per-pair state after reordering the particles (new particle
-    r = old particle ``order[r]``, ``inverse`` the inverse permutation): row r becomes old
-    row ``order[r]`` with its neighbour indices renumbered; only the ``count`` valid entries
-    are copied (the rows' tails are never read)."""
-    depth = history.shape[2]
+def _permute_packed_py(order, inverse, old_start, old_neighbors, old_history, old_retest,
+                       new_start, new_neighbors, new_history, new_retest):
+    """Packed rows after reordering the particles (new particle r = old particle
+    ``order[r]``, ``inverse`` the inverse permutation): row r becomes old row ``order[r]``
+    with its neighbour indices renumbered."""
+    depth = old_history.shape[1]
     for r in prange(order.shape[0]):
         o = order[r]
-        for k in range(count[o]):
-            new_neighbors[r, k] = inverse[neighbors[o, k]]
-            new_retest[r, k] = retest[o, k]
+        shift = new_start[r] - old_start[o]
+        for e in range(old_start[o], old_start[o + 1]):
+            new_neighbors[e + shift] = inverse[old_neighbors[e]]
+            new_retest[e + shift] = old_retest[e]
             for d in range(depth):
-                new_history[r, k, d] = history[o, k, d]
+                new_history[e + shift, d] = old_history[e, d]
 
 
-def permute_rows(order, inverse, neighbors, count, history, retest, out, parallel=True):
-    """Write ``(neighbors, history, retest)`` reordered (``_permute_rows_py``) into the
-    arrays ``out`` (same shapes; reused spares: a 40 MB allocation costs more in page faults
-    than the copy) and return them."""
-    kernel = _permute_parallel if parallel else _permute_serial
-    kernel(order, inverse, neighbors, count, history, retest, *out)
-    return out
+def _pack_rows_py(rows, count, history, row_start, packed_neighbors, packed_history):
+    """Copy the ``count[i]`` valid entries of fixed-width row i (``rows``, ``history``) to
+    ``row_start[i]:row_start[i + 1]`` of the packed arrays."""
+    depth = history.shape[2]
+    for i in prange(count.shape[0]):
+        e = row_start[i]
+        for k in range(count[i]):
+            packed_neighbors[e + k] = rows[i, k]
+            for d in range(depth):
+                packed_history[e + k, d] = history[i, k, d]
+
+
+def _unpack_rows_py(row_start, packed_history, packed_retest, history, retest):
+    """The packed per-pair state into fixed-width rows (zero past each row's count)."""
+    depth = packed_history.shape[1]
+    for i in prange(row_start.shape[0] - 1):
+        for e in range(row_start[i], row_start[i + 1]):
+            k = e - row_start[i]
+            retest[i, k] = packed_retest[e]
+            for d in range(depth):
+                history[i, k, d] = packed_history[e, d]
 
 
 _build_rows, _build_rows_serial = parallel_and_serial(_build_rows_py, cache=True)
-_permute_parallel, _permute_serial = parallel_and_serial(_permute_rows_py, cache=True)
-_transfer_parallel, _transfer_serial = parallel_and_serial(_transfer_history_py, cache=True)
+_transfer_parallel, _transfer_serial = parallel_and_serial(_transfer_packed_py, cache=True)
+_permute_parallel, _permute_serial = parallel_and_serial(_permute_packed_py, cache=True)
+_pack_parallel, _pack_serial = parallel_and_serial(_pack_rows_py, cache=True)
+_unpack_parallel, _unpack_serial = parallel_and_serial(_unpack_rows_py, cache=True)
 
 
-def transfer_history(old_neighbors, old_count, new_neighbors, new_count, history, parallel=True,
-                     retest=None, parity=None, out=None):
-    """Per-contact state in the new neighbour order (``_transfer_history_py``).
+class PackedRows:
+    """Neighbour rows with their per-pair state, packed row after row (CSR): the entries
+    ``row_start[i]:row_start[i + 1]`` are particle i's partners (``neighbors``), the pairs'
+    contact state (``history``, e.g. the tangential spring) and skipped-test thresholds
+    (``retest``).
 
-    ``history`` (N, W, D) and optionally ``retest`` (N, W) in the old order; ``parity`` (D,)
-    the sign each state component takes when a pair changes owner (default all -1, the
-    tangential spring). Written into ``out = (history, retest)`` arrays of the same shapes
-    when given (reused spares) and returned; without ``out``, ``history`` and ``retest`` are
-    updated in place (through a copy)."""
-    kernel = _transfer_parallel if parallel else _transfer_serial
-    depth = history.shape[2]
-    parity = -np.ones(depth) if parity is None else np.asarray(parity, np.float64)
-    if retest is None:
-        retest = np.zeros((history.shape[0], 0))
-    if out is None:
-        old_history, old_retest = history.copy(), retest.copy()
-        kernel(old_neighbors, old_count, new_neighbors, new_count, old_history, history,
-               old_retest, retest, parity)
+    The builder writes fixed-width rows (``build_neighbor_list``); the pairs and their state
+    are kept packed, so that the force pass, the transfer at a rebuild and the re-sort read
+    only the valid entries, consecutively (SSCP-I: 4.4 entries in rows of width 19, a
+    quarter of the bytes). The arrays grow by a quarter when the entries outgrow them and
+    are never shrunk.
+
+    Parameters
+    ----------
+    count : int
+        Number of particles (rows).
+    depth : int
+        Per-pair state components.
+    """
+
+    def __init__(self, count, depth):
+        self.row_start = np.zeros(int(count) + 1, np.int64)
+        self.neighbors = np.zeros(0, np.int32)
+        self.history = np.zeros((0, int(depth)))
+        self.retest = np.zeros(0)
+
+    @property
+    def entries(self):
+        """Number of pairs held."""
+        return int(self.row_start[-1])
+
+    @property
+    def counts(self):
+        """Entries per row (N,)."""
+        return np.diff(self.row_start).astype(np.int32)
+
+    def _reserve(self, counts):
+        np.cumsum(counts, out=self.row_start[1:])
+        total = self.entries
+        if total > self.neighbors.shape[0]:
+            capacity = total + total // 4 + 16
+            self.neighbors = np.zeros(capacity, np.int32)
+            self.history = np.zeros((capacity, self.history.shape[1]))
+            self.retest = np.zeros(capacity)
+
+    def transferred(self, rows, count, parity, out, parallel=True):
+        """``out`` (another PackedRows of the same size) filled with the new fixed-width
+        ``rows`` (``count`` valid entries each) and the state of each pair carried over
+        from these (``_transfer_packed_py``); returns ``out``."""
+        out._reserve(count)
+        kernel = _transfer_parallel if parallel else _transfer_serial
+        kernel(self.row_start, self.neighbors, self.history, self.retest, rows, count,
+               out.row_start, out.neighbors, out.history, out.retest,
+               np.asarray(parity, np.float64))
+        return out
+
+    def permuted(self, order, inverse, out, parallel=True):
+        """``out`` filled with these rows after the particle reordering ``order`` (new
+        particle r = old ``order[r]``; ``inverse`` its inverse); returns ``out``."""
+        out._reserve(self.counts[order])
+        kernel = _permute_parallel if parallel else _permute_serial
+        kernel(order, inverse, self.row_start, self.neighbors, self.history, self.retest,
+               out.row_start, out.neighbors, out.history, out.retest)
+        return out
+
+    def load(self, rows, count, history, parallel=True):
+        """Fill from fixed-width ``rows`` and ``history`` (N, W, depth), ``count`` valid
+        entries each; zero test thresholds."""
+        self._reserve(count)
+        kernel = _pack_parallel if parallel else _pack_serial
+        kernel(rows, count, history, self.row_start, self.neighbors, self.history)
+        self.retest[:self.entries] = 0.0
+
+    def unpacked(self, width, parallel=True):
+        """``(history, retest)`` as fixed-width rows (N, width, depth) and (N, width), zero
+        past each row's count."""
+        n = self.row_start.shape[0] - 1
+        history = np.zeros((n, width, self.history.shape[1]))
+        retest = np.zeros((n, width))
+        kernel = _unpack_parallel if parallel else _unpack_serial
+        kernel(self.row_start, self.history, self.retest, history, retest)
         return history, retest
-    kernel(old_neighbors, old_count, new_neighbors, new_count, history, out[0], retest,
-           out[1], parity)
-    return out
 
 
 def build_neighbor_list(position, radius, skin, lower, upper, period, inv_period, neighbors,
