@@ -53,8 +53,8 @@ PARALLEL_THRESHOLD = 6000  # particles; fewer run the serial kernels (a threaded
 #: cost of one contact in the pair kernel [in neighbour-row entries] for the balance of the
 #: thread chunks (``balanced_chunk_bounds``): the force arithmetic of a touching pair against
 #: the skipped or distance-only test of a row entry. Measured on the SSCP-I bed at 5.8 s
-#: (session 15, 2 threads, ``runs/chunk_balance2.py``): a contact costs about 170 ns, an
-#: entry 13 ns; the pair kernel's time, median of 6 rounds of the best of 8, was 4.97 ms
+#: (session 15, 2 threads, ``benchmarks/chunk_balance.py``): a contact costs about 170 ns,
+#: an entry 13 ns; the pair kernel's time, median of 6 rounds of the best of 8, was 4.97 ms
 #: with equal particle counts and 4.68 / 4.66 / 4.65 / 4.75 ms with 6 / 10 / 14 / 20.
 CONTACT_WORK = 10.0
 
