@@ -24,6 +24,7 @@ from grainflow.dem.interactions import Material, PairParameters, pair_table
 from grainflow.dem.model import DEMModel
 from grainflow.dem.particles import Particles
 from grainflow.dem.walls import PlaneWall
+from grainflow.numerics.neighbors import PackedRows
 
 DIAMETER = 3.256e-3
 DENSITY = 1131.0
@@ -65,6 +66,8 @@ def state_bytes(model):
     total = sum(v.nbytes for v in model.particles.arrays().values())
     for value in vars(model).values():
         if isinstance(value, np.ndarray) and value.ndim and value.shape[0] == model.particles.count:
+            total += value.nbytes
+        elif isinstance(value, PackedRows):  # the pairs and their springs
             total += value.nbytes
     if model._work:
         total += sum(v.nbytes for v in model._work.values())

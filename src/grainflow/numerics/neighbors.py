@@ -347,6 +347,12 @@ class PackedRows:
         return int(self.row_start[-1])
 
     @property
+    def nbytes(self):
+        """Bytes held (allocated capacity)."""
+        return sum(a.nbytes for a in (self.row_start, self.neighbors, self.history,
+                                      self.retest))
+
+    @property
     def counts(self):
         """Entries per row (N,)."""
         return np.diff(self.row_start).astype(np.int32)
