@@ -101,7 +101,8 @@ def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=N
     per = {k: v / total_simulated for k, v in model.timings.items()}
     return {
         "case": case, "from_run": None if from_run is None else str(from_run),
-        "start_time": simulated_start, "end_time": model.time, "particles": n, "fluid_cells": model.flow.grid.num_cells,
+        "start_time": simulated_start, "end_time": model.time, "particles": n,
+        "fluid_cells": model.flow.grid.num_cells,
         "fluid_dt": model.dt, "substeps": model.substeps, "timed_fluid_steps": steps,
         "warmup_steps": warmup, "build_seconds": build,
         "wall_seconds_per_simulated_second": wall / simulated,
