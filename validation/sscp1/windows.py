@@ -12,5 +12,7 @@ for spec in sys.argv[2:]:
     a, b = (float(v) for v in spec.split(":"))
     w = (t >= a) & (t < b if b > 0 else True)
     u = mean_with_uncertainty(dp[w], dt)
-    print(f"  {a:.2f}-{(t[w][-1] if b <= 0 else b):.2f} s: {w.sum()} samples ({u['independent_samples']:.0f} independent), "
-          f"mean {u['mean']:.3f} +- {u['standard_error_from_time_scale']:.3f} kPa (batch +- {u['standard_error_batch_means']:.3f}), rms {u['std']:.3f}")
+    end = t[w][-1] if b <= 0 else b
+    print(f"  {a:.2f}-{end:.2f} s: {w.sum()} samples ({u['independent_samples']:.0f} "
+          f"independent), mean {u['mean']:.3f} +- {u['standard_error_from_time_scale']:.3f} "
+          f"kPa (batch +- {u['standard_error_batch_means']:.3f}), rms {u['std']:.3f}")

@@ -258,7 +258,6 @@ class DEMModel:
         self._rows = nb.PackedRows(n, 3)
         self._spare_rows = nb.PackedRows(n, 3)
         self._allocate_rows(32)
-        self.neighbor_count[:] = 0
         self._rebuild(sort=False, fit_width=True)
         if collision_model == "hard_sphere":
             from grainflow.dem.hard_sphere import HardSphereCollisions
@@ -286,18 +285,14 @@ class DEMModel:
         retest.flags.writeable = False
         return retest
 
-    def _allocate_rows(self, width, keep_counts=False):
-        """Fixed-width rows of ``width`` for the builder (``neighbors`` and its spare); the
-        current rows are kept (widened) with ``keep_counts``."""
+    def _allocate_rows(self, width):
+        """Empty fixed-width rows of ``width`` for the builder (``neighbors``, its spare and
+        their counts). The current pairs live in ``_rows`` (packed), which the transfer
+        reads, so widening needs no copy of the old fixed-width rows."""
         n = self.particles.count
-        old_neighbors = getattr(self, "neighbors", None) if keep_counts else None
         self.neighbors = np.zeros((n, width), np.int32)
         self._spare_neighbors = np.zeros((n, width), np.int32)
-        if old_neighbors is not None:
-            w = min(width, old_neighbors.shape[1])
-            self.neighbors[:, :w] = old_neighbors[:, :w]
-        if not keep_counts:
-            self.neighbor_count = np.zeros(n, np.int32)
+        self.neighbor_count = np.zeros(n, np.int32)
         self._spare_count = np.zeros(n, np.int32)
 
     def _sort_by_cell(self):
@@ -355,7 +350,7 @@ class DEMModel:
             width = self.neighbors.shape[1]
             if needed <= width and not (fit_width and width > needed + 8):
                 break
-            self._allocate_rows(max(needed + 6, 8), keep_counts=True)
+            self._allocate_rows(max(needed + 6, 8))
             fit_width = False
         self._rows, self._spare_rows = (
             self._rows.transferred(self._spare_neighbors, self._spare_count,
