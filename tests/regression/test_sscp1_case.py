@@ -12,13 +12,13 @@ import pytest
 
 from grainflow.cases import load_case
 from grainflow.cli import main
-from grainflow.validation import read_reference_csv, shared_dir
+from grainflow.validation import read_reference_csv, table_file
 from grainflow.validation.sscp1 import SOLIDS_WEIGHT_KPA, analyse, solids_weight_kpa, summarise
 
 
 def test_sscp1_case_matches_table_2_1():
     config = load_case("sscp1", [])
-    header, rows = read_reference_csv(shared_dir() / "reference" / "tables" / "sscp1_bed.csv")
+    header, rows = read_reference_csv(table_file("sscp1_bed.csv"))
     insert = config.particles.insert[0]
     assert insert.count == 92948 and insert.diameter == pytest.approx(3.256e-3)
     assert config.materials[0].density == 1131.0

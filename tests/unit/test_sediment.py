@@ -26,14 +26,14 @@ import pytest
 
 from grainflow.particles_in_fluid import terminal_velocity
 from grainflow.physics import sediment as sed
-from grainflow.validation import read_reference_csv, shared_dir
+from grainflow.validation import read_reference_csv, table_file
 
 G, S, D = 9.81, 2.65, 0.5e-3
 SPHERE = dict(corey_shape_factor=1.0, powers_roundness=6.0)
 
 
 def test_shields_of_the_case_table_and_einstein_round_trip():
-    _, rows = read_reference_csv(shared_dir() / "reference" / "tables" / "sediment_cases.csv")
+    _, rows = read_reference_csv(table_file("sediment_cases.csv"))
     u_tau = np.array([r["Re_tau"] for r in rows]) * 8.9e-7 / 0.04     # header: nu, H
     table = np.array([r["shields"] for r in rows])
     tau = sed.shields_parameter(u_tau, D, S, G)

@@ -7,7 +7,7 @@
 * The friction cone |F_t| <= f |F_n| at every step of an impact.
 
 The set-up values are the physical parameters of those cases (not the measured data, which
-the validation runs read from the shared folder). Each kernel combination compiles once
+the validation runs read from the package data, grainflow.data). Each kernel combination compiles once
 (a few seconds each); the runs themselves take well under a second.
 """
 

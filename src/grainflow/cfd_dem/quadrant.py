@@ -29,10 +29,10 @@ returns the fraction of time (sample weights = time intervals, uniform by defaul
 fraction of the particle flux carried during that quadrant, ``sum_q q_loc dt / sum_all q_loc dt``
 (all samples, hole included, in the denominator), and their ratio.
 
-The seed table (``../shared/reference/tables/sediment_quadrant.csv``, tau* = 0.021) has the
-columns ``pct_sediment_transport``, ``pct_event_time`` and ``integrated_measure``; the last is,
-within the rounding of the two percentages, ``100 pct_sediment_transport / pct_event_time``
-(19/16 -> 116 within [114, 126]; 29/27 -> 109; 14/15 -> 93.3; 38/42 -> 90.6), so it is compared
+The seed table (``sediment_quadrant.csv``, package data ``grainflow/data/tables``, tau* = 0.021)
+has the columns ``pct_sediment_transport``, ``pct_event_time`` and ``integrated_measure``; the
+last is, within the rounding of the two percentages, ``100 pct_sediment_transport /
+pct_event_time`` (19/16 -> 116 within [114, 126]; 29/27 -> 109; 14/15 -> 93.3; 38/42 -> 90.6), so it is compared
 with ``100 flux_fraction / time_fraction`` here (our reading of the table, not stated in the
 seed). ``write_quadrant_table`` writes the table and a bar figure next to the seed values.
 """
@@ -49,15 +49,15 @@ from grainflow.coupling.interpolation import Interpolator
 
 QUADRANTS = ("outward_interaction", "ejection", "inward_interaction", "sweep")
 REFERENCES = ("time", "running", "plane", "none")
-SEED_TABLE = None  # default: validation.shared_dir() / reference/tables/sediment_quadrant.csv
+SEED_TABLE = None  # default: the packaged table, seed_table_path()
 
 
 def seed_table_path():
-    """Path of table 4.4 (``sediment_quadrant.csv``) in the shared folder
-    (``grainflow.validation.shared_dir``: $GRAINFLOW_SHARED or ``<repo>/../shared``)."""
-    from grainflow.validation import shared_dir
+    """Table 4.4 (``sediment_quadrant.csv``) in the package data (``grainflow.data``; a
+    copy of the project's reference table, provenance header included)."""
+    from grainflow.data import reference_path
 
-    return shared_dir() / "reference" / "tables" / "sediment_quadrant.csv"
+    return reference_path("tables", "sediment_quadrant.csv")
 
 
 # ---------------------------------------------------------------------- pure analysis
@@ -330,7 +330,8 @@ def read_seed_table(path=SEED_TABLE):
     """{event: {pct_sediment_transport, pct_event_time, integrated_measure}} of table 4.4."""
     out = {}
     path = seed_table_path() if path is None else path
-    with open(path, newline="") as handle:
+    opened = path.open(newline="") if hasattr(path, "is_file") else open(path, newline="")
+    with opened as handle:
         for row in csv.DictReader(line for line in handle if not line.startswith("#")):
             out[row["event"]] = {k: float(v) for k, v in row.items() if k != "event"}
     return out
@@ -347,11 +348,9 @@ def write_quadrant_table(result, output, seed=SEED_TABLE, note=""):
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
     if seed is None:
-        try:
-            seed = seed_table_path()
-        except FileNotFoundError:  # no shared folder: write our numbers alone
-            seed = None
-    ref = read_seed_table(seed) if seed is not None and Path(seed).exists() else {}
+        seed = seed_table_path()
+    exists = seed.is_file() if hasattr(seed, "is_file") else Path(seed).exists()
+    ref = read_seed_table(seed) if exists else {}
     rows = []
     for name in QUADRANTS:
         q = result["quadrants"][name]

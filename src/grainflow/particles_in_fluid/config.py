@@ -12,7 +12,7 @@ Three modes, chosen by the tables that are switched on:
 * ``[motion] kind = "oscillating"``: prescribed particle motion x = A cos(w t) along x, the
   fluid forces recorded (the oscillating-sphere experiments).
 
-``[case] table`` fills the set-up from a row of a shared reference table (through the
+``[case] table`` fills the set-up from a row of a packaged reference table (through the
 validation modules' loaders): ``settling`` (settling_spheres.csv), ``oscillating``
 (oscillating_sphere.csv) or ``bouncing`` (bouncing_spheres.csv); ``case.run`` selects the
 row. Keys given explicitly in the case file or by ``--set`` win over the table's values.
@@ -126,7 +126,7 @@ class PifTimeConfig:
 
 @dataclass
 class CaseTableConfig:
-    """Set-up from a shared reference table (``[case]``)."""
+    """Set-up from a packaged reference table (``[case]``, ``grainflow.data``)."""
 
     table: str = spec("", note="'' | settling | oscillating | bouncing")
     run: str = spec("", note="the table's run / case id, e.g. '31', 'E1', '9', '10A'")

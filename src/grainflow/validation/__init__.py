@@ -5,61 +5,44 @@ that writes its figures, ``errors.csv`` and ``metrics.json`` into ``output_dir``
 the metrics; ``metrics["summary"]`` holds a few headline numbers (the CLI prints them).
 ``grainflow validate NAME`` writes into ``validation/NAME/``.
 
-Reference data are read at run time from the shared folder (``shared_dir()``), never typed
+Reference data are read at run time from the package data (``grainflow.data``: copies of the
+project's reference tables and digitised experiments, provenance headers included), never typed
 into the code.
 """
 
 import csv
 import json
-import os
 from pathlib import Path
 
+from grainflow.data import reference_path
 from grainflow.registry import family
 
 VALIDATIONS = family("validation")
 
-#: environment variable that overrides the location of the shared folder
-SHARED_ENV = "GRAINFLOW_SHARED"
 
-
-def shared_dir():
-    """The shared folder beside the repository (``<repo>/../shared``) as a Path.
-
-    ``$GRAINFLOW_SHARED`` overrides it. The repository root is found from this file
-    (``<repo>/src/grainflow/validation/__init__.py``); the current directory's ``../shared``
-    is tried last. Raises FileNotFoundError if none exists.
-    """
-    candidates = []
-    if os.environ.get(SHARED_ENV):
-        candidates.append(Path(os.environ[SHARED_ENV]).expanduser())
-    repo = Path(__file__).resolve().parents[3]
-    candidates.append(repo.parent / "shared")
-    candidates.append(Path.cwd().resolve().parent / "shared")
-    for path in candidates:
-        if path.is_dir():
-            return path
-    raise FileNotFoundError(
-        f"shared folder not found (tried {', '.join(str(p) for p in candidates)}); "
-        f"set {SHARED_ENV} to its path")
+def table_file(name):
+    """The packaged dissertation table ``NAME`` (``grainflow.data``, ``tables/NAME``)."""
+    return reference_path("tables", name)
 
 
 def experiment_file(name):
-    """Path of ``reference/experiments/NAME`` in the shared folder (must exist)."""
-    path = shared_dir() / "reference" / "experiments" / name
-    if not path.is_file():
-        raise FileNotFoundError(f"reference data file not found: {path}")
-    return path
+    """The packaged digitised experiment ``NAME`` (``grainflow.data``, ``experiments/NAME``)."""
+    return reference_path("experiments", name)
 
 
 def read_reference_csv(path):
-    """Read a shared reference CSV: ``(header, rows)``.
+    """Read a reference CSV: ``(header, rows)``.
+
+    ``path`` is a file path or a Traversable of the package data (``table_file``,
+    ``experiment_file``, ``grainflow.data.reference_path``).
 
     ``header`` is the text of the leading ``#`` lines (the provenance, which also states the
     set-up parameters); ``rows`` is a list of dicts keyed by the column names, with every
     value that parses as a float converted to float.
     """
     header_lines, body = [], []
-    with open(path, newline="") as handle:
+    opened = path.open(newline="") if hasattr(path, "is_file") else open(path, newline="")
+    with opened as handle:
         for line in handle:
             if line.startswith("#") and not body:
                 header_lines.append(line[1:].strip())

@@ -51,7 +51,7 @@ from grainflow.physics.contact.parameters import (damping_factor_from_restitutio
                                                   linear_collision_time)
 from grainflow.physics.drag import drag_force_coefficient
 from grainflow.physics.history import make_history_model
-from grainflow.validation import read_reference_csv, shared_dir, write_csv, write_json
+from grainflow.validation import read_reference_csv, table_file, write_csv, write_json
 
 TABLE = "bouncing_spheres.csv"
 GRAVITY = 9.81
@@ -77,7 +77,7 @@ FORCE_SETS = (
 
 def load_cases():
     """Table 3.3 cases as dicts in SI units."""
-    _, rows = read_reference_csv(shared_dir() / "reference" / "tables" / TABLE)
+    _, rows = read_reference_csv(table_file(TABLE))
     cases = []
     for row in rows:
         d = row["d_mm"] * 1e-3

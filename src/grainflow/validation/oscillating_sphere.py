@@ -39,7 +39,7 @@ import numpy as np
 
 from grainflow.physics.drag import drag_force_coefficient
 from grainflow.physics.history import history_force_for_prescribed_slip, make_history_model
-from grainflow.validation import read_reference_csv, shared_dir, write_csv, write_json
+from grainflow.validation import read_reference_csv, table_file, write_csv, write_json
 
 TABLE = "oscillating_sphere.csv"
 GRAVITY = 9.81
@@ -58,7 +58,7 @@ _NUMBER = r"([-+]?\d*\.?\d+(?:[eE][-+]?\d+)?)"
 
 def load_runs():
     """The table's runs as dicts (SI units) and the density ratio S parsed from the header."""
-    header, rows = read_reference_csv(shared_dir() / "reference" / "tables" / TABLE)
+    header, rows = read_reference_csv(table_file(TABLE))
     match = re.search(r"S\s*=\s*" + _NUMBER, header)
     if not match:
         raise ValueError(f"{TABLE}: cannot read the density ratio S from the header")

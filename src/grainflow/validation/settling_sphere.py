@@ -45,7 +45,7 @@ import numpy as np
 
 from grainflow.particles_in_fluid import ParticleInFluid, sphere_volume, terminal_velocity
 from grainflow.particles_in_fluid.driver import drag_coefficients
-from grainflow.validation import (experiment_file, read_reference_csv, shared_dir, write_csv,
+from grainflow.validation import (experiment_file, read_reference_csv, table_file, write_csv,
                                   write_json)
 
 TABLE = "settling_spheres.csv"
@@ -91,8 +91,7 @@ def _header_value(header, name, path):
 
 def load_cases():
     """Set-ups of the 13 table runs plus ten Cate E4 (from its data header), as dicts."""
-    path = shared_dir() / "reference" / "tables" / TABLE
-    _, rows = read_reference_csv(path)
+    _, rows = read_reference_csv(table_file(TABLE))
     cases = []
     for row in rows:
         d = row["d_mm"] * 1e-3
@@ -364,7 +363,7 @@ def run(output_dir, quick=False):
     metrics = {
         "case": "settling-sphere",
         "quick": bool(quick),
-        "table_file": str(shared_dir() / "reference" / "tables" / TABLE),
+        "table_file": f"grainflow/data/tables/{TABLE}",
         "gravity_m_s2": GRAVITY,
         "added_mass_coefficient": ADDED_MASS,
         "dt_per_tau_e": per_tau,

@@ -3,7 +3,7 @@
 Draws Brownlie's (1981) fit of the Shields curve, tau*_c(R_p), with the suspension criteria of
 Bagnold (1966, u_tau = w_s) and van Rijn (1984) in the same coordinates (w_s from Dietrich
 1982, natural sand), and places the ten cases of
-``../shared/reference/tables/sediment_cases.csv`` (dissertation tables 4.1 / 5.1). Abscissa:
+``sediment_cases.csv`` (dissertation tables 4.1 / 5.1; package data ``grainflow/data/tables``). Abscissa:
 the explicit particle Reynolds number R_p = sqrt((s - 1) g d) d / nu (dissertation 4.2);
 ordinate: the Shields parameter tau* (models.md 5). Formulas: ``grainflow.physics.sediment``.
 
@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from grainflow.physics import sediment as sed
-from grainflow.validation import read_reference_csv, shared_dir
+from grainflow.validation import read_reference_csv, table_file
 
 TABLE = "sediment_cases.csv"
 DEFAULT_OUTPUT = Path("validation") / "sediment_channel" / "shields_diagram.png"
@@ -50,7 +50,7 @@ def load_cases(path=None):
     The set-up holds ``diameter`` [m], ``particle_density`` [kg/m^3], ``kinematic_viscosity``
     [m^2/s], ``specific_gravity`` and ``particle_reynolds`` R_p, read from the header.
     """
-    path = Path(path) if path else shared_dir() / "reference" / "tables" / TABLE
+    path = Path(path) if path else table_file(TABLE)
     header, rows = read_reference_csv(path)
     d = _number(r"d\s*=\s*([0-9.eE+-]+)\s*mm", header, "the grain diameter") * 1e-3
     rho_p = _number(r"rho_p\s*=\s*([0-9.eE+-]+)", header, "the particle density")

@@ -36,7 +36,7 @@ import numpy as np
 from grainflow.io.fields import count_field_snapshots, read_field_grid, read_field_snapshot
 from grainflow.io.snapshots import count_snapshots, read_snapshot
 from grainflow.io.timeseries import read_timeseries
-from grainflow.validation import shared_dir
+from grainflow.validation import table_file
 from grainflow.validation.statistics import mean_with_uncertainty
 
 WINDOW_SIZE = 0.0457  # m
@@ -50,8 +50,7 @@ SOLIDS_WEIGHT_KPA = 1.081  # the table note's whole-bed reference [kPa]
 
 def reference_rows():
     """Rows of ``sscp1_bed.csv`` keyed by superficial velocity (float)."""
-    path = shared_dir() / "reference" / "tables" / "sscp1_bed.csv"
-    with open(path) as handle:
+    with table_file("sscp1_bed.csv").open() as handle:
         lines = [ln for ln in handle if not ln.startswith("#")]
     return {float(r["U_sup"]): {k: float(v) for k, v in r.items()}
             for r in csv.DictReader(lines)}

@@ -26,7 +26,7 @@ import numpy as np
 from grainflow.cases import load_case
 from grainflow.io.timeseries import read_timeseries
 from grainflow.physics.sediment import equivalent_roughness
-from grainflow.validation import read_reference_csv, shared_dir
+from grainflow.validation import read_reference_csv, table_file
 
 HEIGHT = 0.04  # channel height [m]
 VISCOSITY = 8.9e-7  # kinematic viscosity of the cases' water [m^2/s] (sediment_cases.csv)
@@ -75,9 +75,9 @@ def main(argv=None):
     parser.add_argument("runs", nargs="+", metavar="CASE=RUN_DIR:START,END")
     parser.add_argument("--output", default=str(Path(__file__).parent))
     args = parser.parse_args(argv)
-    tables = shared_dir() / "reference" / "tables"
-    cases = {int(r["case"]): r for r in read_reference_csv(tables / "sediment_cases.csv")[1]}
-    table = {r["shields"]: r for r in read_reference_csv(tables / "sediment_sensitivity_base.csv")[1]
+    cases = {int(r["case"]): r for r in read_reference_csv(table_file("sediment_cases.csv"))[1]}
+    table = {r["shields"]: r
+             for r in read_reference_csv(table_file("sediment_sensitivity_base.csv"))[1]
              if r["quantity"] == "u_b"}
     dissertation_case = {0.021: 1, 0.288: 5, 1.56: 10}
     rows = []
