@@ -6,10 +6,10 @@ nothing else running. Prints the contacts in each half of the particle (cell) or
 for the equal-count split and the work-weighted splits ``1 + n_i + w c_i``
 (``dem.model.balanced_chunk_bounds`` with ``CONTACT_WORK = w``), the pair kernel's time:
 best of 8 calls in each of 6 alternating rounds, and the median over the rounds. Every call
-starts from the same springs and test thresholds. Session 15 (bed at 5.8 s): equal 4.97 ms,
-w = 6 / 10 / 14 / 20: 4.68 / 4.66 / 4.65 / 4.75 ms with the fixed-width rows of that time;
-with the packed rows 4.55 against 4.29 / 4.17 / 4.11 / 4.12 ms (the rounds spread by 1-3 ms
-on this machine, hence the medians).
+starts from the same springs and test thresholds. 2026-12-21 (bed at 5.8 s): equal 4.97 ms,
+w = 6 / 10 / 14 / 20: 4.68 / 4.66 / 4.65 / 4.75 ms with the fixed-width rows (427fe17);
+with the packed rows (31f3216) 4.55 against 4.29 / 4.17 / 4.11 / 4.12 ms (the rounds spread
+by 1-3 ms on this machine, hence the medians).
 """
 
 import sys

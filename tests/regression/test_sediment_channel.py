@@ -252,7 +252,7 @@ def test_medium_channel_is_the_registered_case_on_a_quarter_of_the_bed():
 def test_thin_parcel_bed_is_reported():
     """The case's bed (115,728 grains of 0.5 mm over 0.12 x 0.06 m: 1.05 mm of solid) is
     3.5 grain diameters deep at packing 0.6 and 1.75 parcel diameters at l = 2: deep enough
-    on the particle grid of 3 original diameters (session 10: its floor layer moved at under
+    on the particle grid of 3 original diameters (since b0df6a7: its floor layer moved at under
     1 mm/s); the small CI channel's 800 grains make 0.9 parcel diameters at l = 2 (that bed
     slid at 0.18 m/s), which the builder reports."""
     from grainflow.cfd_dem import sediment
@@ -306,7 +306,7 @@ def _fixed_bed_patch(particle_cell_size):
 def test_parcel_particle_grid_keeps_the_bed_top_sharp():
     """Parcels (l = 2, d_RP = 1 mm) on the dissertation's particle grid of 3 *original*
     diameters (1.5 mm, the default) against 3 parcel diameters (3 mm, the default before
-    session 10): over a fixed bed the coarse grid's solids fraction (0.2) reaches 2.5 mm
+    b0df6a7): over a fixed bed the coarse grid's solids fraction (0.2) reaches 2.5 mm
     above the bed top and the fluid 1.4 mm above it nearly stops (measured 0.006 m/s against
     0.10 m/s with 1.5 mm cells, the clear flow 0.21 m/s), with a backflow of 10 % of that in
     the bed; the 1.5 mm grid's backflow stays below 3 %."""

@@ -1,6 +1,6 @@
 #!/bin/bash
 # Modelling-choice sensitivity of the small default bubbling bed (3000 nylon beads, U = 2.2 m/s),
-# 3 s each (session 5): six drag laws, then friction 0.1 and stiffness 8000 N/m with the Huilin-Gidaspow blend.
+# 3 s each (run on 2026-12-14): six drag laws, then friction 0.1 and stiffness 8000 N/m with the Huilin-Gidaspow blend.
 cd /work/main
 # first: the small sediment channel's l = 2 and partial-coupling runs from rest, 6 s (stable step)
 [ -f runs/small5/l2_rest/summary.json ] || python validation/sediment_channel/small/run_small_channel.py runs/small5/l2_rest 6.0 2 sediment.particles_start=rest > runs/small5/l2_rest.log 2>&1

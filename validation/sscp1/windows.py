@@ -1,4 +1,4 @@
-"""Sub-windows of an SSCP-I run's port pressure drop (session 14): mean +- standard error
+"""Sub-windows of an SSCP-I run's port pressure drop: mean +- standard error
 (integral time scale), rms, for [t0, t1) windows given on the command line."""
 import sys
 import numpy as np

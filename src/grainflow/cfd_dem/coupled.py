@@ -41,7 +41,7 @@ Momentum exchange (``exchange``):
   sheared sediment bed: the fluid's force is minus the particles' to 1.2-2.7 % per step
   (the change of u, v, c_p over the step).
 * ``"implicit-cell"``: the same sink with the source ``D[c_p v_p - F_other]`` only, the
-  drag linearised about the *cell* velocity (the default before session 4). Where u varies
+  drag linearised about the *cell* velocity (the default before 32779ea, 2026-12-14). Where u varies
   inside the deposition stencil the fluid then does not get the particles' reaction: 0.3 %
   of the bed weight in the developed SSCP-I bed (single grid, gas; measured), but in the
   sediment channel the dual grid's 1.5 mm cells at the top of the bed spread K over the
@@ -96,7 +96,7 @@ def default_particle_cell_size(radius, parcel_factor=1.0):
     The dissertation's representative-particle runs kept the particle grid of the original
     particles (section 4.5: "the particle grid is mapped to three times the unscaled particle
     diameter"); 3 parcel diameters would smear the bed top of a sediment bed over twice the
-    height at l = 2 (measured in session 10: a porous lid of solids fraction 0.2 over a
+    height at l = 2 (measured on 2026-12-21, b0df6a7: a porous lid of solids fraction 0.2 over a
     fixed bed and a backflow of 9-20 % of the clear flow inside it, docs/cfd-dem.md).
     """
     return 3.0 * 2.0 * float(np.mean(radius)) / float(parcel_factor)

@@ -174,9 +174,9 @@ def resolve_config(config):
 #: random loose packing used to turn the bed's solid volume into a depth
 BED_PACKING = 0.6
 #: beds thinner than this many particle (parcel) diameters slide as a whole on the floor
-#: (session 10, particle grid of 3 original diameters: a parcel bed 0.9 parcel diameters
-#: deep slid at 0.18 m/s, one 1.75 deep moved its floor layer at under 1 mm/s; sessions 7-9,
-#: on 3 parcel diameters, had the 1.75 deep bed creep at 12 mm/s and set the bound at 3)
+#: (7ccabca, particle grid of 3 original diameters: a parcel bed 0.9 parcel diameters
+#: deep slid at 0.18 m/s, one 1.75 deep moved its floor layer at under 1 mm/s; the runs of
+#: 2026-12-20, on 3 parcel diameters, had the 1.75 deep bed creep at 12 mm/s and set the bound at 3)
 MIN_BED_DIAMETERS = 1.5
 #: solids fraction of the loose random layer a poured bed starts from (random sequential
 #: placement jams near 0.38 and fails to place the last of many grains from about 0.25)

@@ -98,7 +98,7 @@ def run_config(run):
 
 def _particles_start(run, config):
     """``sediment.particles_start`` of a run; runs whose stored configuration predates the
-    key (session 4) started their grains at rest."""
+    key (added in 636cdb4, 2026-12-14) started their grains at rest."""
     if config.sediment is None:
         return None
     stored = tomllib.loads((Path(run) / "config.toml").read_text()).get("sediment", {})

@@ -1,11 +1,11 @@
-"""Bed-top height against time of medium-channel runs (session 9).
+"""Bed-top height against time of medium-channel runs.
 
 For every particle snapshot of each run: the slab solids-fraction profile (slabs half a
 diameter of the run's particles or parcels thick, ``cfd_dem.sediment.slab_profiles``), the
 bed top where it first falls below 0.3 (``cfd_dem.sediment.bed_top_height``), the mean solids
 fraction of the bed below it, and the run's u_b and q* at the snapshot time (nearest
 time-series row). Asks whether the deep beds' growing resistance (u_b falling below the
-dissertation's while q* falls, session 8) comes with a rising bed top, i.e. a shallower
+dissertation's while q* falls in the runs of 2026-12-20) comes with a rising bed top, i.e. a shallower
 clear-fluid layer. Writes ``bed_top.csv`` and ``bed_top.png`` next to this script (or into
 ``--output``).
 

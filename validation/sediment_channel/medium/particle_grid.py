@@ -1,13 +1,13 @@
-"""The particle grid of parcel runs: l = 2 on 1.5 mm cells against 3 mm and l = 1 (session 10).
+"""The particle grid of parcel runs: l = 2 on 1.5 mm cells against 3 mm and l = 1.
 
 Case 5 (tau* = 0.288) on the medium channel (full depth, a quarter of the bed), the case's bed,
-grains from rest. The l = 2 runs of sessions 7-9 had the dual grid's former default cell of
+grains from rest. The l = 2 runs of 2026-12-20 had the dual grid's former default cell of
 three *parcel* diameters (3 mm); the dissertation kept the grid of the original grains for its
-parcels (three grain diameters, 1.5 mm, section 4.5), the default since session 10. This script
+parcels (three grain diameters, 1.5 mm, section 4.5), the default since b0df6a7. This script
 averages the new run over the windows of the earlier runs (``windows.py``) and draws q* and u_b
 per window (and one more window from the last of those to the run's end) beside the rows of
-the earlier runs in ``../windows.csv`` (l = 2 on 3 mm cells,
-session 7; l = 1, sessions 7-8) and the dissertation's l = 1 values after 10 s (table 5.4).
+the earlier runs in ``../windows.csv`` (l = 2 on 3 mm cells
+and l = 1, run on 2026-12-20) and the dissertation's l = 1 values after 10 s (table 5.4).
 Writes ``windows.csv``, ``windows.json`` and ``particle_grid.png`` into ``--output``.
 
 Usage (from the repository root)::
@@ -29,9 +29,9 @@ from windows import window_rows, write_rows  # noqa: E402
 from grainflow.io.timeseries import read_timeseries  # noqa: E402
 
 #: rows of ../windows.csv drawn for comparison: label there -> legend label
-EARLIER = {"l2-case-bed": "l = 2, 3 mm particle grid (sessions 7-9 default)",
+EARLIER = {"l2-case-bed": "l = 2, 3 mm particle grid (default before b0df6a7)",
            "l1-case-bed": "l = 1 (1.5 mm particle grid)"}
-NEW = "l = 2, 1.5 mm particle grid (session 10)"
+NEW = "l = 2, 1.5 mm particle grid (default since b0df6a7)"
 #: dissertation, full size, l = 1, after 10 s (table 5.4): q*, u_b [m/s]
 DISSERTATION = (0.3944, 0.505)
 

@@ -1,4 +1,4 @@
-"""The bed's flow resistance read as an equivalent sand roughness (session 12).
+"""The bed's flow resistance read as an equivalent sand roughness.
 
 For each run, the window mean of u_b (the whole channel's mean, bed included) becomes the mean
 over the flow depth h = H - bed thickness, U = u_b H / h, and the fully rough log law gives

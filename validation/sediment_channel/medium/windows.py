@@ -1,4 +1,4 @@
-"""Same-window comparison of medium-channel runs (session 7).
+"""Same-window comparison of medium-channel runs.
 
 Each run's q*, u_b and C_f averaged over common windows of simulated time (mean +- the
 standard error from the integral time scale, ``grainflow.validation.sediment_channel.
