@@ -1,8 +1,8 @@
 #!/bin/bash
-# Session 14 A/B on the developed SSCP-I bed (runs/sscp1_dev, t = 0.65 s of a 2.19 m/s run):
-# the session-start engine (a57731e = b5ba80b plus `bench --repeat`, a git worktree at
-# /tmp/wt_base) with the case's former 1.5 mm skin against this code with the case's
-# per-particle skins, alternating. Usage: benchmarks/ab_session14.sh ROUNDS
+# A/B of 2026-12-21 (per-particle skins, df44938) on the developed SSCP-I bed (runs/sscp1_dev,
+# t = 0.65 s of a 2.19 m/s run): the engine before the change (a57731e = b5ba80b plus
+# `bench --repeat`, a git worktree at /tmp/wt_base) with the case's former 1.5 mm skin against this code with the case's
+# per-particle skins, alternating. Usage: benchmarks/ab_sscp1_particle_skins.sh ROUNDS
 rounds=${1:-3}
 for r in $(seq $rounds); do
   echo "start $(GRAINFLOW_CACHE_DIR=/tmp/gfc_base PYTHONPATH=/tmp/wt_base/src NUMBA_NUM_THREADS=2 \

@@ -1,6 +1,8 @@
 #!/bin/bash
-# alternate the session-start code (350330f, checked out with `git worktree add /tmp/wt0 350330f`)
-# and the working tree on the developed SSCP-I bed (runs/sscp1_dev: t = 0.65 s of a 2.19 m/s run)
+# A/B of 2026-12-21 (the eigen pressure solver, skipped contact tests, spill buffers, half lists):
+# alternate the code before those changes (350330f, checked out with
+# `git worktree add /tmp/wt0 350330f`) and the working tree on the developed SSCP-I bed
+# (runs/sscp1_dev: t = 0.65 s of a 2.19 m/s run)
 cd /work/main
 for i in 1 2 3; do
   for v in old new; do
