@@ -2,16 +2,46 @@
 
 import argparse
 import json
+import math
+import os
 import sys
+import traceback
 from pathlib import Path
 
 from grainflow import __version__
 from grainflow.config import ConfigError
 
 
+class UsageError(ConfigError):
+    """A command-line argument is wrong (exit 2)."""
+
+
+def _read_case_file(path):
+    """Check a case file path before it is parsed: a folder, an unreadable or non-UTF-8
+    file gives a one-line ConfigError naming the file."""
+    path = Path(path)
+    if path.is_dir():
+        hint = " (a run folder: give its config.toml)" if (path / "config.toml").exists() \
+            else ""
+        raise ConfigError(f"case {path} is a folder, not a case file{hint}; give a registered "
+                          f"case name (grainflow list case) or a .toml file")
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"case file {path} cannot be read: {exc.strerror}") from None
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise ConfigError(f"case file {path}: not UTF-8 text (byte 0x{data[exc.start]:02x} "
+                          f"on line {line}); save it as UTF-8") from None
+
+
 def _load(args):
     from grainflow.cases import DEFAULT_CASE, load_case
 
+    if args.case and Path(args.case).exists():
+        _read_case_file(args.case)
     return load_case(args.case or DEFAULT_CASE, args.set or [])
 
 
@@ -19,47 +49,126 @@ def _is_particles_in_fluid(config):
     return getattr(config, "kind", "dem") == "particles-in-fluid"
 
 
+def _check_stop_time(stop_time):
+    if stop_time is not None and not (math.isfinite(stop_time) and stop_time > 0):
+        raise UsageError(f"--stop-time {stop_time:g} s: allowed a finite time > 0 s (the "
+                         f"simulated time to stop at, with a checkpoint)")
+
+
+def _run_folder_of(case):
+    """The run folder a case file lies in (its config.toml beside a checkpoint or
+    versions.json), else None."""
+    if not case:
+        return None
+    path = Path(case)
+    if path.name == "config.toml" and path.is_file() and (
+            (path.parent / "versions.json").exists() or
+            (path.parent / "checkpoint.npz").exists()):
+        return path.parent
+    return None
+
+
+def _output_folder(args, config):
+    """``--output``, else: a run folder's own config.toml reruns into a new folder beside it
+    (``DIR-rerun``, ``DIR-rerun2``, ...; with --restart it continues DIR itself), anything
+    else into ``runs/CASE``."""
+    if args.output:
+        return Path(args.output)
+    folder = _run_folder_of(args.case)
+    if folder is None:
+        return Path("runs") / config.name
+    if args.restart:
+        return folder
+    from grainflow.io.rundir import existing_run_files
+
+    for k in range(1, 1000):
+        candidate = folder.with_name(folder.name + "-rerun" + (str(k) if k > 1 else ""))
+        if not existing_run_files(candidate) and not (candidate.exists()
+                                                      and not candidate.is_dir()):
+            return candidate
+    raise UsageError(f"{folder}: 999 reruns beside it already; give --output")
+
+
 def cmd_run_particles_in_fluid(args, config):
+    from grainflow.io.rundir import clear_run
     from grainflow.particles_in_fluid.runner import resolve_dt, run_case, summary_line
+    from grainflow.simulation.simulation import check_run_directory
 
     if args.restart:
         raise ConfigError(f"--restart: not supported for particles-in-fluid cases "
-                          f"({config.name}); rerun the case")
-    output = Path(args.output or Path("runs") / config.name)
+                          f"({config.name}); rerun the case (with --overwrite)")
+    output = _output_folder(args, config)
+    check_run_directory(output, restart=False, overwrite=args.overwrite)
     stop_time = args.stop_time
     if args.smoke:
         stop_time = min(stop_time or float("inf"), 200 * resolve_dt(config))
+    if output.is_dir():
+        clear_run(output)
     summary = run_case(config, output, stop_time=stop_time, progress=not args.quiet)
     print(summary_line(summary, output))
     return 0
 
 
+def _banner(config, sim, output, stop_time, args):
+    """The first line of a run: case, particles, the steps and the collision time, the end
+    time in force."""
+    info, model = sim.info, sim.model
+    t_c = info["collision_time"]
+    if hasattr(model, "dem"):  # coupled: particle step, fluid step and t_c apart
+        dt_p = model.dem.dt
+        steps = (f"particle step dt_p = {dt_p:.3g} s (collision time t_c = {t_c:.3g} s = "
+                 f"{t_c / dt_p:.3g} dt_p), fluid step dt_f = {model.dt:.3g} s "
+                 f"({model.substeps} sub-steps), {info.get('fluid_cells', 0)} fluid cells")
+    else:
+        steps = (f"dt = {model.dt:.3g} s (collision time t_c = {t_c:.3g} s = "
+                 f"{t_c / model.dt:.3g} dt)")
+    end = config.time.end_time
+    if stop_time is not None and sim._step_at(stop_time) < sim.end_step:
+        why = "--smoke: 200 steps" if args.smoke and (args.stop_time is None
+                                                      or stop_time < args.stop_time) \
+            else "--stop-time"
+        ends = f"end time {stop_time:.6g} s ({why}; the case's time.end_time = {end:g} s)"
+    else:
+        ends = f"end time {end:g} s"
+    start = f", from t = {model.time:.6g} s (step {model.step_count})" if args.restart else ""
+    return (f"grainflow {__version__}: case {config.name}, {info['particles']} particles, "
+            f"{steps}, {ends}{start} -> {output}")
+
+
 def cmd_run(args):
     from grainflow.simulation.simulation import RunStopped, Simulation, summary_line
 
+    _check_stop_time(args.stop_time)
+    if args.restart and args.overwrite:
+        raise UsageError("--restart and --overwrite: give one (continue the run, or replace "
+                         "it)")
+    folder = _run_folder_of(args.case)
     config = _load(args)
     if _is_particles_in_fluid(config):
         return cmd_run_particles_in_fluid(args, config)
+    output = _output_folder(args, config)
+    if args.restart and not args.case and (output / "config.toml").is_file():
+        # go on with what the run used, the --set values applied on top
+        args.case = str(output / "config.toml")
+        config = _load(args)
     if args.smoke:
         config.output.snapshot_interval = 0.0
-    output = Path(args.output or Path("runs") / config.name)
-    if args.restart:
-        saved = output / "config.toml"
-        if not args.case and saved.exists():
-            from grainflow.config import load_toml
-
-            config = load_toml(saved, args.set or [])
-    sim = Simulation(config, output, restart=args.restart, progress=not args.quiet)
+    if folder is not None and not args.output and not args.quiet:
+        print(f"rerunning {args.case}" + ("" if args.restart else f" into {output}"),
+              file=sys.stderr, flush=True)
+    sim = Simulation(config, output, restart=args.restart, progress=not args.quiet,
+                     overwrite=args.overwrite)
     stop_time = args.stop_time
     if args.smoke:
-        stop_time = min(stop_time or float("inf"), 200 * sim.model.dt)
-    print(f"grainflow {__version__}: case {config.name}, {sim.info['particles']} particles, "
-          f"dt = {sim.model.dt:.3g} s (collision time {sim.info['collision_time']:.3g} s), "
-          f"end time {config.time.end_time:g} s -> {output}", file=sys.stderr, flush=True)
+        stop_time = min(stop_time or float("inf"), sim.model.time + 200 * sim.model.dt)
+    if stop_time is not None and stop_time <= sim.model.time:
+        raise UsageError(f"--stop-time {stop_time:g} s: the run is at t = "
+                         f"{sim.model.time:.6g} s already; allowed > {sim.model.time:.6g} s")
+    print(_banner(config, sim, output, stop_time, args), file=sys.stderr, flush=True)
     try:
         summary = sim.run(stop_time=stop_time)
     except RunStopped as exc:
-        print(str(exc), file=sys.stderr)
+        print(_one_line(exc), file=sys.stderr)
         return exc.exit_code
     print(summary_line(summary, output))
     return 0
@@ -218,10 +327,19 @@ def cmd_validate(args):
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit 2) that point to ``--help``."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser():
-    parser = argparse.ArgumentParser(prog="grainflow", description=__doc__)
+    parser = _Parser(prog="grainflow", description=__doc__)
     parser.add_argument("--version", action="version", version=f"grainflow {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser.add_argument("--debug", action="store_true",
+                        help="show the Python traceback of an unexpected error")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     run = sub.add_parser("run", help="run a case (registered name or case.toml)")
     run.add_argument("case", nargs="?", help="case name or TOML file (default: bubbling-bed)")
@@ -231,6 +349,8 @@ def build_parser():
     run.add_argument("--stop-time", type=float, help="stop (with a checkpoint) at this time [s]")
     run.add_argument("--smoke", action="store_true", help="200 steps only, to check a case")
     run.add_argument("--restart", action="store_true", help="continue from OUTPUT/checkpoint.npz")
+    run.add_argument("--overwrite", action="store_true",
+                     help="replace the earlier run in OUTPUT (its run files are removed first)")
     run.add_argument("--quiet", action="store_true", help="no progress lines")
     run.set_defaults(func=cmd_run)
 
@@ -317,16 +437,58 @@ def build_parser():
     return parser
 
 
+def _one_line(text):
+    """A message on one line (the first line in full, the rest joined with ' | ')."""
+    lines = [line.strip() for line in str(text).splitlines() if line.strip()]
+    return " | ".join(lines) if lines else ""
+
+
+def _os_error(exc):
+    """Exit 1: the file system refused (a path, its permissions, the free space)."""
+    where = f" {exc.filename}" if exc.filename else ""
+    print(f"grainflow: cannot write or read{where}: {exc.strerror or _one_line(exc)} (check "
+          f"the path, its permissions and the free space)", file=sys.stderr)
+    return 1
+
+
 def main(argv=None):
-    args = build_parser().parse_args(argv)
+    """The command line; returns the exit code: 0 done, 2 a bad input (configuration, case
+    file, checkpoint, argument), 1 the environment (file system) or an unexpected error, 3
+    an unstable run, 130 interrupted. Every error is one line on stderr; ``--debug`` (or
+    GRAINFLOW_DEBUG=1) adds the traceback of unexpected ones."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv or os.environ.get("GRAINFLOW_DEBUG", "") not in ("", "0")
+    argv = [a for a in argv if a != "--debug"]
     try:
+        args = build_parser().parse_args(argv)
         return args.func(args)
+    except SystemExit as exc:  # argparse: --help, --version, usage errors
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    except KeyboardInterrupt:
+        print("grainflow: interrupted (Ctrl-C) before the run started stepping; nothing to "
+              "continue from", file=sys.stderr)
+        return 130
     except ConfigError as exc:
-        print(f"grainflow: configuration error: {exc}", file=sys.stderr)
+        kind = "configuration error: " if type(exc) is ConfigError else ""
+        print(f"grainflow: {kind}{_one_line(exc)}", file=sys.stderr)
         return 2
     except FileNotFoundError as exc:
-        print(f"grainflow: {exc}", file=sys.stderr)
-        return 2
+        if exc.errno is None:  # grainflow's own "no such input" message
+            print(f"grainflow: {_one_line(exc)}", file=sys.stderr)
+            return 2
+        return _os_error(exc)
+    except OSError as exc:
+        return _os_error(exc)
+    except MemoryError:
+        print("grainflow: out of memory (a smaller case, fewer particles or cells)",
+              file=sys.stderr)
+        return 1
+    except Exception as exc:  # last resort: one line, never a traceback unless asked
+        if debug:
+            traceback.print_exc()
+        print(f"grainflow: internal error: {type(exc).__name__}: {_one_line(exc)}"
+              + ("" if debug else " (rerun with --debug for the traceback)"), file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

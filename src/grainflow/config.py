@@ -185,7 +185,11 @@ class OutputConfig:
     snapshot_interval: float = spec(0.05, "s", 0.0, None, note="0 = first and last only")
     timeseries_interval: float = spec(0.005, "s", 0.0, None, low_open=True)
     checkpoint_interval: float = spec(0.0, "s", 0.0, None, note="0 = only on wall-clock schedule")
-    checkpoint_wall_interval: float = spec(600.0, "s (wall)", 0.0, None, low_open=True)
+    checkpoint_wall_interval: float = spec(600.0, "s (wall)", 0.0, None, low_open=True,
+                                           note="wall time between checkpoints after the first")
+    checkpoint_first_wall: float = spec(60.0, "s (wall)", 0.0, None,
+                                        note="the first checkpoint after this much wall time "
+                                             "of stepping; 0 = after checkpoint_wall_interval")
     progress_interval: float = spec(5.0, "s (wall)", 0.0, None, low_open=True)
     plot: bool = True
 
@@ -292,25 +296,62 @@ def parse_value(text):
         return text
 
 
+def _list_index(assignment, path, node, part, last):
+    """The index ``part`` into the list ``node`` at ``path``; one past the end appends an
+    item (not for the last part of the key, a list of values)."""
+    value = assignment.split("=", 1)[1].strip()
+    try:
+        index = int(part)
+    except ValueError:
+        tables = any(isinstance(item, dict) for item in node)
+        example = f"{path}.0.{part}={value}" if tables else f"{path}.0={value}"
+        raise ConfigError(f"--set {assignment!r}: {path} is a list "
+                          f"({'of tables' if tables else 'of values'}); address an item by "
+                          f"its index, e.g. --set {example}") from None
+    top = len(node) - 1 if last else len(node)
+    if not 0 <= index <= top:
+        allowed = f"0..{top}" if top >= 0 else "none"
+        extra = f"; {len(node)} adds an item" if not last else ""
+        raise ConfigError(f"--set {assignment!r}: {path} has {len(node)} item(s), index "
+                          f"{index} is out of range (allowed {allowed}{extra})")
+    return index
+
+
 def apply_override(data, assignment):
-    """Apply ``section.key=value`` (list items by index: ``materials.0.density=2600``)."""
+    """Apply ``section.key=value`` (list items by index: ``materials.0.density=2600``;
+    the index one past the end adds an item, ``particles.insert.1.count=10``)."""
     if "=" not in assignment:
         raise ConfigError(f"--set {assignment!r}: expected section.key=value")
     path, text = assignment.split("=", 1)
     parts = path.strip().split(".")
+    if not all(parts):
+        raise ConfigError(f"--set {assignment!r}: empty key in {path.strip()!r}; expected "
+                          f"section.key=value")
     node = data
-    for part in parts[:-1]:
+    for depth, part in enumerate(parts[:-1]):
+        here = ".".join(parts[:depth]) or "the case"
         if isinstance(node, list):
-            index = int(part)
-            while len(node) <= index:
+            index = _list_index(assignment, here, node, part, last=False)
+            if index == len(node):
                 node.append({})
             node = node[index]
-        else:
+            if not isinstance(node, dict):
+                raise ConfigError(f"--set {assignment!r}: {here}.{index} is a value, not a "
+                                  f"table; set it as {here}.{index}=...")
+        elif isinstance(node, dict):
             node = node.setdefault(part, {})
+        else:
+            raise ConfigError(f"--set {assignment!r}: {here} is a value, not a table; set it "
+                              f"as {here}=...")
     if isinstance(node, list):
-        node[int(parts[-1])] = parse_value(text.strip())
-    else:
+        index = _list_index(assignment, ".".join(parts[:-1]), node, parts[-1], last=True)
+        node[index] = parse_value(text.strip())
+    elif isinstance(node, dict):
         node[parts[-1]] = parse_value(text.strip())
+    else:
+        here = ".".join(parts[:-1])
+        raise ConfigError(f"--set {assignment!r}: {here} is a value, not a table; set it as "
+                          f"{here}=...")
     return data
 
 

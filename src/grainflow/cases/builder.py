@@ -93,6 +93,18 @@ def _insert(config, index, spec, rng):
         raise ConfigError(f"{key}.region_upper = {upper.tolist()} m: must exceed region_lower = "
                           f"{lower.tolist()} m")
     d_max = spec.diameter_max or spec.diameter
+    extent = upper - lower
+    for axis in range(3):
+        whole_periodic = bool(d.periodic[axis]) and lower[axis] == d.lower[axis] \
+            and upper[axis] == d.upper[axis]
+        if not whole_periodic and d_max > extent[axis]:
+            name = "diameter_max" if spec.diameter_max else "diameter"
+            where = "region_lower .. region_upper" if spec.region_lower is not None or \
+                spec.region_upper is not None else "the domain"
+            raise ConfigError(
+                f"{key}.{name} = {d_max:g} m: larger than the insertion region "
+                f"({where}) along {'xyz'[axis]}, {extent[axis]:g} m; allowed < "
+                f"{extent[axis]:g} m (or enlarge the region)")
     if spec.method == "random":
         radii = sample_radii(spec.count, spec.diameter, spec.diameter_max, rng)
         solid = float(np.sum(4.0 / 3.0 * np.pi * radii**3)) / float(np.prod(upper - lower))
@@ -142,9 +154,22 @@ def _insert(config, index, spec, rng):
 
 
 def build_particles(config, rng):
+    return _assemble(config, _build_chunks(config, rng))
+
+
+def _build_chunks(config, rng):
     chunks = [_insert(config, k, s, rng) for k, s in enumerate(config.particles.insert)]
     if not chunks:
         raise ConfigError("particles.insert: at least one [[particles.insert]] table is needed")
+    if not sum(len(c[0]) for c in chunks):
+        counts = ", ".join(f"particles.insert[{k}].count = {s.count} (method = {s.method!r})"
+                           for k, s in enumerate(config.particles.insert))
+        raise ConfigError(f"particles.insert: the insertions give no particles ({counts}); "
+                          f"allowed: count >= 1 (a lattice's count = 0 fills its region)")
+    return chunks
+
+
+def _assemble(config, chunks):
     pos = np.concatenate([c[0] for c in chunks])
     radii = np.concatenate([c[1] for c in chunks])
     mats = np.concatenate([c[2] for c in chunks]).astype(np.int32)
@@ -154,7 +179,21 @@ def build_particles(config, rng):
     return Particles.from_spheres(pos, radii, density, mats, vel, omg)
 
 
-def check_inside(config, particles):
+def insertion_key(counts, index):
+    """The ``particles.insert[k]`` table that made particle ``index``, from the particle
+    counts of the insertions in order (None: unknown)."""
+    if counts is not None:
+        start = 0
+        for k, count in enumerate(counts):
+            if index < start + count:
+                return f"particles.insert[{k}]"
+            start += count
+    return "particles.insert"
+
+
+def check_inside(config, particles, counts=None):
+    """ConfigError naming the insertion (``counts``: particles per insertion, in order) of
+    the first particle that is not wholly inside the domain on a non-periodic axis."""
     d = config.domain
     for axis in range(3):
         if d.periodic[axis]:
@@ -164,10 +203,13 @@ def check_inside(config, particles):
         bad = np.nonzero((x - r < d.lower[axis] - 1e-12) | (x + r > d.upper[axis] + 1e-12))[0]
         if bad.size:
             i = int(bad[0])
+            key = insertion_key(counts, i)
             raise ConfigError(
-                f"particle {i} at {particles.position[i].tolist()} m (radius {r[i]:g} m) is "
-                f"outside the domain [{d.lower}, {d.upper}] m on axis {'xyz'[axis]}; "
-                f"{bad.size} particle(s) in all")
+                f"{key}: particle {i} at {particles.position[i].tolist()} m (radius "
+                f"{r[i]:g} m) is outside the domain [{d.lower}, {d.upper}] m on axis "
+                f"{'xyz'[axis]}; {bad.size} particle(s) in all; allowed: the whole sphere "
+                f"inside domain.lower .. domain.upper (check {key}.region_lower / "
+                f"region_upper and diameter)")
 
 
 def choose_time_step(config, particles, table):
@@ -203,8 +245,10 @@ def _hard_sphere_parameters(config):
 def build_model(config):
     """Return ``(model, info)`` for a checked config; ``info`` holds dt, t_c and counts."""
     rng = np.random.default_rng(config.seed)
-    particles = build_particles(config, rng)
-    check_inside(config, particles)
+    chunks = _build_chunks(config, rng)
+    particles = _assemble(config, chunks)
+    counts = [len(c[0]) for c in chunks]
+    check_inside(config, particles, counts)
     table = build_pair_table(config)
     dt, t_c = choose_time_step(config, particles, table)
     skin = config.neighbors.skin
@@ -236,9 +280,11 @@ def build_model(config):
     ratio = model.max_overlap / (2.0 * particles.radius)
     if particles.count and ratio.max() > config.particles.initial_overlap_limit:
         i = int(np.argmax(ratio))
+        ident = int(particles.ident[i])
         raise ConfigError(
-            f"particle {int(particles.ident[i])} at {particles.position[i].tolist()} m overlaps "
-            f"by {ratio[i]:.3g} of its diameter at start; allowed <= "
+            f"{insertion_key(counts, ident)}: particle {ident} at "
+            f"{particles.position[i].tolist()} m overlaps by {ratio[i]:.3g} of its diameter "
+            f"at start (two insertions sharing a region?); allowed <= "
             f"particles.initial_overlap_limit = {config.particles.initial_overlap_limit}")
     info = {"dt": dt, "collision_time": t_c, "particles": particles.count, "skin": skin,
             "warnings": []}

@@ -57,7 +57,9 @@ def random_fill(lower, upper, radii, rng, max_attempts=200, gap=0.0, periodic=(F
     lower = np.asarray(lower, float)
     upper = np.asarray(upper, float)
     radii = np.sort(np.asarray(radii, float))[::-1]
-    rmax = radii[0] if radii.size else 0.0
+    if radii.size == 0:
+        return np.zeros((0, 3)), np.zeros(0)
+    rmax = radii[0]
     cell = 2.0 * rmax + gap
     shape = np.maximum(1, np.floor((upper - lower) / cell).astype(int))
     cell_size = (upper - lower) / shape

@@ -30,7 +30,10 @@ import sys
 import tempfile
 
 __all__ = [
+    "RUN_FILES",
     "atomic_write_bytes",
+    "clear_run",
+    "existing_run_files",
     "atomic_write_text",
     "collect_versions",
     "git_revision",
@@ -39,6 +42,11 @@ __all__ = [
 
 #: Distributions whose versions are recorded in ``versions.json``.
 _DEPENDENCIES = ("numpy", "numba", "h5py", "matplotlib")
+
+#: The files a run writes into its directory (what ``--overwrite`` removes first).
+RUN_FILES = ("config.toml", "versions.json", "timeseries.csv", "particles.h5", "particles.xdmf",
+             "fluid.h5", "fluid.xdmf", "checkpoint.npz", "checkpoint_unstable.npz",
+             "summary.json", "summary.png", "void_fraction.png")
 
 #: Seconds allowed for each git command before the revision counts as unknown.
 _GIT_TIMEOUT_S = 5.0
@@ -270,3 +278,23 @@ def prepare_run_directory(
     versions_text = json.dumps(collect_versions(), indent=2, sort_keys=True) + "\n"
     atomic_write_text(run_dir / "versions.json", versions_text)
     return run_dir
+
+
+def existing_run_files(output_dir: str | os.PathLike) -> list[str]:
+    """The names of :data:`RUN_FILES` present in ``output_dir`` (empty: no run there)."""
+    run_dir = pathlib.Path(output_dir)
+    if not run_dir.is_dir():
+        return []
+    return [name for name in RUN_FILES if (run_dir / name).exists()]
+
+
+def clear_run(output_dir: str | os.PathLike) -> list[str]:
+    """Remove the files of an earlier run (:data:`RUN_FILES`, and temporary files a killed
+    write left) from ``output_dir``; other files stay. Returns the names removed."""
+    run_dir = pathlib.Path(output_dir)
+    removed = existing_run_files(run_dir)
+    for name in removed:
+        (run_dir / name).unlink()
+    for leftover in list(run_dir.glob(".*.tmp")) + list(run_dir.glob("checkpoint*.npz*.tmp")):
+        leftover.unlink()
+    return removed

@@ -21,23 +21,51 @@ import math
 import signal
 import sys
 import time as _time
+import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from grainflow.cases.builder import build_model
-from grainflow.config import to_toml
+from grainflow.config import ConfigError, to_toml
 from grainflow.dem.insertion import packing_fraction, vertical_axis
 from grainflow.dem.model import InstabilityError
 from grainflow.io.plots import summary_plot, void_fraction_frames
-from grainflow.io.rundir import atomic_write_text, collect_versions, prepare_run_directory
+from grainflow.io.rundir import atomic_write_text, clear_run, collect_versions, \
+    existing_run_files, prepare_run_directory
 from grainflow.io.fields import FieldWriter
 from grainflow.io.snapshots import SnapshotWriter
 from grainflow.io.timeseries import TimeSeriesWriter
-from grainflow.simulation.checkpoint import load_checkpoint, save_checkpoint
+from grainflow.simulation.checkpoint import CheckpointError, case_fingerprint, \
+    fingerprint_differences, fingerprint_from_checkpoint, load_checkpoint, save_checkpoint
 from grainflow.simulation.columns import DEM_COLUMNS
 
 COLUMNS = DEM_COLUMNS
+
+
+class RunDirectoryError(ConfigError):
+    """The run folder cannot take this run (a file, or an earlier run without overwrite)."""
+
+
+def check_run_directory(output, restart=False, overwrite=True):
+    """Raise RunDirectoryError (or CheckpointError) before any work when ``output`` cannot
+    take the run: a file; an earlier run's folder unless ``overwrite`` or ``restart``; a
+    restart without a checkpoint."""
+    output = Path(output)
+    if output.exists() and not output.is_dir():
+        raise RunDirectoryError(f"run folder {output} exists and is a file, not a folder; "
+                                f"choose another --output")
+    if restart:
+        if not (output / "checkpoint.npz").exists():
+            raise CheckpointError(f"--restart: no checkpoint at {output / 'checkpoint.npz'}"
+                                  f" (run without --restart to start the case)")
+        return
+    found = existing_run_files(output)
+    if found and not overwrite:
+        raise RunDirectoryError(
+            f"run folder {output} already holds a run ({', '.join(found[:4])}"
+            f"{', ...' if len(found) > 4 else ''}); continue it with --restart, replace it "
+            f"with --overwrite, or choose another --output")
 
 
 class RunStopped(RuntimeError):
@@ -72,11 +100,14 @@ class Simulation:
         Print progress lines to stderr.
     """
 
-    def __init__(self, config, output_dir, restart=False, progress=True, stream=None):
+    def __init__(self, config, output_dir, restart=False, progress=True, stream=None,
+                 overwrite=True):
         self.config = config
         self.output = Path(output_dir)
         self.progress = progress
         self.stream = stream or sys.stderr
+        # before any work: a run folder that cannot take the run ends it here
+        check_run_directory(self.output, restart, overwrite)
         if hasattr(config, "fluid"):  # a coupled CFD-DEM case
             from grainflow.cfd_dem.builder import build_coupled
 
@@ -94,16 +125,17 @@ class Simulation:
                       f"kinetic energy {pour['kinetic_energy']:.3g} J; bed top at "
                       f"{pour['bed_top']:.4g} m", file=self.stream, flush=True)
         self.resolved_toml = to_toml(config)
+        flow = getattr(self.model, "flow", None)
+        self.fingerprint = case_fingerprint(tomllib.loads(self.resolved_toml),
+                                            self.model.particles.count,
+                                            flow.grid if flow is not None else None)
         self.checkpoint_path = self.output / "checkpoint.npz"
+        self.checkpoint_time = None  # simulated time of the last good checkpoint
         if restart:
-            if not self.checkpoint_path.exists():
-                raise FileNotFoundError(f"--restart: no checkpoint at {self.checkpoint_path}")
-            state, saved_toml = load_checkpoint(self.checkpoint_path)
-            self.model.load_state_dict(state)
-            if saved_toml != self.resolved_toml:  # a restart with changed settings:
-                # config.toml then holds what the run goes on with
-                atomic_write_text(self.output / "config.toml", self.resolved_toml)
+            self._load_checkpoint()
         else:
+            if existing_run_files(self.output):
+                clear_run(self.output)  # overwrite: the old run's files, nothing else
             prepare_run_directory(self.output, self.resolved_toml)
         dt = self.model.dt
         out = config.output
@@ -124,6 +156,35 @@ class Simulation:
                 self.fields.truncate_after_time(self.model.time + 0.5 * dt)
             self.timeseries.truncate_after("step", self.model.step_count)
         self._interrupted = None
+
+    def _load_checkpoint(self):
+        """Continue from ``checkpoint.npz``: refused (CheckpointError, listing the
+        differences) when the case's fingerprint differs from the checkpoint's; the time
+        step, sub-steps, end time and schedules may change (the simulated time is the
+        checkpoint's own)."""
+        path = self.checkpoint_path
+        state, saved_toml, saved = load_checkpoint(path, with_fingerprint=True)
+        if saved is None:  # written before checkpoints held a fingerprint
+            saved = fingerprint_from_checkpoint(state, saved_toml)
+        differences = fingerprint_differences(saved, self.fingerprint)
+        if differences:
+            raise CheckpointError(
+                f"--restart: {path} does not fit the case given, it differs in "
+                f"{'; '.join(differences)} (checkpoint -> case); a restart may change "
+                f"the time step, sub-steps, end time, output schedules and contact / fluid "
+                f"parameters, not the case, domain, grid, particle count or materials: run "
+                f"the changed case into a new --output")
+        try:
+            self.model.load_state_dict(state)
+        except (KeyError, ValueError, IndexError, AssertionError, TypeError) as exc:
+            raise CheckpointError(
+                f"--restart: {path} does not fit this case ({type(exc).__name__}: {exc}); "
+                f"it may come from another grainflow version; run the case into a new "
+                f"--output") from None
+        self.checkpoint_time = self.model.time
+        if saved_toml != self.resolved_toml:  # a restart with changed settings:
+            # config.toml then holds what the run goes on with
+            atomic_write_text(self.output / "config.toml", self.resolved_toml)
 
     def _step_at(self, time):
         """The step count at which the model reaches ``time`` [s] (at least its present
@@ -148,75 +209,134 @@ class Simulation:
             self.fields.write(self.model.time, self.model.step_count, self.model.fluid_fields())
 
     def write_checkpoint(self, path=None):
-        return save_checkpoint(path or self.checkpoint_path, self.model.state_dict(),
-                               self.resolved_toml)
+        written = save_checkpoint(path or self.checkpoint_path, self.model.state_dict(),
+                                  self.resolved_toml, self.fingerprint)
+        if path is None or Path(path) == self.checkpoint_path:
+            self.checkpoint_time = self.model.time
+        return written
+
+    def _write_failed(self, exc, what):
+        """RunStopped (exit 1) for an OSError while writing ``what``: the run ends here, the
+        last complete checkpoint stays (checkpoints are replaced atomically)."""
+        model = self.model
+        where = exc.filename or what
+        if self.checkpoint_time is not None and self.checkpoint_path.exists():
+            kept = (f"the last good checkpoint {self.checkpoint_path} (t = "
+                    f"{self.checkpoint_time:.6g} s) is kept; free space or fix the permissions, "
+                    f"then continue with --restart")
+        else:
+            kept = ("no checkpoint was written yet; free space or fix the permissions, then "
+                    "run again with --overwrite")
+        return RunStopped(f"run stopped at t = {model.time:.6g} s (step {model.step_count}): "
+                          f"cannot write the {what} {where}: {exc.strerror or exc}; {kept}", 1)
 
     def _on_signal(self, signum, frame):
         self._interrupted = signum
 
     # ------------------------------------------------------------------ loop
+    def _guarded(self, what, write, *args):
+        """``write(*args)``; an OSError (disk full, permission) ends the run (RunStopped)."""
+        try:
+            return write(*args)
+        except OSError as exc:
+            raise self._write_failed(exc, what) from None
+
+    def _unstable(self, exc):
+        """RunStopped (exit 3) for an instability: its state is written beside the last good
+        checkpoint, which stays."""
+        failed = self._guarded("checkpoint", self.write_checkpoint,
+                               self.output / "checkpoint_unstable.npz")
+        self._guarded("time series", self._record)
+        self._guarded("snapshot", self._snapshot)
+        hint = ""
+        if getattr(exc, "reason", "") == "escaped":
+            hint = (" (the domain is domain.lower .. domain.upper; a particle leaves it "
+                    "through a face without a wall (domain.walls, domain.periodic) or when "
+                    "time.dt is too large for its speed)")
+        last = (f"last good checkpoint {self.checkpoint_path} (t = {self.checkpoint_time:.6g} "
+                f"s; continue with --restart; --set time.dt=... or coupling.substeps=... there "
+                f"changes the step and keeps the end time and the simulated time)"
+                if self.checkpoint_time is not None and self.checkpoint_path.exists() else
+                "no checkpoint was written before (rerun with --overwrite)")
+        return RunStopped(f"run stopped: {exc}{hint}; state at failure written to {failed}; "
+                          f"{last}", 3)
+
+    # ------------------------------------------------------------------ loop
     def run(self, stop_time=None):
-        """Step to ``time.end_time`` (or ``stop_time``); returns the summary dict."""
+        """Step to ``time.end_time`` (or ``stop_time``); returns the summary dict.
+
+        Checkpoints: every ``output.checkpoint_interval`` of simulated time (if set), the
+        first after ``output.checkpoint_first_wall`` seconds of wall time spent stepping and
+        then every ``output.checkpoint_wall_interval``, at the end and on SIGINT/SIGTERM. An
+        OSError while writing a checkpoint or an output stops the run (RunStopped, exit 1)
+        with the last good checkpoint in place."""
         model = self.model
+        out = self.config.output
         stop_step = self.end_step
         if stop_time is not None:
             stop_step = min(stop_step, self._step_at(stop_time))
         if model.step_count == 0:
-            self._record()
-            self._snapshot()
+            self._guarded("time series", self._record)
+            self._guarded("snapshot", self._snapshot)
         handlers = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-        start_wall = last_progress = last_checkpoint = _time.perf_counter()
+        start_wall = last_progress = _time.perf_counter()
         start_step = model.step_count
+        rate_wall = rate_step = None  # from the end of the first step: without compilation
+        next_checkpoint = math.inf
         n = model.particles.count * getattr(model, "substeps", 1)  # particle steps per step
+        if self.progress and model.step_count < stop_step:
+            print("compiling kernels (the first step; cached for later runs) ...",
+                  file=self.stream, flush=True)
         try:
             while model.step_count < stop_step:
                 try:
                     model.step()
                 except InstabilityError as exc:
-                    failed = self.write_checkpoint(self.output / "checkpoint_unstable.npz")
-                    self._record()
-                    self._snapshot()
-                    last = (f"last good checkpoint {self.checkpoint_path} (continue with "
-                            f"--restart; --set time.dt=... or coupling.substeps=... there "
-                            f"changes the step and keeps the end time)"
-                            if self.checkpoint_path.exists() else
-                            "no checkpoint was written before (rerun without --restart)")
-                    raise RunStopped(f"run stopped: {exc}\nstate at failure written to {failed}; "
-                                     f"{last}", 3) from exc
+                    raise self._unstable(exc) from exc
                 s = model.step_count
-                if s % self.every_timeseries == 0:
-                    self._record()
-                if self.every_snapshot and s % self.every_snapshot == 0:
-                    self._snapshot()
                 now = _time.perf_counter()
-                if (self.every_checkpoint and s % self.every_checkpoint == 0) or (
-                        now - last_checkpoint > self.config.output.checkpoint_wall_interval):
-                    self.write_checkpoint()
-                    last_checkpoint = now
+                if rate_wall is None:
+                    rate_wall, rate_step = now, s
+                    first = out.checkpoint_first_wall
+                    next_checkpoint = now + (first if first > 0 else
+                                             out.checkpoint_wall_interval)
+                    if self.progress and now - start_wall > 1.0:
+                        print(f"first step done after {now - start_wall:.0f} s (kernel "
+                              f"compilation)", file=self.stream, flush=True)
+                if s % self.every_timeseries == 0:
+                    self._guarded("time series", self._record)
+                if self.every_snapshot and s % self.every_snapshot == 0:
+                    self._guarded("snapshot", self._snapshot)
+                if (self.every_checkpoint and s % self.every_checkpoint == 0) or \
+                        now >= next_checkpoint:
+                    self._guarded("checkpoint", self.write_checkpoint)
+                    next_checkpoint = now + out.checkpoint_wall_interval
                 if self._interrupted is not None:
-                    self.write_checkpoint()
+                    self._guarded("checkpoint", self.write_checkpoint)
                     raise RunStopped(
                         f"run interrupted by signal {self._interrupted} at t = {model.time:.6g} s "
                         f"(step {s}); checkpoint {self.checkpoint_path}; continue with --restart",
                         130)
-                if self.progress and now - last_progress > self.config.output.progress_interval:
+                if self.progress and now - last_progress > out.progress_interval:
                     last_progress = now
-                    rate = (s - start_step) / (now - start_wall)
-                    eta = (stop_step - s) / rate if rate > 0 else math.inf
+                    done = s - rate_step
+                    rate = done / (now - rate_wall) if done > 0 and now > rate_wall else 0.0
                     end = model.time + (stop_step - s) * model.dt
-                    print(f"t = {model.time:.4g}/{end:.4g} s  step {s}  "
-                          f"{rate * n:.3g} particle-steps/s  ETA {_format_duration(eta)}",
-                          file=self.stream, flush=True)
+                    line = f"t = {model.time:.4g}/{end:.4g} s  step {s}"
+                    if rate > 0:  # the ETA from the steps after the first (compilation)
+                        line += (f"  {rate * n:.3g} particle-steps/s  ETA "
+                                 f"{_format_duration((stop_step - s) / rate)}")
+                    print(line, file=self.stream, flush=True)
         finally:
             for s, h in handlers.items():
                 signal.signal(s, h)
         wall = _time.perf_counter() - start_wall
         if model.step_count >= self.end_step:  # a stop before the end leaves the schedules alone
             if model.step_count % self.every_timeseries:
-                self._record()
+                self._guarded("time series", self._record)
             if not self.every_snapshot or model.step_count % self.every_snapshot:
-                self._snapshot()
-        self.write_checkpoint()
+                self._guarded("snapshot", self._snapshot)
+        self._guarded("checkpoint", self.write_checkpoint)
         return self._finish(wall, model.step_count - start_step)
 
     def _finish(self, wall, steps):
@@ -238,13 +358,15 @@ class Simulation:
                     vertical_axis=vertical_axis(g))
             except ValueError:
                 pass
-        atomic_write_text(self.output / "summary.json", json.dumps(summary, indent=2))
+        self._guarded("summary", atomic_write_text, self.output / "summary.json",
+                      json.dumps(summary, indent=2))
         if self.config.output.plot:
-            summary_plot(self.output / "timeseries.csv", self.output / "summary.png",
-                         title=self.config.name)
+            self._guarded("plot", summary_plot, self.output / "timeseries.csv",
+                          self.output / "summary.png", self.config.name)
             if self.fields is not None:
-                void_fraction_frames(self.output / "fluid.h5", self.output / "void_fraction.png",
-                                     vertical_axis=vertical_axis(g), title=self.config.name)
+                self._guarded("plot", lambda: void_fraction_frames(
+                    self.output / "fluid.h5", self.output / "void_fraction.png",
+                    vertical_axis=vertical_axis(g), title=self.config.name))
         return summary
 
 
