@@ -225,6 +225,9 @@ class DEMModel:
         self.escape_margin = 2.0 * (float(particles.radius.max()) if n else 0.0)
         self.time = 0.0
         self.step_count = 0
+        #: (time [s], step) the clock counts from: time = t0 + (step - s0) dt; (0, 0) unless
+        #: a checkpoint written at another dt was loaded (its time is kept exactly)
+        self.time_origin = (0.0, 0)
         self.rebuild_count = 0
         self.chunks = numba.get_num_threads() if self.parallel else 1
         # sums for other chunks' particles (zero between force passes) and the rows written
@@ -397,7 +400,7 @@ class DEMModel:
         if self._hard is not None:
             self._hard.step(self)
             self.step_count += 1
-            self.time = self.step_count * self.dt
+            self.time = self._clock()
             self._check_overlap()
             return
         verlet = self.integrator == "velocity_verlet"
@@ -408,8 +411,12 @@ class DEMModel:
             self._kick(0.5 * self.dt)
             self.timers["integration"] += _time.perf_counter() - start
         self.step_count += 1
-        self.time = self.step_count * self.dt
+        self.time = self._clock()
         self._check_overlap()
+
+    def _clock(self):
+        t0, s0 = self.time_origin
+        return t0 + (self.step_count - s0) * self.dt
 
     def kick_and_drift(self, dt_kick):
         """The kick ``v += a dt_kick`` (the forces of the last evaluation) and the drift
@@ -517,6 +524,7 @@ class DEMModel:
         state["chunk_bounds"] = self._chunk_bounds
         state["counters"] = np.array([self.step_count, self.rebuild_count], np.int64)
         state["time"] = np.array([self.time])
+        state["clock"] = np.array([self.dt, self.time_origin[0], self.time_origin[1]])
         return state
 
     def load_state_dict(self, state):
@@ -548,6 +556,15 @@ class DEMModel:
                                                        self.contact_count, self.chunks)
         self.step_count, self.rebuild_count = (int(v) for v in state["counters"])
         self.time = float(state["time"][0])
+        # the clock: kept when the step is the checkpoint's (the same bits as a run without
+        # the stop), else counted on from the checkpoint's own time
+        clock = state.get("clock")
+        if clock is not None and float(clock[0]) == self.dt:
+            self.time_origin = (float(clock[1]), int(clock[2]))
+        elif clock is None and self.time == self.step_count * self.dt:
+            self.time_origin = (0.0, 0)
+        else:
+            self.time_origin = (self.time, self.step_count)
         self._work = None
         self.invalidate_skipped_tests()
 
