@@ -1,4 +1,4 @@
-"""Time series of several runs side by side (session 12): q* (and u_b) against time.
+"""Time series of several runs side by side: q* (and u_b) against time.
 
 Usage (from the repository root)::
 
@@ -8,7 +8,8 @@ Usage (from the repository root)::
 Each group of runs (separated by ``--``) is one column of panels, one row per quantity;
 ``@START,END`` is a group's time range [s]; every curve is a running mean over 0.05 s.
 Figures of the particle-step test (``timestep/timestep.png``) and of the tau* = 1.58
-forks (``case10/series.png``); the commands are in this folder's README, session 12.
+forks (``case10/series.png``); the commands are in this folder's README
+(section "2026-12-21 (bceea61, 2ba480f)").
 """
 
 import sys
