@@ -47,15 +47,16 @@ from grainflow.physics.contact.parameters import linear_collision_time
 #: systems with fewer particles run the serial kernels (thread start-up dominates below)
 PARALLEL_THRESHOLD = 6000  # particles; fewer run the serial kernels (a threaded kernel launch
 # costs ~15 ms on a loaded 2-core machine: 3000 particles ran 30x slower threaded; the
-# medium channel's 7233 parcels, idle machine, session 9: DEM 0.13 s per fluid step serial
-# against 0.073 s threaded, the whole coupled step 1.46x faster)
+# medium channel's 7233 parcels, idle machine, 2026-12-20 at 0bf302b: DEM 0.13 s per fluid
+# step serial against 0.073 s threaded, the whole coupled step 1.46x faster)
 
 #: cost of one contact in the pair kernel [in neighbour-row entries] for the balance of the
 #: thread chunks (``balanced_chunk_bounds``): the force arithmetic of a touching pair against
 #: the skipped or distance-only test of a row entry. Measured on the SSCP-I bed at 5.8 s
-#: (session 15, 2 threads, ``benchmarks/chunk_balance.py``): a contact costs about 170 ns,
-#: an entry 13 ns; the pair kernel's time, median of 6 rounds of the best of 8, was 4.97 ms
-#: with equal particle counts and 4.68 / 4.66 / 4.65 / 4.75 ms with 6 / 10 / 14 / 20.
+#: (2026-12-21 at 427fe17, 2 threads, ``benchmarks/chunk_balance.py``): a contact costs
+#: about 170 ns, an entry 13 ns; the pair kernel's time, median of 6 rounds of the best of 8,
+#: was 4.97 ms with equal particle counts and 4.68 / 4.66 / 4.65 / 4.75 ms with 6 / 10 / 14 /
+#: 20.
 CONTACT_WORK = 10.0
 
 #: ``collision_model`` values: force-based soft spheres or impulse-based hard spheres
@@ -349,7 +350,7 @@ class DEMModel:
                 parallel=True, ident=p.ident)  # the threaded build at every size: its
             # compiled loop is 4-5 x faster than the serial build's even on one thread
             # (500 / 3000 / 20,000 random beads: 0.11 / 0.58 / 5.1 ms against 0.54 / 3.5 /
-            # 27 ms, idle machine, session 13)
+            # 27 ms, idle machine, 2026-12-21 at 58138c6)
             width = self.neighbors.shape[1]
             if needed <= width and not (fit_width and width > needed + 8):
                 break
@@ -614,7 +615,7 @@ def maximum_damping_rate(particles, table, normal_model):
 
     A bed that a flow shears below its threshold of motion needs about half that: in the
     sediment channel's case 1 (tau* = 0.021, full depth, parcels of l = 2, a poured bed of
-    3.5 parcel diameters; ``validation/sediment_channel/medium/README.md``, session 12) the
+    3.5 parcel diameters; ``validation/sediment_channel/medium/README.md``, 2026-12-21) the
     bed's top crept downstream at ``dt eta_n / m* = 0.45`` (q* = 1.46e-4 +- 0.14e-4 over
     1.5 s) and stood still at 0.225 (q* = 1.4e-6 +- 1.1e-6, the same state and window;
     ``SHEARED_BED_DAMPING_NUMBER_MAX = 0.25``): the transport near the threshold is then
