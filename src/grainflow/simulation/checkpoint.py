@@ -47,6 +47,7 @@ def save_checkpoint(path, state, config_toml, fingerprint=None):
             np.savez(handle, **arrays)
             handle.flush()
             os.fsync(handle.fileno())
+        os.chmod(tmp, 0o644)  # mkstemp makes it private; a checkpoint is a plain output
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

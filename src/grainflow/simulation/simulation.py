@@ -219,7 +219,12 @@ class Simulation:
         """RunStopped (exit 1) for an OSError while writing ``what``: the run ends here, the
         last complete checkpoint stays (checkpoints are replaced atomically)."""
         model = self.model
-        where = exc.filename or what
+        files = {"checkpoint": self.checkpoint_path, "time series": "timeseries.csv",
+                 "snapshot": "particles.h5 / fluid.h5", "summary": "summary.json",
+                 "plot": "summary.png / void_fraction.png"}
+        where = exc.filename or (self.output / files[what] if what in files and
+                                 "/" not in str(files[what]) else
+                                 f"{self.output}/{files.get(what, '')}")
         if self.checkpoint_time is not None and self.checkpoint_path.exists():
             kept = (f"the last good checkpoint {self.checkpoint_path} (t = "
                     f"{self.checkpoint_time:.6g} s) is kept; free space or fix the permissions, "
