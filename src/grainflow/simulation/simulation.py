@@ -301,7 +301,8 @@ class Simulation:
                 s = model.step_count
                 now = _time.perf_counter()
                 if rate_wall is None:
-                    rate_wall, rate_step = now, s
+                    rate_wall = last_progress = now
+                    rate_step = s
                     first = out.checkpoint_first_wall
                     next_checkpoint = now + (first if first > 0 else
                                              out.checkpoint_wall_interval)
