@@ -186,8 +186,8 @@ def cmd_list(args):
     names = [args.family] if args.family else sorted(FAMILIES)
     for name in names:
         if name not in FAMILIES:
-            print(f"unknown family {name!r}; families: {', '.join(sorted(FAMILIES))}",
-                  file=sys.stderr)
+            print(f"grainflow: unknown family {name!r}; families: "
+                  f"{', '.join(sorted(FAMILIES))}", file=sys.stderr)
             return 2
         registry = FAMILIES[name]
         print(f"{name}:")
@@ -320,7 +320,10 @@ def cmd_validate(args):
 
     names = VALIDATIONS.names() if args.name == "all" else [args.name]
     for name in names:
-        run = VALIDATIONS.get(name, "validate")
+        try:
+            run = VALIDATIONS.get(name, "validate")
+        except KeyError as exc:
+            raise UsageError(exc.args[0]) from None
         out = Path(args.output or Path("validation") / name)
         metrics = run(out, quick=args.quick)
         print(f"{name}: {json.dumps(metrics.get('summary', {}))} -> {out}")

@@ -227,3 +227,15 @@ def test_rerun_of_a_run_folders_config_toml(tmp_path, capsys, monkeypatch):
                  "--quiet"]) == 0
     assert _steps(run)[-1] == 300
     capsys.readouterr()
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["validate", "nonexist"], "unknown validation"),
+    (["list", "nofam"], "unknown family 'nofam'"),
+    (["show-config", "{tmp}"], "is a folder"),
+    (["bench", "sscp1", "--case", "nonexist"], "unknown case"),
+])
+def test_other_commands_give_one_line_exit_2(argv, words, tmp_path, capsys):
+    assert main([a.format(tmp=tmp_path) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("grainflow: ") and words in err
