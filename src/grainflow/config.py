@@ -119,8 +119,8 @@ class WallConfig:
 class InsertConfig:
     """One insertion (``[[particles.insert]]``)."""
 
-    method: str = spec("random", note="random | cubic | fcc")
-    count: int = spec(100, "-", 0, None)
+    method: str = spec("random", note="random | cubic | fcc | file")
+    count: int = spec(100, "-", 0, None, note="lattice and file: 0 = all points / rows")
     diameter: float = spec(3.256e-3, "m", 0.0, None, low_open=True)
     diameter_max: typing.Optional[float] = spec(None, "m", 0.0, None, low_open=True,
                                                 note="uniform size distribution up to this")
@@ -130,6 +130,10 @@ class InsertConfig:
     spacing: float = spec(1.0, "-", 0.5, None, note="lattice spacing / diameter")
     velocity: list[float] = spec([0.0, 0.0, 0.0], "m/s")
     angular_velocity: list[float] = spec([0.0, 0.0, 0.0], "rad/s")
+    file: str = spec("", note="method = 'file': a CSV (header x, y, z[, diameter | radius, vx, "
+                              "vy, vz, wx, wy, wz, material]) or HDF5 file of positions, e.g. "
+                              "another run's particles.h5 (its last snapshot); columns it "
+                              "lacks take this table's values")
 
 
 @dataclass
@@ -514,9 +518,15 @@ def check_consistency(config):
         if w.kind == "box" and w.side not in ("inside", "outside"):
             raise ConfigError(f"walls[{k}].side = {w.side!r}: allowed inside, outside")
     for k, s in enumerate(config.particles.insert):
-        if s.method not in ("random", "cubic", "fcc"):
+        if s.method not in ("random", "cubic", "fcc", "file"):
             raise ConfigError(f"particles.insert[{k}].method = {s.method!r}: allowed random, "
-                              "cubic, fcc")
+                              "cubic, fcc, file")
+        if s.method == "file" and not s.file:
+            raise ConfigError(f"particles.insert[{k}].file = '': method = 'file' needs the "
+                              f"path of a CSV or HDF5 file of particle positions")
+        if s.method != "file" and s.file:
+            raise ConfigError(f"particles.insert[{k}].file = {s.file!r}: only read with "
+                              f"method = 'file' (the method is {s.method!r})")
         if s.diameter_max is not None and s.diameter_max < s.diameter:
             raise ConfigError(f"particles.insert[{k}].diameter_max = {s.diameter_max} m: must be "
                               f">= diameter = {s.diameter} m")

@@ -10,7 +10,8 @@ import math
 import numpy as np
 
 from grainflow.config import ConfigError
-from grainflow.dem.insertion import cubic_lattice, fcc_lattice, random_fill, sample_radii
+from grainflow.dem.insertion import ParticleFileError, cubic_lattice, fcc_lattice, random_fill, \
+    read_particle_file, sample_radii
 from grainflow.dem.interactions import Material, PairParameters, pair_table
 from grainflow.dem.model import DENSE_DAMPING_NUMBER_MAX, DEMModel, \
     SHEARED_BED_DAMPING_NUMBER_MAX, maximum_damping_rate, minimum_collision_time
@@ -84,7 +85,65 @@ def build_walls(config):
     return walls
 
 
-def _insert(config, index, spec, rng):
+def _insert_file(config, index, spec, rng, warnings):
+    """The particles of a ``method = "file"`` insertion (``dem.insertion.read_particle_file``):
+    columns the file lacks take the table's diameter (distribution), velocity, angular
+    velocity and material; ``count`` = 0 takes every row, N the first N."""
+    key = f"particles.insert[{index}]"
+    try:
+        data = read_particle_file(spec.file)
+    except ParticleFileError as exc:
+        raise ConfigError(f"{key}.file = {spec.file!r}: {exc}") from None
+    except OSError as exc:
+        raise ConfigError(f"{key}.file = {spec.file!r}: cannot be read "
+                          f"({exc.strerror or exc})") from None
+    rows = len(data["position"])
+    n = rows if spec.count == 0 else spec.count
+    if n > rows:
+        raise ConfigError(f"{key}.count = {spec.count}: the file {spec.file} holds only {rows} "
+                          f"particle rows; allowed 0 (all rows) .. {rows}")
+    if n < rows:
+        warnings.append(f"{key}: count = {spec.count} takes the first {n} of the {rows} rows "
+                        f"of {spec.file} (count = 0 takes all)")
+    pos = np.array(data["position"][:n], float)
+    if "radius" in data:
+        radii = np.array(data["radius"][:n], float)
+    else:
+        radii = sample_radii(n, spec.diameter, spec.diameter_max, rng)
+    names = [m.name for m in config.materials]
+    if "material" in data:
+        mats = np.zeros(n, np.int32)
+        for k, value in enumerate(data["material"][:n]):
+            where = (f"line {data['lines'][k]}" if data["lines"] is not None else f"row {k}")
+            text = value.strip() if isinstance(value, str) else None
+            if text in names:
+                mats[k] = names.index(text)
+                continue
+            number = int(text) if text is not None and text.isdigit() else \
+                (value if isinstance(value, int) else -1)
+            if not 0 <= number < len(names):
+                raise ConfigError(f"{key}.file = {spec.file!r}: {where}: material {value!r} is "
+                                  f"not a material of the case; allowed {', '.join(names)} or "
+                                  f"an index 0..{len(names) - 1}")
+            mats[k] = number
+    else:
+        mats = np.full(n, material_index(config, spec.material), np.int32)
+    vel = np.array(data["velocity"][:n], float) if "velocity" in data else \
+        np.tile(np.asarray(spec.velocity, float), (n, 1))
+    omg = np.array(data["angular_velocity"][:n], float) if "angular_velocity" in data else \
+        np.tile(np.asarray(spec.angular_velocity, float), (n, 1))
+    return pos, radii, mats, vel, omg
+
+
+def _insert(config, index, spec, rng, warnings=None):
+    if spec.method == "file":
+        return _insert_file(config, index, spec, rng, [] if warnings is None else warnings)
+    pos, radii, mats = _generate(config, index, spec, rng)
+    return (pos, radii, mats, np.tile(np.asarray(spec.velocity, float), (len(pos), 1)),
+            np.tile(np.asarray(spec.angular_velocity, float), (len(pos), 1)))
+
+
+def _generate(config, index, spec, rng):
     d = config.domain
     key = f"particles.insert[{index}]"
     lower = np.array(spec.region_lower if spec.region_lower is not None else d.lower, float)
@@ -150,15 +209,16 @@ def _insert(config, index, spec, rng):
             pos = pos[: spec.count]
         radii = sample_radii(len(pos), spec.diameter, spec.diameter_max, rng)
     mat = material_index(config, spec.material)
-    return pos, radii, np.full(len(pos), mat), spec
+    return pos, radii, np.full(len(pos), mat)
 
 
 def build_particles(config, rng):
     return _assemble(config, _build_chunks(config, rng))
 
 
-def _build_chunks(config, rng):
-    chunks = [_insert(config, k, s, rng) for k, s in enumerate(config.particles.insert)]
+def _build_chunks(config, rng, warnings=None):
+    chunks = [_insert(config, k, s, rng, warnings)
+              for k, s in enumerate(config.particles.insert)]
     if not chunks:
         raise ConfigError("particles.insert: at least one [[particles.insert]] table is needed")
     if not sum(len(c[0]) for c in chunks):
@@ -173,8 +233,8 @@ def _assemble(config, chunks):
     pos = np.concatenate([c[0] for c in chunks])
     radii = np.concatenate([c[1] for c in chunks])
     mats = np.concatenate([c[2] for c in chunks]).astype(np.int32)
-    vel = np.concatenate([np.tile(c[3].velocity, (len(c[0]), 1)) for c in chunks])
-    omg = np.concatenate([np.tile(c[3].angular_velocity, (len(c[0]), 1)) for c in chunks])
+    vel = np.concatenate([c[3] for c in chunks])
+    omg = np.concatenate([c[4] for c in chunks])
     density = np.array([config.materials[m].density for m in mats])
     return Particles.from_spheres(pos, radii, density, mats, vel, omg)
 
@@ -245,7 +305,8 @@ def _hard_sphere_parameters(config):
 def build_model(config):
     """Return ``(model, info)`` for a checked config; ``info`` holds dt, t_c and counts."""
     rng = np.random.default_rng(config.seed)
-    chunks = _build_chunks(config, rng)
+    warnings = []
+    chunks = _build_chunks(config, rng, warnings)
     particles = _assemble(config, chunks)
     counts = [len(c[0]) for c in chunks]
     check_inside(config, particles, counts)
@@ -284,10 +345,10 @@ def build_model(config):
         raise ConfigError(
             f"{insertion_key(counts, ident)}: particle {ident} at "
             f"{particles.position[i].tolist()} m overlaps by {ratio[i]:.3g} of its diameter "
-            f"at start (two insertions sharing a region?); allowed <= "
+            f"at start; allowed <= "
             f"particles.initial_overlap_limit = {config.particles.initial_overlap_limit}")
     info = {"dt": dt, "collision_time": t_c, "particles": particles.count, "skin": skin,
-            "warnings": []}
+            "warnings": warnings}
     rate = maximum_damping_rate(particles, table, config.contact.normal_model)
     if config.contact.collision_model != "hard_sphere" and math.isfinite(rate):
         info["damping_number"] = dt * rate

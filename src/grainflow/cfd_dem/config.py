@@ -253,6 +253,11 @@ def check_coupled_consistency(config):
         raise ConfigError(f"coupling.parcel_factor = {c.parcel_factor!r}: representative "
                           f"particles need contact.normal_model = 'linear' and "
                           f"contact.collision_model = 'soft_sphere' (stiffness x l^3)")
+    files = [k for k, ins in enumerate(config.particles.insert) if ins.method == "file"]
+    if files and c.parcel_factor != 1.0:
+        raise ConfigError(f"coupling.parcel_factor = {c.parcel_factor!r}: not with "
+                          f"particles.insert[{files[0]}].method = 'file' (a file gives the "
+                          f"particles themselves; write the parcels into the file)")
     if config.sediment is not None:
         from grainflow.cfd_dem.sediment import check_sediment_config
 
