@@ -42,7 +42,18 @@ def _load(args):
 
     if args.case and Path(args.case).exists():
         _read_case_file(args.case)
-    return load_case(args.case or DEFAULT_CASE, args.set or [])
+    config = load_case(args.case or DEFAULT_CASE, args.set or [])
+    # particle files: a relative path is found from the working folder or, failing that,
+    # from the case file's folder; the resolved config keeps it absolute (reruns elsewhere)
+    base = Path(args.case).parent if args.case and Path(args.case).is_file() else None
+    for insert in getattr(getattr(config, "particles", None), "insert", []):
+        if getattr(insert, "method", "") == "file" and insert.file:
+            path = Path(insert.file).expanduser()
+            if not path.is_absolute() and not path.exists() and base is not None and \
+                    (base / path).exists():
+                path = base / path
+            insert.file = str(path.resolve()) if path.exists() else insert.file
+    return config
 
 
 def _is_particles_in_fluid(config):

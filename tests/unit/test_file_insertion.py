@@ -130,3 +130,18 @@ def test_bad_row_through_the_cli_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and "line 3" in err
     assert not (tmp_path / "run").exists()
+
+
+def test_case_file_finds_its_particle_file_beside_it(tmp_path, capsys, monkeypatch):
+    (tmp_path / "case").mkdir()
+    (tmp_path / "case" / "bed.csv").write_text("x,y,z\n0.01,0.01,0.01\n0.02,0.02,0.02\n")
+    assert main(["show-config", "settle-box", "--set", "particles.insert.0.method=file",
+                 "--set", "particles.insert.0.file='bed.csv'", "--set",
+                 "particles.insert.0.count=0"]) == 0
+    (tmp_path / "case" / "case.toml").write_text(capsys.readouterr().out)
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "case/case.toml", "--quiet", "--stop-time", "0.0002",
+                 "--set", "output.plot=false"]) == 0
+    saved = (tmp_path / "runs" / "settle-box" / "config.toml").read_text()
+    assert f'file = "{tmp_path / "case" / "bed.csv"}"' in saved
+    capsys.readouterr()
