@@ -114,46 +114,50 @@ def _kernels():
 
 
 # --------------------------------------------------------------------------- test filter
-def _weights(grid, axis, halo, periodic):
+def _weights(grid, axis, halo, periodic, filtered=True):
+    """(w-, w+, centre) of the test filter on ``axis``; (0, 0, 1) where it is not filtered."""
     n = grid.shape[axis]
+    if not filtered:
+        return np.zeros(n), np.zeros(n), np.ones(n)
     xe = grid.extended_centers(axis, halo, bool(periodic))
     hm = xe[halo:halo + n] - xe[halo - 1:halo + n - 1]
     hp = xe[halo + 1:halo + n + 1] - xe[halo:halo + n]
-    return hp / (2.0 * (hm + hp)), hm / (2.0 * (hm + hp))
+    return hp / (2.0 * (hm + hp)), hm / (2.0 * (hm + hp)), np.full(n, 0.5)
 
 
-def _filter_axis(data, grid, axis, halo, periodic, trim):
+def _filter_axis(data, grid, axis, halo, periodic, trim, filtered=True):
     """Filter array axis ``-3 + axis`` (length n + 2 halo); keep n (trim) or n + 2 halo."""
     ax = data.ndim - 3 + axis
     n = grid.shape[axis]
-    wm, wp = _weights(grid, axis, halo, periodic)
+    wm, wp, wc = _weights(grid, axis, halo, periodic, filtered)
     shape = [1] * data.ndim
     shape[ax] = n
-    wm, wp = wm.reshape(shape), wp.reshape(shape)
+    wm, wp, wc = wm.reshape(shape), wp.reshape(shape), wc.reshape(shape)
 
     def take(lo):
         idx = [slice(None)] * data.ndim
         idx[ax] = slice(lo, lo + n)
         return data[tuple(idx)]
 
-    return wm * take(halo - 1) + 0.5 * take(halo) + wp * take(halo + 1)
+    return wm * take(halo - 1) + wc * take(halo) + wp * take(halo + 1)
 
 
-def _filter_full(data, grid, halo, periodic):
+def _filter_full(data, grid, halo, periodic, filter_axes=(0, 1, 2)):
     """Tensor-product test filter of ``data`` shaped ``(..., nx+2h, ny+2h, nz+2h)`` ->
-    ``(..., nx, ny, nz)``."""
+    ``(..., nx, ny, nz)`` along ``filter_axes`` (the others only trimmed)."""
     out = np.asarray(data, dtype=np.float64)
     for a in range(3):
-        out = _filter_axis(out, grid, a, halo, periodic[a], True)
+        out = _filter_axis(out, grid, a, halo, periodic[a], True, a in filter_axes)
     return out
 
 
-def test_filter(field, periodic=_NO_PERIODIC):
-    """Box test filter (3-point trapezoidal per axis, see module notes) of a Field with a
-    filled halo; returns the interior ``(components, nx, ny, nz)``."""
+def test_filter(field, periodic=_NO_PERIODIC, filter_axes=(0, 1, 2)):
+    """Box test filter (3-point trapezoidal per axis in ``filter_axes``, see module notes)
+    of a Field with a filled halo; returns the interior ``(components, nx, ny, nz)``."""
     if field.halo < 1:
         raise ValueError(f"{field.name!r}: the test filter needs halo >= 1")
-    return _filter_full(field.data, field.grid, field.halo, tuple(bool(p) for p in periodic))
+    return _filter_full(field.data, field.grid, field.halo, tuple(bool(p) for p in periodic),
+                        _filter_axes(filter_axes))
 
 
 test_filter.__test__ = False  # not a pytest test
@@ -212,26 +216,27 @@ def _deviatoric(t):
     return out
 
 
-def germano_terms(velocity_field, grid=None, periodic=_NO_PERIODIC, test_filter_ratio=2):
+def germano_terms(velocity_field, grid=None, periodic=_NO_PERIODIC, test_filter_ratio=2,
+                  filter_axes=(0, 1, 2)):
     """Germano-identity tensors ``(L_ij, M_ij)``, each ``(3, 3, nx, ny, nz)`` (module notes):
     ``L = <u_i u_j> - <u_i><u_j>`` [m^2/s^2] and
     ``M = 2 (<Delta^2 |S| S_ij> - (ratio Delta)^2 |S_hat| S_hat_ij)`` [m^2/s^2], so that
-    ``L^d ~= C M`` with ``C = C_s^2``."""
+    ``L^d ~= C M`` with ``C = C_s^2``; ``ratio = effective_ratio(test_filter_ratio,
+    filter_axes)``."""
     grid, periodic = _check(velocity_field, grid, periodic)
-    ratio = float(test_filter_ratio)
-    if not np.isfinite(ratio) or ratio <= 0.0:
-        raise ValueError(f"test_filter_ratio = {test_filter_ratio!r}: allowed a number > 0")
+    axes = _filter_axes(filter_axes)
+    ratio = effective_ratio(test_filter_ratio, axes)
     h = velocity_field.halo
     u = velocity_field.data
-    u_hat = _filter_full(u, grid, h, periodic)
-    uu_hat = _filter_full(u[:, None] * u[None, :], grid, h, periodic)
+    u_hat = _filter_full(u, grid, h, periodic, axes)
+    uu_hat = _filter_full(u[:, None] * u[None, :], grid, h, periodic, axes)
     lij = uu_hat - u_hat[:, None] * u_hat[None, :]
 
     delta2 = filter_width(grid) ** 2
     g = gradient(velocity_field, periodic)
     s = strain_rate(g)
     s_mag = np.sqrt(2.0 * np.einsum("ij...,ij...->...", s, s))
-    term = _filter_full(_pad(delta2 * s_mag * s, grid, 1, periodic), grid, 1, periodic)
+    term = _filter_full(_pad(delta2 * s_mag * s, grid, 1, periodic), grid, 1, periodic, axes)
 
     hat_field = Field(grid, 3, 1, "filtered velocity", _pad(u_hat, grid, 1, periodic))
     s_hat = strain_rate(gradient(hat_field, periodic))
@@ -257,11 +262,23 @@ def _axes(average_axes):
     return axes
 
 
-def _ratio(test_filter_ratio):
+def _filter_axes(filter_axes):
+    axes = tuple(sorted({int(a) for a in np.atleast_1d(filter_axes)}))
+    if not axes or any(a not in (0, 1, 2) for a in axes):
+        raise ValueError(f"filter_axes = {filter_axes!r}: allowed one or more of the axes "
+                         f"0, 1, 2")
+    return axes
+
+
+def effective_ratio(test_filter_ratio, filter_axes=(0, 1, 2)):
+    """Ratio of the test-filter width to the grid-filter width ``Delta = (dx dy dz)^(1/3)``
+    when each axis of ``filter_axes`` is widened by ``test_filter_ratio`` and the others are
+    not: ``ratio^(len(filter_axes) / 3)`` (``(2 dx dy 2 dz)^(1/3) / Delta = 4^(1/3)`` for a
+    filter in x and z only, as in Germano et al. 1991)."""
     ratio = float(test_filter_ratio)
     if not np.isfinite(ratio) or ratio <= 0.0:
         raise ValueError(f"test_filter_ratio = {test_filter_ratio!r}: allowed a number > 0")
-    return ratio
+    return ratio ** (len(_filter_axes(filter_axes)) / 3.0)
 
 
 def _clip(clip):
@@ -273,29 +290,31 @@ def _clip(clip):
 
 
 def _dynamic_numba(velocity_field, grid, periodic, clip, test_filter_ratio, average_axes,
-                   tiny=1e-12, want_coefficient=True):
+                   tiny=1e-12, want_coefficient=True, filter_axes=(0, 1, 2)):
     """``(C, nu_t)`` from the fused kernels (``les_kernels.dynamic``)."""
     axes = _axes(average_axes)
-    ratio = _ratio(test_filter_ratio)
+    filtered = _filter_axes(filter_axes)
+    ratio = effective_ratio(test_filter_ratio, filtered)
     clip = _clip(clip)
     k = _kernels()
-    return k.dynamic(velocity_field, k.geometry(grid, periodic), clip, ratio, axes, tiny,
-                     want_coefficient)
+    return k.dynamic(velocity_field, k.geometry(grid, periodic, filtered), clip, ratio, axes,
+                     tiny, want_coefficient)
 
 
 def dynamic_smagorinsky_coefficient(velocity_field, grid=None, periodic=_NO_PERIODIC,
                                     clip=(0.0, 0.04), test_filter_ratio=2, average_axes=None,
-                                    tiny=1e-12, backend="numba"):
+                                    tiny=1e-12, backend="numba", filter_axes=(0, 1, 2)):
     """Local dynamic coefficient ``C = C_s^2 = <L^d:M^d>_h / <M^d:M^d>_h`` clipped to ``clip``
     (``None`` for no clipping), shape ``(nx, ny, nz)``; 0 where ``<M:M>_h <= tiny max <M:M>_h``
     or ``M = 0``. ``average_axes``: homogeneous axes to average numerator and denominator over
-    (volume-weighted). ``backend``: ``"numba"`` (fused kernels) or ``"numpy"`` (reference)."""
+    (volume-weighted); ``filter_axes``: the test-filtered axes. ``backend``: ``"numba"`` (fused
+    kernels) or ``"numpy"`` (reference)."""
     grid, periodic = _check(velocity_field, grid, periodic)
     if _backend(backend) == "numba":
         return _dynamic_numba(velocity_field, grid, periodic, clip, test_filter_ratio,
-                              average_axes, tiny)[0]
+                              average_axes, tiny, filter_axes=filter_axes)[0]
     axes = _axes(average_axes)
-    lij, mij = germano_terms(velocity_field, grid, periodic, test_filter_ratio)
+    lij, mij = germano_terms(velocity_field, grid, periodic, test_filter_ratio, filter_axes)
     md = _deviatoric(mij)
     num = _average(np.einsum("ij...,ij...->...", _deviatoric(lij), md), grid, axes)
     den = _average(np.einsum("ij...,ij...->...", md, md), grid, axes)
@@ -313,16 +332,18 @@ def dynamic_smagorinsky_coefficient(velocity_field, grid=None, periodic=_NO_PERI
 
 def dynamic_smagorinsky_viscosity(velocity_field, grid=None, periodic=_NO_PERIODIC,
                                   clip=(0.0, 0.04), test_filter_ratio=2, average_axes=None,
-                                  backend="numba"):
+                                  backend="numba", filter_axes=(0, 1, 2)):
     """Dynamic Smagorinsky (Germano-Lilly) ``nu_t = C Delta^2 |S|`` [m^2/s], ``C = C_s^2``
     from ``dynamic_smagorinsky_coefficient`` (local, clipped to ``clip`` = [0, 0.04] by
     default). Shape ``(nx, ny, nz)``. ``backend``: ``"numba"`` or ``"numpy"``."""
     grid, periodic = _check(velocity_field, grid, periodic)
     if _backend(backend) == "numba":
         return _dynamic_numba(velocity_field, grid, periodic, clip, test_filter_ratio,
-                              average_axes, want_coefficient=False)[1]
+                              average_axes, want_coefficient=False,
+                              filter_axes=filter_axes)[1]
     c = dynamic_smagorinsky_coefficient(velocity_field, grid, periodic, clip,
-                                        test_filter_ratio, average_axes, backend="numpy")
+                                        test_filter_ratio, average_axes, backend="numpy",
+                                        filter_axes=filter_axes)
     s = strain_rate_magnitude(gradient(velocity_field, periodic))
     return c * filter_width(grid) ** 2 * s
 
@@ -353,16 +374,17 @@ class DynamicSmagorinsky:
     "numba" or "numpy"."""
 
     def __init__(self, clip=(0.0, 0.04), test_filter_ratio=2, average_axes=None,
-                 backend="numba"):
+                 backend="numba", filter_axes=(0, 1, 2)):
         self.clip = clip
         self.test_filter_ratio = test_filter_ratio
         self.average_axes = average_axes
+        self.filter_axes = _filter_axes(filter_axes)
         self.backend = _backend(backend)
 
     def viscosity(self, velocity_field, grid=None, periodic=_NO_PERIODIC):
         return dynamic_smagorinsky_viscosity(velocity_field, grid, periodic, self.clip,
                                              self.test_filter_ratio, self.average_axes,
-                                             self.backend)
+                                             self.backend, self.filter_axes)
 
 
 LES_MODELS = family("les_model")
@@ -373,7 +395,8 @@ if "none" not in LES_MODELS:
                         "backend)")
     LES_MODELS.register("dynamic-smagorinsky", DynamicSmagorinsky,
                         "dynamic Smagorinsky, Germano-Lilly, local C = C_s^2 clipped to "
-                        "[0, 0.04] (options: clip, test_filter_ratio, average_axes, backend)")
+                        "[0, 0.04] (options: clip, test_filter_ratio, average_axes, filter_axes, "
+                        "backend)")
 
 
 def make_les_model(name, **options):

@@ -4,7 +4,8 @@ Same discrete definitions as the NumPy reference in ``les.py`` (module notes the
 
 * velocity gradient: 3-point Lagrange central derivative on the extended-centre geometry
   (``operators.gradient``), coefficients ``cm, c0, cp`` per cell and axis;
-* test filter: 3-point box filter ``(w-, 1/2, w+)`` per axis, applied x, then y, then z
+* test filter: 3-point box filter ``(w-, 1/2, w+)`` per filtered axis (``(0, 1, 0)`` on an
+  axis outside ``filter_axes``), applied x, then y, then z
   (tensor product), reading the velocity halo (corners included);
 * derived cell quantities (``Delta^2 |S| S_ij`` and ``<u>``) get ghost values as ``les._pad``:
   periodic wrap, or linear extrapolation to the mirrored ghost centres on walls (edge copy for
@@ -51,7 +52,7 @@ __all__ = ["SERIAL_BELOW", "geometry", "smagorinsky", "dynamic", "dynamic_terms"
 class _Geometry:
     """Per-axis stencil coefficients of one grid and periodicity (read-only arrays)."""
 
-    def __init__(self, grid, periodic):
+    def __init__(self, grid, periodic, filter_axes=(0, 1, 2)):
         self.shape = tuple(int(n) for n in grid.shape)
         self.periodic = tuple(bool(p) for p in periodic)
         self.deriv, self.filt, self.modes = [], [], np.zeros(3, np.int64)
@@ -65,9 +66,13 @@ class _Geometry:
             d[:, 0] = -hp / (hm * (hm + hp))
             d[:, 1] = (hp - hm) / (hm * hp)
             d[:, 2] = hm / (hp * (hm + hp))
-            w = np.empty((n, 2))
-            w[:, 0] = hp / (2.0 * (hm + hp))
-            w[:, 1] = hm / (2.0 * (hm + hp))
+            w = np.zeros((n, 3))  # (w-, w+, centre); (0, 0, 1) on an unfiltered axis
+            if a in filter_axes:
+                w[:, 0] = hp / (2.0 * (hm + hp))
+                w[:, 1] = hm / (2.0 * (hm + hp))
+                w[:, 2] = 0.5
+            else:
+                w[:, 2] = 1.0
             self.deriv.append(d)
             self.filt.append(w)
             c = grid.centers[a]
@@ -95,22 +100,24 @@ class _Geometry:
 _CACHE = {}
 
 
-def geometry(grid, periodic):
-    """Cached ``_Geometry`` of ``grid`` (by identity; grids are immutable) and ``periodic``."""
-    key = (id(grid), tuple(bool(p) for p in periodic))
+def geometry(grid, periodic, filter_axes=(0, 1, 2)):
+    """Cached ``_Geometry`` of ``grid`` (by identity; grids are immutable), ``periodic`` and
+    the test-filtered axes ``filter_axes``."""
+    filter_axes = tuple(sorted(int(a) for a in filter_axes))
+    key = (id(grid), tuple(bool(p) for p in periodic), filter_axes)
     hit = _CACHE.get(key)
     if hit is not None and hit[0]() is grid:
         return hit[1]
     if len(_CACHE) > 16:
         _CACHE.clear()
-    geo = _Geometry(grid, periodic)
+    geo = _Geometry(grid, periodic, filter_axes)
     _CACHE[key] = (weakref.ref(grid), geo)
     return geo
 
 
 # --------------------------------------------------------------------------- cell helpers
 @njit(cache=True, inline="always")
-def _xrow_u(u, i, jr, h, wm, wp, s):
+def _xrow_u(u, i, jr, h, wm, wc, wp, s):
     """s[q, kk] = x-filtered u_q at x index i (array), y index jr (array), z kk + h - 1."""
     nz2 = s.shape[1]
     k0 = h - 1
@@ -120,11 +127,11 @@ def _xrow_u(u, i, jr, h, wm, wp, s):
         ap = u[q, i + 1, jr, k0:k0 + nz2]
         sq = s[q]
         for kk in range(nz2):
-            sq[kk] = wm * am[kk] + 0.5 * a0[kk] + wp * ap[kk]
+            sq[kk] = wm * am[kk] + wc * a0[kk] + wp * ap[kk]
 
 
 @njit(cache=True, inline="always")
-def _xrow_dyn(u, pm, p0, pp, i, r, h, wm, wp, s):
+def _xrow_dyn(u, pm, p0, pp, i, r, h, wm, wc, wp, s):
     """x-filtered row r (extended y index) of the 6 products u_i u_j (s[0:6]) and of the
     6 terms (s[6:12]) of the x-planes pm, p0, pp; i: x array index in u."""
     nz2 = s.shape[1]
@@ -141,7 +148,7 @@ def _xrow_dyn(u, pm, p0, pp, i, r, h, wm, wp, s):
             aqp = u[q, i + 1, jr, k0:k0 + nz2]
             sm = s[m]
             for kk in range(nz2):
-                sm[kk] = (wm * (apm[kk] * aqm[kk]) + 0.5 * (ap0[kk] * aq0[kk])
+                sm[kk] = (wm * (apm[kk] * aqm[kk]) + wc * (ap0[kk] * aq0[kk])
                           + wp * (app[kk] * aqp[kk]))
     for q in range(6):
         tm = pm[q, r]
@@ -149,7 +156,7 @@ def _xrow_dyn(u, pm, p0, pp, i, r, h, wm, wp, s):
         tp = pp[q, r]
         sq = s[6 + q]
         for kk in range(nz2):
-            sq[kk] = wm * tm[kk] + 0.5 * t0[kk] + wp * tp[kk]
+            sq[kk] = wm * tm[kk] + wc * t0[kk] + wp * tp[kk]
 
 
 @njit(cache=True, inline="always")
@@ -301,28 +308,28 @@ def _plane_extrapolate(out, f0, f1, a, b):
 
 
 @njit(cache=True)
-def _plane_prepare(u, h, ii, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzp, delta, pl, mrow_out,
+def _plane_prepare(u, h, ii, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzc, wzp, delta, pl, mrow_out,
                    write_smag, xr, yr, gr, sr):
     """x-plane ii of the 9 halo-1 fields: pl[0:6] = Delta^2 |S| S_ij (00, 11, 22, 01, 02, 12),
     pl[6:9] = <u> (interior y, z); |S| into mrow_out[ii] if write_smag."""
     ny, nz = delta.shape[1], delta.shape[2]
     i = ii + h
-    wm, wp = wx[ii, 0], wx[ii, 1]
+    wm, wc, wp = wx[ii, 0], wx[ii, 2], wx[ii, 1]
     # x-filtered velocity rows (extended y index r) in ring slot r % 3
     for r in range(2):
-        _xrow_u(u, i, r + h - 1, h, wm, wp, xr[r % 3])
+        _xrow_u(u, i, r + h - 1, h, wm, wc, wp, xr[r % 3])
     for jj in range(ny):
         j = jj + h
-        _xrow_u(u, i, jj + 1 + h, h, wm, wp, xr[(jj + 2) % 3])
+        _xrow_u(u, i, jj + 1 + h, h, wm, wc, wp, xr[(jj + 2) % 3])
         a0, a1, a2 = xr[jj % 3], xr[(jj + 1) % 3], xr[(jj + 2) % 3]
-        vm, vp = wy[jj, 0], wy[jj, 1]
+        vm, vc, vp = wy[jj, 0], wy[jj, 2], wy[jj, 1]
         for q in range(3):
             for kk in range(nz + 2):
-                yr[q, kk] = vm * a0[q, kk] + 0.5 * a1[q, kk] + vp * a2[q, kk]
+                yr[q, kk] = vm * a0[q, kk] + vc * a1[q, kk] + vp * a2[q, kk]
         for q in range(3):
             prow = pl[6 + q, jj + 1]
             for kk in range(nz):
-                prow[kk + 1] = wzm[kk] * yr[q, kk] + 0.5 * yr[q, kk + 1] + wzp[kk] * yr[q, kk + 2]
+                prow[kk + 1] = wzm[kk] * yr[q, kk] + wzc[kk] * yr[q, kk + 1] + wzp[kk] * yr[q, kk + 2]
         _grad_rows(u, 0, i, j, h, dx, dy, dzm, dz0, dzp, ii, jj, gr)
         _strain_rows(gr, sr)
         drow = delta[ii, jj]
@@ -338,7 +345,7 @@ def _plane_prepare(u, h, ii, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzp, delta, pl,
 
 
 @njit(cache=True)
-def _ensure_plane(p, planes, u, h, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzp, delta, modes, ex,
+def _ensure_plane(p, planes, u, h, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzc, wzp, delta, modes, ex,
                   smag, lo, hi, xr3, yr3, gr, sr):
     """Plane p (-1..nx) of the 9 halo-1 fields into ring slot (p + 3) % 3: computed for
     0 <= p < nx or periodic x (wrapped), else extrapolated from the ring (planes 0, 1 or
@@ -347,7 +354,7 @@ def _ensure_plane(p, planes, u, h, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzp, delt
     pl = planes[(p + 3) % 3]
     if 0 <= p < nx or modes[0] == 0:
         q = p % nx
-        _plane_prepare(u, h, q, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzp, delta, pl, smag,
+        _plane_prepare(u, h, q, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzc, wzp, delta, pl, smag,
                        lo <= p < hi, xr3, yr3, gr, sr)
         _plane_ghosts(pl, modes, ex)
     elif modes[0] == 1:
@@ -361,28 +368,28 @@ def _ensure_plane(p, planes, u, h, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzp, delt
 
 
 @njit(cache=True)
-def _plane_contract(u, h, ii, pm, p0, pp, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzp, delta,
+def _plane_contract(u, h, ii, pm, p0, pp, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzc, wzp, delta,
                     ratio2, num, den, xr, yr, fr, gr, sr):
     """num, den of x-plane ii from the three halo-1 planes (ii-1, ii, ii+1) of the 9 fields."""
     ny, nz = delta.shape[1], delta.shape[2]
     i = ii + h
-    wm, wp = wx[ii, 0], wx[ii, 1]
+    wm, wc, wp = wx[ii, 0], wx[ii, 2], wx[ii, 1]
     # x-filtered rows (extended y index r) in ring slot r % 3
     for r in range(2):
-        _xrow_dyn(u, pm, p0, pp, i, r, h, wm, wp, xr[r % 3])
+        _xrow_dyn(u, pm, p0, pp, i, r, h, wm, wc, wp, xr[r % 3])
     for jj in range(ny):
-        _xrow_dyn(u, pm, p0, pp, i, jj + 2, h, wm, wp, xr[(jj + 2) % 3])
+        _xrow_dyn(u, pm, p0, pp, i, jj + 2, h, wm, wc, wp, xr[(jj + 2) % 3])
         x0, x1, x2 = xr[jj % 3], xr[(jj + 1) % 3], xr[(jj + 2) % 3]
-        vm, vp = wy[jj, 0], wy[jj, 1]
+        vm, vc, vp = wy[jj, 0], wy[jj, 2], wy[jj, 1]
         for q in range(12):
             for kk in range(nz + 2):
-                yr[q, kk] = vm * x0[q, kk] + 0.5 * x1[q, kk] + vp * x2[q, kk]
+                yr[q, kk] = vm * x0[q, kk] + vc * x1[q, kk] + vp * x2[q, kk]
         jp = jj + 1
         # z filter of the 12 rows, then the gradient of <u> (row by row, so that
         # each loop is a simple contiguous one)
         for q in range(12):
             for kk in range(nz):
-                fr[q, kk] = (wzm[kk] * yr[q, kk] + 0.5 * yr[q, kk + 1]
+                fr[q, kk] = (wzm[kk] * yr[q, kk] + wzc[kk] * yr[q, kk + 1]
                              + wzp[kk] * yr[q, kk + 2])
         _grad_rows_planes(pm, p0, pp, 6, jp, dx, dy, dzm, dz0, dzp, ii, jj, gr)
         _strain_rows(gr, sr)
@@ -437,34 +444,35 @@ def _dynamic_terms_py(u, h, dx, dy, dz, wx, wy, wz, delta, modes, ex, ratio2, pl
     dzp = np.ascontiguousarray(dz[:, 2])
     wzm = np.ascontiguousarray(wz[:, 0])
     wzp = np.ascontiguousarray(wz[:, 1])
+    wzc = np.ascontiguousarray(wz[:, 2])
     for c in prange(chunks):
         pl = planes[c]
         lo, hi = b[c], b[c + 1]
         if lo == hi:
             continue
         if lo == 0 and modes[0] != 0:
-            _ensure_plane(0, pl, u, h, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzp, delta, modes,
+            _ensure_plane(0, pl, u, h, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzc, wzp, delta, modes,
                           ex, smag, lo, hi, ring3[c], yrow3[c], grow[c], srow[c])
             nxt = 1
             if nx > 1:
-                _ensure_plane(1, pl, u, h, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzp, delta, modes,
+                _ensure_plane(1, pl, u, h, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzc, wzp, delta, modes,
                               ex, smag, lo, hi, ring3[c], yrow3[c], grow[c], srow[c])
                 nxt = 2
-            _ensure_plane(-1, pl, u, h, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzp, delta, modes,
+            _ensure_plane(-1, pl, u, h, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzc, wzp, delta, modes,
                           ex, smag, lo, hi, ring3[c], yrow3[c], grow[c], srow[c])
         else:
-            _ensure_plane(lo - 1, pl, u, h, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzp, delta,
+            _ensure_plane(lo - 1, pl, u, h, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzc, wzp, delta,
                           modes, ex, smag, lo, hi, ring3[c], yrow3[c], grow[c], srow[c])
-            _ensure_plane(lo, pl, u, h, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzp, delta, modes,
+            _ensure_plane(lo, pl, u, h, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzc, wzp, delta, modes,
                           ex, smag, lo, hi, ring3[c], yrow3[c], grow[c], srow[c])
             nxt = lo + 1
         for ii in range(lo, hi):
             while nxt <= ii + 1:
-                _ensure_plane(nxt, pl, u, h, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzp, delta,
+                _ensure_plane(nxt, pl, u, h, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzc, wzp, delta,
                               modes, ex, smag, lo, hi, ring3[c], yrow3[c], grow[c], srow[c])
                 nxt += 1
             _plane_contract(u, h, ii, pl[(ii + 2) % 3], pl[ii % 3], pl[(ii + 1) % 3], dx, dy,
-                            dzm, dz0, dzp, wx, wy, wzm, wzp, delta, ratio2, num, den, ring12[c],
+                            dzm, dz0, dzp, wx, wy, wzm, wzc, wzp, delta, ratio2, num, den, ring12[c],
                             yrow12[c], frow[c], grow[c], srow[c])
 
 

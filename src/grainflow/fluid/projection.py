@@ -100,8 +100,16 @@ class Projection:
     """
 
     def __init__(self, grid, periodic=(True, True, True), eps=None, method="auto",
-                 tolerance=1e-10, velocity_bcs=None, pressure_model="B"):
+                 tolerance=1e-10, velocity_bcs=None, pressure_model="B",
+                 interpolation="mean"):
         self.grid = grid
+        if interpolation not in INTERPOLATIONS:
+            raise ValueError(f"interpolation = {interpolation!r}: allowed {INTERPOLATIONS}")
+        self.interpolation = interpolation
+        # 1 / (2 dx_i) per axis (cell_gradient with interpolation "mean")
+        self._half_inv_width = [(0.5 / grid.widths[a]).reshape([-1 if b == a else 1
+                                                                 for b in range(3)])
+                                for a in range(3)]
         self.periodic = tuple(bool(p) for p in periodic)
         if velocity_bcs is None:
             velocity_bcs = velocity_conditions(self.periodic)
@@ -167,9 +175,41 @@ class Projection:
 
     def face_velocity(self, u, deps_dt=None):
         """Face-normal velocities (3 arrays, n_a + 1 faces on axis a) interpolated from the
-        cell field ``u`` (halo filled), with the prescribed boundary fluxes set."""
-        return self._set_boundary([face_interpolate(u, a, self.periodic)[a] for a in range(3)],
-                                  deps_dt)
+        cell field ``u`` (halo filled; the mean or the linear interpolation,
+        ``interpolation``), with the prescribed boundary fluxes set."""
+        if self.interpolation == "mean":
+            faces = [_face_mean(u, a) for a in range(3)]
+        else:
+            faces = [face_interpolate(u, a, self.periodic)[a] for a in range(3)]
+        return self._set_boundary(faces, deps_dt)
+
+    def cell_gradient(self, field):
+        """Cell-centre gradient (components, 3, nx, ny, nz) of a field with filled halo, the
+        one that corrects the cell velocity.
+
+        ``interpolation="mean"``: ``(phi_{i+1} - phi_{i-1}) / (2 dx_i)``, the negative adjoint
+        of ``face_velocity`` (mean interpolation) under the inner products ``sum_c V u v``
+        and ``sum_f a_f (x_R - x_L) U W``: with it the pressure does no work on a
+        divergence-free face flux, ``sum_c V u . G phi = sum_f a_f d_f U_f G_f phi``, so the
+        projection cannot create kinetic energy on any grid. Consistent to
+        ``O(dx_{i-1} - 2 dx_i + dx_{i+1})`` on a smoothly stretched grid (exact on a uniform
+        one). ``"linear"``: the three-point Lagrange derivative (``operators.gradient``),
+        exact for quadratics but not the adjoint of the linear interpolation on a stretched
+        grid, where the projection then produces or destroys energy.
+        """
+        if self.interpolation != "mean":
+            return gradient(field, self.periodic)
+        d = field.data
+        h = field.halo
+        out = np.empty((field.components, 3) + tuple(self.grid.shape))
+        inner = (slice(None),) + tuple(slice(h, -h) for _ in range(3))
+        for a in range(3):
+            hi = list(inner)
+            lo = list(inner)
+            hi[a + 1] = slice(h + 1, -h + 1 if h > 1 else None)
+            lo[a + 1] = slice(h - 1, -h - 1)
+            out[:, a] = (d[tuple(hi)] - d[tuple(lo)]) * self._half_inv_width[a]
+        return out
 
     def _eps_on_face(self, axis, side):
         """eps_f on the boundary face ``side`` of ``axis`` (1 on the incompressible path)."""
@@ -245,11 +285,27 @@ class Projection:
             uf[a] = uf[a] - dt * face_factor[a] * face_gradient(phi_field, a, self.periodic)[0]
         # boundary faces keep their prescribed flux: the Neumann ghost of phi makes the
         # compact face gradient there exactly zero
-        g = gradient(phi_field, self.periodic)[0]  # (3, nx, ny, nz)
+        g = self.cell_gradient(phi_field)[0]  # (3, nx, ny, nz)
         if self.eps is not None:
             g = self.k_over_eps_cell[None] * g
         u.interior[...] -= dt * g
         return uf
+
+
+INTERPOLATIONS = ("mean", "linear")
+
+
+def _face_mean(field, axis):
+    """Normal velocity on the faces of ``axis`` as the mean ``(u_L + u_R) / 2`` of component
+    ``axis`` of a velocity Field (halo filled); shape ``n_a + 1`` on ``axis``, the interior
+    cells on the others."""
+    h = field.halo
+    d = field.data[axis]
+    lo = [slice(h, -h)] * 3
+    hi = [slice(h, -h)] * 3
+    lo[axis] = slice(h - 1, -h)
+    hi[axis] = slice(h, -h + 1 if h > 1 else None)
+    return 0.5 * (d[tuple(lo)] + d[tuple(hi)])
 
 
 def velocity_conditions(periodic):

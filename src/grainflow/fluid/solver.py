@@ -81,6 +81,7 @@ from grainflow.numerics.fields import Field
 from grainflow.numerics.operators import gradient
 
 TIME_SCHEMES = ("ab2cn", "heun")
+INTERPOLATIONS = ("mean", "linear")
 STATE_KEYS = ("velocity", "face_x", "face_y", "face_z", "pressure", "h_previous", "eps",
               "scalars")
 
@@ -121,6 +122,16 @@ class FlowSolver:
         Hold the volume-mean superficial velocity along ``drive_axis`` at this value [m/s] by
         a uniform body force found each step (reported in ``driving_force``).
     drive_axis : int
+    interpolation : "mean" (default) or "linear"
+        Cell-to-face interpolation of the convected velocity in ``sum_f F_f u_f`` and of
+        ``u*`` in the projection, with the matching cell pressure gradient
+        (``Projection.cell_gradient``). "mean": ``(u_L + u_R) / 2`` with the adjoint gradient
+        ``(p_{i+1} - p_{i-1}) / (2 dx_i)``: neither convection nor pressure can create kinetic
+        energy on any stretched grid (module docstring, "Kinetic energy"). "linear": the
+        distance-weighted ``u_L + w (u_R - u_L)`` with the three-point Lagrange gradient
+        (exact for linear / quadratic fields, the scheme before 0.2; on a stretched grid
+        convection changes the energy at the rate ``-sum_f F_f (w - 1/2) |u_R - u_L|^2`` and
+        the pressure does work as well). Identical on uniform grids.
     pressure_method, pressure_tolerance : passed to the PoissonSolver.
     boundary_conditions : None or BoundaryConditions (velocity)
 
@@ -140,8 +151,12 @@ class FlowSolver:
                  pressure_tolerance=1e-10, boundary_conditions=None, pressure_model="B",
                  time_scheme="ab2cn", implicit_axis="auto", les=None, les_options=None,
                  viscous_transpose="auto", gravity=(0.0, 0.0, 0.0),
-                 target_bulk_velocity=None, drive_axis=0):
+                 target_bulk_velocity=None, drive_axis=0, interpolation="mean"):
         self.grid = grid
+        if interpolation not in INTERPOLATIONS:
+            raise ValueError(f"interpolation = {interpolation!r}: "
+                             f"allowed {INTERPOLATIONS}")
+        self.interpolation = interpolation
         if boundary_conditions is None:
             periodic = (True, True, True) if periodic is None else periodic
             self.periodic = tuple(bool(p) for p in periodic)
@@ -163,7 +178,8 @@ class FlowSolver:
         self.gravity = np.asarray(gravity, dtype=np.float64).reshape(3)
         self.user_bcs = boundary_conditions
         self.projection = Projection(grid, self.periodic, eps, pressure_method,
-                                     pressure_tolerance, boundary_conditions, pressure_model)
+                                     pressure_tolerance, boundary_conditions, pressure_model,
+                                     interpolation)
         self.pressure_bcs = pressure_conditions(self.periodic)
         self.implicit_axis = self._choose_implicit_axis(implicit_axis)
         if les is None or isinstance(les, str):
@@ -200,6 +216,9 @@ class FlowSolver:
         self.steps = 0
         self.timings = {"momentum": 0.0, "les": 0.0, "pressure": 0.0}
         self._geometry = [self._axis_geometry(a) for a in range(3)]
+        self._convective_weights = [
+            np.full_like(g[0], 0.5) if interpolation == "mean" else g[0]
+            for g in self._geometry]
         self._lagrange = [self._lagrange_coefficients(a) for a in range(3)]
         self._tensor_bcs = BoundaryConditions.from_axes(
             *(Periodic() if p else Neumann(0.0) for p in self.periodic))
@@ -306,7 +325,7 @@ class FlowSolver:
 
     def _grad_p(self):
         fill_halo(self._p, self.pressure_bcs)
-        g = gradient(self._p, self.periodic)[0]
+        g = self.projection.cell_gradient(self._p)[0]
         if self.eps is not None and self.projection.pressure_model == "A":
             g = self.eps[None] * g
         return g
@@ -328,19 +347,21 @@ class FlowSolver:
             return [np.ascontiguousarray(f) for f in uf]
         return [np.ascontiguousarray(self.projection.eps_face[a] * uf[a]) for a in range(3)]
 
-    def _terms(self, u, uf, nu_field, implicit_axis):
+    def _terms(self, u, uf, nu_field, implicit_axis, diffuse=1.0, advect=1.0):
         """(H, D): advection + explicit diffusion, and diffusion along ``implicit_axis``
-        (``kernels._momentum_terms_py``), plus the transpose stress term in H."""
+        (``kernels._momentum_terms_py``), plus the transpose stress term in H; ``diffuse`` /
+        ``advect`` 0 leave out the diffusion (transpose part included) / the advection."""
         fx, fy, fz = self._superficial_faces(uf)
         g = self._geometry
+        w = self._convective_weights
         shape = (3,) + tuple(self.grid.shape)
         h = np.empty(shape)
         d = np.empty(shape)
         kernels.momentum_terms(self.grid.num_cells, u.data, fx, fy, fz, nu_field.data[0],
-                               g[0][0], g[1][0], g[2][0], g[0][1], g[1][1], g[2][1],
-                               g[0][2], g[1][2], g[2][2], 1.0,
-                               -1 if implicit_axis is None else implicit_axis, 1.0, h, d)
-        if self.viscous_transpose:
+                               w[0], w[1], w[2], g[0][1], g[1][1], g[2][1],
+                               g[0][2], g[1][2], g[2][2], diffuse,
+                               -1 if implicit_axis is None else implicit_axis, advect, h, d)
+        if self.viscous_transpose and diffuse != 0.0:
             h += self._transpose_stress(u, nu_field)
         return h, d
 
@@ -592,6 +613,38 @@ class FlowSolver:
             hmin = min(float(np.min(w)) for w in self.grid.widths)
             d = d * hmin / umax if umax > 0.0 else d
         return d
+
+    def energy_rates(self):
+        """Rates of change of the kinetic energy ``0.5 sum |u|^2 V`` by each term of the
+        discrete momentum equation at the present state [m^5/s^3] (per unit density; the
+        incompressible path's inner products, ``sum_c V u . term``).
+
+        Returns a dict: ``convection`` (``-sum V u . div(F u_f)``; zero to round-off for
+        ``interpolation="mean"`` with divergence-free face fluxes, on any grid),
+        ``diffusion`` (molecular and eddy viscosity, transpose part included; <= 0),
+        ``pressure`` (``-sum V u . G p``, the cell gradient of the projection) and
+        ``sources`` (``sum V u . (beta + s) / rho``, the body force and momentum source). The
+        projection's own change of the energy within a step is not included (it is
+        ``O(dt)`` per step; ``validation/channel-180`` measures it over steps).
+        """
+        u = self.velocity
+        if self.face_velocity is None:
+            self.set_velocity(u.interior.copy())
+        fill_halo(u, self.bcs)
+        nu_field = self._effective_viscosity(u)
+        vol = self.grid.cell_volumes
+
+        def rate(term):
+            return float(np.sum(np.sum(u.interior * term, axis=0) * vol))
+
+        out = {name: rate(self._terms(u, self.face_velocity, nu_field, None, diffuse,
+                                      advect)[0])
+               for name, diffuse, advect in (("convection", 0.0, 1.0),
+                                             ("diffusion", 1.0, 0.0))}
+        out["pressure"] = -rate(self._grad_p())
+        out["sources"] = rate((self.driving_force[:, None, None, None]
+                               + self.momentum_source) / self.rho)
+        return out
 
     def kinetic_energy(self):
         """Volume-integrated kinetic energy per unit density 0.5 sum |u|^2 V [m^5/s^2]."""

@@ -72,6 +72,7 @@ class ChannelConfig:
     beta: float = 1.8
     body_force: float = 1.0
     les: str | None = "dynamic-smagorinsky"
+    interpolation: str = "mean"  # FlowSolver interpolation ("linear": the scheme before 0.2)
     average_axes: tuple | None = (0, 2)
     cfl: float = 0.35
     dt_max: float = 0.01
@@ -100,6 +101,7 @@ class ChannelConfig:
     @classmethod
     def from_json(cls, text):
         d = json.loads(text)
+        d.setdefault("interpolation", "linear")  # checkpoints without it predate the option
         if d.get("average_axes") is not None:
             d["average_axes"] = tuple(d["average_axes"])
         return cls(**{k: v for k, v in d.items() if k in {f.name for f in
@@ -119,7 +121,7 @@ def make_solver(cfg, grid=None):
         else None
     return FlowSolver(grid, viscosity=cfg.nu, density=1.0,
                       body_force=(cfg.body_force, 0.0, 0.0), boundary_conditions=bcs,
-                      les=cfg.les, les_options=les_options,
+                      les=cfg.les, les_options=les_options, interpolation=cfg.interpolation,
                       pressure_tolerance=cfg.pressure_tolerance)
 
 
@@ -645,10 +647,16 @@ def main(argv=None):
                    help="start of the averaging window [h/u_tau] (statistics are kept in "
                         "windows of stats_window from t = 0, so this may change later)")
     p.add_argument("--checkpoint-seconds", type=float, default=300.0)
+    p.add_argument("--les", default="dynamic-smagorinsky",
+                   help="subgrid model: none, smagorinsky, dynamic-smagorinsky")
+    p.add_argument("--interpolation", default="mean", choices=("mean", "linear"),
+                   help="FlowSolver interpolation (linear: the scheme before 0.2)")
     p.add_argument("--postprocess", metavar="DIR", help="only write outputs into DIR")
     p.add_argument("--note", default="")
     args = p.parse_args(argv)
     cfg = ChannelConfig(nx=args.nx, ny=args.ny, nz=args.nz, stats_start=args.stats_start,
+                        les=None if args.les == "none" else args.les,
+                        interpolation=args.interpolation,
                         checkpoint_seconds=args.checkpoint_seconds,
                         end_time=args.end_time if args.end_time is not None else 40.0)
     r = ChannelRun(args.run_dir, cfg)
