@@ -291,11 +291,15 @@ def cmd_bench_fluid(args):
         (f" --threads {args.threads}" if args.threads != "default" else "")
     table = format_fluid_bench(result)
     print(table, flush=True)
-    json_path = args.json or (None if args.quick else "benchmarks/fluid_bench.json")
+    # results go where --output says (default a run folder), never into ./benchmarks
+    folder = Path(args.output or Path("runs") / "bench-fluid")
+    json_path = args.json or (None if args.quick else folder / "fluid_bench.json")
     if json_path:
         Path(json_path).parent.mkdir(parents=True, exist_ok=True)
         Path(json_path).write_text(json.dumps(result, indent=2, default=str) + "\n")
-    readme = args.readme or (None if args.quick else "benchmarks/README.md")
+    readme = args.readme or (None if args.quick else folder / "README.md")
+    if readme:
+        Path(readme).parent.mkdir(parents=True, exist_ok=True)
     if readme:
         write_readme_section(readme, result)
     return 0
@@ -411,10 +415,12 @@ def build_parser():
     fluid.add_argument("--threads", default="default",
                        help="comma list of thread counts (NUMBA/OpenBLAS/OMP) to run every "
                             "case with, e.g. 'default,1'")
-    fluid.add_argument("--json", help="results JSON (default benchmarks/fluid_bench.json; "
+    fluid.add_argument("--output", help="folder of the results (default runs/bench-fluid): "
+                                        "fluid_bench.json and README.md, none with --quick")
+    fluid.add_argument("--json", help="results JSON (default OUTPUT/fluid_bench.json; "
                                       "none with --quick)")
     fluid.add_argument("--readme", help="markdown file to update with the table (default "
-                                        "benchmarks/README.md; none with --quick)")
+                                        "OUTPUT/README.md; none with --quick)")
     fluid.set_defaults(func=cmd_bench_fluid)
 
     sscp = bench_sub.add_parser("sscp1", help="coupled CFD-DEM: wall time per simulated "

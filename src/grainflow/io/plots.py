@@ -65,7 +65,8 @@ def _draw(axes, x: np.ndarray, series: dict[str, np.ndarray], ylabel: str,
     axes.grid(True, alpha=0.3)
 
 
-def summary_plot(timeseries_csv, png_path, title: str = "") -> pathlib.Path:
+def summary_plot(timeseries_csv, png_path, title: str = "",
+                 extra_panels=()) -> pathlib.Path:
     """Four-panel overview of a run's time series.
 
     Panels, against column ``time`` (or the row number if there is none):
@@ -85,6 +86,9 @@ def summary_plot(timeseries_csv, png_path, title: str = "") -> pathlib.Path:
         PNG to write (atomically; parent directories are created).
     title : str, optional
         Figure title.
+    extra_panels : sequence of (dict of str to (x, y), str), optional
+        Further panels below the four, two per row: curves ``label -> (time, values)`` and
+        the y label (a coupled run's pressure drop and bed height, :func:`coupled_panels`).
 
     Returns
     -------
@@ -114,7 +118,18 @@ def summary_plot(timeseries_csv, png_path, title: str = "") -> pathlib.Path:
         ylabel = take[0] if len(take) == 1 else "other columns"
         panels[i] = ({c: data[c] for c in take}, ylabel, False)
 
-    figure, axes = _new_figure(2, 2, (10.0, 7.5))
+    extra = [panel for panel in extra_panels if panel and panel[0]]
+    rows = 2 + (len(extra) + 1) // 2
+    figure, axes = _new_figure(rows, 2, (10.0, 3.75 * rows))
+    for (curves, ylabel), ax in zip(extra, axes.flat[4:]):
+        for label, (xe, ye) in curves.items():
+            ax.plot(np.asarray(xe, float), np.asarray(ye, float), label=label, linewidth=1.2)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(ylabel)
+        ax.legend(fontsize="small")
+        ax.grid(True, alpha=0.3)
+    for ax in list(axes.flat)[4 + len(extra):]:
+        ax.set_axis_off()
     for panel, ax in zip(panels, axes.flat):
         if panel is None:
             ax.text(0.5, 0.5, "no data", ha="center", va="center", transform=ax.transAxes,
@@ -191,6 +206,60 @@ def plot_xy(
     return _save(figure, png_path, dpi=120)
 
 
+def _evenly(count: int, most: int) -> np.ndarray:
+    return np.unique(np.linspace(0, count - 1, min(most, count)).round().astype(int))
+
+
+def coupled_panels(run_dir, probes=(), vertical_axis: int = 1, most: int = 200) -> list:
+    """The extra summary panels of a coupled run (:func:`summary_plot`'s ``extra_panels``):
+
+    * pressure drop [Pa]: the lowest probe minus the highest (``probes``: ``(name, point)``
+      pairs; from ``timeseries.csv``), or with fewer than two probes the mean pressure of the
+      lowest cell layer minus the highest from ``fluid.h5`` snapshots;
+    * bed height [m]: the mean and the 95th percentile of the particle centres' height from
+      ``particles.h5`` snapshots (at most ``most`` snapshots, evenly spaced).
+
+    A panel without its data is left out."""
+    from .fields import count_field_snapshots, read_field_snapshot
+    from .snapshots import count_snapshots, read_snapshot
+
+    run_dir = pathlib.Path(run_dir)
+    panels = []
+    probes = sorted(probes, key=lambda item: item[1][vertical_axis])
+    series = run_dir / "timeseries.csv"
+    if len(probes) >= 2 and series.exists():
+        data = read_timeseries(series)
+        low, high = probes[0][0], probes[-1][0]
+        if f"p_{low}" in data and f"p_{high}" in data:
+            panels.append(({f"p_{low} - p_{high}": (data["time"], data[f"p_{low}"]
+                                                    - data[f"p_{high}"])},
+                           "pressure drop [Pa]"))
+    if not panels and (run_dir / "fluid.h5").exists():
+        count = count_field_snapshots(run_dir / "fluid.h5")
+        times, drops = [], []
+        for k in _evenly(count, most) if count else []:
+            t, _, fields = read_field_snapshot(run_dir / "fluid.h5", int(k))
+            p = np.moveaxis(fields["pressure"], vertical_axis, 0)
+            times.append(t)
+            drops.append(float(p[0].mean() - p[-1].mean()))
+        if times:
+            panels.append(({"bottom - top cell layer": (times, drops)}, "pressure drop [Pa]"))
+    if (run_dir / "particles.h5").exists():
+        count = count_snapshots(run_dir / "particles.h5")
+        times, mean, top = [], [], []
+        for k in _evenly(count, most) if count else []:
+            t, _, fields = read_snapshot(run_dir / "particles.h5", int(k))
+            h = fields["position"][:, vertical_axis]
+            if h.size:
+                times.append(t)
+                mean.append(float(h.mean()))
+                top.append(float(np.quantile(h, 0.95)))
+        if times:
+            panels.append(({"mean of the centres": (times, mean),
+                            "95 % of the centres below": (times, top)}, "bed height [m]"))
+    return panels
+
+
 def void_fraction_frames(fluid_h5, png_path, frames: int = 8, vertical_axis: int = 1,
                          title: str = "") -> pathlib.Path:
     """Montage of fluid-fraction snapshots (averaged over the depth axis) from a fluid-field
@@ -212,7 +281,8 @@ def void_fraction_frames(fluid_h5, png_path, frames: int = 8, vertical_axis: int
     fig, axes = _new_figure(1, len(picks), (width, min(1.6 * aspect + 0.8, 9.0)))
     axes = axes[0]
     image = None
-    for ax, k in zip(axes, picks):
+    names = "xyz"
+    for n, (ax, k) in enumerate(zip(axes, picks)):
         t, _, data = read_field_snapshot(fluid_h5, int(k))
         eps = data["fluid_fraction"].mean(axis=depth)
         if horizontal > vertical_axis:
@@ -220,10 +290,16 @@ def void_fraction_frames(fluid_h5, png_path, frames: int = 8, vertical_axis: int
         image = ax.pcolormesh(xf, yf, eps.T, vmin=0.35, vmax=1.0, cmap="viridis_r")
         ax.set_aspect("equal")
         ax.set_title(f"t = {t:.2f} s", fontsize=8)
-        ax.set_xticks([])
-        ax.set_yticks([])
+        ax.set_xticks([xf[0], xf[-1]])
+        ax.tick_params(labelsize=6)
+        ax.set_xlabel(f"{names[horizontal]} [m]", fontsize=7)
+        if n == 0:
+            ax.set_ylabel(f"{names[vertical_axis]} [m]", fontsize=7)
+        else:
+            ax.set_yticklabels([])
     if image is not None:
-        fig.colorbar(image, ax=list(axes), fraction=0.03, label="fluid fraction")
+        fig.colorbar(image, ax=list(axes), fraction=0.03,
+                     label=f"fluid fraction [-], averaged over {names[depth]}")
     if title:
         fig.suptitle(title, fontsize=9)
     return _save(fig, png_path, dpi=110)

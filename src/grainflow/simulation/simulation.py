@@ -30,7 +30,7 @@ from grainflow.cases.builder import build_model
 from grainflow.config import ConfigError, to_toml
 from grainflow.dem.insertion import packing_fraction, vertical_axis
 from grainflow.dem.model import InstabilityError
-from grainflow.io.plots import summary_plot, void_fraction_frames
+from grainflow.io.plots import coupled_panels, summary_plot, void_fraction_frames
 from grainflow.io.rundir import atomic_write_text, clear_run, collect_versions, \
     existing_run_files, prepare_run_directory
 from grainflow.io.fields import FieldWriter
@@ -367,8 +367,13 @@ class Simulation:
         self._guarded("summary", atomic_write_text, self.output / "summary.json",
                       json.dumps(summary, indent=2))
         if self.config.output.plot:
+            extra = []
+            if hasattr(self.model, "flow"):  # coupled: pressure drop and bed height
+                probes = [(q.name, q.point) for q in getattr(self.config, "probes", [])]
+                extra = self._guarded("plot", coupled_panels, self.output, probes,
+                                      vertical_axis(g))
             self._guarded("plot", summary_plot, self.output / "timeseries.csv",
-                          self.output / "summary.png", self.config.name)
+                          self.output / "summary.png", self.config.name, extra)
             if self.fields is not None:
                 self._guarded("plot", lambda: void_fraction_frames(
                     self.output / "fluid.h5", self.output / "void_fraction.png",
