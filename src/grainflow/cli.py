@@ -109,7 +109,7 @@ def cmd_run_particles_in_fluid(args, config):
         raise ConfigError(f"--restart: not supported for particles-in-fluid cases "
                           f"({config.name}); rerun the case (with --overwrite)")
     output = _output_folder(args, config)
-    check_run_directory(output, restart=False, overwrite=args.overwrite)
+    check_run_directory(output, restart=False, overwrite=args.overwrite, restartable=False)
     stop_time = args.stop_time
     if args.smoke:
         stop_time = min(stop_time or float("inf"), 200 * resolve_dt(config))

@@ -239,3 +239,16 @@ def test_other_commands_give_one_line_exit_2(argv, words, tmp_path, capsys):
     assert main([a.format(tmp=tmp_path) for a in argv]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("grainflow: ") and words in err
+
+
+def test_particles_in_fluid_run_folder_refused_then_overwritten(tmp_path, capsys):
+    argv = ["run", "settling-sphere", "--smoke", "--quiet", "--set", "output.plot=false",
+            "--output", str(tmp_path / "run")]
+    assert main(argv) == 0
+    rows = (tmp_path / "run" / "timeseries.csv").read_text()
+    capsys.readouterr()
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--overwrite" in err and "--restart" not in err
+    assert main([*argv, "--overwrite"]) == 0
+    assert (tmp_path / "run" / "timeseries.csv").read_text() == rows

@@ -47,7 +47,7 @@ class RunDirectoryError(ConfigError):
     """The run folder cannot take this run (a file, or an earlier run without overwrite)."""
 
 
-def check_run_directory(output, restart=False, overwrite=True):
+def check_run_directory(output, restart=False, overwrite=True, restartable=True):
     """Raise RunDirectoryError (or CheckpointError) before any work when ``output`` cannot
     take the run: a file; an earlier run's folder unless ``overwrite`` or ``restart``; a
     restart without a checkpoint."""
@@ -64,8 +64,9 @@ def check_run_directory(output, restart=False, overwrite=True):
     if found and not overwrite:
         raise RunDirectoryError(
             f"run folder {output} already holds a run ({', '.join(found[:4])}"
-            f"{', ...' if len(found) > 4 else ''}); continue it with --restart, replace it "
-            f"with --overwrite, or choose another --output")
+            f"{', ...' if len(found) > 4 else ''}); "
+            + ("continue it with --restart, replace it" if restartable else "replace it")
+            + " with --overwrite, or choose another --output")
 
 
 class RunStopped(RuntimeError):
