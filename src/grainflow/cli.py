@@ -485,8 +485,8 @@ def main(argv=None):
     except SystemExit as exc:  # argparse: --help, --version, usage errors
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     except KeyboardInterrupt:
-        print("grainflow: interrupted (Ctrl-C) before the run started stepping; nothing to "
-              "continue from", file=sys.stderr)
+        print("grainflow: interrupted (Ctrl-C) before the run started stepping",
+              file=sys.stderr)
         return 130
     except ConfigError as exc:
         kind = "configuration error: " if type(exc) is ConfigError else ""
