@@ -4,6 +4,7 @@ its checkpoint and the laminar Poiseuille steady state."""
 import json
 
 import numpy as np
+import pytest
 
 from grainflow.validation.channel_flow import (CHECKPOINT, ChannelConfig, ChannelRun,
                                                wall_shear, write_outputs)
@@ -74,3 +75,45 @@ def test_outputs_from_a_short_run(tmp_path):
     for name in ("uplus_yplus.png", "rms_profiles.png", "README.md", "profiles.csv"):
         assert (tmp_path / "out" / name).exists()
     assert np.isfinite(saved["bulk_velocity"]) and saved["bulk_velocity"] > 0
+
+
+def _wall_force(grid, nu_e, u):
+    """x-force of the two walls on the fluid per unit density, ``-sum_faces a nu_e,f u_1 /
+    y_1`` for the streamwise velocity ``u``, with the face viscosity of the implicit
+    wall-normal solve: ``nu_e = nu + nu_t`` of the wall cell (its zero-gradient ghost copies
+    it)."""
+    area = np.outer(grid.widths[0], grid.widths[2])
+    y = grid.centers[1]
+    lower = nu_e[:, 0, :] * u[:, 0, :] / (y[0] - grid.faces[1][0])
+    upper = nu_e[:, -1, :] * u[:, -1, :] / (grid.faces[1][-1] - y[-1])
+    return -float(np.sum((lower + upper) * area))
+
+
+@pytest.mark.parametrize("les, tolerance", [(None, 5e-12), ("dynamic-smagorinsky", 2e-4)])
+def test_turbulent_channel_momentum_budget_per_step(tmp_path, les, tolerance):
+    # x-momentum of a turbulent start on a 16 x 24 x 16 channel over 300 steps: per step
+    # sum V du = dt (beta V + wall force), the wall force Crank-Nicolson averaged with the
+    # eddy viscosity of the step (computed from its start). Convection and pressure are
+    # conservative (zero wall flux, periodic x and z), so without a model the budget closes to
+    # round-off; with the dynamic model the explicit transpose stress d/dy(nu_t dv/dx) of
+    # central cell gradients does not telescope on the stretched y grid.
+    # Measured (worst step, relative to the step's body-force impulse): 5.0e-13 (no model),
+    # 2.6e-5 (dynamic); bounds 10 x and 8 x these.
+    cfg = _tiny(nx=16, ny=24, nz=16, les=les, series_every=10 ** 9)
+    run = ChannelRun(tmp_path / "budget", cfg, progress=False)
+    s = run.solver
+    vol = s.grid.cell_volumes
+    worst = 0.0
+    for _ in range(300):
+        u0 = s.velocity.interior[0].copy()
+        dt = run.dt()
+        s.step(dt)
+        nu_e = s.nu + (s.eddy_viscosity if les else np.zeros(s.grid.shape))
+        before = _wall_force(s.grid, nu_e, u0)
+        after = _wall_force(s.grid, nu_e, s.velocity.interior[0])
+        impulse = dt * cfg.body_force * float(np.sum(vol))
+        residual = float(np.sum((s.velocity.interior[0] - u0) * vol)) \
+            - (impulse + 0.5 * dt * (before + after))
+        worst = max(worst, abs(residual) / impulse)
+    assert np.isfinite(worst) and worst < tolerance, f"momentum budget residual {worst:.2e}"
+

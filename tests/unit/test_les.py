@@ -274,3 +274,52 @@ def test_numba_models_and_repeated_calls():
         Smagorinsky(backend="fortran")
     with pytest.raises(ValueError, match="clip"):
         dynamic_smagorinsky_coefficient(u, grid, per, clip=(0.1, 0.0))
+
+
+# ----------------------------------------------------------------- filter axes, van Driest
+def test_filter_axes_leave_the_other_axis_unfiltered():
+    grid = stretched_grid()
+    field = sampled(grid, lambda x, y, z: np.stack([np.sin(7 * y), y ** 3, np.cos(5 * y)]))
+    # a field of y alone is unchanged by a filter in x and z (exactly), not by the 3-D one
+    np.testing.assert_allclose(test_filter(field, NP, (0, 2)), field.interior, rtol=0,
+                               atol=1e-14)
+    assert np.max(np.abs(test_filter(field, NP) - field.interior)) > 1e-3
+
+
+def test_effective_ratio_of_a_two_axis_test_filter():
+    from grainflow.fluid.les import effective_ratio
+    assert effective_ratio(2, (0, 1, 2)) == 2.0
+    assert effective_ratio(2, (0, 2)) == pytest.approx(4.0 ** (1.0 / 3.0), rel=1e-15)
+    with pytest.raises(ValueError, match="filter_axes"):
+        effective_ratio(2, ())
+
+
+@pytest.mark.parametrize("filter_axes", [(0, 2), (1,)])
+@pytest.mark.parametrize("shape, periodic, halo", NUMBA_CASES)
+def test_numba_dynamic_with_filter_axes_equals_numpy(shape, periodic, halo, filter_axes):
+    grid, u = mixed_grid_field(shape, halo, seed=23)
+    kw = dict(average_axes=(0, 2), filter_axes=filter_axes)
+    assert_close_rel(dynamic_smagorinsky_viscosity(u, grid, periodic, backend="numba", **kw),
+                     dynamic_smagorinsky_viscosity(u, grid, periodic, backend="numpy", **kw))
+
+
+def test_van_driest_damping_of_a_linear_wall_profile():
+    # u = G y between walls at y = 0 and 1 (lower wall only moving fluid: u_1 / y_1 = G
+    # exactly), so u_tau = sqrt(nu G) and D = 1 - exp(-y u_tau / (nu A+)) with y the distance
+    # to the nearer wall (the upper wall's u_1 / y_1 is G (1 - dy/2) / (dy/2))
+    from grainflow.fluid.les import van_driest_damping
+    grid = StructuredGrid.stretched(Uniform(0.0, 1.0, 4), Tanh(0.0, 1.0, 16, 1.5),
+                                    Uniform(0.0, 1.0, 4))
+    nu, g = 1e-3, 2.0
+    field = sampled(grid, lambda x, y, z: np.stack([g * y, 0 * y, 0 * y]))
+    d = van_driest_damping(field, grid, [(1, 0)], nu, 26.0)
+    y = grid.centers[1]
+    expected = 1.0 - np.exp(-y * np.sqrt(nu * g) / nu / 26.0)
+    np.testing.assert_allclose(d[0, :, 0], expected, rtol=1e-12)
+    model = Smagorinsky(0.1, van_driest_a_plus=26.0)
+    model.bind_walls([(1, 0)], nu)
+    damped = model.viscosity(field, grid, NP)
+    undamped = Smagorinsky(0.1).viscosity(field, grid, NP)
+    np.testing.assert_allclose(damped, undamped * d ** 2, rtol=1e-12)
+    with pytest.raises(ValueError, match="van_driest_a_plus"):
+        Smagorinsky(0.1, van_driest_a_plus=0.0)

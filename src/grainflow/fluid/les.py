@@ -358,15 +358,67 @@ class NoModel:
 
 
 class Smagorinsky:
-    """Static Smagorinsky model; ``coefficient`` is C_s; ``backend`` "numba" or "numpy"."""
+    """Static Smagorinsky model ``nu_t = (C_s D Delta)^2 |S|``; ``coefficient`` is C_s;
+    ``backend`` "numba" or "numpy".
 
-    def __init__(self, coefficient=0.1, backend="numba"):
+    ``van_driest_a_plus`` (None: D = 1) switches on the van Driest (1956) damping
+    ``D = 1 - exp(-y+ / A+)`` (A+ = 26 is the usual value), with ``y+ = y u_tau / nu`` from the
+    distance y to the nearest no-slip wall face and the local friction velocity
+    ``u_tau = sqrt(nu |u_t| / y_1)`` of the wall cell in the same grid line (``u_t`` its
+    velocity parallel to the wall, relative to a wall at rest; ``y_1`` its centre's distance).
+    The flow solver gives the walls and nu through ``bind_walls``; without walls D = 1.
+    """
+
+    def __init__(self, coefficient=0.1, backend="numba", van_driest_a_plus=None):
         self.coefficient = float(coefficient)
         self.backend = _backend(backend)
+        if van_driest_a_plus is not None and not float(van_driest_a_plus) > 0.0:
+            raise ValueError(f"van_driest_a_plus = {van_driest_a_plus!r}: allowed None or a "
+                             f"number > 0 (usual 26)")
+        self.a_plus = None if van_driest_a_plus is None else float(van_driest_a_plus)
+        self.walls = ()
+        self.nu = None
+
+    def bind_walls(self, walls, nu):
+        """No-slip wall faces ``[(axis, side), ...]`` and the kinematic viscosity nu [m^2/s]
+        for the van Driest damping (called by ``FlowSolver``)."""
+        self.walls = tuple((int(a), int(s)) for a, s in walls)
+        self.nu = float(nu)
 
     def viscosity(self, velocity_field, grid=None, periodic=_NO_PERIODIC):
-        return smagorinsky_viscosity(velocity_field, grid, periodic, self.coefficient,
+        nu_t = smagorinsky_viscosity(velocity_field, grid, periodic, self.coefficient,
                                      self.backend)
+        if self.a_plus is None or not self.walls or not self.nu:
+            return nu_t
+        grid = velocity_field.grid if grid is None else grid
+        return nu_t * van_driest_damping(velocity_field, grid, self.walls, self.nu,
+                                         self.a_plus) ** 2
+
+
+def van_driest_damping(velocity_field, grid, walls, nu, a_plus=26.0):
+    """van Driest factor ``D = 1 - exp(-y+ / A+)`` per cell (``Smagorinsky``), from the
+    nearest of the wall faces ``walls`` [(axis, side)] with the local wall-cell friction
+    velocity of each grid line; shape ``(nx, ny, nz)``."""
+    u = velocity_field.interior
+    shape = tuple(grid.shape)
+    best_y = np.full(shape, np.inf)
+    yplus = np.full(shape, np.inf)
+    for axis, side in walls:
+        faces = grid.faces[axis]
+        centres = grid.centers[axis]
+        dist = centres - faces[0] if side == 0 else faces[-1] - centres
+        wall_index = 0 if side == 0 else shape[axis] - 1
+        first = np.take(u, [wall_index], axis=axis + 1)  # (3, ...) with length 1 on axis
+        tangential = np.delete(first, axis, axis=0)
+        u_par = np.sqrt(np.sum(tangential ** 2, axis=0))
+        u_tau = np.sqrt(nu * u_par / dist[wall_index])
+        bshape = [1, 1, 1]
+        bshape[axis] = -1
+        y = np.broadcast_to(dist.reshape(bshape), shape)
+        closer = y < best_y
+        best_y = np.where(closer, y, best_y)
+        yplus = np.where(closer, y * np.broadcast_to(u_tau, shape) / nu, yplus)
+    return 1.0 - np.exp(-yplus / a_plus)
 
 
 class DynamicSmagorinsky:
@@ -391,8 +443,8 @@ LES_MODELS = family("les_model")
 if "none" not in LES_MODELS:
     LES_MODELS.register("none", NoModel, "no subgrid model (nu_t = 0)")
     LES_MODELS.register("smagorinsky", Smagorinsky,
-                        "static Smagorinsky nu_t = (C_s Delta)^2 |S| (options: coefficient = C_s, "
-                        "backend)")
+                        "static Smagorinsky nu_t = (C_s D Delta)^2 |S| (options: coefficient = "
+                        "C_s, van_driest_a_plus (None: D = 1), backend)")
     LES_MODELS.register("dynamic-smagorinsky", DynamicSmagorinsky,
                         "dynamic Smagorinsky, Germano-Lilly, local C = C_s^2 clipped to "
                         "[0, 0.04] (options: clip, test_filter_ratio, average_axes, filter_axes, "

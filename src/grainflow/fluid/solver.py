@@ -187,6 +187,10 @@ class FlowSolver:
                                                                          **(les_options or {}))
         else:
             self.les = les
+        if hasattr(self.les, "bind_walls"):
+            self.les.bind_walls([(a, side) for a in range(3) for side in range(2)
+                                 if isinstance(boundary_conditions.face(a, side), Dirichlet)],
+                                self.nu)
         self.viscous_transpose = (self.les is not None or eps is not None) \
             if viscous_transpose == "auto" else bool(viscous_transpose)
         self.target_bulk_velocity = None if target_bulk_velocity is None \

@@ -73,6 +73,7 @@ class ChannelConfig:
     body_force: float = 1.0
     les: str | None = "dynamic-smagorinsky"
     interpolation: str = "mean"  # FlowSolver interpolation ("linear": the scheme before 0.2)
+    les_options: dict | None = None  # options of the LES model beyond average_axes
     average_axes: tuple | None = (0, 2)
     cfl: float = 0.35
     dt_max: float = 0.01
@@ -104,6 +105,9 @@ class ChannelConfig:
         d.setdefault("interpolation", "linear")  # checkpoints without it predate the option
         if d.get("average_axes") is not None:
             d["average_axes"] = tuple(d["average_axes"])
+        if d.get("les_options"):
+            d["les_options"] = {k: tuple(v) if isinstance(v, list) else v
+                                for k, v in d["les_options"].items()}
         return cls(**{k: v for k, v in d.items() if k in {f.name for f in
                                                           dataclasses.fields(cls)}})
 
@@ -118,7 +122,8 @@ def make_solver(cfg, grid=None):
     grid = make_grid(cfg) if grid is None else grid
     bcs = BoundaryConditions.from_axes(Periodic(), Dirichlet(0.0), Periodic())
     les_options = {"average_axes": cfg.average_axes} if cfg.les == "dynamic-smagorinsky" \
-        else None
+        else {}
+    les_options.update(cfg.les_options or {})
     return FlowSolver(grid, viscosity=cfg.nu, density=1.0,
                       body_force=(cfg.body_force, 0.0, 0.0), boundary_conditions=bcs,
                       les=cfg.les, les_options=les_options, interpolation=cfg.interpolation,
@@ -357,16 +362,76 @@ class ChannelRun:
         return reason
 
     # ------------------------------------------------------------------ statistics
+    @property
+    def grid(self):
+        return self.solver.grid
+
+    @property
+    def time(self):
+        return self.solver.time
+
+    @property
+    def steps(self):
+        return self.solver.steps
+
+    @property
+    def timings(self):
+        """Solver seconds in 'momentum', 'les', 'pressure' over the whole run."""
+        return {k: self.solver_timings[k] + self.solver.timings[k]
+                for k in ("momentum", "les", "pressure")}
+
     def statistics(self, stats_start=None):
         """Folded, time-averaged profiles and the headline metrics (dict), from the
         statistics windows starting at or after ``stats_start`` (default config)."""
-        t0 = self.cfg.stats_start if stats_start is None else float(stats_start)
-        first = int(math.ceil(t0 / self.cfg.stats_window - 1e-9))
-        stats = self.stats[first:].sum(axis=0) if self.stats.shape[0] > first else None
-        samples = int(self.samples[first:].sum()) if self.samples.size > first else 0
-        return channel_statistics(self.solver.grid, self.cfg, stats, samples,
-                                  self.series, self.solver.time, self.wall_total,
-                                  self.solver.steps, first * self.cfg.stats_window)
+        return _window_statistics(self, stats_start)
+
+    def export_record(self, path, series_stride=10):
+        """Write the reduced record of the run (``StoredRun``): the statistics windows, the
+        time series thinned to every ``series_stride``-th row, the configuration, the
+        simulated and wall time; a compressed ``.npz`` of a few hundred kB."""
+        series = np.asarray(self.series, dtype=np.float64).reshape(-1, len(SERIES_NAMES))
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez_compressed(tmp, stats=self.stats, samples=np.asarray(self.samples),
+                            series=series[::series_stride], config=np.array(self.cfg.to_json()),
+                            clock=np.array([self.time, self.steps, self.wall_total]),
+                            timings=np.array([self.timings[k] for k in
+                                              ("momentum", "les", "pressure")]))
+        os.replace(tmp, path)
+        return path
+
+
+class StoredRun:
+    """A channel run read back from its reduced record (``ChannelRun.export_record``): the
+    same statistics and outputs as the run itself, without its checkpoint."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        with np.load(self.path) as data:
+            self.cfg = ChannelConfig.from_json(str(data["config"]))
+            self.stats = np.array(data["stats"])
+            self.samples = np.array(data["samples"])
+            self.series = np.array(data["series"])
+            t, n, wall = np.array(data["clock"]).tolist()
+            self.timings = dict(zip(("momentum", "les", "pressure"),
+                                    np.array(data["timings"]).tolist()))
+        self.time, self.steps, self.wall_total = float(t), int(n), float(wall)
+        self.grid = make_grid(self.cfg)
+
+    def statistics(self, stats_start=None):
+        """As ``ChannelRun.statistics``."""
+        return _window_statistics(self, stats_start)
+
+
+def _window_statistics(run, stats_start=None):
+    cfg = run.cfg
+    t0 = cfg.stats_start if stats_start is None else float(stats_start)
+    first = int(math.ceil(t0 / cfg.stats_window - 1e-9))
+    stats = run.stats[first:].sum(axis=0) if run.stats.shape[0] > first else None
+    samples = int(run.samples[first:].sum()) if run.samples.size > first else 0
+    return channel_statistics(run.grid, cfg, stats, samples, run.series, run.time,
+                              run.wall_total, run.steps, first * cfg.stats_window)
 
 
 def channel_statistics(grid, cfg, stats, samples, series, sim_time, wall_total, steps,
@@ -437,6 +502,50 @@ def channel_statistics(grid, cfg, stats, samples, series, sim_time, wall_total, 
     return out, profiles
 
 
+# ---------------------------------------------------------------------- DNS reference
+DNS_FILE = "mkm1999_channel_re180.csv"
+
+
+def dns_profiles():
+    """Moser, Kim & Mansour (1999) channel DNS at Re_tau = 178.12 (packaged copy of the
+    reference file): dict of arrays ``yplus, uplus, urms, vrms, wrms, uv`` (wall to centre,
+    u_tau units) and the derived ``bulk_velocity`` (trapezoidal mean of U+ over y/h in
+    [0, 1]), ``cf = 2 / U_b+^2``, ``max_urms`` and ``yplus_max_urms``."""
+    from grainflow.validation import experiment_file, read_reference_csv
+
+    _, rows = read_reference_csv(experiment_file(DNS_FILE))
+    col = {k: np.array([r[k] for r in rows]) for k in rows[0]}
+    eta = col["y_over_h"]
+    out = {"yplus": col["y_plus"], "uplus": col["U_plus"],
+           "urms": np.sqrt(col["uu_plus"]), "vrms": np.sqrt(col["vv_plus"]),
+           "wrms": np.sqrt(col["ww_plus"]), "uv": col["uv_plus"]}
+    out["bulk_velocity"] = float(np.trapezoid(col["U_plus"], eta) / (eta[-1] - eta[0]))
+    out["cf"] = 2.0 / out["bulk_velocity"] ** 2
+    k = int(np.argmax(out["urms"]))
+    out["max_urms"], out["yplus_max_urms"] = float(out["urms"][k]), float(out["yplus"][k])
+    return out
+
+
+def dns_comparison(metrics, profiles):
+    """Errors of a run against the DNS (``dns_profiles``): U_b+, C_f, the peak u_rms+ and its
+    y+, and the rms differences of U+, u', v', w', -u'v' over the DNS points inside the
+    run's first and last cell centres (the run's profile linearly interpolated in y+)."""
+    dns = dns_profiles()
+    out = {"dns_bulk_velocity": dns["bulk_velocity"], "dns_cf": dns["cf"],
+           "dns_max_urms_plus": dns["max_urms"], "dns_yplus_max_urms": dns["yplus_max_urms"],
+           "bulk_velocity_error_dns": metrics["bulk_velocity"] / dns["bulk_velocity"] - 1.0,
+           "cf_error_dns": metrics["cf_nominal"] / dns["cf"] - 1.0,
+           "max_urms_error_dns": metrics["max_urms_plus"] / dns["max_urms"] - 1.0}
+    yp = profiles["yplus"]
+    inside = (dns["yplus"] >= yp[0]) & (dns["yplus"] <= yp[-1])
+    for name, sign in (("uplus", 1.0), ("urms", 1.0), ("vrms", 1.0), ("wrms", 1.0),
+                       ("uv", 1.0)):
+        les = np.interp(dns["yplus"][inside], yp, profiles[name])
+        out[f"rms_difference_{name}_dns"] = float(np.sqrt(np.mean(
+            (les - sign * dns[name][inside]) ** 2)))
+    return out
+
+
 # ---------------------------------------------------------------------- output
 def write_outputs(run, output_dir, command="", note=""):
     """Figures, profiles.csv, metrics.json and README.md of a (finished or stopped) run."""
@@ -449,8 +558,7 @@ def write_outputs(run, output_dir, command="", note=""):
     cfg = run.cfg
     metrics, prof = run.statistics()
     series = np.asarray(run.series, dtype=np.float64).reshape(-1, len(SERIES_NAMES))
-    timings = {k: run.solver_timings[k] + run.solver.timings[k]
-               for k in ("momentum", "les", "pressure")}
+    timings = run.timings
     dts = series[:, 2] if series.size else None
     metrics.update(config=json.loads(cfg.to_json()),
                    dt_min=None if dts is None else float(dts.min()),
@@ -471,6 +579,8 @@ def write_outputs(run, output_dir, command="", note=""):
     # statistically converged: a long window, the mean wall shear balancing the body force
     # (stationary U_b). This says nothing about the accuracy of the LES itself.
     metrics["statistically_converged"] = converged
+    if prof is not None:
+        metrics.update(dns_comparison(metrics, prof))
     metrics["summary"] = {k: metrics.get(k) for k in
                           ("bulk_velocity", "bulk_velocity_dean", "cf_error_nominal",
                            "uplus_centre", "loglaw_rms_deviation_30_150", "u_tau_measured",
@@ -498,25 +608,32 @@ def write_outputs(run, output_dir, command="", note=""):
         ax2.semilogx(yp[yp < 15], yp[yp < 15], "k--", lw=0.8, label="u+ = y+")
         ax2.semilogx(yp[yp > 5], np.log(yp[yp > 5]) / KAPPA + B_LOG, "k-", lw=0.8,
                      label="log law 0.41, 5.2")
+        dns = dns_profiles()
+        ax2.semilogx(dns["yplus"][1:], dns["uplus"][1:], "r-", lw=1.2,
+                     label="DNS, Moser, Kim & Mansour 1999")
         ax2.set_xlabel("y+")
         ax2.set_ylabel("u+")
         ax2.legend(fontsize=7)
         ax2.set_title(f"mean velocity, averaged t = {metrics['averaging_window'][0]:g}.."
-                      f"{run.solver.time:.1f}")
+                      f"{run.time:.1f}")
     fig.tight_layout()
     fig.savefig(out / "uplus_yplus.png", dpi=120)
 
     if prof is not None:
-        fig = Figure(figsize=(6, 4))
-        ax = fig.subplots()
-        ax.plot(prof["yplus"], prof["urms"], label="u'")
-        ax.plot(prof["yplus"], prof["vrms"], label="v'")
-        ax.plot(prof["yplus"], prof["wrms"], label="w'")
-        ax.plot(prof["yplus"], -prof["uv"], label="-u'v'")
-        ax.set_xlabel("y+")
-        ax.set_ylabel("rms / u_tau (resolved)")
-        ax.set_title("resolved rms velocity (no reference data plotted)")
-        ax.legend()
+        fig = Figure(figsize=(10, 7))
+        axes = fig.subplots(2, 2).ravel()
+        dns = dns_profiles()
+        for ax, key, sign, label in zip(axes, ("urms", "vrms", "wrms", "uv"),
+                                        (1.0, 1.0, 1.0, -1.0),
+                                        ("u'_rms+", "v'_rms+", "w'_rms+", "-<u'v'>+")):
+            ax.plot(prof["yplus"], sign * prof[key], "o-", ms=3, label="grainflow (resolved)")
+            ax.plot(dns["yplus"], sign * dns[key], "r-", lw=1.2, label="DNS (MKM 1999)")
+            ax.set_xlabel("y+")
+            ax.set_ylabel(label)
+            ax.set_xlim(0.0, cfg.re_tau)
+            ax.legend(fontsize=7)
+        fig.suptitle(f"{cfg.nx} x {cfg.ny} x {cfg.nz}, {cfg.les or 'no model'}: resolved "
+                     f"stresses against the DNS (u_tau = 1)")
         fig.tight_layout()
         fig.savefig(out / "rms_profiles.png", dpi=120)
         with open(out / "profiles.csv", "w") as handle:
@@ -548,10 +665,11 @@ def _fmt(x, spec=".4g"):
 
 def _readme(run, m, command, note):
     cfg = run.cfg
-    g = run.solver.grid
+    g = run.grid
     dy = np.asarray(g.widths[1])
     lines = [
-        "# Turbulent channel, Re_tau = 180 (LES)",
+        f"# Turbulent channel, Re_tau = {cfg.re_tau:g}: {cfg.nx} x {cfg.ny} x {cfg.nz}, "
+        f"{cfg.les or 'no model'}, {cfg.interpolation} interpolation",
         "",
         "Generated by `grainflow.validation.channel_flow` (`grainflow validate channel-180`).",
         "",
@@ -564,16 +682,20 @@ def _readme(run, m, command, note):
         f"(dx+ = {cfg.lx / cfg.nx * cfg.re_tau:.1f}, dz+ = {cfg.lz / cfg.nz * cfg.re_tau:.1f}); "
         f"y: Tanh(beta = {cfg.beta:g}) both walls, first cell y+ = {dy[0] * cfg.re_tau:.2f}, "
         f"largest dy+ = {dy.max() * cfg.re_tau:.1f}",
-        f"- LES: {cfg.les}, average_axes = {cfg.average_axes}, clip [0, 0.04]",
+        f"- LES: {cfg.les or 'none'}"
+        + (f", average_axes = {cfg.average_axes}, clip [0, 0.04]"
+           if cfg.les == "dynamic-smagorinsky" else "")
+        + (f", options {cfg.les_options}" if cfg.les_options else "")
+        + f"; FlowSolver interpolation {cfg.interpolation!r}",
         f"- Time step: CFL {cfg.cfl:g} (dt max {cfg.dt_max:g}); dt used "
         f"{_fmt(m.get('dt_min'))} .. {_fmt(m.get('dt_max'))} (mean {_fmt(m.get('dt_mean'))})",
-        f"- Simulated time {run.solver.time:.3f} h/u_tau in {run.solver.steps} steps; "
+        f"- Simulated time {run.time:.3f} h/u_tau in {run.steps} steps; "
         f"wall time {run.wall_total:.0f} s (2 shared cores); solver split momentum / les / "
         f"pressure = " + " / ".join(f"{v:.0f} s" for v in m["solver_seconds"].values()),
         f"- Initial condition: {cfg.initial} (Reichardt mean + vortices amplitude "
         f"{cfg.vortex_amplitude:g} + noise {cfg.noise_amplitude:g}), seed {cfg.seed}",
         f"- Averaging: from t = {(m.get('averaging_window') or [cfg.stats_start])[0]:g} to "
-        f"t = {run.solver.time:.3f} ({_fmt(m.get('averaging_duration'), '.2f')} h/u_tau), "
+        f"t = {run.time:.3f} ({_fmt(m.get('averaging_duration'), '.2f')} h/u_tau), "
         f"every {cfg.stats_every} steps, {m.get('samples', 0)} samples, over x and z and "
         f"both halves (folded)",
         "",
@@ -581,6 +703,17 @@ def _readme(run, m, command, note):
         "",
         "| quantity | value | reference |",
         "|---|---|---|",
+        f"| U_b / u_tau | {_fmt(m.get('bulk_velocity'))} | DNS {_fmt(m.get('dns_bulk_velocity'))}"
+        f" (error {_fmt(m.get('bulk_velocity_error_dns'), '+.1%')}) |",
+        f"| C_f = 2 u_tau^2/U_b^2 (u_tau = 1) | {_fmt(m.get('cf_nominal'))} | DNS "
+        f"{_fmt(m.get('dns_cf'))} (error {_fmt(m.get('cf_error_dns'), '+.1%')}) |",
+        f"| max u'+ (at y+) | {_fmt(m.get('max_urms_plus'))} "
+        f"({_fmt(m.get('yplus_max_urms'), '.1f')}) | DNS {_fmt(m.get('dns_max_urms_plus'))} "
+        f"({_fmt(m.get('dns_yplus_max_urms'), '.1f')}), error "
+        f"{_fmt(m.get('max_urms_error_dns'), '+.1%')} |",
+        f"| rms difference to the DNS: U+, u', v', w', u'v' | "
+        + ", ".join(_fmt(m.get(f'rms_difference_{k}_dns'), '.3f')
+                    for k in ("uplus", "urms", "vrms", "wrms", "uv")) + " | 0 |",
         f"| U_b / u_tau | {_fmt(m.get('bulk_velocity'))} | Dean at u_tau = 1: "
         f"{_fmt(m.get('bulk_velocity_dean'))} |",
         f"| Re_b = 2 h U_b / nu | {_fmt(m.get('re_b'), '.0f')} | |",
@@ -606,9 +739,9 @@ def _readme(run, m, command, note):
         f"accuracy of the LES against the references).",
         "",
         "Figures: `uplus_yplus.png` (history of U_b, wall u_tau and centre v'; u+ vs y+ with "
-        "the log law and u+ = y+), `rms_profiles.png` (resolved u', v', w', -u'v'; no "
-        "reference DNS data are plotted: none is stored in the shared folder). Data: "
-        "`profiles.csv`, `metrics.json`.",
+        "the DNS, the log law and u+ = y+), `rms_profiles.png` (resolved u', v', w', -u'v' "
+        "against the DNS of Moser, Kim & Mansour 1999). Data: `profiles.csv`, "
+        "`metrics.json`.",
         "",
     ]
     if note:
@@ -617,10 +750,14 @@ def _readme(run, m, command, note):
 
 
 # ---------------------------------------------------------------------- registry entry
+RECORDS = "records"
+
+
 def run(output_dir, quick=False):
-    """``grainflow validate channel-180``: resume/continue ``runs/channel_180`` to the
-    configured end time (default 40 h/u_tau) and write the outputs; ``quick``: a tiny
-    short run in ``output_dir/run`` (for tests)."""
+    """``grainflow validate channel-180``: the figures, metrics and the study table of every
+    committed run record ``output_dir/records/*.npz`` (``ChannelRun.export_record``; the
+    runs themselves take 15-90 min each, see the README there), re-derived from the
+    records alone. ``quick``: a tiny short run in ``output_dir/run`` (for tests)."""
     out = Path(output_dir)
     if quick:
         cfg = ChannelConfig(nx=8, ny=16, nz=8, end_time=0.05, stats_start=0.0, stats_every=2,
@@ -629,9 +766,82 @@ def run(output_dir, quick=False):
         r.advance()
         return write_outputs(r, out, "grainflow validate channel-180 --quick",
                              "Quick mode: a smoke run only, no physics to compare.")
-    r = ChannelRun(Path("runs") / "channel_180", ChannelConfig())
-    r.advance(handle_signals=True)
-    return write_outputs(r, out, "grainflow validate channel-180")
+    records = sorted((out / RECORDS).glob("*.npz"))
+    if not records:
+        raise FileNotFoundError(
+            f"{out / RECORDS}: no channel run records (*.npz); make one with `python -m "
+            f"grainflow.validation.channel_flow --run-dir RUN ... --export {out / RECORDS}/NAME.npz`")
+    return write_study(records, out)
+
+
+def write_study(records, output_dir):
+    """One output folder per record (``write_outputs``), the table ``study.md`` and the
+    figure ``study.png`` (u+ and u'_rms+ of every record with the DNS); returns
+    {record name: metrics}."""
+    from matplotlib.figure import Figure
+
+    out = Path(output_dir)
+    results, rows = {}, []
+    fig = Figure(figsize=(11, 4.5))
+    ax_u, ax_r = fig.subplots(1, 2)
+    for path in records:
+        path = Path(path)
+        stored = StoredRun(path)
+        m = write_outputs(stored, out / path.stem,
+                          f"grainflow validate channel-180 (record {RECORDS}/{path.name})")
+        results[path.stem] = m
+        cfg = stored.cfg
+        prof = stored.statistics()[1]
+        ax_u.semilogx(prof["yplus"], prof["uplus"], ".-", ms=3, lw=0.8, label=path.stem)
+        ax_r.plot(prof["yplus"], prof["urms"], ".-", ms=3, lw=0.8, label=path.stem)
+        rows.append(
+            f"| {path.stem} | {cfg.nx} x {cfg.ny} x {cfg.nz} | {cfg.les or 'none'}"
+            f"{' ' + str(cfg.les_options) if cfg.les_options else ''} | {cfg.interpolation} | "
+            f"{m['averaging_window'][0]:g}-{m['averaging_window'][1]:.0f} | "
+            f"{m['bulk_velocity']:.2f} ({m['bulk_velocity_error_dns']:+.1%}) | "
+            f"{m['cf_nominal']:.5f} ({m['cf_error_dns']:+.1%}) | "
+            f"{m['max_urms_plus']:.2f} at {m['yplus_max_urms']:.1f} "
+            f"({m['max_urms_error_dns']:+.1%}) | {m['rms_difference_vrms_dns']:.3f}, "
+            f"{m['rms_difference_wrms_dns']:.3f}, {m['rms_difference_uv_dns']:.3f} |")
+    dns = dns_profiles()
+    ax_u.semilogx(dns["yplus"][1:], dns["uplus"][1:], "k-", lw=1.5, label="DNS (MKM 1999)")
+    ax_r.plot(dns["yplus"], dns["urms"], "k-", lw=1.5, label="DNS (MKM 1999)")
+    ax_u.set_xlabel("y+")
+    ax_u.set_ylabel("U+")
+    ax_r.set_xlabel("y+")
+    ax_r.set_ylabel("u'_rms+ (resolved)")
+    ax_r.set_xlim(0.0, 180.0)
+    ax_u.legend(fontsize=6)
+    ax_r.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(out / "study.png", dpi=120)
+    lines = [
+        "# Channel Re_tau = 180: every run against the DNS",
+        "",
+        f"Generated by `grainflow validate channel-180` from `{RECORDS}/*.npz`. Against the DNS "
+        f"of Moser, Kim & Mansour (1999), Re_tau = 178.12: U_b+ = {dns['bulk_velocity']:.2f}, "
+        f"C_f = {dns['cf']:.5f}, peak u'_rms+ = {dns['max_urms']:.2f} at y+ = "
+        f"{dns['yplus_max_urms']:.1f}. Errors in brackets; the last column is the rms "
+        f"difference of the v', w' and u'v' profiles from the DNS (u_tau units).",
+        "",
+        "| record | grid | model | interpolation | averaging [h/u_tau] | U_b+ | C_f | "
+        "peak u'+ at y+ | rms diff. v', w', u'v' |",
+        "|---|---|---|---|---|---|---|---|---|",
+        *rows, ""]
+    (out / "study.md").write_text("\n".join(lines))
+    return results
+
+
+def _les_options(items):
+    """{key: JSON value} from ``KEY=VALUE`` words (lists become tuples)."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"--les-option {item!r}: expected KEY=VALUE")
+        v = json.loads(value)
+        out[key.strip()] = tuple(v) if isinstance(v, list) else v
+    return out or None
 
 
 def main(argv=None):
@@ -649,17 +859,26 @@ def main(argv=None):
     p.add_argument("--checkpoint-seconds", type=float, default=300.0)
     p.add_argument("--les", default="dynamic-smagorinsky",
                    help="subgrid model: none, smagorinsky, dynamic-smagorinsky")
+    p.add_argument("--les-option", action="append", default=[], metavar="KEY=VALUE",
+                   help="an LES model option, VALUE as JSON (e.g. van_driest_a_plus=26, "
+                        "filter_axes=[0,2])")
     p.add_argument("--interpolation", default="mean", choices=("mean", "linear"),
                    help="FlowSolver interpolation (linear: the scheme before 0.2)")
     p.add_argument("--postprocess", metavar="DIR", help="only write outputs into DIR")
     p.add_argument("--note", default="")
+    p.add_argument("--export", metavar="NPZ", help="only write the run's reduced record "
+                   "(statistics windows, thinned time series, configuration) to NPZ")
     args = p.parse_args(argv)
     cfg = ChannelConfig(nx=args.nx, ny=args.ny, nz=args.nz, stats_start=args.stats_start,
                         les=None if args.les == "none" else args.les,
                         interpolation=args.interpolation,
+                        les_options=_les_options(args.les_option),
                         checkpoint_seconds=args.checkpoint_seconds,
                         end_time=args.end_time if args.end_time is not None else 40.0)
     r = ChannelRun(args.run_dir, cfg)
+    if args.export:
+        print(r.export_record(args.export))
+        return 0
     if args.postprocess:
         words = list(sys.argv[1:] if argv is None else argv)
         if "--note" in words:  # the note goes into the README's notes, not the command
