@@ -53,7 +53,7 @@ PRESSURE_METHODS = {"sediment": "auto", "bed": "auto", "bed-mgpcg": "mgpcg",
 CFL = 0.3
 
 
-def sediment_solver(shape=(120, 65, 60)):
+def sediment_solver(shape=(120, 65, 60), interpolation="mean"):
     from grainflow.fluid.solver import FlowSolver
     from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSlip, \
         Periodic
@@ -67,7 +67,7 @@ def sediment_solver(shape=(120, 65, 60)):
     bcs = BoundaryConditions.from_axes(Periodic(), (Dirichlet(0.0), FreeSlip()), Periodic())
     solver = FlowSolver(grid, viscosity=1.0e-6, density=1000.0, boundary_conditions=bcs,
                         les="dynamic-smagorinsky", pressure_tolerance=1e-6,
-                        target_bulk_velocity=0.3, drive_axis=0)
+                        target_bulk_velocity=0.3, drive_axis=0, interpolation=interpolation)
     rng = np.random.default_rng(1)
     u = np.zeros((3,) + tuple(grid.shape))
     u[0] = 0.3
@@ -83,7 +83,7 @@ def bed_eps(grid, height=1.22):
     return np.broadcast_to(e[None, :, None], tuple(grid.shape)).copy()
 
 
-def bed_solver(shape=(40, 100, 6), pressure_method="auto"):
+def bed_solver(shape=(40, 100, 6), pressure_method="auto", interpolation="mean"):
     from grainflow.fluid.solver import FlowSolver
     from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Inflow, Outflow
     from grainflow.numerics.grids import StructuredGrid, Uniform, axis_faces
@@ -98,7 +98,7 @@ def bed_solver(shape=(40, 100, 6), pressure_method="auto"):
     eps = bed_eps(grid)
     solver = FlowSolver(grid, viscosity=1.5e-5, density=1.2, boundary_conditions=bcs,
                         eps=eps, les="dynamic-smagorinsky", pressure_tolerance=1e-6,
-                        pressure_method=pressure_method)
+                        pressure_method=pressure_method, interpolation=interpolation)
     rng = np.random.default_rng(2)
     u = np.zeros((3,) + tuple(grid.shape))
     u[1] = us / eps
@@ -107,15 +107,15 @@ def bed_solver(shape=(40, 100, 6), pressure_method="auto"):
     return solver
 
 
-def run_case(name, shape, steps, warmup):
+def run_case(name, shape, steps, warmup, interpolation="mean"):
     """Time one case in this process; returns a dict (module docstring)."""
     import numba
 
     t0 = time.perf_counter()
     if name == "sediment":
-        solver = sediment_solver(tuple(shape))
+        solver = sediment_solver(tuple(shape), interpolation)
     else:
-        solver = bed_solver(tuple(shape), PRESSURE_METHODS[name])
+        solver = bed_solver(tuple(shape), PRESSURE_METHODS[name], interpolation)
     setup = time.perf_counter() - t0
     dt = CFL / solver.cfl(1.0)
     for _ in range(warmup):
@@ -136,6 +136,7 @@ def run_case(name, shape, steps, warmup):
 
     return {
         "case": name, "shape": list(shape), "numba_threads": numba.get_num_threads(),
+        "interpolation": interpolation,
         "thread_environment": {k: os.environ.get(k) for k in THREAD_VARIABLES},
         "cells": cells, "steps": steps, "warmup": warmup,
         "dt": dt, "cfl": solver.cfl(dt), "seconds_per_step": per_step,
@@ -179,41 +180,51 @@ THREAD_VARIABLES = ("NUMBA_NUM_THREADS", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREAD
 
 def run_fluid_bench(quick=False, steps=None, warmup=None,
                     cases=("sediment", "bed", "bed-mgpcg", "bed-2x"),
-                    isolate=True, threads=(None,)):
+                    isolate=True, threads=(None,), interpolations=("mean",), repeat=1):
     """Run each case (in its own subprocess with ``isolate``, else in this process: the
     Numba compilation is then paid once, and ``peak_rss_mb`` is cumulative); returns the
-    result dict (``cases`` list, ``machine``, ``pressure_iterations_vs_size``).
+    result dict (``cases`` list, ``summary``, ``machine``, ``pressure_iterations_vs_size``).
 
     ``threads``: thread counts to run every case with (subprocesses only; None: inherit the
-    environment, else NUMBA_NUM_THREADS = OPENBLAS_NUM_THREADS = OMP_NUM_THREADS = n)."""
+    environment, else NUMBA_NUM_THREADS = OPENBLAS_NUM_THREADS = OMP_NUM_THREADS = n).
+    ``interpolations``: FlowSolver interpolations to compare; ``repeat`` rounds, each
+    running every (threads, interpolation, case) once in that order, so that the variants
+    alternate in time (the machine drifts); ``summary`` gives per variant the median, min
+    and max cell-steps/s over the rounds."""
     shapes = QUICK_SHAPES if quick else FULL_SHAPES
     steps = steps or (3 if quick else 10)
     warmup = warmup if warmup is not None else (2 if quick else 3)
     rows = []
-    for nthreads in (threads if isolate else (None,)):
-        env = dict(os.environ)
-        if nthreads is not None:
-            env.update({k: str(int(nthreads)) for k in THREAD_VARIABLES})
-        for name in cases:
-            n = steps if name != "bed-2x" else max(2, min(steps, 5))
-            if not isolate:
-                row = run_case(name, shapes[name], n, warmup)
-            else:
-                cmd = [sys.executable, "-m", "grainflow.bench_fluid", "--one", name,
-                       "--shape", ",".join(map(str, shapes[name])), "--steps", str(n),
-                       "--warmup", str(warmup)]
-                proc = subprocess.run(cmd, capture_output=True, text=True, check=False,
-                                      env=env)
-                if proc.returncode != 0:
-                    raise RuntimeError(f"bench case {name} failed:\n{proc.stderr[-3000:]}")
-                row = json.loads(proc.stdout.strip().splitlines()[-1])
-            row["threads"] = "inherited" if nthreads is None else int(nthreads)
-            rows.append(row)
+    for round_index in range(int(repeat)):
+        for nthreads in (threads if isolate else (None,)):
+            env = dict(os.environ)
+            if nthreads is not None:
+                env.update({k: str(int(nthreads)) for k in THREAD_VARIABLES})
+            for interpolation in interpolations:
+                for name in cases:
+                    n = steps if name != "bed-2x" else max(2, min(steps, 5))
+                    if not isolate:
+                        row = run_case(name, shapes[name], n, warmup, interpolation)
+                    else:
+                        cmd = [sys.executable, "-m", "grainflow.bench_fluid", "--one", name,
+                               "--shape", ",".join(map(str, shapes[name])), "--steps",
+                               str(n), "--warmup", str(warmup), "--interpolation",
+                               interpolation]
+                        proc = subprocess.run(cmd, capture_output=True, text=True,
+                                              check=False, env=env)
+                        if proc.returncode != 0:
+                            raise RuntimeError(f"bench case {name} failed:\n"
+                                               f"{proc.stderr[-3000:]}")
+                        row = json.loads(proc.stdout.strip().splitlines()[-1])
+                    row["threads"] = "inherited" if nthreads is None else int(nthreads)
+                    row["round"] = round_index
+                    rows.append(row)
     by = {}
     for r in rows:  # the first thread setting of each case
         by.setdefault(r["case"], r)
     result = {"quick": bool(quick), "isolated_processes": bool(isolate),
-              "machine": machine(), "cases": rows,
+              "machine": machine(), "cases": rows, "summary": summarise(rows),
+              "repeat": int(repeat),
               "command": "grainflow bench fluid" + (" --quick" if quick else "")}
     if "bed-mgpcg" in by and "bed-2x" in by:
         result["pressure_iterations_vs_size"] = {
@@ -222,20 +233,40 @@ def run_fluid_bench(quick=False, steps=None, warmup=None,
     return result
 
 
+def summarise(rows):
+    """Median, min, max of cell-steps/s (and the median s/step, the largest peak RSS) per
+    (case, threads, interpolation) over the rounds."""
+    groups = {}
+    for r in rows:
+        groups.setdefault((r["case"], str(r["threads"]), r.get("interpolation", "mean")),
+                          []).append(r)
+    out = []
+    for (case, threads, interpolation), group in groups.items():
+        rate = np.array([g["cell_steps_per_second"] for g in group])
+        out.append({"case": case, "threads": threads, "interpolation": interpolation,
+                    "repetitions": len(group), "cell_steps_per_second_median":
+                    float(np.median(rate)), "cell_steps_per_second_min": float(rate.min()),
+                    "cell_steps_per_second_max": float(rate.max()),
+                    "seconds_per_step_median": float(np.median(
+                        [g["seconds_per_step"] for g in group])),
+                    "peak_rss_mb": float(max(g["peak_rss_mb"] for g in group))})
+    return out
+
+
 def format_fluid_bench(result):
     """Markdown table of :func:`run_fluid_bench`."""
     m = result["machine"]
     lines = [f"machine: {m['cores']} cores ({m['cpu']}), load average at the start "
              f"{', '.join(f'{x:.2f}' for x in m['load_average'])} (1, 5, 15 min; shared "
              f"with other jobs)", "",
-             "| case | grid | threads | cells | s/step | momentum | les | pressure | other | "
-             "p-iters | p-method | cell-steps/s | peak RSS MB |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| case | grid | threads | interpolation | cells | s/step | momentum | les | "
+             "pressure | other | p-iters | p-method | cell-steps/s | peak RSS MB |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in result["cases"]:
         s = r["split_seconds_per_step"]
         lines.append(
             f"| {r['case']} | {'x'.join(map(str, r['shape']))} | "
-            f"{r.get('numba_threads', '')} | {r['cells']} | "
+            f"{r.get('numba_threads', '')} | {r.get('interpolation', 'mean')} | {r['cells']} | "
             f"{r['seconds_per_step']:.4f} | {s['momentum']:.4f} | {s['les']:.4f} | "
             f"{s['pressure']:.4f} | {s['other']:.4f} | {r['pressure_iterations_mean']:.1f} | "
             f"{r['pressure_method']} | {r['cell_steps_per_second']:.3e} | "
@@ -245,6 +276,16 @@ def format_fluid_bench(result):
                   "grid size: "
                   + ", ".join(f"{k}: {v:.1f}" for k, v in
                               result["pressure_iterations_vs_size"].items())]
+    if result.get("repeat", 1) > 1:
+        lines += ["", f"Over {result['repeat']} alternating rounds:", "",
+                  "| case | threads | interpolation | cell-steps/s median | min | max | "
+                  "s/step median | peak RSS MB |", "|---|---|---|---|---|---|---|---|"]
+        for r in result["summary"]:
+            lines.append(f"| {r['case']} | {r['threads']} | {r['interpolation']} | "
+                         f"{r['cell_steps_per_second_median']:.3e} | "
+                         f"{r['cell_steps_per_second_min']:.3e} | "
+                         f"{r['cell_steps_per_second_max']:.3e} | "
+                         f"{r['seconds_per_step_median']:.4f} | {r['peak_rss_mb']:.0f} |")
     return "\n".join(lines)
 
 
@@ -298,9 +339,10 @@ def _main(argv=None):
     p.add_argument("--shape", required=True)
     p.add_argument("--steps", type=int, default=10)
     p.add_argument("--warmup", type=int, default=3)
+    p.add_argument("--interpolation", default="mean")
     a = p.parse_args(argv)
     shape = tuple(int(v) for v in a.shape.split(","))
-    row = run_case(a.one, shape, a.steps, a.warmup)
+    row = run_case(a.one, shape, a.steps, a.warmup, a.interpolation)
     print(json.dumps(row))
     return 0
 

@@ -280,15 +280,34 @@ def cmd_bench_poisson(args):
     return 0
 
 
+FLUID_BENCH_CASES = ("sediment", "bed", "bed-mgpcg", "bed-2x")
+
+
 def cmd_bench_fluid(args):
     from grainflow.bench_fluid import run_fluid_bench, format_fluid_bench, write_readme_section
 
     threads = [None if t in ("", "default") else int(t) for t in args.threads.split(",")]
+    cases = tuple(c.strip() for c in args.cases.split(",") if c.strip())
+    interpolations = tuple(c.strip() for c in args.interpolation.split(",") if c.strip())
+    unknown = [c for c in cases if c not in FLUID_BENCH_CASES]
+    if unknown or not cases:
+        raise ConfigError(f"--cases {args.cases!r}: allowed a comma list of "
+                          f"{', '.join(FLUID_BENCH_CASES)}")
+    bad = [i for i in interpolations if i not in ("mean", "linear")]
+    if bad or not interpolations:
+        raise ConfigError(f"--interpolation {args.interpolation!r}: allowed a comma list of "
+                          f"mean, linear")
+    if args.repeat < 1:
+        raise ConfigError(f"--repeat {args.repeat}: allowed an integer >= 1")
     result = run_fluid_bench(quick=args.quick, steps=args.steps, isolate=not args.in_process,
-                             threads=threads)
+                             threads=threads, cases=cases, interpolations=interpolations,
+                             repeat=args.repeat)
     result["command"] = "grainflow bench fluid" + (" --quick" if args.quick else "") + \
         (f" --steps {args.steps}" if args.steps else "") + \
-        (f" --threads {args.threads}" if args.threads != "default" else "")
+        (f" --threads {args.threads}" if args.threads != "default" else "") + \
+        (f" --cases {args.cases}" if args.cases != ",".join(FLUID_BENCH_CASES) else "") + \
+        (f" --interpolation {args.interpolation}" if args.interpolation != "mean" else "") + \
+        (f" --repeat {args.repeat}" if args.repeat != 1 else "")
     table = format_fluid_bench(result)
     print(table, flush=True)
     # results go where --output says (default a run folder), never into ./benchmarks
@@ -415,6 +434,14 @@ def build_parser():
     fluid.add_argument("--threads", default="default",
                        help="comma list of thread counts (NUMBA/OpenBLAS/OMP) to run every "
                             "case with, e.g. 'default,1'")
+    fluid.add_argument("--cases", default=",".join(FLUID_BENCH_CASES),
+                       help="comma list of cases (default all: "
+                            + ", ".join(FLUID_BENCH_CASES) + ")")
+    fluid.add_argument("--interpolation", default="mean",
+                       help="comma list of FlowSolver interpolations to compare, run "
+                            "alternately (mean, linear: the scheme before 0.2)")
+    fluid.add_argument("--repeat", type=int, default=1,
+                       help="rounds of all variants, alternating; median / min / max reported")
     fluid.add_argument("--output", help="folder of the results (default runs/bench-fluid): "
                                         "fluid_bench.json and README.md, none with --quick")
     fluid.add_argument("--json", help="results JSON (default OUTPUT/fluid_bench.json; "

@@ -86,7 +86,8 @@ class ChannelConfig:
     checkpoint_seconds: float = 300.0
     pressure_tolerance: float = 1e-8
     seed: int = 12345
-    initial: str = "turbulent"  # "turbulent" (Reichardt + perturbations) or "rest"
+    initial: str = "turbulent"  # "turbulent" (Reichardt + perturbations), "rest", or the
+    # path of another channel run's checkpoint.npz (its velocity interpolated to this grid)
     vortex_amplitude: float = 2.0
     noise_amplitude: float = 2.0
 
@@ -161,6 +162,8 @@ def initial_velocity(cfg, grid):
     u = np.zeros((3,) + tuple(grid.shape))
     if cfg.initial == "rest":
         return u
+    if cfg.initial != "turbulent":
+        return interpolated_velocity(cfg.initial, grid)
     eta = np.minimum(y, 2.0 - y)  # distance to the nearest wall [h]
     side = np.where(y < 1.0, 1.0, -1.0)  # +1 lower half, -1 upper (normal into the flow)
     u[0] = reichardt(eta * cfg.re_tau)
@@ -181,6 +184,29 @@ def initial_velocity(cfg, grid):
     envelope = np.tanh(eta / 0.1)  # noise vanishing at the walls
     u += cfg.noise_amplitude * envelope[None] * _lowpass_noise(rng, grid, 4, 8)
     return u
+
+
+def interpolated_velocity(checkpoint, grid):
+    """The velocity of another channel run's checkpoint, trilinearly interpolated to the cell
+    centres of ``grid`` (periodic in x and z, zero at the walls), shape (3, nx, ny, nz); the
+    solver projects it to zero divergence. A developed field on a coarser grid shortens the
+    transient of a finer run."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    with np.load(checkpoint) as data:
+        source_cfg = ChannelConfig.from_json(str(data["config"]))
+        velocity = np.array(data["solver_velocity"])[:, 1:-1, 1:-1, 1:-1]
+    src = make_grid(source_cfg)
+    xs, ys, zs = (np.asarray(c) for c in src.centers)
+    # periodic copies in x and z, the wall values (zero) in y
+    xs = np.concatenate([[xs[-1] - source_cfg.lx], xs, [xs[0] + source_cfg.lx]])
+    zs = np.concatenate([[zs[-1] - source_cfg.lz], zs, [zs[0] + source_cfg.lz]])
+    ys = np.concatenate([[src.faces[1][0]], ys, [src.faces[1][-1]]])
+    v = np.concatenate([velocity[:, -1:], velocity, velocity[:, :1]], axis=1)
+    v = np.concatenate([v[:, :, :, -1:], v, v[:, :, :, :1]], axis=3)
+    v = np.pad(v, ((0, 0), (0, 0), (1, 1), (0, 0)))
+    points = np.stack(np.meshgrid(*grid.centers, indexing="ij"), axis=-1)
+    return np.stack([RegularGridInterpolator((xs, ys, zs), v[c])(points) for c in range(3)])
 
 
 def wall_shear(solver):
@@ -857,6 +883,8 @@ def main(argv=None):
                    help="start of the averaging window [h/u_tau] (statistics are kept in "
                         "windows of stats_window from t = 0, so this may change later)")
     p.add_argument("--checkpoint-seconds", type=float, default=300.0)
+    p.add_argument("--initial", default="turbulent",
+                   help="turbulent, rest, or another run's checkpoint.npz to interpolate")
     p.add_argument("--les", default="dynamic-smagorinsky",
                    help="subgrid model: none, smagorinsky, dynamic-smagorinsky")
     p.add_argument("--les-option", action="append", default=[], metavar="KEY=VALUE",
@@ -871,7 +899,7 @@ def main(argv=None):
     args = p.parse_args(argv)
     cfg = ChannelConfig(nx=args.nx, ny=args.ny, nz=args.nz, stats_start=args.stats_start,
                         les=None if args.les == "none" else args.les,
-                        interpolation=args.interpolation,
+                        interpolation=args.interpolation, initial=args.initial,
                         les_options=_les_options(args.les_option),
                         checkpoint_seconds=args.checkpoint_seconds,
                         end_time=args.end_time if args.end_time is not None else 40.0)
