@@ -117,3 +117,24 @@ def test_turbulent_channel_momentum_budget_per_step(tmp_path, les, tolerance):
         worst = max(worst, abs(residual) / impulse)
     assert np.isfinite(worst) and worst < tolerance, f"momentum budget residual {worst:.2e}"
 
+
+
+def test_stored_record_gives_the_run_statistics_and_the_study(tmp_path):
+    from grainflow.validation.channel_flow import StoredRun, dns_profiles, write_study
+
+    run = ChannelRun(tmp_path / "run", _tiny(), progress=False)
+    run.advance(steps=10)
+    path = run.export_record(tmp_path / "records" / "tiny.npz", series_stride=1)
+    stored = StoredRun(path)
+    a, pa = run.statistics()
+    b, pb = stored.statistics()
+    assert a == b
+    for key in pa:
+        np.testing.assert_array_equal(pa[key], pb[key])
+    result = write_study([path], tmp_path / "study")
+    assert (tmp_path / "study" / "study.md").exists()
+    m = result["records"]["tiny"]
+    dns = dns_profiles()
+    # the comparison is against the packaged DNS file: U_b+ = 15.68, C_f = 2 / U_b+^2
+    assert abs(dns["bulk_velocity"] - 15.68) < 0.01 and dns["cf"] == 2.0 / dns["bulk_velocity"] ** 2
+    assert m["cf_error_dns"] == m["cf_nominal"] / dns["cf"] - 1.0

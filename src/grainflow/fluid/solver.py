@@ -42,12 +42,28 @@ below about 1 on the explicit axes.
 
 Space (both schemes): advection is the conservative central flux form ``sum_f F_f u_f / V`` with
 ``F_f = eps_f U_f a_f`` the projected superficial face flux (divergence-consistent to solver
-tolerance) and ``u_f`` the linear interpolation; diffusion the flux form with the compact
+tolerance) and ``u_f`` the mean ``(u_L + u_R) / 2`` (``interpolation="mean"``, default; or the
+distance-weighted linear interpolation, "linear"); diffusion the flux form with the compact
 two-point face gradient and ``nu_e`` interpolated arithmetically to the faces
 (``kernels._momentum_terms_py``). The ``grad u^T`` part of the stress (``viscous_transpose``;
 it vanishes for uniform nu_e and div u = 0) is added explicitly from central cell gradients,
 with zero-gradient ghosts of ``nu_e grad u`` on non-periodic faces (an O(dx) approximation at
 walls, where it is small).
+
+Kinetic energy (``interpolation="mean"``; ``energy_rates``; tests in
+``tests/verification/test_energy_conservation.py``): with divergence-free face fluxes the
+convection is skew-adjoint, ``sum_c V u . div(F u_f) = 1/2 sum_c |u|^2 sum_f F_f = 0``, on any
+stretched grid, and the cell pressure gradient ``(p_{i+1} - p_{i-1}) / (2 dx_i)`` is the
+negative adjoint of the mean face interpolation, so the pressure does no work on the face
+fluxes. What remains is the collocated scheme's own grid-scale dissipation (cell velocity
+corrected with the cell gradient, face flux with the compact one): it does not vanish with dt
+but falls with dx at about fourth order (measured: 1.5 % of the energy per eddy time on 16^3,
+0.09 % on 32^3 for modes |k| <= 2), and in the channel at Re_tau = 180 on 32 x 48 x 32 it is
+0.04 % of the total dissipation (``validation/channel-180``). The linear interpolation
+("linear", the scheme before 0.2) is exact for linear fields but on a stretched grid its
+convection changes the energy at the rate ``-sum_f F_f (w - 1/2) |u_R - u_L|^2`` and, with the
+three-point Lagrange gradient, the pressure does work too: an inviscid flow between free-slip
+walls gained 0.4 % of its energy per eddy time on a Tanh(1.8) 32^3 grid.
 
 Gravity: ``eps g = g - (1 - eps) g``; the gradient part ``g = grad(g . x)`` is balanced
 analytically by the hydrostatic pressure ``g . (x - x_0)`` (``hydrostatic_pressure``,

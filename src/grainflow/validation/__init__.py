@@ -93,7 +93,8 @@ _REGISTERED = (
      "coupled fluidized column with hard spheres (10x, 40x, 100x dt) vs soft spheres: "
      "pressure drop / weight, bed fluid fraction, wall time"),
     ("channel-180", "channel_flow",
-     "turbulent channel Re_tau = 180, LES: u+(y+) vs log law, C_f vs Dean, rms profiles"),
+     "turbulent channel Re_tau = 180, grids and subgrid models against the DNS of Moser, "
+     "Kim & Mansour (1999): U_b+, C_f, u+(y+), rms and shear-stress profiles"),
     ("oblique-impact", "oblique_impact",
      "Kharaz et al. 2001 oblique sphere-wall impact: rebound angle, tangential "
      "restitution, spin vs impact angle, every tangential model"),

@@ -528,6 +528,46 @@ def channel_statistics(grid, cfg, stats, samples, series, sim_time, wall_total, 
     return out, profiles
 
 
+# ---------------------------------------------------------------------- energy budget
+def energy_budget(run, steps=400):
+    """Kinetic-energy budget of ``steps`` steps from the run's present state (the run itself
+    is not advanced: a copy of its solver is stepped). Returns the mean rates per unit
+    volume over the window [u_tau^3 / h]: ``sources`` (body force work), ``diffusion``
+    (molecular + eddy viscosity), ``convection``, ``pressure`` (the cell pressure gradient in
+    the predictor plus the projection's own change of the energy), ``time_stepping`` (the
+    rest: dE/dt minus the sum) and ``dE_dt``; each rate is integrated over the steps with
+    the state at the start of each step (``FlowSolver.energy_rates``)."""
+    solver = make_solver(run.cfg)
+    solver.load_state(run.solver.state())
+    volume = float(np.sum(solver.grid.cell_volumes))
+    totals = {"sources": 0.0, "diffusion": 0.0, "convection": 0.0, "pressure": 0.0}
+    project = solver._project
+
+    def measured_projection(u, dt, deps_dt=None):
+        before = 0.5 * float(np.sum(np.sum(u.interior ** 2, axis=0) * solver.grid.cell_volumes))
+        faces = project(u, dt, deps_dt)
+        after = 0.5 * float(np.sum(np.sum(u.interior ** 2, axis=0) * solver.grid.cell_volumes))
+        totals["pressure"] += after - before
+        return faces
+
+    solver._project = measured_projection
+    e0, t0 = solver.kinetic_energy(), solver.time
+    for _ in range(int(steps)):
+        rates = solver.energy_rates()
+        rate = solver.cfl(1.0)
+        dt = min(run.cfg.dt_max, run.cfg.cfl / rate) if rate > 0 else run.cfg.dt_max
+        for key in totals:
+            totals[key] += rates[key] * dt
+        solver.step(dt)
+    window = solver.time - t0
+    out = {k: v / window / volume for k, v in totals.items()}
+    out["dE_dt"] = (solver.kinetic_energy() - e0) / window / volume
+    out["time_stepping"] = out["dE_dt"] - sum(out[k] for k in totals)
+    out.update(window=window, steps=int(steps), interpolation=run.cfg.interpolation,
+               les=run.cfg.les)
+    return out
+
+
 # ---------------------------------------------------------------------- DNS reference
 DNS_FILE = "mkm1999_channel_re180.csv"
 
@@ -803,7 +843,7 @@ def run(output_dir, quick=False):
 def write_study(records, output_dir):
     """One output folder per record (``write_outputs``), the table ``study.md`` and the
     figure ``study.png`` (u+ and u'_rms+ of every record with the DNS); returns
-    {record name: metrics}."""
+    ``{"records": {name: metrics}, "summary": {name: errors against the DNS}}``."""
     from matplotlib.figure import Figure
 
     out = Path(output_dir)
@@ -855,7 +895,10 @@ def write_study(records, output_dir):
         "|---|---|---|---|---|---|---|---|---|",
         *rows, ""]
     (out / "study.md").write_text("\n".join(lines))
-    return results
+    summary = {name: {k: round(m[k], 4) for k in ("bulk_velocity_error_dns", "cf_error_dns",
+                                                  "max_urms_error_dns")}
+               for name, m in results.items()}
+    return {"records": results, "summary": summary}
 
 
 def _les_options(items):
@@ -894,6 +937,8 @@ def main(argv=None):
                    help="FlowSolver interpolation (linear: the scheme before 0.2)")
     p.add_argument("--postprocess", metavar="DIR", help="only write outputs into DIR")
     p.add_argument("--note", default="")
+    p.add_argument("--budget", type=int, metavar="STEPS", help="only print the kinetic-energy "
+                   "budget of STEPS steps from the run's checkpoint (JSON; energy_budget)")
     p.add_argument("--export", metavar="NPZ", help="only write the run's reduced record "
                    "(statistics windows, thinned time series, configuration) to NPZ")
     args = p.parse_args(argv)
@@ -906,6 +951,9 @@ def main(argv=None):
     r = ChannelRun(args.run_dir, cfg)
     if args.export:
         print(r.export_record(args.export))
+        return 0
+    if args.budget:
+        print(json.dumps(energy_budget(r, args.budget)))
         return 0
     if args.postprocess:
         words = list(sys.argv[1:] if argv is None else argv)
