@@ -100,6 +100,8 @@ class DomainConfig:
         None, note="faces with plane walls, from x-, x+, y-, y+, z-, z+; unset = every "
                    "non-periodic face")
     wall_material: str = spec("", note="unset = the first material")
+    rigid_walls: bool = spec(False, note="the face walls have infinite stiffness: their "
+                                         "contacts use the particle's moduli / stiffness alone")
 
 
 @dataclass
@@ -113,6 +115,8 @@ class WallConfig:
     upper: list[float] = spec([0.0, 0.0, 0.0], "m")
     side: str = spec("outside", note="box: particles 'inside' or 'outside'")
     material: str = ""
+    rigid: bool = spec(False, note="infinite stiffness: the contacts use the particle's "
+                                   "moduli / stiffness alone (hertz and linear laws)")
 
 
 @dataclass

@@ -12,11 +12,11 @@ import numpy as np
 from grainflow.config import ConfigError
 from grainflow.dem.insertion import ParticleFileError, cubic_lattice, fcc_lattice, random_fill, \
     read_particle_file, sample_radii
-from grainflow.dem.interactions import Material, PairParameters, pair_table
+from grainflow.dem.interactions import Material, PairParameters, pair_table, with_rigid_walls
 from grainflow.dem.model import DENSE_DAMPING_NUMBER_MAX, DEMModel, \
     SHEARED_BED_DAMPING_NUMBER_MAX, maximum_damping_rate, minimum_collision_time
 from grainflow.dem.particles import Particles
-from grainflow.dem.walls import BoxWall, PlaneWall
+from grainflow.dem.walls import BoxWall, PlaneWall, expand_walls, expanded_rigidity
 
 #: largest solid fraction random sequential insertion is asked to reach (jamming is near 0.38)
 RANDOM_FILL_LIMIT = 0.35
@@ -75,13 +75,13 @@ def build_walls(config):
         else:
             point[axis] = d.upper[axis]
             normal[axis] = -1.0
-        walls.append(PlaneWall(tuple(point), tuple(normal), wall_mat))
+        walls.append(PlaneWall(tuple(point), tuple(normal), wall_mat, d.rigid_walls))
     for w in config.walls:
         mat = material_index(config, w.material or d.wall_material)
         if w.kind == "plane":
-            walls.append(PlaneWall(tuple(w.point), tuple(w.normal), mat))
+            walls.append(PlaneWall(tuple(w.point), tuple(w.normal), mat, w.rigid))
         else:
-            walls.append(BoxWall(tuple(w.lower), tuple(w.upper), w.side, mat))
+            walls.append(BoxWall(tuple(w.lower), tuple(w.upper), w.side, mat, w.rigid))
     return walls
 
 
@@ -311,7 +311,11 @@ def build_model(config):
     counts = [len(c[0]) for c in chunks]
     check_inside(config, particles, counts)
     table = build_pair_table(config)
-    dt, t_c = choose_time_step(config, particles, table)
+    walls = build_walls(config)
+    _, _, wall_material = expand_walls(walls)
+    # the time step resolves the rigid walls' contacts too (stiffer than the others)
+    dt, t_c = choose_time_step(config, particles, with_rigid_walls(
+        table, wall_material, expanded_rigidity(walls))[0])
     skin = config.neighbors.skin
     if skin is None:
         skin = 0.15 * 2.0 * float(particles.radius.min())
@@ -327,7 +331,7 @@ def build_model(config):
                 f"domain: periodic axis {'xyz'[axis]} has length {length:g} m, must be >= "
                 f"2 x (largest diameter + skin) = {2 * cutoff:g} m")
     model = DEMModel(
-        particles, table, build_walls(config), config.domain.lower, config.domain.upper,
+        particles, table, walls, config.domain.lower, config.domain.upper,
         config.domain.periodic, config.gravity, dt,
         normal_model=config.contact.normal_model,
         tangential_model=config.contact.tangential_model,
@@ -349,7 +353,7 @@ def build_model(config):
             f"particles.initial_overlap_limit = {config.particles.initial_overlap_limit}")
     info = {"dt": dt, "collision_time": t_c, "particles": particles.count, "skin": skin,
             "warnings": warnings}
-    rate = maximum_damping_rate(particles, table, config.contact.normal_model)
+    rate = maximum_damping_rate(particles, model.table, config.contact.normal_model)
     if config.contact.collision_model != "hard_sphere" and math.isfinite(rate):
         info["damping_number"] = dt * rate
         if dt * rate > DENSE_DAMPING_NUMBER_MAX:

@@ -78,3 +78,52 @@ def pair_table(materials, pair_parameters):
             row[ss.P_RESTITUTION] = p.restitution_coefficient
             row[ss.P_TANGENTIAL_RESTITUTION] = p.tangential_restitution
     return table
+
+
+#: pair-table columns a rigid wall takes from the particle's side alone (twice the value of a
+#: pair of two particles of that material: two equal springs, or compliances, in series)
+RIGID_WALL_COLUMNS = (ss.P_NORMAL_STIFFNESS, ss.P_TANGENTIAL_STIFFNESS, ss.P_EFFECTIVE_YOUNGS,
+                      ss.P_EFFECTIVE_SHEAR)
+
+
+def with_rigid_walls(table, wall_material, rigid):
+    """The pair table and kernel-wall materials with rigid walls' contacts added.
+
+    A rigid wall (infinite mass and stiffness) contacts particle material i with
+    ``E* = E_i / (1 - nu_i^2)``, ``G* = E_i / (2 (2 - nu_i)(1 + nu_i))`` (Hertz, Mindlin) and
+    ``k_n = 2 k_n(i, i)``, ``k_t = 2 k_t(i, i)`` (linear law: the particle's own spring of a
+    pair of its material, two equal springs in series), all twice the ``(i, i)`` entry of the
+    table; restitution, friction and rolling friction are those of the pair (i, wall
+    material), as for other walls (the effective mass of every wall contact is m_i).
+
+    Parameters
+    ----------
+    table : ndarray (M, M, N_PAIR_PARAMETERS)
+    wall_material : ndarray (W,) int  material index of each kernel wall
+    rigid : ndarray (W,) bool
+
+    Returns
+    -------
+    (table, wall_material)
+        Without rigid walls the arguments themselves. Otherwise a table of shape
+        ``(M, M + K, N_PAIR_PARAMETERS)``, column ``M + k`` the rigid contacts with the k-th
+        distinct material of rigid walls, and the rigid walls' indices moved there (particle
+        pairs only read the first M columns).
+    """
+    table = np.asarray(table, np.float64)
+    wall_material = np.asarray(wall_material, np.int32)
+    rigid = np.asarray(rigid, bool)
+    if not rigid.any():
+        return table, wall_material
+    m = table.shape[0]
+    if table.shape[1] != m:
+        raise ValueError(f"with_rigid_walls: the table has {table.shape[1]} columns for {m} "
+                         f"materials (rigid-wall columns added already?)")
+    kinds = np.unique(wall_material[rigid])
+    extra = table[:, kinds, :].copy()
+    own = np.arange(m)
+    for column in RIGID_WALL_COLUMNS:
+        extra[:, :, column] = 2.0 * table[own, own, column][:, None]
+    moved = wall_material.copy()
+    moved[rigid] = m + np.searchsorted(kinds, wall_material[rigid])
+    return np.ascontiguousarray(np.concatenate([table, extra], axis=1)), moved

@@ -36,7 +36,8 @@ from numba import njit, prange
 
 from grainflow.dem import integrators as integ
 from grainflow.dem import soft_sphere as ss
-from grainflow.dem.walls import expand_walls
+from grainflow.dem.interactions import with_rigid_walls
+from grainflow.dem.walls import expand_walls, expanded_rigidity
 from grainflow.numerics import neighbors as nb
 from grainflow.numerics.compile import parallel_and_serial
 from grainflow.physics.contact import NORMAL_LAWS, ROLLING_LAWS, TANGENTIAL_LAWS, \
@@ -137,8 +138,9 @@ class DEMModel:
     ----------
     particles : grainflow.dem.particles.Particles
     pair_table : ndarray (M, M, N_PAIR_PARAMETERS)
-        From ``grainflow.dem.interactions.pair_table``.
-    walls : sequence of PlaneWall / BoxWall
+        From ``grainflow.dem.interactions.pair_table``; ``self.table`` has the columns of
+        the rigid walls' contacts added (``interactions.with_rigid_walls``).
+    walls : sequence of PlaneWall / BoxWall (``rigid`` ones: infinite stiffness)
     lower, upper : (3,) float  domain bounds [m]
     periodic : (3,) bool
     gravity : (3,) float  [m/s^2]
@@ -171,9 +173,12 @@ class DEMModel:
                  hard_sphere=None, skip_contact_tests=True, skin_min=None,
                  skin_lookahead=0.0):
         self.particles = particles
-        self.table = np.ascontiguousarray(pair_table, np.float64)
         self.walls = list(walls)
-        self.wall_type, self.wall_geometry, self.wall_material = expand_walls(self.walls)
+        self.wall_type, self.wall_geometry, wall_material = expand_walls(self.walls)
+        # rigid walls contact through columns of their own (interactions.with_rigid_walls)
+        table, self.wall_material = with_rigid_walls(pair_table, wall_material,
+                                                     expanded_rigidity(self.walls))
+        self.table = np.ascontiguousarray(table, np.float64)
         self.lower = np.asarray(lower, np.float64)
         self.upper = np.asarray(upper, np.float64)
         self.periodic = np.asarray(periodic, bool)
@@ -579,16 +584,17 @@ class DEMModel:
 
 
 def _lightest_pairs(particles, table):
-    """``(m, r, row)`` for the lightest particle of every material present [kg, m] with each
-    of its pair-table rows (the pairs with the shortest contact time and the fastest
-    dashpot)."""
+    """``(m, r, row, wall_only)`` for the lightest particle of every material present [kg, m]
+    with each of its pair-table rows (the pairs with the shortest contact time and the
+    fastest dashpot); ``wall_only`` for the columns of rigid walls' contacts
+    (``interactions.with_rigid_walls``), which no particle pair uses."""
     for mat in np.unique(particles.material):
         sel = particles.material == mat
         lightest = int(np.argmin(particles.mass[sel]))
         m = float(particles.mass[sel][lightest])
         r = float(particles.radius[sel][lightest])
         for other in range(table.shape[1]):
-            yield m, r, table[mat, other]
+            yield m, r, table[mat, other], other >= table.shape[0]
 
 
 #: largest ``dt eta_n / m*`` at which a settled, densely packed bed stays at rest
@@ -623,8 +629,9 @@ def maximum_damping_rate(particles, table, normal_model):
     """
     if normal_model != "linear" or particles.count == 0:
         return math.nan
-    return max(row[ss.P_DAMPING_FACTOR] * math.sqrt(row[ss.P_NORMAL_STIFFNESS] / (0.5 * m))
-               for m, _, row in _lightest_pairs(particles, table))
+    return max(row[ss.P_DAMPING_FACTOR] * math.sqrt(row[ss.P_NORMAL_STIFFNESS]
+                                                    / (m if wall_only else 0.5 * m))
+               for m, _, row, wall_only in _lightest_pairs(particles, table))
 
 
 def minimum_collision_time(particles, table, normal_model, velocity_scale=1.0, walls=True):
@@ -632,13 +639,14 @@ def minimum_collision_time(particles, table, normal_model, velocity_scale=1.0, w
 
     Linear law: ``t_c = pi / sqrt(k/m* (1 - alpha^2/4))`` with the smallest particle pair
     (m* = m/2) and, with walls, m* = m. Hertz: ``t_c = 2.87 (m*^2 / (R* E*^2 v))^(1/5)``
-    at the impact speed ``velocity_scale`` [m/s] (Johnson 1985, undamped).
+    at the impact speed ``velocity_scale`` [m/s] (Johnson 1985, undamped). The columns of
+    rigid walls' contacts (``interactions.with_rigid_walls``) count with m* = m only.
     """
     if particles.count == 0:
         return math.inf
     best = math.inf
-    for m, r, row in _lightest_pairs(particles, table):
-        for m_eff, r_eff in ((0.5 * m, 0.5 * r), (m, r)):
+    for m, r, row, wall_only in _lightest_pairs(particles, table):
+        for m_eff, r_eff in ((m, r),) if wall_only else ((0.5 * m, 0.5 * r), (m, r)):
             if normal_model == "hertz":
                 e_star = row[ss.P_EFFECTIVE_YOUNGS]
                 if e_star <= 0:

@@ -3,6 +3,11 @@
 A box with ``side="inside"`` (particles inside, e.g. a container) becomes its six planes; a
 box with ``side="outside"`` (an obstacle or rib) is handled as a solid block whose contact
 point is the point of the box closest to the particle centre.
+
+A ``rigid`` wall has infinite mass (as every wall) and infinite stiffness: its contacts take
+the stiffness and the elastic moduli of the particle's side alone
+(``grainflow.dem.interactions.with_rigid_walls``), the rest of the pair parameters (restitution,
+friction, rolling friction) from the wall's material as for other walls.
 """
 
 from dataclasses import dataclass
@@ -19,6 +24,7 @@ class PlaneWall:
     point: tuple
     normal: tuple
     material: int = 0
+    rigid: bool = False
 
 
 @dataclass(frozen=True)
@@ -29,6 +35,7 @@ class BoxWall:
     upper: tuple
     side: str = "inside"
     material: int = 0
+    rigid: bool = False
 
 
 def expand_walls(walls):
@@ -61,6 +68,15 @@ def expand_walls(walls):
     return (np.asarray(types, np.int32).reshape(-1),
             np.asarray(geometry, np.float64).reshape(-1, 6),
             np.asarray(materials, np.int32).reshape(-1))
+
+
+def expanded_rigidity(walls):
+    """``rigid`` of every kernel wall of :func:`expand_walls` (bool, same order)."""
+    flags = []
+    for wall in walls:
+        inside_box = isinstance(wall, BoxWall) and wall.side == "inside"
+        flags.extend([bool(getattr(wall, "rigid", False))] * (6 if inside_box else 1))
+    return np.asarray(flags, bool)
 
 
 def distance_to_wall(position, wall_type, geometry):

@@ -1,0 +1,149 @@
+"""Contact options against closed-form theory: rigid walls, tangential damping, the clipped
+normal force (docs/physics/contact.md)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from conftest import make_model
+from grainflow.cases import case_data, load_case
+from grainflow.cases.builder import build_model
+from grainflow.config import ConfigError, load_config
+from grainflow.dem.interactions import Material
+from grainflow.dem.walls import BoxWall, PlaneWall
+
+R = 1e-3
+RHO = 2500.0
+E_SPHERE, NU_SPHERE = 70e9, 0.25
+
+
+def _impact_record(model, axis=1, max_steps=200000):
+    """Step a sphere (particle 0) through one wall contact; ``(overlaps, wall forces)`` at
+    the steps from the one before the contact to the first one after it (no gravity: the
+    force is the wall's)."""
+    overlaps, forces = [], []
+    r = model.particles.radius[0]
+    touching = False
+    for _ in range(max_steps):
+        overlaps.append(r - model.particles.position[0, axis])
+        forces.append(float(model.force[0, axis]))
+        model.step()
+        if model.max_overlap[0] > 0.0:
+            touching = True
+        elif touching:
+            overlaps.append(r - model.particles.position[0, axis])
+            forces.append(float(model.force[0, axis]))
+            return np.array(overlaps), np.array(forces)
+    raise AssertionError("the contact did not end")
+
+
+def _contact_duration(overlaps, dt):
+    """Time between the two zero crossings of the overlap, interpolated linearly [s]."""
+    inside = np.nonzero(overlaps > 0.0)[0]
+    first, last = inside[0], inside[-1]
+    t_in = (first - 1) + overlaps[first - 1] / (overlaps[first - 1] - overlaps[first])
+    t_out = last + overlaps[last] / (overlaps[last] - overlaps[last + 1])
+    return (t_out - t_in) * dt
+
+
+def _hertz_half_space(mass, radius, speed, e_star):
+    """Elastic sphere on a half-space (Johnson 1985, 11.1): ``(t_c, F_max, delta_max)`` with
+    ``delta_max = (15 m v^2 / (16 E* sqrt(R)))^(2/5)``, ``F_max = (4/3) E* sqrt(R)
+    delta_max^(3/2)``, ``t_c = 2 (delta_max / v) int_0^1 dx / sqrt(1 - x^(5/2))
+    = (4/5) B(2/5, 1/2) delta_max / v`` (= 2.943 delta_max / v)."""
+    delta_max = (15.0 * mass * speed**2 / (16.0 * e_star * math.sqrt(radius))) ** 0.4
+    force = 4.0 / 3.0 * e_star * math.sqrt(radius) * delta_max**1.5
+    beta = math.gamma(0.4) * math.gamma(0.5) / math.gamma(0.9)
+    return 0.8 * beta * delta_max / speed, force, delta_max
+
+
+@pytest.mark.parametrize("wall", ["plane", "box"])
+def test_hertz_impact_on_a_rigid_wall_is_that_on_a_rigid_half_space(wall):
+    # the wall's material is soft (1 GPa): a rigid wall ignores its moduli, E* = E/(1 - nu^2)
+    # of the sphere alone
+    mats = [Material("glass", RHO, E_SPHERE, NU_SPHERE), Material("rubber", RHO, 1e9, 0.45)]
+    speed = 1.0
+    wall = (PlaneWall((0, 0, 0), (0, 1, 0), material=1, rigid=True) if wall == "plane" else
+            BoxWall((-5e-3, -5e-3, -5e-3), (5e-3, 0.0, 5e-3), "outside", material=1,
+                    rigid=True))
+    mass = RHO * 4.0 / 3.0 * math.pi * R**3
+    t_c, f_max, delta_max = _hertz_half_space(mass, R, speed, E_SPHERE / (1 - NU_SPHERE**2))
+    dt = t_c / 2000
+    model = make_model([[0, R + 0.5 * speed * dt, 0]], R, RHO, velocity=[[0, -speed, 0]],
+                       restitution=1.0, friction=0.0, normal="hertz", walls=[wall], dt=dt,
+                       materials=mats)
+    overlaps, forces = _impact_record(model)
+    # measured relative errors at dt = t_c/2000 (plane and box the same; second order in dt,
+    # 16 x larger at t_c/500): contact time 1.3e-7 (crossings interpolated), peak force
+    # 3.4e-7, peak overlap 2.3e-7 (sampled at the steps), rebound speed 2.3e-12
+    assert _contact_duration(overlaps, dt) == pytest.approx(t_c, rel=1e-6)
+    assert forces.max() == pytest.approx(f_max, rel=2e-6)
+    assert overlaps.max() == pytest.approx(delta_max, rel=1e-6)
+    assert model.particles.velocity[0, 1] == pytest.approx(speed, rel=2e-11)
+
+
+def test_hertz_rigid_wall_differs_from_a_wall_of_the_sphere_material():
+    # the same impact on a wall of the sphere's own material (not rigid): E* halves
+    mats = [Material("glass", RHO, E_SPHERE, NU_SPHERE)]
+    mass = RHO * 4.0 / 3.0 * math.pi * R**3
+    times = {}
+    for rigid in (False, True):
+        e_star = E_SPHERE / (1 - NU_SPHERE**2) / (1.0 if rigid else 2.0)
+        t_c, _, _ = _hertz_half_space(mass, R, 1.0, e_star)
+        dt = t_c / 2000
+        model = make_model([[0, R + 0.5 * dt, 0]], R, RHO, velocity=[[0, -1.0, 0]],
+                           restitution=1.0, friction=0.0, normal="hertz", dt=dt,
+                           walls=[PlaneWall((0, 0, 0), (0, 1, 0), rigid=rigid)],
+                           materials=mats)
+        times[rigid] = _contact_duration(_impact_record(model)[0], dt)
+        assert times[rigid] == pytest.approx(t_c, rel=1e-6)  # measured 1.3e-7 (above)
+    assert times[False] / times[True] == pytest.approx(2.0**0.4, rel=1e-6)
+
+
+def test_linear_rigid_wall_doubles_the_pair_stiffness():
+    # linear law: the rigid wall takes the particle's own spring, 2 k_n (two equal springs in
+    # series make the pair's k_n): t_c = pi sqrt(m / (2 k_n)) undamped
+    k = 1e4
+    mass = RHO * 4.0 / 3.0 * math.pi * R**3
+    t_c = math.pi * math.sqrt(mass / (2.0 * k))
+    dt = t_c / 2000
+    model = make_model([[0, R + 0.1 * dt, 0]], R, RHO, velocity=[[0, -0.2, 0]], stiffness=k,
+                       restitution=1.0, friction=0.0, dt=dt,
+                       walls=[PlaneWall((0, 0, 0), (0, 1, 0), rigid=True)])
+    overlaps, forces = _impact_record(model)
+    # measured at dt = t_c/2000: relative error 1.0e-7 in the contact time, 3.1e-7 in the
+    # peak overlap
+    assert _contact_duration(overlaps, dt) == pytest.approx(t_c, rel=5e-7)
+    assert overlaps.max() == pytest.approx(0.2 * math.sqrt(mass / (2.0 * k)), rel=1.5e-6)
+    assert model.table.shape[:2] == (1, 2)  # one column added for the rigid wall
+
+
+def test_rigid_walls_in_a_case_file():
+    config = load_case("settle-box", ["domain.rigid_walls=true"])
+    model, info = build_model(config)
+    assert model.table.shape[1] == model.table.shape[0] + 1
+    assert all(model.wall_material == model.table.shape[0])
+    # linear law: the rigid wall's contact (2 k_n, m* = m) lasts as long as a pair's
+    # (k_n, m* = m/2); with Hertz it is the shortest contact and sets the time step
+    plain, plain_info = build_model(load_case("settle-box"))
+    assert info["collision_time"] == pytest.approx(plain_info["collision_time"], rel=1e-12)
+    hertz = ["contact.normal_model=\"hertz\"", "materials.0.youngs_modulus=1e7",
+             "time.dt=1e-6", "particles.insert.0.count=200"]
+    rigid, rigid_info = build_model(load_case("settle-box", hertz + ["domain.rigid_walls=true"]))
+    plain, plain_info = build_model(load_case("settle-box", hertz))
+    assert rigid_info["collision_time"] / plain_info["collision_time"] == pytest.approx(
+        0.5**0.2, rel=1e-12)  # t_c ~ (m*^2 / (R* E*^2))^(1/5): pair (m/2, r/2, E*), rigid
+    # wall (m, r, 2 E*)
+    with pytest.raises(ConfigError) as err:
+        load_case("settle-box", ["domain.rigid_walls=\"yes\""])
+    assert str(err.value) == "domain.rigid_walls = 'yes': expected true or false"
+    data = case_data("settle-box")
+    data["walls"] = [{"kind": "plane", "rigid": 1}]
+    with pytest.raises(ConfigError) as err:
+        load_config(data)
+    assert str(err.value) == "walls[0].rigid = 1: expected true or false"
+    data["walls"] = [{"kind": "box", "lower": [0.0, 0.0, 0.0], "upper": [0.01, 0.01, 0.01],
+                      "rigid": True}]
+    model, _ = build_model(load_config(data))
+    assert list(model.wall_material) == [0] * 6 + [1]  # the six faces, then the rigid box
