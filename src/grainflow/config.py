@@ -58,6 +58,7 @@ class PairConfig:
     friction_coefficient: typing.Optional[float] = spec(None, "-", 0.0, None)
     rolling_friction_coefficient: typing.Optional[float] = spec(None, "-", 0.0, None)
     tangential_restitution: typing.Optional[float] = spec(None, "-", -1.0, 1.0)
+    tangential_damping_ratio: typing.Optional[float] = spec(None, "-", 0.0, None)
 
 
 @dataclass
@@ -75,6 +76,10 @@ class ContactConfig:
     rolling_friction_coefficient: float = spec(0.0, "-", 0.0, None)
     tangential_restitution: float = spec(0.0, "-", -1.0, 1.0,
                                          note="beta_0 of model D and of hard spheres")
+    tangential_damping_ratio: typing.Optional[float] = spec(
+        None, "-", 0.0, None, note="zeta_t of the tangential dashpot eta_t = 2 zeta_t "
+                                   "sqrt(m* k_t); unset = alpha sqrt(m* k_t) with the normal "
+                                   "damping factor alpha of the restitution")
     collision_model: str = spec("soft_sphere", note="soft_sphere | hard_sphere")
     restitution_model: str = spec("constant", note="hard_sphere: constant | thornton")
     yield_pressure: float = spec(0.0, "Pa", 0.0, None,

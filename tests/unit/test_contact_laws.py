@@ -58,8 +58,8 @@ def test_hertz_elastic_force_equation():
 
 def _tangential_args(s=(0.0, 0.0, 0.0), vt=(0.2, 0.0, 0.0), fn=1.0, dt=1e-5):
     # normal along y; tangential velocity along x
-    return (*s, *vt, 0.0, 1.0, 0.0, fn, 0.5, 1e-5, 1e-4, 1e-3, 1e4, 1e4, 0.3, 0.4, 1e9, 0.8,
-            0.0, dt)
+    return (*s, *vt, 0.0, 1.0, 0.0, fn, 0.5, 1e-5, 1e-4, 1e-3, 1e4, 1e4, 0.3, 0.3, 0.4, 1e9,
+            0.8, 0.0, dt)
 
 
 @pytest.mark.parametrize("name", TANGENTIAL_LAWS.names())

@@ -10,8 +10,10 @@ from conftest import make_model
 from grainflow.cases import case_data, load_case
 from grainflow.cases.builder import build_model
 from grainflow.config import ConfigError, load_config
+from grainflow.dem import soft_sphere as ss
 from grainflow.dem.interactions import Material
 from grainflow.dem.walls import BoxWall, PlaneWall
+from grainflow.physics.contact.parameters import damping_factor_from_restitution
 
 R = 1e-3
 RHO = 2500.0
@@ -147,3 +149,85 @@ def test_rigid_walls_in_a_case_file():
                       "rigid": True}]
     model, _ = build_model(load_config(data))
     assert list(model.wall_material) == [0] * 6 + [1]  # the six faces, then the rigid box
+
+
+# ---------------------------------------------------------------- tangential damping
+G = 9.81
+
+
+def _tangential_oscillation(ratio, steps_per_period=200, periods=20, tangential="A-limited"):
+    """A sphere resting on a floor (linear law, k_n = k_t = 1e4 N/m, at its equilibrium
+    overlap) kicked along the floor at 1e-4 m/s, too slowly to slip (f = 0.5): the contact
+    point oscillates at omega = sqrt(k_t / (2 m / 7)) on top of a rolling motion that keeps
+    5/7 of the energy. Returns the largest deviation of the tangential energy
+    ``m v^2/2 + I w^2/2 + k_t delta_t^2/2`` from its initial value and its final value, both
+    over the initial value."""
+    k = 1e4
+    mass = RHO * 4.0 / 3.0 * math.pi * R**3
+    omega = math.sqrt(k / (2.0 * mass / 7.0))
+    dt = 2.0 * math.pi / omega / steps_per_period
+    model = make_model([[0, R - mass * G / k, 0]], R, RHO, velocity=[[1e-4, 0, 0]],
+                       stiffness=k, restitution=0.5, friction=0.5, tangential=tangential,
+                       walls=[PlaneWall((0, 0, 0), (0, 1, 0))], gravity=(0, -G, 0), dt=dt,
+                       tangential_damping_ratio=ratio)
+    p = model.particles
+
+    def energy():
+        spring = model.wall_history[0, 0]
+        return 0.5 * (p.mass[0] * p.velocity[0, 0] ** 2
+                      + p.inertia[0] * p.angular_velocity[0, 2] ** 2
+                      + k * float(spring @ spring))
+
+    e0 = energy()
+    deviation = 0.0
+    for _ in range(steps_per_period * periods):
+        model.step()
+        assert model.max_overlap[0] > 0.0
+        deviation = max(deviation, abs(energy() / e0 - 1.0))
+    return deviation, energy() / e0
+
+
+@pytest.mark.parametrize("tangential", ["A", "A-limited"])
+def test_zero_tangential_damping_keeps_the_elastic_recoil(tangential):
+    # measured over 20 periods at dt = T/200: the energy deviates by at most 7.0e-5 (second
+    # order in dt: 2.8e-4 at T/100, 1.8e-5 at T/400)
+    deviation, _ = _tangential_oscillation(0.0, tangential=tangential)
+    assert deviation < 3e-4
+    # the default dashpot (eta_t = alpha sqrt(m* k_t), e = 0.5) damps the recoil away and
+    # leaves the rolling motion's 5/7 (measured 0.71408 after 20 periods)
+    _, final = _tangential_oscillation(None, tangential=tangential)
+    assert final == pytest.approx(5.0 / 7.0, abs=1e-3)
+
+
+#: the stick-regime impact below at the commit before tangential_damping_ratio existed:
+#: (v_x, v_y, omega_z) after the contact, bit for bit
+TODAY = {"A-limited": (0.028762166648155785, 0.1001615055697529, -28.042291626892137),
+         "B": (0.02856379795658865, 0.1001615055697529, -28.56582199981009),
+         "C": (0.028561590010321346, 0.1001615055697529, -28.568885456310397)}
+
+
+@pytest.mark.parametrize("tangential", sorted(TODAY))
+def test_default_tangential_damping_is_unchanged(tangential):
+    alpha = damping_factor_from_restitution(0.5)
+    for ratio in (None, 0.5 * alpha):  # unset, and zeta_t = alpha/2 set explicitly
+        # oblique impact in the stick regime (tan theta = 0.2 < 3.5 f (1 + e))
+        m = make_model([[0, R + 1e-7, 0]], R, velocity=[[0.04, -0.2, 0]], restitution=0.5,
+                       friction=0.4, tangential=tangential, dt_fraction=200,
+                       walls=[PlaneWall((0, 0, 0), (0, 1, 0))],
+                       tangential_damping_ratio=ratio)
+        m.run(1000)
+        assert m.max_overlap[0] == 0.0
+        out = (m.particles.velocity[0, 0], m.particles.velocity[0, 1],
+               m.particles.angular_velocity[0, 2])
+        assert out == TODAY[tangential]
+    assert m.table[0, 0, ss.P_TANGENTIAL_DAMPING] == m.table[0, 0, ss.P_DAMPING_FACTOR]
+
+
+def test_tangential_damping_ratio_in_a_case_file():
+    model, _ = build_model(load_case("settle-box", ["contact.tangential_damping_ratio=0.25",
+                                                    "particles.insert.0.count=10"]))
+    assert model.table[0, 0, ss.P_TANGENTIAL_DAMPING] == 0.5
+    assert model.table[0, 0, ss.P_DAMPING_FACTOR] == damping_factor_from_restitution(0.84)
+    with pytest.raises(ConfigError) as err:
+        load_case("settle-box", ["contact.tangential_damping_ratio=-0.1"])
+    assert str(err.value).startswith("contact.tangential_damping_ratio = -0.1 -: allowed >= 0.0")

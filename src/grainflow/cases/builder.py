@@ -39,7 +39,8 @@ def build_pair_table(config):
         restitution_coefficient=c.restitution_coefficient,
         friction_coefficient=c.friction_coefficient,
         rolling_friction_coefficient=c.rolling_friction_coefficient,
-        tangential_restitution=c.tangential_restitution)
+        tangential_restitution=c.tangential_restitution,
+        tangential_damping_ratio=c.tangential_damping_ratio)
     overrides = {}
     for pair in c.pairs:
         a, b = (material_index(config, name) for name in pair.materials)

@@ -14,8 +14,8 @@ from numba import njit, prange
 from grainflow.dem.soft_sphere import (P_DAMPING_FACTOR, P_EFFECTIVE_SHEAR,
                                        P_EFFECTIVE_YOUNGS, P_FRICTION, P_NORMAL_STIFFNESS,
                                        P_RESTITUTION, P_ROLLING_FRICTION,
-                                       P_TANGENTIAL_RESTITUTION, P_TANGENTIAL_STIFFNESS,
-                                       WALL_PLANE, retest_threshold)
+                                       P_TANGENTIAL_DAMPING, P_TANGENTIAL_RESTITUTION,
+                                       P_TANGENTIAL_STIFFNESS, WALL_PLANE, retest_threshold)
 from grainflow.numerics.compile import parallel_and_serial
 from grainflow.numerics.neighbors import minimum_image
 
@@ -45,7 +45,8 @@ def contact(s0, s1, s2, overlap, nx, ny, nz, vcx, vcy, vcz, wrx, wry, wrz,
     ftx, fty, ftz, s0, s1, s2 = tangential_law(
         s0, s1, s2, vtx, vty, vtz, nx, ny, nz, fn, vn, overlap, effective_mass,
         effective_radius, kn_tangent, table[mi, mj, P_TANGENTIAL_STIFFNESS],
-        table[mi, mj, P_DAMPING_FACTOR], table[mi, mj, P_FRICTION],
+        table[mi, mj, P_DAMPING_FACTOR], table[mi, mj, P_TANGENTIAL_DAMPING],
+        table[mi, mj, P_FRICTION],
         table[mi, mj, P_EFFECTIVE_SHEAR], table[mi, mj, P_RESTITUTION],
         table[mi, mj, P_TANGENTIAL_RESTITUTION], dt)
     mrx, mry, mrz = rolling_law(wrx, wry, wrz, fn, effective_radius,

@@ -1,5 +1,6 @@
 """Materials and the per-pair contact parameter table the kernels read."""
 
+import typing
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,6 +43,9 @@ class PairParameters:
     friction_coefficient : float  f [-], >= 0
     rolling_friction_coefficient : float  mu_r [-], >= 0
     tangential_restitution : float  beta_0 [-] in [-1, 1] (model D; 0 = contact point stops)
+    tangential_damping_ratio : float or None  zeta_t [-] >= 0 of the tangential dashpot
+        ``eta_t = 2 zeta_t sqrt(m* k_t)``; None (default): ``eta_t = alpha sqrt(m* k_t)``
+        with the normal damping factor alpha of the restitution coefficient
     """
 
     normal_stiffness: float
@@ -50,6 +54,7 @@ class PairParameters:
     friction_coefficient: float
     rolling_friction_coefficient: float = 0.0
     tangential_restitution: float = 0.0
+    tangential_damping_ratio: typing.Optional[float] = None
 
 
 def pair_table(materials, pair_parameters):
@@ -69,6 +74,9 @@ def pair_table(materials, pair_parameters):
             row[ss.P_NORMAL_STIFFNESS] = p.normal_stiffness
             row[ss.P_TANGENTIAL_STIFFNESS] = p.tangential_stiffness
             row[ss.P_DAMPING_FACTOR] = damping_factor_from_restitution(p.restitution_coefficient)
+            row[ss.P_TANGENTIAL_DAMPING] = (row[ss.P_DAMPING_FACTOR]
+                                            if p.tangential_damping_ratio is None
+                                            else 2.0 * p.tangential_damping_ratio)
             row[ss.P_FRICTION] = p.friction_coefficient
             row[ss.P_ROLLING_FRICTION] = p.rolling_friction_coefficient
             row[ss.P_EFFECTIVE_YOUNGS] = effective_youngs_modulus(

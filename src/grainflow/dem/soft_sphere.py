@@ -62,7 +62,8 @@ P_EFFECTIVE_YOUNGS = 5
 P_EFFECTIVE_SHEAR = 6
 P_RESTITUTION = 7
 P_TANGENTIAL_RESTITUTION = 8
-N_PAIR_PARAMETERS = 9
+P_TANGENTIAL_DAMPING = 9
+N_PAIR_PARAMETERS = 10
 
 #: relative round-off margin of the skipped-test thresholds (``retest_threshold``)
 RETEST_MARGIN = 1e-12

@@ -8,13 +8,16 @@ Every tangential law has the signature::
         normal_force, approach_velocity, overlap,          # [N], [m/s], [m]
         effective_mass, effective_radius,                  # [kg], [m]
         normal_tangent_stiffness, tangential_stiffness,    # [N/m], [N/m]
-        damping_factor, friction, shear_modulus,           # [-], [-], G* [Pa]
+        damping_factor, tangential_damping,                # alpha [-], alpha_t [-]
+        friction, shear_modulus,                           # [-], G* [Pa]
         restitution, tangential_restitution, dt)           # [-], beta_0 [-], [s]
         -> (ftx, fty, ftz, s0, s1, s2)
 
 ``ft`` is the tangential force on particle i [N]. The tangential dashpot is
-``eta_t = alpha sqrt(m* k_t)`` with the normal damping factor alpha. The Coulomb bound
-``|F_t| <= f |F_n|`` holds for every model.
+``eta_t = alpha_t sqrt(m* k_t)``; ``alpha_t`` is the normal damping factor alpha unless
+``tangential_damping_ratio`` zeta_t is set (then ``alpha_t = 2 zeta_t``; the pair table's
+``P_TANGENTIAL_DAMPING``). The normal damping factor alpha itself enters only model C's
+collision time. The Coulomb bound ``|F_t| <= f |F_n|`` holds for every model.
 
 Kernel-local names: ``s`` spring (tangential displacement, m), ``vt`` tangential velocity,
 ``fn`` normal force magnitude, ``f`` friction coefficient, ``kt`` tangential stiffness.
@@ -57,8 +60,8 @@ def _coulomb_cap(fx, fy, fz, bound):
 
 
 @njit(cache=True, inline="always")
-def _spring_dashpot(s0, s1, s2, vtx, vty, vtz, nx, ny, nz, normal_force, kt, damping_factor,
-                    friction, effective_mass, dt, limit_spring):
+def _spring_dashpot(s0, s1, s2, vtx, vty, vtz, nx, ny, nz, normal_force, kt,
+                    tangential_damping, friction, effective_mass, dt, limit_spring):
     """Incremental spring ``s += v_t dt`` with dashpot, slider, optional spring truncation."""
     s0, s1, s2 = _rotate_onto_plane(s0, s1, s2, nx, ny, nz)
     s0 += vtx * dt
@@ -72,7 +75,7 @@ def _spring_dashpot(s0, s1, s2, vtx, vty, vtz, nx, ny, nz, normal_force, kt, dam
             s0 *= scale
             s1 *= scale
             s2 *= scale
-    eta = damping_factor * math.sqrt(effective_mass * kt)
+    eta = tangential_damping * math.sqrt(effective_mass * kt)
     fx, fy, fz = _coulomb_cap(-kt * s0 - eta * vtx, -kt * s1 - eta * vty, -kt * s2 - eta * vtz, bound)
     return fx, fy, fz, s0, s1, s2
 
@@ -80,7 +83,8 @@ def _spring_dashpot(s0, s1, s2, vtx, vty, vtz, nx, ny, nz, normal_force, kt, dam
 @njit(cache=True, inline="always")
 def model_a(s0, s1, s2, vtx, vty, vtz, nx, ny, nz, normal_force, approach_velocity, overlap,
             effective_mass, effective_radius, normal_tangent_stiffness, tangential_stiffness,
-            damping_factor, friction, shear_modulus, restitution, tangential_restitution, dt):
+            damping_factor, tangential_damping, friction, shear_modulus, restitution,
+            tangential_restitution, dt):
     """Model A: Cundall-Strack spring with slider, spring not truncated.
 
     ``delta_t += v_t dt`` (rotated onto the tangent plane), ``F_t = -k_t delta_t - eta_t v_t``,
@@ -88,42 +92,44 @@ def model_a(s0, s1, s2, vtx, vty, vtz, nx, ny, nz, normal_force, approach_veloci
     defect the dissertation discusses).
     """
     return _spring_dashpot(s0, s1, s2, vtx, vty, vtz, nx, ny, nz, normal_force,
-                           tangential_stiffness, damping_factor, friction, effective_mass, dt,
-                           False)
+                           tangential_stiffness, tangential_damping, friction, effective_mass,
+                           dt, False)
 
 
 @njit(cache=True, inline="always")
 def model_a_limited(s0, s1, s2, vtx, vty, vtz, nx, ny, nz, normal_force, approach_velocity,
                     overlap, effective_mass, effective_radius, normal_tangent_stiffness,
-                    tangential_stiffness, damping_factor, friction, shear_modulus, restitution,
-                    tangential_restitution, dt):
+                    tangential_stiffness, damping_factor, tangential_damping, friction,
+                    shear_modulus, restitution, tangential_restitution, dt):
     """Model A-limited: model A with the spring truncated, ``k_t |delta_t| <= f |F_n|``."""
     return _spring_dashpot(s0, s1, s2, vtx, vty, vtz, nx, ny, nz, normal_force,
-                           tangential_stiffness, damping_factor, friction, effective_mass, dt,
-                           True)
+                           tangential_stiffness, tangential_damping, friction, effective_mass,
+                           dt, True)
 
 
 @njit(cache=True, inline="always")
 def model_b(s0, s1, s2, vtx, vty, vtz, nx, ny, nz, normal_force, approach_velocity, overlap,
             effective_mass, effective_radius, normal_tangent_stiffness, tangential_stiffness,
-            damping_factor, friction, shear_modulus, restitution, tangential_restitution, dt):
+            damping_factor, tangential_damping, friction, shear_modulus, restitution,
+            tangential_restitution, dt):
     """Model B [OPEN variant: Mindlin]: ``k_t = 8 G* sqrt(R* delta_n)``, truncated spring.
 
     Requires the materials' Young's modulus and Poisson ratio (G* > 0).
     """
     kt = 8.0 * shear_modulus * math.sqrt(effective_radius * overlap)
     return _spring_dashpot(s0, s1, s2, vtx, vty, vtz, nx, ny, nz, normal_force, kt,
-                           damping_factor, friction, effective_mass, dt, True)
+                           tangential_damping, friction, effective_mass, dt, True)
 
 
 @njit(cache=True, inline="always")
 def model_c(s0, s1, s2, vtx, vty, vtz, nx, ny, nz, normal_force, approach_velocity, overlap,
             effective_mass, effective_radius, normal_tangent_stiffness, tangential_stiffness,
-            damping_factor, friction, shear_modulus, restitution, tangential_restitution, dt):
+            damping_factor, tangential_damping, friction, shear_modulus, restitution,
+            tangential_restitution, dt):
     """Model C (no stored state): ``delta_t = t_c v_t``, ``F_t = -(k_t t_c + eta_t) v_t``.
 
-    ``t_c = pi / sqrt(k/m* (1 - alpha^2/4))`` with the current normal tangent stiffness;
-    capped at ``f |F_n|``.
+    ``t_c = pi / sqrt(k/m* (1 - alpha^2/4))`` with the current normal tangent stiffness and
+    the normal damping factor, ``eta_t = alpha_t sqrt(m* k_t)``; capped at ``f |F_n|``.
     """
     omega2 = normal_tangent_stiffness / effective_mass * (1.0 - 0.25 * damping_factor * damping_factor)
     if omega2 > 0.0:
@@ -131,7 +137,7 @@ def model_c(s0, s1, s2, vtx, vty, vtz, nx, ny, nz, normal_force, approach_veloci
     else:
         collision_time = 0.0
     kt = tangential_stiffness
-    coefficient = kt * collision_time + damping_factor * math.sqrt(effective_mass * kt)
+    coefficient = kt * collision_time + tangential_damping * math.sqrt(effective_mass * kt)
     fx, fy, fz = _coulomb_cap(-coefficient * vtx, -coefficient * vty, -coefficient * vtz,
                               friction * abs(normal_force))
     return fx, fy, fz, 0.0, 0.0, 0.0
@@ -140,12 +146,14 @@ def model_c(s0, s1, s2, vtx, vty, vtz, nx, ny, nz, normal_force, approach_veloci
 @njit(cache=True, inline="always")
 def model_d(s0, s1, s2, vtx, vty, vtz, nx, ny, nz, normal_force, approach_velocity, overlap,
             effective_mass, effective_radius, normal_tangent_stiffness, tangential_stiffness,
-            damping_factor, friction, shear_modulus, restitution, tangential_restitution, dt):
+            damping_factor, tangential_damping, friction, shear_modulus, restitution,
+            tangential_restitution, dt):
     """Model D [OPEN variant]: no spring; the tangential force follows the normal force.
 
     ``|F_t| = min(lambda |F_n|, (2/7) m* |v_t| / dt)`` against the current slip direction,
     ``lambda = min(f, (2/7)(1 + beta_0)/(1 + e) |v_t0|/|v_n0|)`` (impulse ratio of Maw,
-    Barber & Fawcett 1976) fixed at first contact from the velocities then. The second bound
+    Barber & Fawcett 1976) fixed at first contact from the velocities then (no dashpot:
+    ``tangential_damping`` is not used). The second bound
     (the force that stops the contact-point slip of a sphere within one step) is grainflow's
     choice: without it the force would keep pushing once slip ends and a sphere could never
     roll. State: ``s0 = lambda``, ``s1 = 1`` once set.
