@@ -7,16 +7,21 @@ subgrid) dissipation and the plane-averaged nu_t / nu at six wall distances. The
 this measures how much each variant would dissipate, not how the flow would respond.
 
     python validation/channel-180/apriori_models.py            # the table (apriori_models.txt)
+    python validation/channel-180/apriori_models.py --budget 400   # energy_budget.json
     python validation/channel-180/apriori_models.py --save-field runs/ch_nomodel_32/checkpoint.npz
+
+``--budget STEPS``: the kinetic-energy budget (``channel_flow.energy_budget``) of STEPS no-model
+steps from the same field (projected), with the mean and with the linear interpolation.
 """
 
 import argparse
+import json
 from pathlib import Path
 
 import numpy as np
 
 from grainflow.fluid import les
-from grainflow.validation.channel_flow import ChannelConfig, make_solver
+from grainflow.validation.channel_flow import ChannelConfig, energy_budget, make_solver
 
 HERE = Path(__file__).parent
 FIELD = HERE / "developed_nomodel_32.npz"
@@ -55,6 +60,8 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--save-field", metavar="CHECKPOINT",
                    help="write the interior velocity of a 32 x 48 x 32 channel checkpoint")
+    p.add_argument("--budget", type=int, metavar="STEPS",
+                   help="write energy_budget.json: the budget of STEPS no-model steps")
     args = p.parse_args(argv)
     if args.save_field:
         with np.load(args.save_field) as data:
@@ -65,6 +72,17 @@ def main(argv=None):
         return 0
     with np.load(FIELD) as data:
         field, t = np.array(data["velocity"], dtype=np.float64), float(data["time"])
+    if args.budget:
+        out = {}
+        for interpolation in ("mean", "linear"):
+            cfg = ChannelConfig(les=None, interpolation=interpolation)
+            s = make_solver(cfg)
+            s.set_velocity(field)
+            out[interpolation] = energy_budget(s, cfg, args.budget)
+        text = json.dumps(out, indent=1)
+        (HERE / "energy_budget.json").write_text(text + "\n")
+        print(text)
+        return 0
     base = solver_with(field)
     molecular = base.energy_rates()["diffusion"]
     yplus = base.grid.centers[1] * 180.0

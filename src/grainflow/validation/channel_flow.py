@@ -529,16 +529,16 @@ def channel_statistics(grid, cfg, stats, samples, series, sim_time, wall_total, 
 
 
 # ---------------------------------------------------------------------- energy budget
-def energy_budget(run, steps=400):
-    """Kinetic-energy budget of ``steps`` steps from the run's present state (the run itself
-    is not advanced: a copy of its solver is stepped). Returns the mean rates per unit
+def energy_budget(source, cfg, steps=400):
+    """Kinetic-energy budget of ``steps`` steps from the state of the solver ``source``
+    built for ``cfg`` (``source`` is not advanced: a copy of it is stepped). Returns the mean rates per unit
     volume over the window [u_tau^3 / h]: ``sources`` (body force work), ``diffusion``
     (molecular + eddy viscosity), ``convection``, ``pressure`` (the cell pressure gradient in
     the predictor plus the projection's own change of the energy), ``time_stepping`` (the
     rest: dE/dt minus the sum) and ``dE_dt``; each rate is integrated over the steps with
     the state at the start of each step (``FlowSolver.energy_rates``)."""
-    solver = make_solver(run.cfg)
-    solver.load_state(run.solver.state())
+    solver = make_solver(cfg)
+    solver.load_state(source.state())
     volume = float(np.sum(solver.grid.cell_volumes))
     totals = {"sources": 0.0, "diffusion": 0.0, "convection": 0.0, "pressure": 0.0}
     project = solver._project
@@ -555,7 +555,7 @@ def energy_budget(run, steps=400):
     for _ in range(int(steps)):
         rates = solver.energy_rates()
         rate = solver.cfl(1.0)
-        dt = min(run.cfg.dt_max, run.cfg.cfl / rate) if rate > 0 else run.cfg.dt_max
+        dt = min(cfg.dt_max, cfg.cfl / rate) if rate > 0 else cfg.dt_max
         for key in totals:
             totals[key] += rates[key] * dt
         solver.step(dt)
@@ -563,8 +563,7 @@ def energy_budget(run, steps=400):
     out = {k: v / window / volume for k, v in totals.items()}
     out["dE_dt"] = (solver.kinetic_energy() - e0) / window / volume
     out["time_stepping"] = out["dE_dt"] - sum(out[k] for k in totals)
-    out.update(window=window, steps=int(steps), interpolation=run.cfg.interpolation,
-               les=run.cfg.les)
+    out.update(window=window, steps=int(steps), interpolation=cfg.interpolation, les=cfg.les)
     return out
 
 
@@ -953,7 +952,7 @@ def main(argv=None):
         print(r.export_record(args.export))
         return 0
     if args.budget:
-        print(json.dumps(energy_budget(r, args.budget)))
+        print(json.dumps(energy_budget(r.solver, r.cfg, args.budget)))
         return 0
     if args.postprocess:
         words = list(sys.argv[1:] if argv is None else argv)
