@@ -342,7 +342,8 @@ def build_model(config):
         fastmath=config.kernels.fastmath, collision_model=config.contact.collision_model,
         hard_sphere=_hard_sphere_parameters(config),
         skip_contact_tests=config.neighbors.skip_tests, skin_min=config.neighbors.skin_min,
-        skin_lookahead=config.neighbors.skin_lookahead)
+        skin_lookahead=config.neighbors.skin_lookahead,
+        allow_attractive_normal=config.contact.allow_attractive_normal)
     ratio = model.max_overlap / (2.0 * particles.radius)
     if particles.count and ratio.max() > config.particles.initial_overlap_limit:
         i = int(np.argmax(ratio))

@@ -9,7 +9,8 @@ Every normal law has the signature::
 ``overlap`` delta_n > 0 [m]; ``approach_velocity`` v_n = v_c . n [m/s], positive when the
 surfaces approach (n points from particle i to its partner). ``normal_force`` [N] is the
 magnitude of the repulsive force along -n on particle i (it may turn slightly tensile at the
-end of a damped contact, as the analytic solution the restitution formula rests on does).
+end of a damped contact, as the analytic solution the restitution formula rests on does; the
+force kernels clip it at zero unless ``contact.allow_attractive_normal``).
 ``tangent_stiffness`` dF_n/d(delta_n) [N/m] is used by tangential models that need a
 collision time (model C).
 """
