@@ -276,14 +276,14 @@ def test_gross_sliding_impulse_is_friction_times_the_normal_impulse(normal, tang
 
 def _clipped_linear_restitution(e):
     """Restitution of the linear spring-dashpot whose force is clipped at zero (the contact
-    ends when the force vanishes; Schwager & Poeschel 2007, Granular Matter 9, 465, for
-    beta < omega_0 / sqrt(2)): ``e' = exp(-(beta/omega) (pi - atan(2 beta omega /
-    (omega^2 - beta^2))))``, beta = eta / (2 m*) = alpha omega_0 / 2,
-    omega = sqrt(omega_0^2 - beta^2)."""
+    ends when the force vanishes; Schwager & Poeschel 2007, Granular Matter 9, 465):
+    ``e' = exp(-(beta/omega) (pi - atan2(2 beta omega, omega^2 - beta^2)))``,
+    beta = eta / (2 m*) = alpha omega_0 / 2, omega = sqrt(omega_0^2 - beta^2) (atan2: also
+    beyond beta = omega_0 / sqrt(2), e < 0.043)."""
     beta = 0.5 * damping_factor_from_restitution(e)  # in units of omega_0
     omega = math.sqrt(1.0 - beta * beta)
-    return math.exp(-beta / omega * (math.pi - math.atan(2 * beta * omega
-                                                         / (omega**2 - beta**2))))
+    return math.exp(-beta / omega * (math.pi - math.atan2(2 * beta * omega,
+                                                          omega**2 - beta**2)))
 
 
 # measured relative errors at dt = (pair t_c)/1000 (first order in dt): 1.6e-3 for

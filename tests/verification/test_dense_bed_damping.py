@@ -12,7 +12,7 @@ the limit the jitter alone can push a pair past 0.1 d.
 The limit was measured with the normal force allowed to turn tensile at the end of a contact
 (``allow_attractive_normal``, the law before the clip at zero), and is checked with it. With
 the clip (the default) the same runs give 1.2e-11 J at 0.45 and 4.8e-12 J at 0.90 (no
-jitter, but an effective restitution of about 0.26 instead of 0.01): the limit for the
+jitter, but an effective restitution of 0.17 instead of 0.01, Schwager & Poeschel): the limit for the
 clipped law is not measured yet.
 """
 
