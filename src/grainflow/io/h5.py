@@ -2,8 +2,8 @@
 
 HDF5 locks a file while it is open. A reader holding the lock (a post-processing script, a
 viewer) made the next snapshot write of a running simulation fail with ``BlockingIOError``
-and the run stop (seen in session 5: ``validation/bubbling_bed_drag/analyse.py`` read
-``particles.h5`` of a running case). So:
+and the run stop (seen at commit db1583f, 2026-12-14:
+``validation/bubbling_bed_drag/analyse.py`` read ``particles.h5`` of a running case). So:
 
 * grainflow's readers open with ``locking=False`` (they never block the writer; a group
   still being written is recognisable: snapshot groups carry ``complete = True`` only once

@@ -189,8 +189,8 @@ def _build_rows_py(position, radius, skin, period, inv_period, shape, cell_of, c
     folded by a compare instead of ``%``, the minimum image is taken only on periodic axes,
     and candidates are appended without a data-dependent branch (the free slot after the
     row's last neighbour takes every candidate; the count advances only for a neighbour).
-    Measured on the developed SSCP-I bed of 92,948 beads (session 13): threaded build 26 ms
-    on two threads with the whole block and an id filter, 11-16 ms with the forward half,
+    Measured on the developed SSCP-I bed of 92,948 beads (commit efd07cb, 2026-12-21):
+    threaded build 26 ms on two threads with the whole block and an id filter, 11-16 ms with the forward half,
     25 ms on one thread; cells of half the cutoff (``CELL_REACH``) 1.5 x faster than cells of
     the cutoff. The serial build of this loop compiles 4-5 x slower (not understood) and is
     not used by the DEM. Pruning the block's columns and z ranges by their distance to the
@@ -424,7 +424,7 @@ def build_neighbor_list(position, radius, skin, lower, upper, period, inv_period
     work : dict, optional
         Reused cell-list arrays (``cell_of`` also returned for sorting).
     parallel : bool
-        Use the multi-threaded row builder (faster at every size measured, session 13: the
+        Use the multi-threaded row builder (faster at every size measured at commit 58138c6: the
         serial build compiles to a 4-5 x slower loop).
     ident : (N,) int64, optional
         Permanent particle ids; given, the list is a half list (module docstring: owned by
