@@ -80,9 +80,10 @@ class ContactConfig:
         None, "-", 0.0, None, note="zeta_t of the tangential dashpot eta_t = 2 zeta_t "
                                    "sqrt(m* k_t); unset = alpha sqrt(m* k_t) with the normal "
                                    "damping factor alpha of the restitution")
-    allow_attractive_normal: bool = spec(
-        False, note="keep the tensile normal force at the end of a damped contact (and "
-                    "friction on it); default: the normal force is clipped at zero")
+    clip_normal_force: bool = spec(
+        False, note="clip the normal force (spring + dashpot) at zero, so that a damped "
+                    "contact never pulls; default false: the law's force, tensile at the end "
+                    "of a damped contact, which restitution_coefficient is calibrated for")
     collision_model: str = spec("soft_sphere", note="soft_sphere | hard_sphere")
     restitution_model: str = spec("constant", note="hard_sphere: constant | thornton")
     yield_pressure: float = spec(0.0, "Pa", 0.0, None,

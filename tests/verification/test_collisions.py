@@ -30,12 +30,8 @@ def _collide(model, index=0, max_steps=100000):
 def test_particle_particle_restitution_and_contact_time(e):
     # dt = t_c/1000: the recovered e converges at first order in dt (the step in which the
     # contact ends carries an O(omega dt) error: 4% at t_c/50, 1.3% at t_c/500 for e = 0.1)
-    # alpha(e) is the solution of the linear oscillator that lets the force turn tensile at the
-    # end of the contact: checked with that force kept (allow_attractive_normal; clipped at
-    # zero, the default, e comes out higher: 0.253 for 0.1, 0.550 for 0.5, 0.9020 for 0.9,
-    # the Schwager-Poeschel value, tests/verification/test_contact_options.py)
     m = make_model([[0, 0, 0], [2 * R + 1e-7, 0, 0]], R, velocity=[[0.5, 0, 0], [-0.5, 0, 0]],
-                   restitution=e, dt_fraction=1000, allow_attractive_normal=True)
+                   restitution=e, dt_fraction=1000)
     contact_time = _collide(m)
     v = m.particles.velocity
     assert (v[1, 0] - v[0, 0]) / 1.0 == pytest.approx(e, rel=0.01)
@@ -46,10 +42,8 @@ def test_particle_particle_restitution_and_contact_time(e):
 
 @pytest.mark.parametrize("e", [0.1, 0.5, 0.9, 0.99])
 def test_particle_wall_restitution_and_contact_time(e):
-    # alpha(e) assumes the tensile end of the contact (see above): kept for this check
     m = make_model([[0, R + 1e-7, 0]], R, velocity=[[0, -0.3, 0]], restitution=e,
-                   walls=[PlaneWall((0, 0, 0), (0, 1, 0))], dt_fraction=500,
-                   allow_attractive_normal=True)
+                   walls=[PlaneWall((0, 0, 0), (0, 1, 0))], dt_fraction=500)
     contact_time = _collide(m)
     assert m.particles.velocity[0, 1] / 0.3 == pytest.approx(e, rel=0.01)
     t_c = linear_collision_time(1e4, m.particles.mass[0], damping_factor_from_restitution(e))

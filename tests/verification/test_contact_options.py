@@ -200,8 +200,7 @@ def test_zero_tangential_damping_keeps_the_elastic_recoil(tangential):
 
 
 #: the stick-regime impact below at the commit before tangential_damping_ratio existed:
-#: (v_x, v_y, omega_z) after the contact, bit for bit (the normal force then could turn
-#: tensile at the end of the contact: allow_attractive_normal)
+#: (v_x, v_y, omega_z) after the contact, bit for bit
 TODAY = {"A-limited": (0.028762166648155785, 0.1001615055697529, -28.042291626892137),
          "B": (0.02856379795658865, 0.1001615055697529, -28.56582199981009),
          "C": (0.028561590010321346, 0.1001615055697529, -28.568885456310397)}
@@ -215,7 +214,7 @@ def test_default_tangential_damping_is_unchanged(tangential):
         m = make_model([[0, R + 1e-7, 0]], R, velocity=[[0.04, -0.2, 0]], restitution=0.5,
                        friction=0.4, tangential=tangential, dt_fraction=200,
                        walls=[PlaneWall((0, 0, 0), (0, 1, 0))],
-                       tangential_damping_ratio=ratio, allow_attractive_normal=True)
+                       tangential_damping_ratio=ratio)
         m.run(1000)
         assert m.max_overlap[0] == 0.0
         out = (m.particles.velocity[0, 0], m.particles.velocity[0, 1],
@@ -235,7 +234,7 @@ def test_tangential_damping_ratio_in_a_case_file():
 
 
 # ---------------------------------------------------------------- the clipped normal force
-def _gross_sliding(attractive, normal="linear", tangential="A-limited", theta=60.0):
+def _gross_sliding(clip, normal="linear", tangential="A-limited", theta=60.0):
     """Oblique impact of the Kharaz et al. alumina sphere at e = 0.5 in gross sliding
     (tan 60 deg > 3.5 f (1 + e)): ``(tangential impulse / (f (1 + e') m V_n), e')`` with e'
     the measured normal restitution."""
@@ -248,7 +247,7 @@ def _gross_sliding(attractive, normal="linear", tangential="A-limited", theta=60
     assert math.tan(math.radians(theta)) > 3.5 * setup.friction * (1 + setup.restitution)
     build = oblique.DEMModel
     try:
-        oblique.DEMModel = lambda *a, **k: build(*a, allow_attractive_normal=attractive, **k)
+        oblique.DEMModel = lambda *a, **k: build(*a, clip_normal_force=clip, **k)
         out = oblique.simulate_impact(setup, theta, normal, tangential)
     finally:
         oblique.DEMModel = build
@@ -262,15 +261,15 @@ def _gross_sliding(attractive, normal="linear", tangential="A-limited", theta=60
 @pytest.mark.parametrize("normal, tangential", [("linear", "A-limited"), ("linear", "B"),
                                                 ("linear", "D"), ("hertz", "B")])
 def test_gross_sliding_impulse_is_friction_times_the_normal_impulse(normal, tangential):
-    # clipped normal force (default): J_t = f (1 + e) m V_n, e the measured restitution;
-    # measured 3e-14 (round-off) for every model here
-    ratio, e = _gross_sliding(False, normal, tangential)
+    # clipped normal force (clip_normal_force): J_t = f (1 + e) m V_n, e the measured
+    # restitution; measured 3e-14 (round-off) for every model here
+    ratio, e = _gross_sliding(True, normal, tangential)
     assert ratio == pytest.approx(1.0, abs=2e-13)
     # the clip raises the restitution above the requested 0.5 (linear 0.5532, Hertz 0.5505)
     assert 0.54 < e < 0.56
-    # the tensile force kept (allow_attractive_normal): friction also acts while it pulls,
+    # the tensile force kept (the default): friction also acts while it pulls,
     # J_t = 1.066 f (1 + e) m V_n (1.0686 f (1 + 0.5) m V_n, the defect of issue 30)
-    ratio, e = _gross_sliding(True, normal, tangential)
+    ratio, e = _gross_sliding(False, normal, tangential)
     assert ratio > 1.05
 
 
@@ -290,16 +289,16 @@ def _clipped_linear_restitution(e):
 # e = 0.1 (9.1e-3 at t_c/250, 3.9e-4 at t_c/2000), 1.6e-4 for 0.5, 2.4e-5 for 0.9
 @pytest.mark.parametrize("e, tolerance", [(0.1, 8e-3), (0.5, 8e-4), (0.9, 1.2e-4)])
 def test_clipped_linear_restitution_is_the_schwager_poeschel_value(e, tolerance):
-    # the clip is on by default; alpha(e) assumes the tensile end, so e' > e
+    # clip_normal_force; alpha(e) assumes the tensile end, so e' > e
     m = make_model([[0, R + 1e-7, 0]], R, velocity=[[0, -0.3, 0]], restitution=e,
-                   friction=0.0, walls=[PlaneWall((0, 0, 0), (0, 1, 0))], dt_fraction=1000)
+                   friction=0.0, walls=[PlaneWall((0, 0, 0), (0, 1, 0))], dt_fraction=1000,
+                   clip_normal_force=True)
     forces = _impact_record(m)[1]
     assert forces.min() >= 0.0  # never pulls (the wall force on the sphere is along +y)
     measured = m.particles.velocity[0, 1] / 0.3
     assert measured == pytest.approx(_clipped_linear_restitution(e), rel=tolerance)
-    # kept tensile: e itself (alpha(e) is that solution; test_collisions.py)
+    # kept tensile (the default): e itself (alpha(e) is that solution; test_collisions.py)
     m = make_model([[0, R + 1e-7, 0]], R, velocity=[[0, -0.3, 0]], restitution=e,
-                   friction=0.0, walls=[PlaneWall((0, 0, 0), (0, 1, 0))], dt_fraction=1000,
-                   allow_attractive_normal=True)
+                   friction=0.0, walls=[PlaneWall((0, 0, 0), (0, 1, 0))], dt_fraction=1000)
     assert _impact_record(m)[1].min() < 0.0
     assert m.particles.velocity[0, 1] / 0.3 == pytest.approx(e, rel=0.01)

@@ -9,11 +9,11 @@ gravity, 0.4 s; the kinetic energy (translation + rotation) over the last 0.1 s.
 potential energy released by the drop is ~1e-8 J. The overlap bound is raised to 0.5 d: beyond
 the limit the jitter alone can push a pair past 0.1 d.
 
-The limit was measured with the normal force allowed to turn tensile at the end of a contact
-(``allow_attractive_normal``, the law before the clip at zero), and is checked with it. With
-the clip (the default) the same runs give 1.2e-11 J at 0.45 and 4.8e-12 J at 0.90 (no
-jitter, but an effective restitution of 0.17 instead of 0.01, Schwager & Poeschel): the limit for the
-clipped law is not measured yet.
+The limit is that of the default normal force, which turns slightly tensile at the end of a
+damped contact. With ``clip_normal_force`` the same runs give 1.2e-11 J at 0.45 and
+4.8e-12 J at 0.90 (no jitter, but an effective restitution of 0.17 instead of 0.01 with the
+damping calibrated for the unclipped law, Schwager & Poeschel): the limit for the clipped
+law is not measured yet.
 """
 
 import numpy as np
@@ -38,7 +38,7 @@ def _settled_bed_energy(dt, nx=12, nz=8, ny=5, duration=0.4):
                        upper=(lx, h, lz), periodic=(True, False, True),
                        gravity=(0, -9.81 * (1 - 1 / 2.65), 0), walls=walls, stiffness=100.0,
                        restitution=0.01, friction=0.6, dt=dt,
-                       max_overlap_fraction=0.5, allow_attractive_normal=True)
+                       max_overlap_fraction=0.5)
     p = model.particles
     steps = int(round(duration / dt))
     energy = []

@@ -48,10 +48,8 @@ def test_measured_order_of_accuracy(integrator, order):
 def test_outside_box_wall_face_and_edge():
     rib = BoxWall((-2e-3, -2e-3, -2e-3), (2e-3, 0.0, 2e-3), side="outside")
     # onto the top face: rebound along +y with the restitution coefficient
-    # e from alpha(e), the linear oscillator with its tensile end kept (allow_attractive_normal;
-    # clipped, the default, gives 0.718)
     m = make_model([[0, R + 1e-7, 0]], R, velocity=[[0, -0.2, 0]], restitution=0.7,
-                   friction=0.0, walls=[rib], dt_fraction=1000, allow_attractive_normal=True)
+                   friction=0.0, walls=[rib], dt_fraction=1000)
     m.run(4000)
     assert m.particles.velocity[0, 1] / 0.2 == pytest.approx(0.7, rel=0.01)
     assert abs(m.particles.velocity[0, 0]) < 1e-12
@@ -70,10 +68,7 @@ def test_per_pair_restitution():
     table = pair_table(mats, lambda i, j: PairParameters(1e4, 1e4, e[(i, j)], 0.0))
     p = Particles.from_spheres([[0, 0, 0], [2 * R + 1e-7, 0, 0]], R, 2500.0, material=[0, 1],
                                velocity=[[0.5, 0, 0], [-0.5, 0, 0]])
-    # e from alpha(e), the linear oscillator with its tensile end kept (allow_attractive_normal;
-    # clipped, the default, gives 0.397 for 0.3)
-    model = DEMModel(p, table, [], (-0.01,) * 3, (0.01,) * 3, (False,) * 3, (0, 0, 0), 7e-8,
-                     allow_attractive_normal=True)
+    model = DEMModel(p, table, [], (-0.01,) * 3, (0.01,) * 3, (False,) * 3, (0, 0, 0), 7e-8)
     model.run(3000)
     assert p.velocity[1, 0] - p.velocity[0, 0] == pytest.approx(0.3, rel=0.01)
 

@@ -343,7 +343,7 @@ def build_model(config):
         hard_sphere=_hard_sphere_parameters(config),
         skip_contact_tests=config.neighbors.skip_tests, skin_min=config.neighbors.skin_min,
         skin_lookahead=config.neighbors.skin_lookahead,
-        allow_attractive_normal=config.contact.allow_attractive_normal)
+        clip_normal_force=config.contact.clip_normal_force)
     ratio = model.max_overlap / (2.0 * particles.radius)
     if particles.count and ratio.max() > config.particles.initial_overlap_limit:
         i = int(np.argmax(ratio))

@@ -26,7 +26,7 @@ from grainflow.physics.contact.rolling import no_rolling_resistance as rolling_l
 
 FASTMATH = False
 CACHE = False
-ATTRACTIVE_NORMAL = False
+CLIP_NORMAL = False
 # --- laws: end ---
 
 
@@ -34,8 +34,8 @@ ATTRACTIVE_NORMAL = False
 def contact(s0, s1, s2, overlap, nx, ny, nz, vcx, vcy, vcz, wrx, wry, wrz,
             effective_mass, effective_radius, table, mi, mj, dt):
     """Force on i, ``n x F_t``, rolling torque on i, new state. The normal force (spring and
-    dashpot) is clipped at zero unless ``ATTRACTIVE_NORMAL``, before the friction bound and the
-    rolling torque take it."""
+    dashpot) is clipped at zero if ``CLIP_NORMAL``, before the friction bound and the rolling
+    torque take it."""
     vn = vcx * nx + vcy * ny + vcz * nz
     vtx = vcx - vn * nx
     vty = vcy - vn * ny
@@ -45,7 +45,7 @@ def contact(s0, s1, s2, overlap, nx, ny, nz, vcx, vcy, vcz, wrx, wry, wrz,
                                 table[mi, mj, P_DAMPING_FACTOR],
                                 table[mi, mj, P_EFFECTIVE_YOUNGS],
                                 table[mi, mj, P_RESTITUTION])
-    if not ATTRACTIVE_NORMAL and fn < 0.0:
+    if CLIP_NORMAL and fn < 0.0:
         fn = 0.0
     ftx, fty, ftz, s0, s1, s2 = tangential_law(
         s0, s1, s2, vtx, vty, vtz, nx, ny, nz, fn, vn, overlap, effective_mass,

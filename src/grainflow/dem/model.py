@@ -164,9 +164,10 @@ class DEMModel:
     skip_contact_tests : bool
         Skip the tests of pairs and walls that cannot touch yet (``soft_sphere``; the
         forces are identical either way); False tests all of them at every step.
-    allow_attractive_normal : bool
-        Keep the normal law's force when it turns tensile at the end of a damped contact
-        (and the friction bound on it); False (default): clipped at zero.
+    clip_normal_force : bool
+        Clip the normal force (spring and dashpot) at zero, before the friction bound and the
+        rolling torque take it. False (default): the law's force as it is, slightly tensile
+        at the end of a damped contact, which alpha(e) is calibrated for.
     """
 
     def __init__(self, particles, pair_table, walls, lower, upper, periodic, gravity, dt,
@@ -174,7 +175,7 @@ class DEMModel:
                  integrator="velocity_verlet", skin=None, sort_every=20,
                  max_overlap_fraction=0.1, fastmath=False, collision_model="soft_sphere",
                  hard_sphere=None, skip_contact_tests=True, skin_min=None,
-                 skin_lookahead=0.0, allow_attractive_normal=False):
+                 skin_lookahead=0.0, clip_normal_force=False):
         self.particles = particles
         self.walls = list(walls)
         self.wall_type, self.wall_geometry, wall_material = expand_walls(self.walls)
@@ -205,7 +206,7 @@ class DEMModel:
                 NORMAL_LAWS.get(normal_model, "contact.normal_model"),
                 TANGENTIAL_LAWS.get(tangential_model, "contact.tangential_model"),
                 ROLLING_LAWS.get(rolling_model, "contact.rolling_model"), fastmath,
-                bool(allow_attractive_normal))
+                bool(clip_normal_force))
             self._pair_kernel, self._wall_kernel = kernels["parallel" if self.parallel
                                                            else "serial"]
         # the pair state's signs when a pair changes owner (hard spheres store none)

@@ -131,7 +131,7 @@ def _law_import(law, alias):
 
 
 def _kernel_module_source(normal_law, tangential_law, rolling_law, fastmath,
-                          attractive_normal=False):
+                          clip_normal=False):
     package = Path(__file__).resolve().parents[1]
     template = (package / _KERNEL_SOURCES[0]).read_text()
     begin = template.index(_LAWS_BEGIN)
@@ -140,7 +140,7 @@ def _kernel_module_source(normal_law, tangential_law, rolling_law, fastmath,
                       _law_import(tangential_law, "tangential_law"),
                       _law_import(rolling_law, "rolling_law"), "",
                       f"FASTMATH = {bool(fastmath)}", "CACHE = True",
-                      f"ATTRACTIVE_NORMAL = {bool(attractive_normal)}", ""])
+                      f"CLIP_NORMAL = {bool(clip_normal)}", ""])
     source = template[:begin] + laws + template[end:]
     digest = hashlib.sha256(source.encode())
     for name in _KERNEL_SOURCES:
@@ -168,13 +168,12 @@ def _import_generated(path, module_name):
 
 
 def build_force_kernels(normal_law, tangential_law, rolling_law, fastmath=False,
-                        attractive_normal=False):
+                        clip_normal=False):
     """Return ``{"parallel": (pair, wall), "serial": (pair, wall)}`` kernels (cached).
 
-    The normal force (spring and dashpot) is clipped at zero, so that it never pulls at the
-    end of a damped contact and the friction bound and rolling torque take the clipped
-    force; ``attractive_normal=True`` keeps the law's force as it is (the behaviour before
-    the clip).
+    ``clip_normal=True`` clips the normal force (spring and dashpot) at zero, so that it
+    never pulls at the end of a damped contact and the friction bound and rolling torque
+    take the clipped force; the default keeps the law's force as it is.
 
     The serial build serves small systems, where thread start-up costs more than it saves.
     ``fastmath`` lets LLVM reorder floating-point arithmetic (faster; results then differ
@@ -183,11 +182,11 @@ def build_force_kernels(normal_law, tangential_law, rolling_law, fastmath=False,
     ``kernel_cache_directory()`` under a name hashed from every source they depend on, so
     Numba's disk cache serves later processes and never serves stale code.
     """
-    key = (normal_law, tangential_law, rolling_law, fastmath, attractive_normal)
+    key = (normal_law, tangential_law, rolling_law, fastmath, clip_normal)
     if key in _KERNELS:
         return _KERNELS[key]
     source, digest = _kernel_module_source(normal_law, tangential_law, rolling_law, fastmath,
-                                           attractive_normal)
+                                           clip_normal)
     directory = kernel_cache_directory()
     path = directory / f"force_kernels_{digest}.py"
     try:

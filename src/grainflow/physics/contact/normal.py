@@ -10,7 +10,7 @@ Every normal law has the signature::
 surfaces approach (n points from particle i to its partner). ``normal_force`` [N] is the
 magnitude of the repulsive force along -n on particle i (it may turn slightly tensile at the
 end of a damped contact, as the analytic solution the restitution formula rests on does; the
-force kernels clip it at zero unless ``contact.allow_attractive_normal``).
+force kernels clip it at zero only with ``contact.clip_normal_force``).
 ``tangent_stiffness`` dF_n/d(delta_n) [N/m] is used by tangential models that need a
 collision time (model C).
 """
