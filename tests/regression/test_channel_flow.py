@@ -136,5 +136,6 @@ def test_stored_record_gives_the_run_statistics_and_the_study(tmp_path):
     m = result["records"]["tiny"]
     dns = dns_profiles()
     # the comparison is against the packaged DNS file: U_b+ = 15.68, C_f = 2 / U_b+^2
-    assert abs(dns["bulk_velocity"] - 15.68) < 0.01 and dns["cf"] == 2.0 / dns["bulk_velocity"] ** 2
+    assert abs(dns["bulk_velocity"] - 15.68) < 0.01
+    assert dns["cf"] == 2.0 / dns["bulk_velocity"] ** 2
     assert m["cf_error_dns"] == m["cf_nominal"] / dns["cf"] - 1.0

@@ -329,7 +329,8 @@ def _plane_prepare(u, h, ii, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzc, wzp, delta
         for q in range(3):
             prow = pl[6 + q, jj + 1]
             for kk in range(nz):
-                prow[kk + 1] = wzm[kk] * yr[q, kk] + wzc[kk] * yr[q, kk + 1] + wzp[kk] * yr[q, kk + 2]
+                prow[kk + 1] = (wzm[kk] * yr[q, kk] + wzc[kk] * yr[q, kk + 1]
+                                + wzp[kk] * yr[q, kk + 2])
         _grad_rows(u, 0, i, j, h, dx, dy, dzm, dz0, dzp, ii, jj, gr)
         _strain_rows(gr, sr)
         drow = delta[ii, jj]
@@ -455,8 +456,8 @@ def _dynamic_terms_py(u, h, dx, dy, dz, wx, wy, wz, delta, modes, ex, ratio2, pl
                           ex, smag, lo, hi, ring3[c], yrow3[c], grow[c], srow[c])
             nxt = 1
             if nx > 1:
-                _ensure_plane(1, pl, u, h, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzc, wzp, delta, modes,
-                              ex, smag, lo, hi, ring3[c], yrow3[c], grow[c], srow[c])
+                _ensure_plane(1, pl, u, h, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzc, wzp, delta,
+                              modes, ex, smag, lo, hi, ring3[c], yrow3[c], grow[c], srow[c])
                 nxt = 2
             _ensure_plane(-1, pl, u, h, dx, dy, dzm, dz0, dzp, wx, wy, wzm, wzc, wzp, delta, modes,
                           ex, smag, lo, hi, ring3[c], yrow3[c], grow[c], srow[c])
@@ -472,8 +473,8 @@ def _dynamic_terms_py(u, h, dx, dy, dz, wx, wy, wz, delta, modes, ex, ratio2, pl
                               modes, ex, smag, lo, hi, ring3[c], yrow3[c], grow[c], srow[c])
                 nxt += 1
             _plane_contract(u, h, ii, pl[(ii + 2) % 3], pl[ii % 3], pl[(ii + 1) % 3], dx, dy,
-                            dzm, dz0, dzp, wx, wy, wzm, wzc, wzp, delta, ratio2, num, den, ring12[c],
-                            yrow12[c], frow[c], grow[c], srow[c])
+                            dzm, dz0, dzp, wx, wy, wzm, wzc, wzp, delta, ratio2, num, den,
+                            ring12[c], yrow12[c], frow[c], grow[c], srow[c])
 
 
 def _dynamic_finish_py(num, den, floor, clip, lo, hi, delta, smag, coef, nu, chunks):

@@ -2,7 +2,9 @@
 
 Given a provisional cell-centred velocity ``u*`` (halo filled), the projection
 
-1. interpolates ``u*`` linearly to the faces, ``U*_f = (u*)_f . n`` (``operators.face_interpolate``);
+1. interpolates ``u*`` to the faces, ``U*_f = (u*)_f . n``: the mean ``(u_L + u_R)/2``
+   (``interpolation="mean"``, default) or the linear interpolation
+   (``operators.face_interpolate``, "linear");
 2. solves ``div(grad phi) = div(U*_f) / dt`` with ``PoissonSolver``. Its operator is the
    integrated 7-point flux form with face coefficient ``T_f = a_f / (h_l + h_r)``, i.e.
    exactly ``sum_f a_f (phi_R - phi_L)/(x_R - x_L)``, which is ``operators.face_gradient``
@@ -12,7 +14,9 @@ Given a provisional cell-centred velocity ``u*`` (halo filled), the projection
    ``sum_f U_f a_f / V = div(U*_f) - dt A(phi)/V`` vanishes to the Poisson solver's
    tolerance (the discrete continuity equation);
 4. corrects the cell velocity with the cell-centre (central, wide-stencil) gradient,
-   ``u = u* - dt (grad phi)_c``.
+   ``u = u* - dt (grad phi)_c`` (``cell_gradient``: with the mean interpolation its adjoint,
+   ``(phi_{i+1} - phi_{i-1}) / (2 dx_i)``, so that the pressure does no work on the face
+   fluxes; with the linear one the three-point Lagrange derivative).
 
 The corrected face fluxes are kept as separate state (they are *not* re-interpolated from
 the cell velocity): this is the collocated fractional-step method of Zang, Street & Koseff

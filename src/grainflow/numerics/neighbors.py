@@ -192,9 +192,9 @@ def _build_rows_py(position, radius, skin, period, inv_period, shape, cell_of, c
     Measured on the developed SSCP-I bed of 92,948 beads (commit efd07cb, 2026-12-21):
     threaded build 26 ms on two threads with the whole block and an id filter, 11-16 ms with
     the forward half, 25 ms on one thread; cells of half the cutoff (``CELL_REACH``) 1.5 x
-    faster than cells of the cutoff. The serial build of this loop compiles 4-5 x slower (not understood) and is
-    not used by the DEM. Pruning the block's columns and z ranges by their distance to the
-    particle doubled the cost and was dropped."""
+    faster than cells of the cutoff. The serial build of this loop compiles 4-5 x slower (not
+    understood) and is not used by the DEM. Pruning the block's columns and z ranges by their
+    distance to the particle doubled the cost and was dropped."""
     n = position.shape[0]
     width = neighbors.shape[1]
     s0, s1, s2 = shape[0], shape[1], shape[2]

@@ -531,9 +531,9 @@ def channel_statistics(grid, cfg, stats, samples, series, sim_time, wall_total, 
 # ---------------------------------------------------------------------- energy budget
 def energy_budget(source, cfg, steps=400):
     """Kinetic-energy budget of ``steps`` steps from the state of the solver ``source``
-    built for ``cfg`` (``source`` is not advanced: a copy of it is stepped). Returns the mean rates per unit
-    volume over the window [u_tau^3 / h]: ``sources`` (body force work), ``diffusion``
-    (molecular + eddy viscosity), ``convection``, ``pressure`` (the cell pressure gradient in
+    built for ``cfg`` (``source`` is not advanced: a copy of it is stepped). Returns the mean
+    rates per unit volume over the window [u_tau^3 / h]: ``sources`` (body force work),
+    ``diffusion`` (molecular + eddy viscosity), ``convection``, ``pressure`` (the cell pressure gradient in
     the predictor plus the projection's own change of the energy), ``time_stepping`` (the
     rest: dE/dt minus the sum) and ``dE_dt``; each rate is integrated over the steps with
     the state at the start of each step (``FlowSolver.energy_rates``)."""
@@ -835,7 +835,8 @@ def run(output_dir, quick=False):
     if not records:
         raise FileNotFoundError(
             f"{out / RECORDS}: no channel run records (*.npz); make one with `python -m "
-            f"grainflow.validation.channel_flow --run-dir RUN ... --export {out / RECORDS}/NAME.npz`")
+            f"grainflow.validation.channel_flow --run-dir RUN ... --export "
+            f"{out / RECORDS}/NAME.npz`")
     return write_study(records, out)
 
 
