@@ -533,9 +533,9 @@ def energy_budget(source, cfg, steps=400):
     """Kinetic-energy budget of ``steps`` steps from the state of the solver ``source``
     built for ``cfg`` (``source`` is not advanced: a copy of it is stepped). Returns the mean
     rates per unit volume over the window [u_tau^3 / h]: ``sources`` (body force work),
-    ``diffusion`` (molecular + eddy viscosity), ``convection``, ``pressure`` (the cell pressure gradient in
-    the predictor plus the projection's own change of the energy), ``time_stepping`` (the
-    rest: dE/dt minus the sum) and ``dE_dt``; each rate is integrated over the steps with
+    ``diffusion`` (molecular + eddy viscosity), ``convection``, ``pressure`` (the cell
+    pressure gradient in the predictor plus the projection's own change of the energy),
+    ``time_stepping`` (the rest: dE/dt minus the sum) and ``dE_dt``; each rate is integrated over the steps with
     the state at the start of each step (``FlowSolver.energy_rates``)."""
     solver = make_solver(cfg)
     solver.load_state(source.state())
