@@ -535,8 +535,8 @@ def energy_budget(source, cfg, steps=400):
     rates per unit volume over the window [u_tau^3 / h]: ``sources`` (body force work),
     ``diffusion`` (molecular + eddy viscosity), ``convection``, ``pressure`` (the cell
     pressure gradient in the predictor plus the projection's own change of the energy),
-    ``time_stepping`` (the rest: dE/dt minus the sum) and ``dE_dt``; each rate is integrated over the steps with
-    the state at the start of each step (``FlowSolver.energy_rates``)."""
+    ``time_stepping`` (the rest: dE/dt minus the sum) and ``dE_dt``; each rate is integrated
+    over the steps with the state at the start of each step (``FlowSolver.energy_rates``)."""
     solver = make_solver(cfg)
     solver.load_state(source.state())
     volume = float(np.sum(solver.grid.cell_volumes))
