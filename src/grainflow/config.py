@@ -82,8 +82,8 @@ class ContactConfig:
                                    "damping factor alpha of the restitution")
     clip_normal_force: bool = spec(
         False, note="clip the normal force (spring + dashpot) at zero, so that a damped "
-                    "contact never pulls; default false: the law's force, tensile at the end "
-                    "of a damped contact, which restitution_coefficient is calibrated for")
+                    "contact never pulls, with the damping recalibrated for the clip; default "
+                    "false: the law's force, tensile at the end of a damped contact")
     collision_model: str = spec("soft_sphere", note="soft_sphere | hard_sphere")
     restitution_model: str = spec("constant", note="hard_sphere: constant | thornton")
     yield_pressure: float = spec(0.0, "Pa", 0.0, None,

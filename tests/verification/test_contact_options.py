@@ -13,7 +13,9 @@ from grainflow.config import ConfigError, load_config
 from grainflow.dem import soft_sphere as ss
 from grainflow.dem.interactions import Material
 from grainflow.dem.walls import BoxWall, PlaneWall
-from grainflow.physics.contact.parameters import damping_factor_from_restitution
+from grainflow.physics.contact.parameters import (clipped_restitution,
+                                                  damping_factor_from_restitution,
+                                                  damping_ratio_for_clipped_restitution)
 
 R = 1e-3
 RHO = 2500.0
@@ -265,40 +267,93 @@ def test_gross_sliding_impulse_is_friction_times_the_normal_impulse(normal, tang
     # restitution; measured 3e-14 (round-off) for every model here
     ratio, e = _gross_sliding(True, normal, tangential)
     assert ratio == pytest.approx(1.0, abs=2e-13)
-    # the clip raises the restitution above the requested 0.5 (linear 0.5532, Hertz 0.5505)
-    assert 0.54 < e < 0.56
+    # the recalibrated damping gives the requested 0.5 with the clip (measured 0.5029 for the
+    # linear law at this case's dt, 0.50017 for Hertz)
+    assert e == pytest.approx(0.5, rel=2e-2)
     # the tensile force kept (the default): friction also acts while it pulls,
     # J_t = 1.066 f (1 + e) m V_n (1.0686 f (1 + 0.5) m V_n, the defect of issue 30)
     ratio, e = _gross_sliding(False, normal, tangential)
     assert ratio > 1.05
 
 
-def _clipped_linear_restitution(e):
-    """Restitution of the linear spring-dashpot whose force is clipped at zero (the contact
-    ends when the force vanishes; Schwager & Poeschel 2007, Granular Matter 9, 465):
-    ``e' = exp(-(beta/omega) (pi - atan2(2 beta omega, omega^2 - beta^2)))``,
-    beta = eta / (2 m*) = alpha omega_0 / 2, omega = sqrt(omega_0^2 - beta^2) (atan2: also
-    beyond beta = omega_0 / sqrt(2), e < 0.043)."""
-    beta = 0.5 * damping_factor_from_restitution(e)  # in units of omega_0
-    omega = math.sqrt(1.0 - beta * beta)
-    return math.exp(-beta / omega * (math.pi - math.atan2(2 * beta * omega,
-                                                          omega**2 - beta**2)))
+def _hertz_restitution(beta, clipped):
+    """Restitution of the dimensionless Hertz-Tsuji impact X'' = -X^(3/2) - sqrt(5) beta
+    X^(1/4) X', X(0) = 0, X'(0) = 1 (delta in (m* v^2 / K)^(2/5), K = (4/3) E* sqrt(R*)),
+    integrated to 1e-12: the contact ends where the force vanishes (clipped) or the overlap
+    does."""
+    from scipy.integrate import solve_ivp
+
+    gamma = math.sqrt(5.0) * beta
+
+    def rate(t, y):
+        x = max(y[0], 0.0)
+        return [y[1], -x**1.5 - gamma * x**0.25 * y[1]]
+
+    def end(t, y):  # force / X^(1/4), or the overlap
+        return max(y[0], 0.0)**1.25 + gamma * y[1] if clipped else y[0]
+    end.terminal, end.direction = True, -1
+    out = solve_ivp(rate, (0.0, 100.0), [0.0, 1.0], method="DOP853", rtol=1e-12, atol=1e-14,
+                    events=end, first_step=1e-6)
+    return -out.y_events[0][0][1]
 
 
-# measured relative errors at dt = (pair t_c)/1000 (first order in dt): 1.6e-3 for
-# e = 0.1 (9.1e-3 at t_c/250, 3.9e-4 at t_c/2000), 1.6e-4 for 0.5, 2.4e-5 for 0.9
-@pytest.mark.parametrize("e, tolerance", [(0.1, 8e-3), (0.5, 8e-4), (0.9, 1.2e-4)])
-def test_clipped_linear_restitution_is_the_schwager_poeschel_value(e, tolerance):
-    # clip_normal_force; alpha(e) assumes the tensile end, so e' > e
+@pytest.mark.parametrize("beta", [0.02, 0.2, 0.5, 0.9, 1.0, 1.3, 3.0])
+def test_clipped_restitution_formula_holds_for_hertz(beta):
+    # the Schwager-Poeschel clipped restitution of the linear law with zeta = beta is the
+    # clipped Hertz-Tsuji one (phase-plane map u = delta^(5/4)); measured 8e-12 with the
+    # ODE solved to 1e-12, and Tsuji's beta(e) exact for the unclipped law (same map)
+    assert _hertz_restitution(beta, True) == pytest.approx(clipped_restitution(beta),
+                                                           rel=1e-9)
+    if beta < 1.0:
+        e = math.exp(-math.pi * beta / math.sqrt(1.0 - beta * beta))
+        assert _hertz_restitution(beta, False) == pytest.approx(e, rel=1e-9)
+
+
+def test_clipped_restitution_with_the_unclipped_damping():
+    # alpha(e) of the tensile law, clipped: the harder rebound measured before the
+    # recalibration (0.253 for 0.1, 0.550 for 0.5, 0.902 for 0.9, 0.173 for 0.01)
+    for e, clipped in [(0.01, 0.1729), (0.1, 0.253), (0.5, 0.550), (0.9, 0.902)]:
+        alpha = damping_factor_from_restitution(e)
+        assert clipped_restitution(0.5 * alpha) == pytest.approx(clipped, abs=6e-4)
+    for e in [0.01, 0.1, 0.3, 0.5, 0.7, 0.9, 0.99]:  # the inverse, to round-off
+        zeta = damping_ratio_for_clipped_restitution(e)
+        assert clipped_restitution(zeta) == pytest.approx(e, rel=1e-13)
+        assert zeta > 0.5 * damping_factor_from_restitution(e)
+    # near critical damping (e = exp(-2)) the underdamped formula loses ~1e-10 to cancellation
+    assert clipped_restitution(damping_ratio_for_clipped_restitution(math.exp(-2.0))) == \
+        pytest.approx(math.exp(-2.0), rel=1e-9)
+    with pytest.raises(ValueError):
+        damping_ratio_for_clipped_restitution(0.0)
+
+
+# measured relative errors of the clipped restitution with the recalibrated damping at
+# dt = (pair t_c of alpha(e))/1000 (first order in dt; at t_c/250: linear -2.2e-2 for 0.1,
+# 1.7e-3 for 0.3, Hertz -6.9e-3 for 0.1):
+#   linear  e = 0.1: -4.1e-3, 0.3: -1.5e-4, 0.5: -2.1e-4, 0.7: -1.0e-4, 0.9: -2.5e-5, 0.99: -2.5e-6
+#   Hertz   e = 0.1: -1.7e-3, 0.3: -5.0e-4, 0.5: -1.8e-4, 0.7: -5.7e-5, 0.9: -8.8e-6, 0.99: -6.2e-7
+# tolerances about 5x those
+CLIPPED_TOLERANCE = {"linear": {0.1: 2e-2, 0.3: 1e-3, 0.5: 1e-3, 0.7: 5e-4, 0.9: 1.2e-4,
+                                0.99: 1.2e-5},
+                     "hertz": {0.1: 8e-3, 0.3: 2.5e-3, 0.5: 1e-3, 0.7: 3e-4, 0.9: 5e-5,
+                               0.99: 3e-6}}
+
+
+@pytest.mark.parametrize("normal", ["linear", "hertz"])
+@pytest.mark.parametrize("e", [0.1, 0.3, 0.5, 0.7, 0.9, 0.99])
+def test_clipped_restitution_is_the_requested_one(normal, e):
     m = make_model([[0, R + 1e-7, 0]], R, velocity=[[0, -0.3, 0]], restitution=e,
                    friction=0.0, walls=[PlaneWall((0, 0, 0), (0, 1, 0))], dt_fraction=1000,
-                   clip_normal_force=True)
+                   normal=normal, clip_normal_force=True)
     forces = _impact_record(m)[1]
     assert forces.min() >= 0.0  # never pulls (the wall force on the sphere is along +y)
     measured = m.particles.velocity[0, 1] / 0.3
-    assert measured == pytest.approx(_clipped_linear_restitution(e), rel=tolerance)
-    # kept tensile (the default): e itself (alpha(e) is that solution; test_collisions.py)
-    m = make_model([[0, R + 1e-7, 0]], R, velocity=[[0, -0.3, 0]], restitution=e,
+    assert measured == pytest.approx(e, rel=CLIPPED_TOLERANCE[normal][e])
+
+
+def test_default_normal_force_turns_tensile():
+    # unclipped (the default): the force pulls at the end of the contact, and e is recovered
+    # (alpha(e) is that solution; test_collisions.py)
+    m = make_model([[0, R + 1e-7, 0]], R, velocity=[[0, -0.3, 0]], restitution=0.5,
                    friction=0.0, walls=[PlaneWall((0, 0, 0), (0, 1, 0))], dt_fraction=1000)
     assert _impact_record(m)[1].min() < 0.0
-    assert m.particles.velocity[0, 1] / 0.3 == pytest.approx(e, rel=0.01)
+    assert m.particles.velocity[0, 1] / 0.3 == pytest.approx(0.5, rel=0.01)

@@ -10,10 +10,10 @@ potential energy released by the drop is ~1e-8 J. The overlap bound is raised to
 the limit the jitter alone can push a pair past 0.1 d.
 
 The limit is that of the default normal force, which turns slightly tensile at the end of a
-damped contact. With ``clip_normal_force`` the same runs give 1.2e-11 J at 0.45 and
-4.8e-12 J at 0.90 (no jitter, but an effective restitution of 0.17 instead of 0.01 with the
-damping calibrated for the unclipped law, Schwager & Poeschel): the limit for the clipped
-law is not measured yet.
+damped contact. With the clip and the damping of the unclipped law the same runs gave
+1.2e-11 J at 0.45 and 4.8e-12 J at 0.90 (no jitter, but an effective restitution of 0.17
+instead of 0.01, Schwager & Poeschel); with ``clip_normal_force`` and its recalibrated
+damping (alpha 5.8 times larger at e = 0.01) the limit is not measured yet.
 """
 
 import numpy as np

@@ -11,8 +11,8 @@ import math
 
 from numba import njit, prange
 
-from grainflow.dem.soft_sphere import (P_DAMPING_FACTOR, P_EFFECTIVE_SHEAR,
-                                       P_EFFECTIVE_YOUNGS, P_FRICTION, P_NORMAL_STIFFNESS,
+from grainflow.dem.soft_sphere import (P_CLIPPED_DAMPING, P_DAMPING_FACTOR,
+                                       P_EFFECTIVE_SHEAR, P_EFFECTIVE_YOUNGS, P_FRICTION, P_NORMAL_STIFFNESS,
                                        P_RESTITUTION, P_ROLLING_FRICTION,
                                        P_TANGENTIAL_DAMPING, P_TANGENTIAL_RESTITUTION,
                                        P_TANGENTIAL_STIFFNESS, WALL_PLANE, retest_threshold)
@@ -35,14 +35,16 @@ def contact(s0, s1, s2, overlap, nx, ny, nz, vcx, vcy, vcz, wrx, wry, wrz,
             effective_mass, effective_radius, table, mi, mj, dt):
     """Force on i, ``n x F_t``, rolling torque on i, new state. The normal force (spring and
     dashpot) is clipped at zero if ``CLIP_NORMAL``, before the friction bound and the rolling
-    torque take it."""
+    torque take it; the normal law then takes the damping factor of ``P_CLIPPED_DAMPING``."""
     vn = vcx * nx + vcy * ny + vcz * nz
     vtx = vcx - vn * nx
     vty = vcy - vn * ny
     vtz = vcz - vn * nz
+    # the clipped law's damping is calibrated for the clip (P_CLIPPED_DAMPING, set by DEMModel)
     fn, kn_tangent = normal_law(overlap, vn, effective_mass, effective_radius,
                                 table[mi, mj, P_NORMAL_STIFFNESS],
-                                table[mi, mj, P_DAMPING_FACTOR],
+                                table[mi, mj, P_CLIPPED_DAMPING if CLIP_NORMAL
+                                      else P_DAMPING_FACTOR],
                                 table[mi, mj, P_EFFECTIVE_YOUNGS],
                                 table[mi, mj, P_RESTITUTION])
     if CLIP_NORMAL and fn < 0.0:

@@ -42,7 +42,9 @@ from grainflow.numerics import neighbors as nb
 from grainflow.numerics.compile import parallel_and_serial
 from grainflow.physics.contact import NORMAL_LAWS, ROLLING_LAWS, TANGENTIAL_LAWS, \
     TANGENTIAL_STATE_PARITY
-from grainflow.physics.contact.parameters import linear_collision_time
+from grainflow.physics.contact.normal import CLIPPED_LAWS
+from grainflow.physics.contact.parameters import (damping_ratio_for_clipped_restitution,
+                                                  linear_collision_time)
 
 
 #: systems with fewer particles run the serial kernels (thread start-up dominates below)
@@ -166,8 +168,11 @@ class DEMModel:
         forces are identical either way); False tests all of them at every step.
     clip_normal_force : bool
         Clip the normal force (spring and dashpot) at zero, before the friction bound and the
-        rolling torque take it. False (default): the law's force as it is, slightly tensile
-        at the end of a damped contact, which alpha(e) is calibrated for.
+        rolling torque take it, with the normal damping recalibrated so that the clipped
+        contact gives the restitution coefficient (``set_clipped_damping``; the tangential
+        dashpot and the time-step checks keep alpha(e)). False (default): the law's force as
+        it is, slightly tensile at the end of a damped contact, which alpha(e) is
+        calibrated for.
     """
 
     def __init__(self, particles, pair_table, walls, lower, upper, periodic, gravity, dt,
@@ -202,8 +207,12 @@ class DEMModel:
         self.collision_model = collision_model
         self._hard = None
         if collision_model == "soft_sphere":
+            normal_law = NORMAL_LAWS.get(normal_model, "contact.normal_model")
+            if clip_normal_force:
+                normal_law = CLIPPED_LAWS.get(normal_law, normal_law)
+                self.table = set_clipped_damping(self.table.copy())
             kernels = ss.build_force_kernels(
-                NORMAL_LAWS.get(normal_model, "contact.normal_model"),
+                normal_law,
                 TANGENTIAL_LAWS.get(tangential_model, "contact.tangential_model"),
                 ROLLING_LAWS.get(rolling_model, "contact.rolling_model"), fastmath,
                 bool(clip_normal_force))
@@ -586,6 +595,20 @@ class DEMModel:
                                    0.0 if self.skip_contact_tests else math.inf)
         self._rows.retest[:] = 0.0
         self.wall_retest = np.zeros(self.particles.count)
+
+
+def set_clipped_damping(table):
+    """Fill ``P_CLIPPED_DAMPING`` in place: alpha = 2 zeta with which the normal force clipped
+    at zero gives each pair's restitution coefficient (linear and Hertz alike; physics/
+    contact/parameters.py ``clipped_restitution``)."""
+    flat = table.reshape(-1, table.shape[-1])
+    cache = {}
+    for row in flat:
+        e = float(row[ss.P_RESTITUTION])
+        if e not in cache:
+            cache[e] = 2.0 * damping_ratio_for_clipped_restitution(e)
+        row[ss.P_CLIPPED_DAMPING] = cache[e]
+    return table
 
 
 def _lightest_pairs(particles, table):

@@ -63,7 +63,10 @@ P_EFFECTIVE_SHEAR = 6
 P_RESTITUTION = 7
 P_TANGENTIAL_RESTITUTION = 8
 P_TANGENTIAL_DAMPING = 9
-N_PAIR_PARAMETERS = 10
+#: damping factor of the normal law with the force clipped at zero (``clip_normal_force``;
+#: alpha = 2 zeta, zeta of ``damping_ratio_for_clipped_restitution``), filled by DEMModel
+P_CLIPPED_DAMPING = 10
+N_PAIR_PARAMETERS = 11
 
 #: relative round-off margin of the skipped-test thresholds (``retest_threshold``)
 RETEST_MARGIN = 1e-12

@@ -51,3 +51,22 @@ def hertz(overlap, approach_velocity, effective_mass, effective_radius,
         beta = -log_e / math.sqrt(log_e * log_e + math.pi * math.pi)
     eta = 2.0 * math.sqrt(5.0 / 6.0) * beta * math.sqrt(tangent * effective_mass)
     return (2.0 / 3.0) * tangent * overlap + eta * approach_velocity, tangent
+
+
+@njit(cache=True, inline="always")
+def hertz_given_damping(overlap, approach_velocity, effective_mass, effective_radius,
+                        normal_stiffness, damping_factor, effective_youngs, restitution):
+    """``hertz`` with beta = damping_factor / 2 given (beta(e) = alpha(e)/2 for the same e)
+    instead of computed from ``restitution``: the law of ``contact.clip_normal_force``, whose
+    damping is calibrated for the clip (``damping_ratio_for_clipped_restitution``, beta > 1
+    below e = exp(-2))."""
+    root = math.sqrt(effective_radius * overlap)
+    tangent = 2.0 * effective_youngs * root
+    beta = 0.5 * damping_factor
+    eta = 2.0 * math.sqrt(5.0 / 6.0) * beta * math.sqrt(tangent * effective_mass)
+    return (2.0 / 3.0) * tangent * overlap + eta * approach_velocity, tangent
+
+
+#: the law that takes each law's place when the force is clipped at zero (its damping from
+#: the pair table's P_CLIPPED_DAMPING column)
+CLIPPED_LAWS = {hertz: hertz_given_damping}
