@@ -450,6 +450,31 @@ class StoredRun:
         return _window_statistics(self, stats_start)
 
 
+def batch_uncertainty(run, batches=5, stats_start=None):
+    """Statistical uncertainty of U_b+ and of the peak u'_rms+: the averaging window split
+    into ``batches`` consecutive batches of whole statistics windows; returns the standard
+    error of the mean of the batch values (std / sqrt(batches - 1)) for each."""
+    cfg = run.cfg
+    t0 = cfg.stats_start if stats_start is None else float(stats_start)
+    first = int(math.ceil(t0 / cfg.stats_window - 1e-9))
+    edges = np.linspace(first, run.stats.shape[0], batches + 1).astype(int)
+    ub, peak = [], []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        if hi <= lo or int(run.samples[lo:hi].sum()) == 0:
+            continue
+        m, _ = channel_statistics(run.grid, cfg, run.stats[lo:hi].sum(axis=0),
+                                  int(run.samples[lo:hi].sum()), run.series, run.time,
+                                  run.wall_total, run.steps, lo * cfg.stats_window)
+        ub.append(m["bulk_velocity"])
+        peak.append(m["max_urms_plus"])
+    if len(ub) < 2:
+        return {"bulk_velocity_standard_error": float("nan"),
+                "max_urms_standard_error": float("nan")}
+    return {"bulk_velocity_standard_error": float(np.std(ub) / math.sqrt(len(ub) - 1)),
+            "max_urms_standard_error": float(np.std(peak) / math.sqrt(len(peak) - 1)),
+            "batches": len(ub)}
+
+
 def _window_statistics(run, stats_start=None):
     cfg = run.cfg
     t0 = cfg.stats_start if stats_start is None else float(stats_start)
@@ -855,6 +880,7 @@ def write_study(records, output_dir):
         stored = StoredRun(path)
         m = write_outputs(stored, out / path.stem,
                           f"grainflow validate channel-180 (record {RECORDS}/{path.name})")
+        m.update(batch_uncertainty(stored))
         results[path.stem] = m
         cfg = stored.cfg
         prof = stored.statistics()[1]
@@ -864,9 +890,11 @@ def write_study(records, output_dir):
             f"| {path.stem} | {cfg.nx} x {cfg.ny} x {cfg.nz} | {cfg.les or 'none'}"
             f"{' ' + str(cfg.les_options) if cfg.les_options else ''} | {cfg.interpolation} | "
             f"{m['averaging_window'][0]:g}-{m['averaging_window'][1]:.0f} | "
-            f"{m['bulk_velocity']:.2f} ({m['bulk_velocity_error_dns']:+.1%}) | "
+            f"{m['bulk_velocity']:.2f} +- {2 * m['bulk_velocity_standard_error']:.2f} "
+            f"({m['bulk_velocity_error_dns']:+.1%}) | "
             f"{m['cf_nominal']:.5f} ({m['cf_error_dns']:+.1%}) | "
-            f"{m['max_urms_plus']:.2f} at {m['yplus_max_urms']:.1f} "
+            f"{m['max_urms_plus']:.2f} +- {2 * m['max_urms_standard_error']:.2f} at "
+            f"{m['yplus_max_urms']:.1f} "
             f"({m['max_urms_error_dns']:+.1%}) | {m['rms_difference_vrms_dns']:.3f}, "
             f"{m['rms_difference_wrms_dns']:.3f}, {m['rms_difference_uv_dns']:.3f} |")
     dns = dns_profiles()
@@ -888,7 +916,8 @@ def write_study(records, output_dir):
         f"of Moser, Kim & Mansour (1999), Re_tau = 178.12: U_b+ = {dns['bulk_velocity']:.2f}, "
         f"C_f = {dns['cf']:.5f}, peak u'_rms+ = {dns['max_urms']:.2f} at y+ = "
         f"{dns['yplus_max_urms']:.1f}. Errors in brackets; the last column is the rms "
-        f"difference of the v', w' and u'v' profiles from the DNS (u_tau units).",
+        f"difference of the v', w' and u'v' profiles from the DNS (u_tau units); +- is twice "
+        f"the standard error from 5 consecutive batches of the averaging window.",
         "",
         "| record | grid | model | interpolation | averaging [h/u_tau] | U_b+ | C_f | "
         "peak u'+ at y+ | rms diff. v', w', u'v' |",
