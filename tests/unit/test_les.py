@@ -197,7 +197,7 @@ def test_dynamic_homogeneous_average():
 
 # --------------------------------------------------------------------------- registry
 def test_registry_models():
-    assert LES_MODELS.names() == ["none", "smagorinsky", "dynamic-smagorinsky"]
+    assert LES_MODELS.names() == ["none", "smagorinsky", "vreman", "dynamic-smagorinsky"]
     grid = stretched_grid()
     u = sampled(grid, lambda x, y, z: np.stack([2 * y, 0 * x, 0 * x]))
     assert isinstance(make_les_model("none"), NoModel)
@@ -323,3 +323,19 @@ def test_van_driest_damping_of_a_linear_wall_profile():
     np.testing.assert_allclose(damped, undamped * d ** 2, rtol=1e-12)
     with pytest.raises(ValueError, match="van_driest_a_plus"):
         Smagorinsky(0.1, van_driest_a_plus=0.0)
+
+
+def test_vreman_vanishes_in_pure_shear_and_matches_a_two_gradient_field():
+    from grainflow.fluid.les import vreman_viscosity
+    grid = stretched_grid()
+    shear = sampled(grid, lambda x, y, z: np.stack([2.0 * y, 0 * y, 0 * y]))
+    np.testing.assert_array_equal(vreman_viscosity(shear, grid, NP, 0.1), 0.0)
+    # u = (G y, 0, H x): a_10 = G, a_02 = H, B_beta = dx^2 dy^2 G^2 H^2, a:a = G^2 + H^2,
+    # nu_t = 2.5 C_s^2 dx dy G H / sqrt(G^2 + H^2) (linear fields: the gradient is exact)
+    g, h = 2.0, 3.0
+    field = sampled(grid, lambda x, y, z: np.stack([g * y, 0 * y, h * x]))
+    dx = np.asarray(grid.widths[0])[:, None, None]
+    dy = np.asarray(grid.widths[1])[None, :, None]
+    expected = np.broadcast_to(2.5 * 0.1 ** 2 * dx * dy * g * h / np.hypot(g, h), grid.shape)
+    np.testing.assert_allclose(vreman_viscosity(field, grid, NP, 0.1), expected, rtol=1e-12)
+    assert isinstance(make_les_model("vreman", coefficient=0.2), LES_MODELS.get("vreman"))

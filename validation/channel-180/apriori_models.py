@@ -41,6 +41,8 @@ VARIANTS = [
      dict(coefficient=0.1, van_driest_a_plus=26.0)),
     ("static C_s = 0.065, van Driest A+ = 26", "smagorinsky",
      dict(coefficient=0.065, van_driest_a_plus=26.0)),
+    ("Vreman, C_s = 0.1 (c = 0.025)", "vreman", dict(coefficient=0.1)),
+    ("Vreman, C_s = 0.17 (c = 0.07)", "vreman", dict(coefficient=0.17)),
 ]
 PICK = [2, 5, 8, 11, 16, 23]  # cell rows from the lower wall
 

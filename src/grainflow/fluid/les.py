@@ -62,7 +62,8 @@ BACKENDS = ("numba", "numpy")
 
 __all__ = ["strain_rate", "strain_rate_magnitude", "filter_width", "test_filter",
            "smagorinsky_viscosity", "germano_terms", "dynamic_smagorinsky_coefficient",
-           "dynamic_smagorinsky_viscosity", "NoModel", "Smagorinsky", "DynamicSmagorinsky",
+           "dynamic_smagorinsky_viscosity", "vreman_viscosity", "NoModel", "Smagorinsky",
+           "Vreman", "DynamicSmagorinsky",
            "LES_MODELS", "make_les_model"]
 
 
@@ -421,6 +422,42 @@ def van_driest_damping(velocity_field, grid, walls, nu, a_plus=26.0):
     return 1.0 - np.exp(-yplus / a_plus)
 
 
+def vreman_viscosity(velocity_field, grid=None, periodic=_NO_PERIODIC, coefficient=0.1):
+    """Vreman (2004, Phys. Fluids 16) eddy viscosity ``nu_t = c sqrt(B_beta / (a_ij a_ij))``
+    [m^2/s], shape ``(nx, ny, nz)``.
+
+    ``a_ij = du_j/dx_i``, ``beta_ij = sum_m Delta_m^2 a_mi a_mj`` with the cell widths
+    ``Delta_m`` per axis, ``B_beta = beta_11 beta_22 - beta_12^2 + beta_11 beta_33 - beta_13^2
+    + beta_22 beta_33 - beta_23^2``, ``c = 2.5 C_s^2`` with ``coefficient`` = C_s (Vreman's
+    relation to the Smagorinsky constant). nu_t vanishes where the resolved gradient is one
+    of pure shear (B_beta = 0), hence towards a wall without damping, and where a_ij = 0.
+    NumPy only (velocity halo filled)."""
+    grid, periodic = _check(velocity_field, grid, periodic)
+    cs = float(coefficient)
+    if not np.isfinite(cs) or cs < 0.0:
+        raise ValueError(f"coefficient = {coefficient!r}: allowed a finite C_s >= 0")
+    g = gradient(velocity_field, periodic)  # g[i, j] = du_i/dx_j
+    a = np.swapaxes(g, 0, 1)  # a[i, j] = du_j/dx_i
+    widths = [np.asarray(grid.widths[m]).reshape([-1 if b == m else 1 for b in range(3)])
+              for m in range(3)]
+    beta = sum(widths[m] ** 2 * a[m][:, None] * a[m][None, :] for m in range(3))
+    b_beta = (beta[0, 0] * beta[1, 1] - beta[0, 1] ** 2 + beta[0, 0] * beta[2, 2]
+              - beta[0, 2] ** 2 + beta[1, 1] * beta[2, 2] - beta[1, 2] ** 2)
+    aa = np.einsum("ij...,ij...->...", a, a)
+    ratio = np.where(aa > 0.0, np.maximum(b_beta, 0.0) / np.where(aa > 0.0, aa, 1.0), 0.0)
+    return 2.5 * cs * cs * np.sqrt(ratio)
+
+
+class Vreman:
+    """Vreman (2004) model (``vreman_viscosity``); ``coefficient`` is C_s (c = 2.5 C_s^2)."""
+
+    def __init__(self, coefficient=0.1):
+        self.coefficient = float(coefficient)
+
+    def viscosity(self, velocity_field, grid=None, periodic=_NO_PERIODIC):
+        return vreman_viscosity(velocity_field, grid, periodic, self.coefficient)
+
+
 class DynamicSmagorinsky:
     """Dynamic Smagorinsky (Germano-Lilly) model; ``clip`` bounds C = C_s^2; ``backend``
     "numba" or "numpy"."""
@@ -445,6 +482,9 @@ if "none" not in LES_MODELS:
     LES_MODELS.register("smagorinsky", Smagorinsky,
                         "static Smagorinsky nu_t = (C_s D Delta)^2 |S| (options: coefficient = "
                         "C_s, van_driest_a_plus (None: D = 1), backend)")
+    LES_MODELS.register("vreman", Vreman,
+                        "Vreman (2004) nu_t = 2.5 C_s^2 sqrt(B_beta / a:a), zero in pure shear "
+                        "(options: coefficient = C_s, default 0.1)")
     LES_MODELS.register("dynamic-smagorinsky", DynamicSmagorinsky,
                         "dynamic Smagorinsky, Germano-Lilly, local C = C_s^2 clipped to "
                         "[0, 0.04] (options: clip, test_filter_ratio, average_axes, filter_axes, "
