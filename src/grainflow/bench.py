@@ -9,6 +9,12 @@ in x and z, floor wall at y = 0, gravity -y. Timed over ``steps`` after ``warmup
 (``grainflow.dem.hard_sphere``, same e, f) at its own, larger time step (default 10 x
 2e-5 s), and the soft-sphere model A bed beside it, so particle-steps/s and simulated seconds
 per wall second compare on one machine.
+
+``--repeat N`` (:func:`summarize_rounds`): N rounds, each a fresh bed with its own
+warm-up and the same timed steps (the same work every round); with ``--model hard_sphere``
+the hard- and soft-sphere beds alternate within each round. The summary reports the median,
+min and max of particle-steps/s (and of the hard/soft ratio), so that a figure carries the
+machine's spread.
 """
 
 import math
@@ -85,11 +91,16 @@ def resident_bytes():
 
 def run_dem_bench(size="100k", steps=2000, warmup=500, tangential_model="A", fastmath=False,
                   integrator="euler", collision_model="soft_sphere", dt=None,
-                  spacing_fraction=0.99):
-    """Time the bed; returns a dict of figures."""
+                  spacing_fraction=0.99, cells=None):
+    """Time the bed; returns a dict of figures.
+
+    ``cells``: FCC cells (x, y, z) instead of those of ``size`` (a tiny bed for tests; the
+    ``size`` label is kept in the result).
+    """
     rss_before = resident_bytes()
     build_start = time.perf_counter()
-    model = bench_bed(SIZES[size], tangential_model, fastmath, integrator, collision_model, dt,
+    model = bench_bed(SIZES[size] if cells is None else cells, tangential_model, fastmath,
+                      integrator, collision_model, dt,
                       spacing_fraction)
     n = model.particles.count
     model.run(warmup)
@@ -165,4 +176,77 @@ def format_hard_sphere_comparison(hard, soft):
     lines.append(f"hard/soft: {ratio:.3g}x simulated time per wall second, "
                  f"{hard['particle_steps_per_second'] / soft['particle_steps_per_second']:.3g}x "
                  f"particle-steps/s, dt ratio {hard['dt'] / soft['dt']:.3g}")
+    return "\n".join(lines)
+
+
+#: per-round figures kept in a repeated bench's ``rounds`` list
+ROUND_KEYS = ("wall_seconds", "particle_steps_per_second", "ns_per_particle_step",
+              "simulated_seconds_per_wall_second", "contacts_per_particle", "neighbor_rebuilds")
+
+
+def summarize_rounds(rounds):
+    """One result for N rounds of the same bed.
+
+    The figures are those of the median round (by particle-steps/s; the lower middle one for
+    an even N), plus ``repeat``, ``particle_steps_per_second_median`` / ``_min`` / ``_max``,
+    ``ns_per_particle_step_median``, ``simulated_seconds_per_wall_second_median`` / ``_min`` /
+    ``_max`` and ``rounds`` (the per-round figures of ``ROUND_KEYS``, in the order run).
+    """
+    rates = np.array([r["particle_steps_per_second"] for r in rounds])
+    simulated = np.array([r["simulated_seconds_per_wall_second"] for r in rounds])
+    order = np.argsort(rates, kind="stable")
+    middle = int(order[(len(rounds) - 1) // 2])
+    summary = dict(rounds[middle])
+    summary.update({
+        "repeat": len(rounds), "median_round": middle,
+        "particle_steps_per_second_median": float(np.median(rates)),
+        "particle_steps_per_second_min": float(rates.min()),
+        "particle_steps_per_second_max": float(rates.max()),
+        "ns_per_particle_step_median": float(np.median(
+            [r["ns_per_particle_step"] for r in rounds])),
+        "simulated_seconds_per_wall_second_median": float(np.median(simulated)),
+        "simulated_seconds_per_wall_second_min": float(simulated.min()),
+        "simulated_seconds_per_wall_second_max": float(simulated.max()),
+        "rounds": [{k: r[k] for k in ROUND_KEYS} for r in rounds],
+    })
+    return summary
+
+
+def format_rounds(r):
+    """Summary line of a repeated bench (:func:`summarize_rounds`)."""
+    return (f"{r['size']:>5} {r['particles']:>8d} particles  median of {r['repeat']}: "
+            f"{r['particle_steps_per_second_median']:.3g} particle-steps/s (min "
+            f"{r['particle_steps_per_second_min']:.3g}, max "
+            f"{r['particle_steps_per_second_max']:.3g}; "
+            f"{r['ns_per_particle_step_median']:.0f} ns each)  "
+            f"{r['simulated_seconds_per_wall_second_median']:.3g} simulated s per wall s  "
+            f"[{r['threads']} threads, {r['machine']}]")
+
+
+def summarize_hard_sphere_rounds(pairs):
+    """``[(hard, soft), ...]`` of alternating rounds -> ``(hard summary, soft summary)``;
+    the hard summary also carries the per-round ratio of simulated seconds per wall second,
+    ``hard_over_soft_simulated_median`` / ``_min`` / ``_max`` (paired within each round)."""
+    hard = summarize_rounds([h for h, _ in pairs])
+    soft = summarize_rounds([s for _, s in pairs])
+    ratio = np.array([h["simulated_seconds_per_wall_second"]
+                      / s["simulated_seconds_per_wall_second"] for h, s in pairs])
+    hard.update({"hard_over_soft_simulated_median": float(np.median(ratio)),
+                 "hard_over_soft_simulated_min": float(ratio.min()),
+                 "hard_over_soft_simulated_max": float(ratio.max())})
+    return hard, soft
+
+
+def format_hard_sphere_rounds(hard, soft):
+    """Summary lines of ``--model hard_sphere --repeat N``."""
+    lines = [f"{r['collision_model']:>11} median of {r['repeat']}: "
+             f"{r['particle_steps_per_second_median']:.3g} particle-steps/s (min "
+             f"{r['particle_steps_per_second_min']:.3g}, max "
+             f"{r['particle_steps_per_second_max']:.3g})  "
+             f"{r['simulated_seconds_per_wall_second_median']:.3g} simulated s per wall s"
+             for r in (hard, soft)]
+    lines.append(f"hard/soft over {hard['repeat']} alternating rounds: median "
+                 f"{hard['hard_over_soft_simulated_median']:.3g}x simulated time per wall "
+                 f"second (min {hard['hard_over_soft_simulated_min']:.3g}, max "
+                 f"{hard['hard_over_soft_simulated_max']:.3g})")
     return "\n".join(lines)

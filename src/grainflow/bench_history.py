@@ -14,6 +14,10 @@ that leave the timed work unchanged, reported as ``filled_steps``:
 Combinations whose history buffers would exceed ``memory_limit_bytes`` or whose fill would
 take more than ``max_fill_work`` particle-increments are skipped and reported as such.
 Performance only: never pass/fail on time. Kernels run single-threaded.
+
+``grainflow bench history --repeat N``: at each n every model is filled, then N rounds time
+the models in turn (alternating); the median cost per particle-step is reported with its min
+and max over the rounds.
 """
 
 import math
@@ -41,7 +45,7 @@ def run_history_bench(particles=100_000, steps_list=(10, 100, 1000, 10000, 10000
                       models=("basset", "window", "reduced"), timed_steps=3, dt=1e-4,
                       diameter=1e-3, fluid_density=1000.0, dynamic_viscosity=1e-3,
                       slip_speed=0.1, memory_limit_bytes=4e9, max_fill_work=2e9,
-                      reduced_fill=1000, seed=0):
+                      reduced_fill=1000, seed=0, rounds=1):
     """Time each history model per particle-step at several elapsed step counts.
 
     Parameters
@@ -67,13 +71,22 @@ def run_history_bench(particles=100_000, steps_list=(10, 100, 1000, 10000, 10000
         Commits made for "reduced" before timing (at most n).
     seed : int
         Seed of the synthetic increments.
+    rounds : int
+        Rounds of timing (``--repeat``): at each n every model is filled first, then the
+        rounds time the models in turn (alternating), each the fastest of ``timed_steps``.
 
     Returns
     -------
     list of dict
         One per (model, n): ``model``, ``steps``, ``particles``, ``skipped`` (reason or None),
         ``ns_per_particle_step``, ``bytes_per_particle``, ``filled_steps``, ``capacity``.
+        With ``rounds > 1``: ``ns_per_particle_step`` is the median over the rounds, and
+        ``rounds``, ``round_ns_per_particle_step``, ``ns_per_particle_step_median`` / ``_min``
+        / ``_max`` and ``particle_steps_per_second_median`` / ``_min`` / ``_max`` are added.
     """
+    if int(rounds) < 1:
+        raise ValueError(f"bench history --repeat = {rounds!r}: must be an integer >= 1")
+    rounds = int(rounds)
     rng = np.random.default_rng(seed)
     du = rng.normal(scale=1e-6, size=(particles, 3))
     speed = np.full(particles, float(slip_speed))
@@ -82,8 +95,8 @@ def run_history_bench(particles=100_000, steps_list=(10, 100, 1000, 10000, 10000
     t_h = history_time(reynolds, diameter, dynamic_viscosity / fluid_density, a, b)
     window_steps = max(1, int(t_h / dt)) if math.isfinite(t_h) else max(steps_list)
     args = (diameter, fluid_density, dynamic_viscosity, dt)
+    timed_total = timed_steps * rounds  # steps each state advances while timed
 
-    results = []
     for name in models:
         # compile outside the timings
         warm = make_history_model(name, **({"capacity": 4} if name in
@@ -91,12 +104,17 @@ def run_history_bench(particles=100_000, steps_list=(10, 100, 1000, 10000, 10000
         ws = warm.init_state(2, dt)
         warm.split(ws, *args)
         warm.commit(ws, du[:2], speed[:2], *args)
-        for steps in steps_list:
+
+    rows = {}
+    for steps in steps_list:
+        # every model's state at step n is filled first, so that the rounds alternate models
+        filled = []
+        for name in models:
             row = {"model": name, "steps": int(steps), "particles": int(particles),
                    "skipped": None, "ns_per_particle_step": None, "bytes_per_particle": None,
                    "filled_steps": None, "capacity": None}
-            results.append(row)
-            capacity = _capacity(name, steps, timed_steps, window_steps)
+            rows[name, steps] = row
+            capacity = _capacity(name, steps, timed_total, window_steps)
             row["capacity"] = capacity
             if capacity is not None:
                 need = particles * (capacity * 3 * 8 + 24)
@@ -114,30 +132,58 @@ def run_history_bench(particles=100_000, steps_list=(10, 100, 1000, 10000, 10000
             state = model.init_state(particles, dt)
             for _ in range(fill):
                 model.commit(state, du, speed, *args)
-            best = math.inf
-            for _ in range(timed_steps):
-                start = time.perf_counter()
-                model.split(state, *args)
-                model.commit(state, du, speed, *args)
-                best = min(best, time.perf_counter() - start)
             row["filled_steps"] = int(fill)
-            row["ns_per_particle_step"] = best / particles * 1e9
+            filled.append((row, model, state))
+        costs = {id(row): [] for row, _, _ in filled}
+        for _ in range(rounds):
+            for row, model, state in filled:
+                best = math.inf
+                for _ in range(timed_steps):
+                    start = time.perf_counter()
+                    model.split(state, *args)
+                    model.commit(state, du, speed, *args)
+                    best = min(best, time.perf_counter() - start)
+                costs[id(row)].append(best / particles * 1e9)
+        for row, model, state in filled:
+            cost = np.array(costs[id(row)])
+            row["ns_per_particle_step"] = float(np.median(cost))
             row["bytes_per_particle"] = _state_bytes(model, state, particles)
-    return results
+            if rounds > 1:
+                row.update(rounds=rounds, round_ns_per_particle_step=[float(c) for c in cost],
+                           ns_per_particle_step_median=float(np.median(cost)),
+                           ns_per_particle_step_min=float(cost.min()),
+                           ns_per_particle_step_max=float(cost.max()),
+                           particle_steps_per_second_median=float(np.median(1e9 / cost)),
+                           particle_steps_per_second_min=float((1e9 / cost).min()),
+                           particle_steps_per_second_max=float((1e9 / cost).max()))
+        del filled
+    return [rows[name, steps] for name in models for steps in steps_list]
 
 
 def format_history_bench(results):
-    """Plain-text table of :func:`run_history_bench` results."""
-    lines = [f"{'model':<12}{'steps n':>10}{'ns/particle-step':>18}{'bytes/particle':>16}"
+    """Plain-text table of :func:`run_history_bench` results (with ``rounds > 1``: the
+    median cost and its min and max over the rounds)."""
+    spread = any(r.get("rounds", 1) > 1 for r in results)
+    extra = f"{'min':>9}{'max':>9}" if spread else ""
+    lines = [f"{'model':<12}{'steps n':>10}{'ns/particle-step':>18}{extra}{'bytes/particle':>16}"
              f"{'filled':>9}  note"]
     for r in results:
         if r["skipped"]:
-            lines.append(f"{r['model']:<12}{r['steps']:>10}{'-':>18}{'-':>16}{'-':>9}  "
+            dash = f"{'-':>9}{'-':>9}" if spread else ""
+            lines.append(f"{r['model']:<12}{r['steps']:>10}{'-':>18}{dash}{'-':>16}{'-':>9}  "
                          f"skipped ({r['skipped']})")
         else:
+            cells = (f"{r['ns_per_particle_step_min']:>9.1f}{r['ns_per_particle_step_max']:>9.1f}"
+                     if spread else "")
             lines.append(f"{r['model']:<12}{r['steps']:>10}{r['ns_per_particle_step']:>18.1f}"
-                         f"{r['bytes_per_particle']:>16.0f}{r['filled_steps']:>9}")
+                         f"{cells}{r['bytes_per_particle']:>16.0f}{r['filled_steps']:>9}")
     if results:
-        lines.append(f"particles = {results[0]['particles']}; time of one split + commit, "
-                     "single thread, fastest of the timed steps")
+        if spread:
+            n = max(r.get("rounds", 1) for r in results)
+            lines.append(f"particles = {results[0]['particles']}; time of one split + commit, "
+                         f"single thread, median of {n} alternating rounds (each the fastest "
+                         "of its timed steps), min / max over the rounds")
+        else:
+            lines.append(f"particles = {results[0]['particles']}; time of one split + commit, "
+                         "single thread, fastest of the timed steps")
     return "\n".join(lines)

@@ -215,41 +215,72 @@ def cmd_show_config(args):
 
 
 def cmd_bench(args):
-    from grainflow.bench import (SIZES, format_hard_sphere_comparison, format_result,
-                                 run_dem_bench)
+    from grainflow.bench import (SIZES, format_hard_sphere_comparison,
+                                 format_hard_sphere_rounds, format_result, format_rounds,
+                                 run_dem_bench, summarize_hard_sphere_rounds, summarize_rounds)
 
+    if args.repeat < 1:
+        raise ConfigError(f"--repeat {args.repeat}: allowed an integer >= 1")
     sizes = list(SIZES) if args.size == "all" else [args.size]
     results = []
     if args.model == "hard_sphere":
         for size in sizes:
             steps = args.steps if args.steps else (50 if size == "1M" else 200)
-            hard = run_dem_bench(size, steps=steps, warmup=args.warmup, fastmath=args.fastmath,
-                                 collision_model="hard_sphere", dt=args.dt,
-                                 spacing_fraction=1.0)
-            soft = run_dem_bench(size, steps=steps * 10, warmup=args.warmup,
-                                 tangential_model="A", fastmath=args.fastmath,
-                                 integrator=args.integrator, spacing_fraction=1.0)
-            print(format_hard_sphere_comparison(hard, soft), flush=True)
+            pairs = []
+            for _ in range(args.repeat):  # hard and soft alternate, round by round
+                hard = run_dem_bench(size, steps=steps, warmup=args.warmup,
+                                     fastmath=args.fastmath, collision_model="hard_sphere",
+                                     dt=args.dt, spacing_fraction=1.0)
+                soft = run_dem_bench(size, steps=steps * 10, warmup=args.warmup,
+                                     tangential_model="A", fastmath=args.fastmath,
+                                     integrator=args.integrator, spacing_fraction=1.0)
+                print(format_hard_sphere_comparison(hard, soft), flush=True)
+                pairs.append((hard, soft))
+            if args.repeat > 1:
+                hard, soft = summarize_hard_sphere_rounds(pairs)
+                print(format_hard_sphere_rounds(hard, soft), flush=True)
             results += [hard, soft]
         if args.json:
             Path(args.json).write_text(json.dumps(results, indent=2))
         return 0
     for size in sizes:
         steps = args.steps if args.steps else (500 if size == "1M" else 2000)
-        result = run_dem_bench(size, steps=steps, warmup=args.warmup,
-                               tangential_model=args.model, fastmath=args.fastmath,
-                               integrator=args.integrator)
-        print(format_result(result), flush=True)
+        rounds = []
+        for _ in range(args.repeat):
+            result = run_dem_bench(size, steps=steps, warmup=args.warmup,
+                                   tangential_model=args.model, fastmath=args.fastmath,
+                                   integrator=args.integrator)
+            print(format_result(result), flush=True)
+            rounds.append(result)
+        if args.repeat > 1:
+            result = summarize_rounds(rounds)
+            print(format_rounds(result), flush=True)
         results.append(result)
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2))
     return 0
 
 
+def _int_list(text, option, sep=","):
+    """``"10,100"`` -> ``[10, 100]`` (positive integers), else a one-line ConfigError."""
+    try:
+        values = [int(v) for v in text.split(sep)]
+    except ValueError:
+        values = []
+    if not values or min(values) < 1:
+        raise ConfigError(f"{option} {text!r}: allowed positive integers separated by {sep!r}")
+    return values
+
+
 def cmd_bench_history(args):
     from grainflow.bench_history import format_history_bench, run_history_bench
 
-    results = run_history_bench(particles=args.particles)
+    if args.repeat < 1:
+        raise ConfigError(f"--repeat {args.repeat}: allowed an integer >= 1")
+    kwargs = {}
+    if args.elapsed:
+        kwargs["steps_list"] = _int_list(args.elapsed, "--elapsed")
+    results = run_history_bench(particles=args.particles, rounds=args.repeat, **kwargs)
     print(format_history_bench(results), flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2, default=str))
@@ -273,7 +304,15 @@ def cmd_bench_history(args):
 def cmd_bench_poisson(args):
     from grainflow.bench_poisson import format_poisson_bench, run_poisson_bench
 
-    rows = run_poisson_bench(tolerance=args.tolerance)
+    if args.repeat < 1:
+        raise ConfigError(f"--repeat {args.repeat}: allowed an integer >= 1")
+    kwargs = {}
+    if args.shapes:
+        kwargs["shapes"] = [tuple(_int_list(shape, "--shapes", "x"))
+                            for shape in args.shapes.split(",")]
+        if any(len(shape) != 3 for shape in kwargs["shapes"]):
+            raise ConfigError(f"--shapes {args.shapes!r}: allowed a comma list of NXxNYxNZ")
+    rows = run_poisson_bench(tolerance=args.tolerance, rounds=args.repeat, **kwargs)
     print(format_poisson_bench(rows), flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2, default=str))
@@ -411,17 +450,30 @@ def build_parser():
     dem.add_argument("--dt", type=float, help="hard_sphere time step [s] (default 2e-4)")
     dem.add_argument("--integrator", default="euler")
     dem.add_argument("--fastmath", action="store_true", help="LLVM fast-math force kernels")
+    dem.add_argument("--repeat", type=int, default=1, metavar="N",
+                     help="N rounds, each a fresh bed (hard_sphere: hard and soft "
+                          "alternating); median / min / max of particle-steps/s reported")
     dem.add_argument("--json", help="also write the results to this JSON file")
     dem.set_defaults(func=cmd_bench)
     history = bench_sub.add_parser("history", help="history-force models: cost and memory "
                                                    "per particle against elapsed steps")
     history.add_argument("--particles", type=int, default=100_000)
+    history.add_argument("--elapsed", metavar="N1,N2,...",
+                         help="elapsed step counts n (default 10,100,1000,10000,100000)")
+    history.add_argument("--repeat", type=int, default=1, metavar="N",
+                         help="N rounds, the models alternating; median / min / max of the "
+                              "cost per particle-step reported")
     history.add_argument("--json", help="also write the results to this JSON file")
     history.add_argument("--plot", help="also plot cost against n into this PNG")
     history.set_defaults(func=cmd_bench_history)
     poisson = bench_sub.add_parser("poisson", help="pressure Poisson solver: iterations and "
                                                    "cell-solves per second")
     poisson.add_argument("--tolerance", type=float, default=1e-6)
+    poisson.add_argument("--shapes", metavar="NXxNYxNZ,...",
+                         help="grids to time (default 32x32x32,64x64x64,120x65x60,40x100x6)")
+    poisson.add_argument("--repeat", type=int, default=1, metavar="N",
+                         help="N rounds, the methods alternating; median / min / max of "
+                              "cell-solves/s reported")
     poisson.add_argument("--json", help="also write the results to this JSON file")
     poisson.set_defaults(func=cmd_bench_poisson)
 
