@@ -475,6 +475,16 @@ def batch_uncertainty(run, batches=5, stats_start=None):
             "batches": len(ub)}
 
 
+def _peak_position(x, f):
+    """Position of the maximum of ``f(x)``: the vertex of the parabola through the largest
+    sample and its two neighbours (the sample itself at an end of the range)."""
+    k = int(np.argmax(f))
+    if k == 0 or k == f.size - 1:
+        return float(x[k])
+    coeff = np.polyfit(x[k - 1:k + 2], f[k - 1:k + 2], 2)
+    return float(-coeff[1] / (2.0 * coeff[0])) if coeff[0] < 0.0 else float(x[k])
+
+
 def _window_statistics(run, stats_start=None):
     cfg = run.cfg
     t0 = cfg.stats_start if stats_start is None else float(stats_start)
@@ -544,7 +554,7 @@ def channel_statistics(grid, cfg, stats, samples, series, sim_time, wall_total, 
         "loglaw_rms_deviation_30_150": rms_dev,
         "loglaw_rms_deviation_30_150_measured_utau": rms_dev_m,
         "first_cell_yplus": float(grid.widths[1][0] / nu),
-        "max_urms_plus": float(urms.max()), "yplus_max_urms": float(yplus[np.argmax(urms)]),
+        "max_urms_plus": float(urms.max()), "yplus_max_urms": _peak_position(yplus, urms),
         "max_vrms_plus": float(vrms.max()), "max_wrms_plus": float(wrms.max()),
         "simulated_time": float(sim_time), "steps": int(steps), "wall_seconds": wall_total,
     })
@@ -611,8 +621,8 @@ def dns_profiles():
            "wrms": np.sqrt(col["ww_plus"]), "uv": col["uv_plus"]}
     out["bulk_velocity"] = float(np.trapezoid(col["U_plus"], eta) / (eta[-1] - eta[0]))
     out["cf"] = 2.0 / out["bulk_velocity"] ** 2
-    k = int(np.argmax(out["urms"]))
-    out["max_urms"], out["yplus_max_urms"] = float(out["urms"][k]), float(out["yplus"][k])
+    out["max_urms"] = float(np.max(out["urms"]))
+    out["yplus_max_urms"] = _peak_position(out["yplus"], out["urms"])
     return out
 
 
@@ -880,10 +890,15 @@ def write_study(records, output_dir):
         stored = StoredRun(path)
         m = write_outputs(stored, out / path.stem,
                           f"grainflow validate channel-180 (record {RECORDS}/{path.name})")
-        m.update(batch_uncertainty(stored))
-        results[path.stem] = m
         cfg = stored.cfg
         prof = stored.statistics()[1]
+        if prof is None:  # no statistics window after stats_start yet
+            rows.append(f"| {path.stem} | {cfg.nx} x {cfg.ny} x {cfg.nz} | "
+                        f"{cfg.les or 'none'} | {cfg.interpolation} | none after "
+                        f"t = {cfg.stats_start:g} (run to t = {stored.time:.1f}) | | | | |")
+            continue
+        m.update(batch_uncertainty(stored))
+        results[path.stem] = m
         ax_u.semilogx(prof["yplus"], prof["uplus"], ".-", ms=3, lw=0.8, label=path.stem)
         ax_r.plot(prof["yplus"], prof["urms"], ".-", ms=3, lw=0.8, label=path.stem)
         rows.append(
