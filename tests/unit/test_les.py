@@ -339,3 +339,21 @@ def test_vreman_vanishes_in_pure_shear_and_matches_a_two_gradient_field():
     expected = np.broadcast_to(2.5 * 0.1 ** 2 * dx * dy * g * h / np.hypot(g, h), grid.shape)
     np.testing.assert_allclose(vreman_viscosity(field, grid, NP, 0.1), expected, rtol=1e-12)
     assert isinstance(make_les_model("vreman", coefficient=0.2), LES_MODELS.get("vreman"))
+
+
+def test_case_files_reach_every_registered_model_and_its_options():
+    from grainflow.cases import load_case
+    from grainflow.cfd_dem.builder import build_flow
+    from grainflow.cfd_dem.config import LES_NAMES
+
+    assert sorted(LES_NAMES) == sorted(LES_MODELS.names())
+    config = load_case("fluidized-column", ["fluid.les=smagorinsky",
+                                            "fluid.smagorinsky_constant=0.12",
+                                            "fluid.van_driest_a_plus=26",
+                                            "fluid.interpolation=linear"])
+    flow = build_flow(config)
+    assert isinstance(flow.les, Smagorinsky)
+    assert (flow.les.coefficient, flow.les.a_plus) == (0.12, 26.0)
+    assert flow.interpolation == "linear" and flow.projection.interpolation == "linear"
+    vreman = build_flow(load_case("fluidized-column", ["fluid.les=vreman"]))
+    assert vreman.les.coefficient == 0.1 and vreman.interpolation == "mean"

@@ -54,13 +54,16 @@ def build_flow(config):
     faces = {f"{a}_{s}": _face(getattr(f, f"{a}_{s}"), f.inflow_velocity)
              for a in "xyz" for s in ("lower", "upper")}
     bcs = BoundaryConditions(**faces)
-    les_options = {"coefficient": f.smagorinsky_constant} if f.les == "smagorinsky" else {}
+    les_options = {"coefficient": f.smagorinsky_constant} \
+        if f.les in ("smagorinsky", "vreman") else {}
+    if f.les == "smagorinsky" and f.van_driest_a_plus > 0.0:
+        les_options["van_driest_a_plus"] = f.van_driest_a_plus
     eps = 1.0 if config.coupling.mode == "full" else None
     return FlowSolver(grid, viscosity=f.dynamic_viscosity / f.density, density=f.density,
                       body_force=tuple(f.body_force), eps=eps, boundary_conditions=bcs,
                       pressure_model=f.pressure_model, pressure_tolerance=f.pressure_tolerance,
                       time_scheme=f.time_scheme, les=f.les, les_options=les_options,
-                      gravity=tuple(config.gravity))
+                      gravity=tuple(config.gravity), interpolation=f.interpolation)
 
 
 def build_coupled(config, prepare_bed=True, stream=None):

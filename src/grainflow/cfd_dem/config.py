@@ -40,7 +40,8 @@ from grainflow.config import CaseConfig, ConfigError, apply_override, check_choi
 from grainflow.numerics.grids import GridError, WallRefined
 
 FACE_KINDS = ("wall", "free-slip", "periodic", "inflow", "outflow")
-LES_NAMES = ("none", "smagorinsky", "dynamic-smagorinsky")
+LES_NAMES = ("none", "smagorinsky", "vreman", "dynamic-smagorinsky")  # fluid.les.LES_MODELS
+INTERPOLATIONS = ("mean", "linear")  # fluid.solver.INTERPOLATIONS
 
 
 @dataclass
@@ -64,8 +65,14 @@ class FluidConfig:
                                   "(0: full from the start); the fluid then starts at rest")
     body_force: list[float] = spec([0.0, 0.0, 0.0], "N/m^3",
                                    note="mean pressure gradient -dP/dx of a periodic channel")
-    les: str = spec("none", note="none | smagorinsky | dynamic-smagorinsky")
-    smagorinsky_constant: float = spec(0.1, "-", 0.0, 0.5)
+    les: str = spec("none", note="none | smagorinsky | vreman | dynamic-smagorinsky")
+    smagorinsky_constant: float = spec(0.1, "-", 0.0, 0.5,
+                                       note="C_s of smagorinsky and vreman (c = 2.5 C_s^2)")
+    van_driest_a_plus: float = spec(0.0, "-", 0.0, None,
+                                    note="smagorinsky: van Driest damping constant A+ "
+                                         "(usual 26; 0: no damping)")
+    interpolation: str = spec("mean", note="mean (energy-conserving on stretched grids) | "
+                                           "linear (the scheme before 0.2)")
     pressure_model: str = spec("B", note="Gidaspow model B (default) or A")
     pressure_tolerance: float = spec(1e-6, "-", 0.0, 1.0, low_open=True, high_open=True)
     time_scheme: str = spec("ab2cn", note="ab2cn | heun")
@@ -213,6 +220,7 @@ def check_coupled_consistency(config):
                               f"must both be 'periodic' exactly when domain.periodic[{axis}] "
                               f"is true (it is {periodic})")
     check_choice("fluid.les", f.les, LES_NAMES)
+    check_choice("fluid.interpolation", f.interpolation, INTERPOLATIONS)
     check_choice("fluid.pressure_model", f.pressure_model, ("A", "B"))
     check_choice("fluid.time_scheme", f.time_scheme, ("ab2cn", "heun"))
     check_choice("coupling.mode", c.mode, MODES)
