@@ -94,7 +94,6 @@ from grainflow.fluid.projection import Projection, pressure_conditions, velocity
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSlip, Inflow, \
     Neumann, Outflow, Periodic, _face_array, fill_halo
 from grainflow.numerics.fields import Field
-from grainflow.numerics.operators import gradient
 
 TIME_SCHEMES = ("ab2cn", "heun")
 INTERPOLATIONS = ("mean", "linear")

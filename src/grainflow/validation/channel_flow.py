@@ -811,7 +811,7 @@ def _readme(run, m, command, note):
         f"({_fmt(m.get('yplus_max_urms'), '.1f')}) | DNS {_fmt(m.get('dns_max_urms_plus'))} "
         f"({_fmt(m.get('dns_yplus_max_urms'), '.1f')}), error "
         f"{_fmt(m.get('max_urms_error_dns'), '+.1%')} |",
-        f"| rms difference to the DNS: U+, u', v', w', u'v' | "
+        "| rms difference to the DNS: U+, u', v', w', u'v' | "
         + ", ".join(_fmt(m.get(f'rms_difference_{k}_dns'), '.3f')
                     for k in ("uplus", "urms", "vrms", "wrms", "uv")) + " | 0 |",
         f"| U_b / u_tau | {_fmt(m.get('bulk_velocity'))} | Dean at u_tau = 1: "
