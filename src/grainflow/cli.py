@@ -324,6 +324,7 @@ FLUID_BENCH_CASES = ("sediment", "bed", "bed-mgpcg", "bed-2x")
 
 def cmd_bench_fluid(args):
     from grainflow.bench_fluid import run_fluid_bench, format_fluid_bench, write_readme_section
+    from grainflow.fluid.projection import INTERPOLATIONS
 
     threads = [None if t in ("", "default") else int(t) for t in args.threads.split(",")]
     cases = tuple(c.strip() for c in args.cases.split(",") if c.strip())
@@ -332,10 +333,10 @@ def cmd_bench_fluid(args):
     if unknown or not cases:
         raise ConfigError(f"--cases {args.cases!r}: allowed a comma list of "
                           f"{', '.join(FLUID_BENCH_CASES)}")
-    bad = [i for i in interpolations if i not in ("mean", "linear")]
+    bad = [i for i in interpolations if i not in INTERPOLATIONS]
     if bad or not interpolations:
         raise ConfigError(f"--interpolation {args.interpolation!r}: allowed a comma list of "
-                          f"mean, linear")
+                          f"{', '.join(INTERPOLATIONS)}")
     if args.repeat < 1:
         raise ConfigError(f"--repeat {args.repeat}: allowed an integer >= 1")
     result = run_fluid_bench(quick=args.quick, steps=args.steps, isolate=not args.in_process,

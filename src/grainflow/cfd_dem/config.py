@@ -37,11 +37,12 @@ from dataclasses import dataclass, field
 
 from grainflow.config import CaseConfig, ConfigError, apply_override, check_choice, \
     check_consistency, check_ranges, from_dict, spec
+from grainflow.fluid.les import LES_MODELS
+from grainflow.fluid.projection import INTERPOLATIONS
 from grainflow.numerics.grids import GridError, WallRefined
 
 FACE_KINDS = ("wall", "free-slip", "periodic", "inflow", "outflow")
-LES_NAMES = ("none", "smagorinsky", "vreman", "dynamic-smagorinsky")  # fluid.les.LES_MODELS
-INTERPOLATIONS = ("mean", "linear")  # fluid.solver.INTERPOLATIONS
+LES_NAMES = tuple(LES_MODELS.names())
 
 
 @dataclass

@@ -78,6 +78,9 @@ from grainflow.numerics.operators import face_gradient, face_interpolate, flux_d
     gradient
 from grainflow.numerics.poisson import PoissonSolver, _face_eps
 
+#: cell-to-face interpolations of ``Projection`` and ``FlowSolver`` (module docstring)
+INTERPOLATIONS = ("mean", "linear")
+
 
 class Projection:
     """Projection operator for one grid and set of boundary conditions.
@@ -294,9 +297,6 @@ class Projection:
             g = self.k_over_eps_cell[None] * g
         u.interior[...] -= dt * g
         return uf
-
-
-INTERPOLATIONS = ("mean", "linear")
 
 
 def _face_mean(field, axis):

@@ -96,7 +96,6 @@ from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSli
 from grainflow.numerics.fields import Field
 
 TIME_SCHEMES = ("ab2cn", "heun")
-INTERPOLATIONS = ("mean", "linear")
 STATE_KEYS = ("velocity", "face_x", "face_y", "face_z", "pressure", "h_previous", "eps",
               "scalars")
 
@@ -168,10 +167,7 @@ class FlowSolver:
                  viscous_transpose="auto", gravity=(0.0, 0.0, 0.0),
                  target_bulk_velocity=None, drive_axis=0, interpolation="mean"):
         self.grid = grid
-        if interpolation not in INTERPOLATIONS:
-            raise ValueError(f"interpolation = {interpolation!r}: "
-                             f"allowed {INTERPOLATIONS}")
-        self.interpolation = interpolation
+        self.interpolation = interpolation  # checked by Projection (INTERPOLATIONS)
         if boundary_conditions is None:
             periodic = (True, True, True) if periodic is None else periodic
             self.periodic = tuple(bool(p) for p in periodic)

@@ -46,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from grainflow.fluid.projection import INTERPOLATIONS
 from grainflow.fluid.solver import FlowSolver
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Periodic
 from grainflow.numerics.grids import StructuredGrid, Tanh, Uniform, axis_faces
@@ -455,8 +456,7 @@ def batch_uncertainty(run, batches=5, stats_start=None):
     into ``batches`` consecutive batches of whole statistics windows; returns the standard
     error of the mean of the batch values (std / sqrt(batches - 1)) for each."""
     cfg = run.cfg
-    t0 = cfg.stats_start if stats_start is None else float(stats_start)
-    first = int(math.ceil(t0 / cfg.stats_window - 1e-9))
+    first = _first_window(cfg, stats_start)
     edges = np.linspace(first, run.stats.shape[0], batches + 1).astype(int)
     ub, peak = [], []
     for lo, hi in zip(edges[:-1], edges[1:]):
@@ -485,10 +485,15 @@ def _peak_position(x, f):
     return float(-coeff[1] / (2.0 * coeff[0])) if coeff[0] < 0.0 else float(x[k])
 
 
+def _first_window(cfg, stats_start=None):
+    """Index of the first statistics window at or after ``stats_start`` (default config)."""
+    t0 = cfg.stats_start if stats_start is None else float(stats_start)
+    return int(math.ceil(t0 / cfg.stats_window - 1e-9))
+
+
 def _window_statistics(run, stats_start=None):
     cfg = run.cfg
-    t0 = cfg.stats_start if stats_start is None else float(stats_start)
-    first = int(math.ceil(t0 / cfg.stats_window - 1e-9))
+    first = _first_window(cfg, stats_start)
     stats = run.stats[first:].sum(axis=0) if run.stats.shape[0] > first else None
     samples = int(run.samples[first:].sum()) if run.samples.size > first else 0
     return channel_statistics(run.grid, cfg, stats, samples, run.series, run.time,
@@ -977,7 +982,7 @@ def main(argv=None):
     p.add_argument("--les-option", action="append", default=[], metavar="KEY=VALUE",
                    help="an LES model option, VALUE as JSON (e.g. van_driest_a_plus=26, "
                         "filter_axes=[0,2])")
-    p.add_argument("--interpolation", default="mean", choices=("mean", "linear"),
+    p.add_argument("--interpolation", default="mean", choices=INTERPOLATIONS,
                    help="FlowSolver interpolation (linear: the scheme before 0.2)")
     p.add_argument("--postprocess", metavar="DIR", help="only write outputs into DIR")
     p.add_argument("--note", default="")
