@@ -215,7 +215,7 @@ def cmd_show_config(args):
 
 
 def cmd_bench(args):
-    from grainflow.bench import (SIZES, format_hard_sphere_comparison,
+    from grainflow.bench.dem import (SIZES, format_hard_sphere_comparison,
                                  format_hard_sphere_rounds, format_result, format_rounds,
                                  run_dem_bench, summarize_hard_sphere_rounds, summarize_rounds)
 
@@ -273,7 +273,7 @@ def _int_list(text, option, sep=","):
 
 
 def cmd_bench_history(args):
-    from grainflow.bench_history import format_history_bench, run_history_bench
+    from grainflow.bench.history import format_history_bench, run_history_bench
 
     if args.repeat < 1:
         raise ConfigError(f"--repeat {args.repeat}: allowed an integer >= 1")
@@ -302,7 +302,7 @@ def cmd_bench_history(args):
 
 
 def cmd_bench_poisson(args):
-    from grainflow.bench_poisson import format_poisson_bench, run_poisson_bench
+    from grainflow.bench.poisson import format_poisson_bench, run_poisson_bench
 
     if args.repeat < 1:
         raise ConfigError(f"--repeat {args.repeat}: allowed an integer >= 1")
@@ -323,7 +323,7 @@ FLUID_BENCH_CASES = ("sediment", "bed", "bed-mgpcg", "bed-2x")
 
 
 def cmd_bench_fluid(args):
-    from grainflow.bench_fluid import run_fluid_bench, format_fluid_bench, write_readme_section
+    from grainflow.bench.fluid import run_fluid_bench, format_fluid_bench, write_readme_section
     from grainflow.fluid.projection import INTERPOLATIONS
 
     threads = [None if t in ("", "default") else int(t) for t in args.threads.split(",")]
@@ -365,7 +365,7 @@ def cmd_bench_fluid(args):
 
 
 def cmd_bench_coupled(args):
-    from grainflow.bench_coupled import format_coupled_bench, run_coupled_bench
+    from grainflow.bench.coupled import format_coupled_bench, run_coupled_bench
 
     result = run_coupled_bench(args.case, steps=args.steps, warmup=args.warmup,
                                overrides=args.set or [], from_run=args.from_run,
@@ -378,7 +378,7 @@ def cmd_bench_coupled(args):
 
 
 def cmd_bench_machine(args):
-    from grainflow.bench_machine import format_machine_bench, run_machine_bench
+    from grainflow.bench.machine import format_machine_bench, run_machine_bench
 
     threads = [int(t) for t in args.threads.split(",")] if args.threads else None
     result = run_machine_bench(threads=threads, repeats=args.repeats, megabytes=args.megabytes)

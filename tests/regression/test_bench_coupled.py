@@ -3,7 +3,7 @@
 
 import numpy as np
 
-from grainflow.bench_coupled import format_coupled_bench, run_coupled_bench
+from grainflow.bench.coupled import format_coupled_bench, run_coupled_bench
 from grainflow.cases import load_case
 from grainflow.simulation.simulation import Simulation
 

@@ -4,7 +4,7 @@ per-round ratio); ``--repeat 1`` keeps the single-run output."""
 
 import json
 
-from grainflow.bench import format_rounds, run_dem_bench, summarize_rounds
+from grainflow.bench.dem import format_rounds, run_dem_bench, summarize_rounds
 from grainflow.cli import main
 
 

@@ -4,7 +4,7 @@ the rows."""
 
 import json
 
-from grainflow.bench_history import run_history_bench
+from grainflow.bench.history import run_history_bench
 from grainflow.cli import main
 
 

@@ -4,7 +4,7 @@
 import numba
 import pytest
 
-from grainflow.bench_machine import format_machine_bench, run_machine_bench
+from grainflow.bench.machine import format_machine_bench, run_machine_bench
 
 
 def test_machine_bench_rows_are_consistent():

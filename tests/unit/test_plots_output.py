@@ -37,7 +37,7 @@ def test_coupled_summary_has_pressure_drop_and_bed_height(tmp_path):
 
 
 def test_bench_fluid_writes_into_its_output_folder(tmp_path, monkeypatch, capsys):
-    import grainflow.bench_fluid as bench_fluid
+    import grainflow.bench.fluid as bench_fluid
 
     monkeypatch.setattr(bench_fluid, "run_fluid_bench", lambda **kw: {"cases": []})
     monkeypatch.setattr(bench_fluid, "format_fluid_bench", lambda result: "table")

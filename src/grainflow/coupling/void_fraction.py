@@ -48,7 +48,7 @@ from grainflow.coupling._search import find_interval, interval_table
 from grainflow.numerics.compile import parallel_and_serial
 from grainflow.numerics.grids import StructuredGrid
 
-#: below this many particles the serial kernels are used. ``coupling.bench_deposition`` on the
+#: below this many particles the serial kernels are used. ``bench.deposition`` on the
 #: shared 2-core machine: serial 2 ms at 2e4 and 6-8 ms at 1e5 particles; the parallel build
 #: lost at every size while the cores were oversubscribed (thread barriers) and won at 1e5 on
 #: a lighter load (4.9 against 8.5 ms wall), so the switch sits between the two.

@@ -206,7 +206,7 @@ def run_fluid_bench(quick=False, steps=None, warmup=None,
                     if not isolate:
                         row = run_case(name, shapes[name], n, warmup, interpolation)
                     else:
-                        cmd = [sys.executable, "-m", "grainflow.bench_fluid", "--one", name,
+                        cmd = [sys.executable, "-m", "grainflow.bench.fluid", "--one", name,
                                "--shape", ",".join(map(str, shapes[name])), "--steps",
                                str(n), "--warmup", str(warmup), "--interpolation",
                                interpolation]
@@ -317,7 +317,7 @@ def write_readme_section(path, result):
         README_HEADING, "",
         f"Command: `{result.get('command', 'grainflow bench fluid')}` (cases in "
         f"{'separate processes' if result.get('isolated_processes') else 'one process'}; "
-        f"module docstring of `grainflow.bench_fluid` for the set-up). Times are seconds "
+        f"module docstring of `grainflow.bench.fluid` for the set-up). Times are seconds "
         f"per step; cell-steps/s = cells / (s/step). Results: `benchmarks/fluid_bench.json`.",
         "", format_fluid_bench(result), "", _notes(result), ""])
     lines = text.splitlines()

@@ -1,6 +1,6 @@
 """Micro benchmark: vertex-weighted deposition and trilinear interpolation (SSCP-I sizes).
 
-``python -m grainflow.coupling.bench_deposition [particles] [repeats]`` times, for ``particles``
+``python -m grainflow.bench.deposition [particles] [repeats]`` times, for ``particles``
 spheres (default 1e5, d = 3.256 mm) in the SSCP-I box on its 40 x 100 x 6 fluid grid, the
 serial and parallel kernels of: volume deposition (eps_f), force deposition (3 components),
 both together (4 components), trilinear interpolation of a 3-component field, the
