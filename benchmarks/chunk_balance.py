@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from grainflow.cases import load_case
-from grainflow.cfd_dem.builder import build_coupled
+from grainflow.cases.coupled_builder import build_coupled
 from grainflow.simulation.checkpoint import load_checkpoint
 
 SKINS = ["neighbors.skin=2.0e-3", "neighbors.skin_min=1.0e-3", "neighbors.skin_lookahead=1.0e-3"]

@@ -40,7 +40,7 @@ def periodic_particle_box(rho=1000.0, mu=1.0e-3, **coupled_options):
     box (4^3 cells), no gravity, explicitly exchanged full coupling with 4 sub-steps: the
     closed system of the momentum-conservation tests. Returns ``(model, initial velocities)``;
     ``coupled_options`` go to ``CoupledModel`` (e.g. point forces)."""
-    from grainflow.cfd_dem import CoupledModel
+    from grainflow.coupling.coupled import CoupledModel
     from grainflow.fluid import FlowSolver
     from grainflow.numerics.grids import StructuredGrid
 

@@ -17,11 +17,8 @@ import tomllib
 import typing
 from dataclasses import dataclass, field
 
-import tomli_w
-
-
-class ConfigError(ValueError):
-    """A case configuration is invalid; the message names key, value, unit and allowed range."""
+from grainflow.errors import ConfigError, check_choice
+from grainflow.io.case_text import to_toml
 
 
 def _q(unit="-", low=None, high=None, low_open=False, high_open=False, note=""):
@@ -292,19 +289,6 @@ def from_dict(cls, data, prefix=""):
     return cls(**kwargs)
 
 
-def _strip_none(value):
-    if isinstance(value, dict):
-        return {k: _strip_none(v) for k, v in value.items() if v is not None}
-    if isinstance(value, list):
-        return [_strip_none(v) for v in value]
-    return value
-
-
-def to_toml(config):
-    """Fully resolved TOML text of a config (unset optional values omitted)."""
-    return tomli_w.dumps(_strip_none(dataclasses.asdict(config)))
-
-
 def parse_value(text):
     """Parse a ``--set`` value as a TOML literal; bare words are strings."""
     try:
@@ -382,7 +366,7 @@ def load_config(data, overrides=()):
     The top-level ``kind`` picks the configuration: "dem" (default) gives a CaseConfig (which
     has no ``kind`` field: an explicit ``kind = "dem"`` is accepted and dropped);
     "particles-in-fluid" gives ``grainflow.particles_in_fluid.config.ParticlesInFluidConfig``;
-    "cfd-dem" gives ``grainflow.cfd_dem.config.CoupledCaseConfig``.
+    "cfd-dem" gives ``grainflow.cases.coupled_config.CoupledCaseConfig``.
     """
     data = copy.deepcopy(data)
     for assignment in overrides:
@@ -395,7 +379,7 @@ def load_config(data, overrides=()):
 
         return load_pif_config({"kind": kind, **data})
     if kind == "cfd-dem":
-        from grainflow.cfd_dem.config import load_coupled_config
+        from grainflow.cases.coupled_config import load_coupled_config
 
         return load_coupled_config({"kind": kind, **data})
     config = from_dict(CaseConfig, data)
@@ -446,15 +430,6 @@ def check_ranges(obj, prefix=""):
                     raise ConfigError(
                         f"{key} = {value!r} {meta['unit']}: allowed {_describe_range(meta)}"
                         + (f" ({meta['note']})" if meta["note"] else ""))
-
-
-def check_choice(key, value, allowed):
-    """Raise ConfigError unless ``value`` is one of ``allowed`` (with a 'did you mean')."""
-    if value not in allowed:
-        close = difflib.get_close_matches(str(value), [str(a) for a in allowed], n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise ConfigError(f"{key} = {value!r}: allowed {', '.join(repr(a) for a in allowed)}"
-                          + hint)
 
 
 def check_consistency(config):

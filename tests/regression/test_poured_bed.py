@@ -1,4 +1,4 @@
-"""A poured sediment bed (``sediment.bed = 'poured'``, ``cfd_dem.sediment.pour_bed``): the
+"""A poured sediment bed (``sediment.bed = 'poured'``, ``cases.sediment_channel.channel.pour_bed``): the
 bed's grains placed at random in a loose layer and settled under buoyant gravity with the DEM
 alone before the flow starts (the dissertation's preparation, section 4.2).
 
@@ -16,8 +16,8 @@ import io
 import numpy as np
 import pytest
 
-from grainflow.cfd_dem import sediment
-from grainflow.cfd_dem.builder import build_coupled
+from grainflow.cases.sediment_channel import channel as sediment
+from grainflow.cases.coupled_builder import build_coupled
 from grainflow.config import ConfigError
 from grainflow.dem.insertion import packing_fraction
 from sediment_helpers import D, small_channel

@@ -17,7 +17,7 @@ import math
 import numpy as np
 import pytest
 
-from grainflow.cfd_dem.builder import build_coupled
+from grainflow.cases.coupled_builder import build_coupled
 from grainflow.cases import load_case
 from grainflow.config import ConfigError, load_config
 from grainflow.io.timeseries import read_timeseries
@@ -119,7 +119,7 @@ def test_restart_may_change_the_fluid_step(runs, tmp_path):
 
 
 def test_registered_case_selects_the_dissertation_cases():
-    from grainflow.cfd_dem import sediment
+    from grainflow.cases.sediment_channel import channel as sediment
 
     c1 = load_case("sediment-channel")
     assert c1.sediment.case == 1 and c1.fluid.cells == [120, 65, 60]
@@ -141,7 +141,7 @@ def test_registered_case_selects_the_dissertation_cases():
 
 
 def test_slab_profiles_split_sphere_volumes_exactly():
-    from grainflow.cfd_dem.sediment import slab_profiles
+    from grainflow.cases.sediment_channel.channel import slab_profiles
 
     rng = np.random.default_rng(1)
     pos = rng.uniform([0, 0.00025, 0], [LX, H - 0.00025, LZ], (50, 3))
@@ -225,7 +225,7 @@ def test_medium_channel_is_the_registered_case_on_a_quarter_of_the_bed():
     registered case, over 0.06 x 0.03 m instead of 0.12 x 0.06 m."""
     from pathlib import Path
 
-    from grainflow.cfd_dem import sediment
+    from grainflow.cases.sediment_channel import channel as sediment
 
     path = Path(__file__).resolve().parents[2] / "validation/sediment_channel/medium/medium_channel.toml"
     full = sediment.resolve_config(load_case("sediment-channel", ["sediment.case=5"]))
@@ -255,7 +255,7 @@ def test_thin_parcel_bed_is_reported():
     on the particle grid of 3 original diameters (since b0df6a7: its floor layer moved at under
     1 mm/s); the small CI channel's 800 grains make 0.9 parcel diameters at l = 2 (that bed
     slid at 0.18 m/s), which the builder reports."""
-    from grainflow.cfd_dem import sediment
+    from grainflow.cases.sediment_channel import channel as sediment
 
     c1 = load_case("sediment-channel", ["sediment.case=5"])
     assert sediment.bed_depth_in_diameters(c1) == pytest.approx(
@@ -280,7 +280,7 @@ def _fixed_bed_patch(particle_cell_size):
     start: the plane-mean u(y) [m/s], the cell centres y [m] and the bed top [m]."""
     from pathlib import Path
 
-    from grainflow.cfd_dem import sediment
+    from grainflow.cases.sediment_channel import channel as sediment
     from grainflow.config import load_toml
 
     path = Path(__file__).resolve().parents[2] / "validation/sediment_channel/medium/medium_channel.toml"
@@ -310,7 +310,7 @@ def test_parcel_particle_grid_keeps_the_bed_top_sharp():
     above the bed top and the fluid 1.4 mm above it nearly stops (measured 0.006 m/s against
     0.10 m/s with 1.5 mm cells, the clear flow 0.21 m/s), with a backflow of 10 % of that in
     the bed; the 1.5 mm grid's backflow stays below 3 %."""
-    from grainflow.cfd_dem.coupled import default_particle_cell_size
+    from grainflow.coupling.coupled import default_particle_cell_size
 
     y, u, top, model = _fixed_bed_patch(None)
     assert model.mapper_cell_size == pytest.approx(

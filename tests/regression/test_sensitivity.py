@@ -1,4 +1,4 @@
-"""Sensitivity driver (cfd_dem.sensitivity; issue 6, chapter 5) on the small CI channel of
+"""Sensitivity driver (cases.sediment_channel.sensitivity; issue 6, chapter 5) on the small CI channel of
 test_sediment_channel: restart from a reference checkpoint with one contact parameter changed.
 
 * the restarted reference (parameter unchanged) reproduces the reference run's own
@@ -16,7 +16,7 @@ import shutil
 import numpy as np
 import pytest
 
-from grainflow.cfd_dem import sensitivity as sens
+from grainflow.cases.sediment_channel import sensitivity as sens
 from grainflow.dem import soft_sphere as ss
 from grainflow.io.timeseries import read_timeseries
 from grainflow.simulation.simulation import Simulation

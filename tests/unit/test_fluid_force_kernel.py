@@ -10,7 +10,7 @@ representative particles, and the serial and parallel builds.
 import numpy as np
 import pytest
 
-from grainflow.cfd_dem import fluid_force_kernel as ffk
+from grainflow.coupling import fluid_force_kernel as ffk
 from grainflow.coupling.dual_grid import make_void_fraction_mapper
 from grainflow.numerics.grids import StructuredGrid
 from grainflow.physics.dense_drag import dense_drag_law, law_number

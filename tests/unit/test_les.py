@@ -343,8 +343,8 @@ def test_vreman_vanishes_in_pure_shear_and_matches_a_two_gradient_field():
 
 def test_case_files_reach_every_registered_model_and_its_options():
     from grainflow.cases import load_case
-    from grainflow.cfd_dem.builder import build_flow
-    from grainflow.cfd_dem.config import LES_NAMES
+    from grainflow.cases.coupled_builder import build_flow
+    from grainflow.cases.coupled_config import LES_NAMES
 
     assert sorted(LES_NAMES) == sorted(LES_MODELS.names())
     config = load_case("fluidized-column", ["fluid.les=smagorinsky",

@@ -6,8 +6,8 @@ and the builder scales counts, diameters and stiffness (same collision time)."""
 import numpy as np
 import pytest
 
-from grainflow.cfd_dem import CoupledModel
-from grainflow.cfd_dem import sediment
+from grainflow.coupling.coupled import CoupledModel
+from grainflow.cases.sediment_channel import channel as sediment
 from grainflow.config import ConfigError
 from grainflow.dem.model import minimum_collision_time
 from grainflow.cases.builder import build_pair_table, build_particles

@@ -1,4 +1,4 @@
-"""Quadrant analysis (cfd_dem.quadrant; issue 6, table 4.4) on synthetic signals with known
+"""Quadrant analysis (cases.sediment_channel.quadrant; issue 6, table 4.4) on synthetic signals with known
 quadrant fractions, and the probe on the small CI channel."""
 
 import math
@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from grainflow.cfd_dem import quadrant as qa
+from grainflow.cases.sediment_channel import quadrant as qa
 
 
 def test_circle_gives_equal_quarters_and_flux_follows_the_events():
@@ -100,7 +100,7 @@ def test_seed_table_and_writer(tmp_path):
 
 
 def test_probe_on_the_small_channel(tmp_path):
-    from grainflow.cfd_dem.builder import build_coupled
+    from grainflow.cases.coupled_builder import build_coupled
     from sediment_helpers import small_channel
 
     model, _ = build_coupled(small_channel())

@@ -171,7 +171,7 @@ def test_shields_diagram_places_the_ten_cases(tmp_path):
 
 
 def test_floor_layer_motion_tells_rolling_from_sliding():
-    from grainflow.cfd_dem.sediment import floor_layer_motion
+    from grainflow.cases.sediment_channel.channel import floor_layer_motion
 
     r = 2.5e-4
     pos = np.array([[0.0, r, 0.0], [1e-3, r * 1.05, 0.0], [2e-3, 3 * r, 0.0]])
@@ -193,7 +193,7 @@ def test_bed_top_of_a_lattice_bed_under_a_sparse_bedload_layer():
     """A simple-cubic bed of six layers (solids fraction pi/6 per slab) is 6 d high; the
     threshold crossing (0.3) lies within a tenth of a diameter of it, and a sparse layer of
     moving grains (fraction ~0.03) two diameters above does not raise it."""
-    from grainflow.cfd_dem.sediment import bed_top_height, slab_profiles
+    from grainflow.cases.sediment_channel.channel import bed_top_height, slab_profiles
 
     d, width = 1e-3, 10
     grid = np.stack(np.meshgrid(np.arange(width), np.arange(6), np.arange(width),

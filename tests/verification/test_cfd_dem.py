@@ -6,7 +6,7 @@ momentum conservation of fluid plus particles in a closed periodic box.
 import numpy as np
 import pytest
 
-from grainflow.cfd_dem import CoupledModel
+from grainflow.coupling.coupled import CoupledModel
 from grainflow.fluid import FlowSolver
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Inflow, Outflow, \
     Periodic

@@ -1,10 +1,10 @@
 """Added mass, fluid stress, lift and history forces in coupled CFD-DEM runs
-(``cfd_dem.point_forces``; docs/cfd-dem.md "Point forces in coupled runs")."""
+(``coupling.point_forces``; docs/cfd-dem.md "Point forces in coupled runs")."""
 
 import numpy as np
 import pytest
 
-from grainflow.cfd_dem import CoupledModel
+from grainflow.coupling.coupled import CoupledModel
 from grainflow.fluid import FlowSolver
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Periodic
 from grainflow.numerics.grids import StructuredGrid
@@ -236,7 +236,7 @@ def _case(**coupling):
 
 
 def test_case_file_keys_reach_the_coupled_model():
-    from grainflow.cfd_dem.builder import build_coupled
+    from grainflow.cases.coupled_builder import build_coupled
     from grainflow.config import ConfigError
 
     model, _ = build_coupled(_case())

@@ -64,7 +64,7 @@ def test_settled_bed_rests_only_below_the_damping_limit(dt, at_rest):
 def test_builder_warns_beyond_the_damping_limit():
     from sediment_helpers import small_channel
 
-    from grainflow.cfd_dem.builder import build_coupled
+    from grainflow.cases.coupled_builder import build_coupled
 
     _, info = build_coupled(small_channel(1.0))  # dt = 1.6e-5 s: 0.90
     assert info["damping_number"] == pytest.approx(0.898, rel=1e-3)

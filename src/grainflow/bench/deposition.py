@@ -5,7 +5,7 @@ spheres (default 1e5, d = 3.256 mm) in the SSCP-I box on its 40 x 100 x 6 fluid 
 serial and parallel kernels of: volume deposition (eps_f), force deposition (3 components),
 both together (4 components), trilinear interpolation of a 3-component field, the
 dual-grid mapper, and the coupled model's fused fluid-force pass
-(``cfd_dem.fluid_force_kernel``: u and eps interpolated, Huilin-Gidaspow drag, buoyancy). Prints the best of ``repeats`` times in ms as "wall / cpu" (cpu: process
+(``coupling.fluid_force_kernel``: u and eps interpolated, Huilin-Gidaspow drag, buoyancy). Prints the best of ``repeats`` times in ms as "wall / cpu" (cpu: process
 time of all threads, less sensitive to other jobs on shared cores) and the thread count.
 """
 
@@ -70,7 +70,7 @@ def main(argv=None):
 
 
 def _fluid_force_kernel(grid, positions, rng, repeats):
-    from grainflow.cfd_dem import fluid_force_kernel as ffk
+    from grainflow.coupling import fluid_force_kernel as ffk
     from grainflow.physics.dense_drag import law_number
 
     n = positions.shape[0]

@@ -4,7 +4,7 @@
 The top-level ``kind`` picks the configuration: ``"dem"`` (default; ``grainflow.config
 .CaseConfig``), ``"particles-in-fluid"``
 (``grainflow.particles_in_fluid.config.ParticlesInFluidConfig``) or ``"cfd-dem"``
-(``grainflow.cfd_dem.config.CoupledCaseConfig``).
+(``grainflow.cases.coupled_config.CoupledCaseConfig``).
 """
 
 import tomllib

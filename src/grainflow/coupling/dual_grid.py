@@ -188,7 +188,7 @@ class SingleGridMapper:
     def interpolation_samples(self, field):
         """``(values, coordinates, bin tables, axis modes, lower, upper)`` that
         :meth:`interpolate` samples for a bare ``(m, nx, ny, nz)`` fluid-grid ``field``
-        (for fused kernels, ``cfd_dem.fluid_force_kernel``)."""
+        (for fused kernels, ``coupling.fluid_force_kernel``)."""
         values, coords, tables, modes, _ = self.interpolator.samples(self._restrict(field))
         return values, coords, tables, modes, self.interpolator.lower, self.interpolator.upper
 

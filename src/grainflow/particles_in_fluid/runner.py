@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from grainflow.config import to_toml
+from grainflow.io.case_text import to_toml
 from grainflow.io.rundir import atomic_write_text, prepare_run_directory
 from grainflow.io.timeseries import TimeSeriesWriter
 from grainflow.particles_in_fluid.config import history_options, table_row

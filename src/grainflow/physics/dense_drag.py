@@ -191,7 +191,7 @@ def syamlal_obrien_particle(eps, w, d, rho, mu):
 def pointwise_by_number(law, eps, w, d, rho, mu):
     """``beta_p`` [kg/(m^3 s)] of law number ``law`` (index into ``_LAWS``,
     :func:`law_number`) at one point: the dispatcher for kernels that pick the law at run
-    time (``cfd_dem.fluid_force_kernel``)."""
+    time (``coupling.fluid_force_kernel``)."""
     if law == 0:
         return gidaspow_blend_particle(eps, w, d, rho, mu)
     if law == 1:

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from grainflow.config import ConfigError
+from grainflow.errors import ConfigError
 
 #: the non-state entries of a checkpoint file
 META_KEYS = ("config_toml", "fingerprint")

@@ -27,7 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from grainflow.cases.builder import build_model
-from grainflow.config import ConfigError, to_toml
+from grainflow.errors import ConfigError
+from grainflow.io.case_text import to_toml
 from grainflow.dem.insertion import packing_fraction, vertical_axis
 from grainflow.dem.model import InstabilityError
 from grainflow.io.plots import coupled_panels, summary_plot, void_fraction_frames
@@ -38,7 +39,7 @@ from grainflow.io.snapshots import SnapshotWriter
 from grainflow.io.timeseries import TimeSeriesWriter
 from grainflow.simulation.checkpoint import CheckpointError, case_fingerprint, \
     fingerprint_differences, fingerprint_from_checkpoint, load_checkpoint, save_checkpoint
-from grainflow.simulation.columns import DEM_COLUMNS
+from grainflow.dem.columns import DEM_COLUMNS
 
 COLUMNS = DEM_COLUMNS
 
@@ -110,7 +111,7 @@ class Simulation:
         # before any work: a run folder that cannot take the run ends it here
         check_run_directory(self.output, restart, overwrite)
         if hasattr(config, "fluid"):  # a coupled CFD-DEM case
-            from grainflow.cfd_dem.builder import build_coupled
+            from grainflow.cases.coupled_builder import build_coupled
 
             self.model, self.info = build_coupled(config, prepare_bed=not restart,
                                                   stream=self.stream if progress else None)

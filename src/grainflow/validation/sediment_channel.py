@@ -6,7 +6,7 @@ registered ``sediment-channel`` case or a scaled-down channel) and writes into
 
 * ``q_star_time.png``: q* and u_b against time per run, with the averaging window;
 * ``profiles.png``: solids fraction and streamwise solids velocity in slabs one original
-  particle diameter thick (``cfd_dem.sediment.slab_profiles``), averaged over the particle
+  particle diameter thick (``cases.sediment_channel.channel.slab_profiles``), averaged over the particle
   snapshots in the window (dissertation figs. 4.8-4.9);
 * ``q_star_shields.png``: q* against the Shields number: the runs (window mean +- its
   standard error from the integral time scale, ``validation.statistics``; runs of one
@@ -46,7 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
-from grainflow.cfd_dem import sediment
+from grainflow.cases.sediment_channel import channel as sediment
 from grainflow.config import load_config
 from grainflow.io.snapshots import count_snapshots, read_snapshot
 from grainflow.io.timeseries import read_timeseries
@@ -374,10 +374,10 @@ if __name__ == "__main__":
 
 # ---------------------------------------------------------------------- issue 6 additions
 def quadrant_report(probe_csv, output, hole=0.0, reference="time", note=""):
-    """Quadrant table (table 4.4) and figure from a ``cfd_dem.quadrant.QuadrantProbe``
+    """Quadrant table (table 4.4) and figure from a ``cases.sediment_channel.quadrant.QuadrantProbe``
     record (``probe.csv``) into ``output`` (``quadrant.csv``, ``quadrant.json``,
     ``quadrant.png`` next to the seed's values); returns the rows."""
-    from grainflow.cfd_dem import quadrant
+    from grainflow.cases.sediment_channel import quadrant
 
     a = quadrant.read_probe(probe_csv)
     result = quadrant.quadrant_analysis(a["u"], a["v"], a["flux"], hole, reference,
@@ -386,8 +386,8 @@ def quadrant_report(probe_csv, output, hole=0.0, reference="time", note=""):
 
 
 def sensitivity_report(run_dir, parameter, values, window, output, **options):
-    """The chapter-5 sensitivity table and time series (``cfd_dem.sensitivity
+    """The chapter-5 sensitivity table and time series (``cases.sediment_channel.sensitivity
     .run_sensitivity``) of one reference run directory, written into ``output``."""
-    from grainflow.cfd_dem.sensitivity import run_sensitivity
+    from grainflow.cases.sediment_channel.sensitivity import run_sensitivity
 
     return run_sensitivity(run_dir, parameter, values, window, output, **options)

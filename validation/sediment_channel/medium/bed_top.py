@@ -1,8 +1,8 @@
 """Bed-top height against time of medium-channel runs.
 
 For every particle snapshot of each run: the slab solids-fraction profile (slabs half a
-diameter of the run's particles or parcels thick, ``cfd_dem.sediment.slab_profiles``), the
-bed top where it first falls below 0.3 (``cfd_dem.sediment.bed_top_height``), the mean solids
+diameter of the run's particles or parcels thick, ``cases.sediment_channel.channel.slab_profiles``), the
+bed top where it first falls below 0.3 (``cases.sediment_channel.channel.bed_top_height``), the mean solids
 fraction of the bed below it, and the run's u_b and q* at the snapshot time (nearest
 time-series row). Asks whether the deep beds' growing resistance (u_b falling below the
 dissertation's while q* falls in the runs of 2026-12-20) comes with a rising bed top, i.e. a shallower
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from grainflow.cfd_dem import sediment
+from grainflow.cases.sediment_channel import channel as sediment
 from grainflow.dem.insertion import vertical_axis
 from grainflow.io.snapshots import count_snapshots, read_snapshot
 from grainflow.io.timeseries import read_timeseries

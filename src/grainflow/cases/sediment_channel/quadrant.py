@@ -388,11 +388,11 @@ def write_quadrant_table(result, output, seed=SEED_TABLE, note=""):
 # ---------------------------------------------------------------------- driver / CLI
 def probe_run(run_dir, point, flux_box, window, output=None, box=None, interval=1, hole=0.0,
               reference="time", checkpoint=None, note=""):
-    """Continue a coupled run directory from its checkpoint (``cfd_dem.sensitivity
+    """Continue a coupled run directory from its checkpoint (``cases.sediment_channel.sensitivity
     .restart_model``, configuration unchanged; the run directory is not written) for
     ``window`` simulated seconds with a ``QuadrantProbe``; writes ``probe.csv`` and the
     quadrant table / figure into ``output``. Returns ``(probe, result)``."""
-    from grainflow.cfd_dem.sensitivity import restart_model
+    from grainflow.cases.sediment_channel.sensitivity import restart_model
 
     model, _, _ = restart_model(run_dir, None, None, checkpoint=checkpoint)
     probe = QuadrantProbe(point, flux_box, box=box, interval=interval)

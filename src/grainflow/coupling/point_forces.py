@@ -1,7 +1,7 @@
 """Added mass, fluid stress, lift and history forces in coupled CFD-DEM runs (models.md 1-2;
 ``docs/cfd-dem.md``, "Point forces in coupled runs").
 
-The coupled loop (``cfd_dem.coupled``) gives each particle the drag and the buoyancy (model B)
+The coupled loop (``coupling.coupled``) gives each particle the drag and the buoyancy (model B)
 or the pressure-gradient force (model A), ``F_base``. With this module switched on, every DEM
 sub-step adds (``PointForces.forces``)::
 
@@ -62,6 +62,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from grainflow.coupling.particle_forces import lift_forces
 from grainflow.numerics.boundaries import fill_halo
 from grainflow.numerics.fields import Field
 from grainflow.numerics.operators import gradient
@@ -211,8 +212,6 @@ class PointForces:
             acc, vort = self._fluid_terms(model, u_field)
         d = 2.0 * p.radius / lam  # original particles of the parcels
         if self.lift != "none":
-            from grainflow.particles_in_fluid.driver import lift_forces
-
             f_lift = lift_forces(slip, vort, p.angular_velocity - 0.5 * vort, d, model.rho,
                                  model.mu, self.saffman, self.magnus) * lam ** 3
             extra += f_lift

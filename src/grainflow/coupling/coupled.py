@@ -13,7 +13,7 @@ One coupled step of ``dt_f = substeps * dt_p`` (models.md 3.4 / 3.6):
    interpolated to the particle centres (``substep_drag = "resample"``, the default: at the
    sub-step's positions, the drag law evaluated anew; ``"frozen"``: at the positions of the
    step's start, with the drag coefficient, eps_p and the buoyancy / pressure force of the
-   step's start, ``cfd_dem.fluid_force_kernel``), and the fluid force on a particle is
+   step's start, ``coupling.fluid_force_kernel``), and the fluid force on a particle is
 
        model B:  F_p = beta_p V_p (u_p - v_p) / eps_p - rho_f V_p g      (drag + buoyancy)
        model A:  F_p = beta_p V_p (u_p - v_p) - V_p grad p               (p incl. hydrostatic)
@@ -70,8 +70,8 @@ import time
 
 import numpy as np
 
-from grainflow.cfd_dem.fluid_force_kernel import FluidForceKernel
-from grainflow.cfd_dem.point_forces import HISTORY_MODELS, LIFT_MODELS, PointForces, \
+from grainflow.coupling.fluid_force_kernel import FluidForceKernel
+from grainflow.coupling.point_forces import HISTORY_MODELS, LIFT_MODELS, PointForces, \
     any_point_force
 from grainflow.coupling.dual_grid import make_void_fraction_mapper
 from grainflow.numerics.boundaries import BoundaryConditions, Inflow, fill_halo
@@ -79,7 +79,7 @@ from grainflow.numerics.operators import conservative_filter, gradient
 from grainflow.physics.dense_drag import dense_drag_law, law_number
 
 from grainflow.dem.model import InstabilityError
-from grainflow.simulation.columns import DEM_COLUMNS
+from grainflow.dem.columns import DEM_COLUMNS
 
 FLUID_COLUMNS = ("fluid_kinetic_energy", "max_fluid_speed", "min_fluid_fraction",
                  "max_continuity_residual", "fluid_cfl", "pressure_iterations")
@@ -153,7 +153,7 @@ class CoupledModel:
         need the fluid-grid field of the sub-step).
     extra_diagnostics : callable, optional
         ``f(model) -> dict`` of more ``diagnostics()`` columns, named by ``f.columns``
-        (``cfd_dem.sediment.ChannelDiagnostics``: u_b, q_star, C_f).
+        (``cases.sediment_channel.channel.ChannelDiagnostics``: u_b, q_star, C_f).
     """
 
     def __init__(self, flow, dem, fluid_density, dynamic_viscosity, substeps=1, mode="full",
@@ -183,7 +183,7 @@ class CoupledModel:
             raise ValueError(f"coupling.min_fluid_fraction = {min_fluid_fraction!r} [-]: "
                              f"allowed (0, 1)")
         dense_drag_law(drag_law)  # raises with a did-you-mean for unknown names
-        self.point_forces = None  # extra per-particle forces (cfd_dem.point_forces), off
+        self.point_forces = None  # extra per-particle forces (coupling.point_forces), off
         if any_point_force(added_mass, fluid_stress, lift, history_model) or \
                 lift not in LIFT_MODELS or history_model not in HISTORY_MODELS:
             self.point_forces = PointForces(added_mass, fluid_stress, lift, history_model,
@@ -258,7 +258,7 @@ class CoupledModel:
         """Fluid force on every particle [N], shape (N, 3), for the cell velocity ``u_field``
         ((3, nx, ny, nz) [m/s]) and, for model A, the kinematic pressure gradient
         ``grad_p`` ((3, nx, ny, nz) [m/s^2]): drag plus buoyancy (B) or pressure-gradient
-        force (A) in one fused pass (``cfd_dem.fluid_force_kernel``), then the point forces.
+        force (A) in one fused pass (``coupling.fluid_force_kernel``), then the point forces.
         The drag part, the slip ``u_d - v`` and ``c_p`` stay in ``self._kernel``."""
         p = self.dem.particles
         force = self._kernel(p.position, p.velocity, p.radius,
@@ -472,7 +472,7 @@ class CoupledModel:
             points = np.stack([self.probes[k] for k in names])
             values = self.mapper.interpolate(self.pressure(), points).reshape(-1)
             out.update({f"p_{k}": float(v) for k, v in zip(names, values)})
-        if self.extra_diagnostics is not None:  # e.g. cfd_dem.sediment.ChannelDiagnostics
+        if self.extra_diagnostics is not None:  # e.g. cases.sediment_channel.channel.ChannelDiagnostics
             out.update(self.extra_diagnostics(self))
         return out
 

@@ -1,7 +1,7 @@
 """One fused pass for the fluid force on every particle of a coupled step (numerics layer).
 
 Per particle p at position x_p with velocity v_p and radius r_p, in one loop (models.md 3.1,
-3.3, 3.5; the module docstring of ``cfd_dem.coupled``):
+3.3, 3.5; the module docstring of ``coupling.coupled``):
 
 1. trilinear interpolation (``coupling.interpolation.bracket``) of the sampled fields:
    the fluid velocity u (components 0-2), the fluid fraction eps (component 3) and, for

@@ -1,4 +1,5 @@
-"""Time-series columns of the run loop (``timeseries.csv``), SI units."""
+"""Time-series columns of the DEM engine (``timeseries.csv`` of every run), SI units; the coupled
+model appends its fluid columns."""
 
 DEM_COLUMNS = ("time", "step", "kinetic_energy", "translational_energy", "rotational_energy",
                "max_overlap_fraction", "contact_count", "coordination_number", "max_speed",

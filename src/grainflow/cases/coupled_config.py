@@ -132,7 +132,7 @@ class CouplingConfig:
              "(count / l^3 parcels), stiffness and damping x n_p, drag = n_p x the drag of "
              "one original particle")
     added_mass: bool = spec(False, note="added mass c_m rho_f V (Du/Dt - dv/dt), c_m = 0.5 "
-                                        "(cfd_dem.point_forces)")
+                                        "(coupling.point_forces)")
     fluid_stress: bool = spec(False, note="undisturbed-flow force rho_f V Du/Dt (model B only)")
     lift: str = spec("none", note="none | saffman-mei | magnus | saffman-mei+magnus")
     history_model: str = spec("none", note="none | basset | mei-adrian | window | reduced")
@@ -152,7 +152,7 @@ class ProbeConfig:
 
 @dataclass
 class SedimentConfig:
-    """Open-channel sediment transport (``[sediment]``, ``cfd_dem.sediment``): with ``case``
+    """Open-channel sediment transport (``[sediment]``, ``cases.sediment_channel.channel``): with ``case``
     = 1..10 (``sediment_cases.csv``) or a ``friction_velocity`` the builder drives the
     channel with the mean pressure gradient ``rho u_tau^2 / height`` along x, starts the fluid
     at ``initial_velocity_factor u_tau`` and sets the bed's particle count; the run records
@@ -185,7 +185,7 @@ class SedimentConfig:
     probe_points: list[list[float]] = spec(
         [], "m", note="quadrant probes above the bed, each [x, y, z]: probe<i>_u, _v, "
                       "_u_plane, _v_plane, _flux [m/s] and _particles [-] in timeseries.csv "
-                      "(cfd_dem.quadrant; table 4.4)")
+                      "(cases.sediment_channel.quadrant; table 4.4)")
     probe_flux_box: list[float] = spec(
         [0.01, 0.0015, 0.01], "m", note="edges of the particle-flux box centred on each "
                                         "probe (default: 1 x 1 cm^2, 1.5 mm high)")
@@ -204,8 +204,8 @@ class CoupledCaseConfig(CaseConfig):
 
 def check_coupled_consistency(config):
     """Cross-field checks of the fluid and coupling tables (names, faces, probes)."""
-    from grainflow.cfd_dem.coupled import EXCHANGES, MODES, SUBSTEP_DRAG
-    from grainflow.cfd_dem.point_forces import HISTORY_MODELS, LIFT_MODELS
+    from grainflow.coupling.coupled import EXCHANGES, MODES, SUBSTEP_DRAG
+    from grainflow.coupling.point_forces import HISTORY_MODELS, LIFT_MODELS
     from grainflow.physics.dense_drag import DENSE_DRAG_LAWS
 
     f, c = config.fluid, config.coupling
@@ -268,7 +268,7 @@ def check_coupled_consistency(config):
                           f"particles.insert[{files[0]}].method = 'file' (a file gives the "
                           f"particles themselves; write the parcels into the file)")
     if config.sediment is not None:
-        from grainflow.cfd_dem.sediment import check_sediment_config
+        from grainflow.cases.sediment_channel.channel import check_sediment_config
 
         check_sediment_config(config)
     names = [p.name for p in config.probes]

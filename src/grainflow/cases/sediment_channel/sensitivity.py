@@ -41,7 +41,7 @@ the ``timeseries.csv`` rows of the window after the restart time (every
 
 Usage::
 
-    python -m grainflow.cfd_dem.sensitivity RUN_DIR --parameter friction --values 0.25,0.01 \
+    python -m grainflow.cases.sediment_channel.sensitivity RUN_DIR --parameter friction --values 0.25,0.01 \
         --window 0.5 --output DIR [--checkpoint PATH] [--every 1] [--steps-per-collision X] \
         [--no-reference] [--run-dirs]
 """
@@ -59,8 +59,8 @@ from pathlib import Path
 import numpy as np
 
 from grainflow.cases.builder import build_pair_table
-from grainflow.cfd_dem import sediment
-from grainflow.cfd_dem.builder import build_coupled
+from grainflow.cases.sediment_channel import channel as sediment
+from grainflow.cases.coupled_builder import build_coupled
 from grainflow.config import ConfigError, load_config, to_toml
 from grainflow.dem import soft_sphere as ss
 from grainflow.dem.model import minimum_collision_time

@@ -1,6 +1,6 @@
 """Open-channel sediment transport with CFD-DEM (dissertation chapters 4-5; issue 6).
 
-The ``[sediment]`` table of a coupled case (``cfd_dem.config.SedimentConfig``) makes it a
+The ``[sediment]`` table of a coupled case (``cases.coupled_config.SedimentConfig``) makes it a
 sediment channel: x streamwise (periodic), y vertical (no-slip bed, free-slip top), z
 spanwise (periodic). With ``case = 1..10`` (``CASES``, the dissertation's table 4.1) or an
 explicit ``friction_velocity`` u_tau the builder (``resolve_config``) derives, without
@@ -29,10 +29,10 @@ Diagnostics (models.md 5; ``ChannelDiagnostics``, columns in ``timeseries.csv``)
   (parcels carry n_p original volumes, so q does not change with the parcel factor);
 * ``C_f``: friction coefficient ``(u_tau / u_b)^2`` (models.md 5, ``physics.sediment
   .friction_factor``; some texts carry a factor 2, 2 (u_tau/u_b)^2 = tau_w / (rho u_b^2 / 2)).
-* with ``probe_points``: per probe i the quadrant-probe record of ``cfd_dem.quadrant``
+* with ``probe_points``: per probe i the quadrant-probe record of ``cases.sediment_channel.quadrant``
   (``probe<i>_u``, ``_v``, ``_u_plane``, ``_v_plane``, ``_flux``, ``_particles``), so the
   quadrant analysis of table 4.4 can take any window of the run
-  (``python -m grainflow.cfd_dem.quadrant RUN_DIR --recorded I --between A,B``).
+  (``python -m grainflow.cases.sediment_channel.quadrant RUN_DIR --recorded I --between A,B``).
 
 ``slab_profiles`` gives the solids fraction and the solids velocity in horizontal slabs one
 particle diameter thick (dissertation figs. 4.8-4.9), with the exact sphere-slab volumes.
@@ -46,7 +46,7 @@ import math
 import numpy as np
 
 from grainflow.config import ConfigError
-from grainflow.cfd_dem.quadrant import QuadrantProbe, recorded_columns
+from grainflow.cases.sediment_channel.quadrant import QuadrantProbe, recorded_columns
 from grainflow.dem.insertion import vertical_axis
 from grainflow.physics.sediment import shields_parameter
 
@@ -316,9 +316,9 @@ class ChannelDiagnostics:
         u_tau [m/s] for C_f (NaN without it).
     gravity : float
         |g| [m/s^2].
-    probes : sequence of cfd_dem.quadrant.QuadrantProbe, optional
+    probes : sequence of cases.sediment_channel.quadrant.QuadrantProbe, optional
         Quadrant probes sampled with the other columns (``sediment.probe_points``): probe i
-        adds ``cfd_dem.quadrant.recorded_columns(i)``.
+        adds ``cases.sediment_channel.quadrant.recorded_columns(i)``.
     """
 
     def __init__(self, diameter, particle_density, fluid_density, bed_area,
