@@ -147,7 +147,8 @@ def _banner(config, sim, output, stop_time, args):
 
 
 def cmd_run(args):
-    from grainflow.simulation.simulation import RunStopped, Simulation, summary_line
+    from grainflow.cases import build_simulation
+    from grainflow.simulation.simulation import RunStopped, summary_line
 
     _check_stop_time(args.stop_time)
     if args.restart and args.overwrite:
@@ -167,7 +168,7 @@ def cmd_run(args):
     if folder is not None and not args.output and not args.quiet:
         print(f"rerunning {args.case}" + ("" if args.restart else f" into {output}"),
               file=sys.stderr, flush=True)
-    sim = Simulation(config, output, restart=args.restart, progress=not args.quiet,
+    sim = build_simulation(config, output, restart=args.restart, progress=not args.quiet,
                      overwrite=args.overwrite)
     stop_time = args.stop_time
     if args.smoke:

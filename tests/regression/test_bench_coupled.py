@@ -5,13 +5,13 @@ import numpy as np
 
 from grainflow.bench.coupled import format_coupled_bench, run_coupled_bench
 from grainflow.cases import load_case
-from grainflow.simulation.simulation import Simulation
+from grainflow.cases import build_simulation
 
 
 def test_coupled_bench_from_the_case_start_and_from_a_run(tmp_path):
     config = load_case("fluidized-column", ["time.end_time=0.005", "output.plot=false",
                                             "output.snapshot_interval=0"])
-    sim = Simulation(config, tmp_path / "run", progress=False)
+    sim = build_simulation(config, tmp_path / "run", progress=False)
     sim.run()
     assert (tmp_path / "run" / "checkpoint.npz").exists()
     fresh = run_coupled_bench("fluidized-column", steps=2, warmup=1)

@@ -14,7 +14,8 @@ from grainflow.cli import main
 from grainflow.io.snapshots import count_snapshots, read_snapshot
 from grainflow.io.timeseries import read_timeseries
 from grainflow.simulation.checkpoint import load_checkpoint
-from grainflow.simulation.simulation import RunStopped, Simulation
+from grainflow.cases import build_simulation
+from grainflow.simulation.simulation import RunStopped
 
 SHORT = ["time.end_time=0.004", "output.timeseries_interval=0.0004",
          "output.snapshot_interval=0.001", "neighbors.sort_every=2", "neighbors.skin=5e-5",
@@ -23,12 +24,12 @@ SHORT = ["time.end_time=0.004", "output.timeseries_interval=0.0004",
 
 def test_restart_continues_bit_for_bit(tmp_path):
     config = load_case("fcc-bed", SHORT)
-    straight = Simulation(config, tmp_path / "straight", progress=False)
+    straight = build_simulation(config, tmp_path / "straight", progress=False)
     straight.run()
-    split = Simulation(config, tmp_path / "split", progress=False)
+    split = build_simulation(config, tmp_path / "split", progress=False)
     split.run(stop_time=0.0018)
     assert split.model.step_count == 90
-    resumed = Simulation(config, tmp_path / "split", restart=True, progress=False)
+    resumed = build_simulation(config, tmp_path / "split", restart=True, progress=False)
     resumed.run()
     assert resumed.model.rebuild_count > 5  # rebuilds and re-sorts happened on both sides
     a, _ = load_checkpoint(tmp_path / "straight" / "checkpoint.npz")
@@ -48,7 +49,7 @@ def test_restart_continues_bit_for_bit(tmp_path):
 
 def test_run_directory_contents(tmp_path):
     config = load_case("fcc-bed", SHORT[:-1])
-    summary = Simulation(config, tmp_path, progress=False).run()
+    summary = build_simulation(config, tmp_path, progress=False).run()
     for name in ("config.toml", "versions.json", "timeseries.csv", "particles.h5",
                  "particles.xdmf", "checkpoint.npz", "summary.png", "summary.json"):
         assert (tmp_path / name).stat().st_size > 0, name
@@ -63,7 +64,7 @@ def test_run_directory_contents(tmp_path):
 def test_sigint_writes_checkpoint_and_restart_completes(tmp_path):
     config = load_case("fcc-bed", ["time.end_time=0.2", "output.plot=false",
                                    "output.snapshot_interval=0"])
-    sim = Simulation(config, tmp_path, progress=False)
+    sim = build_simulation(config, tmp_path, progress=False)
     sim.model.run(1)  # compile before the timer starts
     timer = threading.Timer(1.5, os.kill, (os.getpid(), signal.SIGINT))
     timer.start()
@@ -74,7 +75,7 @@ def test_sigint_writes_checkpoint_and_restart_completes(tmp_path):
     state, _ = load_checkpoint(tmp_path / "checkpoint.npz")
     step = int(state["counters"][0])
     assert 0 < step < sim.end_step
-    resumed = Simulation(config, tmp_path, restart=True, progress=False)
+    resumed = build_simulation(config, tmp_path, restart=True, progress=False)
     assert resumed.model.step_count == step
     resumed.run(stop_time=(step + 20) * resumed.model.dt)
     assert resumed.model.step_count == step + 20
@@ -83,7 +84,7 @@ def test_sigint_writes_checkpoint_and_restart_completes(tmp_path):
 def test_instability_stops_with_message_and_checkpoint(tmp_path):
     # overlap bound below the resting overlap of the FCC bed: must stop, naming a particle
     config = load_case("fcc-bed", ["safety.max_overlap_fraction=0.0101", "output.plot=false"])
-    sim = Simulation(config, tmp_path, progress=False)
+    sim = build_simulation(config, tmp_path, progress=False)
     with pytest.raises(RunStopped) as stop:
         sim.run()
     assert stop.value.exit_code == 3
@@ -97,7 +98,7 @@ def test_poured_bed_packing_fraction(tmp_path):
         "particles.insert.0.region_upper=[0.025, 0.15, 0.025]",
         "particles.insert.0.region_lower=[0.0, 0.01, 0.0]", "time.end_time=0.5",
         "output.snapshot_interval=0", "output.plot=false"])
-    summary = Simulation(config, tmp_path, progress=False).run()
+    summary = build_simulation(config, tmp_path, progress=False).run()
     # settled: kinetic energy below 1e-6 of the potential energy released by a 5 cm fall
     assert summary["kinetic_energy"] < 1e-6 * 800 * 2.04e-5 * 9.81 * 0.05
     assert 0.55 <= summary["packing_fraction"] <= 0.64

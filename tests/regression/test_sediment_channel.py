@@ -21,7 +21,7 @@ from grainflow.cases.coupled_builder import build_coupled
 from grainflow.cases import load_case
 from grainflow.config import ConfigError, load_config
 from grainflow.io.timeseries import read_timeseries
-from grainflow.simulation.simulation import Simulation
+from grainflow.cases import build_simulation
 
 from sediment_helpers import D, H, LX, LZ, NU, small_channel  # noqa: F401 (shared)
 
@@ -43,7 +43,7 @@ def runs(tmp_path_factory):
     out = {}
     for lam in (1.0, 2.0):
         path = tmp_path_factory.mktemp(f"sed{lam:g}")
-        sim = Simulation(small_channel(lam), path, progress=False)
+        sim = build_simulation(small_channel(lam), path, progress=False)
         volume0 = float(np.sum(sim.model.particles.radius ** 3))
         count0 = sim.model.particles.count
         sim.run()
@@ -79,9 +79,9 @@ def test_channel_diagnostics_and_bed(runs):
 def test_restart_reproduces_the_run_bit_for_bit(runs, tmp_path):
     path_full, sim_full, _, _ = runs[1.0]
     config = small_channel(1.0)
-    first = Simulation(config, tmp_path, progress=False)
+    first = build_simulation(config, tmp_path, progress=False)
     first.run(stop_time=0.016)
-    second = Simulation(config, tmp_path, restart=True, progress=False)
+    second = build_simulation(config, tmp_path, restart=True, progress=False)
     second.run()
     a, b = sim_full.model.state_dict(), second.model.state_dict()
     for key in ("position", "velocity", "fluid.velocity"):
@@ -97,11 +97,11 @@ def test_restart_may_change_the_fluid_step(runs, tmp_path):
     series goes on from the checkpoint at the new step, and the state stays close to the
     uninterrupted run at the old step (the step only changes the discretisation error)."""
     path_full, sim_full, _, _ = runs[1.0]
-    first = Simulation(small_channel(1.0), tmp_path, progress=False)
+    first = build_simulation(small_channel(1.0), tmp_path, progress=False)
     first.run(stop_time=0.016)
     assert first.model.steps == 100 and first.model.time == pytest.approx(0.016)
     finer = small_channel(1.0, overrides=["coupling.substeps=5"])  # fluid dt 1.6e-4 -> 8e-5 s
-    second = Simulation(finer, tmp_path, restart=True, progress=False)
+    second = build_simulation(finer, tmp_path, restart=True, progress=False)
     assert second.end_step == 100 + 200
     assert "substeps = 5" in (tmp_path / "config.toml").read_text()  # what it goes on with
     second.run()

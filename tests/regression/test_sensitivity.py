@@ -19,7 +19,7 @@ import pytest
 from grainflow.cases.sediment_channel import sensitivity as sens
 from grainflow.dem import soft_sphere as ss
 from grainflow.io.timeseries import read_timeseries
-from grainflow.simulation.simulation import Simulation
+from grainflow.cases import build_simulation
 from sediment_helpers import small_channel
 
 T1 = 0.0064  # reference checkpoint after 40 fluid steps of 1.6e-4 s
@@ -29,7 +29,7 @@ WINDOW = 0.0032  # 20 fluid steps
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     path = tmp_path_factory.mktemp("sens_ref")
-    Simulation(small_channel(end_time=T1 + WINDOW), path, progress=False).run(stop_time=T1)
+    build_simulation(small_channel(end_time=T1 + WINDOW), path, progress=False).run(stop_time=T1)
     keep = tmp_path_factory.mktemp("sens_ckpt") / "checkpoint.npz"
     shutil.copy(path / "checkpoint.npz", keep)  # the continuation below overwrites it
     return path, keep
@@ -40,7 +40,7 @@ def test_unchanged_parameter_reproduces_the_reference_continuation(reference):
     model, _, config = sens.restart_model(path, "friction", 0.6, checkpoint=ckpt)
     assert model.steps == 40
     series = sens.run_window(model, 20, every=1)
-    cont = Simulation(small_channel(end_time=T1 + WINDOW), path, restart=True, progress=False)
+    cont = build_simulation(small_channel(end_time=T1 + WINDOW), path, restart=True, progress=False)
     cont.run()
     assert cont.model.steps == model.steps == 60
     a, b = model.state_dict(), cont.model.state_dict()
@@ -125,12 +125,12 @@ def test_run_directories_resume_and_reproduce_the_continuations(reference, tmp_p
     cont = tmp_path / "continuation"
     cont.mkdir()
     shutil.copy(ckpt, cont / "checkpoint.npz")
-    Simulation(small_channel(end_time=T1 + WINDOW), cont, restart=True, progress=False).run()
+    build_simulation(small_channel(end_time=T1 + WINDOW), cont, restart=True, progress=False).run()
     out = tmp_path / "dirs"
     half = sens.value_directory(out, "friction", 0.25)
     config = sens.prepare_value_directory(half, sens.modified_config(toml, "friction", 0.25)[0],
                                           state, T1 + WINDOW)
-    Simulation(config, half, restart=True, progress=False).run(stop_time=T1 + WINDOW / 2)
+    build_simulation(config, half, restart=True, progress=False).run(stop_time=T1 + WINDOW / 2)
     assert read_timeseries(half / "timeseries.csv")["step"].tolist() == [50]
 
     first = sens.run_sensitivity(path, "friction", [0.25], WINDOW, out, checkpoint=ckpt,

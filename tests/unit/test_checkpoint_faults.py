@@ -13,7 +13,8 @@ from grainflow.cli import main
 from grainflow.io.snapshots import SnapshotWriter
 from grainflow.io.timeseries import TimeSeriesWriter
 from grainflow.simulation.checkpoint import load_checkpoint
-from grainflow.simulation.simulation import RunStopped, Simulation
+from grainflow.cases import build_simulation
+from grainflow.simulation.simulation import RunStopped
 
 BASE = ["particles.insert.0.count=50", "output.plot=false", "time.end_time=0.004",
         "output.snapshot_interval=0.001", "output.timeseries_interval=0.0004"]
@@ -22,7 +23,7 @@ BASE = ["particles.insert.0.count=50", "output.plot=false", "time.end_time=0.004
 def test_first_checkpoint_after_a_minute_of_wall_time_then_on_schedule(tmp_path, monkeypatch):
     assert load_case("settle-box").output.checkpoint_first_wall == 60.0
     config = load_case("settle-box", BASE + ["output.checkpoint_wall_interval=50"])
-    sim = Simulation(config, tmp_path, progress=False)
+    sim = build_simulation(config, tmp_path, progress=False)
 
     class Clock:  # one wall second per reading
         now = 0.0
@@ -66,7 +67,7 @@ def _fail_nth_savez(monkeypatch, n):
 
 def test_disk_full_while_checkpointing_keeps_the_last_good_checkpoint(tmp_path, monkeypatch):
     config = load_case("settle-box", BASE + ["output.checkpoint_interval=0.001"])
-    sim = Simulation(config, tmp_path, progress=False)
+    sim = build_simulation(config, tmp_path, progress=False)
     _fail_nth_savez(monkeypatch, 3)  # checkpoints at 0.001 and 0.002 s, then the disk is full
     with pytest.raises(RunStopped) as stop:
         sim.run()
@@ -79,7 +80,7 @@ def test_disk_full_while_checkpointing_keeps_the_last_good_checkpoint(tmp_path, 
     state, _ = load_checkpoint(tmp_path / "checkpoint.npz")
     assert int(state["counters"][0]) == 100 and float(state["time"][0]) == 0.002
     assert not list(tmp_path.glob("*.tmp"))
-    resumed = Simulation(config, tmp_path, restart=True, progress=False)
+    resumed = build_simulation(config, tmp_path, restart=True, progress=False)
     assert resumed.run()["completed"]
 
 
@@ -90,7 +91,7 @@ def test_refused_output_write_stops_the_run_cleanly(tmp_path, monkeypatch, write
     """Writes refused from step 60 on: snapshots come every 50 steps, rows every 20,
     checkpoints every 25."""
     config = load_case("settle-box", BASE + ["output.checkpoint_interval=0.0005"])
-    sim = Simulation(config, tmp_path, progress=False)
+    sim = build_simulation(config, tmp_path, progress=False)
     real = getattr(writer, method)
 
     def refuse(self, *args):

@@ -13,7 +13,7 @@ import pytest
 from grainflow.cases import load_case
 from grainflow.cli import main
 from grainflow.io.timeseries import read_timeseries
-from grainflow.simulation.simulation import Simulation
+from grainflow.cases import build_simulation
 
 #: a settle-box of 50 beads: built in a fraction of a second, 200 smoke steps in about one
 #: (before a case's own --set values, which win)
@@ -25,7 +25,7 @@ def checkpoint_dir(tmp_path_factory):
     """A run folder of the tiny settle-box with a checkpoint at t = 0 (no stepping)."""
     path = tmp_path_factory.mktemp("ckpt") / "run"
     config = load_case("settle-box", ["particles.insert.0.count=50", "output.plot=false"])
-    Simulation(config, path, progress=False).write_checkpoint()
+    build_simulation(config, path, progress=False).write_checkpoint()
     return path
 
 
@@ -143,12 +143,12 @@ def test_bad_input_gives_one_line_and_exit_code(label, argv, setup, code, words,
 
 def test_unexpected_error_is_one_line_and_debug_shows_the_traceback(tmp_path, capsys,
                                                                     monkeypatch):
-    import grainflow.simulation.simulation as simulation
+    import grainflow.cases as cases
 
     def broken(*args, **kwargs):
         raise RuntimeError("something unforeseen\nsecond line")
 
-    monkeypatch.setattr(simulation, "build_model", broken)
+    monkeypatch.setattr(cases, "build_model", broken)
     argv = ["run", "settle-box", "--output", str(tmp_path / "r"), *TINY]
     assert main(argv) == 1
     err = capsys.readouterr().err

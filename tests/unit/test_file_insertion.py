@@ -11,7 +11,7 @@ from grainflow.cases import load_case
 from grainflow.cases.builder import build_model
 from grainflow.cli import main
 from grainflow.config import ConfigError
-from grainflow.simulation.simulation import Simulation
+from grainflow.cases import build_simulation
 
 D = 3.256e-3
 
@@ -104,7 +104,7 @@ def test_file_particles_get_the_generated_insertions_checks(tmp_path):
 def test_a_snapshot_of_another_run_is_a_particle_file(tmp_path):
     source = load_case("settle-box", ["particles.insert.0.count=60", "output.plot=false",
                                       "time.end_time=0.002", "output.snapshot_interval=0"])
-    Simulation(source, tmp_path / "first", progress=False).run()
+    build_simulation(source, tmp_path / "first", progress=False).run()
     h5 = tmp_path / "first" / "particles.h5"
     model, _ = build_model(_file_case(h5))
     with h5py.File(h5, "r") as f:

@@ -30,9 +30,6 @@ ENGINES = ("dem", "fluid")
 
 #: (importer, imported) pairs that still go upward, with the reason; to be removed
 UPWARD = {
-    # the run loop builds the model from the case configuration itself
-    ("grainflow.simulation.simulation", "grainflow.cases.builder"),
-    ("grainflow.simulation.simulation", "grainflow.cases.coupled_builder"),
     # the particles-in-fluid cases read their set-ups through the validation modules
     ("grainflow.particles_in_fluid.config", "grainflow.validation"),
     ("grainflow.particles_in_fluid.config", "grainflow.validation.settling_sphere"),

@@ -11,13 +11,13 @@ from grainflow.cli import main
 from grainflow.io.plots import coupled_panels
 from grainflow.io.snapshots import count_snapshots
 from grainflow.io.timeseries import read_timeseries
-from grainflow.simulation.simulation import Simulation
+from grainflow.cases import build_simulation
 
 
 def test_coupled_summary_has_pressure_drop_and_bed_height(tmp_path):
     config = load_case("fluidized-column", ["time.end_time=0.005",
                                             "output.snapshot_interval=0.0025"])
-    Simulation(config, tmp_path, progress=False).run()
+    build_simulation(config, tmp_path, progress=False).run()
     for name in ("summary.png", "void_fraction.png"):
         assert (tmp_path / name).stat().st_size > 0
     probes = [(p.name, p.point) for p in config.probes]

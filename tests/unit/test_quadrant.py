@@ -134,12 +134,12 @@ def test_probe_on_the_small_channel(tmp_path):
 
 
 def test_probe_cli_from_a_run_directory(tmp_path):
-    from grainflow.simulation.simulation import Simulation
+    from grainflow.cases import build_simulation
     from grainflow.validation.sediment_channel import quadrant_report
     from sediment_helpers import small_channel
 
     run = tmp_path / "run"
-    Simulation(small_channel(end_time=0.0016), run, progress=False).run()
+    build_simulation(small_channel(end_time=0.0016), run, progress=False).run()
     out = tmp_path / "quad"
     qa.main([str(run), "--point", "0.006,0.0035,0.004", "--flux-box", "0.012,0.002,0.008",
              "--window", "0.0016", "--output", str(out), "--reference", "plane"])
@@ -155,7 +155,7 @@ def test_run_records_the_probes_of_its_config(tmp_path):
     over the whole channel (2 H high about either probe) gives q / (2 H), i.e. the run's own
     q* times sqrt((s-1) g d^3) / (2 H);
     the recorded probe feeds the CLI's analysis of a window (``--recorded``, ``--between``)."""
-    from grainflow.simulation.simulation import Simulation
+    from grainflow.cases import build_simulation
     from grainflow.io.timeseries import read_timeseries
     from sediment_helpers import D, H, LX, LZ, small_channel
 
@@ -163,7 +163,7 @@ def test_run_records_the_probes_of_its_config(tmp_path):
     whole = f"sediment.probe_flux_box=[{LX},{2 * H},{LZ}]"
     config = small_channel(end_time=0.0048, overrides=[points, whole])
     run = tmp_path / "run"
-    Simulation(config, run, progress=False).run()
+    build_simulation(config, run, progress=False).run()
     table = read_timeseries(run / "timeseries.csv")
     assert all(c in table for c in qa.recorded_columns(1))
     scale = math.sqrt((2.65 - 1.0) * 9.81 * D ** 3)

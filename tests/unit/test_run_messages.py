@@ -11,7 +11,8 @@ from grainflow.cases import load_case
 from grainflow.cases.builder import build_model
 from grainflow.cli import main
 from grainflow.config import ConfigError
-from grainflow.simulation.simulation import RunStopped, Simulation
+from grainflow.cases import build_simulation
+from grainflow.simulation.simulation import RunStopped
 
 TINY = ["particles.insert.0.count=50", "output.plot=false"]
 
@@ -43,7 +44,7 @@ def test_compiling_line_first_and_eta_without_the_compilation(tmp_path, monkeypa
     config = load_case("settle-box", TINY + ["time.end_time=0.004",
                                              "output.progress_interval=5"])
     stream = io.StringIO()
-    sim = Simulation(config, tmp_path, progress=True, stream=stream)
+    sim = build_simulation(config, tmp_path, progress=True, stream=stream)
 
     class Clock:  # 0.1 wall seconds per reading; the first step takes 60 s (compilation)
         now = 0.0
@@ -89,7 +90,7 @@ def test_escaped_particle_message_names_the_keys(tmp_path):
         "domain.walls=['x-']", "particles.insert.0.region_lower=[0.0, 0.001, 0.0]",
         "particles.insert.0.region_upper=[0.05, 0.006, 0.05]", "time.end_time=0.1"])
     with pytest.raises(RunStopped) as stop:
-        Simulation(config, tmp_path, progress=False).run()
+        build_simulation(config, tmp_path, progress=False).run()
     message = str(stop.value)
     assert stop.value.exit_code == 3 and "\n" not in message
     assert "left the domain" in message and "domain.walls" in message and "time.dt" in message

@@ -7,12 +7,16 @@ The top-level ``kind`` picks the configuration: ``"dem"`` (default; ``grainflow.
 (``grainflow.cases.coupled_config.CoupledCaseConfig``).
 """
 
+import sys
 import tomllib
 from importlib import resources
 from pathlib import Path
 
+from grainflow.cases.builder import build_model
+from grainflow.cases.coupled_builder import build_coupled
 from grainflow.config import ConfigError, load_config
 from grainflow.registry import family
+from grainflow.simulation.simulation import Simulation, check_run_directory
 
 CASES = family("case")
 DEFAULT_CASE = "bubbling-bed"
@@ -56,3 +60,32 @@ def load_case(name_or_path=DEFAULT_CASE, overrides=()):
     (``grainflow.config.load_config`` dispatches on ``kind``).
     """
     return load_config(case_data(name_or_path), overrides)
+
+
+def build(config, restart=False, stream=None):
+    """The model of a DEM or coupled case configuration and the builder's notes.
+
+    Returns ``(model, info)``: a DEMModel for a CaseConfig, a CoupledModel for a coupled case
+    (``kind = "cfd-dem"``; its bed is poured first when the case asks for it, unless
+    ``restart``, whose checkpoint holds the bed). ``stream`` takes the pouring's progress
+    lines (None: silent). Particles-in-fluid cases run through their own runner
+    (``grainflow.particles_in_fluid.runner``).
+    """
+    if hasattr(config, "fluid"):
+        return build_coupled(config, prepare_bed=not restart, stream=stream)
+    return build_model(config)
+
+
+def build_simulation(config, output_dir, restart=False, progress=True, stream=None,
+                     overwrite=True):
+    """The run of a case: its model built (``build``) and handed to the run loop.
+
+    The run folder is checked first (``check_run_directory``), so a folder that cannot take
+    the run ends it before the model is built; the arguments are those of
+    :class:`grainflow.simulation.simulation.Simulation`.
+    """
+    check_run_directory(Path(output_dir), restart, overwrite)
+    model, info = build(config, restart, (stream or sys.stderr) if progress else None)
+    return Simulation(config, output_dir, model, info, restart=restart, progress=progress,
+                      stream=stream, overwrite=overwrite)
+

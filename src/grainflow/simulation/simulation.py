@@ -26,7 +26,6 @@ from pathlib import Path
 
 import numpy as np
 
-from grainflow.cases.builder import build_model
 from grainflow.errors import ConfigError
 from grainflow.io.case_text import to_toml
 from grainflow.dem.insertion import packing_fraction, vertical_axis
@@ -90,33 +89,39 @@ def _format_duration(seconds):
 
 
 class Simulation:
-    """A configured run with its output directory.
+    """A run of a built model with its output directory: the run loop of every DEM and coupled
+    case.
+
+    ``grainflow.cases.build_simulation(config, output_dir, ...)`` builds the model of a case
+    configuration and returns its Simulation; this class itself knows the model only through
+    its public face (``step``, ``dt``, ``time``, ``particles``, ``state``/checkpoint arrays,
+    ``COLUMNS``, the optional ``flow`` and ``fluid_fields``).
 
     Parameters
     ----------
-    config : grainflow.config.CaseConfig
+    config : grainflow.config.CaseConfig or grainflow.cases.coupled_config.CoupledCaseConfig
+        The case: its ``time`` and ``output`` tables give the end and the schedules.
     output_dir : str or Path
+    model : DEMModel or CoupledModel
+        The built model (``grainflow.cases.build``).
+    info : dict, optional
+        The builder's notes: ``warnings`` (printed with the progress), ``pour`` (the poured
+        bed's settling figures).
     restart : bool
         Continue from ``output_dir/checkpoint.npz``.
     progress : bool
         Print progress lines to stderr.
     """
 
-    def __init__(self, config, output_dir, restart=False, progress=True, stream=None,
-                 overwrite=True):
+    def __init__(self, config, output_dir, model, info=None, restart=False, progress=True,
+                 stream=None, overwrite=True):
         self.config = config
         self.output = Path(output_dir)
         self.progress = progress
         self.stream = stream or sys.stderr
         # before any work: a run folder that cannot take the run ends it here
         check_run_directory(self.output, restart, overwrite)
-        if hasattr(config, "fluid"):  # a coupled CFD-DEM case
-            from grainflow.cases.coupled_builder import build_coupled
-
-            self.model, self.info = build_coupled(config, prepare_bed=not restart,
-                                                  stream=self.stream if progress else None)
-        else:
-            self.model, self.info = build_model(config)
+        self.model, self.info = model, dict(info or {})
         if progress:
             for warning in self.info.get("warnings", []):
                 print(f"warning: {warning}", file=self.stream, flush=True)

@@ -971,6 +971,11 @@ def main(argv=None):
     p.add_argument("--nx", type=int, default=32)
     p.add_argument("--ny", type=int, default=48)
     p.add_argument("--nz", type=int, default=32)
+    p.add_argument("--re-tau", type=float, default=180.0,
+                   help="friction Reynolds number u_tau h / nu (the DNS comparison is at 180)")
+    p.add_argument("--beta", type=float, default=1.8,
+                   help="wall-normal stretching of the Tanh grid (first cell y+ grows with "
+                        "Re_tau at a fixed beta)")
     p.add_argument("--stats-start", type=float, default=10.0,
                    help="start of the averaging window [h/u_tau] (statistics are kept in "
                         "windows of stats_window from t = 0, so this may change later)")
@@ -991,7 +996,12 @@ def main(argv=None):
     p.add_argument("--export", metavar="NPZ", help="only write the run's reduced record "
                    "(statistics windows, thinned time series, configuration) to NPZ")
     args = p.parse_args(argv)
+    if not (args.re_tau > 0.0 and math.isfinite(args.re_tau)):
+        p.error(f"--re-tau = {args.re_tau!r}: allowed a finite value > 0")
+    if not (args.beta > 0.0 and math.isfinite(args.beta)):
+        p.error(f"--beta = {args.beta!r}: allowed a finite stretching > 0")
     cfg = ChannelConfig(nx=args.nx, ny=args.ny, nz=args.nz, stats_start=args.stats_start,
+                        re_tau=args.re_tau, beta=args.beta,
                         les=None if args.les == "none" else args.les,
                         interpolation=args.interpolation, initial=args.initial,
                         les_options=_les_options(args.les_option),

@@ -29,7 +29,7 @@ import numpy as np
 
 from grainflow.cases import load_case
 from grainflow.io.timeseries import read_timeseries
-from grainflow.simulation.simulation import Simulation
+from grainflow.cases import build_simulation
 
 DISCARD = 0.15  # s
 RUNS = {
@@ -91,7 +91,7 @@ def run_column_variants(variants, end):
                 f"time.end_time={end}", "output.snapshot_interval=0.1", "output.plot=false",
                 "output.timeseries_interval=0.005"])
             run_dir = Path(tmp) / name
-            Simulation(config, run_dir, progress=False).run()
+            build_simulation(config, run_dir, progress=False).run()
             results[name] = _bed_metrics(run_dir, config)
     return results
 

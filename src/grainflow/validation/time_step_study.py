@@ -42,7 +42,8 @@ import numpy as np
 
 from grainflow.cases import load_case
 from grainflow.dem.model import InstabilityError
-from grainflow.simulation.simulation import RunStopped, Simulation
+from grainflow.cases import build_simulation
+from grainflow.simulation.simulation import RunStopped
 
 END = 2.0  # s
 DISCARD = 0.6  # s
@@ -105,7 +106,7 @@ def _run_one(name, overrides, model, dt, run_dir, end=END, discard=DISCARD):
     guard = _unchecked_soft() if model == "soft" and dt > SOFT_COLLISION_TIME / 10 \
         else contextlib.nullcontext()
     with guard:
-        sim = Simulation(config, run_dir, progress=False)
+        sim = build_simulation(config, run_dir, progress=False)
     try:
         sim.run()
     except (InstabilityError, RunStopped) as error:

@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "tests"))
 
 from sediment_helpers import small_channel  # noqa: E402
 
-from grainflow.simulation.simulation import Simulation  # noqa: E402
+from grainflow.cases import build_simulation  # noqa: E402
 
 
 def main(argv):
@@ -32,7 +32,7 @@ def main(argv):
         "output.timeseries_interval=0.008", "output.snapshot_interval=0.1",
         "output.progress_interval=30", "safety.max_overlap_fraction=0.5", "time.dt=8e-6",
         "coupling.substeps=20"] + overrides)
-    Simulation(config, output, progress=True).run()
+    build_simulation(config, output, progress=True).run()
 
 
 if __name__ == "__main__":

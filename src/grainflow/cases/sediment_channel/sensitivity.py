@@ -232,9 +232,9 @@ def _series_from_timeseries(path, start_time, end_time):
 def run_value_directory(directory, config, progress=True):
     """Run (or continue) one value's directory to its end; returns ``(model, info)``.
     A finished directory (its checkpoint at the end time) is loaded, not run again."""
-    from grainflow.simulation.simulation import Simulation
+    from grainflow.cases import build_simulation
 
-    sim = Simulation(config, directory, restart=True, progress=progress)
+    sim = build_simulation(config, directory, restart=True, progress=progress)
     if sim.model.step_count < sim.end_step:
         if progress:
             print(f"sensitivity: {directory} from t = {sim.model.time:.4g} s to "
