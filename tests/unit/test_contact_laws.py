@@ -135,3 +135,58 @@ def test_rolling_laws_oppose_rotation(name):
     assert np.dot(m, (1.0, -2.0, 0.5)) <= 0.0
     if name == "constant_torque":
         assert np.linalg.norm(m) == pytest.approx(0.1 * 1e-3 * 3.0)
+
+
+def _mindlin(state, vt, vn, overlap, fn=1.0, g_star=1e9, r_eff=1e-3, friction=0.3,
+             tangential_damping=0.0, dt=1e-6):
+    return tangential.mindlin_incremental(*state, *vt, 0.0, 1.0, 0.0, fn, vn, overlap, 1e-4,
+                                          r_eff, 0.0, 0.0, 0.0, tangential_damping, friction,
+                                          g_star, 1.0, 0.0, dt)
+
+
+def test_mindlin_incremental_increment_and_history():
+    kt = 8.0 * 1e9 * math.sqrt(1e-3 * 1e-6)  # 8 G* sqrt(R* delta) = 252.98 N/m
+    out = _mindlin((0.0, 0.0, 0.0), (0.2, 0.0, 0.0), 0.0, 1e-6)
+    assert out[0] == pytest.approx(-kt * 0.2 * 1e-6, rel=1e-14)
+    assert out[3:] == out[:3]  # no dashpot: the force is the elastic state
+    # loading (v_n > 0) at a larger overlap and no tangential motion: the force is kept
+    # (model B's total form would raise it with k_t)
+    state = (-3e-5, 0.0, 1e-5)
+    loaded = _mindlin(state, (0.0, 0.0, 0.0), 0.5, 4e-6)
+    assert loaded[3:] == state
+    # unloading: scaled with the contact radius, sqrt(delta / (delta - v_n dt))
+    unloaded = _mindlin(state, (0.0, 0.0, 0.0), -0.5, 4e-6)
+    assert unloaded[3] == pytest.approx(state[0] * math.sqrt(4e-6 / (4e-6 + 0.5e-6)),
+                                        rel=1e-14)
+    # an increment adds to the stored force with the current stiffness
+    out = _mindlin(state, (0.0, 0.0, -0.1), 0.0, 4e-6)
+    assert out[5] == pytest.approx(1e-5 + 8e9 * math.sqrt(4e-9) * 0.1e-6, rel=1e-14)
+
+
+def test_mindlin_incremental_slides_at_the_coulomb_bound():
+    state = (0.0, 0.0, 0.0)
+    for _ in range(2000):
+        state = _mindlin(state[3:] if len(state) == 6 else state, (1.0, 0.0, 0.0), 0.0,
+                         1e-6, fn=2.0)
+    assert state[0] == pytest.approx(-0.3 * 2.0, rel=1e-14)  # -f F_n against the slip
+    assert state[3] == state[0]  # the stored force is truncated too (no stored slip)
+
+
+def test_hertz_with_constant_stiffness_models_needs_a_tangential_stiffness():
+    from grainflow.dem.interactions import Material, PairParameters, pair_table
+    from grainflow.dem.model import DEMModel
+    from grainflow.dem.particles import Particles
+
+    p = Particles.from_spheres([[0.0, 0.0, 0.0]], 1e-3, 2500.0)
+    table = pair_table([Material("m", 2500.0, 70e9, 0.25)],
+                       lambda i, j: PairParameters(1e4, 0.0, 0.5, 0.3))
+    with pytest.raises(ValueError) as err:
+        DEMModel(p, table, [], (-0.01,) * 3, (0.01,) * 3, [False] * 3, (0, 0, 0), 1e-7,
+                 normal_model="hertz", tangential_model="A-limited")
+    assert str(err.value) == (
+        "contact.tangential_stiffness = 0 N/m: must be > 0 for contact.tangential_model = "
+        "'A-limited' with contact.normal_model = 'hertz' (or use 'B' or "
+        "'mindlin-incremental', k_t = 8 G* sqrt(R* delta), or 'D')")
+    for name in ("B", "D", "mindlin-incremental"):  # no constant k_t: allowed
+        DEMModel(p, table, [], (-0.01,) * 3, (0.01,) * 3, [False] * 3, (0, 0, 0), 1e-7,
+                 normal_model="hertz", tangential_model=name)

@@ -414,7 +414,8 @@ def lever_arm_share(normal, vn, k_wall=2e4):
 
 
 SLIDING_MODELS = [("linear", "A-limited"), ("linear", "B"), ("linear", "C"), ("linear", "D"),
-                  ("hertz", "A-limited"), ("hertz", "B"), ("hertz", "C"), ("hertz", "D")]
+                  ("hertz", "A-limited"), ("hertz", "B"), ("hertz", "C"), ("hertz", "D"),
+                  ("hertz", "mindlin-incremental")]
 
 
 @pytest.mark.parametrize("normal, tangential", SLIDING_MODELS)
@@ -492,7 +493,7 @@ def resting_sphere(normal, tangential, normal_vector, velocity, spin, steps=2000
     return worst / (m * G), model
 
 
-TANGENTIAL_MODELS = ["A", "A-limited", "B", "C", "D"]
+TANGENTIAL_MODELS = ["A", "A-limited", "B", "C", "D", "mindlin-incremental"]
 TILTED = (0.3, 1.0, -0.45)  # a plane normal off every axis
 
 
@@ -613,3 +614,122 @@ def test_stuck_contact_point_rebound_with_tangential_damping(tangential):
     # and the default dashpot (alpha of e = 1, i.e. none) is the undamped oscillator
     assert stuck_impact(1.0, "wall", tangential, speed=0.002, steps=4000) == pytest.approx(
         stuck_oscillator_ratio(1.0), abs=5.0 * 2.4e-4)
+
+
+# ---------------------------------------------------------------- stick regime: Maw et al.
+#: the oblique elastic impact of the stick-regime tests: glass on the rigid wall, Hertz,
+#: e = 1, f = 0.3, V_n = 0.2 m/s (delta_max/R = 4.4e-4)
+MBF_FRICTION, MBF_SPEED = 0.3, 0.2
+
+
+def mbf_chi():
+    """k_t/k_n of the tangent stiffnesses, 8 G* a / (2 E* a) = 2 (1 - nu)/(2 - nu), the factor
+    of Maw, Barber & Fawcett's normalised tangential velocity psi = chi u/(f V_n) (u the
+    contact point's tangential velocity). In gross sliding at e = 1 psi drops by
+    4 kappa = 7 chi (kappa = (1 + m R^2/I)(1 - nu)/(2 - nu) = 1.5 for nu = 0.25)."""
+    nu = GLASS.poisson_ratio
+    return 2.0 * (1.0 - nu) / (2.0 - nu)
+
+
+def mindlin_ode_rebound(psi1, steps=40000, friction=MBF_FRICTION, speed=MBF_SPEED,
+                        deformed_lever=True):
+    """psi2 of the incremental Mindlin law for a sphere on a rigid wall, integrated here
+    independently of the engine: the elastic Hertz normal history delta(t) from the ODE
+    (``hertz_ode``), then on ``steps`` uniform steps of the contact time the centre velocity
+    v, the spin w and the elastic tangential force F, with the lever arm l = R - delta of
+    the deformed sphere (``deformed_lever``; else R)::
+
+        m dv/dt = F,   I dw/dt = l F,   u = v + l w   (contact-point slip),
+        dF/dt = -8 G* sqrt(R delta) u + min(0, delta'/(2 delta)) F,   |F| <= f F_n
+
+    (a kick-drift-kick split: the unloading factor as the ratio of contact radii over the
+    step, the Coulomb bound as a projection). psi2 = chi (v + R w)/(f V_n) after the
+    contact. ``friction = inf``: the no-slip theory (psi2/psi1 returned as the second
+    value in every case)."""
+    m = sphere_mass(R_GLASS, GLASS.density)
+    inertia = 0.4 * m * R_GLASS**2
+    e_star = youngs_star((GLASS.youngs_modulus, GLASS.poisson_ratio))
+    g_star = shear_star((GLASS.youngs_modulus, GLASS.poisson_ratio))
+    ode = hertz_ode(m, R_GLASS, e_star, speed)
+    chi = mbf_chi()
+    scale = 1.0 if math.isinf(friction) else friction
+    v = psi1 * scale * speed / chi
+    u0, w = v, 0.0
+    h = ode["duration"] / steps
+    t_end = (np.arange(steps) + 1.0) * h
+    delta_end = ode["overlap"](t_end)
+    delta_start = ode["overlap"](t_end - h)
+    delta_mid = ode["overlap"](t_end - 0.5 * h)
+    kt = 8.0 * g_star * np.sqrt(R_GLASS * delta_mid)
+    lever = R_GLASS - (delta_mid if deformed_lever else 0.0 * delta_mid)
+    bound = friction * ode["force"](t_end)
+    force = 0.0
+    for i in range(steps):
+        v += 0.5 * h * force / m
+        w += 0.5 * h * lever[i] * force / inertia
+        if delta_end[i] < delta_start[i] and delta_end[i] > 0.0:
+            force *= math.sqrt(delta_end[i] / delta_start[i])
+        force -= kt[i] * (v + lever[i] * w) * h
+        if abs(force) > bound[i]:
+            force = math.copysign(bound[i], force)
+        v += 0.5 * h * force / m
+        w += 0.5 * h * lever[i] * force / inertia
+    u = v + R_GLASS * w
+    return chi * u / (scale * speed), u / u0
+
+
+def mbf_engine_rebound(psi1, steps=2000, friction=MBF_FRICTION, speed=MBF_SPEED,
+                       tangential="mindlin-incremental"):
+    """psi2 (and the measured restitution) of the engine's oblique impact at psi1 (no spin,
+    contact-point velocity = centre velocity chi^-1 psi1 f V_n)."""
+    m = sphere_mass(R_GLASS, GLASS.density)
+    e_star = youngs_star((GLASS.youngs_modulus, GLASS.poisson_ratio))
+    dt = hertz_closed_forms(m, R_GLASS, e_star, speed)[0] / steps
+    u0 = psi1 * friction * speed / mbf_chi()
+    model = build([[0.0, R_GLASS + 0.5 * speed * dt, 0.0]], R_GLASS, GLASS.density, 0,
+                  [[u0, -speed, 0.0]], [GLASS], dt, normal="hertz", tangential=tangential,
+                  walls=[rigid_floor()], friction=friction)
+    run_contact(model, wall_overlap)
+    p = model.particles
+    u = p.velocity[0, 0] + R_GLASS * p.angular_velocity[0, 2]
+    return mbf_chi() * u / (friction * speed), p.velocity[0, 1] / speed
+
+
+#: psi1 -> measured |psi2(engine, dt = t_c/4000) - psi2(ODE, 40000 steps)|: in the stick
+#: regime (psi1 <= 1) first order in dt (twice that at t_c/2000: the steps in which the
+#: contact starts and ends), in partial slip the ODE's own step error (1e-5), in gross
+#: sliding round-off; tolerances about 5 x these
+MBF_MEASURED = {0.05: 1.9e-5, 0.5: 2.3e-4, 1.0: 4.5e-4, 2.0: 3.6e-6, 4.0: 9.1e-6}
+
+
+@pytest.mark.parametrize("psi1", sorted(MBF_MEASURED))
+def test_mindlin_incremental_oblique_impact_against_its_contact_ode(psi1):
+    engine, e = mbf_engine_rebound(psi1, steps=4000)
+    assert e == pytest.approx(1.0, abs=5e-11)  # elastic (measured -8.7e-12)
+    reference, _ = mindlin_ode_rebound(psi1)
+    assert abs(engine - reference) < 5.0 * MBF_MEASURED[psi1]
+
+
+def test_mindlin_incremental_stick_limit_is_the_no_slip_theory():
+    # psi1 -> 0 (Maw, Barber & Fawcett's small-angle limit): psi2/psi1 tends to the rebound
+    # ratio of the no-slip elastic tangential theory, the same ODE without the Coulomb bound:
+    # 0.56994 with the deformed lever arm (0.57072 with R). Measured at psi1 = 0.05 (the
+    # contact slips only near its end): 0.57044 at dt = t_c/2000, 0.57007 at t_c/4000
+    _, no_slip = mindlin_ode_rebound(1.0, friction=math.inf)
+    assert no_slip == pytest.approx(0.56994, abs=2e-5)  # the ODE itself: 80000 steps 4e-8
+    engine, _ = mbf_engine_rebound(0.05, steps=4000)
+    assert abs(engine / 0.05 - no_slip) < 6e-4  # measured 1.3e-4 (4.6 x)
+    # the contact point reverses its tangential velocity (psi2 < 0) only past psi1 = 1,
+    # where the initial stick ends (F/(f F_n) = psi1 at first touch)
+    assert mbf_engine_rebound(1.0, steps=4000)[0] > 0.0 > mbf_engine_rebound(2.0, steps=4000)[0]
+
+
+def test_mindlin_incremental_gross_sliding_limit():
+    # psi1 >> 4 kappa = 7 chi = 6: psi2 = psi1 - 7 chi, the rigid-body impulse theory at e = 1,
+    # up to the lever arm R - delta: + 5 chi (int delta F_n dt)/(R J_n) (lever_arm_share,
+    # 4.0e-4 here). Measured: 1.8e-10 (dt = t_c/2000)
+    chi = mbf_chi()
+    for psi1 in (8.0, 10.0):
+        engine, _ = mbf_engine_rebound(psi1)
+        theory = psi1 - 7.0 * chi + 5.0 * chi * lever_arm_share("hertz", MBF_SPEED)
+        assert engine == pytest.approx(theory, abs=1e-9)

@@ -137,7 +137,8 @@ def oblique(quick):
     f = 0.1
     out = {}
     fig, axes = _figure((1, 3), (16, 4.6))
-    for normal, tangential in (("linear", "A-limited"), ("hertz", "B"), ("linear", "D")):
+    for normal, tangential in (("linear", "A-limited"), ("hertz", "B"), ("linear", "D"),
+                               ("hertz", "mindlin-incremental")):
         for e in (0.5, 1.0):
             key = f"{normal}+{tangential}, e = {e:g}"
             rows = []
@@ -208,6 +209,53 @@ def stiffness_ratios(quick):
     return out
 
 
+def stick_regime(quick):
+    """Maw, Barber & Fawcett's chart: psi2 against psi1 for the incremental Mindlin law (and
+    models B and D for comparison) against the law's contact ODE and the two limits."""
+    psis = [0.05, 0.5, 1.0, 2.0, 4.0, 8.0] if quick else list(np.round(np.concatenate(
+        [np.geomspace(0.02, 0.5, 6), np.arange(0.75, 10.01, 0.25)]), 4))
+    chi = cases.mbf_chi()
+    _, no_slip = cases.mindlin_ode_rebound(1.0, friction=math.inf)
+    _, no_slip_rigid_lever = cases.mindlin_ode_rebound(1.0, friction=math.inf,
+                                                       deformed_lever=False)
+    out = {"psi1": [float(p) for p in psis], "chi": chi, "four_kappa": 7.0 * chi,
+           "no_slip_ratio": no_slip, "no_slip_ratio_lever_R": no_slip_rigid_lever,
+           "ode": [], "mindlin-incremental": [], "B": [], "D": []}
+    for psi in psis:
+        out["ode"].append(float(cases.mindlin_ode_rebound(psi)[0]))
+        out["mindlin-incremental"].append(float(cases.mbf_engine_rebound(psi, steps=4000)[0]))
+        for name in ("B", "D"):
+            out[name].append(float(cases.mbf_engine_rebound(psi, steps=4000, tangential=name)[0]))
+    diff = np.abs(np.array(out["mindlin-incremental"]) - np.array(out["ode"]))
+    psi_arr = np.array(psis)
+    out["max_abs_error_vs_ode"] = {"stick (psi1 <= 1)": float(diff[psi_arr <= 1.0].max()),
+                                   "psi1 > 1": float(diff[psi_arr > 1.0].max())}
+    fig, axes = _figure((1, 2), (13, 4.8))
+    ax = axes[0, 0]
+    fine = np.linspace(0.0, 10.0, 200)
+    ax.plot(fine, no_slip * fine, "k:", lw=1, label=f"no slip: psi2 = {no_slip:.4f} psi1")
+    ax.plot(fine, fine - 7.0 * chi, "k--", lw=1, label="gross sliding: psi2 = psi1 - 4 kappa")
+    ax.plot(psis, out["ode"], "k-", lw=1.2, label="contact ODE of the law (independent)")
+    ax.plot(psis, out["mindlin-incremental"], "o", mfc="none", label="mindlin-incremental")
+    ax.plot(psis, out["B"], "x", label="B (total-form Mindlin spring)")
+    ax.plot(psis, out["D"], "+", label="D")
+    ax.set_ylim(-2.0, 4.5)
+    ax.set_xlabel("psi1 = chi u / (f V_n), incidence")
+    ax.set_ylabel("psi2 = chi u' / (f V_n), rebound")
+    ax.set_title(f"contact-point rebound, Hertz, e = 1, f = {cases.MBF_FRICTION}, "
+                 f"nu = {cases.GLASS.poisson_ratio}")
+    ax.legend(fontsize="small")
+    ax.grid(alpha=0.3)
+    ax = axes[0, 1]
+    ax.semilogy(psis, np.maximum(diff, 1e-16), "o-", mfc="none")
+    ax.set_xlabel("psi1")
+    ax.set_ylabel("|psi2 engine - psi2 ODE|")
+    ax.set_title("mindlin-incremental against its contact ODE (dt = t_c/4000)")
+    ax.grid(alpha=0.3, which="both")
+    fig.savefig(HERE / "stick_regime.png", dpi=110)
+    return out
+
+
 def no_spurious_force():
     n = np.asarray(cases.TILTED) / np.linalg.norm(cases.TILTED)
     out = {}
@@ -230,6 +278,7 @@ def main(argv=None):
     metrics["gross_sliding"] = oblique(args.quick)
     metrics["stiffness_ratio"] = stiffness_ratios(args.quick)
     metrics["no_spurious_force"] = no_spurious_force()
+    metrics["stick_regime"] = stick_regime(args.quick)
     metrics["runtime_s"] = time.perf_counter() - start
     (HERE / "metrics.json").write_text(json.dumps(metrics, indent=1) + "\n")
     print(f"wrote {HERE / 'metrics.json'} in {metrics['runtime_s']:.0f} s")

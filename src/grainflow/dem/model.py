@@ -40,8 +40,8 @@ from grainflow.dem.interactions import with_rigid_walls
 from grainflow.dem.walls import expand_walls, expanded_rigidity
 from grainflow.numerics import neighbors as nb
 from grainflow.numerics.compile import parallel_and_serial
-from grainflow.physics.contact import NORMAL_LAWS, ROLLING_LAWS, TANGENTIAL_LAWS, \
-    TANGENTIAL_STATE_PARITY
+from grainflow.physics.contact import CONSTANT_STIFFNESS_MODELS, NORMAL_LAWS, ROLLING_LAWS, \
+    TANGENTIAL_LAWS, TANGENTIAL_STATE_PARITY
 from grainflow.physics.contact.normal import CLIPPED_LAWS
 from grainflow.physics.contact.parameters import (damping_ratio_for_clipped_restitution,
                                                   linear_collision_time)
@@ -218,6 +218,14 @@ class DEMModel:
                 bool(clip_normal_force))
             self._pair_kernel, self._wall_kernel = kernels["parallel" if self.parallel
                                                            else "serial"]
+            if normal_model == "hertz" and tangential_model in CONSTANT_STIFFNESS_MODELS:
+                kt = float(self.table[..., ss.P_TANGENTIAL_STIFFNESS].min())
+                if not kt > 0.0:
+                    raise ValueError(
+                        f"contact.tangential_stiffness = {kt:g} N/m: must be > 0 for "
+                        f"contact.tangential_model = {tangential_model!r} with "
+                        f"contact.normal_model = 'hertz' (or use 'B' or 'mindlin-incremental', "
+                        f"k_t = 8 G* sqrt(R* delta), or 'D')")
         # the pair state's signs when a pair changes owner (hard spheres store none)
         self._state_parity = np.array(TANGENTIAL_STATE_PARITY.get(tangential_model,
                                                                   (-1.0, -1.0, -1.0)))

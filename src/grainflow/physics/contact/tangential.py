@@ -1,4 +1,5 @@
-"""Tangential contact models A, A-limited, B, C and D (dissertation chapter 7; models.md 4.2).
+"""Tangential contact models A, A-limited, B, C and D (dissertation chapter 7; models.md 4.2)
+and the incremental Mindlin law ``mindlin_incremental``.
 
 Every tangential law has the signature::
 
@@ -172,3 +173,47 @@ def model_d(s0, s1, s2, vtx, vty, vtz, nx, ny, nz, normal_force, approach_veloci
     magnitude = min(s0 * abs(normal_force), 2.0 / 7.0 * effective_mass * vt / dt)
     scale = -magnitude / vt
     return scale * vtx, scale * vty, scale * vtz, s0, s1, 0.0
+
+
+@njit(cache=True, inline="always")
+def mindlin_incremental(s0, s1, s2, vtx, vty, vtz, nx, ny, nz, normal_force, approach_velocity,
+                        overlap, effective_mass, effective_radius, normal_tangent_stiffness,
+                        tangential_stiffness, damping_factor, tangential_damping, friction,
+                        shear_modulus, restitution, tangential_restitution, dt):
+    """Incremental no-slip Mindlin law with Coulomb slip ("mindlin-incremental").
+
+    The stored state is the elastic tangential force ``F_e`` on i [N], updated as::
+
+        F_e <- F_e (a / a_old)        when the contact unloads (v_n < 0),
+                                      a / a_old = sqrt(delta_n / (delta_n - v_n dt))
+        F_e <- F_e - k_t v_t dt,      k_t = 8 G* sqrt(R* delta_n)     [N/m]
+        F_e <- F_e f |F_n| / |F_e|    if |F_e| > f |F_n|              (slip)
+        F_t  = F_e - eta_t v_t,       eta_t = alpha_t sqrt(m* k_t), capped at f |F_n|
+
+    after ``F_e`` is rotated onto the current tangent plane (length kept). The increment
+    is the no-slip tangential stiffness of Mindlin (1949) at the current contact radius
+    a = sqrt(R* delta_n) (the Hertz contact), applied to the change of the tangential
+    displacement, so the force carries the loading history (Mindlin & Deresiewicz 1953;
+    the no-slip model compared by Di Renzo & Di Maio 2004); on unloading the force shrinks with the
+    contact radius, as Thornton, Cummins & Cleary (2013) recommend (the rate form
+    dF_e/dt = -k_t v_t + F_e v_n / (2 delta_n) for v_n < 0; the overlap change over the step
+    is taken as v_n dt, the kernel's exact rate of the overlap). Unlike model B (k_t times
+    the total displacement), a growing normal load does not raise the tangential force by
+    itself. Requires G* > 0 (the materials' Young's modulus and Poisson ratio) and is meant
+    for the Hertz normal law. Units: forces [N], velocities [m/s], lengths [m], G* [Pa].
+    """
+    s0, s1, s2 = _rotate_onto_plane(s0, s1, s2, nx, ny, nz)
+    if approach_velocity < 0.0:
+        shrink = math.sqrt(overlap / (overlap - approach_velocity * dt))
+        s0 *= shrink
+        s1 *= shrink
+        s2 *= shrink
+    kt = 8.0 * shear_modulus * math.sqrt(effective_radius * overlap)
+    s0 -= kt * vtx * dt
+    s1 -= kt * vty * dt
+    s2 -= kt * vtz * dt
+    bound = friction * abs(normal_force)
+    s0, s1, s2 = _coulomb_cap(s0, s1, s2, bound)
+    eta = tangential_damping * math.sqrt(effective_mass * kt)
+    fx, fy, fz = _coulomb_cap(s0 - eta * vtx, s1 - eta * vty, s2 - eta * vtz, bound)
+    return fx, fy, fz, s0, s1, s2
