@@ -2,9 +2,9 @@
 grainflow module goes to the importer's own layer or below, the two engines do not import each
 other, and the modules import each other without cycles.
 
-The imports that still go upward are listed in ``UPWARD`` with the reason; the test fails on
-any import upward that is not listed, and on a listed one that is gone (so the list shrinks
-with the code and never hides a new one).
+An import that has to go upward for a while would be listed in ``UPWARD`` with its reason;
+the test fails on any import upward that is not listed, and on a listed one that is gone (so
+the list shrinks with the code and never hides a new one). None is listed.
 """
 
 import ast
@@ -28,15 +28,8 @@ LAYERS = (
 )
 ENGINES = ("dem", "fluid")
 
-#: (importer, imported) pairs that still go upward, with the reason; to be removed
-UPWARD = {
-    # the particles-in-fluid cases read their set-ups through the validation modules
-    ("grainflow.particles_in_fluid.config", "grainflow.validation"),
-    ("grainflow.particles_in_fluid.config", "grainflow.validation.settling_sphere"),
-    ("grainflow.particles_in_fluid.config", "grainflow.validation.oscillating_sphere"),
-    ("grainflow.particles_in_fluid.config", "grainflow.validation.bouncing_sphere"),
-    ("grainflow.particles_in_fluid.runner", "grainflow.validation.oscillating_sphere"),
-}
+#: (importer, imported) pairs that may still go upward, each with its reason; none is left
+UPWARD = set()
 
 
 def _module_name(path):

@@ -13,10 +13,10 @@ Each CSV is an unchanged copy of the project's reference table of the same name 
 with its provenance header (``#`` lines: source, set-up parameters, units, column meanings).
 They are package data (``pyproject.toml``), so an installed grainflow, wheel or editable,
 needs nothing beside it. Read them through :func:`reference_path` or :func:`reference_text`;
-``grainflow.validation.read_reference_csv(reference_path(kind, name))`` gives the header and
-the rows.
+``read_reference_csv(reference_path(kind, name))`` gives the header and the rows.
 """
 
+import csv
 from importlib import resources
 
 #: the folders of reference data
@@ -34,7 +34,7 @@ def reference_path(kind, name):
 
     Returns an ``importlib.resources`` Traversable (a ``pathlib.Path`` for an ordinary install,
     wheel or editable): ``open()`` and ``read_text()`` work on it, and so does
-    ``grainflow.validation.read_reference_csv``. Raises ValueError for a ``kind`` not in
+    :func:`read_reference_csv`. Raises ValueError for a ``kind`` not in
     :data:`KINDS`, FileNotFoundError for a file that is not there.
     """
     _check_kind(kind)
@@ -56,3 +56,43 @@ def reference_names(kind):
     folder = resources.files(__name__) / kind
     return sorted(entry.name for entry in folder.iterdir()
                   if entry.is_file() and entry.name.endswith(".csv"))
+
+
+def table_file(name):
+    """The packaged dissertation table ``NAME`` (``tables/NAME``)."""
+    return reference_path("tables", name)
+
+
+def experiment_file(name):
+    """The packaged digitised experiment ``NAME`` (``experiments/NAME``)."""
+    return reference_path("experiments", name)
+
+
+def read_reference_csv(path):
+    """Read a reference CSV: ``(header, rows)``.
+
+    ``path`` is a file path or a Traversable of the package data (``table_file``,
+    ``experiment_file``, ``grainflow.data.reference_path``).
+
+    ``header`` is the text of the leading ``#`` lines (the provenance, which also states the
+    set-up parameters); ``rows`` is a list of dicts keyed by the column names, with every
+    value that parses as a float converted to float.
+    """
+    header_lines, body = [], []
+    opened = path.open(newline="") if hasattr(path, "is_file") else open(path, newline="")
+    with opened as handle:
+        for line in handle:
+            if line.startswith("#") and not body:
+                header_lines.append(line[1:].strip())
+            elif line.strip():
+                body.append(line)
+    rows = []
+    for row in csv.DictReader(body):
+        parsed = {}
+        for key, value in row.items():
+            try:
+                parsed[key] = float(value)
+            except (TypeError, ValueError):
+                parsed[key] = value
+        rows.append(parsed)
+    return "\n".join(header_lines), rows

@@ -29,6 +29,10 @@ from dataclasses import dataclass, field
 
 from grainflow.config import (ConfigError, apply_override, check_choice, check_ranges,
                               from_dict, spec)
+from grainflow.particles_in_fluid import tables
+from grainflow.physics.contact.parameters import (damping_factor_from_restitution,
+                                                  linear_collision_time)
+from grainflow.physics.history import HISTORY_MODELS, make_history_model
 
 KIND = "particles-in-fluid"
 TABLES = ("", "settling", "oscillating", "bouncing")
@@ -170,76 +174,69 @@ def _pick(rows, key, run, table):
 def table_values(table, run):
     """Nested dict of case values for row ``run`` of reference table ``table``.
 
-    Reads the rows through the validation modules' loaders and sets the run up as the
-    validation does (its time step and duration rules, its constants).
+    Reads the rows through ``grainflow.particles_in_fluid.tables`` and sets the run up with
+    the rules of that module (time step and duration, constants), as the validation of the
+    same name does.
     """
     if table == "settling":
-        from grainflow.validation import settling_sphere as sv
-
-        c = _pick(sv.load_cases(), "run", run, table)
-        return {"gravity": [0.0, 0.0, -sv.GRAVITY],
+        c = _pick(tables.settling_cases(), "run", run, table)
+        return {"gravity": [0.0, 0.0, -tables.GRAVITY],
                 "fluid": {"density": c["fluid_density"],
                           "dynamic_viscosity": c["dynamic_viscosity"], "flow": "quiescent"},
                 "particle": {"diameter": c["diameter"], "density": c["particle_density"]},
-                "forces": {"added_mass_coefficient": sv.ADDED_MASS},
-                "time": {"dt": c["tau_e"] / sv.DT_PER_TAU,
-                         "end_time": max(sv.END_TAU * c["tau_e"], sv.END_TAU_D * c["tau_d"])}}
+                "forces": {"added_mass_coefficient": tables.ADDED_MASS},
+                "time": {"dt": c["tau_e"] / tables.SETTLING_DT_PER_TAU,
+                         "end_time": max(tables.SETTLING_END_TAU * c["tau_e"],
+                                         tables.SETTLING_END_TAU_D * c["tau_d"])}}
     if table == "oscillating":
-        from grainflow.validation import oscillating_sphere as ov
-
-        r = _pick(ov.load_runs(), "run", run, table)
-        rho = ov.REFERENCE_DENSITY
+        r = _pick(tables.oscillating_runs(), "run", run, table)
+        rho = tables.OSCILLATING_REFERENCE_DENSITY
         period = 2.0 * math.pi / r["omega"]
-        return {"gravity": [0.0, 0.0, -ov.GRAVITY],
+        return {"gravity": [0.0, 0.0, -tables.GRAVITY],
                 "fluid": {"density": rho, "dynamic_viscosity": r["nu"] * rho,
                           "flow": "quiescent"},
                 # the moving system's effective density S rho_f (S from the table header)
                 "particle": {"diameter": r["diameter"], "density": r["density_ratio"] * rho},
-                "forces": {"added_mass_coefficient": ov.ADDED_MASS},
+                "forces": {"added_mass_coefficient": tables.ADDED_MASS},
                 "motion": {"kind": "oscillating", "amplitude": r["amplitude"],
                            "angular_frequency": r["omega"]},
-                "time": {"dt": period / ov.STEPS_PER_PERIOD,
-                         "end_time": ov.N_PERIODS * period}}
+                "time": {"dt": period / tables.OSCILLATING_STEPS_PER_PERIOD,
+                         "end_time": tables.OSCILLATING_PERIODS * period}}
     if table == "bouncing":
-        from grainflow.physics.contact.parameters import (damping_factor_from_restitution,
-                                                          linear_collision_time)
-        from grainflow.validation import bouncing_sphere as bv
-
-        c = _pick(bv.load_cases(), "fig", run, table)
+        c = _pick(tables.bouncing_cases(), "fig", run, table)
         d, rho_p, rho_f = c["diameter"], c["particle_density"], c["fluid_density"]
         r, ui = 0.5 * d, c["impact_velocity"]
-        g_b = (1.0 - rho_f / rho_p) * bv.GRAVITY
+        g_b = (1.0 - rho_f / rho_p) * tables.GRAVITY
         m_p = rho_p * math.pi * d**3 / 6.0
-        t_c = linear_collision_time(bv.STIFFNESS, m_p,
-                                    damping_factor_from_restitution(bv.DRY_RESTITUTION))
-        return {"gravity": [0.0, 0.0, -bv.GRAVITY],
+        t_c = linear_collision_time(tables.BOUNCING_STIFFNESS, m_p,
+                                    damping_factor_from_restitution(
+                                        tables.BOUNCING_DRY_RESTITUTION))
+        return {"gravity": [0.0, 0.0, -tables.GRAVITY],
                 "fluid": {"density": rho_f, "dynamic_viscosity": c["dynamic_viscosity"],
                           "flow": "quiescent"},
                 # released from rest so that the free fall (weight + buoyancy) hits at U_i
                 "particle": {"diameter": d, "density": rho_p,
                              "initial_position": [0.0, 0.0, r + ui * ui / (2.0 * g_b)],
                              "initial_velocity": [0.0, 0.0, 0.0]},
-                "forces": {"added_mass_coefficient": bv.ADDED_MASS,
+                "forces": {"added_mass_coefficient": tables.ADDED_MASS,
                            "activate_at_contact": True},
-                "wall": {"enabled": True, "stiffness": bv.STIFFNESS,
-                         "restitution_coefficient": bv.DRY_RESTITUTION, "height": 0.0},
-                "time": {"dt": t_c / bv.STEPS_PER_CONTACT,
-                         "end_time": ui / g_b + bv.END_TIME * r / ui}}
+                "wall": {"enabled": True, "stiffness": tables.BOUNCING_STIFFNESS,
+                         "restitution_coefficient": tables.BOUNCING_DRY_RESTITUTION,
+                         "height": 0.0},
+                "time": {"dt": t_c / tables.BOUNCING_STEPS_PER_CONTACT,
+                         "end_time": ui / g_b + tables.BOUNCING_END_TIME * r / ui}}
     raise ConfigError(f"case.table = {table!r}: allowed {', '.join(repr(t) for t in TABLES)}")
 
 
 def table_row(config):
-    """The raw row (dict) of ``config.case`` from the validation loader, or None."""
+    """The raw row (dict) of ``config.case`` from its table's loader, or None."""
     table, run = config.case.table, config.case.run
     if table == "settling":
-        from grainflow.validation.settling_sphere import load_cases
-        return _pick(load_cases(), "run", run, table)
+        return _pick(tables.settling_cases(), "run", run, table)
     if table == "oscillating":
-        from grainflow.validation.oscillating_sphere import load_runs
-        return _pick(load_runs(), "run", run, table)
+        return _pick(tables.oscillating_runs(), "run", run, table)
     if table == "bouncing":
-        from grainflow.validation.bouncing_sphere import load_cases
-        return _pick(load_cases(), "fig", run, table)
+        return _pick(tables.bouncing_cases(), "fig", run, table)
     return None
 
 
@@ -327,8 +324,6 @@ def check_pif_consistency(config):
         raise ConfigError(f"fluid.angular_frequency = {config.fluid.angular_frequency!r} rad/s:"
                           " allowed > 0 for fluid.flow = 'oscillating'")
     if config.forces.history_model:
-        from grainflow.physics.history import HISTORY_MODELS
-
         check_choice("forces.history_model", config.forces.history_model,
                 tuple(HISTORY_MODELS.names()))
         if config.forces.set != "all" and config.forces.history_model != "none":
@@ -336,8 +331,6 @@ def check_pif_consistency(config):
                               "allowed only with forces.set = 'all' (or 'none')")
     name, opts = history_options(config.forces, steps=1)
     if name is not None:
-        from grainflow.physics.history import make_history_model
-
         try:
             make_history_model(name, **opts)
         except (KeyError, ValueError) as exc:

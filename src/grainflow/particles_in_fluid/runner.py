@@ -14,7 +14,7 @@
   history force starts from zero at the collision, dissertation 3.5.3). The wall is
   frictionless (normal impacts);
 * ``[motion] kind = "oscillating"``: x = A cos(w t) along x; drag, added mass and inertia from
-  ``validation.oscillating_sphere.cycle_forces``, the history force of the configured model
+  ``particles_in_fluid.tables.oscillating_forces``, the history force of the configured model
   on the same prescribed slip (``split`` then ``commit``, as there).
 
 Run directory: ``config.toml`` (resolved config), ``versions.json``, ``timeseries.csv``
@@ -33,12 +33,18 @@ from pathlib import Path
 import numpy as np
 
 from grainflow.io.case_text import to_toml
+from grainflow.io.plots import plot_xy
 from grainflow.io.rundir import atomic_write_text, prepare_run_directory
 from grainflow.io.timeseries import TimeSeriesWriter
 from grainflow.particles_in_fluid.config import history_options, table_row
 from grainflow.particles_in_fluid.driver import (FORCE_TERMS, ParticleInFluid,
                                                  drag_coefficients, sphere_volume,
                                                  terminal_velocity)
+from grainflow.particles_in_fluid.tables import ADDED_MASS, oscillating_forces
+from grainflow.physics.contact.normal import linear_spring_dashpot
+from grainflow.physics.contact.parameters import (damping_factor_from_restitution,
+                                                  linear_collision_time)
+from grainflow.physics.history import history_force_for_prescribed_slip, make_history_model
 
 #: steps per period of the automatic dt of a prescribed oscillation
 MOTION_STEPS_PER_PERIOD = 800
@@ -60,8 +66,6 @@ def _masses(config):
 
 
 def _wall_contact(config):
-    from grainflow.physics.contact.parameters import (damping_factor_from_restitution,
-                                                      linear_collision_time)
 
     m_p, _ = _masses(config)
     alpha = damping_factor_from_restitution(config.wall.restitution_coefficient)
@@ -139,8 +143,6 @@ def _run_free(config, dt, end_time, every):
 
 # ---------------------------------------------------------------------- wall (bouncing)
 def _run_wall(config, dt, end_time, every):
-    from grainflow.physics.contact.normal import linear_spring_dashpot
-    from grainflow.physics.history import make_history_model
 
     n = config.particle.count
     d = config.particle.diameter
@@ -260,8 +262,6 @@ def _run_wall(config, dt, end_time, every):
 
 # ---------------------------------------------------------------------- prescribed motion
 def _run_motion(config, dt, end_time, every):
-    from grainflow.physics.history import history_force_for_prescribed_slip, make_history_model
-    from grainflow.validation.oscillating_sphere import ADDED_MASS, cycle_forces
 
     w = config.motion.angular_frequency
     period = 2.0 * math.pi / w
@@ -272,7 +272,7 @@ def _run_motion(config, dt, end_time, every):
     d = config.particle.diameter
     run = {"diameter": d, "omega": w, "amplitude": config.motion.amplitude, "nu": nu,
            "density_ratio": config.particle.density / rho}
-    res = cycle_forces(run, per, periods, fluid_density=rho, models=())
+    res = oscillating_forces(run, per, periods, fluid_density=rho, models=())
     f = config.forces
     steps = per * periods
     dt = res["dt"]
@@ -281,7 +281,7 @@ def _run_motion(config, dt, end_time, every):
     history = np.zeros(steps + 1)
     name, opts = history_options(f, steps)
     if name not in (None, "none"):
-        # the history force on the prescribed slip, as cycle_forces computes it
+        # the history force on the prescribed slip, as oscillating_forces computes it
         model = make_history_model(name, **opts)
         slip = -res["velocity"]
         history[: steps + 1] = history_force_for_prescribed_slip(model, slip[: steps + 1], d,
@@ -328,7 +328,6 @@ def _run_motion(config, dt, end_time, every):
 # ---------------------------------------------------------------------- entry point
 def run_case(config, output_dir, stop_time=None, progress=False, stream=None):
     """Run ``config`` (a ParticlesInFluidConfig) into ``output_dir``; returns the summary."""
-    from grainflow.io.plots import plot_xy
 
     output = Path(output_dir)
     prepare_run_directory(output, to_toml(config))

@@ -14,50 +14,10 @@ import csv
 import json
 from pathlib import Path
 
-from grainflow.data import reference_path
+from grainflow.data import experiment_file, read_reference_csv, table_file  # noqa: F401 (the validations' loaders)
 from grainflow.registry import family
 
 VALIDATIONS = family("validation")
-
-
-def table_file(name):
-    """The packaged dissertation table ``NAME`` (``grainflow.data``, ``tables/NAME``)."""
-    return reference_path("tables", name)
-
-
-def experiment_file(name):
-    """The packaged digitised experiment ``NAME`` (``grainflow.data``, ``experiments/NAME``)."""
-    return reference_path("experiments", name)
-
-
-def read_reference_csv(path):
-    """Read a reference CSV: ``(header, rows)``.
-
-    ``path`` is a file path or a Traversable of the package data (``table_file``,
-    ``experiment_file``, ``grainflow.data.reference_path``).
-
-    ``header`` is the text of the leading ``#`` lines (the provenance, which also states the
-    set-up parameters); ``rows`` is a list of dicts keyed by the column names, with every
-    value that parses as a float converted to float.
-    """
-    header_lines, body = [], []
-    opened = path.open(newline="") if hasattr(path, "is_file") else open(path, newline="")
-    with opened as handle:
-        for line in handle:
-            if line.startswith("#") and not body:
-                header_lines.append(line[1:].strip())
-            elif line.strip():
-                body.append(line)
-    rows = []
-    for row in csv.DictReader(body):
-        parsed = {}
-        for key, value in row.items():
-            try:
-                parsed[key] = float(value)
-            except (TypeError, ValueError):
-                parsed[key] = value
-        rows.append(parsed)
-    return "\n".join(header_lines), rows
 
 
 def write_json(path, data):

@@ -51,17 +51,15 @@ from grainflow.physics.contact.parameters import (damping_factor_from_restitutio
                                                   linear_collision_time)
 from grainflow.physics.drag import drag_force_coefficient
 from grainflow.physics.history import make_history_model
-from grainflow.validation import read_reference_csv, table_file, write_csv, write_json
+from grainflow.particles_in_fluid.tables import ADDED_MASS, GRAVITY, bouncing_cases
+from grainflow.particles_in_fluid.tables import BOUNCING_DRY_RESTITUTION as DRY_RESTITUTION
+from grainflow.particles_in_fluid.tables import BOUNCING_END_TIME as END_TIME
+from grainflow.particles_in_fluid.tables import BOUNCING_STEPS_PER_CONTACT as STEPS_PER_CONTACT
+from grainflow.particles_in_fluid.tables import BOUNCING_STIFFNESS as STIFFNESS
+from grainflow.validation import write_csv, write_json
 
-TABLE = "bouncing_spheres.csv"
-GRAVITY = 9.81
-ADDED_MASS = 0.5
-STIFFNESS = 800.0
-DRY_RESTITUTION = 0.97
-STEPS_PER_CONTACT = 100
 QUICK_STEPS_PER_CONTACT = 30
-END_TIME = 120.0          # in r / U_i
-QUICK_END_TIME = 40.0
+QUICK_END_TIME = 40.0     # in r / U_i
 
 #: (label, drag, added mass, history model or None)
 FORCE_SETS = (
@@ -74,23 +72,6 @@ FORCE_SETS = (
     ("reduced", True, True, "reduced"),
 )
 
-
-def load_cases():
-    """Table 3.3 cases as dicts in SI units."""
-    _, rows = read_reference_csv(table_file(TABLE))
-    cases = []
-    for row in rows:
-        d = row["d_mm"] * 1e-3
-        rho_f = row["rho_f"]
-        mu = d * d * rho_f / row["tau_d"]
-        nu = mu / rho_f
-        r = 0.5 * d
-        cases.append({"fig": str(row["fig"]), "diameter": d, "particle_density": row["rho_s"],
-                      "fluid_density": rho_f, "dynamic_viscosity": mu,
-                      "mu_printed": row["mu_f_Pa_s"], "kinematic_viscosity": nu,
-                      "re_impact": row["Re_impact"], "re_rebound_table": row["Re_rebound"],
-                      "impact_velocity": row["Re_impact"] * nu / r, "tau_d": row["tau_d"]})
-    return cases
 
 
 def simulate_bounce(diameter, particle_density, fluid_density, dynamic_viscosity,
@@ -228,7 +209,7 @@ def run(output_dir, quick=False):
     output_dir.mkdir(parents=True, exist_ok=True)
     steps = QUICK_STEPS_PER_CONTACT if quick else STEPS_PER_CONTACT
     end_units = QUICK_END_TIME if quick else END_TIME
-    cases = load_cases()
+    cases = bouncing_cases()
     curves, alt, rows, per_case = {}, {}, [], []
     for case in cases:
         r, ui, nu = 0.5 * case["diameter"], case["impact_velocity"], case["kinematic_viscosity"]

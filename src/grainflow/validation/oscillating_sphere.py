@@ -31,77 +31,20 @@ max |F_D + F_A + F_H[mei-adrian]|.
 """
 
 import math
-import re
 import time
 from pathlib import Path
 
 import numpy as np
 
-from grainflow.physics.drag import drag_force_coefficient
-from grainflow.physics.history import history_force_for_prescribed_slip, make_history_model
-from grainflow.validation import read_reference_csv, table_file, write_csv, write_json
+from grainflow.particles_in_fluid.tables import OSCILLATING_HISTORY_MODELS as HISTORY_MODELS
+from grainflow.particles_in_fluid.tables import OSCILLATING_PERIODS as N_PERIODS
+from grainflow.particles_in_fluid.tables import OSCILLATING_STEPS_PER_PERIOD as STEPS_PER_PERIOD
+from grainflow.particles_in_fluid.tables import oscillating_forces, oscillating_runs
+from grainflow.validation import write_csv, write_json
 
-TABLE = "oscillating_sphere.csv"
-GRAVITY = 9.81
-ADDED_MASS = 0.5
-#: arbitrary: every normalised force is independent of it (see module docstring)
-REFERENCE_DENSITY = 1000.0
-HISTORY_MODELS = ("basset", "mei-adrian", "window", "reduced")
 REFERENCE_MODEL = "mei-adrian"
-STEPS_PER_PERIOD = 800
 QUICK_STEPS_PER_PERIOD = 200
-N_PERIODS = 6
 QUICK_N_PERIODS = 3
-
-_NUMBER = r"([-+]?\d*\.?\d+(?:[eE][-+]?\d+)?)"
-
-
-def load_runs():
-    """The table's runs as dicts (SI units) and the density ratio S parsed from the header."""
-    header, rows = read_reference_csv(table_file(TABLE))
-    match = re.search(r"S\s*=\s*" + _NUMBER, header)
-    if not match:
-        raise ValueError(f"{TABLE}: cannot read the density ratio S from the header")
-    ratio = float(match.group(1))
-    runs = []
-    for row in rows:
-        runs.append({"run": str(int(row["run"])), "omega": row["omega_rad_s"],
-                     "amplitude": row["A0_mm"] * 1e-3, "diameter": row["d_sphere_mm"] * 1e-3,
-                     "nu": row["nu_implied_m2_s"], "strouhal_table": row["strouhal"],
-                     "re_max_table": row["Re_max"], "density_ratio": ratio})
-    return runs
-
-
-def cycle_forces(run, steps_per_period, n_periods, fluid_density=REFERENCE_DENSITY,
-                 models=HISTORY_MODELS):
-    """Force components [N] over the whole run on the prescribed motion.
-
-    Returns a dict with t, phase (w t), velocity v, acceleration a, drag, added_mass,
-    history[model], inertia, and the weight W used for normalisation.
-    """
-    d, w, a0 = run["diameter"], run["omega"], run["amplitude"]
-    rho = fluid_density
-    mu = run["nu"] * rho
-    vol = math.pi * d**3 / 6.0
-    m_f = rho * vol
-    period = 2.0 * math.pi / w
-    dt = period / steps_per_period
-    n = steps_per_period * n_periods
-    t = dt * np.arange(n + 1)
-    v = -a0 * w * np.sin(w * t)
-    acc = -a0 * w * w * np.cos(w * t)
-    slip = -v
-    drag = np.array([drag_force_coefficient(abs(s), d, rho, mu) * s for s in slip])
-    added = -ADDED_MASS * m_f * acc
-    history = {}
-    for name in models:
-        model = make_history_model(name, capacity=n + 2) if name != "reduced" \
-            else make_history_model(name)
-        history[name] = history_force_for_prescribed_slip(model, slip[: n + 1], d, rho, mu, dt)
-    m_eff = run["density_ratio"] * m_f
-    return {"t": t, "phase": w * t, "velocity": v, "acceleration": acc, "drag": drag,
-            "added_mass": added, "history": history, "inertia": m_eff * acc,
-            "weight": m_eff * GRAVITY, "dt": dt, "period": period}
 
 
 def _last_cycle(res, steps_per_period):
@@ -183,10 +126,10 @@ def run(output_dir, quick=False):
     output_dir.mkdir(parents=True, exist_ok=True)
     steps = QUICK_STEPS_PER_PERIOD if quick else STEPS_PER_PERIOD
     periods = QUICK_N_PERIODS if quick else N_PERIODS
-    runs = load_runs()
+    runs = oscillating_runs()
     results, per_run, rows = {}, [], []
     for r in runs:
-        res = cycle_forces(r, steps, periods)
+        res = oscillating_forces(r, steps, periods)
         results[r["run"]] = res
         sel = _last_cycle(res, steps)
         w = res["weight"]

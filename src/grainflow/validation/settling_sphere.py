@@ -37,22 +37,21 @@ a half-step rerun of two cases measures the time-step error.
 """
 
 import math
-import re
 import time
 from pathlib import Path
 
 import numpy as np
 
-from grainflow.particles_in_fluid import ParticleInFluid, sphere_volume, terminal_velocity
-from grainflow.particles_in_fluid.driver import drag_coefficients
-from grainflow.validation import (experiment_file, read_reference_csv, table_file, write_csv,
-                                  write_json)
+from grainflow.particles_in_fluid import ParticleInFluid
+from grainflow.particles_in_fluid.tables import ADDED_MASS, GRAVITY, SETTLING_TABLE
+from grainflow.particles_in_fluid.tables import SETTLING_DT_PER_TAU as DT_PER_TAU
+from grainflow.particles_in_fluid.tables import SETTLING_END_TAU as END_TAU
+from grainflow.particles_in_fluid.tables import SETTLING_END_TAU_D as END_TAU_D
+from grainflow.particles_in_fluid.tables import TENCATE_VELOCITY as TENCATE
+from grainflow.particles_in_fluid.tables import settling_cases
+from grainflow.validation import experiment_file, read_reference_csv, write_csv, write_json
 
-TABLE = "settling_spheres.csv"
-TENCATE = "tencate2002_{}_velocity_vs_time.csv"
 GAP = "tencate2002_{}_gap_vs_time.csv"
-GRAVITY = 9.81
-ADDED_MASS = 0.5
 
 #: (label, forces, history model, history options)
 FORCE_SETS = (
@@ -68,71 +67,13 @@ FORCE_SETS = (
 )
 REDUCED = ("reduced-shrink", "reduced-literal", "reduced-fit")
 
-DT_PER_TAU = 100
 QUICK_DT_PER_TAU = 25
 #: simulated time: max(END_TAU response times, END_TAU_D diffusion times, ten Cate's t_cut)
-END_TAU = 20.0
-END_TAU_D = 1.0
 QUICK_END_TAU = 10.0
 
 #: ten Cate comparison ends at the measured speed maximum or when the gap between sphere and
 #: tank bottom falls to CUT_GAP diameters, whichever comes first
 CUT_GAP = 2.0
-
-_NUMBER = r"([-+]?\d*\.?\d+(?:[eE][-+]?\d+)?)"
-
-
-def _header_value(header, name, path):
-    match = re.search(re.escape(name) + r"\s*=\s*" + _NUMBER, header)
-    if not match:
-        raise ValueError(f"{path}: cannot read {name} from the header")
-    return float(match.group(1))
-
-
-def load_cases():
-    """Set-ups of the 13 table runs plus ten Cate E4 (from its data header), as dicts."""
-    _, rows = read_reference_csv(table_file(TABLE))
-    cases = []
-    for row in rows:
-        d = row["d_mm"] * 1e-3
-        cases.append({"source": row["source"], "run": str(row["run"]).replace(".0", ""),
-                      "diameter": d, "particle_density": row["rho_p"],
-                      "fluid_density": row["rho_f"],
-                      "dynamic_viscosity": row["nu_f"] * row["rho_f"],
-                      "kinematic_viscosity": row["nu_f"], "re_table": row["Re_term"],
-                      "tau_d_printed": row["tau_d"], "in_table": True})
-    names = [c["run"] for c in cases if c["source"] == "tenCate"]
-    for name in ("E1", "E2", "E3", "E4"):
-        header, _ = read_reference_csv(experiment_file(TENCATE.format(name)))
-        u_inf = _header_value(header, "u_inf", TENCATE.format(name))
-        if name not in names:
-            rho_f = _header_value(header, "rho_f", TENCATE.format(name))
-            mu = _header_value(header, "mu_f", TENCATE.format(name))
-            d = _header_value(header, "d", TENCATE.format(name)) * 1e-3
-            cases.append({"source": "tenCate", "run": name, "diameter": d,
-                          "particle_density": _header_value(header, "rho_p",
-                                                            TENCATE.format(name)),
-                          "fluid_density": rho_f, "dynamic_viscosity": mu,
-                          "kinematic_viscosity": mu / rho_f,
-                          "re_table": _header_value(header, "Re", TENCATE.format(name)),
-                          "tau_d_printed": float("nan"), "in_table": False})
-        case = next(c for c in cases if c["source"] == "tenCate" and c["run"] == name)
-        case["u_inf_measured"] = u_inf
-    for case in cases:
-        case["label"] = f"{case['source']} {case['run']}"
-        case["tau_d"] = case["diameter"] ** 2 / case["kinematic_viscosity"]
-        vt = terminal_velocity(case["diameter"], case["particle_density"],
-                               case["fluid_density"], case["dynamic_viscosity"], GRAVITY)
-        case["v_terminal"] = vt
-        case["re_terminal"] = vt * case["diameter"] / case["kinematic_viscosity"]
-        case["stokes_number"] = (case["particle_density"] * case["diameter"] * vt
-                                 / (18 * case["dynamic_viscosity"]))
-        vol = sphere_volume(case["diameter"])
-        beta = drag_coefficients(np.array([vt]), case["diameter"], case["fluid_density"],
-                                 case["dynamic_viscosity"])[0]
-        case["tau_e"] = float((case["particle_density"] + ADDED_MASS * case["fluid_density"])
-                              * vol / beta)
-    return cases
 
 
 def load_tencate(name):
@@ -255,7 +196,7 @@ def run(output_dir, quick=False):
     start = time.perf_counter()
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
-    cases = load_cases()
+    cases = settling_cases()
     per_tau = QUICK_DT_PER_TAU if quick else DT_PER_TAU
     end_tau = QUICK_END_TAU if quick else END_TAU
     curves, rows, per_case = {}, [], {}
@@ -363,7 +304,7 @@ def run(output_dir, quick=False):
     metrics = {
         "case": "settling-sphere",
         "quick": bool(quick),
-        "table_file": f"grainflow/data/tables/{TABLE}",
+        "table_file": f"grainflow/data/tables/{SETTLING_TABLE}",
         "gravity_m_s2": GRAVITY,
         "added_mass_coefficient": ADDED_MASS,
         "dt_per_tau_e": per_tau,
