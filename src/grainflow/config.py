@@ -206,6 +206,10 @@ class OutputConfig:
                                              "of stepping; 0 = after checkpoint_wall_interval")
     progress_interval: float = spec(5.0, "s (wall)", 0.0, None, low_open=True)
     plot: bool = True
+    contact_trace: list[list[typing.Any]] = spec(
+        [], note="contacts whose force is written at every step they touch to "
+                 "contact_trace.csv: [i, j] a particle pair, [i, \"y-\"] particle i and the "
+                 "wall on that domain face (particle ids as in the snapshots)")
 
 
 @dataclass
@@ -238,6 +242,8 @@ class CaseConfig:
 
 # ---------------------------------------------------------------------- dict <-> dataclass
 def _convert(tp, value, key):
+    if tp is typing.Any:  # checked by the consumer (output.contact_trace)
+        return value
     origin = typing.get_origin(tp)
     if origin is typing.Union:
         args = [a for a in typing.get_args(tp) if a is not type(None)]
@@ -432,6 +438,16 @@ def check_ranges(obj, prefix=""):
                         + (f" ({meta['note']})" if meta["note"] else ""))
 
 
+def check_trace_entry(key, entry, faces):
+    """One ``output.contact_trace`` item: ``[i, j]`` (particle ids, i != j) or ``[i, face]``."""
+    def particle(v):
+        return isinstance(v, int) and not isinstance(v, bool) and v >= 0
+    if not (isinstance(entry, list) and len(entry) == 2 and particle(entry[0])
+            and (particle(entry[1]) and entry[1] != entry[0] or entry[1] in faces)):
+        raise ConfigError(f"{key} = {entry!r}: expected [i, j] (two different particle ids "
+                          f">= 0) or [i, face] with a face {', '.join(faces)}")
+
+
 def check_consistency(config):
     """Cross-field checks that need no particles (names, lists, shapes)."""
     from grainflow.dem.integrators import INTEGRATORS
@@ -489,6 +505,8 @@ def check_consistency(config):
             raise ConfigError(f"domain.walls: {face!r} is not a face; allowed {', '.join(faces)}")
         if d.periodic[faces.index(face) // 2]:
             raise ConfigError(f"domain.walls: face {face!r} is on a periodic axis")
+    for k, entry in enumerate(config.output.contact_trace):
+        check_trace_entry(f"output.contact_trace[{k}]", entry, faces)
     for label, mat in [("domain.wall_material", d.wall_material)] + [
             (f"walls[{k}].material", w.material) for k, w in enumerate(config.walls)] + [
             (f"particles.insert[{k}].material", s.material)

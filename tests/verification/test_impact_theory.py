@@ -733,3 +733,88 @@ def test_mindlin_incremental_gross_sliding_limit():
         engine, _ = mbf_engine_rebound(psi1)
         theory = psi1 - 7.0 * chi + 5.0 * chi * lever_arm_share("hertz", MBF_SPEED)
         assert engine == pytest.approx(theory, abs=1e-9)
+
+
+# ---------------------------------------------------------------- force-time output
+class _Rows(list):
+    def append(self, row):  # the writer interface of dem.contact_trace
+        super().append(dict(row))
+
+
+@pytest.mark.parametrize("tangential", ["A-limited", "mindlin-incremental"])
+def test_contact_trace_is_the_force_the_kernels_applied(tangential):
+    # an oblique Hertz impact on the face wall y- and one of a glass and a steel sphere
+    # (one contact each, no gravity: model.force is that contact's force); the traced rows
+    # against the kernels' force at every step, and the wall's normal force against the ODE
+    from grainflow.dem.contact_trace import ContactTrace
+
+    m = sphere_mass(R_GLASS, GLASS.density)
+    e_star = youngs_star((GLASS.youngs_modulus, GLASS.poisson_ratio))
+    t_c, f_max, _ = hertz_closed_forms(m, R_GLASS, e_star, 1.0)
+    dt = t_c / 2000
+    particles = Particles.from_spheres(
+        [[0.0, R_GLASS + 0.5 * dt, 0.0], [5e-3, 4e-3, 0.0],
+         [5e-3 + R_GLASS + R_STEEL + 0.5 * dt, 4e-3, 0.0]],
+        [R_GLASS, R_GLASS, R_STEEL], [GLASS.density, GLASS.density, STEEL.density],
+        material=[0, 0, 1], velocity=[[0.3, -1.0, 0.0], [1.0, 0.2, 0.0], [0.0, 0.0, 0.0]])
+    table = pair_table([GLASS, STEEL], lambda i, j: PairParameters(1e4, 1e6, 1.0, 0.1))
+    model = DEMModel(particles, table, [PlaneWall((0.0, 0.0, 0.0), (0.0, 1.0, 0.0),
+                                                  rigid=True)],
+                     (-0.02, 0.0, -0.02), (0.02, 0.02, 0.02), [False] * 3, (0.0, 0.0, 0.0), dt,
+                     normal_model="hertz", tangential_model=tangential)
+    rows = _Rows()
+    model.contact_probe = ContactTrace(model, [[0, "y-"], [1, 2]], rows)
+    worst, checked, curve = 0.0, 0, []
+    for _ in range(4000):
+        start = len(rows)
+        model.step()
+        for row in rows[start:]:
+            assert row["step"] == model.step_count and row["time"] == model.time
+            k = row["particle"]
+            traced = np.array([row["fx"], row["fy"], row["fz"]])
+            worst = max(worst, float(np.abs(traced - model.force[k]).max()))
+            checked += 1
+            if row["partner"] == -1:
+                curve.append((row["time"] - 0.5 * dt, row["normal_force"]))
+    assert checked > 3000
+    # measured: the traced force is the kernels' to the last bit (0.0 N)
+    assert worst <= 1e-15 * f_max
+    ode = hertz_ode(m, R_GLASS, e_star, 1.0)
+    t, force = np.array(curve).T
+    assert np.max(np.abs(force - ode["force"](t))) < 2e-6 * f_max  # measured 2.9e-7
+
+
+def test_contact_trace_in_a_case_file(tmp_path):
+    from grainflow.cases import build_simulation, load_case
+    from grainflow.errors import ConfigError
+    from grainflow.io.timeseries import read_timeseries
+
+    trace = "[" + ", ".join(f'[{k}, "y-"]' for k in range(20)) + ", [0, 1]]"
+    config = load_case("settle-box", ["particles.insert.0.count=20", "output.plot=false",
+                                      "time.end_time=0.1", "output.snapshot_interval=0",
+                                      f"output.contact_trace={trace}"])
+    build_simulation(config, tmp_path, progress=False).run()
+    data = read_timeseries(tmp_path / "contact_trace.csv")
+    on_floor = data["partner"] == -1
+    assert on_floor.sum() > 100  # beads reached the floor
+    assert np.all(data["overlap"] > 0.0)
+    assert np.all(data["ny"][on_floor] == -1.0)  # from the bead to the floor
+    assert data["normal_force"][on_floor].max() > 0.0
+    assert set(data["contact"][on_floor].astype(int)) <= set(range(20))
+    steps = data["step"][data["contact"] == data["contact"][0]]
+    assert np.all(np.diff(steps) > 0)  # one row per step of a contact
+    for bad, message in (
+            ('[[0, "w-"]]', "output.contact_trace[0] = [0, 'w-']: expected [i, j] (two "
+                            "different particle ids >= 0) or [i, face] with a face x-, x+, y-, "
+                            "y+, z-, z+"),
+            ("[[3, 3]]", "output.contact_trace[0] = [3, 3]: expected [i, j] (two different "
+                         "particle ids >= 0) or [i, face] with a face x-, x+, y-, y+, z-, z+")):
+        with pytest.raises(ConfigError) as err:
+            load_case("settle-box", [f"output.contact_trace={bad}"])
+        assert str(err.value) == message
+    config = load_case("settle-box", ["particles.insert.0.count=20",
+                                      "output.contact_trace=[[0, 25]]"])
+    with pytest.raises(ConfigError) as err:
+        build_simulation(config, tmp_path / "other", progress=False)
+    assert str(err.value) == ("output.contact_trace[0] = [0, 25]: no particle with id 25 "
+                              "(ids 0..19)")

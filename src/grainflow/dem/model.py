@@ -218,6 +218,7 @@ class DEMModel:
                 bool(clip_normal_force))
             self._pair_kernel, self._wall_kernel = kernels["parallel" if self.parallel
                                                            else "serial"]
+            self.contact_function = kernels["contact"]
             if normal_model == "hertz" and tangential_model in CONSTANT_STIFFNESS_MODELS:
                 kt = float(self.table[..., ss.P_TANGENTIAL_STIFFNESS].min())
                 if not kt > 0.0:
@@ -268,6 +269,9 @@ class DEMModel:
         #: optional (n, 3) per-particle force [N] added in every kick (fluid forces of a
         #: coupled run); None: none
         self.external_force = None
+        #: optional observer of single contacts (``dem.contact_trace.ContactTrace``), called
+        #: before and after every force evaluation; None: none
+        self.contact_probe = None
         # per-particle arrays of other layers (first axis N), permuted with the particles
         # when they are re-sorted (e.g. the coupling's frozen fluid state)
         self.carried = {}
@@ -400,6 +404,8 @@ class DEMModel:
         start = _time.perf_counter()
         p = self.particles
         rows = self._rows
+        if self.contact_probe is not None:  # reads the contact state the kernels start from
+            self.contact_probe.before_forces(self)
         self._pair_kernel(p.position, p.velocity, p.angular_velocity, p.radius, p.mass,
                           p.material, rows.neighbors, rows.row_start, rows.history,
                           rows.retest, self.path_length, self.table, self.period,
@@ -415,6 +421,8 @@ class DEMModel:
                               self.wall_material, self.wall_history, self.wall_retest,
                               self.path_length, self.table, self.dt, self.force, self.torque,
                               self.max_overlap)
+        if self.contact_probe is not None:
+            self.contact_probe.after_forces(self)
         self.timers["forces"] += _time.perf_counter() - start
 
     def _kick(self, dt):

@@ -172,7 +172,8 @@ def _import_generated(path, module_name):
 
 def build_force_kernels(normal_law, tangential_law, rolling_law, fastmath=False,
                         clip_normal=False):
-    """Return ``{"parallel": (pair, wall), "serial": (pair, wall)}`` kernels (cached).
+    """Return ``{"parallel": (pair, wall), "serial": (pair, wall), "contact": contact}``
+    (cached; ``contact`` the kernels' pointwise contact function).
 
     ``clip_normal=True`` clips the normal force (spring and dashpot) at zero, so that it
     never pulls at the end of a damped contact and the friction bound and rolling torque
@@ -205,6 +206,7 @@ def build_force_kernels(normal_law, tangential_law, rolling_law, fastmath=False,
         path.write_text(source)
     module = _import_generated(path, f"grainflow_force_kernels_{digest}")
     kernels = {"parallel": (module.pair_kernels[0], module.wall_kernels[0]),
-               "serial": (module.pair_kernels[1], module.wall_kernels[1])}
+               "serial": (module.pair_kernels[1], module.wall_kernels[1]),
+               "contact": module.contact}  # the pointwise contact (dem.contact_trace)
     _KERNELS[key] = kernels
     return kernels

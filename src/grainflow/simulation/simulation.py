@@ -11,6 +11,7 @@ Run directory layout::
     config.toml        resolved configuration (rerun with ``grainflow run config.toml``)
     versions.json      package versions, platform, git revision
     timeseries.csv     scalar diagnostics every output.timeseries_interval
+    contact_trace.csv  force of the output.contact_trace contacts while they touch
     particles.h5/.xdmf particle snapshots (open the .xdmf in ParaView)
     checkpoint.npz     latest checkpoint (atomic); ``grainflow run ... --restart`` continues
     summary.png        time-series plot;  summary.json  final figures
@@ -157,12 +158,29 @@ class Simulation:
             self.fields = FieldWriter(self.output, self.model.flow.grid, metadata=metadata)
         self.timeseries = TimeSeriesWriter(self.output / "timeseries.csv",
                                            getattr(self.model, "COLUMNS", COLUMNS))
+        self.contact_trace = None
+        if getattr(out, "contact_trace", None):
+            self._trace_contacts(out.contact_trace, restart)
         if restart:
             self.snapshots.truncate_after_time(self.model.time + 0.5 * dt)
             if self.fields is not None:
                 self.fields.truncate_after_time(self.model.time + 0.5 * dt)
             self.timeseries.truncate_after("step", self.model.step_count)
         self._interrupted = None
+
+    def _trace_contacts(self, entries, restart):
+        """``output.contact_trace``: the force of each listed contact at every step it
+        touches, to contact_trace.csv (``dem.contact_trace``)."""
+        from grainflow.dem.contact_trace import COLUMNS, ContactTrace
+
+        writer = TimeSeriesWriter(self.output / "contact_trace.csv", COLUMNS)
+        if restart:
+            writer.truncate_after("step", self.model.step_count)
+        try:
+            self.contact_trace = ContactTrace(self.model, entries, writer)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+        self.model.contact_probe = self.contact_trace
 
     def _load_checkpoint(self):
         """Continue from ``checkpoint.npz``: refused (CheckpointError, listing the
