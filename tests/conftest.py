@@ -53,7 +53,7 @@ def periodic_particle_box(rho=1000.0, mu=1.0e-3, **coupled_options):
     vel = 0.05 * rng.standard_normal(pos.shape)
     dem = make_model(pos, radius=0.5 * d, density=2500.0, velocity=vel, lower=(0.0,) * 3,
                      upper=(length,) * 3, periodic=(True,) * 3, dt=2e-5)
-    flow = FlowSolver(grid, viscosity=mu / rho, density=rho, eps=1.0,
+    flow = FlowSolver(grid, kinematic_viscosity=mu / rho, density=rho, fluid_fraction=1.0,
                       periodic=(True, True, True))
     model = CoupledModel(flow, dem, rho, mu, substeps=4, mode="full", exchange="explicit",
                          **coupled_options)

@@ -217,8 +217,9 @@ def cmd_show_config(args):
 
 def cmd_bench(args):
     from grainflow.bench.dem import (SIZES, format_hard_sphere_comparison,
-                                 format_hard_sphere_rounds, format_result, format_rounds,
-                                 run_dem_bench, summarize_hard_sphere_rounds, summarize_rounds)
+                                     format_hard_sphere_rounds, format_result, format_rounds,
+                                     run_dem_bench, summarize_hard_sphere_rounds,
+                                     summarize_rounds)
 
     if args.repeat < 1:
         raise ConfigError(f"--repeat {args.repeat}: allowed an integer >= 1")

@@ -184,7 +184,7 @@ def test_guidance_flags_what_users_get_wrong_and_passes_good_setups():
 
 def test_threaded_transfer_equals_the_serial_one():
     """The dual grid's tensor map gives the same prolongation and restriction threaded
-    (chosen from ``PARALLEL_MAP_WORK`` multiply-adds on) as serial, bit for bit (each
+    (``runs_parallel("grid-map", ...)``) as serial, bit for bit (each
     output is one independent sum)."""
     from grainflow.coupling import dual_grid
 

@@ -12,6 +12,7 @@ import pytest
 
 from grainflow.coupling import fluid_force_kernel as ffk
 from grainflow.coupling.dual_grid import make_void_fraction_mapper
+from grainflow.numerics.compile import PARALLEL_FROM
 from grainflow.numerics.grids import StructuredGrid
 from grainflow.physics.dense_drag import dense_drag_law, law_number
 
@@ -70,7 +71,7 @@ def test_kernel_matches_numpy_reference(law, model, mode, kind, parcel, parallel
     mapper = make_void_fraction_mapper(kind, grid, (False, False, False), 0.02)
     kernel = ffk.FluidForceKernel(mapper, law_number(law), RHO, MU, parcel, model, 0.3, mode,
                                   GRAVITY)
-    monkeypatch.setattr(ffk, "PARALLEL_THRESHOLD", 0 if parallel else 10 ** 9)
+    monkeypatch.setitem(PARALLEL_FROM, "fluid-force", 0 if parallel else 10 ** 9)
     fields = np.concatenate([u, eps[None]] + ([grad] if model == "A" else []))
     force = kernel(pos, vel, radius, fields)
     ref_force, ref_c, ref_slip = _reference(mapper, law, u, eps, grad, pos, vel, radius,

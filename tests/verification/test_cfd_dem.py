@@ -29,8 +29,8 @@ def _fixed_bed(superficial, drag_law="ergun", mode="full"):
                      upper=(4 * s, 24 * s, 4 * s), periodic=(True, False, True))
     bcs = BoundaryConditions.from_axes(Periodic(), (Inflow((0.0, superficial, 0.0)),
                                                     Outflow()), Periodic())
-    flow = FlowSolver(grid, viscosity=MU / RHO, density=RHO,
-                      eps=1.0 if mode == "full" else None, boundary_conditions=bcs,
+    flow = FlowSolver(grid, kinematic_viscosity=MU / RHO, density=RHO,
+                      fluid_fraction=1.0 if mode == "full" else None, boundary_conditions=bcs,
                       pressure_tolerance=1e-10)
     model = CoupledModel(flow, dem, RHO, MU, mode=mode, drag_law=drag_law,
                          fixed_particles=True)
@@ -105,7 +105,7 @@ def test_particle_settles_at_single_particle_terminal_velocity(substep_drag):
                      lower=(0.0, 0.0, 0.0), upper=(n[0] * h, n[1] * h, n[2] * h),
                      periodic=(True, False, True), gravity=g, dt=2e-4)
     bcs = BoundaryConditions.from_axes(Periodic(), Dirichlet(0.0), Periodic())
-    flow = FlowSolver(grid, viscosity=MU / RHO, density=RHO, eps=1.0, boundary_conditions=bcs,
+    flow = FlowSolver(grid, kinematic_viscosity=MU / RHO, density=RHO, fluid_fraction=1.0, boundary_conditions=bcs,
                       gravity=g)
     model = CoupledModel(flow, dem, RHO, MU, substeps=5, mode="full", drag_law="wen-yu",
                          substep_drag=substep_drag)
@@ -118,7 +118,7 @@ def test_particle_settles_at_single_particle_terminal_velocity(substep_drag):
     dem2 = make_model([[2 * h, 20 * h, 2 * h]], radius=0.5 * d, density=2500.0,
                       lower=(0.0, 0.0, 0.0), upper=(n[0] * h, n[1] * h, n[2] * h),
                       periodic=(True, False, True), gravity=g, dt=2e-4)
-    flow2 = FlowSolver(grid, viscosity=MU / RHO, density=RHO, boundary_conditions=bcs,
+    flow2 = FlowSolver(grid, kinematic_viscosity=MU / RHO, density=RHO, boundary_conditions=bcs,
                        gravity=g)
     one_way = CoupledModel(flow2, dem2, RHO, MU, substeps=5, mode="one-way",
                            drag_law="wen-yu")
@@ -203,7 +203,7 @@ def test_fluidized_bed_pressure_drop_equals_buoyant_weight():
     grid = StructuredGrid.uniform((0, 0, 0), size, n)
     bcs = BoundaryConditions.from_axes(Periodic(), (Inflow((0, 0.03, 0)), Outflow()),
                                        Periodic())
-    flow = FlowSolver(grid, viscosity=MU / RHO, density=RHO, eps=1.0, boundary_conditions=bcs,
+    flow = FlowSolver(grid, kinematic_viscosity=MU / RHO, density=RHO, fluid_fraction=1.0, boundary_conditions=bcs,
                       gravity=g, pressure_tolerance=1e-8)
     model = CoupledModel(flow, dem, RHO, MU, substeps=10, mode="full")
     flow.set_velocity(np.zeros((3,) + grid.shape) + np.array([0, 0.03, 0])[:, None, None, None])
@@ -257,7 +257,7 @@ def test_minimum_fluidization_velocity_against_wen_yu(case):
                          upper=(4 * a, 24 * a, 4 * a), periodic=(True, False, True))
         bcs = BoundaryConditions.from_axes(Periodic(), (Inflow((0.0, superficial, 0.0)),
                                                         Outflow()), Periodic())
-        flow = FlowSolver(grid, viscosity=mu / rho, density=rho, eps=1.0,
+        flow = FlowSolver(grid, kinematic_viscosity=mu / rho, density=rho, fluid_fraction=1.0,
                           boundary_conditions=bcs, pressure_tolerance=1e-10)
         model = CoupledModel(flow, dem, rho, mu, mode="full", fixed_particles=True)
         flow.set_velocity(np.zeros((3,) + grid.shape)

@@ -27,7 +27,7 @@ walls (first cell 0.014 h, growth ratio <= 1.25), nu = 1 m^2/s, explicit dt = 0.
 import numpy as np
 import pytest
 
-from grainflow.fluid import IncompressibleFlow
+from grainflow.fluid import FlowSolver
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSlip, Periodic, \
     fill_halo
 from grainflow.numerics.fields import Field
@@ -88,7 +88,7 @@ POISEUILLE_CASES = {
 def test_poiseuille_stretched(case, t_end):
     bcs, exact = POISEUILLE_CASES[case]
     grid = _grid()
-    flow = IncompressibleFlow(grid, viscosity=NU, body_force=(G, 0.0, 0.0),
+    flow = FlowSolver(grid, kinematic_viscosity=NU, body_force=(G, 0.0, 0.0),
                               boundary_conditions=bcs)
     ex = exact(grid.centers[1])
     uref = float(np.max(ex))
@@ -125,7 +125,7 @@ def test_couette_stretched_preserved():
     grid = _grid()
     bcs = BoundaryConditions.from_axes(Periodic(), (Dirichlet(0.0), Dirichlet((U, 0.0, 0.0))),
                                        Periodic())
-    flow = IncompressibleFlow(grid, viscosity=NU, boundary_conditions=bcs)
+    flow = FlowSolver(grid, kinematic_viscosity=NU, boundary_conditions=bcs)
     ex = U * grid.centers[1] / H
     flow.set_velocity(_profile_field(grid, lambda y: U * y / H))
     dt = _dt(grid)
@@ -145,7 +145,7 @@ def test_face_flux_divergence_with_walls(method):
     grid = _grid()
     bcs = BoundaryConditions.from_axes(Periodic(), (Dirichlet(0.0), Dirichlet((0.5, 0.0, 0.2))),
                                        Periodic())
-    flow = IncompressibleFlow(grid, viscosity=0.05, body_force=(G, 0.0, 0.0),
+    flow = FlowSolver(grid, kinematic_viscosity=0.05, body_force=(G, 0.0, 0.0),
                               boundary_conditions=bcs, pressure_method=method,
                               pressure_tolerance=1e-12)
     x, y, z = np.meshgrid(*grid.centers, indexing="ij")
@@ -171,4 +171,4 @@ def test_inflow_wall_is_rejected():
     bcs = BoundaryConditions.from_axes(Periodic(), (Dirichlet((0.0, 0.1, 0.0)), Dirichlet(0.0)),
                                        Periodic())
     with pytest.raises(NotImplementedError):
-        IncompressibleFlow(grid, boundary_conditions=bcs)
+        FlowSolver(grid, boundary_conditions=bcs)

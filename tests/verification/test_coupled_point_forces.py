@@ -31,8 +31,8 @@ def _column(positions, density=2500.0, mode="one-way", dt=2e-4, substeps=5, sort
                      sort_every=sort_every)
     grid = StructuredGrid.uniform((0.0, 0.0, 0.0), SIZE, N)
     bcs = BoundaryConditions.from_axes(Periodic(), Dirichlet(0.0), Periodic())
-    flow = FlowSolver(grid, viscosity=MU / RHO, density=RHO, boundary_conditions=bcs,
-                      gravity=G, eps=1.0 if mode == "full" else None)
+    flow = FlowSolver(grid, kinematic_viscosity=MU / RHO, density=RHO, boundary_conditions=bcs,
+                      gravity=G, fluid_fraction=1.0 if mode == "full" else None)
     return CoupledModel(flow, dem, RHO, MU, substeps=substeps, mode=mode, drag_law="wen-yu",
                         exchange=exchange, **forces)
 
@@ -156,7 +156,7 @@ def test_saffman_mei_lift_in_coupled_couette_flow():
     grid = StructuredGrid.uniform((0.0, 0.0, 0.0), size, (4, 16, 4))
     bcs = BoundaryConditions.from_axes(Periodic(), (Dirichlet((-U, 0.0, 0.0)),
                                                     Dirichlet((U, 0.0, 0.0))), Periodic())
-    flow = FlowSolver(grid, viscosity=MU / RHO, density=RHO, boundary_conditions=bcs)
+    flow = FlowSolver(grid, kinematic_viscosity=MU / RHO, density=RHO, boundary_conditions=bcs)
     shear = 2 * U / size[1]
     y = grid.centers[1]
     u0 = np.zeros((3,) + grid.shape)
@@ -188,7 +188,7 @@ def test_neutrally_buoyant_particle_accelerates_with_the_fluid():
     grid = StructuredGrid.uniform((0.0, 0.0, 0.0), (L, L, L), (4, 4, 4))
     results = {}
     for on in (True, False):
-        flow = FlowSolver(grid, viscosity=MU / RHO, density=RHO, periodic=(True, True, True),
+        flow = FlowSolver(grid, kinematic_viscosity=MU / RHO, density=RHO, periodic=(True, True, True),
                           body_force=(500.0, 0.0, 0.0))
         dem = make_model([[0.5 * L, 0.5 * L, 0.5 * L]], radius=0.5 * d, density=RHO,
                          lower=(0.0,) * 3, upper=(L,) * 3, periodic=(True,) * 3, dt=2e-4)

@@ -50,9 +50,9 @@ def _solver(n, stretched, interpolation="mean"):
     grid = _grid(n, stretched)
     if stretched:  # free-slip walls on the stretched axis
         bcs = BoundaryConditions.from_axes(Periodic(), FreeSlip(), Periodic())
-        s = FlowSolver(grid, viscosity=0.0, boundary_conditions=bcs, interpolation=interpolation)
+        s = FlowSolver(grid, kinematic_viscosity=0.0, boundary_conditions=bcs, interpolation=interpolation)
     else:
-        s = FlowSolver(grid, periodic=(True, True, True), viscosity=0.0,
+        s = FlowSolver(grid, periodic=(True, True, True), kinematic_viscosity=0.0,
                        interpolation=interpolation)
     s.set_velocity(_field(grid))
     return s

@@ -21,7 +21,7 @@ def _channel(ny=24, **kw):
     grid = StructuredGrid.stretched(Uniform(0.0, 4.0, 4), Tanh(0.0, H, ny, 1.5),
                                     Uniform(0.0, 4.0, 4))
     bcs = BoundaryConditions.from_axes(Periodic(), Dirichlet(0.0), Periodic())
-    return FlowSolver(grid, viscosity=NU, boundary_conditions=bcs, **kw)
+    return FlowSolver(grid, kinematic_viscosity=NU, boundary_conditions=bcs, **kw)
 
 
 def _explicit_dt(grid):
@@ -69,7 +69,7 @@ def _bed(eps, inflow=0.5, n=(4, 24, 4)):
     grid = StructuredGrid.uniform((0.0, 0.0, 0.0), (0.2, 1.0, 0.2), n)
     bcs = BoundaryConditions.from_axes(Periodic(), (Inflow((0.0, inflow, 0.0)), Outflow()),
                                        Periodic())
-    return FlowSolver(grid, viscosity=1e-3, eps=eps, boundary_conditions=bcs,
+    return FlowSolver(grid, kinematic_viscosity=1e-3, fluid_fraction=eps, boundary_conditions=bcs,
                       pressure_tolerance=1e-12)
 
 
@@ -122,10 +122,10 @@ def test_time_varying_eps_satisfies_discrete_continuity():
     dt = 1e-3
     vol = flow.grid.cell_volumes
     for n in range(10):
-        eps_old = flow.eps.copy()
+        eps_old = flow.fluid_fraction.copy()
         eps_new = np.broadcast_to((0.6 + 0.02 * (n + 1) * np.exp(-((y - 0.3) / 0.1) ** 2))
                                   [None, :, None], (4, 24, 4)).copy()
-        flow.set_void_fraction(eps_new)
+        flow.set_fluid_fraction(eps_new)
         flow.step(dt)
         residual = flow.divergence() + (eps_new - eps_old) / dt
         assert np.max(np.abs(residual)) < 1e-8, f"step {n}: continuity residual"
@@ -141,7 +141,7 @@ def test_implicit_drag_relaxes_to_particle_velocity():
     # uniform fluid at rest, sink K (u - v): u^{n+1} = (u^n + dt K/rho v) / (1 + dt K/rho)
     # (backward Euler of du/dt = -K/rho (u - v)), stable for dt K / rho = 50
     grid = StructuredGrid.uniform((0.0, 0.0, 0.0), (1.0, 1.0, 1.0), (4, 4, 4))
-    flow = FlowSolver(grid, viscosity=0.0, density=2.0, eps=0.5)
+    flow = FlowSolver(grid, kinematic_viscosity=0.0, density=2.0, fluid_fraction=0.5)
     v = np.array([0.3, -0.1, 0.2])
     k = 1000.0
     dt = 0.1
@@ -174,7 +174,7 @@ def test_restart_from_state_is_bit_for_bit(scheme):
         grid = StructuredGrid.stretched(Uniform(0.0, 2.0, 6), Tanh(0.0, 1.0, 8, 1.2),
                                         Uniform(0.0, 1.0, 4))
         bcs = BoundaryConditions.from_axes(Periodic(), Dirichlet(0.0), Periodic())
-        f = FlowSolver(grid, viscosity=0.01, boundary_conditions=bcs, time_scheme=scheme,
+        f = FlowSolver(grid, kinematic_viscosity=0.01, boundary_conditions=bcs, time_scheme=scheme,
                        les="smagorinsky", body_force=(1.0, 0.0, 0.0))
         x, y, z = np.meshgrid(*grid.centers, indexing="ij")
         f.set_velocity(np.stack([y * (1 - y) + 0.1 * np.sin(np.pi * x) * np.sin(2 * np.pi * z),
@@ -202,7 +202,7 @@ def test_rejects_bad_inputs():
     with pytest.raises(ValueError, match="dt"):
         flow.step(-1.0)
     with pytest.raises(ValueError, match="incompressible"):
-        flow.set_void_fraction(0.5)
+        flow.set_fluid_fraction(0.5)
     with pytest.raises(ValueError, match="time_scheme"):
         _channel(time_scheme="rk4")
     with pytest.raises(ValueError, match="implicit_axis"):
@@ -212,9 +212,9 @@ def test_rejects_bad_inputs():
                                        Periodic())
     with pytest.raises(ValueError, match="into"):
         FlowSolver(grid, boundary_conditions=bcs)
-    flow = FlowSolver(grid, eps=0.5)
+    flow = FlowSolver(grid, fluid_fraction=0.5)
     with pytest.raises(ValueError, match=r"\(0, 1\]"):
-        flow.set_void_fraction(np.full((4, 4, 4), 1.5))
+        flow.set_fluid_fraction(np.full((4, 4, 4), 1.5))
 
 
 def test_transpose_stress_exact_for_linear_fields():

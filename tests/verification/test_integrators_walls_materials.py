@@ -11,6 +11,7 @@ from grainflow.dem.interactions import Material, PairParameters, pair_table
 from grainflow.dem.model import DEMModel
 from grainflow.dem.particles import Particles
 from grainflow.dem.walls import BoxWall, PlaneWall
+from grainflow.numerics.compile import PARALLEL_FROM
 
 R = 1e-3
 G = 9.81
@@ -180,7 +181,6 @@ def test_threaded_kernels_match_the_serial_ones(monkeypatch):
     """The threaded force kernels (per-thread particle ranges with spill bands) give the
     serial kernels' motion to round-off: 1200 grains of a loose lattice, shaken
     with random velocities in a walled box, colliding for 300 steps."""
-    import grainflow.dem.model as dem_model
     r, lower, upper = LATTICE_RADIUS, LATTICE_LOWER, LATTICE_UPPER
     pos, vel = _shaken_lattice(8, 0.2)
     walls = [PlaneWall(lower, (0, 1, 0)), PlaneWall(lower, (1, 0, 0)),
@@ -188,7 +188,7 @@ def test_threaded_kernels_match_the_serial_ones(monkeypatch):
              PlaneWall(upper, (0, 0, -1))]
     runs = {}
     for threshold in (10**9, 0):
-        monkeypatch.setattr(dem_model, "PARALLEL_THRESHOLD", threshold)
+        monkeypatch.setitem(PARALLEL_FROM, "dem", threshold)
         m = make_model(pos, r, velocity=vel, walls=walls, gravity=(0, -G, 0), lower=lower,
                        upper=upper, dt_fraction=30)
         m.run(300)
@@ -231,11 +231,10 @@ def test_threaded_pair_forces_do_not_depend_on_the_chunk_bounds(monkeypatch):
     order, for an exact restart)."""
     import numba
 
-    import grainflow.dem.model as dem_model
     from grainflow.dem.insertion import fcc_lattice
     if numba.get_num_threads() < 2:
         pytest.skip("needs two threads")
-    monkeypatch.setattr(dem_model, "PARALLEL_THRESHOLD", 0)
+    monkeypatch.setitem(PARALLEL_FROM, "dem", 0)
     r = LATTICE_RADIUS
     dense = fcc_lattice((4, 8, 4), 1.99 * r, origin=(0.5e-3, 0.5e-3, 0.5e-3))
     loose = fcc_lattice((4, 8, 4), 2.6 * r, origin=(0.5e-3, 0.5e-3, 9.0e-3))
@@ -274,8 +273,7 @@ def test_skipped_contact_tests_are_exact(monkeypatch, parallel):
     (soft_sphere, skipped tests) changes no bit of the motion: 1200 shaken grains under
     gravity in a box with walls and one periodic axis, 400 steps of collisions, against the
     same run testing every pair and wall at every step; and most tests were skipped."""
-    import grainflow.dem.model as dem_model
-    monkeypatch.setattr(dem_model, "PARALLEL_THRESHOLD", 0 if parallel else 10**9)
+    monkeypatch.setitem(PARALLEL_FROM, "dem", 0 if parallel else 10**9)
     r, lower, upper = LATTICE_RADIUS, LATTICE_LOWER, LATTICE_UPPER
     pos, vel = _shaken_lattice(9, 0.3)
     walls = [PlaneWall(lower, (0, 1, 0)), PlaneWall(lower, (0, 0, 1)),
@@ -332,8 +330,7 @@ def test_per_particle_skins_keep_every_contact(monkeypatch, parallel):
     search finds, while the rows are shorter than with the uniform skin and the list is
     rebuilt less often than with the smallest skin. The skins follow a checkpoint. (An
     allowance of the whole skin instead of its half misses contacts at 10 of these steps.)"""
-    import grainflow.dem.model as dem_model
-    monkeypatch.setattr(dem_model, "PARALLEL_THRESHOLD", 0 if parallel else 10**9)
+    monkeypatch.setitem(PARALLEL_FROM, "dem", 0 if parallel else 10**9)
     lower, upper = LATTICE_LOWER, LATTICE_UPPER
     pos, vel = _shaken_lattice(11, 1.0)
     radius = np.random.default_rng(12).uniform(0.3e-3, 0.45e-3, pos.shape[0])

@@ -5,7 +5,7 @@ periodic box [0, 2 pi]^2 extruded over 4 cells in z (issue 4, verification)."""
 import numpy as np
 import pytest
 
-from grainflow.fluid import IncompressibleFlow
+from grainflow.fluid import FlowSolver
 from grainflow.numerics.grids import StructuredGrid
 
 NU = 0.1
@@ -14,7 +14,7 @@ L = 2.0 * np.pi
 
 def _run(n, dt, t_end, nz=4):
     grid = StructuredGrid.uniform((0.0, 0.0, 0.0), (L, L, L * nz / n), (n, n, nz))
-    flow = IncompressibleFlow(grid, (True, True, True), viscosity=NU)
+    flow = FlowSolver(grid, (True, True, True), kinematic_viscosity=NU)
     X, Y, _ = np.meshgrid(*grid.centers, indexing="ij")
     flow.set_velocity(np.stack([np.sin(X) * np.cos(Y), -np.cos(X) * np.sin(Y), 0.0 * X]))
     e0 = flow.kinetic_energy()

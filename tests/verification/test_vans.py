@@ -1,4 +1,4 @@
-"""Verification of the VANS path of grainflow.fluid.IncompressibleFlow (models.md 3.2,
+"""Verification of the VANS path of grainflow.fluid.FlowSolver (models.md 3.2,
 Gidaspow model B, time-constant eps field): eps = 1 reproduces the incompressible solver,
 constant eps reproduces its velocity (inviscid), a uniform superficial velocity through a
 non-uniform eps stays uniform, and the superficial face flux eps_f U_f is divergence-free to
@@ -7,7 +7,7 @@ solver tolerance after every step."""
 import numpy as np
 import pytest
 
-from grainflow.fluid import IncompressibleFlow
+from grainflow.fluid import FlowSolver
 from grainflow.numerics.boundaries import BoundaryConditions, FreeSlip, Periodic
 from grainflow.numerics.grids import StructuredGrid
 
@@ -18,7 +18,7 @@ def _taylor_green(eps, nu=0.1, n=16, steps=10, dt=0.05, scheme="ab2cn"):
     # the grad u^T stress (on by default on the VANS path) is off so that both paths solve
     # the same discrete equations
     grid = StructuredGrid.uniform((0.0, 0.0, 0.0), (L, L, L * 4 / n), (n, n, 4))
-    flow = IncompressibleFlow(grid, (True, True, True), viscosity=nu, eps=eps,
+    flow = FlowSolver(grid, (True, True, True), kinematic_viscosity=nu, fluid_fraction=eps,
                               viscous_transpose=False, time_scheme=scheme)
     X, Y, _ = np.meshgrid(*grid.centers, indexing="ij")
     flow.set_velocity(np.stack([np.sin(X) * np.cos(Y), -np.cos(X) * np.sin(Y), 0.0 * X]))
@@ -32,7 +32,7 @@ def test_eps_one_reproduces_incompressible_taylor_green(scheme):
     # measured: identical to the last bit (0.0) for u, U_f and p
     ref = _taylor_green(None, scheme=scheme)
     vans = _taylor_green(np.ones((16, 16, 4)), scheme=scheme)
-    assert vans.eps is not None and ref.eps is None
+    assert vans.fluid_fraction is not None and ref.fluid_fraction is None
     assert np.max(np.abs(vans.velocity.interior - ref.velocity.interior)) <= 1e-12
     assert np.max(np.abs(vans.pressure - ref.pressure)) <= 1e-12
     for a in range(3):
@@ -56,7 +56,7 @@ def _superficial_run(n, eps_axis, steps, bcs=None):
     grid = StructuredGrid.uniform((0.0, 0.0, 0.0), tuple(lengths), tuple(shape))
     s = np.meshgrid(*grid.centers, indexing="ij")[eps_axis]
     eps = 0.7 + 0.3 * np.sin(2.0 * np.pi * s / L)
-    flow = IncompressibleFlow(grid, viscosity=0.0, eps=eps, boundary_conditions=bcs)
+    flow = FlowSolver(grid, kinematic_viscosity=0.0, fluid_fraction=eps, boundary_conditions=bcs)
     us = np.array([1.0, 0.0, 0.0])[:, None, None, None]
     flow.set_velocity(us / eps[None])
     dt = 0.2 * (L / n) / 2.5
@@ -115,7 +115,7 @@ def test_model_a_divergence_free_mgpcg():
     grid = StructuredGrid.uniform((0.0, 0.0, 0.0), (L, L / 4, L / 4), (16, 4, 4))
     x = grid.centers[0][:, None, None] + 0.0 * np.zeros((16, 4, 4))
     eps = 0.7 + 0.3 * np.sin(x)
-    flow = IncompressibleFlow(grid, viscosity=0.0, eps=eps, pressure_model="A")
+    flow = FlowSolver(grid, kinematic_viscosity=0.0, fluid_fraction=eps, pressure_model="A")
     flow.set_velocity(np.array([1.0, 0.0, 0.0])[:, None, None, None] / eps[None])
     for _ in range(20):
         flow.step(0.02)
@@ -127,6 +127,6 @@ def test_eps_validation():
     grid = StructuredGrid.uniform((0.0, 0.0, 0.0), (1.0, 1.0, 1.0), (4, 4, 4))
     for bad in (0.0, 1.5, -np.ones((4, 4, 4))):
         with pytest.raises(ValueError):
-            IncompressibleFlow(grid, eps=bad)
+            FlowSolver(grid, fluid_fraction=bad)
     with pytest.raises(ValueError):
-        IncompressibleFlow(grid, eps=0.5, pressure_model="C")
+        FlowSolver(grid, fluid_fraction=0.5, pressure_model="C")

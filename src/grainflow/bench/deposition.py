@@ -18,6 +18,7 @@ import numpy as np
 from grainflow.coupling.dual_grid import make_void_fraction_mapper
 from grainflow.coupling.interpolation import Interpolator
 from grainflow.coupling.void_fraction import VertexDeposition, sphere_volumes
+from grainflow.numerics.compile import PARALLEL_FROM
 from grainflow.numerics.grids import StructuredGrid
 
 
@@ -81,14 +82,14 @@ def _fluid_force_kernel(grid, positions, rng, repeats):
     mapper = make_void_fraction_mapper("single", grid, (False, False, True))
     kernel = ffk.FluidForceKernel(mapper, law_number("gidaspow-blend"), 1.205, 1.8e-5, 1.0,
                                   "B", 0.2, "full", np.array([0.0, -9.81, 0.0]))
-    threshold = ffk.PARALLEL_THRESHOLD
+    threshold = PARALLEL_FROM["fluid-force"]
     try:
         for label, value in (("serial  ", 10 ** 12), ("parallel", 0)):
-            ffk.PARALLEL_THRESHOLD = value
+            PARALLEL_FROM["fluid-force"] = value
             print(f"{label} fluid force kernel (u, eps, drag, buoyancy) "
                   f"{_both(lambda: kernel(positions, velocity, radii, fields), repeats)}")
     finally:
-        ffk.PARALLEL_THRESHOLD = threshold
+        PARALLEL_FROM["fluid-force"] = threshold
 
 
 if __name__ == "__main__":

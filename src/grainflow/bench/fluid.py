@@ -65,7 +65,7 @@ def sediment_solver(shape=(120, 65, 60), interpolation="mean"):
                           axis_faces(WallRefined(0.0, 0.04, ny, 2.0e-4, uniform)),
                           axis_faces(Uniform(0.0, 0.06, nz)))
     bcs = BoundaryConditions.from_axes(Periodic(), (Dirichlet(0.0), FreeSlip()), Periodic())
-    solver = FlowSolver(grid, viscosity=1.0e-6, density=1000.0, boundary_conditions=bcs,
+    solver = FlowSolver(grid, kinematic_viscosity=1.0e-6, density=1000.0, boundary_conditions=bcs,
                         les="dynamic-smagorinsky", pressure_tolerance=1e-6,
                         target_bulk_velocity=0.3, drive_axis=0, interpolation=interpolation)
     rng = np.random.default_rng(1)
@@ -96,8 +96,8 @@ def bed_solver(shape=(40, 100, 6), pressure_method="auto", interpolation="mean")
     bcs = BoundaryConditions.from_axes(Dirichlet(0.0), (Inflow((0.0, us, 0.0)), Outflow()),
                                        Dirichlet(0.0))
     eps = bed_eps(grid)
-    solver = FlowSolver(grid, viscosity=1.5e-5, density=1.2, boundary_conditions=bcs,
-                        eps=eps, les="dynamic-smagorinsky", pressure_tolerance=1e-6,
+    solver = FlowSolver(grid, kinematic_viscosity=1.5e-5, density=1.2, boundary_conditions=bcs,
+                        fluid_fraction=eps, les="dynamic-smagorinsky", pressure_tolerance=1e-6,
                         pressure_method=pressure_method, interpolation=interpolation)
     rng = np.random.default_rng(2)
     u = np.zeros((3,) + tuple(grid.shape))

@@ -59,8 +59,8 @@ def build_flow(config):
     if f.les == "smagorinsky" and f.van_driest_a_plus > 0.0:
         les_options["van_driest_a_plus"] = f.van_driest_a_plus
     eps = 1.0 if config.coupling.mode == "full" else None
-    return FlowSolver(grid, viscosity=f.dynamic_viscosity / f.density, density=f.density,
-                      body_force=tuple(f.body_force), eps=eps, boundary_conditions=bcs,
+    return FlowSolver(grid, kinematic_viscosity=f.dynamic_viscosity / f.density, density=f.density,
+                      body_force=tuple(f.body_force), fluid_fraction=eps, boundary_conditions=bcs,
                       pressure_model=f.pressure_model, pressure_tolerance=f.pressure_tolerance,
                       time_scheme=f.time_scheme, les=f.les, les_options=les_options,
                       gravity=tuple(config.gravity), interpolation=f.interpolation)
@@ -103,7 +103,7 @@ def build_coupled(config, prepare_bed=True, stream=None):
         u0 = np.zeros(3)
     else:
         u0 = np.asarray(config.fluid.inflow_velocity, float)
-    e = flow.eps if flow.eps is not None else 1.0
+    e = flow.fluid_fraction if flow.fluid_fraction is not None else 1.0
     flow.set_velocity(u0[:, None, None, None] / e + _perturbation(config, flow.grid, u0))
     p = dem.particles
     if config.sediment is not None and config.sediment.particles_start == "fluid":

@@ -74,8 +74,8 @@ from grainflow.coupling.fluid_force_kernel import FluidForceKernel
 from grainflow.coupling.point_forces import HISTORY_MODELS, LIFT_MODELS, PointForces, \
     any_point_force
 from grainflow.coupling.dual_grid import make_void_fraction_mapper
-from grainflow.numerics.boundaries import BoundaryConditions, Inflow, fill_halo
-from grainflow.numerics.operators import conservative_filter, gradient
+from grainflow.numerics.boundaries import BoundaryConditions, Inflow
+from grainflow.numerics.operators import conservative_filter
 from grainflow.physics.dense_drag import dense_drag_law, law_number
 
 from grainflow.dem.model import InstabilityError
@@ -167,10 +167,10 @@ class CoupledModel:
             raise ValueError(f"coupling.mode = {mode!r}: allowed {MODES}")
         if pressure_model not in PRESSURE_MODELS:
             raise ValueError(f"coupling.pressure_model = {pressure_model!r}: allowed 'A', 'B'")
-        if (mode == "full") != (flow.eps is not None):
+        if (mode == "full") != (flow.fluid_fraction is not None):
             raise ValueError(f"coupling.mode = {mode!r} needs a flow solver built with "
                              f"{'an eps field' if mode == 'full' else 'eps=None'}")
-        if flow.eps is not None and flow.projection.pressure_model != pressure_model:
+        if flow.fluid_fraction is not None and flow.projection.pressure_model != pressure_model:
             raise ValueError(f"coupling.pressure_model = {pressure_model!r} differs from the "
                              f"flow solver's {flow.projection.pressure_model!r}")
         if exchange not in EXCHANGES:
@@ -239,12 +239,7 @@ class CoupledModel:
         eps = self.mapper.fluid_fraction(p.position, p.radius)
         self.fluid_fraction = np.clip(eps, self.min_fluid_fraction, 1.0)
         if self.mode == "full":
-            if initial:
-                self.flow.projection.set_eps(self.fluid_fraction)
-                self.flow._eps_previous = self.flow.eps.copy()
-                self.flow._refresh_bcs()
-            else:
-                self.flow.set_void_fraction(self.fluid_fraction)
+            self.flow.set_fluid_fraction(self.fluid_fraction, initial=initial)
 
     def _kernel_fields(self, u_field, grad_p=None):
         """The stacked fields the force kernel samples: u (3), eps (1) and, for model A, the
@@ -313,9 +308,7 @@ class CoupledModel:
 
     def _pressure_gradient(self):
         """Kinematic gradient of the total pressure (with its hydrostatic part g) [m/s^2]."""
-        flow = self.flow
-        fill_halo(flow._p, flow.pressure_bcs)
-        return gradient(flow._p, flow.periodic)[0] + flow.gravity[:, None, None, None]
+        return self.flow.total_pressure_gradient()
 
     # ------------------------------------------------------------------ stepping
     def step(self):
@@ -411,7 +404,7 @@ class CoupledModel:
         momentum ``rho sum eps u V``, the particles' ``sum m v``, and the exchange the fluid
         will receive at the next step."""
         flow = self.flow
-        e = 1.0 if flow.eps is None else flow.eps
+        e = 1.0 if flow.fluid_fraction is None else flow.fluid_fraction
         vol = flow.grid.cell_volumes
         fluid = self.rho * np.sum(e * flow.velocity.interior * vol, axis=(1, 2, 3))
         p = self.dem.particles

@@ -33,14 +33,13 @@ from the particle grid's velocity and eps").
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
 from numba import prange
 
 from grainflow.coupling.interpolation import Interpolator
 from grainflow.coupling.void_fraction import VertexDeposition, sphere_volumes
-from grainflow.numerics.compile import parallel_and_serial
+from grainflow.numerics.compile import parallel_and_serial, runs_parallel
 from grainflow.numerics.fields import Field
 from grainflow.numerics.grids import StructuredGrid
 from grainflow.registry import family
@@ -101,22 +100,18 @@ def _tensor_map(ix, wx, iy, wy, iz, wz, src, out):
 _tensor_map_parallel, _tensor_map_serial = parallel_and_serial(_tensor_map, cache=True)
 
 
-#: multiply-adds (outputs x stencil) from which the tensor map runs multi-threaded
-PARALLEL_MAP_WORK = 1_000_000
-
-
 def _apply_axes(sparse, values, parallel=None):
     """Apply one sparse 1-D matrix per axis to the last three axes of ``values`` (m, n0, n1,
     n2). (A dense ``einsum`` or batched ``matmul`` cost 20-60 ms per call here, most of it in
     BLAS threading of tiny products; this loop costs well under 1 ms on the bed grids.)
-    ``parallel`` None: threads from ``PARALLEL_MAP_WORK`` multiply-adds on (the sediment
+    ``parallel`` None: ``runs_parallel("grid-map", outputs x stencil)`` (the sediment
     channel's 468,000 fluid cells: 23-26 ms per prolongation or restriction serial)."""
     values = np.ascontiguousarray(values, dtype=np.float64)
     shape = (values.shape[0],) + tuple(index.shape[0] for index, _ in sparse)
     out = np.empty(shape)
     if parallel is None:
         stencil = int(np.prod([index.shape[1] for index, _ in sparse]))
-        parallel = out.size * stencil >= PARALLEL_MAP_WORK and numba.get_num_threads() > 1
+        parallel = runs_parallel("grid-map", out.size * stencil)
     kernel = _tensor_map_parallel if parallel else _tensor_map_serial
     kernel(*sparse[0], *sparse[1], *sparse[2], values, out)
     return out

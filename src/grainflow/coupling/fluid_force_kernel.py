@@ -40,19 +40,16 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 from numba import njit, prange
 
 from grainflow.coupling.interpolation import bracket
-from grainflow.numerics.compile import parallel_and_serial
+from grainflow.numerics.compile import parallel_and_serial, runs_parallel
 from grainflow.physics.dense_drag import pointwise_by_number
 
 #: index of each coupling mode's drag-velocity weights (step 2 above)
 DRAG_VELOCITY_MODES = {"full": 0, "partial": 0, "one-way": 0,
                        "revised-partial-interstitial": 1, "revised-partial-flux": 2}
-#: below this many particles the serial build runs (thread start-up dominates)
-PARALLEL_THRESHOLD = 4000
 
 
 @njit(cache=True, inline="always")
@@ -252,7 +249,7 @@ class FluidForceKernel:
 
     @staticmethod
     def _parallel(n):
-        return n >= PARALLEL_THRESHOLD and numba.get_num_threads() > 1
+        return runs_parallel("fluid-force", n)
 
     def samples(self, fields):
         """The interpolation samples of ``fields`` = (u (3), eps (1)[, G (3)]) stacked, shape

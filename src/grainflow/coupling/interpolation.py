@@ -36,18 +36,15 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 from numba import njit, prange
 
 from grainflow.coupling._search import find_interval, interval_table
-from grainflow.numerics.compile import parallel_and_serial
+from grainflow.numerics.compile import parallel_and_serial, runs_parallel
 from grainflow.numerics.fields import Field
 from grainflow.numerics.grids import StructuredGrid
 
 EXTRAPOLATE, CLAMP, PERIODIC = 0, 1, 2
-#: below this many particles the serial kernel is used (see void_fraction.PARALLEL_THRESHOLD)
-PARALLEL_THRESHOLD = 50000
 WALL_MODES = {"extrapolate": EXTRAPOLATE, "clamp": CLAMP}
 
 
@@ -186,7 +183,7 @@ class Interpolator:
             raise ValueError(f"out shape {out.shape}: expected {shape}")
         parallel = self.parallel
         if parallel is None:
-            parallel = positions.shape[0] >= PARALLEL_THRESHOLD and numba.get_num_threads() > 1
+            parallel = runs_parallel("interpolation", positions.shape[0])
         kernel = _interpolate_parallel if parallel else _interpolate_serial
         kernel(positions, *coords, *tables, modes, self.lower, self.upper, values, out)
         return out[:, 0] if scalar else out

@@ -45,14 +45,9 @@ import numpy as np
 from numba import njit, prange
 
 from grainflow.coupling._search import find_interval, interval_table
-from grainflow.numerics.compile import parallel_and_serial
+from grainflow.numerics.compile import parallel_and_serial, runs_parallel
 from grainflow.numerics.grids import StructuredGrid
 
-#: below this many particles the serial kernels are used. ``bench.deposition`` on the
-#: shared 2-core machine: serial 2 ms at 2e4 and 6-8 ms at 1e5 particles; the parallel build
-#: lost at every size while the cores were oversubscribed (thread barriers) and won at 1e5 on
-#: a lighter load (4.9 against 8.5 ms wall), so the switch sits between the two.
-PARALLEL_THRESHOLD = 50000
 
 
 @njit(cache=True, inline="always")
@@ -196,7 +191,7 @@ class VertexDeposition:
         Periodic axes (wrap); the others are walls (clamp onto the wall).
     parallel : bool or None
         Force the parallel (True) or serial (False) kernels; None picks by particle count
-        (``PARALLEL_THRESHOLD``).
+        (``runs_parallel("deposition", count)``).
 
     Notes
     -----
@@ -220,7 +215,7 @@ class VertexDeposition:
 
     def _use_parallel(self, count):
         if self.parallel is None:
-            return count >= PARALLEL_THRESHOLD and numba.get_num_threads() > 1
+            return runs_parallel("deposition", count)
         return bool(self.parallel)
 
     def _buffer(self, chunks, components):

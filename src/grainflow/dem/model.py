@@ -39,7 +39,7 @@ from grainflow.dem import soft_sphere as ss
 from grainflow.dem.interactions import with_rigid_walls
 from grainflow.dem.walls import expand_walls, expanded_rigidity
 from grainflow.numerics import neighbors as nb
-from grainflow.numerics.compile import parallel_and_serial
+from grainflow.numerics.compile import parallel_and_serial, runs_parallel
 from grainflow.physics.contact import CONSTANT_STIFFNESS_MODELS, NORMAL_LAWS, ROLLING_LAWS, \
     TANGENTIAL_LAWS, TANGENTIAL_STATE_PARITY
 from grainflow.physics.contact.normal import CLIPPED_LAWS
@@ -47,11 +47,6 @@ from grainflow.physics.contact.parameters import (damping_ratio_for_clipped_rest
                                                   linear_collision_time)
 
 
-#: systems with fewer particles run the serial kernels (thread start-up dominates below)
-PARALLEL_THRESHOLD = 6000  # particles; fewer run the serial kernels (a threaded kernel launch
-# costs ~15 ms on a loaded 2-core machine: 3000 particles ran 30x slower threaded; the
-# medium channel's 7233 parcels, idle machine, 2026-12-20 at 0bf302b: DEM 0.13 s per fluid
-# step serial against 0.073 s threaded, the whole coupled step 1.46x faster)
 
 #: cost of one contact in the pair kernel [in neighbour-row entries] for the balance of the
 #: thread chunks (``balanced_chunk_bounds``): the force arithmetic of a touching pair against
@@ -201,7 +196,7 @@ class DEMModel:
         self.integrator = integrator
         self.model_names = (normal_model, tangential_model, rolling_model)
         n = particles.count
-        self.parallel = n >= PARALLEL_THRESHOLD
+        self.parallel = runs_parallel("dem", n)
         if collision_model not in COLLISION_MODELS:
             raise ValueError(f"collision_model = {collision_model!r}: allowed {COLLISION_MODELS}")
         self.collision_model = collision_model

@@ -21,9 +21,7 @@ write conflicts under ``prange``.
 import numpy as np
 from numba import prange
 
-from grainflow.numerics.compile import parallel_and_serial
-
-SERIAL_BELOW = 8192  # cells; smaller grids run the serial builds
+from grainflow.numerics.compile import parallel_and_serial, runs_parallel
 
 
 def _momentum_terms_py(u, fx, fy, fz, nu, wx, wy, wz, dx_inv, dy_inv, dz_inv,
@@ -141,14 +139,16 @@ implicit_lines_parallel, implicit_lines_serial = parallel_and_serial(
 
 
 def momentum_terms(cells, *args):
-    """Dispatch ``_momentum_terms_py`` to the serial build below ``SERIAL_BELOW`` cells."""
-    kernel = momentum_terms_serial if cells < SERIAL_BELOW else momentum_terms_parallel
+    """Dispatch ``_momentum_terms_py`` (``runs_parallel("fluid-grid", cells)``)."""
+    kernel = momentum_terms_parallel if runs_parallel("fluid-grid", cells) \
+        else momentum_terms_serial
     kernel(*args)
 
 
 def implicit_lines(cells, *args):
-    """Dispatch ``_implicit_lines_py`` to the serial build below ``SERIAL_BELOW`` cells."""
-    kernel = implicit_lines_serial if cells < SERIAL_BELOW else implicit_lines_parallel
+    """Dispatch ``_implicit_lines_py`` (``runs_parallel("fluid-grid", cells)``)."""
+    kernel = implicit_lines_parallel if runs_parallel("fluid-grid", cells) \
+        else implicit_lines_serial
     kernel(*args)
 
 
@@ -208,12 +208,14 @@ transpose_divergence_parallel, transpose_divergence_serial = parallel_and_serial
 
 
 def scaled_gradient(cells, *args):
-    """Dispatch ``_scaled_gradient_py`` (serial below ``SERIAL_BELOW`` cells)."""
-    (scaled_gradient_serial if cells < SERIAL_BELOW else scaled_gradient_parallel)(*args)
+    """Dispatch ``_scaled_gradient_py`` (``runs_parallel("fluid-grid", cells)``)."""
+    (scaled_gradient_parallel if runs_parallel("fluid-grid", cells)
+     else scaled_gradient_serial)(*args)
 
 
 def transpose_divergence(cells, *args):
-    """Dispatch ``_transpose_divergence_py`` (serial below ``SERIAL_BELOW`` cells)."""
-    (transpose_divergence_serial if cells < SERIAL_BELOW else transpose_divergence_parallel)(
+    """Dispatch ``_transpose_divergence_py`` (``runs_parallel("fluid-grid", cells)``)."""
+    (transpose_divergence_parallel if runs_parallel("fluid-grid", cells)
+     else transpose_divergence_serial)(
         *args)
 

@@ -41,11 +41,9 @@ import weakref
 import numpy as np
 from numba import get_num_threads, njit, prange
 
-from grainflow.numerics.compile import parallel_and_serial
+from grainflow.numerics.compile import parallel_and_serial, runs_parallel
 
-SERIAL_BELOW = 8192      # cells: below this the serial builds are used
-
-__all__ = ["SERIAL_BELOW", "geometry", "smagorinsky", "dynamic", "dynamic_terms"]
+__all__ = ["geometry", "smagorinsky", "dynamic", "dynamic_terms"]
 
 
 # --------------------------------------------------------------------------- geometry
@@ -503,8 +501,8 @@ dynamic_finish, dynamic_finish_serial = parallel_and_serial(_dynamic_finish_py, 
 
 # --------------------------------------------------------------------------- drivers
 def _chunks(geo):
-    """(serial?, chunks) for a grid: serial builds below ``SERIAL_BELOW`` cells."""
-    if geo.cells < SERIAL_BELOW:
+    """(serial?, chunks) for a grid: serial builds unless ``runs_parallel("fluid-grid")``."""
+    if not runs_parallel("fluid-grid", geo.cells):
         return True, 1
     return False, max(1, min(get_num_threads(), geo.shape[0]))
 

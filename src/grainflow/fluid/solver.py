@@ -6,7 +6,7 @@ Equations (models.md 3.2, Gidaspow model B; kinematic: divided by the constant r
     d(eps u)/dt + div(eps u u) = -k grad p + div(nu_e (grad u + grad u^T)) + eps g
                                  + (beta + s - K u) / rho
 
-with ``eps`` the fluid volume fraction (``eps=None``: the incompressible equations, eps = 1),
+with ``eps`` the fluid volume fraction (``fluid_fraction=None``: the incompressible equations, eps = 1),
 ``p`` the kinematic pressure, ``k = 1`` (model B) or ``k = eps`` (model A),
 ``nu_e = nu + nu_t`` (``nu_t`` from the LES model, ``les``), ``g`` gravity [m/s^2], ``beta`` a
 uniform body force per unit volume [N/m^3] (the mean pressure gradient ``-dP/dx`` of a
@@ -94,6 +94,7 @@ from grainflow.fluid.projection import Projection, pressure_conditions, velocity
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSlip, Inflow, \
     Neumann, Outflow, Periodic, _face_array, fill_halo
 from grainflow.numerics.fields import Field
+from grainflow.numerics.operators import gradient
 
 TIME_SCHEMES = ("ab2cn", "heun")
 STATE_KEYS = ("velocity", "face_x", "face_y", "face_z", "pressure", "h_previous", "eps",
@@ -108,8 +109,8 @@ class FlowSolver:
     grid : StructuredGrid
     periodic : None or tuple of 3 bool
         Periodic axes when ``boundary_conditions`` is None (default: all periodic).
-    viscosity : float
-        Kinematic viscosity nu [m^2/s], >= 0.
+    kinematic_viscosity : float
+        nu [m^2/s], >= 0.
     density : float
         rho [kg/m^3] (divides body force, source and drag coefficient).
     body_force : 3 floats
@@ -117,9 +118,9 @@ class FlowSolver:
     gravity : 3 floats
         g [m/s^2], entering as ``eps g`` (default zero: for single-phase flow it only adds a
         hydrostatic pressure).
-    eps : None, float or ndarray (nx, ny, nz)
-        Fluid volume fraction in (0, 1]; None: incompressible path. Change it between steps
-        with ``set_void_fraction``.
+    fluid_fraction : None, float or ndarray (nx, ny, nz)
+        eps, the fluid volume fraction in (0, 1]; None: incompressible path. Change it
+        between steps with ``set_fluid_fraction``.
     pressure_model : "B" (default) or "A"
     time_scheme : "ab2cn" (default) or "heun"
     implicit_axis : "auto", None or 0/1/2
@@ -160,8 +161,8 @@ class FlowSolver:
     time, steps, timings (seconds in 'momentum', 'les', 'pressure')
     """
 
-    def __init__(self, grid, periodic=None, viscosity=1.0e-3, density=1.0,
-                 body_force=(0.0, 0.0, 0.0), eps=None, pressure_method="auto",
+    def __init__(self, grid, periodic=None, kinematic_viscosity=1.0e-3, density=1.0,
+                 body_force=(0.0, 0.0, 0.0), fluid_fraction=None, pressure_method="auto",
                  pressure_tolerance=1e-10, boundary_conditions=None, pressure_model="B",
                  time_scheme="ab2cn", implicit_axis="auto", les=None, les_options=None,
                  viscous_transpose="auto", gravity=(0.0, 0.0, 0.0),
@@ -177,18 +178,18 @@ class FlowSolver:
             if periodic is not None and tuple(bool(p) for p in periodic) != self.periodic:
                 raise ValueError(f"periodic = {tuple(periodic)} differs from the periodic "
                                  f"faces of boundary_conditions, {self.periodic}")
-        self.nu = float(viscosity)
+        self.nu = float(kinematic_viscosity)
         self.rho = float(density)
         if not (self.nu >= 0.0 and self.rho > 0.0):
-            raise ValueError(f"viscosity = {viscosity!r} m^2/s must be >= 0, density = "
-                             f"{density!r} kg/m^3 must be > 0")
+            raise ValueError(f"kinematic_viscosity = {kinematic_viscosity!r} m^2/s must be >= 0, "
+                             f"density = {density!r} kg/m^3 must be > 0")
         if time_scheme not in TIME_SCHEMES:
             raise ValueError(f"time_scheme = {time_scheme!r}: allowed {TIME_SCHEMES}")
         self.time_scheme = time_scheme
         self.body_force = np.asarray(body_force, dtype=np.float64).reshape(3)
         self.gravity = np.asarray(gravity, dtype=np.float64).reshape(3)
         self.user_bcs = boundary_conditions
-        self.projection = Projection(grid, self.periodic, eps, pressure_method,
+        self.projection = Projection(grid, self.periodic, fluid_fraction, pressure_method,
                                      pressure_tolerance, boundary_conditions, pressure_model,
                                      interpolation)
         self.pressure_bcs = pressure_conditions(self.periodic)
@@ -202,7 +203,7 @@ class FlowSolver:
             self.les.bind_walls([(a, side) for a in range(3) for side in range(2)
                                  if isinstance(boundary_conditions.face(a, side), Dirichlet)],
                                 self.nu)
-        self.viscous_transpose = (self.les is not None or eps is not None) \
+        self.viscous_transpose = (self.les is not None or fluid_fraction is not None) \
             if viscous_transpose == "auto" else bool(viscous_transpose)
         self.target_bulk_velocity = None if target_bulk_velocity is None \
             else float(target_bulk_velocity)
@@ -224,7 +225,7 @@ class FlowSolver:
         self._h_previous = None
         self._last_deps_dt = None
         self._dt_previous = None
-        self._eps_previous = None if self.eps is None else self.eps.copy()
+        self._eps_previous = None if self.fluid_fraction is None else self.fluid_fraction.copy()
         self.bcs = None
         self._refresh_bcs()
         self.time = 0.0
@@ -240,8 +241,8 @@ class FlowSolver:
 
     # ------------------------------------------------------------------ set-up
     @property
-    def eps(self):
-        """Cell fluid fraction (None on the incompressible path)."""
+    def fluid_fraction(self):
+        """Cell fluid fraction eps, (nx, ny, nz) [-] (None on the incompressible path)."""
         return self.projection.eps
 
     def _choose_implicit_axis(self, choice):
@@ -284,8 +285,8 @@ class FlowSolver:
                 name = f"{'xyz'[a]}_{('lower', 'upper')[s]}"
                 if isinstance(bc, Inflow):
                     value = self._face_values(bc.superficial_velocity, a, name)
-                    if self.eps is not None:
-                        e = np.take(self.eps, 0 if s == 0 else -1, axis=a)
+                    if self.fluid_fraction is not None:
+                        e = np.take(self.fluid_fraction, 0 if s == 0 else -1, axis=a)
                         value = np.broadcast_to(value, (3,) + e.shape) / e[None]
                     bc = Dirichlet(value if value.shape[1:] != (1, 1) else value[:, 0, 0])
                 elif isinstance(bc, Outflow):
@@ -319,15 +320,23 @@ class FlowSolver:
         self.user_bcs = boundary_conditions
         self._refresh_bcs()
 
-    def set_void_fraction(self, eps):
-        """Set eps^{n+1} for the next step (VANS path only); the step then solves the
-        continuity equation with ``d eps/dt = (eps^{n+1} - eps^n) / dt``."""
-        if self.eps is None:
-            raise ValueError("set_void_fraction: this solver was built with eps=None "
-                             "(incompressible); build it with an eps field for VANS")
-        self._eps_previous = self.eps.copy() if self._eps_previous is None \
+    def set_fluid_fraction(self, fluid_fraction, initial=False):
+        """Set the cell fluid fraction eps^{n+1} (nx, ny, nz) [-] for the next step (VANS
+        path only); the step then solves the continuity equation with
+        ``d eps/dt = (eps^{n+1} - eps^n) / dt``. ``initial``: the field before any step
+        (eps^n = eps^{n+1}, no rate)."""
+        if self.fluid_fraction is None:
+            raise ValueError("set_fluid_fraction: this solver was built with "
+                             "fluid_fraction=None (incompressible); build it with a fluid "
+                             "fraction for VANS")
+        if initial:
+            self.projection.set_eps(fluid_fraction)
+            self._eps_previous = self.fluid_fraction.copy()
+            self._refresh_bcs()
+            return
+        self._eps_previous = self.fluid_fraction.copy() if self._eps_previous is None \
             else self._eps_previous
-        self.projection.set_eps(eps)
+        self.projection.set_eps(fluid_fraction)
         if any(isinstance(self.user_bcs.face(a, s), Inflow) for a in range(3)
                for s in range(2)):
             self._refresh_bcs()
@@ -338,11 +347,18 @@ class FlowSolver:
         """Kinematic pressure p/rho [m^2/s^2] at the last step (zero volume mean), a copy."""
         return self._p.interior[0].copy()
 
+    def total_pressure_gradient(self):
+        """Gradient of the kinematic total pressure at the last step, grad(p) + g with the
+        hydrostatic part g = grad(g . x) that the momentum equation balances separately
+        [m/s^2], (3, nx, ny, nz); the central cell gradient of ``numerics.operators``."""
+        fill_halo(self._p, self.pressure_bcs)
+        return gradient(self._p, self.periodic)[0] + self.gravity[:, None, None, None]
+
     def _grad_p(self):
         fill_halo(self._p, self.pressure_bcs)
         g = self.projection.cell_gradient(self._p)[0]
-        if self.eps is not None and self.projection.pressure_model == "A":
-            g = self.eps[None] * g
+        if self.fluid_fraction is not None and self.projection.pressure_model == "A":
+            g = self.fluid_fraction[None] * g
         return g
 
     def _effective_viscosity(self, u):
@@ -358,7 +374,7 @@ class FlowSolver:
         return self._nu_field
 
     def _superficial_faces(self, uf):
-        if self.eps is None:
+        if self.fluid_fraction is None:
             return [np.ascontiguousarray(f) for f in uf]
         return [np.ascontiguousarray(self.projection.eps_face[a] * uf[a]) for a in range(3)]
 
@@ -396,8 +412,8 @@ class FlowSolver:
     def _sources(self):
         """Explicit source per unit volume (kinematic): (beta + s) / rho + eps g."""
         s = (self.driving_force[:, None, None, None] + self.momentum_source) / self.rho
-        if np.any(self.gravity != 0.0) and self.eps is not None:
-            s = s + (self.eps[None] - 1.0) * self.gravity[:, None, None, None]
+        if np.any(self.gravity != 0.0) and self.fluid_fraction is not None:
+            s = s + (self.fluid_fraction[None] - 1.0) * self.gravity[:, None, None, None]
         return s
 
     def hydrostatic_pressure(self):
@@ -432,7 +448,7 @@ class FlowSolver:
             self._step_heun(dt)
         else:
             self._step_ab2cn(dt)
-        self._eps_previous = None if self.eps is None else self.eps.copy()
+        self._eps_previous = None if self.fluid_fraction is None else self.fluid_fraction.copy()
         self._dt_previous = dt
         self.time += dt
         self.steps += 1
@@ -440,14 +456,14 @@ class FlowSolver:
 
     def _eps_pair(self):
         """(eps^n, eps^{n+1}) broadcastable to (3, ...) (1.0 on the incompressible path)."""
-        if self.eps is None:
+        if self.fluid_fraction is None:
             return 1.0, 1.0
-        return self._eps_previous[None], self.eps[None]
+        return self._eps_previous[None], self.fluid_fraction[None]
 
     def _deps_dt(self, dt):
-        if self.eps is None:
+        if self.fluid_fraction is None:
             return None
-        rate = (self.eps - self._eps_previous) / dt
+        rate = (self.fluid_fraction - self._eps_previous) / dt
         return rate if np.any(rate != 0.0) else None
 
     def _step_ab2cn(self, dt):
@@ -530,7 +546,7 @@ class FlowSolver:
         vol = self.grid.cell_volumes
         bulk = float(np.sum((e_new * u.interior)[a] * vol) / np.sum(vol))
         dm = self.target_bulk_velocity - bulk
-        u.interior[a] += dm / (e_new[0] if self.eps is not None else 1.0)
+        u.interior[a] += dm / (e_new[0] if self.fluid_fraction is not None else 1.0)
         self._drive_extra += self.rho * dm / dt
         self.driving_force = self.body_force.copy()
         self.driving_force[a] += self._drive_extra
@@ -580,7 +596,7 @@ class FlowSolver:
                 "face_x": self.face_velocity[0].copy(), "face_y": self.face_velocity[1].copy(),
                 "face_z": self.face_velocity[2].copy(), "pressure": self._p.data.copy(),
                 "h_previous": empty if self._h_previous is None else self._h_previous.copy(),
-                "eps": empty if self.eps is None else self.eps.copy(),
+                "eps": empty if self.fluid_fraction is None else self.fluid_fraction.copy(),
                 "scalars": scalars}
 
     def load_state(self, state):
@@ -598,7 +614,7 @@ class FlowSolver:
         self._h_previous = None if h.size == 0 else np.array(h)
         if state["eps"].size:
             self.projection.set_eps(state["eps"])
-            self._eps_previous = self.eps.copy()
+            self._eps_previous = self.fluid_fraction.copy()
             self._refresh_bcs()
         t, n, dtp, extra = state["scalars"]
         self.time, self.steps = float(t), int(n)
@@ -668,7 +684,7 @@ class FlowSolver:
 
     def bulk_velocity(self, axis=0):
         """Volume-mean superficial velocity ``sum eps u_a V / sum V`` [m/s]."""
-        e = 1.0 if self.eps is None else self.eps
+        e = 1.0 if self.fluid_fraction is None else self.fluid_fraction
         vol = self.grid.cell_volumes
         return float(np.sum(e * self.velocity.interior[axis] * vol) / np.sum(vol))
 
@@ -716,6 +732,3 @@ class FlowSolver:
             shape[a] = -1
             c += 4.0 / self.grid.widths[a].reshape(shape) ** 2
         return float(dt * np.max(nu * c))
-
-
-IncompressibleFlow = FlowSolver  # the name of the first version (same class)

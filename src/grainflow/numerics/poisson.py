@@ -105,10 +105,8 @@ import scipy.linalg
 import scipy.sparse
 from numba import njit, prange
 
-from grainflow.numerics.compile import parallel_and_serial
+from grainflow.numerics.compile import parallel_and_serial, runs_parallel
 
-_SERIAL_BELOW = 65536  # cells; below this the threaded kernels cost more than they save
-# (measured on a loaded 2-core machine: a 24,000-cell line sweep 22 ms threaded, 0.4 ms serial)
 _ANISOTROPY = 2.0  # max coupling-strength ratio between axes still smoothed point-wise
 EIGEN_AXIS_SUM_MAX = 1024  # "auto": fast diagonalisation up to this n_x + n_y + n_z (measured:
 # 128^3 walls 0.10 s against 1.1 s for MG-PCG at 1e-6; the cost grows as n_cells * sum n_a)
@@ -451,7 +449,7 @@ class _Level:
         self.ncell = int(np.prod(self.shape))
         self.face_eps = face_eps
         self.t = _transmissibilities(face_eps, faces, periodic)
-        serial = self.ncell < _SERIAL_BELOW
+        serial = not runs_parallel("pressure", self.ncell)
         self.residual_kernel = _residual_ser if serial else _residual_par
         self.rbgs_kernel = _rbgs_ser if serial else _rbgs_par
         self.jacobi_kernel = _jacobi_ser if serial else _jacobi_par
@@ -821,7 +819,7 @@ class PoissonSolver:
             _, _, low, upp, diag, pin = data
             axis = self.fft_axis
             ph = np.ascontiguousarray(np.moveaxis(bh, axis, 1))
-            kernel = _thomas_ser if b.size < _SERIAL_BELOW else _thomas_par
+            kernel = _thomas_par if runs_parallel("pressure", b.size) else _thomas_ser
             kernel(low, diag, upp, ph, pin)
             ph = np.moveaxis(ph, 1, axis)
         phi = scipy.fft.irfftn(ph, s=[self.shape[a] for a in per], axes=per, workers=-1)

@@ -126,7 +126,7 @@ def make_solver(cfg, grid=None):
     les_options = {"average_axes": cfg.average_axes} if cfg.les == "dynamic-smagorinsky" \
         else {}
     les_options.update(cfg.les_options or {})
-    return FlowSolver(grid, viscosity=cfg.nu, density=1.0,
+    return FlowSolver(grid, kinematic_viscosity=cfg.nu, density=1.0,
                       body_force=(cfg.body_force, 0.0, 0.0), boundary_conditions=bcs,
                       les=cfg.les, les_options=les_options, interpolation=cfg.interpolation,
                       pressure_tolerance=cfg.pressure_tolerance)

@@ -1,0 +1,156 @@
+"""grainflow's DEM against LAMMPS on the same bed, the two codes alternating in one run.
+
+The bed is that of ``grainflow bench dem --size 100k``: 100,000 SSCP-I beads (d = 3.256 mm,
+1131 kg/m^3) on an FCC lattice, linear spring-dashpot with tangential history, e = 0.84,
+f = 0.35, dt = 2e-5 s, skin 0.5 mm, 500 warm-up and 2000 timed steps. LAMMPS runs the same
+bed from ``benchmarks/peer/lammps-dem-bed.in`` (GRANULAR package, gran/hooke/history).
+
+Each round runs both codes once, in alternating order (grainflow first in odd rounds, LAMMPS
+first in even ones), so a drift of the machine within the run falls on both. Reported:
+particle-steps/s of each code (grainflow: its own timer over the timed steps; LAMMPS: atoms x
+steps / "Loop time" of its timed run), median, min and max over the rounds, and the ratio
+grainflow / LAMMPS per round and its median.
+
+Usage (needs ``lmp`` and ``mpirun``: Debian packages ``lammps`` and ``openmpi-bin``)::
+
+    python benchmarks/dem_vs_lammps.py --rounds 5 --ranks 2 --threads 2 \
+        --output benchmarks/dem_vs_lammps
+
+Run it on an otherwise idle machine: both codes use every core given to them.
+"""
+
+import argparse
+import json
+import os
+import platform
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+LAMMPS_INPUT = HERE / "peer" / "lammps-dem-bed.in"
+LOOP_LINE = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
+
+
+def lammps_loop_rate(screen_text):
+    """Particle-steps/s of the last "Loop time of T on P procs for N steps with A atoms"
+    line of a LAMMPS screen output: A N / T."""
+    matches = LOOP_LINE.findall(screen_text)
+    if not matches:
+        raise RuntimeError("no 'Loop time' line in the LAMMPS output")
+    seconds, _, steps, atoms = matches[-1]
+    return int(atoms) * int(steps) / float(seconds), int(atoms), int(steps)
+
+
+def run_lammps(ranks, workdir):
+    screen = Path(workdir) / "lmp.out"
+    command = ["mpirun", "-np", str(ranks)]
+    if hasattr(os, "geteuid") and os.geteuid() == 0:
+        command.append("--allow-run-as-root")
+    command += ["lmp", "-in", str(LAMMPS_INPUT), "-log", "none", "-screen", str(screen)]
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    subprocess.run(command, check=True, cwd=workdir, env=env, stdout=subprocess.DEVNULL)
+    rate, atoms, steps = lammps_loop_rate(screen.read_text())
+    return {"code": "lammps", "particle_steps_per_second": rate, "particles": atoms,
+            "steps": steps, "ranks": ranks}
+
+
+def run_grainflow(threads, workdir):
+    out = Path(workdir) / "grainflow.json"
+    env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
+    subprocess.run(["grainflow", "bench", "dem", "--size", "100k", "--json", str(out)],
+                   check=True, env=env, stdout=subprocess.DEVNULL)
+    result = json.loads(out.read_text())[0]
+    return {"code": "grainflow", "particle_steps_per_second":
+            result["particle_steps_per_second"], "particles": result["particles"],
+            "steps": result["steps"], "threads": threads,
+            "state_bytes_per_particle": result.get("state_bytes_per_particle")}
+
+
+def spread(values):
+    return {"median": statistics.median(values), "min": min(values), "max": max(values),
+            "n": len(values)}
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--ranks", type=int, default=2, help="LAMMPS MPI ranks")
+    parser.add_argument("--threads", type=int, default=2, help="grainflow threads")
+    parser.add_argument("--output", default="runs/dem_vs_lammps",
+                        help="folder for results.json and results.md")
+    args = parser.parse_args(argv)
+    if args.rounds < 1:
+        parser.error(f"--rounds = {args.rounds}: allowed an integer >= 1")
+    missing = [tool for tool in ("lmp", "mpirun", "grainflow") if shutil.which(tool) is None]
+    if missing:
+        print(f"dem_vs_lammps: {', '.join(missing)} not found on PATH (LAMMPS: Debian packages "
+              "lammps and openmpi-bin)", file=sys.stderr)
+        return 2
+    rounds = []
+    with tempfile.TemporaryDirectory() as workdir:
+        for index in range(args.rounds):
+            order = ("grainflow", "lammps") if index % 2 == 0 else ("lammps", "grainflow")
+            row = {"round": index + 1, "order": list(order),
+                   "started": time.strftime("%Y-%m-%d %H:%M:%S")}
+            for code in order:
+                result = (run_grainflow(args.threads, workdir) if code == "grainflow"
+                          else run_lammps(args.ranks, workdir))
+                row[code] = result["particle_steps_per_second"]
+                row[f"{code}_run"] = result
+            row["ratio"] = row["grainflow"] / row["lammps"]
+            print(f"round {index + 1}: grainflow {row['grainflow']:.3e}, LAMMPS "
+                  f"{row['lammps']:.3e} particle-steps/s, ratio {row['ratio']:.3f}", flush=True)
+            rounds.append(row)
+    summary = {"grainflow": spread([r["grainflow"] for r in rounds]),
+               "lammps": spread([r["lammps"] for r in rounds]),
+               "ratio": spread([r["ratio"] for r in rounds]),
+               "threads": args.threads, "ranks": args.ranks,
+               "machine": {"node": platform.node(), "processor": platform.processor(),
+                           "cpus": os.cpu_count(), "python": platform.python_version()},
+               "lammps_version": _lammps_version()}
+    folder = Path(args.output)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "results.json").write_text(json.dumps({"summary": summary, "rounds": rounds},
+                                                    indent=2) + "\n")
+    (folder / "results.md").write_text(format_markdown(summary, rounds))
+    print(format_markdown(summary, rounds), end="")
+    return 0
+
+
+def _lammps_version():
+    try:
+        text = subprocess.run(["lmp", "-h"], capture_output=True, text=True,
+                              timeout=60).stdout
+    except (OSError, subprocess.SubprocessError):
+        return None
+    match = re.search(r"LAMMPS \(([^)]*)\)", text)
+    return match.group(1) if match else None
+
+
+def format_markdown(summary, rounds):
+    g, lmp, ratio = summary["grainflow"], summary["lammps"], summary["ratio"]
+    lines = [f"# grainflow against LAMMPS, the 100k bed ({len(rounds)} rounds, alternating)",
+             "",
+             f"grainflow {summary['threads']} threads, LAMMPS {summary['ranks']} MPI ranks "
+             f"(LAMMPS {summary['lammps_version']}); particle-steps/s.",
+             "",
+             "| round | order | grainflow | LAMMPS | ratio |",
+             "|---|---|---|---|---|"]
+    for r in rounds:
+        lines.append(f"| {r['round']} | {' then '.join(r['order'])} | {r['grainflow']:.3e} | "
+                     f"{r['lammps']:.3e} | {r['ratio']:.3f} |")
+    lines += ["",
+              f"Median (min-max): grainflow {g['median']:.3e} ({g['min']:.3e}-{g['max']:.3e}), "
+              f"LAMMPS {lmp['median']:.3e} ({lmp['min']:.3e}-{lmp['max']:.3e}), ratio "
+              f"{ratio['median']:.3f} ({ratio['min']:.3f}-{ratio['max']:.3f}).", ""]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
