@@ -631,6 +631,13 @@ def dns_profiles():
     return out
 
 
+def has_dns(cfg):
+    """Whether the packaged DNS (Moser, Kim & Mansour 1999, Re_tau = 178) is the reference of
+    a channel at ``cfg.re_tau``; other Re_tau are compared with Dean's correlation and the
+    log law only."""
+    return abs(cfg.re_tau - 180.0) <= 5.0
+
+
 def dns_comparison(metrics, profiles):
     """Errors of a run against the DNS (``dns_profiles``): U_b+, C_f, the peak u_rms+ and its
     y+, and the rms differences of U+, u', v', w', -u'v' over the DNS points inside the
@@ -684,7 +691,7 @@ def write_outputs(run, output_dir, command="", note=""):
     # statistically converged: a long window, the mean wall shear balancing the body force
     # (stationary U_b). This says nothing about the accuracy of the LES itself.
     metrics["statistically_converged"] = converged
-    if prof is not None:
+    if prof is not None and has_dns(cfg):
         metrics.update(dns_comparison(metrics, prof))
     metrics["summary"] = {k: metrics.get(k) for k in
                           ("bulk_velocity", "bulk_velocity_dean", "cf_error_nominal",
@@ -713,9 +720,10 @@ def write_outputs(run, output_dir, command="", note=""):
         ax2.semilogx(yp[yp < 15], yp[yp < 15], "k--", lw=0.8, label="u+ = y+")
         ax2.semilogx(yp[yp > 5], np.log(yp[yp > 5]) / KAPPA + B_LOG, "k-", lw=0.8,
                      label="log law 0.41, 5.2")
-        dns = dns_profiles()
-        ax2.semilogx(dns["yplus"][1:], dns["uplus"][1:], "r-", lw=1.2,
-                     label="DNS, Moser, Kim & Mansour 1999")
+        if has_dns(cfg):
+            dns = dns_profiles()
+            ax2.semilogx(dns["yplus"][1:], dns["uplus"][1:], "r-", lw=1.2,
+                         label="DNS, Moser, Kim & Mansour 1999")
         ax2.set_xlabel("y+")
         ax2.set_ylabel("u+")
         ax2.legend(fontsize=7)
@@ -727,18 +735,20 @@ def write_outputs(run, output_dir, command="", note=""):
     if prof is not None:
         fig = Figure(figsize=(10, 7))
         axes = fig.subplots(2, 2).ravel()
-        dns = dns_profiles()
+        dns = dns_profiles() if has_dns(cfg) else None
         for ax, key, sign, label in zip(axes, ("urms", "vrms", "wrms", "uv"),
                                         (1.0, 1.0, 1.0, -1.0),
                                         ("u'_rms+", "v'_rms+", "w'_rms+", "-<u'v'>+")):
             ax.plot(prof["yplus"], sign * prof[key], "o-", ms=3, label="grainflow (resolved)")
-            ax.plot(dns["yplus"], sign * dns[key], "r-", lw=1.2, label="DNS (MKM 1999)")
+            if dns is not None:
+                ax.plot(dns["yplus"], sign * dns[key], "r-", lw=1.2, label="DNS (MKM 1999)")
             ax.set_xlabel("y+")
             ax.set_ylabel(label)
             ax.set_xlim(0.0, cfg.re_tau)
             ax.legend(fontsize=7)
-        fig.suptitle(f"{cfg.nx} x {cfg.ny} x {cfg.nz}, {cfg.les or 'no model'}: resolved "
-                     f"stresses against the DNS (u_tau = 1)")
+        fig.suptitle(f"{cfg.nx} x {cfg.ny} x {cfg.nz}, {cfg.les or 'no model'}, Re_tau "
+                     f"{cfg.re_tau:g}: resolved stresses"
+                     + (" against the DNS" if dns is not None else "") + " (u_tau = 1)")
         fig.tight_layout()
         fig.savefig(out / "rms_profiles.png", dpi=120)
         with open(out / "profiles.csv", "w") as handle:
@@ -808,6 +818,8 @@ def _readme(run, m, command, note):
         "",
         "| quantity | value | reference |",
         "|---|---|---|",
+    ]
+    dns_rows = [
         f"| U_b / u_tau | {_fmt(m.get('bulk_velocity'))} | DNS {_fmt(m.get('dns_bulk_velocity'))}"
         f" (error {_fmt(m.get('bulk_velocity_error_dns'), '+.1%')}) |",
         f"| C_f = 2 u_tau^2/U_b^2 (u_tau = 1) | {_fmt(m.get('cf_nominal'))} | DNS "
@@ -819,6 +831,9 @@ def _readme(run, m, command, note):
         "| rms difference to the DNS: U+, u', v', w', u'v' | "
         + ", ".join(_fmt(m.get(f'rms_difference_{k}_dns'), '.3f')
                     for k in ("uplus", "urms", "vrms", "wrms", "uv")) + " | 0 |",
+    ]
+    lines += dns_rows if has_dns(cfg) else []
+    lines += [
         f"| U_b / u_tau | {_fmt(m.get('bulk_velocity'))} | Dean at u_tau = 1: "
         f"{_fmt(m.get('bulk_velocity_dean'))} |",
         f"| Re_b = 2 h U_b / nu | {_fmt(m.get('re_b'), '.0f')} | |",
@@ -827,7 +842,7 @@ def _readme(run, m, command, note):
         f"| C_f with measured wall shear | {_fmt(m.get('cf_measured'))} | error "
         f"{_fmt(m.get('cf_error_measured'), '+.1%')} |",
         f"| u_tau from mean wall shear | {_fmt(m.get('u_tau_measured'))} | 1 (force balance) |",
-        f"| u+ at centre | {_fmt(m.get('uplus_centre'))} | log law at y+ = 180: "
+        f"| u+ at centre | {_fmt(m.get('uplus_centre'))} | log law at y+ = {cfg.re_tau:g}: "
         f"{_fmt(m.get('uplus_centre_loglaw'))} |",
         f"| rms(u+ - log law), 30 < y+ < 150 | {_fmt(m.get('loglaw_rms_deviation_30_150'))} | "
         f"0 |",
@@ -844,9 +859,10 @@ def _readme(run, m, command, note):
         f"accuracy of the LES against the references).",
         "",
         "Figures: `uplus_yplus.png` (history of U_b, wall u_tau and centre v'; u+ vs y+ with "
-        "the DNS, the log law and u+ = y+), `rms_profiles.png` (resolved u', v', w', -u'v' "
-        "against the DNS of Moser, Kim & Mansour 1999). Data: `profiles.csv`, "
-        "`metrics.json`.",
+        + ("the DNS, " if has_dns(cfg) else "") + "the log law and u+ = y+), "
+        "`rms_profiles.png` (resolved u', v', w', -u'v'"
+        + (" against the DNS of Moser, Kim & Mansour 1999" if has_dns(cfg) else "")
+        + "). Data: `profiles.csv`, `metrics.json`.",
         "",
     ]
     if note:
