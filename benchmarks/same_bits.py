@@ -5,8 +5,9 @@ Each case runs at both commits with the same thread count (``NUMBA_NUM_THREADS``
 from its own checkout (``git worktree``, removed afterwards), ``grainflow run CASE --smoke``
 (200 steps) or the short overrides below; then every array of the two ``checkpoint.npz``
 files (particles, contacts, neighbour rows, fluid fields, coupling state) and the
-``timeseries.csv`` rows are compared exactly. Particles-in-fluid cases, which write no
-checkpoint, compare their time series.
+``timeseries.csv`` rows are compared exactly; the resolved case text is compared by its keys
+(a commit may add case-file keys with their defaults). Particles-in-fluid cases, which write
+no checkpoint, compare their time series.
 
     python benchmarks/same_bits.py BASE [HEAD] [--threads 1] [--output benchmarks/same_bits]
 
@@ -60,13 +61,36 @@ def run_case(checkout, case, extra, output, threads):
                            f"{done.stderr.strip().splitlines()[-1:]}")
 
 
+#: checkpoint entries that describe the run rather than its state: the resolved case text
+#: (a commit may add case-file keys with defaults) and the package versions
+METADATA = ("config_toml", "versions", "fingerprint")
+
+
+def config_keys_added(first, second):
+    """Case-file keys in the second run's config.toml that the first one lacks (new keys with
+    their defaults), as 'table.key' strings."""
+    import tomllib
+
+    def flat(data, prefix=""):
+        keys = set()
+        for key, value in data.items():
+            name = f"{prefix}{key}"
+            keys |= flat(value, name + ".") if isinstance(value, dict) else {name}
+        return keys
+    texts = [tomllib.loads((Path(d) / "config.toml").read_text()) for d in (first, second)]
+    return sorted(flat(texts[1]) - flat(texts[0])), sorted(flat(texts[0]) - flat(texts[1]))
+
+
 def compare(first, second):
-    """Names of the arrays (and 'timeseries') that differ between two run folders."""
+    """Names of the state arrays (and 'timeseries') that differ between two run folders;
+    the case text and versions are left out (``METADATA``)."""
     differing = []
     a_path, b_path = Path(first) / "checkpoint.npz", Path(second) / "checkpoint.npz"
     if a_path.exists() or b_path.exists():
         a, b = np.load(a_path, allow_pickle=True), np.load(b_path, allow_pickle=True)
         for key in sorted(set(a.files) | set(b.files)):
+            if key in METADATA:
+                continue
             if key not in a.files or key not in b.files:
                 differing.append(f"{key} (only in one)")
                 continue
@@ -110,7 +134,11 @@ def main(argv=None):
                 for checkout, out in zip(checkouts, outs):
                     run_case(checkout, case, extra, out, args.threads)
                 differing = compare(*outs)
+                added, removed = config_keys_added(*outs)
                 result = "same bits" if not differing else "differs: " + ", ".join(differing)
+                if added or removed:
+                    result += (f" (case text: keys added {', '.join(added) or 'none'}; "
+                               f"removed {', '.join(removed) or 'none'})")
                 print(f"{case}: {result}", flush=True)
                 lines.append(f"| {case} | `grainflow run {case} {' '.join(extra)}` | "
                              f"{result} |")
