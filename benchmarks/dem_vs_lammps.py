@@ -34,7 +34,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 LAMMPS_INPUT = HERE / "peer" / "lammps-dem-bed.in"
-LOOP_LINE = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
+LOOP_LINE = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with "
+                       r"(\d+) atoms")
 
 
 def lammps_loop_rate(screen_text):

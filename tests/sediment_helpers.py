@@ -1,7 +1,7 @@
 """The scaled-down sediment channel shared by the sediment tests (imported as a plain
 module: tests/ is on sys.path through its conftest.py)."""
 
-from grainflow.config import load_config
+from grainflow.cases import load_config
 
 H, LX, LZ = 0.008, 0.012, 0.008
 NU = 8.9e-7

@@ -17,8 +17,11 @@ import tomllib
 import typing
 from dataclasses import dataclass, field
 
+from grainflow.dem.integrators import INTEGRATORS
 from grainflow.errors import ConfigError, check_choice
-from grainflow.io.case_text import to_toml
+from grainflow.io.case_text import to_toml  # noqa: F401 (part of the case-file API)
+from grainflow.physics.contact import (NEEDS_ELASTIC_MODULI, NORMAL_LAWS, ROLLING_LAWS,
+                                      TANGENTIAL_LAWS)
 
 
 def _q(unit="-", low=None, high=None, low_open=False, high_open=False, note=""):
@@ -362,41 +365,13 @@ def apply_override(data, assignment):
     return data
 
 
-#: the top-level ``kind`` values of a case file; "dem" (the default) is a CaseConfig
-KINDS = ("dem", "particles-in-fluid", "cfd-dem")
-
-
-def load_config(data, overrides=()):
-    """Config from a dict (a parsed TOML file) plus ``--set`` overrides, checked.
-
-    The top-level ``kind`` picks the configuration: "dem" (default) gives a CaseConfig (which
-    has no ``kind`` field: an explicit ``kind = "dem"`` is accepted and dropped);
-    "particles-in-fluid" gives ``grainflow.particles_in_fluid.config.ParticlesInFluidConfig``;
-    "cfd-dem" gives ``grainflow.cases.coupled_config.CoupledCaseConfig``.
-    """
-    data = copy.deepcopy(data)
-    for assignment in overrides:
-        apply_override(data, assignment)
-    kind = data.pop("kind", "dem")
-    if kind not in KINDS:
-        raise ConfigError(f"kind = {kind!r}: allowed {', '.join(repr(k) for k in KINDS)}")
-    if kind == "particles-in-fluid":
-        from grainflow.particles_in_fluid.config import load_pif_config
-
-        return load_pif_config({"kind": kind, **data})
-    if kind == "cfd-dem":
-        from grainflow.cases.coupled_config import load_coupled_config
-
-        return load_coupled_config({"kind": kind, **data})
-    config = from_dict(CaseConfig, data)
+def load_dem_config(data):
+    """The checked CaseConfig of a DEM case from a dict (a parsed TOML file, overrides
+    applied, without its ``kind``); ``grainflow.cases.load_config`` dispatches on the kind."""
+    config = from_dict(CaseConfig, copy.deepcopy(data))
     check_ranges(config)
     check_consistency(config)
     return config
-
-
-def load_toml(path, overrides=()):
-    with open(path, "rb") as handle:
-        return load_config(tomllib.load(handle), overrides)
 
 
 # ---------------------------------------------------------------------- checks
@@ -450,10 +425,6 @@ def check_trace_entry(key, entry, faces):
 
 def check_consistency(config):
     """Cross-field checks that need no particles (names, lists, shapes)."""
-    from grainflow.dem.integrators import INTEGRATORS
-    from grainflow.physics.contact import (NEEDS_ELASTIC_MODULI, NORMAL_LAWS, ROLLING_LAWS,
-                                           TANGENTIAL_LAWS)
-
     for registry, key in ((NORMAL_LAWS, "contact.normal_model"),
                           (TANGENTIAL_LAWS, "contact.tangential_model"),
                           (ROLLING_LAWS, "contact.rolling_model")):

@@ -1,4 +1,5 @@
-"""Errors that every layer may raise about its input, and the check that builds their message.
+"""Errors that every layer may raise: bad input (``ConfigError``, with the check that builds its
+message) and a run that went unstable (``InstabilityError``).
 
 The base of the package beside ``grainflow.registry``: it imports nothing from grainflow, so an
 engine, the run loop or a case builder can reject bad input with the same one-line message
@@ -19,3 +20,13 @@ def check_choice(key, value, allowed):
         hint = f"; did you mean {close[0]!r}?" if close else ""
         raise ConfigError(f"{key} = {value!r}: allowed {', '.join(repr(a) for a in allowed)}"
                           + hint)
+
+
+class InstabilityError(RuntimeError):
+    """A run went unstable (non-finite state, a particle leaving the domain, an overlap or a
+    fluid CFL past its bound); ``particle`` is the permanent id of the offending particle."""
+
+    def __init__(self, message, particle=None, reason=""):
+        super().__init__(message)
+        self.particle = particle
+        self.reason = reason

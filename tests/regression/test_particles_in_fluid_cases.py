@@ -103,7 +103,7 @@ def test_bad_values_are_configuration_errors(args, words, capsys, tmp_path):
 def test_dem_cases_unchanged(tmp_path):
     import tomli_w
 
-    from grainflow.config import load_config
+    from grainflow.cases import load_config
 
     for name in ("settle-box", "fcc-bed"):
         config = load_case(name)

@@ -1,6 +1,7 @@
-"""A poured sediment bed (``sediment.bed = 'poured'``, ``cases.sediment_channel.channel.pour_bed``): the
-bed's grains placed at random in a loose layer and settled under buoyant gravity with the DEM
-alone before the flow starts (the dissertation's preparation, section 4.2).
+"""A poured sediment bed (``sediment.bed = 'poured'``,
+``cases.sediment_channel.channel.pour_bed``): the bed's grains placed at random in a loose layer
+and settled under buoyant gravity with the DEM alone before the flow starts (the dissertation's
+preparation, section 4.2).
 
 * the loose layer holds every grain at the pour's solids fraction;
 * after the pour the bed has settled: the kinetic energy left is below 1e-3 of the potential

@@ -19,7 +19,8 @@ import pytest
 
 from grainflow.cases.coupled_builder import build_coupled
 from grainflow.cases import load_case
-from grainflow.config import ConfigError, load_config
+from grainflow.config import ConfigError
+from grainflow.cases import load_config
 from grainflow.io.timeseries import read_timeseries
 from grainflow.cases import build_simulation
 
@@ -58,7 +59,9 @@ def test_channel_diagnostics_and_bed(runs):
             assert np.all(np.isfinite(ts[col])), col
         assert len(ts["q_star"]) == 21
         assert ts["q_star"].min() >= 0.0 and ts["q_star"][-1] > 0.0
-        assert ts["u_b"][0] == pytest.approx(16 * 0.05, rel=0.05)  # 16 u_tau (superficial)
+        # 16 u_tau (superficial) plus the seeded perturbations' mean: measured 1.8e-3 off at
+        # l = 1 and 2 (NUMBA_NUM_THREADS=1 and 2); asserted 1 %, 5.6 x
+        assert ts["u_b"][0] == pytest.approx(16 * 0.05, rel=0.01)
         assert ts["C_f"][-1] == pytest.approx((0.05 / ts["u_b"][-1]) ** 2)
         p = sim.model.particles
         assert p.count == count0 == (800 if lam == 1.0 else 100)
@@ -70,10 +73,14 @@ def test_channel_diagnostics_and_bed(runs):
         solid = np.sum((1.0 - mapper.fluid_fraction(p.position, p.radius))
                        * sim.model.flow.grid.cell_volumes)
         assert solid == pytest.approx(800 * math.pi / 6.0 * D ** 3, rel=1e-9)
-    # same flux scale at l = 1 and l = 2 over this short start-up (q* of the same order)
-    q1 = read_timeseries(runs[1.0][0] / "timeseries.csv")["q_star"][-1]
-    q2 = read_timeseries(runs[2.0][0] / "timeseries.csv")["q_star"][-1]
-    assert 0.5 < q2 / q1 < 2.0
+    # parcels carry the particles' flux over this short start-up (the grains start at the
+    # fluid velocity, so q* is near 11.5 at both l and falls 9 %): measured q*(l = 2) / q*(l = 1)
+    # 1.0032-1.0111 over the 21 samples, 1.0068 at the end (NUMBA_NUM_THREADS=1 and 2, same
+    # digits; the 1.1 % at t = 0 is the two beds' different random places); asserted within
+    # 4 % at every sample, 3.6 x the largest
+    q1 = read_timeseries(runs[1.0][0] / "timeseries.csv")["q_star"]
+    q2 = read_timeseries(runs[2.0][0] / "timeseries.csv")["q_star"]
+    assert np.all(np.abs(q2 / q1 - 1.0) < 0.04), q2 / q1
 
 
 def test_restart_reproduces_the_run_bit_for_bit(runs, tmp_path):
@@ -281,7 +288,7 @@ def _fixed_bed_patch(particle_cell_size):
     from pathlib import Path
 
     from grainflow.cases.sediment_channel import channel as sediment
-    from grainflow.config import load_toml
+    from grainflow.cases import load_toml
 
     path = Path(__file__).resolve().parents[2] / "validation/sediment_channel/medium/medium_channel.toml"
     config = load_toml(path, [

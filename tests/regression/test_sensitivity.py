@@ -1,5 +1,6 @@
-"""Sensitivity driver (cases.sediment_channel.sensitivity; issue 6, chapter 5) on the small CI channel of
-test_sediment_channel: restart from a reference checkpoint with one contact parameter changed.
+"""Sensitivity driver (cases.sediment_channel.sensitivity; issue 6, chapter 5) on the small CI
+channel of test_sediment_channel: restart from a reference checkpoint with one contact parameter
+changed.
 
 * the restarted reference (parameter unchanged) reproduces the reference run's own
   continuation (``Simulation`` restart) bit for bit: every state array and q*;
@@ -40,7 +41,8 @@ def test_unchanged_parameter_reproduces_the_reference_continuation(reference):
     model, _, config = sens.restart_model(path, "friction", 0.6, checkpoint=ckpt)
     assert model.steps == 40
     series = sens.run_window(model, 20, every=1)
-    cont = build_simulation(small_channel(end_time=T1 + WINDOW), path, restart=True, progress=False)
+    cont = build_simulation(small_channel(end_time=T1 + WINDOW), path, restart=True,
+                            progress=False)
     cont.run()
     assert cont.model.steps == model.steps == 60
     a, b = model.state_dict(), cont.model.state_dict()

@@ -6,7 +6,8 @@ import pytest
 
 from grainflow.cases import CASES, case_data, load_case
 from grainflow.cases.builder import build_model
-from grainflow.config import CaseConfig, ConfigError, from_dict, load_config, to_toml
+from grainflow.config import CaseConfig, ConfigError, from_dict, to_toml
+from grainflow.cases import load_config
 
 
 def test_every_registered_case_round_trips_through_toml():

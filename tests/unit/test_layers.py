@@ -93,13 +93,35 @@ def test_imports_go_downward_only():
     upward = set()
     for importer, targets in _graph().items():
         for target, _ in targets:
-            (low, top_a), (high, top_b) = _layer(importer), _layer(target)
-            if high > low:
+            if _layer(target)[0] > _layer(importer)[0]:
                 upward.add((importer, target))
     new = sorted(upward - UPWARD)
     gone = sorted(UPWARD - upward)
     assert not new, f"imports upward across the layers (docs/architecture.md): {new}"
     assert not gone, f"listed in UPWARD but no longer imported (remove them): {gone}"
+
+
+#: modules that may import grainflow modules inside a function, with the reason
+INNER_IMPORTS = {
+    # each command imports its modules when it runs, so `grainflow --help` and a typo in the
+    # command line answer without loading Numba kernels, SciPy and matplotlib
+    "grainflow.cli": None,
+    # the quadrant driver restarts a run through the sensitivity driver, which builds the
+    # sediment case, whose set-up imports the quadrant probe: a module-level import would be
+    # a cycle
+    "grainflow.cases.sediment_channel.quadrant": {"grainflow.cases.sediment_channel.sensitivity"},
+}
+
+
+def test_no_grainflow_import_inside_a_function_but_the_listed():
+    inside = set()
+    for importer, targets in _graph().items():
+        for target, top in targets:
+            if not top and not target.startswith(importer + "."):
+                allowed = INNER_IMPORTS.get(importer, set())
+                if allowed is not None and target not in allowed:
+                    inside.add((importer, target))
+    assert not inside, f"grainflow imports inside functions (move them to the top): {sorted(inside)}"
 
 
 def test_the_engines_do_not_import_each_other():

@@ -1,4 +1,5 @@
-"""Quadrant analysis (cases.sediment_channel.quadrant; issue 6, table 4.4) on synthetic signals with known
+"""Quadrant analysis (cases.sediment_channel.quadrant; issue 6, table 4.4) on synthetic signals
+with known
 quadrant fractions, and the probe on the small CI channel."""
 
 import math

@@ -34,7 +34,8 @@ def test_restart_refuses_a_changed_case_listing_the_differences(tmp_path, change
     run = _checkpointed(tmp_path / "run")
     before = (run / "checkpoint.npz").read_bytes()
     with pytest.raises(CheckpointError) as refused:
-        build_simulation(load_case("settle-box", BASE + changed), run, restart=True, progress=False)
+        build_simulation(load_case("settle-box", BASE + changed), run, restart=True,
+        progress=False)
     for word in words:
         assert word in str(refused.value)
     assert "new --output" in str(refused.value)

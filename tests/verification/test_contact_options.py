@@ -9,7 +9,8 @@ import pytest
 from conftest import make_model
 from grainflow.cases import case_data, load_case
 from grainflow.cases.builder import build_model
-from grainflow.config import ConfigError, load_config
+from grainflow.config import ConfigError
+from grainflow.cases import load_config
 from grainflow.dem import soft_sphere as ss
 from grainflow.dem.interactions import Material
 from grainflow.dem.walls import BoxWall, PlaneWall
@@ -356,4 +357,5 @@ def test_default_normal_force_turns_tensile():
     m = make_model([[0, R + 1e-7, 0]], R, velocity=[[0, -0.3, 0]], restitution=0.5,
                    friction=0.0, walls=[PlaneWall((0, 0, 0), (0, 1, 0))], dt_fraction=1000)
     assert _impact_record(m)[1].min() < 0.0
-    assert m.particles.velocity[0, 1] / 0.3 == pytest.approx(0.5, rel=0.01)
+    # measured 2.9e-4 off (NUMBA_NUM_THREADS=1 and 2); asserted 1.5e-3, 5 x
+    assert m.particles.velocity[0, 1] / 0.3 == pytest.approx(0.5, rel=1.5e-3)

@@ -188,8 +188,8 @@ def test_neutrally_buoyant_particle_accelerates_with_the_fluid():
     grid = StructuredGrid.uniform((0.0, 0.0, 0.0), (L, L, L), (4, 4, 4))
     results = {}
     for on in (True, False):
-        flow = FlowSolver(grid, kinematic_viscosity=MU / RHO, density=RHO, periodic=(True, True, True),
-                          body_force=(500.0, 0.0, 0.0))
+        flow = FlowSolver(grid, kinematic_viscosity=MU / RHO, density=RHO,
+                          periodic=(True, True, True), body_force=(500.0, 0.0, 0.0))
         dem = make_model([[0.5 * L, 0.5 * L, 0.5 * L]], radius=0.5 * d, density=RHO,
                          lower=(0.0,) * 3, upper=(L,) * 3, periodic=(True,) * 3, dt=2e-4)
         model = CoupledModel(flow, dem, RHO, MU, substeps=5, mode="one-way",

@@ -50,7 +50,8 @@ def _solver(n, stretched, interpolation="mean"):
     grid = _grid(n, stretched)
     if stretched:  # free-slip walls on the stretched axis
         bcs = BoundaryConditions.from_axes(Periodic(), FreeSlip(), Periodic())
-        s = FlowSolver(grid, kinematic_viscosity=0.0, boundary_conditions=bcs, interpolation=interpolation)
+        s = FlowSolver(grid, kinematic_viscosity=0.0, boundary_conditions=bcs,
+                       interpolation=interpolation)
     else:
         s = FlowSolver(grid, periodic=(True, True, True), kinematic_viscosity=0.0,
                        interpolation=interpolation)

@@ -436,8 +436,8 @@ def test_gross_sliding_against_rigid_body_impulse_theory(normal, tangential, e):
     exact = rigid_body_sliding(out["vn"], out["vt"], out["e"], f)  # with the measured e'
     nominal = rigid_body_sliding(out["vn"], out["vt"], e, f)
     # tangential velocity and rebound angle: with e' to round-off (measured 3.9e-15 and
-    # 1.8e-15), with the requested e to e's error (measured 7.6e-6 and 5.7e-5 at e = 0.5, 1.8e-12 and
-    # 1.3e-11 at e = 1)
+    # 1.8e-15), with the requested e to e's error (measured 7.6e-6 and 5.7e-5 at e = 0.5,
+    # 1.8e-12 and 1.3e-11 at e = 1)
     assert out["vx"] == pytest.approx(exact["vx"], rel=2e-14)
     assert out["angle_deg"] == pytest.approx(exact["angle_deg"], rel=1e-14)
     assert out["vx"] == pytest.approx(nominal["vx"], rel=4e-5 if e < 1.0 else 1e-11)
@@ -446,7 +446,8 @@ def test_gross_sliding_against_rigid_body_impulse_theory(normal, tangential, e):
     # spin and contact-point velocity: the engine's lever arm is R - delta (the deformed
     # sphere), the theory's R. e = 1: corrected by the elastic theory's int delta F_n dt
     # (lever_arm_share: 9.0e-3 linear, 8.3e-4 Hertz of the spin), the rest measured 3.7e-9 /
-    # 3.3e-10 of the spin and 1.8e-9 / 1.6e-10 of the contact point (linear / Hertz); e = 0.5 (clipped, damped): against the rigid body, measured
+    # 3.3e-10 of the spin and 1.8e-9 / 1.6e-10 of the contact point (linear / Hertz);
+    # e = 0.5 (clipped, damped): against the rigid body, measured
     # -6.2e-3 / -6.8e-4 of the spin and 1.9e-3 / 2.2e-4 of the contact point (4 x margin)
     if e == 1.0:
         share = lever_arm_share(normal, out["vn"])

@@ -52,7 +52,8 @@ def test_outside_box_wall_face_and_edge():
     m = make_model([[0, R + 1e-7, 0]], R, velocity=[[0, -0.2, 0]], restitution=0.7,
                    friction=0.0, walls=[rib], dt_fraction=1000)
     m.run(4000)
-    assert m.particles.velocity[0, 1] / 0.2 == pytest.approx(0.7, rel=0.01)
+    # measured 2.7e-5 off (NUMBA_NUM_THREADS=1 and 2); asserted 2e-4, 7.5 x
+    assert m.particles.velocity[0, 1] / 0.2 == pytest.approx(0.7, rel=2e-4)
     assert abs(m.particles.velocity[0, 0]) < 1e-12
     # onto the edge at x = 2 mm, y = 0 along the diagonal: rebound along the diagonal
     s = (R + 1e-7) / math.sqrt(2)
@@ -60,7 +61,8 @@ def test_outside_box_wall_face_and_edge():
                    friction=0.0, walls=[rib], dt_fraction=1000)
     m.run(4000)
     v = m.particles.velocity[0]
-    assert v[0] == pytest.approx(0.2, rel=1e-3) and v[1] == pytest.approx(0.2, rel=1e-3)
+    # measured 9.6e-8 off (NUMBA_NUM_THREADS=1 and 2); asserted 1e-6, 10 x
+    assert v[0] == pytest.approx(0.2, rel=1e-6) and v[1] == pytest.approx(0.2, rel=1e-6)
 
 
 def test_per_pair_restitution():
@@ -71,7 +73,8 @@ def test_per_pair_restitution():
                                velocity=[[0.5, 0, 0], [-0.5, 0, 0]])
     model = DEMModel(p, table, [], (-0.01,) * 3, (0.01,) * 3, (False,) * 3, (0, 0, 0), 7e-8)
     model.run(3000)
-    assert p.velocity[1, 0] - p.velocity[0, 0] == pytest.approx(0.3, rel=0.01)
+    # measured 1.6e-4 off (NUMBA_NUM_THREADS=1 and 2); asserted 1e-3, 6 x
+    assert p.velocity[1, 0] - p.velocity[0, 0] == pytest.approx(0.3, rel=1e-3)
 
 
 def test_rolling_resistance_decelerates_at_five_sevenths_mu_r_g():
@@ -89,7 +92,8 @@ def test_rolling_resistance_decelerates_at_five_sevenths_mu_r_g():
     steps = int(t_run / m.dt)
     m.run(steps)
     expected = v0 - 5 / 7 * mu_r * G * steps * m.dt
-    assert m.particles.velocity[0, 0] == pytest.approx(expected, rel=0.02)
+    # measured 1.0e-5 off (NUMBA_NUM_THREADS=1 and 2); asserted 5e-5, 5 x
+    assert m.particles.velocity[0, 0] == pytest.approx(expected, rel=5e-5)
 
 
 def test_random_fill_has_no_overlap_and_respects_the_box():

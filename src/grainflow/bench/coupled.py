@@ -29,6 +29,10 @@ from pathlib import Path
 
 import numba
 
+from grainflow.cases import load_case
+from grainflow.cases.coupled_builder import build_coupled
+from grainflow.simulation.checkpoint import load_checkpoint
+
 
 def kernel_profile(profiler, steps, top):
     """The ``top`` functions of a finished ``cProfile.Profile`` by their own time (not
@@ -60,9 +64,6 @@ def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=N
 
     if int(repeats) < 1:
         raise ValueError(f"bench sscp1 --repeat = {repeats!r}: must be an integer >= 1")
-    from grainflow.cases import load_case
-    from grainflow.cases.coupled_builder import build_coupled
-    from grainflow.simulation.checkpoint import load_checkpoint
 
     source = case if from_run is None else str(Path(from_run) / "config.toml")
     config = load_case(source, list(overrides))

@@ -71,7 +71,8 @@ def state_bytes(model):
     """Bytes held in the model's per-particle arrays (state, lists, history, buffers)."""
     total = sum(v.nbytes for v in model.particles.arrays().values())
     for value in vars(model).values():
-        if isinstance(value, np.ndarray) and value.ndim and value.shape[0] == model.particles.count:
+        if isinstance(value, np.ndarray) and value.ndim \
+                and value.shape[0] == model.particles.count:
             total += value.nbytes
         elif isinstance(value, PackedRows):  # the pairs and their springs
             total += value.nbytes

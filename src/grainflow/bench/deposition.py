@@ -5,8 +5,9 @@ spheres (default 1e5, d = 3.256 mm) in the SSCP-I box on its 40 x 100 x 6 fluid 
 serial and parallel kernels of: volume deposition (eps_f), force deposition (3 components),
 both together (4 components), trilinear interpolation of a 3-component field, the
 dual-grid mapper, and the coupled model's fused fluid-force pass
-(``coupling.fluid_force_kernel``: u and eps interpolated, Huilin-Gidaspow drag, buoyancy). Prints the best of ``repeats`` times in ms as "wall / cpu" (cpu: process
-time of all threads, less sensitive to other jobs on shared cores) and the thread count.
+(``coupling.fluid_force_kernel``: u and eps interpolated, Huilin-Gidaspow drag, buoyancy). Prints
+the best of ``repeats`` times in ms as "wall / cpu" (cpu: process time of all threads, less
+sensitive to other jobs on shared cores) and the thread count.
 """
 
 import sys
@@ -15,11 +16,13 @@ import time
 import numba
 import numpy as np
 
+from grainflow.coupling import fluid_force_kernel as ffk
 from grainflow.coupling.dual_grid import make_void_fraction_mapper
 from grainflow.coupling.interpolation import Interpolator
 from grainflow.coupling.void_fraction import VertexDeposition, sphere_volumes
 from grainflow.numerics.compile import PARALLEL_FROM
 from grainflow.numerics.grids import StructuredGrid
+from grainflow.physics.dense_drag import law_number
 
 
 def _best(function, repeats, clock=time.perf_counter):
@@ -71,9 +74,6 @@ def main(argv=None):
 
 
 def _fluid_force_kernel(grid, positions, rng, repeats):
-    from grainflow.coupling import fluid_force_kernel as ffk
-    from grainflow.physics.dense_drag import law_number
-
     n = positions.shape[0]
     fields = np.concatenate([rng.normal(size=(3,) + grid.shape),
                              rng.uniform(0.4, 1.0, (1,) + grid.shape)])

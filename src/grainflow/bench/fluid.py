@@ -42,6 +42,11 @@ import time
 
 import numpy as np
 
+from grainflow.fluid.solver import FlowSolver
+from grainflow.numerics.boundaries import (BoundaryConditions, Dirichlet, FreeSlip, Inflow,
+                                           Outflow, Periodic)
+from grainflow.numerics.grids import StructuredGrid, Uniform, WallRefined, axis_faces
+
 #: (nx, ny, nz) of the named cases; quick variants for CI
 FULL_SHAPES = {"sediment": (120, 65, 60), "bed": (40, 100, 6), "bed-mgpcg": (40, 100, 6),
                "bed-2x": (80, 200, 12)}
@@ -54,11 +59,6 @@ CFL = 0.3
 
 
 def sediment_solver(shape=(120, 65, 60), interpolation="mean"):
-    from grainflow.fluid.solver import FlowSolver
-    from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSlip, \
-        Periodic
-    from grainflow.numerics.grids import StructuredGrid, Uniform, WallRefined, axis_faces
-
     nx, ny, nz = shape
     uniform = min(20, ny - 1) if ny >= 40 else ny // 3
     grid = StructuredGrid(axis_faces(Uniform(0.0, 0.12, nx)),
@@ -84,10 +84,6 @@ def bed_eps(grid, height=1.22):
 
 
 def bed_solver(shape=(40, 100, 6), pressure_method="auto", interpolation="mean"):
-    from grainflow.fluid.solver import FlowSolver
-    from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Inflow, Outflow
-    from grainflow.numerics.grids import StructuredGrid, Uniform, axis_faces
-
     nx, ny, nz = shape
     grid = StructuredGrid(axis_faces(Uniform(0.0, 0.23, nx)),
                           axis_faces(Uniform(0.0, 1.22, ny)),

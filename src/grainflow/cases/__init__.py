@@ -7,6 +7,7 @@ The top-level ``kind`` picks the configuration: ``"dem"`` (default; ``grainflow.
 (``grainflow.cases.coupled_config.CoupledCaseConfig``).
 """
 
+import copy
 import sys
 import tomllib
 from importlib import resources
@@ -14,7 +15,9 @@ from pathlib import Path
 
 from grainflow.cases.builder import build_model
 from grainflow.cases.coupled_builder import build_coupled
-from grainflow.config import ConfigError, load_config
+from grainflow.cases.coupled_config import load_coupled_config
+from grainflow.config import ConfigError, apply_override, load_dem_config
+from grainflow.particles_in_fluid.config import load_pif_config
 from grainflow.registry import family
 from grainflow.simulation.simulation import Simulation, check_run_directory
 
@@ -53,11 +56,43 @@ def case_data(name_or_path):
         raise ConfigError(exc.args[0]) from None
 
 
+#: the top-level ``kind`` values of a case file; "dem" (the default) is a CaseConfig
+KINDS = ("dem", "particles-in-fluid", "cfd-dem")
+
+
+def load_config(data, overrides=()):
+    """Config from a dict (a parsed TOML file) plus ``--set`` overrides, checked.
+
+    The top-level ``kind`` picks the configuration: "dem" (default) gives a
+    ``grainflow.config.CaseConfig`` (which has no ``kind`` field: an explicit ``kind = "dem"``
+    is accepted and dropped); "particles-in-fluid" gives
+    ``grainflow.particles_in_fluid.config.ParticlesInFluidConfig``; "cfd-dem" gives
+    ``grainflow.cases.coupled_config.CoupledCaseConfig``.
+    """
+    data = copy.deepcopy(data)
+    for assignment in overrides:
+        apply_override(data, assignment)
+    kind = data.pop("kind", "dem")
+    if kind not in KINDS:
+        raise ConfigError(f"kind = {kind!r}: allowed {', '.join(repr(k) for k in KINDS)}")
+    if kind == "particles-in-fluid":
+        return load_pif_config({"kind": kind, **data})
+    if kind == "cfd-dem":
+        return load_coupled_config({"kind": kind, **data})
+    return load_dem_config(data)
+
+
+def load_toml(path, overrides=()):
+    """``load_config`` of the TOML file ``path``."""
+    with open(path, "rb") as handle:
+        return load_config(tomllib.load(handle), overrides)
+
+
 def load_case(name_or_path=DEFAULT_CASE, overrides=()):
     """Checked config of a registered case or case file with ``--set`` overrides.
 
     A CaseConfig for DEM cases, a ParticlesInFluidConfig for ``kind = "particles-in-fluid"``
-    (``grainflow.config.load_config`` dispatches on ``kind``).
+    (``load_config`` dispatches on ``kind``).
     """
     return load_config(case_data(name_or_path), overrides)
 

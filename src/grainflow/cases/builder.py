@@ -10,6 +10,7 @@ import math
 import numpy as np
 
 from grainflow.config import ConfigError
+from grainflow.dem.hard_sphere import HardSphereParameters, crossing_time
 from grainflow.dem.insertion import ParticleFileError, cubic_lattice, fcc_lattice, random_fill, \
     read_particle_file, sample_radii
 from grainflow.dem.interactions import Material, PairParameters, pair_table, with_rigid_walls
@@ -275,8 +276,6 @@ def check_inside(config, particles, counts=None):
 
 def choose_time_step(config, particles, table):
     if config.contact.collision_model == "hard_sphere":  # no stiffness: diameter crossing time
-        from grainflow.dem.hard_sphere import crossing_time
-
         t_c = crossing_time(particles, config.time.impact_velocity)
     else:
         t_c = minimum_collision_time(particles, table, config.contact.normal_model,
@@ -298,7 +297,6 @@ def choose_time_step(config, particles, table):
 def _hard_sphere_parameters(config):
     if config.contact.collision_model != "hard_sphere":
         return None
-    from grainflow.dem.hard_sphere import HardSphereParameters
 
     return HardSphereParameters.from_contact_config(config.contact)
 

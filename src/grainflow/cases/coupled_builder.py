@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from grainflow.cases.builder import build_model
-from grainflow.coupling.coupled import CoupledModel
+from grainflow.cases.sediment_channel import channel as sediment
 from grainflow.config import ConfigError
+from grainflow.coupling.coupled import CoupledModel
 from grainflow.coupling.guidance import check_coupling
 from grainflow.fluid import FlowSolver
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSlip, Inflow, \
@@ -70,12 +71,10 @@ def build_coupled(config, prepare_bed=True, stream=None):
     """Return ``(model, info)`` like ``cases.builder.build_model``.
 
     ``[sediment]`` and ``coupling.parcel_factor`` values are derived on a copy
-    (``cases.sediment_channel.channel.resolve_config``): drive, initial velocity, bed count, parcels.
-    A poured sediment bed (``sediment.bed = 'poured'``) is settled here
+    (``cases.sediment_channel.channel.resolve_config``): drive, initial velocity, bed count,
+    parcels. A poured sediment bed (``sediment.bed = 'poured'``) is settled here
     (``sediment.pour_bed``; ``info['pour']``) unless ``prepare_bed`` is false (a model that
     is about to load a checkpoint); its progress lines go to ``stream`` (None: none)."""
-    from grainflow.cases.sediment_channel import channel as sediment
-
     original = config
     config = sediment.resolve_config(config)
     dem, info = build_model(config)

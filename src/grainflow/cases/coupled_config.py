@@ -35,11 +35,15 @@ import copy
 import typing
 from dataclasses import dataclass, field
 
+from grainflow.cases.sediment_channel.channel import check_sediment_config
 from grainflow.config import CaseConfig, ConfigError, apply_override, check_choice, \
     check_consistency, check_ranges, from_dict, spec
+from grainflow.coupling.coupled import EXCHANGES, MODES, SUBSTEP_DRAG
+from grainflow.coupling.point_forces import HISTORY_MODELS, LIFT_MODELS
 from grainflow.fluid.les import LES_MODELS
 from grainflow.fluid.projection import INTERPOLATIONS
 from grainflow.numerics.grids import GridError, WallRefined
+from grainflow.physics.dense_drag import DENSE_DRAG_LAWS
 
 FACE_KINDS = ("wall", "free-slip", "periodic", "inflow", "outflow")
 LES_NAMES = tuple(LES_MODELS.names())
@@ -152,11 +156,11 @@ class ProbeConfig:
 
 @dataclass
 class SedimentConfig:
-    """Open-channel sediment transport (``[sediment]``, ``cases.sediment_channel.channel``): with ``case``
-    = 1..10 (``sediment_cases.csv``) or a ``friction_velocity`` the builder drives the
-    channel with the mean pressure gradient ``rho u_tau^2 / height`` along x, starts the fluid
-    at ``initial_velocity_factor u_tau`` and sets the bed's particle count; the run records
-    ``u_b``, ``q_star`` and ``C_f`` in ``timeseries.csv``. None of these derived values is
+    """Open-channel sediment transport (``[sediment]``, ``cases.sediment_channel.channel``): with
+    ``case`` = 1..10 (``sediment_cases.csv``) or a ``friction_velocity`` the builder drives the
+    channel with the mean pressure gradient ``rho u_tau^2 / height`` along x, starts the fluid at
+    ``initial_velocity_factor u_tau`` and sets the bed's particle count; the run records ``u_b``,
+    ``q_star`` and ``C_f`` in ``timeseries.csv``. None of these derived values is
     written back into the configuration."""
 
     case: int = spec(0, "-", 0, 10, note="1..10 = the dissertation's cases; 0 = none")
@@ -204,10 +208,6 @@ class CoupledCaseConfig(CaseConfig):
 
 def check_coupled_consistency(config):
     """Cross-field checks of the fluid and coupling tables (names, faces, probes)."""
-    from grainflow.coupling.coupled import EXCHANGES, MODES, SUBSTEP_DRAG
-    from grainflow.coupling.point_forces import HISTORY_MODELS, LIFT_MODELS
-    from grainflow.physics.dense_drag import DENSE_DRAG_LAWS
-
     f, c = config.fluid, config.coupling
     if len(f.cells) != 3:
         raise ConfigError(f"fluid.cells = {f.cells!r}: give three cell counts [nx, ny, nz]")
@@ -268,8 +268,6 @@ def check_coupled_consistency(config):
                           f"particles.insert[{files[0]}].method = 'file' (a file gives the "
                           f"particles themselves; write the parcels into the file)")
     if config.sediment is not None:
-        from grainflow.cases.sediment_channel.channel import check_sediment_config
-
         check_sediment_config(config)
     names = [p.name for p in config.probes]
     if len(set(names)) != len(names):

@@ -41,12 +41,12 @@ Momentum exchange (``exchange``):
   sheared sediment bed: the fluid's force is minus the particles' to 1.2-2.7 % per step
   (the change of u, v, c_p over the step).
 * ``"implicit-cell"``: the same sink with the source ``D[c_p v_p - F_other]`` only, the
-  drag linearised about the *cell* velocity (the default before 32779ea, 2026-12-14). Where u varies
-  inside the deposition stencil the fluid then does not get the particles' reaction: 0.3 %
-  of the bed weight in the developed SSCP-I bed (single grid, gas; measured), but in the
-  sediment channel the dual grid's 1.5 mm cells at the top of the bed spread K over the
-  fast fluid above it: the fluid lost up to 3 x its driving force and the flow in the bed
-  reversed after 0.25 s (13-15 % per step in the sheared-bed test).
+  drag linearised about the *cell* velocity (the default before 32779ea, 2026-12-14). Where u
+  varies inside the deposition stencil the fluid then does not get the particles' reaction: 0.3 %
+  of the bed weight in the developed SSCP-I bed (single grid, gas; measured), but in the sediment
+  channel the dual grid's 1.5 mm cells at the top of the bed spread K over the fast fluid above it:
+  the fluid lost up to 3 x its driving force and the flow in the bed reversed after 0.25 s (13-15 %
+  per step in the sheared-bed test).
 * ``"explicit"``: the fluid receives exactly ``-dt_f sum_p <F_p>`` one step after the
   particles did (a one-step lag); ``P_fluid + P_particles - dt_f sum_p <F_p>^{last}`` is then
   conserved to round-off in a closed periodic box without gravity (``total_momentum``;
@@ -70,16 +70,15 @@ import time
 
 import numpy as np
 
+from grainflow.coupling.dual_grid import make_void_fraction_mapper
 from grainflow.coupling.fluid_force_kernel import FluidForceKernel
 from grainflow.coupling.point_forces import HISTORY_MODELS, LIFT_MODELS, PointForces, \
     any_point_force
-from grainflow.coupling.dual_grid import make_void_fraction_mapper
+from grainflow.dem.columns import DEM_COLUMNS
+from grainflow.errors import InstabilityError
 from grainflow.numerics.boundaries import BoundaryConditions, Inflow
 from grainflow.numerics.operators import conservative_filter
 from grainflow.physics.dense_drag import dense_drag_law, law_number
-
-from grainflow.dem.model import InstabilityError
-from grainflow.dem.columns import DEM_COLUMNS
 
 FLUID_COLUMNS = ("fluid_kinetic_energy", "max_fluid_speed", "min_fluid_fraction",
                  "max_continuity_residual", "fluid_cfl", "pressure_iterations")
@@ -465,7 +464,8 @@ class CoupledModel:
             points = np.stack([self.probes[k] for k in names])
             values = self.mapper.interpolate(self.pressure(), points).reshape(-1)
             out.update({f"p_{k}": float(v) for k, v in zip(names, values)})
-        if self.extra_diagnostics is not None:  # e.g. cases.sediment_channel.channel.ChannelDiagnostics
+        # e.g. cases.sediment_channel.channel.ChannelDiagnostics
+        if self.extra_diagnostics is not None:
             out.update(self.extra_diagnostics(self))
         return out
 

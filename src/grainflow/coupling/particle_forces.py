@@ -11,17 +11,18 @@ first use and cached.
 import functools
 
 import numpy as np
+from numba import njit
+
+from grainflow.physics.drag import drag_force_coefficient
+from grainflow.physics.lift import rubinow_keller_lift, saffman_mei_lift
 
 
 @functools.lru_cache(maxsize=None)
 def _drag_kernel():
     """Loop kernel ``kernel(speed (n,), diameter (n,), rho_f, mu_f, out (n,))`` over the
     pointwise Schiller-Naumann law (a Numba dispatcher; a Python loop otherwise)."""
-    from grainflow.physics.drag import drag_force_coefficient as law
-
+    law = drag_force_coefficient
     if hasattr(law, "py_func"):
-        from numba import njit
-
         @njit
         def kernel(speed, diameter, fluid_density, dynamic_viscosity, out):
             for i in range(speed.shape[0]):
@@ -39,10 +40,6 @@ def _lift_kernel():
     """Loop kernel over the pointwise lift laws of ``grainflow.physics.lift``:
     ``kernel(slip (n,3), vorticity (n,3), rotation (n,3), d (n,), rho_f, mu, saffman, magnus,
     out (n,3))``; ``rotation`` is the relative rotation w_p - curl(u)/2."""
-    from numba import njit
-
-    from grainflow.physics.lift import rubinow_keller_lift, saffman_mei_lift
-
     @njit
     def kernel(slip, vort, rot, diameter, fluid_density, dynamic_viscosity, saffman, magnus,
                out):

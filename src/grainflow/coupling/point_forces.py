@@ -67,6 +67,7 @@ from grainflow.numerics.boundaries import fill_halo
 from grainflow.numerics.fields import Field
 from grainflow.numerics.operators import gradient
 from grainflow.physics.added_mass import ADDED_MASS_COEFFICIENT
+from grainflow.physics.history import make_history_model
 
 LIFT_MODELS = ("none", "saffman-mei", "magnus", "saffman-mei+magnus")
 HISTORY_MODELS = ("none", "basset", "mei-adrian", "window", "reduced")
@@ -113,8 +114,6 @@ class PointForces:
         self.cm = float(added_mass_coefficient) if self.added_mass else 0.0
         self.history = None
         if history_model != "none":
-            from grainflow.physics.history import make_history_model
-
             options = {"capacity": int(history_capacity)} \
                 if history_model in FULL_HISTORY_MODELS else {}
             self.history = make_history_model(history_model, **options)

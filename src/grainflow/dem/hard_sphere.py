@@ -85,6 +85,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from grainflow.dem import hard_sphere_kernels as hk
+from grainflow.errors import InstabilityError
 from grainflow.physics.restitution import RESTITUTION_MODELS
 
 #: a pair with a gap below this fraction of r_i + r_j counts as a contact in diagnostics
@@ -203,8 +204,6 @@ class HardSphereCollisions:
 
     def resolve(self, model):
         """Sweep the collisions of the current state; raise InstabilityError if unresolved."""
-        from grainflow.dem.model import InstabilityError
-
         if model.particles.count == 0:
             return
         self._ensure_capacity(model)

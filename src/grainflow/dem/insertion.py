@@ -8,6 +8,8 @@ import math
 
 import numpy as np
 
+from grainflow.io.snapshots import read_snapshot
+
 
 def fcc_lattice(cells, spacing, origin=(0.0, 0.0, 0.0)):
     """Face-centred cubic lattice points.
@@ -235,8 +237,6 @@ def _read_hdf5(path):
     with h5py.File(path, "r", locking=False) as h5:
         is_snapshots = "snapshots" in h5
     if is_snapshots:  # a grainflow particles.h5: its last complete snapshot
-        from grainflow.io.snapshots import read_snapshot
-
         try:
             _, _, fields = read_snapshot(path, -1)
         except (IndexError, KeyError) as exc:

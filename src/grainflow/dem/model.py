@@ -36,8 +36,10 @@ from numba import njit, prange
 
 from grainflow.dem import integrators as integ
 from grainflow.dem import soft_sphere as ss
+from grainflow.dem.hard_sphere import HardSphereCollisions
 from grainflow.dem.interactions import with_rigid_walls
 from grainflow.dem.walls import expand_walls, expanded_rigidity
+from grainflow.errors import InstabilityError
 from grainflow.numerics import neighbors as nb
 from grainflow.numerics.compile import parallel_and_serial, runs_parallel
 from grainflow.physics.contact import CONSTANT_STIFFNESS_MODELS, NORMAL_LAWS, ROLLING_LAWS, \
@@ -75,15 +77,6 @@ def balanced_chunk_bounds(neighbor_count, contact_count, chunks):
     # chunk c ends after the first particle whose running work reaches c / chunks of it
     inner = np.searchsorted(work, work[-1] * np.arange(1, chunks) / chunks) + 1
     return np.concatenate(([0], inner, [n])).astype(np.int64)
-
-
-class InstabilityError(RuntimeError):
-    """A run went unstable; ``particle`` is the permanent id of the offending particle."""
-
-    def __init__(self, message, particle=None, reason=""):
-        super().__init__(message)
-        self.particle = particle
-        self.reason = reason
 
 
 #: the kick's "no external force" argument
@@ -290,8 +283,6 @@ class DEMModel:
         self._allocate_rows(32)
         self._rebuild(sort=False, fit_width=True)
         if collision_model == "hard_sphere":
-            from grainflow.dem.hard_sphere import HardSphereCollisions
-
             self._hard = HardSphereCollisions(self, hard_sphere)
             self._hard.summarise(self)
         else:

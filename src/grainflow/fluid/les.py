@@ -53,6 +53,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from grainflow.fluid import les_kernels
 from grainflow.numerics.fields import Field
 from grainflow.numerics.operators import gradient
 from grainflow.registry import family
@@ -110,7 +111,6 @@ def _backend(backend):
 
 
 def _kernels():
-    from grainflow.fluid import les_kernels
     return les_kernels
 
 

@@ -74,6 +74,7 @@ import numpy as np
 
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSlip, Inflow, \
     Neumann, Outflow, Periodic, _face_array, fill_halo
+from grainflow.numerics.fields import Field
 from grainflow.numerics.operators import face_gradient, face_interpolate, flux_divergence, \
     gradient
 from grainflow.numerics.poisson import PoissonSolver, _face_eps
@@ -330,8 +331,6 @@ def _boundary_faces(grid, bcs):
     "inflow" (value: the inward superficial normal velocity u_s . n_in [m/s] over the face,
     shape broadcastable to the face) or "outflow" (value None). Raises NotImplementedError for
     a wall with a non-zero normal velocity and for a Neumann velocity condition."""
-    from grainflow.numerics.fields import Field
-
     probe = Field(grid, 3, 1, "velocity")
     out = {}
     for a in range(3):

@@ -6,15 +6,15 @@ Equations (models.md 3.2, Gidaspow model B; kinematic: divided by the constant r
     d(eps u)/dt + div(eps u u) = -k grad p + div(nu_e (grad u + grad u^T)) + eps g
                                  + (beta + s - K u) / rho
 
-with ``eps`` the fluid volume fraction (``fluid_fraction=None``: the incompressible equations, eps = 1),
-``p`` the kinematic pressure, ``k = 1`` (model B) or ``k = eps`` (model A),
-``nu_e = nu + nu_t`` (``nu_t`` from the LES model, ``les``), ``g`` gravity [m/s^2], ``beta`` a
-uniform body force per unit volume [N/m^3] (the mean pressure gradient ``-dP/dx`` of a
-Patankar-decomposed periodic channel, or the one found each step to hold a target bulk
-velocity), ``s`` an explicit momentum source field [N/m^3] and ``K u`` an implicitly treated
-drag sink with coefficient field ``K`` [kg/(m^3 s)] (the particle coupling sets
-``s - K u = -f_p``, ``f_p = sum_p beta_p V_p (u - v_p) / V``). Body force, sources and the
-viscous stress act per unit mixture volume (no eps factor), as written in 3.2.
+with ``eps`` the fluid volume fraction (``fluid_fraction=None``: the incompressible equations, eps
+= 1), ``p`` the kinematic pressure, ``k = 1`` (model B) or ``k = eps`` (model A), ``nu_e = nu +
+nu_t`` (``nu_t`` from the LES model, ``les``), ``g`` gravity [m/s^2], ``beta`` a uniform body force
+per unit volume [N/m^3] (the mean pressure gradient ``-dP/dx`` of a Patankar-decomposed periodic
+channel, or the one found each step to hold a target bulk velocity), ``s`` an explicit momentum
+source field [N/m^3] and ``K u`` an implicitly treated drag sink with coefficient field ``K``
+[kg/(m^3 s)] (the particle coupling sets ``s - K u = -f_p``, ``f_p = sum_p beta_p V_p (u - v_p) /
+V``). Body force, sources and the viscous stress act per unit mixture volume (no eps factor), as
+written in 3.2.
 
 Time integration (``time_scheme``)
 ----------------------------------

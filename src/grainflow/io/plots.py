@@ -17,7 +17,9 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from .fields import count_field_snapshots, read_field_grid, read_field_snapshot
 from .rundir import atomic_write_bytes
+from .snapshots import count_snapshots, read_snapshot
 from .timeseries import read_timeseries
 
 __all__ = ["plot_xy", "summary_plot"]
@@ -220,9 +222,6 @@ def coupled_panels(run_dir, probes=(), vertical_axis: int = 1, most: int = 200) 
       ``particles.h5`` snapshots (at most ``most`` snapshots, evenly spaced).
 
     A panel without its data is left out."""
-    from .fields import count_field_snapshots, read_field_snapshot
-    from .snapshots import count_snapshots, read_snapshot
-
     run_dir = pathlib.Path(run_dir)
     panels = []
     probes = sorted(probes, key=lambda item: item[1][vertical_axis])
@@ -266,8 +265,6 @@ def void_fraction_frames(fluid_h5, png_path, frames: int = 8, vertical_axis: int
     file (``io.fields.FieldWriter``): up to ``frames`` snapshots evenly spaced in time, the
     horizontal axis across and ``vertical_axis`` up; colour 0.35 (packed) .. 1 (gas).
     """
-    from .fields import count_field_snapshots, read_field_grid, read_field_snapshot
-
     count = count_field_snapshots(fluid_h5)
     if count == 0:
         raise ValueError(f"{fluid_h5}: no fluid snapshots")

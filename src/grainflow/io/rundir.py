@@ -29,6 +29,8 @@ import subprocess
 import sys
 import tempfile
 
+import grainflow
+
 __all__ = [
     "RUN_FILES",
     "atomic_write_bytes",
@@ -178,8 +180,6 @@ def git_revision(directory: str | os.PathLike | None = None) -> tuple[str, bool 
         be obtained.
     """
     if directory is None:
-        import grainflow
-
         directory = pathlib.Path(grainflow.__file__).resolve().parent
     directory = pathlib.Path(directory)
     revision = _run_git(["rev-parse", "HEAD"], directory)
@@ -214,8 +214,6 @@ def collect_versions() -> dict:
         has uncommitted changes, or ``"unknown"``) and ``git_dirty``
         (bool, or ``None`` when unknown).
     """
-    import grainflow
-
     revision, dirty = git_revision()
     versions = {
         "grainflow": str(grainflow.__version__),

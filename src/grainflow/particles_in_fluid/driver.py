@@ -74,8 +74,10 @@ from typing import Any, Optional
 
 import numpy as np
 
-from grainflow.errors import ConfigError, check_choice
 from grainflow.coupling.particle_forces import drag_coefficients, lift_forces
+from grainflow.errors import ConfigError, check_choice
+from grainflow.physics.drag import drag_force_coefficient
+from grainflow.physics.history import HISTORY_MODELS, make_history_model
 
 FORCE_SETS = ("drag", "drag+added-mass", "all")
 FLOWS = ("quiescent", "uniform", "oscillating", "linear")
@@ -133,8 +135,6 @@ def terminal_velocity(diameter, particle_density, fluid_density, dynamic_viscosi
     only; the sign is dropped (a light particle rises at the returned speed).
     """
     from scipy.optimize import brentq
-
-    from grainflow.physics.drag import drag_force_coefficient
 
     weight = abs((particle_density - fluid_density) * float(sphere_volume(diameter)) * gravity)
     if weight == 0.0:
@@ -257,8 +257,6 @@ class ParticleInFluid:
         if not isinstance(self.record_every, (int, np.integer)) or self.record_every < 1:
             raise _error("record_every", self.record_every, "-", "an integer >= 1")
         if self.history_model is not None:
-            from grainflow.physics.history import HISTORY_MODELS
-
             names = HISTORY_MODELS.names() if hasattr(HISTORY_MODELS, "names") \
                 else list(HISTORY_MODELS)
             check_choice("history_model", self.history_model, tuple(names))
@@ -372,8 +370,6 @@ class ParticleInFluid:
         name = self.resolved_history_model
         history = None
         if name != "none":
-            from grainflow.physics.history import make_history_model
-
             options = dict(self.history_options)
             if name in FULL_HISTORY_MODELS and "capacity" not in options:
                 options["capacity"] = steps + 1     # every increment of the run fits

@@ -126,8 +126,9 @@ def oscillating_runs():
     return runs
 
 
-def oscillating_forces(run, steps_per_period, n_periods, fluid_density=OSCILLATING_REFERENCE_DENSITY,
-                 models=OSCILLATING_HISTORY_MODELS):
+def oscillating_forces(run, steps_per_period, n_periods,
+                       fluid_density=OSCILLATING_REFERENCE_DENSITY,
+                       models=OSCILLATING_HISTORY_MODELS):
     """Force components [N] over the whole run on the prescribed motion.
 
     Returns a dict with t, phase (w t), velocity v, acceleration a, drag, added_mass,

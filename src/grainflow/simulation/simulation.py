@@ -27,19 +27,21 @@ from pathlib import Path
 
 import numpy as np
 
-from grainflow.errors import ConfigError
-from grainflow.io.case_text import to_toml
+from grainflow.dem.columns import DEM_COLUMNS
+from grainflow.dem.contact_trace import COLUMNS as TRACE_COLUMNS
+from grainflow.dem.contact_trace import ContactTrace
 from grainflow.dem.insertion import packing_fraction, vertical_axis
-from grainflow.dem.model import InstabilityError
+from grainflow.errors import ConfigError
+from grainflow.errors import InstabilityError
+from grainflow.io.case_text import to_toml
+from grainflow.io.fields import FieldWriter
 from grainflow.io.plots import coupled_panels, summary_plot, void_fraction_frames
 from grainflow.io.rundir import atomic_write_text, clear_run, collect_versions, \
     existing_run_files, prepare_run_directory
-from grainflow.io.fields import FieldWriter
 from grainflow.io.snapshots import SnapshotWriter
 from grainflow.io.timeseries import TimeSeriesWriter
 from grainflow.simulation.checkpoint import CheckpointError, case_fingerprint, \
     fingerprint_differences, fingerprint_from_checkpoint, load_checkpoint, save_checkpoint
-from grainflow.dem.columns import DEM_COLUMNS
 
 COLUMNS = DEM_COLUMNS
 
@@ -171,9 +173,7 @@ class Simulation:
     def _trace_contacts(self, entries, restart):
         """``output.contact_trace``: the force of each listed contact at every step it
         touches, to contact_trace.csv (``dem.contact_trace``)."""
-        from grainflow.dem.contact_trace import COLUMNS, ContactTrace
-
-        writer = TimeSeriesWriter(self.output / "contact_trace.csv", COLUMNS)
+        writer = TimeSeriesWriter(self.output / "contact_trace.csv", TRACE_COLUMNS)
         if restart:
             writer.truncate_after("step", self.model.step_count)
         try:

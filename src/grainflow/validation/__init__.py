@@ -14,7 +14,8 @@ import csv
 import json
 from pathlib import Path
 
-from grainflow.data import experiment_file, read_reference_csv, table_file  # noqa: F401 (the validations' loaders)
+# the validations' loaders of the packaged reference data
+from grainflow.data import experiment_file, read_reference_csv, table_file  # noqa: F401
 from grainflow.registry import family
 
 VALIDATIONS = family("validation")

@@ -50,6 +50,7 @@ from grainflow.fluid.projection import INTERPOLATIONS
 from grainflow.fluid.solver import FlowSolver
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Periodic
 from grainflow.numerics.grids import StructuredGrid, Tanh, Uniform, axis_faces
+from grainflow.validation import experiment_file, read_reference_csv, write_json
 
 KAPPA = 0.41
 B_LOG = 5.2
@@ -616,8 +617,6 @@ def dns_profiles():
     reference file): dict of arrays ``yplus, uplus, urms, vrms, wrms, uv`` (wall to centre,
     u_tau units) and the derived ``bulk_velocity`` (trapezoidal mean of U+ over y/h in
     [0, 1]), ``cf = 2 / U_b+^2``, ``max_urms`` and ``yplus_max_urms``."""
-    from grainflow.validation import experiment_file, read_reference_csv
-
     _, rows = read_reference_csv(experiment_file(DNS_FILE))
     col = {k: np.array([r[k] for r in rows]) for k in rows[0]}
     eta = col["y_over_h"]
@@ -662,8 +661,6 @@ def dns_comparison(metrics, profiles):
 def write_outputs(run, output_dir, command="", note=""):
     """Figures, profiles.csv, metrics.json and README.md of a (finished or stopped) run."""
     from matplotlib.figure import Figure
-
-    from grainflow.validation import write_json
 
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -27,9 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
-from grainflow.cases import load_case
-from grainflow.io.timeseries import read_timeseries
 from grainflow.cases import build_simulation
+from grainflow.cases import load_case
+from grainflow.io.fields import count_field_snapshots, read_field_grid, read_field_snapshot
+from grainflow.io.snapshots import read_snapshot
+from grainflow.io.timeseries import read_timeseries
 
 DISCARD = 0.15  # s
 RUNS = {
@@ -58,8 +60,6 @@ def _bed_metrics(run_dir, config):
     weight = volume * (config.materials[0].density - rho) * 9.81 / area
     ratio = dp / weight
     window = ts["time"] >= DISCARD
-    from grainflow.io.fields import count_field_snapshots, read_field_snapshot
-    from grainflow.io.snapshots import read_snapshot
 
     _, _, fields = read_field_snapshot(run_dir / "fluid.h5", count_field_snapshots(
         run_dir / "fluid.h5") - 1)
@@ -153,8 +153,6 @@ def bubbling_run_metrics(run_dir, discard):
     solids (series, and mean / rms after ``discard`` [s]), the time-averaged fluid-fraction
     profile over the height, the deepest overlap and the wall-time split."""
     import tomllib
-
-    from grainflow.io.fields import count_field_snapshots, read_field_grid, read_field_snapshot
 
     run_dir = Path(run_dir)
     with open(run_dir / "config.toml", "rb") as handle:

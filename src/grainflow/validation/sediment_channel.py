@@ -6,8 +6,8 @@ registered ``sediment-channel`` case or a scaled-down channel) and writes into
 
 * ``q_star_time.png``: q* and u_b against time per run, with the averaging window;
 * ``profiles.png``: solids fraction and streamwise solids velocity in slabs one original
-  particle diameter thick (``cases.sediment_channel.channel.slab_profiles``), averaged over the particle
-  snapshots in the window (dissertation figs. 4.8-4.9);
+  particle diameter thick (``cases.sediment_channel.channel.slab_profiles``), averaged over the
+  particle snapshots in the window (dissertation figs. 4.8-4.9);
 * ``q_star_shields.png``: q* against the Shields number: the runs (window mean +- its
   standard error from the integral time scale, ``validation.statistics``; runs of one
   configuration joined as one series), Meyer-Peter & Mueller (8 (tau* - 0.047)^1.5) and its
@@ -46,8 +46,10 @@ from pathlib import Path
 
 import numpy as np
 
+from grainflow.cases import load_config
 from grainflow.cases.sediment_channel import channel as sediment
-from grainflow.config import load_config
+from grainflow.cases.sediment_channel import quadrant
+from grainflow.cases.sediment_channel.sensitivity import run_sensitivity
 from grainflow.io.snapshots import count_snapshots, read_snapshot
 from grainflow.io.timeseries import read_timeseries
 from grainflow.physics.sediment import engelund_hansen, meyer_peter_mueller, wong_parker
@@ -374,11 +376,10 @@ if __name__ == "__main__":
 
 # ---------------------------------------------------------------------- issue 6 additions
 def quadrant_report(probe_csv, output, hole=0.0, reference="time", note=""):
-    """Quadrant table (table 4.4) and figure from a ``cases.sediment_channel.quadrant.QuadrantProbe``
-    record (``probe.csv``) into ``output`` (``quadrant.csv``, ``quadrant.json``,
+    """Quadrant table (table 4.4) and figure from a
+    ``cases.sediment_channel.quadrant.QuadrantProbe`` record (``probe.csv``) into ``output``
+    (``quadrant.csv``, ``quadrant.json``,
     ``quadrant.png`` next to the seed's values); returns the rows."""
-    from grainflow.cases.sediment_channel import quadrant
-
     a = quadrant.read_probe(probe_csv)
     result = quadrant.quadrant_analysis(a["u"], a["v"], a["flux"], hole, reference,
                                         a["u_plane"], a["v_plane"])
@@ -388,6 +389,4 @@ def quadrant_report(probe_csv, output, hole=0.0, reference="time", note=""):
 def sensitivity_report(run_dir, parameter, values, window, output, **options):
     """The chapter-5 sensitivity table and time series (``cases.sediment_channel.sensitivity
     .run_sensitivity``) of one reference run directory, written into ``output``."""
-    from grainflow.cases.sediment_channel.sensitivity import run_sensitivity
-
     return run_sensitivity(run_dir, parameter, values, window, output, **options)

@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from grainflow.io.fields import count_field_snapshots, read_field_grid, read_field_snapshot
+from grainflow.io.plots import void_fraction_frames
 from grainflow.io.snapshots import count_snapshots, read_snapshot
 from grainflow.io.timeseries import read_timeseries
 from grainflow.validation import table_file
@@ -253,8 +254,6 @@ def analyse(run, output, discard=1.0, velocity=None):
     fig.savefig(output / "pressure.png", dpi=120)
     plt.close(fig)
     if (run / "fluid.h5").exists():
-        from grainflow.io.plots import void_fraction_frames
-
         void_fraction_frames(run / "fluid.h5", output / "void_fraction_frames.png", frames=10,
                              title=f"SSCP-I, U = {u_sup} m/s: fluid fraction (depth averaged)")
         grid, eps, vel, frames = field_averages(run, discard)

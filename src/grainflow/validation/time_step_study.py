@@ -40,10 +40,10 @@ from pathlib import Path
 
 import numpy as np
 
-from grainflow.cases import load_case
-from grainflow.dem.model import InstabilityError
-from grainflow.cases import build_simulation
+from grainflow.cases import build_simulation, builder, load_case
+from grainflow.errors import InstabilityError
 from grainflow.simulation.simulation import RunStopped
+from grainflow.validation.hard_soft_bed import bubbling_run_metrics, plot_bubbling_runs
 
 END = 2.0  # s
 DISCARD = 0.6  # s
@@ -82,8 +82,6 @@ def variants():
 def _unchecked_soft():
     """Lift the case builder's dt <= t_c / 10 check (soft spheres only; the study's purpose
     is to find where the model fails, so steps the builder refuses must be run)."""
-    from grainflow.cases import builder
-
     original = builder.choose_time_step
 
     def unchecked(config, particles, table):
@@ -99,8 +97,6 @@ def _unchecked_soft():
 
 
 def _run_one(name, overrides, model, dt, run_dir, end=END, discard=DISCARD):
-    from grainflow.validation.hard_soft_bed import bubbling_run_metrics
-
     config = load_case("bubbling-bed", list(overrides) + [
         f"time.end_time={end}", "output.snapshot_interval=0.05", "output.plot=false"])
     guard = _unchecked_soft() if model == "soft" and dt > SOFT_COLLISION_TIME / 10 \
@@ -121,8 +117,6 @@ def run_study(output_dir, names=None, end=END, discard=DISCARD, label="time_step
     """Run the variants (``names`` to select some) to ``end`` [s], average after ``discard``
     [s], write ``<label>.json`` and ``<label>.png`` into ``output_dir``; returns the
     metrics."""
-    from grainflow.validation.hard_soft_bed import plot_bubbling_runs
-
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     results = {}

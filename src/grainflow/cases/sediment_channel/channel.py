@@ -29,9 +29,9 @@ Diagnostics (models.md 5; ``ChannelDiagnostics``, columns in ``timeseries.csv``)
   (parcels carry n_p original volumes, so q does not change with the parcel factor);
 * ``C_f``: friction coefficient ``(u_tau / u_b)^2`` (models.md 5, ``physics.sediment
   .friction_factor``; some texts carry a factor 2, 2 (u_tau/u_b)^2 = tau_w / (rho u_b^2 / 2)).
-* with ``probe_points``: per probe i the quadrant-probe record of ``cases.sediment_channel.quadrant``
-  (``probe<i>_u``, ``_v``, ``_u_plane``, ``_v_plane``, ``_flux``, ``_particles``), so the
-  quadrant analysis of table 4.4 can take any window of the run
+* with ``probe_points``: per probe i the quadrant-probe record of
+  ``cases.sediment_channel.quadrant`` (``probe<i>_u``, ``_v``, ``_u_plane``, ``_v_plane``,
+  ``_flux``, ``_particles``), so the quadrant analysis of table 4.4 can take any window of the run
   (``python -m grainflow.cases.sediment_channel.quadrant RUN_DIR --recorded I --between A,B``).
 
 ``slab_profiles`` gives the solids fraction and the solids velocity in horizontal slabs one
@@ -176,7 +176,8 @@ BED_PACKING = 0.6
 #: beds thinner than this many particle (parcel) diameters slide as a whole on the floor
 #: (7ccabca, particle grid of 3 original diameters: a parcel bed 0.9 parcel diameters
 #: deep slid at 0.18 m/s, one 1.75 deep moved its floor layer at under 1 mm/s; the runs of
-#: 2026-12-20, on 3 parcel diameters, had the 1.75 deep bed creep at 12 mm/s and set the bound at 3)
+#: 2026-12-20, on 3 parcel diameters, had the 1.75 deep bed creep at 12 mm/s and set the
+#: bound at 3)
 MIN_BED_DIAMETERS = 1.5
 #: solids fraction of the loose random layer a poured bed starts from (random sequential
 #: placement jams near 0.38 and fails to place the last of many grains from about 0.25)

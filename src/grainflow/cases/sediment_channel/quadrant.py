@@ -32,9 +32,10 @@ fraction of the particle flux carried during that quadrant, ``sum_q q_loc dt / s
 The seed table (``sediment_quadrant.csv``, package data ``grainflow/data/tables``, tau* = 0.021)
 has the columns ``pct_sediment_transport``, ``pct_event_time`` and ``integrated_measure``; the
 last is, within the rounding of the two percentages, ``100 pct_sediment_transport /
-pct_event_time`` (19/16 -> 116 within [114, 126]; 29/27 -> 109; 14/15 -> 93.3; 38/42 -> 90.6), so it is compared
-with ``100 flux_fraction / time_fraction`` here (our reading of the table, not stated in the
-seed). ``write_quadrant_table`` writes the table and a bar figure next to the seed values.
+pct_event_time`` (19/16 -> 116 within [114, 126]; 29/27 -> 109; 14/15 -> 93.3; 38/42 -> 90.6), so
+it is compared with ``100 flux_fraction / time_fraction`` here (our reading of the table, not
+stated in the seed). ``write_quadrant_table`` writes the table and a bar figure next to the seed
+values.
 """
 
 from __future__ import annotations
@@ -46,6 +47,8 @@ from pathlib import Path
 import numpy as np
 
 from grainflow.coupling.interpolation import Interpolator
+from grainflow.data import reference_path
+from grainflow.io.timeseries import read_timeseries
 
 QUADRANTS = ("outward_interaction", "ejection", "inward_interaction", "sweep")
 REFERENCES = ("time", "running", "plane", "none")
@@ -55,8 +58,6 @@ SEED_TABLE = None  # default: the packaged table, seed_table_path()
 def seed_table_path():
     """Table 4.4 (``sediment_quadrant.csv``) in the package data (``grainflow.data``; a
     copy of the project's reference table, provenance header included)."""
-    from grainflow.data import reference_path
-
     return reference_path("tables", "sediment_quadrant.csv")
 
 
@@ -304,8 +305,6 @@ def read_recorded_probe(run_dir, index=0, start=None, end=None):
     """The record of probe ``index`` that a run with ``sediment.probe_points`` wrote into its
     ``timeseries.csv``, as the arrays of ``read_probe`` (``time``, ``u``, ``v``, ``u_plane``,
     ``v_plane``, ``flux``, ``particles_in_box``), cut to ``start < time <= end`` [s]."""
-    from grainflow.io.timeseries import read_timeseries
-
     table = read_timeseries(Path(run_dir) / "timeseries.csv")
     names = recorded_columns(index)
     missing = [c for c in names if c not in table]
@@ -392,6 +391,7 @@ def probe_run(run_dir, point, flux_box, window, output=None, box=None, interval=
     .restart_model``, configuration unchanged; the run directory is not written) for
     ``window`` simulated seconds with a ``QuadrantProbe``; writes ``probe.csv`` and the
     quadrant table / figure into ``output``. Returns ``(probe, result)``."""
+    # the driver's restart (sensitivity builds the case, whose set-up imports this module)
     from grainflow.cases.sediment_channel.sensitivity import restart_model
 
     model, _, _ = restart_model(run_dir, None, None, checkpoint=checkpoint)

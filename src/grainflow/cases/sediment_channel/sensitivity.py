@@ -41,7 +41,8 @@ the ``timeseries.csv`` rows of the window after the restart time (every
 
 Usage::
 
-    python -m grainflow.cases.sediment_channel.sensitivity RUN_DIR --parameter friction --values 0.25,0.01 \
+    python -m grainflow.cases.sediment_channel.sensitivity RUN_DIR --parameter friction \
+        --values 0.25,0.01 \
         --window 0.5 --output DIR [--checkpoint PATH] [--every 1] [--steps-per-collision X] \
         [--no-reference] [--run-dirs]
 """
@@ -58,15 +59,17 @@ from pathlib import Path
 
 import numpy as np
 
+from grainflow.cases import build_simulation, load_config
 from grainflow.cases.builder import build_pair_table
-from grainflow.cases.sediment_channel import channel as sediment
 from grainflow.cases.coupled_builder import build_coupled
-from grainflow.config import ConfigError, load_config, to_toml
+from grainflow.cases.sediment_channel import channel as sediment
+from grainflow.config import ConfigError, to_toml
 from grainflow.dem import soft_sphere as ss
 from grainflow.dem.model import minimum_collision_time
 from grainflow.io.rundir import atomic_write_text
 from grainflow.io.timeseries import read_timeseries
 from grainflow.simulation.checkpoint import load_checkpoint, save_checkpoint
+from grainflow.simulation.simulation import RunStopped
 
 #: parameter name -> (contact key, pair-table column)
 PARAMETERS = {"friction": ("friction_coefficient", ss.P_FRICTION),
@@ -232,8 +235,6 @@ def _series_from_timeseries(path, start_time, end_time):
 def run_value_directory(directory, config, progress=True):
     """Run (or continue) one value's directory to its end; returns ``(model, info)``.
     A finished directory (its checkpoint at the end time) is loaded, not run again."""
-    from grainflow.cases import build_simulation
-
     sim = build_simulation(config, directory, restart=True, progress=progress)
     if sim.model.step_count < sim.end_step:
         if progress:
@@ -359,7 +360,6 @@ def main(argv=None):
     args = parser.parse_args(argv)
     values = [float(v) for v in args.values.split(",") if v.strip()]
     output = args.output or str(Path(args.run_dir) / "sensitivity")
-    from grainflow.simulation.simulation import RunStopped
 
     try:
         result = run_sensitivity(args.run_dir, args.parameter, values, args.window, output,
