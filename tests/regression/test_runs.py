@@ -101,7 +101,12 @@ def test_poured_bed_packing_fraction(tmp_path):
     summary = build_simulation(config, tmp_path, progress=False).run()
     # settled: kinetic energy below 1e-6 of the potential energy released by a 5 cm fall
     assert summary["kinetic_energy"] < 1e-6 * 800 * 2.04e-5 * 9.81 * 0.05
-    assert 0.55 <= summary["packing_fraction"] <= 0.64
+    # a random packing of frictional spheres (0.55-0.64), loosened by the side walls 7.7 d
+    # apart: measured 0.5713 at the case's seed (NUMBA_NUM_THREADS=1 and 2, same digits),
+    # 0.5603-0.5716 over seeds 2018 and 1-6 (mean 0.5669, standard deviation 0.0049: the
+    # packing is random, so the seeds' spread is its error); asserted 0.567 +- 0.015, 3 x the
+    # standard deviation
+    assert summary["packing_fraction"] == pytest.approx(0.567, abs=0.015)
 
 
 def test_cli_lists_every_family_the_docs_name(capsys):

@@ -6,12 +6,14 @@ statistical uncertainty."""
 import dataclasses
 import json
 import math
+import tomllib
 
 import numpy as np
 import pytest
 
 from grainflow.cases import load_case
 from grainflow.cli import main
+from grainflow.io.timeseries import read_timeseries
 from grainflow.validation import read_reference_csv, table_file
 from grainflow.validation.sscp1 import SOLIDS_WEIGHT_KPA, analyse, solids_weight_kpa, summarise
 
@@ -58,8 +60,28 @@ def test_sscp1_miniature_runs_and_is_analysed(tmp_path):
     assert (tmp_path / "out" / "pressure.png").exists()
     saved = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert saved["samples"] == metrics["samples"] >= 14
-    # the gas at 2.19 m/s lifts the packed slice: the drop between the ports is positive
-    assert metrics["port_dp_mean_kPa"] > 0.0
+    # the gas at 2.19 m/s lifts the packed slice as a plug. Momentum budget of the solids
+    # over the analysed window (t >= 0.01 s): their y momentum gained equals the impulse of
+    # the whole-bed drop (p_bottom - p_top less the gas column's hydrostatic part) times the
+    # cross-section, less their buoyant weight, less what the walls take by contact friction.
+    # Measured (NUMBA_NUM_THREADS=1 and 2, same digits): gain / net impulse 0.810, the mean
+    # whole-bed drop 2.06 x the buoyant weight (the slice accelerates upward); with
+    # contact.friction_coefficient=0 the budget closes to 0.976, so about 17 % goes to wall
+    # friction and 2.4 % is the budget's own error (point probes, 2 ms samples). Asserted
+    # 0.81 +- 0.08, 3.3 x that error
+    config = tomllib.loads((run / "config.toml").read_text())
+    lo, hi = config["domain"]["lower"], config["domain"]["upper"]
+    area = (hi[0] - lo[0]) * (hi[2] - lo[2])
+    buoyant_weight = solids_weight_kpa(config) * 1000.0 * area  # N
+    ts = read_timeseries(run / "timeseries.csv")
+    t, window = ts["time"], ts["time"] >= 0.01 - 1e-12
+    span = 0.6039 - 0.0061  # the p_bottom and p_top probes of this slice
+    bed_drop = ts["p_bottom"] - ts["p_top"] - float(config["fluid"]["density"]) * 9.81 * span
+    net = bed_drop[window] * area - buoyant_weight
+    impulse = float(np.sum(0.5 * (net[1:] + net[:-1]) * np.diff(t[window])))  # trapezoid
+    gained = ts["momentum_y"][window][-1] - ts["momentum_y"][window][0]
+    assert np.mean(bed_drop[window]) * area > buoyant_weight  # lifted: more than its weight
+    assert gained / impulse == pytest.approx(0.81, abs=0.08), (gained, impulse)
     unc = metrics["port_dp_uncertainty"]
     assert np.isfinite(unc["standard_error_batch_means"])
     assert unc["std"] == pytest.approx(metrics["port_dp_rms_kPa"], rel=1e-12)

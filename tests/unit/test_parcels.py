@@ -51,8 +51,10 @@ def test_parcel_settles_at_the_original_particles_terminal_velocity():
     # without the parcel model a 1 mm sphere falls at about 2.2 x this speed
     v_big = terminal_velocity(2 * D, 2500.0, RHO, MU)
     assert v_big > 1.8 * v_t
-    assert v2 == pytest.approx(v_t, rel=0.03), f"parcel {v2:.5g} m/s vs particle {v_t:.5g}"
-    assert v2 == pytest.approx(v1, rel=0.03), f"parcel {v2:.5g} m/s vs l = 1 run {v1:.5g}"
+    # measured 3.3e-3 off the particle's and 2.9e-3 off the l = 1 run (NUMBA_NUM_THREADS=1 and
+    # 2); asserted 1.5 %, 4.5 x and 5 x
+    assert v2 == pytest.approx(v_t, rel=0.015), f"parcel {v2:.5g} m/s vs particle {v_t:.5g}"
+    assert v2 == pytest.approx(v1, rel=0.015), f"parcel {v2:.5g} m/s vs l = 1 run {v1:.5g}"
     # deposited volume: the parcel's volume = 8 original particle volumes
     solid = np.sum((1.0 - model.fluid_fraction) * model.flow.grid.cell_volumes)
     assert solid == pytest.approx(8 * np.pi / 6 * D ** 3, rel=1e-10)

@@ -39,15 +39,50 @@ def _fixed_bed(superficial, drag_law="ergun", mode="full"):
     return model, d, s
 
 
-@pytest.mark.parametrize("mode, expected_ratio", [("revised-partial-interstitial", 1.0),
-                                                  ("revised-partial-flux", 1.0),
-                                                  ("partial", None)])
-def test_partial_coupling_variants_through_a_fixed_bed(mode, expected_ratio):
+def _ergun(superficial, eps, d):
+    """The bed's -dp/dy [Pa/m] with the Ergun law at superficial velocity U: Ergun (1952),
+    150 phi^2 mu U/(eps^3 d^2) + 1.75 phi rho U^2/(eps^3 d)."""
+    phi = 1.0 - eps
+    return (150.0 * phi ** 2 * MU * superficial / (eps ** 3 * d ** 2)
+            + 1.75 * phi * RHO * superficial ** 2 / (eps ** 3 * d))
+
+
+def _wen_yu(superficial, eps, d):
+    """The bed's -dp/dy [Pa/m] with the Wen & Yu (1966) law: the drag per bed volume
+    beta U / eps^2 with beta = 0.75 C_D phi eps rho |w| eps^-2.65 / d at the interstitial
+    slip w = U / eps, C_D = 24/Re (1 + 0.15 Re^0.687) of Re = eps rho d w / mu = rho d U / mu,
+    i.e. 0.75 C_D phi rho U^2 eps^-4.65 / d."""
+    phi = 1.0 - eps
+    re = RHO * d * superficial / MU
+    c_d = 24.0 / re * (1.0 + 0.15 * re ** 0.687)
+    return 0.75 * c_d * phi * RHO * superficial ** 2 * eps ** -4.65 / d
+
+
+def _partial_ergun_ratio(superficial, eps, d):
+    """Plain partial coupling's -dp/dy over Ergun's: its drag sees the superficial U instead
+    of U / eps, so the bed carries beta(U) U / eps instead of beta(U / eps) U / eps^2
+    (beta = 150 phi^2 mu/(eps d^2) + 1.75 phi rho |w| / d): eps beta(U) / beta(U / eps)."""
+    phi = 1.0 - eps
+
+    def beta(w):
+        return 150.0 * phi ** 2 * MU / (eps * d ** 2) + 1.75 * phi * RHO * w / d
+
+    return eps * beta(superficial) / beta(superficial / eps)
+
+
+# measured dp/dy over its closed form (U = 1e-2, 150 steps; NUMBA_NUM_THREADS=1 and 2 give
+# the same digits): revised variants 0.999958 (-4.2e-5, the start-up still decaying), plain
+# partial 0.496896 against eps beta(U)/beta(U/eps) = 0.496900 (-8.6e-6); tolerances about
+# 5 x those errors
+@pytest.mark.parametrize("mode, rel", [("revised-partial-interstitial", 2e-4),
+                                       ("revised-partial-flux", 2e-4),
+                                       ("partial", 5e-5)])
+def test_partial_coupling_variants_through_a_fixed_bed(mode, rel):
     # partial coupling: a single-phase fluid (its velocity is the superficial U) with the
     # drag sources. The revised variants give the drag the interstitial velocity U / eps
     # (fixed particles: both variants coincide), so the bed's pressure gradient is Ergun's
-    # again; plain partial coupling feeds the drag U and underestimates it (measured
-    # -50 % at eps = 0.548, Re_p = 10; the revised variants: 0.99996 of Ergun)
+    # again; plain partial coupling feeds the drag U and underestimates it (-50 % at
+    # eps = 0.548, Re_p = 10), by the closed-form factor eps beta(U) / beta(U / eps)
     superficial = 1e-2
     model, d, s = _fixed_bed(superficial, mode=mode)
     eps_bed = 1.0 - np.pi / 6.0 / 1.05 ** 3
@@ -57,23 +92,23 @@ def test_partial_coupling_variants_through_a_fixed_bed(mode, expected_ratio):
     p = model.pressure()[0, :, 0]
     y = model.flow.grid.centers[1]
     ratio = -(p[15] - p[9]) / (y[15] - y[9]) / _ergun(superficial, eps_bed, d)
-    if expected_ratio is None:
-        assert ratio < 0.6, f"{mode}: dp/dy / Ergun = {ratio:.3f}"
-    else:
-        assert ratio == pytest.approx(expected_ratio, rel=0.05), f"{mode}: ratio {ratio:.3f}"
+    expected = _partial_ergun_ratio(superficial, eps_bed, d) if mode == "partial" else 1.0
+    assert ratio == pytest.approx(expected, rel=rel), f"{mode}: ratio {ratio:.6f}"
 
 
-def _ergun(superficial, eps, d):
-    phi = 1.0 - eps
-    return (150.0 * phi ** 2 * MU * superficial / (eps ** 3 * d ** 2)
-            + 1.75 * phi * RHO * superficial ** 2 / (eps ** 3 * d))
-
-
-@pytest.mark.parametrize("superficial", [2e-3, 1e-2, 4e-2])
-def test_ergun_pressure_drop_through_fixed_bed(superficial):
-    # measured pressure gradient inside the bed (planes 9 and 15) against Ergun with the
-    # bed's deposited eps (0.548 = 1 - (pi/6)/1.05^3); Re_p = 2, 10, 40
-    model, d, s = _fixed_bed(superficial)
+# measured -dp/dy over the law's closed form after 150 steps (NUMBA_NUM_THREADS=1 and 2 give
+# the same digits), Ergun / Wen-Yu: U = 2e-3: 0.998946 / 0.998936; 1e-2: 0.999458 /
+# 0.999451; 4e-2: 0.999906 / 0.999901. The deficit is the start-up still decaying (at
+# U = 4e-2: -6.2e-4 after 50 steps, -6.7e-6 after 300, -3.5e-8 after 600); the tolerances
+# are 3.6-5 x the larger of the two errors at each U
+@pytest.mark.parametrize("drag_law, closed_form", [("ergun", _ergun), ("wen-yu", _wen_yu)])
+@pytest.mark.parametrize("superficial, rel", [(2e-3, 4e-3), (1e-2, 2e-3), (4e-2, 5e-4)])
+def test_fixed_bed_momentum_balance_against_the_drag_laws(drag_law, closed_form,
+                                                          superficial, rel):
+    # the measured pressure gradient inside the bed (planes 9 and 15) carries the drag on
+    # the fixed particles: the drag law's closed form with the bed's deposited
+    # eps (0.548 = 1 - (pi/6)/1.05^3) and Re_p = 2, 10, 40
+    model, d, s = _fixed_bed(superficial, drag_law=drag_law)
     eps_bed = float(model.fluid_fraction[0, 12, 0])
     assert eps_bed == pytest.approx(1.0 - np.pi / 6.0 / 1.05 ** 3, rel=1e-12)
     dt = 0.2 * s / (superficial / eps_bed)
@@ -84,9 +119,10 @@ def test_ergun_pressure_drop_through_fixed_bed(superficial):
     p = model.pressure()[0, :, 0]
     y = model.flow.grid.centers[1]
     gradient = -(p[15] - p[9]) / (y[15] - y[9])
-    expected = _ergun(superficial, eps_bed, d)
-    assert gradient == pytest.approx(expected, rel=0.05), \
-        f"U = {superficial}: -dp/dy = {gradient:.4g} Pa/m, Ergun {expected:.4g}"
+    expected = closed_form(superficial, eps_bed, d)
+    assert gradient == pytest.approx(expected, rel=rel), \
+        f"{drag_law}, U = {superficial}: -dp/dy = {gradient:.6g} Pa/m, closed form " \
+        f"{expected:.6g}"
 
 
 @pytest.mark.parametrize("substep_drag", ["frozen", "resample"])
@@ -113,7 +149,8 @@ def test_particle_settles_at_single_particle_terminal_velocity(substep_drag):
     for _ in range(100):  # 0.1 s
         model.step()
     v = -float(dem.particles.velocity[0, 1])
-    assert v == pytest.approx(v_t, rel=0.02), f"settling {v:.4g} m/s vs {v_t:.4g} m/s"
+    # measured +0.10 % (frozen, resample; NUMBA_NUM_THREADS=1 and 2); asserted 0.5 %, 5 x
+    assert v == pytest.approx(v_t, rel=5e-3), f"settling {v:.5g} m/s vs {v_t:.5g} m/s"
     # one-way coupling: the undisturbed fluid gives the single-particle value closely
     dem2 = make_model([[2 * h, 20 * h, 2 * h]], radius=0.5 * d, density=2500.0,
                       lower=(0.0, 0.0, 0.0), upper=(n[0] * h, n[1] * h, n[2] * h),

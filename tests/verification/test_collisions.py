@@ -47,7 +47,8 @@ def test_particle_wall_restitution_and_contact_time(e):
     contact_time = _collide(m)
     assert m.particles.velocity[0, 1] / 0.3 == pytest.approx(e, rel=0.01)
     t_c = linear_collision_time(1e4, m.particles.mass[0], damping_factor_from_restitution(e))
-    assert contact_time == pytest.approx(t_c, rel=0.01)
+    # measured 1.5e-4 off at every e (NUMBA_NUM_THREADS=1 and 2); asserted 1e-3, 6.6 x
+    assert contact_time == pytest.approx(t_c, rel=1e-3)
 
 
 def test_hertz_contact_time_matches_theory():
@@ -60,7 +61,9 @@ def test_hertz_contact_time_matches_theory():
     e_star = 1.0 / (2 * (1 - 0.25**2) / 70e9)
     mass = m.particles.mass[0]
     t_c = 2.87 * (mass**2 / (R * e_star**2 * 1.0)) ** 0.2  # wall: m* = m, R* = R
-    assert contact_time == pytest.approx(t_c, rel=0.01)
+    # measured 5.2e-4 off (NUMBA_NUM_THREADS=1 and 2), about the rounding of the constant
+    # 2.87 (2.868); asserted 3e-3, 5.8 x
+    assert contact_time == pytest.approx(t_c, rel=3e-3)
     assert m.particles.velocity[0, 1] == pytest.approx(1.0, rel=1e-3)
 
 

@@ -51,8 +51,10 @@ def test_sliding_a_limited_slip_end_and_rolling_speed():
     assert r["t_star_s"] == pytest.approx(t_star, rel=0.01)
     # the threshold reads slip end early by SLIP_THRESHOLD t* and no more
     assert r["t_star_s"] == pytest.approx(t_star * (1 - SLIP_THRESHOLD), rel=2e-4)
-    assert r["v_over_u0_3tstar"] == pytest.approx(5.0 / 7.0, rel=0.01)
-    assert r["omegaR_over_u0_3tstar"] == pytest.approx(5.0 / 7.0, rel=0.01)
+    # measured 7.1e-6 and 2.8e-5 off (NUMBA_NUM_THREADS=1 and 2); asserted 5e-5 and 1.5e-4,
+    # 7 x and 5.4 x
+    assert r["v_over_u0_3tstar"] == pytest.approx(5.0 / 7.0, rel=5e-5)
+    assert r["omegaR_over_u0_3tstar"] == pytest.approx(5.0 / 7.0, rel=1.5e-4)
     assert r["max_abs_vy_over_u0"] < 1e-3  # started at its resting overlap: no bounce
 
 
@@ -83,10 +85,12 @@ def test_oblique_gross_sliding_matches_rigid_body(model):
     vn = IMPACT.speed * math.cos(math.radians(theta))
     vt = IMPACT.speed * math.sin(math.radians(theta))
     vt_rigid = vt - IMPACT.friction * (1 + IMPACT.restitution) * vn
-    assert out["tangential_restitution"] * vt == pytest.approx(vt_rigid, rel=0.02)
+    # measured at most 2.4e-5 off over the five models (NUMBA_NUM_THREADS=1 and 2); asserted
+    # 1.5e-4, 6.4 x; the spin below: 2.2e-3 off, asserted 2 %, 9 x
+    assert out["tangential_restitution"] * vt == pytest.approx(vt_rigid, rel=1.5e-4)
     rigid = rigid_body(theta, IMPACT)
     assert out["tangential_restitution"] == pytest.approx(float(rigid["tangential_restitution"]),
-                                                          rel=0.02)
+                                                          rel=1.5e-4)
     assert out["angular_velocity_rad_s"] == pytest.approx(
         2.5 * IMPACT.friction * (1 + IMPACT.restitution) * vn / IMPACT.radius, rel=0.02)
 
