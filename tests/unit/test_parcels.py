@@ -36,8 +36,8 @@ def _settle(lam, steps=100):
                      lower=(0.0, 0.0, 0.0), upper=upper, periodic=(True, False, True),
                      gravity=g, dt=2e-4)
     bcs = BoundaryConditions.from_axes(Periodic(), Dirichlet(0.0), Periodic())
-    flow = FlowSolver(grid, kinematic_viscosity=MU / RHO, density=RHO, fluid_fraction=1.0, boundary_conditions=bcs,
-                      gravity=g)
+    flow = FlowSolver(grid, kinematic_viscosity=MU / RHO, density=RHO, fluid_fraction=1.0,
+                      boundary_conditions=bcs, gravity=g)
     model = CoupledModel(flow, dem, RHO, MU, substeps=5, mode="full", drag_law="wen-yu",
                          parcel_factor=lam)
     model.run(steps)  # 0.1 s, ~20 relaxation times
@@ -68,7 +68,8 @@ def test_parcel_factor_one_is_the_plain_model():
                      periodic=(True, False, True), gravity=(0.0, -9.81, 0.0), dt=2e-4)
     flow = FlowSolver(StructuredGrid.uniform((0.0, 0.0, 0.0), (4 * h, 16 * h, 4 * h),
                                              (4, 16, 4)),
-                      kinematic_viscosity=MU / RHO, density=RHO, fluid_fraction=1.0, gravity=(0.0, -9.81, 0.0),
+                      kinematic_viscosity=MU / RHO, density=RHO, fluid_fraction=1.0,
+                      gravity=(0.0, -9.81, 0.0),
                       boundary_conditions=BoundaryConditions.from_axes(
                           Periodic(), Dirichlet(0.0), Periodic()))
     m0 = CoupledModel(flow, dem, RHO, MU, substeps=5, mode="full", drag_law="wen-yu")

@@ -141,8 +141,8 @@ def test_particle_settles_at_single_particle_terminal_velocity(substep_drag):
                      lower=(0.0, 0.0, 0.0), upper=(n[0] * h, n[1] * h, n[2] * h),
                      periodic=(True, False, True), gravity=g, dt=2e-4)
     bcs = BoundaryConditions.from_axes(Periodic(), Dirichlet(0.0), Periodic())
-    flow = FlowSolver(grid, kinematic_viscosity=MU / RHO, density=RHO, fluid_fraction=1.0, boundary_conditions=bcs,
-                      gravity=g)
+    flow = FlowSolver(grid, kinematic_viscosity=MU / RHO, density=RHO, fluid_fraction=1.0,
+                      boundary_conditions=bcs, gravity=g)
     model = CoupledModel(flow, dem, RHO, MU, substeps=5, mode="full", drag_law="wen-yu",
                          substep_drag=substep_drag)
     v_t = terminal_velocity(d, 2500.0, RHO, MU)
@@ -240,8 +240,8 @@ def test_fluidized_bed_pressure_drop_equals_buoyant_weight():
     grid = StructuredGrid.uniform((0, 0, 0), size, n)
     bcs = BoundaryConditions.from_axes(Periodic(), (Inflow((0, 0.03, 0)), Outflow()),
                                        Periodic())
-    flow = FlowSolver(grid, kinematic_viscosity=MU / RHO, density=RHO, fluid_fraction=1.0, boundary_conditions=bcs,
-                      gravity=g, pressure_tolerance=1e-8)
+    flow = FlowSolver(grid, kinematic_viscosity=MU / RHO, density=RHO, fluid_fraction=1.0,
+                      boundary_conditions=bcs, gravity=g, pressure_tolerance=1e-8)
     model = CoupledModel(flow, dem, RHO, MU, substeps=10, mode="full")
     flow.set_velocity(np.zeros((3,) + grid.shape) + np.array([0, 0.03, 0])[:, None, None, None])
     weight = float(np.sum(dem.particles.mass)) * (1.0 - RHO / 2500.0) * 9.81 / (size[0] * size[2])
