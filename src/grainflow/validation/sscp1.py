@@ -197,8 +197,11 @@ def analyse(run, output, discard=1.0, velocity=None):
         config = tomllib.load(handle)
     u_sup = velocity if velocity is not None else float(config["fluid"]["inflow_velocity"][1])
     rho_f = float(config["fluid"]["density"])
-    span = 1.2139 - 0.0061
-    bed = bed - rho_f * 9.81 * span / 1000.0  # remove the air column's hydrostatic part
+    # remove the hydrostatic part of the gas column between the bottom and top probes (1.2078 m
+    # in the registered case)
+    heights = {p["name"]: float(p["point"][1]) for p in config.get("probes", [])}
+    span = heights["top"] - heights["bottom"]
+    bed = bed - rho_f * 9.81 * span / 1000.0
     window = t >= discard
     weight = solids_weight_kpa(config)
     ref = reference_rows().get(round(u_sup, 2))
