@@ -194,12 +194,15 @@ def test_window_is_cut_at_history_time_and_ring_buffer_wraps():
 
 # ------------------------------------------------------------------ reduced model
 
-@pytest.mark.parametrize("decay", ["exact"])
+@pytest.mark.parametrize("sampling, quadrature", [("dissertation", "sampled"),
+                                                   ("integral", "exact")])
 @pytest.mark.parametrize("variant", ["shrink", "literal"])
-def test_reduced_equals_sampled_basset_sum_under_constant_acceleration(variant, decay):
+def test_reduced_equals_basset_sum_under_constant_acceleration(variant, sampling, quadrature):
+    """Inside the window: "dissertation" equals the sampled sum (eq. 3.17), "integral" the
+    exactly integrated one (w_k = 2 (sqrt(k) - sqrt(k-1)), i.e. 2 K_B a sqrt(t))."""
     dt, steps, accel = 1e-4, 400, 1e-3
-    full = make_history_model("basset", capacity=steps, quadrature="sampled")
-    reduced = make_history_model("reduced", variant=variant, decay=decay)
+    full = make_history_model("basset", capacity=steps, quadrature=quadrature)
+    reduced = make_history_model("reduced", variant=variant, sampling=sampling)
     states = [full.init_state(2, dt), reduced.init_state(2, dt)]
     du = np.tile([accel * dt, -0.5 * accel * dt, 0.0], (2, 1))
     th = None
@@ -215,6 +218,10 @@ def test_reduced_equals_sampled_basset_sum_under_constant_acceleration(variant, 
         th = states[1]["history_time"][0]
     assert steps * dt <= th  # the derivation assumption m dt <= t_h held throughout
     assert worst < 1e-12
+    if sampling == "integral":  # the exact Basset force of constant acceleration
+        kb = basset_constant(D, RHO_F, MU)
+        assert forces[1][0, 0] == pytest.approx(2 * kb * accel * math.sqrt(steps * dt),
+                                                rel=1e-12)
 
 
 def test_reduced_state_is_five_numbers_and_full_models_bounded_by_capacity():
@@ -234,33 +241,53 @@ def test_reduced_state_is_five_numbers_and_full_models_bounded_by_capacity():
         assert model.state_numbers_per_particle(s) == before == 3 * 64 + 3
 
 
-def test_reduced_window_branch_shrink_vs_literal():
-    # past the window (m dt > t_h): S <- r S (1 - 1/N_h) + dF; shrink caps r at 1
+@pytest.mark.parametrize("sampling", ["dissertation", "integral"])
+def test_reduced_window_branch_shrink_vs_literal(sampling):
+    # past the window (m dt > t_h). dissertation: S <- r S (1 - 1/N_h) + dF, shrink caps r
+    # at 1, F = g(N_h) S; integral: S <- S (x - 1)/m (* min(1, t_h_prev/t_h) for shrink) + dF,
+    # F = 2/sqrt(x) S, x = t_h/dt real, m = the memory S holds (the previous x)
     dt = 1e-5
     nu = MU / RHO_F
     out = {}
     for variant in ("shrink", "literal"):
-        model = make_history_model("reduced", variant=variant)
+        model = make_history_model("reduced", variant=variant, sampling=sampling)
         state = model.init_state(1, dt)
         du = np.array([[1e-3, 0.0, 0.0]])
-        for _ in range(20):  # Re = 50: N_h = 2, window reached after 3 steps
+        for _ in range(20):  # Re = 50: t_h/dt = 2.48, window reached after 3 steps
             model.commit(state, du, np.array([1.0]), D, RHO_F, MU, dt)
         s_prev = state["sum"][0, 0]
         th_prev = state["history_time"][0]
+        m_prev = state["steps"][0]
         slower = 0.9  # Re 50 -> 45: t_h grows (ratio 1.03), still m dt > t_h
         th = history.history_time(RHO_F * slower * D / MU, D, nu)
-        nh = int(th / dt)
         e, i = model.split(state, D, RHO_F, MU, dt, slip_speed=np.array([slower]))
         model.commit(state, du, np.array([slower]), D, RHO_F, MU, dt)
-        r = th / th_prev if variant == "literal" else 1.0
         c = basset_constant(D, RHO_F, MU) / math.sqrt(dt)
-        expected_sum = r * s_prev * (1 - 1 / nh) + c * du[0, 0]
+        if sampling == "dissertation":
+            length = int(th / dt)
+            r = th / th_prev if variant == "literal" else 1.0
+            expected_sum = r * s_prev * (1 - 1 / length) + c * du[0, 0]
+            g = decay_function(length)
+        else:
+            length = th / dt
+            assert m_prev == pytest.approx(th_prev / dt, rel=1e-14)
+            r = 1.0 if variant == "literal" else th_prev / th
+            expected_sum = r * s_prev * (length - 1) / m_prev + c * du[0, 0]
+            g = 2 / math.sqrt(length)
         assert state["sum"][0, 0] == pytest.approx(expected_sum, rel=1e-13)
-        assert e[0, 0] + i[0] * du[0, 0] == pytest.approx(decay_function(nh) * expected_sum,
-                                                          rel=1e-13)
-        assert state["steps"][0] == nh
+        assert e[0, 0] + i[0] * du[0, 0] == pytest.approx(g * expected_sum, rel=1e-13)
+        assert state["steps"][0] == pytest.approx(length, rel=1e-14)
         out[variant] = state["sum"][0, 0]
     assert out["literal"] > out["shrink"]
+
+
+def test_reduced_options_are_checked():
+    with pytest.raises(ValueError, match="^sampling = 'sampled': allowed 'integral', "
+                                         "'dissertation'$"):
+        make_history_model("reduced", sampling="sampled")
+    with pytest.raises(ValueError, match="^decay = 'fit' with sampling = 'integral'"):
+        make_history_model("reduced", decay="fit")
+    make_history_model("reduced", decay="fit", sampling="dissertation")
 
 
 # ------------------------------------------------------------------ analytic start-up
@@ -332,12 +359,17 @@ def test_basset_startup_converges_to_analytic_solution():
     assert np.max(np.abs(v - startup_velocity(t))) / vt > 50 * errors[-1]
 
 
-@pytest.mark.parametrize("diameter, dt, steps", [(3e-4, 1e-4, 2000), (1e-3, 2e-4, 2000)])
-def test_reduced_settling_from_rest_tracks_window_model(diameter, dt, steps):
-    """Acceptance check of models.md 2.4: settling from rest (Schiller-Naumann drag, added
-    mass, history), reduced against the full window sum. Measured max deviations 0.76 %
-    (Re_t = 12) and 0.6 % (Re_t = 146, dt = 1e-4) of the terminal velocity; without history
-    the deviation is 11-20 %."""
+@pytest.mark.parametrize("diameter, dt, steps, deviation", [
+    (3e-4, 1e-4, 2000, {"integral": 0.05, "dissertation": 0.015}),
+    (1e-3, 2e-4, 2000, {"integral": 0.05, "dissertation": 0.015})])
+def test_reduced_settling_from_rest_tracks_window_model(diameter, dt, steps, deviation):
+    """Acceptance check of models.md 2.4 ("within a few per cent" of v_t): settling from rest
+    (Schiller-Naumann drag, added mass, history), reduced against the full window sum
+    (quadrature "exact"). A model difference, not a discretisation error: measured max
+    deviations, sampling "integral" 2.90 % (Re_t = 12) and 1.33 % (Re_t = 146), the same at
+    dt/4 (2.96 %, 1.35 %); sampling "dissertation" 0.76 % and 0.48 % at these steps, but
+    1.74 % and 0.79 % at dt/4: its sqrt(dt) error partly cancels the model error and goes
+    towards the converged 2.9 % / 1.3 % as dt falls. Without history 11-20 %."""
     from grainflow.physics.drag import drag_force_coefficient
 
     vol = math.pi * diameter**3 / 6
@@ -361,7 +393,69 @@ def test_reduced_settling_from_rest_tracks_window_model(diameter, dt, steps):
     window = settle("window", capacity=steps)
     vt = window[-1]
     assert abs(window[-1] - window[-100]) < 1e-3 * vt  # terminal velocity reached
-    for variant in ("shrink", "literal"):
-        reduced = settle("reduced", variant=variant)
-        assert np.max(np.abs(reduced - window)) < 0.015 * vt
+    for sampling, tolerance in deviation.items():
+        for variant in ("shrink", "literal"):
+            reduced = settle("reduced", variant=variant, sampling=sampling)
+            assert np.max(np.abs(reduced - window)) < tolerance * vt
     assert np.max(np.abs(settle("none") - window)) > 0.1 * vt
+
+
+# ------------------------------------------------------------------ convergence in dt
+
+def _level_time(t, v, level):
+    """First time v reaches ``level`` (linear interpolation between the samples) [s]."""
+    i = int(np.nonzero(v >= level)[0][0])
+    return t[i - 1] + (level - v[i - 1]) / (v[i] - v[i - 1]) * (t[i] - t[i - 1])
+
+
+#: settling runs of the convergence test last END_TAU tau_e (t95 = 3.0 and 4.1 tau_e)
+END_TAU = 8.0
+
+
+def _settling_self_changes(diameter, rho_p, sampling, per_tau):
+    """Settling from rest in water with forces "all" (reduced history) in the driver, at
+    dt = tau_e/N for N in ``per_tau``: max |v(dt) - v(dt/2)| / v_t and the change of the
+    95 %-time t95 / tau_e between successive steps."""
+    from grainflow.particles_in_fluid import ParticleInFluid, terminal_velocity
+
+    p = ParticleInFluid(diameter, rho_p, RHO_F, MU, forces="all", history_model="reduced",
+                        history_options={"sampling": sampling})
+    vt = terminal_velocity(diameter, rho_p, RHO_F, MU, GRAV)
+    tau_e = float(p.drag_relaxation_time(vt)[0])
+    runs = []
+    for n in per_tau:
+        out = p.run(END_TAU * tau_e, tau_e / n)
+        runs.append((out["t"], -out["velocity"][:, 0, 2] / vt))
+    changes, t95 = [], []
+    for (ta, va), (tb, vb) in zip(runs[:-1], runs[1:]):
+        changes.append(np.max(np.abs(vb[::2] - va)))
+        t95.append(abs(_level_time(ta, va, 0.95) - _level_time(tb, vb, 0.95)) / tau_e)
+    return np.array(changes), np.array(t95)
+
+
+@pytest.mark.parametrize("diameter, rho_p", [(1e-3, 2500.0),    # Re_t = 146, St ~ 30
+                                             (3e-4, 2500.0)])   # Re_t = 12, St ~ 2.5
+def test_reduced_settling_converges_first_order_in_dt(diameter, rho_p):
+    """The reduced model (default sampling "integral") converges at first order in dt in a
+    settling run; the dissertation's literal sampling at order 0.5 (issue 30, item 7).
+
+    dt = tau_e/100, /200, /400, /800 (tau_e = (m_p + m_f/2)/beta(v_t)). Measured, sampling
+    "integral": max |v(dt) - v(dt/2)| / v_t = 4.7e-4, 2.4e-4, 1.2e-4 (orders 0.97, 0.97;
+    Re_t = 146) and 5.6e-4, 2.9e-4, 1.5e-4 (0.97, 0.98; Re_t = 12); change of t95 / tau_e
+    1.2e-3, 5.8e-4, 2.9e-4 (1.01, 1.01) and 3.3e-5, 1.4e-5, 5.3e-6 (1.27, 1.38). Sampling
+    "dissertation": max-change orders 0.67, 0.37 and 0.55, 0.32, t95 change 3.6e-2 and 6.4e-2
+    tau_e at tau_e/100 (30 x and 2000 x the integral's). Tolerances: orders >= 0.9 (the
+    dissertation's < 0.75); at tau_e/100 -> /200 the change below 2e-3 v_t (3.5-4 x the
+    measured 4.7e-4 / 5.6e-4) and the t95 change below 5e-3 tau_e (4.3 x the measured
+    1.2e-3)."""
+    per_tau = (100, 200, 400, 800)
+    changes, t95 = _settling_self_changes(diameter, rho_p, "integral", per_tau)
+    orders = np.log2(changes[:-1] / changes[1:])
+    t95_orders = np.log2(t95[:-1] / t95[1:])
+    assert np.all(orders >= 0.9), (changes, orders)
+    assert np.all(t95_orders >= 0.9), (t95, t95_orders)
+    assert changes[0] < 2e-3
+    assert t95[0] < 5e-3
+    old, _ = _settling_self_changes(diameter, rho_p, "dissertation", per_tau[:3])
+    old_order = math.log2(old[0] / old[1])
+    assert old_order < 0.75, (old, old_order)

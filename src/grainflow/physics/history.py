@@ -19,7 +19,10 @@ step n: ``k = n - j + 1``)::
                 t_h = tau_d (a/Re + b)^2  (eq. 3.27), dorgan-loth: a = 0.632, b = 0.087,
                 "matched": a = 0.629, b = 0.088; tau_d = d^2/nu_f; t_h = inf at Re = 0.
     reduced     F^n = g(m) S (Elghannay & Tafti 2016; flow chart fig. 3.2, see _reduced_plan)
-                g(n) = (1/n) sum_(k<=n) k^-1/2 (eq. 3.26)
+                sampling "integral" (default): g_I(x) = 2/sqrt(x), the constant-acceleration
+                mean of the "exact" weights, window L = max(1, t_h/dt) (real), first order;
+                "dissertation": g(n) = (1/n) sum_(k<=n) k^-1/2 (eq. 3.26, the mean of the
+                "sampled" weights), L = N_h = max(1, int(t_h/dt)), order 0.5 in dt
 
 Interface (all models)::
 
@@ -71,6 +74,10 @@ from grainflow.physics.history_laws import (  # noqa: F401  (public re-exports)
     mei_adrian_kernel,
     basset_kernel,
 )
+
+
+#: kernel discretisations of the reduced model (``ReducedHistory`` docstring)
+REDUCED_SAMPLINGS = ("integral", "dissertation")
 
 
 @njit(cache=True, inline="always")
@@ -173,27 +180,47 @@ def _full_commit(incr, count, head, reynolds, du, speed, d, rho, mu, wrap):
 # ---------------------------------------------------------------- loop kernels: reduced model
 
 @njit(cache=True, inline="always")
-def _reduced_plan(steps, th, th_prev, dt, literal, fit):
+def _reduced_plan(steps, th, th_prev, dt, literal, fit, integral):
     """One step of the flow chart (fig. 3.2) as ``S_new = scale S + dF``, ``F = gval S_new``.
 
-    Returns (scale, gval, steps_new). ``steps`` m counts the steps in the memory window; when
-    the window is full it is reset to N_h (the start step moves to n - N_h, "the time step
-    from which the calculation of the history time is of interest is updated").
+    Returns (scale, gval, steps_new). ``steps`` m is the length [steps] of the memory the sum
+    S holds; once the window is reached it is set to the window length (the start step moves
+    to n - L, "the time step from which the calculation of the history time is of interest
+    is updated").
+
+    sampling "dissertation" (``integral`` false): L = N_h = max(1, int(t_h/dt)),
+    scale = r (1 - 1/N_h), r = t_h/t_h_prev ("literal") or min(1, t_h/t_h_prev) ("shrink"),
+    g = g(N_h) (eq. 3.26, or the fit 3.28a), as the flow chart reads.
+
+    sampling "integral": L = x = max(1, t_h/dt), real; the increments that slid out of the
+    window are dropped from the memory S actually holds: scale = (x - 1)/m ("literal"; equal
+    to r (1 - 1/x) once m is the previous window, and right also in the step the window is
+    first reached, where S holds only m < x increments), times min(1, t_h_prev/t_h)
+    ("shrink": no scaling up when t_h grows); g = g_I(x) = 2/sqrt(x).
     """
-    m = steps + 1
+    m = steps + 1.0
     if m * dt <= th:
-        return 1.0, decay_function_fit(m) if fit else decay_function(m), m
+        if integral:
+            return 1.0, 2.0 / math.sqrt(m), m
+        k = int(m + 0.5)
+        return 1.0, decay_function_fit(k) if fit else decay_function(k), m
+    if integral:
+        x = max(1.0, th / dt)
+        scale = (x - 1.0) / steps if steps > 0.0 else 0.0
+        if not literal and 0.0 < th_prev < math.inf:
+            scale *= min(1.0, th_prev / th)
+        return scale, 2.0 / math.sqrt(x), x
     nh = max(1, int(th / dt))
     r = th / th_prev if th_prev > 0.0 else 1.0
     if not literal:
         r = min(1.0, r)
-    scale = r * (1.0 - 1.0 / nh)
-    return scale, decay_function_fit(nh) if fit else decay_function(nh), nh
+    return (r * (1.0 - 1.0 / nh), decay_function_fit(nh) if fit else decay_function(nh),
+            float(nh))
 
 
 @njit(cache=True)
 def _reduced_split(S, th_prev, steps, speed, use_speed, d, rho, mu, dt, tha, thb, literal, fit,
-                   explicit, implicit):
+                   integral, explicit, implicit):
     n = S.shape[0]
     sdt = math.sqrt(dt)
     for i in range(n):
@@ -203,7 +230,7 @@ def _reduced_split(S, th_prev, steps, speed, use_speed, d, rho, mu, dt, tha, thb
             th = history_time(speed[i] * di * rhoi / mui, di, mui / rhoi, tha, thb)
         else:
             th = th_prev[i] if th_prev[i] > 0.0 else math.inf
-        scale, gval, _ = _reduced_plan(steps[i], th, th_prev[i], dt, literal, fit)
+        scale, gval, _ = _reduced_plan(steps[i], th, th_prev[i], dt, literal, fit, integral)
         explicit[i, 0] = gval * scale * S[i, 0]
         explicit[i, 1] = gval * scale * S[i, 1]
         explicit[i, 2] = gval * scale * S[i, 2]
@@ -211,14 +238,15 @@ def _reduced_split(S, th_prev, steps, speed, use_speed, d, rho, mu, dt, tha, thb
 
 
 @njit(cache=True)
-def _reduced_commit(S, th_prev, steps, du, speed, d, rho, mu, dt, tha, thb, literal, fit):
+def _reduced_commit(S, th_prev, steps, du, speed, d, rho, mu, dt, tha, thb, literal, fit,
+                    integral):
     n = S.shape[0]
     sdt = math.sqrt(dt)
     for i in range(n):
         di, rhoi, mui = _pick(d, i), _pick(rho, i), _pick(mu, i)
         c = basset_constant(di, rhoi, mui) / sdt
         th = history_time(speed[i] * di * rhoi / mui, di, mui / rhoi, tha, thb)
-        scale, _, m = _reduced_plan(steps[i], th, th_prev[i], dt, literal, fit)
+        scale, _, m = _reduced_plan(steps[i], th, th_prev[i], dt, literal, fit, integral)
         S[i, 0] = scale * S[i, 0] + c * du[i, 0]
         S[i, 1] = scale * S[i, 1] + c * du[i, 1]
         S[i, 2] = scale * S[i, 2] + c * du[i, 2]
@@ -412,20 +440,45 @@ class WindowHistory(_FullHistory):
 class ReducedHistory(HistoryModel):
     """Reduced-order model with the decay function (Elghannay & Tafti 2016; models.md 2.4).
 
-    Per step (fig. 3.2): dF = K_B dU/sqrt(dt); t_h from Re^n (eq. 3.27); m = m + 1; if
-    m dt <= t_h: S += dF, F = g(m) S; else S *= r, S -= S/N_h, S += dF, F = g(N_h) S, m = N_h,
-    with r = min(1, t_h/t_h_prev) ("shrink", default) or t_h/t_h_prev ("literal"). Under
-    constant acceleration and m dt <= t_h this equals the sampled Basset sum (eq. 3.17)
-    exactly. State: S (3), t_h_prev (1), m (1) = 5 numbers per particle.
+    Per step (fig. 3.2): dF = K_B dU/sqrt(dt) [N]; t_h from Re^n (eq. 3.27) [s]; m = m + 1;
+    if m dt <= t_h: S += dF, F = g(m) S; else S *= r, S -= S/L, S += dF, F = g(L) S, m = L,
+    with the window length L [steps] and r = min(1, t_h/t_h_prev) ("shrink", default) or
+    t_h/t_h_prev ("literal"), r = 1 while t_h_prev is unset. With sampling "integral" the
+    product r (1 - 1/L) is taken as (L - 1)/m (the share of the memory S holds that is still
+    inside the window; the same once m is the previous window), times min(1, t_h_prev/t_h)
+    for "shrink" (``_reduced_plan``).
 
-    Options: ``variant`` "shrink" | "literal", ``decay`` "exact" | "fit" (eq. 3.28a),
-    ``history_time`` "dorgan-loth" | "matched". Implicit weight ``g K_B / sqrt(dt)``.
+    ``sampling`` fixes how the Basset kernel K_B/sqrt(s) is discretised (and so g and L):
+
+    ``"integral"`` (default)
+        kernel integrated exactly over each step with dU/dt constant in it, the weights
+        w_k = 2 (sqrt(k) - sqrt(k-1)) of ``basset`` (quadrature "exact"); their
+        constant-acceleration mean is g_I(x) = (1/x) sum_(k<=x) w_k = 2/sqrt(x), and the window
+        length is the real L = max(1, t_h/dt). Under constant acceleration and m dt <= t_h,
+        F = 2 K_B (dU/dt) sqrt(m dt), the exact Basset force. First order in dt (the settling
+        tests measure 0.96-1.02).
+    ``"dissertation"``
+        the dissertation's literal sampling: kernel at the older end of each step (eq. 3.17,
+        w_k = k^-1/2), g(n) = (1/n) sum_(k<=n) k^-1/2 (eq. 3.26; ``decay`` "exact" or the fit
+        eq. 3.28a) and L = N_h = max(1, int(t_h/dt)). Equals the sampled Basset sum exactly
+        under constant acceleration and m dt <= t_h, but sum_(k<=n) k^-1/2 = 2 sqrt(n) +
+        zeta(1/2) + ... under-integrates the s^-1/2 singularity by 1.46 K_B (dU/dt) sqrt(dt)
+        at every step, so it converges in dt at order 0.5 only (0.33-0.60 in the settling
+        cases; docs/physics/point-forces.md).
+
+    State: S (3) [N], t_h_prev (1) [s], m (1) [steps, real] = 5 numbers per particle.
+
+    Options: ``sampling`` "integral" | "dissertation", ``variant`` "shrink" | "literal",
+    ``decay`` "exact" | "fit" (eq. 3.28a; "fit" only with sampling "dissertation", it is a fit
+    of eq. 3.26), ``history_time`` "dorgan-loth" | "matched". Implicit weight
+    ``g K_B / sqrt(dt)`` [kg/s].
     """
 
     name = "reduced"
     per_particle_keys = ("sum", "history_time", "steps")
 
-    def __init__(self, variant="shrink", decay="exact", history_time="dorgan-loth"):
+    def __init__(self, variant="shrink", decay="exact", history_time="dorgan-loth",
+                 sampling="integral"):
         if variant not in ("shrink", "literal"):
             raise ValueError(f"variant = {variant!r}: allowed 'shrink', 'literal'")
         if decay not in ("exact", "fit"):
@@ -433,17 +486,25 @@ class ReducedHistory(HistoryModel):
         if history_time not in HISTORY_TIME_CONSTANTS:
             raise ValueError(f"history_time = {history_time!r}: allowed "
                              f"{', '.join(HISTORY_TIME_CONSTANTS)}")
+        if sampling not in REDUCED_SAMPLINGS:
+            raise ValueError(f"sampling = {sampling!r}: allowed "
+                             f"{', '.join(repr(s) for s in REDUCED_SAMPLINGS)}")
+        if decay == "fit" and sampling != "dissertation":
+            raise ValueError(f"decay = 'fit' with sampling = {sampling!r}: allowed only with "
+                             "sampling = 'dissertation' (eq. 3.28a fits the sampled g(n))")
         self.variant, self.decay, self.history_time = variant, decay, history_time
+        self.sampling = sampling
 
     def _flags(self):
         a, b = HISTORY_TIME_CONSTANTS[self.history_time]
-        return a, b, self.variant == "literal", self.decay == "fit"
+        return a, b, self.variant == "literal", self.decay == "fit", \
+            self.sampling == "integral"
 
     def init_state(self, n_particles, dt):
         state = super().init_state(n_particles, dt)
         state["sum"] = np.zeros((n_particles, 3))
         state["history_time"] = np.zeros(n_particles)  # 0: not set yet
-        state["steps"] = np.zeros(n_particles, dtype=np.int64)
+        state["steps"] = np.zeros(n_particles)  # m [steps], real with sampling "integral"
         return state
 
     def split(self, state, diameter, fluid_density, dynamic_viscosity, dt, slip_speed=None):
@@ -481,12 +542,13 @@ HISTORY_MODELS.register("window", WindowHistory,
                         "Basset kernel over the last t_h, ring buffer (options: capacity, "
                         "history_time, quadrature, strict)")
 HISTORY_MODELS.register("reduced", ReducedHistory,
-                        "5-number decay-function model (options: variant, decay, history_time)")
+                        "5-number decay-function model (options: sampling, variant, decay, "
+                        "history_time)")
 
 _OPTIONS = {"none": (), "basset": ("capacity", "quadrature"),
             "mei-adrian": ("capacity", "c1", "c2"),
             "window": ("capacity", "history_time", "quadrature", "strict"),
-            "reduced": ("variant", "decay", "history_time")}
+            "reduced": ("variant", "decay", "history_time", "sampling")}
 
 
 def make_history_model(name, **options):
@@ -499,7 +561,8 @@ def make_history_model(name, **options):
     **options
         Per model: basset (capacity=1000, quadrature="exact"), mei-adrian (capacity, c1=2.0,
         c2=0.105), window (capacity, history_time="dorgan-loth", quadrature, strict=False),
-        reduced (variant="shrink", decay="exact", history_time="dorgan-loth").
+        reduced (variant="shrink", decay="exact", history_time="dorgan-loth",
+        sampling="integral"; "dissertation" is the literal eq. 3.17/3.26 sampling).
     """
     cls = HISTORY_MODELS.get(name, key="history_model")
     allowed = _OPTIONS[name]

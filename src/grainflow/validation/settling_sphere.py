@@ -7,9 +7,12 @@ downward); ``grainflow.particles_in_fluid.ParticleInFluid`` integrates its equat
 
     drag              submerged weight + Schiller-Naumann drag
     drag+added-mass   + added mass (c_m = 0.5, implicit) + fluid stress (zero here)
-    basset, mei-adrian, window, reduced-shrink, reduced-literal, reduced-fit
-                      "all forces": + the history force of that model (models.md 2);
-                      reduced-fit = shrink with the dissertation's fitted g (eq. 3.28a)
+    basset, mei-adrian, window, reduced-shrink, reduced-literal, reduced-dissertation,
+    reduced-fit       "all forces": + the history force of that model (models.md 2);
+                      reduced-shrink/-literal: the default sampling "integral" (kernel
+                      integrated over each step, first order in dt); reduced-dissertation =
+                      shrink with the dissertation's literal sampling (eq. 3.17/3.26, order
+                      0.5 in dt); reduced-fit = that with its fitted g (eq. 3.28a)
 
 Quantities:
 
@@ -32,8 +35,9 @@ Quantities:
 * Particle Stokes number St = rho_p d v_t / (18 mu_f) (the dissertation's definition).
 
 Time step: dt = tau_e / DT_PER_TAU with tau_e = (m_p + c_m m_f) / beta(v_t) the particle
-response time at terminal speed (the dissertation used dt < 0.01 of the particle time scale);
-a half-step rerun of two cases measures the time-step error.
+response time at terminal speed (the dissertation used dt < 0.01 of the particle time scale;
+the particles-in-fluid driver's default step, ``ParticleInFluid.default_time_step``);
+a half- and quarter-step rerun of two cases measures the time-step error (DT_CHECK_SETS).
 """
 
 import math
@@ -62,10 +66,16 @@ FORCE_SETS = (
     ("window", "all", "window", {}),
     ("reduced-shrink", "all", "reduced", {"variant": "shrink"}),
     ("reduced-literal", "all", "reduced", {"variant": "literal"}),
-    # the dissertation's own configuration: piecewise power-law fit of g (eq. 3.28a)
-    ("reduced-fit", "all", "reduced", {"variant": "shrink", "decay": "fit"}),
+    # the dissertation's literal sampling (eq. 3.17, g of eq. 3.26, N_h = int(t_h/dt))
+    ("reduced-dissertation", "all", "reduced", {"variant": "shrink",
+                                                "sampling": "dissertation"}),
+    # the dissertation's own configuration: that with the power-law fit of g (eq. 3.28a)
+    ("reduced-fit", "all", "reduced", {"variant": "shrink", "sampling": "dissertation",
+                                       "decay": "fit"}),
 )
-REDUCED = ("reduced-shrink", "reduced-literal", "reduced-fit")
+REDUCED = ("reduced-shrink", "reduced-literal", "reduced-dissertation", "reduced-fit")
+#: force sets of the time-step check (dt -> dt/2 -> dt/4)
+DT_CHECK_SETS = ("drag+added-mass", "mei-adrian", "reduced-shrink", "reduced-dissertation")
 
 QUICK_DT_PER_TAU = 25
 #: simulated time: max(END_TAU response times, END_TAU_D diffusion times, ten Cate's t_cut)
@@ -177,7 +187,7 @@ def _plot_tencate(path, cases, curves, quick):
 _STYLES = {"drag": ("tab:blue", ":"), "drag+added-mass": ("tab:orange", "--"),
            "basset": ("tab:green", "-"), "mei-adrian": ("k", "-"), "window": ("tab:purple", "-."),
            "reduced-shrink": ("tab:red", "-"), "reduced-literal": ("tab:pink", "--"),
-           "reduced-fit": ("tab:olive", ":")}
+           "reduced-dissertation": ("tab:brown", "-."), "reduced-fit": ("tab:olive", ":")}
 
 
 def _clean(value):
@@ -260,7 +270,7 @@ def run(output_dir, quick=False):
     for case in check_cases:
         entry = {}
         for label, forces, history, options in FORCE_SETS:
-            if label not in ("drag+added-mass", "mei-adrian", "reduced-shrink"):
+            if label not in DT_CHECK_SETS:
                 continue
             t0, v0 = curves[case["label"]][label]
             end = t0[-1]
