@@ -10,6 +10,8 @@
   (to round-off, 1e-12 of U0); with drag alone it lags (a negative control).
 * The recorded force terms satisfy m_p dv/dt = sum of forces at every step.
 * Bad input raises ConfigError naming the key.
+* The default step is the finite-Re drag relaxation time tau_e = (m_p + c_m m_f)/beta(v_t)
+  over 100, and halving it changes the settling curve at first order.
 """
 
 import math
@@ -185,3 +187,64 @@ def test_vectorised_particles_match_single_runs(history):
     for i in range(3):
         one = ParticleInFluid(float(d[i]), float(rho_p[i]), **kw).run(0.05, 5e-4)["velocity"]
         assert np.max(np.abs(many[:, i] - one[:, 0])) <= 1e-12 * np.max(np.abs(one))
+
+
+def test_default_step_is_finite_re_relaxation_time_and_converges():
+    """Default dt = tau_e/100, tau_e = (m_p + m_f/2)/beta(v_t) (issue 30, item 7): 1 mm glass
+    in water, Re_t = 146, where the Stokes time is 5.6 tau_e. Settling from rest with forces
+    "all" (reduced history) at dt_0, dt_0/2, dt_0/4: measured max |v(dt) - v(dt/2)| / v_t =
+    4.7e-4, 2.4e-4 (order 0.97); error of the dt_0 run against dt_0/4 7.1e-4 v_t, of the old
+    default (Stokes time/100) 4.4e-3 (6.2 x). Tolerances: order >= 0.9, change below 2e-3 v_t
+    (4.2 x the measured), old default at least 3 x worse."""
+    d, rho_p = 1e-3, 2500.0
+    rho_f, mu = WATER["fluid_density"], WATER["dynamic_viscosity"]
+    p = ParticleInFluid(d, rho_p, forces="all", **WATER)
+    vt = terminal_velocity(d, rho_p, rho_f, mu, G)
+    vol = sphere_volume(d)
+    tau_e = (rho_p + 0.5 * rho_f) * vol / float(drag_force_coefficient(vt, d, rho_f, mu))
+    assert p.slip_scale()[0] == pytest.approx(vt, rel=1e-12)
+    assert p.default_time_step() == pytest.approx(tau_e / 100, rel=1e-12)
+    assert p.response_time()[0] / tau_e == pytest.approx(5.60, abs=0.01)
+    end = 8 * tau_e                                # t95 = 3.0 tau_e
+    base = p.run(end)                              # dt = None: the default step
+    assert base["dt"] == pytest.approx(tau_e / 100, rel=1e-12)
+    runs = [(base["t"], -base["velocity"][:, 0, 2] / vt)]
+    for k in (2, 4):
+        out = p.run(end, base["dt"] / k)
+        runs.append((out["t"], -out["velocity"][:, 0, 2] / vt))
+    changes = [np.max(np.abs(b[1][::2] - a[1])) for a, b in zip(runs[:-1], runs[1:])]
+    assert math.log2(changes[0] / changes[1]) >= 0.9, changes
+    assert changes[0] < 2e-3
+    fine_t, fine_v = runs[-1]
+    error = np.max(np.abs(np.interp(runs[0][0], fine_t, fine_v) - runs[0][1]))
+    stokes = p.run(end, p.response_time()[0] / 100)
+    stokes_error = np.max(np.abs(np.interp(stokes["t"], fine_t, fine_v)
+                                 + stokes["velocity"][:, 0, 2] / vt))
+    assert stokes_error > 3 * error, (stokes_error, error)
+
+
+def test_default_step_slip_scale_and_runner():
+    """The slip scale is the largest of v_t, the initial slip and an oscillation amplitude;
+    the runner's automatic dt of free particles is the driver's default step."""
+    from grainflow.particles_in_fluid.config import load_pif_config
+    from grainflow.particles_in_fluid.runner import resolve_dt
+
+    d, rho_p = 1e-3, 2500.0
+    vt = terminal_velocity(d, rho_p, WATER["fluid_density"], WATER["dynamic_viscosity"], G)
+    fast = ParticleInFluid(d, rho_p, forces="drag", flow="uniform",
+                           fluid_velocity=(3 * vt, 0.0, 0.0), **WATER)
+    assert fast.slip_scale()[0] == pytest.approx(3 * vt)
+    assert fast.default_time_step() < ParticleInFluid(d, rho_p, **WATER).default_time_step()
+    osc = ParticleInFluid(d, rho_p, flow="oscillating", fluid_velocity=(0.0, 2 * vt, 0.0),
+                          angular_frequency=10.0, **WATER)
+    assert osc.slip_scale()[0] == pytest.approx(2 * vt)
+    still = ParticleInFluid(d, WATER["fluid_density"], gravity=(0.0, 0.0, 0.0), **WATER)
+    assert still.slip_scale()[0] == 0.0      # no slip expected: the Stokes time
+    assert still.drag_relaxation_time()[0] == pytest.approx(still.response_time()[0])
+    with pytest.raises(ConfigError, match="^steps_per_relaxation_time = 0 -: allowed"):
+        still.default_time_step(0)
+    config = load_pif_config({"kind": "particles-in-fluid", "name": "free",
+                              "particle": {"diameter": d, "density": rho_p},
+                              "forces": {"set": "all"}, "time": {"end_time": 0.1}})
+    p = ParticleInFluid(d, rho_p, forces="all", **WATER)
+    assert resolve_dt(config) == pytest.approx(p.default_time_step(), rel=1e-12)

@@ -80,7 +80,11 @@ class ForcesConfig:
     history_model: str = spec("", note="basset | mei-adrian | window | reduced | none; "
                                        "'' = reduced (with set = all)")
     reduced_variant: str = spec("shrink", note="reduced: shrink | literal")
-    decay: str = spec("exact", note="reduced: exact g(n) | fit (eq. 3.28a)")
+    reduced_sampling: str = spec(
+        "integral", note="reduced: integral (kernel integrated over each step, first order in "
+                         "dt) | dissertation (eq. 3.17/3.26 sampling, order 0.5)")
+    decay: str = spec("exact", note="reduced: exact g(n) | fit (eq. 3.28a, needs "
+                                    "reduced_sampling = dissertation)")
     history_time: str = spec("dorgan-loth", note="reduced, window: dorgan-loth | matched")
     quadrature: str = spec("exact", note="basset, window: exact | sampled")
     capacity: int = spec(0, "-", 0, None,
@@ -124,7 +128,8 @@ class PifTimeConfig:
     end_time: float = spec(1.0, "s", 0.0, None, low_open=True)
     dt: typing.Optional[float] = spec(
         None, "s", 0.0, None, low_open=True,
-        note="unset = response time / 100; wall: collision time / steps_per_contact; "
+        note="unset = finite-Re drag relaxation time (m_p + c_m m_f)/beta(Re at the "
+             "terminal or initial slip) / 100; wall: collision time / steps_per_contact; "
              "motion: period / 800")
 
 
@@ -279,7 +284,8 @@ def history_options(forces, steps=None):
         return None, {}
     name = forces.history_model or "reduced"
     opts = {"reduced": {"variant": forces.reduced_variant, "decay": forces.decay,
-                        "history_time": forces.history_time},
+                        "history_time": forces.history_time,
+                        "sampling": forces.reduced_sampling},
             "basset": {"quadrature": forces.quadrature},
             "mei-adrian": {},
             "window": {"history_time": forces.history_time, "quadrature": forces.quadrature},
@@ -335,7 +341,8 @@ def check_pif_consistency(config):
             make_history_model(name, **opts)
         except (KeyError, ValueError) as exc:
             key = str(exc.args[0]).split(" ", 1)[0]
-            field_name = {"variant": "reduced_variant"}.get(key, key)
+            field_name = {"variant": "reduced_variant",
+                          "sampling": "reduced_sampling"}.get(key, key)
             raise ConfigError(f"forces.{field_name}: {exc.args[0]} (history model "
                               f"{name!r})") from None
     if config.motion.kind == "oscillating":

@@ -91,6 +91,10 @@ FULL_HISTORY_MODELS = ("basset", "mei-adrian", "window")
 #: history model used by ``forces="all"`` when none is named
 DEFAULT_HISTORY_MODEL = "reduced"
 
+#: default time step: the finite-Re drag relaxation time tau_e / this
+#: (``ParticleInFluid.default_time_step``); the settling tables use the same number
+STEPS_PER_RELAXATION_TIME = 100
+
 
 def _error(key, value, unit, allowed):
     return ConfigError(f"{key} = {value!r} {unit}: allowed {allowed}")
@@ -330,9 +334,73 @@ class ParticleInFluid:
         cm = 0.0 if self.forces == "drag" else float(self.added_mass_coefficient)
         return (rho_p + cm * self.fluid_density) * vol / (3 * math.pi * self.dynamic_viscosity * d)
 
+    def slip_scale(self):
+        """Slip speed [m/s] per particle that sets the default step, shape (n,).
+
+        ``U* = max(v_t, |u(0, x_0) - v_0|, |u_0|)``: v_t the Schiller-Naumann terminal speed
+        under ``gravity`` (:func:`terminal_velocity`, 0 for a neutrally buoyant sphere), the
+        initial slip, and (``flow = "oscillating"`` only) the fluid velocity amplitude, which
+        bounds the slip of a particle that lags the flow. beta grows with |U|, so the
+        relaxation time at U* is the shortest of the run's expected ones.
+        """
+        d, rho_p = self._arrays()
+        g = float(np.linalg.norm(np.asarray(self.gravity, float)))
+        pairs = {}
+        vt = np.empty(self._n)
+        for i in range(self._n):
+            key = (float(d[i]), float(rho_p[i]))
+            if key not in pairs:
+                pairs[key] = terminal_velocity(key[0], key[1], float(self.fluid_density),
+                                               float(self.dynamic_viscosity), g) if g else 0.0
+            vt[i] = pairs[key]
+        x0 = np.broadcast_to(np.asarray(self.initial_position, float), (self._n, 3))
+        v0 = np.broadcast_to(np.asarray(self.initial_velocity, float), (self._n, 3))
+        u0 = self.fluid_velocity_at(0.0, x0) if self.flow == "linear" \
+            else self.fluid_velocity_at(0.0)
+        slip0 = np.linalg.norm(np.broadcast_to(u0, (self._n, 3)) - v0, axis=1)
+        amplitude = float(np.linalg.norm(np.asarray(self.fluid_velocity, float))) \
+            if self.flow == "oscillating" else 0.0
+        return np.maximum(np.maximum(vt, slip0), amplitude)
+
+    def drag_relaxation_time(self, slip_speed=None):
+        """Finite-Re drag relaxation time ``tau_e = (m_p + c_m m_f) / beta(|U|)`` [s], (n,).
+
+        beta = ``grainflow.physics.drag.drag_force_coefficient`` (Schiller-Naumann, [kg/s]) at
+        ``slip_speed`` [m/s] (scalar or (n,); default :meth:`slip_scale`), c_m = 0 for
+        ``forces="drag"``. At |U| = 0 it is the Stokes :meth:`response_time`; at the terminal
+        speed it is the particle time scale of the settling tables (dissertation 3.5.1: dt <
+        0.01 of it). Reference: Clift, Grace & Weber (1978), ch. 5 (Schiller-Naumann drag).
+        """
+        d, rho_p = self._arrays()
+        vol = sphere_volume(d)
+        cm = 0.0 if self.forces == "drag" else float(self.added_mass_coefficient)
+        speed = self.slip_scale() if slip_speed is None else \
+            np.broadcast_to(np.asarray(slip_speed, float), (self._n,))
+        beta = drag_coefficients(np.ascontiguousarray(speed, dtype=float), d,
+                                 float(self.fluid_density), float(self.dynamic_viscosity))
+        return (rho_p + cm * self.fluid_density) * vol / beta
+
+    def default_time_step(self, steps_per_relaxation_time=STEPS_PER_RELAXATION_TIME):
+        """Default step [s]: ``min_i tau_e,i / steps_per_relaxation_time`` (tau_e of
+        :meth:`drag_relaxation_time` at :meth:`slip_scale`; default 100 steps per tau_e).
+
+        The Stokes time m_e/(3 pi mu d) exceeds tau_e by the drag correction 1 + 0.15 Re^0.687
+        (6.3 at Re = 179, 7.6 at Re = 246); tau_e keeps the number of steps per response time
+        fixed whatever the Reynolds number.
+        """
+        if not (isinstance(steps_per_relaxation_time, (int, float, np.integer, np.floating))
+                and math.isfinite(steps_per_relaxation_time)
+                and steps_per_relaxation_time > 0):
+            raise _error("steps_per_relaxation_time", steps_per_relaxation_time, "-",
+                         "a finite number > 0")
+        return float(np.min(self.drag_relaxation_time())) / float(steps_per_relaxation_time)
+
     # --------------------------------------------------------------------- run
-    def run(self, end_time, dt):
+    def run(self, end_time, dt=None):
         """Integrate from t = 0 to ``end_time`` with step ``dt`` (both in s).
+
+        ``dt=None``: :meth:`default_time_step` (the finite-Re drag relaxation time / 100),
+        capped at ``end_time``.
 
         Returns a dict of arrays: ``t`` (r,), ``velocity``, ``slip`` (r, n, 3) [m/s],
         ``fluid_velocity`` (r, 3) (in the linear flow: at particle 0),
@@ -344,6 +412,8 @@ class ParticleInFluid:
         r = steps // record_every + 1 (t = 0 is always kept, and the last step).
         """
         self.check()
+        if dt is None and _is_number_like(end_time) and not np.ndim(end_time):
+            dt = min(self.default_time_step(), float(end_time))
         for key, value in (("end_time", end_time), ("dt", dt)):
             if not _is_number_like(value) or np.ndim(value) or not math.isfinite(float(value)) \
                     or float(value) <= 0:

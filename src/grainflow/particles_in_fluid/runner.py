@@ -37,9 +37,9 @@ from grainflow.io.plots import plot_xy
 from grainflow.io.rundir import atomic_write_text, prepare_run_directory
 from grainflow.io.timeseries import TimeSeriesWriter
 from grainflow.particles_in_fluid.config import history_options, table_row
-from grainflow.particles_in_fluid.driver import (FORCE_TERMS, ParticleInFluid,
-                                                 drag_coefficients, sphere_volume,
-                                                 terminal_velocity)
+from grainflow.particles_in_fluid.driver import (FORCE_TERMS, STEPS_PER_RELAXATION_TIME,
+                                                 ParticleInFluid, drag_coefficients,
+                                                 sphere_volume, terminal_velocity)
 from grainflow.particles_in_fluid.tables import ADDED_MASS, oscillating_forces
 from grainflow.physics.contact.normal import linear_spring_dashpot
 from grainflow.physics.contact.parameters import (damping_factor_from_restitution,
@@ -48,8 +48,9 @@ from grainflow.physics.history import history_force_for_prescribed_slip, make_hi
 
 #: steps per period of the automatic dt of a prescribed oscillation
 MOTION_STEPS_PER_PERIOD = 800
-#: automatic dt of free particles: response time / this
-STEPS_PER_RESPONSE_TIME = 100
+#: automatic dt of free particles: finite-Re drag relaxation time tau_e / this
+#: (``ParticleInFluid.default_time_step``)
+STEPS_PER_RESPONSE_TIME = STEPS_PER_RELAXATION_TIME
 
 
 def mode(config):
@@ -90,7 +91,13 @@ def _driver(config, record_every=1):
 
 
 def resolve_dt(config):
-    """The time step [s]: ``time.dt`` or the automatic one of the mode."""
+    """The time step [s]: ``time.dt`` or the automatic one of the mode.
+
+    free particles: tau_e / STEPS_PER_RESPONSE_TIME (100), tau_e = (m_p + c_m m_f) /
+    beta(U*) the finite-Re drag relaxation time at the expected slip U* (terminal speed,
+    initial slip, oscillation amplitude; ``ParticleInFluid.default_time_step``); wall: the
+    collision time / ``wall.steps_per_contact``; motion: the period / 800.
+    """
     if config.time.dt is not None:
         return float(config.time.dt)
     m = mode(config)
@@ -98,7 +105,7 @@ def resolve_dt(config):
         return 2.0 * math.pi / config.motion.angular_frequency / MOTION_STEPS_PER_PERIOD
     if m == "wall":
         return _wall_contact(config)[1] / config.wall.steps_per_contact
-    return float(np.min(_driver(config).response_time())) / STEPS_PER_RESPONSE_TIME
+    return _driver(config).default_time_step(STEPS_PER_RESPONSE_TIME)
 
 
 def _vec_columns(prefix):
