@@ -78,11 +78,10 @@ def test_settling_sphere_follows_single_particle_driver(history_model):
     # at every fluid step against the single-particle driver with the same force set.
     # Measured max |v - v_ref| / v_t against the driver at dt = 20 us (converged): none
     # 0.22 %, basset 0.14 %, mei-adrian 0.21 %, window 0.21 % (mostly the particle's own
-    # volume in the Wen-Yu drag, eps = 0.992 in its cell). "reduced" is not a convergent
-    # quadrature in dt (its decay function reproduces the sampled Basset rule, error
-    # ~ sqrt(dt)), so its reference runs at the DEM step dt_p: 1.16 %, of which ~0.8 % is the
-    # driver's own first-order error at that step (the no-history case: 0.84 % there).
-    # The force set without the tested term is 7-24 % away.
+    # volume in the Wen-Yu drag, eps = 0.992 in its cell), reduced 0.21 % (its default
+    # "integral" sampling converges at first order in dt; with the dissertation's sampling,
+    # error ~ sqrt(dt), the reference had to run at the DEM step, 1.16 % off). Asserted
+    # 0.5 %, 2.3 x the largest. The force set without the tested term is 7-24 % away.
     forces = "drag+added-mass" if history_model == "none" else "all"
     model = _column([[2 * H, 20 * H, 2 * H]], added_mass=True, fluid_stress=True,
                     history_model=history_model)
@@ -91,12 +90,11 @@ def test_settling_sphere_follows_single_particle_driver(history_model):
         model.step()
         t.append(model.time)
         v.append(-float(model.dem.particles.velocity[0, 1]))
-    reduced = history_model == "reduced"
     t_ref, v_ref = _reference(forces, None if history_model == "none" else history_model,
-                              dt=model.dem.dt if reduced else 2e-5)
+                              dt=2e-5)
     v_t = pif.terminal_velocity(D, 2500.0, RHO, MU)
     error = np.max(np.abs(np.interp(t, t_ref, v_ref) - np.asarray(v))) / v_t
-    tolerance = 0.015 if reduced else 0.005
+    tolerance = 0.005
     assert error < tolerance, f"{history_model}: max |v - v_ref| = {100 * error:.3g} % of v_t"
     # the same comparison against the force set without the term would fail
     t_other, v_other = _reference("drag") if history_model == "none" else \
