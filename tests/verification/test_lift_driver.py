@@ -120,7 +120,9 @@ def test_magnus_lift_and_spin_down():
     assert np.all(p2.run(3 * tau_r, dt)["force_lift"] == 0.0)
 
 
-# golden values from the driver before lift was added (oscillating flow, 1000 steps)
+# golden values from the driver before lift was added (oscillating flow, 1000 steps); the
+# reduced history model as it was then: its dissertation sampling (the default since 7bde7fc is
+# the first-order "integral" sampling)
 GOLDEN = {("drag", None): ([0.0013455377308358748, 0.0006261706892620666, -0.08768477423621399],
                            [-0.006332459570211653, 5.443164582468744e-07, -0.15789277418489422]),
           ("drag+added-mass", None): ([0.003356581247688405, 0.0006991466544203234,
@@ -139,9 +141,10 @@ GOLDEN = {("drag", None): ([0.0013455377308358748, 0.0006261706892620666, -0.087
 
 @pytest.mark.parametrize("forces, history", list(GOLDEN))
 def test_lift_off_by_default_reproduces_earlier_results(forces, history):
+    options = {"sampling": "dissertation"} if history == "reduced" else {}
     p = ParticleInFluid(1e-3, 2500.0, forces=forces, history_model=history, flow="oscillating",
                         fluid_velocity=(0.01, 0.0, 0.02), angular_frequency=30.0,
-                        initial_velocity=(0.0, 0.001, 0.0), **WATER)
+                        initial_velocity=(0.0, 0.001, 0.0), history_options=options, **WATER)
     assert p.lift == "none"
     out = p.run(0.2, 2e-4)
     mid, end = GOLDEN[(forces, history)]
@@ -153,7 +156,8 @@ def test_lift_off_by_default_reproduces_earlier_results(forces, history):
     on = ParticleInFluid(1e-3, 2500.0, forces=forces, history_model=history,
                          flow="oscillating", fluid_velocity=(0.01, 0.0, 0.02),
                          angular_frequency=30.0, initial_velocity=(0.0, 0.001, 0.0),
-                         lift="saffman-mei+magnus", **WATER).run(0.2, 2e-4)
+                         history_options=options, lift="saffman-mei+magnus",
+                         **WATER).run(0.2, 2e-4)
     assert np.array_equal(on["velocity"], out["velocity"])
 
 
