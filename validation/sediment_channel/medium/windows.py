@@ -9,10 +9,13 @@ Usage (from the repository root)::
 
     python validation/sediment_channel/medium/windows.py LABEL=RUN_DIR [...] \
         --window 1.5,3.0 --window 3.0,6.5 [--output DIR]
+
+(``RUN_DIR`` may also be a reduced series file ``*.csv.gz``.)
 """
 
 import argparse
 import csv
+import gzip
 import json
 from pathlib import Path
 
@@ -24,10 +27,21 @@ from grainflow.validation.sediment_channel import window_statistics
 QUANTITIES = ("q_star", "u_b", "C_f")
 
 
+def load_series(run):
+    """The time series of a run folder (its timeseries.csv) or of a reduced series file
+    (``*.csv.gz``, e.g. ``les_rerun/reduce_series.py``), as a dict of float arrays."""
+    path = Path(run)
+    if path.suffix == ".gz":
+        with gzip.open(path, "rt", newline="") as handle:
+            rows = list(csv.DictReader(handle))
+        return {key: np.array([float(r[key]) for r in rows]) for key in rows[0]}
+    return read_timeseries(path / "timeseries.csv")
+
+
 def window_rows(runs, windows):
     rows = []
     for label, run in runs:
-        ts = read_timeseries(Path(run) / "timeseries.csv")
+        ts = load_series(run)
         t = ts["time"]
         for a, b in windows:
             sel = (t >= a) & (t <= b + 1e-9)
