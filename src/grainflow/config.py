@@ -9,7 +9,6 @@ Units are SI throughout (m, s, kg, N, Pa).
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import difflib
 import math
@@ -367,8 +366,10 @@ def apply_override(data, assignment):
 
 def load_dem_config(data):
     """The checked CaseConfig of a DEM case from a dict (a parsed TOML file, overrides
-    applied, without its ``kind``); ``grainflow.cases.load_config`` dispatches on the kind."""
-    config = from_dict(CaseConfig, copy.deepcopy(data))
+    applied, without its ``kind``; not modified, but its lists may be shared with the result:
+    ``grainflow.cases.load_config`` passes its own copy); ``load_config`` dispatches on the
+    kind."""
+    config = from_dict(CaseConfig, data)
     check_ranges(config)
     check_consistency(config)
     return config
