@@ -28,11 +28,9 @@ from pathlib import Path
 import numpy as np
 
 from grainflow.dem.columns import DEM_COLUMNS
-from grainflow.dem.contact_trace import COLUMNS as TRACE_COLUMNS
-from grainflow.dem.contact_trace import ContactTrace
+from grainflow.dem.contact_trace import COLUMNS as TRACE_COLUMNS, ContactTrace
 from grainflow.dem.insertion import packing_fraction, vertical_axis
-from grainflow.errors import ConfigError
-from grainflow.errors import InstabilityError
+from grainflow.errors import ConfigError, InstabilityError
 from grainflow.io.case_text import to_toml
 from grainflow.io.fields import FieldWriter
 from grainflow.io.plots import coupled_panels, summary_plot, void_fraction_frames
