@@ -130,8 +130,8 @@ def _lammps_version():
                               timeout=60).stdout
     except (OSError, subprocess.SubprocessError):
         return None
-    match = re.search(r"LAMMPS \(([^)]*)\)", text)
-    return match.group(1) if match else None
+    match = re.search(r"Simulator - (.+)", text)
+    return match.group(1).strip() if match else None
 
 
 def format_markdown(summary, rounds):
