@@ -214,6 +214,19 @@ def test_timeseries_append_truncate_read(tmp_path):
         TimeSeriesWriter(path, ["time", "other"])
 
 
+def test_timeseries_of_an_older_version_gains_the_new_columns(tmp_path):
+    # a restart of a run written before a diagnostic column existed: the file is rewritten
+    # with the full header, the old rows nan in the new column, the partial line dropped
+    path = tmp_path / "ts.csv"
+    path.write_text("time,value\n0,1\n1,2\n2,")
+    ts = TimeSeriesWriter(path, ["time", "cycles", "value"])
+    ts.append({"time": 2, "cycles": 3, "value": 3})
+    ts.close()
+    assert path.read_text() == "time,cycles,value\n0,nan,1\n1,nan,2\n2,3,3\n"
+    with pytest.raises(ValueError):  # a column the writer does not know is still an error
+        TimeSeriesWriter(path, ["time", "value"])
+
+
 def test_timeseries_drops_partial_last_line(tmp_path):
     path = tmp_path / "ts.csv"
     path.write_text("time,value\n0,1\n1,2\n2,")  # interrupted mid-line

@@ -95,7 +95,8 @@ def build_coupled(config, prepare_bed=True, stream=None):
                          parcel_factor=c.parcel_factor, extra_diagnostics=extra,
                          added_mass=c.added_mass, fluid_stress=c.fluid_stress, lift=c.lift,
                          history_model=c.history_model, history_capacity=c.history_capacity,
-                         inflow_ramp_time=config.fluid.inflow_ramp_time)
+                         inflow_ramp_time=config.fluid.inflow_ramp_time,
+                         cfl_target=c.cfl_target, cfl_limit=c.cfl_limit)
     if config.fluid.initial_velocity is not None:
         u0 = np.asarray(config.fluid.initial_velocity, float)
     elif config.fluid.inflow_ramp_time > 0.0:

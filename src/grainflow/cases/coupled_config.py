@@ -11,7 +11,9 @@ contact, walls, particles, time, output ...) plus three tables:
 ``[[probes]]``
     pressure probes recorded in ``timeseries.csv`` (columns ``p_<name>`` [Pa]).
 
-``time.dt`` is the particle step dt_p; the fluid step is ``coupling.substeps * dt_p``.
+``time.dt`` is the particle step dt_p; the coupled step is ``coupling.substeps * dt_p``, one
+fluid step, or several (up to ``substeps``) where its CFL number would exceed
+``coupling.cfl_target`` (``coupling.coupled``, fluid step control).
 
 Example (the SSCP-I bed, ``grainflow show-config sscp1``)::
 
@@ -110,7 +112,19 @@ class CouplingConfig:
     mode: str = spec("full", note="full | partial | revised-partial-interstitial | "
                                   "revised-partial-flux | one-way")
     drag_law: str = spec("gidaspow-blend", note="grainflow list dense_drag_law")
-    substeps: int = spec(10, "-", 1, None, note="particle steps per fluid step")
+    substeps: int = spec(10, "-", 1, None,
+                         note="particle steps per coupled step (dt = substeps time.dt); the "
+                              "fluid takes one step per coupled step, or several where the "
+                              "flow is fast (cfl_target)")
+    cfl_target: float = spec(
+        0.5, "-", 0.0, None, low_open=True,
+        note="fluid CFL number kept by splitting the coupled step into up to substeps fluid "
+             "steps; AB2 with central advection grows grid-scale modes by 2.7 % per step "
+             "at 0.5 (numerics.time_stability)")
+    cfl_limit: float = spec(
+        1.0, "-", 0.0, None, low_open=True,
+        note="the run stops (with a checkpoint) when a fluid step ends above this CFL "
+             "number; AB2 grows grid-scale modes by 52 % per step at 1")
     mapper: str = spec("single", note="single (vertex weighting) | dual (particle grid)")
     particle_cell_size: typing.Optional[float] = spec(
         None, "m", 0.0, None, low_open=True,
@@ -235,6 +249,10 @@ def check_coupled_consistency(config):
     check_choice("coupling.drag_law", c.drag_law, tuple(DENSE_DRAG_LAWS.names()))
     check_choice("coupling.lift", c.lift, LIFT_MODELS)
     check_choice("coupling.history_model", c.history_model, HISTORY_MODELS)
+    if c.cfl_target > c.cfl_limit:
+        raise ConfigError(f"coupling.cfl_target = {c.cfl_target!r} [-] is above "
+                          f"coupling.cfl_limit = {c.cfl_limit!r} [-]: the target must not "
+                          f"exceed the limit")
     if c.fluid_stress and f.pressure_model == "A":
         raise ConfigError("coupling.fluid_stress = True: needs fluid.pressure_model = 'B' "
                           "(model A's -V_p grad p already holds the fluid stress)")

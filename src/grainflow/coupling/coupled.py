@@ -1,7 +1,9 @@
 """CFD-DEM time loop: the flow solver and the DEM engine joined by vertex weighting
 (models.md 3, the dissertation's chapters 2 and 4).
 
-One coupled step of ``dt_f = substeps * dt_p`` (models.md 3.4 / 3.6):
+One coupled step of ``dt = substeps * dt_p`` is one fluid step, or ``m`` fluid steps of
+about ``substeps / m`` particle steps each where the flow is fast (fluid step control below);
+each fluid step ``dt_f`` (models.md 3.4 / 3.6):
 
 1. the fluid fraction ``eps^{n}`` of the particles (``coupling`` mapper, vertex weighting or
    the dual grid) is given to the flow solver (``full`` mode: VANS with
@@ -62,6 +64,17 @@ Coupling modes (models.md 3.5; ``MODES``):
 * ``revised-partial-flux``: partial, the drag sees ``(u - (1 - eps_p) v_p) / eps_p`` [OPEN
   variant 2];
 * ``one-way``: single-phase fluid without the particles' source.
+
+Fluid step control (``numerics.time_stability``): AB2 with central advection amplifies the
+grid-scale modes by ``|g(C)| - 1`` per step, 2.7 % at a CFL number C of 0.5 and 52 % at 1.
+At the start of each coupled step the CFL number of the whole step is measured; where it
+exceeds ``cfl_target`` (0.5) the step is split into ``m = ceil(C / cfl_target)`` fluid steps
+(at most ``substeps``: one particle step each; the particle step itself is never changed),
+the particle steps shared as evenly as integers allow. The run stops with
+``InstabilityError`` (the simulation writes the state beside the last good checkpoint) only
+when a fluid step ends above ``cfl_limit`` (1.0). The coupled step, the output schedules and
+the particle-step count do not change; in a flow that stays below the target every coupled
+step is one fluid step, as before the control existed.
 """
 
 from __future__ import annotations
@@ -78,10 +91,12 @@ from grainflow.dem.columns import DEM_COLUMNS
 from grainflow.errors import InstabilityError
 from grainflow.numerics.boundaries import BoundaryConditions, Inflow
 from grainflow.numerics.operators import conservative_filter
+from grainflow.numerics.time_stability import CFL_LIMIT, CFL_TARGET, fluid_cycles, \
+    split_substeps
 from grainflow.physics.dense_drag import dense_drag_law, law_number
 
 FLUID_COLUMNS = ("fluid_kinetic_energy", "max_fluid_speed", "min_fluid_fraction",
-                 "max_continuity_residual", "fluid_cfl", "pressure_iterations")
+                 "max_continuity_residual", "fluid_cfl", "fluid_cycles", "pressure_iterations")
 MODES = ("full", "partial", "revised-partial-interstitial", "revised-partial-flux", "one-way")
 PRESSURE_MODELS = ("A", "B")
 EXCHANGES = ("implicit", "implicit-cell", "explicit")
@@ -150,6 +165,11 @@ class CoupledModel:
         at the current positions and evaluates the drag law at every sub-step. With point
         forces (added mass, fluid stress, lift, history) the sub-steps always resample (they
         need the fluid-grid field of the sub-step).
+    cfl_target : float
+        CFL number each fluid step is kept below by splitting the coupled step [-]
+        (``numerics.time_stability.CFL_TARGET``; ``inf``: never split).
+    cfl_limit : float
+        CFL number past which the run stops [-] (``CFL_LIMIT``).
     extra_diagnostics : callable, optional
         ``f(model) -> dict`` of more ``diagnostics()`` columns, named by ``f.columns``
         (``cases.sediment_channel.channel.ChannelDiagnostics``: u_b, q_star, C_f).
@@ -161,7 +181,8 @@ class CoupledModel:
                  exchange="implicit", probes=None, parcel_factor=1.0,
                  extra_diagnostics=None, added_mass=False, fluid_stress=False, lift="none",
                  history_model="none", history_capacity=10000, added_mass_coefficient=0.5,
-                 inflow_ramp_time=0.0, substep_drag="resample"):
+                 inflow_ramp_time=0.0, substep_drag="resample", cfl_target=CFL_TARGET,
+                 cfl_limit=CFL_LIMIT):
         if mode not in MODES:
             raise ValueError(f"coupling.mode = {mode!r}: allowed {MODES}")
         if pressure_model not in PRESSURE_MODELS:
@@ -178,6 +199,9 @@ class CoupledModel:
             raise ValueError(f"coupling.substep_drag = {substep_drag!r}: allowed {SUBSTEP_DRAG}")
         if int(substeps) < 1:
             raise ValueError(f"coupling.substeps = {substeps!r}: must be an integer >= 1")
+        if not 0.0 < cfl_target <= cfl_limit:
+            raise ValueError(f"coupling.cfl_target = {cfl_target!r} [-] with coupling.cfl_limit "
+                             f"= {cfl_limit!r} [-]: allowed 0 < cfl_target <= cfl_limit")
         if not 0.0 < min_fluid_fraction < 1.0:
             raise ValueError(f"coupling.min_fluid_fraction = {min_fluid_fraction!r} [-]: "
                              f"allowed (0, 1)")
@@ -211,12 +235,17 @@ class CoupledModel:
         self._kernel = FluidForceKernel(
             mapper, law_number(drag_law), self.rho, self.mu, parcel_factor, pressure_model,
             self.min_fluid_fraction, mode, dem.gravity)
-        self.dt_fluid = self.substeps * dem.dt
+        self.dt_fluid = self.substeps * dem.dt  # the coupled step
+        self.cfl_target, self.cfl_limit = float(cfl_target), float(cfl_limit)
+        self.cycles = 1  # fluid steps in the last coupled step
+        self.cycle_substeps = self.substeps  # particle steps of the current fluid step
+        self.cycle_dt = self.dt_fluid  # the current fluid step [s]
         self.fluid_force = np.zeros((p.count, 3))  # fluid force of the last sub-step [N]
         # source density [N/m^3] of the last step's mean force and its total [N], given to
         # the fluid at the next step (grids do not depend on the DEM's particle order)
         self.pending_source = np.zeros((3,) + tuple(flow.grid.shape))
         self.pending_total = np.zeros(3)
+        self.pending_dt = self.dt_fluid  # the fluid step the pending source was collected in
         self.fluid_fraction = None
         self.time = 0.0
         self.steps = 0
@@ -296,7 +325,7 @@ class CoupledModel:
             if self.flow.user_bcs is not self._full_bcs:
                 self.flow.set_boundary_conditions(self._full_bcs)
             return
-        scale = min(1.0, (self.time + self.dt_fluid) / self.inflow_ramp_time)
+        scale = min(1.0, (self.time + self.cycle_dt) / self.inflow_ramp_time)
         faces = {}
         for name in ("x_lower", "x_upper", "y_lower", "y_upper", "z_lower", "z_upper"):
             bc = getattr(self._full_bcs, name)
@@ -311,9 +340,24 @@ class CoupledModel:
 
     # ------------------------------------------------------------------ stepping
     def step(self):
-        """One fluid step and ``substeps`` particle steps."""
+        """One coupled step: ``substeps`` particle steps in ``self.cycles`` fluid steps, one
+        unless the flow is too fast for a single one (module docstring, fluid step control).
+        """
+        start = self.time
+        self.cycles = fluid_cycles(self.flow.cfl(self.dt_fluid), self.substeps,
+                                   self.cfl_target, self.cycles)
+        for substeps in split_substeps(self.substeps, self.cycles):
+            self._fluid_step(substeps)
+        self.time = start + self.dt_fluid
+        self.steps += 1
+        return self
+
+    def _fluid_step(self, substeps):
+        """One fluid step of ``substeps`` particle steps (steps 1-3 of the module docstring).
+        """
         flow, dem = self.flow, self.dem
         p = dem.particles
+        self.cycle_substeps, self.cycle_dt = substeps, substeps * dem.dt
         t0 = time.perf_counter()
         if self.inflow_ramp_time > 0.0:
             self._ramp_inflow()
@@ -327,18 +371,19 @@ class CoupledModel:
             frozen = self._kernel.frozen_start() if self.frozen else None
         if implicit:
             self._implicit_exchange()
-        elif self.mode != "one-way":
-            flow.momentum_source[...] = -self.pending_source
+        elif self.mode != "one-way":  # the impulse of the last fluid step's sub-steps
+            flow.momentum_source[...] = -self.pending_source * (self.pending_dt / self.cycle_dt)
         self.timings["coupling"] += time.perf_counter() - t0
         t0 = time.perf_counter()
         u_old = flow.velocity.interior.copy()
-        flow.step(self.dt_fluid)
+        flow.step(self.cycle_dt)
         u_new = flow.velocity.interior
         self.timings["fluid"] += time.perf_counter() - t0
         if self.pressure_model == "A":
             grad_p = self._pressure_gradient()
         self.pending_source = np.zeros_like(self.pending_source)
         self.pending_total = np.zeros(3)
+        self.pending_dt = self.cycle_dt
         t0 = time.perf_counter()
         kernel = self._kernel
         if self.frozen:  # u^{n+1} and F_other (model A: G^{n+1}) at the step's start;
@@ -350,9 +395,9 @@ class CoupledModel:
             s_new = kernel.samples(self._kernel_fields(u_new, grad_p))
             buffer = np.empty_like(s_old[0])
         self.timings["coupling"] += time.perf_counter() - t0
-        for s in range(self.substeps):
+        for s in range(substeps):
             t0 = time.perf_counter()
-            frac = (s + 0.5) / self.substeps
+            frac = (s + 0.5) / substeps
             if self.frozen:
                 force = kernel.substep(p.velocity, dem.carried["coupling.frozen"], frac,
                                        with_drag=self.exchange == "explicit")
@@ -364,8 +409,8 @@ class CoupledModel:
             if self.exchange == "explicit":  # deposit where the force acts (before the move)
                 reaction = force if self.mode == "full" else self._kernel.drag
                 self.pending_source += self.mapper.deposit_force(p.position, reaction) \
-                    / self.substeps
-                self.pending_total += np.sum(reaction, axis=0) / self.substeps
+                    / substeps
+                self.pending_total += np.sum(reaction, axis=0) / substeps
             self.timings["coupling"] += time.perf_counter() - t0
             t0 = time.perf_counter()
             if not self.fixed_particles:
@@ -373,10 +418,8 @@ class CoupledModel:
                 dem.step()
             self.timings["dem"] += time.perf_counter() - t0
         self.fluid_force = np.array(force)  # the kernel reuses its output buffers
-        self.time += self.dt_fluid
-        self.steps += 1
+        self.time += self.cycle_dt
         self._check_fluid()
-        return self
 
     def _check_fluid(self):
         u = self.flow.velocity.interior
@@ -384,13 +427,15 @@ class CoupledModel:
             bad = np.argwhere(~np.isfinite(u))[0]
             raise InstabilityError(
                 f"fluid velocity is not finite in cell {tuple(int(i) for i in bad[1:])} at "
-                f"t = {self.time:.6g} s (fluid step {self.steps}); reduce time.dt or "
-                f"coupling.substeps (fluid dt = {self.dt_fluid:.3g} s)", -1, "nan")
-        cfl = self.flow.cfl(self.dt_fluid)
-        if cfl > 2.0:
+                f"t = {self.time:.6g} s (coupled step {self.steps}); reduce time.dt "
+                f"(fluid dt = {self.cycle_dt:.3g} s)", -1, "nan")
+        cfl = self.flow.cfl(self.cycle_dt)
+        if cfl > self.cfl_limit:
             raise InstabilityError(
-                f"fluid CFL number {cfl:.3g} > 2 at t = {self.time:.6g} s; reduce time.dt or "
-                f"coupling.substeps (fluid dt = {self.dt_fluid:.3g} s)", -1, "cfl")
+                f"fluid CFL number {cfl:.3g} > coupling.cfl_limit = {self.cfl_limit:g} at t = "
+                f"{self.time:.6g} s with the coupled step split into {self.cycles} fluid "
+                f"step(s) of at most coupling.substeps = {self.substeps}; reduce time.dt "
+                f"(fluid dt = {self.cycle_dt:.3g} s)", -1, "cfl")
 
     def run(self, steps):
         for _ in range(int(steps)):
@@ -409,7 +454,7 @@ class CoupledModel:
         p = self.dem.particles
         particles = np.sum(p.mass[:, None] * p.velocity, axis=0)
         pending = 0.0 if self.mode == "one-way" or self.exchange == "implicit" else \
-            self.dt_fluid * self.pending_total
+            self.pending_dt * self.pending_total
         return fluid + particles - pending
 
     def pressure(self):
@@ -457,7 +502,8 @@ class CoupledModel:
             "min_fluid_fraction": float(np.min(self.fluid_fraction)),
             "max_continuity_residual": float(np.max(np.abs(flow.continuity_residual())))
             if flow.face_velocity is not None else 0.0,
-            "fluid_cfl": flow.cfl(self.dt_fluid),
+            "fluid_cfl": flow.cfl(self.cycle_dt),
+            "fluid_cycles": self.cycles,
             "pressure_iterations": int(info.get("iterations", 0))})
         if self.probes:
             names = list(self.probes)
@@ -483,7 +529,8 @@ class CoupledModel:
                       "coupling.pending_total": self.pending_total,
                       "coupling.fluid_fraction": self.fluid_fraction,
                       "coupling.fluid_force": self.fluid_force,
-                      "coupling.counters": np.array([self.steps]),
+                      "coupling.counters": np.array([self.steps, self.cycles]),
+                      "coupling.pending_dt": np.array([self.pending_dt]),
                       "coupling.time": np.array([self.time])})
         return state
 
@@ -495,5 +542,9 @@ class CoupledModel:
         self.pending_total = np.array(state["coupling.pending_total"])
         self.fluid_fraction = np.array(state["coupling.fluid_fraction"])
         self.fluid_force = np.array(state["coupling.fluid_force"])
-        self.steps = int(state["coupling.counters"][0])
+        counters = state["coupling.counters"]
+        self.steps = int(counters[0])
+        self.cycles = int(counters[1]) if len(counters) > 1 else 1  # older checkpoints
+        self.pending_dt = float(state["coupling.pending_dt"][0]) \
+            if "coupling.pending_dt" in state else self.dt_fluid
         self.time = float(state["coupling.time"][0])

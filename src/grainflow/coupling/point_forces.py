@@ -197,8 +197,8 @@ class PointForces:
             if self.needs_acceleration:
                 # the first sub-step sees u^n + f (u^{n+1} - u^n), f = 1/(2 substeps), so
                 # (u^{n+1} - u^n)/dt_f = (u^{n+1} - u_field) / ((1 - f) dt_f)
-                f = 0.5 / model.substeps
-                self._dudt = (flow.velocity.interior - u_field) / ((1.0 - f) * model.dt_fluid) \
+                f = 0.5 / model.cycle_substeps
+                self._dudt = (flow.velocity.interior - u_field) / ((1.0 - f) * model.cycle_dt) \
                     if flow.steps > 0 else np.zeros_like(u_field)
         lam = model.parcel_factor
         volume = (4.0 / 3.0) * np.pi * p.radius ** 3

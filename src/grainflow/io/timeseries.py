@@ -45,7 +45,9 @@ class TimeSeriesWriter:
     path : str or os.PathLike
         CSV file. Created with a header line if it does not exist or is
         empty; otherwise its header must name exactly ``columns`` (a
-        restarted run appends to the file of the original run).
+        restarted run appends to the file of the original run), or a subset
+        of them (a file of a version with fewer columns: rewritten with the
+        full header, the new columns ``nan`` in its rows).
     columns : sequence of str
         Column names, in file order. Names must be non-empty and contain no
         comma, quote or newline.
@@ -54,7 +56,7 @@ class TimeSeriesWriter:
     ------
     ValueError
         If ``columns`` is empty, contains duplicates or invalid names, or
-        does not match the header of an existing file.
+        the header of an existing file names a column not in ``columns``.
 
     Examples
     --------
@@ -81,12 +83,30 @@ class TimeSeriesWriter:
             with open(self.path, encoding="utf-8", newline="") as handle:
                 text = handle.read()
             existing = _split(text.split("\n", 1)[0])
-            if existing != self.columns:
+            if existing != self.columns and set(existing) < set(self.columns):
+                text = self._add_columns(text, existing)  # a file of an older version
+            elif existing != self.columns:
                 raise ValueError(f"{self.path} has columns {existing}, expected {self.columns}")
             if not text.endswith("\n"):
                 # A crash interrupted the last line: drop it.
                 cut = text.rfind("\n")
                 atomic_write_text(self.path, text[: cut + 1] if cut >= 0 else header)
+
+    def _add_columns(self, text, existing):
+        """Rewrite (atomically) a file whose columns are a subset of ``self.columns`` (written
+        by a version with fewer diagnostics) with the full header, its rows' missing cells
+        ``nan``; a partial last line is dropped. Returns the new text."""
+        lines = text.split("\n")[1:]
+        complete = lines[:-1]  # the text after the last newline is empty or a partial line
+        where = {name: i for i, name in enumerate(existing)}
+        rows = []
+        for line in complete:
+            cells = _split(line)
+            rows.append(",".join(cells[where[c]] if c in where else "nan"
+                                 for c in self.columns))
+        new = "\n".join([",".join(self.columns)] + rows) + "\n"
+        atomic_write_text(self.path, new)
+        return new
 
     def append(self, row: dict) -> None:
         """Write one row and flush it to the file.
