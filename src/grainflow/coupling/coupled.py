@@ -96,7 +96,8 @@ from grainflow.numerics.time_stability import CFL_LIMIT, CFL_TARGET, fluid_cycle
 from grainflow.physics.dense_drag import dense_drag_law, law_number
 
 FLUID_COLUMNS = ("fluid_kinetic_energy", "max_fluid_speed", "min_fluid_fraction",
-                 "max_continuity_residual", "fluid_cfl", "fluid_cycles", "pressure_iterations")
+                 "max_continuity_residual", "fluid_cfl", "fluid_cycles", "pressure_iterations",
+                 "fluid_force_x", "fluid_force_y", "fluid_force_z")
 MODES = ("full", "partial", "revised-partial-interstitial", "revised-partial-flux", "one-way")
 PRESSURE_MODELS = ("A", "B")
 EXCHANGES = ("implicit", "implicit-cell", "explicit")
@@ -505,6 +506,11 @@ class CoupledModel:
             "fluid_cfl": flow.cfl(self.cycle_dt),
             "fluid_cycles": self.cycles,
             "pressure_iterations": int(info.get("iterations", 0))})
+        # the fluid's force on all particles at the last sub-step [N] (drag and buoyancy /
+        # pressure-gradient force and the point forces): with contact_force_* and the weight,
+        # the particles' momentum budget
+        out.update(zip(("fluid_force_x", "fluid_force_y", "fluid_force_z"),
+                       (float(f) for f in self.fluid_force.sum(axis=0))))
         if self.probes:
             names = list(self.probes)
             points = np.stack([self.probes[k] for k in names])

@@ -532,6 +532,8 @@ class DEMModel:
             "momentum_y": float(momentum[1]),
             "momentum_z": float(momentum[2]),
             "neighbor_rebuilds": self.rebuild_count,
+            **dict(zip(("contact_force_x", "contact_force_y", "contact_force_z"),
+                       (float(f) for f in self.force.sum(axis=0)))),
         }
 
     # ------------------------------------------------------------------ checkpoints
