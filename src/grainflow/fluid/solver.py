@@ -34,8 +34,9 @@ followed by one incremental-pressure projection (``projection.Projection``):
 ``div(k_f grad phi) = (div(eps_f U*_f) + (eps^{n+1} - eps^n) / dt) / dt``,
 ``eps_f U_f = eps_f U*_f - dt k_f grad_f phi``, ``eps u = eps u* - dt k grad_c phi``,
 ``p^{n+1} = p^n + phi``. Second order in time (measured, tests). Explicit limits: advective
-CFL ``dt sum_a |u_a| / dx_a`` below about 0.5 (AB2) and ``nu_e dt sum_{a != m} 4 / dx_a^2``
-below about 1 on the explicit axes.
+CFL ``dt sum_a |u_a| / dx_a`` below about 0.5 (AB2 with central advection grows the
+grid-scale modes by 2.7 % per step there and by 52 % at 1: ``numerics.time_stability``) and
+``nu_e dt sum_{a != m} 4 / dx_a^2`` below about 1 on the explicit axes.
 
 ``"heun"``: the explicit two-stage SSP-RK2 with a projection per stage of the first version
 (``(u^n + u(1) + dt R(u(1))) / 2``), all diffusion explicit, kept as a reference scheme.

@@ -3,7 +3,7 @@
 Schedules are in steps (``round(interval / dt)``), so a run restarted from a checkpoint
 writes exactly the rows and snapshots the uninterrupted run would. The end (``time.end_time``,
 ``stop_time``) is counted in steps from the checkpoint's time, so a restart may change the step
-(``--restart --set coupling.substeps=N`` after a CFL stop): it then ends at the same simulated
+(``--restart --set time.dt=...`` after a CFL stop): it then ends at the same simulated
 time, the steps after the checkpoint numbered on from the checkpoint's step.
 
 Run directory layout::
