@@ -900,9 +900,11 @@ def write_study(records, output_dir):
     from matplotlib.figure import Figure
 
     out = Path(output_dir)
-    results, rows = {}, []
+    results, rows, other_rows = {}, [], []
     fig = Figure(figsize=(11, 4.5))
     ax_u, ax_r = fig.subplots(1, 2)
+    fig_other = Figure(figsize=(6, 4.5))
+    ax_other = fig_other.subplots(1, 1)
     for path in records:
         path = Path(path)
         stored = StoredRun(path)
@@ -910,6 +912,22 @@ def write_study(records, output_dir):
                           f"grainflow validate channel-180 (record {RECORDS}/{path.name})")
         cfg = stored.cfg
         prof = stored.statistics()[1]
+        if prof is not None and not has_dns(cfg):  # against Dean and the log law
+            m.update(batch_uncertainty(stored))
+            results[path.stem] = m
+            ax_other.semilogx(prof["yplus"], prof["uplus"], ".-", ms=3, lw=0.8,
+                              label=f"{path.stem} (Re_tau = {cfg.re_tau:g})")
+            other_rows.append(
+                f"| {path.stem} | {cfg.re_tau:g} | {cfg.nx} x {cfg.ny} x {cfg.nz} | "
+                f"{cfg.les or 'none'} | {m['averaging_window'][0]:g}-"
+                f"{m['averaging_window'][1]:.0f} | {m['bulk_velocity']:.2f} +- "
+                f"{2 * m['bulk_velocity_standard_error']:.2f} (Dean {m['bulk_velocity_dean']:.2f}, "
+                f"{m['bulk_velocity'] / m['bulk_velocity_dean'] - 1:+.1%}) | "
+                f"{m['cf_nominal']:.5f} (Dean {m['cf_dean']:.5f}, {m['cf_error_nominal']:+.1%}) | "
+                f"{m['uplus_centre']:.2f} (log law {m['uplus_centre_loglaw']:.2f}) | "
+                f"{m['loglaw_rms_deviation_30_150']:.2f} | {m['max_urms_plus']:.2f} at "
+                f"{m['yplus_max_urms']:.1f} |")
+            continue
         if prof is None:  # no statistics window after stats_start yet
             rows.append(f"| {path.stem} | {cfg.nx} x {cfg.ny} x {cfg.nz} | "
                         f"{cfg.les or 'none'} | {cfg.interpolation} | none after "
@@ -942,6 +960,16 @@ def write_study(records, output_dir):
     ax_r.legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(out / "study.png", dpi=120)
+    if other_rows:
+        yp = np.logspace(0.0, np.log10(600.0), 200)
+        ax_other.semilogx(yp[yp > 20], np.log(yp[yp > 20]) / KAPPA + B_LOG, "k--", lw=1.0,
+                          label=f"log law (kappa = {KAPPA}, B = {B_LOG})")
+        ax_other.semilogx(yp[yp < 12], yp[yp < 12], "k:", lw=1.0, label="u+ = y+")
+        ax_other.set_xlabel("y+")
+        ax_other.set_ylabel("U+")
+        ax_other.legend(fontsize=7)
+        fig_other.tight_layout()
+        fig_other.savefig(out / "study_other_re_tau.png", dpi=120)
     lines = [
         "# Channel Re_tau = 180: every run against the DNS",
         "",
@@ -956,9 +984,21 @@ def write_study(records, output_dir):
         "peak u'+ at y+ | rms diff. v', w', u'v' |",
         "|---|---|---|---|---|---|---|---|---|",
         *rows, ""]
+    if other_rows:
+        lines += [
+            "## Other Reynolds numbers: against Dean's correlation and the log law", "",
+            "Dean (1978): C_f = 0.073 Re_b^-1/4 (Re_b = 2 h U_b / nu), its U_b+ at u_tau = 1 "
+            f"from 2 / U_b+^2 = C_f; log law U+ = ln(y+) / {KAPPA} + {B_LOG}; u+ at the "
+            "centre against the log law at y+ = Re_tau; rms(U+ - log law) over 30 < y+ < 150 "
+            "(`study_other_re_tau.png`). No DNS profiles are packaged at these Re_tau.", "",
+            "| record | Re_tau | grid | model | averaging [h/u_tau] | U_b+ | C_f | U_c+ | "
+            "rms(U+ - log law) | peak u'+ at y+ |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+            *other_rows, ""]
     (out / "study.md").write_text("\n".join(lines))
     summary = {name: {k: round(m[k], 4) for k in ("bulk_velocity_error_dns", "cf_error_dns",
-                                                  "max_urms_error_dns")}
+                                                  "max_urms_error_dns", "cf_error_nominal")
+                      if k in m}
                for name, m in results.items()}
     return {"records": results, "summary": summary}
 
