@@ -48,6 +48,15 @@ class Registry:
     def __contains__(self, name):
         return name in self._items
 
+    def __iter__(self):
+        return iter(self._items)
+
+    def __len__(self):
+        return len(self._items)
+
+    def __repr__(self):
+        return repr(tuple(self._items))
+
 
 FAMILIES = {}
 
@@ -57,3 +66,14 @@ def family(name):
     if name not in FAMILIES:
         FAMILIES[name] = Registry(name)
     return FAMILIES[name]
+
+
+def choices(name, entries):
+    """The registry ``name`` of a choice list: every key of ``entries`` (``{choice:
+    description}``) registered as itself, in order. Iterating over it, ``in`` and ``len``
+    work as on the tuple of the choices; ``grainflow list NAME`` shows the descriptions."""
+    registry = family(name)
+    for choice, description in entries.items():
+        if choice not in registry:
+            registry.register(choice, choice, description)
+    return registry

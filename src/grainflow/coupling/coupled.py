@@ -94,14 +94,28 @@ from grainflow.numerics.operators import conservative_filter
 from grainflow.numerics.time_stability import CFL_LIMIT, CFL_TARGET, fluid_cycles, \
     split_substeps
 from grainflow.physics.dense_drag import dense_drag_law, law_number
+from grainflow.registry import choices
 
 FLUID_COLUMNS = ("fluid_kinetic_energy", "max_fluid_speed", "min_fluid_fraction",
                  "max_continuity_residual", "fluid_cfl", "fluid_cycles", "pressure_iterations",
                  "fluid_force_x", "fluid_force_y", "fluid_force_z")
-MODES = ("full", "partial", "revised-partial-interstitial", "revised-partial-flux", "one-way")
-PRESSURE_MODELS = ("A", "B")
-EXCHANGES = ("implicit", "implicit-cell", "explicit")
-SUBSTEP_DRAG = ("resample", "frozen")
+MODES = choices("coupling_mode", {
+    "full": "eps in the fluid equations and the drag source (VANS)",
+    "partial": "single-phase fluid that receives the drag only",
+    "revised-partial-interstitial": "partial, the drag sees u / eps_p [OPEN variant 1]",
+    "revised-partial-flux": "partial, the drag sees (u - (1 - eps_p) v_p) / eps_p [OPEN "
+                            "variant 2]",
+    "one-way": "single-phase fluid without the particles' source"})
+PRESSURE_MODELS = choices("pressure_model", {
+    "A": "fluid pressure gradient on the particles, k = eps in the fluid momentum",
+    "B": "buoyancy on the particles, k = 1 (Gidaspow model B, the dissertation's)"})
+EXCHANGES = choices("momentum_exchange", {
+    "implicit": "drag sink K u^{n+1} with the reaction-correcting source (default)",
+    "implicit-cell": "the sink about the cell velocity only",
+    "explicit": "the particles' mean force one fluid step later, exactly conservative"})
+SUBSTEP_DRAG = choices("substep_drag", {
+    "resample": "the drag law at every sub-step's positions",
+    "frozen": "drag coefficient and sampling positions of the fluid step's start"})
 
 
 def default_particle_cell_size(radius, parcel_factor=1.0):

@@ -67,11 +67,8 @@ from grainflow.numerics.boundaries import fill_halo
 from grainflow.numerics.fields import Field
 from grainflow.numerics.operators import gradient
 from grainflow.physics.added_mass import ADDED_MASS_COEFFICIENT
-from grainflow.physics.history import make_history_model
-
-LIFT_MODELS = ("none", "saffman-mei", "magnus", "saffman-mei+magnus")
-HISTORY_MODELS = ("none", "basset", "mei-adrian", "window", "reduced")
-FULL_HISTORY_MODELS = ("basset", "mei-adrian", "window")
+from grainflow.physics.history import FULL_HISTORY_MODELS, HISTORY_MODELS, make_history_model
+from grainflow.physics.lift import LIFT_MODELS
 
 
 def check_point_force_options(added_mass, fluid_stress, lift, history_model, history_capacity,

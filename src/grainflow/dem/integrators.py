@@ -14,6 +14,7 @@ from numba import njit, prange
 
 from grainflow.numerics.compile import parallel_and_serial
 from grainflow.numerics.neighbors import minimum_image
+from grainflow.registry import choices
 
 
 @njit(cache=True, inline="always")
@@ -115,4 +116,6 @@ def _kick_drift(velocity, angular_velocity, force, external, torque, mass, inert
 kick, kick_serial = parallel_and_serial(_kick, cache=True)
 kick_drift, kick_drift_serial = parallel_and_serial(_kick_drift, cache=True)
 
-INTEGRATORS = ("euler", "velocity_verlet")
+INTEGRATORS = choices("integrator", {
+    "euler": "symplectic Euler (first order)",
+    "velocity_verlet": "velocity Verlet (second order, the default)"})

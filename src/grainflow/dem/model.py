@@ -47,6 +47,7 @@ from grainflow.physics.contact import CONSTANT_STIFFNESS_MODELS, NORMAL_LAWS, RO
 from grainflow.physics.contact.normal import CLIPPED_LAWS
 from grainflow.physics.contact.parameters import (damping_ratio_for_clipped_restitution,
                                                   linear_collision_time)
+from grainflow.registry import choices
 
 
 
@@ -60,7 +61,9 @@ from grainflow.physics.contact.parameters import (damping_ratio_for_clipped_rest
 CONTACT_WORK = 10.0
 
 #: ``collision_model`` values: force-based soft spheres or impulse-based hard spheres
-COLLISION_MODELS = ("soft_sphere", "hard_sphere")
+COLLISION_MODELS = choices("collision_model", {
+    "soft_sphere": "force-based soft spheres (spring-dashpot contacts, sub-stepped)",
+    "hard_sphere": "impulse-based time-driven hard spheres (dissertation chapter 3)"})
 
 
 def balanced_chunk_bounds(neighbor_count, contact_count, chunks):

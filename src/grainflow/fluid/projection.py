@@ -78,9 +78,12 @@ from grainflow.numerics.fields import Field
 from grainflow.numerics.operators import face_gradient, face_interpolate, flux_divergence, \
     gradient
 from grainflow.numerics.poisson import PoissonSolver, _face_eps
+from grainflow.registry import choices
 
 #: cell-to-face interpolations of ``Projection`` and ``FlowSolver`` (module docstring)
-INTERPOLATIONS = ("mean", "linear")
+INTERPOLATIONS = choices("interpolation", {
+    "mean": "face mean (u_L + u_R) / 2 and its adjoint gradient: energy-conserving (default)",
+    "linear": "distance-weighted linear face interpolation (the scheme before 0.2)"})
 
 
 class Projection:

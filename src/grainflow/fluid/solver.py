@@ -96,8 +96,11 @@ from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSli
     Neumann, Outflow, Periodic, _face_array, fill_halo
 from grainflow.numerics.fields import Field
 from grainflow.numerics.operators import gradient
+from grainflow.registry import choices
 
-TIME_SCHEMES = ("ab2cn", "heun")
+TIME_SCHEMES = choices("time_scheme", {
+    "ab2cn": "Adams-Bashforth 2 advection, Crank-Nicolson wall-normal diffusion (default)",
+    "heun": "explicit two-stage SSP-RK2, projection per stage (reference scheme)"})
 STATE_KEYS = ("velocity", "face_x", "face_y", "face_z", "pressure", "h_previous", "eps",
               "scalars")
 

@@ -32,14 +32,16 @@ from grainflow.config import (ConfigError, apply_override, check_choice, check_r
 from grainflow.particles_in_fluid import tables
 from grainflow.physics.contact.parameters import (damping_factor_from_restitution,
                                                   linear_collision_time)
+from grainflow.particles_in_fluid.driver import FLOWS, FORCE_SETS
 from grainflow.physics.history import HISTORY_MODELS, make_history_model
+from grainflow.physics.lift import LIFT_MODELS
+from grainflow.registry import choices
 
 KIND = "particles-in-fluid"
 TABLES = ("", "settling", "oscillating", "bouncing")
-FLOWS = ("quiescent", "uniform", "oscillating", "linear")
-LIFTS = ("none", "saffman-mei", "magnus", "saffman-mei+magnus")
-FORCE_SETS = ("drag", "drag+added-mass", "all")
-MOTIONS = ("free", "oscillating")
+MOTIONS = choices("particle_motion", {
+    "free": "the particle moves under the forces",
+    "oscillating": "the particle's motion is prescribed (oscillating sphere)"})
 
 
 @dataclass
@@ -304,7 +306,7 @@ def check_pif_consistency(config):
         raise ConfigError(f"kind = {config.kind!r}: this loader reads {KIND!r} cases")
     check_choice("fluid.flow", config.fluid.flow, FLOWS)
     check_choice("forces.set", config.forces.set, FORCE_SETS)
-    check_choice("forces.lift", config.forces.lift, LIFTS)
+    check_choice("forces.lift", config.forces.lift, LIFT_MODELS)
     check_choice("motion.kind", config.motion.kind, MOTIONS)
     for key, value, unit in (("gravity", config.gravity, "m/s^2"),
                              ("fluid.velocity", config.fluid.velocity, "m/s"),

@@ -77,16 +77,22 @@ import numpy as np
 from grainflow.coupling.particle_forces import drag_coefficients, lift_forces
 from grainflow.errors import ConfigError, check_choice
 from grainflow.physics.drag import drag_force_coefficient
-from grainflow.physics.history import HISTORY_MODELS, make_history_model
+from grainflow.physics.history import FULL_HISTORY_MODELS, HISTORY_MODELS, make_history_model
+from grainflow.physics.lift import LIFT_MODELS
+from grainflow.registry import choices
 
-FORCE_SETS = ("drag", "drag+added-mass", "all")
-FLOWS = ("quiescent", "uniform", "oscillating", "linear")
-LIFT_MODELS = ("none", "saffman-mei", "magnus", "saffman-mei+magnus")
+FORCE_SETS = choices("force_set", {
+    "drag": "drag (and weight, buoyancy) only",
+    "drag+added-mass": "drag and added mass",
+    "all": "drag, added mass, fluid stress and the history force"})
+FLOWS = choices("prescribed_flow", {
+    "quiescent": "fluid at rest",
+    "uniform": "uniform stream",
+    "oscillating": "uniform stream oscillating in time",
+    "linear": "linear shear flow"})
 FORCE_TERMS = ("weight", "drag", "added_mass", "fluid_stress", "history", "lift")
-
-#: history models that store increments; ``run`` sizes their ``capacity`` to the whole run
-#: unless ``history_options`` sets it
-FULL_HISTORY_MODELS = ("basset", "mei-adrian", "window")
+# FULL_HISTORY_MODELS (physics.history): ``run`` sizes their ``capacity`` to the whole run
+# unless ``history_options`` sets it
 
 #: history model used by ``forces="all"`` when none is named
 DEFAULT_HISTORY_MODEL = "reduced"

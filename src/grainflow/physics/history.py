@@ -545,6 +545,9 @@ HISTORY_MODELS.register("reduced", ReducedHistory,
                         "5-number decay-function model (options: sampling, variant, decay, "
                         "history_time)")
 
+#: the history models that store every increment (their ``capacity`` bounds the run length)
+FULL_HISTORY_MODELS = ("basset", "mei-adrian", "window")
+
 _OPTIONS = {"none": (), "basset": ("capacity", "quadrature"),
             "mei-adrian": ("capacity", "c1", "c2"),
             "window": ("capacity", "history_time", "quadrature", "strict"),

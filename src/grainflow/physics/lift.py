@@ -24,6 +24,14 @@ import math
 from numba import njit
 
 from grainflow.physics.drag import particle_reynolds_number
+from grainflow.registry import choices
+
+#: the lift options of a coupled or particles-in-fluid case (``coupling.lift``, ``forces.lift``)
+LIFT_MODELS = choices("lift_model", {
+    "none": "no lift force",
+    "saffman-mei": "shear lift, Saffman (1965) with Mei's (1992) finite-Re correction",
+    "magnus": "rotational lift, Rubinow & Keller (1961)",
+    "saffman-mei+magnus": "both"})
 
 
 @njit(cache=True)

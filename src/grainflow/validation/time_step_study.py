@@ -17,7 +17,7 @@ and the reference step once more with ``coupling.substep_drag = "frozen"`` (the 
 coefficient and the sampling positions of the fluid step's start for all its sub-steps).
 
 A run counts as *stable* when it reaches ``END`` without an instability stop (NaN, fluid
-CFL > 2, overlap above ``safety.max_overlap_fraction`` = 0.1 d, unresolved hard-sphere
+CFL above ``coupling.cfl_limit``, 1.0 since the fluid step control (2 before), overlap above ``safety.max_overlap_fraction`` = 0.1 d, unresolved hard-sphere
 sweeps). For each stable run: the dynamic bed pressure drop over the buoyant weight after
 ``DISCARD`` = 0.6 s (mean, rms), the time-averaged fluid-fraction profile and its largest
 difference from the reference run (soft, t_c / 18), the deepest overlap and the wall time
@@ -42,6 +42,7 @@ import numpy as np
 
 from grainflow.cases import build_simulation, builder, load_case
 from grainflow.errors import InstabilityError
+from grainflow.io.timeseries import read_timeseries
 from grainflow.simulation.simulation import RunStopped
 from grainflow.validation.hard_soft_bed import bubbling_run_metrics, plot_bubbling_runs
 
@@ -106,10 +107,27 @@ def _run_one(name, overrides, model, dt, run_dir, end=END, discard=DISCARD):
     try:
         sim.run()
     except (InstabilityError, RunStopped) as error:
-        return {"stable": False, "particle_dt_s": dt, "model": model,
-                "reason": str(error).split(";")[0].replace("run stopped: ", "")}
-    out = bubbling_run_metrics(run_dir, discard)
-    out.update({"stable": True, "particle_dt_s": dt, "model": model})
+        out = {"stable": False, "particle_dt_s": dt, "model": model,
+               "reason": str(error).split(";")[0].replace("run stopped: ", "")}
+    else:
+        out = bubbling_run_metrics(run_dir, discard)
+        out.update({"stable": True, "particle_dt_s": dt, "model": model})
+    out.update(fluid_step_statistics(run_dir))
+    return out
+
+
+def fluid_step_statistics(run_dir):
+    """Largest and mean fluid CFL number of the output samples and the share of coupled
+    steps split into several fluid steps (``fluid_cycles`` > 1; the fluid step control of
+    ``coupling.coupled``), from the run's time series."""
+    ts = read_timeseries(Path(run_dir) / "timeseries.csv")
+    if "fluid_cfl" not in ts or ts["fluid_cfl"].size == 0:
+        return {}
+    out = {"max_fluid_cfl": float(np.nanmax(ts["fluid_cfl"])),
+           "mean_fluid_cfl": float(np.nanmean(ts["fluid_cfl"]))}
+    if "fluid_cycles" in ts:
+        out["share_of_samples_split"] = float(np.mean(ts["fluid_cycles"] > 1))
+        out["max_fluid_cycles"] = int(np.nanmax(ts["fluid_cycles"]))
     return out
 
 
