@@ -99,6 +99,7 @@ def test_coupled_step_splits_a_fast_flow_and_conserves_momentum():
     assert model.time == pytest.approx(40 * model.dt, rel=1e-12)
     assert model.dem.step_count == 40 * model.substeps
     assert model.diagnostics()["fluid_cycles"] == 3
+    assert model.diagnostics()["fluid_steps"] == 40 * 3
 
 
 def test_split_coupled_run_restarts_exactly():

@@ -97,7 +97,8 @@ from grainflow.physics.dense_drag import dense_drag_law, law_number
 from grainflow.registry import choices
 
 FLUID_COLUMNS = ("fluid_kinetic_energy", "max_fluid_speed", "min_fluid_fraction",
-                 "max_continuity_residual", "fluid_cfl", "fluid_cycles", "pressure_iterations",
+                 "max_continuity_residual", "fluid_cfl", "fluid_cycles", "fluid_steps",
+                 "pressure_iterations",
                  "fluid_force_x", "fluid_force_y", "fluid_force_z")
 MODES = choices("coupling_mode", {
     "full": "eps in the fluid equations and the drag source (VANS)",
@@ -253,6 +254,7 @@ class CoupledModel:
         self.dt_fluid = self.substeps * dem.dt  # the coupled step
         self.cfl_target, self.cfl_limit = float(cfl_target), float(cfl_limit)
         self.cycles = 1  # fluid steps in the last coupled step
+        self.fluid_steps = 0  # fluid steps since the start of the run
         self.cycle_substeps = self.substeps  # particle steps of the current fluid step
         self.cycle_dt = self.dt_fluid  # the current fluid step [s]
         self.fluid_force = np.zeros((p.count, 3))  # fluid force of the last sub-step [N]
@@ -434,6 +436,7 @@ class CoupledModel:
             self.timings["dem"] += time.perf_counter() - t0
         self.fluid_force = np.array(force)  # the kernel reuses its output buffers
         self.time += self.cycle_dt
+        self.fluid_steps += 1
         self._check_fluid()
 
     def _check_fluid(self):
@@ -519,6 +522,7 @@ class CoupledModel:
             if flow.face_velocity is not None else 0.0,
             "fluid_cfl": flow.cfl(self.cycle_dt),
             "fluid_cycles": self.cycles,
+            "fluid_steps": self.fluid_steps,
             "pressure_iterations": int(info.get("iterations", 0))})
         # the fluid's force on all particles at the last sub-step [N] (drag and buoyancy /
         # pressure-gradient force and the point forces): with contact_force_* and the weight,
@@ -549,7 +553,8 @@ class CoupledModel:
                       "coupling.pending_total": self.pending_total,
                       "coupling.fluid_fraction": self.fluid_fraction,
                       "coupling.fluid_force": self.fluid_force,
-                      "coupling.counters": np.array([self.steps, self.cycles]),
+                      "coupling.counters": np.array([self.steps, self.cycles,
+                                                     self.fluid_steps]),
                       "coupling.pending_dt": np.array([self.pending_dt]),
                       "coupling.time": np.array([self.time])})
         return state
@@ -565,6 +570,7 @@ class CoupledModel:
         counters = state["coupling.counters"]
         self.steps = int(counters[0])
         self.cycles = int(counters[1]) if len(counters) > 1 else 1  # older checkpoints
+        self.fluid_steps = int(counters[2]) if len(counters) > 2 else self.steps
         self.pending_dt = float(state["coupling.pending_dt"][0]) \
             if "coupling.pending_dt" in state else self.dt_fluid
         self.time = float(state["coupling.time"][0])

@@ -97,8 +97,8 @@ def _unchecked_soft():
         builder.choose_time_step = original
 
 
-def _run_one(name, overrides, model, dt, run_dir, end=END, discard=DISCARD):
-    config = load_case("bubbling-bed", list(overrides) + [
+def _run_one(name, overrides, model, dt, run_dir, end=END, discard=DISCARD, extra=()):
+    config = load_case("bubbling-bed", list(overrides) + list(extra) + [
         f"time.end_time={end}", "output.snapshot_interval=0.05", "output.plot=false"])
     guard = _unchecked_soft() if model == "soft" and dt > SOFT_COLLISION_TIME / 10 \
         else contextlib.nullcontext()
@@ -128,13 +128,18 @@ def fluid_step_statistics(run_dir):
     if "fluid_cycles" in ts:
         out["share_of_samples_split"] = float(np.mean(ts["fluid_cycles"] > 1))
         out["max_fluid_cycles"] = int(np.nanmax(ts["fluid_cycles"]))
+    if "fluid_steps" in ts and ts["step"][-1] > 0:  # extra fluid steps per coupled step
+        out["extra_fluid_steps_per_coupled_step"] = float(
+            (ts["fluid_steps"][-1] - ts["step"][-1]) / ts["step"][-1])
     return out
 
 
-def run_study(output_dir, names=None, end=END, discard=DISCARD, label="time_step_study"):
+def run_study(output_dir, names=None, end=END, discard=DISCARD, label="time_step_study",
+              extra=()):
     """Run the variants (``names`` to select some) to ``end`` [s], average after ``discard``
     [s], write ``<label>.json`` and ``<label>.png`` into ``output_dir``; returns the
-    metrics."""
+    metrics. ``extra``: ``KEY=VALUE`` overrides for every variant (e.g. the fluid step
+    control of an earlier version: ``coupling.cfl_target=2``, ``coupling.cfl_limit=2``)."""
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     results = {}
@@ -144,7 +149,7 @@ def run_study(output_dir, names=None, end=END, discard=DISCARD, label="time_step
                 continue
             print(f"time-step study: {name} (dt_p = {dt:.3g} s)", file=sys.stderr, flush=True)
             results[name] = _run_one(name, overrides, model, dt, Path(tmp) / name.replace(
-                " ", "_").replace("/", "_"), end, discard)
+                " ", "_").replace("/", "_"), end, discard, extra)
     reference = results.get(f"soft t_c/{SOFT_FRACTIONS[0]}")
     for name, r in results.items():
         if r["stable"] and reference and reference["stable"]:
@@ -163,7 +168,7 @@ def run_study(output_dir, names=None, end=END, discard=DISCARD, label="time_step
                        output_dir / f"{label}.png")
     slim = {k: ({kk: vv for kk, vv in v.items() if kk not in ("time", "dp_over_weight")}
                 if isinstance(v, dict) else v) for k, v in results.items()}
-    slim.update({"end_time_s": end, "discard_s": discard})
+    slim.update({"end_time_s": end, "discard_s": discard, "overrides": list(extra)})
     (output_dir / f"{label}.json").write_text(json.dumps(slim, indent=2))
     return slim
 
@@ -177,8 +182,11 @@ def main(argv=None):
     parser.add_argument("--end", type=float, default=END, help="simulated time [s]")
     parser.add_argument("--discard", type=float, default=DISCARD, help="start-up [s]")
     parser.add_argument("--label", default="time_step_study", help="output file stem")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override for every variant")
     args = parser.parse_args(argv)
-    metrics = run_study(args.output, args.only, args.end, args.discard, args.label)
+    metrics = run_study(args.output, args.only, args.end, args.discard, args.label,
+                        args.set)
     for name, r in metrics.items():
         if isinstance(r, dict) and "stable" in r:
             line = f"{name}: " + ("stable" if r["stable"] else f"UNSTABLE ({r['reason']})")
