@@ -71,3 +71,9 @@ def test_budget_of_a_constructed_bed(tmp_path):
     assert b["plane_bed_drop"] == pytest.approx(b["probe_bed_drop"], rel=1e-9)
     assert m["port_dp"]["mean"] == pytest.approx(np.mean(port[t >= 1.0]) / 1000.0, rel=1e-12)
     assert (tmp_path / "pressure.png").exists()
+    # a window with an end: the mean over [1, 2] s only
+    (tmp_path / "window.json").write_text(json.dumps({"discard_s": 1.0, "end_s": 2.0}))
+    m = analyse_series(tmp_path)
+    inside = (t >= 1.0) & (t <= 2.0)
+    assert m["port_dp"]["mean"] == pytest.approx(np.mean(port[inside]) / 1000.0, rel=1e-12)
+    assert m["window_s"] == pytest.approx([1.0, 2.0])

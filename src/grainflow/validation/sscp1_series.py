@@ -29,7 +29,7 @@ they see besides the drag (the gas's wall friction and momentum flux).
 Usage::
 
     python -m grainflow.validation.sscp1_series reduce RUN_DIR LABEL --discard 1.5 \\
-        [--command "grainflow run sscp1 ..."]
+        [--end T] [--command "grainflow run sscp1 ..."]
     grainflow validate sscp1        # every series folder -> metrics.json, pressure.png, table.md
 """
 
@@ -113,9 +113,10 @@ def frame_rows(run, config):
     return rows
 
 
-def reduce_run(run, folder, discard, command=""):
+def reduce_run(run, folder, discard, command="", end=None):
     """Write the reduced series of the run folder ``run`` into ``folder`` (module
-    docstring); ``discard`` [s] is the start of the averaging window."""
+    docstring); ``discard`` [s] is the start of the averaging window, ``end`` [s] its end
+    (default: the end of the run), e.g. a common end for runs compared side by side."""
     run, folder = Path(run), Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     with open(run / "config.toml", "rb") as handle:
@@ -126,8 +127,10 @@ def reduce_run(run, folder, discard, command=""):
     _write_csv_gz(folder / "timeseries.csv.gz", columns,
                   zip(*(ts[c] for c in columns)))
     _write_csv_gz(folder / "frames.csv.gz", FRAME_COLUMNS, frame_rows(run, config))
-    (folder / "window.json").write_text(json.dumps(
-        {"discard_s": float(discard), "command": command}, indent=2) + "\n")
+    window = {"discard_s": float(discard), "command": command}
+    if end is not None:
+        window["end_s"] = float(end)
+    (folder / "window.json").write_text(json.dumps(window, indent=2) + "\n")
     return folder
 
 
@@ -142,7 +145,7 @@ def bed_properties(config):
     return volume * rho_p * GRAVITY, volume * rho_f * GRAVITY, area
 
 
-def momentum_budget(ts, frames, config, discard):
+def momentum_budget(ts, frames, config, discard, end=np.inf):
     """The particles' vertical momentum budget and the whole-bed drop over the window
     ``t >= discard``, every term as a pressure over the bed cross-section [kPa].
 
@@ -152,8 +155,8 @@ def momentum_budget(ts, frames, config, discard):
         ``timeseries.csv.gz`` and ``frames.csv.gz`` columns.
     config : dict
         The run's case.
-    discard : float
-        Window start [s].
+    discard, end : float
+        Window start and end [s].
 
     Returns
     -------
@@ -171,7 +174,7 @@ def momentum_budget(ts, frames, config, discard):
     rho_f = float(config["fluid"]["density"])
     gas = rho_f * GRAVITY * (heights["top"] - heights["bottom"])  # Pa
     t = ts["time"]
-    w = t >= discard
+    w = (t >= discard) & (t <= end)
     kpa = 1.0 / (area * 1000.0)
     span = float(t[w][-1] - t[w][0])
     out = {"weight": weight * kpa, "buoyant_weight": (weight - buoyancy) * kpa,
@@ -181,7 +184,7 @@ def momentum_budget(ts, frames, config, discard):
            "probe_bed_drop": float(np.mean(ts["p_bottom"][w] - ts["p_top"][w]) - gas) / 1000.0}
     out["drag"] = out["fluid"] - buoyancy * kpa
     out["residual"] = out["weight"] - out["walls"] - out["fluid"] + out["inertia"]
-    f = frames["time"] >= discard
+    f = (frames["time"] >= discard) & (frames["time"] <= end)
     out["plane_bed_drop"] = float(np.nanmean(frames["plane_p_bottom"][f]
                                              - frames["plane_p_top"][f]) - gas) / 1000.0
     out["probe_bed_drop_at_frames"] = float(np.mean(np.interp(
@@ -202,26 +205,27 @@ def analyse_series(folder):
         config = tomllib.load(handle)
     window = json.loads((folder / "window.json").read_text())
     discard = float(window["discard_s"])
+    end = float(window.get("end_s", np.inf))
     ts = read_csv_gz(folder / "timeseries.csv.gz")
     frames = read_csv_gz(folder / "frames.csv.gz")
     t = ts["time"]
     dp = (ts["p_port1"] - ts["p_port2"]) / 1000.0
-    w = t >= discard
+    w = (t >= discard) & (t <= end)
     sample_dt = float(np.median(np.diff(t)))
     u_sup = float(config["fluid"]["inflow_velocity"][1])
     ref = reference_rows().get(round(u_sup, 2))
-    f = frames["time"] >= discard
+    f = (frames["time"] >= discard) & (frames["time"] <= end)
     between = float(np.mean(frames["between_ports"][f]))
     weight = solids_weight_kpa(config)
     metrics = {
         "case": "sscp1", "series": folder.name, "superficial_velocity_m_s": u_sup,
-        "window_s": [discard, float(t[-1])], "samples": int(np.count_nonzero(w)),
+        "window_s": [discard, float(t[w][-1])], "samples": int(np.count_nonzero(w)),
         "port_dp": mean_with_uncertainty(dp[w], sample_dt),
         "solids_between_ports": between,
         "port_dp_from_solids_between_ports_kPa": between * weight,
         "solids_below_port1": float(np.mean(frames["below_port1"][f])),
         "solids_above_port2": float(np.mean(frames["above_port2"][f])),
-        "budget_kPa": momentum_budget(ts, frames, config, discard),
+        "budget_kPa": momentum_budget(ts, frames, config, discard, end),
         "command": window.get("command", "")}
     if "fluid_cycles" in ts:
         cycles = ts["fluid_cycles"][w]
@@ -295,11 +299,12 @@ def main(argv=None):
     red.add_argument("run")
     red.add_argument("label")
     red.add_argument("--discard", type=float, required=True, help="window start [s]")
+    red.add_argument("--end", type=float, default=None, help="window end [s]")
     red.add_argument("--command", default="", help="the command that made the run")
     red.add_argument("--root", default="validation/sscp1")
     args = parser.parse_args(argv)
     folder = reduce_run(args.run, Path(args.root) / SERIES / args.label, args.discard,
-                        args.command)
+                        args.command, args.end)
     print(json.dumps(analyse_series(folder)["budget_kPa"], indent=2))
 
 
