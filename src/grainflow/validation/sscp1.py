@@ -75,17 +75,25 @@ def _nan_mean(values):
     return float(np.mean(finite)) if finite.size else float("nan")
 
 
-def solids_weight_kpa(config):
-    """Buoyant weight of the solids per bed cross-section [kPa] of a case config (dict of
-    the run's config.toml): ``N (pi/6) d^3 (rho_p - rho_f) g / A``. For the full case
-    1.066 kPa, 1.4 % below the table's 1.081 kPa (``SOLIDS_WEIGHT_KPA``; the table's bed mass
-    1.9 kg gives 1.066 kPa too)."""
+def bed_properties(config):
+    """Total particle weight and buoyancy [N] (``N (pi/6) d^3 rho g``, rho the particles' or
+    the fluid's density, g = 9.81 m/s^2) and the bed cross-section [m^2] of a case config
+    (dict of the run's config.toml)."""
     lo, hi = config["domain"]["lower"], config["domain"]["upper"]
     area = (hi[0] - lo[0]) * (hi[2] - lo[2])
     volume = sum(i["count"] * np.pi / 6.0 * i["diameter"] ** 3
                  for i in config["particles"]["insert"])
     rho_p = float(config["materials"][0]["density"])
-    return volume * (rho_p - float(config["fluid"]["density"])) * 9.81 / area / 1000.0
+    return volume * rho_p * 9.81, volume * float(config["fluid"]["density"]) * 9.81, area
+
+
+def solids_weight_kpa(config):
+    """Buoyant weight of the solids per bed cross-section [kPa] of a case config:
+    ``N (pi/6) d^3 (rho_p - rho_f) g / A`` (``bed_properties``). For the full case 1.066 kPa,
+    1.4 % below the table's 1.081 kPa (``SOLIDS_WEIGHT_KPA``; the table's bed mass 1.9 kg
+    gives 1.066 kPa too)."""
+    weight, buoyancy, area = bed_properties(config)
+    return (weight - buoyancy) / area / 1000.0
 
 
 def particle_frames(run, discard):

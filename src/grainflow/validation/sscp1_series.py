@@ -48,7 +48,8 @@ import numpy as np
 from grainflow.io.fields import count_field_snapshots, read_field_grid, read_field_snapshot
 from grainflow.io.snapshots import count_snapshots, read_snapshot
 from grainflow.io.timeseries import read_timeseries
-from grainflow.validation.sscp1 import PORT_HEIGHTS, reference_rows, solids_weight_kpa
+from grainflow.validation.sscp1 import PORT_HEIGHTS, bed_properties, reference_rows, \
+    solids_weight_kpa
 from grainflow.validation.statistics import mean_with_uncertainty
 
 SERIES = "series"
@@ -132,17 +133,6 @@ def reduce_run(run, folder, discard, command="", end=None):
         window["end_s"] = float(end)
     (folder / "window.json").write_text(json.dumps(window, indent=2) + "\n")
     return folder
-
-
-def bed_properties(config):
-    """Total particle weight and buoyancy [N] and the bed cross-section [m^2] of a case."""
-    lo, hi = config["domain"]["lower"], config["domain"]["upper"]
-    area = (hi[0] - lo[0]) * (hi[2] - lo[2])
-    volume = sum(i["count"] * np.pi / 6.0 * i["diameter"] ** 3
-                 for i in config["particles"]["insert"])
-    rho_p = float(config["materials"][0]["density"])
-    rho_f = float(config["fluid"]["density"])
-    return volume * rho_p * GRAVITY, volume * rho_f * GRAVITY, area
 
 
 def momentum_budget(ts, frames, config, discard, end=np.inf):
