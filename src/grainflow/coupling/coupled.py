@@ -183,7 +183,8 @@ class CoupledModel:
         need the fluid-grid field of the sub-step).
     cfl_target : float
         CFL number each fluid step is kept below by splitting the coupled step [-]
-        (``numerics.time_stability.CFL_TARGET``; ``inf``: never split).
+        (``numerics.time_stability.CFL_TARGET``; at most ``cfl_limit``: equal to it, a step
+        is split only where it would otherwise stop the run).
     cfl_limit : float
         CFL number past which the run stops [-] (``CFL_LIMIT``).
     extra_diagnostics : callable, optional
