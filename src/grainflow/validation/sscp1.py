@@ -47,6 +47,7 @@ PORT_HEIGHTS = (0.0413, 0.3461)  # m above the distributor
 PORT_SPACING = PORT_HEIGHTS[1] - PORT_HEIGHTS[0]  # m
 BED_WIDTH = 0.23  # m
 SOLIDS_WEIGHT_KPA = 1.081  # the table note's whole-bed reference [kPa]
+GRAVITY = 9.81  # m/s^2, the case's |g|
 
 
 def reference_rows():
@@ -77,14 +78,15 @@ def _nan_mean(values):
 
 def bed_properties(config):
     """Total particle weight and buoyancy [N] (``N (pi/6) d^3 rho g``, rho the particles' or
-    the fluid's density, g = 9.81 m/s^2) and the bed cross-section [m^2] of a case config
+    the fluid's density, g = ``GRAVITY``) and the bed cross-section [m^2] of a case config
     (dict of the run's config.toml)."""
     lo, hi = config["domain"]["lower"], config["domain"]["upper"]
     area = (hi[0] - lo[0]) * (hi[2] - lo[2])
     volume = sum(i["count"] * np.pi / 6.0 * i["diameter"] ** 3
                  for i in config["particles"]["insert"])
     rho_p = float(config["materials"][0]["density"])
-    return volume * rho_p * 9.81, volume * float(config["fluid"]["density"]) * 9.81, area
+    return (volume * rho_p * GRAVITY, volume * float(config["fluid"]["density"]) * GRAVITY,
+            area)
 
 
 def solids_weight_kpa(config):

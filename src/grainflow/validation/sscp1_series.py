@@ -48,8 +48,8 @@ import numpy as np
 from grainflow.io.fields import count_field_snapshots, read_field_grid, read_field_snapshot
 from grainflow.io.snapshots import count_snapshots, read_snapshot
 from grainflow.io.timeseries import read_timeseries
-from grainflow.validation.sscp1 import PORT_HEIGHTS, bed_properties, reference_rows, \
-    solids_weight_kpa
+from grainflow.validation.sscp1 import GRAVITY, PORT_HEIGHTS, bed_properties, \
+    reference_rows, solids_weight_kpa
 from grainflow.validation.statistics import mean_with_uncertainty
 
 SERIES = "series"
@@ -59,7 +59,6 @@ PROBES = ("bottom", "port1", "port2", "top")
 FRAME_COLUMNS = ("time", "below_bottom_probe", "below_port1", "between_ports", "above_port2",
                  "above_top_probe", "mean_height_m", "height_99_percent_m") + \
     tuple(f"plane_p_{name}" for name in PROBES)
-GRAVITY = 9.81  # m/s^2, the case's |g|
 
 
 def _write_csv_gz(path, columns, rows):
