@@ -7,7 +7,7 @@ from grainflow.numerics.boundaries import (BoundaryConditions, BoundaryError, Di
                                            FreeSlip, Neumann, Periodic, fill_halo)
 from grainflow.numerics.fields import Field
 from grainflow.numerics.grids import (Geometric, GridError, Nodes, StructuredGrid, Tanh, Uniform,
-                                      WallRefined)
+                                      WallRefined, cell_plane_mean)
 from grainflow.numerics.operators import (divergence, face_flux, face_gradient,
                                           face_interpolate, gradient, laplacian)
 
@@ -96,6 +96,34 @@ def test_ghost_geometry_mirrored_or_wrapped():
     assert np.allclose(xp[:2], c[-2:] - L[0]) and np.allclose(xp[-2:], c[:2] + L[0])
     assert np.allclose(np.diff(xe), 0.5 * (g.extended_widths(0, 2)[1:]
                                            + g.extended_widths(0, 2)[:-1]))
+
+
+def test_cell_plane_mean_weights_by_face_area_and_picks_the_containing_layer():
+    g = stretched_grid(8)
+    rng = np.random.default_rng(3)
+    values = rng.standard_normal(g.shape)
+    for axis in range(3):
+        others = [b for b in range(3) if b != axis]
+        area = np.multiply.outer(g.widths[others[0]], g.widths[others[1]])
+        f = g.faces[axis]
+
+        def layer_mean(j):
+            return np.sum(np.take(values, j, axis=axis) * area) / np.sum(area)
+
+        # inside a layer, on an inner face (the layer below), and clamped at the ends
+        assert cell_plane_mean(values, g, axis, 0.5 * (f[2] + f[3])) == \
+            pytest.approx(layer_mean(2), rel=1e-14)
+        assert cell_plane_mean(values, g, axis, f[3]) == pytest.approx(layer_mean(2), rel=1e-14)
+        assert cell_plane_mean(values, g, axis, f[0] - 1.0) == \
+            pytest.approx(layer_mean(0), rel=1e-14)
+        assert cell_plane_mean(values, g, axis, f[0]) == pytest.approx(layer_mean(0), rel=1e-14)
+        assert cell_plane_mean(values, g, axis, f[-1] + 1.0) == \
+            pytest.approx(layer_mean(g.shape[axis] - 1), rel=1e-14)
+    # a field linear in the plane's coordinates: the area-weighted mean is its value at the
+    # plane's area centroid, whatever the stretching
+    x, y, z = np.meshgrid(*g.centers, indexing="ij")
+    assert cell_plane_mean(2.0 * x + 3.0 * z, g, 1, 0.3) == \
+        pytest.approx(2.0 * 0.5 * L[0] + 3.0 * 0.5 * L[2], rel=1e-12)
 
 
 # --------------------------------------------------------------------------- halos

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as dt
+import gzip
 import json
 import os
 import platform
@@ -235,6 +236,23 @@ def test_timeseries_drops_partial_last_line(tmp_path):
     ts.append({"time": 2, "value": 3})
     ts.close()
     assert path.read_text() == "time,value\n0,1\n1,2\n2,3\n"
+
+
+def test_timeseries_read_from_a_gzip_copy(tmp_path):
+    # the reduced series in validation/ are the same CSV compressed (csv.writer's \r\n ends)
+    path = tmp_path / "ts.csv"
+    with TimeSeriesWriter(path, ["time", "value"]) as ts:
+        for k in range(4):
+            ts.append({"time": 0.02 * k, "value": 1.0 / 3.0 * k})
+        ts.append({"time": 0.08})
+    packed = tmp_path / "series.csv.gz"
+    with gzip.open(packed, "wt", newline="") as handle:
+        handle.write(path.read_text().replace("\n", "\r\n"))
+    plain, unpacked = read_timeseries(path), read_timeseries(packed)
+    assert list(unpacked) == ["time", "value"]
+    for name in plain:
+        assert unpacked[name].tobytes() == plain[name].tobytes()
+    assert np.isnan(unpacked["value"][-1])
 
 
 def test_atomic_write_replaces_and_leaves_no_temp_files(tmp_path, monkeypatch):

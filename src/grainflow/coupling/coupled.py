@@ -90,6 +90,7 @@ from grainflow.coupling.point_forces import HISTORY_MODELS, LIFT_MODELS, PointFo
 from grainflow.dem.columns import DEM_COLUMNS
 from grainflow.errors import InstabilityError
 from grainflow.numerics.boundaries import BoundaryConditions, Inflow
+from grainflow.numerics.grids import cell_plane_mean
 from grainflow.numerics.operators import conservative_filter
 from grainflow.numerics.time_stability import CFL_LIMIT, CFL_TARGET, fluid_cycles, \
     split_substeps
@@ -481,13 +482,10 @@ class CoupledModel:
         return self.rho * self.flow.total_pressure
 
     def plane_pressure(self, axis, position):
-        """Pressure [Pa] averaged over the cell plane containing ``position`` on ``axis``."""
-        faces = self.flow.grid.faces[axis]
-        i = int(np.clip(np.searchsorted(faces, position) - 1, 0, faces.size - 2))
-        p = np.take(self.pressure(), i, axis=axis)
-        others = [b for b in range(3) if b != axis]
-        w = np.multiply.outer(self.flow.grid.widths[others[0]], self.flow.grid.widths[others[1]])
-        return float(np.sum(p * w) / np.sum(w))
+        """Pressure [Pa] (``pressure``) averaged over the cell layer normal to ``axis`` that
+        contains ``position`` [m], weighted by the cells' face areas
+        (``numerics.grids.cell_plane_mean``)."""
+        return cell_plane_mean(self.pressure(), self.flow.grid, axis, position)
 
     # ------------------------------------------------------------------ run-loop interface
     @property

@@ -8,10 +8,15 @@ next opens the file).
 
 Floats are written with ``%.10g`` (ten significant digits), integers
 exactly; missing values as ``nan``.
+
+The reduced series kept in ``validation/`` (e.g. ``sscp1_series``, the sediment
+channel's ``les_rerun``) are the same format compressed with gzip (``*.csv.gz``);
+:func:`read_timeseries` reads both.
 """
 
 from __future__ import annotations
 
+import gzip
 import math
 import numbers
 import os
@@ -187,12 +192,14 @@ class TimeSeriesWriter:
 
 
 def read_timeseries(path) -> dict[str, np.ndarray]:
-    """Read a CSV written by :class:`TimeSeriesWriter`.
+    """Read a CSV written by :class:`TimeSeriesWriter`, or the same format
+    compressed with gzip.
 
     Parameters
     ----------
     path : str or os.PathLike
-        CSV file with a header line.
+        CSV file with a header line; a name ending in ``.gz`` is read
+        through gzip.
 
     Returns
     -------
@@ -202,7 +209,8 @@ def read_timeseries(path) -> dict[str, np.ndarray]:
         or cut off by a crash) and lines with the wrong number of cells are
         skipped; cells that are not numbers read as ``nan``.
     """
-    with open(path, encoding="utf-8", newline="") as handle:
+    opener = gzip.open if os.fspath(path).endswith(".gz") else open
+    with opener(path, "rt", encoding="utf-8", newline="") as handle:
         text = handle.read()
     lines = text.splitlines()
     if len(lines) > 1 and not text.endswith("\n"):

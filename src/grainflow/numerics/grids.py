@@ -465,6 +465,42 @@ class StructuredGrid:
                 f"upper={self.upper.tolist()})")
 
 
+def cell_plane_mean(values, grid, axis, position):
+    """Area-weighted mean of a cell field over the layer of cells normal to ``axis`` that
+    contains ``position``.
+
+        f_plane = sum_{b,c} f_{j,b,c} A_{b,c} / sum_{b,c} A_{b,c},    A_{b,c} = dx_b dx_c
+
+    with ``j`` the layer with ``faces[j] < position <= faces[j + 1]`` on ``axis`` and ``b, c``
+    the cells of the other two axes (their face areas ``A`` [m^2]). The layer's cell values
+    are averaged as they are, without interpolation to ``position`` between neighbouring
+    layers; a position on an inner face belongs to the layer below it, one on or beyond the
+    grid's first or last face to the first or last layer.
+
+    Parameters
+    ----------
+    values : numpy.ndarray
+        Cell field of shape ``grid.shape`` (any unit, e.g. a pressure [Pa]).
+    grid : StructuredGrid
+        The field's grid.
+    axis : int
+        Normal of the plane (0, 1, 2 for x, y, z).
+    position : float
+        Coordinate on ``axis`` [m].
+
+    Returns
+    -------
+    float
+        The plane mean, in the unit of ``values``.
+    """
+    faces = grid.faces[axis]
+    layer = int(np.clip(np.searchsorted(faces, position) - 1, 0, faces.size - 2))
+    plane = np.take(values, layer, axis=axis)
+    others = [b for b in range(3) if b != axis]
+    area = np.multiply.outer(grid.widths[others[0]], grid.widths[others[1]])
+    return float(np.sum(plane * area) / np.sum(area))
+
+
 def _check_halo_fits(n, halo, periodic):
     if isinstance(halo, bool) or not isinstance(halo, (int, np.integer)) or halo < 0:
         raise _error("halo", halo, "cells", "allowed an integer >= 0")

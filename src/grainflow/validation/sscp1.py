@@ -48,6 +48,10 @@ PORT_SPACING = PORT_HEIGHTS[1] - PORT_HEIGHTS[0]  # m
 BED_WIDTH = 0.23  # m
 SOLIDS_WEIGHT_KPA = 1.081  # the table note's whole-bed reference [kPa]
 GRAVITY = 9.81  # m/s^2, the case's |g|
+#: height bands ``[lower, upper)`` [m] of the particle centres, split at the ports
+PORT_BANDS = {"below_port1": (-np.inf, PORT_HEIGHTS[0]),
+              "between_ports": (PORT_HEIGHTS[0], PORT_HEIGHTS[1]),
+              "above_port2": (PORT_HEIGHTS[1], np.inf)}
 
 
 def reference_rows():
@@ -98,13 +102,20 @@ def solids_weight_kpa(config):
     return (weight - buoyancy) / area / 1000.0
 
 
-def particle_frames(run, discard):
-    """The particle snapshots of ``run`` from time ``discard`` [s] on (dicts of arrays)."""
+def particle_snapshots(run, start=-np.inf):
+    """``(time [s], data)`` of the particle snapshots of ``run`` from time ``start`` [s] on
+    (``data``: dict of arrays), in storage order."""
     path = run / "particles.h5"
     for index in range(count_snapshots(path)):
         t, _, data = read_snapshot(path, index)
-        if t >= discard:
-            yield data
+        if t >= start:
+            yield t, data
+
+
+def particle_frames(run, discard):
+    """The particle snapshots of ``run`` from time ``discard`` [s] on (dicts of arrays)."""
+    for _, data in particle_snapshots(run, discard):
+        yield data
 
 
 def piv_statistics(run, discard):
@@ -137,26 +148,51 @@ def piv_statistics(run, discard):
     return out, frames
 
 
+def solids_by_height(data, bands=PORT_BANDS):
+    """The solids' vertical distribution in one particle snapshot.
+
+    For each band ``[y_lo, y_hi)`` the fraction of the solids volume whose centres lie in it,
+
+        phi_band = sum_{y_lo <= y_p < y_hi} r_p^3 / sum_p r_p^3      [-]
+
+    (``r_p^3``: the particle volume ``4 pi r_p^3 / 3`` up to the constant), and the mean and
+    99th-percentile particle centre heights ``y_p`` [m].
+
+    Parameters
+    ----------
+    data : dict of numpy.ndarray
+        A particle snapshot (``position`` [m], ``radius`` [m]); y is vertical.
+    bands : dict of str to (float, float)
+        Name to ``(y_lo, y_hi)`` [m]; ``-inf`` / ``inf`` for open bands. Default: below port 1,
+        between the ports, above port 2 (``PORT_BANDS``).
+
+    Returns
+    -------
+    dict
+        The fraction of each band under its name, in the order of ``bands``, then
+        ``mean_height_m`` and ``height_99_percent_m``.
+    """
+    y, volume = data["position"][:, 1], data["radius"] ** 3
+    total = volume.sum()
+    out = {name: volume[(y >= lower) & (y < upper)].sum() / total
+           for name, (lower, upper) in bands.items()}
+    out["mean_height_m"] = float(np.mean(y))
+    out["height_99_percent_m"] = float(np.percentile(y, 99))
+    return out
+
+
 def solids_distribution(run, discard):
     """Time-averaged fractions of the solids (by particle volume) below port 1, between the
     ports and above port 2, and the mean and 99th-percentile particle heights [m], from the
-    particle snapshots after ``discard``. Without wall friction and particle acceleration the
-    port pressure drop is the between-ports fraction times the solids weight per area, so
-    this splits an error in the mean port drop into where the bed sits."""
-    rows = []
-    for data in particle_frames(run, discard):
-        y, volume = data["position"][:, 1], data["radius"] ** 3
-        total = volume.sum()
-        rows.append([volume[y < PORT_HEIGHTS[0]].sum() / total,
-                     volume[(y >= PORT_HEIGHTS[0]) & (y < PORT_HEIGHTS[1])].sum() / total,
-                     volume[y >= PORT_HEIGHTS[1]].sum() / total,
-                     float(np.mean(y)), float(np.percentile(y, 99))])
-    if not rows:
+    particle snapshots after ``discard`` (``solids_by_height``). Without wall friction and
+    particle acceleration the port pressure drop is the between-ports fraction times the
+    solids weight per area, so this splits an error in the mean port drop into where the bed
+    sits."""
+    frames = [solids_by_height(data) for data in particle_frames(run, discard)]
+    if not frames:
         return {"frames": 0}
-    mean = np.mean(rows, axis=0)
-    return {"frames": len(rows), "below_port1": float(mean[0]),
-            "between_ports": float(mean[1]), "above_port2": float(mean[2]),
-            "mean_height_m": float(mean[3]), "height_99_percent_m": float(mean[4])}
+    mean = np.mean([list(frame.values()) for frame in frames], axis=0)
+    return {"frames": len(frames), **{name: float(v) for name, v in zip(frames[0], mean)}}
 
 
 def field_averages(run, discard):

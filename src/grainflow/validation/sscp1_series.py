@@ -46,10 +46,10 @@ from pathlib import Path
 import numpy as np
 
 from grainflow.io.fields import count_field_snapshots, read_field_grid, read_field_snapshot
-from grainflow.io.snapshots import count_snapshots, read_snapshot
 from grainflow.io.timeseries import read_timeseries
-from grainflow.validation.sscp1 import GRAVITY, PORT_HEIGHTS, bed_properties, \
-    reference_rows, solids_weight_kpa
+from grainflow.numerics.grids import cell_plane_mean
+from grainflow.validation.sscp1 import GRAVITY, PORT_BANDS, bed_properties, \
+    particle_snapshots, reference_rows, solids_by_height, solids_weight_kpa
 from grainflow.validation.statistics import mean_with_uncertainty
 
 SERIES = "series"
@@ -69,47 +69,31 @@ def _write_csv_gz(path, columns, rows):
             writer.writerow(["%.10g" % v for v in row])
 
 
-def read_csv_gz(path):
-    """Columns of a gzip CSV written here, as float arrays (``dict``)."""
-    with gzip.open(path, "rt", newline="") as handle:
-        rows = list(csv.reader(handle))
-    data = np.array(rows[1:], dtype=float).reshape(-1, len(rows[0]))
-    return {name: data[:, k] for k, name in enumerate(rows[0])}
-
-
 def _probe_heights(config):
     return {p["name"]: float(p["point"][1]) for p in config.get("probes", [])}
 
 
-def _plane_mean(field, grid, height):
-    """Cell-area-weighted mean of ``field`` over the x-z cell plane containing ``height``."""
-    j = int(np.clip(np.searchsorted(grid.faces[1], height) - 1, 0, grid.shape[1] - 1))
-    w = np.multiply.outer(grid.widths[0], grid.widths[2])
-    return float(np.sum(field[:, j, :] * w) / np.sum(w))
-
-
 def frame_rows(run, config):
-    """Per-snapshot rows of ``FRAME_COLUMNS`` (module docstring) from a run folder."""
+    """Per-snapshot rows of ``FRAME_COLUMNS`` (module docstring) from a run folder: the solids'
+    distribution (``sscp1.solids_by_height``, the port bands and the bands below the bottom
+    and above the top probe) and the pressure's cell-plane means at the probe heights
+    (``numerics.grids.cell_plane_mean``: the layer of cells containing each height; NaN
+    where a particle snapshot has no fluid snapshot at its time)."""
     heights = _probe_heights(config)
-    fields = {}
+    plane_means = {}
     if (run / "fluid.h5").exists():
         grid = read_field_grid(run / "fluid.h5")
         for index in range(count_field_snapshots(run / "fluid.h5")):
             t, _, data = read_field_snapshot(run / "fluid.h5", index)
-            fields[round(t, 6)] = [_plane_mean(data["pressure"], grid, heights[name])
-                                   for name in PROBES]
+            plane_means[round(t, 6)] = [cell_plane_mean(data["pressure"], grid, 1, heights[name])
+                                        for name in PROBES]
+    bands = {"below_bottom_probe": (-np.inf, heights["bottom"]), **PORT_BANDS,
+             "above_top_probe": (heights["top"], np.inf)}
     rows = []
-    path = run / "particles.h5"
-    for index in range(count_snapshots(path)):
-        t, _, data = read_snapshot(path, index)
-        y, volume = data["position"][:, 1], data["radius"] ** 3
-        total = volume.sum()
-        cuts = (heights["bottom"], PORT_HEIGHTS[0], PORT_HEIGHTS[1], heights["top"])
-        rows.append([t, volume[y < cuts[0]].sum() / total, volume[y < cuts[1]].sum() / total,
-                     volume[(y >= cuts[1]) & (y < cuts[2])].sum() / total,
-                     volume[y >= cuts[2]].sum() / total, volume[y >= cuts[3]].sum() / total,
-                     float(np.mean(y)), float(np.percentile(y, 99))]
-                    + fields.get(round(t, 6), [np.nan] * len(PROBES)))
+    for t, data in particle_snapshots(run):
+        solids = solids_by_height(data, bands)
+        rows.append([t] + [solids[name] for name in FRAME_COLUMNS if name in solids]
+                    + plane_means.get(round(t, 6), [np.nan] * len(PROBES)))
     return rows
 
 
@@ -195,8 +179,8 @@ def analyse_series(folder):
     window = json.loads((folder / "window.json").read_text())
     discard = float(window["discard_s"])
     end = float(window.get("end_s", np.inf))
-    ts = read_csv_gz(folder / "timeseries.csv.gz")
-    frames = read_csv_gz(folder / "frames.csv.gz")
+    ts = read_timeseries(folder / "timeseries.csv.gz")
+    frames = read_timeseries(folder / "frames.csv.gz")
     t = ts["time"]
     dp = (ts["p_port1"] - ts["p_port2"]) / 1000.0
     w = (t >= discard) & (t <= end)

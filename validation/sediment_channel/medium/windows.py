@@ -15,7 +15,6 @@ Usage (from the repository root)::
 
 import argparse
 import csv
-import gzip
 import json
 from pathlib import Path
 
@@ -29,13 +28,10 @@ QUANTITIES = ("q_star", "u_b", "C_f")
 
 def load_series(run):
     """The time series of a run folder (its timeseries.csv) or of a reduced series file
-    (``*.csv.gz``, e.g. ``les_rerun/reduce_series.py``), as a dict of float arrays."""
+    (``*.csv.gz``, e.g. ``les_rerun/reduce_series.py``), as a dict of float arrays
+    (``grainflow.io.timeseries.read_timeseries`` reads both)."""
     path = Path(run)
-    if path.suffix == ".gz":
-        with gzip.open(path, "rt", newline="") as handle:
-            rows = list(csv.DictReader(handle))
-        return {key: np.array([float(r[key]) for r in rows]) for key in rows[0]}
-    return read_timeseries(path / "timeseries.csv")
+    return read_timeseries(path if path.suffix == ".gz" else path / "timeseries.csv")
 
 
 def window_rows(runs, windows):
