@@ -9,6 +9,7 @@ default laws below). The equations are in ``grainflow.dem.soft_sphere``.
 
 import math
 
+import numpy as np
 from numba import njit, prange
 
 from grainflow.dem.soft_sphere import (P_CLIPPED_DAMPING, P_DAMPING_FACTOR,
@@ -31,36 +32,173 @@ CLIP_NORMAL = False
 
 
 @njit(inline="always", fastmath=FASTMATH)
+def contact_with(s0, s1, s2, overlap, nx, ny, nz, vcx, vcy, vcz, wrx, wry, wrz,
+                 effective_mass, effective_radius, normal_stiffness, normal_damping,
+                 effective_youngs, restitution, tangential_stiffness, damping_factor,
+                 tangential_damping, friction, effective_shear, tangential_restitution,
+                 rolling_friction, dt):
+    """:func:`contact` with the pair's parameters given one by one (``normal_damping``: the
+    damping factor the normal law takes, ``P_CLIPPED_DAMPING`` if ``CLIP_NORMAL`` else
+    ``P_DAMPING_FACTOR``): the form the vectorised block loop calls."""
+    vn = vcx * nx + vcy * ny + vcz * nz
+    vtx = vcx - vn * nx
+    vty = vcy - vn * ny
+    vtz = vcz - vn * nz
+    fn, kn_tangent = normal_law(overlap, vn, effective_mass, effective_radius,
+                                normal_stiffness, normal_damping, effective_youngs,
+                                restitution)
+    if CLIP_NORMAL and fn < 0.0:
+        fn = 0.0
+    ftx, fty, ftz, s0, s1, s2 = tangential_law(
+        s0, s1, s2, vtx, vty, vtz, nx, ny, nz, fn, vn, overlap, effective_mass,
+        effective_radius, kn_tangent, tangential_stiffness, damping_factor,
+        tangential_damping, friction, effective_shear, restitution, tangential_restitution,
+        dt)
+    mrx, mry, mrz = rolling_law(wrx, wry, wrz, fn, effective_radius, rolling_friction)
+    return (-fn * nx + ftx, -fn * ny + fty, -fn * nz + ftz,
+            ny * ftz - nz * fty, nz * ftx - nx * ftz, nx * fty - ny * ftx,
+            mrx, mry, mrz, s0, s1, s2)
+
+
+@njit(inline="always", fastmath=FASTMATH)
 def contact(s0, s1, s2, overlap, nx, ny, nz, vcx, vcy, vcz, wrx, wry, wrz,
             effective_mass, effective_radius, table, mi, mj, dt):
     """Force on i, ``n x F_t``, rolling torque on i, new state. The normal force (spring and
     dashpot) is clipped at zero if ``CLIP_NORMAL``, before the friction bound and the rolling
     torque take it; the normal law then takes the damping factor of ``P_CLIPPED_DAMPING``."""
-    vn = vcx * nx + vcy * ny + vcz * nz
-    vtx = vcx - vn * nx
-    vty = vcy - vn * ny
-    vtz = vcz - vn * nz
     # the clipped law's damping is calibrated for the clip (P_CLIPPED_DAMPING, set by DEMModel)
-    fn, kn_tangent = normal_law(overlap, vn, effective_mass, effective_radius,
-                                table[mi, mj, P_NORMAL_STIFFNESS],
-                                table[mi, mj, P_CLIPPED_DAMPING if CLIP_NORMAL
-                                      else P_DAMPING_FACTOR],
-                                table[mi, mj, P_EFFECTIVE_YOUNGS],
-                                table[mi, mj, P_RESTITUTION])
-    if CLIP_NORMAL and fn < 0.0:
-        fn = 0.0
-    ftx, fty, ftz, s0, s1, s2 = tangential_law(
-        s0, s1, s2, vtx, vty, vtz, nx, ny, nz, fn, vn, overlap, effective_mass,
-        effective_radius, kn_tangent, table[mi, mj, P_TANGENTIAL_STIFFNESS],
-        table[mi, mj, P_DAMPING_FACTOR], table[mi, mj, P_TANGENTIAL_DAMPING],
-        table[mi, mj, P_FRICTION],
-        table[mi, mj, P_EFFECTIVE_SHEAR], table[mi, mj, P_RESTITUTION],
-        table[mi, mj, P_TANGENTIAL_RESTITUTION], dt)
-    mrx, mry, mrz = rolling_law(wrx, wry, wrz, fn, effective_radius,
-                                table[mi, mj, P_ROLLING_FRICTION])
-    return (-fn * nx + ftx, -fn * ny + fty, -fn * nz + ftz,
-            ny * ftz - nz * fty, nz * ftx - nx * ftz, nx * fty - ny * ftx,
-            mrx, mry, mrz, s0, s1, s2)
+    return contact_with(s0, s1, s2, overlap, nx, ny, nz, vcx, vcy, vcz, wrx, wry, wrz,
+                        effective_mass, effective_radius, table[mi, mj, P_NORMAL_STIFFNESS],
+                        table[mi, mj, P_CLIPPED_DAMPING if CLIP_NORMAL else P_DAMPING_FACTOR],
+                        table[mi, mj, P_EFFECTIVE_YOUNGS], table[mi, mj, P_RESTITUTION],
+                        table[mi, mj, P_TANGENTIAL_STIFFNESS], table[mi, mj, P_DAMPING_FACTOR],
+                        table[mi, mj, P_TANGENTIAL_DAMPING], table[mi, mj, P_FRICTION],
+                        table[mi, mj, P_EFFECTIVE_SHEAR],
+                        table[mi, mj, P_TANGENTIAL_RESTITUTION],
+                        table[mi, mj, P_ROLLING_FRICTION], dt)
+
+
+# Block fields (``BLOCK`` contacts each, field f of contact k at ``f * BLOCK + k`` of one flat
+# buffer: a constant stride lets LLVM prove the loop's reads and writes independent and
+# vectorise it). Gathered inputs:
+F_DX = 0          # separation x_j - x_i (3) [m], minimum image
+F_D2 = 3          # its square [m^2]
+F_RI = 4          # radii r_i, r_j [m]
+F_RJ = 5
+F_DV = 6          # v_i - v_j (3) [m/s]
+F_WI = 9          # w_i (3), w_j (3) [rad/s]
+F_WJ = 12
+F_MI = 15         # masses m_i, m_j [kg]
+F_MJ = 16
+F_S = 17          # the pair's stored state (3)
+F_PARAM = 20      # the pair's parameters in contact_with's order (11)
+N_PARAM = 11
+# results of contact_block:
+F_FORCE = 31      # force on i (3) [N]
+F_CROSS = 34      # n x F_t (3) [N]
+F_ROLL = 37       # rolling torque on i (3) [N m]
+F_STATE = 40      # new state (3)
+F_LEVER = 43      # lever arms l_i, l_j [m]
+F_OVERLAP = 45    # overlap [m]
+N_FIELDS = 46
+#: contacts per block: the buffer (46 x 64 x 8 B = 23.5 kB) stays in the L1 cache
+BLOCK = 64
+
+
+@njit(fastmath=FASTMATH, error_model="numpy", cache=CACHE)
+def contact_block(count, work, dt):
+    """The contacts of one block, from the gathered inputs to the results (field layout
+    above), with the one-pass kernel's arithmetic in its order (so the same bits). No branch
+    leaves the loop and every access has the constant stride ``BLOCK``, so LLVM vectorises it
+    when the laws allow (``error_model="numpy"``: a division raises no Python exception, the
+    check of which would keep the loop scalar; coincident centres give non-finite forces,
+    which the model's position check reports)."""
+    B = BLOCK
+    for k in range(count):
+        d2 = work[F_D2 * B + k]
+        ri = work[F_RI * B + k]
+        rj = work[F_RJ * B + k]
+        rsum = ri + rj
+        dist = math.sqrt(d2)
+        overlap = rsum - dist
+        inv = 1.0 / dist
+        nx = work[F_DX * B + k] * inv
+        ny = work[(F_DX + 1) * B + k] * inv
+        nz = work[(F_DX + 2) * B + k] * inv
+        li = ri - 0.5 * overlap
+        lj = rj - 0.5 * overlap
+        wix = work[F_WI * B + k]
+        wiy = work[(F_WI + 1) * B + k]
+        wiz = work[(F_WI + 2) * B + k]
+        wjx = work[F_WJ * B + k]
+        wjy = work[(F_WJ + 1) * B + k]
+        wjz = work[(F_WJ + 2) * B + k]
+        ax = li * wix + lj * wjx
+        ay = li * wiy + lj * wjy
+        az = li * wiz + lj * wjz
+        vcx = work[F_DV * B + k] + (ay * nz - az * ny)
+        vcy = work[(F_DV + 1) * B + k] + (az * nx - ax * nz)
+        vcz = work[(F_DV + 2) * B + k] + (ax * ny - ay * nx)
+        m_i = work[F_MI * B + k]
+        m_j = work[F_MJ * B + k]
+        P = F_PARAM * B + k
+        (fx, fy, fz, cx, cy, cz, mx, my, mz, s0, s1, s2) = contact_with(
+            work[F_S * B + k], work[(F_S + 1) * B + k], work[(F_S + 2) * B + k], overlap,
+            nx, ny, nz, vcx, vcy, vcz, wix - wjx, wiy - wjy, wiz - wjz,
+            m_i * m_j / (m_i + m_j), ri * rj / rsum,
+            work[P], work[P + B], work[P + 2 * B], work[P + 3 * B], work[P + 4 * B],
+            work[P + 5 * B], work[P + 6 * B], work[P + 7 * B], work[P + 8 * B],
+            work[P + 9 * B], work[P + 10 * B], dt)
+        # one store per field: a tuple indexed in a loop would keep the loop scalar
+        work[F_FORCE * B + k] = fx
+        work[(F_FORCE + 1) * B + k] = fy
+        work[(F_FORCE + 2) * B + k] = fz
+        work[F_CROSS * B + k] = cx
+        work[(F_CROSS + 1) * B + k] = cy
+        work[(F_CROSS + 2) * B + k] = cz
+        work[F_ROLL * B + k] = mx
+        work[(F_ROLL + 1) * B + k] = my
+        work[(F_ROLL + 2) * B + k] = mz
+        work[F_STATE * B + k] = s0
+        work[(F_STATE + 1) * B + k] = s1
+        work[(F_STATE + 2) * B + k] = s2
+        work[F_LEVER * B + k] = li
+        work[(F_LEVER + 1) * B + k] = lj
+        work[F_OVERLAP * B + k] = overlap
+
+
+@njit(inline="always")
+def _gather_parameters(work, k, table, mi, mj):
+    """Copy the parameters of pair type (mi, mj) into block slot k, in contact_with's order."""
+    B = BLOCK
+    P = F_PARAM * B + k
+    work[P] = table[mi, mj, P_NORMAL_STIFFNESS]
+    work[P + B] = table[mi, mj, P_CLIPPED_DAMPING if CLIP_NORMAL else P_DAMPING_FACTOR]
+    work[P + 2 * B] = table[mi, mj, P_EFFECTIVE_YOUNGS]
+    work[P + 3 * B] = table[mi, mj, P_RESTITUTION]
+    work[P + 4 * B] = table[mi, mj, P_TANGENTIAL_STIFFNESS]
+    work[P + 5 * B] = table[mi, mj, P_DAMPING_FACTOR]
+    work[P + 6 * B] = table[mi, mj, P_TANGENTIAL_DAMPING]
+    work[P + 7 * B] = table[mi, mj, P_FRICTION]
+    work[P + 8 * B] = table[mi, mj, P_EFFECTIVE_SHEAR]
+    work[P + 9 * B] = table[mi, mj, P_TANGENTIAL_RESTITUTION]
+    work[P + 10 * B] = table[mi, mj, P_ROLLING_FRICTION]
+
+
+@njit(inline="always", fastmath=FASTMATH)
+def _flush_row(i, fxi, fyi, fzi, txi, tyi, tzi, touching, deepest, force, torque,
+               contact_count, max_overlap):
+    """Add particle i's row sums (its contacts as owner) to its per-particle sums."""
+    force[i, 0] += fxi
+    force[i, 1] += fyi
+    force[i, 2] += fzi
+    torque[i, 0] += txi
+    torque[i, 1] += tyi
+    torque[i, 2] += tzi
+    contact_count[i] += touching
+    if deepest > max_overlap[i]:
+        max_overlap[i] = deepest
+
 
 def pair_kernel(position, velocity, angular_velocity, radius, mass, material, neighbors,
                 row_start, history, retest, path_length, table, period, inv_period, dt,
@@ -72,9 +210,16 @@ def pair_kernel(position, velocity, angular_velocity, radius, mass, material, ne
     ``max_overlap`` (overwritten), those for other chunks' particles to ``spill[c]``
     (zero on entry; ``band[c]`` the range of rows written) for ``add_spill``. A pair found
     apart by a gap g is not tested again until the two particles' path lengths have grown
-    by g together (``retest[e]``; skipped tests): it cannot touch before."""
+    by g together (``retest[e]``; skipped tests): it cannot touch before.
+
+    Three passes per block of ``BLOCK`` touching pairs: the row walk tests the pairs and
+    gathers the touching ones' inputs, :func:`contact_block` computes their forces
+    (vectorised), the scatter adds them in the order gathered: the sums of one particle's
+    row first, then, at the row's end, to the particle (the order of a single pass over the
+    rows, so the bits do not depend on the blocks)."""
     nchunk = spill.shape[0]
     n = position.shape[0]
+    B = BLOCK
     for c in prange(nchunk):
         own_lo = chunk_bounds[c]
         own_hi = chunk_bounds[c + 1]
@@ -87,27 +232,45 @@ def pair_kernel(position, velocity, angular_velocity, radius, mass, material, ne
         buf = spill[c]
         band_lo = n
         band_hi = -1
-        for i in range(own_lo, own_hi):
-            ri = radius[i]
-            mi = material[i]
-            fxi = 0.0
-            fyi = 0.0
-            fzi = 0.0
-            txi = 0.0
-            tyi = 0.0
-            tzi = 0.0
-            touching = 0
-            deepest = 0.0
-            path_i = path_length[i]
-            for e in range(row_start[i], row_start[i + 1]):
+        work = np.empty(N_FIELDS * B)
+        one_pair_type = table.shape[0] == 1 and table.shape[1] == 1
+        if one_pair_type:  # the parameters' fields hold the one pair type's, set once
+            for k in range(B):
+                _gather_parameters(work, k, table, 0, 0)
+        entry = np.empty(B, np.int64)
+        owner = np.empty(B, np.int64)
+        partner = np.empty(B, np.int64)
+        # the row being summed in the scatter (-1: none yet) and its sums
+        current = -1
+        fxi = 0.0
+        fyi = 0.0
+        fzi = 0.0
+        txi = 0.0
+        tyi = 0.0
+        tzi = 0.0
+        touching = 0
+        deepest = 0.0
+        i = own_lo
+        e = row_start[own_lo] if own_hi > own_lo else 0
+        while i < own_hi:
+            # row walk: test the pairs, gather the touching ones until the block is full
+            count = 0
+            while i < own_hi and count < B:
+                if e >= row_start[i + 1]:
+                    i += 1
+                    if i < own_hi:
+                        e = row_start[i]
+                    continue
                 j = neighbors[e]
-                travel = path_i + path_length[j]
+                travel = path_length[i] + path_length[j]
                 if retest[e] > travel:
+                    e += 1
                     continue
                 dx = minimum_image(position[j, 0] - position[i, 0], period[0], inv_period[0])
                 dy = minimum_image(position[j, 1] - position[i, 1], period[1], inv_period[1])
                 dz = minimum_image(position[j, 2] - position[i, 2], period[2], inv_period[2])
                 d2 = dx * dx + dy * dy + dz * dz
+                ri = radius[i]
                 rj = radius[j]
                 rsum = ri + rj
                 if d2 >= rsum * rsum:
@@ -115,33 +278,61 @@ def pair_kernel(position, velocity, angular_velocity, radius, mass, material, ne
                     history[e, 1] = 0.0
                     history[e, 2] = 0.0
                     retest[e] = retest_threshold(travel, math.sqrt(d2) - rsum, rsum)
+                    e += 1
                     continue
-                dist = math.sqrt(d2)
-                overlap = rsum - dist
-                inv = 1.0 / dist
-                nx = dx * inv
-                ny = dy * inv
-                nz = dz * inv
-                li = ri - 0.5 * overlap
-                lj = rj - 0.5 * overlap
-                ax = li * angular_velocity[i, 0] + lj * angular_velocity[j, 0]
-                ay = li * angular_velocity[i, 1] + lj * angular_velocity[j, 1]
-                az = li * angular_velocity[i, 2] + lj * angular_velocity[j, 2]
-                vcx = velocity[i, 0] - velocity[j, 0] + (ay * nz - az * ny)
-                vcy = velocity[i, 1] - velocity[j, 1] + (az * nx - ax * nz)
-                vcz = velocity[i, 2] - velocity[j, 2] + (ax * ny - ay * nx)
-                m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
-                r_eff = ri * rj / rsum
-                fx, fy, fz, cx, cy, cz, mx, my, mz, s0, s1, s2 = contact(
-                    history[e, 0], history[e, 1], history[e, 2], overlap,
-                    nx, ny, nz, vcx, vcy, vcz,
-                    angular_velocity[i, 0] - angular_velocity[j, 0],
-                    angular_velocity[i, 1] - angular_velocity[j, 1],
-                    angular_velocity[i, 2] - angular_velocity[j, 2],
-                    m_eff, r_eff, table, mi, material[j], dt)
-                history[e, 0] = s0
-                history[e, 1] = s1
-                history[e, 2] = s2
+                k = count
+                work[F_DX * B + k] = dx
+                work[(F_DX + 1) * B + k] = dy
+                work[(F_DX + 2) * B + k] = dz
+                work[F_D2 * B + k] = d2
+                work[F_RI * B + k] = ri
+                work[F_RJ * B + k] = rj
+                for d in range(3):
+                    work[(F_DV + d) * B + k] = velocity[i, d] - velocity[j, d]
+                    work[(F_WI + d) * B + k] = angular_velocity[i, d]
+                    work[(F_WJ + d) * B + k] = angular_velocity[j, d]
+                    work[(F_S + d) * B + k] = history[e, d]
+                work[F_MI * B + k] = mass[i]
+                work[F_MJ * B + k] = mass[j]
+                if not one_pair_type:
+                    _gather_parameters(work, k, table, material[i], material[j])
+                entry[k] = e
+                owner[k] = i
+                partner[k] = j
+                count += 1
+                e += 1
+            contact_block(count, work, dt)
+            # scatter, in the order gathered
+            for k in range(count):
+                if owner[k] != current:
+                    if current >= 0:
+                        _flush_row(current, fxi, fyi, fzi, txi, tyi, tzi, touching,
+                                   deepest, force, torque, contact_count, max_overlap)
+                    current = owner[k]
+                    fxi = 0.0
+                    fyi = 0.0
+                    fzi = 0.0
+                    txi = 0.0
+                    tyi = 0.0
+                    tzi = 0.0
+                    touching = 0
+                    deepest = 0.0
+                slot = entry[k]
+                j = partner[k]
+                fx = work[F_FORCE * B + k]
+                fy = work[(F_FORCE + 1) * B + k]
+                fz = work[(F_FORCE + 2) * B + k]
+                cx = work[F_CROSS * B + k]
+                cy = work[(F_CROSS + 1) * B + k]
+                cz = work[(F_CROSS + 2) * B + k]
+                mx = work[F_ROLL * B + k]
+                my = work[(F_ROLL + 1) * B + k]
+                mz = work[(F_ROLL + 2) * B + k]
+                for d in range(3):
+                    history[slot, d] = work[(F_STATE + d) * B + k]
+                li = work[F_LEVER * B + k]
+                lj = work[(F_LEVER + 1) * B + k]
+                overlap = work[F_OVERLAP * B + k]
                 fxi += fx
                 fyi += fy
                 fzi += fz
@@ -172,15 +363,9 @@ def pair_kernel(position, velocity, angular_velocity, radius, mass, material, ne
                         buf[j, 7] = overlap
                     band_lo = min(band_lo, j)
                     band_hi = max(band_hi, j)
-            force[i, 0] += fxi
-            force[i, 1] += fyi
-            force[i, 2] += fzi
-            torque[i, 0] += txi
-            torque[i, 1] += tyi
-            torque[i, 2] += tzi
-            contact_count[i] += touching
-            if deepest > max_overlap[i]:
-                max_overlap[i] = deepest
+        if current >= 0:
+            _flush_row(current, fxi, fyi, fzi, txi, tyi, tzi, touching, deepest, force,
+                       torque, contact_count, max_overlap)
         band[c, 0] = band_lo
         band[c, 1] = band_hi + 1
 

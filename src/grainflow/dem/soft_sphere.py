@@ -10,7 +10,14 @@
   buffer, which ``add_spill`` adds afterwards over the rows written (``band``; a narrow
   range, the particles being ordered by cell). No thread writes another's memory, and the
   result depends only on the chunk count (so a restart is exact with the same thread
-  count; with two chunks it is the same bit for bit as summing full per-chunk buffers);
+  count; with two chunks it is the same bit for bit as summing full per-chunk buffers).
+  Within a chunk the pass runs in blocks of ``BLOCK`` touching pairs: the row walk tests the
+  pairs and gathers the touching ones' inputs into a flat buffer of constant stride, one
+  loop computes their contacts (vectorised by LLVM where the laws allow: four pairs per
+  AVX2 instruction), and the scatter adds the results in the order gathered, which is the
+  order of a single pass over the rows: the same bits as computing each contact in the walk
+  (``tests/unit/test_pair_kernel_blocks.py``), 8-12 % less time on the 100k bed
+  (docs/performance.md);
 * particle-wall forces over the wall list (wall effective mass = particle mass).
 
 Skipped tests (exact). Every particle carries a path length ``s_i`` [m], the sum of its
