@@ -5,11 +5,14 @@ The bed is that of ``grainflow bench dem --size 100k``: 100,000 SSCP-I beads (d 
 f = 0.35, dt = 2e-5 s, skin 0.5 mm, 500 warm-up and 2000 timed steps. LAMMPS runs the same
 bed from ``benchmarks/peer/lammps-dem-bed.in`` (GRANULAR package, gran/hooke/history).
 
-Each round runs both codes once, in alternating order (grainflow first in odd rounds, LAMMPS
-first in even ones), so a drift of the machine within the run falls on both. Reported:
-particle-steps/s of each code (grainflow: its own timer over the timed steps; LAMMPS: atoms x
-steps / "Loop time" of its timed run), median, min and max over the rounds, and the ratio
-grainflow / LAMMPS per round and its median.
+Each round runs every code once, in an order rotated from round to round (grainflow first
+in the first round, LAMMPS in the second, ...), so a drift of the machine within the run
+falls on all. ``--baseline SRC`` adds a second grainflow, the package in the source folder
+SRC (a checkout of an earlier commit: ``git worktree add /tmp/base <commit>`` and
+``--baseline /tmp/base/src``), run through ``PYTHONPATH``. Reported: particle-steps/s of each
+code (grainflow: its own timer over the timed steps; LAMMPS: atoms x steps / "Loop time" of
+its timed run), median, min and max over the rounds, and the ratios grainflow / LAMMPS and
+grainflow / baseline per round with their medians.
 
 Usage (needs ``lmp`` and ``mpirun``: Debian packages ``lammps`` and ``openmpi-bin``)::
 
@@ -61,9 +64,13 @@ def run_lammps(ranks, workdir):
             "steps": steps, "ranks": ranks}
 
 
-def run_grainflow(threads, workdir):
+def run_grainflow(threads, workdir, source=None):
+    """``grainflow bench dem --size 100k`` at ``threads``; ``source``: run the package in
+    this source folder instead of the installed one."""
     out = Path(workdir) / "grainflow.json"
     env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
+    if source is not None:
+        env["PYTHONPATH"] = str(Path(source).resolve())
     subprocess.run(["grainflow", "bench", "dem", "--size", "100k", "--json", str(out)],
                    check=True, env=env, stdout=subprocess.DEVNULL)
     result = json.loads(out.read_text())[0]
@@ -85,7 +92,12 @@ def main(argv=None):
     parser.add_argument("--threads", type=int, default=2, help="grainflow threads")
     parser.add_argument("--output", default="runs/dem_vs_lammps",
                         help="folder for results.json and results.md")
+    parser.add_argument("--baseline", default=None, metavar="SRC",
+                        help="also run the grainflow package in this source folder")
     args = parser.parse_args(argv)
+    if args.baseline is not None and not (Path(args.baseline) / "grainflow").is_dir():
+        parser.error(f"--baseline = {args.baseline!r}: allowed a source folder holding the "
+                     f"grainflow package (e.g. /tmp/base/src)")
     if args.rounds < 1:
         parser.error(f"--rounds = {args.rounds}: allowed an integer >= 1")
     missing = [tool for tool in ("lmp", "mpirun", "grainflow") if shutil.which(tool) is None]
@@ -93,20 +105,29 @@ def main(argv=None):
         print(f"dem_vs_lammps: {', '.join(missing)} not found on PATH (LAMMPS: Debian packages "
               "lammps and openmpi-bin)", file=sys.stderr)
         return 2
+    codes = ["grainflow", "lammps"] + (["baseline"] if args.baseline else [])
     rounds = []
     with tempfile.TemporaryDirectory() as workdir:
         for index in range(args.rounds):
-            order = ("grainflow", "lammps") if index % 2 == 0 else ("lammps", "grainflow")
-            row = {"round": index + 1, "order": list(order),
+            order = codes[index % len(codes):] + codes[:index % len(codes)]
+            row = {"round": index + 1, "order": order,
                    "started": time.strftime("%Y-%m-%d %H:%M:%S")}
             for code in order:
-                result = (run_grainflow(args.threads, workdir) if code == "grainflow"
-                          else run_lammps(args.ranks, workdir))
+                if code == "lammps":
+                    result = run_lammps(args.ranks, workdir)
+                else:
+                    result = run_grainflow(args.threads, workdir,
+                                           args.baseline if code == "baseline" else None)
                 row[code] = result["particle_steps_per_second"]
                 row[f"{code}_run"] = result
             row["ratio"] = row["grainflow"] / row["lammps"]
-            print(f"round {index + 1}: grainflow {row['grainflow']:.3e}, LAMMPS "
-                  f"{row['lammps']:.3e} particle-steps/s, ratio {row['ratio']:.3f}", flush=True)
+            line = (f"round {index + 1}: grainflow {row['grainflow']:.3e}, LAMMPS "
+                    f"{row['lammps']:.3e} particle-steps/s, ratio {row['ratio']:.3f}")
+            if args.baseline:
+                row["ratio_to_baseline"] = row["grainflow"] / row["baseline"]
+                line += (f"; baseline {row['baseline']:.3e}, grainflow / baseline "
+                         f"{row['ratio_to_baseline']:.3f}")
+            print(line, flush=True)
             rounds.append(row)
     summary = {"grainflow": spread([r["grainflow"] for r in rounds]),
                "lammps": spread([r["lammps"] for r in rounds]),
@@ -115,6 +136,10 @@ def main(argv=None):
                "machine": {"node": platform.node(), "processor": platform.processor(),
                            "cpus": os.cpu_count(), "python": platform.python_version()},
                "lammps_version": _lammps_version()}
+    if args.baseline:
+        summary["baseline"] = spread([r["baseline"] for r in rounds])
+        summary["ratio_to_baseline"] = spread([r["ratio_to_baseline"] for r in rounds])
+        summary["baseline_source"] = str(args.baseline)
     folder = Path(args.output)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "results.json").write_text(json.dumps({"summary": summary, "rounds": rounds},
@@ -136,20 +161,28 @@ def _lammps_version():
 
 def format_markdown(summary, rounds):
     g, lmp, ratio = summary["grainflow"], summary["lammps"], summary["ratio"]
+    base = summary.get("baseline")
     lines = [f"# grainflow against LAMMPS, the 100k bed ({len(rounds)} rounds, alternating)",
              "",
              f"grainflow {summary['threads']} threads, LAMMPS {summary['ranks']} MPI ranks "
-             f"(LAMMPS {summary['lammps_version']}); particle-steps/s.",
-             "",
-             "| round | order | grainflow | LAMMPS | ratio |",
-             "|---|---|---|---|---|"]
+             f"(LAMMPS {summary['lammps_version']}); particle-steps/s"
+             + (f"; baseline: grainflow from {summary['baseline_source']}" if base else "")
+             + ".", "",
+             "| round | order | grainflow | LAMMPS | ratio |"
+             + (" baseline | grainflow / baseline |" if base else ""),
+             "|---|---|---|---|---|" + ("---|---|" if base else "")]
     for r in rounds:
         lines.append(f"| {r['round']} | {' then '.join(r['order'])} | {r['grainflow']:.3e} | "
-                     f"{r['lammps']:.3e} | {r['ratio']:.3f} |")
+                     f"{r['lammps']:.3e} | {r['ratio']:.3f} |"
+                     + (f" {r['baseline']:.3e} | {r['ratio_to_baseline']:.3f} |" if base else ""))
     lines += ["",
               f"Median (min-max): grainflow {g['median']:.3e} ({g['min']:.3e}-{g['max']:.3e}), "
               f"LAMMPS {lmp['median']:.3e} ({lmp['min']:.3e}-{lmp['max']:.3e}), ratio "
-              f"{ratio['median']:.3f} ({ratio['min']:.3f}-{ratio['max']:.3f}).", ""]
+              f"{ratio['median']:.3f} ({ratio['min']:.3f}-{ratio['max']:.3f})"
+              + (f"; baseline {base['median']:.3e} ({base['min']:.3e}-{base['max']:.3e}), "
+                 f"grainflow / baseline {summary['ratio_to_baseline']['median']:.3f} "
+                 f"({summary['ratio_to_baseline']['min']:.3f}-"
+                 f"{summary['ratio_to_baseline']['max']:.3f})" if base else "") + ".", ""]
     return "\n".join(lines)
 
 
