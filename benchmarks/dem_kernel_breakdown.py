@@ -8,8 +8,10 @@ the state the bench ends in). Then, at one thread count:
   contacts, scatter, spill sums), the wall pass, one neighbour-list build and one re-sort by
   cell, the last two spread over the steps between them as the run measured;
 * the pair pass taken apart with copies of the kernel template in which a part is removed
-  (the walk alone; the walk with gather and scatter, no contact arithmetic), and the block
-  loop alone on a full block: ns per row entry tested and per contact;
+  (the walk alone; the walk and the gather, with neither the contacts nor the scatter) and
+  the block loop alone on a full block of 64 (its time per contact times the touching pairs
+  stands for the contact arithmetic; the scatter is the rest): ns per row entry tested and
+  per contact;
 * the compulsory memory traffic of each pass (every array it reads or writes, once per step)
   in bytes per particle-step, and the time the machine's stream bandwidth (measured here,
   ``grainflow.bench.machine``) needs for it.
@@ -48,8 +50,9 @@ VARIANTS = {
     "walk": [("                k = count\n                work[F_DX * B + k] = dx\n",
               "                e += 1\n                continue\n                k = count\n"
               "                work[F_DX * B + k] = dx\n")],
-    "walk_gather_scatter": [("            contact_block(count, work, dt)\n",
-                             "            work[0] = dt\n")],
+    "walk_gather": [("            contact_block(count, work, dt)\n", "            work[0] = dt\n"),
+                    ("            for k in range(count):\n                if owner[k] != current:",
+                     "            for k in range(0):\n                if owner[k] != current:")],
 }
 
 
@@ -122,7 +125,6 @@ def main(argv=None):
 
     parts = {}
     with tempfile.TemporaryDirectory() as directory:
-        os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(directory, "numba"))
         modules = {name: _variant(name, edits, directory) for name, edits in VARIANTS.items()}
         build = 0 if model.parallel else 1
         for name, module in modules.items():
@@ -178,17 +180,18 @@ def main(argv=None):
     kick_bytes = n * (2 * 3 * 3 * f8 + 2 * 3 * f8 + 2 * f8 + 2 * 2 * f8 + 3 * f8 + f8)
     median = {k: v[0] for k, v in parts.items()}
     walk = median["pair_walk"]
-    gather_scatter = median["pair_walk_gather_scatter"] - walk
-    block_in_kernel = median["pair_kernel"] - median["pair_walk_gather_scatter"]
+    gather = median["pair_walk_gather"] - walk
+    block_in_kernel = median["block_alone"] / width * contacts
+    scatter = median["pair_kernel"] - median["pair_walk_gather"] - block_in_kernel
     result = {
         "threads": threads, "particles": n, "entries": entries, "entries_tested": tested,
-        "pair_contacts": contacts, "wall_contacts": wall_contacts,
+        "pair_contacts": contacts,
         "step_seconds": step_wall, "builds_per_step": builds_per_step,
         "sorts_per_step": sorts_per_step,
         "parts_seconds": {k: {"median": v[0], "min": v[1], "max": v[2]} for k, v in parts.items()},
         "ns_per_entry_tested_walk": walk / max(tested, 1) * 1e9,
-        "ns_per_contact_gather_scatter": gather_scatter / max(contacts, 1) * 1e9,
-        "ns_per_contact_block_in_kernel": block_in_kernel / max(contacts, 1) * 1e9,
+        "ns_per_contact_gather": gather / max(contacts, 1) * 1e9,
+        "ns_per_contact_scatter": scatter / max(contacts, 1) * 1e9,
         "ns_per_contact_block_alone": median["block_alone"] / width * 1e9,
         "pair_bytes_per_particle": pair_bytes / n, "kick_drift_bytes_per_particle": kick_bytes / n,
         "stream_gb_per_second": machine["stream_gb_per_second"],
@@ -211,13 +214,14 @@ def format_markdown(r):
     n = r["particles"]
     p = {k: v["median"] for k, v in r["parts_seconds"].items()}
     ns = lambda seconds: seconds / n * 1e9  # noqa: E731 (ns per particle-step)
+    contact = r["ns_per_contact_block_alone"] * 1e-9 * r["pair_contacts"]
     per_step = {
         "kick-drift (integration, list check)": p["kick_drift"],
         "pair pass: walk (row entries tested, gaps kept)": p["pair_walk"],
-        "pair pass: gather + scatter of the touching pairs":
-            p["pair_walk_gather_scatter"] - p["pair_walk"],
-        "pair pass: contact arithmetic (vectorised block)":
-            p["pair_kernel"] - p["pair_walk_gather_scatter"],
+        "pair pass: gather of the touching pairs' inputs":
+            p["pair_walk_gather"] - p["pair_walk"],
+        "pair pass: contact arithmetic (vectorised block)": contact,
+        "pair pass: scatter of the results": p["pair_kernel"] - p["pair_walk_gather"] - contact,
         "pair pass: spill sums of the chunks": max(0.0, p["pair_model"] - p["pair_kernel"]),
         "walls": p.get("walls", 0.0),
         "neighbour build (spread over the steps)": p["build"] * r["builds_per_step"],
@@ -235,10 +239,10 @@ def format_markdown(r):
         lines.append(f"| {name} | {ns(seconds):.1f} | {seconds / total:.0%} |")
     lines.append(f"| sum of the parts | {ns(total):.1f} | |")
     lines += ["",
-              f"- walk: {r['ns_per_entry_tested_walk']:.1f} ns per row entry tested; gather + "
-              f"scatter {r['ns_per_contact_gather_scatter']:.1f} ns and contact arithmetic "
-              f"{r['ns_per_contact_block_in_kernel']:.1f} ns per touching pair (the block loop "
-              f"alone on a full block: {r['ns_per_contact_block_alone']:.1f} ns per contact);",
+              f"- walk: {r['ns_per_entry_tested_walk']:.1f} ns per row entry tested; per touching "
+              f"pair: gather {r['ns_per_contact_gather']:.1f} ns, contact arithmetic "
+              f"{r['ns_per_contact_block_alone']:.1f} ns (the block loop alone), scatter "
+              f"{r['ns_per_contact_scatter']:.1f} ns;",
               f"- compulsory memory traffic: pair pass {r['pair_bytes_per_particle']:.0f} B and "
               f"kick-drift {r['kick_drift_bytes_per_particle']:.0f} B per particle-step; at the "
               f"measured stream bandwidth ({r['stream_gb_per_second']:.1f} GB/s) that is "
