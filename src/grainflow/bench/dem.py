@@ -68,7 +68,9 @@ def bench_bed(cells, tangential_model="A", fastmath=False, integrator="euler",
 
 
 def state_bytes(model):
-    """Bytes held in the model's per-particle arrays (state, lists, history, buffers)."""
+    """Bytes held in the model's per-particle arrays (state, lists, history, buffers; the
+    soft-sphere pair pass's spill buffers, 8 doubles per particle and thread chunk when it
+    runs in more than one chunk)."""
     total = sum(v.nbytes for v in model.particles.arrays().values())
     total += model.neighbor_list.nbytes  # the rows, the pairs and their springs, scratch
     for owner in (model, model.contacts):  # per-particle arrays of the model and its contacts
@@ -78,6 +80,9 @@ def state_bytes(model):
                 total += value.nbytes
             elif isinstance(value, PackedRows):
                 total += value.nbytes
+    forces = getattr(model.collisions, "forces", None)  # soft spheres: the chunks' spill sums
+    if forces is not None:
+        total += forces.spill.nbytes
     return total
 
 

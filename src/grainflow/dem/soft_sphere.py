@@ -16,8 +16,9 @@
   loop computes their contacts (vectorised by LLVM where the laws allow: four pairs per
   AVX2 instruction), and the scatter adds the results in the order gathered, which is the
   order of a single pass over the rows: the same bits as computing each contact in the walk
-  (``tests/unit/test_pair_kernel_blocks.py``), 8-12 % less time on the 100k bed
-  (docs/performance.md);
+  (``tests/unit/test_pair_kernel_blocks.py``); the pair kernel takes 8-12 % less time at
+  one thread on the 100k bed, the whole step at two threads changes within the machine's
+  drift (docs/performance.md);
 * particle-wall forces over the wall list (wall effective mass = particle mass).
 
 Skipped tests (exact). Every particle carries a path length ``s_i`` [m], the sum of its
