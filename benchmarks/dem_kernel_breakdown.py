@@ -25,7 +25,6 @@ removed is compiled on the first run (a minute or two).
 import argparse
 import importlib.util
 import json
-import math
 import os
 import platform
 import statistics
@@ -39,7 +38,7 @@ import numpy as np
 
 from grainflow.bench.dem import SIZES, bench_bed
 from grainflow.bench.machine import run_machine_bench
-from grainflow.dem.forces import body_arguments, pair_row_arguments, wall_arguments
+from grainflow.dem.forces import body_arguments, pair_row_arguments
 
 TEMPLATE = Path(__file__).resolve().parents[1] / "src/grainflow/dem/_force_kernels_template.py"
 LAWS = ("from grainflow.physics.contact.tangential import model_a_limited as tangential_law",
