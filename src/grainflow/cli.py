@@ -148,7 +148,7 @@ def _banner(config, sim, output, stop_time, args):
 
 def cmd_run(args):
     from grainflow.cases import build_simulation
-    from grainflow.simulation.simulation import RunStopped, summary_line
+    from grainflow.simulation.simulation import RunStopped
 
     _check_stop_time(args.stop_time)
     if args.restart and args.overwrite:
@@ -182,7 +182,7 @@ def cmd_run(args):
     except RunStopped as exc:
         print(_one_line(exc), file=sys.stderr)
         return exc.exit_code
-    print(summary_line(summary, output))
+    print(sim.summary_line(summary))
     return 0
 
 

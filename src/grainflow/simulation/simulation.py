@@ -95,8 +95,22 @@ class Simulation:
 
     ``grainflow.cases.build_simulation(config, output_dir, ...)`` builds the model of a case
     configuration and returns its Simulation; this class itself knows the model only through
-    its public face (``step``, ``dt``, ``time``, ``particles``, ``state``/checkpoint arrays,
-    ``COLUMNS``, the optional ``flow`` and ``fluid_fields``).
+    its public face:
+
+    required
+        ``step()`` (one step; raises ``InstabilityError`` when the run goes unstable),
+        ``dt`` [s], ``time`` [s], ``step_count``, ``diagnostics()`` (a dict, one row of
+        ``timeseries.csv``), ``state_dict()`` / ``load_state_dict(state)`` (the checkpoint's
+        arrays).
+    optional
+        ``COLUMNS`` (the time-series columns; default the DEM ones), ``particles`` (a
+        ``dem.particles.Particles``: snapshots to particles.h5, the packing fraction in the
+        summary), ``flow`` and ``fluid_fields()`` (fields to fluid.h5), ``substeps``,
+        ``timers``, ``work_per_step()`` (``(count, unit)`` of the progress rate; default the
+        particles times the sub-steps, "particle-steps"), ``summary_figures()`` (a dict added
+        to summary.json), ``summary_line(summary, output)`` (the line printed at the end),
+        ``plot(output_dir, title)`` (the summary plot, instead of the default time-series
+        panels).
 
     Parameters
     ----------
@@ -134,8 +148,9 @@ class Simulation:
                       f"{pour['bed_top']:.4g} m", file=self.stream, flush=True)
         self.resolved_toml = to_toml(config)
         flow = getattr(self.model, "flow", None)
+        particles = getattr(self.model, "particles", None)
         self.fingerprint = case_fingerprint(tomllib.loads(self.resolved_toml),
-                                            self.model.particles.count,
+                                            particles.count if particles is not None else 0,
                                             flow.grid if flow is not None else None)
         self.checkpoint_path = self.output / "checkpoint.npz"
         self.checkpoint_time = None  # simulated time of the last good checkpoint
@@ -147,12 +162,18 @@ class Simulation:
             prepare_run_directory(self.output, self.resolved_toml)
         dt = self.model.dt
         out = config.output
+        snapshot_interval = getattr(out, "snapshot_interval", 0.0)
+        checkpoint_interval = getattr(out, "checkpoint_interval", 0.0)
         self.every_timeseries = max(1, round(out.timeseries_interval / dt))
-        self.every_snapshot = max(1, round(out.snapshot_interval / dt)) if out.snapshot_interval else 0
-        self.every_checkpoint = max(1, round(out.checkpoint_interval / dt)) if out.checkpoint_interval else 0
+        self.every_snapshot = max(1, round(snapshot_interval / dt)) if snapshot_interval else 0
+        self.every_checkpoint = max(1, round(checkpoint_interval / dt)) if checkpoint_interval else 0
         self.end_step = self._step_at(config.time.end_time)
         metadata = {"config_toml": self.resolved_toml, "versions": json.dumps(collect_versions())}
-        self.snapshots = SnapshotWriter(self.output, metadata=metadata)
+        self.snapshots = None
+        if particles is not None:
+            self.snapshots = SnapshotWriter(self.output, metadata=metadata)
+        else:
+            self.every_snapshot = 0
         self.fields = None
         if hasattr(self.model, "fluid_fields") and config.fluid.snapshot_fields:
             self.fields = FieldWriter(self.output, self.model.flow.grid, metadata=metadata)
@@ -162,7 +183,8 @@ class Simulation:
         if getattr(out, "contact_trace", None):
             self._trace_contacts(out.contact_trace, restart)
         if restart:
-            self.snapshots.truncate_after_time(self.model.time + 0.5 * dt)
+            if self.snapshots is not None:
+                self.snapshots.truncate_after_time(self.model.time + 0.5 * dt)
             if self.fields is not None:
                 self.fields.truncate_after_time(self.model.time + 0.5 * dt)
             self.timeseries.truncate_after("step", self.model.step_count)
@@ -222,12 +244,13 @@ class Simulation:
         self.timeseries.append(self.model.diagnostics())
 
     def _snapshot(self):
-        p = self.model.particles
-        order = np.argsort(p.ident)
-        self.snapshots.write(self.model.time, self.model.step_count, {
-            "position": p.position[order], "velocity": p.velocity[order],
-            "angular_velocity": p.angular_velocity[order], "radius": p.radius[order],
-            "material": p.material[order], "ident": p.ident[order]})
+        if self.snapshots is not None:
+            p = self.model.particles
+            order = np.argsort(p.ident)
+            self.snapshots.write(self.model.time, self.model.step_count, {
+                "position": p.position[order], "velocity": p.velocity[order],
+                "angular_velocity": p.angular_velocity[order], "radius": p.radius[order],
+                "material": p.material[order], "ident": p.ident[order]})
         if self.fields is not None:
             self.fields.write(self.model.time, self.model.step_count, self.model.fluid_fields())
 
@@ -290,16 +313,29 @@ class Simulation:
                           f"{last}", 3)
 
     # ------------------------------------------------------------------ loop
-    def run(self, stop_time=None):
+    def work_per_step(self):
+        """``(count, unit)`` of the progress rate: the model's own ``work_per_step()``, else
+        its particles times its sub-steps in particle-steps."""
+        if hasattr(self.model, "work_per_step"):
+            return self.model.work_per_step()
+        particles = getattr(self.model, "particles", None)
+        count = particles.count if particles is not None else 0
+        return count * getattr(self.model, "substeps", 1), "particle-steps"
+
+    def run(self, stop_time=None, wall_limit=None):
         """Step to ``time.end_time`` (or ``stop_time``); returns the summary dict.
 
         Checkpoints: every ``output.checkpoint_interval`` of simulated time (if set), the
         first after ``output.checkpoint_first_wall`` seconds of wall time spent stepping and
         then every ``output.checkpoint_wall_interval``, at the end and on SIGINT/SIGTERM. An
         OSError while writing a checkpoint or an output stops the run (RunStopped, exit 1)
-        with the last good checkpoint in place."""
+        with the last good checkpoint in place. ``wall_limit`` [s]: stop (with a checkpoint,
+        ``completed`` false) after that much wall time spent stepping."""
         model = self.model
         out = self.config.output
+        first_wall = getattr(out, "checkpoint_first_wall", 0.0)
+        wall_interval = getattr(out, "checkpoint_wall_interval", math.inf)
+        progress_interval = getattr(out, "progress_interval", 10.0)
         stop_step = self.end_step
         if stop_time is not None:
             stop_step = min(stop_step, self._step_at(stop_time))
@@ -311,7 +347,7 @@ class Simulation:
         start_step = model.step_count
         rate_wall = rate_step = None  # from the end of the first step: without compilation
         next_checkpoint = math.inf
-        n = model.particles.count * getattr(model, "substeps", 1)  # particle steps per step
+        work, unit = self.work_per_step()
         if self.progress and model.step_count < stop_step:
             print("compiling kernels (the first step; cached for later runs) ...",
                   file=self.stream, flush=True)
@@ -326,9 +362,7 @@ class Simulation:
                 if rate_wall is None:
                     rate_wall = last_progress = now
                     rate_step = s
-                    first = out.checkpoint_first_wall
-                    next_checkpoint = now + (first if first > 0 else
-                                             out.checkpoint_wall_interval)
+                    next_checkpoint = now + (first_wall if first_wall > 0 else wall_interval)
                     if self.progress and now - start_wall > 1.0:
                         print(f"first step done after {now - start_wall:.0f} s (kernel "
                               f"compilation)", file=self.stream, flush=True)
@@ -339,21 +373,23 @@ class Simulation:
                 if (self.every_checkpoint and s % self.every_checkpoint == 0) or \
                         now >= next_checkpoint:
                     self._guarded("checkpoint", self.write_checkpoint)
-                    next_checkpoint = now + out.checkpoint_wall_interval
+                    next_checkpoint = now + wall_interval
                 if self._interrupted is not None:
                     self._guarded("checkpoint", self.write_checkpoint)
                     raise RunStopped(
                         f"run interrupted by signal {self._interrupted} at t = {model.time:.6g} s "
                         f"(step {s}); checkpoint {self.checkpoint_path}; continue with --restart",
                         130)
-                if self.progress and now - last_progress > out.progress_interval:
+                if wall_limit is not None and now - start_wall >= wall_limit:
+                    break
+                if self.progress and now - last_progress > progress_interval:
                     last_progress = now
                     done = s - rate_step
                     rate = done / (now - rate_wall) if done > 0 and now > rate_wall else 0.0
                     end = model.time + (stop_step - s) * model.dt
                     line = f"t = {model.time:.4g}/{end:.4g} s  step {s}"
                     if rate > 0:  # the ETA from the steps after the first (compilation)
-                        line += (f"  {rate * n:.3g} particle-steps/s  ETA "
+                        line += (f"  {rate * work:.3g} {unit}/s  ETA "
                                  f"{_format_duration((stop_step - s) / rate)}")
                     print(line, file=self.stream, flush=True)
         finally:
@@ -370,26 +406,34 @@ class Simulation:
 
     def _finish(self, wall, steps):
         model = self.model
-        p = model.particles
+        p = getattr(model, "particles", None)
+        work, unit = self.work_per_step()
         summary = dict(model.diagnostics())
-        summary.update({"case": self.config.name, "particles": p.count, "dt": model.dt,
-                        "collision_time": self.info["collision_time"], "wall_time": wall,
+        summary.update({"case": self.config.name, "dt": model.dt, "wall_time": wall,
                         "steps_this_run": steps,
-                        "particle_steps_per_second": p.count * getattr(model, "substeps", 1)
-                        * steps / wall if wall > 0 else 0.0,
+                        f"{unit.replace('-', '_')}_per_second": work * steps / wall
+                        if wall > 0 else 0.0,
                         "completed": model.step_count >= self.end_step,
-                        "timers": dict(model.timers)})
-        g = np.asarray(self.config.gravity, float)
-        if np.any(g != 0) and p.count:
+                        "timers": dict(getattr(model, "timers", {}))})
+        if p is not None:
+            summary["particles"] = p.count
+        if "collision_time" in self.info:
+            summary["collision_time"] = self.info["collision_time"]
+        g = np.asarray(getattr(self.config, "gravity", (0.0, 0.0, 0.0)), float)
+        if np.any(g != 0) and p is not None and p.count:
             try:
                 summary["packing_fraction"] = packing_fraction(
                     p.position, p.radius, self.config.domain.lower, self.config.domain.upper,
                     vertical_axis=vertical_axis(g))
             except ValueError:
                 pass
+        if hasattr(model, "summary_figures"):
+            summary.update(model.summary_figures())
         self._guarded("summary", atomic_write_text, self.output / "summary.json",
                       json.dumps(summary, indent=2))
-        if self.config.output.plot:
+        if self.config.output.plot and hasattr(model, "plot"):
+            self._guarded("plot", model.plot, self.output, self.config.name)
+        elif self.config.output.plot:
             extra = []
             if hasattr(self.model, "flow"):  # coupled: pressure drop and bed height
                 probes = [(q.name, q.point) for q in getattr(self.config, "probes", [])]
@@ -404,8 +448,16 @@ class Simulation:
         return summary
 
 
+    def summary_line(self, summary):
+        """The line printed at the end of the run: the model's own ``summary_line``, else
+        the DEM / CFD-DEM line (``summary_line``)."""
+        if hasattr(self.model, "summary_line"):
+            return self.model.summary_line(summary, self.output)
+        return summary_line(summary, self.output)
+
+
 def summary_line(summary, output):
-    """One line for the end of a run."""
+    """One line for the end of a DEM or CFD-DEM run."""
     packing = summary.get("packing_fraction")
     state = "finished" if summary["completed"] else "stopped"
     return (f"grainflow: {summary['case']} {state} at t = {summary['time']:.4g} s: "
