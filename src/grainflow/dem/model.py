@@ -37,9 +37,12 @@ neither has moved its half since, so it cannot touch: the list is exact as with 
 Slow beads in a dense bed get short rows, fast ones (which set when a uniform list goes
 stale) a skin that lasts about tau. With ``skin_min = skin`` it is the uniform list.
 
-The particle count is fixed for the life of a model: every kernel takes arrays whose first
-axis is the particle count, so room for ghost particles (rows past the owned ones) would
-need a count argument in each of them, and is not provided.
+The particle count is fixed for the life of a model: the neighbour lists, the contact state
+and the thread chunks are sized to it at construction. ``Particles`` itself is resizable
+(``append``, ``remove``) and keeps room for ghost rows behind the owned ones
+(``set_ghosts``, ``with_ghosts``); the model integrates and pairs the owned rows only
+(``particles.position`` etc., views of exactly the particle count), and a checkpoint
+stores those.
 """
 
 import math
