@@ -19,6 +19,7 @@ LAYERS = (
     ("grainflow", "registry", "errors", "data"),   # base: version, registries, errors, data
     ("physics",),                                  # pointwise laws
     ("numerics",),                                 # grids, fields, operators, solvers, lists
+    ("parallel",),                                 # ranks: communicator, blocks, halos
     ("io",),                                       # file formats
     ("dem", "fluid"),                              # the two engines
     ("coupling",),                                 # schemes between the engines

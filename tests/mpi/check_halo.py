@@ -1,0 +1,103 @@
+"""Run under ``mpiexec -n N``: the halo exchange and its reverse on every decomposition of N
+ranks of a small grid, against the serial answer computed on every rank.
+
+Checks (each rank, every case): ``fill`` gives exactly the ghost values of the whole grid
+padded by wrapping on periodic axes (ghosts at non-periodic boundaries untouched);
+``reverse_add`` of deposits placed by their owning rank (stencils reaching up to the halo
+width into the neighbours) gives the serial deposition to round-off, and the deposited total
+is conserved. Prints "ok <cases>" on rank 0 and exits 0, or raises.
+"""
+
+import itertools
+import sys
+
+import numpy as np
+
+from grainflow.parallel.communicator import MPICommunicator, global_sum
+from grainflow.parallel.decomposition import BlockDecomposition, all_dims
+from grainflow.parallel.halo import HaloExchange
+
+SHAPE = (7, 6, 5)
+#: summation order differs between ranks (a cell may get contributions from up to 8 blocks);
+#: the measured difference is ~1e-16 on values of order 1: this bound is ~20 x that
+ROUND_OFF = 2e-15
+
+
+def reference_fill(g, h, periodic):
+    out = np.full((g.shape[0],) + tuple(n + 2 * h for n in g.shape[1:]), np.nan)
+    padded = np.pad(g, ((0, 0),) + ((h, h),) * 3, mode="wrap")
+    keep = np.ones(padded.shape, bool)
+    for a in range(3):
+        if not periodic[a]:
+            index = [slice(None)] * 4
+            index[1 + a] = slice(0, h)
+            keep[tuple(index)] = False
+            index[1 + a] = slice(-h, None)
+            keep[tuple(index)] = False
+    out[keep] = padded[keep]
+    return out, keep
+
+
+def deposits(rng, count, h):
+    cells = np.stack([rng.integers(0, n, count) for n in SHAPE], axis=1)
+    offsets = rng.integers(-h, h + 1, (count, 3))
+    return cells, offsets, rng.random((count, 2))
+
+
+def main():
+    comm = MPICommunicator()
+    cases = 0
+    for dims, periodic, h in itertools.product(all_dims(comm.size),
+                                               itertools.product((False, True), repeat=3),
+                                               (1, 2)):
+        if any(SHAPE[a] < dims[a] * h for a in range(3)):
+            continue
+        decomposition = BlockDecomposition(SHAPE, dims, periodic)
+        halo = HaloExchange(decomposition, comm, h)
+        rng = np.random.default_rng(cases)
+        g = rng.random((2,) + SHAPE)
+        data = halo.scatter(g)  # scatter = place the block, then fill
+        ref, keep = reference_fill(g, h, periodic)
+        (x0, x1), (y0, y1), (z0, z1) = halo.block
+        window = ref[:, x0:x1 + 2 * h, y0:y1 + 2 * h, z0:z1 + 2 * h]
+        known = keep[:, x0:x1 + 2 * h, y0:y1 + 2 * h, z0:z1 + 2 * h]
+        if not np.array_equal(data[known], window[known]):
+            raise AssertionError(f"fill differs: dims {dims} periodic {periodic} h {h} "
+                                 f"rank {comm.rank}")
+        # reverse: each deposit made by the rank owning its cell, into cell + offset
+        cells, offsets, values = deposits(rng, 400, h)
+        owners = decomposition.owner_of_cells(cells)
+        local = np.zeros(halo.local_shape(2))
+        serial = np.zeros((2,) + SHAPE)
+        inside_total = np.zeros(2)
+        for cell, offset, value, owner in zip(cells, offsets, values, owners):
+            target = cell + offset
+            wrapped = [target[a] % SHAPE[a] if periodic[a] else target[a] for a in range(3)]
+            if all(0 <= wrapped[a] < SHAPE[a] for a in range(3)):
+                serial[:, wrapped[0], wrapped[1], wrapped[2]] += value
+                inside_total += value
+            if owner == comm.rank:
+                lo = np.array([x0, y0, z0])
+                i, j, k = target - lo + h
+                local[:, i, j, k] += value
+        before = global_sum(comm, local.sum(axis=(1, 2, 3)))
+        halo.reverse_add(local)
+        after = global_sum(comm, local.sum(axis=(1, 2, 3)))
+        if not np.allclose(after, before, rtol=ROUND_OFF, atol=0.0):
+            raise AssertionError(f"reverse_add does not conserve: {before} -> {after}")
+        whole = halo.gather(local)
+        if comm.rank == 0:
+            error = np.abs(whole - serial).max()
+            if error > ROUND_OFF * max(1.0, np.abs(serial).max()):
+                raise AssertionError(f"reverse_add differs by {error:.3g}: dims {dims} "
+                                     f"periodic {periodic} h {h}")
+            if not np.allclose(whole.sum(axis=(1, 2, 3)), inside_total, rtol=ROUND_OFF):
+                raise AssertionError("deposits inside the domain not conserved")
+        cases += 1
+    if comm.rank == 0:
+        print(f"ok {cases}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,93 @@
+"""The block decomposition on one process: the rank layout, the automatic split, the
+particle-weighted split positions, and the halo exchange of one rank against numpy's
+wrapped padding."""
+
+import numpy as np
+import pytest
+
+from grainflow.parallel.decomposition import (BlockDecomposition, DecompositionError,
+                                              automatic_dims, even_splits, imbalance,
+                                              parse_dims, weighted_splits)
+from grainflow.parallel.halo import HaloExchange
+
+
+def test_rank_order_is_row_major_and_blocks_tile_the_grid():
+    d = BlockDecomposition((10, 7, 5), (2, 3, 1), (True, False, False))
+    owned = np.zeros(d.shape, int)
+    for rank in range(d.size):
+        assert d.rank_of(d.coordinates(rank)) == rank
+        (x0, x1), (y0, y1), (z0, z1) = d.block(rank)
+        owned[x0:x1, y0:y1, z0:z1] += 1
+        cells = np.argwhere(np.ones((x1 - x0, y1 - y0, z1 - z0))) + [x0, y0, z0]
+        assert np.all(d.owner_of_cells(cells) == rank)
+    assert np.all(owned == 1)
+    assert d.coordinates(4) == (0, 1, 1) or d.dims[2] == 1
+    # periodic x wraps, y does not
+    assert d.neighbour(0, 0, -1) == d.rank_of((1, 0, 0))
+    assert d.neighbour(0, 1, -1) is None
+    assert d.neighbour(0, 2, +1) is None
+
+
+def test_automatic_dims_cut_the_fewest_faces():
+    # a long channel: split along its length first
+    assert automatic_dims(4, (64, 16, 16)) == (4, 1, 1)
+    assert automatic_dims(4, (32, 32, 8)) == (2, 2, 1)
+    assert automatic_dims(1, (3, 3, 3)) == (1, 1, 1)
+    with pytest.raises(DecompositionError, match="allowed at most"):
+        automatic_dims(5, (2, 2, 1), min_cells=1)
+
+
+def test_even_and_weighted_splits():
+    assert even_splits(10, 3) == (0, 4, 7, 10)
+    # a bed in the lower half: weights 10 per line below 20, 0 above, 4 parts
+    w = np.r_[np.full(20, 10.0), np.zeros(20)]
+    s = weighted_splits(w, 4)
+    assert s == (0, 5, 10, 15, 40)
+    loads = np.add.reduceat(w, s[:-1])
+    assert imbalance(loads) == 0.0
+    # the minimum width moves a cut only as far as needed
+    s = weighted_splits(np.r_[100.0, np.zeros(9)], 3, min_cells=2)
+    assert s == (0, 2, 4, 10)
+    # a random profile: every part within one grid line's weight of the ideal
+    rng = np.random.default_rng(3)
+    w = rng.random(200)
+    for parts in (2, 3, 7):
+        s = weighted_splits(w, parts)
+        loads = np.add.reduceat(w, s[:-1])
+        assert np.max(np.abs(loads - w.sum() / parts)) <= w.max()
+
+
+def test_weighted_decomposition_balances_a_bed():
+    counts = np.zeros((16, 8, 8))
+    counts[:, :, :3] = 1.0  # particles fill the lowest 3 of 8 layers
+    even = BlockDecomposition.automatic(2, counts.shape, dims=(1, 1, 2))
+    weighted = BlockDecomposition.automatic(2, counts.shape, dims=(1, 1, 2), weights=counts)
+    assert imbalance(even.loads(counts)) == 1.0
+    assert imbalance(weighted.loads(counts)) <= 1.0 / 3.0 + 1e-12
+
+
+def test_parse_dims_errors_name_the_value_and_what_is_allowed():
+    assert parse_dims("2,1,1", 2) == (2, 1, 1)
+    assert parse_dims("auto", 2) is None
+    with pytest.raises(DecompositionError, match="makes 4 blocks for 2 ranks"):
+        parse_dims("2,2,1", 2)
+    with pytest.raises(DecompositionError, match="three integers"):
+        parse_dims("2x1", 2)
+
+
+@pytest.mark.parametrize("periodic", [(True, True, True), (True, False, True),
+                                      (False, False, False)])
+@pytest.mark.parametrize("h", [1, 2])
+def test_one_rank_halo_is_wrapped_padding(periodic, h):
+    g = np.random.default_rng(0).random((3, 5, 4, 3))
+    halo = HaloExchange(BlockDecomposition((5, 4, 3), (1, 1, 1), periodic), halo=h)
+    data = halo.scatter(g)
+    ref = np.pad(g, ((0, 0),) + ((h, h),) * 3, mode="wrap")
+    keep = np.ones(ref.shape, bool)
+    for a in range(3):
+        if not periodic[a]:
+            index = [slice(None)] * 4
+            index[1 + a] = np.r_[0:h, ref.shape[1 + a] - h:ref.shape[1 + a]]
+            keep[tuple(index)] = False
+    assert np.array_equal(data[keep], ref[keep])
+    assert np.array_equal(halo.gather(data), g)

@@ -1,0 +1,42 @@
+"""The MPI halo exchange on 1, 2, 3 and 4 ranks (oversubscribed on a small machine): every
+decomposition of each rank count against the serial answer (``tests/mpi/check_halo.py``).
+
+Needs mpi4py and an MPI runtime (``pip install 'grainflow[mpi]'``; the test extra brings
+them); the ranks start from the ``mpiexec`` installed beside this Python.
+"""
+
+import os
+import pathlib
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+pytest.importorskip("mpi4py", reason="MPI tests need the mpi extra: pip install "
+                                     "'grainflow[mpi]'")
+
+SCRIPTS = pathlib.Path(__file__).parents[1] / "mpi"
+
+
+def mpiexec():
+    here = pathlib.Path(sys.executable).parent
+    found = shutil.which("mpiexec", path=str(here)) or shutil.which("mpiexec")
+    if found is None:
+        pytest.fail("mpi4py is installed but no mpiexec was found beside it or on PATH")
+    return found
+
+
+def run_ranks(n, script, timeout=300):
+    env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    result = subprocess.run([mpiexec(), "-n", str(n), sys.executable, str(SCRIPTS / script)],
+                            capture_output=True, text=True, timeout=timeout, env=env)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-4000:]
+    return result.stdout
+
+
+@pytest.mark.parametrize("ranks", [1, 2, 3, 4])
+def test_halo_exchange_matches_serial(ranks):
+    out = run_ranks(ranks, "check_halo.py")
+    cases = int(out.split("ok")[-1].split()[0])
+    assert cases > 0
