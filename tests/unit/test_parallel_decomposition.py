@@ -8,7 +8,9 @@ import pytest
 from grainflow.parallel.decomposition import (BlockDecomposition, DecompositionError,
                                               automatic_dims, even_splits, imbalance,
                                               parse_dims, weighted_splits)
+from grainflow.numerics.poisson import PoissonSolver
 from grainflow.parallel.halo import HaloExchange
+from grainflow.parallel.pressure import DistributedPoissonSolver
 
 
 def test_rank_order_is_row_major_and_blocks_tile_the_grid():
@@ -91,3 +93,26 @@ def test_one_rank_halo_is_wrapped_padding(periodic, h):
             keep[tuple(index)] = False
     assert np.array_equal(data[keep], ref[keep])
     assert np.array_equal(halo.gather(data), g)
+
+
+def test_one_rank_pressure_solve_is_the_serial_mgpcg():
+    """On one rank the balanced preconditioner is the serial V-cycle plus the constants'
+    correction (zero on a zero-mean residual): same iterations, same solution to round-off."""
+    rng = np.random.default_rng(1)
+    faces = (np.linspace(0, 1, 13), np.cumsum(np.r_[0, rng.uniform(0.5, 1.5, 10)]),
+             np.linspace(0, 2, 9))
+    periodic = (True, False, True)
+    shape = tuple(f.size - 1 for f in faces)
+    eps, rhs = rng.uniform(0.4, 1.0, shape), rng.standard_normal(shape)
+    serial = PoissonSolver(faces, periodic, method="mgpcg")
+    serial.set_coefficient(eps)
+    reference, info = serial.solve(rhs, tolerance=1e-11)
+    solver = DistributedPoissonSolver(faces, periodic, BlockDecomposition(shape, (1, 1, 1),
+                                                                          periodic))
+    solver.set_coefficient(eps)
+    phi = rng.standard_normal(shape)
+    assert np.abs(solver.apply_integrated(phi) - serial.apply(phi) * serial.volume).max() \
+        < 1e-13
+    x, dinfo = solver.solve(rhs, tolerance=1e-11)
+    assert dinfo["iterations"] == info["iterations"]
+    assert np.abs(x - reference).max() <= 1e-12 * np.abs(reference).max()

@@ -27,9 +27,10 @@ def mpiexec():
     return found
 
 
-def run_ranks(n, script, timeout=300):
+def run_ranks(n, script, *options, timeout=300):
     env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1")
-    result = subprocess.run([mpiexec(), "-n", str(n), sys.executable, str(SCRIPTS / script)],
+    result = subprocess.run([mpiexec(), "-n", str(n), sys.executable, str(SCRIPTS / script),
+                             *options],
                             capture_output=True, text=True, timeout=timeout, env=env)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-4000:]
     return result.stdout
@@ -40,3 +41,10 @@ def test_halo_exchange_matches_serial(ranks):
     out = run_ranks(ranks, "check_halo.py")
     cases = int(out.split("ok")[-1].split()[0])
     assert cases > 0
+
+
+@pytest.mark.parametrize("ranks", [1, 2, 3, 4])
+def test_distributed_pressure_solve_matches_serial(ranks):
+    # four ranks oversubscribe the two-core CI machine: the rib channel case alone there
+    out = run_ranks(ranks, "check_pressure.py", *(["--quick"] if ranks > 3 else []))
+    assert int(out.split("ok")[-1].split()[0]) > 0

@@ -771,6 +771,15 @@ class PoissonSolver:
         x += _apply_along(lev.prolong, xc)
         return lev.smooth(x, b, self.smoothing_sweeps, reverse=True)
 
+    def precondition(self, residual):
+        """One symmetric multigrid V-cycle on the integrated residual ``residual`` (shape
+        ``(n_x, n_y, n_z)``, [phi units m]): an approximation of ``A^+ residual`` of eq. (2)
+        with zero mean over the open cells, the preconditioner of the MG-PCG iteration (and
+        the block solve of ``parallel.pressure``)."""
+        if self._levels is None:
+            self._build_levels()
+        return self._precondition(np.ascontiguousarray(residual, np.float64))
+
     def _precondition(self, r):
         z = self._vcycle(0, r)
         if self.blocked:  # the constants over the open cells; blocked cells stay zero

@@ -197,9 +197,10 @@ class HaloExchange:
 
     def gather(self, data, root=0):
         """The whole grid's interior ``(components, n_x, n_y, n_z)`` on ``root`` (None on
-        the other ranks), from every rank's ``data``."""
-        pieces = self.comm.gather((self.block, np.ascontiguousarray(self.interior(data))),
-                                  root=root)
+        the other ranks), from every rank's ``data``: its field with halo
+        (``local_shape``) or its cells alone ``(components,) + block_shape``."""
+        own = data if tuple(data.shape[1:]) == tuple(self.block_shape) else self.interior(data)
+        pieces = self.comm.gather((self.block, np.ascontiguousarray(own)), root=root)
         if pieces is None:
             return None
         out = np.empty((data.shape[0],) + tuple(self.decomposition.shape))
