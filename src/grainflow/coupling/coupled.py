@@ -331,12 +331,11 @@ class CoupledModel:
         if full and self.point_forces is not None:  # last step's mean extra forces, explicit
             values[:, 1:4] -= self.point_forces.exchange_force(p, self.dem.dt)
         density = self.mapper.deposit_density(p.position, values)
-        flow.drag_coefficient[...] = density[0]
-        flow.momentum_source[...] = density[1:4]
+        flow.set_momentum_exchange(density[1:4], drag_coefficient=density[0])
         if corrected:  # + filter(K u^n - D[c a u_p^n]): the fluid gets the reaction
-            flow.momentum_source[...] += conservative_filter(
+            flow.add_momentum_source(conservative_filter(
                 density[0][None] * flow.velocity.interior - density[4:],
-                flow.grid.cell_volumes, flow.periodic)
+                flow.grid.cell_volumes, flow.periodic))
 
     def _ramp_inflow(self):
         """Scale the Inflow faces for the coming step (``inflow_ramp_time``)."""
@@ -391,7 +390,7 @@ class CoupledModel:
         if implicit:
             self._implicit_exchange()
         elif self.mode != "one-way":  # the impulse of the last fluid step's sub-steps
-            flow.momentum_source[...] = -self.pending_source * (self.pending_dt / self.cycle_dt)
+            flow.set_momentum_exchange(-self.pending_source * (self.pending_dt / self.cycle_dt))
         self.timings["coupling"] += time.perf_counter() - t0
         t0 = time.perf_counter()
         u_old = flow.velocity.interior.copy()

@@ -220,6 +220,7 @@ class FlowSolver:
         self.projection = Projection(grid, self.periodic, fluid_fraction, pressure_method,
                                      pressure_tolerance, boundary_conditions, pressure_model,
                                      interpolation, self.blocked)
+        self._fluid_fraction = self.projection.eps
         self.pressure_bcs = pressure_conditions(self.periodic)
         self.implicit_axis = self._choose_implicit_axis(implicit_axis)
         if les is None or isinstance(les, str):
@@ -275,8 +276,28 @@ class FlowSolver:
     # ------------------------------------------------------------------ set-up
     @property
     def fluid_fraction(self):
-        """Cell fluid fraction eps, (nx, ny, nz) [-] (None on the incompressible path)."""
-        return self.projection.eps
+        """Cell fluid fraction eps, (nx, ny, nz) [-] (None on the incompressible path): the
+        solver's own state, set by :meth:`set_fluid_fraction` (the projection holds the
+        coefficients derived from it)."""
+        return self._fluid_fraction
+
+    def _store_fluid_fraction(self, fluid_fraction):
+        """Keep eps (a copy) and hand it to the projection (face values, coefficients)."""
+        self.projection.set_eps(fluid_fraction)
+        self._fluid_fraction = self.projection.eps
+
+    def set_momentum_exchange(self, source, drag_coefficient=None):
+        """The particles' momentum exchange of the next step: the explicit source
+        ``source`` (3, nx, ny, nz) [N/m^3] and, when given, the implicit sink coefficient
+        ``drag_coefficient`` K (nx, ny, nz) [kg/(m^3 s)] (the momentum equation gains
+        ``(source - K u) / rho``)."""
+        self.momentum_source[...] = source
+        if drag_coefficient is not None:
+            self.drag_coefficient[...] = drag_coefficient
+
+    def add_momentum_source(self, source):
+        """Add ``source`` (3, nx, ny, nz) [N/m^3] to the explicit momentum source."""
+        self.momentum_source += source
 
     @property
     def pressure_model(self):
@@ -379,13 +400,13 @@ class FlowSolver:
         if self.blocked is not None:  # a solid cell holds no particles (its eps is unused)
             fluid_fraction = np.where(self.blocked.mask, 1.0, fluid_fraction)
         if initial:
-            self.projection.set_eps(fluid_fraction)
+            self._store_fluid_fraction(fluid_fraction)
             self._eps_previous = self.fluid_fraction.copy()
             self._refresh_bcs()
             return
         self._eps_previous = self.fluid_fraction.copy() if self._eps_previous is None \
             else self._eps_previous
-        self.projection.set_eps(fluid_fraction)
+        self._store_fluid_fraction(fluid_fraction)
         if any(isinstance(self.user_bcs.face(a, s), Inflow) for a in range(3)
                for s in range(2)):
             self._refresh_bcs()
@@ -708,7 +729,7 @@ class FlowSolver:
         h = state["h_previous"]
         self._h_previous = None if h.size == 0 else np.array(h)
         if state["eps"].size:
-            self.projection.set_eps(state["eps"])
+            self._store_fluid_fraction(state["eps"])
             self._eps_previous = self.fluid_fraction.copy()
             self._refresh_bcs()
         t, n, dtp, extra = state["scalars"]
