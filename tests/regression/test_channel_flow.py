@@ -1,13 +1,15 @@
 """Channel-flow driver (grainflow.validation.channel_flow) at tiny sizes: exact restart from
-its checkpoint and the laminar Poiseuille steady state."""
+its checkpoint (also after a wall limit, the stop file, and from a checkpoint of the driver's
+own format), the clipped last step, the laminar Poiseuille steady state."""
 
 import json
 
 import numpy as np
 import pytest
 
-from grainflow.validation.channel_flow import (CHECKPOINT, ChannelConfig, ChannelRun,
-                                               wall_shear, write_outputs)
+from grainflow.validation.channel_flow import (CHECKPOINT, SERIES_NAMES, STOP_FILE,
+                                               ChannelConfig, ChannelRun, wall_shear,
+                                               write_outputs)
 
 
 def _tiny(**kw):
@@ -139,3 +141,70 @@ def test_stored_record_gives_the_run_statistics_and_the_study(tmp_path):
     assert abs(dns["bulk_velocity"] - 15.68) < 0.01
     assert dns["cf"] == 2.0 / dns["bulk_velocity"] ** 2
     assert m["cf_error_dns"] == m["cf_nominal"] / dns["cf"] - 1.0
+
+
+def _same_run(a, b):
+    """The states, statistics and series (but the wall seconds) of two runs are equal."""
+    sa, sb = a.solver, b.solver
+    assert sb.steps == sa.steps and sb.time == sa.time
+    np.testing.assert_array_equal(sb.velocity.data, sa.velocity.data)
+    np.testing.assert_array_equal(sb.pressure, sa.pressure)
+    for fa, fb in zip(sa.face_velocity, sb.face_velocity):
+        np.testing.assert_array_equal(fb, fa)
+    np.testing.assert_array_equal(b.stats, a.stats)
+    np.testing.assert_array_equal(b.samples, a.samples)
+    np.testing.assert_array_equal(np.array(b.series)[:, :-1], np.array(a.series)[:, :-1])
+
+
+def _csv_without_wall(path):
+    return [line.rsplit(",", 1)[0] for line in path.read_text().splitlines()]
+
+
+def test_restart_after_a_wall_limit_and_the_stop_file_is_the_straight_run(tmp_path):
+    # the end time is no multiple of the CFL steps: the last step is clipped onto it
+    cfg = _tiny(end_time=0.1789)
+    straight = ChannelRun(tmp_path / "straight", cfg, progress=False)
+    assert straight.advance() == "end_time"
+    assert abs(straight.time - cfg.end_time) < 1e-12
+    dts = np.array(straight.series)[:, 2]
+    assert straight.steps > 10 and dts[:-1].min() < dts[:-1].max()  # a varying CFL step
+    assert dts[-1] < dts[:-1].min()  # and the last one clipped
+    split = ChannelRun(tmp_path / "split", _tiny(end_time=0.1789), progress=False)
+    assert split.advance(wall_limit=0.0) == "wall_limit" and split.steps == 1
+    split = ChannelRun(tmp_path / "split", progress=False)  # a new process would do this
+    assert split.resumed and split.steps == 1
+    assert split.advance(steps=4) == "steps" and split.steps == 5
+    (tmp_path / "split" / STOP_FILE).touch()  # the stop file: no step taken
+    split = ChannelRun(tmp_path / "split", progress=False)
+    assert split.advance() == "stop requested" and split.steps == 5
+    (tmp_path / "split" / STOP_FILE).unlink()
+    split = ChannelRun(tmp_path / "split", progress=False)
+    assert split.advance() == "end_time"
+    _same_run(straight, split)
+    # timeseries.csv holds the series: the same rows as the straight run's
+    rows = _csv_without_wall(tmp_path / "split" / "timeseries.csv")
+    assert rows == _csv_without_wall(tmp_path / "straight" / "timeseries.csv")
+    assert rows[0] == ",".join(SERIES_NAMES[:-1]) and len(rows) == 1 + len(straight.series)
+    summary = json.loads((tmp_path / "split" / "summary.json").read_text())
+    assert summary["completed"] and summary["step"] == straight.steps
+
+
+def test_a_checkpoint_of_the_own_format_resumes(tmp_path):
+    # a run folder of a checkpoint without the run loop's entries (config_toml, fingerprint),
+    # as the channel driver wrote before it ran through Simulation, continues bit for bit
+    straight = ChannelRun(tmp_path / "straight", _tiny(), progress=False)
+    straight.advance(steps=6)
+    split = ChannelRun(tmp_path / "split", _tiny(), progress=False)
+    split.advance(steps=3)
+    path = tmp_path / "split" / CHECKPOINT
+    with np.load(path) as data:
+        own = {k: data[k] for k in data.files if k not in ("config_toml", "fingerprint")}
+    np.savez(path, **own)
+    for name in ("config.toml", "versions.json", "summary.json"):
+        (tmp_path / "split" / name).unlink()
+    resumed = ChannelRun(tmp_path / "split", progress=False)
+    assert resumed.resumed and resumed.steps == 3
+    assert not (tmp_path / "split" / "config.toml").exists()  # reading writes nothing
+    resumed.advance(steps=3)
+    _same_run(straight, resumed)
+    assert (tmp_path / "split" / "config.toml").exists()

@@ -6,6 +6,12 @@ writes exactly the rows and snapshots the uninterrupted run would. The end (``ti
 (``--restart --set time.dt=...`` after a CFL stop): it then ends at the same simulated
 time, the steps after the checkpoint numbered on from the checkpoint's step.
 
+A model whose step varies (``variable_dt = True``: a CFL-adapted fluid step) has its
+schedules given in its own steps (``output.timeseries_steps``, ``snapshot_steps``,
+``checkpoint_steps``) and its end tested by time: it steps with ``step(until)``, which clips
+the last step so that the run ends at the end time (:class:`RunSettings` is the
+configuration of such a model that is not a case).
+
 Run directory layout::
 
     config.toml        resolved configuration (rerun with ``grainflow run config.toml``)
@@ -17,12 +23,14 @@ Run directory layout::
     summary.png        time-series plot;  summary.json  final figures
 """
 
+import dataclasses
 import json
 import math
 import signal
 import sys
 import time as _time
 import tomllib
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -38,10 +46,79 @@ from grainflow.io.rundir import atomic_write_text, clear_run, collect_versions, 
     existing_run_files, prepare_run_directory
 from grainflow.io.snapshots import SnapshotWriter
 from grainflow.io.timeseries import TimeSeriesWriter
-from grainflow.simulation.checkpoint import CheckpointError, case_fingerprint, \
+from grainflow.simulation.checkpoint import META_KEYS, CheckpointError, case_fingerprint, \
     fingerprint_differences, fingerprint_from_checkpoint, load_checkpoint, save_checkpoint
 
 COLUMNS = DEM_COLUMNS
+
+#: a variable-dt model has reached a time once its own time is within this of it [s]
+END_TOLERANCE = 1e-12
+
+
+@dataclasses.dataclass
+class RunTime:
+    """The ``time`` table of :class:`RunSettings`: the end time of the run [s]."""
+
+    end_time: float
+
+
+@dataclasses.dataclass
+class RunOutput:
+    """The ``output`` table of :class:`RunSettings`; schedules in the model's steps.
+
+    Parameters
+    ----------
+    timeseries_steps : int
+        A row of ``timeseries.csv`` every this many steps.
+    timeseries_at_ends : bool
+        Also a row at step 0 and at the end of the run (off: the schedule's rows only).
+    checkpoint_steps : int
+        A checkpoint every this many steps (0: none on a step schedule).
+    checkpoint_first_wall, checkpoint_wall_interval : float
+        The first checkpoint after this much wall time spent stepping, then one every
+        ``checkpoint_wall_interval`` [s].
+    progress_interval : float
+        A progress line every this much wall time [s].
+    stop_file : str or None
+        The run stops with a checkpoint (``completed`` false) before the next step once a
+        file of this name is in the run folder.
+    plot : bool
+        The model's ``plot`` at the end.
+    """
+
+    timeseries_steps: int = 1
+    timeseries_at_ends: bool = True
+    checkpoint_steps: int = 0
+    checkpoint_first_wall: float = 300.0
+    checkpoint_wall_interval: float = 300.0
+    progress_interval: float = 10.0
+    stop_file: str | None = None
+    plot: bool = False
+
+
+@dataclasses.dataclass
+class RunSettings:
+    """What :class:`Simulation` reads of a configuration, for a model that is no case
+    (``grainflow.cases``): the name and kind (in the checkpoint's fingerprint), the end, the
+    output schedules, and the model's own parameters (a dataclass; written to config.toml).
+
+    Parameters
+    ----------
+    name : str
+        The run's name (summary.json's ``case``).
+    kind : str
+        The kind of model.
+    time : RunTime
+    output : RunOutput
+    model : dataclass instance
+        The model's own configuration, for config.toml only.
+    """
+
+    name: str
+    kind: str
+    time: RunTime
+    output: RunOutput
+    model: object = None
 
 
 class RunDirectoryError(ConfigError):
@@ -110,14 +187,25 @@ class Simulation:
         particles times the sub-steps, "particle-steps"), ``summary_figures()`` (a dict added
         to summary.json), ``summary_line(summary, output)`` (the line printed at the end),
         ``plot(output_dir, title)`` (the summary plot, instead of the default time-series
-        panels).
+        panels), ``progress_text()`` (appended to each progress line).
+    variable dt
+        ``variable_dt = True``: the step varies (``dt`` is the next one); the model steps
+        with ``step(until)``, ``until`` [s] the time the step may not pass (the last step of
+        the run clipped to end on it); the schedules are in the model's steps
+        (``output.timeseries_steps``, ``snapshot_steps``, ``checkpoint_steps``) and the run
+        has reached a time ``t`` once ``time >= t - END_TOLERANCE``.
+
+    A model without particles writes and reads its checkpoint without particle arrays; one
+    written by the model's own code before it ran here (no ``config_toml``, no fingerprint)
+    is continued without the fingerprint check.
 
     Parameters
     ----------
-    config : grainflow.config.CaseConfig or grainflow.cases.coupled_config.CoupledCaseConfig
-        The case: its ``time`` and ``output`` tables give the end and the schedules.
+    config : CaseConfig, CoupledCaseConfig or RunSettings
+        The case (``grainflow.config``, ``grainflow.cases.coupled_config``) or the settings
+        of another model: its ``time`` and ``output`` tables give the end and the schedules.
     output_dir : str or Path
-    model : DEMModel or CoupledModel
+    model : DEMModel, CoupledModel or a model with the face above
         The built model (``grainflow.cases.build``).
     info : dict, optional
         The builder's notes: ``warnings`` (printed with the progress), ``pour`` (the poured
@@ -125,7 +213,13 @@ class Simulation:
     restart : bool
         Continue from ``output_dir/checkpoint.npz``.
     progress : bool
-        Print progress lines to stderr.
+        Print progress lines to ``stream`` (default stderr).
+
+    Attributes
+    ----------
+    stop_reason : str or None
+        Why the last ``run`` returned: ``"end_time"``, ``"stop_time"``, ``"steps"``,
+        ``"wall_limit"`` or ``"stop_file"``.
     """
 
     def __init__(self, config, output_dir, model, info=None, restart=False, progress=True,
@@ -160,14 +254,27 @@ class Simulation:
             if existing_run_files(self.output):
                 clear_run(self.output)  # overwrite: the old run's files, nothing else
             prepare_run_directory(self.output, self.resolved_toml)
-        dt = self.model.dt
         out = config.output
-        snapshot_interval = getattr(out, "snapshot_interval", 0.0)
-        checkpoint_interval = getattr(out, "checkpoint_interval", 0.0)
-        self.every_timeseries = max(1, round(out.timeseries_interval / dt))
-        self.every_snapshot = max(1, round(snapshot_interval / dt)) if snapshot_interval else 0
-        self.every_checkpoint = max(1, round(checkpoint_interval / dt)) if checkpoint_interval else 0
-        self.end_step = self._step_at(config.time.end_time)
+        self.variable_dt = bool(getattr(self.model, "variable_dt", False))
+        self.rows_at_ends = bool(getattr(out, "timeseries_at_ends", True))
+        self.stop_reason = None
+        if self.variable_dt:  # schedules in the model's steps, the end by time
+            self.every_timeseries = max(1, int(getattr(out, "timeseries_steps", 1)))
+            self.every_snapshot = max(0, int(getattr(out, "snapshot_steps", 0)))
+            self.every_checkpoint = max(0, int(getattr(out, "checkpoint_steps", 0)))
+            self.end_time = float(config.time.end_time)
+            self.end_step = None
+        else:
+            dt = self.model.dt
+            snapshot_interval = getattr(out, "snapshot_interval", 0.0)
+            checkpoint_interval = getattr(out, "checkpoint_interval", 0.0)
+            self.every_timeseries = max(1, round(out.timeseries_interval / dt))
+            self.every_snapshot = max(1, round(snapshot_interval / dt)) if snapshot_interval \
+                else 0
+            self.every_checkpoint = max(1, round(checkpoint_interval / dt)) \
+                if checkpoint_interval else 0
+            self.end_step = self._step_at(config.time.end_time)
+            self.end_time = None
         metadata = {"config_toml": self.resolved_toml, "versions": json.dumps(collect_versions())}
         self.snapshots = None
         if particles is not None:
@@ -184,9 +291,9 @@ class Simulation:
             self._trace_contacts(out.contact_trace, restart)
         if restart:
             if self.snapshots is not None:
-                self.snapshots.truncate_after_time(self.model.time + 0.5 * dt)
+                self.snapshots.truncate_after_time(self.model.time + 0.5 * self.model.dt)
             if self.fields is not None:
-                self.fields.truncate_after_time(self.model.time + 0.5 * dt)
+                self.fields.truncate_after_time(self.model.time + 0.5 * self.model.dt)
             self.timeseries.truncate_after("step", self.model.step_count)
         self._interrupted = None
 
@@ -208,9 +315,14 @@ class Simulation:
         step, sub-steps, end time and schedules may change (the simulated time is the
         checkpoint's own)."""
         path = self.checkpoint_path
-        state, saved_toml, saved = load_checkpoint(path, with_fingerprint=True)
-        if saved is None:  # written before checkpoints held a fingerprint
-            saved = fingerprint_from_checkpoint(state, saved_toml)
+        if getattr(self.model, "particles", None) is not None:
+            state, saved_toml, saved = load_checkpoint(path, with_fingerprint=True)
+            if saved is None:  # written before checkpoints held a fingerprint
+                saved = fingerprint_from_checkpoint(state, saved_toml)
+        else:
+            state, saved_toml, saved = _read_model_checkpoint(path)
+            if saved is None:  # the model's own file from before it ran here: its state
+                saved = self.fingerprint  # is checked by load_state_dict alone
         differences = fingerprint_differences(saved, self.fingerprint)
         if differences:
             raise CheckpointError(
@@ -230,6 +342,12 @@ class Simulation:
         if saved_toml != self.resolved_toml:  # a restart with changed settings:
             # config.toml then holds what the run goes on with
             atomic_write_text(self.output / "config.toml", self.resolved_toml)
+
+    def _at_end(self):
+        """Whether the model has reached ``time.end_time``."""
+        if self.variable_dt:
+            return self.model.time >= self.end_time - END_TOLERANCE
+        return self.model.step_count >= self.end_step
 
     def _step_at(self, time):
         """The step count at which the model reaches ``time`` [s] (at least its present
@@ -322,7 +440,7 @@ class Simulation:
         count = particles.count if particles is not None else 0
         return count * getattr(self.model, "substeps", 1), "particle-steps"
 
-    def run(self, stop_time=None, wall_limit=None):
+    def run(self, stop_time=None, wall_limit=None, steps=None):
         """Step to ``time.end_time`` (or ``stop_time``); returns the summary dict.
 
         Checkpoints: every ``output.checkpoint_interval`` of simulated time (if set), the
@@ -330,38 +448,65 @@ class Simulation:
         then every ``output.checkpoint_wall_interval``, at the end and on SIGINT/SIGTERM. An
         OSError while writing a checkpoint or an output stops the run (RunStopped, exit 1)
         with the last good checkpoint in place. ``wall_limit`` [s]: stop (with a checkpoint,
-        ``completed`` false) after that much wall time spent stepping."""
+        ``completed`` false) after that much wall time spent stepping; ``steps``: after that
+        many more steps. ``stop_reason`` tells which ended the run."""
         model = self.model
         out = self.config.output
         first_wall = getattr(out, "checkpoint_first_wall", 0.0)
         wall_interval = getattr(out, "checkpoint_wall_interval", math.inf)
         progress_interval = getattr(out, "progress_interval", 10.0)
-        stop_step = self.end_step
-        if stop_time is not None:
-            stop_step = min(stop_step, self._step_at(stop_time))
+        stop_file = getattr(out, "stop_file", None)
+        stop_file = self.output / stop_file if stop_file else None
+        last_step = None if steps is None else model.step_count + int(steps)
+        if self.variable_dt:  # the end by time, the model clipping its last step
+            until = self.end_time if stop_time is None else min(self.end_time, stop_time)
+            stop_step = math.inf if last_step is None else last_step
+
+            def going():
+                return model.step_count < stop_step and model.time < until - END_TOLERANCE
+
+            def advance():
+                model.step(until)
+        else:
+            until = None
+            stop_step = self.end_step
+            if stop_time is not None:
+                stop_step = min(stop_step, self._step_at(stop_time))
+            if last_step is not None:
+                stop_step = min(stop_step, last_step)
+
+            def going():
+                return model.step_count < stop_step
+
+            advance = model.step
+        self.stop_reason = None
         if model.step_count == 0:
-            self._guarded("time series", self._record)
+            if self.rows_at_ends:
+                self._guarded("time series", self._record)
             self._guarded("snapshot", self._snapshot)
         handlers = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         start_wall = last_progress = _time.perf_counter()
         start_step = model.step_count
-        rate_wall = rate_step = None  # from the end of the first step: without compilation
+        rate_wall = rate_step = rate_time = None  # from the end of the first step
         next_checkpoint = math.inf
         work, unit = self.work_per_step()
-        if self.progress and model.step_count < stop_step:
+        if self.progress and going():
             print("compiling kernels (the first step; cached for later runs) ...",
                   file=self.stream, flush=True)
         try:
-            while model.step_count < stop_step:
+            while going():
+                if stop_file is not None and stop_file.exists():
+                    self.stop_reason = "stop_file"
+                    break
                 try:
-                    model.step()
+                    advance()
                 except InstabilityError as exc:
                     raise self._unstable(exc) from exc
                 s = model.step_count
                 now = _time.perf_counter()
                 if rate_wall is None:
                     rate_wall = last_progress = now
-                    rate_step = s
+                    rate_step, rate_time = s, model.time
                     next_checkpoint = now + (first_wall if first_wall > 0 else wall_interval)
                     if self.progress and now - start_wall > 1.0:
                         print(f"first step done after {now - start_wall:.0f} s (kernel "
@@ -381,28 +526,50 @@ class Simulation:
                         f"(step {s}); checkpoint {self.checkpoint_path}; continue with --restart",
                         130)
                 if wall_limit is not None and now - start_wall >= wall_limit:
+                    self.stop_reason = "wall_limit"
                     break
                 if self.progress and now - last_progress > progress_interval:
                     last_progress = now
-                    done = s - rate_step
-                    rate = done / (now - rate_wall) if done > 0 and now > rate_wall else 0.0
-                    end = model.time + (stop_step - s) * model.dt
-                    line = f"t = {model.time:.4g}/{end:.4g} s  step {s}"
-                    if rate > 0:  # the ETA from the steps after the first (compilation)
-                        line += (f"  {rate * work:.3g} {unit}/s  ETA "
-                                 f"{_format_duration((stop_step - s) / rate)}")
-                    print(line, file=self.stream, flush=True)
+                    self._progress_line(now, s, stop_step, until, rate_wall, rate_step,
+                                        rate_time, work, unit)
         finally:
             for s, h in handlers.items():
                 signal.signal(s, h)
         wall = _time.perf_counter() - start_wall
-        if model.step_count >= self.end_step:  # a stop before the end leaves the schedules alone
-            if model.step_count % self.every_timeseries:
+        if self._at_end():  # a stop before the end leaves the schedules alone
+            if self.rows_at_ends and model.step_count % self.every_timeseries:
                 self._guarded("time series", self._record)
             if not self.every_snapshot or model.step_count % self.every_snapshot:
                 self._guarded("snapshot", self._snapshot)
+        if self.stop_reason is None:
+            self.stop_reason = "end_time" if self._at_end() else "steps" \
+                if last_step is not None and model.step_count >= last_step else "stop_time"
         self._guarded("checkpoint", self.write_checkpoint)
         return self._finish(wall, model.step_count - start_step)
+
+    def _progress_line(self, now, s, stop_step, until, rate_wall, rate_step, rate_time, work,
+                       unit):
+        """Print one progress line: the time, the step, the rate after the first step
+        (compilation) and the ETA, and the model's ``progress_text()``."""
+        model = self.model
+        done = s - rate_step
+        rate = done / (now - rate_wall) if done > 0 and now > rate_wall else 0.0
+        if self.variable_dt:
+            end = until
+            left = math.inf
+            if rate > 0 and model.time > rate_time:  # simulated time per wall second
+                left = (until - model.time) * (now - rate_wall) / (model.time - rate_time)
+            if rate > 0 and math.isfinite(stop_step):
+                left = min(left, (stop_step - s) / rate)
+        else:
+            end = model.time + (stop_step - s) * model.dt
+            left = (stop_step - s) / rate if rate > 0 else math.inf
+        line = f"t = {model.time:.4g}/{end:.4g} s  step {s}"
+        if rate > 0:  # the ETA from the steps after the first (compilation)
+            line += f"  {rate * work:.3g} {unit}/s  ETA {_format_duration(left)}"
+        if hasattr(model, "progress_text"):
+            line += "  " + model.progress_text()
+        print(line, file=self.stream, flush=True)
 
     def _finish(self, wall, steps):
         model = self.model
@@ -413,7 +580,7 @@ class Simulation:
                         "steps_this_run": steps,
                         f"{unit.replace('-', '_')}_per_second": work * steps / wall
                         if wall > 0 else 0.0,
-                        "completed": model.step_count >= self.end_step,
+                        "completed": self._at_end(),
                         "timers": dict(getattr(model, "timers", {}))})
         if p is not None:
             summary["particles"] = p.count
@@ -454,6 +621,29 @@ class Simulation:
         if hasattr(self.model, "summary_line"):
             return self.model.summary_line(summary, self.output)
         return summary_line(summary, self.output)
+
+
+def _read_model_checkpoint(path):
+    """``(state, config_toml, fingerprint)`` of the checkpoint of a model without particles:
+    ``config_toml`` empty and the fingerprint None for a file without them (written by the
+    model's own code before it ran in Simulation). Raises CheckpointError for a file that
+    cannot be read as a checkpoint."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            state = {k: data[k].copy() for k in data.files if k not in META_KEYS}
+            config_toml = bytes(data["config_toml"]).decode() \
+                if "config_toml" in data.files else ""
+            fingerprint = json.loads(bytes(data["fingerprint"]).decode()) \
+                if "fingerprint" in data.files else None
+    except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile,
+            UnicodeDecodeError) as exc:
+        if isinstance(exc, OSError) and exc.errno is not None:
+            raise  # the file system's error (permission, I/O), not the file's content
+        raise CheckpointError(
+            f"checkpoint {path} cannot be read ({type(exc).__name__}: {exc}): it is truncated, "
+            f"empty or not a grainflow checkpoint; restore a good copy, or start the run "
+            f"again with --overwrite") from None
+    return state, config_toml, fingerprint
 
 
 def summary_line(summary, output):

@@ -17,10 +17,11 @@ Set-up (wall units = outer units: h = 1, u_tau = 1, rho = 1)
 * dt from the advective CFL number (``cfl`` = 0.35, recomputed each step from the state, so a
   restarted run reproduces the straight one bit for bit), capped by ``dt_max``.
 
-Running (resumable): ``ChannelRun(run_dir, config).advance(...)`` steps in chunks and writes an
-atomic checkpoint (``np.savez`` to a temporary file, then ``os.replace``) every
-``checkpoint_seconds`` of wall time, on SIGTERM / SIGINT, on the stop file
-``run_dir/STOP`` and at the end. ``python -m grainflow.validation.channel_flow --run-dir
+Running (resumable): ``ChannelFlowModel`` is the channel as a model of the run loop
+``simulation.Simulation``; ``ChannelRun(run_dir, config).advance(...)`` runs it there, which
+writes an atomic checkpoint every ``checkpoint_seconds`` of wall time, on SIGTERM / SIGINT, on
+the stop file ``run_dir/STOP`` and at the end, and a row of ``timeseries.csv`` every
+``series_every`` steps. ``python -m grainflow.validation.channel_flow --run-dir
 runs/channel_180 --end-time 40 --wall-limit 3600`` starts or resumes; ``--postprocess
 validation/channel_180`` writes figures and metrics from whatever the run holds.
 
@@ -39,17 +40,20 @@ import dataclasses
 import json
 import math
 import os
-import signal
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from grainflow.errors import InstabilityError
 from grainflow.fluid.projection import INTERPOLATIONS
 from grainflow.fluid.solver import FlowSolver
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Periodic
 from grainflow.numerics.grids import StructuredGrid, Tanh, Uniform, axis_faces
+from grainflow.simulation.checkpoint import META_KEYS
+from grainflow.simulation.simulation import RunOutput, RunSettings, RunStopped, RunTime, \
+    Simulation
 from grainflow.validation import experiment_file, read_reference_csv, write_json
 
 KAPPA = 0.41
@@ -84,7 +88,8 @@ class ChannelConfig:
     stats_window: float = 1.0
     stats_every: int = 10
     series_every: int = 10
-    progress_every: int = 100
+    progress_every: int = 100  # unused: kept in the stored configurations (progress lines
+    # come every PROGRESS_SECONDS of wall time)
     checkpoint_seconds: float = 300.0
     pressure_tolerance: float = 1e-8
     seed: int = 12345
@@ -221,50 +226,171 @@ def wall_shear(solver):
         solver.nu * ubar[-1] / (grid.faces[1][-1] - yc[-1])
 
 
-class ChannelRun:
-    """A resumable channel run in ``run_dir`` (checkpoint, config, progress)."""
+class ChannelFlowModel:
+    """The channel as a model of the run loop (``simulation.Simulation``): the FlowSolver, the
+    statistics windows and the time series.
 
-    def __init__(self, run_dir, config=None, progress=True):
-        self.run_dir = Path(run_dir)
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        self.progress = progress
-        path = self.run_dir / CHECKPOINT
-        if path.exists():
-            with np.load(path) as data:
-                saved = ChannelConfig.from_json(str(data["config"]))
-                if config is not None:  # run-time settings may change, the physics not
-                    for key in ("end_time", "checkpoint_seconds", "progress_every",
-                                "stats_start"):
-                        setattr(saved, key, getattr(config, key))
-                self.cfg = saved
-                self.solver = make_solver(self.cfg)
-                state = {k[len("solver_"):]: np.array(data[k]) for k in data.files
-                         if k.startswith("solver_")}
-                self.solver.load_state(state)
-                self.stats = np.array(data["stats"])
-                self.samples = np.array(data["samples"])
-                self.series = [list(r) for r in np.array(data["series"])]
-                self.wall_total = float(data["wall_total"])
-                self.solver_timings = dict(zip(("momentum", "les", "pressure"),
-                                               np.array(data["timings"]).tolist()))
-            self.resumed = True
-        else:
-            self.cfg = config or ChannelConfig()
-            self.solver = make_solver(self.cfg)
-            self.solver.set_velocity(initial_velocity(self.cfg, self.solver.grid))
-            self.stats = np.zeros((0, len(STAT_NAMES), self.cfg.ny))
-            self.samples = np.zeros((0,), dtype=np.int64)
-            self.series = []
-            self.wall_total = 0.0
-            self.solver_timings = {"momentum": 0.0, "les": 0.0, "pressure": 0.0}
-            self.resumed = False
-        self._stop = False
+    One ``step`` is one solver step of ``dt`` (the CFL step, ``ChannelConfig.cfl`` and
+    ``dt_max``; the last step of a run clipped to its end), then every ``stats_every`` steps a
+    sample of the plane averages into the window ``floor(t / stats_window)`` and every
+    ``series_every`` steps a row of the time series (``SERIES_NAMES``). ``state_dict``
+    carries the solver state and all of these, so a restart continues bit for bit.
 
-    # ------------------------------------------------------------------ helpers
+    Parameters
+    ----------
+    cfg : ChannelConfig
+    initial : bool
+        Set the initial velocity (``initial_velocity``); False for a model whose state comes
+        from a checkpoint (``load_state_dict``).
+
+    Attributes
+    ----------
+    solver : grainflow.fluid.solver.FlowSolver
+    stats : ndarray, shape (windows, len(STAT_NAMES), ny)
+        Sums of the samples' plane averages per statistics window (outer units).
+    samples : ndarray of int64, shape (windows,)
+        Samples per window.
+    series : list of lists
+        The time-series rows (``SERIES_NAMES``), wall seconds last.
+    wall_total : float
+        Wall time spent in ``step`` over the whole run [s].
+    solver_timings : dict
+        Solver seconds of the earlier processes of the run ('momentum', 'les', 'pressure').
+    """
+
+    COLUMNS = SERIES_NAMES
+    variable_dt = True
+
+    def __init__(self, cfg, initial=True):
+        self.cfg = cfg
+        self.solver = make_solver(cfg)
+        self.stats = np.zeros((0, len(STAT_NAMES), cfg.ny))
+        self.samples = np.zeros((0,), dtype=np.int64)
+        self.series = []
+        self.wall_total = 0.0
+        self.solver_timings = {"momentum": 0.0, "les": 0.0, "pressure": 0.0}
+        self.last_dt = None  # the step taken last [h/u_tau]
+        self._row = None  # the series row of the last series step
+        if initial:
+            self.solver.set_velocity(initial_velocity(cfg, self.solver.grid))
+
+    # ------------------------------------------------------------------ the run loop's face
+    @property
+    def flow(self):
+        """The FlowSolver (the run folder's fingerprint holds its grid)."""
+        return self.solver
+
+    @property
+    def time(self):
+        """Simulated time [h/u_tau]."""
+        return self.solver.time
+
+    @property
+    def step_count(self):
+        return self.solver.steps
+
+    @property
     def dt(self):
+        """The next step [h/u_tau]: ``cfl`` over the advective CFL rate of the present
+        velocity, at most ``dt_max``."""
         rate = self.solver.cfl(1.0)
         return min(self.cfg.dt_max, self.cfg.cfl / rate) if rate > 0 else self.cfg.dt_max
 
+    def step(self, until=None):
+        """One step of ``dt``, clipped so as not to pass ``until`` [h/u_tau] (unless less
+        than 1e-9 is left), then the statistics sample and the series row when due.
+
+        Raises
+        ------
+        InstabilityError
+            When the bulk velocity is no longer finite.
+        """
+        cfg, s = self.cfg, self.solver
+        start = time.perf_counter()
+        dt = min(self.dt, until - s.time) if until is not None and until - s.time > 1e-9 \
+            else self.dt
+        s.step(dt)
+        if not np.isfinite(s.bulk_velocity(0)):
+            raise InstabilityError(f"channel diverged at step {s.steps} (t = {s.time:.6g} "
+                                   f"h/u_tau): the bulk velocity is not finite",
+                                   reason="diverged")
+        self.last_dt = dt
+        now = time.perf_counter()
+        self.wall_total += now - start
+        if s.steps % cfg.stats_every == 0:
+            self._sample()
+        if s.steps % cfg.series_every == 0:
+            self._row = self._series_row(dt, self.wall_total)
+            self.series.append(self._row)
+        self.wall_total += time.perf_counter() - now
+
+    def diagnostics(self):
+        """The time-series row (``SERIES_NAMES``) of the present state: that of the last
+        series step when the model is at it."""
+        row = self._row
+        if row is None or row[0] != self.solver.steps:
+            row = self._series_row(self.dt if self.last_dt is None else self.last_dt,
+                                   self.wall_total)
+        return dict(zip(SERIES_NAMES, row))
+
+    def state_dict(self):
+        """The checkpoint's arrays: ``solver_*`` (the solver state), ``stats``,
+        ``samples``, ``series``, ``wall_total``, ``timings`` (solver seconds of the whole
+        run) and ``config`` (``ChannelConfig.to_json``)."""
+        timings = np.array([self.timings[k] for k in ("momentum", "les", "pressure")])
+        data = {f"solver_{k}": v for k, v in self.solver.state().items()}
+        data.update(stats=self.stats, samples=np.array(self.samples),
+                    series=np.array(self.series, dtype=np.float64).reshape(-1,
+                                                                           len(SERIES_NAMES)),
+                    wall_total=np.array(self.wall_total), timings=timings,
+                    config=np.array(self.cfg.to_json()))
+        return data
+
+    def load_state_dict(self, state):
+        """Restore a ``state_dict`` (of a model of the same configuration)."""
+        self.solver.load_state({k[len("solver_"):]: np.array(v) for k, v in state.items()
+                                if k.startswith("solver_")})
+        self.stats = np.array(state["stats"])
+        self.samples = np.array(state["samples"])
+        self.series = [list(r) for r in np.array(state["series"])]
+        self.wall_total = float(state["wall_total"])
+        self.solver_timings = dict(zip(("momentum", "les", "pressure"),
+                                       np.array(state["timings"]).tolist()))
+        self.last_dt = self._row = None
+
+    def work_per_step(self):
+        """``(cells, "cell-steps")``: the progress rate in cell-steps per second."""
+        return int(np.prod(self.solver.grid.shape)), "cell-steps"
+
+    @property
+    def timings(self):
+        """Solver seconds in 'momentum', 'les', 'pressure' over the whole run."""
+        return {k: self.solver_timings[k] + self.solver.timings[k]
+                for k in ("momentum", "les", "pressure")}
+
+    timers = timings
+
+    def progress_text(self):
+        """The channel's figures for a progress line."""
+        r = self.diagnostics()
+        return (f"dt {r['dt']:.3e} cfl {r['cfl']:.3f} U_b {r['bulk_velocity']:8.4f} u_tau "
+                f"{r['u_tau_lower']:.4f}/{r['u_tau_upper']:.4f} v'c {r['v_rms_centre']:.4f} "
+                f"samples {int(self.samples.sum())} wall {self.wall_total:8.1f} s")
+
+    def summary_figures(self):
+        """summary.json's channel entry: the statistics samples."""
+        return {"samples": int(self.samples.sum())}
+
+    def summary_line(self, summary, output):
+        """The line at the end of a run."""
+        state = "finished" if summary["completed"] else "stopped"
+        return (f"channel: {state} at step {summary['step']}, t = {summary['time']:.4f} "
+                f"h/u_tau: {summary['wall_time']:.1f} s wall, "
+                f"{summary['cell_steps_per_second']:.3g} cell-steps/s, U_b = "
+                f"{summary['bulk_velocity']:.4g}, {summary['samples']} samples; output in "
+                f"{output}")
+
+    # ------------------------------------------------------------------ statistics
     def _sample(self):
         s = self.solver
         u = s.velocity.interior
@@ -288,108 +414,95 @@ class ChannelRun:
         return [s.steps, s.time, dt, s.cfl(dt), s.bulk_velocity(0),
                 math.sqrt(max(lo, 0.0)), math.sqrt(max(hi, 0.0)), vc, wall]
 
-    def checkpoint(self):
-        """Atomic checkpoint: np.savez to a temporary file, then os.replace."""
-        timings = np.array([self.solver_timings[k] + self.solver.timings[k]
-                            for k in ("momentum", "les", "pressure")])
-        data = {f"solver_{k}": v for k, v in self.solver.state().items()}
-        data.update(stats=self.stats, samples=np.array(self.samples),
-                    series=np.array(self.series, dtype=np.float64).reshape(-1,
-                                                                           len(SERIES_NAMES)),
-                    wall_total=np.array(self.wall_total), timings=timings,
-                    config=np.array(self.cfg.to_json()))
-        final = self.run_dir / CHECKPOINT
-        tmp = self.run_dir / (CHECKPOINT + ".tmp.npz")
-        with open(tmp, "wb") as handle:
-            np.savez(handle, **data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, final)
-        self._write_series()
-        return final
 
-    def _write_series(self):
-        path = self.run_dir / "timeseries.csv"
-        tmp = path.with_suffix(".csv.tmp")
-        with open(tmp, "w") as handle:
-            handle.write(",".join(SERIES_NAMES) + "\n")
-            for r in self.series:
-                handle.write(",".join(f"{v:.10g}" for v in r) + "\n")
-        os.replace(tmp, path)
+#: the settings a resumed run takes from the configuration it is given (the rest, the physics,
+#: from its checkpoint)
+RUN_TIME_SETTINGS = ("end_time", "checkpoint_seconds", "progress_every", "stats_start")
+#: wall seconds between progress lines
+PROGRESS_SECONDS = 10.0
+#: ``Simulation.stop_reason`` -> the reason ``ChannelRun.advance`` returns
+_REASONS = {"end_time": "end_time", "stop_time": "end_time", "steps": "steps",
+            "wall_limit": "wall_limit", "stop_file": "stop requested"}
 
-    def _log(self, text):
-        if self.progress:
-            print(text, flush=True)
 
-    def request_stop(self, *_):
-        self._stop = True
+def run_settings(cfg):
+    """The ``simulation.RunSettings`` of a channel run: a time-series row every
+    ``series_every`` steps (no extra rows at the ends: timeseries.csv holds the rows of
+    ``series``), a checkpoint every ``checkpoint_seconds`` of wall time, the stop file."""
+    return RunSettings(
+        name="channel", kind="channel-les", time=RunTime(cfg.end_time),
+        output=RunOutput(timeseries_steps=cfg.series_every, timeseries_at_ends=False,
+                         checkpoint_first_wall=cfg.checkpoint_seconds,
+                         checkpoint_wall_interval=cfg.checkpoint_seconds,
+                         progress_interval=PROGRESS_SECONDS, stop_file=STOP_FILE),
+        model=cfg)
 
-    # ------------------------------------------------------------------ stepping
-    def advance(self, steps=None, end_time=None, wall_limit=None, handle_signals=False):
-        """Step until ``steps`` more steps, ``end_time`` (default config.end_time), the wall
-        limit [s], a signal or the stop file; checkpoint periodically and at the end.
-        Returns the reason for stopping."""
-        cfg = self.cfg
-        end_time = cfg.end_time if end_time is None else end_time
-        old = {}
-        if handle_signals:
-            for sig in (signal.SIGTERM, signal.SIGINT):
-                old[sig] = signal.signal(sig, self.request_stop)
-        s = self.solver
-        start = time.perf_counter()
-        last_ckpt = start
-        last_wall = start
-        done = 0
-        reason = "end_time"
-        self._log(f"channel: {cfg.nx}x{cfg.ny}x{cfg.nz}, Re_tau {cfg.re_tau:g}, les "
-                  f"{cfg.les}, {'resumed at' if self.resumed else 'starting at'} step "
-                  f"{s.steps}, t = {s.time:.4f}, target t = {end_time:g} -> {self.run_dir}")
-        try:
-            while True:
-                if s.time >= end_time - 1e-12:
-                    reason = "end_time"
-                    break
-                if steps is not None and done >= steps:
-                    reason = "steps"
-                    break
-                now = time.perf_counter()
-                if wall_limit is not None and now - start >= wall_limit:
-                    reason = "wall_limit"
-                    break
-                if self._stop or (self.run_dir / STOP_FILE).exists():
-                    reason = "stop requested"
-                    break
-                dt = min(self.dt(), end_time - s.time) if end_time - s.time > 1e-9 \
-                    else self.dt()
-                s.step(dt)
-                done += 1
-                if not np.isfinite(s.bulk_velocity(0)):
-                    raise FloatingPointError(f"channel diverged at step {s.steps}")
-                now = time.perf_counter()
-                self.wall_total += now - last_wall
-                last_wall = now
-                if s.steps % cfg.stats_every == 0:
-                    self._sample()
-                if s.steps % cfg.series_every == 0:
-                    self.series.append(self._series_row(dt, self.wall_total))
-                if s.steps % cfg.progress_every == 0:
-                    r = self._series_row(dt, self.wall_total)
-                    self._log(f"step {s.steps:7d} t {s.time:9.4f} dt {dt:.3e} cfl {r[3]:.3f} "
-                              f"U_b {r[4]:8.4f} u_tau {r[5]:.4f}/{r[6]:.4f} v'c {r[7]:.4f} "
-                              f"samples {int(self.samples.sum())} wall {self.wall_total:8.1f} s")
-                if now - last_ckpt >= cfg.checkpoint_seconds:
-                    self.checkpoint()
-                    last_ckpt = now
-                    self._log(f"checkpoint at step {s.steps}, t = {s.time:.4f}")
-        finally:
-            self.checkpoint()
-            for sig, handler in old.items():
-                signal.signal(sig, handler)
-        self._log(f"stopped ({reason}) at step {s.steps}, t = {s.time:.4f}; checkpoint "
-                  f"written")
-        return reason
 
-    # ------------------------------------------------------------------ statistics
+def read_checkpoint(path):
+    """``(config, state)`` of a channel run's checkpoint (``ChannelFlowModel.state_dict``,
+    also one written before the run went through ``Simulation``)."""
+    with np.load(path) as data:
+        cfg = ChannelConfig.from_json(str(data["config"]))
+        state = {k: np.array(data[k]) for k in data.files if k not in META_KEYS}
+    return cfg, state
+
+
+class ChannelRun:
+    """A resumable channel run in ``run_dir``: a ``ChannelFlowModel`` stepped by
+    ``simulation.Simulation`` (checkpoint.npz, timeseries.csv, config.toml, summary.json).
+
+    With a checkpoint in ``run_dir`` the run continues from it: the configuration is the
+    checkpoint's, with the run-time settings (``RUN_TIME_SETTINGS``) of ``config`` if given.
+    Only reading it (statistics, ``export_record``, postprocessing) leaves the folder as it
+    is, also while another process runs in it: the Simulation, which writes there, is made at
+    the first ``advance`` or ``checkpoint``.
+
+    Parameters
+    ----------
+    run_dir : str or Path
+    config : ChannelConfig, optional
+        The configuration of a new run (default ``ChannelConfig()``).
+    progress : bool
+        Print progress lines to stdout.
+    """
+
+    def __init__(self, run_dir, config=None, progress=True):
+        self.run_dir = Path(run_dir)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.progress = progress
+        path = self.run_dir / CHECKPOINT
+        self.resumed = path.exists()
+        if self.resumed:
+            cfg, state = read_checkpoint(path)
+            if config is not None:  # run-time settings may change, the physics not
+                for key in RUN_TIME_SETTINGS:
+                    setattr(cfg, key, getattr(config, key))
+            self.model = ChannelFlowModel(cfg, initial=False)
+            self.model.load_state_dict(state)
+        else:
+            self.model = ChannelFlowModel(config or ChannelConfig())
+        self._simulation = None
+
+    @property
+    def simulation(self):
+        """The ``simulation.Simulation`` of the run (made on first use: it prepares the run
+        folder, and on a resumed run loads the checkpoint again, the state read here)."""
+        if self._simulation is None:
+            self._simulation = Simulation(run_settings(self.cfg), self.run_dir, self.model,
+                                          restart=self.resumed, progress=self.progress,
+                                          stream=sys.stdout)
+        return self._simulation
+
+    # ------------------------------------------------------------------ the model's state
+    cfg = property(lambda self: self.model.cfg)
+    solver = property(lambda self: self.model.solver)
+    stats = property(lambda self: self.model.stats)
+    samples = property(lambda self: self.model.samples)
+    series = property(lambda self: self.model.series)
+    wall_total = property(lambda self: self.model.wall_total)
+    timings = property(lambda self: self.model.timings,
+                       doc="Solver seconds in 'momentum', 'les', 'pressure' over the whole run.")
+
     @property
     def grid(self):
         return self.solver.grid
@@ -402,12 +515,48 @@ class ChannelRun:
     def steps(self):
         return self.solver.steps
 
-    @property
-    def timings(self):
-        """Solver seconds in 'momentum', 'les', 'pressure' over the whole run."""
-        return {k: self.solver_timings[k] + self.solver.timings[k]
-                for k in ("momentum", "les", "pressure")}
+    def dt(self):
+        """The next step [h/u_tau] (``ChannelFlowModel.dt``)."""
+        return self.model.dt
 
+    def checkpoint(self):
+        """Write the checkpoint (atomic); returns its path."""
+        return self.simulation.write_checkpoint()
+
+    def _log(self, text):
+        if self.progress:
+            print(text, flush=True)
+
+    # ------------------------------------------------------------------ stepping
+    def advance(self, steps=None, end_time=None, wall_limit=None, handle_signals=False):
+        """Step until ``steps`` more steps, ``end_time`` [h/u_tau] (default and at most
+        config.end_time), the wall limit [s], the stop file ``run_dir/STOP`` or SIGINT /
+        SIGTERM; checkpoint every ``checkpoint_seconds`` of wall time and at the end.
+
+        Returns
+        -------
+        str
+            The reason for stopping: "end_time", "steps", "wall_limit" or "stop requested"
+            (the stop file, or a signal when ``handle_signals``; without it a signal raises
+            ``simulation.RunStopped`` after the checkpoint).
+        """
+        cfg, s = self.cfg, self.solver
+        target = cfg.end_time if end_time is None else min(end_time, cfg.end_time)
+        self._log(f"channel: {cfg.nx}x{cfg.ny}x{cfg.nz}, Re_tau {cfg.re_tau:g}, les "
+                  f"{cfg.les}, {'resumed at' if self.resumed else 'starting at'} step "
+                  f"{s.steps}, t = {s.time:.4f}, target t = {target:g} -> {self.run_dir}")
+        try:
+            self.simulation.run(stop_time=end_time, wall_limit=wall_limit, steps=steps)
+            reason = _REASONS[self.simulation.stop_reason]
+        except RunStopped as exc:
+            if exc.exit_code != 130 or not handle_signals:
+                raise
+            reason = "stop requested"
+        self._log(f"stopped ({reason}) at step {s.steps}, t = {s.time:.4f}; checkpoint "
+                  f"written")
+        return reason
+
+    # ------------------------------------------------------------------ statistics
     def statistics(self, stats_start=None):
         """Folded, time-averaged profiles and the headline metrics (dict), from the
         statistics windows starting at or after ``stats_start`` (default config)."""
@@ -1076,7 +1225,11 @@ def main(argv=None):
                           + " ".join(words) + (" --note ..." if args.note else ""), args.note)
         print(json.dumps(m["summary"]))
         return 0
-    r.advance(steps=args.steps, wall_limit=args.wall_limit, handle_signals=True)
+    try:
+        r.advance(steps=args.steps, wall_limit=args.wall_limit, handle_signals=True)
+    except RunStopped as exc:  # an instability or a failed write, after its checkpoint
+        print(f"channel: {exc}", file=sys.stderr, flush=True)
+        return exc.exit_code
     return 0
 
 

@@ -25,8 +25,9 @@ mean of the two central z layers): U, V and u_rms. Compared with the PIV:
 * u_rms/U_b along the line: rms difference.
 
 Long runs: ``python -m grainflow.validation.ribbed_channel --run-dir runs/rc8
---cells-per-rib 8 --end-time 60 --stats-start 15`` (checkpoints every 5 min of wall time,
-restart by running the same command; SIGTERM writes a checkpoint and stops); then
+--cells-per-rib 8 --end-time 60 --stats-start 15`` (``RibbedChannelModel`` run by the run loop
+``simulation.Simulation``: checkpoints every 5 min of wall time, restart by running the same
+command; SIGTERM / SIGINT write a checkpoint and stop); then
 ``--export validation/ribbed-channel/records/rc8.npz``; ``grainflow validate ribbed-channel``
 re-derives every figure and number from the committed records.
 """
@@ -36,21 +37,21 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import signal
 import sys
-import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
 from grainflow.data import reference_path, read_reference_csv
+from grainflow.errors import InstabilityError
 from grainflow.fluid.solver import FlowSolver
 from grainflow.numerics.blocked import box_mask
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Periodic
 from grainflow.numerics.grids import StructuredGrid
 from grainflow.numerics.operators import reattachment_distance
+from grainflow.simulation.simulation import RunOutput, RunSettings, RunStopped, RunTime, \
+    Simulation
 from grainflow.validation import write_json
 
 RIB = 0.1  # h [m]
@@ -98,12 +99,39 @@ def make_flow(cfg):
                       pressure_tolerance=cfg.pressure_tolerance)
 
 
-class RibbedChannelRun:
-    """A run with mid-span statistics, checkpoints and restart (module docstring)."""
+class RibbedChannelModel:
+    """The ribbed channel as a model of the run loop (``simulation.Simulation``): the
+    FlowSolver and the mid-span statistics.
 
-    def __init__(self, run_dir, cfg):
-        self.run_dir = Path(run_dir)
-        self.run_dir.mkdir(parents=True, exist_ok=True)
+    One ``step`` is one solver step of ``dt`` (the last step of a run clipped to its end);
+    after ``stats_start`` the mid-span velocity is summed with the weight of the step; every
+    20 steps ``dt`` is adapted towards the advective CFL number ``CFL`` (by a factor 0.8 to
+    1.2). ``state_dict`` carries the solver state, the sums and ``dt``, so a restart
+    continues bit for bit.
+
+    Parameters
+    ----------
+    cfg : RibbedChannelConfig
+    initial : bool
+        Set the initial velocity (U_b plus seeded perturbations of 30 %) and step; False for
+        a model whose state comes from a checkpoint (``load_state_dict``).
+
+    Attributes
+    ----------
+    flow : grainflow.fluid.solver.FlowSolver
+    sums : dict
+        ``"u"``: the time integral of the mid-span velocity, shape (3, nx, ny) [m];
+        ``"uu"``: that of its streamwise square [m^2/s].
+    stats_time : float
+        The time the sums cover [s].
+    dt : float
+        The next step (before clipping) [s].
+    """
+
+    COLUMNS = ("step", "time", "dt", "bulk_velocity", "driving_force", "cfl")
+    variable_dt = True
+
+    def __init__(self, cfg, initial=True):
         self.cfg = cfg
         self.flow = make_flow(cfg)
         nx, ny, nz = self.flow.grid.shape
@@ -111,7 +139,7 @@ class RibbedChannelRun:
         self.sums = {"u": np.zeros((3, nx, ny)), "uu": np.zeros((nx, ny))}
         self.stats_time = 0.0
         self.dt = None
-        if not self._load():
+        if initial:
             rng = np.random.default_rng(cfg.seed)
             u0 = np.zeros((3,) + tuple(self.flow.grid.shape))
             u0[0] = BULK
@@ -120,30 +148,34 @@ class RibbedChannelRun:
             self.dt = CFL * float(np.min(self.flow.grid.widths[0])) / (3.0 * BULK)
 
     @property
-    def checkpoint(self):
-        return self.run_dir / "checkpoint.npz"
+    def time(self):
+        """Simulated time [s]."""
+        return self.flow.time
 
-    def _load(self):
-        if not self.checkpoint.exists():
-            return False
-        with np.load(self.checkpoint) as data:
-            saved = json.loads(str(data["config"]))
-            same = {k: v for k, v in asdict(self.cfg).items() if k != "end_time"}
-            if {k: v for k, v in saved.items() if k != "end_time"} != same:
-                raise SystemExit(f"{self.checkpoint}: written with {saved}, not {asdict(self.cfg)}"
-                                 f"; use another --run-dir")
-            self.flow.load_state({k[6:]: data[k] for k in data.files if k.startswith("fluid_")})
-            self.sums = {"u": data["sum_u"].copy(), "uu": data["sum_uu"].copy()}
-            self.stats_time, self.dt = float(data["stats_time"]), float(data["dt"])
-        return True
+    @property
+    def step_count(self):
+        return self.flow.steps
 
-    def save(self):
-        """Write the checkpoint atomically (temporary file, then rename)."""
-        tmp = self.run_dir / "checkpoint.tmp.npz"
-        state = {f"fluid_{k}": v for k, v in self.flow.state().items()}
-        np.savez(tmp, config=json.dumps(asdict(self.cfg)), sum_u=self.sums["u"],
-                 sum_uu=self.sums["uu"], stats_time=self.stats_time, dt=self.dt, **state)
-        os.replace(tmp, self.checkpoint)
+    def step(self, until=None):
+        """One step of ``dt``, clipped so as not to pass ``until`` [s]; the statistics and
+        the adaptation of ``dt`` (module docstring).
+
+        Raises
+        ------
+        InstabilityError
+            When the CFL number is no longer finite (tested with the adaptation).
+        """
+        flow = self.flow
+        dt = self.dt if until is None else min(self.dt, until - flow.time)
+        flow.step(dt)
+        if flow.time > self.cfg.stats_start:
+            self._accumulate(dt)
+        if flow.steps % 20 == 0:
+            cfl = flow.cfl(self.dt)
+            if not math.isfinite(cfl):
+                raise InstabilityError(f"unstable at t = {flow.time:.4g} s (CFL not finite)",
+                                       reason="cfl")
+            self.dt *= min(1.2, max(0.8, CFL / cfl))
 
     def _accumulate(self, dt):
         u = self.flow.velocity.interior[:, :, :, self.mid].mean(axis=3)
@@ -151,44 +183,131 @@ class RibbedChannelRun:
         self.sums["uu"] += dt * u[0] ** 2
         self.stats_time += dt
 
-    def run(self, wall_limit=None, checkpoint_seconds=300.0, stream=sys.stdout, steps=None):
-        """Step to ``cfg.end_time`` (or ``steps`` more steps, or ``wall_limit`` seconds);
-        progress every minute, a checkpoint every ``checkpoint_seconds`` and at the end;
-        returns True when the end time is reached."""
-        stop = {"now": False}
-        previous = signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
-        start = last_save = last_print = time.perf_counter()
+    def diagnostics(self):
+        """A row of timeseries.csv: step, time [s], dt [s], U_b [m/s], the driving force
+        -dp/dx [m/s^2] and the CFL number of ``dt``."""
         flow = self.flow
-        last_step = None if steps is None else flow.steps + int(steps)
+        return {"step": flow.steps, "time": flow.time, "dt": self.dt,
+                "bulk_velocity": flow.bulk_velocity(0),
+                "driving_force": float(flow.driving_force[0]), "cfl": flow.cfl(self.dt)}
+
+    def state_dict(self):
+        """The checkpoint's arrays: ``config`` (JSON), ``sum_u``, ``sum_uu``,
+        ``stats_time``, ``dt`` and ``fluid_*`` (the solver state)."""
+        state = {f"fluid_{k}": v for k, v in self.flow.state().items()}
+        state.update(config=np.array(json.dumps(asdict(self.cfg))), sum_u=self.sums["u"],
+                     sum_uu=self.sums["uu"], stats_time=np.array(self.stats_time),
+                     dt=np.array(self.dt))
+        return state
+
+    def load_state_dict(self, state):
+        """Restore a ``state_dict`` (of a model of the same configuration)."""
+        self.flow.load_state({k[6:]: state[k] for k in state if k.startswith("fluid_")})
+        self.sums = {"u": np.array(state["sum_u"]), "uu": np.array(state["sum_uu"])}
+        self.stats_time, self.dt = float(state["stats_time"]), float(state["dt"])
+
+    def work_per_step(self):
+        """``(cells, "cell-steps")``: the progress rate in cell-steps per second."""
+        return int(np.prod(self.flow.grid.shape)), "cell-steps"
+
+    @property
+    def timers(self):
+        """Solver seconds in 'momentum', 'les', 'pressure' of this process."""
+        return dict(self.flow.timings)
+
+    def progress_text(self):
+        """The figures for a progress line."""
+        flow = self.flow
+        return (f"dt {self.dt:.3e} s  U_b {flow.bulk_velocity(0):.4f} m/s  "
+                f"-dp/dx {flow.driving_force[0]:.4f} m/s^2")
+
+    def summary_line(self, summary, output):
+        """The line at the end of a run."""
+        state = "finished" if summary["completed"] else "stopped"
+        return (f"ribbed channel: {state} at t = {summary['time']:.4g} s, step "
+                f"{summary['step']}: {summary['wall_time']:.1f} s wall, "
+                f"{summary['cell_steps_per_second']:.3g} cell-steps/s, U_b = "
+                f"{summary['bulk_velocity']:.4f} m/s; output in {output}")
+
+
+#: wall seconds between progress lines
+PROGRESS_SECONDS = 60.0
+
+
+def run_settings(cfg, checkpoint_seconds=300.0):
+    """The ``simulation.RunSettings`` of a run: a time-series row every 20 steps (and at the
+    ends), a checkpoint every ``checkpoint_seconds`` of wall time, a progress line every
+    ``PROGRESS_SECONDS``."""
+    return RunSettings(
+        name="ribbed-channel", kind="ribbed-channel-les", time=RunTime(cfg.end_time),
+        output=RunOutput(timeseries_steps=20, checkpoint_first_wall=checkpoint_seconds,
+                         checkpoint_wall_interval=checkpoint_seconds,
+                         progress_interval=PROGRESS_SECONDS),
+        model=cfg)
+
+
+class RibbedChannelRun:
+    """A resumable run in ``run_dir``: a ``RibbedChannelModel`` stepped by
+    ``simulation.Simulation`` (checkpoint.npz, timeseries.csv, config.toml, summary.json).
+
+    With a checkpoint in ``run_dir`` the run continues from it; its configuration must be
+    ``cfg`` but for the end time (else SystemExit). Only reading it (``export``) leaves the
+    folder as it is: the Simulation, which writes there, is made at the first ``run`` or
+    ``save``.
+    """
+
+    def __init__(self, run_dir, cfg):
+        self.run_dir = Path(run_dir)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.cfg = cfg
+        self.resumed = self.checkpoint.exists()
+        self.model = RibbedChannelModel(cfg, initial=not self.resumed)
+        if self.resumed:
+            with np.load(self.checkpoint) as data:
+                saved = json.loads(str(data["config"]))
+                same = {k: v for k, v in asdict(cfg).items() if k != "end_time"}
+                if {k: v for k, v in saved.items() if k != "end_time"} != same:
+                    raise SystemExit(f"{self.checkpoint}: written with {saved}, not "
+                                     f"{asdict(cfg)}; use another --run-dir")
+                self.model.load_state_dict({k: data[k] for k in data.files})
+        self._simulation = None
+
+    @property
+    def simulation(self):
+        """The ``simulation.Simulation`` of the run (made on first use: it prepares the run
+        folder, and on a resumed run loads the checkpoint again, the state read here)."""
+        if self._simulation is None:
+            self._simulation = Simulation(run_settings(self.cfg), self.run_dir, self.model,
+                                          restart=self.resumed, stream=sys.stdout)
+        return self._simulation
+
+    flow = property(lambda self: self.model.flow)
+    sums = property(lambda self: self.model.sums)
+    stats_time = property(lambda self: self.model.stats_time)
+    dt = property(lambda self: self.model.dt)
+
+    @property
+    def checkpoint(self):
+        return self.run_dir / "checkpoint.npz"
+
+    def save(self):
+        """Write the checkpoint atomically (temporary file, then rename)."""
+        self.simulation.write_checkpoint()
+
+    def run(self, wall_limit=None, checkpoint_seconds=300.0, stream=sys.stdout, steps=None):
+        """Step to ``cfg.end_time`` (or ``steps`` more steps, or ``wall_limit`` seconds, or
+        SIGTERM / SIGINT); progress every minute to ``stream``, a checkpoint every
+        ``checkpoint_seconds`` and at the end; returns True when the end time is reached."""
+        out = self.simulation.config.output
+        out.checkpoint_first_wall = out.checkpoint_wall_interval = checkpoint_seconds
+        self.simulation.stream = stream
         try:
-            while flow.time < self.cfg.end_time - 1e-12 and not stop["now"] \
-                    and (last_step is None or flow.steps < last_step):
-                dt = min(self.dt, self.cfg.end_time - flow.time)
-                flow.step(dt)
-                if flow.time > self.cfg.stats_start:
-                    self._accumulate(dt)
-                if flow.steps % 20 == 0:
-                    cfl = flow.cfl(self.dt)
-                    if not math.isfinite(cfl):
-                        raise SystemExit(f"unstable at t = {flow.time:.4g} s (CFL not finite); "
-                                         f"the last checkpoint {self.checkpoint} is kept")
-                    self.dt *= min(1.2, max(0.8, CFL / cfl))
-                now = time.perf_counter()
-                if now - last_print > 60.0:
-                    print(f"t = {flow.time:.3f}/{self.cfg.end_time} s  steps {flow.steps}  "
-                          f"dt {self.dt:.3e} s  U_b {flow.bulk_velocity(0):.4f} m/s  "
-                          f"-dp/dx {flow.driving_force[0]:.4f} m/s^2  wall {now - start:.0f} s",
-                          file=stream, flush=True)
-                    last_print = now
-                if now - last_save > checkpoint_seconds:
-                    self.save()
-                    last_save = now
-                if wall_limit is not None and now - start > wall_limit:
-                    break
-        finally:
-            signal.signal(signal.SIGTERM, previous)
-        self.save()
-        return flow.time >= self.cfg.end_time - 1e-12
+            summary = self.simulation.run(wall_limit=wall_limit, steps=steps)
+        except RunStopped as exc:
+            if exc.exit_code != 130:
+                raise
+            return False  # a signal: the checkpoint is written
+        return summary["completed"]
 
     def export(self, path):
         """The reduced record (mid-span means, grid centres, window) as a compressed npz."""
@@ -356,7 +475,11 @@ def main(argv=None):
         with np.load(args.export) as data:
             print(json.dumps(compare({k: data[k] for k in data.files}), indent=1))
         return 0
-    run_.run(wall_limit=args.wall_limit)
+    try:
+        run_.run(wall_limit=args.wall_limit)
+    except RunStopped as exc:  # an instability or a failed write, after its checkpoint
+        print(f"ribbed channel: {exc}", file=sys.stderr, flush=True)
+        return exc.exit_code
     return 0
 
 
