@@ -100,23 +100,46 @@ def _output_folder(args, config):
     raise UsageError(f"{folder}: 999 reruns beside it already; give --output")
 
 
-def cmd_run_particles_in_fluid(args, config):
-    from grainflow.io.rundir import clear_run
-    from grainflow.particles_in_fluid.runner import resolve_dt, run_case, summary_line
-    from grainflow.simulation.simulation import check_run_directory
+def cmd_run_particles_in_fluid(args, config, output, folder):
+    """``grainflow run`` of a particles-in-fluid case: its model in the run loop
+    (``particles_in_fluid.runner.build_simulation``), with --stop-time, --restart,
+    --overwrite, --smoke and --quiet as for the other cases."""
+    from grainflow.particles_in_fluid.runner import build_simulation
+    from grainflow.simulation.simulation import RunStopped
 
-    if args.restart:
-        raise ConfigError(f"--restart: not supported for particles-in-fluid cases "
-                          f"({config.name}); rerun the case (with --overwrite)")
-    output = _output_folder(args, config)
-    check_run_directory(output, restart=False, overwrite=args.overwrite, restartable=False)
+    if folder is not None and not args.output and not args.quiet:
+        print(f"rerunning {args.case}" + ("" if args.restart else f" into {output}"),
+              file=sys.stderr, flush=True)
+    sim = build_simulation(config, output, restart=args.restart, progress=not args.quiet,
+                           overwrite=args.overwrite)
+    model = sim.model
     stop_time = args.stop_time
     if args.smoke:
-        stop_time = min(stop_time or float("inf"), 200 * resolve_dt(config))
-    if output.is_dir():
-        clear_run(output)
-    summary = run_case(config, output, stop_time=stop_time, progress=not args.quiet)
-    print(summary_line(summary, output))
+        stop_time = min(stop_time or float("inf"), model.time + 200 * model.dt)
+    if stop_time is not None and stop_time <= model.time:
+        raise UsageError(f"--stop-time {stop_time:g} s: the run is at t = "
+                         f"{model.time:.6g} s already; allowed > {model.time:.6g} s")
+    end = config.time.end_time
+    if stop_time is not None and sim._step_at(stop_time) < sim.end_step:
+        why = "--smoke: 200 steps" if args.smoke and (args.stop_time is None
+                                                      or stop_time < args.stop_time) \
+            else "--stop-time"
+        ends = f"end time {stop_time:.6g} s ({why}; the case's time.end_time = {end:g} s)"
+    else:
+        ends = f"end time {end:g} s"
+    t_c = sim.info.get("collision_time")
+    steps = f"dt = {model.dt:.3g} s" + (f" (collision time t_c = {t_c:.3g} s = "
+                                        f"{t_c / model.dt:.3g} dt)" if t_c else "")
+    start = f", from t = {model.time:.6g} s (step {model.step_count})" if args.restart else ""
+    print(f"grainflow {__version__}: case {config.name} ({model.mode}), {model.count} "
+          f"particle{'s' if model.count != 1 else ''}, {steps}, {ends}{start} -> {output}",
+          file=sys.stderr, flush=True)
+    try:
+        summary = sim.run(stop_time=stop_time)
+    except RunStopped as exc:
+        print(_one_line(exc), file=sys.stderr)
+        return exc.exit_code
+    print(sim.summary_line(summary))
     return 0
 
 
@@ -156,13 +179,13 @@ def cmd_run(args):
                          "it)")
     folder = _run_folder_of(args.case)
     config = _load(args)
-    if _is_particles_in_fluid(config):
-        return cmd_run_particles_in_fluid(args, config)
     output = _output_folder(args, config)
     if args.restart and not args.case and (output / "config.toml").is_file():
         # go on with what the run used, the --set values applied on top
         args.case = str(output / "config.toml")
         config = _load(args)
+    if _is_particles_in_fluid(config):
+        return cmd_run_particles_in_fluid(args, config, output, folder)
     if args.smoke:
         config.output.snapshot_interval = 0.0
     if folder is not None and not args.output and not args.quiet:

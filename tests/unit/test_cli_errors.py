@@ -249,6 +249,6 @@ def test_particles_in_fluid_run_folder_refused_then_overwritten(tmp_path, capsys
     capsys.readouterr()
     assert main(argv) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "--overwrite" in err and "--restart" not in err
+    assert err.count("\n") == 1 and "--overwrite" in err and "--restart" in err
     assert main([*argv, "--overwrite"]) == 0
     assert (tmp_path / "run" / "timeseries.csv").read_text() == rows

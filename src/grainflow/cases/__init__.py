@@ -18,6 +18,8 @@ from grainflow.cases.coupled_builder import build_coupled
 from grainflow.cases.coupled_config import load_coupled_config
 from grainflow.config import ConfigError, apply_override, load_dem_config
 from grainflow.particles_in_fluid.config import load_pif_config
+from grainflow.particles_in_fluid.model import build_particles_in_fluid
+from grainflow.particles_in_fluid.runner import build_simulation as build_pif_simulation
 from grainflow.registry import family
 from grainflow.simulation.simulation import Simulation, check_run_directory
 
@@ -98,15 +100,21 @@ def load_case(name_or_path=DEFAULT_CASE, overrides=()):
     return load_config(case_data(name_or_path), overrides)
 
 
+def _is_particles_in_fluid(config):
+    return getattr(config, "kind", "dem") == "particles-in-fluid"
+
+
 def build(config, restart=False, stream=None):
-    """The model of a DEM or coupled case configuration and the builder's notes.
+    """The model of a case configuration and the builder's notes.
 
     Returns ``(model, info)``: a DEMModel for a CaseConfig, a CoupledModel for a coupled case
     (``kind = "cfd-dem"``; its bed is poured first when the case asks for it, unless
-    ``restart``, whose checkpoint holds the bed). ``stream`` takes the pouring's progress
-    lines (None: silent). Particles-in-fluid cases run through their own runner
-    (``grainflow.particles_in_fluid.runner``).
+    ``restart``, whose checkpoint holds the bed), the stepping model of a particles-in-fluid
+    case (``grainflow.particles_in_fluid.model.build_particles_in_fluid``). ``stream`` takes
+    the pouring's progress lines (None: silent).
     """
+    if _is_particles_in_fluid(config):
+        return build_particles_in_fluid(config)
     if hasattr(config, "fluid"):
         return build_coupled(config, prepare_bed=not restart, stream=stream)
     return build_model(config)
@@ -118,8 +126,13 @@ def build_simulation(config, output_dir, restart=False, progress=True, stream=No
 
     The run folder is checked first (``check_run_directory``), so a folder that cannot take
     the run ends it before the model is built; the arguments are those of
-    :class:`grainflow.simulation.simulation.Simulation`.
+    :class:`grainflow.simulation.simulation.Simulation`. A particles-in-fluid case runs in
+    ``grainflow.particles_in_fluid.runner.ParticlesInFluidSimulation`` (the same loop, which
+    also ends at the model's own end, a bounce's second contact).
     """
+    if _is_particles_in_fluid(config):
+        return build_pif_simulation(config, output_dir, restart=restart, progress=progress,
+                                    stream=stream, overwrite=overwrite)
     check_run_directory(Path(output_dir), restart, overwrite)
     model, info = build(config, restart, (stream or sys.stderr) if progress else None)
     return Simulation(config, output_dir, model, info, restart=restart, progress=progress,

@@ -10,7 +10,8 @@ Three modes, chosen by the tables that are switched on:
 * ``[wall] enabled = true``: the same equation of motion plus a soft-sphere floor (the DEM
   engine's linear spring-dashpot normal law), e.g. the bouncing sphere;
 * ``[motion] kind = "oscillating"``: prescribed particle motion x = A cos(w t) along x, the
-  fluid forces recorded (the oscillating-sphere experiments).
+  fluid forces recorded (the oscillating-sphere experiments); ``time.end_time`` is rounded up
+  to whole periods (``whole_periods``).
 
 ``[case] table`` fills the set-up from a row of a packaged reference table (through the
 validation modules' loaders): ``settling`` (settling_spheres.csv), ``oscillating``
@@ -145,9 +146,17 @@ class CaseTableConfig:
 
 @dataclass
 class PifOutputConfig:
-    """Outputs (``[output]``)."""
+    """Outputs (``[output]``); intervals in simulated seconds unless noted (the run loop's
+    schedules, ``simulation.Simulation``)."""
 
     timeseries_interval: float = spec(0.0, "s", 0.0, None, note="0 = every step")
+    checkpoint_interval: float = spec(0.0, "s", 0.0, None, note="0 = only on wall-clock schedule")
+    checkpoint_wall_interval: float = spec(600.0, "s (wall)", 0.0, None, low_open=True,
+                                           note="wall time between checkpoints after the first")
+    checkpoint_first_wall: float = spec(60.0, "s (wall)", 0.0, None,
+                                        note="the first checkpoint after this much wall time "
+                                             "of stepping; 0 = after checkpoint_wall_interval")
+    progress_interval: float = spec(5.0, "s (wall)", 0.0, None, low_open=True)
     plot: bool = True
 
 
@@ -277,6 +286,21 @@ def load_pif_config(data, overrides=()):
         config = from_dict(ParticlesInFluidConfig, data)
     check_ranges(config)
     check_pif_consistency(config)
+    whole_periods(config)
+    return config
+
+
+def whole_periods(config):
+    """A prescribed oscillation runs whole periods: ``time.end_time`` [s] rounded up to the
+    next whole number of periods 2 pi / ``motion.angular_frequency`` (kept when it is one
+    already, to 1e-9 of a period), so the last cycle's figures cover a cycle; other modes
+    unchanged. Returns ``config`` (changed in place)."""
+    if config.motion.kind != "oscillating":
+        return config
+    period = 2.0 * math.pi / config.motion.angular_frequency
+    periods = max(1, int(math.ceil(config.time.end_time / period - 1e-9)))
+    if abs(periods * period - config.time.end_time) > 1e-9 * period:
+        config.time.end_time = periods * period
     return config
 
 

@@ -75,7 +75,7 @@ from typing import Any, Optional
 import numpy as np
 
 from grainflow.coupling.particle_forces import drag_coefficients, lift_forces
-from grainflow.errors import ConfigError, check_choice
+from grainflow.errors import ConfigError, InstabilityError, check_choice
 from grainflow.physics.drag import drag_force_coefficient
 from grainflow.physics.history import FULL_HISTORY_MODELS, HISTORY_MODELS, make_history_model
 from grainflow.physics.lift import LIFT_MODELS
@@ -402,6 +402,13 @@ class ParticleInFluid:
         return float(np.min(self.drag_relaxation_time())) / float(steps_per_relaxation_time)
 
     # --------------------------------------------------------------------- run
+    def stepper(self, dt, steps):
+        """A :class:`FreeParticleStepper` of these particles: the scheme of :meth:`run` one
+        step at a time, with step ``dt`` [s]; ``steps`` (the steps the run is meant to take)
+        sizes the buffers of the full history models (``capacity``)."""
+        self.check()
+        return FreeParticleStepper(self, dt, steps)
+
     def run(self, end_time, dt=None):
         """Integrate from t = 0 to ``end_time`` with step ``dt`` (both in s).
 
@@ -431,59 +438,8 @@ class ParticleInFluid:
         if abs(steps * dt - end_time) > 1e-9 * end_time:
             steps = int(math.ceil(end_time / dt - 1e-9))
 
+        stepper = FreeParticleStepper(self, dt, steps)
         n = self._n
-        d, rho_p = self._arrays()
-        rho_f, mu = float(self.fluid_density), float(self.dynamic_viscosity)
-        vol = sphere_volume(d)
-        m_p, m_f = rho_p * vol, rho_f * vol
-        g = np.asarray(self.gravity, float)
-        added = self.forces in ("drag+added-mass", "all")
-        cm = float(self.added_mass_coefficient) if added else 0.0
-        mass = m_p + cm * m_f
-        weight = ((m_p - m_f)[:, None]) * g[None, :]
-        d_arg = float(d[0]) if np.all(d == d[0]) else d
-
-        name = self.resolved_history_model
-        history = None
-        if name != "none":
-            options = dict(self.history_options)
-            if name in FULL_HISTORY_MODELS and "capacity" not in options:
-                options["capacity"] = steps + 1     # every increment of the run fits
-            try:
-                history = make_history_model(name, **options)
-            except (TypeError, KeyError, ValueError) as exc:
-                raise ConfigError(f"history_options = {self.history_options!r}: not accepted "
-                                  f"by history model {name!r} ({exc})") from exc
-            state = history.init_state(n, dt)
-
-        v = np.broadcast_to(np.asarray(self.initial_velocity, float), (n, 3)).copy()
-        x = np.broadcast_to(np.asarray(self.initial_position, float), (n, 3)).copy()
-        w_p = np.broadcast_to(np.asarray(self.initial_angular_velocity, float), (n, 3)).copy()
-        linear = self.flow == "linear"
-        grad, vort = self.gradient, self.vorticity
-        saffman = self.lift in ("saffman-mei", "saffman-mei+magnus")
-        magnus = self.lift in ("magnus", "saffman-mei+magnus")
-        # Stokes rotational drag pi mu d^3 and moment of inertia m_p d^2 / 10 (spin, implicit)
-        c_rot = math.pi * mu * d**3
-        inertia = m_p * d**2 / 10.0
-
-        def fluid_at(t, pos):
-            """u at the particles (n, 3) (or (3,) when uniform in space)."""
-            return self.fluid_velocity_at(t, pos) if linear else self.fluid_velocity_at(t)
-
-        def rows(a):
-            return a if a.ndim == 2 else a[None, :]
-
-        def lift_of(slip_now, spin):
-            if not (saffman or magnus):
-                return zeros
-            return lift_forces(slip_now, vort, spin - 0.5 * vort[None, :], d, rho_f, mu,
-                               saffman, magnus)
-
-        u = fluid_at(0.0, x)
-        slip = rows(u) - v
-        slip_hist = np.zeros((n, 3)) if self.history_initial_slip else slip.copy()
-
         every = int(self.record_every)
         rec_idx = list(range(0, steps + 1, every))
         if rec_idx[-1] != steps:
@@ -495,91 +451,308 @@ class ParticleInFluid:
                "position": np.empty((r, n, 3)), "angular_velocity": np.empty((r, n, 3))}
         for term in FORCE_TERMS:
             out["force_" + term] = np.zeros((r, n, 3))
-
-        def speed_of(s):
-            return np.sqrt(np.einsum("ij,ij->i", s, s))
-
-        zeros = np.zeros((n, 3))
-        # forces at t = 0 from the instantaneous equation (no history yet)
-        beta = drag_coefficients(speed_of(slip), d, rho_f, mu)
-        a_f = rows(u) @ grad.T if linear else self.fluid_acceleration_at(0.0)
-        drag = beta[:, None] * slip
-        stress = (m_f[:, None] * rows(a_f)) if added else np.zeros((n, 3))
-        f_lift = lift_of(slip, w_p)
-        accel = (weight + drag + ((1 + cm) * m_f)[:, None] * rows(a_f) * added
-                 + f_lift) / mass[:, None]
-        f_am = (cm * m_f)[:, None] * (rows(a_f) - accel)
-        k = 0
-        self._record(out, k, 0.0, v, u, slip, d, rho_f, mu, weight, drag, f_am, stress,
-                     np.zeros((n, 3)), f_lift, x, w_p)
-        k += 1
-
-        inv_dt = 1.0 / dt
+        _store(out, 0, stepper.record())
+        k = 1
         for step in range(1, steps + 1):
-            t1 = step * dt
-            u1 = fluid_at(t1, x)             # linear flow: at x^n
-            if linear:
-                a_f = u1 @ grad.T            # Du/Dt = (u . grad) u of the steady linear flow
-            else:
-                a_f = (u1 - u) * inv_dt      # exact step mean of the analytic Du/Dt
-            beta = drag_coefficients(speed_of(slip), d, rho_f, mu)
-            f_lift = lift_of(slip, w_p)      # explicit: slip and spin at t^n
-            rhs = (mass * inv_dt)[:, None] * v + weight + beta[:, None] * rows(u1)
-            diag = mass * inv_dt + beta
-            if added:
-                rhs += ((1 + cm) * m_f)[:, None] * rows(a_f)
-            if saffman or magnus:
-                rhs += f_lift
-            if history is not None:
-                explicit, implicit = history.split(state, d_arg, rho_f, mu, dt)
-                implicit = np.broadcast_to(np.asarray(implicit, float), (n,))
-                rhs += explicit + implicit[:, None] * (rows(u1) - slip_hist)
-                diag = diag + implicit
-            v_new = rhs / diag[:, None]
-            slip_new = rows(u1) - v_new
-            x = x + dt * v_new
-            w_p = ((inertia * inv_dt)[:, None] * w_p + c_rot[:, None] * 0.5 * vort[None, :]) \
-                / (inertia * inv_dt + c_rot)[:, None]
-            if history is not None:
-                increment = slip_new - slip_hist
-                f_hist = explicit + implicit[:, None] * increment
-                history.commit(state, increment, speed_of(slip_new), d_arg, rho_f, mu, dt)
-                slip_hist = slip_new
-            else:
-                f_hist = zeros
+            stepper.step()
             if k < r and rec_idx[k] == step:
-                accel = (v_new - v) * inv_dt
-                drag = beta[:, None] * slip_new
-                if added:
-                    stress = m_f[:, None] * rows(a_f)
-                    f_am = (cm * m_f)[:, None] * (rows(a_f) - accel)
-                else:
-                    stress = f_am = zeros
-                self._record(out, k, t1, v_new, u1, slip_new, d, rho_f, mu, weight, drag, f_am,
-                             stress, f_hist, f_lift, x, w_p)
+                _store(out, k, stepper.record())
                 k += 1
-            v, u, slip = v_new, u1, slip_new
-            if not np.all(np.isfinite(v)):
-                raise FloatingPointError(f"particle velocity not finite at t = {t1:g} s "
-                                         f"(step {step}, dt = {dt:g} s)")
-        out.update({"dt": dt, "steps": steps, "forces": self.forces, "history_model": name,
-                    "lift": self.lift})
+        out.update({"dt": dt, "steps": steps, "forces": self.forces,
+                    "history_model": stepper.history_name, "lift": self.lift})
         return out
 
-    @staticmethod
-    def _record(out, k, t, v, u, slip, d, rho_f, mu, weight, drag, f_am, stress, f_hist,
-                f_lift, x, w_p):
-        out["t"][k] = t
-        out["velocity"][k] = v
-        out["fluid_velocity"][k] = u if u.ndim == 1 else u[0]
-        out["fluid_velocity_at_particles"][k] = u
-        out["position"][k] = x
-        out["angular_velocity"][k] = w_p
-        out["slip"][k] = slip
-        out["reynolds"][k] = rho_f * np.sqrt(np.einsum("ij,ij->i", slip, slip)) * d / mu
-        out["force_weight"][k] = weight
-        out["force_drag"][k] = drag
-        out["force_added_mass"][k] = f_am
-        out["force_fluid_stress"][k] = stress
-        out["force_history"][k] = f_hist
-        out["force_lift"][k] = f_lift
+
+def _store(out, k, record):
+    """Row ``k`` of the arrays of :meth:`ParticleInFluid.run` from a
+    :meth:`FreeParticleStepper.record`."""
+    for key, value in record.items():
+        out[key][k] = value
+
+
+class NonFiniteVelocity(InstabilityError, FloatingPointError):
+    """A particle velocity is no longer finite (the time step is too large for the forces)."""
+
+
+class FreeParticleStepper:
+    """The scheme of :meth:`ParticleInFluid.run` (module docstring) one step at a time.
+
+    ``step()`` advances the particles by ``dt``; ``record()`` gives the present state and
+    the forces of the last step (at t = 0 those of the instantaneous equation of motion,
+    without history); ``state_dict()`` / ``load_state_dict()`` hold everything the next
+    step needs, so a run continued from them takes the same steps to the bit.
+
+    Parameters
+    ----------
+    particles : ParticleInFluid
+        The particles, fluid, force set and initial state (checked).
+    dt : float
+        Time step [s], > 0.
+    steps : int
+        Steps the run is meant to take: the full history models (``FULL_HISTORY_MODELS``)
+        store ``steps + 1`` increments unless ``history_options`` sets ``capacity``.
+
+    Attributes
+    ----------
+    step_count : int
+        Steps taken.
+    time : float
+        ``step_count * dt`` [s].
+    history_name : str
+        The history model in use ("none" unless forces = "all").
+    """
+
+    #: the state arrays besides the history model's (``state_dict``)
+    STATE_KEYS = ("velocity", "position", "angular_velocity", "fluid_velocity", "slip",
+                  "slip_history", "previous_velocity", "beta", "fluid_acceleration",
+                  "force_history", "force_lift")
+
+    def __init__(self, particles, dt, steps):
+        p = particles
+        self.particles = p
+        self.dt = float(dt)
+        self.step_count = 0
+        n = self.n = p._n
+        d, rho_p = p._arrays()
+        self.d = d
+        rho_f, mu = self.rho_f, self.mu = float(p.fluid_density), float(p.dynamic_viscosity)
+        vol = sphere_volume(d)
+        m_p, m_f = rho_p * vol, rho_f * vol
+        self.m_f = m_f
+        g = np.asarray(p.gravity, float)
+        self.added = p.forces in ("drag+added-mass", "all")
+        cm = self.cm = float(p.added_mass_coefficient) if self.added else 0.0
+        self.mass = m_p + cm * m_f
+        self.weight = ((m_p - m_f)[:, None]) * g[None, :]
+        self.d_arg = float(d[0]) if np.all(d == d[0]) else d
+
+        name = self.history_name = p.resolved_history_model
+        self.history = None
+        self.history_state = None
+        if name != "none":
+            options = dict(p.history_options)
+            if name in FULL_HISTORY_MODELS and "capacity" not in options:
+                options["capacity"] = steps + 1     # every increment of the run fits
+            try:
+                self.history = make_history_model(name, **options)
+            except (TypeError, KeyError, ValueError) as exc:
+                raise ConfigError(f"history_options = {p.history_options!r}: not accepted "
+                                  f"by history model {name!r} ({exc})") from exc
+            self.history_state = self.history.init_state(n, self.dt)
+
+        self.v = np.broadcast_to(np.asarray(p.initial_velocity, float), (n, 3)).copy()
+        self.x = np.broadcast_to(np.asarray(p.initial_position, float), (n, 3)).copy()
+        self.w_p = np.broadcast_to(np.asarray(p.initial_angular_velocity, float),
+                                   (n, 3)).copy()
+        self.linear = p.flow == "linear"
+        self.grad, self.vort = p.gradient, p.vorticity
+        self.saffman = p.lift in ("saffman-mei", "saffman-mei+magnus")
+        self.magnus = p.lift in ("magnus", "saffman-mei+magnus")
+        # Stokes rotational drag pi mu d^3 and moment of inertia m_p d^2 / 10 (spin, implicit)
+        self.c_rot = math.pi * mu * d**3
+        self.inertia = m_p * d**2 / 10.0
+        self.zeros = np.zeros((n, 3))
+
+        self.u = self._fluid_at(0.0, self.x)
+        self.slip = _rows(self.u) - self.v
+        self.slip_hist = np.zeros((n, 3)) if p.history_initial_slip else self.slip.copy()
+        # the forces of the last step (record); at t = 0 those of the instantaneous equation
+        self.v_prev = self.v.copy()
+        self.beta = drag_coefficients(_speed_of(self.slip), d, rho_f, mu)
+        self.a_f = _rows(self.u) @ self.grad.T if self.linear else p.fluid_acceleration_at(0.0)
+        self.f_hist = np.zeros((n, 3))
+        self.f_lift = self._lift_of(self.slip, self.w_p)
+
+    @property
+    def time(self):
+        """Simulated time [s]: ``step_count * dt``."""
+        return self.step_count * self.dt
+
+    def _fluid_at(self, t, pos):
+        """u at the particles (n, 3) (or (3,) when uniform in space)."""
+        p = self.particles
+        return p.fluid_velocity_at(t, pos) if self.linear else p.fluid_velocity_at(t)
+
+    def _lift_of(self, slip_now, spin):
+        if not (self.saffman or self.magnus):
+            return self.zeros
+        return lift_forces(slip_now, self.vort, spin - 0.5 * self.vort[None, :], self.d,
+                           self.rho_f, self.mu, self.saffman, self.magnus)
+
+    def step(self):
+        """Advance every particle by ``dt``; raises NonFiniteVelocity (an InstabilityError)
+        when a velocity is no longer finite."""
+        dt, d, rho_f, mu = self.dt, self.d, self.rho_f, self.mu
+        n, mass, weight, history = self.n, self.mass, self.weight, self.history
+        v, x, u, slip = self.v, self.x, self.u, self.slip
+        inv_dt = 1.0 / dt
+        step = self.step_count + 1
+        t1 = step * dt
+        u1 = self._fluid_at(t1, x)               # linear flow: at x^n
+        if self.linear:
+            a_f = u1 @ self.grad.T               # Du/Dt = (u . grad) u of the steady flow
+        else:
+            a_f = (u1 - u) * inv_dt              # exact step mean of the analytic Du/Dt
+        beta = drag_coefficients(_speed_of(slip), d, rho_f, mu)
+        f_lift = self._lift_of(slip, self.w_p)   # explicit: slip and spin at t^n
+        rhs = (mass * inv_dt)[:, None] * v + weight + beta[:, None] * _rows(u1)
+        diag = mass * inv_dt + beta
+        if self.added:
+            rhs += ((1 + self.cm) * self.m_f)[:, None] * _rows(a_f)
+        if self.saffman or self.magnus:
+            rhs += f_lift
+        if history is not None:
+            explicit, implicit = history.split(self.history_state, self.d_arg, rho_f, mu, dt)
+            implicit = np.broadcast_to(np.asarray(implicit, float), (n,))
+            rhs += explicit + implicit[:, None] * (_rows(u1) - self.slip_hist)
+            diag = diag + implicit
+        v_new = rhs / diag[:, None]
+        slip_new = _rows(u1) - v_new
+        self.x = x + dt * v_new
+        self.w_p = ((self.inertia * inv_dt)[:, None] * self.w_p
+                    + self.c_rot[:, None] * 0.5 * self.vort[None, :]) \
+            / (self.inertia * inv_dt + self.c_rot)[:, None]
+        if history is not None:
+            increment = slip_new - self.slip_hist
+            f_hist = explicit + implicit[:, None] * increment
+            history.commit(self.history_state, increment, _speed_of(slip_new), self.d_arg,
+                           rho_f, mu, dt)
+            self.slip_hist = slip_new
+        else:
+            f_hist = self.zeros
+        self.v_prev, self.beta, self.a_f, self.f_hist, self.f_lift = v, beta, a_f, f_hist, f_lift
+        self.v, self.u, self.slip = v_new, u1, slip_new
+        self.step_count = step
+        if not np.all(np.isfinite(v_new)):
+            raise NonFiniteVelocity(f"particle velocity not finite at t = {t1:g} s "
+                                    f"(step {step}, dt = {dt:g} s)", reason="non-finite")
+
+    def record(self):
+        """The present state and the forces of the last step, as arrays per particle: ``t``
+        [s], ``velocity``, ``slip`` (n, 3) [m/s], ``fluid_velocity`` (3,) (in the linear
+        flow: at particle 0, taken at the positions before the step),
+        ``fluid_velocity_at_particles`` (n, 3), ``position`` [m], ``angular_velocity``
+        [rad/s], ``reynolds`` (n,), ``force_<term>`` (n, 3) [N] (``FORCE_TERMS``)."""
+        v, u, slip, m_f, cm = self.v, self.u, self.slip, self.m_f, self.cm
+        a_f = _rows(self.a_f)
+        if self.step_count == 0:      # the instantaneous equation of motion (no history yet)
+            drag = self.beta[:, None] * slip
+            stress = (m_f[:, None] * a_f) if self.added else np.zeros((self.n, 3))
+            accel = (self.weight + drag + ((1 + cm) * m_f)[:, None] * a_f * self.added
+                     + self.f_lift) / self.mass[:, None]
+            f_am = (cm * m_f)[:, None] * (a_f - accel)
+        else:
+            accel = (v - self.v_prev) * (1.0 / self.dt)
+            drag = self.beta[:, None] * slip
+            if self.added:
+                stress = m_f[:, None] * a_f
+                f_am = (cm * m_f)[:, None] * (a_f - accel)
+            else:
+                stress = f_am = self.zeros
+        return {"t": self.time, "velocity": v, "fluid_velocity": u if u.ndim == 1 else u[0],
+                "fluid_velocity_at_particles": u, "position": self.x,
+                "angular_velocity": self.w_p, "slip": slip,
+                "reynolds": self.rho_f * np.sqrt(np.einsum("ij,ij->i", slip, slip)) * self.d
+                / self.mu,
+                "force_weight": self.weight, "force_drag": drag, "force_added_mass": f_am,
+                "force_fluid_stress": stress, "force_history": self.f_hist,
+                "force_lift": self.f_lift}
+
+    # ------------------------------------------------------------------ checkpoint
+    def _arrays_by_key(self):
+        return {"velocity": self.v, "position": self.x, "angular_velocity": self.w_p,
+                "fluid_velocity": self.u, "slip": self.slip, "slip_history": self.slip_hist,
+                "previous_velocity": self.v_prev, "beta": self.beta,
+                "fluid_acceleration": self.a_f, "force_history": self.f_hist,
+                "force_lift": self.f_lift}
+
+    def state_dict(self, prefix=""):
+        """The state as ``{prefix + name: array}``: the arrays of ``STATE_KEYS``, the step
+        count (``step``), the time step (``dt`` [s]) and the history model's state
+        (``history.<key>``)."""
+        state = {prefix + k: np.array(a, copy=True) for k, a in self._arrays_by_key().items()}
+        state[prefix + "step"] = np.array([self.step_count], dtype=np.int64)
+        state[prefix + "dt"] = np.array([self.dt])
+        if self.history_state is not None:
+            state.update({f"{prefix}history.{k}": np.array(a, copy=True)
+                          for k, a in self.history_state.items()})
+        return state
+
+    def load_state_dict(self, state, prefix=""):
+        """Continue from a :meth:`state_dict` of the same particles and step; ValueError
+        (KeyError for a missing array) when it does not fit."""
+        saved_dt = float(np.asarray(state[prefix + "dt"])[0])
+        if saved_dt != self.dt:
+            raise ValueError(f"time step {self.dt!r} s differs from the checkpoint's "
+                             f"{saved_dt!r} s (the history state holds one step; a "
+                             f"particles-in-fluid restart keeps time.dt)")
+        arrays = {}
+        for key, current in self._arrays_by_key().items():
+            arrays[key] = _fitting(state[prefix + key], current, prefix + key)
+        if self.history_state is not None:
+            self.history_state = load_history_state(self.history, self.history_state, state,
+                                                    prefix + "history.")
+        elif any(k.startswith(prefix + "history.") for k in state):
+            raise ValueError("the checkpoint holds a history force state, the case has none")
+        self.v, self.x, self.w_p = arrays["velocity"], arrays["position"], \
+            arrays["angular_velocity"]
+        self.u, self.slip, self.slip_hist = arrays["fluid_velocity"], arrays["slip"], \
+            arrays["slip_history"]
+        self.v_prev, self.beta, self.a_f = arrays["previous_velocity"], arrays["beta"], \
+            arrays["fluid_acceleration"]
+        self.f_hist, self.f_lift = arrays["force_history"], arrays["force_lift"]
+        self.step_count = int(np.asarray(state[prefix + "step"])[0])
+
+
+def _fitting(saved, current, key):
+    """``saved`` as an array of ``current``'s shape and dtype; ValueError when it differs."""
+    saved = np.asarray(saved)
+    current = np.asarray(current)
+    if saved.shape != current.shape or saved.dtype != current.dtype:
+        raise ValueError(f"{key}: the checkpoint holds {saved.dtype}{list(saved.shape)}, the "
+                         f"case needs {current.dtype}{list(current.shape)}")
+    return saved.copy()
+
+
+def load_history_state(model, fresh, state, prefix):
+    """The history state of ``model`` from the checkpoint arrays ``state[prefix + key]``,
+    checked against ``fresh`` (``model.init_state`` of the case).
+
+    The stored-increment buffer of a full model (``increments``) may differ in capacity: a
+    restart whose run is longer than the checkpoint's sizes its buffer to the longer run. A
+    smaller saved buffer that has never wrapped (every count below its capacity) is padded
+    with zeros (the same as the larger buffer from the start); otherwise the saved buffer is
+    kept as it is, which is what the run would have gone on with.
+    """
+    out = {}
+    for key, current in fresh.items():
+        saved = np.asarray(state[prefix + key])
+        if key == "increments" and saved.ndim == 3 and saved.shape[0] == current.shape[0] \
+                and saved.shape[2] == 3 and saved.dtype == current.dtype:
+            count = np.asarray(state[prefix + "count"])
+            if saved.shape[1] < current.shape[1] and np.all(count < saved.shape[1]):
+                grown = np.zeros_like(current)
+                grown[:, :saved.shape[1]] = saved
+                saved = grown
+            out[key] = saved.copy()
+            continue
+        if key == "dt":
+            if float(saved[0]) != float(current[0]):
+                raise ValueError(f"{prefix}dt: the checkpoint's history state has dt = "
+                                 f"{float(saved[0])!r} s, the case {float(current[0])!r} s")
+        out[key] = _fitting(saved, current, prefix + key)
+    extra = sorted(k[len(prefix):] for k in state if k.startswith(prefix)
+                   and k[len(prefix):] not in fresh)
+    if extra:
+        raise ValueError(f"the checkpoint's history state has {', '.join(extra)}, which the "
+                         f"case's history model {model.name!r} does not")
+    return out
+
+
+def _rows(a):
+    """(3,) -> (1, 3); (n, 3) as it is."""
+    return a if a.ndim == 2 else a[None, :]
+
+
+def _speed_of(s):
+    return np.sqrt(np.einsum("ij,ij->i", s, s))
