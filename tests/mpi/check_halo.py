@@ -9,9 +9,12 @@ is conserved. Prints "ok <cases>" on rank 0 and exits 0, or raises.
 """
 
 import itertools
+import faulthandler
 import sys
+import traceback
 
 import numpy as np
+from mpi4py import MPI
 
 from grainflow.parallel.communicator import MPICommunicator, global_sum
 from grainflow.parallel.decomposition import BlockDecomposition, all_dims
@@ -100,4 +103,9 @@ def main():
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    faulthandler.dump_traceback_later(240, exit=True)  # a hung rank ends the run
+    try:
+        sys.exit(main())
+    except Exception:
+        traceback.print_exc()
+        MPI.COMM_WORLD.Abort(1)  # the other ranks would wait in a collective call

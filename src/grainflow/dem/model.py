@@ -135,6 +135,17 @@ class DEMModel:
                  max_overlap_fraction=0.1, fastmath=False, collision_model="soft_sphere",
                  hard_sphere=None, skip_contact_tests=True, skin_min=None,
                  skin_lookahead=0.0, clip_normal_force=False):
+        #: the constructor's arguments but the particles and the box: a model of the same
+        #: physics for another particle set or box is ``DEMModel(particles, lower=...,
+        #: upper=..., periodic=..., **build_options)`` (the blocks of ``dem.distributed``)
+        self.build_options = dict(
+            pair_table=pair_table, walls=list(walls), gravity=gravity, dt=dt,
+            normal_model=normal_model, tangential_model=tangential_model,
+            rolling_model=rolling_model, integrator=integrator, skin=skin,
+            sort_every=sort_every, max_overlap_fraction=max_overlap_fraction,
+            fastmath=fastmath, collision_model=collision_model, hard_sphere=hard_sphere,
+            skip_contact_tests=skip_contact_tests, skin_min=skin_min,
+            skin_lookahead=skin_lookahead, clip_normal_force=clip_normal_force)
         self.particles = particles
         self.walls = list(walls)
         self.wall_type, self.wall_geometry, wall_material = expand_walls(self.walls)
@@ -321,6 +332,14 @@ class DEMModel:
         on an escaped or non-finite particle (InstabilityError) and rebuild the neighbour
         lists when a particle moved more than half its skin since the last build. Returns
         True when it rebuilt."""
+        return self._rebuild_on(*self.kick_drift_scan(dt_kick))
+
+    def kick_drift_scan(self, dt_kick):
+        """The kick and drift of :meth:`kick_and_drift` without its consequences: returns
+        ``(excess, first_bad)`` of the new positions (``NeighborList.excess_and_first_bad``:
+        the lists are stale when ``excess`` > 0 [m^2]; ``first_bad`` < N is the first
+        non-finite or escaped particle), for a caller that decides the rebuild itself (the
+        ranks of ``dem.distributed`` decide it together)."""
         p = self.particles
         c = self.contacts
         lists = self.neighbor_list
@@ -332,7 +351,7 @@ class DEMModel:
             self.period, self.inv_period, self.dt, c.path_length, self.position_rounding,
             lists.position_at_build, self.escape_margin, lists.half_skin2)
         self.timers["integration"] += _time.perf_counter() - start
-        return self._rebuild_on(excess, bad)
+        return excess, bad
 
     def run(self, steps):
         for _ in range(int(steps)):

@@ -64,6 +64,9 @@ class SerialCommunicator:
     def allgather(self, value):
         return [value]
 
+    def alltoall(self, values):
+        return list(values)
+
 
 class MPICommunicator:
     """An mpi4py communicator behind the same small interface as ``SerialCommunicator``.
@@ -111,6 +114,11 @@ class MPICommunicator:
 
     def allgather(self, value):
         return self.comm.allgather(value)
+
+    def alltoall(self, values):
+        """``values[q]`` (any picklable object, None for nothing) to rank q; returns what
+        every rank sent to this one, by rank."""
+        return self.comm.alltoall(list(values))
 
 
 def world():

@@ -1,0 +1,470 @@
+"""The soft-sphere DEM on several ranks: domain decomposition with ghost particles.
+
+The domain is cut into the blocks of a ``parallel.decomposition.BlockDecomposition`` of a
+grid of search cells at least two cut-offs wide (``cutoff = 2 r_max + skin``), the split
+positions weighted by the particles per cell. A rank *owns* the particles whose centres lie
+in its block and holds, as *ghosts*, copies of the particles of other blocks (and periodic
+images across a split periodic axis) within one cut-off of its block: every partner an owned
+particle can have until the next neighbour rebuild.
+
+Each rank steps one ``DEMModel`` over its owned rows followed by its ghost rows:
+
+1. kick and drift every row (``DEMModel.kick_drift_scan``);
+2. if some owned particle on some rank moved more than half its skin since the last build
+   (the serial criterion, decided together), *rebuild*: particles that left their block
+   migrate to the rank that owns them now, with their wall springs and the springs of their
+   pair contacts; the ghost layers are chosen anew; each rank's model is built anew on its
+   owned and ghost rows, and each listed pair gets its spring from the rank that owned one
+   of its particles (a rank integrates a pair's spring exactly when it owns one of the two
+   particles, so that copy is valid; across ranks the two copies agree to round-off);
+   otherwise *refresh* the ghosts: their positions, velocities and angular velocities are
+   overwritten by the owners' (positions shifted by the period across a split periodic
+   axis);
+3. evaluate the forces and (velocity Verlet) kick the second half.
+
+Forces on ghost rows are computed but never used: an owned particle's force is complete,
+since all its partners are present. The skipped contact tests are off on every rank (their
+path lengths would follow ghosts' provisional positions); the forces are the same without
+them. A periodic axis held by one block stays periodic in that rank's model. Results agree
+with the serial model to round-off (the order of the sums differs), which the tests measure.
+
+Limits of this version: soft spheres only (hard spheres raise ``ValueError`` naming the
+limit); the start and the checkpoints gather the whole particle set on every rank
+(``O(N)`` memory per rank there); migration and ghost lists are exchanged with an
+all-to-all over the ranks (fine for tens of ranks, not for thousands); each rebuild builds
+the rank's model anew (one force evaluation more per rebuild).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from grainflow.dem.model import DEMModel
+from grainflow.dem.particles import Particles
+from grainflow.errors import InstabilityError
+from grainflow.parallel.communicator import SerialCommunicator, global_max, global_sum
+from grainflow.parallel.decomposition import BlockDecomposition, automatic_dims
+
+FIELDS = Particles.FIELDS
+#: the fields a ghost refresh overwrites every step
+MOVING = ("position", "velocity", "angular_velocity")
+
+
+def _take(arrays, index):
+    return {k: np.ascontiguousarray(v[index]) for k, v in arrays.items()}
+
+
+def _concatenate(pieces, template):
+    pieces = [p for p in pieces if p is not None and len(p["ident"])]
+    if not pieces:
+        return {k: v[:0].copy() for k, v in template.items()}
+    return {k: np.ascontiguousarray(np.concatenate([p[k] for p in pieces])) for k in template}
+
+
+def _list_entries(lists):
+    """(row, entry) of every listed pair of a ``NeighborList``."""
+    count = lists.neighbor_count
+    rows = np.repeat(np.arange(count.size), count)
+    entry = np.arange(rows.size) - np.repeat(np.cumsum(count) - count, count)
+    return rows, entry
+
+
+def pair_records(model, owned_count):
+    """``(keys, springs)`` of the listed pairs of ``model`` with a particle among its first
+    ``owned_count`` rows: ``keys`` (M, 2) the two idents, the first that of the row the pair
+    is listed in, ``springs`` (M, 3) its contact state [m] as listed."""
+    lists = model.neighbor_list
+    rows, entry = _list_entries(lists)
+    partner = lists.neighbors[rows, entry]
+    springs = lists.history[rows, entry]
+    ident = model.particles.ident
+    keep = (rows < owned_count) | (partner < owned_count)
+    return np.stack([ident[rows[keep]], ident[partner[keep]]], axis=1), springs[keep]
+
+
+class DistributedDEM:
+    """A soft-sphere DEM model stepped on the ranks of ``comm`` (module docstring).
+
+    Parameters
+    ----------
+    model : DEMModel
+        The whole case's model as built on every rank (the same particles everywhere); its
+        physics (``build_options``), box and state at the start are taken from it.
+    comm : communicator (``parallel.communicator``), optional
+        Default one rank.
+    dims : tuple of int, optional
+        Blocks per axis (product = ranks); default ``automatic_dims`` of the search-cell
+        grid.
+
+    Attributes
+    ----------
+    local : DEMModel
+        This rank's model: its owned rows (``owned_count`` of them) then its ghosts.
+    decomposition : BlockDecomposition
+    """
+
+    def __init__(self, model, comm=None, dims=None):
+        self.comm = comm if comm is not None else SerialCommunicator()
+        options = dict(model.build_options)
+        if options["collision_model"] != "soft_sphere":
+            raise ValueError(f"contact.collision_model = {options['collision_model']!r} on "
+                             f"{self.comm.size} ranks: the decomposed DEM runs soft spheres "
+                             f"only; run hard spheres on one rank")
+        options["skip_contact_tests"] = False
+        self.options = options
+        self.lower, self.upper = model.lower.copy(), model.upper.copy()
+        self.periodic = model.periodic.copy()
+        self.length = self.upper - self.lower
+        p = model.particles
+        self.skin = model.neighbor_list.skin
+        self.cutoff = 2.0 * float(p.radius.max()) + self.skin
+        shape = tuple(max(1, int(self.length[a] // (2.0 * self.cutoff))) for a in range(3))
+        dims = tuple(dims) if dims is not None else automatic_dims(self.comm.size, shape)
+        counts = self._cell_counts(p.position, shape)
+        self.decomposition = BlockDecomposition.automatic(self.comm.size, shape,
+                                                          tuple(self.periodic), dims,
+                                                          weights=counts)
+        self.split = np.array([d > 1 for d in self.decomposition.dims])
+        width = self.length / np.array(shape)
+        self.block_faces = [self.lower[a] + width[a] * np.array(self.decomposition.splits[a])
+                            for a in range(3)]
+        self.rank = self.comm.rank
+        self.block_box = self._box_of(self.rank)
+        margin = self.cutoff + self.skin
+        self.local_lower = np.where(self.split, self.block_box[0] - margin, self.lower)
+        self.local_upper = np.where(self.split, self.block_box[1] + margin, self.upper)
+        self.local_periodic = self.periodic & ~self.split
+        self.parity = model.neighbor_list.state_parity.copy()
+        self.rebuild_count = 0
+        #: particles this rank handed to another one so far
+        self.migrations = 0
+        arrays = p.arrays()
+        mine = self.owner_of(arrays["position"]) == self.rank
+        owned = _take(arrays, mine)
+        # the whole model's state as the serial run has it: its springs, and the forces of
+        # its last evaluation (the first kick takes them)
+        self._build(owned, model.contacts.wall_history[mine],
+                    pair_records(model, p.count),
+                    (model.contacts.force[mine], model.contacts.torque[mine]))
+        self.local.step_count, self.local.time = model.step_count, model.time
+        self.local.time_origin = model.time_origin
+        self.rebuild_count = model.rebuild_count
+
+    # ------------------------------------------------------------------ geometry
+    def _cell_counts(self, position, shape):
+        index = np.floor((position - self.lower) / self.length * np.array(shape)).astype(int)
+        index = np.clip(index, 0, np.array(shape) - 1)
+        counts = np.zeros(shape)
+        np.add.at(counts, tuple(index.T), 1.0)
+        return counts
+
+    def _box_of(self, rank):
+        block = self.decomposition.coordinates(rank)
+        lo = np.array([self.block_faces[a][block[a]] for a in range(3)])
+        hi = np.array([self.block_faces[a][block[a] + 1] for a in range(3)])
+        return lo, hi
+
+    def wrapped(self, position):
+        """Positions wrapped into the domain on the periodic axes [m]."""
+        x = np.array(position, np.float64, copy=True)
+        for a in np.nonzero(self.periodic)[0]:
+            x[:, a] = self.lower[a] + np.mod(x[:, a] - self.lower[a], self.length[a])
+        return x
+
+    def owner_of(self, position):
+        """The rank owning each position (wrapped on periodic axes; clipped to the domain on
+        the others)."""
+        x = self.wrapped(position)
+        coord = []
+        for a in range(3):
+            c = np.searchsorted(self.block_faces[a], x[:, a], side="right") - 1
+            coord.append(np.clip(c, 0, self.decomposition.dims[a] - 1))
+        dims = self.decomposition.dims
+        return (coord[0] * dims[1] + coord[1]) * dims[2] + coord[2]
+
+    def _images(self):
+        """Shifts [m] of the periodic images across the split periodic axes (zero first)."""
+        options = [(0.0, -self.length[a], self.length[a]) if self.split[a] and self.periodic[a]
+                   else (0.0,) for a in range(3)]
+        return [np.array(s) for s in np.array(np.meshgrid(*options, indexing="ij")).reshape(3, -1).T]
+
+    # ------------------------------------------------------------------ rebuild
+    def _ghost_sends(self, position):
+        """For every other rank: (rows of ``position``, shifts) of the owned particles (or
+        their images) within one cut-off of that rank's block."""
+        sends = {}
+        images = self._images()
+        for q in range(self.comm.size):
+            lo, hi = self._box_of(q)
+            lo = np.where(self.split, lo - self.cutoff, -np.inf)
+            hi = np.where(self.split, hi + self.cutoff, np.inf)
+            rows, shifts = [], []
+            for shift in images:
+                if q == self.rank and not np.any(shift):
+                    continue
+                x = position + shift
+                inside = np.all((x >= lo) & (x < hi), axis=1)
+                index = np.nonzero(inside)[0]
+                if index.size:
+                    rows.append(index)
+                    shifts.append(np.broadcast_to(shift, (index.size, 3)))
+            if rows:
+                sends[q] = (np.concatenate(rows), np.concatenate(shifts))
+        return sends
+
+    def _build(self, owned, wall_history, records, forces=None):
+        """This rank's model on ``owned`` (field arrays) plus the ghosts chosen now, its
+        owned rows' wall springs ``wall_history``, the pair springs from ``records``
+        (``pair_records``) and, when given, ``forces = (force, torque)`` of the owned rows
+        as the last evaluation's results (the next kick takes them)."""
+        comm = self.comm
+        self.owned_count = int(owned["ident"].size)
+        sends = self._ghost_sends(owned["position"])
+        outgoing = [None] * comm.size
+        for q, (rows, shifts) in sends.items():
+            piece = _take(owned, rows)
+            piece["position"] = piece["position"] + shifts
+            outgoing[q] = piece
+        incoming = comm.alltoall(outgoing)
+        self._send_rows = {q: sends[q] for q in sends}
+        self._receive_counts = [0 if piece is None else int(piece["ident"].size)
+                                for piece in incoming]
+        ghosts = _concatenate(incoming, owned)
+        rows = _concatenate([owned, ghosts], owned)
+        particles = Particles(**{k: rows[k] for k in FIELDS})
+        previous = getattr(self, "local", None)
+        self.local = DEMModel(particles, lower=self.local_lower, upper=self.local_upper,
+                              periodic=self.local_periodic, **self.options)
+        if previous is not None:
+            self.local.step_count, self.local.time = previous.step_count, previous.time
+            self.local.time_origin = previous.time_origin
+            for key, value in previous.timers.items():
+                self.local.timers[key] += value
+        n = self.owned_count
+        self.local.contacts.wall_history[:n] = wall_history
+        if forces is not None:
+            self.local.contacts.force[:n], self.local.contacts.torque[:n] = forces
+        self._set_springs(records)
+        self.rebuild_count += 1
+
+    def _set_springs(self, records):
+        """Give every listed pair of the new model its spring from ``records`` (reversed
+        pairs with the state parity); pairs not found start at zero (new contacts, or pairs
+        of two ghosts, whose forces are unused)."""
+        keys, springs = records
+        m = self.local
+        lists = m.neighbor_list
+        width = lists.neighbors.shape[1]
+        history = np.zeros((m.particles.count, width, 3))
+        if keys.shape[0]:
+            base = int(max(keys.max(), m.particles.ident.max())) + 1
+            code = keys[:, 0] * base + keys[:, 1]
+            order = np.argsort(code, kind="stable")
+            code, values = code[order], springs[order]
+            rows, entry = _list_entries(lists)
+            ident = m.particles.ident
+            a, b = ident[rows], ident[lists.neighbors[rows, entry]]
+            for first, second, sign in ((a, b, None), (b, a, self.parity)):
+                want = first * base + second
+                at = np.clip(np.searchsorted(code, want), 0, code.size - 1)
+                found = code[at] == want
+                value = values[at[found]] if sign is None else values[at[found]] * sign
+                hit_rows, hit_entries = rows[found], entry[found]
+                empty = ~np.any(history[hit_rows, hit_entries] != 0.0, axis=1)
+                history[hit_rows[empty], hit_entries[empty]] = value[empty]
+        lists.rows.load(lists.neighbors, lists.neighbor_count, history, m.parallel)
+
+    def rebuild(self):
+        """Migrate, choose the ghosts anew and rebuild every rank's model (collective)."""
+        comm = self.comm
+        m = self.local
+        n = self.owned_count
+        arrays = {k: v[:n] for k, v in m.particles.arrays().items()}
+        walls = m.contacts.wall_history[:n]
+        keys, springs = pair_records(m, n)
+        x = arrays["position"]
+        bad = self._escaped(x)
+        if global_max(comm, int(bad.size)) > 0:
+            self._raise_escaped(arrays, bad)
+        arrays["position"] = self.wrapped(x)
+        owner = self.owner_of(x)
+        outgoing = [None] * comm.size
+        owned_ids = arrays["ident"]
+        for q in np.unique(owner):
+            if q == self.rank:
+                continue
+            leaving = owner == q
+            ids = owned_ids[leaving]
+            involved = np.isin(keys[:, 0], ids) | np.isin(keys[:, 1], ids)
+            outgoing[q] = (_take(arrays, leaving), walls[leaving],
+                           (keys[involved], springs[involved]))
+        incoming = comm.alltoall(outgoing)
+        stay = owner == self.rank
+        self.migrations += int(np.count_nonzero(~stay))
+        pieces = [_take(arrays, stay)] + [piece[0] for piece in incoming if piece is not None]
+        wall_pieces = [walls[stay]] + [piece[1] for piece in incoming if piece is not None]
+        owned = _concatenate(pieces, arrays)
+        order = np.argsort(owned["ident"], kind="stable")
+        owned = _take(owned, order)
+        wall_history = np.concatenate(wall_pieces)[order]
+        record_keys = [keys] + [piece[2][0] for piece in incoming if piece is not None]
+        record_springs = [springs] + [piece[2][1] for piece in incoming if piece is not None]
+        self._build(owned, wall_history, (np.concatenate(record_keys),
+                                          np.concatenate(record_springs)))
+
+    def _escaped(self, x):
+        closed = ~self.periodic
+        margin = self.local.escape_margin
+        out = np.any(closed & ((x < self.lower - margin) | (x > self.upper + margin)), axis=1)
+        out |= ~np.all(np.isfinite(x), axis=1)
+        return np.nonzero(out)[0]
+
+    def _raise_escaped(self, arrays, bad):
+        found = self.comm.allgather([(int(arrays["ident"][i]), arrays["position"][i].tolist())
+                                     for i in bad])
+        ident, x = min((item for part in found for item in part), key=lambda item: item[0])
+        raise InstabilityError(
+            f"particle {ident} left the domain at t = {self.local.time:.6g} s (step "
+            f"{self.local.step_count}): position {x} m outside [{self.lower.tolist()}, "
+            f"{self.upper.tolist()}] m", ident, "escaped")
+
+    # ------------------------------------------------------------------ stepping
+    def refresh_ghosts(self):
+        """Overwrite the ghosts' positions, velocities and angular velocities with their
+        owners' (collective)."""
+        comm = self.comm
+        p = self.local.particles
+        n = self.owned_count
+        outgoing = [None] * comm.size
+        for q, (rows, shifts) in self._send_rows.items():
+            outgoing[q] = np.concatenate([p.position[rows] + shifts, p.velocity[rows],
+                                          p.angular_velocity[rows]], axis=1)
+        incoming = comm.alltoall(outgoing)
+        start = n
+        for q, count in enumerate(self._receive_counts):
+            if count:
+                block = incoming[q]
+                p.position[start:start + count] = block[:, 0:3]
+                p.velocity[start:start + count] = block[:, 3:6]
+                p.angular_velocity[start:start + count] = block[:, 6:9]
+                start += count
+
+    def _stale(self):
+        """Whether an owned particle on some rank moved more than half its skin since the
+        last build (the serial ``NeighborList`` criterion)."""
+        m = self.local
+        n = self.owned_count
+        d = m.particles.position[:n] - m.neighbor_list.position_at_build[:n]
+        for a in np.nonzero(self.local_periodic)[0]:
+            d[:, a] -= self.length[a] * np.round(d[:, a] / self.length[a])
+        excess = float(np.max(np.einsum("ij,ij->i", d, d)
+                              - m.neighbor_list.half_skin2[:n])) if n else -math.inf
+        return global_max(self.comm, excess) > 0.0
+
+    def step(self):
+        """One time step on every rank (collective); raises InstabilityError on all ranks
+        when the state goes bad on one."""
+        m = self.local
+        verlet = m.integrator == "velocity_verlet"
+        _, bad = m.kick_drift_scan(0.5 * m.dt if verlet else m.dt)
+        bad_ident = int(m.particles.ident[bad]) if bad < self.owned_count else -1
+        if global_max(self.comm, bad_ident) >= 0:
+            self._raise_bad(bad if bad < self.owned_count else None)
+        if self._stale():
+            self.rebuild()
+            m = self.local
+        else:
+            self.refresh_ghosts()
+        m._compute_forces()
+        if verlet:
+            m.kick(0.5 * m.dt)
+        m.step_count += 1
+        m.time = m._clock()
+        self._check_overlap()
+
+    def _raise_bad(self, index):
+        """InstabilityError on every rank for the non-finite or escaped particle of the
+        rank holding one (the lowest ident)."""
+        m = self.local
+        item = None if index is None else (int(m.particles.ident[index]),
+                                          m.particles.position[index].tolist())
+        found = [i for i in self.comm.allgather(item) if i is not None]
+        ident, x = min(found)
+        if all(math.isfinite(v) for v in x):
+            raise InstabilityError(
+                f"particle {ident} left the domain at t = {m.time:.6g} s (step "
+                f"{m.step_count}): position {x} m outside [{self.lower.tolist()}, "
+                f"{self.upper.tolist()}] m", ident, "escaped")
+        raise InstabilityError(
+            f"particle {ident} has a non-finite position {x} at t = {m.time:.6g} s (step "
+            f"{m.step_count}); reduce time.dt or check the contact parameters", ident, "nan")
+
+    def _check_overlap(self):
+        m = self.local
+        n = self.owned_count
+        p = m.particles
+        ratio = m.max_overlap[:n] / (2.0 * p.radius[:n]) if n else np.zeros(1)
+        worst = global_max(self.comm, float(ratio.max()))
+        if worst > m.max_overlap_fraction:
+            mine = float(ratio.max()) == worst
+            ident = int(p.ident[int(np.argmax(ratio))]) if mine and n else -1
+            ident = global_max(self.comm, ident)
+            raise InstabilityError(
+                f"particle {ident} overlaps by {worst:.3g} of its diameter at t = "
+                f"{m.time:.6g} s (step {m.step_count}), beyond the bound "
+                f"safety.max_overlap_fraction = {m.max_overlap_fraction}; reduce time.dt or "
+                f"raise the stiffness", ident, "overlap")
+
+    # ------------------------------------------------------------------ the model's face
+    @property
+    def dt(self):
+        return self.local.dt
+
+    @property
+    def time(self):
+        return self.local.time
+
+    @property
+    def step_count(self):
+        return self.local.step_count
+
+    def owned_arrays(self):
+        """This rank's owned particles: field arrays (copies)."""
+        n = self.owned_count
+        return {k: v[:n].copy() for k, v in self.local.particles.arrays().items()}
+
+    def gathered(self, root=0):
+        """Every particle's fields ordered by ident, on ``root`` (None elsewhere)."""
+        pieces = self.comm.gather(self.owned_arrays(), root=root)
+        if pieces is None:
+            return None
+        whole = _concatenate(pieces, pieces[0])
+        return _take(whole, np.argsort(whole["ident"], kind="stable"))
+
+    def diagnostics(self):
+        """The serial model's diagnostics, summed over the ranks' owned particles
+        (collective)."""
+        m = self.local
+        n = self.owned_count
+        p = m.particles
+        v, w = p.velocity[:n], p.angular_velocity[:n]
+        sums = np.array([0.5 * float(np.dot(p.mass[:n], np.einsum("ij,ij->i", v, v))),
+                         0.5 * float(np.dot(p.inertia[:n], np.einsum("ij,ij->i", w, w))),
+                         float(m.contact_count[:n].sum()),
+                         *(p.mass[:n, None] * v).sum(axis=0),
+                         *m.force[:n].sum(axis=0), float(n)])
+        sums = global_sum(self.comm, sums)
+        peaks = global_max(self.comm, np.array([
+            float((m.max_overlap[:n] / (2.0 * p.radius[:n])).max()) if n else 0.0,
+            float(np.sqrt((v ** 2).sum(axis=1)).max()) if n else 0.0]))
+        total = max(int(sums[9]), 1)
+        return {"time": m.time, "step": m.step_count,
+                "kinetic_energy": sums[0] + sums[1], "translational_energy": sums[0],
+                "rotational_energy": sums[1], "max_overlap_fraction": float(peaks[0]),
+                "contact_count": int(sums[2]) // 2, "coordination_number": sums[2] / total,
+                "max_speed": float(peaks[1]), "momentum_x": sums[3], "momentum_y": sums[4],
+                "momentum_z": sums[5], "neighbor_rebuilds": self.rebuild_count,
+                "contact_force_x": sums[6], "contact_force_y": sums[7],
+                "contact_force_z": sums[8]}

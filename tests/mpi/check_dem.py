@@ -1,0 +1,93 @@
+"""Run under ``mpiexec -n N``: the decomposed soft-sphere DEM against the serial model on a
+periodic box (the fcc-bed case with the lattice opened to 1.15 diameters, particles given
+random velocities of 0.3 m/s and spins of 30 rad/s: they collide, slide, build up springs and
+cross between blocks), for every decomposition of N ranks.
+
+After STEPS steps every particle's position and velocity is compared with the serial run's
+(by ident); the two differ only by the order of the force sums, amplified by the bed's
+dynamics. Prints "ok <cases> max position error <e> m, velocity <e> m/s, rebuilds <r>,
+migrations seen" on rank 0.
+"""
+
+import faulthandler
+import sys
+import traceback
+
+import numpy as np
+from mpi4py import MPI
+
+from grainflow.cases import build, load_case
+from grainflow.dem.distributed import DistributedDEM
+from grainflow.parallel.communicator import MPICommunicator
+from grainflow.parallel.decomposition import all_dims
+
+STEPS = 300
+#: position [m] and velocity [m/s] bounds: measured at most 2.5e-16 m and 3.5e-13 m/s on
+#: 1-4 ranks (round-off of the reordered force sums grown over 300 steps); the bounds are
+#: 10 x those
+POSITION_BOUND = 2.5e-15
+VELOCITY_BOUND = 3.5e-12
+
+
+def perturbed_model():
+    model, _ = build(load_case("fcc-bed", ["particles.insert.0.spacing=1.15",
+                                           "particles.insert.0.region_upper.1=0.06"]))
+    rng = np.random.default_rng(5)
+    p = model.particles
+    p.velocity = rng.normal(0.0, 0.3, (p.count, 3))
+    p.angular_velocity = rng.normal(0.0, 30.0, (p.count, 3))
+    return model
+
+
+def main():
+    comm = MPICommunicator()
+    serial = perturbed_model()
+    for _ in range(STEPS):
+        serial.step()
+    order = np.argsort(serial.particles.ident)
+    ref_x = serial.particles.position[order]
+    ref_v = serial.particles.velocity[order]
+    worst_x = worst_v = 0.0
+    cases, migrations = 0, []
+    for dims in all_dims(comm.size):
+        dem = DistributedDEM(perturbed_model(), comm, dims=dims)
+        if dem.decomposition.dims != tuple(dims):
+            raise AssertionError(f"dims {dims} not taken")
+        for _ in range(STEPS):
+            dem.step()
+        migrated = int(sum(comm.allgather(dem.migrations)))
+        whole = dem.gathered()
+        diag = dem.diagnostics()
+        if comm.rank == 0:
+            dx = dem.wrapped(whole["position"]) - dem.wrapped(ref_x)
+            length = dem.length
+            for a in range(3):
+                if dem.periodic[a]:
+                    dx[:, a] -= length[a] * np.round(dx[:, a] / length[a])
+            ex = float(np.abs(dx).max())
+            ev = float(np.abs(whole["velocity"] - ref_v).max())
+            if not (ex <= POSITION_BOUND and ev <= VELOCITY_BOUND):
+                raise AssertionError(f"dims {dims}: position error {ex:.3g} m, velocity "
+                                     f"error {ev:.3g} m/s")
+            if comm.size > 1 and not migrated:
+                raise AssertionError(f"dims {dims}: no particle changed rank")
+            migrations.append(migrated)
+            ref = serial.diagnostics()
+            for key in ("contact_count", "neighbor_rebuilds"):
+                if diag[key] != ref[key]:
+                    raise AssertionError(f"dims {dims}: {key} {diag[key]} != {ref[key]}")
+            worst_x, worst_v = max(worst_x, ex), max(worst_v, ev)
+        cases += 1
+    if comm.rank == 0:
+        print(f"ok {cases} max position error {worst_x:.3g} m, velocity {worst_v:.3g} m/s, "
+              f"rebuilds {serial.rebuild_count}, migrations {migrations}")
+    return 0
+
+
+if __name__ == "__main__":
+    faulthandler.dump_traceback_later(240, exit=True)  # a hung rank ends the run
+    try:
+        sys.exit(main())
+    except Exception:
+        traceback.print_exc()
+        MPI.COMM_WORLD.Abort(1)  # the other ranks would wait in a collective call
