@@ -165,8 +165,49 @@ def _banner(config, sim, output, stop_time, args):
     else:
         ends = f"end time {end:g} s"
     start = f", from t = {model.time:.6g} s (step {model.step_count})" if args.restart else ""
-    return (f"grainflow {__version__}: case {config.name}, {info['particles']} particles, "
-            f"{steps}, {ends}{start} -> {output}")
+    ranks = (f", {info['ranks']} MPI ranks (blocks {info['decomposition']})"
+             if info.get("ranks", 1) > 1 else "")
+    return (f"grainflow {__version__}: case {config.name}, {info['particles']} particles"
+            f"{ranks}, {steps}, {ends}{start} -> {output}")
+
+
+def _ranks(args):
+    """``(communicator, blocks per axis)`` of the run: every MPI rank when started by
+    ``mpiexec -n N`` (N > 1, the ``[mpi]`` extra installed), else ``(None, None)``. Each rank
+    then runs the cores / N threads unless NUMBA_NUM_THREADS says otherwise."""
+    from grainflow.parallel.communicator import world
+    from grainflow.parallel.decomposition import DecompositionError, parse_dims
+
+    try:
+        comm = world()
+    except RuntimeError as exc:
+        raise UsageError(str(exc)) from None
+    if comm.size == 1:
+        if args.decomposition not in (None, "", "auto", "1,1,1"):
+            raise UsageError(f"--decomposition {args.decomposition}: one process runs one "
+                             f"block; start the run with mpiexec -n N for N blocks")
+        return None, None
+    try:
+        dims = parse_dims(args.decomposition, comm.size)
+    except DecompositionError as exc:
+        raise UsageError(str(exc)) from None
+    if "NUMBA_NUM_THREADS" not in os.environ:
+        import numba
+
+        numba.set_num_threads(max(1, min(numba.config.NUMBA_NUM_THREADS,
+                                         (os.cpu_count() or 1) // comm.size)))
+    return comm, dims
+
+
+def _mpi_rank():
+    """This process's rank under mpiexec (from the launcher's environment), else 0."""
+    for key in ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK"):
+        if key in os.environ:
+            try:
+                return int(os.environ[key])
+            except ValueError:
+                return 0
+    return 0
 
 
 def cmd_run(args):
@@ -191,21 +232,25 @@ def cmd_run(args):
     if folder is not None and not args.output and not args.quiet:
         print(f"rerunning {args.case}" + ("" if args.restart else f" into {output}"),
               file=sys.stderr, flush=True)
+    comm, dims = _ranks(args)
     sim = build_simulation(config, output, restart=args.restart, progress=not args.quiet,
-                     overwrite=args.overwrite)
+                           overwrite=args.overwrite, comm=comm, decomposition=dims)
     stop_time = args.stop_time
     if args.smoke:
         stop_time = min(stop_time or float("inf"), sim.model.time + 200 * sim.model.dt)
     if stop_time is not None and stop_time <= sim.model.time:
         raise UsageError(f"--stop-time {stop_time:g} s: the run is at t = "
                          f"{sim.model.time:.6g} s already; allowed > {sim.model.time:.6g} s")
-    print(_banner(config, sim, output, stop_time, args), file=sys.stderr, flush=True)
+    if sim.root:
+        print(_banner(config, sim, output, stop_time, args), file=sys.stderr, flush=True)
     try:
         summary = sim.run(stop_time=stop_time)
     except RunStopped as exc:
-        print(_one_line(exc), file=sys.stderr)
+        if sim.root:
+            print(_one_line(exc), file=sys.stderr)
         return exc.exit_code
-    print(sim.summary_line(summary))
+    if sim.root:
+        print(sim.summary_line(summary))
     return 0
 
 
@@ -454,6 +499,8 @@ def build_parser():
     run.add_argument("--overwrite", action="store_true",
                      help="replace the earlier run in OUTPUT (its run files are removed first)")
     run.add_argument("--quiet", action="store_true", help="no progress lines")
+    run.add_argument("--decomposition", metavar="PX,PY,PZ",
+                     help="under mpiexec: blocks per axis (product = ranks; default auto)")
     run.set_defaults(func=cmd_run)
 
     lst = sub.add_parser("list", help="list registered laws, cases, ...")
@@ -584,6 +631,35 @@ def main(argv=None):
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv or os.environ.get("GRAINFLOW_DEBUG", "") not in ("", "0")
     argv = [a for a in argv if a != "--debug"]
+    code = _main(argv, debug)
+    if code == 1 and _launched_ranks() > 1:  # an error of this rank's own (the file
+        _abort_ranks(code)  # system, a fault): the others may wait in a collective call
+    return code
+
+
+def _launched_ranks():
+    for key in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE"):
+        if key in os.environ:
+            try:
+                return int(os.environ[key])
+            except ValueError:
+                return 1
+    return 1
+
+
+def _abort_ranks(code):
+    """End every rank of an MPI run that failed on this one (mpi4py's Abort)."""
+    try:
+        from mpi4py import MPI
+    except ImportError:
+        return
+    sys.stderr.flush()
+    sys.stdout.flush()
+    MPI.COMM_WORLD.Abort(code)
+
+
+def _main(argv, debug):
+    quiet = _mpi_rank() > 0  # under mpiexec, rank 0 reports what every rank would
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)
@@ -595,7 +671,8 @@ def main(argv=None):
         return 130
     except ConfigError as exc:
         kind = "configuration error: " if type(exc) is ConfigError else ""
-        print(f"grainflow: {kind}{_one_line(exc)}", file=sys.stderr)
+        if not quiet:
+            print(f"grainflow: {kind}{_one_line(exc)}", file=sys.stderr)
         return 2
     except FileNotFoundError as exc:
         if exc.errno is None:  # grainflow's own "no such input" message

@@ -5,6 +5,7 @@ Needs mpi4py and an MPI runtime (``pip install 'grainflow[mpi]'``; the test extr
 them); the ranks start from the ``mpiexec`` installed beside this Python.
 """
 
+import json
 import os
 import pathlib
 import shutil
@@ -58,3 +59,60 @@ def test_decomposed_dem_matches_serial(ranks):
     3.5e-12 m/s (10 x the measured), the same contact and rebuild counts."""
     out = run_ranks(ranks, "check_dem.py")
     assert int(out.split("ok")[-1].split()[0]) > 0
+
+
+def run_cli(ranks, *args, cwd, timeout=300):
+    env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    command = [sys.executable, "-c", "import sys; from grainflow.cli import main; "
+               "sys.exit(main())", *args]
+    if ranks > 1:
+        command = [mpiexec(), "-n", str(ranks)] + command
+    return subprocess.run(command, capture_output=True, text=True, timeout=timeout, env=env,
+                          cwd=cwd)
+
+
+def rows(path):
+    with open(path) as handle:
+        header, *lines = [line.strip().split(",") for line in handle if line.strip()]
+    return {name: [float(line[k]) for line in lines] for k, name in enumerate(header)}
+
+
+def test_mpiexec_run_and_restart_on_another_rank_count(tmp_path):
+    """``mpiexec -n 2 grainflow run`` stopped half way, continued by ``mpiexec -n 3 ...
+    --restart``: the time series of the serial run to round-off (measured: contact force
+    2e-14 N of 4.2 N, the other columns equal in their 10 printed digits), versions.json
+    records the ranks and the blocks."""
+    case = ["run", "fcc-bed", "--set", "time.end_time=0.006", "--quiet"]
+    serial = run_cli(1, *case, "--output", "serial", cwd=tmp_path)
+    assert serial.returncode == 0, serial.stderr
+    first = run_cli(2, *case, "--stop-time", "0.003", "--output", "ranks", cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    assert first.stdout.count("grainflow: fcc-bed stopped") == 1  # rank 0 reports alone
+    second = run_cli(3, "run", "--output", "ranks", "--restart", "--quiet", cwd=tmp_path)
+    assert second.returncode == 0, second.stderr
+    a, b = rows(tmp_path / "serial" / "timeseries.csv"), rows(tmp_path / "ranks" /
+                                                             "timeseries.csv")
+    assert a["step"] == b["step"] and a["step"][-1] == 300
+    # (neighbor_rebuilds: the restarted ranks build their lists afresh, one build more)
+    for key in ("kinetic_energy", "momentum_y", "contact_count", "max_overlap_fraction",
+                "contact_force_y"):
+        scale = max(abs(v) for v in a[key]) or 1.0
+        assert max(abs(x - y) for x, y in zip(a[key], b[key])) <= 1e-9 * scale, key
+    versions = json.loads((tmp_path / "ranks" / "versions.json").read_text())
+    assert versions["ranks"] == 3 and versions["decomposition"].count(",") == 2
+    assert versions["threads_per_rank"] == 1 and "MPICH" in versions["mpi_library"] \
+        or "Open MPI" in versions["mpi_library"]
+
+
+def test_mpiexec_refuses_what_it_cannot_run(tmp_path):
+    coupled = run_cli(2, "run", "bubbling-bed", "--smoke", "--output", "c", cwd=tmp_path)
+    assert coupled.returncode == 2
+    assert coupled.stderr.count("grainflow: configuration error: kind = 'cfd-dem' on 2 MPI "
+                                "ranks") == 1
+    assert "Traceback" not in coupled.stderr
+    blocks = run_cli(2, "run", "fcc-bed", "--decomposition", "2,2,1", "--smoke",
+                     "--output", "b", cwd=tmp_path)
+    assert blocks.returncode == 2 and "makes 4 blocks for 2 ranks" in blocks.stderr
+    alone = run_cli(1, "run", "fcc-bed", "--decomposition", "2,1,1", "--smoke",
+                    "--output", "a", cwd=tmp_path)
+    assert alone.returncode == 2 and "mpiexec -n N" in alone.stderr

@@ -17,6 +17,7 @@ from grainflow.cases.builder import build_model
 from grainflow.cases.coupled_builder import build_coupled
 from grainflow.cases.coupled_config import load_coupled_config
 from grainflow.config import ConfigError, apply_override, load_dem_config
+from grainflow.dem.distributed import DistributedDEM
 from grainflow.particles_in_fluid.config import load_pif_config
 from grainflow.particles_in_fluid.model import build_particles_in_fluid
 from grainflow.particles_in_fluid.runner import build_simulation as build_pif_simulation
@@ -120,21 +121,49 @@ def build(config, restart=False, stream=None):
     return build_model(config)
 
 
+def check_ranks(config, ranks):
+    """Refuse (ConfigError, before any build) a case that ``ranks`` > 1 MPI ranks cannot run
+    yet: only DEM cases with soft spheres and no contact trace run decomposed."""
+    if ranks <= 1:
+        return
+    kind = getattr(config, "kind", "dem")
+    if kind != "dem" or hasattr(config, "fluid"):
+        raise ConfigError(f"kind = {kind!r} on {ranks} MPI ranks: the decomposed run "
+                          f"(dem.distributed) takes DEM cases (kind = 'dem') so far; run "
+                          f"this case without mpiexec (its threads use the cores)")
+    if config.contact.collision_model != "soft_sphere":
+        raise ConfigError(f"contact.collision_model = {config.contact.collision_model!r} on "
+                          f"{ranks} MPI ranks: the decomposed DEM runs 'soft_sphere' only; run "
+                          f"hard spheres without mpiexec")
+    if config.output.contact_trace:
+        raise ConfigError(f"output.contact_trace on {ranks} MPI ranks: the contact trace "
+                          f"follows contacts of one model; run it without mpiexec")
+
+
 def build_simulation(config, output_dir, restart=False, progress=True, stream=None,
-                     overwrite=True):
+                     overwrite=True, comm=None, decomposition=None):
     """The run of a case: its model built (``build``) and handed to the run loop.
 
     The run folder is checked first (``check_run_directory``), so a folder that cannot take
     the run ends it before the model is built; the arguments are those of
     :class:`grainflow.simulation.simulation.Simulation`. A particles-in-fluid case runs in
     ``grainflow.particles_in_fluid.runner.ParticlesInFluidSimulation`` (the same loop, which
-    also ends at the model's own end, a bounce's second contact).
+    also ends at the model's own end, a bounce's second contact). With ``comm`` of several
+    ranks (``parallel.communicator.world()`` under ``mpiexec``) a DEM case runs decomposed
+    (``dem.distributed.DistributedDEM``; ``decomposition`` the blocks per axis, default
+    automatic); the root rank writes the run folder.
     """
+    ranks = 1 if comm is None else comm.size
+    check_ranks(config, ranks)
     if _is_particles_in_fluid(config):
         return build_pif_simulation(config, output_dir, restart=restart, progress=progress,
                                     stream=stream, overwrite=overwrite)
     check_run_directory(Path(output_dir), restart, overwrite)
-    model, info = build(config, restart, (stream or sys.stderr) if progress else None)
+    root = comm is None or comm.rank == 0
+    model, info = build(config, restart, (stream or sys.stderr) if progress and root else None)
+    if ranks > 1:
+        model = DistributedDEM(model, comm, dims=decomposition)
+        info = dict(info, ranks=ranks, decomposition=model.decomposition.describe())
     return Simulation(config, output_dir, model, info, restart=restart, progress=progress,
                       stream=stream, overwrite=overwrite)
 

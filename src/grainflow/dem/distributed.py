@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from grainflow.dem.model import DEMModel
@@ -84,6 +85,34 @@ def pair_records(model, owned_count):
     return np.stack([ident[rows[keep]], ident[partner[keep]]], axis=1), springs[keep]
 
 
+def set_pair_springs(model, records, parity):
+    """Give every listed pair of ``model`` its spring from ``records`` (``pair_records``;
+    a pair listed the other way round gets the spring times the state ``parity``); pairs
+    not found start at zero (new contacts, or pairs of two ghosts, whose forces are
+    unused)."""
+    keys, springs = records
+    lists = model.neighbor_list
+    width = lists.neighbors.shape[1]
+    history = np.zeros((model.particles.count, width, 3))
+    if keys.shape[0]:
+        base = int(max(keys.max(), model.particles.ident.max())) + 1
+        code = keys[:, 0] * base + keys[:, 1]
+        order = np.argsort(code, kind="stable")
+        code, values = code[order], springs[order]
+        rows, entry = _list_entries(lists)
+        ident = model.particles.ident
+        a, b = ident[rows], ident[lists.neighbors[rows, entry]]
+        for first, second, sign in ((a, b, None), (b, a, parity)):
+            want = first * base + second
+            at = np.clip(np.searchsorted(code, want), 0, code.size - 1)
+            found = code[at] == want
+            value = values[at[found]] if sign is None else values[at[found]] * sign
+            hit_rows, hit_entries = rows[found], entry[found]
+            empty = ~np.any(history[hit_rows, hit_entries] != 0.0, axis=1)
+            history[hit_rows[empty], hit_entries[empty]] = value[empty]
+    lists.rows.load(lists.neighbors, lists.neighbor_count, history, model.parallel)
+
+
 class DistributedDEM:
     """A soft-sphere DEM model stepped on the ranks of ``comm`` (module docstring).
 
@@ -107,6 +136,11 @@ class DistributedDEM:
 
     def __init__(self, model, comm=None, dims=None):
         self.comm = comm if comm is not None else SerialCommunicator()
+        self.is_root = self.comm.rank == 0
+        #: the whole case's model: the physics, and the serial state at the start or a
+        #: restart (``load_state_dict``), from which the ranks take their blocks
+        self.template = model
+        self.requested_dims = None if dims is None else tuple(dims)
         options = dict(model.build_options)
         if options["collision_model"] != "soft_sphere":
             raise ValueError(f"contact.collision_model = {options['collision_model']!r} on "
@@ -117,11 +151,19 @@ class DistributedDEM:
         self.lower, self.upper = model.lower.copy(), model.upper.copy()
         self.periodic = model.periodic.copy()
         self.length = self.upper - self.lower
-        p = model.particles
         self.skin = model.neighbor_list.skin
-        self.cutoff = 2.0 * float(p.radius.max()) + self.skin
+        self.cutoff = 2.0 * float(model.particles.radius.max()) + self.skin
+        self.parity = model.neighbor_list.state_parity.copy()
+        self.particle_count = model.particles.count
+        self._start_from(model)
+
+    def _start_from(self, model):
+        """Decompose the serial ``model`` (the same on every rank): the blocks, weighted by
+        its particles, and each rank's model on its share, with the serial springs, wall
+        springs, last forces and counters."""
+        p = model.particles
         shape = tuple(max(1, int(self.length[a] // (2.0 * self.cutoff))) for a in range(3))
-        dims = tuple(dims) if dims is not None else automatic_dims(self.comm.size, shape)
+        dims = self.requested_dims or automatic_dims(self.comm.size, shape)
         counts = self._cell_counts(p.position, shape)
         self.decomposition = BlockDecomposition.automatic(self.comm.size, shape,
                                                           tuple(self.periodic), dims,
@@ -136,7 +178,6 @@ class DistributedDEM:
         self.local_lower = np.where(self.split, self.block_box[0] - margin, self.lower)
         self.local_upper = np.where(self.split, self.block_box[1] + margin, self.upper)
         self.local_periodic = self.periodic & ~self.split
-        self.parity = model.neighbor_list.state_parity.copy()
         self.rebuild_count = 0
         #: particles this rank handed to another one so far
         self.migrations = 0
@@ -145,6 +186,7 @@ class DistributedDEM:
         owned = _take(arrays, mine)
         # the whole model's state as the serial run has it: its springs, and the forces of
         # its last evaluation (the first kick takes them)
+        self.local = None
         self._build(owned, model.contacts.wall_history[mine],
                     pair_records(model, p.count),
                     (model.contacts.force[mine], model.contacts.torque[mine]))
@@ -234,7 +276,7 @@ class DistributedDEM:
         ghosts = _concatenate(incoming, owned)
         rows = _concatenate([owned, ghosts], owned)
         particles = Particles(**{k: rows[k] for k in FIELDS})
-        previous = getattr(self, "local", None)
+        previous = self.local
         self.local = DEMModel(particles, lower=self.local_lower, upper=self.local_upper,
                               periodic=self.local_periodic, **self.options)
         if previous is not None:
@@ -246,35 +288,8 @@ class DistributedDEM:
         self.local.contacts.wall_history[:n] = wall_history
         if forces is not None:
             self.local.contacts.force[:n], self.local.contacts.torque[:n] = forces
-        self._set_springs(records)
+        set_pair_springs(self.local, records, self.parity)
         self.rebuild_count += 1
-
-    def _set_springs(self, records):
-        """Give every listed pair of the new model its spring from ``records`` (reversed
-        pairs with the state parity); pairs not found start at zero (new contacts, or pairs
-        of two ghosts, whose forces are unused)."""
-        keys, springs = records
-        m = self.local
-        lists = m.neighbor_list
-        width = lists.neighbors.shape[1]
-        history = np.zeros((m.particles.count, width, 3))
-        if keys.shape[0]:
-            base = int(max(keys.max(), m.particles.ident.max())) + 1
-            code = keys[:, 0] * base + keys[:, 1]
-            order = np.argsort(code, kind="stable")
-            code, values = code[order], springs[order]
-            rows, entry = _list_entries(lists)
-            ident = m.particles.ident
-            a, b = ident[rows], ident[lists.neighbors[rows, entry]]
-            for first, second, sign in ((a, b, None), (b, a, self.parity)):
-                want = first * base + second
-                at = np.clip(np.searchsorted(code, want), 0, code.size - 1)
-                found = code[at] == want
-                value = values[at[found]] if sign is None else values[at[found]] * sign
-                hit_rows, hit_entries = rows[found], entry[found]
-                empty = ~np.any(history[hit_rows, hit_entries] != 0.0, axis=1)
-                history[hit_rows[empty], hit_entries[empty]] = value[empty]
-        lists.rows.load(lists.neighbors, lists.neighbor_count, history, m.parallel)
 
     def rebuild(self):
         """Migrate, choose the ghosts anew and rebuild every rank's model (collective)."""
@@ -429,6 +444,70 @@ class DistributedDEM:
     @property
     def step_count(self):
         return self.local.step_count
+
+    @property
+    def timers(self):
+        return self.local.timers
+
+    def work_per_step(self):
+        """``(particles of all ranks, "particle-steps")`` for the progress rate."""
+        return self.particle_count, "particle-steps"
+
+    def run_environment(self):
+        """What versions.json records of the decomposed run: ``ranks``, ``mpi_library``,
+        ``threads_per_rank``, ``decomposition`` (blocks per axis)."""
+        return {"ranks": self.comm.size, "mpi_library": self.comm.library,
+                "threads_per_rank": numba.get_num_threads(),
+                "decomposition": self.decomposition.describe()}
+
+    def agree(self, flags):
+        """The element-wise largest of ``flags`` (ints) over the ranks: the run loop's
+        decisions (a checkpoint by the wall clock, a signal, a wall limit) taken together,
+        so that every rank makes the same collective calls."""
+        return tuple(int(v) for v in global_max(self.comm, np.asarray(flags, np.int64)))
+
+    def snapshot_arrays(self):
+        """Every particle's fields by ident on the root rank, None elsewhere
+        (collective)."""
+        return self.gathered()
+
+    def state_dict(self):
+        """The serial model's checkpoint of the whole particle set, on the root rank (None
+        elsewhere; collective): the ranks' particles, wall springs, last forces and pair
+        springs gathered and put into a serial DEMModel, so that the file is that of a
+        serial run (a restart on any rank count, or on one without MPI, starts from it)."""
+        m = self.local
+        n = self.owned_count
+        mine = (self.owned_arrays(), m.contacts.wall_history[:n].copy(),
+                m.contacts.force[:n].copy(), m.contacts.torque[:n].copy(),
+                pair_records(m, n))
+        pieces = self.comm.gather(mine, root=0)
+        if pieces is None:
+            return None
+        arrays = _concatenate([piece[0] for piece in pieces], pieces[0][0])
+        order = np.argsort(arrays["ident"], kind="stable")
+        arrays = _take(arrays, order)
+        arrays["position"] = self.wrapped(arrays["position"])
+        walls, force, torque = (np.concatenate([piece[k] for piece in pieces])[order]
+                                for k in (1, 2, 3))
+        keys = np.concatenate([piece[4][0] for piece in pieces])
+        springs = np.concatenate([piece[4][1] for piece in pieces])
+        t = self.template
+        serial = DEMModel(Particles(**arrays), lower=t.lower, upper=t.upper,
+                          periodic=t.periodic, **t.build_options)
+        set_pair_springs(serial, (keys, springs), self.parity)
+        serial.contacts.wall_history[:] = walls
+        serial.contacts.force[:], serial.contacts.torque[:] = force, torque
+        serial.step_count, serial.time = m.step_count, m.time
+        serial.time_origin = m.time_origin
+        serial.neighbor_list.rebuild_count = self.rebuild_count
+        return serial.state_dict()
+
+    def load_state_dict(self, state):
+        """Continue from a serial checkpoint ``state`` (``state_dict``, or a serial run's):
+        every rank loads it into the whole case's model and takes its block anew."""
+        self.template.load_state_dict(state)
+        self._start_from(self.template)
 
     def owned_arrays(self):
         """This rank's owned particles: field arrays (copies)."""

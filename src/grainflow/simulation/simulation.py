@@ -226,7 +226,12 @@ class Simulation:
                  stream=None, overwrite=True):
         self.config = config
         self.output = Path(output_dir)
-        self.progress = progress
+        #: the rank that writes the run folder and prints (every rank of a decomposed model
+        #: steps, and takes part in every collective call of the model: diagnostics,
+        #: snapshots, checkpoints)
+        self.root = bool(getattr(model, "is_root", True))
+        self.progress = progress and self.root
+        progress = self.progress
         self.stream = stream or sys.stderr
         # before any work: a run folder that cannot take the run ends it here
         check_run_directory(self.output, restart, overwrite)
@@ -243,17 +248,20 @@ class Simulation:
         self.resolved_toml = to_toml(config)
         flow = getattr(self.model, "flow", None)
         particles = getattr(self.model, "particles", None)
+        self.has_particles = particles is not None or hasattr(self.model, "snapshot_arrays")
         self.fingerprint = case_fingerprint(tomllib.loads(self.resolved_toml),
-                                            particles.count if particles is not None else 0,
+                                            self._particle_count(),
                                             flow.grid if flow is not None else None)
         self.checkpoint_path = self.output / "checkpoint.npz"
         self.checkpoint_time = None  # simulated time of the last good checkpoint
         if restart:
             self._load_checkpoint()
-        else:
+        elif self.root:
             if existing_run_files(self.output):
                 clear_run(self.output)  # overwrite: the old run's files, nothing else
             prepare_run_directory(self.output, self.resolved_toml)
+        if self.root and hasattr(self.model, "run_environment"):
+            self._record_environment(self.model.run_environment())
         out = config.output
         self.variable_dt = bool(getattr(self.model, "variable_dt", False))
         self.rows_at_ends = bool(getattr(out, "timeseries_at_ends", True))
@@ -277,25 +285,38 @@ class Simulation:
             self.end_time = None
         metadata = {"config_toml": self.resolved_toml, "versions": json.dumps(collect_versions())}
         self.snapshots = None
-        if particles is not None:
-            self.snapshots = SnapshotWriter(self.output, metadata=metadata)
-        else:
+        if not self.has_particles:
             self.every_snapshot = 0
+        elif self.root:
+            self.snapshots = SnapshotWriter(self.output, metadata=metadata)
         self.fields = None
-        if hasattr(self.model, "fluid_fields") and config.fluid.snapshot_fields:
+        if hasattr(self.model, "fluid_fields") and config.fluid.snapshot_fields and self.root:
             self.fields = FieldWriter(self.output, self.model.flow.grid, metadata=metadata)
-        self.timeseries = TimeSeriesWriter(self.output / "timeseries.csv",
-                                           getattr(self.model, "COLUMNS", COLUMNS))
+        self.timeseries = None
+        if self.root:
+            self.timeseries = TimeSeriesWriter(self.output / "timeseries.csv",
+                                               getattr(self.model, "COLUMNS", COLUMNS))
         self.contact_trace = None
         if getattr(out, "contact_trace", None):
             self._trace_contacts(out.contact_trace, restart)
-        if restart:
+        if restart and self.root:
             if self.snapshots is not None:
                 self.snapshots.truncate_after_time(self.model.time + 0.5 * self.model.dt)
             if self.fields is not None:
                 self.fields.truncate_after_time(self.model.time + 0.5 * self.model.dt)
             self.timeseries.truncate_after("step", self.model.step_count)
         self._interrupted = None
+
+    def _record_environment(self, entries):
+        """Add ``entries`` (the model's ``run_environment()``: ranks, MPI library, threads
+        per rank, decomposition) to versions.json."""
+        path = self.output / "versions.json"
+        try:
+            versions = json.loads(path.read_text()) if path.exists() else {}
+        except (OSError, ValueError):
+            versions = {}
+        versions.update(entries)
+        self._guarded("versions", atomic_write_text, path, json.dumps(versions, indent=2))
 
     def _trace_contacts(self, entries, restart):
         """``output.contact_trace``: the force of each listed contact at every step it
@@ -315,7 +336,7 @@ class Simulation:
         step, sub-steps, end time and schedules may change (the simulated time is the
         checkpoint's own)."""
         path = self.checkpoint_path
-        if getattr(self.model, "particles", None) is not None:
+        if self.has_particles:
             state, saved_toml, saved = load_checkpoint(path, with_fingerprint=True)
             if saved is None:  # written before checkpoints held a fingerprint
                 saved = fingerprint_from_checkpoint(state, saved_toml)
@@ -339,8 +360,8 @@ class Simulation:
                 f"it may come from another grainflow version; run the case into a new "
                 f"--output") from None
         self.checkpoint_time = self.model.time
-        if saved_toml != self.resolved_toml:  # a restart with changed settings:
-            # config.toml then holds what the run goes on with
+        if saved_toml != self.resolved_toml and self.root:  # a restart with changed
+            # settings: config.toml then holds what the run goes on with
             atomic_write_text(self.output / "config.toml", self.resolved_toml)
 
     def _at_end(self):
@@ -358,23 +379,47 @@ class Simulation:
         return model.step_count + max(0, ahead)
 
     # ------------------------------------------------------------------ outputs
+    def _particle_count(self):
+        """Particles of the model (all ranks' for a decomposed one)."""
+        if hasattr(self.model, "particle_count"):
+            return int(self.model.particle_count)
+        particles = getattr(self.model, "particles", None)
+        return particles.count if particles is not None else 0
+
+    def _particle_arrays(self):
+        """Every particle's fields ordered by ident (the model's ``snapshot_arrays()``,
+        collective, on the root rank; None elsewhere), or None without particles."""
+        if hasattr(self.model, "snapshot_arrays"):
+            return self.model.snapshot_arrays()
+        p = getattr(self.model, "particles", None)
+        if p is None:
+            return None
+        order = np.argsort(p.ident)
+        return {"position": p.position[order], "velocity": p.velocity[order],
+                "angular_velocity": p.angular_velocity[order], "radius": p.radius[order],
+                "material": p.material[order], "ident": p.ident[order]}
+
     def _record(self):
-        self.timeseries.append(self.model.diagnostics())
+        row = self.model.diagnostics()  # collective for a decomposed model
+        if self.timeseries is not None:
+            self.timeseries.append(row)
 
     def _snapshot(self):
-        if self.snapshots is not None:
-            p = self.model.particles
-            order = np.argsort(p.ident)
-            self.snapshots.write(self.model.time, self.model.step_count, {
-                "position": p.position[order], "velocity": p.velocity[order],
-                "angular_velocity": p.angular_velocity[order], "radius": p.radius[order],
-                "material": p.material[order], "ident": p.ident[order]})
+        if self.has_particles:
+            arrays = self._particle_arrays()
+            if self.snapshots is not None:
+                self.snapshots.write(self.model.time, self.model.step_count,
+                                     {k: arrays[k] for k in ("position", "velocity",
+                                                             "angular_velocity", "radius",
+                                                             "material", "ident")})
         if self.fields is not None:
             self.fields.write(self.model.time, self.model.step_count, self.model.fluid_fields())
 
     def write_checkpoint(self, path=None):
-        written = save_checkpoint(path or self.checkpoint_path, self.model.state_dict(),
-                                  self.resolved_toml, self.fingerprint)
+        state = self.model.state_dict()  # collective for a decomposed model
+        written = path or self.checkpoint_path
+        if self.root:
+            written = save_checkpoint(written, state, self.resolved_toml, self.fingerprint)
         if path is None or Path(path) == self.checkpoint_path:
             self.checkpoint_time = self.model.time
         return written
@@ -495,7 +540,7 @@ class Simulation:
                   file=self.stream, flush=True)
         try:
             while going():
-                if stop_file is not None and stop_file.exists():
+                if stop_file is not None and self._agreed(stop_file.exists())[0]:
                     self.stop_reason = "stop_file"
                     break
                 try:
@@ -515,17 +560,20 @@ class Simulation:
                     self._guarded("time series", self._record)
                 if self.every_snapshot and s % self.every_snapshot == 0:
                     self._guarded("snapshot", self._snapshot)
-                if (self.every_checkpoint and s % self.every_checkpoint == 0) or \
-                        now >= next_checkpoint:
+                due, interrupted, timed_out = self._agreed(
+                    now >= next_checkpoint, self._interrupted is not None,
+                    wall_limit is not None and now - start_wall >= wall_limit)
+                if (self.every_checkpoint and s % self.every_checkpoint == 0) or due:
                     self._guarded("checkpoint", self.write_checkpoint)
                     next_checkpoint = now + wall_interval
-                if self._interrupted is not None:
+                if interrupted:
                     self._guarded("checkpoint", self.write_checkpoint)
                     raise RunStopped(
-                        f"run interrupted by signal {self._interrupted} at t = {model.time:.6g} s "
+                        f"run interrupted by signal {self._interrupted or 'on another rank'} at "
+                        f"t = {model.time:.6g} s "
                         f"(step {s}); checkpoint {self.checkpoint_path}; continue with --restart",
                         130)
-                if wall_limit is not None and now - start_wall >= wall_limit:
+                if timed_out:
                     self.stop_reason = "wall_limit"
                     break
                 if self.progress and now - last_progress > progress_interval:
@@ -546,6 +594,13 @@ class Simulation:
                 if last_step is not None and model.step_count >= last_step else "stop_time"
         self._guarded("checkpoint", self.write_checkpoint)
         return self._finish(wall, model.step_count - start_step)
+
+    def _agreed(self, *flags):
+        """``flags`` as every rank of a decomposed model takes them (any rank's True counts,
+        the model's ``agree``), so that all ranks checkpoint and stop at the same step."""
+        if hasattr(self.model, "agree"):
+            return tuple(bool(v) for v in self.model.agree([int(bool(f)) for f in flags]))
+        return tuple(bool(f) for f in flags)
 
     def _progress_line(self, now, s, stop_step, until, rate_wall, rate_step, rate_time, work,
                        unit):
@@ -573,7 +628,7 @@ class Simulation:
 
     def _finish(self, wall, steps):
         model = self.model
-        p = getattr(model, "particles", None)
+        arrays = self._particle_arrays() if self.has_particles else None
         work, unit = self.work_per_step()
         summary = dict(model.diagnostics())
         summary.update({"case": self.config.name, "dt": model.dt, "wall_time": wall,
@@ -582,20 +637,22 @@ class Simulation:
                         if wall > 0 else 0.0,
                         "completed": self._at_end(),
                         "timers": dict(getattr(model, "timers", {}))})
-        if p is not None:
-            summary["particles"] = p.count
+        if self.has_particles:
+            summary["particles"] = self._particle_count()
         if "collision_time" in self.info:
             summary["collision_time"] = self.info["collision_time"]
         g = np.asarray(getattr(self.config, "gravity", (0.0, 0.0, 0.0)), float)
-        if np.any(g != 0) and p is not None and p.count:
+        if np.any(g != 0) and arrays is not None and len(arrays["ident"]):
             try:
                 summary["packing_fraction"] = packing_fraction(
-                    p.position, p.radius, self.config.domain.lower, self.config.domain.upper,
-                    vertical_axis=vertical_axis(g))
+                    arrays["position"], arrays["radius"], self.config.domain.lower,
+                    self.config.domain.upper, vertical_axis=vertical_axis(g))
             except ValueError:
                 pass
         if hasattr(model, "summary_figures"):
             summary.update(model.summary_figures())
+        if not self.root:
+            return summary
         self._guarded("summary", atomic_write_text, self.output / "summary.json",
                       json.dumps(summary, indent=2))
         if self.config.output.plot and hasattr(model, "plot"):
@@ -613,7 +670,6 @@ class Simulation:
                     self.output / "fluid.h5", self.output / "void_fraction.png",
                     vertical_axis=vertical_axis(g), title=self.config.name))
         return summary
-
 
     def summary_line(self, summary):
         """The line printed at the end of the run: the model's own ``summary_line``, else
