@@ -21,7 +21,7 @@ from grainflow.dem.distributed import DistributedDEM
 from grainflow.particles_in_fluid.config import load_pif_config
 from grainflow.particles_in_fluid.model import build_particles_in_fluid
 from grainflow.particles_in_fluid.runner import build_simulation as build_pif_simulation
-from grainflow.registry import family
+from grainflow.registry import choices, family
 from grainflow.simulation.simulation import Simulation, check_run_directory
 
 CASES = family("case")
@@ -61,7 +61,10 @@ def case_data(name_or_path):
 
 
 #: the top-level ``kind`` values of a case file; "dem" (the default) is a CaseConfig
-KINDS = ("dem", "particles-in-fluid", "cfd-dem")
+KINDS = choices("case_kind", {
+    "dem": "particles alone (grainflow.config.CaseConfig; the default)",
+    "particles-in-fluid": "single particles in a quiescent or prescribed flow",
+    "cfd-dem": "particles coupled to the volume-averaged fluid solver"})
 
 
 def load_config(data, overrides=()):

@@ -52,8 +52,12 @@ from grainflow.fluid.les import LES_MODELS
 from grainflow.fluid.projection import INTERPOLATIONS
 from grainflow.numerics.grids import GridError, WallRefined
 from grainflow.physics.dense_drag import DENSE_DRAG_LAWS
+from grainflow.registry import choices
 
-FACE_KINDS = ("wall", "free-slip", "periodic", "inflow", "outflow")
+FACE_KINDS = choices("fluid_face", {
+    "wall": "no slip, no flux", "free-slip": "zero shear stress, no flux",
+    "periodic": "both faces of the axis wrap",
+    "inflow": "prescribed superficial velocity", "outflow": "zero normal gradient"})
 LES_NAMES = tuple(LES_MODELS.names())
 
 

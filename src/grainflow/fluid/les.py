@@ -56,10 +56,11 @@ import numpy as np
 from grainflow.fluid import les_kernels
 from grainflow.numerics.fields import Field
 from grainflow.numerics.operators import gradient
-from grainflow.registry import family
+from grainflow.registry import choices, family
 
 _NO_PERIODIC = (False, False, False)
-BACKENDS = ("numba", "numpy")
+BACKENDS = choices("les_backend", {
+    "numba": "compiled kernels (the default)", "numpy": "array expressions (reference)"})
 
 __all__ = ["strain_rate", "strain_rate_magnitude", "filter_width", "test_filter",
            "smagorinsky_viscosity", "germano_terms", "dynamic_smagorinsky_coefficient",

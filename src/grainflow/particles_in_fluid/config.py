@@ -39,7 +39,11 @@ from grainflow.physics.lift import LIFT_MODELS
 from grainflow.registry import choices
 
 KIND = "particles-in-fluid"
-TABLES = ("", "settling", "oscillating", "bouncing")
+TABLES = choices("particles_in_fluid_table", {
+    "": "no table row (the case's own values)",
+    "settling": "dissertation Table 3.1: settling-sphere experiments",
+    "oscillating": "dissertation Table 3.2: Odar & Hamilton's oscillating sphere",
+    "bouncing": "dissertation Table 3.3: Gondret et al.'s sphere bouncing on a wall"})
 MOTIONS = choices("particle_motion", {
     "free": "the particle moves under the forces",
     "oscillating": "the particle's motion is prescribed (oscillating sphere)"})

@@ -49,9 +49,13 @@ import numpy as np
 from grainflow.coupling.interpolation import Interpolator
 from grainflow.data import reference_path
 from grainflow.io.timeseries import read_timeseries
+from grainflow.registry import choices
 
 QUADRANTS = ("outward_interaction", "ejection", "inward_interaction", "sweep")
-REFERENCES = ("time", "running", "plane", "none")
+REFERENCES = choices("quadrant_reference", {
+    "time": "fluctuations about the mean of the whole series",
+    "running": "about the running mean up to each sample",
+    "plane": "about the plane mean at each sample", "none": "the velocities themselves"})
 SEED_TABLE = None  # default: the packaged table, seed_table_path()
 
 
@@ -77,7 +81,7 @@ def fluctuations(u, v, reference="time", u_mean=None, v_mean=None):
         return u - np.asarray(u_mean, float), v - np.asarray(v_mean, float)
     if reference == "none":
         return u, v
-    raise ValueError(f"reference = {reference!r}: allowed {REFERENCES}")
+    raise ValueError(f"reference = {reference!r}: allowed {', '.join(map(repr, REFERENCES))}")
 
 
 def classify(u_prime, v_prime, hole=0.0):
@@ -424,7 +428,7 @@ def main(argv=None):
     parser.add_argument("--window", type=float, default=0.0, help="simulated seconds")
     parser.add_argument("--interval", type=int, default=1, help="record every N fluid steps")
     parser.add_argument("--hole", type=float, default=0.0)
-    parser.add_argument("--reference", choices=REFERENCES, default="time")
+    parser.add_argument("--reference", choices=list(REFERENCES), default="time")
     parser.add_argument("--checkpoint", default=None)
     parser.add_argument("--output", required=True)
     parser.add_argument("--note", default="")
