@@ -116,3 +116,13 @@ def test_mpiexec_refuses_what_it_cannot_run(tmp_path):
     alone = run_cli(1, "run", "fcc-bed", "--decomposition", "2,1,1", "--smoke",
                     "--output", "a", cwd=tmp_path)
     assert alone.returncode == 2 and "mpiexec -n N" in alone.stderr
+
+
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_blocks_follow_a_falling_bed(ranks):
+    """A lattice thrown at the floor of a box split vertically: the rebuilds move the split
+    positions after the particles (imbalance 0.4 -> 0.017 on 2 ranks; on 3 the grid lines of
+    the search cells allow no better than 0.48), no particle lost, the serial positions to
+    1e-15 m (measured 2.6e-16 m)."""
+    out = run_ranks(ranks, "check_rebalance.py")
+    assert "rebalances" in out.split("ok")[-1]

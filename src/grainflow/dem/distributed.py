@@ -2,7 +2,8 @@
 
 The domain is cut into the blocks of a ``parallel.decomposition.BlockDecomposition`` of a
 grid of search cells at least two cut-offs wide (``cutoff = 2 r_max + skin``), the split
-positions weighted by the particles per cell. A rank *owns* the particles whose centres lie
+positions weighted by the particles per cell and moved after them at a rebuild when the
+owned counts drift out of balance (``rebalance_above``). A rank *owns* the particles whose centres lie
 in its block and holds, as *ghosts*, copies of the particles of other blocks (and periodic
 images across a split periodic axis) within one cut-off of its block: every partner an owned
 particle can have until the next neighbour rebuild.
@@ -46,7 +47,7 @@ from grainflow.dem.model import DEMModel
 from grainflow.dem.particles import Particles
 from grainflow.errors import InstabilityError
 from grainflow.parallel.communicator import SerialCommunicator, global_max, global_sum
-from grainflow.parallel.decomposition import BlockDecomposition, automatic_dims
+from grainflow.parallel.decomposition import BlockDecomposition, automatic_dims, imbalance
 
 FIELDS = Particles.FIELDS
 #: the fields a ghost refresh overwrites every step
@@ -126,6 +127,9 @@ class DistributedDEM:
     dims : tuple of int, optional
         Blocks per axis (product = ranks); default ``automatic_dims`` of the search-cell
         grid.
+    rebalance_above : float
+        At a rebuild, when the owned counts' imbalance ``max / mean - 1`` exceeds this, the
+        split positions move after the particles (``_rebalance``).
 
     Attributes
     ----------
@@ -134,13 +138,14 @@ class DistributedDEM:
     decomposition : BlockDecomposition
     """
 
-    def __init__(self, model, comm=None, dims=None):
+    def __init__(self, model, comm=None, dims=None, rebalance_above=0.25):
         self.comm = comm if comm is not None else SerialCommunicator()
         self.is_root = self.comm.rank == 0
         #: the whole case's model: the physics, and the serial state at the start or a
         #: restart (``load_state_dict``), from which the ranks take their blocks
         self.template = model
         self.requested_dims = None if dims is None else tuple(dims)
+        self.rebalance_above = float(rebalance_above)
         options = dict(model.build_options)
         if options["collision_model"] != "soft_sphere":
             raise ValueError(f"contact.collision_model = {options['collision_model']!r} on "
@@ -162,22 +167,13 @@ class DistributedDEM:
         its particles, and each rank's model on its share, with the serial springs, wall
         springs, last forces and counters."""
         p = model.particles
-        shape = tuple(max(1, int(self.length[a] // (2.0 * self.cutoff))) for a in range(3))
-        dims = self.requested_dims or automatic_dims(self.comm.size, shape)
-        counts = self._cell_counts(p.position, shape)
-        self.decomposition = BlockDecomposition.automatic(self.comm.size, shape,
-                                                          tuple(self.periodic), dims,
-                                                          weights=counts)
-        self.split = np.array([d > 1 for d in self.decomposition.dims])
-        width = self.length / np.array(shape)
-        self.block_faces = [self.lower[a] + width[a] * np.array(self.decomposition.splits[a])
-                            for a in range(3)]
+        self.cell_shape = tuple(max(1, int(self.length[a] // (2.0 * self.cutoff)))
+                                for a in range(3))
+        dims = self.requested_dims or automatic_dims(self.comm.size, self.cell_shape)
         self.rank = self.comm.rank
-        self.block_box = self._box_of(self.rank)
-        margin = self.cutoff + self.skin
-        self.local_lower = np.where(self.split, self.block_box[0] - margin, self.lower)
-        self.local_upper = np.where(self.split, self.block_box[1] + margin, self.upper)
+        self._set_blocks(dims, self._cell_counts(p.position, self.cell_shape))
         self.local_periodic = self.periodic & ~self.split
+        self.rebalances = 0
         self.rebuild_count = 0
         #: particles this rank handed to another one so far
         self.migrations = 0
@@ -193,6 +189,36 @@ class DistributedDEM:
         self.local.step_count, self.local.time = model.step_count, model.time
         self.local.time_origin = model.time_origin
         self.rebuild_count = model.rebuild_count
+
+    def _set_blocks(self, dims, counts):
+        """The blocks of ``dims`` with split positions weighted by ``counts`` (particles per
+        search cell), and this rank's box and model bounds."""
+        self.decomposition = BlockDecomposition.automatic(
+            self.comm.size, self.cell_shape, tuple(self.periodic), dims, weights=counts)
+        self.split = np.array([d > 1 for d in self.decomposition.dims])
+        width = self.length / np.array(self.cell_shape)
+        self.block_faces = [self.lower[a] + width[a] * np.array(self.decomposition.splits[a])
+                            for a in range(3)]
+        self.block_box = self._box_of(self.rank)
+        margin = self.cutoff + self.skin
+        self.local_lower = np.where(self.split, self.block_box[0] - margin, self.lower)
+        self.local_upper = np.where(self.split, self.block_box[1] + margin, self.upper)
+
+    def _rebalance(self, position):
+        """Move the split positions after the particles when the owned counts are out of
+        balance by more than ``rebalance_above`` and the new blocks balance them better
+        (collective; the migration that follows hands the particles over)."""
+        loads = np.array(self.comm.allgather(self.owned_count), np.float64)
+        if imbalance(loads) <= self.rebalance_above:
+            return
+        counts = global_sum(self.comm, self._cell_counts(self.wrapped(position),
+                                                         self.cell_shape))
+        candidate = BlockDecomposition.automatic(self.comm.size, self.cell_shape,
+                                                 tuple(self.periodic),
+                                                 self.decomposition.dims, weights=counts)
+        if imbalance(candidate.loads(counts)) < imbalance(loads) - 0.05:
+            self._set_blocks(self.decomposition.dims, counts)
+            self.rebalances += 1
 
     # ------------------------------------------------------------------ geometry
     def _cell_counts(self, position, shape):
@@ -304,6 +330,7 @@ class DistributedDEM:
         if global_max(comm, int(bad.size)) > 0:
             self._raise_escaped(arrays, bad)
         arrays["position"] = self.wrapped(x)
+        self._rebalance(x)
         owner = self.owner_of(x)
         outgoing = [None] * comm.size
         owned_ids = arrays["ident"]
