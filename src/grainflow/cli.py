@@ -119,14 +119,7 @@ def cmd_run_particles_in_fluid(args, config, output, folder):
     if stop_time is not None and stop_time <= model.time:
         raise UsageError(f"--stop-time {stop_time:g} s: the run is at t = "
                          f"{model.time:.6g} s already; allowed > {model.time:.6g} s")
-    end = config.time.end_time
-    if stop_time is not None and sim._step_at(stop_time) < sim.end_step:
-        why = "--smoke: 200 steps" if args.smoke and (args.stop_time is None
-                                                      or stop_time < args.stop_time) \
-            else "--stop-time"
-        ends = f"end time {stop_time:.6g} s ({why}; the case's time.end_time = {end:g} s)"
-    else:
-        ends = f"end time {end:g} s"
+    ends = _end_text(config, sim, stop_time, args)
     t_c = sim.info.get("collision_time")
     steps = f"dt = {model.dt:.3g} s" + (f" (collision time t_c = {t_c:.3g} s = "
                                         f"{t_c / model.dt:.3g} dt)" if t_c else "")
@@ -143,6 +136,18 @@ def cmd_run_particles_in_fluid(args, config, output, folder):
     return 0
 
 
+def _end_text(config, sim, stop_time, args):
+    """"end time ..." of the first line: the case's, or the --stop-time / --smoke end in
+    force with the case's beside it."""
+    end = config.time.end_time
+    if stop_time is not None and sim._step_at(stop_time) < sim.end_step:
+        why = "--smoke: 200 steps" if args.smoke and (args.stop_time is None
+                                                      or stop_time < args.stop_time) \
+            else "--stop-time"
+        return f"end time {stop_time:.6g} s ({why}; the case's time.end_time = {end:g} s)"
+    return f"end time {end:g} s"
+
+
 def _banner(config, sim, output, stop_time, args):
     """The first line of a run: case, particles, the steps and the collision time, the end
     time in force."""
@@ -156,14 +161,7 @@ def _banner(config, sim, output, stop_time, args):
     else:
         steps = (f"dt = {model.dt:.3g} s (collision time t_c = {t_c:.3g} s = "
                  f"{t_c / model.dt:.3g} dt)")
-    end = config.time.end_time
-    if stop_time is not None and sim._step_at(stop_time) < sim.end_step:
-        why = "--smoke: 200 steps" if args.smoke and (args.stop_time is None
-                                                      or stop_time < args.stop_time) \
-            else "--stop-time"
-        ends = f"end time {stop_time:.6g} s ({why}; the case's time.end_time = {end:g} s)"
-    else:
-        ends = f"end time {end:g} s"
+    ends = _end_text(config, sim, stop_time, args)
     start = f", from t = {model.time:.6g} s (step {model.step_count})" if args.restart else ""
     ranks = (f", {info['ranks']} MPI ranks (blocks {info['decomposition']})"
              if info.get("ranks", 1) > 1 else "")

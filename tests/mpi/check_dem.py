@@ -10,17 +10,15 @@ dynamics. Prints "ok <cases> max position error <e> m, velocity <e> m/s, rebuild
 migrations seen" on rank 0.
 """
 
-import faulthandler
-import sys
-import traceback
 
 import numpy as np
-from mpi4py import MPI
 
 from grainflow.cases import build, load_case
 from grainflow.dem.distributed import DistributedDEM
 from grainflow.parallel.communicator import MPICommunicator
 from grainflow.parallel.decomposition import all_dims
+
+from _guard import run_checked  # tests/mpi/_guard.py
 
 STEPS = 300
 #: position [m] and velocity [m/s] bounds: measured at most 2.5e-16 m and 3.5e-13 m/s on
@@ -94,9 +92,4 @@ def main():
 
 
 if __name__ == "__main__":
-    faulthandler.dump_traceback_later(240, exit=True)  # a hung rank ends the run
-    try:
-        sys.exit(main())
-    except Exception:
-        traceback.print_exc()
-        MPI.COMM_WORLD.Abort(1)  # the other ranks would wait in a collective call
+    run_checked(main)

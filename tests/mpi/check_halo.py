@@ -9,16 +9,14 @@ is conserved. Prints "ok <cases>" on rank 0 and exits 0, or raises.
 """
 
 import itertools
-import faulthandler
-import sys
-import traceback
 
 import numpy as np
-from mpi4py import MPI
 
 from grainflow.parallel.communicator import MPICommunicator, global_sum
 from grainflow.parallel.decomposition import BlockDecomposition, all_dims
 from grainflow.parallel.halo import HaloExchange
+
+from _guard import run_checked  # tests/mpi/_guard.py
 
 SHAPE = (7, 6, 5)
 #: summation order differs between ranks (a cell may get contributions from up to 8 blocks);
@@ -103,9 +101,4 @@ def main():
 
 
 if __name__ == "__main__":
-    faulthandler.dump_traceback_later(240, exit=True)  # a hung rank ends the run
-    try:
-        sys.exit(main())
-    except Exception:
-        traceback.print_exc()
-        MPI.COMM_WORLD.Abort(1)  # the other ranks would wait in a collective call
+    run_checked(main)

@@ -9,17 +9,16 @@ each, measured at most ~1e-10 of max|phi|: the bound here is 1e-9 (10 x). Prints
 """
 
 import itertools
-import faulthandler
 import sys
-import traceback
 
 import numpy as np
-from mpi4py import MPI
 
 from grainflow.numerics.poisson import PoissonSolver
 from grainflow.parallel.communicator import MPICommunicator
 from grainflow.parallel.decomposition import BlockDecomposition, all_dims
 from grainflow.parallel.pressure import DistributedPoissonSolver
+
+from _guard import run_checked  # tests/mpi/_guard.py
 
 TOLERANCE = 1e-11
 BOUND = 1e-9
@@ -65,9 +64,4 @@ def main():
 
 
 if __name__ == "__main__":
-    faulthandler.dump_traceback_later(240, exit=True)  # a hung rank ends the run
-    try:
-        sys.exit(main())
-    except Exception:
-        traceback.print_exc()
-        MPI.COMM_WORLD.Abort(1)  # the other ranks would wait in a collective call
+    run_checked(main)

@@ -8,17 +8,15 @@ run; prints "ok rebalances <r> imbalance <start> -> <peak seen> -> <end> error <
 rank 0.
 """
 
-import faulthandler
-import sys
-import traceback
 
 import numpy as np
-from mpi4py import MPI
 
 from grainflow.cases import build, load_case
 from grainflow.dem.distributed import DistributedDEM
 from grainflow.parallel.communicator import MPICommunicator
 from grainflow.parallel.decomposition import BlockDecomposition, imbalance
+
+from _guard import run_checked  # tests/mpi/_guard.py
 
 STEPS = 1600
 BOUND = 0.25
@@ -71,9 +69,4 @@ def main():
 
 
 if __name__ == "__main__":
-    faulthandler.dump_traceback_later(240, exit=True)  # a hung rank ends the run
-    try:
-        sys.exit(main())
-    except Exception:
-        traceback.print_exc()
-        MPI.COMM_WORLD.Abort(1)  # the other ranks would wait in a collective call
+    run_checked(main)
