@@ -3,10 +3,10 @@
 The domain is cut into the blocks of a ``parallel.decomposition.BlockDecomposition`` of a
 grid of search cells at least two cut-offs wide (``cutoff = 2 r_max + skin``), the split
 positions weighted by the particles per cell and moved after them at a rebuild when the
-owned counts drift out of balance (``rebalance_above``). A rank *owns* the particles whose centres lie
-in its block and holds, as *ghosts*, copies of the particles of other blocks (and periodic
-images across a split periodic axis) within one cut-off of its block: every partner an owned
-particle can have until the next neighbour rebuild.
+owned counts drift out of balance (``rebalance_above``). A rank *owns* the particles whose
+centres lie in its block and holds, as *ghosts*, copies of the particles of other blocks
+(and periodic images across a split periodic axis) within one cut-off of its block: every
+partner an owned particle can have until the next neighbour rebuild.
 
 Each rank steps one ``DEMModel`` over its owned rows followed by its ghost rows:
 
@@ -30,10 +30,11 @@ them. A periodic axis held by one block stays periodic in that rank's model. Res
 with the serial model to round-off (the order of the sums differs), which the tests measure.
 
 Limits of this version: soft spheres only (hard spheres raise ``ValueError`` naming the
-limit); the start and the checkpoints gather the whole particle set on every rank
-(``O(N)`` memory per rank there); migration and ghost lists are exchanged with an
-all-to-all over the ranks (fine for tens of ranks, not for thousands); each rebuild builds
-the rank's model anew (one force evaluation more per rebuild).
+limit); every rank keeps the whole case's model it started from (``template``, ``O(N)``
+memory per rank) and a checkpoint gathers the whole particle set on rank 0; migration and
+ghost lists are exchanged with an all-to-all over the ranks (fine for tens of ranks, not for
+thousands); each rebuild builds the rank's model anew (one force evaluation more per
+rebuild).
 """
 
 from __future__ import annotations
@@ -50,8 +51,6 @@ from grainflow.parallel.communicator import SerialCommunicator, global_max, glob
 from grainflow.parallel.decomposition import BlockDecomposition, automatic_dims, imbalance
 
 FIELDS = Particles.FIELDS
-#: the fields a ghost refresh overwrites every step
-MOVING = ("position", "velocity", "angular_velocity")
 
 
 def _take(arrays, index):
@@ -256,7 +255,8 @@ class DistributedDEM:
         """Shifts [m] of the periodic images across the split periodic axes (zero first)."""
         options = [(0.0, -self.length[a], self.length[a]) if self.split[a] and self.periodic[a]
                    else (0.0,) for a in range(3)]
-        return [np.array(s) for s in np.array(np.meshgrid(*options, indexing="ij")).reshape(3, -1).T]
+        grid = np.array(np.meshgrid(*options, indexing="ij")).reshape(3, -1).T
+        return [np.array(shift) for shift in grid]
 
     # ------------------------------------------------------------------ rebuild
     def _ghost_sends(self, position):
