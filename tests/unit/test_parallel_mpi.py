@@ -116,6 +116,11 @@ def test_mpiexec_refuses_what_it_cannot_run(tmp_path):
     alone = run_cli(1, "run", "fcc-bed", "--decomposition", "2,1,1", "--smoke",
                     "--output", "a", cwd=tmp_path)
     assert alone.returncode == 2 and "mpiexec -n N" in alone.stderr
+    # a folder holding a run: refused on every rank by the root's check, reported once
+    first = run_cli(2, "run", "fcc-bed", "--smoke", "--quiet", "--output", "d", cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    again = run_cli(2, "run", "fcc-bed", "--smoke", "--output", "d", cwd=tmp_path)
+    assert again.returncode == 2 and again.stderr.count("already holds a run") == 1
 
 
 @pytest.mark.parametrize("ranks", [2, 3])

@@ -22,7 +22,7 @@ from grainflow.particles_in_fluid.config import load_pif_config
 from grainflow.particles_in_fluid.model import build_particles_in_fluid
 from grainflow.particles_in_fluid.runner import build_simulation as build_pif_simulation
 from grainflow.registry import choices, family
-from grainflow.simulation.simulation import Simulation, check_run_directory
+from grainflow.simulation.simulation import Simulation, check_run_directory_once
 
 CASES = family("case")
 DEFAULT_CASE = "bubbling-bed"
@@ -161,7 +161,7 @@ def build_simulation(config, output_dir, restart=False, progress=True, stream=No
     if _is_particles_in_fluid(config):
         return build_pif_simulation(config, output_dir, restart=restart, progress=progress,
                                     stream=stream, overwrite=overwrite)
-    check_run_directory(Path(output_dir), restart, overwrite)
+    check_run_directory_once(Path(output_dir), restart, overwrite, comm)
     root = comm is None or comm.rank == 0
     model, info = build(config, restart, (stream or sys.stderr) if progress and root else None)
     if ranks > 1:

@@ -147,6 +147,24 @@ def check_run_directory(output, restart=False, overwrite=True, restartable=True)
             + " with --overwrite, or choose another --output")
 
 
+def check_run_directory_once(output, restart=False, overwrite=True, comm=None):
+    """``check_run_directory`` on the root rank of ``comm`` alone, its refusal raised on
+    every rank (the root writes the folder: a later rank would find the root's own files);
+    without ``comm`` (one process) the plain check."""
+    if comm is None or comm.size == 1:
+        check_run_directory(output, restart, overwrite)
+        return
+    refusal = None
+    if comm.rank == 0:
+        try:
+            check_run_directory(output, restart, overwrite)
+        except ConfigError as exc:
+            refusal = exc
+    refusal = comm.bcast(refusal, root=0)
+    if refusal is not None:
+        raise refusal
+
+
 class RunStopped(RuntimeError):
     """A run ended early (signal or instability) after writing a checkpoint."""
 
@@ -234,7 +252,7 @@ class Simulation:
         progress = self.progress
         self.stream = stream or sys.stderr
         # before any work: a run folder that cannot take the run ends it here
-        check_run_directory(self.output, restart, overwrite)
+        check_run_directory_once(self.output, restart, overwrite, getattr(model, "comm", None))
         self.model, self.info = model, dict(info or {})
         if progress:
             for warning in self.info.get("warnings", []):
