@@ -328,7 +328,7 @@ class DistributedDEM:
         x = arrays["position"]
         bad = self._escaped(x)
         if global_max(comm, int(bad.size)) > 0:
-            self._raise_escaped(arrays, bad)
+            self._raise_bad(bad[np.argmin(arrays["ident"][bad])] if bad.size else None)
         arrays["position"] = self.wrapped(x)
         self._rebalance(x)
         owner = self.owner_of(x)
@@ -362,15 +362,6 @@ class DistributedDEM:
         out = np.any(closed & ((x < self.lower - margin) | (x > self.upper + margin)), axis=1)
         out |= ~np.all(np.isfinite(x), axis=1)
         return np.nonzero(out)[0]
-
-    def _raise_escaped(self, arrays, bad):
-        found = self.comm.allgather([(int(arrays["ident"][i]), arrays["position"][i].tolist())
-                                     for i in bad])
-        ident, x = min((item for part in found for item in part), key=lambda item: item[0])
-        raise InstabilityError(
-            f"particle {ident} left the domain at t = {self.local.time:.6g} s (step "
-            f"{self.local.step_count}): position {x} m outside [{self.lower.tolist()}, "
-            f"{self.upper.tolist()}] m", ident, "escaped")
 
     # ------------------------------------------------------------------ stepping
     def refresh_ghosts(self):
@@ -427,8 +418,9 @@ class DistributedDEM:
         self._check_overlap()
 
     def _raise_bad(self, index):
-        """InstabilityError on every rank for the non-finite or escaped particle of the
-        rank holding one (the lowest ident)."""
+        """InstabilityError on every rank for the non-finite or escaped owned particle at
+        row ``index`` of the rank holding one (None on the others; the lowest ident of
+        those found is named; collective)."""
         m = self.local
         item = None if index is None else (int(m.particles.ident[index]),
                                           m.particles.position[index].tolist())

@@ -62,23 +62,29 @@ def _unreadable(path, why):
         f"checkpoint; restore a good copy, or start the run again with --overwrite")
 
 
-def load_checkpoint(path, with_fingerprint=False):
+def load_checkpoint(path, with_fingerprint=False, particles=True):
     """Return ``(state, config_toml)`` (and the stored fingerprint, None for checkpoints
     written before fingerprints, when ``with_fingerprint``) from a checkpoint file.
 
+    ``particles=False``: the checkpoint of a model without particles, which may also lack
+    the config text (one written by the model's own code before it ran in ``Simulation``;
+    ``config_toml`` is then empty).
+
     Raises CheckpointError (a ConfigError) naming the file when it is truncated, empty,
-    corrupt or lacks the config text; FileNotFoundError when it does not exist."""
+    corrupt or lacks the config text or (``particles``) the particle arrays;
+    FileNotFoundError when it does not exist."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no checkpoint at {path}")
     try:
         with np.load(path, allow_pickle=False) as data:
-            if "config_toml" not in data.files:
+            if particles and "config_toml" not in data.files:
                 raise _unreadable(path, "no config_toml entry")
-            if "particles.radius" not in data.files:
+            if particles and "particles.radius" not in data.files:
                 raise _unreadable(path, "no particle arrays")
             state = {k: data[k].copy() for k in data.files if k not in META_KEYS}
-            config_toml = bytes(data["config_toml"]).decode()
+            config_toml = bytes(data["config_toml"]).decode() \
+                if "config_toml" in data.files else ""
             fingerprint = json.loads(bytes(data["fingerprint"]).decode()) \
                 if "fingerprint" in data.files else None
     except CheckpointError:

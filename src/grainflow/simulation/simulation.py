@@ -30,7 +30,6 @@ import signal
 import sys
 import time as _time
 import tomllib
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +45,7 @@ from grainflow.io.rundir import atomic_write_text, clear_run, collect_versions, 
     existing_run_files, prepare_run_directory
 from grainflow.io.snapshots import SnapshotWriter
 from grainflow.io.timeseries import TimeSeriesWriter
-from grainflow.simulation.checkpoint import META_KEYS, CheckpointError, case_fingerprint, \
+from grainflow.simulation.checkpoint import CheckpointError, case_fingerprint, \
     fingerprint_differences, fingerprint_from_checkpoint, load_checkpoint, save_checkpoint
 
 COLUMNS = DEM_COLUMNS
@@ -359,7 +358,8 @@ class Simulation:
             if saved is None:  # written before checkpoints held a fingerprint
                 saved = fingerprint_from_checkpoint(state, saved_toml)
         else:
-            state, saved_toml, saved = _read_model_checkpoint(path)
+            state, saved_toml, saved = load_checkpoint(path, with_fingerprint=True,
+                                                       particles=False)
             if saved is None:  # the model's own file from before it ran here: its state
                 saved = self.fingerprint  # is checked by load_state_dict alone
         differences = fingerprint_differences(saved, self.fingerprint)
@@ -695,29 +695,6 @@ class Simulation:
         if hasattr(self.model, "summary_line"):
             return self.model.summary_line(summary, self.output)
         return summary_line(summary, self.output)
-
-
-def _read_model_checkpoint(path):
-    """``(state, config_toml, fingerprint)`` of the checkpoint of a model without particles:
-    ``config_toml`` empty and the fingerprint None for a file without them (written by the
-    model's own code before it ran in Simulation). Raises CheckpointError for a file that
-    cannot be read as a checkpoint."""
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            state = {k: data[k].copy() for k in data.files if k not in META_KEYS}
-            config_toml = bytes(data["config_toml"]).decode() \
-                if "config_toml" in data.files else ""
-            fingerprint = json.loads(bytes(data["fingerprint"]).decode()) \
-                if "fingerprint" in data.files else None
-    except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile,
-            UnicodeDecodeError) as exc:
-        if isinstance(exc, OSError) and exc.errno is not None:
-            raise  # the file system's error (permission, I/O), not the file's content
-        raise CheckpointError(
-            f"checkpoint {path} cannot be read ({type(exc).__name__}: {exc}): it is truncated, "
-            f"empty or not a grainflow checkpoint; restore a good copy, or start the run "
-            f"again with --overwrite") from None
-    return state, config_toml, fingerprint
 
 
 def summary_line(summary, output):
