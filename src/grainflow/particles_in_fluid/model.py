@@ -297,6 +297,31 @@ class ParticlesInFluidModel:
 
 
 # ---------------------------------------------------------------------- free particles
+    # the checkpoint pieces of the wall and oscillation modes (their keys under ``prefix``)
+    def _history_arrays(self, prefix):
+        """The history force state as checkpoint arrays ``{prefix}history.<name>``."""
+        if self.history_state is None:
+            return {}
+        return {f"{prefix}history.{k}": np.array(a, copy=True)
+                for k, a in self.history_state.items()}
+
+    def _check_saved_dt(self, state, prefix):
+        """Refuse a checkpoint written at another time step (``{prefix}dt``)."""
+        saved_dt = float(np.asarray(state[f"{prefix}dt"])[0])
+        if saved_dt != self.dt:
+            raise ValueError(f"time step {self.dt!r} s differs from the checkpoint's "
+                             f"{saved_dt!r} s (a particles-in-fluid restart keeps time.dt)")
+
+    def _load_history(self, state, prefix):
+        """The history force state from ``{prefix}history.*``; refused when the checkpoint
+        has one and the case none."""
+        if self.history_state is not None:
+            self.history_state = load_history_state(self.history, self.history_state, state,
+                                                    f"{prefix}history.")
+        elif any(k.startswith(f"{prefix}history.") for k in state):
+            raise ValueError("the checkpoint holds a history force state, the case has none")
+
+
 class FreeParticlesModel(ParticlesInFluidModel):
     """Free particles in the prescribed flow (``mode = "free"``): ``ParticleInFluid``'s scheme
     through ``driver.FreeParticleStepper``.
@@ -565,16 +590,11 @@ class WallModel(ParticlesInFluidModel):
         state = {f"wall.{k}": np.array(getattr(self, k), copy=True) for k in self._ARRAYS}
         state["wall.step"] = np.array([self.step_count], dtype=np.int64)
         state["wall.dt"] = np.array([self.dt])
-        if self.history_state is not None:
-            state.update({f"wall.history.{k}": np.array(a, copy=True)
-                          for k, a in self.history_state.items()})
+        state.update(self._history_arrays("wall."))
         return state
 
     def _load(self, state):
-        saved_dt = float(np.asarray(state["wall.dt"])[0])
-        if saved_dt != self.dt:
-            raise ValueError(f"time step {self.dt!r} s differs from the checkpoint's "
-                             f"{saved_dt!r} s (a particles-in-fluid restart keeps time.dt)")
+        self._check_saved_dt(state, "wall.")
         arrays = {}
         for key in self._ARRAYS:
             saved, current = np.asarray(state[f"wall.{key}"]), np.asarray(getattr(self, key))
@@ -583,11 +603,7 @@ class WallModel(ParticlesInFluidModel):
                                  f"{list(saved.shape)}, the case needs {current.dtype}"
                                  f"{list(current.shape)}")
             arrays[key] = saved.copy()
-        if self.history_state is not None:
-            self.history_state = load_history_state(self.history, self.history_state, state,
-                                                    "wall.history.")
-        elif any(k.startswith("wall.history.") for k in state):
-            raise ValueError("the checkpoint holds a history force state, the case has none")
+        self._load_history(state, "wall.")
         for key, value in arrays.items():
             setattr(self, key, value)
         self.step_count = int(np.asarray(state["wall.step"])[0])
@@ -720,26 +736,17 @@ class OscillationModel(ParticlesInFluidModel):
         state = {"motion.step": np.array([self.step_count], dtype=np.int64),
                  "motion.dt": np.array([self.dt]),
                  "motion.history_force": self.history_force[:self.step_count + 1].copy()}
-        if self.history_state is not None:
-            state.update({f"motion.history.{k}": np.array(a, copy=True)
-                          for k, a in self.history_state.items()})
+        state.update(self._history_arrays("motion."))
         return state
 
     def _load(self, state):
-        saved_dt = float(np.asarray(state["motion.dt"])[0])
-        if saved_dt != self.dt:
-            raise ValueError(f"time step {self.dt!r} s differs from the checkpoint's "
-                             f"{saved_dt!r} s (a particles-in-fluid restart keeps time.dt)")
+        self._check_saved_dt(state, "motion.")
         step = int(np.asarray(state["motion.step"])[0])
         force = np.asarray(state["motion.history_force"], dtype=float)
         if force.shape != (step + 1,) or step > self.horizon:
             raise ValueError(f"motion.history_force: {force.shape[0]} values for step {step} "
                              f"(the case's motion covers {self.horizon} steps)")
-        if self.history_state is not None:
-            self.history_state = load_history_state(self.history, self.history_state, state,
-                                                    "motion.history.")
-        elif any(k.startswith("motion.history.") for k in state):
-            raise ValueError("the checkpoint holds a history force state, the case has none")
+        self._load_history(state, "motion.")
         self.history_force = np.zeros(self.horizon + 1)
         self.history_force[:step + 1] = force
         self.step_count = step
