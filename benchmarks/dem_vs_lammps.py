@@ -9,7 +9,9 @@ Each round runs every code once, in an order rotated from round to round (grainf
 in the first round, LAMMPS in the second, ...), so a drift of the machine within the run
 falls on all. ``--baseline SRC`` adds a second grainflow, the package in the source folder
 SRC (a checkout of an earlier commit: ``git worktree add /tmp/base <commit>`` and
-``--baseline /tmp/base/src``), run through ``PYTHONPATH``. Reported: particle-steps/s of each
+``--baseline /tmp/base/src``), run through ``PYTHONPATH``. ``--grainflow-ranks R`` adds
+grainflow decomposed over R MPI ranks (``mpiexec -n R grainflow bench dem``, the ``[mpi]``
+extra's launcher, threads / R threads per rank) to the rotation. Reported: particle-steps/s of each
 code (grainflow: its own timer over the timed steps; LAMMPS: atoms x steps / "Loop time" of
 its timed run), median, min and max over the rounds, and the ratios grainflow / LAMMPS and
 grainflow / baseline per round with their medians.
@@ -80,6 +82,30 @@ def run_grainflow(threads, workdir, source=None):
             "state_bytes_per_particle": result.get("state_bytes_per_particle")}
 
 
+def launcher():
+    """The ``mpiexec`` beside this Python (the mpich wheel of the ``[mpi]`` extra), else the
+    one on PATH."""
+    beside = Path(sys.executable).parent / "mpiexec"
+    return str(beside) if beside.is_file() else shutil.which("mpiexec")
+
+
+def run_grainflow_ranks(ranks, threads, workdir):
+    """``mpiexec -n ranks grainflow bench dem --size 100k`` at ``threads // ranks`` threads per
+    rank (at least one)."""
+    out = Path(workdir) / "grainflow_ranks.json"
+    per_rank = max(1, threads // ranks)
+    env = dict(os.environ, NUMBA_NUM_THREADS=str(per_rank))
+    subprocess.run([launcher(), "-n", str(ranks), "grainflow", "bench", "dem", "--size",
+                    "100k", "--json", str(out)], check=True, env=env, stdout=subprocess.DEVNULL)
+    result = json.loads(out.read_text())[0]
+    return {"code": "grainflow_ranks", "particle_steps_per_second":
+            result["particle_steps_per_second"], "particles": result["particles"],
+            "steps": result["steps"], "ranks": ranks, "threads_per_rank": per_rank,
+            "decomposition": result["decomposition"],
+            "owned_imbalance": result["owned_imbalance"],
+            "state_bytes_per_particle": result.get("state_bytes_per_particle")}
+
+
 def spread(values):
     return {"median": statistics.median(values), "min": min(values), "max": max(values),
             "n": len(values)}
@@ -94,7 +120,11 @@ def main(argv=None):
                         help="folder for results.json and results.md")
     parser.add_argument("--baseline", default=None, metavar="SRC",
                         help="also run the grainflow package in this source folder")
+    parser.add_argument("--grainflow-ranks", type=int, default=0, metavar="R",
+                        help="also run grainflow on R MPI ranks (threads / R threads each)")
     args = parser.parse_args(argv)
+    if args.grainflow_ranks and launcher() is None:
+        parser.error("--grainflow-ranks: no mpiexec found (pip install 'grainflow[mpi]')")
     if args.baseline is not None and not (Path(args.baseline) / "grainflow").is_dir():
         parser.error(f"--baseline = {args.baseline!r}: allowed a source folder holding the "
                      f"grainflow package (e.g. /tmp/base/src)")
@@ -105,7 +135,8 @@ def main(argv=None):
         print(f"dem_vs_lammps: {', '.join(missing)} not found on PATH (LAMMPS: Debian packages "
               "lammps and openmpi-bin)", file=sys.stderr)
         return 2
-    codes = ["grainflow", "lammps"] + (["baseline"] if args.baseline else [])
+    codes = (["grainflow", "lammps"] + (["baseline"] if args.baseline else [])
+             + (["grainflow_ranks"] if args.grainflow_ranks else []))
     rounds = []
     with tempfile.TemporaryDirectory() as workdir:
         for index in range(args.rounds):
@@ -115,6 +146,8 @@ def main(argv=None):
             for code in order:
                 if code == "lammps":
                     result = run_lammps(args.ranks, workdir)
+                elif code == "grainflow_ranks":
+                    result = run_grainflow_ranks(args.grainflow_ranks, args.threads, workdir)
                 else:
                     result = run_grainflow(args.threads, workdir,
                                            args.baseline if code == "baseline" else None)
@@ -127,6 +160,12 @@ def main(argv=None):
                 row["ratio_to_baseline"] = row["grainflow"] / row["baseline"]
                 line += (f"; baseline {row['baseline']:.3e}, grainflow / baseline "
                          f"{row['ratio_to_baseline']:.3f}")
+            if args.grainflow_ranks:
+                row["ranks_ratio"] = row["grainflow_ranks"] / row["lammps"]
+                row["ranks_to_threads"] = row["grainflow_ranks"] / row["grainflow"]
+                line += (f"; grainflow on {args.grainflow_ranks} ranks "
+                         f"{row['grainflow_ranks']:.3e}, / LAMMPS {row['ranks_ratio']:.3f}, "
+                         f"/ threaded {row['ranks_to_threads']:.3f}")
             print(line, flush=True)
             rounds.append(row)
     summary = {"grainflow": spread([r["grainflow"] for r in rounds]),
@@ -140,6 +179,10 @@ def main(argv=None):
         summary["baseline"] = spread([r["baseline"] for r in rounds])
         summary["ratio_to_baseline"] = spread([r["ratio_to_baseline"] for r in rounds])
         summary["baseline_source"] = str(args.baseline)
+    if args.grainflow_ranks:
+        for key in ("grainflow_ranks", "ranks_ratio", "ranks_to_threads"):
+            summary[key] = spread([r[key] for r in rounds])
+        summary["grainflow_ranks_count"] = args.grainflow_ranks
     folder = Path(args.output)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "results.json").write_text(json.dumps({"summary": summary, "rounds": rounds},
@@ -183,6 +226,19 @@ def format_markdown(summary, rounds):
                  f"grainflow / baseline {summary['ratio_to_baseline']['median']:.3f} "
                  f"({summary['ratio_to_baseline']['min']:.3f}-"
                  f"{summary['ratio_to_baseline']['max']:.3f})" if base else "") + ".", ""]
+    if "grainflow_ranks" in summary:
+        count = summary["grainflow_ranks_count"]
+        lines += [f"grainflow on {count} MPI ranks ({max(1, summary['threads'] // count)} "
+                  f"threads per rank), in the same rotation:", "",
+                  "| round | grainflow on ranks | / LAMMPS | / grainflow threaded |",
+                  "|---|---|---|---|"]
+        lines += [f"| {r['round']} | {r['grainflow_ranks']:.3e} | {r['ranks_ratio']:.3f} | "
+                  f"{r['ranks_to_threads']:.3f} |" for r in rounds]
+        lines += ["", "Median (min-max): " + ", ".join(
+            f"{label} {summary[key]['median']:.3g} ({summary[key]['min']:.3g}-"
+            f"{summary[key]['max']:.3g})" for key, label in
+            (("grainflow_ranks", "on ranks"), ("ranks_ratio", "/ LAMMPS"),
+             ("ranks_to_threads", "/ threaded"))) + ".", ""]
     return "\n".join(lines)
 
 

@@ -290,6 +290,9 @@ def cmd_bench(args):
     if args.repeat < 1:
         raise ConfigError(f"--repeat {args.repeat}: allowed an integer >= 1")
     sizes = list(SIZES) if args.size == "all" else [args.size]
+    comm, dims = _ranks(args)
+    if comm is not None:
+        return _bench_dem_ranks(args, sizes, comm, dims)
     results = []
     if args.model == "hard_sphere":
         for size in sizes:
@@ -325,6 +328,37 @@ def cmd_bench(args):
             print(format_rounds(result), flush=True)
         results.append(result)
     if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2))
+    return 0
+
+
+def _bench_dem_ranks(args, sizes, comm, dims):
+    """``mpiexec -n N grainflow bench dem``: the soft-sphere bed decomposed over the ranks;
+    rank 0 prints and writes the JSON file."""
+    from grainflow.bench.dem import (format_distributed_result, format_rounds,
+                                     run_distributed_dem_bench, summarize_rounds)
+
+    if args.model == "hard_sphere":
+        raise UsageError(f"--model hard_sphere on {comm.size} ranks: the decomposed DEM runs "
+                         f"soft spheres only; run the hard-sphere bench on one process")
+    results = []
+    for size in sizes:
+        steps = args.steps if args.steps else (500 if size == "1M" else 2000)
+        rounds = []
+        for _ in range(args.repeat):
+            result = run_distributed_dem_bench(comm, size, steps=steps, warmup=args.warmup,
+                                               tangential_model=args.model,
+                                               fastmath=args.fastmath,
+                                               integrator=args.integrator, dims=dims)
+            if comm.rank == 0:
+                print(format_distributed_result(result), flush=True)
+            rounds.append(result)
+        if args.repeat > 1:
+            result = summarize_rounds(rounds)
+            if comm.rank == 0:
+                print(format_rounds(result), flush=True)
+        results.append(result)
+    if args.json and comm.rank == 0:
         Path(args.json).write_text(json.dumps(results, indent=2))
     return 0
 
@@ -525,6 +559,8 @@ def build_parser():
                      help="N rounds, each a fresh bed (hard_sphere: hard and soft "
                           "alternating); median / min / max of particle-steps/s reported")
     dem.add_argument("--json", help="also write the results to this JSON file")
+    dem.add_argument("--decomposition", metavar="PX,PY,PZ",
+                     help="blocks per axis under mpiexec -n N (product N; default automatic)")
     dem.set_defaults(func=cmd_bench)
     history = bench_sub.add_parser("history", help="history-force models: cost and memory "
                                                    "per particle against elapsed steps")

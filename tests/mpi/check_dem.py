@@ -2,7 +2,8 @@
 periodic box (the fcc-bed case with the lattice opened to 1.15 diameters, particles given
 random velocities of 0.3 m/s and spins of 30 rad/s: they collide, slide, build up springs and
 cross between blocks), for every decomposition of N ranks, with a checkpoint half way
-(``state_dict``, the serial model's format) from which a model built anew continues.
+(``state_dict``, the serial model's format) from which a model built anew continues. Half
+way, every ghost's path length (the skipped contact tests' measure) must equal its owner's.
 
 After STEPS steps every particle's position and velocity is compared with the serial run's
 (by ident); the two differ only by the order of the force sums, amplified by the bed's
@@ -38,6 +39,27 @@ def perturbed_model():
     return model
 
 
+def check_ghost_paths(dem, comm):
+    """Every ghost carries its owner's path length (the skipped tests' measure), bit for
+    bit, and the ranks skip tests as the serial model does."""
+    m = dem.local
+    if not m.skip_contact_tests:
+        raise AssertionError("the decomposed model does not skip contact tests")
+    n = dem.owned_count
+    path, ident = m.contacts.path_length, m.particles.ident
+    pieces = comm.gather(((ident[:n], path[:n]), (ident[n:], path[n:])), root=0)
+    if comm.rank != 0:
+        return
+    owner = {}
+    for (ids, paths), _ in pieces:
+        owner.update(zip(ids.tolist(), paths.tolist()))
+    for _, (ids, paths) in pieces:
+        for i, value in zip(ids.tolist(), paths.tolist()):
+            if value != owner[i]:
+                raise AssertionError(f"ghost {i}: path length {value!r} m, its owner's "
+                                     f"{owner[i]!r} m")
+
+
 def main():
     comm = MPICommunicator()
     serial = perturbed_model()
@@ -55,6 +77,7 @@ def main():
         for _ in range(STEPS // 2):
             dem.step()
         migrated = int(sum(comm.allgather(dem.migrations)))
+        check_ghost_paths(dem, comm)
         # a checkpoint half way (the serial model's state, on the root rank), continued by
         # a model built anew from it on every rank
         state = comm.bcast(dem.state_dict())

@@ -10,6 +10,12 @@ in x and z, floor wall at y = 0, gravity -y. Timed over ``steps`` after ``warmup
 2e-5 s), and the soft-sphere model A bed beside it, so particle-steps/s and simulated seconds
 per wall second compare on one machine.
 
+Started by ``mpiexec -n N`` (N > 1, the ``[mpi]`` extra installed), the same bed runs
+decomposed over the N ranks (:func:`run_distributed_dem_bench`, ``dem.distributed``): every
+rank builds the whole bed, takes its block and steps it; the rank-0 process reports the
+wall time between two barriers around the timed steps, so the figures are those of the
+slowest rank, and the state memory summed over the ranks.
+
 ``--repeat N`` (:func:`summarize_rounds`): N rounds, each a fresh bed with its own
 warm-up and the same timed steps (the same work every round); with ``--model hard_sphere``
 the hard- and soft-sphere beds alternate within each round. The summary reports the median,
@@ -31,6 +37,7 @@ from grainflow.dem.model import DEMModel
 from grainflow.dem.particles import Particles
 from grainflow.dem.walls import PlaneWall
 from grainflow.numerics.neighbors import PackedRows
+from grainflow.parallel.communicator import global_max, global_sum
 
 DIAMETER = 3.256e-3
 DENSITY = 1131.0
@@ -152,6 +159,75 @@ def run_dem_bench(size="100k", steps=2000, warmup=500, tangential_model="A", fas
         result["collisions_per_particle_step"] = hard.stats["collisions"] / (n * steps)
         result["tangential_model"] = "impulse"
     return result
+
+
+def run_distributed_dem_bench(comm, size="100k", steps=2000, warmup=500, tangential_model="A",
+                              fastmath=False, integrator="euler", cells=None, dims=None):
+    """Time the soft-sphere bed decomposed over the ranks of ``comm`` (collective).
+
+    Every rank builds the whole bed (:func:`bench_bed`) and a ``DistributedDEM`` of it; the
+    warm-up and the timed steps are stepped on all ranks, the timed interval lies between two
+    barriers. Returns the figures of :func:`run_dem_bench` that apply to a decomposed run
+    (wall time, rates, rebuilds, contacts and state bytes per particle over all ranks) plus
+    ``ranks``, ``decomposition`` and ``owned_imbalance`` (largest owned count over the mean,
+    minus 1, at the end).
+    """
+    from grainflow.dem.distributed import DistributedDEM
+
+    build_start = time.perf_counter()
+    serial = bench_bed(SIZES[size] if cells is None else cells, tangential_model, fastmath,
+                       integrator)
+    model = DistributedDEM(serial, comm, dims=dims)
+    n = model.particle_count
+    for _ in range(warmup):
+        model.step()
+    comm.barrier()
+    build_wall = time.perf_counter() - build_start
+    rebuilds = model.rebuild_count
+    start = time.perf_counter()
+    for _ in range(steps):
+        model.step()
+    comm.barrier()
+    wall = time.perf_counter() - start
+    local = model.local
+    owned = model.owned_count
+    contacts = global_sum(comm, float(local.contact_count[:owned].sum()))
+    counts = np.array(comm.allgather(owned), dtype=float)
+    memory = global_sum(comm, float(state_bytes(local)))
+    overlap = global_max(comm, float((local.max_overlap[:owned]
+                                      / (2 * local.particles.radius[:owned])).max()))
+    return {
+        "size": size, "particles": n, "steps": steps, "warmup": warmup,
+        "tangential_model": tangential_model, "fastmath": fastmath, "integrator": integrator,
+        "wall_seconds": wall, "particle_steps_per_second": n * steps / wall,
+        "ns_per_particle_step": wall / (n * steps) * 1e9,
+        "wall_seconds_per_simulated_second": wall / (steps * model.dt),
+        "simulated_seconds_per_wall_second": steps * model.dt / wall,
+        "neighbor_rebuilds": model.rebuild_count - rebuilds,
+        "contacts_per_particle": contacts / n,
+        "state_bytes_per_particle": memory / n,
+        "setup_and_warmup_seconds": build_wall,
+        "collision_model": "soft_sphere", "dt": model.dt,
+        "max_overlap_fraction": overlap,
+        "ranks": comm.size, "decomposition": model.decomposition.describe(),
+        "owned_imbalance": float(counts.max() / counts.mean() - 1.0),
+        "migrations": int(global_sum(comm, model.migrations)),
+        "threads": numba.get_num_threads(),
+        "machine": f"{platform.machine()} {platform.processor() or ''} "
+                   f"{os.cpu_count()} cpus".strip(),
+    }
+
+
+def format_distributed_result(r):
+    """One line of a decomposed bench (:func:`run_distributed_dem_bench`)."""
+    return (f"{r['size']:>5} {r['particles']:>8d} particles on {r['ranks']} ranks (blocks "
+            f"{r['decomposition']}, owned imbalance {r['owned_imbalance']:.2f})  "
+            f"{r['particle_steps_per_second']:.3g} particle-steps/s  "
+            f"({r['ns_per_particle_step']:.0f} ns each)  "
+            f"{r['wall_seconds_per_simulated_second']:.3g} wall s per simulated s  "
+            f"{r['contacts_per_particle']:.1f} contacts/particle  state "
+            f"{r['state_bytes_per_particle']:.0f} B/particle  [{r['threads']} threads per "
+            f"rank, {r['machine']}]")
 
 
 def format_result(r):

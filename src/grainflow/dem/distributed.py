@@ -10,23 +10,24 @@ partner an owned particle can have until the next neighbour rebuild.
 
 Each rank steps one ``DEMModel`` over its owned rows followed by its ghost rows:
 
-1. kick and drift every row (``DEMModel.kick_drift_scan``);
+1. kick and drift the owned rows (``DEMModel.kick_drift_scan``);
 2. if some owned particle on some rank moved more than half its skin since the last build
-   (the serial criterion, decided together), *rebuild*: particles that left their block
+   (the serial criterion, decided together in the same reduction as the fault check),
+   *rebuild*: particles that left their block
    migrate to the rank that owns them now, with their wall springs and the springs of their
    pair contacts; the ghost layers are chosen anew; each rank's model is built anew on its
    owned and ghost rows, and each listed pair gets its spring from the rank that owned one
    of its particles (a rank integrates a pair's spring exactly when it owns one of the two
    particles, so that copy is valid; across ranks the two copies agree to round-off);
-   otherwise *refresh* the ghosts: their positions, velocities and angular velocities are
-   overwritten by the owners' (positions shifted by the period across a split periodic
-   axis);
+   otherwise *refresh* the ghosts: their positions, velocities, angular velocities and
+   path lengths are overwritten by the owners' (positions shifted by the period across a
+   split periodic axis);
 3. evaluate the forces and (velocity Verlet) kick the second half.
 
 Forces on ghost rows are computed but never used: an owned particle's force is complete,
-since all its partners are present. The skipped contact tests are off on every rank (their
-path lengths would follow ghosts' provisional positions); the forces are the same without
-them. A periodic axis held by one block stays periodic in that rank's model. Results agree
+since all its partners are present. Skipped contact tests (``skip_contact_tests``) work
+as in the serial model: a ghost carries its owner's path length, so a pair is skipped on a
+rank only when it cannot touch, and the forces are those of testing every pair. A periodic axis held by one block stays periodic in that rank's model. Results agree
 with the serial model to round-off (the order of the sums differs), which the tests measure.
 
 Limits of this version: soft spheres only (hard spheres raise ``ValueError`` naming the
@@ -150,7 +151,6 @@ class DistributedDEM:
             raise ValueError(f"contact.collision_model = {options['collision_model']!r} on "
                              f"{self.comm.size} ranks: the decomposed DEM runs soft spheres "
                              f"only; run hard spheres on one rank")
-        options["skip_contact_tests"] = False
         self.options = options
         self.lower, self.upper = model.lower.copy(), model.upper.copy()
         self.periodic = model.periodic.copy()
@@ -365,15 +365,20 @@ class DistributedDEM:
 
     # ------------------------------------------------------------------ stepping
     def refresh_ghosts(self):
-        """Overwrite the ghosts' positions, velocities and angular velocities with their
-        owners' (collective)."""
+        """Overwrite the ghosts' positions, velocities, angular velocities and path lengths
+        with their owners' (collective). The path length (distance travelled since the
+        build, ``ContactState.path_length``) makes a skipped pair test on this rank the
+        owner's decision: a pair is tested again once the two particles' paths could have
+        closed its gap, so an owned-ghost pair is skipped only when it cannot touch."""
         comm = self.comm
         p = self.local.particles
+        path = self.local.contacts.path_length
         n = self.owned_count
         outgoing = [None] * comm.size
         for q, (rows, shifts) in self._send_rows.items():
             outgoing[q] = np.concatenate([p.position[rows] + shifts, p.velocity[rows],
-                                          p.angular_velocity[rows]], axis=1)
+                                          p.angular_velocity[rows], path[rows, None]],
+                                         axis=1)
         incoming = comm.alltoall(outgoing)
         start = n
         for q, count in enumerate(self._receive_counts):
@@ -382,30 +387,20 @@ class DistributedDEM:
                 p.position[start:start + count] = block[:, 0:3]
                 p.velocity[start:start + count] = block[:, 3:6]
                 p.angular_velocity[start:start + count] = block[:, 6:9]
+                path[start:start + count] = block[:, 9]
                 start += count
-
-    def _stale(self):
-        """Whether an owned particle on some rank moved more than half its skin since the
-        last build (the serial ``NeighborList`` criterion)."""
-        m = self.local
-        n = self.owned_count
-        d = m.particles.position[:n] - m.neighbor_list.position_at_build[:n]
-        for a in np.nonzero(self.local_periodic)[0]:
-            d[:, a] -= self.length[a] * np.round(d[:, a] / self.length[a])
-        excess = float(np.max(np.einsum("ij,ij->i", d, d)
-                              - m.neighbor_list.half_skin2[:n])) if n else -math.inf
-        return global_max(self.comm, excess) > 0.0
 
     def step(self):
         """One time step on every rank (collective); raises InstabilityError on all ranks
         when the state goes bad on one."""
         m = self.local
         verlet = m.integrator == "velocity_verlet"
-        _, bad = m.kick_drift_scan(0.5 * m.dt if verlet else m.dt)
+        excess, bad = m.kick_drift_scan(0.5 * m.dt if verlet else m.dt, self.owned_count)
         bad_ident = int(m.particles.ident[bad]) if bad < self.owned_count else -1
-        if global_max(self.comm, bad_ident) >= 0:
+        excess, bad_ident = global_max(self.comm, np.array([excess, bad_ident]))
+        if bad_ident >= 0:
             self._raise_bad(bad if bad < self.owned_count else None)
-        if self._stale():
+        if excess > 0.0:
             self.rebuild()
             m = self.local
         else:

@@ -334,22 +334,28 @@ class DEMModel:
         True when it rebuilt."""
         return self._rebuild_on(*self.kick_drift_scan(dt_kick))
 
-    def kick_drift_scan(self, dt_kick):
+    def kick_drift_scan(self, dt_kick, rows=None):
         """The kick and drift of :meth:`kick_and_drift` without its consequences: returns
         ``(excess, first_bad)`` of the new positions (``NeighborList.excess_and_first_bad``:
         the lists are stale when ``excess`` > 0 [m^2]; ``first_bad`` < N is the first
         non-finite or escaped particle), for a caller that decides the rebuild itself (the
-        ranks of ``dem.distributed`` decide it together)."""
+        ranks of ``dem.distributed`` decide it together). ``rows``: move only the first
+        ``rows`` particles and scan only them (the owned rows of a rank, whose ghosts are
+        overwritten by their owners')."""
         p = self.particles
         c = self.contacts
         lists = self.neighbor_list
         start = _time.perf_counter()
         external = _NO_FORCE if self.external_force is None else self.external_force
+        n = p.count if rows is None else int(rows)
+        if external.shape[0] == p.count:
+            external = external[:n]
         excess, bad = self._kick_drift_kernel(
-            p.velocity, p.angular_velocity, c.force, external, c.torque, p.mass,
-            p.inertia, self.gravity, dt_kick, p.position, self.lower, self.upper,
-            self.period, self.inv_period, self.dt, c.path_length, self.position_rounding,
-            lists.position_at_build, self.escape_margin, lists.half_skin2)
+            p.velocity[:n], p.angular_velocity[:n], c.force[:n], external, c.torque[:n],
+            p.mass[:n], p.inertia[:n], self.gravity, dt_kick, p.position[:n], self.lower,
+            self.upper, self.period, self.inv_period, self.dt, c.path_length[:n],
+            self.position_rounding, lists.position_at_build[:n], self.escape_margin,
+            lists.half_skin2[:n])
         self.timers["integration"] += _time.perf_counter() - start
         return excess, bad
 
