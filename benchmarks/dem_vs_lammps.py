@@ -55,7 +55,9 @@ def lammps_loop_rate(screen_text):
 
 def run_lammps(ranks, workdir):
     screen = Path(workdir) / "lmp.out"
-    command = ["mpirun", "-np", str(ranks)]
+    # LAMMPS's own MPI (Debian's Open MPI): the mpich wheel of the [mpi] extra may come
+    # first on PATH under the same name
+    command = [shutil.which("mpirun.openmpi") or "mpirun", "-np", str(ranks)]
     if hasattr(os, "geteuid") and os.geteuid() == 0:
         command.append("--allow-run-as-root")
     command += ["lmp", "-in", str(LAMMPS_INPUT), "-log", "none", "-screen", str(screen)]

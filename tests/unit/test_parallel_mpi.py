@@ -61,6 +61,17 @@ def test_decomposed_dem_matches_serial(ranks):
     assert int(out.split("ok")[-1].split()[0]) > 0
 
 
+@pytest.mark.parametrize("ranks", [1, 2, 3, 4])
+def test_decomposed_flow_solver_matches_serial(ranks):
+    """The decomposed flow solver (``FlowSolver.on_ranks``) against the serial one over 12
+    steps of a perturbed channel (AB2/CN + Vreman at a held bulk velocity, y kept whole), the
+    same channel with the Heun scheme split along every axis, and an inflow-outflow duct:
+    every allowed decomposition of the rank count, velocity and pressure within the bounds
+    of ``tests/mpi/check_flow.py`` (10 x the measured, set by the pressure tolerance)."""
+    out = run_ranks(ranks, "check_flow.py", *(["--quick"] if ranks > 3 else []))
+    assert int(out.split("ok")[-1].split()[0]) > 0
+
+
 def run_cli(ranks, *args, cwd, timeout=300):
     env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1")
     command = [sys.executable, "-c", "import sys; from grainflow.cli import main; "

@@ -31,6 +31,7 @@ import time
 import numba
 import numpy as np
 
+from grainflow.dem.distributed import DistributedDEM
 from grainflow.dem.insertion import fcc_lattice
 from grainflow.dem.interactions import Material, PairParameters, pair_table
 from grainflow.dem.model import DEMModel
@@ -172,8 +173,6 @@ def run_distributed_dem_bench(comm, size="100k", steps=2000, warmup=500, tangent
     ``ranks``, ``decomposition`` and ``owned_imbalance`` (largest owned count over the mean,
     minus 1, at the end).
     """
-    from grainflow.dem.distributed import DistributedDEM
-
     build_start = time.perf_counter()
     serial = bench_bed(SIZES[size] if cells is None else cells, tangential_model, fastmath,
                        integrator)

@@ -83,11 +83,12 @@ from __future__ import annotations
 import numpy as np
 
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSlip, Inflow, \
-    Neumann, Outflow, Periodic, _face_array, fill_halo
+    Interface, Neumann, Outflow, Periodic, _face_array, fill_halo
 from grainflow.numerics.fields import Field
 from grainflow.numerics.operators import face_gradient, face_interpolate, flux_divergence, \
     gradient
 from grainflow.numerics.poisson import PoissonSolver, _face_eps
+from grainflow.parallel.pressure import DistributedPoissonSolver
 from grainflow.registry import choices
 
 #: cell-to-face interpolations of ``Projection`` and ``FlowSolver`` (module docstring)
@@ -121,12 +122,19 @@ class Projection:
     blocked : None or BlockedCells
         Solid cells (module docstring, "Blocked cells"); needs ``interpolation="mean"`` and a
         pressure method that takes them ("auto" or "mgpcg").
+    block : None or parallel.blocks.GridBlock
+        This rank's block (``grid`` is then ``block.grid``, ``velocity_bcs`` its local
+        conditions): halos filled by the block, the pressure equation solved across the
+        ranks (``parallel.pressure.DistributedPoissonSolver``), the outflow balance summed
+        over the whole domain.
     """
 
     def __init__(self, grid, periodic=(True, True, True), eps=None, method="auto",
                  tolerance=1e-10, velocity_bcs=None, pressure_model="B",
-                 interpolation="mean", blocked=None):
+                 interpolation="mean", blocked=None, block=None):
         self.grid = grid
+        self.block = block
+        self._fill_halo = fill_halo if block is None else block.fill
         if interpolation not in INTERPOLATIONS:
             raise ValueError(f"interpolation = {interpolation!r}: allowed {INTERPOLATIONS}")
         self.interpolation = interpolation
@@ -155,7 +163,11 @@ class Projection:
             raise ValueError(f"pressure_model = {pressure_model!r}: use 'A' or 'B'")
         self.pressure_model = pressure_model
         self.tolerance = float(tolerance)
-        self.solver = PoissonSolver(grid.faces, self.periodic, method)
+        if block is None:
+            self.solver = PoissonSolver(grid.faces, self.periodic, method)
+        else:  # across the ranks (the FlowSolver refused the other methods)
+            self.solver = DistributedPoissonSolver(block.whole.faces, block.periodic,
+                                                   block.decomposition, block.comm)
         if blocked is not None:
             self._check_blocked_inflow()
             self.solver.set_coefficient(blocked.open.astype(np.float64))
@@ -163,7 +175,8 @@ class Projection:
         self.eps_face = None
         if eps is not None:
             self.set_eps(eps)
-        self.bcs = pressure_conditions(self.periodic)
+        self.bcs = pressure_conditions(self.periodic) if block is None \
+            else block.local_conditions(pressure_conditions(block.periodic))
         self.areas = [grid.face_area(a) for a in range(3)]
         self.last_info = None
 
@@ -308,15 +321,18 @@ class Projection:
                 uf[a][idx] = np.minimum(face, 0.0) if s == 0 else np.maximum(face, 0.0)
                 net_in += sign * float(np.sum(eps_f * uf[a][idx] * area))
                 outflow.append((a, s, idx, eps_f, area))
-        if outflow:  # correct the outflow so that the net inflow is zero
-            out = sum(-(1.0 if s == 0 else -1.0) * float(np.sum(eps_f * uf[a][idx] * area))
-                      for a, s, idx, eps_f, area in outflow)
+        out = sum(-(1.0 if s == 0 else -1.0) * float(np.sum(eps_f * uf[a][idx] * area))
+                  for a, s, idx, eps_f, area in outflow)
+        total = sum(float(np.sum(area)) for *_, area in outflow)
+        faces = len(outflow)
+        if self.block is not None:  # the whole domain's balance, on every rank
+            net_in, out, total, faces = self.block.sum(np.array([net_in, out, total, faces]))
+        if faces:  # correct the outflow so that the net inflow is zero
             if net_in < 0.0 and out + net_in >= 0.0:  # too much leaves: scale the outgoing
                 # fluxes down (keeps the no-backflow faces at zero)
                 for a, s, idx, _, _ in outflow:
                     uf[a][idx] *= (out + net_in) / out
             else:  # too little leaves (or fluid must enter): uniform outward superficial
-                total = sum(float(np.sum(area)) for *_, area in outflow)
                 q = net_in / total
                 for a, s, idx, eps_f, area in outflow:
                     sign = 1.0 if s == 0 else -1.0
@@ -344,7 +360,7 @@ class Projection:
         phi, info = self.solver.solve(rhs / dt, tolerance=self.tolerance)
         self.last_info = info
         phi_field.interior[0] = phi
-        fill_halo(phi_field, self.bcs)
+        self._fill_halo(phi_field, self.bcs)
         face_factor = self.k_over_eps_face if self.eps is not None else [1.0, 1.0, 1.0]
         if self.blocked is not None:  # closed faces keep their zero flux
             face_factor = [f * o for f, o in zip(face_factor, self.blocked.open_faces)]
@@ -401,6 +417,8 @@ def _boundary_faces(grid, bcs):
             bc = bcs.face(a, s)
             name = f"{'xyz'[a]}_{('lower', 'upper')[s]}"
             face_shape = tuple(n for b, n in enumerate(grid.shape) if b != a)
+            if isinstance(bc, Interface):  # a face between blocks: an interior face
+                continue
             if isinstance(bc, FreeSlip):
                 out[(a, s)] = ("wall", 0.0)
             elif isinstance(bc, Dirichlet):

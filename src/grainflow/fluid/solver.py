@@ -96,6 +96,20 @@ inlet / distributor: interstitial ghost value ``u_s / eps``); ``Outflow()`` (zer
 flux-corrected outlet; also the "permeable top"). The velocity halo uses the ghost relations of
 ``boundaries.fill_halo``; the implicit solve imposes the same relations on u*.
 
+On ranks (``block``, ``parallel.blocks``; :meth:`FlowSolver.on_ranks`): each rank steps the
+cells of its block of the whole grid. Its halos across the faces it shares with other blocks
+are filled by the halo exchange after the boundary conditions of its box faces, with the
+whole grid's ghost geometry there, so every stencil is the undivided grid's; the implicit
+axis is kept whole (its lines are solved on one rank); the pressure equation is solved
+across the ranks (``parallel.pressure``, block-preconditioned CG: the same equation to the
+solver tolerance, not the same iterations); the bulk-velocity force, the outflow correction
+and the diagnostics (CFL, energy, divergence, plane averages) are global sums and maxima. Cell
+arrays in and out (``set_velocity``, ``velocity``, ``pressure``, ``state``) are the block's.
+The decomposed solver runs the incompressible equations with no-model, Smagorinsky (no van
+Driest damping) or Vreman subgrid viscosity; a fluid fraction, solid obstacles and the
+dynamic model are refused with one line (``_check_block_options``). Tests:
+``tests/mpi/check_flow.py`` (the channel on 1-4 ranks against the serial solver).
+
 References: Zang, Street & Koseff (1994) J. Comput. Phys. 114 (collocated fractional step);
 Kim & Moin (1985) J. Comput. Phys. 59 (AB2/CN with incremental pressure); models.md 3.2.
 """
@@ -107,13 +121,14 @@ import time
 import numpy as np
 
 from grainflow.fluid import kernels
-from grainflow.fluid.les import make_les_model
+from grainflow.fluid.les import NoModel, Smagorinsky, Vreman, make_les_model
 from grainflow.fluid.projection import Projection, pressure_conditions, velocity_conditions
 from grainflow.numerics.blocked import BlockedCells
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSlip, Inflow, \
     Neumann, Outflow, Periodic, _face_array, fill_halo
 from grainflow.numerics.fields import Field
 from grainflow.numerics.operators import gradient
+from grainflow.parallel.blocks import GridBlock
 from grainflow.registry import choices
 
 TIME_SCHEMES = choices("time_scheme", {
@@ -121,6 +136,59 @@ TIME_SCHEMES = choices("time_scheme", {
     "heun": "explicit two-stage SSP-RK2, projection per stage (reference scheme)"})
 STATE_KEYS = ("velocity", "face_x", "face_y", "face_z", "pressure", "h_previous", "eps",
               "scalars")
+
+
+def choose_implicit_axis(grid, periodic, time_scheme, choice):
+    """The Crank-Nicolson axis of ``implicit_axis = choice``: None for the heun scheme or
+    ``choice`` None; "auto": the non-periodic axis of ``grid`` with the smallest cell (None
+    when every axis is periodic); else ``choice``, which must be a non-periodic axis."""
+    if time_scheme != "ab2cn" or choice is None:
+        return None
+    open_axes = [a for a in range(3) if not periodic[a]]
+    if choice == "auto":
+        if not open_axes:
+            return None
+        return min(open_axes, key=lambda a: float(np.min(grid.widths[a])))
+    if choice not in (0, 1, 2) or periodic[choice]:
+        raise ValueError(f"implicit_axis = {choice!r}: allowed 'auto', None or a "
+                         f"non-periodic axis among {open_axes}")
+    return choice
+
+
+#: subgrid models a decomposed solver runs (their viscosity needs only the velocity halo)
+BLOCK_LES_MODELS = ("none", "smagorinsky", "vreman")
+
+
+def _check_block_options(block, grid, fluid_fraction, blocked, les, les_options,
+                         pressure_method):
+    """Refuse, with one line each, what the decomposed solver does not run yet."""
+    if grid is not block.whole and grid is not block.grid:
+        raise ValueError("FlowSolver(grid, block=...): grid must be the block's whole grid "
+                         "(block.whole)")
+    if fluid_fraction is not None:
+        raise ValueError(f"a fluid fraction on {block.size} ranks: the decomposed fluid "
+                         f"solves the incompressible equations only; run VANS (CFD-DEM) on "
+                         f"one process")
+    if blocked is not None and np.any(blocked):
+        raise ValueError(f"solid obstacles (fluid.solids) on {block.size} ranks: not "
+                         f"implemented for a decomposed fluid; run on one process")
+    if les is None or isinstance(les, str):
+        name = les or "none"
+    else:
+        name = {NoModel: "none", Smagorinsky: "smagorinsky", Vreman: "vreman"}.get(
+            type(les), type(les).__name__)
+    if name not in BLOCK_LES_MODELS:
+        raise ValueError(f"les = {name!r} on {block.size} ranks: allowed {BLOCK_LES_MODELS} "
+                         f"(the dynamic model's test filter and plane averages are not "
+                         f"decomposed)")
+    if (les_options or {}).get("van_driest_a_plus") is not None or \
+            getattr(les, "a_plus", None) is not None:
+        raise ValueError(f"van_driest_a_plus on {block.size} ranks: the damping needs every "
+                         f"wall's distance and is not decomposed; use 'vreman' or no damping")
+    if pressure_method not in ("auto", "mgpcg"):
+        raise ValueError(f"pressure_method = {pressure_method!r} on {block.size} ranks: "
+                         f"allowed 'auto' or 'mgpcg' (the ranks solve by block-preconditioned "
+                         f"CG, parallel.pressure)")
 
 
 class FlowSolver:
@@ -174,6 +242,9 @@ class FlowSolver:
     blocked : None or ndarray of bool (nx, ny, nz)
         Cells filled by solid obstacles (module docstring, "Solid obstacles"; build the mask
         from boxes with ``numerics.blocked.box_mask``).
+    block : None or parallel.blocks.GridBlock
+        Run this rank's block of ``grid`` (the whole grid) on the ranks of a domain
+        decomposition (module docstring, "On ranks"); build it with :meth:`on_ranks`.
 
     Attributes
     ----------
@@ -192,18 +263,27 @@ class FlowSolver:
                  time_scheme="ab2cn", implicit_axis="auto", les=None, les_options=None,
                  viscous_transpose="auto", gravity=(0.0, 0.0, 0.0),
                  target_bulk_velocity=None, drive_axis=0, interpolation="mean",
-                 blocked=None):
-        self.grid = grid
+                 blocked=None, block=None):
+        self.block = block
         self.interpolation = interpolation  # checked by Projection (INTERPOLATIONS)
         if boundary_conditions is None:
             periodic = (True, True, True) if periodic is None else periodic
-            self.periodic = tuple(bool(p) for p in periodic)
-            boundary_conditions = velocity_conditions(self.periodic)
-        else:
-            self.periodic = tuple(boundary_conditions.periodic)
-            if periodic is not None and tuple(bool(p) for p in periodic) != self.periodic:
-                raise ValueError(f"periodic = {tuple(periodic)} differs from the periodic "
-                                 f"faces of boundary_conditions, {self.periodic}")
+            boundary_conditions = velocity_conditions(tuple(bool(p) for p in periodic))
+        elif periodic is not None and \
+                tuple(bool(p) for p in periodic) != tuple(boundary_conditions.periodic):
+            raise ValueError(f"periodic = {tuple(periodic)} differs from the periodic "
+                             f"faces of boundary_conditions, {boundary_conditions.periodic}")
+        #: the whole domain's grid and periodic axes (on ranks: not this block's)
+        self.whole_grid = grid if block is None else block.whole
+        self.whole_periodic = tuple(boundary_conditions.periodic)
+        if block is not None:
+            _check_block_options(block, grid, fluid_fraction, blocked, les, les_options,
+                                 pressure_method)
+            grid = block.grid
+            boundary_conditions = block.local_conditions(boundary_conditions)
+        self.grid = grid
+        self.periodic = tuple(boundary_conditions.periodic)
+        self._fill_halo = fill_halo if block is None else block.fill
         self.nu = float(kinematic_viscosity)
         self.rho = float(density)
         if not (self.nu >= 0.0 and self.rho > 0.0):
@@ -219,10 +299,17 @@ class FlowSolver:
             else BlockedCells(grid, blocked, self.periodic)
         self.projection = Projection(grid, self.periodic, fluid_fraction, pressure_method,
                                      pressure_tolerance, boundary_conditions, pressure_model,
-                                     interpolation, self.blocked)
+                                     interpolation, self.blocked, block)
         self._fluid_fraction = self.projection.eps
-        self.pressure_bcs = pressure_conditions(self.periodic)
-        self.implicit_axis = self._choose_implicit_axis(implicit_axis)
+        self.pressure_bcs = self._local(pressure_conditions(self.whole_periodic))
+        self.implicit_axis = choose_implicit_axis(self.whole_grid, self.whole_periodic,
+                                                  time_scheme, implicit_axis)
+        if block is not None and self.implicit_axis is not None \
+                and block.decomposition.dims[self.implicit_axis] != 1:
+            raise ValueError(f"decomposition {block.decomposition.describe()} splits axis "
+                             f"{'xyz'[self.implicit_axis]}, the fluid's implicit axis (its "
+                             f"lines are solved whole); allowed 1 block along it "
+                             f"(GridBlock(keep_whole=...), FlowSolver.on_ranks)")
         if les is None or isinstance(les, str):
             self.les = None if les in (None, "none") else make_les_model(les,
                                                                          **(les_options or {}))
@@ -242,7 +329,7 @@ class FlowSolver:
         self.target_bulk_velocity = None if target_bulk_velocity is None \
             else float(target_bulk_velocity)
         self.drive_axis = int(drive_axis)
-        if self.target_bulk_velocity is not None and not self.periodic[self.drive_axis]:
+        if self.target_bulk_velocity is not None and not self.whole_periodic[self.drive_axis]:
             raise ValueError(f"target_bulk_velocity needs a periodic drive_axis; axis "
                              f"{self.drive_axis} is not periodic")
         self.velocity = Field(grid, 3, 1, "velocity")
@@ -270,8 +357,39 @@ class FlowSolver:
             np.full_like(g[0], 0.5) if interpolation == "mean" else g[0]
             for g in self._geometry]
         self._lagrange = [self._lagrange_coefficients(a) for a in range(3)]
-        self._tensor_bcs = BoundaryConditions.from_axes(
-            *(Periodic() if p else Neumann(0.0) for p in self.periodic))
+        self._tensor_bcs = self._local(BoundaryConditions.from_axes(
+            *(Periodic() if p else Neumann(0.0) for p in self.whole_periodic)))
+
+    @classmethod
+    def on_ranks(cls, grid, comm=None, dims=None, **options):
+        """The solver of this rank's block of ``grid`` on the ranks of ``comm``
+        (``parallel.blocks.GridBlock``; ``dims`` blocks per axis, default automatic with the
+        implicit axis whole); ``options`` as the constructor's, with the whole domain's
+        ``boundary_conditions`` / ``periodic``. Cell arrays given to and read from the solver
+        are then this block's (``solver.block.cells`` cuts them from whole-grid arrays,
+        ``solver.block.gather`` joins them)."""
+        bcs = options.get("boundary_conditions")
+        if bcs is not None:
+            periodic = tuple(bcs.periodic)
+        else:
+            periodic = tuple(bool(p) for p in (options.get("periodic") or (True,) * 3))
+        axis = choose_implicit_axis(grid, periodic, options.get("time_scheme", "ab2cn"),
+                                    options.get("implicit_axis", "auto"))
+        block = GridBlock(grid, periodic, comm, dims,
+                          keep_whole=() if axis is None else (axis,))
+        return cls(grid, block=block, **options)
+
+    def _local(self, bcs):
+        """Conditions of the whole domain as this block sees them (unchanged on one
+        process)."""
+        return bcs if self.block is None else self.block.local_conditions(bcs)
+
+    def _sum(self, value):
+        """Sum over the ranks (the value itself on one process)."""
+        return value if self.block is None else self.block.sum(value)
+
+    def _max(self, value):
+        return value if self.block is None else self.block.max(value)
 
     # ------------------------------------------------------------------ set-up
     @property
@@ -309,19 +427,6 @@ class FlowSolver:
         """The last pressure solve's report (``PoissonSolver.solve``: ``iterations``,
         ``relative_residual``, ``removed_mean``, ``method``); an empty dict before the first."""
         return dict(self.projection.last_info or {})
-
-    def _choose_implicit_axis(self, choice):
-        if self.time_scheme != "ab2cn" or choice is None:
-            return None
-        open_axes = [a for a in range(3) if not self.periodic[a]]
-        if choice == "auto":
-            if not open_axes:
-                return None
-            return min(open_axes, key=lambda a: float(np.min(self.grid.widths[a])))
-        if choice not in (0, 1, 2) or self.periodic[choice]:
-            raise ValueError(f"implicit_axis = {choice!r}: allowed 'auto', None or a "
-                             f"non-periodic axis among {open_axes}")
-        return choice
 
     def _axis_geometry(self, a):
         """(w, 1/(x_R - x_L), 1/dx) of axis ``a`` (``kernels`` conventions)."""
@@ -372,10 +477,10 @@ class FlowSolver:
         self.velocity.set_interior(values)
         if self.blocked is not None:
             self.velocity.interior[:, self.blocked.mask] = 0.0
-        fill_halo(self.velocity, self.bcs)
+        self._fill_halo(self.velocity, self.bcs)
         if project:
             self.face_velocity = self.projection(self.velocity, 1.0, self._phi)
-            fill_halo(self.velocity, self.bcs)
+            self._fill_halo(self.velocity, self.bcs)
         else:
             self.face_velocity = self.projection.face_velocity(self.velocity)
         self._h_previous = None
@@ -423,13 +528,13 @@ class FlowSolver:
         [m/s^2], (3, nx, ny, nz); the central cell gradient of ``numerics.operators`` (with
         solid obstacles the projection's, which takes the zero-gradient value at their
         faces)."""
-        fill_halo(self._p, self.pressure_bcs)
+        self._fill_halo(self._p, self.pressure_bcs)
         if self.blocked is not None:  # zero-gradient values at solid faces
             return self.projection.cell_gradient(self._p)[0] + self.gravity[:, None, None, None]
         return gradient(self._p, self.periodic)[0] + self.gravity[:, None, None, None]
 
     def _grad_p(self):
-        fill_halo(self._p, self.pressure_bcs)
+        self._fill_halo(self._p, self.pressure_bcs)
         g = self.projection.cell_gradient(self._p)[0]
         if self.fluid_fraction is not None and self.projection.pressure_model == "A":
             g = self.fluid_fraction[None] * g
@@ -445,7 +550,7 @@ class FlowSolver:
             self._nu_field.interior[0] = self.nu + self.eddy_viscosity
         else:
             self._nu_field.interior[0] = self.nu
-        fill_halo(self._nu_field, self.pressure_bcs)
+        self._fill_halo(self._nu_field, self.pressure_bcs)
         self.timings["les"] += time.perf_counter() - t0
         return self._nu_field
 
@@ -501,7 +606,7 @@ class FlowSolver:
         q = Field(self.grid, 9, 1, "nu grad u^T")
         c = self._lagrange
         kernels.scaled_gradient(cells, u.data, nu_field.data[0], c[0], c[1], c[2], q.interior)
-        fill_halo(q, self._tensor_bcs)
+        self._fill_halo(q, self._tensor_bcs)
         out = np.empty((3,) + tuple(self.grid.shape))
         kernels.transpose_divergence(cells, q.data, c[0], c[1], c[2], out)
         return out
@@ -518,7 +623,7 @@ class FlowSolver:
         the domain centre), the part of the pressure that balances ``g`` of a pure fluid and
         is not carried by the solved pressure (module docstring)."""
         x = np.meshgrid(*self.grid.centers, indexing="ij")
-        centre = 0.5 * (self.grid.lower + self.grid.upper)
+        centre = 0.5 * (self.whole_grid.lower + self.whole_grid.upper)
         return sum(self.gravity[a] * (x[a] - centre[a]) for a in range(3))
 
     @property
@@ -589,7 +694,7 @@ class FlowSolver:
         if self.blocked is not None:
             u1.interior[:, self.blocked.mask] = 0.0
         self._drive_bulk(u1, dt)
-        fill_halo(u1, self.bcs)
+        self._fill_halo(u1, self.bcs)
         self.timings["momentum"] += time.perf_counter() - t0
         self._last_deps_dt = self._deps_dt(dt)
         self.face_velocity = self._project(u1, dt, self._last_deps_dt)
@@ -655,7 +760,8 @@ class FlowSolver:
         a = self.drive_axis
         _, e_new = self._eps_pair()
         vol = self.grid.cell_volumes
-        bulk = float(np.sum((e_new * u.interior)[a] * vol) / np.sum(vol))
+        bulk = self._sum(float(np.sum((e_new * u.interior)[a] * vol))) \
+            / self._sum(float(np.sum(vol)))
         dm = self.target_bulk_velocity - bulk
         if self.blocked is not None:  # on the fluid cells, so that the box mean gains dm
             dm *= float(np.sum(vol)) / self.blocked.fluid_volume
@@ -676,7 +782,7 @@ class FlowSolver:
         u1 = u0.copy("u1")
         u1.interior[...] = (e_old * u0.interior
                             + dt * (self._rhs(u0, self.face_velocity) - self._grad_p())) / diag
-        fill_halo(u1, self.bcs)
+        self._fill_halo(u1, self.bcs)
         self.timings["momentum"] += time.perf_counter() - t0
         uf1 = self._project(u1, dt, deps)
         self._p.interior[0] += self._phi.interior[0]
@@ -685,7 +791,7 @@ class FlowSolver:
         u2 = u0.copy("velocity")
         u2.interior[...] = 0.5 * (e_old * u0.interior + diag * u1.interior + dt * r1) / diag
         self._drive_bulk(u2, dt)
-        fill_halo(u2, self.bcs)
+        self._fill_halo(u2, self.bcs)
         self.timings["momentum"] += time.perf_counter() - t0
         self.face_velocity = self._project(u2, 0.5 * dt, None if deps is None else deps)
         self._p.interior[0] += 0.5 * self._phi.interior[0]
@@ -694,7 +800,7 @@ class FlowSolver:
     def _project(self, u, dt, deps_dt=None):
         t0 = time.perf_counter()
         uf = self.projection(u, dt, self._phi, deps_dt)
-        fill_halo(u, self.bcs)
+        self._fill_halo(u, self.bcs)
         self.timings["pressure"] += time.perf_counter() - t0
         return uf
 
@@ -754,10 +860,10 @@ class FlowSolver:
 
     def max_divergence(self, relative=False):
         """max |div U_f| [1/s]; with ``relative``, scaled by min(dx) / max|u| (dimensionless)."""
-        d = float(np.max(np.abs(self.divergence())))
+        d = self._max(float(np.max(np.abs(self.divergence()))))
         if relative:
-            umax = float(np.max(np.abs(self.velocity.interior)))
-            hmin = min(float(np.min(w)) for w in self.grid.widths)
+            umax = self._max(float(np.max(np.abs(self.velocity.interior))))
+            hmin = min(float(np.min(w)) for w in self.whole_grid.widths)
             d = d * hmin / umax if umax > 0.0 else d
         return d
 
@@ -777,12 +883,12 @@ class FlowSolver:
         u = self.velocity
         if self.face_velocity is None:
             self.set_velocity(u.interior.copy())
-        fill_halo(u, self.bcs)
+        self._fill_halo(u, self.bcs)
         nu_field = self._effective_viscosity(u)
         vol = self.grid.cell_volumes
 
         def rate(term):
-            return float(np.sum(np.sum(u.interior * term, axis=0) * vol))
+            return self._sum(float(np.sum(np.sum(u.interior * term, axis=0) * vol)))
 
         out = {name: rate(self._terms(u, self.face_velocity, nu_field, None, diffuse,
                                       advect)[0])
@@ -796,19 +902,23 @@ class FlowSolver:
     def kinetic_energy(self):
         """Volume-integrated kinetic energy per unit density 0.5 sum |u|^2 V [m^5/s^2]."""
         u = self.velocity.interior
-        return 0.5 * float(np.sum(np.sum(u * u, axis=0) * self.grid.cell_volumes))
+        return 0.5 * self._sum(float(np.sum(np.sum(u * u, axis=0) * self.grid.cell_volumes)))
 
     def bulk_velocity(self, axis=0):
         """Volume-mean superficial velocity ``sum eps u_a V / sum V`` [m/s]."""
         e = 1.0 if self.fluid_fraction is None else self.fluid_fraction
         vol = self.grid.cell_volumes
-        return float(np.sum(e * self.velocity.interior[axis] * vol) / np.sum(vol))
+        return self._sum(float(np.sum(e * self.velocity.interior[axis] * vol))) \
+            / self._sum(float(np.sum(vol)))
 
     def plane_average(self, values, axis=1):
         """Area-weighted average of a cell field (..., nx, ny, nz) over planes normal to
         ``axis``; returns (..., n_axis)."""
         vol = self.grid.cell_volumes
         others = tuple(b for b in range(3) if b != axis)
+        if self.block is not None:  # the whole grid's planes, on every rank
+            return self.block.plane_sum(values * vol, axis) \
+                / self.block.plane_sum(vol, axis)
         nd = np.ndim(values) - 3
         axes = tuple(nd + b for b in others)
         return np.sum(values * vol, axis=axes) / np.sum(vol, axis=others)
@@ -816,6 +926,9 @@ class FlowSolver:
     def probe(self, points):
         """Velocity [m/s] and kinematic pressure at ``points`` (n, 3) [m], nearest cell
         centre (cell-averaged values; use ``coupling.interpolation`` for trilinear)."""
+        if self.block is not None:
+            raise ValueError("probe on ranks: the nearest cell may lie in another block; "
+                             "gather the fields (solver.block.gather) and probe the whole grid")
         points = np.atleast_2d(np.asarray(points, dtype=np.float64))
         idx = []
         for a in range(3):
@@ -834,7 +947,7 @@ class FlowSolver:
             shape = [1, 1, 1]
             shape[a] = -1
             c += np.abs(u[a]) / self.grid.widths[a].reshape(shape)
-        return float(dt * np.max(c))
+        return self._max(float(dt * np.max(c)))
 
     def diffusion_number(self, dt):
         """Explicit diffusion number ``max nu_e dt sum_{a explicit} 4 / dx_a^2`` [-] (the AB2
@@ -847,4 +960,4 @@ class FlowSolver:
             shape = [1, 1, 1]
             shape[a] = -1
             c += 4.0 / self.grid.widths[a].reshape(shape) ** 2
-        return float(dt * np.max(nu * c))
+        return self._max(float(dt * np.max(nu * c)))

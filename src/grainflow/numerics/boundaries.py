@@ -95,6 +95,14 @@ class Outflow:
 
 
 @dataclasses.dataclass(frozen=True)
+class Interface:
+    """Face shared with a neighbouring block of a domain decomposition
+    (``parallel.blocks``): its ghosts are the neighbour's cells, which the halo exchange
+    writes; ``fill_halo`` leaves them as they are, and the flow solver treats the face as an
+    interior one (no prescribed flux)."""
+
+
+@dataclasses.dataclass(frozen=True)
 class BoundaryConditions:
     """One condition per face of the box, named ``x_lower``, ``x_upper``, ..., ``z_upper``."""
 
@@ -108,10 +116,11 @@ class BoundaryConditions:
     def __post_init__(self):
         for name in FACE_NAMES:
             bc = getattr(self, name)
-            if not isinstance(bc, (Periodic, Dirichlet, Neumann, FreeSlip, Inflow, Outflow)):
+            if not isinstance(bc, (Periodic, Dirichlet, Neumann, FreeSlip, Inflow, Outflow,
+                                   Interface)):
                 raise BoundaryError(f"{name} = {bc!r}: allowed Periodic(), Dirichlet(value), "
                                     f"Neumann(gradient), FreeSlip(), "
-                                    f"Inflow(superficial_velocity), Outflow()")
+                                    f"Inflow(superficial_velocity), Outflow(), Interface()")
         for a in AXES:
             lo, hi = getattr(self, f"{a}_lower"), getattr(self, f"{a}_upper")
             if isinstance(lo, Periodic) != isinstance(hi, Periodic):
@@ -138,6 +147,16 @@ class BoundaryConditions:
     def periodic(self):
         """Per-axis periodic flags, as the operators take them."""
         return tuple(isinstance(self.face(a, 0), Periodic) for a in range(3))
+
+    def with_interfaces(self, faces):
+        """These conditions with ``Interface()`` on ``faces`` ((axis, side) pairs: the
+        block faces a rank shares with its neighbours)."""
+        if not faces:
+            return self
+        kw = {name: getattr(self, name) for name in FACE_NAMES}
+        for axis, side in faces:
+            kw[f"{AXES[axis]}_{SIDES[side]}"] = Interface()
+        return type(self)(**kw)
 
     def check(self, field):
         """Raise BoundaryError unless these conditions fit ``field`` (components, face shapes)."""
@@ -236,6 +255,8 @@ def fill_halo(field, bcs):
                 ghost, mirror, wrap = slice(h - 1, None, -1), slice(h, 2 * h), inward_from_upper
             else:
                 ghost, mirror, wrap = slice(h + n, 2 * h + n), inward_from_upper, slice(h, 2 * h)
+            if isinstance(bc, Interface):  # the halo exchange fills these ghosts
+                continue
             if isinstance(bc, Periodic):
                 view[:, ghost] = view[:, wrap]
             elif isinstance(bc, (Dirichlet, Inflow)):

@@ -36,7 +36,7 @@ def _factor_triples(n):
             yield px, py, n // (px * py)
 
 
-def automatic_dims(ranks, shape, min_cells=1):
+def automatic_dims(ranks, shape, min_cells=1, keep_whole=()):
     """The ``(px, py, pz)`` with ``px py pz = ranks`` that cuts the fewest cell faces.
 
     Parameters
@@ -47,6 +47,8 @@ def automatic_dims(ranks, shape, min_cells=1):
         Cells per axis of the grid.
     min_cells : int
         Fewest cells a block may have along an axis (at least the halo width).
+    keep_whole : tuple of int
+        Axes that stay in one block (a solver's whole-line axis).
 
     Returns
     -------
@@ -63,7 +65,8 @@ def automatic_dims(ranks, shape, min_cells=1):
         raise DecompositionError(f"ranks = {ranks}: allowed an integer >= 1")
     best = None
     for dims in _factor_triples(ranks):
-        if any(shape[a] < dims[a] * min_cells for a in range(3)):
+        if any(shape[a] < dims[a] * min_cells for a in range(3)) or \
+                any(dims[a] != 1 for a in keep_whole):
             continue
         area = sum((dims[a] - 1) * math.prod(shape[b] for b in range(3) if b != a)
                    for a in range(3))
@@ -71,10 +74,12 @@ def automatic_dims(ranks, shape, min_cells=1):
         if best is None or key < best[0]:
             best = (key, dims)
     if best is None:
+        whole = f" with axes {list(keep_whole)} unsplit" if keep_whole else ""
         raise DecompositionError(
             f"{ranks} ranks cannot split a grid of {tuple(shape)} cells into blocks of at "
-            f"least {min_cells} cells per axis; allowed at most "
-            f"{math.prod(max(1, n // min_cells) for n in shape)} ranks")
+            f"least {min_cells} cells per axis{whole}; allowed at most "
+            f"{math.prod(max(1, shape[a] // min_cells) for a in range(3) if a not in keep_whole)}"
+            f" ranks")
     return best[1]
 
 

@@ -1,0 +1,181 @@
+"""One rank's block of a structured fluid grid, as the fluid engine needs it.
+
+A ``GridBlock`` holds, for the rank of ``comm`` in a ``BlockDecomposition`` of the whole
+grid:
+
+* ``grid``: the block's own cells as a ``BlockGrid``, a ``StructuredGrid`` whose ghost
+  geometry (``extended_centers`` / ``extended_widths``) across a face shared with another
+  block is that of the whole grid there (the neighbour's cells, wrapped by the period across
+  a split periodic axis), so every stencil weight of a block cell equals the undivided
+  grid's;
+* ``interfaces``: the (axis, side) faces shared with a neighbour block (both faces of a
+  split periodic axis, the inner faces of a split bounded one); the boundary conditions of
+  the whole domain become ``Interface()`` there (``local_conditions``), which
+  ``numerics.boundaries.fill_halo`` leaves to the halo exchange;
+* ``fill(field, bcs)``: the boundary conditions of the block's own box faces, then the halo
+  exchange (``parallel.halo``) of every ghost layer across an interface, edges and corners
+  included, in the same order as the serial fill (so ghost values agree with the undivided
+  grid's, which the tests check);
+* the global reductions (``sum``, ``max``, ``min``) and the whole grid's arrays gathered on
+  the root rank (``gather``) or taken from them (``scatter``).
+
+An axis held by one block keeps its own periodic wrap (``local_periodic``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from grainflow.numerics.boundaries import fill_halo
+from grainflow.numerics.grids import StructuredGrid
+from grainflow.parallel.communicator import SerialCommunicator, global_max, global_min, \
+    global_sum
+from grainflow.parallel.decomposition import BlockDecomposition, automatic_dims
+from grainflow.parallel.halo import HaloExchange
+
+
+class BlockGrid(StructuredGrid):
+    """The cells ``block`` of ``whole`` with the whole grid's ghost geometry at its
+    ``interfaces`` (module docstring). Build it with :meth:`of`."""
+
+    @classmethod
+    def of(cls, whole, block, interfaces, whole_periodic):
+        """The block ``((lo_x, hi_x), ...)`` of the ``StructuredGrid`` ``whole``;
+        ``interfaces``: its (axis, side) faces shared with other blocks; ``whole_periodic``:
+        the whole domain's periodic axes."""
+        grid = cls(*(f[lo:hi + 1] for f, (lo, hi) in zip(whole.faces, block)))
+        object.__setattr__(grid, "whole", whole)
+        object.__setattr__(grid, "block", tuple(tuple(int(v) for v in b) for b in block))
+        object.__setattr__(grid, "interfaces", frozenset(interfaces))
+        object.__setattr__(grid, "whole_periodic", tuple(bool(p) for p in whole_periodic))
+        return grid
+
+    def _whole_ghosts(self, axis, halo, local, whole):
+        """Replace the ghost entries of ``local`` (the block's extended array) on its
+        interface sides by those of ``whole`` (the whole grid's extended array)."""
+        lo, hi = self.block[axis]
+        if (axis, 0) in self.interfaces:
+            local[:halo] = whole[lo:lo + halo]
+        if (axis, 1) in self.interfaces:
+            local[halo + hi - lo:] = whole[halo + hi:2 * halo + hi]
+        return local
+
+    def extended_centers(self, axis, halo, periodic=False):
+        """Centres [m] with ``halo`` ghosts per side: at an interface the whole grid's
+        cells across it; at a box face mirrored (or wrapped when the block spans a periodic
+        axis and ``periodic``), as ``StructuredGrid.extended_centers``."""
+        local = super().extended_centers(axis, halo, periodic)
+        if halo == 0:
+            return local
+        whole = self.whole.extended_centers(axis, halo, self.whole_periodic[axis])
+        return self._whole_ghosts(axis, halo, local, whole)
+
+    def extended_widths(self, axis, halo, periodic=False):
+        """Widths [m] with ``halo`` ghosts per side, as :meth:`extended_centers`."""
+        local = super().extended_widths(axis, halo, periodic)
+        if halo == 0:
+            return local
+        whole = self.whole.extended_widths(axis, halo, self.whole_periodic[axis])
+        return self._whole_ghosts(axis, halo, local, whole)
+
+
+class GridBlock:
+    """This rank's block of the whole grid (module docstring).
+
+    Parameters
+    ----------
+    grid : StructuredGrid
+        The whole grid (every rank holds it: face coordinates only).
+    periodic : tuple of 3 bool
+        The whole domain's periodic axes.
+    comm : communicator (``parallel.communicator``), optional
+        Default one rank.
+    dims : tuple of int, optional
+        Blocks per axis (product = ranks); default ``automatic_dims`` of the grid, with
+        ``keep_whole`` axes unsplit.
+    keep_whole : tuple of int
+        Axes that must not be split (the fluid's implicit line-solve axis).
+    """
+
+    def __init__(self, grid, periodic, comm=None, dims=None, keep_whole=()):
+        self.comm = comm if comm is not None else SerialCommunicator()
+        self.whole = grid
+        self.periodic = tuple(bool(p) for p in periodic)
+        if dims is None:
+            dims = automatic_dims(self.comm.size, grid.shape, keep_whole=tuple(keep_whole))
+        self.decomposition = BlockDecomposition.automatic(self.comm.size, grid.shape,
+                                                          self.periodic, dims)
+        for a in keep_whole:
+            if self.decomposition.dims[a] != 1:
+                raise ValueError(f"decomposition {self.decomposition.describe()} splits axis "
+                                 f"{'xyz'[a]}, which the fluid solves in whole lines "
+                                 f"(its implicit axis); allowed 1 block along it")
+        self.exchange = HaloExchange(self.decomposition, self.comm, 1)
+        self.rank = self.comm.rank
+        self.block = self.exchange.block
+        self.shape = self.exchange.block_shape
+        dims = self.decomposition.dims
+        self.interfaces = frozenset(
+            (a, s) for a in range(3) for s in range(2)
+            if dims[a] > 1 and self.exchange.neighbours[a][s] is not None)
+        self.local_periodic = tuple(self.periodic[a] and dims[a] == 1 for a in range(3))
+        self.grid = BlockGrid.of(grid, self.block, self.interfaces, self.periodic)
+
+    @property
+    def size(self):
+        return self.comm.size
+
+    @property
+    def is_root(self):
+        return self.comm.rank == 0
+
+    def local_conditions(self, bcs):
+        """The whole domain's ``BoundaryConditions`` as this block sees them:
+        ``Interface()`` on its interfaces, the others unchanged."""
+        return bcs.with_interfaces(sorted(self.interfaces))
+
+    def fill(self, field, bcs):
+        """Fill the halo of ``field`` (a ``Field`` on ``grid``, halo 1): ``bcs`` (local
+        conditions, ``local_conditions``) on the box faces, then the exchange across the
+        interfaces."""
+        fill_halo(field, bcs)
+        if self.interfaces:
+            self.exchange.fill(field.data)
+        return field
+
+    def sum(self, value):
+        """Sum over the ranks (a number, or an array element by element)."""
+        return global_sum(self.comm, value)
+
+    def max(self, value):
+        return global_max(self.comm, value)
+
+    def min(self, value):
+        return global_min(self.comm, value)
+
+    def plane_sum(self, values, axis):
+        """Sums over the planes normal to ``axis`` of the whole grid of a block field
+        ``(..., n_x, n_y, n_z)`` of this block: ``(..., N_axis)`` on every rank."""
+        values = np.asarray(values, np.float64)
+        nd = values.ndim - 3
+        others = tuple(nd + b for b in range(3) if b != axis)
+        local = np.sum(values, axis=others)
+        whole = np.zeros(local.shape[:-1] + (self.whole.shape[axis],))
+        lo, hi = self.block[axis]
+        whole[..., lo:hi] = local
+        return self.sum(whole)
+
+    def cells(self, whole_values):
+        """This block's part ``(..., n_x, n_y, n_z)`` of a whole-grid cell array."""
+        (x0, x1), (y0, y1), (z0, z1) = self.block
+        return np.ascontiguousarray(np.asarray(whole_values)[..., x0:x1, y0:y1, z0:z1])
+
+    def gather(self, values, root=0):
+        """The whole grid's cell array ``(..., N_x, N_y, N_z)`` on ``root`` (None on the
+        other ranks) from every rank's block array ``(..., n_x, n_y, n_z)``."""
+        values = np.asarray(values, np.float64)
+        lead = values.shape[:-3]
+        flat = values.reshape((-1,) + values.shape[-3:])
+        whole = self.exchange.gather(flat, root=root)
+        return None if whole is None else whole.reshape(lead + whole.shape[1:])
+

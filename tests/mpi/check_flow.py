@@ -1,0 +1,121 @@
+"""Run under ``mpiexec -n N``: the decomposed flow solver (``FlowSolver.on_ranks``) against
+the serial solver, for every decomposition of N ranks that the case allows.
+
+Cases (each from one perturbed start, the same on every rank):
+
+* ``channel``: a plane channel, periodic in x and z, no-slip walls in y on a wall-refined
+  grid, held at a bulk velocity, Vreman subgrid viscosity, AB2/CN with the implicit axis y
+  (kept whole: the y axis is never split);
+* ``box``: the same channel with the explicit Heun scheme and no subgrid model, so every
+  axis may be split (walls between blocks, a stretched axis cut);
+* ``duct``: an inflow at x = 0, an outflow at x = L (the global outflow balance), walls in y,
+  periodic z, AB2/CN.
+
+After STEPS steps the gathered velocity and pressure are compared with the serial run's,
+relative to the largest velocity and pressure. They differ by the pressure solve: the
+decomposed CG reaches the same tolerance by other iterations. Prints "ok <cases> max
+velocity difference <e>, pressure <e>" on rank 0.
+"""
+
+import sys
+
+import numpy as np
+
+from grainflow.fluid.solver import FlowSolver
+from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Inflow, Outflow, \
+    Periodic
+from grainflow.numerics.grids import Geometric, StructuredGrid, Tanh, Uniform
+from grainflow.parallel.communicator import MPICommunicator
+from grainflow.parallel.decomposition import all_dims
+
+from _guard import run_checked  # tests/mpi/_guard.py
+
+STEPS = 12
+#: relative bounds: measured at most 3.9e-12 (velocity) and 2.4e-10 (pressure) on 1-4
+#: ranks, set by the pressure tolerance 1e-10 of both solves; bounds 10 x those
+VELOCITY_BOUND = 3.9e-11
+PRESSURE_BOUND = 2.4e-9
+
+
+def grid():
+    # stretched along x and y, 13 cells in y: no block face is a mirror plane of the grid,
+    # so the ghost geometry across a block face is the whole grid's only if taken from it
+    return StructuredGrid.stretched(Geometric(0.0, 12, 1.05, upper=2.0),
+                                    Tanh(0.0, 1.0, 13, 2.0),
+                                    Uniform(0.0, 1.0, 8))
+
+
+def start(g):
+    rng = np.random.default_rng(3)
+    y = g.centers[1][None, :, None]
+    u = np.zeros((3,) + g.shape)
+    u[0] = 1.5 * 4.0 * y * (1.0 - y)
+    u += 0.2 * rng.standard_normal(u.shape) * (y * (1.0 - y))
+    return u
+
+
+def case_options(name):
+    walls = Dirichlet((0.0, 0.0, 0.0))
+    if name == "duct":
+        bcs = BoundaryConditions.from_axes(
+            (Inflow((1.0, 0.0, 0.0)), Outflow()), walls, Periodic())
+        return {"boundary_conditions": bcs, "kinematic_viscosity": 2e-3}
+    options = {"periodic": (True, False, True), "kinematic_viscosity": 1e-3,
+               "target_bulk_velocity": 1.0}
+    if name == "channel":
+        options.update(les="vreman")
+    else:
+        options.update(time_scheme="heun")
+    return options
+
+
+def allowed(name, dims):
+    return name == "box" or dims[1] == 1
+
+
+def run(solver, dt=2e-3):
+    for _ in range(STEPS):
+        solver.step(dt)
+
+
+def main():
+    comm = MPICommunicator()
+    quick = "--quick" in sys.argv
+    g = grid()
+    u0 = start(g)
+    worst_u = worst_p = 0.0
+    cases = 0
+    for name in ("channel", "box", "duct"):
+        serial = FlowSolver(g, **case_options(name))
+        serial.set_velocity(u0)
+        run(serial)
+        ref_u, ref_p = serial.velocity.interior, serial.pressure
+        for dims in all_dims(comm.size):
+            if not allowed(name, dims):
+                continue
+            solver = FlowSolver.on_ranks(g, comm, dims, **case_options(name))
+            solver.set_velocity(solver.block.cells(u0))
+            run(solver)
+            u = solver.block.gather(solver.velocity.interior)
+            p = solver.block.gather(solver.pressure)
+            bulk = solver.bulk_velocity()
+            if comm.rank == 0:
+                eu = float(np.abs(u - ref_u).max() / np.abs(ref_u).max())
+                ep = float(np.abs(p - ref_p).max() / np.abs(ref_p).max())
+                if not (eu <= VELOCITY_BOUND and ep <= PRESSURE_BOUND):
+                    raise AssertionError(f"{name} dims {dims}: velocity difference {eu:.3g}, "
+                                         f"pressure {ep:.3g} (relative)")
+                if abs(bulk - serial.bulk_velocity()) > 1e-12:
+                    raise AssertionError(f"{name} dims {dims}: bulk velocity {bulk!r} against "
+                                         f"{serial.bulk_velocity()!r}")
+                worst_u, worst_p = max(worst_u, eu), max(worst_p, ep)
+            cases += 1
+            if quick:
+                break
+    if comm.rank == 0:
+        print(f"ok {cases} max velocity difference {worst_u:.3g}, pressure {worst_p:.3g}")
+    return 0
+
+
+if __name__ == "__main__":
+    run_checked(main)

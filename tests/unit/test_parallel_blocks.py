@@ -1,0 +1,79 @@
+"""A rank's block of the fluid grid (``parallel.blocks``), on one process: the block's ghost
+geometry is the whole grid's across its interfaces, the whole domain's conditions become
+``Interface()`` there, and what the decomposed solver refuses is refused with one line.
+The decomposed solver itself runs against the serial one in ``test_parallel_mpi.py``."""
+
+import numpy as np
+import pytest
+
+from grainflow.fluid.solver import FlowSolver
+from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Interface, Periodic
+from grainflow.numerics.grids import Geometric, StructuredGrid, Tanh, Uniform
+from grainflow.parallel.blocks import BlockGrid, GridBlock
+from grainflow.parallel.decomposition import BlockDecomposition, DecompositionError, \
+    automatic_dims
+
+
+def whole_grid():
+    return StructuredGrid.stretched(Geometric(0.0, 9, 1.1, upper=2.0), Tanh(0.0, 1.0, 10, 2.0),
+                                    Uniform(0.0, 1.0, 6))
+
+
+@pytest.mark.parametrize("periodic", [(True, False, True), (False, True, False)])
+def test_block_ghost_geometry_is_the_whole_grids(periodic):
+    g = whole_grid()
+    d = BlockDecomposition(g.shape, (3, 2, 2), periodic)
+    for rank in range(d.size):
+        block = d.block(rank)
+        interfaces = {(a, s) for a in range(3) for s, side in ((0, -1), (1, 1))
+                      if d.neighbour(rank, a, side) is not None}
+        local = BlockGrid.of(g, block, interfaces, periodic)
+        for a in range(3):
+            lo, hi = block[a]
+            whole = g.extended_centers(a, 1, periodic[a])
+            ext = local.extended_centers(a, 1, False)
+            # interior and interface ghosts: exactly the whole grid's entries
+            np.testing.assert_array_equal(ext[1:-1], whole[1 + lo:1 + hi])
+            if (a, 0) in interfaces:
+                assert ext[0] == whole[lo]
+            else:  # a box face: mirrored, as the whole grid has it there
+                assert lo == 0 and ext[0] == whole[0]
+            if (a, 1) in interfaces:
+                assert ext[-1] == whole[hi + 1]
+            else:
+                assert hi == g.shape[a] and ext[-1] == whole[-1]
+            widths = local.extended_widths(a, 1, False)
+            np.testing.assert_array_equal(widths[1:-1], g.widths[a][lo:hi])
+
+
+def test_local_conditions_put_interfaces_on_shared_faces():
+    g = whole_grid()
+    block = GridBlock(g, (True, False, True), dims=(1, 1, 1))
+    assert block.interfaces == frozenset()  # one block: its own periodic wrap
+    assert block.local_periodic == (True, False, True)
+    bcs = BoundaryConditions.from_axes(Periodic(), Dirichlet(0.0), Periodic())
+    assert block.local_conditions(bcs) is bcs
+    shared = bcs.with_interfaces([(0, 0), (0, 1), (1, 1)])
+    assert isinstance(shared.x_lower, Interface) and isinstance(shared.y_upper, Interface)
+    assert isinstance(shared.y_lower, Dirichlet) and shared.periodic == (False, False, True)
+
+
+def test_automatic_blocks_keep_the_implicit_axis_whole():
+    # a tall grid would be cut along y; with y kept whole the cut goes elsewhere
+    assert automatic_dims(4, (8, 64, 8)) == (1, 4, 1)
+    assert automatic_dims(4, (8, 64, 8), keep_whole=(1,)) == (2, 1, 2)
+    with pytest.raises(DecompositionError, match="unsplit"):
+        automatic_dims(4, (1, 64, 1), keep_whole=(1,))
+
+
+@pytest.mark.parametrize("options, match", [
+    ({"fluid_fraction": 0.9}, "fluid fraction"),
+    ({"les": "dynamic-smagorinsky"}, "dynamic"),
+    ({"les": "smagorinsky", "les_options": {"van_driest_a_plus": 26.0}}, "van_driest"),
+    ({"pressure_method": "fft"}, "pressure_method"),
+    ({"blocked": np.ones((9, 10, 6), bool)}, "solid obstacles"),
+])
+def test_decomposed_solver_refuses_what_it_does_not_run(options, match):
+    g = whole_grid()
+    with pytest.raises(ValueError, match=match):
+        FlowSolver.on_ranks(g, periodic=(True, False, True), **options)
