@@ -9,7 +9,10 @@ Cases (each from one perturbed start, the same on every rank):
 * ``box``: the same channel with the explicit Heun scheme and no subgrid model, so every
   axis may be split (walls between blocks, a stretched axis cut);
 * ``duct``: an inflow at x = 0, an outflow at x = L (the global outflow balance), walls in y,
-  periodic z, AB2/CN.
+  periodic z, AB2/CN;
+* ``vans-b`` and ``vans-a``: the duct with a fluid fraction (pressure models B and A) whose
+  dip of 0.35 travels through the duct, set anew every step (the face means across block
+  faces, the continuity source d eps/dt in the pressure equation and the outflow balance).
 
 After STEPS steps the gathered velocity and pressure are compared with the serial run's,
 relative to the largest velocity and pressure. They differ by the pressure solve: the
@@ -31,9 +34,9 @@ from grainflow.parallel.decomposition import all_dims
 from _guard import run_checked  # tests/mpi/_guard.py
 
 STEPS = 12
-#: relative bounds: measured at most 3.9e-12 (velocity) and 2.4e-10 (pressure) on 1-4
+#: relative bounds: measured at most 3.3e-11 (velocity) and 2.4e-10 (pressure) on 1-4
 #: ranks, set by the pressure tolerance 1e-10 of both solves; bounds 10 x those
-VELOCITY_BOUND = 3.9e-11
+VELOCITY_BOUND = 3.3e-10
 PRESSURE_BOUND = 2.4e-9
 
 
@@ -54,12 +57,22 @@ def start(g):
     return u
 
 
+def fluid_fraction(g, step):
+    """The travelling dip of the VANS cases at ``step`` (whole grid)."""
+    x, y, z = np.meshgrid(*g.centers, indexing="ij")
+    centre = 0.5 + 0.05 * step
+    return 1.0 - 0.35 * np.exp(-((x - centre) ** 2 + (y - 0.5) ** 2 + (z - 0.4) ** 2) / 0.08)
+
+
 def case_options(name):
     walls = Dirichlet((0.0, 0.0, 0.0))
-    if name == "duct":
+    if name in ("duct", "vans-b", "vans-a"):
         bcs = BoundaryConditions.from_axes(
             (Inflow((1.0, 0.0, 0.0)), Outflow()), walls, Periodic())
-        return {"boundary_conditions": bcs, "kinematic_viscosity": 2e-3}
+        options = {"boundary_conditions": bcs, "kinematic_viscosity": 2e-3}
+        if name != "duct":
+            options.update(fluid_fraction=1.0, pressure_model=name[-1].upper())
+        return options
     options = {"periodic": (True, False, True), "kinematic_viscosity": 1e-3,
                "target_bulk_velocity": 1.0}
     if name == "channel":
@@ -73,8 +86,16 @@ def allowed(name, dims):
     return name == "box" or dims[1] == 1
 
 
-def run(solver, dt=2e-3):
-    for _ in range(STEPS):
+def start_solver(solver, name, u0, cells=lambda values: values):
+    if name.startswith("vans"):
+        solver.set_fluid_fraction(cells(fluid_fraction(grid(), 0)), initial=True)
+    solver.set_velocity(cells(u0))
+
+
+def run(solver, name, cells=lambda values: values, dt=2e-3):
+    for step in range(STEPS):
+        if name.startswith("vans"):
+            solver.set_fluid_fraction(cells(fluid_fraction(grid(), step + 1)))
         solver.step(dt)
 
 
@@ -85,17 +106,17 @@ def main():
     u0 = start(g)
     worst_u = worst_p = 0.0
     cases = 0
-    for name in ("channel", "box", "duct"):
+    for name in ("channel", "box", "duct", "vans-b", "vans-a"):
         serial = FlowSolver(g, **case_options(name))
-        serial.set_velocity(u0)
-        run(serial)
+        start_solver(serial, name, u0)
+        run(serial, name)
         ref_u, ref_p = serial.velocity.interior, serial.pressure
         for dims in all_dims(comm.size):
             if not allowed(name, dims):
                 continue
             solver = FlowSolver.on_ranks(g, comm, dims, **case_options(name))
-            solver.set_velocity(solver.block.cells(u0))
-            run(solver)
+            start_solver(solver, name, u0, solver.block.cells)
+            run(solver, name, solver.block.cells)
             u = solver.block.gather(solver.velocity.interior)
             p = solver.block.gather(solver.pressure)
             bulk = solver.bulk_velocity()

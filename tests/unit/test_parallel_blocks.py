@@ -67,7 +67,6 @@ def test_automatic_blocks_keep_the_implicit_axis_whole():
 
 
 @pytest.mark.parametrize("options, match", [
-    ({"fluid_fraction": 0.9}, "fluid fraction"),
     ({"les": "dynamic-smagorinsky"}, "dynamic"),
     ({"les": "smagorinsky", "les_options": {"van_driest_a_plus": 26.0}}, "van_driest"),
     ({"pressure_method": "fft"}, "pressure_method"),

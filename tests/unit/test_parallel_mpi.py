@@ -65,9 +65,10 @@ def test_decomposed_dem_matches_serial(ranks):
 def test_decomposed_flow_solver_matches_serial(ranks):
     """The decomposed flow solver (``FlowSolver.on_ranks``) against the serial one over 12
     steps of a perturbed channel (AB2/CN + Vreman at a held bulk velocity, y kept whole), the
-    same channel with the Heun scheme split along every axis, and an inflow-outflow duct:
-    every allowed decomposition of the rank count, velocity and pressure within the bounds
-    of ``tests/mpi/check_flow.py`` (10 x the measured, set by the pressure tolerance)."""
+    same channel with the Heun scheme split along every axis, an inflow-outflow duct, and
+    the duct with a travelling fluid-fraction dip (VANS models B and A): every allowed
+    decomposition of the rank count, velocity and pressure within the bounds of
+    ``tests/mpi/check_flow.py`` (10 x the measured, set by the pressure tolerance)."""
     out = run_ranks(ranks, "check_flow.py", *(["--quick"] if ranks > 3 else []))
     assert int(out.split("ok")[-1].split()[0]) > 0
 

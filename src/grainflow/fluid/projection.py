@@ -204,8 +204,24 @@ class Projection:
             raise ValueError(f"eps (fluid volume fraction) = {bad!r} [-]: must be finite and "
                              f"lie in (0, 1]")
         self.eps = np.ascontiguousarray(eps)
+        if self.block is not None:  # across the interfaces: the neighbours' cells
+            self.eps_face = self.block.face_means(self.eps)
+        else:
+            self.eps_face = self._face_eps()
+        if self.pressure_model == "A":
+            self.solver.set_coefficient(self.eps if self.blocked is None
+                                        else self.eps * self.blocked.open)
+            self.k_over_eps_face = [np.ones_like(f) for f in self.eps_face]
+            self.k_over_eps_cell = np.ones(shape)
+        else:
+            self.k_over_eps_face = [1.0 / f for f in self.eps_face]
+            self.k_over_eps_cell = 1.0 / self.eps
+
+    def _face_eps(self):
+        """eps_f on every face, per axis ``n_a + 1`` (harmonic, as the PoissonSolver); a
+        non-periodic boundary face takes its adjacent cell's eps (its flux is prescribed)."""
         lower = _face_eps(self.eps, self.solver.faces, self.periodic)
-        self.eps_face = []
+        faces = []
         for a in range(3):
             idx = [slice(None)] * 3
             idx[a] = slice(0, 1)
@@ -215,15 +231,8 @@ class Projection:
             if not self.periodic[a]:  # boundary faces (flux prescribed): the adjacent cell's
                 idx[a] = 0
                 f[tuple(idx)] = np.take(self.eps, 0, axis=a)
-            self.eps_face.append(f)
-        if self.pressure_model == "A":
-            self.solver.set_coefficient(self.eps if self.blocked is None
-                                        else self.eps * self.blocked.open)
-            self.k_over_eps_face = [np.ones_like(f) for f in self.eps_face]
-            self.k_over_eps_cell = np.ones(shape)
-        else:
-            self.k_over_eps_face = [1.0 / f for f in self.eps_face]
-            self.k_over_eps_cell = 1.0 / self.eps
+            faces.append(f)
+        return faces
 
     def face_velocity(self, u, deps_dt=None):
         """Face-normal velocities (3 arrays, n_a + 1 faces on axis a) interpolated from the

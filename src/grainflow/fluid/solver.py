@@ -103,11 +103,13 @@ whole grid's ghost geometry there, so every stencil is the undivided grid's; the
 axis is kept whole (its lines are solved on one rank); the pressure equation is solved
 across the ranks (``parallel.pressure``, block-preconditioned CG: the same equation to the
 solver tolerance, not the same iterations); the bulk-velocity force, the outflow correction
-and the diagnostics (CFL, energy, divergence, plane averages) are global sums and maxima. Cell
-arrays in and out (``set_velocity``, ``velocity``, ``pressure``, ``state``) are the block's.
-The decomposed solver runs the incompressible equations with no-model, Smagorinsky (no van
-Driest damping) or Vreman subgrid viscosity; a fluid fraction, solid obstacles and the
-dynamic model are refused with one line (``_check_block_options``). Tests:
+and the diagnostics (CFL, energy, divergence, plane averages) are global sums and maxima. The face
+fluid fraction across an interface is the harmonic mean with the neighbour's cell
+(``GridBlock.face_means``). Cell arrays in and out (``set_velocity``, ``set_fluid_fraction``,
+``velocity``, ``pressure``, ``state``) are the block's. The decomposed solver runs the
+incompressible and the VANS equations (models A and B) with no-model, Smagorinsky (no van
+Driest damping) or Vreman subgrid viscosity; solid obstacles and the dynamic model are
+refused with one line (``_check_block_options``). Tests:
 ``tests/mpi/check_flow.py`` (the channel on 1-4 ranks against the serial solver).
 
 References: Zang, Street & Koseff (1994) J. Comput. Phys. 114 (collocated fractional step);
@@ -159,16 +161,11 @@ def choose_implicit_axis(grid, periodic, time_scheme, choice):
 BLOCK_LES_MODELS = ("none", "smagorinsky", "vreman")
 
 
-def _check_block_options(block, grid, fluid_fraction, blocked, les, les_options,
-                         pressure_method):
+def _check_block_options(block, grid, blocked, les, les_options, pressure_method):
     """Refuse, with one line each, what the decomposed solver does not run yet."""
     if grid is not block.whole and grid is not block.grid:
         raise ValueError("FlowSolver(grid, block=...): grid must be the block's whole grid "
                          "(block.whole)")
-    if fluid_fraction is not None:
-        raise ValueError(f"a fluid fraction on {block.size} ranks: the decomposed fluid "
-                         f"solves the incompressible equations only; run VANS (CFD-DEM) on "
-                         f"one process")
     if blocked is not None and np.any(blocked):
         raise ValueError(f"solid obstacles (fluid.solids) on {block.size} ranks: not "
                          f"implemented for a decomposed fluid; run on one process")
@@ -277,8 +274,7 @@ class FlowSolver:
         self.whole_grid = grid if block is None else block.whole
         self.whole_periodic = tuple(boundary_conditions.periodic)
         if block is not None:
-            _check_block_options(block, grid, fluid_fraction, blocked, les, les_options,
-                                 pressure_method)
+            _check_block_options(block, grid, blocked, les, les_options, pressure_method)
             grid = block.grid
             boundary_conditions = block.local_conditions(boundary_conditions)
         self.grid = grid

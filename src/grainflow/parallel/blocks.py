@@ -16,8 +16,9 @@ grid:
   exchange (``parallel.halo``) of every ghost layer across an interface, edges and corners
   included, in the same order as the serial fill (so ghost values agree with the undivided
   grid's, which the tests check);
-* the global reductions (``sum``, ``max``, ``min``) and the whole grid's arrays gathered on
-  the root rank (``gather``) or taken from them (``scatter``).
+* the face means of the fluid fraction across the interfaces (``face_means``);
+* the global reductions (``sum``, ``max``, ``min``, ``plane_sum``) and the whole grid's
+  arrays gathered on the root rank (``gather``) or cut from them (``cells``).
 
 An axis held by one block keeps its own periodic wrap (``local_periodic``).
 """
@@ -32,6 +33,7 @@ from grainflow.parallel.communicator import SerialCommunicator, global_max, glob
     global_sum
 from grainflow.parallel.decomposition import BlockDecomposition, automatic_dims
 from grainflow.parallel.halo import HaloExchange
+from grainflow.parallel.pressure import block_axis_geometry, face_harmonic_means
 
 
 class BlockGrid(StructuredGrid):
@@ -120,6 +122,8 @@ class GridBlock:
             if dims[a] > 1 and self.exchange.neighbours[a][s] is not None)
         self.local_periodic = tuple(self.periodic[a] and dims[a] == 1 for a in range(3))
         self.grid = BlockGrid.of(grid, self.block, self.interfaces, self.periodic)
+        self._face_geometry = [block_axis_geometry(grid.faces[a], self.periodic[a],
+                                                   *self.block[a]) for a in range(3)]
 
     @property
     def size(self):
@@ -142,6 +146,27 @@ class GridBlock:
         if self.interfaces:
             self.exchange.fill(field.data)
         return field
+
+    def face_means(self, values):
+        """The projection's face fluid fraction ``eps_f`` from the cell field ``values`` of
+        this block: per axis ``n_a + 1`` faces (face i between cells i - 1 and i), the
+        distance-weighted harmonic mean of the two cells (``parallel.pressure``), the
+        neighbour's cell across an interface or the wrap of a periodic axis; a box face of a
+        bounded axis takes its adjacent cell's value (collective: one halo exchange)."""
+        values = np.ascontiguousarray(values, np.float64)
+        halo = np.zeros(self.exchange.local_shape(1))
+        halo[0, 1:-1, 1:-1, 1:-1] = values
+        self.exchange.fill(halo)
+        faces = face_harmonic_means(halo[0], self._face_geometry)
+        for a in range(3):
+            if self.periodic[a]:
+                continue
+            index = [slice(None)] * 3
+            for side, cell, at in ((0, 0, 0), (1, -1, -1)):
+                if self.block[a][side] == (0, self.whole.shape[a])[side]:
+                    index[a] = at
+                    faces[a][tuple(index)] = np.take(values, cell, axis=a)
+        return faces
 
     def sum(self, value):
         """Sum over the ranks (a number, or an array element by element)."""

@@ -50,7 +50,7 @@ def _apply_with_halo(phi, tx, ty, tz, out):
                                 + tz[i, j, k + 1] * (phi[i + 1, j + 1, k + 2] - c))
 
 
-def _axis_geometry(faces, periodic, lo, hi):
+def block_axis_geometry(faces, periodic, lo, hi):
     """``(conductance, widths)`` of the block's faces ``lo..hi`` along one axis:
     ``1 / (h_l + h_r)`` of each face [1/m] (zero on a non-periodic boundary face and on the
     single face of a one-cell periodic axis) and the widths of the cells on either side
@@ -70,6 +70,34 @@ def _axis_geometry(faces, periodic, lo, hi):
             continue
         conductance[local] = 1.0 / (hl[local] + hr[local])
     return conductance, hl, hr
+
+
+def face_harmonic_means(halo_values, geometry):
+    """The distance-weighted harmonic mean ``(h_l + h_r) / (h_l / e_l + h_r / e_r)`` of a
+    cell field on every face of a block (eq. (3) of ``numerics.poisson``), per axis
+    ``n_a + 1`` faces (face i between cells i - 1 and i); zero where either side is <= 0 (a
+    blocked cell, or an unfilled ghost at a box face).
+
+    ``halo_values``: the block's field with one halo layer ``(n_x + 2, n_y + 2, n_z + 2)``,
+    ghosts filled; ``geometry``: per axis ``(conductance, h_l, h_r)`` of
+    :func:`block_axis_geometry`."""
+    out = []
+    shape = tuple(n - 2 for n in halo_values.shape)
+    for a in range(3):
+        _, hl, hr = geometry[a]
+        n = shape[a]
+        index_l = [slice(1, -1)] * 3
+        index_r = [slice(1, -1)] * 3
+        index_l[a] = slice(0, n + 1)      # cell on the lower side of face i: i - 1
+        index_r[a] = slice(1, n + 2)      # cell on the upper side of face i: i
+        lo, hi = halo_values[tuple(index_l)], halo_values[tuple(index_r)]
+        along = [1, 1, 1]
+        along[a] = -1
+        hl_, hr_ = hl.reshape(along), hr.reshape(along)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            face = (hl_ + hr_) / (hl_ / lo + hr_ / hi)
+        out.append(np.where((lo > 0) & (hi > 0), face, 0.0))
+    return out
 
 
 class DistributedPoissonSolver:
@@ -101,7 +129,7 @@ class DistributedPoissonSolver:
         # the block alone: periodic only where it spans a periodic axis
         spans = [self.periodic[a] and decomposition.dims[a] == 1 for a in range(3)]
         self.local = PoissonSolver(local_faces, periodic=spans, method="mgpcg")
-        self._geometry = [_axis_geometry(self.faces[a], self.periodic[a], *self.block[a])
+        self._geometry = [block_axis_geometry(self.faces[a], self.periodic[a], *self.block[a])
                           for a in range(3)]
         self._widths = widths
         self.set_coefficient(np.ones(self.shape))
@@ -119,23 +147,14 @@ class DistributedPoissonSolver:
         halo = np.zeros(self.halo.local_shape(1))
         halo[0, 1:-1, 1:-1, 1:-1] = eps
         self.halo.fill(halo)
-        e = halo[0]
+        faces = face_harmonic_means(halo[0], self._geometry)
         self.t = []
         for a in range(3):
-            conductance, hl, hr = self._geometry[a]
+            conductance = self._geometry[a][0]
             b, c = [d for d in range(3) if d != a]
-            n = self.shape[a]
-            index_l = [slice(1, -1)] * 3
-            index_r = [slice(1, -1)] * 3
-            index_l[a] = slice(0, n + 1)      # cell on the lower side of face i: i - 1
-            index_r[a] = slice(1, n + 2)      # cell on the upper side of face i: i
-            lo, hi = e[tuple(index_l)], e[tuple(index_r)]
+            face = faces[a]
             shape = [1, 1, 1]
             shape[a] = -1
-            hl_, hr_ = hl.reshape(shape), hr.reshape(shape)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                face = (hl_ + hr_) / (hl_ / lo + hr_ / hi)
-            face = np.where((lo > 0) & (hi > 0), face, 0.0)
             sb, sc = [1, 1, 1], [1, 1, 1]
             sb[b], sc[c] = -1, -1
             area = self._widths[b].reshape(sb) * self._widths[c].reshape(sc)
