@@ -14,8 +14,12 @@ Cases (each from one perturbed start, the same on every rank):
   dip of 0.35 travels through the duct, set anew every step (the face means across block
   faces, the continuity source d eps/dt in the pressure equation and the outflow balance).
 
-After STEPS steps the gathered velocity and pressure are compared with the serial run's,
-relative to the largest velocity and pressure. They differ by the pressure solve: the
+Half way each decomposed run writes its checkpoint (``FlowSolver.state()``: the whole
+domain's state on rank 0), which is compared with the serial solver's, array by array, and
+continued by a solver of the next allowed decomposition (``load_state``) and, for the first
+decomposition, by a serial solver. After STEPS steps
+the gathered velocity and pressure are compared with the serial run's, relative to the
+largest velocity and pressure. They differ by the pressure solve: the
 decomposed CG reaches the same tolerance by other iterations. Prints "ok <cases> max
 velocity difference <e>, pressure <e>" on rank 0.
 """
@@ -34,7 +38,7 @@ from grainflow.parallel.decomposition import all_dims
 from _guard import run_checked  # tests/mpi/_guard.py
 
 STEPS = 12
-#: relative bounds: measured at most 3.3e-11 (velocity) and 2.4e-10 (pressure) on 1-4
+#: relative bounds: measured at most 3.5e-11 (velocity) and 2.4e-10 (pressure) on 1-4
 #: ranks, set by the pressure tolerance 1e-10 of both solves; bounds 10 x those
 VELOCITY_BOUND = 3.3e-10
 PRESSURE_BOUND = 2.4e-9
@@ -92,11 +96,31 @@ def start_solver(solver, name, u0, cells=lambda values: values):
     solver.set_velocity(cells(u0))
 
 
-def run(solver, name, cells=lambda values: values, dt=2e-3):
-    for step in range(STEPS):
+def run(solver, name, cells=lambda values: values, steps=range(STEPS), dt=2e-3):
+    for step in steps:
         if name.startswith("vans"):
             solver.set_fluid_fraction(cells(fluid_fraction(grid(), step + 1)))
         solver.step(dt)
+
+
+def compare_states(state, serial, label):
+    """Every array of the gathered checkpoint against the serial solver's: shapes equal,
+    values within the bounds (relative to the largest serial value), the scalars equal."""
+    inner = (slice(None),) + (slice(1, -1),) * 3  # the pressure halo is refilled before use
+    for key, ref in serial.items():
+        got = state[key]
+        if got.shape != ref.shape:
+            raise AssertionError(f"{label}: {key} shape {got.shape} != {ref.shape}")
+        if key == "pressure":
+            got, ref = got[inner], ref[inner]
+        bound = PRESSURE_BOUND if key == "pressure" else VELOCITY_BOUND
+        if key == "scalars":  # time, steps, last dt equal; the bulk-driving force [N/m^3]
+            # from global sums, to round-off
+            if not np.array_equal(got[:3], ref[:3], equal_nan=True) or \
+                    abs(got[3] - ref[3]) > VELOCITY_BOUND * max(abs(ref[3]), 1.0):
+                raise AssertionError(f"{label}: scalars {got.tolist()} != {ref.tolist()}")
+        elif ref.size and np.abs(got - ref).max() > bound * max(np.abs(ref).max(), 1e-300):
+            raise AssertionError(f"{label}: {key} differs by {np.abs(got - ref).max():.3g}")
 
 
 def main():
@@ -111,12 +135,31 @@ def main():
         start_solver(serial, name, u0)
         run(serial, name)
         ref_u, ref_p = serial.velocity.interior, serial.pressure
-        for dims in all_dims(comm.size):
-            if not allowed(name, dims):
-                continue
+        half = FlowSolver(g, **case_options(name))
+        start_solver(half, name, u0)
+        run(half, name, steps=range(STEPS // 2))
+        half_state = half.state()
+        splits = [dims for dims in all_dims(comm.size) if allowed(name, dims)]
+        for index, dims in enumerate(splits):
             solver = FlowSolver.on_ranks(g, comm, dims, **case_options(name))
             start_solver(solver, name, u0, solver.block.cells)
-            run(solver, name, solver.block.cells)
+            run(solver, name, solver.block.cells, range(STEPS // 2))
+            # the checkpoint half way: the whole domain's state, as the serial solver's,
+            # continued by a solver of the next decomposition
+            state = solver.state()
+            if comm.rank == 0:
+                compare_states(state, half_state, f"{name} dims {dims} half way")
+                if index == 0:  # the ranks' checkpoint continued on one process
+                    alone = FlowSolver(g, **case_options(name))
+                    alone.load_state(state)
+                    run(alone, name, steps=range(STEPS // 2, STEPS))
+                    compare_states(alone.state(), serial.state(), f"{name} dims {dims} on "
+                                                                  f"one process after")
+            state = comm.bcast(state)
+            solver = FlowSolver.on_ranks(g, comm, splits[(index + 1) % len(splits)],
+                                         **case_options(name))
+            solver.load_state(state)
+            run(solver, name, solver.block.cells, range(STEPS // 2, STEPS))
             u = solver.block.gather(solver.velocity.interior)
             p = solver.block.gather(solver.pressure)
             bulk = solver.bulk_velocity()

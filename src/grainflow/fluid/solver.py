@@ -106,7 +106,9 @@ solver tolerance, not the same iterations); the bulk-velocity force, the outflow
 and the diagnostics (CFL, energy, divergence, plane averages) are global sums and maxima. The face
 fluid fraction across an interface is the harmonic mean with the neighbour's cell
 (``GridBlock.face_means``). Cell arrays in and out (``set_velocity``, ``set_fluid_fraction``,
-``velocity``, ``pressure``, ``state``) are the block's. The decomposed solver runs the
+``velocity``, ``pressure``) are the block's; ``state()`` is the whole domain's, in the serial
+solver's format on the root rank, and ``load_state`` takes it on every rank, so a checkpoint
+continues on any rank count or on one process. The decomposed solver runs the
 incompressible and the VANS equations (models A and B) with no-model, Smagorinsky (no van
 Driest damping) or Vreman subgrid viscosity; solid obstacles and the dynamic model are
 refused with one line (``_check_block_options``). Tests:
@@ -803,9 +805,14 @@ class FlowSolver:
     # ------------------------------------------------------------------ checkpoint
     def state(self):
         """The solver state as a dict of arrays (for checkpoints; ``load_state`` restores
-        it so that a restarted run continues bit for bit)."""
+        it so that a restarted run continues bit for bit). On ranks (collective): the whole
+        domain's state, as a serial solver of the whole grid holds it, on the root rank
+        (None on the others; ``_gathered_state``), so that a checkpoint restarts on any
+        rank count or on one process."""
         if self.face_velocity is None:
             self.set_velocity(self.velocity.interior.copy())
+        if self.block is not None:
+            return self._gathered_state()
         scalars = np.array([self.time, self.steps,
                             np.nan if self._dt_previous is None else self._dt_previous,
                             self._drive_extra])
@@ -817,11 +824,58 @@ class FlowSolver:
                 "eps": empty if self.fluid_fraction is None else self.fluid_fraction.copy(),
                 "scalars": scalars}
 
+    def _gathered_state(self):
+        """The whole domain's ``state()`` on the root rank from every rank's block
+        (collective): cell arrays with their halos and the face fluxes joined (a face or
+        ghost between two blocks is held by both, with the same value)."""
+        block = self.block
+        velocity = block.gather_with_halo(self.velocity.data)
+        pressure = block.gather_with_halo(self._p.data)
+        faces = block.gather_faces(self.face_velocity)
+        h = None if self._h_previous is None else block.gather(self._h_previous)
+        eps = None if self.fluid_fraction is None else block.gather(self.fluid_fraction)
+        if not block.is_root:
+            return None
+        scalars = np.array([self.time, self.steps,
+                            np.nan if self._dt_previous is None else self._dt_previous,
+                            self._drive_extra])
+        empty = np.zeros((0,))
+        return {"velocity": velocity, "face_x": faces[0], "face_y": faces[1],
+                "face_z": faces[2], "pressure": pressure,
+                "h_previous": empty if h is None else h, "eps": empty if eps is None else eps,
+                "scalars": scalars}
+
+    def _block_state(self, state):
+        """This block's part of the whole domain's ``state`` (arrays with halos cut with
+        their ghost layers, which across an interface are the neighbours' cells)."""
+        block = self.block
+        (x0, x1), (y0, y1), (z0, z1) = block.block
+        part = dict(state)
+        for key in ("velocity", "pressure"):
+            part[key] = np.ascontiguousarray(state[key][:, x0:x1 + 2, y0:y1 + 2, z0:z1 + 2])
+        for a, key in enumerate(("face_x", "face_y", "face_z")):
+            cut = [slice(x0, x1), slice(y0, y1), slice(z0, z1)]
+            cut[a] = slice(block.block[a][0], block.block[a][1] + 1)
+            part[key] = np.ascontiguousarray(state[key][tuple(cut)])
+        if state["h_previous"].size:
+            part["h_previous"] = block.cells(state["h_previous"])
+        if state["eps"].size:
+            part["eps"] = block.cells(state["eps"])
+        return part
+
     def load_state(self, state):
-        """Restore a ``state()`` dict (same grid and configuration)."""
+        """Restore a ``state()`` dict (same grid and configuration). On ranks: the whole
+        domain's state (``state()`` of any rank count, or of a serial solver), given on
+        every rank; each takes its block."""
         missing = [k for k in STATE_KEYS if k not in state]
         if missing:
             raise KeyError(f"fluid state lacks {missing}")
+        if self.block is not None:
+            shape = (3,) + tuple(n + 2 for n in self.whole_grid.shape)
+            if state["velocity"].shape != shape:
+                raise ValueError(f"fluid state velocity shape {state['velocity'].shape} "
+                                 f"differs from the whole grid's {shape}")
+            state = self._block_state(state)
         if state["velocity"].shape != self.velocity.data.shape:
             raise ValueError(f"fluid state velocity shape {state['velocity'].shape} differs "
                              f"from the grid's {self.velocity.data.shape}")
@@ -957,3 +1011,4 @@ class FlowSolver:
             shape[a] = -1
             c += 4.0 / self.grid.widths[a].reshape(shape) ** 2
         return self._max(float(dt * np.max(nu * c)))
+

@@ -195,6 +195,41 @@ class GridBlock:
         (x0, x1), (y0, y1), (z0, z1) = self.block
         return np.ascontiguousarray(np.asarray(whole_values)[..., x0:x1, y0:y1, z0:z1])
 
+    def gather_with_halo(self, data, root=0):
+        """The whole grid's field with its halo ``(c, N_x + 2, N_y + 2, N_z + 2)`` on
+        ``root`` (None elsewhere) from every rank's ``data`` (its block with one halo
+        layer): the ghost layers first, then every block's own cells over them, so a ghost
+        between two blocks never covers the owner's cell; the box faces' ghosts are those of
+        the blocks on them."""
+        pieces = self.comm.gather((self.block, np.ascontiguousarray(data)), root=root)
+        if pieces is None:
+            return None
+        whole = np.zeros((data.shape[0],) + tuple(n + 2 for n in self.whole.shape))
+        for ((x0, x1), (y0, y1), (z0, z1)), values in pieces:
+            whole[:, x0:x1 + 2, y0:y1 + 2, z0:z1 + 2] = values
+        for ((x0, x1), (y0, y1), (z0, z1)), values in pieces:
+            whole[:, x0 + 1:x1 + 1, y0 + 1:y1 + 1, z0 + 1:z1 + 1] = values[:, 1:-1, 1:-1, 1:-1]
+        return whole
+
+    def gather_faces(self, faces, root=0):
+        """The whole grid's face arrays (per axis ``N_a + 1`` faces on that axis) on
+        ``root`` (None elsewhere) from every rank's three face arrays of its block (a face
+        between two blocks is held by both, with the same value)."""
+        pieces = self.comm.gather((self.block, [np.asarray(f) for f in faces]), root=root)
+        if pieces is None:
+            return None
+        out = []
+        for a in range(3):
+            shape = list(self.whole.shape)
+            shape[a] += 1
+            whole = np.zeros(shape)
+            for block, arrays in pieces:
+                cut = [slice(lo, hi) for lo, hi in block]
+                cut[a] = slice(block[a][0], block[a][1] + 1)
+                whole[tuple(cut)] = arrays[a]
+            out.append(whole)
+        return out
+
     def gather(self, values, root=0):
         """The whole grid's cell array ``(..., N_x, N_y, N_z)`` on ``root`` (None on the
         other ranks) from every rank's block array ``(..., n_x, n_y, n_z)``."""
