@@ -1,0 +1,152 @@
+"""Vertex-weighted deposition (``coupling.void_fraction``) on one rank's block of the grid.
+
+Each rank deposits the particles it owns. Between neighbour-list rebuilds an owned particle
+may have drifted out of its block by less than one cell, so the rank deposits on its block
+grown by one cell on every side it shares with another block (the *extended* block, the
+whole grid's cells there; a periodic axis held by the block stays periodic). A particle puts
+its weights on the 8 vertices of its cell, so the rank's vertex sums ``Q_v`` cover the
+vertex planes of the extended block; a vertex plane near a block face is also covered by the
+neighbour. Along each split axis in turn (x, y, z, each plane over the whole extent of the
+other two axes, so edge and corner vertices collect all the ranks that share them) a rank
+sends the neighbour the two vertex planes the neighbour's cells read and adds the two it
+receives:
+
+    lower face at grid line ``lo``:  send the planes ``lo - 1, lo``,  add into ``lo, lo + 1``
+    upper face at grid line ``hi``:  send the planes ``hi, hi + 1``,  add into ``hi - 1, hi``
+
+(a particle of the lower neighbour in cell ``lo`` weights the vertices ``lo`` and ``lo + 1``,
+one of this rank in cell ``lo - 1`` weights ``lo - 1`` and ``lo``). Then every vertex that a
+cell of the block reads holds the sum over all ranks, the vertex volumes are the whole
+grid's (both sides' cells), and the cell values ``(1/8) sum_v Q_v / V_v`` of the block's
+cells are the serial deposition's up to the order of the sums. The ranks' totals
+``sum_c phi_c V_c`` add up to ``sum_p q_p`` to round-off (tests:
+``tests/mpi/check_deposition.py``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from grainflow.coupling.void_fraction import VertexDeposition, _cells_serial
+from grainflow.numerics.grids import StructuredGrid
+
+
+class BlockDeposition:
+    """Vertex deposition of the particles a rank owns onto the cells of its block.
+
+    Parameters
+    ----------
+    block : grainflow.parallel.blocks.GridBlock
+        This rank's block of the whole grid.
+    parallel : bool or None
+        As ``VertexDeposition`` (the per-thread deposit of the rank's particles).
+
+    Notes
+    -----
+    Blocks must have at least 2 cells along a split axis (``ValueError`` otherwise).
+    ``deposit(positions, values)`` takes the particles this rank owns, each within one cell
+    of its block across a shared face (not wrapped across a split periodic axis: the
+    coordinates continue past the block's faces) and clamped onto a wall as the serial
+    deposition; it returns the block's cell densities [q / m^3] (collective).
+    """
+
+    def __init__(self, block, parallel=None):
+        self.block = block
+        whole = block.whole
+        d = block.decomposition
+        for a in range(3):
+            widths = np.diff(d.splits[a])
+            if d.dims[a] > 1 and widths.min() < 2:
+                raise ValueError(f"decomposition {d.describe()}: a block of {int(widths.min())} "
+                                 f"cell along {'xyz'[a]}; the deposition needs blocks of at "
+                                 f"least 2 cells along a split axis (a particle one cell "
+                                 f"outside its block reaches the next block's vertices only "
+                                 f"then); use fewer ranks along {'xyz'[a]}")
+        faces, self.inner = [], []
+        for a in range(3):
+            lo, hi = block.block[a]
+            f = list(whole.faces[a][lo:hi + 1])
+            below, above = (a, 0) in block.interfaces, (a, 1) in block.interfaces
+            if below:
+                f.insert(0, _face_beyond(whole.faces[a], lo - 1, block.periodic[a]))
+            if above:
+                f.append(_face_beyond(whole.faces[a], hi + 1, block.periodic[a]))
+            faces.append(np.array(f))
+            self.inner.append(slice(1 if below else 0, (hi - lo) + (1 if below else 0)))
+        self.below = [(a, 0) in block.interfaces for a in range(3)]
+        self.above = [(a, 1) in block.interfaces for a in range(3)]
+        self.grid = StructuredGrid(*faces)
+        self.deposition = VertexDeposition(self.grid, block.local_periodic, parallel)
+        self.lower = np.array([f[0] for f in faces])
+        self.upper = np.array([f[-1] for f in faces])
+
+    def deposit(self, positions, values):
+        """The block's cell densities ``(m, n_x, n_y, n_z)`` (``(n_x, n_y, n_z)`` for 1-D
+        ``values``) of the owned particles' ``values`` (collective)."""
+        scalar = np.ndim(values) == 1
+        positions = np.ascontiguousarray(positions, np.float64).reshape(-1, 3)
+        self._check_reach(positions)
+        q = self.deposition.vertex_values(positions, values)        # (m, nvx, nvy, nvz)
+        q = np.ascontiguousarray(q)
+        self._sum_shared(q)
+        m = q.shape[0]
+        buffer = np.ascontiguousarray(np.moveaxis(q, 0, -1).reshape(1, -1, m))
+        out = np.empty((m,) + self.grid.shape)
+        _cells_serial(buffer, self.deposition.inverse_vertex_volumes,
+                      *self.deposition.periodic, out)
+        cells = np.ascontiguousarray(out[(slice(None),) + tuple(self.inner)])
+        return cells[0] if scalar else cells
+
+    def _check_reach(self, positions):
+        """Refuse a particle beyond the extended block on a shared side (it would be
+        clamped onto the extension's edge): one line naming it."""
+        for a in range(3):
+            if self.deposition.periodic[a] or not (self.below[a] or self.above[a]):
+                continue
+            x = positions[:, a]
+            bad = np.flatnonzero((self.below[a] & (x < self.lower[a]))
+                                 | (self.above[a] & (x > self.upper[a])))
+            if bad.size:
+                raise ValueError(f"particle {int(bad[0])} at {positions[bad[0]].tolist()} m "
+                                 f"lies more than one cell outside rank {self.block.rank}'s "
+                                 f"block along {'xyz'[a]} ([{self.lower[a]}, "
+                                 f"{self.upper[a]}] m): migrate it first")
+
+    def _sum_shared(self, q):
+        """Add the neighbours' vertex sums into the planes this block's cells read
+        (module docstring), axis after axis."""
+        comm = self.block.comm
+        neighbours = self.block.exchange.neighbours
+        for a in range(3):
+            if not (self.below[a] or self.above[a]):
+                continue
+            lower, upper = (neighbours[a][0] if self.below[a] else None,
+                            neighbours[a][1] if self.above[a] else None)
+            view = np.moveaxis(q, a + 1, 0)                    # (nv_a, m, ...) a view
+            n = view.shape[0]
+            shape = (2,) + view.shape[1:]
+            recv = np.zeros(shape)
+            # extended vertex e is grid line lo - 1 + e (with a lower interface): my planes
+            # (hi, hi + 1) are the last two, (lo - 1, lo) the first two
+            send = np.ascontiguousarray(view[n - 2:n]) if upper is not None \
+                else np.zeros(shape)
+            comm.sendrecv(send, upper, recv, lower, tag=40 + 2 * a)
+            from_below = recv.copy() if lower is not None else None
+            send = np.ascontiguousarray(view[0:2]) if lower is not None else np.zeros(shape)
+            comm.sendrecv(send, lower, recv, upper, tag=41 + 2 * a)
+            if from_below is not None:   # the lower neighbour's (lo, lo + 1) into mine
+                view[1:3] += from_below
+            if upper is not None:        # the upper neighbour's (hi - 1, hi) into mine
+                view[n - 3:n - 1] += recv
+
+
+def _face_beyond(faces, index, periodic):
+    """The whole grid's face coordinate ``index``; one past either end (an interface there
+    exists only on a periodic axis) wrapped by the period."""
+    n = faces.size - 1
+    if 0 <= index <= n:
+        return float(faces[index])
+    if not periodic:
+        raise ValueError(f"face {index} of a bounded axis of {n} cells")
+    length = faces[-1] - faces[0]
+    return float(faces[n + index] - length) if index < 0 else float(faces[index - n] + length)

@@ -1,0 +1,125 @@
+"""Run under ``mpiexec -n N``: the vertex deposition of each rank's particles on its block
+(``coupling.block_deposition``) against the serial deposition on the whole grid, for every
+decomposition of N ranks and two boundary sets (periodic x and z with walls in y; walls
+everywhere).
+
+4000 particles are spread over a stretched grid, some centres past a wall (folded onto it);
+each is owned by the block that contains its centre shifted by up to 0.45 of a cell along
+each axis, so that owned particles lie on both sides of the block faces as between two
+neighbour-list rebuilds; across a split periodic axis the owner sees the centre continued
+past its face. Compared: the gathered solids fraction and a 3-component force density with
+the serial ones, relative to their largest values, and the sum over the ranks of
+``sum_c phi_c V_c`` with ``sum_p q_p``. Prints "ok <cases> max difference <e>, total <e>".
+"""
+
+import numpy as np
+
+from grainflow.coupling.block_deposition import BlockDeposition
+from grainflow.coupling.void_fraction import VertexDeposition
+from grainflow.numerics.grids import Geometric, StructuredGrid, Tanh, Uniform
+from grainflow.parallel.blocks import GridBlock
+from grainflow.parallel.communicator import MPICommunicator
+from grainflow.parallel.decomposition import all_dims
+
+from _guard import run_checked  # tests/mpi/_guard.py
+
+#: measured at most 3.4e-16 (fields, relative to their largest value) and 1.1e-15 (totals,
+#: relative to sum |q|) on 1-4 ranks: round-off of the reordered sums; bounds 10 x
+FIELD_BOUND = 3.4e-15
+TOTAL_BOUND = 1.1e-14
+
+
+def grid():
+    return StructuredGrid.stretched(Geometric(0.0, 10, 1.08, upper=0.1),
+                                    Tanh(0.0, 0.08, 9, 1.5), Uniform(0.0, 0.05, 7))
+
+
+def particles(g, count=4000):
+    rng = np.random.default_rng(11)
+    lower, upper = g.lower, g.upper
+    x = lower + (upper - lower) * rng.random((count, 3))
+    x[:40, 1] = lower[1] - 1e-4 * rng.random(40)        # centres past the y walls
+    x[40:80, 1] = upper[1] + 1e-4 * rng.random(40)
+    values = np.column_stack([1e-7 * (1.0 + rng.random(count)),
+                              rng.standard_normal((count, 3))])
+    return x, values
+
+
+def cell_of(faces, x):
+    return np.clip(np.searchsorted(faces, x, side="right") - 1, 0, faces.size - 2)
+
+
+def owned(g, block, x):
+    """This rank's particles: the block holding the centre shifted by up to 0.45 of its
+    cell, the centre continued across a split periodic axis to lie near that block."""
+    rng = np.random.default_rng(7)
+    shifted = x.copy()
+    for a in range(3):
+        cells = cell_of(g.faces[a], x[:, a])
+        width = g.widths[a][cells]
+        shifted[:, a] = x[:, a] + 0.45 * width * rng.uniform(-1.0, 1.0, x.shape[0])
+    mine = np.ones(x.shape[0], bool)
+    position = x.copy()
+    for a in range(3):
+        lo, hi = block.block[a]
+        faces = g.faces[a]
+        length = faces[-1] - faces[0]
+        s = shifted[:, a]
+        if block.periodic[a]:
+            s = faces[0] + np.mod(s - faces[0], length)
+            if block.decomposition.dims[a] > 1:  # the image nearest the block's centre
+                centre = 0.5 * (faces[lo] + faces[hi])
+                images = position[:, a, None] + length * np.array([-1.0, 0.0, 1.0])
+                nearest = np.argmin(np.abs(images - centre), axis=1)
+                position[:, a] = images[np.arange(x.shape[0]), nearest]
+        c = cell_of(faces, np.clip(s, faces[0], faces[-1]))
+        mine &= (c >= lo) & (c < hi)
+    return position[mine], mine
+
+
+def main():
+    comm = MPICommunicator()
+    g = grid()
+    x, values = particles(g)
+    worst_field = worst_total = 0.0
+    cases = 0
+    for periodic in ((True, False, True), (False, False, False)):
+        serial = VertexDeposition(g, periodic, parallel=False)
+        ref = serial.deposit(x, values)
+        for dims in all_dims(comm.size):
+            block = GridBlock(g, periodic, comm, dims)
+            split = [a for a in range(3) if dims[a] > 1]
+            if split and min(np.diff(block.decomposition.splits[a]).min() for a in split) < 2:
+                try:  # blocks of one cell along a split axis: refused on every rank
+                    BlockDeposition(block)
+                except ValueError as exc:
+                    assert "at least 2 cells" in str(exc)
+                    continue
+                raise AssertionError(f"dims {dims}: blocks of one cell not refused")
+            position, mine = owned(g, block, x)
+            if int(sum(comm.allgather(int(mine.sum())))) != x.shape[0]:
+                raise AssertionError(f"{periodic} {dims}: the ranks own "
+                                     f"{sum(comm.allgather(int(mine.sum())))} particles")
+            mine_values = values[mine]
+            local = BlockDeposition(block, parallel=False).deposit(position, mine_values)
+            volumes = block.grid.cell_volumes
+            totals = block.sum(np.einsum("qijk,ijk->q", local, volumes))
+            whole = block.gather(local)
+            if comm.rank == 0:
+                scale = np.abs(ref).reshape(ref.shape[0], -1).max(axis=1)
+                diff = float((np.abs(whole - ref).reshape(ref.shape[0], -1).max(axis=1)
+                              / scale).max())
+                expected = values.sum(axis=0)
+                total = float((np.abs(totals - expected) / np.abs(values).sum(axis=0)).max())
+                if not (diff <= FIELD_BOUND and total <= TOTAL_BOUND):
+                    raise AssertionError(f"periodic {periodic} dims {dims}: field difference "
+                                         f"{diff:.3g}, total {total:.3g} (relative)")
+                worst_field, worst_total = max(worst_field, diff), max(worst_total, total)
+            cases += 1
+    if comm.rank == 0:
+        print(f"ok {cases} max difference {worst_field:.3g}, total {worst_total:.3g}")
+    return 0
+
+
+if __name__ == "__main__":
+    run_checked(main)
