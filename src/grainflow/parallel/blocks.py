@@ -44,22 +44,33 @@ class BlockGrid(StructuredGrid):
     def of(cls, whole, block, interfaces, whole_periodic):
         """The block ``((lo_x, hi_x), ...)`` of the ``StructuredGrid`` ``whole``;
         ``interfaces``: its (axis, side) faces shared with other blocks; ``whole_periodic``:
-        the whole domain's periodic axes."""
-        grid = cls(*(f[lo:hi + 1] for f, (lo, hi) in zip(whole.faces, block)))
+        the whole domain's periodic axes. On a periodic axis the range may reach one cell
+        past either end (a block grown by a cell across the wrap): those cells are the
+        wrapped ones, shifted by the period."""
+        periodic = tuple(bool(p) for p in whole_periodic)
+        grid = cls(*(_faces_between(whole.faces[a], lo, hi, periodic[a])
+                     for a, (lo, hi) in enumerate(block)))
         object.__setattr__(grid, "whole", whole)
         object.__setattr__(grid, "block", tuple(tuple(int(v) for v in b) for b in block))
         object.__setattr__(grid, "interfaces", frozenset(interfaces))
-        object.__setattr__(grid, "whole_periodic", tuple(bool(p) for p in whole_periodic))
+        object.__setattr__(grid, "whole_periodic", periodic)
         return grid
 
-    def _whole_ghosts(self, axis, halo, local, whole):
+    def _whole_ghosts(self, axis, halo, local, whole_of):
         """Replace the ghost entries of ``local`` (the block's extended array) on its
-        interface sides by those of ``whole`` (the whole grid's extended array)."""
+        interface sides by the whole grid's (``whole_of(h)``: its extended array with ``h``
+        ghosts per side; one more than ``halo`` so that a block grown across the wrap finds
+        its neighbours' cells too)."""
         lo, hi = self.block[axis]
-        if (axis, 0) in self.interfaces:
-            local[:halo] = whole[lo:lo + halo]
-        if (axis, 1) in self.interfaces:
-            local[halo + hi - lo:] = whole[halo + hi:2 * halo + hi]
+        sides = [(axis, s) in self.interfaces for s in (0, 1)]
+        if not any(sides):
+            return local
+        margin = halo + 1
+        whole = whole_of(margin)
+        if sides[0]:
+            local[:halo] = whole[lo - halo + margin:lo + margin]
+        if sides[1]:
+            local[halo + hi - lo:] = whole[hi + margin:hi + halo + margin]
         return local
 
     def extended_centers(self, axis, halo, periodic=False):
@@ -69,16 +80,30 @@ class BlockGrid(StructuredGrid):
         local = super().extended_centers(axis, halo, periodic)
         if halo == 0:
             return local
-        whole = self.whole.extended_centers(axis, halo, self.whole_periodic[axis])
-        return self._whole_ghosts(axis, halo, local, whole)
+        return self._whole_ghosts(axis, halo, local, lambda h: self.whole.extended_centers(
+            axis, h, self.whole_periodic[axis]))
 
     def extended_widths(self, axis, halo, periodic=False):
         """Widths [m] with ``halo`` ghosts per side, as :meth:`extended_centers`."""
         local = super().extended_widths(axis, halo, periodic)
         if halo == 0:
             return local
-        whole = self.whole.extended_widths(axis, halo, self.whole_periodic[axis])
-        return self._whole_ghosts(axis, halo, local, whole)
+        return self._whole_ghosts(axis, halo, local, lambda h: self.whole.extended_widths(
+            axis, h, self.whole_periodic[axis]))
+
+
+def _faces_between(faces, lo, hi, periodic):
+    """Face coordinates of the cells ``lo .. hi - 1`` of one axis; on a periodic axis
+    ``lo`` may be -1 and ``hi`` may be ``n + 1`` (the wrapped cells, shifted by the
+    period)."""
+    n = faces.size - 1
+    if 0 <= lo and hi <= n:
+        return faces[lo:hi + 1]
+    if not periodic or lo < -1 or hi > n + 1:
+        raise ValueError(f"cells {lo}..{hi - 1} of an axis of {n} cells")
+    length = faces[-1] - faces[0]
+    wrapped = np.concatenate([faces[n - 1:n] - length, faces, faces[1:2] + length])
+    return wrapped[lo + 1:hi + 2]
 
 
 class GridBlock:
@@ -124,6 +149,14 @@ class GridBlock:
         self.grid = BlockGrid.of(grid, self.block, self.interfaces, self.periodic)
         self._face_geometry = [block_axis_geometry(grid.faces[a], self.periodic[a],
                                                    *self.block[a]) for a in range(3)]
+        #: the block grown by one cell across each interface (the coupling's reach: an
+        #: owned particle drifts less than a cell out of its block between rebuilds), and
+        #: the block's own cells within it
+        grown = tuple((lo - ((a, 0) in self.interfaces), hi + ((a, 1) in self.interfaces))
+                      for a, (lo, hi) in enumerate(self.block))
+        self.grown_grid = BlockGrid.of(grid, grown, self.interfaces, self.periodic)
+        self.grown_inner = tuple(slice(lo - glo, hi - glo) for (lo, hi), (glo, _)
+                                 in zip(self.block, grown))
 
     @property
     def size(self):

@@ -1,4 +1,9 @@
-"""Vertex-weighted deposition (``coupling.void_fraction``) on one rank's block of the grid.
+"""The coupling's grid operations on one rank's block of the fluid grid: deposition
+(``BlockDeposition``) and interpolation (``BlockInterpolation``).
+
+Deposition
+----------
+The vertex-weighted deposition of ``coupling.void_fraction`` on one rank's block.
 
 Each rank deposits the particles it owns. Between neighbour-list rebuilds an owned particle
 may have drifted out of its block by less than one cell, so the rank deposits on its block
@@ -20,15 +25,27 @@ cell of the block reads holds the sum over all ranks, the vertex volumes are the
 grid's (both sides' cells), and the cell values ``(1/8) sum_v Q_v / V_v`` of the block's
 cells are the serial deposition's up to the order of the sums. The ranks' totals
 ``sum_c phi_c V_c`` add up to ``sum_p q_p`` to round-off (tests:
-``tests/mpi/check_deposition.py``).
+``tests/mpi/check_coupling_blocks.py``).
+
+Interpolation
+-------------
+The trilinear interpolation of ``coupling.interpolation`` from a block's field to the
+particles a rank owns. Its samples are the cell centres of the grown block and one ghost
+layer beyond: across an interface two layers of the neighbour's cells (a halo exchange two
+cells deep), at a box face the field's boundary ghost as the serial solver fills it. The
+sample coordinates are the whole grid's (``parallel.blocks.BlockGrid``), so a particle up to
+one cell outside its block gets the serial value up to round-off
+(``tests/mpi/check_coupling_blocks.py``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from grainflow.coupling.interpolation import Interpolator
 from grainflow.coupling.void_fraction import VertexDeposition, _cells_serial
-from grainflow.numerics.grids import StructuredGrid
+from grainflow.numerics.fields import Field
+from grainflow.parallel.halo import HaloExchange
 
 
 class BlockDeposition:
@@ -52,33 +69,13 @@ class BlockDeposition:
 
     def __init__(self, block, parallel=None):
         self.block = block
-        whole = block.whole
-        d = block.decomposition
-        for a in range(3):
-            widths = np.diff(d.splits[a])
-            if d.dims[a] > 1 and widths.min() < 2:
-                raise ValueError(f"decomposition {d.describe()}: a block of {int(widths.min())} "
-                                 f"cell along {'xyz'[a]}; the deposition needs blocks of at "
-                                 f"least 2 cells along a split axis (a particle one cell "
-                                 f"outside its block reaches the next block's vertices only "
-                                 f"then); use fewer ranks along {'xyz'[a]}")
-        faces, self.inner = [], []
-        for a in range(3):
-            lo, hi = block.block[a]
-            f = list(whole.faces[a][lo:hi + 1])
-            below, above = (a, 0) in block.interfaces, (a, 1) in block.interfaces
-            if below:
-                f.insert(0, _face_beyond(whole.faces[a], lo - 1, block.periodic[a]))
-            if above:
-                f.append(_face_beyond(whole.faces[a], hi + 1, block.periodic[a]))
-            faces.append(np.array(f))
-            self.inner.append(slice(1 if below else 0, (hi - lo) + (1 if below else 0)))
+        _check_two_cells(block, "deposition")
+        self.grid = block.grown_grid
+        self.inner = block.grown_inner
         self.below = [(a, 0) in block.interfaces for a in range(3)]
         self.above = [(a, 1) in block.interfaces for a in range(3)]
-        self.grid = StructuredGrid(*faces)
         self.deposition = VertexDeposition(self.grid, block.local_periodic, parallel)
-        self.lower = np.array([f[0] for f in faces])
-        self.upper = np.array([f[-1] for f in faces])
+        self.lower, self.upper = self.grid.lower, self.grid.upper
 
     def deposit(self, positions, values):
         """The block's cell densities ``(m, n_x, n_y, n_z)`` (``(n_x, n_y, n_z)`` for 1-D
@@ -140,13 +137,57 @@ class BlockDeposition:
                 view[n - 3:n - 1] += recv
 
 
-def _face_beyond(faces, index, periodic):
-    """The whole grid's face coordinate ``index``; one past either end (an interface there
-    exists only on a periodic axis) wrapped by the period."""
-    n = faces.size - 1
-    if 0 <= index <= n:
-        return float(faces[index])
-    if not periodic:
-        raise ValueError(f"face {index} of a bounded axis of {n} cells")
-    length = faces[-1] - faces[0]
-    return float(faces[n + index] - length) if index < 0 else float(faces[index - n] + length)
+class BlockInterpolation:
+    """Trilinear interpolation (``coupling.interpolation``) of a block's cell field to the
+    particles a rank owns, each within one cell of its block (module docstring,
+    "Interpolation").
+
+    Parameters
+    ----------
+    block : grainflow.parallel.blocks.GridBlock
+    parallel : bool or None
+        As ``Interpolator``.
+    """
+
+    def __init__(self, block, parallel=None):
+        self.block = block
+        _check_two_cells(block, "interpolation")
+        self.grid = block.grown_grid
+        self.exchange = HaloExchange(block.decomposition, block.comm, 2)
+        self.interpolator = Interpolator(self.grid, block.local_periodic, "extrapolate",
+                                         parallel)
+        # per axis, the part of the two-layer array kept: both layers across an interface
+        # (the grown cell and its ghost), one at a box face or on a periodic axis held whole
+        self._keep = (slice(None),) + tuple(
+            slice(0 if (a, 0) in block.interfaces else 1,
+                  n + 4 if (a, 1) in block.interfaces else n + 3)
+            for a, n in enumerate(block.shape))
+
+    def grown_field(self, field):
+        """The ``Field`` on the grown block (halo 1) of a block ``Field`` whose halo is
+        filled (``GridBlock.fill``): its cells and box-face ghosts, and two layers of the
+        neighbours' cells across each interface (collective)."""
+        data = np.zeros(self.exchange.local_shape(field.components))
+        data[:, 1:-1, 1:-1, 1:-1] = field.data
+        self.exchange.fill(data)
+        return Field(self.grid, field.components, 1, field.name,
+                     np.ascontiguousarray(data[self._keep]))
+
+    def __call__(self, field, positions):
+        """``field`` (a block ``Field``, halo filled) at the owned particles' ``positions``
+        (N, 3) [m]: (N,) or (N, components) (collective)."""
+        return self.interpolator(self.grown_field(field), positions)
+
+
+def _check_two_cells(block, what):
+    """Refuse (on every rank alike) a decomposition with a block of one cell along a split
+    axis: a particle one cell outside its block would reach past the next block."""
+    d = block.decomposition
+    for a in range(3):
+        widths = np.diff(d.splits[a])
+        if d.dims[a] > 1 and widths.min() < 2:
+            raise ValueError(f"decomposition {d.describe()}: a block of {int(widths.min())} "
+                             f"cell along {'xyz'[a]}; the {what} needs blocks of at least 2 "
+                             f"cells along a split axis (a particle one cell outside its "
+                             f"block reaches the next block's cells only then); use fewer "
+                             f"ranks along {'xyz'[a]}")

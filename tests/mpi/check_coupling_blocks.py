@@ -1,21 +1,28 @@
 """Run under ``mpiexec -n N``: the vertex deposition of each rank's particles on its block
-(``coupling.block_deposition``) against the serial deposition on the whole grid, for every
-decomposition of N ranks and two boundary sets (periodic x and z with walls in y; walls
-everywhere).
+and the trilinear interpolation of a block's field to them (``coupling.blocks``) against the
+serial deposition and interpolation on the whole grid, for every decomposition of N ranks
+and two boundary sets (periodic x and z with walls in y; walls everywhere).
 
 4000 particles are spread over a stretched grid, some centres past a wall (folded onto it);
-each is owned by the block that contains its centre shifted by up to 0.45 of a cell along
-each axis, so that owned particles lie on both sides of the block faces as between two
-neighbour-list rebuilds; across a split periodic axis the owner sees the centre continued
+each is owned by the block that contains its centre shifted by up to 0.9 of the axis's
+narrowest cell along each axis, so that owned particles lie on both sides of the block faces
+(up to almost a cell beyond them) as between two neighbour-list rebuilds; across a split periodic axis the owner sees the centre continued
 past its face. Compared: the gathered solids fraction and a 3-component force density with
 the serial ones, relative to their largest values, and the sum over the ranks of
-``sum_c phi_c V_c`` with ``sum_p q_p``. Prints "ok <cases> max difference <e>, total <e>".
+``sum_c phi_c V_c`` with ``sum_p q_p``; and a velocity field (random cells, no-slip ghosts
+at the walls, filled by ``GridBlock.fill``) interpolated to each rank's particles against the
+serial interpolation of the whole field. Prints "ok <cases> max difference <e>, total <e>,
+interpolation <e>".
 """
 
 import numpy as np
 
-from grainflow.coupling.block_deposition import BlockDeposition
+from grainflow.coupling.blocks import BlockDeposition, BlockInterpolation
+from grainflow.coupling.interpolation import Interpolator
 from grainflow.coupling.void_fraction import VertexDeposition
+from grainflow.numerics.boundaries import fill_halo
+from grainflow.numerics.fields import Field
+from grainflow.fluid.projection import velocity_conditions
 from grainflow.numerics.grids import Geometric, StructuredGrid, Tanh, Uniform
 from grainflow.parallel.blocks import GridBlock
 from grainflow.parallel.communicator import MPICommunicator
@@ -23,10 +30,13 @@ from grainflow.parallel.decomposition import all_dims
 
 from _guard import run_checked  # tests/mpi/_guard.py
 
-#: measured at most 3.4e-16 (fields, relative to their largest value) and 1.1e-15 (totals,
+#: measured at most 6.2e-16 (fields, relative to their largest value) and 1.1e-15 (totals,
 #: relative to sum |q|) on 1-4 ranks: round-off of the reordered sums; bounds 10 x
-FIELD_BOUND = 3.4e-15
+FIELD_BOUND = 6.2e-15
 TOTAL_BOUND = 1.1e-14
+#: interpolated velocity against the serial, relative to the largest: measured at most
+#: 9.2e-16 on 1-4 ranks; bound 10 x
+INTERPOLATION_BOUND = 9.2e-15
 
 
 def grid():
@@ -50,14 +60,13 @@ def cell_of(faces, x):
 
 
 def owned(g, block, x):
-    """This rank's particles: the block holding the centre shifted by up to 0.45 of its
+    """This rank's particles: the block holding the centre shifted by up to 0.9 of its
     cell, the centre continued across a split periodic axis to lie near that block."""
     rng = np.random.default_rng(7)
     shifted = x.copy()
     for a in range(3):
-        cells = cell_of(g.faces[a], x[:, a])
-        width = g.widths[a][cells]
-        shifted[:, a] = x[:, a] + 0.45 * width * rng.uniform(-1.0, 1.0, x.shape[0])
+        width = g.widths[a].min()  # less than the cell beyond any block face
+        shifted[:, a] = x[:, a] + 0.9 * width * rng.uniform(-1.0, 1.0, x.shape[0])
     mine = np.ones(x.shape[0], bool)
     position = x.copy()
     for a in range(3):
@@ -81,11 +90,17 @@ def main():
     comm = MPICommunicator()
     g = grid()
     x, values = particles(g)
-    worst_field = worst_total = 0.0
+    worst_field = worst_total = worst_interpolation = 0.0
     cases = 0
+    rng = np.random.default_rng(2)
     for periodic in ((True, False, True), (False, False, False)):
         serial = VertexDeposition(g, periodic, parallel=False)
         ref = serial.deposit(x, values)
+        bcs = velocity_conditions(periodic)
+        velocity = Field(g, 3, 1, "velocity")
+        velocity.interior[...] = rng.standard_normal(velocity.interior.shape)
+        fill_halo(velocity, bcs)
+        ref_u = Interpolator(g, periodic, parallel=False)(velocity, x)
         for dims in all_dims(comm.size):
             block = GridBlock(g, periodic, comm, dims)
             split = [a for a in range(3) if dims[a] > 1]
@@ -105,7 +120,20 @@ def main():
             volumes = block.grid.cell_volumes
             totals = block.sum(np.einsum("qijk,ijk->q", local, volumes))
             whole = block.gather(local)
+            mine_u = Field(block.grid, 3, 1, "velocity")
+            mine_u.interior[...] = block.cells(velocity.interior)
+            block.fill(mine_u, block.local_conditions(bcs))
+            u = BlockInterpolation(block, parallel=False)(mine_u, position)
+            gathered_u = comm.gather((np.flatnonzero(mine), u), root=0)
             if comm.rank == 0:
+                interpolated = np.empty_like(ref_u)
+                for index, piece in gathered_u:
+                    interpolated[index] = piece
+                eu = float(np.abs(interpolated - ref_u).max() / np.abs(ref_u).max())
+                if not eu <= INTERPOLATION_BOUND:
+                    raise AssertionError(f"periodic {periodic} dims {dims}: interpolation "
+                                         f"difference {eu:.3g} (relative)")
+                worst_interpolation = max(worst_interpolation, eu)
                 scale = np.abs(ref).reshape(ref.shape[0], -1).max(axis=1)
                 diff = float((np.abs(whole - ref).reshape(ref.shape[0], -1).max(axis=1)
                               / scale).max())
@@ -117,7 +145,8 @@ def main():
                 worst_field, worst_total = max(worst_field, diff), max(worst_total, total)
             cases += 1
     if comm.rank == 0:
-        print(f"ok {cases} max difference {worst_field:.3g}, total {worst_total:.3g}")
+        print(f"ok {cases} max difference {worst_field:.3g}, total {worst_total:.3g}, "
+              f"interpolation {worst_interpolation:.3g}")
     return 0
 
 
