@@ -1,7 +1,9 @@
 """Run under ``mpiexec -n N``: the decomposed soft-sphere DEM against the serial model on a
 periodic box (the fcc-bed case with the lattice opened to 1.15 diameters, particles given
 random velocities of 0.3 m/s and spins of 30 rad/s: they collide, slide, build up springs and
-cross between blocks), for every decomposition of N ranks, with a checkpoint half way
+cross between blocks), for every decomposition of N ranks, on the DEM's own blocks and on
+the blocks of a stretched fluid grid over the box (``blocks=``, a rank owning the particles of
+its fluid block; and blocks stacked up the box so that the upper ranks hold no particle), with a checkpoint half way
 (``state_dict``, the serial model's format) from which a model built anew continues. Half
 way, every ghost's path length (the skipped contact tests' measure) must equal its owner's.
 
@@ -16,6 +18,8 @@ import numpy as np
 
 from grainflow.cases import build, load_case
 from grainflow.dem.distributed import DistributedDEM
+from grainflow.numerics.grids import Geometric, StructuredGrid, Uniform
+from grainflow.parallel.blocks import GridBlock
 from grainflow.parallel.communicator import MPICommunicator
 from grainflow.parallel.decomposition import all_dims
 
@@ -60,6 +64,46 @@ def check_ghost_paths(dem, comm):
                                      f"{owner[i]!r} m")
 
 
+def fluid_grid(model):
+    """A stretched fluid grid over the particles' box (the cells the coupling would use)."""
+    lo, hi = model.lower, model.upper
+    # cells growing upwards from the floor: the splits along y fall inside the bed
+    return StructuredGrid.stretched(Geometric(lo[0], 7, 1.1, upper=hi[0]),
+                                    Geometric(lo[1], 9, 1.3, upper=hi[1]),
+                                    Uniform(lo[2], hi[2], 6))
+
+
+def distributed(model, comm, dims, fluid):
+    """The decomposed model on its own blocks, or (``fluid``) on the blocks of a fluid grid,
+    checking then that every owned particle lies in its rank's fluid block."""
+    if not fluid:
+        return DistributedDEM(model, comm, dims=dims)
+    grid = fluid_grid(model) if fluid is True else StructuredGrid.uniform(
+        model.lower, model.upper, (4, 12, 4))
+    blocks = GridBlock(grid, tuple(model.periodic), comm, dims)
+    return DistributedDEM(model, comm, blocks=blocks)
+
+
+def check_owned_in_fluid_block(dem, label):
+    if dem.fluid_blocks is None:
+        return
+    x = dem.owned_arrays()["position"]
+    g, block = dem.fluid_blocks.whole, dem.fluid_blocks.block
+    margin = dem.skin  # owned particles drift at most half a skin between rebuilds
+    for a in range(3):
+        if dem.decomposition.dims[a] == 1 or not x.size:
+            continue
+        lo, hi = g.faces[a][block[a][0]], g.faces[a][block[a][1]]
+        centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        d = x[:, a] - centre
+        if dem.periodic[a]:  # the nearest image
+            d -= dem.length[a] * np.round(d / dem.length[a])
+        outside = float(np.abs(d).max() - half)
+        if outside > margin:
+            raise AssertionError(f"{label}: an owned particle {outside:.3g} m outside the "
+                                 f"fluid block along {'xyz'[a]}")
+
+
 def main():
     comm = MPICommunicator()
     serial = perturbed_model()
@@ -70,18 +114,22 @@ def main():
     ref_v = serial.particles.velocity[order]
     worst_x = worst_v = 0.0
     cases, migrations = 0, []
-    for dims in all_dims(comm.size):
-        dem = DistributedDEM(perturbed_model(), comm, dims=dims)
+    runs = [(d, False) for d in all_dims(comm.size)] + [(d, True) for d in all_dims(comm.size)]
+    if comm.size > 1:  # fluid blocks stacked up a uniform grid: the top ones hold no bead
+        runs.append(((1, comm.size, 1), "empty"))
+    for dims, fluid in runs:
+        dem = distributed(perturbed_model(), comm, dims, fluid)
         if dem.decomposition.dims != tuple(dims):
             raise AssertionError(f"dims {dims} not taken")
         for _ in range(STEPS // 2):
             dem.step()
         migrated = int(sum(comm.allgather(dem.migrations)))
         check_ghost_paths(dem, comm)
+        check_owned_in_fluid_block(dem, f"dims {dims} fluid {fluid}")
         # a checkpoint half way (the serial model's state, on the root rank), continued by
         # a model built anew from it on every rank
         state = comm.bcast(dem.state_dict())
-        dem = DistributedDEM(perturbed_model(), comm, dims=dims)
+        dem = distributed(perturbed_model(), comm, dims, fluid)
         dem.load_state_dict(state)
         for _ in range(STEPS - STEPS // 2):
             dem.step()
@@ -99,7 +147,7 @@ def main():
             if not (ex <= POSITION_BOUND and ev <= VELOCITY_BOUND):
                 raise AssertionError(f"dims {dims}: position error {ex:.3g} m, velocity "
                                      f"error {ev:.3g} m/s")
-            if comm.size > 1 and not migrated:
+            if comm.size > 1 and not migrated and fluid != "empty":
                 raise AssertionError(f"dims {dims}: no particle changed rank")
             migrations.append(migrated)
             ref = serial.diagnostics()

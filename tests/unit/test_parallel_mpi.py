@@ -54,8 +54,10 @@ def test_distributed_pressure_solve_matches_serial(ranks):
 @pytest.mark.parametrize("ranks", [1, 2, 3, 4])
 def test_decomposed_dem_matches_serial(ranks):
     """The decomposed soft-sphere DEM (``dem.distributed``) against the serial model: 300
-    steps of a periodic box of colliding particles, every decomposition of the rank count,
-    particles migrating between ranks; positions within 2.5e-15 m, velocities within
+    steps of a periodic box of colliding particles, every decomposition of the rank count on
+    the DEM's own blocks and on a fluid grid's blocks (owned particles within their fluid
+    block), and fluid blocks whose upper ranks hold no particle; particles migrating between
+    ranks; positions within 2.5e-15 m, velocities within
     3.5e-12 m/s (10 x the measured), the same contact and rebuild counts."""
     out = run_ranks(ranks, "check_dem.py")
     assert int(out.split("ok")[-1].split()[0]) > 0

@@ -95,7 +95,7 @@ def set_pair_springs(model, records, parity):
     lists = model.neighbor_list
     width = lists.neighbors.shape[1]
     history = np.zeros((model.particles.count, width, 3))
-    if keys.shape[0]:
+    if keys.shape[0] and model.particles.count:  # (a rank may hold no particle at all)
         base = int(max(keys.max(), model.particles.ident.max())) + 1
         code = keys[:, 0] * base + keys[:, 1]
         order = np.argsort(code, kind="stable")
@@ -130,6 +130,10 @@ class DistributedDEM:
     rebalance_above : float
         At a rebuild, when the owned counts' imbalance ``max / mean - 1`` exceeds this, the
         split positions move after the particles (``_rebalance``).
+    blocks : parallel.blocks.GridBlock, optional
+        The fluid's blocks: a rank owns the particles whose centres lie in its fluid block
+        (the coupling's deposition and interpolation, ``coupling.blocks``, need that); the
+        blocks then never move (no rebalancing).
 
     Attributes
     ----------
@@ -138,7 +142,20 @@ class DistributedDEM:
     decomposition : BlockDecomposition
     """
 
-    def __init__(self, model, comm=None, dims=None, rebalance_above=0.25):
+    def __init__(self, model, comm=None, dims=None, rebalance_above=0.25, blocks=None):
+        #: the fluid's blocks (``parallel.blocks.GridBlock``) the particles follow, or None
+        self.fluid_blocks = blocks
+        if blocks is not None:
+            comm = blocks.comm if comm is None else comm
+            if dims is not None and tuple(dims) != blocks.decomposition.dims:
+                raise ValueError(f"dims {tuple(dims)} differ from the fluid blocks "
+                                 f"{blocks.decomposition.describe()}")
+            if not (np.allclose(blocks.whole.lower, model.lower, rtol=0, atol=1e-12)
+                    and np.allclose(blocks.whole.upper, model.upper, rtol=0, atol=1e-12)):
+                raise ValueError(f"the fluid grid's box {blocks.whole.lower.tolist()} - "
+                                 f"{blocks.whole.upper.tolist()} m differs from the particles' "
+                                 f"{model.lower.tolist()} - {model.upper.tolist()} m")
+            rebalance_above = math.inf  # the fluid's blocks stay where they are
         self.comm = comm if comm is not None else SerialCommunicator()
         self.is_root = self.comm.rank == 0
         #: the whole case's model: the physics, and the serial state at the start or a
@@ -168,7 +185,10 @@ class DistributedDEM:
         p = model.particles
         self.cell_shape = tuple(max(1, int(self.length[a] // (2.0 * self.cutoff)))
                                 for a in range(3))
-        dims = self.requested_dims or automatic_dims(self.comm.size, self.cell_shape)
+        if self.fluid_blocks is not None:
+            dims = self.fluid_blocks.decomposition.dims
+        else:
+            dims = self.requested_dims or automatic_dims(self.comm.size, self.cell_shape)
         self.rank = self.comm.rank
         self._set_blocks(dims, self._cell_counts(p.position, self.cell_shape))
         self.local_periodic = self.periodic & ~self.split
@@ -191,13 +211,20 @@ class DistributedDEM:
 
     def _set_blocks(self, dims, counts):
         """The blocks of ``dims`` with split positions weighted by ``counts`` (particles per
-        search cell), and this rank's box and model bounds."""
-        self.decomposition = BlockDecomposition.automatic(
-            self.comm.size, self.cell_shape, tuple(self.periodic), dims, weights=counts)
+        search cell), or the fluid's blocks (``blocks``), and this rank's box and model
+        bounds."""
+        if self.fluid_blocks is not None:  # a rank's particles are those of its fluid block
+            self.decomposition = self.fluid_blocks.decomposition
+            faces = self.fluid_blocks.whole.faces
+            self.block_faces = [np.asarray(faces[a])[list(self.decomposition.splits[a])]
+                                for a in range(3)]
+        else:
+            self.decomposition = BlockDecomposition.automatic(
+                self.comm.size, self.cell_shape, tuple(self.periodic), dims, weights=counts)
+            width = self.length / np.array(self.cell_shape)
+            self.block_faces = [self.lower[a] + width[a]
+                                * np.array(self.decomposition.splits[a]) for a in range(3)]
         self.split = np.array([d > 1 for d in self.decomposition.dims])
-        width = self.length / np.array(self.cell_shape)
-        self.block_faces = [self.lower[a] + width[a] * np.array(self.decomposition.splits[a])
-                            for a in range(3)]
         self.block_box = self._box_of(self.rank)
         margin = self.cutoff + self.skin
         self.local_lower = np.where(self.split, self.block_box[0] - margin, self.lower)
