@@ -86,7 +86,10 @@ def compare(first, second):
     the case text and versions are left out (``METADATA``)."""
     differing = []
     a_path, b_path = Path(first) / "checkpoint.npz", Path(second) / "checkpoint.npz"
-    if a_path.exists() or b_path.exists():
+    if a_path.exists() != b_path.exists():  # a commit that writes no checkpoint for it
+        differing.append(f"checkpoint (written by the {'first' if a_path.exists() else 'second'}"
+                         f" commit only)")
+    elif a_path.exists():
         a, b = np.load(a_path, allow_pickle=True), np.load(b_path, allow_pickle=True)
         for key in sorted(set(a.files) | set(b.files)):
             if key in METADATA:
@@ -103,7 +106,14 @@ def compare(first, second):
                 differing.append(key)
     rows = [list(csv.reader(open(Path(d) / "timeseries.csv"))) for d in (first, second)]
     if rows[0] != rows[1]:
-        differing.append("timeseries")
+        common = [k for k in rows[0][0] if k in rows[1][0]] if rows[0] and rows[1] else []
+        columns = [[[r[head.index(k)] for k in common] for r in table[1:]]
+                   for table, head in ((rows[0], rows[0][0]), (rows[1], rows[1][0]))]
+        added = sorted(set(rows[1][0]) ^ set(rows[0][0])) if rows[0] and rows[1] else []
+        if common and columns[0] == columns[1]:  # the same values, columns added / removed
+            differing.append(f"timeseries columns {', '.join(added)} (the others equal)")
+        else:
+            differing.append("timeseries")
     return differing
 
 
