@@ -6,10 +6,10 @@ and two boundary sets (periodic x and z with walls in y; walls everywhere).
 4000 particles are spread over a stretched grid, some centres past a wall (folded onto it);
 each is owned by the block that contains its centre shifted by up to 0.9 of the axis's
 narrowest cell along each axis, so that owned particles lie on both sides of the block faces
-(up to almost a cell beyond them) as between two neighbour-list rebuilds; across a split periodic axis the owner sees the centre continued
-past its face. Compared: the gathered solids fraction and a 3-component force density with
-the serial ones, relative to their largest values, and the sum over the ranks of
-``sum_c phi_c V_c`` with ``sum_p q_p``; and a velocity field (random cells, no-slip ghosts
+(up to almost a cell beyond them) as between two neighbour-list rebuilds; across a split
+periodic axis the owner sees the centre continued past its face. Compared: the gathered
+solids fraction and a 3-component force density with the serial ones, relative to their
+largest values, and the sum over the ranks of ``sum_c phi_c V_c`` with ``sum_p q_p``; and a velocity field (random cells, no-slip ghosts
 at the walls, filled by ``GridBlock.fill``) interpolated to each rank's particles against the
 serial interpolation of the whole field. Prints "ok <cases> max difference <e>, total <e>,
 interpolation <e>".

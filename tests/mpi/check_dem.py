@@ -2,10 +2,11 @@
 periodic box (the fcc-bed case with the lattice opened to 1.15 diameters, particles given
 random velocities of 0.3 m/s and spins of 30 rad/s: they collide, slide, build up springs and
 cross between blocks), for every decomposition of N ranks, on the DEM's own blocks and on
-the blocks of a stretched fluid grid over the box (``blocks=``, a rank owning the particles of
-its fluid block; and blocks stacked up the box so that the upper ranks hold no particle), with a checkpoint half way
-(``state_dict``, the serial model's format) from which a model built anew continues. Half
-way, every ghost's path length (the skipped contact tests' measure) must equal its owner's.
+the blocks of a stretched fluid grid over the box (``blocks=``, a rank owning the particles
+of its fluid block), and on fluid blocks stacked up the box so that the upper ranks hold no
+particle, with a checkpoint half way (``state_dict``, the serial model's format) from which
+a model built anew continues. Half way, every ghost's path length (the skipped contact
+tests' measure) must equal its owner's.
 
 After STEPS steps every particle's position and velocity is compared with the serial run's
 (by ident); the two differ only by the order of the force sums, amplified by the bed's

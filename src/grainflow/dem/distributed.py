@@ -27,8 +27,9 @@ Each rank steps one ``DEMModel`` over its owned rows followed by its ghost rows:
 Forces on ghost rows are computed but never used: an owned particle's force is complete,
 since all its partners are present. Skipped contact tests (``skip_contact_tests``) work
 as in the serial model: a ghost carries its owner's path length, so a pair is skipped on a
-rank only when it cannot touch, and the forces are those of testing every pair. A periodic axis held by one block stays periodic in that rank's model. Results agree
-with the serial model to round-off (the order of the sums differs), which the tests measure.
+rank only when it cannot touch, and the forces are those of testing every pair. A periodic
+axis held by one block stays periodic in that rank's model. Results agree with the serial
+model to round-off (the order of the sums differs), which the tests measure.
 
 Limits of this version: soft spheres only (hard spheres raise ``ValueError`` naming the
 limit); every rank keeps the whole case's model it started from (``template``, ``O(N)``
