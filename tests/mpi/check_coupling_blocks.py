@@ -9,9 +9,9 @@ narrowest cell along each axis, so that owned particles lie on both sides of the
 (up to almost a cell beyond them) as between two neighbour-list rebuilds; across a split
 periodic axis the owner sees the centre continued past its face. Compared: the gathered
 solids fraction and a 3-component force density with the serial ones, relative to their
-largest values, and the sum over the ranks of ``sum_c phi_c V_c`` with ``sum_p q_p``; and a velocity field (random cells, no-slip ghosts
-at the walls, filled by ``GridBlock.fill``) interpolated to each rank's particles against the
-serial interpolation of the whole field. Prints "ok <cases> max difference <e>, total <e>,
+largest values, and the sum over the ranks of ``sum_c phi_c V_c`` with ``sum_p q_p``; and
+a velocity field (random cells, no-slip ghosts at the walls, filled by ``GridBlock.fill``)
+interpolated to each rank's particles against the serial interpolation of the whole field. Prints "ok <cases> max difference <e>, total <e>,
 interpolation <e>".
 """
 
