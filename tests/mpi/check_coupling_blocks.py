@@ -11,8 +11,8 @@ periodic axis the owner sees the centre continued past its face. Compared: the g
 solids fraction and a 3-component force density with the serial ones, relative to their
 largest values, and the sum over the ranks of ``sum_c phi_c V_c`` with ``sum_p q_p``; and
 a velocity field (random cells, no-slip ghosts at the walls, filled by ``GridBlock.fill``)
-interpolated to each rank's particles against the serial interpolation of the whole field. Prints "ok <cases> max difference <e>, total <e>,
-interpolation <e>".
+interpolated to each rank's particles against the serial interpolation of the whole field.
+Prints "ok <cases> max difference <e>, total <e>, interpolation <e>".
 """
 
 import numpy as np
