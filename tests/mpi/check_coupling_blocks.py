@@ -11,14 +11,20 @@ periodic axis the owner sees the centre continued past its face. Compared: the g
 solids fraction and a 3-component force density with the serial ones, relative to their
 largest values, and the sum over the ranks of ``sum_c phi_c V_c`` with ``sum_p q_p``; and
 a velocity field (random cells, no-slip ghosts at the walls, filled by ``GridBlock.fill``)
-interpolated to each rank's particles against the serial interpolation of the whole field.
-Prints "ok <cases> max difference <e>, total <e>, interpolation <e>".
+interpolated to each rank's particles against the serial interpolation of the whole field;
+and the coupled run's fused fluid-force pass (``FluidForceKernel``, drag and buoyancy from
+the stacked bare fields u and eps) through the block mapper (``BlockGridMapper``) against
+the serial single-grid mapper. Prints "ok <cases>
+max difference <e>, total <e>, interpolation <e>, fused force <e>".
 """
 
 import numpy as np
 
-from grainflow.coupling.blocks import BlockDeposition, BlockInterpolation
+from grainflow.coupling.blocks import BlockDeposition, BlockGridMapper, BlockInterpolation
+from grainflow.coupling.dual_grid import SingleGridMapper
+from grainflow.coupling.fluid_force_kernel import FluidForceKernel
 from grainflow.coupling.interpolation import Interpolator
+from grainflow.physics.dense_drag import law_number
 from grainflow.coupling.void_fraction import VertexDeposition
 from grainflow.numerics.boundaries import fill_halo
 from grainflow.numerics.fields import Field
@@ -34,9 +40,12 @@ from _guard import run_checked  # tests/mpi/_guard.py
 #: relative to sum |q|) on 1-4 ranks: round-off of the reordered sums; bounds 10 x
 FIELD_BOUND = 6.2e-15
 TOTAL_BOUND = 1.1e-14
-#: interpolated velocity against the serial, relative to the largest: measured at most
-#: 9.2e-16 on 1-4 ranks; bound 10 x
-INTERPOLATION_BOUND = 9.2e-15
+#: fluid forces of the fused kernel (drag + buoyancy) on the block mapper against the serial
+#: mapper's, relative to the largest: measured at most 1.9e-15 on 1-4 ranks; bound 10 x
+FORCE_BOUND = 1.9e-14
+#: interpolated velocity (a Field, and the bare stacked fields) against the serial, relative
+#: to the largest: measured at most 1.2e-15 on 1-4 ranks; bound 10 x
+INTERPOLATION_BOUND = 1.2e-14
 
 
 def grid():
@@ -86,11 +95,18 @@ def owned(g, block, x):
     return position[mine], mine
 
 
+def force_kernel(mapper):
+    """The coupled run's fused fluid-force pass (Gidaspow blend, water, model B, full
+    coupling) on ``mapper``."""
+    return FluidForceKernel(mapper, law_number("gidaspow-blend"), 1000.0, 1e-3, 1.0, "B", 0.2,
+                            "full", np.array([0.0, -9.81, 0.0]))
+
+
 def main():
     comm = MPICommunicator()
     g = grid()
     x, values = particles(g)
-    worst_field = worst_total = worst_interpolation = 0.0
+    worst_field = worst_total = worst_interpolation = worst_force = 0.0
     cases = 0
     rng = np.random.default_rng(2)
     for periodic in ((True, False, True), (False, False, False)):
@@ -101,6 +117,13 @@ def main():
         velocity.interior[...] = rng.standard_normal(velocity.interior.shape)
         fill_halo(velocity, bcs)
         ref_u = Interpolator(g, periodic, parallel=False)(velocity, x)
+        # the fused fluid-force pass (drag + buoyancy, model B) through the mappers: u, eps
+        fields = np.concatenate([velocity.interior, 0.45 + 0.5 * rng.random((1,) + g.shape)])
+        particle_velocity = 0.1 * rng.standard_normal(x.shape)
+        radius = np.full(x.shape[0], 1.5e-3)
+        ref_f = np.array(force_kernel(SingleGridMapper(g, periodic, parallel=False))(
+            x, particle_velocity, radius, fields))
+        ref_bare = Interpolator(g, periodic, parallel=False)(fields, x)
         for dims in all_dims(comm.size):
             block = GridBlock(g, periodic, comm, dims)
             split = [a for a in range(3) if dims[a] > 1]
@@ -124,7 +147,12 @@ def main():
             mine_u.interior[...] = block.cells(velocity.interior)
             block.fill(mine_u, block.local_conditions(bcs))
             u = BlockInterpolation(block, parallel=False)(mine_u, position)
+            mapper = BlockGridMapper(block, parallel=False)
+            f = force_kernel(mapper)(position, particle_velocity[mine], radius[mine],
+                                     block.cells(fields))
+            bare = mapper.interpolate(block.cells(fields), position)
             gathered_u = comm.gather((np.flatnonzero(mine), u), root=0)
+            gathered_f = comm.gather((np.flatnonzero(mine), np.array(f), bare), root=0)
             if comm.rank == 0:
                 interpolated = np.empty_like(ref_u)
                 for index, piece in gathered_u:
@@ -134,6 +162,16 @@ def main():
                     raise AssertionError(f"periodic {periodic} dims {dims}: interpolation "
                                          f"difference {eu:.3g} (relative)")
                 worst_interpolation = max(worst_interpolation, eu)
+                forces, bare_all = np.empty_like(ref_f), np.empty_like(ref_bare)
+                for index, piece, sampled in gathered_f:
+                    forces[index], bare_all[index] = piece, sampled
+                ef = float(np.abs(forces - ref_f).max() / np.abs(ref_f).max())
+                eb = float(np.abs(bare_all - ref_bare).max() / np.abs(ref_bare).max())
+                if not (ef <= FORCE_BOUND and eb <= INTERPOLATION_BOUND):
+                    raise AssertionError(f"periodic {periodic} dims {dims}: fused force "
+                                         f"difference {ef:.3g}, bare interpolation {eb:.3g}")
+                worst_force = max(worst_force, ef)
+                worst_interpolation = max(worst_interpolation, eb)
                 scale = np.abs(ref).reshape(ref.shape[0], -1).max(axis=1)
                 diff = float((np.abs(whole - ref).reshape(ref.shape[0], -1).max(axis=1)
                               / scale).max())
@@ -146,7 +184,7 @@ def main():
             cases += 1
     if comm.rank == 0:
         print(f"ok {cases} max difference {worst_field:.3g}, total {worst_total:.3g}, "
-              f"interpolation {worst_interpolation:.3g}")
+              f"interpolation {worst_interpolation:.3g}, fused force {worst_force:.3g}")
     return 0
 
 

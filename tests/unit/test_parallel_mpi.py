@@ -76,13 +76,14 @@ def test_decomposed_flow_solver_matches_serial(ranks):
 
 
 @pytest.mark.parametrize("ranks", [1, 2, 3, 4])
-def test_block_deposition_and_interpolation_match_serial(ranks):
+def test_block_mapper_matches_serial(ranks):
     """The vertex deposition of each rank's particles on its block (owned particles up to
     0.9 of a cell outside it, centres past a wall) against the serial deposition: solids
     fraction and force density within 6.2e-15 of their largest values, the totals over the
-    ranks within 1.1e-14 of sum |q|; a velocity field interpolated to them within 9.2e-15 of
-    its largest value (10 x the measured); blocks of one cell along a split axis refused on
-    every rank (``tests/mpi/check_coupling_blocks.py``)."""
+    ranks within 1.1e-14 of sum |q|; a velocity field interpolated to them within 1.2e-14 of
+    its largest value; the fused fluid-force pass through the block mapper within 1.9e-14 of
+    the serial mapper's (10 x the measured); blocks of one cell along a split axis refused
+    on every rank (``tests/mpi/check_coupling_blocks.py``)."""
     out = run_ranks(ranks, "check_coupling_blocks.py")
     assert int(out.split("ok")[-1].split()[0]) > 0
 

@@ -1,5 +1,6 @@
 """The coupling's grid operations on one rank's block of the fluid grid: deposition
-(``BlockDeposition``) and interpolation (``BlockInterpolation``).
+(``BlockDeposition``), interpolation (``BlockInterpolation``) and the single-grid mapper
+made of the two (``BlockGridMapper``).
 
 Deposition
 ----------
@@ -30,9 +31,12 @@ cells are the serial deposition's up to the order of the sums. The ranks' totals
 Interpolation
 -------------
 The trilinear interpolation of ``coupling.interpolation`` from a block's field to the
-particles a rank owns. Its samples are the cell centres of the grown block and one ghost
-layer beyond: across an interface two layers of the neighbour's cells (a halo exchange two
-cells deep), at a box face the field's boundary ghost as the serial solver fills it. The
+particles a rank owns. For a ``Field`` its samples are the cell centres of the grown block
+and one ghost layer beyond: across an interface two layers of the neighbour's cells (a halo
+exchange two cells deep), at a box face the field's boundary ghost as the serial solver
+fills it. A bare cell array (the fused force kernel's stacked fields) has no ghosts: it is
+sampled on the block grown by two cells across each interface and bare at box faces, where
+the serial ``Interpolator`` extrapolates from the first two centres, as here. The
 sample coordinates are the whole grid's (``parallel.blocks.BlockGrid``), so a particle up to
 one cell outside its block gets the serial value up to round-off
 (``tests/mpi/check_coupling_blocks.py``).
@@ -42,6 +46,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from grainflow.coupling.dual_grid import SingleGridMapper
 from grainflow.coupling.interpolation import Interpolator
 from grainflow.coupling.void_fraction import VertexDeposition, _cells_serial
 from grainflow.numerics.fields import Field
@@ -70,8 +75,7 @@ class BlockDeposition:
     def __init__(self, block, parallel=None):
         self.block = block
         _check_two_cells(block, "deposition")
-        self.grid = block.grown_grid
-        self.inner = block.grown_inner
+        self.grid, self.inner = block.grown(1)
         self.below = [(a, 0) in block.interfaces for a in range(3)]
         self.above = [(a, 1) in block.interfaces for a in range(3)]
         self.deposition = VertexDeposition(self.grid, block.local_periodic, parallel)
@@ -149,13 +153,19 @@ class BlockInterpolation:
         As ``Interpolator``.
     """
 
-    def __init__(self, block, parallel=None):
+    def __init__(self, block, wall="extrapolate", parallel=None):
         self.block = block
         _check_two_cells(block, "interpolation")
-        self.grid = block.grown_grid
+        self.grid, _ = block.grown(1)
         self.exchange = HaloExchange(block.decomposition, block.comm, 2)
-        self.interpolator = Interpolator(self.grid, block.local_periodic, "extrapolate",
-                                         parallel)
+        self.interpolator = Interpolator(self.grid, block.local_periodic, wall, parallel)
+        # bare arrays (no ghost layer): the block grown by two cells, the box faces bare
+        self.bare_grid, _ = block.grown(2)
+        self.bare = Interpolator(self.bare_grid, block.local_periodic, wall, parallel)
+        self._keep_bare = (slice(None),) + tuple(
+            slice(0 if (a, 0) in block.interfaces else 2,
+                  n + 4 if (a, 1) in block.interfaces else n + 2)
+            for a, n in enumerate(block.shape))
         # per axis, the part of the two-layer array kept: both layers across an interface
         # (the grown cell and its ghost), one at a box face or on a periodic axis held whole
         self._keep = (slice(None),) + tuple(
@@ -173,10 +183,59 @@ class BlockInterpolation:
         return Field(self.grid, field.components, 1, field.name,
                      np.ascontiguousarray(data[self._keep]))
 
+    def grown_bare(self, values):
+        """A bare block cell array ``(m, n_x, n_y, n_z)`` on the block grown by two cells
+        (``bare_grid``): two layers of the neighbours' cells across each interface, nothing
+        at a box face (collective)."""
+        values = np.asarray(values, np.float64)
+        data = np.zeros(self.exchange.local_shape(values.shape[0]))
+        data[:, 2:-2, 2:-2, 2:-2] = values
+        self.exchange.fill(data)
+        return np.ascontiguousarray(data[self._keep_bare])
+
     def __call__(self, field, positions):
-        """``field`` (a block ``Field``, halo filled) at the owned particles' ``positions``
-        (N, 3) [m]: (N,) or (N, components) (collective)."""
-        return self.interpolator(self.grown_field(field), positions)
+        """``field`` at the owned particles' ``positions`` (N, 3) [m]: a block ``Field``
+        (halo filled; its boundary ghosts are used at box faces) or a bare block array
+        ``(n_x, n_y, n_z)`` / ``(m, n_x, n_y, n_z)`` (interpolated as the serial
+        ``Interpolator`` does bare arrays); (N,) or (N, m) (collective)."""
+        if isinstance(field, Field):
+            return self.interpolator(self.grown_field(field), positions)
+        values = np.asarray(field, np.float64)
+        grown = self.grown_bare(values[None] if values.ndim == 3 else values)
+        return self.bare(grown[0] if values.ndim == 3 else grown, positions)
+
+    def samples(self, field):
+        """``(values, coordinates, bin tables, modes, lower, upper)`` of a bare block array
+        ``(m, n_x, n_y, n_z)``, for the fused force kernel (``SingleGridMapper
+        .interpolation_samples``; collective)."""
+        values, coords, tables, modes, _ = self.bare.samples(self.grown_bare(field))
+        return values, coords, tables, modes, self.bare.lower, self.bare.upper
+
+
+class BlockGridMapper(SingleGridMapper):
+    """The single-grid mapper (``coupling.dual_grid.SingleGridMapper``: vertex deposition
+    and trilinear interpolation on the fluid grid) on one rank's block: the same methods
+    (``fluid_fraction``, ``deposit_density``, ``deposit_force``, ``interpolate``,
+    ``interpolation_samples``), for the particles the rank owns, on the block's cells
+    (``BlockDeposition``, ``BlockInterpolation``; collective).
+
+    Parameters
+    ----------
+    block : grainflow.parallel.blocks.GridBlock
+    wall : {"extrapolate", "clamp"}
+        As ``SingleGridMapper``.
+    parallel : bool or None
+    """
+
+    def __init__(self, block, wall="extrapolate", parallel=None):
+        self.block = block
+        self.fluid_grid = block.grid
+        self.deposition = BlockDeposition(block, parallel)
+        self.periodic = tuple(block.local_periodic)
+        self.interpolator = BlockInterpolation(block, wall, parallel)
+
+    def interpolation_samples(self, field):
+        return self.interpolator.samples(np.asarray(field, np.float64))
 
 
 def _check_two_cells(block, what):

@@ -44,9 +44,9 @@ class BlockGrid(StructuredGrid):
     def of(cls, whole, block, interfaces, whole_periodic):
         """The block ``((lo_x, hi_x), ...)`` of the ``StructuredGrid`` ``whole``;
         ``interfaces``: its (axis, side) faces shared with other blocks; ``whole_periodic``:
-        the whole domain's periodic axes. On a periodic axis the range may reach one cell
-        past either end (a block grown by a cell across the wrap): those cells are the
-        wrapped ones, shifted by the period."""
+        the whole domain's periodic axes. On a periodic axis the range may reach two cells
+        past either end (a block grown across the wrap): those cells are the wrapped ones,
+        shifted by the period."""
         periodic = tuple(bool(p) for p in whole_periodic)
         grid = cls(*(_faces_between(whole.faces[a], lo, hi, periodic[a])
                      for a, (lo, hi) in enumerate(block)))
@@ -59,13 +59,13 @@ class BlockGrid(StructuredGrid):
     def _whole_ghosts(self, axis, halo, local, whole_of):
         """Replace the ghost entries of ``local`` (the block's extended array) on its
         interface sides by the whole grid's (``whole_of(h)``: its extended array with ``h``
-        ghosts per side; one more than ``halo`` so that a block grown across the wrap finds
-        its neighbours' cells too)."""
+        ghosts per side; two more than ``halo`` so that a block grown across the wrap by up
+        to two cells finds its neighbours' cells too)."""
         lo, hi = self.block[axis]
         sides = [(axis, s) in self.interfaces for s in (0, 1)]
         if not any(sides):
             return local
-        margin = halo + 1
+        margin = halo + 2
         whole = whole_of(margin)
         if sides[0]:
             local[:halo] = whole[lo - halo + margin:lo + margin]
@@ -94,16 +94,15 @@ class BlockGrid(StructuredGrid):
 
 def _faces_between(faces, lo, hi, periodic):
     """Face coordinates of the cells ``lo .. hi - 1`` of one axis; on a periodic axis
-    ``lo`` may be -1 and ``hi`` may be ``n + 1`` (the wrapped cells, shifted by the
-    period)."""
+    ``lo`` may reach -2 and ``hi`` ``n + 2`` (the wrapped cells, shifted by the period)."""
     n = faces.size - 1
     if 0 <= lo and hi <= n:
         return faces[lo:hi + 1]
-    if not periodic or lo < -1 or hi > n + 1:
+    if not periodic or lo < -2 or hi > n + 2 or n < 2:
         raise ValueError(f"cells {lo}..{hi - 1} of an axis of {n} cells")
     length = faces[-1] - faces[0]
-    wrapped = np.concatenate([faces[n - 1:n] - length, faces, faces[1:2] + length])
-    return wrapped[lo + 1:hi + 2]
+    wrapped = np.concatenate([faces[n - 2:n] - length, faces, faces[1:3] + length])
+    return wrapped[lo + 2:hi + 3]
 
 
 class GridBlock:
@@ -149,14 +148,19 @@ class GridBlock:
         self.grid = BlockGrid.of(grid, self.block, self.interfaces, self.periodic)
         self._face_geometry = [block_axis_geometry(grid.faces[a], self.periodic[a],
                                                    *self.block[a]) for a in range(3)]
-        #: the block grown by one cell across each interface (the coupling's reach: an
-        #: owned particle drifts less than a cell out of its block between rebuilds), and
-        #: the block's own cells within it
-        grown = tuple((lo - ((a, 0) in self.interfaces), hi + ((a, 1) in self.interfaces))
-                      for a, (lo, hi) in enumerate(self.block))
-        self.grown_grid = BlockGrid.of(grid, grown, self.interfaces, self.periodic)
-        self.grown_inner = tuple(slice(lo - glo, hi - glo) for (lo, hi), (glo, _)
-                                 in zip(self.block, grown))
+
+    def grown(self, cells):
+        """``(grid, inner)``: the block grown by ``cells`` (1 or 2) across each interface
+        as a ``BlockGrid`` (the coupling's reach: an owned particle drifts less than a cell
+        out of its block between rebuilds; two cells for the samples of a bare cell array,
+        which has no ghost layer to bracket such a particle with), and the slices of the
+        block's own cells within it."""
+        ranges = tuple((lo - cells * ((a, 0) in self.interfaces),
+                        hi + cells * ((a, 1) in self.interfaces))
+                       for a, (lo, hi) in enumerate(self.block))
+        inner = tuple(slice(lo - glo, hi - glo) for (lo, hi), (glo, _)
+                      in zip(self.block, ranges))
+        return BlockGrid.of(self.whole, ranges, self.interfaces, self.periodic), inner
 
     @property
     def size(self):
