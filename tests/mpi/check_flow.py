@@ -8,7 +8,8 @@ Cases (each from one perturbed start, the same on every rank):
   (kept whole: the y axis is never split);
 * ``box``: the same channel with the explicit Heun scheme and no subgrid model, so every
   axis may be split (walls between blocks, a stretched axis cut);
-* ``duct``: an inflow at x = 0, an outflow at x = L (the global outflow balance), walls in y,
+* ``duct``: an inflow at x = 0 ramped up step by step (``set_boundary_conditions`` with the
+  whole domain's conditions), an outflow at x = L (the global outflow balance), walls in y,
   periodic z, AB2/CN;
 * ``vans-b`` and ``vans-a``: the duct with a fluid fraction (pressure models B and A) whose
   dip of 0.35 travels through the duct, set anew every step (the face means across block
@@ -68,12 +69,15 @@ def fluid_fraction(g, step):
     return 1.0 - 0.35 * np.exp(-((x - centre) ** 2 + (y - 0.5) ** 2 + (z - 0.4) ** 2) / 0.08)
 
 
+def duct_conditions(inflow=1.0):
+    """The duct's whole-domain conditions with the inflow ``inflow`` [m/s]."""
+    return BoundaryConditions.from_axes((Inflow((inflow, 0.0, 0.0)), Outflow()),
+                                        Dirichlet((0.0, 0.0, 0.0)), Periodic())
+
+
 def case_options(name):
-    walls = Dirichlet((0.0, 0.0, 0.0))
     if name in ("duct", "vans-b", "vans-a"):
-        bcs = BoundaryConditions.from_axes(
-            (Inflow((1.0, 0.0, 0.0)), Outflow()), walls, Periodic())
-        options = {"boundary_conditions": bcs, "kinematic_viscosity": 2e-3}
+        options = {"boundary_conditions": duct_conditions(), "kinematic_viscosity": 2e-3}
         if name != "duct":
             options.update(fluid_fraction=1.0, pressure_model=name[-1].upper())
         return options
@@ -98,6 +102,8 @@ def start_solver(solver, name, u0, cells=lambda values: values):
 
 def run(solver, name, cells=lambda values: values, steps=range(STEPS), dt=2e-3):
     for step in steps:
+        if name == "duct":  # the inflow ramped up, as the coupled run's inflow_ramp_time
+            solver.set_boundary_conditions(duct_conditions(min(1.0, 0.5 + 0.1 * step)))
         if name.startswith("vans"):
             solver.set_fluid_fraction(cells(fluid_fraction(grid(), step + 1)))
         solver.step(dt)

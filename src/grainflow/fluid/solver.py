@@ -486,7 +486,9 @@ class FlowSolver:
 
     def set_boundary_conditions(self, boundary_conditions):
         """Replace the velocity boundary conditions (the same periodic axes), e.g. an inflow
-        velocity that changes in time; the next step uses them."""
+        velocity that changes in time; the next step uses them. On ranks: the whole
+        domain's conditions (or this block's, which are taken as they are)."""
+        boundary_conditions = self._local(boundary_conditions)
         self.projection.set_velocity_bcs(boundary_conditions)
         self.user_bcs = boundary_conditions
         self._refresh_bcs()
