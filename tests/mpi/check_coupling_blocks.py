@@ -14,13 +14,15 @@ a velocity field (random cells, no-slip ghosts at the walls, filled by ``GridBlo
 interpolated to each rank's particles against the serial interpolation of the whole field;
 and the coupled run's fused fluid-force pass (``FluidForceKernel``, drag and buoyancy from
 the stacked bare fields u and eps) through the block mapper (``BlockGridMapper``) against
-the serial single-grid mapper. Prints "ok <cases>
-max difference <e>, total <e>, interpolation <e>, fused force <e>".
+the serial single-grid mapper; and the implicit exchange's conservative filter of a random
+source (``block_conservative_filter``) against the serial one (within the field bound).
+Prints "ok <cases> max difference <e>, total <e>, interpolation <e>, fused force <e>".
 """
 
 import numpy as np
 
-from grainflow.coupling.blocks import BlockDeposition, BlockGridMapper, BlockInterpolation
+from grainflow.coupling.blocks import BlockDeposition, BlockGridMapper, BlockInterpolation, \
+    block_conservative_filter
 from grainflow.coupling.dual_grid import SingleGridMapper
 from grainflow.coupling.fluid_force_kernel import FluidForceKernel
 from grainflow.coupling.interpolation import Interpolator
@@ -28,6 +30,7 @@ from grainflow.physics.dense_drag import law_number
 from grainflow.coupling.void_fraction import VertexDeposition
 from grainflow.numerics.boundaries import fill_halo
 from grainflow.numerics.fields import Field
+from grainflow.numerics.operators import conservative_filter
 from grainflow.fluid.projection import velocity_conditions
 from grainflow.numerics.grids import Geometric, StructuredGrid, Tanh, Uniform
 from grainflow.parallel.blocks import GridBlock
@@ -124,6 +127,8 @@ def main():
         ref_f = np.array(force_kernel(SingleGridMapper(g, periodic, parallel=False))(
             x, particle_velocity, radius, fields))
         ref_bare = Interpolator(g, periodic, parallel=False)(fields, x)
+        source = rng.standard_normal((3,) + g.shape)
+        ref_filtered = conservative_filter(source, g.cell_volumes, periodic)
         for dims in all_dims(comm.size):
             block = GridBlock(g, periodic, comm, dims)
             split = [a for a in range(3) if dims[a] > 1]
@@ -153,6 +158,8 @@ def main():
             bare = mapper.interpolate(block.cells(fields), position)
             gathered_u = comm.gather((np.flatnonzero(mine), u), root=0)
             gathered_f = comm.gather((np.flatnonzero(mine), np.array(f), bare), root=0)
+            filtered = block.gather(block_conservative_filter(block, block.cells(source),
+                                                              block.grid.cell_volumes))
             if comm.rank == 0:
                 interpolated = np.empty_like(ref_u)
                 for index, piece in gathered_u:
@@ -171,6 +178,12 @@ def main():
                     raise AssertionError(f"periodic {periodic} dims {dims}: fused force "
                                          f"difference {ef:.3g}, bare interpolation {eb:.3g}")
                 worst_force = max(worst_force, ef)
+                efl = float(np.abs(filtered - ref_filtered).max()
+                            / np.abs(ref_filtered).max())
+                if not efl <= FIELD_BOUND:
+                    raise AssertionError(f"periodic {periodic} dims {dims}: filtered source "
+                                         f"difference {efl:.3g}")
+                worst_field = max(worst_field, efl)
                 worst_interpolation = max(worst_interpolation, eb)
                 scale = np.abs(ref).reshape(ref.shape[0], -1).max(axis=1)
                 diff = float((np.abs(whole - ref).reshape(ref.shape[0], -1).max(axis=1)

@@ -82,8 +82,9 @@ def test_block_mapper_matches_serial(ranks):
     fraction and force density within 6.2e-15 of their largest values, the totals over the
     ranks within 1.1e-14 of sum |q|; a velocity field interpolated to them within 1.2e-14 of
     its largest value; the fused fluid-force pass through the block mapper within 1.9e-14 of
-    the serial mapper's (10 x the measured); blocks of one cell along a split axis refused
-    on every rank (``tests/mpi/check_coupling_blocks.py``)."""
+    the serial mapper's; the implicit exchange's conservative filter within 6.2e-15 (10 x
+    the measured); blocks of one cell along a split axis refused on every rank
+    (``tests/mpi/check_coupling_blocks.py``)."""
     out = run_ranks(ranks, "check_coupling_blocks.py")
     assert int(out.split("ok")[-1].split()[0]) > 0
 

@@ -1,6 +1,7 @@
 """The coupling's grid operations on one rank's block of the fluid grid: deposition
-(``BlockDeposition``), interpolation (``BlockInterpolation``) and the single-grid mapper
-made of the two (``BlockGridMapper``).
+(``BlockDeposition``), interpolation (``BlockInterpolation``), the single-grid mapper
+made of the two (``BlockGridMapper``) and the implicit exchange's conservative filter
+(``block_conservative_filter``).
 
 Deposition
 ----------
@@ -236,6 +237,41 @@ class BlockGridMapper(SingleGridMapper):
 
     def interpolation_samples(self, field):
         return self.interpolator.samples(np.asarray(field, np.float64))
+
+
+def block_conservative_filter(block, density, volumes):
+    """``numerics.operators.conservative_filter`` of a block's cell density across the
+    ranks: the binomial (1/4, 1/2, 1/4) spread of the cell totals along each axis in turn,
+    the neighbours across an interface taken from the halo exchange (after the previous
+    axes' passes, as the serial filter has them), the quarter at a box wall kept in its cell,
+    a periodic axis held by the block wrapped (collective: one exchange per split axis).
+    ``density`` (m, n_x, n_y, n_z) [unit/m^3], ``volumes`` the block's cell volumes [m^3]."""
+    q = np.asarray(density, dtype=np.float64) * volumes[None]
+    for axis in range(3):
+        a = axis + 1
+        if block.whole.shape[axis] == 1:
+            continue
+        if block.local_periodic[axis]:
+            q = 0.5 * q + 0.25 * (np.roll(q, 1, axis=a) + np.roll(q, -1, axis=a))
+            continue
+        halo = np.zeros(block.exchange.local_shape(q.shape[0]))
+        halo[:, 1:-1, 1:-1, 1:-1] = q
+        if block.interfaces:
+            block.exchange.fill(halo)
+        inner = [slice(None)] + [slice(1, -1)] * 3
+        below, above = list(inner), list(inner)
+        below[a], above[a] = slice(0, -2), slice(2, None)
+        lower, upper = halo[tuple(below)], halo[tuple(above)]
+        if (axis, 0) not in block.interfaces:  # a wall: the quarter stays in the cell
+            index = [slice(None)] * 4
+            index[a] = 0
+            lower[tuple(index)] = q[tuple(index)]
+        if (axis, 1) not in block.interfaces:
+            index = [slice(None)] * 4
+            index[a] = -1
+            upper[tuple(index)] = q[tuple(index)]
+        q = 0.5 * q + 0.25 * (lower + upper)
+    return q / volumes[None]
 
 
 def _check_two_cells(block, what):
