@@ -89,6 +89,18 @@ def test_block_mapper_matches_serial(ranks):
     assert int(out.split("ok")[-1].split()[0]) > 0
 
 
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_coupled_model_on_ranks_matches_serial(ranks):
+    """The coupled CFD-DEM model on ranks (``build_coupled(config, comm=...)``: the fluid on
+    its blocks, the particles of each block, deposition, interpolation and the fused force
+    pass through ``coupling.blocks``) against the serial model: 20 coupled steps of the
+    bubbling bed on a touching lattice (contacts from the first step), the pressure solved to
+    1e-10; positions within 4.1e-14 m, velocities 6.3e-11 m/s, fluid 1.0e-10 relative,
+    diagnostics 6.8e-11 relative (10 x the measured; ``tests/mpi/check_coupled.py``)."""
+    out = run_ranks(ranks, "check_coupled.py")
+    assert int(out.split("ok")[-1].split()[0]) > 0
+
+
 def run_cli(ranks, *args, cwd, timeout=300):
     env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1")
     command = [sys.executable, "-c", "import sys; from grainflow.cli import main; "

@@ -11,6 +11,7 @@ from grainflow.cases.sediment_channel import channel as sediment
 from grainflow.config import ConfigError, WallConfig
 from grainflow.coupling.coupled import CoupledModel
 from grainflow.coupling.guidance import check_coupling
+from grainflow.dem.distributed import DistributedDEM
 from grainflow.fluid import FlowSolver
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSlip, Inflow, \
     Outflow, Periodic
@@ -75,9 +76,11 @@ def with_solid_walls(config, snapped):
     return config
 
 
-def build_flow(config, blocked=None):
+def build_flow(config, blocked=None, comm=None, dims=None):
     """The FlowSolver of ``config.fluid`` on the DEM domain; ``blocked``: the solids' cell
-    mask when the caller has it (:func:`solid_boxes`), else derived here."""
+    mask when the caller has it (:func:`solid_boxes`), else derived here; ``comm`` (more
+    than one rank): this rank's block of it (``FlowSolver.on_ranks``, ``dims`` blocks per
+    axis, default automatic)."""
     f = config.fluid
     grid = fluid_grid(config)
     if blocked is None and f.solids:
@@ -90,23 +93,29 @@ def build_flow(config, blocked=None):
     if f.les == "smagorinsky" and f.van_driest_a_plus > 0.0:
         les_options["van_driest_a_plus"] = f.van_driest_a_plus
     eps = 1.0 if config.coupling.mode == "full" else None
-    return FlowSolver(grid, kinematic_viscosity=f.dynamic_viscosity / f.density, density=f.density,
-                      body_force=tuple(f.body_force), fluid_fraction=eps, boundary_conditions=bcs,
-                      pressure_model=f.pressure_model, pressure_tolerance=f.pressure_tolerance,
-                      time_scheme=f.time_scheme, les=f.les, les_options=les_options,
-                      gravity=tuple(config.gravity), interpolation=f.interpolation,
-                      blocked=blocked, target_bulk_velocity=f.bulk_velocity,
-                      drive_axis=f.bulk_velocity_axis)
+    options = dict(kinematic_viscosity=f.dynamic_viscosity / f.density, density=f.density,
+                   body_force=tuple(f.body_force), fluid_fraction=eps, boundary_conditions=bcs,
+                   pressure_model=f.pressure_model, pressure_tolerance=f.pressure_tolerance,
+                   time_scheme=f.time_scheme, les=f.les, les_options=les_options,
+                   gravity=tuple(config.gravity), interpolation=f.interpolation,
+                   blocked=blocked, target_bulk_velocity=f.bulk_velocity,
+                   drive_axis=f.bulk_velocity_axis)
+    if comm is not None and comm.size > 1:
+        return FlowSolver.on_ranks(grid, comm, dims, **options)
+    return FlowSolver(grid, **options)
 
 
-def build_coupled(config, prepare_bed=True, stream=None):
+def build_coupled(config, prepare_bed=True, stream=None, comm=None, dims=None):
     """Return ``(model, info)`` like ``cases.builder.build_model``.
 
     ``[sediment]`` and ``coupling.parcel_factor`` values are derived on a copy
     (``cases.sediment_channel.channel.resolve_config``): drive, initial velocity, bed count,
     parcels. A poured sediment bed (``sediment.bed = 'poured'``) is settled here
     (``sediment.pour_bed``; ``info['pour']``) unless ``prepare_bed`` is false (a model that
-    is about to load a checkpoint); its progress lines go to ``stream`` (None: none)."""
+    is about to load a checkpoint); its progress lines go to ``stream`` (None: none).
+    ``comm`` (more than one rank): the model of this rank's block (the fluid on its block,
+    ``FlowSolver.on_ranks``; the particles of that block, ``DistributedDEM(blocks=...)``;
+    what the coupled model does not run on ranks is refused with one line)."""
     original = config
     config = sediment.resolve_config(config)
     mask, snapped, moved = solid_boxes(config, fluid_grid(config)) if config.fluid.solids \
@@ -116,9 +125,12 @@ def build_coupled(config, prepare_bed=True, stream=None):
     if prepare_bed and config.sediment is not None and config.sediment.bed == "poured":
         info["pour"] = sediment.pour_bed(dem, config.sediment.pour_time, config.fluid.density,
                                          stream)
-    flow = build_flow(config, mask)
+    flow = build_flow(config, mask, comm, dims)
     c = config.coupling
     extra = sediment.channel_diagnostics(original) if original.sediment is not None else None
+    particles = dem  # the whole set on every rank: the advice below reads it
+    if flow.block is not None:
+        dem = DistributedDEM(dem, flow.block.comm, blocks=flow.block)
     model = CoupledModel(flow, dem, config.fluid.density, config.fluid.dynamic_viscosity,
                          substeps=c.substeps, mode=c.mode, drag_law=c.drag_law,
                          pressure_model=config.fluid.pressure_model, mapper=c.mapper,
@@ -139,14 +151,19 @@ def build_coupled(config, prepare_bed=True, stream=None):
     else:
         u0 = np.asarray(config.fluid.inflow_velocity, float)
     e = flow.fluid_fraction if flow.fluid_fraction is not None else 1.0
-    flow.set_velocity(u0[:, None, None, None] / e + _perturbation(config, flow.grid, u0))
+    perturbation = _perturbation(config, flow.whole_grid, u0)
+    if flow.block is not None and np.ndim(perturbation):
+        perturbation = flow.block.cells(perturbation)
+    flow.set_velocity(u0[:, None, None, None] / e + perturbation)
     p = dem.particles
     if config.sediment is not None and config.sediment.particles_start == "fluid":
         # the dissertation's start: each particle at the fluid velocity at its centre
         p.velocity[...] = model.mapper.interpolate(flow.velocity.interior, p.position)
-    advice = check_coupling(flow.grid, 2.0 * p.radius, c.mapper, model.mapper_cell_size,
-                            dem.dt, info["collision_time"], model.dt,
-                            float(np.mean(p.mass / ((4.0 / 3.0) * np.pi * p.radius ** 3))),
+    whole = particles.particles
+    advice = check_coupling(flow.whole_grid, 2.0 * whole.radius, c.mapper,
+                            model.mapper_cell_size, dem.dt, info["collision_time"], model.dt,
+                            float(np.mean(whole.mass
+                                          / ((4.0 / 3.0) * np.pi * whole.radius ** 3))),
                             config.fluid.density, config.fluid.dynamic_viscosity,
                             parcel_factor=c.parcel_factor)
     severe = [a for a in advice if a.level == "severe"]
@@ -155,6 +172,6 @@ def build_coupled(config, prepare_bed=True, stream=None):
     info["warnings"] = info.get("warnings", []) + [str(a) for a in advice]
     if original.sediment is not None:
         info["warnings"] += sediment.bed_depth_advice(original)
-    info.update({"fluid_dt": model.dt, "fluid_cells": flow.grid.num_cells,
+    info.update({"fluid_dt": model.dt, "fluid_cells": flow.whole_grid.num_cells,
                  "parcel_factor": c.parcel_factor, "body_force": list(flow.body_force)})
     return model, info

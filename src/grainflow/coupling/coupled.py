@@ -83,6 +83,7 @@ import time
 
 import numpy as np
 
+from grainflow.coupling.blocks import BlockGridMapper, block_conservative_filter
 from grainflow.coupling.dual_grid import make_void_fraction_mapper
 from grainflow.coupling.fluid_force_kernel import FluidForceKernel
 from grainflow.coupling.point_forces import HISTORY_MODELS, LIFT_MODELS, PointForces, \
@@ -131,6 +132,23 @@ def default_particle_cell_size(radius, parcel_factor=1.0):
     fixed bed and a backflow of 9-20 % of the clear flow inside it, docs/cfd-dem.md).
     """
     return 3.0 * 2.0 * float(np.mean(radius)) / float(parcel_factor)
+
+
+def _check_ranks(model, mapper, extra_diagnostics):
+    """Refuse, with one line each, what the coupled model does not run on ranks yet."""
+    ranks = model.block.size
+    if mapper != "single":
+        raise ValueError(f"coupling.mapper = {getattr(mapper, 'kind', mapper)!r} on {ranks} "
+                         f"ranks: allowed 'single' (the dual grid is not decomposed)")
+    if model.point_forces is not None:
+        raise ValueError(f"point forces (added mass, fluid stress, lift, history) on {ranks} "
+                         f"ranks: not decomposed; run on one process")
+    if model.frozen:
+        raise ValueError(f"coupling.substep_drag = 'frozen' on {ranks} ranks: allowed "
+                         f"'resample' (the frozen state does not migrate between ranks)")
+    if extra_diagnostics is not None:
+        raise ValueError(f"a case's extra diagnostics on {ranks} ranks: not decomposed; run "
+                         f"on one process")
 
 
 class CoupledModel:
@@ -243,6 +261,11 @@ class CoupledModel:
         self.frozen = substep_drag == "frozen" and self.point_forces is None
         p = dem.particles
         self.mapper_cell_size = particle_cell_size
+        #: the fluid's block on ranks (``parallel.blocks.GridBlock``), None on one process
+        self.block = getattr(flow, "block", None)
+        if self.block is not None:
+            _check_ranks(self, mapper, extra_diagnostics)
+            mapper = BlockGridMapper(self.block) if mapper == "single" else mapper
         if isinstance(mapper, str):
             if mapper == "dual" and particle_cell_size is None:
                 particle_cell_size = default_particle_cell_size(p.radius, parcel_factor)
@@ -333,9 +356,14 @@ class CoupledModel:
         density = self.mapper.deposit_density(p.position, values)
         flow.set_momentum_exchange(density[1:4], drag_coefficient=density[0])
         if corrected:  # + filter(K u^n - D[c a u_p^n]): the fluid gets the reaction
-            flow.add_momentum_source(conservative_filter(
-                density[0][None] * flow.velocity.interior - density[4:],
-                flow.grid.cell_volumes, flow.periodic))
+            correction = density[0][None] * flow.velocity.interior - density[4:]
+            if self.block is None:
+                filtered = conservative_filter(correction, flow.grid.cell_volumes,
+                                               flow.periodic)
+            else:
+                filtered = block_conservative_filter(self.block, correction,
+                                                     flow.grid.cell_volumes)
+            flow.add_momentum_source(filtered)
 
     def _ramp_inflow(self):
         """Scale the Inflow faces for the coming step (``inflow_ramp_time``)."""
@@ -415,6 +443,7 @@ class CoupledModel:
         self.timings["coupling"] += time.perf_counter() - t0
         for s in range(substeps):
             t0 = time.perf_counter()
+            p = dem.particles  # (on ranks a rebuild replaces the owned rows)
             frac = (s + 0.5) / substeps
             if self.frozen:
                 force = kernel.substep(p.velocity, dem.carried["coupling.frozen"], frac,
@@ -472,9 +501,29 @@ class CoupledModel:
         fluid = self.rho * np.sum(e * flow.velocity.interior * vol, axis=(1, 2, 3))
         p = self.dem.particles
         particles = np.sum(p.mass[:, None] * p.velocity, axis=0)
+        fluid, particles = self._reduce("sum", fluid), self._reduce("sum", particles)
         pending = 0.0 if self.mode == "one-way" or self.exchange == "implicit" else \
             self.pending_dt * self.pending_total
         return fluid + particles - pending
+
+    def _in_block(self, points):
+        """Which of ``points`` (n, 3) [m] lie in this rank's block (half-open cells, the
+        upper box face to the last block): each point in exactly one block."""
+        grid, block = self.block.whole, self.block.block
+        inside = np.ones(len(points), bool)
+        for a in range(3):
+            faces = grid.faces[a]
+            cell = np.clip(np.searchsorted(faces, points[:, a], side="right") - 1, 0,
+                           faces.size - 2)
+            inside &= (cell >= block[a][0]) & (cell < block[a][1])
+        return inside
+
+    def _reduce(self, op, value):
+        """``op`` ("sum" or "max", element by element) over the ranks; the value itself on
+        one process."""
+        if self.block is None:
+            return value
+        return self.block.sum(value) if op == "sum" else self.block.max(value)
 
     def pressure(self):
         """Pressure [Pa] on the cells, with the hydrostatic part (``total_pressure``)."""
@@ -512,12 +561,15 @@ class CoupledModel:
         flow = self.flow
         u = flow.velocity.interior
         info = flow.pressure_solve_info
+        residual = float(np.max(np.abs(flow.continuity_residual()))) \
+            if flow.face_velocity is not None else 0.0
+        peaks = self._reduce("max", np.array([float(np.sqrt(np.max(np.sum(u * u, axis=0)))),
+                                              -float(np.min(self.fluid_fraction)), residual]))
         out.update({
             "fluid_kinetic_energy": self.rho * flow.kinetic_energy(),
-            "max_fluid_speed": float(np.sqrt(np.max(np.sum(u * u, axis=0)))),
-            "min_fluid_fraction": float(np.min(self.fluid_fraction)),
-            "max_continuity_residual": float(np.max(np.abs(flow.continuity_residual())))
-            if flow.face_velocity is not None else 0.0,
+            "max_fluid_speed": float(peaks[0]),
+            "min_fluid_fraction": -float(peaks[1]),
+            "max_continuity_residual": float(peaks[2]),
             "fluid_cfl": flow.cfl(self.cycle_dt),
             "fluid_cycles": self.cycles,
             "fluid_steps": self.fluid_steps,
@@ -526,11 +578,18 @@ class CoupledModel:
         # pressure-gradient force and the point forces): with contact_force_* and the weight,
         # the particles' momentum budget
         out.update(zip(("fluid_force_x", "fluid_force_y", "fluid_force_z"),
-                       (float(f) for f in self.fluid_force.sum(axis=0))))
+                       (float(f) for f in self._reduce("sum", self.fluid_force.sum(axis=0)))))
         if self.probes:
             names = list(self.probes)
             points = np.stack([self.probes[k] for k in names])
-            values = self.mapper.interpolate(self.pressure(), points).reshape(-1)
+            if self.block is None:
+                values = self.mapper.interpolate(self.pressure(), points).reshape(-1)
+            else:  # each probe read by the rank whose block holds it, then shared
+                mine = self._in_block(points)
+                values = np.zeros(len(names))
+                values[mine] = self.mapper.interpolate(self.pressure(),
+                                                       points[mine]).reshape(-1)
+                values = self.block.sum(values)
             out.update({f"p_{k}": float(v) for k, v in zip(names, values)})
         # e.g. cases.sediment_channel.channel.ChannelDiagnostics
         if self.extra_diagnostics is not None:

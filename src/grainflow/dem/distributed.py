@@ -55,6 +55,16 @@ from grainflow.parallel.decomposition import BlockDecomposition, automatic_dims,
 FIELDS = Particles.FIELDS
 
 
+class OwnedRows:
+    """The owned rows of a rank's particles: ``count`` and the fields of ``Particles.FIELDS``
+    as views of the first ``count`` rows (C-contiguous, writable)."""
+
+    def __init__(self, particles, count):
+        self.count = int(count)
+        for name in FIELDS:
+            setattr(self, name, getattr(particles, name)[:self.count])
+
+
 def _take(arrays, index):
     return {k: np.ascontiguousarray(v[index]) for k, v in arrays.items()}
 
@@ -177,6 +187,8 @@ class DistributedDEM:
         self.cutoff = 2.0 * float(model.particles.radius.max()) + self.skin
         self.parity = model.neighbor_list.state_parity.copy()
         self.particle_count = model.particles.count
+        #: the coupling's force on the owned particles (``external_force``), or None
+        self._external = None
         self._start_from(model)
 
     def _start_from(self, model):
@@ -353,6 +365,7 @@ class DistributedDEM:
         arrays = {k: v[:n] for k, v in m.particles.arrays().items()}
         walls = m.contacts.wall_history[:n]
         keys, springs = pair_records(m, n)
+        external = self._external
         x = arrays["position"]
         bad = self._escaped(x)
         if global_max(comm, int(bad.size)) > 0:
@@ -369,7 +382,8 @@ class DistributedDEM:
             ids = owned_ids[leaving]
             involved = np.isin(keys[:, 0], ids) | np.isin(keys[:, 1], ids)
             outgoing[q] = (_take(arrays, leaving), walls[leaving],
-                           (keys[involved], springs[involved]))
+                           (keys[involved], springs[involved]),
+                           None if external is None else external[leaving])
         incoming = comm.alltoall(outgoing)
         stay = owner == self.rank
         self.migrations += int(np.count_nonzero(~stay))
@@ -381,8 +395,12 @@ class DistributedDEM:
         wall_history = np.concatenate(wall_pieces)[order]
         record_keys = [keys] + [piece[2][0] for piece in incoming if piece is not None]
         record_springs = [springs] + [piece[2][1] for piece in incoming if piece is not None]
+        if external is not None:  # the coupling's force follows its particle
+            self._external = np.concatenate(
+                [external[stay]] + [piece[3] for piece in incoming if piece is not None])[order]
         self._build(owned, wall_history, (np.concatenate(record_keys),
                                           np.concatenate(record_springs)))
+        self._apply_external()
 
     def _escaped(self, x):
         closed = ~self.periodic
@@ -473,6 +491,43 @@ class DistributedDEM:
                 f"{m.time:.6g} s (step {m.step_count}), beyond the bound "
                 f"safety.max_overlap_fraction = {m.max_overlap_fraction}; reduce time.dt or "
                 f"raise the stiffness", ident, "overlap")
+
+    # ------------------------------------------------------------------ the coupling's face
+    @property
+    def particles(self):
+        """The owned particles (``OwnedRows``: views of the first ``owned_count`` rows of
+        this rank's model), what the coupling deposits, interpolates to and pushes; take it
+        anew after every step, since a rebuild replaces the rows."""
+        return OwnedRows(self.local.particles, self.owned_count)
+
+    @property
+    def gravity(self):
+        return self.local.gravity
+
+    @property
+    def external_force(self):
+        """Extra force on each owned particle [N], ``(owned_count, 3)``, or None: the
+        coupling's fluid force, held for the coming steps; a particle that migrates at a
+        rebuild takes its force along, and the ghosts get none."""
+        return self._external
+
+    @external_force.setter
+    def external_force(self, force):
+        self._external = None if force is None else np.ascontiguousarray(force, np.float64)
+        if self._external is not None and self._external.shape != (self.owned_count, 3):
+            raise ValueError(f"external_force of shape {self._external.shape}: this rank owns "
+                             f"{self.owned_count} particles")
+        self._apply_external()
+
+    def _apply_external(self):
+        """Give this rank's model the owned rows' external force, zero on the ghosts."""
+        m = self.local
+        if self._external is None:
+            m.external_force = None
+            return
+        force = np.zeros((m.particles.count, 3))
+        force[:self.owned_count] = self._external
+        m.external_force = force
 
     # ------------------------------------------------------------------ the model's face
     @property

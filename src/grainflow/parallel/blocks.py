@@ -59,13 +59,13 @@ class BlockGrid(StructuredGrid):
     def _whole_ghosts(self, axis, halo, local, whole_of):
         """Replace the ghost entries of ``local`` (the block's extended array) on its
         interface sides by the whole grid's (``whole_of(h)``: its extended array with ``h``
-        ghosts per side; two more than ``halo`` so that a block grown across the wrap by up
-        to two cells finds its neighbours' cells too)."""
+        ghosts per side; more than ``halo`` by as far as a block grown across the wrap
+        reaches past the axis's ends, so that it finds its neighbours' cells too)."""
         lo, hi = self.block[axis]
         sides = [(axis, s) in self.interfaces for s in (0, 1)]
         if not any(sides):
             return local
-        margin = halo + 2
+        margin = halo + max(0, -lo, hi - self.whole.shape[axis])
         whole = whole_of(margin)
         if sides[0]:
             local[:halo] = whole[lo - halo + margin:lo + margin]

@@ -1,0 +1,106 @@
+"""Run under ``mpiexec -n N``: the coupled CFD-DEM model on ranks (``build_coupled(config,
+comm=...)``: the fluid on its blocks, the particles of each block, the coupling through
+``coupling.blocks``) against the serial model, for every decomposition of N ranks that keeps
+the fluid's implicit axis whole.
+
+The case is the default bubbling bed (3000 beads in air, full coupling, implicit exchange,
+10 particle sub-steps per fluid step, the inflow ramped up, pressure probes) without a
+subgrid model (the dynamic model is not decomposed), its beads on a touching FCC lattice (so
+that contacts act from the first step, 4.4 per bead) and the inflow raised to 4 m/s so that
+the bed moves within the few steps run, the pressure solved to a relative residual of 1e-10
+(the case's 1e-6 would set the differences); STEPS coupled steps from that start. Compared with the serial
+run: every particle's position and velocity (by ident), the fluid velocity and pressure, and
+the diagnostics (particle and fluid kinetic energy, probe pressures, fluid force). They differ
+by the pressure solve (the decomposed CG reaches the same tolerance by other iterations) and
+the order of the sums. Prints "ok <cases> max position <e> m, velocity <e> m/s, fluid <e>,
+diagnostics <e>".
+"""
+
+import sys
+
+import numpy as np
+
+from grainflow.cases import load_case
+from grainflow.cases.coupled_builder import build_coupled
+from grainflow.parallel.communicator import MPICommunicator
+from grainflow.parallel.decomposition import all_dims
+
+from _guard import run_checked  # tests/mpi/_guard.py
+
+STEPS = 20
+OVERRIDES = ["fluid.les=none", "fluid.inflow_velocity=[0.0, 4.0, 0.0]",
+             "fluid.inflow_ramp_time=0.002", "particles.insert.0.method=fcc",
+             "particles.insert.0.spacing=1.0", "fluid.pressure_tolerance=1e-10"]
+#: bounds: measured at most 4.1e-15 m, 6.3e-12 m/s and 1.0e-11 (fluid velocity and pressure,
+#: relative) on 2-4 ranks with the pressure solved to 1e-10; 10 x those
+POSITION_BOUND = 4.1e-14
+VELOCITY_BOUND = 6.3e-11
+FLUID_BOUND = 1.0e-10
+#: diagnostics, relative to their largest value (a vector's components: the largest of
+#: them): measured at most 6.8e-12; 10 x
+DIAGNOSTICS_BOUND = 6.8e-11
+#: diagnostics set by how far each pressure solver went below its tolerance, not compared
+SOLVER_COLUMNS = ("pressure_iterations", "max_continuity_residual")
+
+
+def main():
+    comm = MPICommunicator()
+    quick = "--quick" in sys.argv
+    config = load_case("bubbling-bed", OVERRIDES)
+    serial, _ = build_coupled(config)
+    serial.run(STEPS)
+    p = serial.particles
+    order = np.argsort(p.ident)
+    ref_x, ref_v = p.position[order], p.velocity[order]
+    ref_u, ref_p = serial.flow.velocity.interior, serial.flow.pressure
+    ref_diag = serial.diagnostics()
+    worst = [0.0, 0.0, 0.0, 0.0]
+    cases = 0
+    shape = serial.flow.grid.shape
+    for dims in all_dims(comm.size):
+        if dims[1] != 1 or any(shape[a] < 2 * dims[a] for a in range(3) if dims[a] > 1):
+            continue  # y (the smallest cells) is the implicit axis; blocks of >= 2 cells
+        model, _ = build_coupled(config, comm=comm, dims=dims)
+        model.run(STEPS)
+        if model.flow.block is None:  # one rank: the serial model itself
+            p = model.particles
+            order = np.argsort(p.ident)
+            whole = {"position": p.position[order], "velocity": p.velocity[order]}
+            u, pressure = model.flow.velocity.interior, model.flow.pressure
+        else:
+            whole = model.dem.gathered()
+            u = model.flow.block.gather(model.flow.velocity.interior)
+            pressure = model.flow.block.gather(model.flow.pressure)
+        diag = model.diagnostics()
+        if comm.rank == 0:
+            ex = float(np.abs(whole["position"] - ref_x).max())
+            ev = float(np.abs(whole["velocity"] - ref_v).max())
+            eu = max(float(np.abs(u - ref_u).max() / np.abs(ref_u).max()),
+                     float(np.abs(pressure - ref_p).max() / np.abs(ref_p).max()))
+            if not (ex <= POSITION_BOUND and ev <= VELOCITY_BOUND and eu <= FLUID_BOUND):
+                raise AssertionError(f"dims {dims}: position {ex:.3g} m, velocity {ev:.3g} "
+                                     f"m/s, fluid {eu:.3g} (relative)")
+            worst_diag = 0.0
+            for key, ref in ref_diag.items():
+                if key in SOLVER_COLUMNS or not isinstance(ref, (int, float)):
+                    continue
+                group = [k for k in ref_diag if k[:-1] == key[:-1]] \
+                    if key[-2:] in ("_x", "_y", "_z") else [key]
+                scale = max(max(abs(ref_diag[k]) for k in group), 1e-30)
+                e = abs(diag[key] - ref) / scale
+                if e > DIAGNOSTICS_BOUND:
+                    raise AssertionError(f"dims {dims}: {key} {diag[key]!r} against {ref!r}")
+                worst_diag = max(worst_diag, e)
+            worst.append(worst_diag)
+            worst = [max(w, e) for w, e in zip(worst, (ex, ev, eu, worst.pop()))]
+        cases += 1
+        if quick:
+            break
+    if comm.rank == 0:
+        print(f"ok {cases} max position {worst[0]:.3g} m, velocity {worst[1]:.3g} m/s, "
+              f"fluid {worst[2]:.3g}, diagnostics {worst[3]:.3g}")
+    return 0
+
+
+if __name__ == "__main__":
+    run_checked(main)
