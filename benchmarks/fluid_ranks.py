@@ -152,7 +152,8 @@ def main(argv=None):
     summary = {code: spread([r[code]["cell_steps_per_second"] for r in rounds])
                for code in codes}
     summary["ranks_over_threads"] = spread([r["ranks_over_threads"] for r in rounds])
-    summary.update(ranks=args.ranks, threads=args.threads, shape=shape, steps=args.steps)
+    summary.update(ranks_count=args.ranks, threads_count=args.threads, shape=shape,
+                   steps=args.steps)
     folder = Path(args.output)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "results.json").write_text(json.dumps({"summary": summary, "rounds": rounds},
