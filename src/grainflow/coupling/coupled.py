@@ -160,7 +160,12 @@ class CoupledModel:
         Built with an ``eps`` field for ``mode="full"`` and ``eps=None`` otherwise; its
         ``gravity`` should equal the DEM's (the fluid weight ``eps rho g``).
     dem : dem.model.DEMModel
-        Its ``dt`` is the particle step ``dt_p``.
+        Its ``dt`` is the particle step ``dt_p``. On ranks (``flow`` built by
+        ``FlowSolver.on_ranks``): a ``dem.distributed.DistributedDEM`` on the fluid's blocks
+        (``blocks=flow.block``); the model then deposits and interpolates through
+        ``coupling.blocks`` and its diagnostics are sums and extremes over the ranks
+        (``cases.coupled_builder.build_coupled(config, comm=...)`` builds it; what it does
+        not run on ranks is refused by ``_check_ranks``).
     fluid_density : float
         rho_f [kg/m^3] (the flow solver's density).
     dynamic_viscosity : float
