@@ -197,17 +197,6 @@ def _ranks(args):
     return comm, dims
 
 
-def _mpi_rank():
-    """This process's rank under mpiexec (from the launcher's environment), else 0."""
-    for key in ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK"):
-        if key in os.environ:
-            try:
-                return int(os.environ[key])
-            except ValueError:
-                return 0
-    return 0
-
-
 def cmd_run(args):
     from grainflow.cases import build_simulation
     from grainflow.simulation.simulation import RunStopped
@@ -666,19 +655,11 @@ def main(argv=None):
     debug = "--debug" in argv or os.environ.get("GRAINFLOW_DEBUG", "") not in ("", "0")
     argv = [a for a in argv if a != "--debug"]
     code = _main(argv, debug)
-    if code == 1 and _launched_ranks() > 1:  # an error of this rank's own (the file
+    from grainflow.parallel.launcher import launched_size
+
+    if code == 1 and launched_size() > 1:  # an error of this rank's own (the file
         _abort_ranks(code)  # system, a fault): the others may wait in a collective call
     return code
-
-
-def _launched_ranks():
-    for key in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE"):
-        if key in os.environ:
-            try:
-                return int(os.environ[key])
-            except ValueError:
-                return 1
-    return 1
 
 
 def _abort_ranks(code):
@@ -693,7 +674,9 @@ def _abort_ranks(code):
 
 
 def _main(argv, debug):
-    quiet = _mpi_rank() > 0  # under mpiexec, rank 0 reports what every rank would
+    from grainflow.parallel.launcher import launched_rank
+
+    quiet = launched_rank() > 0  # under mpiexec, rank 0 reports what every rank would
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)

@@ -8,9 +8,9 @@ source)``: ``dest`` / ``source`` are ranks or ``None`` (no partner on that side)
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
+
+from grainflow.parallel.launcher import launched_by_mpi, launched_size
 
 try:  # optional dependency: the [mpi] extra
     from mpi4py import MPI
@@ -21,13 +21,6 @@ except ImportError:  # pragma: no cover - exercised where mpi4py is absent
 def mpi_available():
     """Whether mpi4py can be imported (the ``[mpi]`` extra is installed)."""
     return MPI is not None
-
-
-def launched_by_mpi():
-    """Whether this process was started by ``mpiexec`` / ``mpirun`` (any MPI library sets one
-    of these variables in every rank it starts)."""
-    return any(key in os.environ for key in ("PMI_RANK", "PMI_SIZE", "OMPI_COMM_WORLD_SIZE",
-                                             "PMIX_RANK", "MPI_LOCALNRANKS"))
 
 
 class SerialCommunicator:
@@ -130,8 +123,7 @@ def world():
         if comm.size > 1 or launched_by_mpi():
             return comm
         return SerialCommunicator()
-    if launched_by_mpi() and int(os.environ.get("PMI_SIZE",
-                                                os.environ.get("OMPI_COMM_WORLD_SIZE", 1))) > 1:
+    if launched_by_mpi() and launched_size() > 1:
         raise RuntimeError("started by mpiexec, but mpi4py is not installed: pip install "
                            "'grainflow[mpi]'")
     return SerialCommunicator()
