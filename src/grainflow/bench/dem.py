@@ -103,6 +103,11 @@ def resident_bytes():
         return 0
 
 
+def machine_label():
+    """``"x86_64 <processor> N cpus"``: the machine a result was measured on."""
+    return f"{platform.machine()} {platform.processor() or ''} {os.cpu_count()} cpus".strip()
+
+
 def run_dem_bench(size="100k", steps=2000, warmup=500, tangential_model="A", fastmath=False,
                   integrator="euler", collision_model="soft_sphere", dt=None,
                   spacing_fraction=0.99, cells=None):
@@ -152,8 +157,7 @@ def run_dem_bench(size="100k", steps=2000, warmup=500, tangential_model="A", fas
         "simulated_seconds_per_wall_second": steps * model.dt / wall,
         "max_overlap_fraction": float((model.max_overlap / (2 * model.particles.radius)).max()),
         "threads": numba.get_num_threads(),
-        "machine": f"{platform.machine()} {platform.processor() or ''} "
-                   f"{os.cpu_count()} cpus".strip(),
+        "machine": machine_label(),
     }
     if hard is not None:
         result["sweeps_per_step"] = hard.stats["sweeps"] / steps
@@ -212,8 +216,7 @@ def run_distributed_dem_bench(comm, size="100k", steps=2000, warmup=500, tangent
         "owned_imbalance": float(counts.max() / counts.mean() - 1.0),
         "migrations": int(global_sum(comm, model.migrations)),
         "threads": numba.get_num_threads(),
-        "machine": f"{platform.machine()} {platform.processor() or ''} "
-                   f"{os.cpu_count()} cpus".strip(),
+        "machine": machine_label(),
     }
 
 

@@ -128,7 +128,7 @@ def build_coupled(config, prepare_bed=True, stream=None, comm=None, dims=None):
     flow = build_flow(config, mask, comm, dims)
     c = config.coupling
     extra = sediment.channel_diagnostics(original) if original.sediment is not None else None
-    particles = dem  # the whole set on every rank: the advice below reads it
+    serial_dem = dem  # the whole particle set on every rank: the advice below reads it
     if flow.block is not None:
         dem = DistributedDEM(dem, flow.block.comm, blocks=flow.block)
     model = CoupledModel(flow, dem, config.fluid.density, config.fluid.dynamic_viscosity,
@@ -159,7 +159,7 @@ def build_coupled(config, prepare_bed=True, stream=None, comm=None, dims=None):
     if config.sediment is not None and config.sediment.particles_start == "fluid":
         # the dissertation's start: each particle at the fluid velocity at its centre
         p.velocity[...] = model.mapper.interpolate(flow.velocity.interior, p.position)
-    whole = particles.particles
+    whole = serial_dem.particles
     advice = check_coupling(flow.whole_grid, 2.0 * whole.radius, c.mapper,
                             model.mapper_cell_size, dem.dt, info["collision_time"], model.dt,
                             float(np.mean(whole.mass
