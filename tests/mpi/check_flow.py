@@ -6,6 +6,9 @@ Cases (each from one perturbed start, the same on every rank):
 * ``channel``: a plane channel, periodic in x and z, no-slip walls in y on a wall-refined
   grid, held at a bulk velocity, Vreman subgrid viscosity, AB2/CN with the implicit axis y
   (kept whole: the y axis is never split);
+* ``dynamic`` and ``dynamic-planes``: the channel with the dynamic Smagorinsky model, its
+  coefficient local or averaged over the x-z planes (the model's two-cell stencil across
+  block faces, ``les.BlockDynamicSmagorinsky``; the plane sums over the ranks);
 * ``box``: the same channel with the explicit Heun scheme and no subgrid model, so every
   axis may be split (walls between blocks, a stretched axis cut);
 * ``duct``: an inflow at x = 0 ramped up step by step (``set_boundary_conditions`` with the
@@ -85,6 +88,10 @@ def case_options(name):
                "target_bulk_velocity": 1.0}
     if name == "channel":
         options.update(les="vreman")
+    elif name == "dynamic":
+        options.update(les="dynamic-smagorinsky")
+    elif name == "dynamic-planes":
+        options.update(les="dynamic-smagorinsky", les_options={"average_axes": (0, 2)})
     else:
         options.update(time_scheme="heun")
     return options
@@ -136,7 +143,7 @@ def main():
     u0 = start(g)
     worst_u = worst_p = 0.0
     cases = 0
-    for name in ("channel", "box", "duct", "vans-b", "vans-a"):
+    for name in ("channel", "dynamic", "dynamic-planes", "box", "duct", "vans-b", "vans-a"):
         serial = FlowSolver(g, **case_options(name))
         start_solver(serial, name, u0)
         run(serial, name)

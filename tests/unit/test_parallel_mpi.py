@@ -67,6 +67,7 @@ def test_decomposed_dem_matches_serial(ranks):
 def test_decomposed_flow_solver_matches_serial(ranks):
     """The decomposed flow solver (``FlowSolver.on_ranks``) against the serial one over 12
     steps of a perturbed channel (AB2/CN + Vreman at a held bulk velocity, y kept whole), the
+    channel with the dynamic Smagorinsky model (local and x-z plane-averaged coefficient), the
     same channel with the Heun scheme split along every axis, an inflow-outflow duct, and
     the duct with a travelling fluid-fraction dip (VANS models B and A): every allowed
     decomposition of the rank count, velocity and pressure within the bounds of

@@ -124,16 +124,44 @@ def build(config, restart=False, stream=None):
     return build_model(config)
 
 
+def _coupled_on_ranks_refusals(config):
+    """``(key, value, allowed)`` of each setting of a coupled case that the model on ranks
+    (``coupling.coupled.CoupledModel`` with ``FlowSolver.on_ranks`` and
+    ``DistributedDEM``) does not run yet, as their constructors refuse them."""
+    f, c = config.fluid, config.coupling
+    refusals = []
+    if c.mapper != "single":
+        refusals.append(("coupling.mapper", c.mapper, "'single' (the dual grid is not "
+                                                      "decomposed)"))
+    for key, value, off in (("coupling.added_mass", c.added_mass, False),
+                            ("coupling.fluid_stress", c.fluid_stress, False),
+                            ("coupling.lift", c.lift, "none"),
+                            ("coupling.history_model", c.history_model, "none")):
+        if value != off:
+            refusals.append((key, value, f"{off!r} (the point forces are not decomposed)"))
+    if getattr(config, "sediment", None) is not None:
+        refusals.append(("[sediment]", "a sediment channel", "none (its channel "
+                                                             "diagnostics are not decomposed)"))
+    if f.solids:
+        refusals.append(("fluid.solids", f"{len(f.solids)} boxes", "none (solid obstacles "
+                                                                   "are not decomposed)"))
+    if f.les == "smagorinsky" and f.van_driest_a_plus > 0.0:
+        refusals.append(("fluid.van_driest_a_plus", f.van_driest_a_plus,
+                         "0 (the damping needs the distance to every wall)"))
+    return refusals
+
+
 def check_ranks(config, ranks):
-    """Refuse (ConfigError, before any build) a case that ``ranks`` > 1 MPI ranks cannot run
-    yet: only DEM cases with soft spheres and no contact trace run decomposed."""
+    """Refuse (ConfigError, one line, before any build) a case that ``ranks`` > 1 MPI ranks
+    cannot run yet: DEM cases with soft spheres and no contact trace, and the coupled cases
+    whose settings the model on ranks takes (``_coupled_on_ranks_refusals``), run
+    decomposed."""
     if ranks <= 1:
         return
     kind = getattr(config, "kind", "dem")
-    if kind != "dem" or hasattr(config, "fluid"):
-        raise ConfigError(f"kind = {kind!r} on {ranks} MPI ranks: the decomposed run "
-                          f"(dem.distributed) takes DEM cases (kind = 'dem') so far; run "
-                          f"this case without mpiexec (its threads use the cores)")
+    if kind not in ("dem", "cfd-dem"):
+        raise ConfigError(f"kind = {kind!r} on {ranks} MPI ranks: the decomposed run takes "
+                          f"kind = 'dem' and 'cfd-dem' cases; run this case without mpiexec")
     if config.contact.collision_model != "soft_sphere":
         raise ConfigError(f"contact.collision_model = {config.contact.collision_model!r} on "
                           f"{ranks} MPI ranks: the decomposed DEM runs 'soft_sphere' only; run "
@@ -141,6 +169,12 @@ def check_ranks(config, ranks):
     if config.output.contact_trace:
         raise ConfigError(f"output.contact_trace on {ranks} MPI ranks: the contact trace "
                           f"follows contacts of one model; run it without mpiexec")
+    if kind == "cfd-dem":
+        refusals = _coupled_on_ranks_refusals(config)
+        if refusals:
+            key, value, allowed = refusals[0]
+            raise ConfigError(f"{key} = {value!r} on {ranks} MPI ranks: allowed {allowed}; "
+                              f"run this case without mpiexec (its threads use the cores)")
 
 
 def build_simulation(config, output_dir, restart=False, progress=True, stream=None,
@@ -163,10 +197,17 @@ def build_simulation(config, output_dir, restart=False, progress=True, stream=No
                                     stream=stream, overwrite=overwrite)
     check_run_directory_once(Path(output_dir), restart, overwrite, comm)
     root = comm is None or comm.rank == 0
-    model, info = build(config, restart, (stream or sys.stderr) if progress and root else None)
-    if ranks > 1:
+    stream = (stream or sys.stderr) if progress and root else None
+    if ranks > 1 and hasattr(config, "fluid"):  # the coupled model on the fluid's blocks
+        model, info = build_coupled(config, prepare_bed=not restart, stream=stream,
+                                    comm=comm, dims=decomposition)
+        info = dict(info, ranks=ranks, decomposition=model.flow.block.decomposition.describe())
+    elif ranks > 1:
+        model, info = build(config, restart, stream)
         model = DistributedDEM(model, comm, dims=decomposition)
         info = dict(info, ranks=ranks, decomposition=model.decomposition.describe())
+    else:
+        model, info = build(config, restart, stream)
     return Simulation(config, output_dir, model, info, restart=restart, progress=progress,
                       stream=stream, overwrite=overwrite)
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import copy
 
 import numpy as np
@@ -120,30 +121,22 @@ def build_coupled(config, prepare_bed=True, stream=None, comm=None, dims=None):
     config = sediment.resolve_config(config)
     mask, snapped, moved = solid_boxes(config, fluid_grid(config)) if config.fluid.solids \
         else (None, [], [])
+    # the fluid first: on ranks a decomposition that the grid cannot take ends the build
+    # here, before the particles are made
+    with _on_ranks_as_config_error(comm):
+        flow = build_flow(config, mask, comm, dims)
     dem, info = build_model(with_solid_walls(config, snapped))
     info["warnings"] = info.get("warnings", []) + list(moved)
     if prepare_bed and config.sediment is not None and config.sediment.bed == "poured":
         info["pour"] = sediment.pour_bed(dem, config.sediment.pour_time, config.fluid.density,
                                          stream)
-    flow = build_flow(config, mask, comm, dims)
     c = config.coupling
     extra = sediment.channel_diagnostics(original) if original.sediment is not None else None
     serial_dem = dem  # the whole particle set on every rank: the advice below reads it
-    if flow.block is not None:
-        dem = DistributedDEM(dem, flow.block.comm, blocks=flow.block)
-    model = CoupledModel(flow, dem, config.fluid.density, config.fluid.dynamic_viscosity,
-                         substeps=c.substeps, mode=c.mode, drag_law=c.drag_law,
-                         pressure_model=config.fluid.pressure_model, mapper=c.mapper,
-                         particle_cell_size=c.particle_cell_size,
-                         min_fluid_fraction=c.min_fluid_fraction,
-                         fixed_particles=c.fixed_particles, exchange=c.exchange,
-                         substep_drag=c.substep_drag,
-                         probes={p.name: p.point for p in config.probes},
-                         parcel_factor=c.parcel_factor, extra_diagnostics=extra,
-                         added_mass=c.added_mass, fluid_stress=c.fluid_stress, lift=c.lift,
-                         history_model=c.history_model, history_capacity=c.history_capacity,
-                         inflow_ramp_time=config.fluid.inflow_ramp_time,
-                         cfl_target=c.cfl_target, cfl_limit=c.cfl_limit)
+    with _on_ranks_as_config_error(comm):
+        if flow.block is not None:
+            dem = DistributedDEM(dem, flow.block.comm, blocks=flow.block)
+        model = _coupled_model(config, flow, dem, extra)
     if config.fluid.initial_velocity is not None:
         u0 = np.asarray(config.fluid.initial_velocity, float)
     elif config.fluid.inflow_ramp_time > 0.0:
@@ -175,3 +168,35 @@ def build_coupled(config, prepare_bed=True, stream=None, comm=None, dims=None):
     info.update({"fluid_dt": model.dt, "fluid_cells": flow.whole_grid.num_cells,
                  "parcel_factor": c.parcel_factor, "body_force": list(flow.body_force)})
     return model, info
+
+
+@contextlib.contextmanager
+def _on_ranks_as_config_error(comm):
+    """On more than one rank, a ValueError of the decomposed engines (a decomposition the
+    grid or the particles cannot take, a setting not run on ranks) becomes a one-line
+    ConfigError naming the rank count; on one process it passes unchanged."""
+    try:
+        yield
+    except ValueError as exc:
+        if comm is None or comm.size == 1:
+            raise
+        raise ConfigError(f"on {comm.size} MPI ranks: {exc}") from None
+
+
+def _coupled_model(config, flow, dem, extra):
+    """The CoupledModel of ``config`` on the built engines (``extra``: the case's extra
+    diagnostics or None)."""
+    c = config.coupling
+    return CoupledModel(flow, dem, config.fluid.density, config.fluid.dynamic_viscosity,
+                        substeps=c.substeps, mode=c.mode, drag_law=c.drag_law,
+                        pressure_model=config.fluid.pressure_model, mapper=c.mapper,
+                        particle_cell_size=c.particle_cell_size,
+                        min_fluid_fraction=c.min_fluid_fraction,
+                        fixed_particles=c.fixed_particles, exchange=c.exchange,
+                        substep_drag=c.substep_drag,
+                        probes={p.name: p.point for p in config.probes},
+                        parcel_factor=c.parcel_factor, extra_diagnostics=extra,
+                        added_mass=c.added_mass, fluid_stress=c.fluid_stress, lift=c.lift,
+                        history_model=c.history_model, history_capacity=c.history_capacity,
+                        inflow_ramp_time=config.fluid.inflow_ramp_time,
+                        cfl_target=c.cfl_target, cfl_limit=c.cfl_limit)

@@ -51,7 +51,6 @@ from grainflow.coupling.dual_grid import SingleGridMapper
 from grainflow.coupling.interpolation import Interpolator
 from grainflow.coupling.void_fraction import VertexDeposition, _cells_serial
 from grainflow.numerics.fields import Field
-from grainflow.parallel.halo import HaloExchange
 
 
 class BlockDeposition:
@@ -158,41 +157,19 @@ class BlockInterpolation:
         self.block = block
         _check_two_cells(block, "interpolation")
         self.grid, _ = block.grown(1)
-        self.exchange = HaloExchange(block.decomposition, block.comm, 2)
         self.interpolator = Interpolator(self.grid, block.local_periodic, wall, parallel)
         # bare arrays (no ghost layer): the block grown by two cells, the box faces bare
         self.bare_grid, _ = block.grown(2)
         self.bare = Interpolator(self.bare_grid, block.local_periodic, wall, parallel)
-        self._keep_bare = (slice(None),) + tuple(
-            slice(0 if (a, 0) in block.interfaces else 2,
-                  n + 4 if (a, 1) in block.interfaces else n + 2)
-            for a, n in enumerate(block.shape))
-        # per axis, the part of the two-layer array kept: both layers across an interface
-        # (the grown cell and its ghost), one at a box face or on a periodic axis held whole
-        self._keep = (slice(None),) + tuple(
-            slice(0 if (a, 0) in block.interfaces else 1,
-                  n + 4 if (a, 1) in block.interfaces else n + 3)
-            for a, n in enumerate(block.shape))
 
     def grown_field(self, field):
-        """The ``Field`` on the grown block (halo 1) of a block ``Field`` whose halo is
-        filled (``GridBlock.fill``): its cells and box-face ghosts, and two layers of the
-        neighbours' cells across each interface (collective)."""
-        data = np.zeros(self.exchange.local_shape(field.components))
-        data[:, 1:-1, 1:-1, 1:-1] = field.data
-        self.exchange.fill(data)
-        return Field(self.grid, field.components, 1, field.name,
-                     np.ascontiguousarray(data[self._keep]))
+        """``GridBlock.grown_field``: the block ``Field`` on the grown block (collective)."""
+        return self.block.grown_field(field)
 
     def grown_bare(self, values):
-        """A bare block cell array ``(m, n_x, n_y, n_z)`` on the block grown by two cells
-        (``bare_grid``): two layers of the neighbours' cells across each interface, nothing
-        at a box face (collective)."""
-        values = np.asarray(values, np.float64)
-        data = np.zeros(self.exchange.local_shape(values.shape[0]))
-        data[:, 2:-2, 2:-2, 2:-2] = values
-        self.exchange.fill(data)
-        return np.ascontiguousarray(data[self._keep_bare])
+        """``GridBlock.grown_bare``: a bare block array on the block grown by two cells
+        (collective)."""
+        return self.block.grown_bare(values)
 
     def __call__(self, field, positions):
         """``field`` at the owned particles' ``positions`` (N, 3) [m]: a block ``Field``

@@ -469,7 +469,9 @@ class CoupledModel:
                 dem.external_force = force
                 dem.step()
             self.timings["dem"] += time.perf_counter() - t0
-        self.fluid_force = np.array(force)  # the kernel reuses its output buffers
+        # the force of the last sub-step, row by row as the particles are now (the DEM
+        # re-sorts, and on ranks migrates, its particles with their external force)
+        self.fluid_force = np.array(force if self.fixed_particles else dem.external_force)
         self.time += self.cycle_dt
         self.fluid_steps += 1
         self._check_fluid()
@@ -508,7 +510,7 @@ class CoupledModel:
         particles = np.sum(p.mass[:, None] * p.velocity, axis=0)
         fluid, particles = self._reduce("sum", fluid), self._reduce("sum", particles)
         pending = 0.0 if self.mode == "one-way" or self.exchange == "implicit" else \
-            self.pending_dt * self.pending_total
+            self.pending_dt * self._reduce("sum", self.pending_total)
         return fluid + particles - pending
 
     def _in_block(self, points):
@@ -544,6 +546,47 @@ class CoupledModel:
     @property
     def particles(self):
         return self.dem.particles
+
+    @property
+    def comm(self):
+        """The ranks' communicator, None on one process."""
+        return None if self.block is None else self.block.comm
+
+    @property
+    def is_root(self):
+        """Whether this rank writes the run folder (always on one process)."""
+        return self.block is None or self.block.is_root
+
+    @property
+    def particle_count(self):
+        """Particles of the whole model (every rank's)."""
+        return self.dem.particles.count if self.block is None else self.dem.particle_count
+
+    def work_per_step(self):
+        """``(particles x sub-steps, "particle-steps")``: the progress rate's unit."""
+        return self.particle_count * self.substeps, "particle-steps"
+
+    def agree(self, flags):
+        """``flags`` (ints) as every rank takes them, the element-wise largest over the
+        ranks (``DistributedDEM.agree``; themselves on one process)."""
+        if self.block is None:
+            return tuple(int(f) for f in flags)
+        return self.dem.agree(flags)
+
+    def run_environment(self):
+        """What versions.json records of a run on ranks (``DistributedDEM
+        .run_environment``: ranks, MPI library, threads per rank, blocks); empty on one
+        process."""
+        return {} if self.block is None else self.dem.run_environment()
+
+    def snapshot_arrays(self):
+        """Every particle's fields ordered by ident (collective on ranks: on the root
+        rank, None on the others)."""
+        if self.block is not None:
+            return self.dem.snapshot_arrays()
+        p = self.dem.particles
+        order = np.argsort(p.ident)
+        return {k: v[order] for k, v in p.arrays().items()}
 
     @property
     def dt(self):
@@ -603,25 +646,58 @@ class CoupledModel:
 
     def fluid_fields(self):
         """Cell fields for the fluid snapshot file: velocity [m/s], pressure [Pa], fluid
-        fraction [-]."""
-        return {"velocity": self.flow.velocity.interior.copy(), "pressure": self.pressure(),
-                "fluid_fraction": self.fluid_fraction.copy()}
+        fraction [-]. On ranks (collective): the whole grid's fields on the root rank, None
+        on the others."""
+        fields = {"velocity": self.flow.velocity.interior.copy(), "pressure": self.pressure(),
+                  "fluid_fraction": self.fluid_fraction.copy()}
+        if self.block is None:
+            return fields
+        whole = {k: self.block.gather(v) for k, v in fields.items()}
+        return whole if self.block.is_root else None
 
     def state_dict(self):
-        """DEM state, fluid state (``fluid.*``) and the coupling's pending exchange."""
-        state = dict(self.dem.state_dict())
-        state.update({f"fluid.{k}": v for k, v in self.flow.state().items()})
-        state.update({"coupling.pending_source": self.pending_source,
-                      "coupling.pending_total": self.pending_total,
-                      "coupling.fluid_fraction": self.fluid_fraction,
-                      "coupling.fluid_force": self.fluid_force,
-                      "coupling.counters": np.array([self.steps, self.cycles,
+        """DEM state, fluid state (``fluid.*``) and the coupling's pending exchange. On
+        ranks (collective): the whole model's state as the serial model holds it (the
+        particles by ident, the fields of the whole grid; ``_coupling_arrays``) on the root
+        rank, None on the others, so that a checkpoint continues on any rank count."""
+        particles = self.dem.state_dict()
+        fluid = self.flow.state()
+        coupling = self._coupling_arrays()
+        if particles is None:  # not the root rank
+            return None
+        state = dict(particles)
+        state.update({f"fluid.{k}": v for k, v in fluid.items()})
+        state.update({f"coupling.{k}": v for k, v in coupling.items()})
+        state.update({"coupling.counters": np.array([self.steps, self.cycles,
                                                      self.fluid_steps]),
                       "coupling.pending_dt": np.array([self.pending_dt]),
                       "coupling.time": np.array([self.time])})
         return state
 
+    def _coupling_arrays(self):
+        """The pending exchange, the fluid fraction and the last fluid force on the
+        particles; on ranks (collective) the whole grid's cell arrays and every particle's
+        force in the order of idents (that of ``DistributedDEM.state_dict``) on the root
+        rank, the pending total summed."""
+        arrays = {"pending_source": self.pending_source, "pending_total": self.pending_total,
+                  "fluid_fraction": self.fluid_fraction, "fluid_force": self.fluid_force}
+        if self.block is None:
+            return arrays
+        block = self.block
+        arrays = {"pending_source": block.gather(self.pending_source),
+                  "fluid_fraction": block.gather(self.fluid_fraction),
+                  "pending_total": block.sum(self.pending_total)}
+        pieces = block.comm.gather((np.array(self.dem.particles.ident), self.fluid_force),
+                                   root=0)
+        if pieces is not None:
+            ident = np.concatenate([piece[0] for piece in pieces])
+            force = np.concatenate([piece[1] for piece in pieces]).reshape(-1, 3)
+            arrays["fluid_force"] = force[np.argsort(ident, kind="stable")]
+        return arrays
+
     def load_state_dict(self, state):
+        """Continue from ``state_dict()`` of any rank count (or of the serial model): on
+        ranks every rank takes its block's cells and its particles' forces by ident."""
         self.dem.load_state_dict(state)
         self.flow.load_state({k[len("fluid."):]: v for k, v in state.items()
                               if k.startswith("fluid.")})
@@ -629,6 +705,16 @@ class CoupledModel:
         self.pending_total = np.array(state["coupling.pending_total"])
         self.fluid_fraction = np.array(state["coupling.fluid_fraction"])
         self.fluid_force = np.array(state["coupling.fluid_force"])
+        if self.block is not None:
+            block = self.block
+            self.pending_source = block.cells(self.pending_source)
+            self.fluid_fraction = block.cells(self.fluid_fraction)
+            if not block.is_root:  # the sum over the ranks is the saved total
+                self.pending_total = np.zeros_like(self.pending_total)
+            ident = np.asarray(state["particles.ident"])
+            order = np.argsort(ident, kind="stable")
+            rows = order[np.searchsorted(ident[order], self.dem.particles.ident)]
+            self.fluid_force = self.fluid_force[rows]
         counters = state["coupling.counters"]
         self.steps = int(counters[0])
         self.cycles = int(counters[1]) if len(counters) > 1 else 1  # older checkpoints

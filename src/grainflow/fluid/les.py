@@ -65,7 +65,7 @@ BACKENDS = choices("les_backend", {
 __all__ = ["strain_rate", "strain_rate_magnitude", "filter_width", "test_filter",
            "smagorinsky_viscosity", "germano_terms", "dynamic_smagorinsky_coefficient",
            "dynamic_smagorinsky_viscosity", "vreman_viscosity", "NoModel", "Smagorinsky",
-           "Vreman", "DynamicSmagorinsky",
+           "Vreman", "DynamicSmagorinsky", "BlockDynamicSmagorinsky",
            "LES_MODELS", "make_les_model"]
 
 
@@ -475,6 +475,70 @@ class DynamicSmagorinsky:
         return dynamic_smagorinsky_viscosity(velocity_field, grid, periodic, self.clip,
                                              self.test_filter_ratio, self.average_axes,
                                              self.backend, self.filter_axes)
+
+
+class BlockDynamicSmagorinsky:
+    """The dynamic model (``DynamicSmagorinsky``) on one rank's block of a decomposed grid
+    (``parallel.blocks.GridBlock``): the same ``nu_t`` on the block's cells as the model
+    gives them on the undivided grid, to round-off.
+
+    The model's stencil reaches two cells: ``|S| S_ij`` and ``<u>`` of a neighbour cell
+    are test-filtered, and their gradients read the next cell. The terms ``L^d:M^d``,
+    ``M^d:M^d`` and ``|S|`` are therefore computed on the block grown by one cell across
+    each interface, from a velocity field with two layers of the neighbours' cells
+    (``GridBlock.grown_field``); the grown layer's own values, which see the grid's end
+    there, are dropped. The averages over ``average_axes`` are sums over the ranks
+    (``GridBlock.axes_sum``), and the safe denominator is ``tiny`` times the largest
+    ``<M:M>_h`` of all ranks, as on the whole grid. Kernels: ``les_kernels`` (the numba
+    backend).
+
+    Parameters
+    ----------
+    model : DynamicSmagorinsky
+        The model's settings (clip, test-filter ratio, average and filter axes).
+    block : parallel.blocks.GridBlock
+    """
+
+    #: the safe denominator's fraction of the largest <M:M>_h (``dynamic_smagorinsky_
+    #: coefficient``'s default)
+    TINY = 1e-12
+
+    def __init__(self, model, block):
+        if model.backend != "numba":
+            raise ValueError(f"les backend = {model.backend!r} on {block.size} ranks: "
+                             f"allowed 'numba' (the decomposed dynamic model runs the "
+                             f"compiled kernels)")
+        self.model, self.block = model, block
+        filtered = model.filter_axes
+        self.grown_grid, self.inner = block.grown(1)
+        periodic = block.local_periodic
+        self.grown_geometry = les_kernels.geometry(self.grown_grid, periodic, filtered)
+        self.geometry = les_kernels.geometry(block.grid, periodic, filtered)
+        self.ratio = effective_ratio(model.test_filter_ratio, filtered)
+        self.clip = _clip(model.clip)
+        self.axes = _axes(model.average_axes)
+        self.volumes = block.grid.cell_volumes
+        self.volume_sums = block.axes_sum(self.volumes, self.axes) if self.axes else None
+
+    def _average(self, values):
+        """The volume-weighted mean over ``average_axes`` of the whole grid, on the block's
+        cells (collective)."""
+        mean = self.block.axes_sum(values * self.volumes, self.axes) / self.volume_sums
+        return np.ascontiguousarray(np.broadcast_to(mean, self.geometry.shape))
+
+    def viscosity(self, velocity_field, grid=None, periodic=_NO_PERIODIC):
+        """``nu_t = C Delta^2 |S|`` [m^2/s] on the block's cells ``(n_x, n_y, n_z)`` from
+        the block's velocity ``Field`` with its halo filled (``GridBlock.fill``;
+        collective). ``grid`` and ``periodic`` are the block's and are not used."""
+        grown = self.block.grown_field(velocity_field)
+        terms = les_kernels.dynamic_terms(grown, self.grown_geometry, self.ratio)
+        num, den, smag = (np.ascontiguousarray(t[self.inner]) for t in terms)
+        if self.axes:
+            num, den = self._average(num), self._average(den)
+        largest = self.block.max(float(np.max(den)) if den.size else 0.0)
+        floor = les_kernels.denominator_floor(largest, self.TINY)
+        return les_kernels.dynamic_from_terms(num, den, smag, self.geometry, self.clip,
+                                              floor, want_coefficient=False)[1]
 
 
 LES_MODELS = family("les_model")

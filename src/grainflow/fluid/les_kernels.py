@@ -43,7 +43,8 @@ from numba import get_num_threads, njit, prange
 
 from grainflow.numerics.compile import parallel_and_serial, runs_parallel
 
-__all__ = ["geometry", "smagorinsky", "dynamic", "dynamic_terms"]
+__all__ = ["geometry", "smagorinsky", "dynamic", "dynamic_terms", "dynamic_from_terms",
+           "denominator_floor"]
 
 
 # --------------------------------------------------------------------------- geometry
@@ -560,8 +561,20 @@ def dynamic(velocity_field, geo, clip, ratio, axes, tiny=1e-12, want_coefficient
             np.sum(num * w, axis=axes, keepdims=True) / wsum, geo.shape))
         den = np.ascontiguousarray(np.broadcast_to(
             np.sum(den * w, axis=axes, keepdims=True) / wsum, geo.shape))
-    floor = max(float(tiny) * float(np.max(den)), np.finfo(np.float64).tiny) \
-        if den.size else 0.0
+    floor = denominator_floor(float(np.max(den)) if den.size else 0.0, tiny)
+    return dynamic_from_terms(num, den, smag, geo, clip, floor, want_coefficient)
+
+
+def denominator_floor(largest, tiny=1e-12):
+    """The safe denominator of the dynamic coefficient: ``tiny`` times the largest
+    ``<M:M>_h`` of the grid (``largest``), at least the smallest positive double."""
+    return max(float(tiny) * float(largest), np.finfo(np.float64).tiny)
+
+
+def dynamic_from_terms(num, den, smag, geo, clip, floor, want_coefficient=True):
+    """``(C, nu_t)`` from the averaged ``L^d:M^d`` (``num``) and ``M^d:M^d`` (``den``) and
+    ``|S|`` (``smag``), each ``geo.shape``: ``C = num / den`` where ``den > floor`` (else
+    0), clipped to ``clip``, and ``nu_t = C Delta^2 |S|`` [m^2/s]."""
     lo, hi = (0.0, 0.0) if clip is None else (float(clip[0]), float(clip[1]))
     serial, chunks = _chunks(geo)
     coef = np.empty(geo.shape) if want_coefficient else geo.work("coef", geo.shape)

@@ -110,8 +110,9 @@ The face fluid fraction across an interface is the harmonic mean with the neighb
 solver's format on the root rank, and ``load_state`` takes it on every rank, so a checkpoint
 continues on any rank count or on one process. The decomposed solver runs the
 incompressible and the VANS equations (models A and B) with no-model, Smagorinsky (no van
-Driest damping) or Vreman subgrid viscosity; solid obstacles and the dynamic model are
-refused with one line (``_check_block_options``). Tests: ``tests/mpi/check_flow.py`` (a
+Driest damping), Vreman or dynamic Smagorinsky subgrid viscosity (the dynamic model on the
+block grown by a cell, ``les.BlockDynamicSmagorinsky``); solid obstacles are refused with
+one line (``_check_block_options``). Tests: ``tests/mpi/check_flow.py`` (a
 channel, a duct and a VANS duct on 1-4 ranks against the serial solver, the checkpoint
 continued on another rank count).
 
@@ -126,7 +127,8 @@ import time
 import numpy as np
 
 from grainflow.fluid import kernels
-from grainflow.fluid.les import NoModel, Smagorinsky, Vreman, make_les_model
+from grainflow.fluid.les import BlockDynamicSmagorinsky, DynamicSmagorinsky, NoModel, \
+    Smagorinsky, Vreman, make_les_model
 from grainflow.fluid.projection import Projection, pressure_conditions, velocity_conditions
 from grainflow.numerics.blocked import BlockedCells
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSlip, Inflow, \
@@ -160,8 +162,9 @@ def choose_implicit_axis(grid, periodic, time_scheme, choice):
     return choice
 
 
-#: subgrid models a decomposed solver runs (their viscosity needs only the velocity halo)
-BLOCK_LES_MODELS = ("none", "smagorinsky", "vreman")
+#: subgrid models a decomposed solver runs (the first three need only the velocity halo;
+#: the dynamic model runs on the grown block, ``les.BlockDynamicSmagorinsky``)
+BLOCK_LES_MODELS = ("none", "smagorinsky", "vreman", "dynamic-smagorinsky")
 
 
 def _check_block_options(block, grid, blocked, les, les_options, pressure_method):
@@ -175,12 +178,10 @@ def _check_block_options(block, grid, blocked, les, les_options, pressure_method
     if les is None or isinstance(les, str):
         name = les or "none"
     else:
-        name = {NoModel: "none", Smagorinsky: "smagorinsky", Vreman: "vreman"}.get(
-            type(les), type(les).__name__)
+        name = {NoModel: "none", Smagorinsky: "smagorinsky", Vreman: "vreman",
+                DynamicSmagorinsky: "dynamic-smagorinsky"}.get(type(les), type(les).__name__)
     if name not in BLOCK_LES_MODELS:
-        raise ValueError(f"les = {name!r} on {block.size} ranks: allowed {BLOCK_LES_MODELS} "
-                         f"(the dynamic model's test filter and plane averages are not "
-                         f"decomposed)")
+        raise ValueError(f"les = {name!r} on {block.size} ranks: allowed {BLOCK_LES_MODELS}")
     if (les_options or {}).get("van_driest_a_plus") is not None or \
             getattr(les, "a_plus", None) is not None:
         raise ValueError(f"van_driest_a_plus on {block.size} ranks: the damping needs every "
@@ -314,6 +315,8 @@ class FlowSolver:
                                                                          **(les_options or {}))
         else:
             self.les = les
+        if block is not None and isinstance(self.les, DynamicSmagorinsky):
+            self.les = BlockDynamicSmagorinsky(self.les, block)
         if self.blocked is not None and getattr(self.les, "a_plus", None) is not None:
             raise ValueError("les = smagorinsky with van Driest damping (van_driest_a_plus) "
                              "and solid obstacles (fluid.solids): the damping needs the "

@@ -28,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from grainflow.numerics.boundaries import fill_halo
+from grainflow.numerics.fields import Field
 from grainflow.numerics.grids import StructuredGrid
 from grainflow.parallel.communicator import SerialCommunicator, global_max, global_min, \
     global_sum
@@ -148,6 +149,8 @@ class GridBlock:
         self.grid = BlockGrid.of(grid, self.block, self.interfaces, self.periodic)
         self._face_geometry = [block_axis_geometry(grid.faces[a], self.periodic[a],
                                                    *self.block[a]) for a in range(3)]
+        self._exchange2 = None  # two ghost layers (``grown_field``, ``grown_bare``)
+        self._grown = {}
 
     def grown(self, cells):
         """``(grid, inner)``: the block grown by ``cells`` (1 or 2) across each interface
@@ -155,12 +158,57 @@ class GridBlock:
         out of its block between rebuilds; two cells for the samples of a bare cell array,
         which has no ghost layer to bracket such a particle with), and the slices of the
         block's own cells within it."""
+        if cells in self._grown:
+            return self._grown[cells]
         ranges = tuple((lo - cells * ((a, 0) in self.interfaces),
                         hi + cells * ((a, 1) in self.interfaces))
                        for a, (lo, hi) in enumerate(self.block))
         inner = tuple(slice(lo - glo, hi - glo) for (lo, hi), (glo, _)
                       in zip(self.block, ranges))
-        return BlockGrid.of(self.whole, ranges, self.interfaces, self.periodic), inner
+        self._grown[cells] = (BlockGrid.of(self.whole, ranges, self.interfaces,
+                                           self.periodic), inner)
+        return self._grown[cells]
+
+    def _two_layer_exchange(self):
+        """The halo exchange of two ghost layers (made at the first use)."""
+        if self._exchange2 is None:
+            self._exchange2 = HaloExchange(self.decomposition, self.comm, 2)
+            n = self.shape
+            # per axis, the part of a two-layer array that is kept: both layers across an
+            # interface (the grown cell and its ghost), one at a box face or on a periodic
+            # axis held whole (the field's own ghost) ...
+            self._keep_field = (slice(None),) + tuple(
+                slice(0 if (a, 0) in self.interfaces else 1,
+                      n[a] + 4 if (a, 1) in self.interfaces else n[a] + 3) for a in range(3))
+            # ... and for a bare cell array, both layers across an interface, none elsewhere
+            self._keep_bare = (slice(None),) + tuple(
+                slice(0 if (a, 0) in self.interfaces else 2,
+                      n[a] + 4 if (a, 1) in self.interfaces else n[a] + 2) for a in range(3))
+        return self._exchange2
+
+    def grown_field(self, field):
+        """The ``Field`` on the block grown by one cell (``grown(1)``, halo 1) of a block
+        ``Field`` whose halo is filled (``fill``): its cells and box-face ghosts, and two
+        layers of the neighbours' cells across each interface, edges and corners included
+        (collective). A stencil that reaches two cells gives, on the block's own cells, the
+        values of the undivided grid."""
+        exchange = self._two_layer_exchange()
+        data = np.zeros(exchange.local_shape(field.components))
+        data[:, 1:-1, 1:-1, 1:-1] = field.data
+        exchange.fill(data)
+        return Field(self.grown(1)[0], field.components, 1, field.name,
+                     np.ascontiguousarray(data[self._keep_field]))
+
+    def grown_bare(self, values):
+        """A bare block cell array ``(m, n_x, n_y, n_z)`` on the block grown by two cells
+        (``grown(2)``): two layers of the neighbours' cells across each interface, nothing
+        at a box face (collective)."""
+        exchange = self._two_layer_exchange()
+        values = np.asarray(values, np.float64)
+        data = np.zeros(exchange.local_shape(values.shape[0]))
+        data[:, 2:-2, 2:-2, 2:-2] = values
+        exchange.fill(data)
+        return np.ascontiguousarray(data[self._keep_bare])
 
     @property
     def size(self):
@@ -226,6 +274,24 @@ class GridBlock:
         lo, hi = self.block[axis]
         whole[..., lo:hi] = local
         return self.sum(whole)
+
+    def axes_sum(self, values, axes):
+        """Sums over ``axes`` of the whole grid of a block field ``(..., n_x, n_y, n_z)``:
+        ``(..., m_x, m_y, m_z)`` with ``m = 1`` along ``axes`` and this block's cells along
+        the others, the same on every rank sharing those cells (collective)."""
+        values = np.asarray(values, np.float64)
+        nd = values.ndim - 3
+        axes = tuple(sorted(int(a) for a in axes))
+        local = np.sum(values, axis=tuple(nd + a for a in axes), keepdims=True)
+        shape = list(local.shape)
+        cut = [slice(None)] * values.ndim
+        for a in range(3):
+            if a not in axes:
+                shape[nd + a] = self.whole.shape[a]
+                cut[nd + a] = slice(*self.block[a])
+        whole = np.zeros(shape)
+        whole[tuple(cut)] = local
+        return self.sum(whole)[tuple(cut)]
 
     def cells(self, whole_values):
         """This block's part ``(..., n_x, n_y, n_z)`` of a whole-grid cell array."""

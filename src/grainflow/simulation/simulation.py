@@ -266,9 +266,10 @@ class Simulation:
         flow = getattr(self.model, "flow", None)
         particles = getattr(self.model, "particles", None)
         self.has_particles = particles is not None or hasattr(self.model, "snapshot_arrays")
+        #: the whole domain's fluid grid (on ranks the solver steps a block of it)
+        self.fluid_grid = None if flow is None else getattr(flow, "whole_grid", flow.grid)
         self.fingerprint = case_fingerprint(tomllib.loads(self.resolved_toml),
-                                            self._particle_count(),
-                                            flow.grid if flow is not None else None)
+                                            self._particle_count(), self.fluid_grid)
         self.checkpoint_path = self.output / "checkpoint.npz"
         self.checkpoint_time = None  # simulated time of the last good checkpoint
         if restart:
@@ -277,8 +278,10 @@ class Simulation:
             if existing_run_files(self.output):
                 clear_run(self.output)  # overwrite: the old run's files, nothing else
             prepare_run_directory(self.output, self.resolved_toml)
-        if self.root and hasattr(self.model, "run_environment"):
-            self._record_environment(self.model.run_environment())
+        environment = self.model.run_environment() \
+            if hasattr(self.model, "run_environment") else {}
+        if self.root and environment:
+            self._record_environment(environment)
         out = config.output
         self.variable_dt = bool(getattr(self.model, "variable_dt", False))
         self.rows_at_ends = bool(getattr(out, "timeseries_at_ends", True))
@@ -306,9 +309,13 @@ class Simulation:
             self.every_snapshot = 0
         elif self.root:
             self.snapshots = SnapshotWriter(self.output, metadata=metadata)
+        #: fluid snapshots: every rank of a decomposed model takes part (the fields are
+        #: gathered), the root writes them (``fields``)
+        self.snapshot_fields = hasattr(self.model, "fluid_fields") and \
+            bool(config.fluid.snapshot_fields)
         self.fields = None
-        if hasattr(self.model, "fluid_fields") and config.fluid.snapshot_fields and self.root:
-            self.fields = FieldWriter(self.output, self.model.flow.grid, metadata=metadata)
+        if self.snapshot_fields and self.root:
+            self.fields = FieldWriter(self.output, self.fluid_grid, metadata=metadata)
         self.timeseries = None
         if self.root:
             self.timeseries = TimeSeriesWriter(self.output / "timeseries.csv",
@@ -430,8 +437,10 @@ class Simulation:
                                      {k: arrays[k] for k in ("position", "velocity",
                                                              "angular_velocity", "radius",
                                                              "material", "ident")})
-        if self.fields is not None:
-            self.fields.write(self.model.time, self.model.step_count, self.model.fluid_fields())
+        if self.snapshot_fields:
+            fields = self.model.fluid_fields()  # collective for a decomposed model
+            if self.fields is not None:
+                self.fields.write(self.model.time, self.model.step_count, fields)
 
     def write_checkpoint(self, path=None):
         state = self.model.state_dict()  # collective for a decomposed model
