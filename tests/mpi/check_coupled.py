@@ -4,8 +4,9 @@ comm=...)``: the fluid on its blocks, the particles of each block, the coupling 
 the fluid's implicit axis whole.
 
 The case is the default bubbling bed (3000 beads in air, full coupling, implicit exchange,
-10 particle sub-steps per fluid step, the inflow ramped up, pressure probes) without a
-subgrid model (the dynamic model is not decomposed), its beads on a touching FCC lattice (so
+10 particle sub-steps per fluid step, the inflow ramped up, pressure probes) in two variants
+(``VARIANTS``: no subgrid model and the drag law at every sub-step; the case's dynamic
+Smagorinsky model and the frozen sub-step drag), its beads on a touching FCC lattice (so
 that contacts act from the first step, 4.4 per bead) and the inflow raised to 4 m/s so that
 the bed moves within the few steps run, the pressure solved to a relative residual of 1e-10
 (the case's 1e-6 would set the differences); STEPS coupled steps from that start. Compared with the serial
@@ -28,9 +29,14 @@ from grainflow.parallel.decomposition import all_dims
 from _guard import run_checked  # tests/mpi/_guard.py
 
 STEPS = 20
-OVERRIDES = ["fluid.les=none", "fluid.inflow_velocity=[0.0, 4.0, 0.0]",
+OVERRIDES = ["fluid.inflow_velocity=[0.0, 4.0, 0.0]",
              "fluid.inflow_ramp_time=0.002", "particles.insert.0.method=fcc",
              "particles.insert.0.spacing=1.0", "fluid.pressure_tolerance=1e-10"]
+#: the variants: no subgrid model with the drag law at every sub-step; the case's dynamic
+#: Smagorinsky model with the frozen sub-step drag (its per-particle state migrating with the
+#: particles, ``DistributedDEM.carried``)
+VARIANTS = {"resample": ["fluid.les=none"],
+            "frozen-dynamic": ["coupling.substep_drag=frozen"]}
 #: bounds: measured at most 4.1e-15 m, 6.3e-12 m/s and 1.0e-11 (fluid velocity and pressure,
 #: relative) on 2-4 ranks with the pressure solved to 1e-10; 10 x those
 POSITION_BOUND = 4.1e-14
@@ -46,7 +52,23 @@ SOLVER_COLUMNS = ("pressure_iterations", "max_continuity_residual")
 def main():
     comm = MPICommunicator()
     quick = "--quick" in sys.argv
-    config = load_case("bubbling-bed", OVERRIDES)
+    cases, worst = 0, [0.0, 0.0, 0.0, 0.0]
+    for name, overrides in VARIANTS.items():
+        count, errors = check(comm, load_case("bubbling-bed", OVERRIDES + overrides), quick)
+        cases += count
+        if comm.rank == 0:
+            print(f"{name}: {count} decompositions, position {errors[0]:.3g} m, velocity "
+                  f"{errors[1]:.3g} m/s, fluid {errors[2]:.3g}, diagnostics {errors[3]:.3g}")
+            worst = [max(w, e) for w, e in zip(worst, errors)]
+    if comm.rank == 0:
+        print(f"ok {cases} max position {worst[0]:.3g} m, velocity {worst[1]:.3g} m/s, "
+              f"fluid {worst[2]:.3g}, diagnostics {worst[3]:.3g}")
+    return 0
+
+
+def check(comm, config, quick):
+    """Every allowed decomposition of the ranks against the serial model of ``config``:
+    ``(decompositions run, [position, velocity, fluid, diagnostics] differences)``."""
     serial, _ = build_coupled(config)
     serial.run(STEPS)
     p = serial.particles
@@ -96,10 +118,7 @@ def main():
         cases += 1
         if quick:
             break
-    if comm.rank == 0:
-        print(f"ok {cases} max position {worst[0]:.3g} m, velocity {worst[1]:.3g} m/s, "
-              f"fluid {worst[2]:.3g}, diagnostics {worst[3]:.3g}")
-    return 0
+    return cases, worst
 
 
 if __name__ == "__main__":

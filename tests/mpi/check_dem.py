@@ -6,7 +6,9 @@ the blocks of a stretched fluid grid over the box (``blocks=``, a rank owning th
 of its fluid block), and on fluid blocks stacked up the box so that the upper ranks hold no
 particle, with a checkpoint half way (``state_dict``, the serial model's format) from which
 a model built anew continues. Half way, every ghost's path length (the skipped contact
-tests' measure) must equal its owner's.
+tests' measure) must equal its owner's, and every owned particle must hold the row of
+``DistributedDEM.carried`` tagged with its ident at the start (rows that follow the
+particles through the migrations).
 
 After STEPS steps every particle's position and velocity is compared with the serial run's
 (by ident); the two differ only by the order of the force sums, amplified by the bed's
@@ -63,6 +65,21 @@ def check_ghost_paths(dem, comm):
             if value != owner[i]:
                 raise AssertionError(f"ghost {i}: path length {value!r} m, its owner's "
                                      f"{owner[i]!r} m")
+
+
+def tag_rows(dem):
+    """Give every owned particle a row of ``DistributedDEM.carried`` made from its ident."""
+    ident = dem.particles.ident.astype(np.float64)
+    dem.carried["tag"] = np.stack([ident, -2.0 * ident], axis=1)
+
+
+def check_tags(dem, label):
+    """After the migrations every owned particle still holds the row made from its ident
+    (``carried`` follows the particles; the coupling's frozen sub-step state rides on it)."""
+    tag, ident = dem.carried["tag"], dem.particles.ident.astype(np.float64)
+    if tag.shape != (dem.owned_count, 2) or not np.array_equal(tag[:, 0], ident) or \
+            not np.array_equal(tag[:, 1], -2.0 * ident):
+        raise AssertionError(f"{label}: the carried rows do not follow their particles")
 
 
 def fluid_grid(model):
@@ -122,9 +139,11 @@ def main():
         dem = distributed(perturbed_model(), comm, dims, fluid)
         if dem.decomposition.dims != tuple(dims):
             raise AssertionError(f"dims {dims} not taken")
+        tag_rows(dem)
         for _ in range(STEPS // 2):
             dem.step()
         migrated = int(sum(comm.allgather(dem.migrations)))
+        check_tags(dem, f"dims {dims} fluid {fluid}")
         check_ghost_paths(dem, comm)
         check_owned_in_fluid_block(dem, f"dims {dims} fluid {fluid}")
         # a checkpoint half way (the serial model's state, on the root rank), continued by

@@ -12,6 +12,7 @@ import shutil
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 pytest.importorskip("mpi4py", reason="MPI tests need the mpi extra: pip install "
@@ -145,12 +146,72 @@ def test_mpiexec_run_and_restart_on_another_rank_count(tmp_path):
         or "Open MPI" in versions["mpi_library"]
 
 
+def last_snapshot(path):
+    """``(time, {name: array})`` of the last snapshot of an HDF5 snapshot file."""
+    h5py = pytest.importorskip("h5py")
+    with h5py.File(path, "r") as handle:
+        group = handle["snapshots"]
+        last = group[sorted(group)[-1]]
+        return float(last.attrs["time"]), {k: last[k][()] for k in last}
+
+
+#: coupled run through the command line: the pressure solved to 1e-10 so that the ranks and
+#: the serial run differ by round-off
+COUPLED_RUN = ["run", "bubbling-bed", "--set", "time.end_time=0.01", "--set",
+               "fluid.pressure_tolerance=1e-10", "--set", "output.timeseries_interval=0.001",
+               "--quiet"]
+
+
+def test_mpiexec_coupled_run_and_restart_on_another_rank_count(tmp_path):
+    """``mpiexec -n 2 grainflow run bubbling-bed`` (the default case: dynamic Smagorinsky,
+    the inflow ramped up) stopped half way and continued by ``mpiexec -n 3 ... --restart``
+    against the serial run: the time series (measured at most 1.5e-12 of a column's largest
+    value, a vector's components scaled by their largest), the last particle snapshot
+    (by ident; measured 3.8e-13 relative, the velocities) and fluid snapshot (fields of the
+    whole grid; measured 5.6e-11, the fluid velocity, set by the pressure tolerance), each
+    bound 10 x the measured; versions.json with the ranks and blocks. Solver columns (iterations, continuity residual) and the rebuild
+    count (the restarted ranks build their lists afresh) are not compared."""
+    serial = run_cli(1, *COUPLED_RUN, "--output", "serial", cwd=tmp_path)
+    assert serial.returncode == 0, serial.stderr
+    first = run_cli(2, *COUPLED_RUN, "--stop-time", "0.005", "--output", "ranks", cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    assert first.stdout.count("grainflow: bubbling-bed stopped") == 1
+    second = run_cli(3, "run", "--output", "ranks", "--restart", "--quiet", cwd=tmp_path)
+    assert second.returncode == 0, second.stderr
+    a, b = rows(tmp_path / "serial" / "timeseries.csv"), rows(tmp_path / "ranks" /
+                                                             "timeseries.csv")
+    assert a["step"] == b["step"] and a["step"][-1] == 50
+    for key in a:
+        if key in ("pressure_iterations", "max_continuity_residual", "neighbor_rebuilds"):
+            continue
+        group = [k for k in a if k[:-1] == key[:-1]] if key[-2:] in ("_x", "_y", "_z") \
+            else [key]
+        scale = max(abs(v) for k in group for v in a[k]) or 1.0
+        assert max(abs(x - y) for x, y in zip(a[key], b[key])) <= 1.5e-11 * scale, key
+    for name, fields, bound in (("particles.h5", ("position", "velocity"), 3.8e-12),
+                                ("fluid.h5", ("velocity", "pressure", "fluid_fraction"),
+                                 5.6e-10)):
+        (t_a, ref), (t_b, got) = (last_snapshot(tmp_path / run / name)
+                                  for run in ("serial", "ranks"))
+        assert t_a == pytest.approx(0.01) and t_b == pytest.approx(0.01)
+        if "ident" in ref:
+            assert np.array_equal(ref["ident"], got["ident"])
+        for key in fields:
+            assert got[key].shape == ref[key].shape
+            assert np.abs(got[key] - ref[key]).max() <= bound * np.abs(ref[key]).max(), key
+    versions = json.loads((tmp_path / "ranks" / "versions.json").read_text())
+    assert versions["ranks"] == 3 and versions["decomposition"] == "3,1,1"
+
+
 def test_mpiexec_refuses_what_it_cannot_run(tmp_path):
-    coupled = run_cli(2, "run", "bubbling-bed", "--smoke", "--output", "c", cwd=tmp_path)
+    coupled = run_cli(2, "run", "sediment-channel", "--smoke", "--output", "c", cwd=tmp_path)
     assert coupled.returncode == 2
-    assert coupled.stderr.count("grainflow: configuration error: kind = 'cfd-dem' on 2 MPI "
-                                "ranks") == 1
+    assert coupled.stderr.count("grainflow: configuration error: coupling.mapper = 'dual' "
+                                "on 2 MPI ranks") == 1
     assert "Traceback" not in coupled.stderr
+    narrow = run_cli(2, "run", "bubbling-bed", "--decomposition", "1,2,1", "--smoke",
+                     "--output", "n", cwd=tmp_path)
+    assert narrow.returncode == 2 and narrow.stderr.count("implicit axis") == 1
     blocks = run_cli(2, "run", "fcc-bed", "--decomposition", "2,2,1", "--smoke",
                      "--output", "b", cwd=tmp_path)
     assert blocks.returncode == 2 and "makes 4 blocks for 2 ranks" in blocks.stderr

@@ -143,9 +143,6 @@ def _check_ranks(model, mapper, extra_diagnostics):
     if model.point_forces is not None:
         raise ValueError(f"point forces (added mass, fluid stress, lift, history) on {ranks} "
                          f"ranks: not decomposed; run on one process")
-    if model.frozen:
-        raise ValueError(f"coupling.substep_drag = 'frozen' on {ranks} ranks: allowed "
-                         f"'resample' (the frozen state does not migrate between ranks)")
     if extra_diagnostics is not None:
         raise ValueError(f"a case's extra diagnostics on {ranks} ranks: not decomposed; run "
                          f"on one process")

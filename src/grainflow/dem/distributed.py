@@ -189,6 +189,9 @@ class DistributedDEM:
         self.particle_count = model.particles.count
         #: the coupling's force on the owned particles (``external_force``), or None
         self._external = None
+        #: per-particle arrays of the owned rows that follow their particles through the
+        #: migrations (``DEMModel.carried``: the coupling's frozen sub-step state)
+        self.carried = {}
         self._start_from(model)
 
     def _start_from(self, model):
@@ -383,7 +386,8 @@ class DistributedDEM:
             involved = np.isin(keys[:, 0], ids) | np.isin(keys[:, 1], ids)
             outgoing[q] = (_take(arrays, leaving), walls[leaving],
                            (keys[involved], springs[involved]),
-                           None if external is None else external[leaving])
+                           None if external is None else external[leaving],
+                           {key: values[leaving] for key, values in self.carried.items()})
         incoming = comm.alltoall(outgoing)
         stay = owner == self.rank
         self.migrations += int(np.count_nonzero(~stay))
@@ -395,9 +399,13 @@ class DistributedDEM:
         wall_history = np.concatenate(wall_pieces)[order]
         record_keys = [keys] + [piece[2][0] for piece in incoming if piece is not None]
         record_springs = [springs] + [piece[2][1] for piece in incoming if piece is not None]
+        arriving = [piece for piece in incoming if piece is not None]
         if external is not None:  # the coupling's force follows its particle
             self._external = np.concatenate(
-                [external[stay]] + [piece[3] for piece in incoming if piece is not None])[order]
+                [external[stay]] + [piece[3] for piece in arriving])[order]
+        for key, values in self.carried.items():
+            self.carried[key] = np.ascontiguousarray(np.concatenate(
+                [values[stay]] + [piece[4][key] for piece in arriving])[order])
         self._build(owned, wall_history, (np.concatenate(record_keys),
                                           np.concatenate(record_springs)))
         self._apply_external()
