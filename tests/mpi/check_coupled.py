@@ -18,6 +18,7 @@ diagnostics <e>".
 """
 
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -28,23 +29,50 @@ from grainflow.parallel.decomposition import all_dims
 
 from _guard import run_checked  # tests/mpi/_guard.py
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: the shared helpers
+from sediment_helpers import small_channel  # noqa: E402
+
 STEPS = 20
 OVERRIDES = ["fluid.inflow_velocity=[0.0, 4.0, 0.0]",
              "fluid.inflow_ramp_time=0.002", "particles.insert.0.method=fcc",
              "particles.insert.0.spacing=1.0", "fluid.pressure_tolerance=1e-10"]
+
+
+def bubbling_bed(*overrides):
+    return load_case("bubbling-bed", OVERRIDES + list(overrides))
+
+
+def sediment_channel():
+    """The scaled-down sediment channel of the sediment tests (``tests/sediment_helpers``:
+    800 grains, x and z periodic, wall below, dual grid) with the dynamic model and elastic
+    contacts: its randomly placed grains touch anew at every step, and with the case's
+    dashpot (e = 0.01) a contact that begins one step apart on the ranks and in the serial
+    run (a round-off difference of its gap) jumps the velocities by the dashpot's impulse
+    (measured: 1.3e-7 m/s after 10 steps, from 1e-12); without a dashpot the force begins
+    at zero and the runs stay within round-off (time.dt halved for the undamped t_c / 10)."""
+    return small_channel(overrides=["fluid.les=dynamic-smagorinsky",
+                                    "fluid.pressure_tolerance=1e-10",
+                                    "contact.restitution_coefficient=1.0", "time.dt=8e-6"])
+
+
 #: the variants: no subgrid model with the drag law at every sub-step; the case's dynamic
 #: Smagorinsky model with the frozen sub-step drag (its per-particle state migrating with the
-#: particles, ``DistributedDEM.carried``)
-VARIANTS = {"resample": ["fluid.les=none"],
-            "frozen-dynamic": ["coupling.substep_drag=frozen"]}
-#: bounds: measured at most 4.1e-15 m, 6.3e-12 m/s and 1.0e-11 (fluid velocity and pressure,
-#: relative) on 2-4 ranks with the pressure solved to 1e-10; 10 x those
-POSITION_BOUND = 4.1e-14
-VELOCITY_BOUND = 6.3e-11
-FLUID_BOUND = 1.0e-10
-#: diagnostics, relative to their largest value (a vector's components: the largest of
-#: them): measured at most 6.8e-12; 10 x
-DIAGNOSTICS_BOUND = 6.8e-11
+#: particles, ``DistributedDEM.carried``); the dual grid (``BlockDualGridMapper``); the
+#: sediment channel (dual grid, periodic axes split, its q* and u_b summed over the ranks)
+VARIANTS = {"resample": lambda: bubbling_bed("fluid.les=none"),
+            "frozen-dynamic": lambda: bubbling_bed("coupling.substep_drag=frozen"),
+            "dual-grid": lambda: bubbling_bed("fluid.les=none", "coupling.mapper=dual"),
+            "sediment": sediment_channel}
+#: bounds (position [m], velocity [m/s], fluid velocity and pressure relative to their
+#: largest value, diagnostics relative to their largest value (a vector's components: the
+#: largest of them)): the bubbling-bed variants measured at most 4.1e-15 m, 6.3e-12 m/s,
+#: 1.0e-11 and 6.8e-12 on 2-4 ranks with the pressure solved to 1e-10; 10 x those
+BED_BOUNDS = (4.1e-14, 6.3e-11, 1.0e-10, 6.8e-11)
+#: the sediment channel measured at most 2.9e-15 m, 7.9e-12 m/s, 1.2e-10 (the dynamic
+#: model's fluid) and 5.6e-10 (the largest overlap: 7e-4 of a diameter, so a round-off
+#: difference of a position is a larger part of it) on 2-3 ranks; 10 x those
+SEDIMENT_BOUNDS = (2.9e-14, 7.9e-11, 1.2e-9, 5.6e-9)
+BOUNDS = {"sediment": SEDIMENT_BOUNDS}
 #: diagnostics set by how far each pressure solver went below its tolerance, not compared
 SOLVER_COLUMNS = ("pressure_iterations", "max_continuity_residual")
 
@@ -53,8 +81,8 @@ def main():
     comm = MPICommunicator()
     quick = "--quick" in sys.argv
     cases, worst = 0, [0.0, 0.0, 0.0, 0.0]
-    for name, overrides in VARIANTS.items():
-        count, errors = check(comm, load_case("bubbling-bed", OVERRIDES + overrides), quick)
+    for name, config in VARIANTS.items():
+        count, errors = check(comm, config(), quick, BOUNDS.get(name, BED_BOUNDS))
         cases += count
         if comm.rank == 0:
             print(f"{name}: {count} decompositions, position {errors[0]:.3g} m, velocity "
@@ -66,9 +94,11 @@ def main():
     return 0
 
 
-def check(comm, config, quick):
-    """Every allowed decomposition of the ranks against the serial model of ``config``:
-    ``(decompositions run, [position, velocity, fluid, diagnostics] differences)``."""
+def check(comm, config, quick, bounds):
+    """Every allowed decomposition of the ranks against the serial model of ``config``
+    within ``bounds`` (position, velocity, fluid, diagnostics): ``(decompositions run,
+    [position, velocity, fluid, diagnostics] differences)``."""
+    position_bound, velocity_bound, fluid_bound, diagnostics_bound = bounds
     serial, _ = build_coupled(config)
     serial.run(STEPS)
     p = serial.particles
@@ -95,11 +125,15 @@ def check(comm, config, quick):
             pressure = model.flow.block.gather(model.flow.pressure)
         diag = model.diagnostics()
         if comm.rank == 0:
-            ex = float(np.abs(whole["position"] - ref_x).max())
+            dx = whole["position"] - ref_x
+            for a in np.nonzero(config.domain.periodic)[0]:  # the same particle's images
+                length = config.domain.upper[a] - config.domain.lower[a]
+                dx[:, a] -= length * np.round(dx[:, a] / length)
+            ex = float(np.abs(dx).max())
             ev = float(np.abs(whole["velocity"] - ref_v).max())
             eu = max(float(np.abs(u - ref_u).max() / np.abs(ref_u).max()),
                      float(np.abs(pressure - ref_p).max() / np.abs(ref_p).max()))
-            if not (ex <= POSITION_BOUND and ev <= VELOCITY_BOUND and eu <= FLUID_BOUND):
+            if not (ex <= position_bound and ev <= velocity_bound and eu <= fluid_bound):
                 raise AssertionError(f"dims {dims}: position {ex:.3g} m, velocity {ev:.3g} "
                                      f"m/s, fluid {eu:.3g} (relative)")
             worst_diag = 0.0
@@ -110,7 +144,7 @@ def check(comm, config, quick):
                     if key[-2:] in ("_x", "_y", "_z") else [key]
                 scale = max(max(abs(ref_diag[k]) for k in group), 1e-30)
                 e = abs(diag[key] - ref) / scale
-                if e > DIAGNOSTICS_BOUND:
+                if e > diagnostics_bound:
                     raise AssertionError(f"dims {dims}: {key} {diag[key]!r} against {ref!r}")
                 worst_diag = max(worst_diag, e)
             worst.append(worst_diag)

@@ -96,9 +96,10 @@ def test_coupled_model_on_ranks_matches_serial(ranks):
     """The coupled CFD-DEM model on ranks (``build_coupled(config, comm=...)``: the fluid on
     its blocks, the particles of each block, deposition, interpolation and the fused force
     pass through ``coupling.blocks``) against the serial model: 20 coupled steps of the
-    bubbling bed on a touching lattice (contacts from the first step), the pressure solved to
-    1e-10; positions within 4.1e-14 m, velocities 6.3e-11 m/s, fluid 1.0e-10 relative,
-    diagnostics 6.8e-11 relative (10 x the measured; ``tests/mpi/check_coupled.py``)."""
+    bubbling bed on a touching lattice (contacts from the first step; no subgrid model, the
+    dynamic model with the frozen sub-step drag, the dual grid) and of a small sediment
+    channel (dual grid, dynamic model, periodic axes split), the pressure solved to 1e-10;
+    bounds 10 x the measured (``tests/mpi/check_coupled.py``)."""
     out = run_ranks(ranks, "check_coupled.py")
     assert int(out.split("ok")[-1].split()[0]) > 0
 
@@ -204,9 +205,10 @@ def test_mpiexec_coupled_run_and_restart_on_another_rank_count(tmp_path):
 
 
 def test_mpiexec_refuses_what_it_cannot_run(tmp_path):
-    coupled = run_cli(2, "run", "sediment-channel", "--smoke", "--output", "c", cwd=tmp_path)
+    coupled = run_cli(2, "run", "bubbling-bed", "--set", "coupling.added_mass=true",
+                      "--smoke", "--output", "c", cwd=tmp_path)
     assert coupled.returncode == 2
-    assert coupled.stderr.count("grainflow: configuration error: coupling.mapper = 'dual' "
+    assert coupled.stderr.count("grainflow: configuration error: coupling.added_mass = True "
                                 "on 2 MPI ranks") == 1
     assert "Traceback" not in coupled.stderr
     narrow = run_cli(2, "run", "bubbling-bed", "--decomposition", "1,2,1", "--smoke",

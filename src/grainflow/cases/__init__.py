@@ -130,18 +130,16 @@ def _coupled_on_ranks_refusals(config):
     ``DistributedDEM``) does not run yet, as their constructors refuse them."""
     f, c = config.fluid, config.coupling
     refusals = []
-    if c.mapper != "single":
-        refusals.append(("coupling.mapper", c.mapper, "'single' (the dual grid is not "
-                                                      "decomposed)"))
     for key, value, off in (("coupling.added_mass", c.added_mass, False),
                             ("coupling.fluid_stress", c.fluid_stress, False),
                             ("coupling.lift", c.lift, "none"),
                             ("coupling.history_model", c.history_model, "none")):
         if value != off:
             refusals.append((key, value, f"{off!r} (the point forces are not decomposed)"))
-    if getattr(config, "sediment", None) is not None:
-        refusals.append(("[sediment]", "a sediment channel", "none (its channel "
-                                                             "diagnostics are not decomposed)"))
+    sediment = getattr(config, "sediment", None)
+    if sediment is not None and sediment.probe_points:
+        refusals.append(("sediment.probe_points", sediment.probe_points,
+                         "[] (the quadrant probes are not decomposed)"))
     if f.solids:
         refusals.append(("fluid.solids", f"{len(f.solids)} boxes", "none (solid obstacles "
                                                                    "are not decomposed)"))

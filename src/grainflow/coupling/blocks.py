@@ -47,7 +47,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from grainflow.coupling.dual_grid import SingleGridMapper
+from grainflow.coupling.dual_grid import DualGridMapper, SingleGridMapper, overlap_matrix, \
+    sparse_rows
 from grainflow.coupling.interpolation import Interpolator
 from grainflow.coupling.void_fraction import VertexDeposition, _cells_serial
 from grainflow.numerics.fields import Field
@@ -214,6 +215,50 @@ class BlockGridMapper(SingleGridMapper):
 
     def interpolation_samples(self, field):
         return self.interpolator.samples(np.asarray(field, np.float64))
+
+
+class BlockDualGridMapper(DualGridMapper):
+    """The dual-grid mapper (``coupling.dual_grid.DualGridMapper``: vertex deposition on a
+    coarse uniform particle grid, mapped onto the fluid grid by volume overlap) on one
+    rank's fluid block: the same methods, for the particles the rank owns, with fluid-grid
+    arrays of the block's cells (collective).
+
+    The particle grid is held whole on every rank (its cells are about 3 diameters, some
+    tens of times fewer than the fluid's): a rank deposits its particles on it and the
+    ranks' grids are summed (one reduction of the grid per deposition); a fluid field is
+    restricted by each rank from its block's cells (the restriction's columns of the block)
+    and the ranks' parts summed, so every rank interpolates from the whole particle-grid
+    field; the prolongation takes the block's rows. The result is the serial mapper's up to
+    the order of the sums; the reductions' size is that of the whole particle grid, which
+    bounds how far this scales (docs/parallel.md).
+
+    Parameters
+    ----------
+    block : grainflow.parallel.blocks.GridBlock
+    particle_cell_size : float or sequence of 3 float
+        As ``DualGridMapper`` [m].
+    wall, parallel : as ``DualGridMapper``.
+    """
+
+    def __init__(self, block, particle_cell_size, wall="extrapolate", parallel=None):
+        super().__init__(block.whole, block.periodic, particle_cell_size, wall, parallel)
+        self.block = block
+        self.fluid_grid = block.grid
+        whole, particle = block.whole, self.particle_grid
+        self.prolongation, self.restriction = [], []
+        for a, (lo, hi) in enumerate(block.block):
+            overlap = overlap_matrix(whole.faces[a], particle.faces[a])
+            self.prolongation.append(sparse_rows((overlap / whole.widths[a][:, None])[lo:hi]))
+            self.restriction.append(sparse_rows(overlap.T[:, lo:hi]
+                                                / particle.widths[a][:, None]))
+
+    def _deposit(self, positions, values):
+        """The whole particle grid's densities of every rank's particles (collective)."""
+        return self.block.sum(self.deposition.deposit(positions, values))
+
+    def to_particle_grid(self, field):
+        """Volume averages of a block field on the whole particle grid (collective)."""
+        return self.block.sum(super().to_particle_grid(field))
 
 
 def block_conservative_filter(block, density, volumes):

@@ -83,7 +83,8 @@ import time
 
 import numpy as np
 
-from grainflow.coupling.blocks import BlockGridMapper, block_conservative_filter
+from grainflow.coupling.blocks import BlockDualGridMapper, BlockGridMapper, \
+    block_conservative_filter
 from grainflow.coupling.dual_grid import make_void_fraction_mapper
 from grainflow.coupling.fluid_force_kernel import FluidForceKernel
 from grainflow.coupling.point_forces import HISTORY_MODELS, LIFT_MODELS, PointForces, \
@@ -134,18 +135,11 @@ def default_particle_cell_size(radius, parcel_factor=1.0):
     return 3.0 * 2.0 * float(np.mean(radius)) / float(parcel_factor)
 
 
-def _check_ranks(model, mapper, extra_diagnostics):
-    """Refuse, with one line each, what the coupled model does not run on ranks yet."""
-    ranks = model.block.size
-    if mapper != "single":
-        raise ValueError(f"coupling.mapper = {getattr(mapper, 'kind', mapper)!r} on {ranks} "
-                         f"ranks: allowed 'single' (the dual grid is not decomposed)")
+def _check_ranks(model):
+    """Refuse, with one line, what the coupled model does not run on ranks yet."""
     if model.point_forces is not None:
-        raise ValueError(f"point forces (added mass, fluid stress, lift, history) on {ranks} "
-                         f"ranks: not decomposed; run on one process")
-    if extra_diagnostics is not None:
-        raise ValueError(f"a case's extra diagnostics on {ranks} ranks: not decomposed; run "
-                         f"on one process")
+        raise ValueError(f"point forces (added mass, fluid stress, lift, history) on "
+                         f"{model.block.size} ranks: not decomposed; run on one process")
 
 
 class CoupledModel:
@@ -266,8 +260,16 @@ class CoupledModel:
         #: the fluid's block on ranks (``parallel.blocks.GridBlock``), None on one process
         self.block = getattr(flow, "block", None)
         if self.block is not None:
-            _check_ranks(self, mapper, extra_diagnostics)
-            mapper = BlockGridMapper(self.block) if mapper == "single" else mapper
+            _check_ranks(self)
+            if mapper == "dual" and particle_cell_size is None:  # the mean of every rank's
+                total = self.block.sum(np.array([np.sum(p.radius), p.count], float))
+                particle_cell_size = default_particle_cell_size(np.array([total[0] / total[1]]),
+                                                                parcel_factor)
+                self.mapper_cell_size = particle_cell_size
+            if mapper == "single":
+                mapper = BlockGridMapper(self.block)
+            elif mapper == "dual":
+                mapper = BlockDualGridMapper(self.block, particle_cell_size)
         if isinstance(mapper, str):
             if mapper == "dual" and particle_cell_size is None:
                 particle_cell_size = default_particle_cell_size(p.radius, parcel_factor)
@@ -505,9 +507,9 @@ class CoupledModel:
         fluid = self.rho * np.sum(e * flow.velocity.interior * vol, axis=(1, 2, 3))
         p = self.dem.particles
         particles = np.sum(p.mass[:, None] * p.velocity, axis=0)
-        fluid, particles = self._reduce("sum", fluid), self._reduce("sum", particles)
+        fluid, particles = self.global_sum(fluid), self.global_sum(particles)
         pending = 0.0 if self.mode == "one-way" or self.exchange == "implicit" else \
-            self.pending_dt * self._reduce("sum", self.pending_total)
+            self.pending_dt * self.global_sum(self.pending_total)
         return fluid + particles - pending
 
     def _in_block(self, points):
@@ -522,12 +524,14 @@ class CoupledModel:
             inside &= (cell >= block[a][0]) & (cell < block[a][1])
         return inside
 
-    def _reduce(self, op, value):
-        """``op`` ("sum" or "max", element by element) over the ranks; the value itself on
-        one process."""
-        if self.block is None:
-            return value
-        return self.block.sum(value) if op == "sum" else self.block.max(value)
+    def global_sum(self, value):
+        """The sum of ``value`` (a number or an array, element by element) over the ranks;
+        the value itself on one process (collective on ranks)."""
+        return value if self.block is None else self.block.sum(value)
+
+    def global_max(self, value):
+        """The largest ``value`` (element by element) over the ranks (collective)."""
+        return value if self.block is None else self.block.max(value)
 
     def pressure(self):
         """Pressure [Pa] on the cells, with the hydrostatic part (``total_pressure``)."""
@@ -608,8 +612,8 @@ class CoupledModel:
         info = flow.pressure_solve_info
         residual = float(np.max(np.abs(flow.continuity_residual()))) \
             if flow.face_velocity is not None else 0.0
-        peaks = self._reduce("max", np.array([float(np.sqrt(np.max(np.sum(u * u, axis=0)))),
-                                              -float(np.min(self.fluid_fraction)), residual]))
+        peaks = self.global_max(np.array([float(np.sqrt(np.max(np.sum(u * u, axis=0)))),
+                                          -float(np.min(self.fluid_fraction)), residual]))
         out.update({
             "fluid_kinetic_energy": self.rho * flow.kinetic_energy(),
             "max_fluid_speed": float(peaks[0]),
@@ -623,7 +627,7 @@ class CoupledModel:
         # pressure-gradient force and the point forces): with contact_force_* and the weight,
         # the particles' momentum budget
         out.update(zip(("fluid_force_x", "fluid_force_y", "fluid_force_z"),
-                       (float(f) for f in self._reduce("sum", self.fluid_force.sum(axis=0)))))
+                       (float(f) for f in self.global_sum(self.fluid_force.sum(axis=0)))))
         if self.probes:
             names = list(self.probes)
             points = np.stack([self.probes[k] for k in names])

@@ -336,7 +336,7 @@ class ChannelDiagnostics:
 
     def __call__(self, model):
         u_b = model.flow.bulk_velocity(0)
-        q = sediment_flux(model.dem.particles, self.area)
+        q = model.global_sum(sediment_flux(model.dem.particles, self.area))  # every rank's
         cf = (self.u_tau / u_b) ** 2 if self.u_tau is not None and u_b != 0.0 else math.nan
         out = {"u_b": u_b, "q_star": q / self.scale, "C_f": cf}
         for i, probe in enumerate(self.probes):
