@@ -458,9 +458,13 @@ def cmd_bench_fluid(args):
 def cmd_bench_coupled(args):
     from grainflow.bench.coupled import format_coupled_bench, run_coupled_bench
 
+    comm, dims = _ranks(args)  # under mpiexec: the coupled model on the ranks
     result = run_coupled_bench(args.case, steps=args.steps, warmup=args.warmup,
                                overrides=args.set or [], from_run=args.from_run,
-                               profile=args.profile, repeats=args.repeat)
+                               profile=args.profile, repeats=args.repeat, comm=comm,
+                               dims=dims)
+    if comm is not None and comm.rank != 0:
+        return 0
     print(format_coupled_bench(result), flush=True)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
@@ -613,6 +617,9 @@ def build_parser():
                       help="time the same steps R times from the state after the warm-up "
                            "and report the median, fastest and slowest (the machine's spread)")
     sscp.add_argument("--json", help="also write the results to this JSON file")
+    sscp.add_argument("--decomposition", metavar="PX,PY,PZ",
+                      help="under mpiexec: fluid blocks per axis (product = ranks; default "
+                           "auto); the result adds the messages, bytes and MPI time per rank")
     sscp.set_defaults(func=cmd_bench_coupled)
 
     machine = bench_sub.add_parser("machine", help="how this machine's cores scale: a "

@@ -51,7 +51,7 @@ def kernel_profile(profiler, steps, top):
 
 
 def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=None,
-                      profile=0, repeats=1):
+                      profile=0, repeats=1, comm=None, dims=None):
     """Time ``steps`` fluid steps of ``case`` after ``warmup``; returns a dict.
 
     ``from_run``: a run directory whose ``config.toml`` (with ``overrides``) is built and
@@ -59,7 +59,11 @@ def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=N
     its label). ``profile``: also list that many functions by their wall time in the
     timed steps (``kernel_profile``; the profiler adds a few per cent to the wall time).
     ``repeats``: time the same steps that many times from the reloaded post-warm-up state
-    (module docstring); the reported wall time is their median."""
+    (module docstring); the reported wall time is their median. ``comm`` (more than one
+    rank, ``mpiexec``): the model on ranks (``build_coupled(config, comm=..., dims=...)``),
+    every timed part started together (a barrier) and its wall time the slowest rank's;
+    the result (on every rank) adds ``ranks``, ``decomposition`` and ``traffic``
+    (``_rank_traffic``)."""
     import numpy as np
 
     if int(repeats) < 1:
@@ -67,8 +71,9 @@ def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=N
 
     source = case if from_run is None else str(Path(from_run) / "config.toml")
     config = load_case(source, list(overrides))
+    ranks = 1 if comm is None else comm.size
     start = time.perf_counter()
-    model, info = build_coupled(config)
+    model, info = build_coupled(config, comm=comm if ranks > 1 else None, dims=dims)
     build = time.perf_counter() - start
     simulated_start = 0.0
     if from_run is not None:
@@ -80,13 +85,21 @@ def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=N
     for timers in (model.timings, model.flow.timings, model.dem.timers):
         for key in timers:
             timers[key] = 0.0
-    start_state = {k: np.array(v, copy=True) for k, v in model.state_dict().items()} \
-        if repeats > 1 else None
+    start_state = None
+    if repeats > 1:  # the whole state, on every rank
+        state = model.state_dict()
+        start_state = {k: np.array(v, copy=True) for k, v in state.items()} if ranks == 1 \
+            else comm.bcast(state)
     profiler = cProfile.Profile(time.perf_counter) if profile else None
+    traffic = getattr(comm, "traffic", None) if ranks > 1 else None
     walls = []
     for _ in range(int(repeats)):
         if start_state is not None:  # the same work in every repetition
             model.load_state_dict({k: v.copy() for k, v in start_state.items()})
+        if ranks > 1:
+            comm.barrier()
+        if traffic is not None:
+            traffic.reset()  # the last repetition's messages
         start = time.perf_counter()
         if profiler is not None:
             profiler.enable()
@@ -94,16 +107,22 @@ def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=N
             model.step()
         if profiler is not None:
             profiler.disable()
-        walls.append(time.perf_counter() - start)
+        elapsed = time.perf_counter() - start
+        walls.append(elapsed if ranks == 1 else float(comm.allreduce(elapsed, "max")))
     wall = float(np.median(walls))
     simulated = steps * model.dt
     total_simulated = simulated * len(walls)
-    n = model.particles.count
+    n = model.particle_count
     per = {k: v / total_simulated for k, v in model.timings.items()}
+    extra = {}
+    if ranks > 1:
+        extra = {"ranks": ranks, "decomposition": model.flow.block.decomposition.describe(),
+                 "traffic": _rank_traffic(comm, traffic, steps, walls[-1])}
     return {
+        **extra,
         "case": case, "from_run": None if from_run is None else str(from_run),
         "start_time": simulated_start, "end_time": model.time, "particles": n,
-        "fluid_cells": model.flow.grid.num_cells,
+        "fluid_cells": model.flow.whole_grid.num_cells,
         "fluid_dt": model.dt, "substeps": model.substeps, "timed_fluid_steps": steps,
         "warmup_steps": warmup, "build_seconds": build,
         "wall_seconds_per_simulated_second": wall / simulated,
@@ -122,6 +141,23 @@ def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=N
     }
 
 
+def _rank_traffic(comm, traffic, steps, wall):
+    """Per fluid step of the last timed repetition: every rank's messages sent, bytes
+    sent and seconds inside MPI calls (``parallel.communicator.Traffic``), by kind of call
+    and in total, as lists by rank, with the share of the wall time spent inside MPI
+    (the waits for slower ranks included)."""
+    totals = traffic.totals()
+    mine = {"messages": totals["messages"] / steps, "bytes": totals["bytes"] / steps,
+            "seconds": totals["seconds"] / steps,
+            "by_kind": {k: {key: v[key] / steps for key in ("messages", "bytes", "seconds")}
+                        for k, v in traffic.by_kind.items() if v["calls"]}}
+    every = comm.allgather(mine)
+    return {"per_fluid_step": {key: [r[key] for r in every]
+                               for key in ("messages", "bytes", "seconds")},
+            "by_kind_rank0": every[0]["by_kind"],
+            "mpi_share": [r["seconds"] * steps / wall for r in every]}
+
+
 def _spread(r):
     """`` (median of R; fastest a, slowest b min)`` for a repeated bench, else ``""``."""
     minutes = r.get("repeat_minutes_per_simulated_second", [])
@@ -129,6 +165,12 @@ def _spread(r):
         return ""
     return (f", median of {len(minutes)}; fastest {min(minutes):.3g}, slowest "
             f"{max(minutes):.3g} min")
+
+
+def _range(values, spec):
+    """``"a"`` or ``"a-b"`` (smallest to largest) of ``values`` in ``spec``."""
+    lo, hi = min(values), max(values)
+    return f"{lo:{spec}}" if f"{lo:{spec}}" == f"{hi:{spec}}" else f"{lo:{spec}}-{hi:{spec}}"
 
 
 def format_coupled_bench(r):
@@ -148,6 +190,13 @@ def format_coupled_bench(r):
         f"  particle-steps/s {r['particle_steps_per_second']:.3g}, peak RSS "
         f"{r['peak_rss_mb']:.0f} MB, build {r['build_seconds']:.1f} s",
     ]
+    if r.get("traffic"):
+        t = r["traffic"]
+        per = t["per_fluid_step"]
+        lines.append(f"  {r['ranks']} ranks (blocks {r['decomposition']}), per fluid step and "
+                     f"rank: messages {_range(per['messages'], '.0f')}, sent "
+                     f"{_range([b / 1e3 for b in per['bytes']], '.1f')} kB, inside MPI "
+                     f"{_range([100 * m for m in t['mpi_share']], '.0f')} % of the wall time")
     if r.get("kernels"):
         step_ms = 1e3 * r["wall_seconds_per_simulated_second"] * r["fluid_dt"]
         lines.append(f"  most time per fluid step ({step_ms:.1f} ms, profiled):")

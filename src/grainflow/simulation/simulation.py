@@ -205,6 +205,14 @@ class Simulation:
         to summary.json), ``summary_line(summary, output)`` (the line printed at the end),
         ``plot(output_dir, title)`` (the summary plot, instead of the default time-series
         panels), ``progress_text()`` (appended to each progress line).
+    on ranks
+        ``comm`` (the ranks' communicator), ``is_root`` (the rank that writes the run folder
+        and prints), ``particle_count`` (every rank's particles), ``agree(flags)`` (the
+        run loop's decisions as every rank takes them), ``run_environment()`` (versions.json
+        entries), ``snapshot_arrays()`` (every particle by ident on the root); the
+        diagnostics, ``fluid_fields()`` and ``state_dict()`` are then collective, the whole
+        domain's on the root rank (``dem.distributed.DistributedDEM``,
+        ``coupling.coupled.CoupledModel`` on ranks).
     variable dt
         ``variable_dt = True``: the step varies (``dt`` is the next one); the model steps
         with ``step(until)``, ``until`` [s] the time the step may not pass (the last step of
