@@ -92,7 +92,7 @@ def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=N
             else comm.bcast(state)
     profiler = cProfile.Profile(time.perf_counter) if profile else None
     traffic = getattr(comm, "traffic", None) if ranks > 1 else None
-    walls = []
+    walls, iterations = [], []  # the pressure iterations of each step's last solve
     for _ in range(int(repeats)):
         if start_state is not None:  # the same work in every repetition
             model.load_state_dict({k: v.copy() for k, v in start_state.items()})
@@ -105,6 +105,7 @@ def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=N
             profiler.enable()
         for _ in range(steps):
             model.step()
+            iterations.append(int(model.flow.pressure_solve_info.get("iterations", 0)))
         if profiler is not None:
             profiler.disable()
         elapsed = time.perf_counter() - start
@@ -133,6 +134,7 @@ def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=N
         "fluid_split": {k: v / total_simulated for k, v in model.flow.timings.items()},
         "dem_split": {k: v / total_simulated for k, v in model.dem.timers.items()},
         "particle_steps_per_second": n * model.substeps * steps / wall,
+        "pressure_iterations_mean": float(np.mean(iterations)),
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "machine": {"cores": os.cpu_count(), "numba_threads": numba.get_num_threads(),
                     "platform": platform.platform(), "load_average": os.getloadavg()},
@@ -187,7 +189,8 @@ def format_coupled_bench(r):
         "  split [s per simulated s]: " + ", ".join(f"{k} {v:.4g}" for k, v in s.items()),
         "  fluid: " + ", ".join(f"{k} {v:.4g}" for k, v in r["fluid_split"].items()),
         "  DEM: " + ", ".join(f"{k} {v:.4g}" for k, v in r["dem_split"].items()),
-        f"  particle-steps/s {r['particle_steps_per_second']:.3g}, peak RSS "
+        f"  particle-steps/s {r['particle_steps_per_second']:.3g}, pressure iterations "
+        f"{r['pressure_iterations_mean']:.1f} per solve, peak RSS "
         f"{r['peak_rss_mb']:.0f} MB, build {r['build_seconds']:.1f} s",
     ]
     if r.get("traffic"):
