@@ -65,12 +65,17 @@ VARIANTS = {"resample": lambda: bubbling_bed("fluid.les=none"),
             "sediment": sediment_channel}
 #: bounds (position [m], velocity [m/s], fluid velocity and pressure relative to their
 #: largest value, diagnostics relative to their largest value (a vector's components: the
-#: largest of them)): the bubbling-bed variants measured at most 4.1e-15 m, 6.3e-12 m/s,
-#: 1.0e-11 and 6.8e-12 on 2-4 ranks with the pressure solved to 1e-10; 10 x those
+#: largest of them)), with the pressure solved to 1e-10: the bubbling-bed variants measured
+#: at most 4.1e-15 m, 6.3e-12 m/s, 1.0e-11 and 6.8e-12 on 2-4 ranks with the one-unknown-
+#: per-rank coarse space of the pressure solve, the bounds 10 x those; with the coarse cells
+#: of 8 (the solve's other path to the same tolerance) 4.4e-15 m, 1.1e-11 m/s, 4.0e-12 and
+#: 1.0e-11 (margins 9, 5.6, 25 and 6.5)
 BED_BOUNDS = (4.1e-14, 6.3e-11, 1.0e-10, 6.8e-11)
 #: the sediment channel measured at most 2.9e-15 m, 7.9e-12 m/s, 1.2e-10 (the dynamic
 #: model's fluid) and 5.6e-10 (the largest overlap: 7e-4 of a diameter, so a round-off
-#: difference of a position is a larger part of it) on 2-3 ranks; 10 x those
+#: difference of a position is a larger part of it) on 2-3 ranks, the bounds 10 x those;
+#: with the coarse cells of 8, 4.1e-15 m, 1.9e-11 m/s, 1.4e-10 and 1.3e-9 (margins 7, 4.1,
+#: 8.7 and 4.2)
 SEDIMENT_BOUNDS = (2.9e-14, 7.9e-11, 1.2e-9, 5.6e-9)
 BOUNDS = {"sediment": SEDIMENT_BOUNDS}
 #: diagnostics set by how far each pressure solver went below its tolerance, not compared

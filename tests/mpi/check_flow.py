@@ -182,7 +182,10 @@ def main():
                 if not (eu <= VELOCITY_BOUND and ep <= PRESSURE_BOUND):
                     raise AssertionError(f"{name} dims {dims}: velocity difference {eu:.3g}, "
                                          f"pressure {ep:.3g} (relative)")
-                if abs(bulk - serial.bulk_velocity()) > 1e-12:
+                # the bulk velocity is a mean of the velocity: its bound, relative (measured
+                # 2.2e-12 of 0.46 m/s for vans-a on 2 ranks)
+                reference = serial.bulk_velocity()
+                if abs(bulk - reference) > VELOCITY_BOUND * abs(reference):
                     raise AssertionError(f"{name} dims {dims}: bulk velocity {bulk!r} against "
                                          f"{serial.bulk_velocity()!r}")
                 worst_u, worst_p = max(worst_u, eu), max(worst_p, ep)

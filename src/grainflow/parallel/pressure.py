@@ -11,11 +11,16 @@ Solver: conjugate gradients with a two-level additive Schwarz preconditioner,
     M^-1 r = sum_p R_p^T V_p(R_p r) + Z A_0^+ Z^T r,      A_0 = Z^T A Z,
 
 ``V_p`` one symmetric multigrid V-cycle of ``numerics.poisson`` on block p alone (zero flux
-at its cut faces, periodic where the block spans a periodic axis), ``Z`` the indicator of the
-blocks' open cells (one coarse unknown per rank: the block means, which the block cycles
-cannot change) and ``A_0^+`` the pseudo-inverse of the rank-by-rank coarse operator. Both
-terms are symmetric, so CG applies; on one rank the coarse term is the constants' correction
-and the iteration is the serial MG-PCG's up to the order of sums. Dot products and the means
+at its cut faces, periodic where the block spans a periodic axis), ``Z`` the indicators of
+the open cells of the coarse cells (each block cut into pieces of about ``COARSE_WIDTH`` = 8
+cells per axis, at least two, at most ``COARSE_MAX`` over the whole grid: the smooth error
+across the cut faces, which the block cycles cannot reduce, is corrected on them) and
+``A_0^+`` a generalised inverse of the coarse operator (sparse LU on every rank, one coarse
+cell of each connected part pinned). Both terms are symmetric, so CG applies; on one rank
+there is one coarse cell, the coarse term is the constants' correction and the iteration is
+the serial MG-PCG's up to the order of sums. (With one coarse cell per block, the sediment
+grid on 2 ranks took 40 iterations to a relative residual of 1e-8, with pieces of 8 cells
+25; ``benchmarks/pressure_ranks.py 120,65,60 2,1,1``, random eps in 0.5-1.) Dot products and the means
 go through ``parallel.communicator.global_sum``; the operator needs one halo fill per
 iteration.
 """
@@ -27,9 +32,20 @@ import math
 import numpy as np
 from numba import njit
 
+from scipy import sparse
+from scipy.sparse import csgraph, linalg as sparse_linalg
+
 from grainflow.numerics.poisson import PoissonSolver
 from grainflow.parallel.communicator import SerialCommunicator, global_sum
 from grainflow.parallel.halo import HaloExchange
+
+
+#: the coarse cells of the preconditioner (module docstring): about this many fine cells
+#: per axis (and at least two), at most COARSE_MAX of them over the whole grid (their
+#: operator is factorised on every rank at each change of the coefficient: 15 ms for 900
+#: coarse cells, 350 ms for 7200, measured)
+COARSE_WIDTH = 8
+COARSE_MAX = 4096
 
 
 @njit(cache=True)
@@ -114,8 +130,10 @@ class DistributedPoissonSolver:
         Default one rank.
     """
 
-    def __init__(self, faces, periodic, decomposition, comm=None):
+    def __init__(self, faces, periodic, decomposition, comm=None, coarse_width=COARSE_WIDTH,
+                 coarse_max=COARSE_MAX):
         self.comm = comm if comm is not None else SerialCommunicator()
+        self.coarse_width, self.coarse_max = int(coarse_width), int(coarse_max)
         self.faces = tuple(np.asarray(f, np.float64) for f in faces)
         self.periodic = tuple(bool(p) for p in periodic)
         self.decomposition = decomposition
@@ -132,6 +150,7 @@ class DistributedPoissonSolver:
         self._geometry = [block_axis_geometry(self.faces[a], self.periodic[a], *self.block[a])
                           for a in range(3)]
         self._widths = widths
+        self._aggregates()
         self.set_coefficient(np.ones(self.shape))
 
     # ---------------------------------------------------------------- coefficient
@@ -163,30 +182,96 @@ class DistributedPoissonSolver:
         self.open_volume = float(global_sum(self.comm, float(self.volume[self.open].sum())))
         self._coarse_operator()
 
+    def _aggregates(self):
+        """The coarse cells: per axis the grid lines that cut every block into pieces of
+        about ``coarse_width`` cells (at least two; the width doubled until the whole grid
+        has at most ``coarse_max`` coarse cells; one piece per block on one rank), their
+        tensor product numbered over the whole grid; ``self.aggregate`` the coarse cell of
+        each cell of the block, ``self.coarse_lines`` the lines per axis."""
+        width = self.coarse_width
+        while True:
+            self.coarse_lines = []
+            for a in range(3):
+                splits = self.decomposition.splits[a]
+                lines = [0]
+                for lo, hi in zip(splits[:-1], splits[1:]):
+                    m = 1 if self.comm.size == 1 else \
+                        max(1, min((hi - lo) // 2, int(round((hi - lo) / width))))
+                    lines += [lo + int(round(k * (hi - lo) / m)) for k in range(1, m + 1)]
+                self.coarse_lines.append(np.array(lines))
+            if np.prod([len(v) - 1 for v in self.coarse_lines]) <= self.coarse_max:
+                break
+            width *= 2
+        self.coarse_shape = tuple(len(lines) - 1 for lines in self.coarse_lines)
+        index = [self._coarse_index(a, np.arange(lo, hi)) for a, (lo, hi)
+                 in enumerate(self.block)]
+        self.aggregate = np.ascontiguousarray(
+            (index[0][:, None, None] * self.coarse_shape[1] + index[1][None, :, None])
+            * self.coarse_shape[2] + index[2][None, None, :])
+
+    def _coarse_index(self, axis, cells):
+        """The coarse cell along ``axis`` of whole-grid cell indices ``cells``."""
+        return np.searchsorted(self.coarse_lines[axis], cells, side="right") - 1
+
     def _coarse_operator(self):
-        """``A_0 = Z^T A Z`` (ranks x ranks): minus the transmissibility summed over the
-        faces between two blocks off the diagonal, their row sums on it; its
-        pseudo-inverse."""
-        ranks = self.comm.size
-        row = np.zeros(ranks)
+        """``A_0 = Z^T A Z`` on the coarse cells (``_aggregates``): for every face between
+        two coarse cells its transmissibility off the diagonal, the row sums (negated) on
+        it, each rank adding the faces of its cells (a face it shares with the rank below
+        counted by this rank alone), summed over the ranks; factorised on every rank with
+        one coarse cell of each connected part pinned (a generalised inverse ``B`` with
+        ``B A_0 B = B``, as the balancing correction needs)."""
+        n_coarse = int(np.prod(self.coarse_shape))
+        rows, cols, vals = [], [], []
+        n = self.shape
         for a in range(3):
-            for side, face in ((-1, 0), (+1, self.shape[a])):
-                other = self.halo.neighbours[a][0 if side < 0 else 1]
-                if other is None or other == self.comm.rank:
-                    continue
-                index = [slice(None)] * 3
-                index[a] = face
-                row[other] += float(self.t[a][tuple(index)].sum())
-        rows = np.array(self.comm.allgather(row))
-        a0 = rows.copy()
-        np.fill_diagonal(a0, 0.0)
-        a0 = 0.5 * (a0 + a0.T)               # the two sides' sums: equal up to round-off
-        a0 -= np.diag(a0.sum(axis=1))         # A_0 = Z^T A Z (negative semi-definite)
-        has_open = np.array(self.comm.allgather(bool(np.any(self.open))))
-        self.coarse_inverse = np.zeros((ranks, ranks))
-        keep = np.nonzero(has_open)[0]
-        if keep.size:
-            self.coarse_inverse[np.ix_(keep, keep)] = np.linalg.pinv(a0[np.ix_(keep, keep)])
+            t = self.t[a]
+            lo, hi = self.block[a]
+            whole = self.faces[a].size - 1
+            # faces 1..n-1 inside the block, and face 0 (with the cell below: the
+            # neighbour's, or the wrap of a periodic axis held whole)
+            inner = [slice(None)] * 3
+            inner[a] = slice(1, n[a])
+            below, above = [slice(None)] * 3, [slice(None)] * 3
+            below[a], above[a] = slice(0, n[a] - 1), slice(1, n[a])
+            pairs = [(self.aggregate[tuple(below)], self.aggregate[tuple(above)],
+                      t[tuple(inner)])]
+            if lo > 0 or self.periodic[a]:
+                first = [slice(None)] * 3
+                first[a] = slice(0, 1)
+                mine = self.aggregate[tuple(first)]
+                other_cell = (lo - 1) % whole
+                shift = (self._coarse_index(a, np.array([other_cell]))[0]
+                         - self._coarse_index(a, np.array([lo]))[0])
+                stride = int(np.prod(self.coarse_shape[a + 1:]))
+                pairs.append((mine + shift * stride, mine, t[tuple(first)]))
+            for c1, c2, tf in pairs:
+                cross = (c1 != c2) & (tf != 0.0)
+                if np.any(cross):
+                    rows.append(c1[cross])
+                    cols.append(c2[cross])
+                    vals.append(tf[cross])
+        local = (np.concatenate(rows) if rows else np.zeros(0, np.int64),
+                 np.concatenate(cols) if cols else np.zeros(0, np.int64),
+                 np.concatenate(vals) if vals else np.zeros(0))
+        pieces = self.comm.allgather(local)
+        r = np.concatenate([p[0] for p in pieces]).astype(np.int64)
+        c = np.concatenate([p[1] for p in pieces]).astype(np.int64)
+        v = np.concatenate([p[2] for p in pieces])
+        off = sparse.coo_matrix((np.concatenate([v, v]), (np.concatenate([r, c]),
+                                                          np.concatenate([c, r]))),
+                                shape=(n_coarse, n_coarse)).tocsr()
+        a0 = (off - sparse.diags(np.asarray(off.sum(axis=1)).ravel())).tocsc()
+        counts = global_sum(self.comm, np.bincount(self.aggregate[self.open].ravel(),
+                                                   minlength=n_coarse).astype(np.float64))
+        used = counts > 0
+        _, part = csgraph.connected_components(off, directed=False)
+        pinned = np.zeros(n_coarse, bool)
+        for label in np.unique(part[used]):
+            pinned[np.flatnonzero(used & (part == label))[0]] = True
+        self.coarse_free = used & ~pinned
+        free = np.flatnonzero(self.coarse_free)
+        self.coarse_solve = sparse_linalg.splu(a0[free][:, free].tocsc()) if free.size \
+            else None
 
     # ---------------------------------------------------------------- operator
     def apply_integrated(self, phi):
@@ -202,9 +287,16 @@ class DistributedPoissonSolver:
         return float(global_sum(self.comm, float(np.vdot(a, b))))
 
     def _coarse(self, v):
-        """``Q v = Z A_0^+ Z^T v``: the block-constant correction (one allgather)."""
-        sums = np.array(self.comm.allgather(float(v[self.open].sum())))
-        return float(self.coarse_inverse[self.comm.rank] @ sums) * self.open
+        """``Q v = Z B Z^T v``: the correction constant on each coarse cell (the sums over
+        the coarse cells in one reduction, the coarse solve on every rank)."""
+        n_coarse = self.coarse_free.size
+        sums = global_sum(self.comm, np.bincount(self.aggregate.ravel(),
+                                                 weights=(v * self.open).ravel(),
+                                                 minlength=n_coarse))
+        y = np.zeros(n_coarse)
+        if self.coarse_solve is not None:
+            y[self.coarse_free] = self.coarse_solve.solve(sums[self.coarse_free])
+        return y[self.aggregate] * self.open
 
     def _blocks(self, v):
         """``M_N v``: the V-cycle of each block alone."""
