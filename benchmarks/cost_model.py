@@ -5,7 +5,8 @@ particle sub-steps split into ``P`` blocks (the wall-normal axis y kept whole, b
 least two cells; the bed then spreads over every block alike, so the work is balanced):
 
     T(P) = (w_f N_c + w_p s N_p) / P                      compute (this machine's core rate)
-         + I(P) [ w_i N_c / P + t_halo(A) + 3 t_red + 2 t_gather(P) ]    pressure CG
+         + t_factor + I(P) [ w_i N_c / P + t_halo(A) + 3 t_red + 2 t_red(coarse)
+                             + 2 t_solve ]                          pressure CG
          + s t_ghosts + t_fields(A) + 27 t_red + t_dual             the rest of the traffic
 
 * ``w_f`` (fluid momentum + LES per cell-step), ``w_p`` (DEM + coupling per particle-step)
@@ -19,14 +20,17 @@ least two cells; the bed then spreads over every block alike, so the work is bal
   count where one was measured (the sediment grid: 26.9).
 * Messages and bytes per iteration and per step: the weak-scaling series' counts per kind
   (rank 0, one neighbour): 3 point-to-point messages per neighbour and iteration of 6.2
-  doubles per face cell, 3 reductions and 2 gathers of one number; per step one ghost
-  exchange per sub-step (80 bytes per ghost particle: the block's particles within a cut-off
-  of its faces), 16 field exchanges of 1.42 kB per face cell per step and neighbour (the coupling's
-  two-layer halos), 27 more reductions. The dual grid adds reductions of its whole particle
-  grid, 17 numbers per particle cell per fluid step (deposits and restrictions).
+  doubles per face cell, 3 reductions of one number and 2 of the coarse grid's sums; the
+  coarse grid (``parallel.pressure``: pieces of about 8 cells) factorised once per step
+  and solved twice per iteration on every rank, both timed here on a 7-point operator of
+  its shape; per step one ghost exchange per sub-step (80 bytes per ghost particle: the
+  block's particles within a cut-off of its faces), 16 field exchanges of 1.42 kB per face
+  cell per step and neighbour (the coupling's two-layer halos), 27 more reductions. The
+  dual grid adds reductions of its whole particle grid, 17 numbers per particle cell per
+  fluid step (deposits and restrictions).
 * The network (assumed, not measured here): latency alpha = 2 us, bandwidth beta = 10 GB/s
-  per rank; a reduction of n bytes costs 2 alpha log2 P + 2 n / beta, a gather of P numbers
-  alpha log2 P + 8 P / beta, a message alpha + n / beta.
+  per rank; a reduction of n bytes costs 2 alpha log2 P + 2 n / beta, a message
+  alpha + n / beta.
 
 The parallel efficiency is ``E(P) = T_serial / (P T(P))``, ``T_serial`` the serial core
 time per step with the serial pressure solve. Usage::
@@ -39,9 +43,14 @@ writes ``<output>/results.json`` and prints the table.
 import argparse
 import json
 import math
+import time
 from pathlib import Path
 
 import numpy as np
+from scipy import sparse
+from scipy.sparse import linalg as sparse_linalg
+
+from grainflow.parallel.pressure import COARSE_MAX, COARSE_WIDTH
 
 BENCH = Path(__file__).resolve().parent
 ALPHA, BETA = 2e-6, 1e10  # assumed interconnect: latency [s], bandwidth [B/s]
@@ -97,6 +106,45 @@ def blocks(shape, ranks):
     return None if best is None else best[1:]
 
 
+def coarse_shape(shape, ranks, split):
+    """The pressure preconditioner's coarse grid (``parallel.pressure._aggregates``) for
+    ``split = (px, pz)`` blocks of ``shape`` (y whole)."""
+    width = COARSE_WIDTH
+    while True:
+        counts = []
+        for n, parts in zip(shape, (split[0], 1, split[1])):
+            block = n / parts
+            counts.append(parts * max(1, min(int(block // 2), int(round(block / width)))))
+        if np.prod(counts) <= COARSE_MAX:
+            return tuple(counts)
+        width *= 2
+
+
+_COARSE_TIMES = {}
+
+
+def coarse_times(shape):
+    """``(factor, solve)`` seconds of the sparse LU of a 7-point operator on ``shape``,
+    timed here (the coarse operator is factorised on every rank at each change of the
+    fluid fraction, and solved twice per iteration)."""
+    if shape not in _COARSE_TIMES:
+        def second_difference(m):
+            return sparse.diags([np.ones(m - 1), -2.0 * np.ones(m), np.ones(m - 1)],
+                                [-1, 0, 1])
+        eye = [sparse.identity(m) for m in shape]
+        a = (sparse.kron(sparse.kron(second_difference(shape[0]), eye[1]), eye[2])
+             + sparse.kron(sparse.kron(eye[0], second_difference(shape[1])), eye[2])
+             + sparse.kron(sparse.kron(eye[0], eye[1]), second_difference(shape[2]))).tocsc()
+        start = time.perf_counter()
+        lu = sparse_linalg.splu(a)
+        factor = time.perf_counter() - start
+        start = time.perf_counter()
+        for _ in range(5):
+            lu.solve(np.ones(a.shape[0]))
+        _COARSE_TIMES[shape] = (factor, (time.perf_counter() - start) / 5)
+    return _COARSE_TIMES[shape]
+
+
 def reduction(nbytes, ranks):
     return 2 * ALPHA * math.log2(max(ranks, 2)) + 2 * nbytes / BETA
 
@@ -117,8 +165,11 @@ def step_time(case, ranks, fit, w_i, scale_iterations, held=False):
     neighbours = [(2, area) for split_axis, area in faces if split_axis]
     iterations = scale_iterations * fit[0] * (2 if held else ranks) ** fit[1]
     halo = sum(n * 3 * (ALPHA + 6.2 * 8 * area / BETA) for n, area in neighbours)
-    gather = ALPHA * math.log2(ranks) + 8 * ranks / BETA
-    pressure = iterations * (w_i * n_c / ranks + halo + 3 * reduction(8, ranks) + 2 * gather)
+    coarse = coarse_shape(shape, ranks, split)
+    factor, solve = coarse_times(coarse)
+    n_coarse = int(np.prod(coarse))
+    pressure = factor + iterations * (w_i * n_c / ranks + halo + 3 * reduction(8, ranks)
+                                      + 2 * reduction(8 * n_coarse, ranks) + 2 * solve)
     compute = (case["w_f"] * n_c + case["w_p"] * s * n_p) / ranks
     # the particles within a cut-off of a face: the block's share times cut-off / length
     lengths = [case["lengths"][0] / px, case["lengths"][2] / pz]
@@ -130,6 +181,7 @@ def step_time(case, ranks, fit, w_i, scale_iterations, held=False):
     other = ghost_time + fields + 27 * reduction(8, ranks) + dual
     total = compute + pressure + other
     return total, {"blocks": f"{px},1,{pz}", "iterations": iterations,
+                   "coarse_cells": n_coarse, "coarse_factor_seconds": factor,
                    "compute": compute, "pressure": pressure, "traffic_other": other,
                    "dual_grid_reductions": dual}
 

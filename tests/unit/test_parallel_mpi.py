@@ -170,8 +170,9 @@ def test_mpiexec_coupled_run_and_restart_on_another_rank_count(tmp_path):
     value, a vector's components scaled by their largest), the last particle snapshot
     (by ident; measured 3.8e-13 relative, the velocities) and fluid snapshot (fields of the
     whole grid; measured 5.6e-11, the fluid velocity, set by the pressure tolerance), each
-    bound 10 x the measured; versions.json with the ranks and blocks. Solver columns (iterations, continuity residual) and the rebuild
-    count (the restarted ranks build their lists afresh) are not compared."""
+    bound 10 x the measured; versions.json with the ranks and blocks. Solver columns
+    (iterations, continuity residual) and the rebuild count (the restarted ranks build
+    their lists afresh) are not compared."""
     serial = run_cli(1, *COUPLED_RUN, "--output", "serial", cwd=tmp_path)
     assert serial.returncode == 0, serial.stderr
     first = run_cli(2, *COUPLED_RUN, "--stop-time", "0.005", "--output", "ranks", cwd=tmp_path)

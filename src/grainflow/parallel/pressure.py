@@ -20,9 +20,9 @@ cell of each connected part pinned). Both terms are symmetric, so CG applies; on
 there is one coarse cell, the coarse term is the constants' correction and the iteration is
 the serial MG-PCG's up to the order of sums. (With one coarse cell per block, the sediment
 grid on 2 ranks took 40 iterations to a relative residual of 1e-8, with pieces of 8 cells
-25; ``benchmarks/pressure_ranks.py 120,65,60 2,1,1``, random eps in 0.5-1.) Dot products and the means
-go through ``parallel.communicator.global_sum``; the operator needs one halo fill per
-iteration.
+25; ``benchmarks/pressure_ranks.py 120,65,60 2,1,1``, random eps in 0.5-1.) Dot products and
+the means go through ``parallel.communicator.global_sum``; the operator needs one halo fill
+per iteration.
 """
 
 from __future__ import annotations

@@ -1,0 +1,102 @@
+"""A coupled case on one process (threads) against the same case on MPI ranks, alternated.
+
+Each round runs ``grainflow bench sscp1 --case CASE`` twice, in an order rotated from
+round to round: with NUMBA_NUM_THREADS = ``--threads`` on one process, and under
+``mpiexec -n R`` with ``--threads / R`` threads per rank (``--steps`` timed fluid steps
+after ``--warmup``, from the case's start). Reports per round the wall time per simulated
+second of each, their ratio (threads / ranks: above 1 the ranks are faster), the pressure
+iterations and, for the ranks, the messages, bytes and the share of the wall time inside
+MPI per fluid step and rank. Usage::
+
+    python benchmarks/coupled_ranks.py --case sscp1 --rounds 5 --ranks 2 --threads 2 \
+        --output benchmarks/coupled_ranks
+
+writes ``<output>/<case>.json``. Run it on an otherwise idle machine.
+"""
+
+import argparse
+import json
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+
+def bench(case, ranks, threads, steps, warmup, overrides):
+    mpiexec = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or "mpiexec"
+    with tempfile.TemporaryDirectory() as scratch:
+        out = Path(scratch) / "bench.json"
+        command = [sys.executable, "-m", "grainflow.cli", "bench", "sscp1", "--case", case,
+                   "--steps", str(steps), "--warmup", str(warmup), "--json", str(out)]
+        for item in overrides:
+            command += ["--set", item]
+        if ranks > 1:
+            command = [mpiexec, "-n", str(ranks), *command]
+        env = dict(os.environ, NUMBA_NUM_THREADS=str(max(1, threads // ranks)))
+        done = subprocess.run(command, env=env, capture_output=True, text=True)
+        if done.returncode != 0:
+            raise SystemExit(f"{ranks} ranks: exit {done.returncode}: {done.stderr[-2000:]}")
+        r = json.loads(out.read_text())
+    entry = {"ranks": ranks, "threads_per_rank": max(1, threads // ranks),
+             "minutes_per_simulated_second": r["minutes_per_simulated_second"],
+             "split_seconds_per_simulated_second": r["split_seconds_per_simulated_second"],
+             "fluid_split": r["fluid_split"],
+             "pressure_iterations": r["pressure_iterations_mean"],
+             "particle_steps_per_second": r["particle_steps_per_second"],
+             "peak_rss_mb": r["peak_rss_mb"], "load_average": r["machine"]["load_average"]}
+    if "traffic" in r:
+        per = r["traffic"]["per_fluid_step"]
+        entry.update(decomposition=r["decomposition"],
+                     messages_per_step=per["messages"], bytes_per_step=per["bytes"],
+                     mpi_share=r["traffic"]["mpi_share"])
+    return entry
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--case", default="sscp1")
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--ranks", type=int, default=2)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--steps", type=int, default=10)
+    parser.add_argument("--warmup", type=int, default=3)
+    parser.add_argument("--set", action="append", default=[], dest="overrides")
+    parser.add_argument("--output", default="benchmarks/coupled_ranks")
+    args = parser.parse_args()
+    rounds = []
+    for k in range(args.rounds):
+        order = ["threads", "ranks"] if k % 2 == 0 else ["ranks", "threads"]
+        entry = {"round": k + 1, "order": order}
+        for kind in order:
+            entry[kind] = bench(args.case, 1 if kind == "threads" else args.ranks,
+                                args.threads, args.steps, args.warmup, args.overrides)
+        entry["threads_over_ranks"] = (entry["threads"]["minutes_per_simulated_second"]
+                                       / entry["ranks"]["minutes_per_simulated_second"])
+        rounds.append(entry)
+        print(f"round {k + 1}: threads {entry['threads']['minutes_per_simulated_second']:.3g} "
+              f"min, ranks {entry['ranks']['minutes_per_simulated_second']:.3g} min per "
+              f"simulated s: ranks at {entry['threads_over_ranks']:.2f} x the threads' rate",
+              flush=True)
+
+    def spread(values):
+        return {"median": statistics.median(values), "min": min(values), "max": max(values)}
+
+    summary = {"case": args.case, "ranks": args.ranks, "threads": args.threads,
+               "steps": args.steps, "warmup": args.warmup, "overrides": args.overrides,
+               "threads_minutes": spread([r["threads"]["minutes_per_simulated_second"]
+                                          for r in rounds]),
+               "ranks_minutes": spread([r["ranks"]["minutes_per_simulated_second"]
+                                        for r in rounds]),
+               "ranks_rate_over_threads": spread([r["threads_over_ranks"] for r in rounds])}
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"{args.case}.json").write_text(json.dumps({"summary": summary, "rounds": rounds},
+                                                      indent=2))
+    print(json.dumps(summary, indent=2))
+
+
+if __name__ == "__main__":
+    main()
