@@ -10,8 +10,9 @@ Smagorinsky model and the frozen sub-step drag), its beads on a touching FCC lat
 that contacts act from the first step, 4.4 per bead) and the inflow raised to 4 m/s so that
 the bed moves within the few steps run, the pressure solved to a relative residual of 1e-10
 (the case's 1e-6 would set the differences); STEPS coupled steps from that start. Compared
-with the serial run: every particle's position and velocity (by ident), the fluid velocity and pressure, and
-the diagnostics (particle and fluid kinetic energy, probe pressures, fluid force). They differ
+with the serial run: every particle's position and velocity (by ident), the fluid velocity
+and pressure, and the diagnostics (particle and fluid kinetic energy, probe pressures, fluid
+force). They differ
 by the pressure solve (the decomposed CG reaches the same tolerance by other iterations) and
 the order of the sums. Prints "ok <cases> max position <e> m, velocity <e> m/s, fluid <e>,
 diagnostics <e>".
