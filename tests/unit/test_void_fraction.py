@@ -164,3 +164,18 @@ def test_cell_search_agrees_with_bisection_on_stretched_axes(faces):
     expected = np.searchsorted(faces, x, side="right") - 1
     np.testing.assert_array_equal(found[:, 0].astype(int), expected)
     assert np.all((found[:, 1] >= 0.0) & (found[:, 1] <= 1.0))
+
+
+def test_no_particles_deposit_nothing():
+    """A rank that owns no particle deposits zero densities of the right shape (one or
+    several values per particle), on the single and the dual grid."""
+    from grainflow.coupling.dual_grid import make_void_fraction_mapper
+
+    g = StructuredGrid.uniform((0, 0, 0), (1, 1, 1), (4, 4, 4))
+    none = np.zeros((0, 3))
+    dep = VertexDeposition(g, (False, False, False))
+    assert np.array_equal(dep.deposit(none, np.zeros(0)), np.zeros((4, 4, 4)))
+    for kind in ("single", "dual"):
+        mapper = make_void_fraction_mapper(kind, g, particle_cell_size=0.5)
+        assert np.array_equal(mapper.fluid_fraction(none, np.zeros(0)), np.ones((4, 4, 4)))
+        assert mapper.deposit_density(none, np.zeros((0, 5))).shape == (5, 4, 4, 4)

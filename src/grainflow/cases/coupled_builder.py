@@ -101,8 +101,10 @@ def build_flow(config, blocked=None, comm=None, dims=None):
                    gravity=tuple(config.gravity), interpolation=f.interpolation,
                    blocked=blocked, target_bulk_velocity=f.bulk_velocity,
                    drive_axis=f.bulk_velocity_axis)
-    if comm is not None and comm.size > 1:
-        return FlowSolver.on_ranks(grid, comm, dims, **options)
+    if comm is not None and comm.size > 1:  # the bed's vertical axis whole where it can be
+        vertical = int(np.argmax(np.abs(config.gravity))) if np.any(config.gravity) else None
+        return FlowSolver.on_ranks(grid, comm, dims, prefer_whole=() if vertical is None
+                                   else (vertical,), **options)
     return FlowSolver(grid, **options)
 
 

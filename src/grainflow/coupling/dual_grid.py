@@ -38,7 +38,7 @@ import numpy as np
 from numba import prange
 
 from grainflow.coupling.interpolation import Interpolator
-from grainflow.coupling.void_fraction import VertexDeposition, sphere_volumes
+from grainflow.coupling.void_fraction import VertexDeposition, as_rows, sphere_volumes
 from grainflow.numerics.compile import parallel_and_serial, runs_parallel
 from grainflow.numerics.fields import Field
 from grainflow.numerics.grids import StructuredGrid
@@ -165,7 +165,7 @@ class SingleGridMapper:
         """Density [unit/m^3] of per-particle ``values`` (N, m) [unit] on the fluid grid,
         shape ``(m, nx, ny, nz)``, in one pass; ``sum density * V_cell = sum values``."""
         values = np.asarray(values, dtype=np.float64)
-        return self._to_fluid(self._deposit(positions, values.reshape(values.shape[0], -1)))
+        return self._to_fluid(self._deposit(positions, as_rows(values)))
 
     def deposit(self, positions, radii, forces):
         """``(eps_f, force_density)`` in one deposition pass (4 components)."""

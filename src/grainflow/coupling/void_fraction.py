@@ -49,6 +49,13 @@ from grainflow.numerics.compile import parallel_and_serial, runs_parallel
 from grainflow.numerics.grids import StructuredGrid
 
 
+def as_rows(values):
+    """Per-particle ``values`` as rows ``(n, m)``: ``(n,)`` -> ``(n, 1)``, ``(n, a, b, ...)``
+    -> ``(n, a b ...)``, also for n = 0 (a rank that owns no particle)."""
+    values = np.asarray(values)
+    width = int(np.prod(values.shape[1:])) if values.ndim > 1 else 1
+    return values.reshape(values.shape[0], width)
+
 
 @njit(cache=True, inline="always")
 def locate_in_faces(x, faces, lookup, periodic):
@@ -272,7 +279,7 @@ class VertexDeposition:
     def _inputs(self, positions, values):
         positions = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 3)
         values = np.asarray(values, dtype=np.float64)
-        values = np.ascontiguousarray(values.reshape(values.shape[0], -1) if values.ndim
+        values = np.ascontiguousarray(as_rows(values) if values.ndim
                                       else np.full((positions.shape[0], 1), float(values)))
         if values.shape[0] != positions.shape[0]:
             raise ValueError(f"values: {values.shape[0]} rows for {positions.shape[0]} "

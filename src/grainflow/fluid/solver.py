@@ -136,6 +136,7 @@ from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSli
 from grainflow.numerics.fields import Field
 from grainflow.numerics.operators import gradient
 from grainflow.parallel.blocks import GridBlock
+from grainflow.parallel.decomposition import DecompositionError, automatic_dims
 from grainflow.registry import choices
 
 TIME_SCHEMES = choices("time_scheme", {
@@ -363,10 +364,12 @@ class FlowSolver:
             *(Periodic() if p else Neumann(0.0) for p in self.whole_periodic)))
 
     @classmethod
-    def on_ranks(cls, grid, comm=None, dims=None, **options):
+    def on_ranks(cls, grid, comm=None, dims=None, prefer_whole=(), **options):
         """The solver of this rank's block of ``grid`` on the ranks of ``comm``
         (``parallel.blocks.GridBlock``; ``dims`` blocks per axis, default automatic with the
-        implicit axis whole); ``options`` as the constructor's, with the whole domain's
+        implicit axis whole, and the ``prefer_whole`` axes too where the grid allows it: a
+        bed's vertical axis, so that every block holds its share of the bed); ``options``
+        as the constructor's, with the whole domain's
         ``boundary_conditions`` / ``periodic``. Cell arrays given to and read from the solver
         are then this block's (``solver.block.cells`` cuts them from whole-grid arrays,
         ``solver.block.gather`` joins them)."""
@@ -377,8 +380,15 @@ class FlowSolver:
             periodic = tuple(bool(p) for p in (options.get("periodic") or (True,) * 3))
         axis = choose_implicit_axis(grid, periodic, options.get("time_scheme", "ab2cn"),
                                     options.get("implicit_axis", "auto"))
-        block = GridBlock(grid, periodic, comm, dims,
-                          keep_whole=() if axis is None else (axis,))
+        keep = () if axis is None else (axis,)
+        if dims is None and prefer_whole:
+            try:
+                dims = automatic_dims(1 if comm is None else comm.size, grid.shape,
+                                      min_cells=2,
+                                      keep_whole=tuple(sorted(set(keep) | set(prefer_whole))))
+            except DecompositionError:
+                dims = None  # the implicit axis alone kept whole
+        block = GridBlock(grid, periodic, comm, dims, keep_whole=keep)
         return cls(grid, block=block, **options)
 
     def _local(self, bcs):
