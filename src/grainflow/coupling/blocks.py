@@ -1,6 +1,7 @@
 """The coupling's grid operations on one rank's block of the fluid grid: deposition
 (``BlockDeposition``), interpolation (``BlockInterpolation``), the single-grid mapper
-made of the two (``BlockGridMapper``) and the implicit exchange's conservative filter
+made of the two (``BlockGridMapper``), the dual-grid mapper with the particle grid whole on
+every rank (``BlockDualGridMapper``) and the implicit exchange's conservative filter
 (``block_conservative_filter``).
 
 Deposition

@@ -17,6 +17,10 @@ grid:
   included, in the same order as the serial fill (so ghost values agree with the undivided
   grid's, which the tests check);
 * the face means of the fluid fraction across the interfaces (``face_means``);
+* the block grown by one or two cells across its interfaces (``grown``) and a field or a
+  bare cell array on it with two layers of the neighbours' cells (``grown_field``,
+  ``grown_bare``: for the stencils that reach two cells, the dynamic subgrid model's and
+  the coupling's interpolation);
 * the global reductions (``sum``, ``max``, ``min``, ``plane_sum``) and the whole grid's
   arrays gathered on the root rank (``gather``) or cut from them (``cells``).
 
