@@ -167,7 +167,10 @@ def test_mpiexec_coupled_run_and_restart_on_another_rank_count(tmp_path):
     """``mpiexec -n 2 grainflow run bubbling-bed`` (the default case: dynamic Smagorinsky,
     the inflow ramped up) stopped half way and continued by ``mpiexec -n 3 ... --restart``
     against the serial run: the time series (measured at most 1.5e-12 of a column's largest
-    value, a vector's components scaled by their largest), the last particle snapshot
+    value, a vector's components scaled by their largest; bound 10 x that plus one unit of
+    the 10th significant digit that timeseries.csv prints: a column of small values, the
+    rotational energy of 7e-15 J, differed by that unit alone, 1e-24 J, once the pressure
+    solve took another path to its tolerance), the last particle snapshot
     (by ident; measured 3.8e-13 relative, the velocities) and fluid snapshot (fields of the
     whole grid; measured 5.6e-11, the fluid velocity, set by the pressure tolerance), each
     bound 10 x the measured; versions.json with the ranks and blocks. Solver columns
@@ -189,7 +192,9 @@ def test_mpiexec_coupled_run_and_restart_on_another_rank_count(tmp_path):
         group = [k for k in a if k[:-1] == key[:-1]] if key[-2:] in ("_x", "_y", "_z") \
             else [key]
         scale = max(abs(v) for k in group for v in a[k]) or 1.0
-        assert max(abs(x - y) for x, y in zip(a[key], b[key])) <= 1.5e-11 * scale, key
+        # plus one unit of the 10th printed digit: the resolution of timeseries.csv
+        assert all(abs(x - y) <= 1.5e-11 * scale + 1e-9 * max(abs(x), abs(y))
+                   for x, y in zip(a[key], b[key])), key
     for name, fields, bound in (("particles.h5", ("position", "velocity"), 3.8e-12),
                                 ("fluid.h5", ("velocity", "pressure", "fluid_fraction"),
                                  5.6e-10)):
