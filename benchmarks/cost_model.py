@@ -50,7 +50,8 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse import linalg as sparse_linalg
 
-from grainflow.parallel.pressure import COARSE_MAX, COARSE_WIDTH
+from grainflow.parallel.decomposition import even_splits
+from grainflow.parallel.pressure import coarse_lines
 
 BENCH = Path(__file__).resolve().parent
 ALPHA, BETA = 2e-6, 1e10  # assumed interconnect: latency [s], bandwidth [B/s]
@@ -109,15 +110,8 @@ def blocks(shape, ranks):
 def coarse_shape(shape, ranks, split):
     """The pressure preconditioner's coarse grid (``parallel.pressure._aggregates``) for
     ``split = (px, pz)`` blocks of ``shape`` (y whole)."""
-    width = COARSE_WIDTH
-    while True:
-        counts = []
-        for n, parts in zip(shape, (split[0], 1, split[1])):
-            block = n / parts
-            counts.append(parts * max(1, min(int(block // 2), int(round(block / width)))))
-        if np.prod(counts) <= COARSE_MAX:
-            return tuple(counts)
-        width *= 2
+    splits = [even_splits(n, parts) for n, parts in zip(shape, (split[0], 1, split[1]))]
+    return tuple(len(lines) - 1 for lines in coarse_lines(splits, ranks))
 
 
 _COARSE_TIMES = {}

@@ -585,9 +585,7 @@ class CoupledModel:
         rank, None on the others)."""
         if self.block is not None:
             return self.dem.snapshot_arrays()
-        p = self.dem.particles
-        order = np.argsort(p.ident)
-        return {k: v[order] for k, v in p.arrays().items()}
+        return self.dem.particles.by_ident()
 
     @property
     def dt(self):

@@ -182,6 +182,12 @@ class Particles:
         """The owned rows of every field, ``{name: view}`` (what a checkpoint stores)."""
         return {name: self.__dict__[name] for name in self.FIELDS}
 
+    def by_ident(self):
+        """Copies of the owned rows of every field ordered by ident, ``{name: array}``
+        (what the snapshots store)."""
+        order = np.argsort(self.ident)
+        return {name: self.__dict__[name][order] for name in self.FIELDS}
+
     def ghost_arrays(self):
         """The ghost rows of every field, ``{name: view}``."""
         return {name: self.ghost_rows(name) for name in self.FIELDS}

@@ -48,6 +48,25 @@ COARSE_WIDTH = 8
 COARSE_MAX = 4096
 
 
+def coarse_lines(splits, ranks, width=COARSE_WIDTH, maximum=COARSE_MAX):
+    """The preconditioner's coarse grid lines per axis (module docstring): each block of
+    ``splits`` (per axis the split positions ``(0, ..., n_a)``) cut into pieces of about
+    ``width`` cells (at least two; one piece per block on one rank), the width doubled until
+    the whole grid has at most ``maximum`` coarse cells. Returns three arrays of lines."""
+    while True:
+        lines = []
+        for axis_splits in splits:
+            axis = [0]
+            for lo, hi in zip(axis_splits[:-1], axis_splits[1:]):
+                m = 1 if ranks == 1 else max(1, min((hi - lo) // 2, int(round((hi - lo)
+                                                                             / width))))
+                axis += [lo + int(round(k * (hi - lo) / m)) for k in range(1, m + 1)]
+            lines.append(np.array(axis))
+        if np.prod([len(v) - 1 for v in lines]) <= maximum:
+            return lines
+        width *= 2
+
+
 @njit(cache=True)
 def _apply_with_halo(phi, tx, ty, tz, out):
     """``out = A phi`` on the block: ``phi`` (nx+2, ny+2, nz+2) with its halo filled,
@@ -183,25 +202,11 @@ class DistributedPoissonSolver:
         self._coarse_operator()
 
     def _aggregates(self):
-        """The coarse cells: per axis the grid lines that cut every block into pieces of
-        about ``coarse_width`` cells (at least two; the width doubled until the whole grid
-        has at most ``coarse_max`` coarse cells; one piece per block on one rank), their
-        tensor product numbered over the whole grid; ``self.aggregate`` the coarse cell of
+        """The coarse cells: the lines of ``coarse_lines`` (every block cut into pieces of
+        about ``coarse_width`` cells), their tensor product numbered over the whole grid; ``self.aggregate`` the coarse cell of
         each cell of the block, ``self.coarse_lines`` the lines per axis."""
-        width = self.coarse_width
-        while True:
-            self.coarse_lines = []
-            for a in range(3):
-                splits = self.decomposition.splits[a]
-                lines = [0]
-                for lo, hi in zip(splits[:-1], splits[1:]):
-                    m = 1 if self.comm.size == 1 else \
-                        max(1, min((hi - lo) // 2, int(round((hi - lo) / width))))
-                    lines += [lo + int(round(k * (hi - lo) / m)) for k in range(1, m + 1)]
-                self.coarse_lines.append(np.array(lines))
-            if np.prod([len(v) - 1 for v in self.coarse_lines]) <= self.coarse_max:
-                break
-            width *= 2
+        self.coarse_lines = coarse_lines(self.decomposition.splits, self.comm.size,
+                                         self.coarse_width, self.coarse_max)
         self.coarse_shape = tuple(len(lines) - 1 for lines in self.coarse_lines)
         index = [self._coarse_index(a, np.arange(lo, hi)) for a, (lo, hi)
                  in enumerate(self.block)]

@@ -425,12 +425,7 @@ class Simulation:
         if hasattr(self.model, "snapshot_arrays"):
             return self.model.snapshot_arrays()
         p = getattr(self.model, "particles", None)
-        if p is None:
-            return None
-        order = np.argsort(p.ident)
-        return {"position": p.position[order], "velocity": p.velocity[order],
-                "angular_velocity": p.angular_velocity[order], "radius": p.radius[order],
-                "material": p.material[order], "ident": p.ident[order]}
+        return None if p is None else p.by_ident()
 
     def _record(self):
         row = self.model.diagnostics()  # collective for a decomposed model
