@@ -53,6 +53,8 @@ from grainflow.parallel.communicator import SerialCommunicator, global_max, glob
 from grainflow.parallel.decomposition import BlockDecomposition, automatic_dims, imbalance
 
 FIELDS = Particles.FIELDS
+#: the key of the coupling's force among the rows that follow their particles (``rebuild``)
+_EXTERNAL = "dem.distributed.external_force"
 
 
 class OwnedRows:
@@ -368,7 +370,10 @@ class DistributedDEM:
         arrays = {k: v[:n] for k, v in m.particles.arrays().items()}
         walls = m.contacts.wall_history[:n]
         keys, springs = pair_records(m, n)
-        external = self._external
+        # the rows that follow their particles: the carried ones and the coupling's force
+        following = dict(self.carried)
+        if self._external is not None:
+            following[_EXTERNAL] = self._external
         x = arrays["position"]
         bad = self._escaped(x)
         if global_max(comm, int(bad.size)) > 0:
@@ -386,8 +391,7 @@ class DistributedDEM:
             involved = np.isin(keys[:, 0], ids) | np.isin(keys[:, 1], ids)
             outgoing[q] = (_take(arrays, leaving), walls[leaving],
                            (keys[involved], springs[involved]),
-                           None if external is None else external[leaving],
-                           {key: values[leaving] for key, values in self.carried.items()})
+                           {key: values[leaving] for key, values in following.items()})
         incoming = comm.alltoall(outgoing)
         stay = owner == self.rank
         self.migrations += int(np.count_nonzero(~stay))
@@ -400,12 +404,11 @@ class DistributedDEM:
         record_keys = [keys] + [piece[2][0] for piece in incoming if piece is not None]
         record_springs = [springs] + [piece[2][1] for piece in incoming if piece is not None]
         arriving = [piece for piece in incoming if piece is not None]
-        if external is not None:  # the coupling's force follows its particle
-            self._external = np.concatenate(
-                [external[stay]] + [piece[3] for piece in arriving])[order]
-        for key, values in self.carried.items():
-            self.carried[key] = np.ascontiguousarray(np.concatenate(
-                [values[stay]] + [piece[4][key] for piece in arriving])[order])
+        for key, values in following.items():
+            following[key] = np.ascontiguousarray(np.concatenate(
+                [values[stay]] + [piece[3][key] for piece in arriving])[order])
+        self._external = following.pop(_EXTERNAL, None)
+        self.carried.update(following)
         self._build(owned, wall_history, (np.concatenate(record_keys),
                                           np.concatenate(record_springs)))
         self._apply_external()
