@@ -102,9 +102,9 @@ def _output_folder(args, config):
 
 def cmd_run_particles_in_fluid(args, config, output, folder):
     """``grainflow run`` of a particles-in-fluid case: its model in the run loop
-    (``particles_in_fluid.runner.build_simulation``), with --stop-time, --restart,
+    (``cases.particles_in_fluid.runner.build_simulation``), with --stop-time, --restart,
     --overwrite, --smoke and --quiet as for the other cases."""
-    from grainflow.particles_in_fluid.runner import build_simulation
+    from grainflow.cases.particles_in_fluid.runner import build_simulation
     from grainflow.simulation.simulation import RunStopped
 
     if folder is not None and not args.output and not args.quiet:

@@ -10,8 +10,8 @@ from grainflow.cases import CASES, case_data, load_case
 from grainflow.cli import main
 from grainflow.config import CaseConfig, ConfigError, to_toml
 from grainflow.io.timeseries import read_timeseries
-from grainflow.particles_in_fluid import terminal_velocity
-from grainflow.particles_in_fluid.config import ParticlesInFluidConfig, load_pif_config
+from grainflow.coupling.point_particles import terminal_velocity
+from grainflow.cases.particles_in_fluid.config import ParticlesInFluidConfig, load_pif_config
 
 PIF_CASES = ("settling-sphere", "oscillating-sphere", "bouncing-sphere")
 

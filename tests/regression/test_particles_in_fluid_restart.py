@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from grainflow.cases import build_simulation, load_case
+from grainflow.cases.particles_in_fluid.model import (FreeParticlesModel, OscillationModel,
+                                                      WallModel, build_particles_in_fluid)
+from grainflow.cases.particles_in_fluid.runner import run_case
 from grainflow.cli import main
 from grainflow.errors import ConfigError
 from grainflow.io.timeseries import read_timeseries
-from grainflow.particles_in_fluid.model import (FreeParticlesModel, OscillationModel,
-                                                WallModel, build_particles_in_fluid)
-from grainflow.particles_in_fluid.runner import run_case
 from grainflow.simulation.checkpoint import CheckpointError
 
 #: summary entries of the run itself (wall clock), not of the simulation

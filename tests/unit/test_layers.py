@@ -24,7 +24,7 @@ LAYERS = (
     ("dem", "fluid"),                              # the two engines
     ("coupling",),                                 # schemes between the engines
     ("simulation",),                               # the run loop, checkpoints
-    ("cases", "config", "particles_in_fluid"),     # case files, builders, case families
+    ("cases", "config"),                           # case files, builders, case families
     ("validation", "bench", "cli"),                # what users run
 )
 ENGINES = ("dem", "fluid")

@@ -14,7 +14,7 @@ from grainflow.cases.builder import build_pair_table, build_particles
 from grainflow.fluid import FlowSolver
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Periodic
 from grainflow.numerics.grids import StructuredGrid
-from grainflow.particles_in_fluid.driver import terminal_velocity
+from grainflow.coupling.point_particles import terminal_velocity
 
 from conftest import make_model
 from sediment_helpers import sand_box

@@ -24,7 +24,7 @@ import math
 import numpy as np
 import pytest
 
-from grainflow.particles_in_fluid import terminal_velocity
+from grainflow.coupling.point_particles import terminal_velocity
 from grainflow.physics import sediment as sed
 from grainflow.validation import read_reference_csv, table_file
 

@@ -11,7 +11,7 @@ from grainflow.fluid import FlowSolver
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Inflow, Outflow, \
     Periodic
 from grainflow.numerics.grids import StructuredGrid
-from grainflow.particles_in_fluid.driver import terminal_velocity
+from grainflow.coupling.point_particles import terminal_velocity
 
 from conftest import make_model, periodic_particle_box
 

@@ -8,7 +8,7 @@ from grainflow.coupling.coupled import CoupledModel
 from grainflow.fluid import FlowSolver
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Periodic
 from grainflow.numerics.grids import StructuredGrid
-from grainflow.particles_in_fluid import driver as pif
+from grainflow.coupling import point_particles as pif
 from grainflow.physics.lift import saffman_mei_lift
 
 from conftest import make_model, periodic_particle_box

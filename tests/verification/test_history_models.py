@@ -416,7 +416,7 @@ def _settling_self_changes(diameter, rho_p, sampling, per_tau):
     """Settling from rest in water with forces "all" (reduced history) in the driver, at
     dt = tau_e/N for N in ``per_tau``: max |v(dt) - v(dt/2)| / v_t and the change of the
     95 %-time t95 / tau_e between successive steps."""
-    from grainflow.particles_in_fluid import ParticleInFluid, terminal_velocity
+    from grainflow.coupling.point_particles import ParticleInFluid, terminal_velocity
 
     p = ParticleInFluid(diameter, rho_p, RHO_F, MU, forces="all", history_model="reduced",
                         history_options={"sampling": sampling})

@@ -23,9 +23,9 @@ import pytest
 
 from grainflow.config import ConfigError
 from grainflow.io.timeseries import read_timeseries
-from grainflow.particles_in_fluid import ParticleInFluid, sphere_volume
-from grainflow.particles_in_fluid.config import load_pif_config
-from grainflow.particles_in_fluid.runner import run_case
+from grainflow.coupling.point_particles import ParticleInFluid, sphere_volume
+from grainflow.cases.particles_in_fluid.config import load_pif_config
+from grainflow.cases.particles_in_fluid.runner import run_case
 from grainflow.physics.lift import saffman_mei_lift
 
 RHO, MU = 1000.0, 1.0e-3

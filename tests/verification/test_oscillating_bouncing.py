@@ -4,10 +4,10 @@
   F = K_B int_-inf^t U'(tau) / sqrt(t - tau) dtau, K_B = 1.5 d^2 sqrt(pi rho_f mu_f), is
   K_B U0 w Im[e^{iwt} int_0^inf e^{-iws} s^-1/2 ds] = K_B sqrt(pi w) U0 sin(w t + pi/4):
   amplitude K_B sqrt(pi w) U0, phase lead pi/4. The "basset" model fed the prescribed slip
-  increments (split/commit, as particles_in_fluid.tables.oscillating_forces does) from rest at t =
-  0 (U(0) = 0, so the start transient decays like (w t)^-3/2) is fitted over its 10th period:
-  amplitude within 1 %, phase within 0.01 rad. The model is linear in U, so this is the Stokes /
-  low-St limit at any Re. The same check on particles_in_fluid.tables.oscillating_forces.
+  increments (split/commit, as cases.particles_in_fluid.tables.oscillating_forces does) from
+  rest at t = 0 (U(0) = 0, so the start transient decays like (w t)^-3/2) is fitted over its
+  10th period: amplitude within 1 %, phase within 0.01 rad. The model is linear in U, so this is the Stokes /
+  low-St limit at any Re. The same check on cases.particles_in_fluid.tables.oscillating_forces.
 * Bouncing sphere without fluid (rho_f = 1e-6 kg/m^3, all fluid forces off, gravity on):
   rebound velocity / impact velocity = dry restitution within 1 %.
 """
@@ -18,7 +18,7 @@ import numpy as np
 
 from grainflow.physics.history import basset_constant, make_history_model
 from grainflow.validation.bouncing_sphere import DRY_RESTITUTION, simulate_bounce
-from grainflow.particles_in_fluid.tables import oscillating_forces as cycle_forces
+from grainflow.cases.particles_in_fluid.tables import oscillating_forces as cycle_forces
 
 PERIODS = 10
 STEPS = 200

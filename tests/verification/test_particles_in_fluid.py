@@ -1,4 +1,4 @@
-"""Particles in a prescribed fluid (grainflow.particles_in_fluid): analytic checks.
+"""Particles in a prescribed fluid (grainflow.coupling.point_particles): analytic checks.
 
 * Drag + submerged weight: the steady state is the root of beta(v) v = (m_p - m_f) g, to 1e-6.
 * Stokes regime, no history: v / v_t = 1 - exp(-t / tau_p), tau_p = (m_p + c_m m_f)/(3 pi mu d)
@@ -20,7 +20,8 @@ import numpy as np
 import pytest
 
 from grainflow.config import ConfigError
-from grainflow.particles_in_fluid import ParticleInFluid, sphere_volume, terminal_velocity
+from grainflow.coupling.point_particles import (FreeParticleStepper, ParticleInFluid,
+                                                sphere_volume, terminal_velocity)
 from grainflow.physics.drag import drag_force_coefficient
 
 G = 9.81
@@ -101,6 +102,45 @@ def test_neutrally_buoyant_particle_lags_without_added_mass():
                         angular_frequency=omega, **WATER)
     out = p.run(1.0, 1e-3)
     assert np.max(np.abs(out["velocity"][:, 0, 1] - out["fluid_velocity"][:, 1])) > 1e-3
+
+
+class GustFluid:
+    """A fluid face that is not one of the prescribed flows: the spatially uniform gust
+    u(t) = U0 (1 - exp(-t / T)) of water, with the face of ``fluid.prescribed.PrescribedFlow``
+    that the point-particle scheme samples."""
+
+    density, dynamic_viscosity = WATER["fluid_density"], WATER["dynamic_viscosity"]
+    uniform_in_space = True
+    vorticity = np.zeros(3)
+    u0, rise = np.array([0.02, 0.0, -0.01]), 0.05
+
+    def velocity_at(self, t, positions=None):
+        return self.u0 * (1.0 - math.exp(-t / self.rise))
+
+    def acceleration_at(self, t, velocity=None):
+        return self.u0 * math.exp(-t / self.rise) / self.rise
+
+    def step_acceleration(self, start_velocity, end_velocity, inverse_dt):
+        return (end_velocity - start_velocity) * inverse_dt
+
+
+@pytest.mark.parametrize("forces, follows", [("drag+added-mass", True), ("drag", False)])
+def test_scheme_samples_only_the_fluid_face(forces, follows):
+    """The point-particle scheme with a fluid of its own face (a gust that no case key
+    names): a neutrally buoyant sphere starting at rest in the resting gust follows it to
+    round-off with added mass and fluid stress (every relative force vanishes discretely;
+    measured 5.2e-16 of U0's largest component, bound 10 x that); with drag alone it lags
+    (measured 0.51 U0, bound 0.05 U0: the negative control)."""
+    p = ParticleInFluid(2e-3, WATER["fluid_density"], forces=forces, gravity=(0, 0, -9.81),
+                        **WATER)
+    fluid = GustFluid()
+    stepper = FreeParticleStepper(p, 1e-3, 200, fluid=fluid)
+    lag = 0.0
+    for _ in range(200):
+        stepper.step()
+        lag = max(lag, float(np.max(np.abs(stepper.v[0] - fluid.velocity_at(stepper.time)))))
+    scale = float(np.max(np.abs(fluid.u0)))
+    assert (lag < 5e-15 * scale) if follows else (lag > 0.05 * scale)
 
 
 @pytest.mark.parametrize("forces, history, options", [
@@ -226,8 +266,8 @@ def test_default_step_is_finite_re_relaxation_time_and_converges():
 def test_default_step_slip_scale_and_runner():
     """The slip scale is the largest of v_t, the initial slip and an oscillation amplitude;
     the runner's automatic dt of free particles is the driver's default step."""
-    from grainflow.particles_in_fluid.config import load_pif_config
-    from grainflow.particles_in_fluid.runner import resolve_dt
+    from grainflow.cases.particles_in_fluid.config import load_pif_config
+    from grainflow.cases.particles_in_fluid.runner import resolve_dt
 
     d, rho_p = 1e-3, 2500.0
     vt = terminal_velocity(d, rho_p, WATER["fluid_density"], WATER["dynamic_viscosity"], G)

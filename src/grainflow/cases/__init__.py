@@ -3,7 +3,7 @@
 ``load_case(name_or_path, overrides)`` accepts a registered name or a path to a TOML file.
 The top-level ``kind`` picks the configuration: ``"dem"`` (default; ``grainflow.config
 .CaseConfig``), ``"particles-in-fluid"``
-(``grainflow.particles_in_fluid.config.ParticlesInFluidConfig``) or ``"cfd-dem"``
+(``grainflow.cases.particles_in_fluid.config.ParticlesInFluidConfig``) or ``"cfd-dem"``
 (``grainflow.cases.coupled_config.CoupledCaseConfig``).
 """
 
@@ -16,11 +16,11 @@ from pathlib import Path
 from grainflow.cases.builder import build_model
 from grainflow.cases.coupled_builder import build_coupled
 from grainflow.cases.coupled_config import load_coupled_config
+from grainflow.cases.particles_in_fluid.config import load_pif_config
+from grainflow.cases.particles_in_fluid.model import build_particles_in_fluid
+from grainflow.cases.particles_in_fluid.runner import build_simulation as build_pif_simulation
 from grainflow.config import ConfigError, apply_override, load_dem_config
 from grainflow.dem.distributed import DistributedDEM
-from grainflow.particles_in_fluid.config import load_pif_config
-from grainflow.particles_in_fluid.model import build_particles_in_fluid
-from grainflow.particles_in_fluid.runner import build_simulation as build_pif_simulation
 from grainflow.registry import choices, family
 from grainflow.simulation.simulation import Simulation, check_run_directory_once
 
@@ -73,7 +73,7 @@ def load_config(data, overrides=()):
     The top-level ``kind`` picks the configuration: "dem" (default) gives a
     ``grainflow.config.CaseConfig`` (which has no ``kind`` field: an explicit ``kind = "dem"``
     is accepted and dropped); "particles-in-fluid" gives
-    ``grainflow.particles_in_fluid.config.ParticlesInFluidConfig``; "cfd-dem" gives
+    ``grainflow.cases.particles_in_fluid.config.ParticlesInFluidConfig``; "cfd-dem" gives
     ``grainflow.cases.coupled_config.CoupledCaseConfig``.
     """
     data = copy.deepcopy(data)
@@ -114,7 +114,7 @@ def build(config, restart=False, stream=None):
     Returns ``(model, info)``: a DEMModel for a CaseConfig, a CoupledModel for a coupled case
     (``kind = "cfd-dem"``; its bed is poured first when the case asks for it, unless
     ``restart``, whose checkpoint holds the bed), the stepping model of a particles-in-fluid
-    case (``grainflow.particles_in_fluid.model.build_particles_in_fluid``). ``stream`` takes
+    case (``grainflow.cases.particles_in_fluid.model.build_particles_in_fluid``). ``stream`` takes
     the pouring's progress lines (None: silent).
     """
     if _is_particles_in_fluid(config):
@@ -182,7 +182,7 @@ def build_simulation(config, output_dir, restart=False, progress=True, stream=No
     The run folder is checked first (``check_run_directory``), so a folder that cannot take
     the run ends it before the model is built; the arguments are those of
     :class:`grainflow.simulation.simulation.Simulation`. A particles-in-fluid case runs in
-    ``grainflow.particles_in_fluid.runner.ParticlesInFluidSimulation`` (the same loop, which
+    ``grainflow.cases.particles_in_fluid.runner.ParticlesInFluidSimulation`` (the same loop, which
     also ends at the model's own end, a bounce's second contact). With ``comm`` of several
     ranks (``parallel.communicator.world()`` under ``mpiexec``) a DEM case runs decomposed
     (``dem.distributed.DistributedDEM``; ``decomposition`` the blocks per axis, default

@@ -24,7 +24,7 @@ Implicit added mass and history in an explicit DEM. The DEM integrates ``m dv/dt
 m g + F_contact`` and the contact force of the coming step is unknown when ``F_ext`` is
 set. The particle's acceleration over the step is therefore predicted from the
 single-particle equation with the added mass and the newest history increment on the left
-side (as in ``particles_in_fluid.driver``),
+side (as in ``coupling.point_particles``),
 
     (m_p + c_m m_f + I dt) a = F_base + m_p g + F_c' + F_fs + F_L + c_m m_f Du/Dt
                                + E + I (U^n - U_h),

@@ -20,7 +20,7 @@ Set-up (1-D, y vertical up, wall at y = 0, sphere centre y, radius r):
   ``damping_factor_from_restitution(DRY_RESTITUTION)``. The dissertation does not give e;
   it says the release height "implies a perfectly elastic collision". We use the dry
   restitution DRY_RESTITUTION = 0.97 (about Gondret's value for steel in air) and m* = m_p.
-* Equation of motion, semi-implicit like ``particles_in_fluid/driver.py``:
+* Equation of motion, semi-implicit like ``coupling/point_particles.py``:
       (m_p + c m_f)(v^n - v^(n-1))/dt = -(m_p - m_f) g - beta(|v^(n-1)|) v^n
                                        + E^n - I^n (v^n - v^(n-1)) + k delta^(n-1) - eta v^n
   (slip U = -v in the quiescent liquid; c = 0.5 with added mass, else 0; E, I from the
@@ -46,16 +46,15 @@ from pathlib import Path
 
 import numpy as np
 
+from grainflow.cases.particles_in_fluid.tables import (
+    ADDED_MASS, GRAVITY, bouncing_cases, BOUNCING_DRY_RESTITUTION as DRY_RESTITUTION,
+    BOUNCING_END_TIME as END_TIME, BOUNCING_STEPS_PER_CONTACT as STEPS_PER_CONTACT,
+    BOUNCING_STIFFNESS as STIFFNESS)
 from grainflow.physics.contact.normal import linear_spring_dashpot
 from grainflow.physics.contact.parameters import (damping_factor_from_restitution,
                                                   linear_collision_time)
 from grainflow.physics.drag import drag_force_coefficient
 from grainflow.physics.history import make_history_model
-from grainflow.particles_in_fluid.tables import ADDED_MASS, GRAVITY, bouncing_cases
-from grainflow.particles_in_fluid.tables import BOUNCING_DRY_RESTITUTION as DRY_RESTITUTION
-from grainflow.particles_in_fluid.tables import BOUNCING_END_TIME as END_TIME
-from grainflow.particles_in_fluid.tables import BOUNCING_STEPS_PER_CONTACT as STEPS_PER_CONTACT
-from grainflow.particles_in_fluid.tables import BOUNCING_STIFFNESS as STIFFNESS
 from grainflow.validation import write_csv, write_json
 
 QUICK_STEPS_PER_CONTACT = 30

@@ -36,10 +36,9 @@ from pathlib import Path
 
 import numpy as np
 
-from grainflow.particles_in_fluid.tables import OSCILLATING_HISTORY_MODELS as HISTORY_MODELS
-from grainflow.particles_in_fluid.tables import OSCILLATING_PERIODS as N_PERIODS
-from grainflow.particles_in_fluid.tables import OSCILLATING_STEPS_PER_PERIOD as STEPS_PER_PERIOD
-from grainflow.particles_in_fluid.tables import oscillating_forces, oscillating_runs
+from grainflow.cases.particles_in_fluid.tables import (
+    OSCILLATING_HISTORY_MODELS as HISTORY_MODELS, OSCILLATING_PERIODS as N_PERIODS,
+    OSCILLATING_STEPS_PER_PERIOD as STEPS_PER_PERIOD, oscillating_forces, oscillating_runs)
 from grainflow.validation import write_csv, write_json
 
 REFERENCE_MODEL = "mei-adrian"

@@ -2,8 +2,8 @@
 
 Dissertation section 3.5.1, Table 3.1 (``reference/tables/settling_spheres.csv``, 13 runs).
 Each sphere starts at rest in quiescent fluid and settles under gravity (g = 9.81 m/s^2,
-downward); ``grainflow.particles_in_fluid.ParticleInFluid`` integrates its equation of motion
-(models.md 1) for the force sets
+downward); ``grainflow.coupling.point_particles.ParticleInFluid`` integrates its equation of
+motion (models.md 1) for the force sets
 
     drag              submerged weight + Schiller-Naumann drag
     drag+added-mass   + added mass (c_m = 0.5, implicit) + fluid stress (zero here)
@@ -46,13 +46,11 @@ from pathlib import Path
 
 import numpy as np
 
-from grainflow.particles_in_fluid import ParticleInFluid
-from grainflow.particles_in_fluid.tables import ADDED_MASS, GRAVITY, SETTLING_TABLE
-from grainflow.particles_in_fluid.tables import SETTLING_DT_PER_TAU as DT_PER_TAU
-from grainflow.particles_in_fluid.tables import SETTLING_END_TAU as END_TAU
-from grainflow.particles_in_fluid.tables import SETTLING_END_TAU_D as END_TAU_D
-from grainflow.particles_in_fluid.tables import TENCATE_VELOCITY as TENCATE
-from grainflow.particles_in_fluid.tables import settling_cases
+from grainflow.cases.particles_in_fluid.tables import (
+    ADDED_MASS, GRAVITY, SETTLING_TABLE, SETTLING_DT_PER_TAU as DT_PER_TAU,
+    SETTLING_END_TAU as END_TAU, SETTLING_END_TAU_D as END_TAU_D, TENCATE_VELOCITY as TENCATE,
+    settling_cases)
+from grainflow.coupling.point_particles import ParticleInFluid
 from grainflow.validation import experiment_file, read_reference_csv, write_csv, write_json
 
 GAP = "tencate2002_{}_gap_vs_time.csv"

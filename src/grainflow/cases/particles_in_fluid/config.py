@@ -28,12 +28,13 @@ import math
 import typing
 from dataclasses import dataclass, field
 
+from grainflow.cases.particles_in_fluid import tables
 from grainflow.config import (ConfigError, apply_override, check_choice, check_ranges,
                               from_dict, spec)
-from grainflow.particles_in_fluid import tables
+from grainflow.coupling.point_particles import FORCE_SETS
+from grainflow.fluid.prescribed import FLOWS
 from grainflow.physics.contact.parameters import (damping_factor_from_restitution,
                                                   linear_collision_time)
-from grainflow.particles_in_fluid.driver import FLOWS, FORCE_SETS
 from grainflow.physics.history import HISTORY_MODELS, make_history_model
 from grainflow.physics.lift import LIFT_MODELS
 from grainflow.registry import choices
@@ -194,7 +195,7 @@ def _pick(rows, key, run, table):
 def table_values(table, run):
     """Nested dict of case values for row ``run`` of reference table ``table``.
 
-    Reads the rows through ``grainflow.particles_in_fluid.tables`` and sets the run up with
+    Reads the rows through ``grainflow.cases.particles_in_fluid.tables`` and sets the run up with
     the rules of that module (time step and duration, constants), as the validation of the
     same name does.
     """

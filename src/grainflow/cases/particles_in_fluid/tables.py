@@ -24,8 +24,8 @@ import re
 import numpy as np
 
 from grainflow.coupling.particle_forces import drag_coefficients
+from grainflow.coupling.point_particles import sphere_volume, terminal_velocity
 from grainflow.data import experiment_file, read_reference_csv, table_file
-from grainflow.particles_in_fluid.driver import sphere_volume, terminal_velocity
 from grainflow.physics.drag import drag_force_coefficient
 from grainflow.physics.history import history_force_for_prescribed_slip, make_history_model
 

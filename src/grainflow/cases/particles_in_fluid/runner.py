@@ -1,8 +1,8 @@
 """Run a particles-in-fluid case through the run loop (``simulation.Simulation``).
 
 ``run_case(config, output_dir)`` builds the case's stepping model
-(``particles_in_fluid.model.build_particles_in_fluid``: free particles, a sphere bouncing on
-a wall, or a prescribed oscillation) and runs it with :class:`ParticlesInFluidSimulation`,
+(``cases.particles_in_fluid.model.build_particles_in_fluid``: free particles, a sphere
+bouncing on a wall, or a prescribed oscillation) and runs it with :class:`ParticlesInFluidSimulation`,
 the run loop of every case: schedules in steps, checkpoints (``--restart`` continues to the
 bit), signals and instabilities end the run with a checkpoint, progress lines.
 
@@ -18,12 +18,12 @@ import sys
 import time as _time
 from pathlib import Path
 
+from grainflow.cases.particles_in_fluid.model import (MOTION_STEPS_PER_PERIOD,
+                                                      STEPS_PER_RESPONSE_TIME, RunFinished,
+                                                      build_particles_in_fluid, mode,
+                                                      resolve_dt, summary_line)
 from grainflow.errors import ConfigError
 from grainflow.io.rundir import atomic_write_text
-from grainflow.particles_in_fluid.model import (MOTION_STEPS_PER_PERIOD,
-                                                STEPS_PER_RESPONSE_TIME, RunFinished,
-                                                build_particles_in_fluid, mode, resolve_dt,
-                                                summary_line)
 from grainflow.simulation.simulation import RunStopped, Simulation, check_run_directory
 
 
@@ -94,7 +94,7 @@ def run_case(config, output_dir, stop_time=None, progress=False, stream=None, re
 
     Parameters
     ----------
-    config : grainflow.particles_in_fluid.config.ParticlesInFluidConfig
+    config : grainflow.cases.particles_in_fluid.config.ParticlesInFluidConfig
     output_dir : str or Path
     stop_time : float, optional
         Simulated time [s] to stop at (with a checkpoint) before ``time.end_time``.

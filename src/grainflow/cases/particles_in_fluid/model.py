@@ -18,7 +18,7 @@ the model is one of three modes behind one face (:class:`ParticlesInFluidModel`)
   is frictionless (normal impacts). With ``wall.stop_at_second_contact`` the model is
   ``finished`` once every particle has left the wall and touched it again;
 * :class:`OscillationModel` (``"motion"``, ``[motion] kind = "oscillating"``): x = A cos(w t)
-  along x; drag, added mass and inertia from ``particles_in_fluid.tables
+  along x; drag, added mass and inertia from ``cases.particles_in_fluid.tables
   .oscillating_forces`` over whole periods, the history force of the configured model on
   the same prescribed slip, one ``split`` / ``commit`` per step (as
   ``physics.history.history_force_for_prescribed_slip``).
@@ -39,14 +39,14 @@ from pathlib import Path
 
 import numpy as np
 
+from grainflow.cases.particles_in_fluid.config import history_options, table_row
+from grainflow.cases.particles_in_fluid.tables import ADDED_MASS, oscillating_forces
+from grainflow.coupling.point_particles import (FORCE_TERMS, STEPS_PER_RELAXATION_TIME,
+                                                NonFiniteVelocity, ParticleInFluid,
+                                                drag_coefficients, load_history_state,
+                                                sphere_volume, terminal_velocity)
 from grainflow.io.plots import plot_xy
 from grainflow.io.timeseries import read_timeseries
-from grainflow.particles_in_fluid.config import history_options, table_row
-from grainflow.particles_in_fluid.driver import (FORCE_TERMS, STEPS_PER_RELAXATION_TIME,
-                                                 NonFiniteVelocity, ParticleInFluid,
-                                                 drag_coefficients, load_history_state,
-                                                 sphere_volume, terminal_velocity)
-from grainflow.particles_in_fluid.tables import ADDED_MASS, oscillating_forces
 from grainflow.physics.contact.normal import linear_spring_dashpot
 from grainflow.physics.contact.parameters import (damping_factor_from_restitution,
                                                   linear_collision_time)
@@ -207,7 +207,7 @@ class ParticlesInFluidModel:
 
     Parameters
     ----------
-    config : grainflow.particles_in_fluid.config.ParticlesInFluidConfig
+    config : grainflow.cases.particles_in_fluid.config.ParticlesInFluidConfig
         The checked case.
     dt : float
         Time step [s] (``resolve_dt``).
@@ -770,7 +770,7 @@ def build_particles_in_fluid(config):
 
     Parameters
     ----------
-    config : grainflow.particles_in_fluid.config.ParticlesInFluidConfig
+    config : grainflow.cases.particles_in_fluid.config.ParticlesInFluidConfig
 
     Returns
     -------

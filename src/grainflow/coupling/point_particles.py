@@ -1,4 +1,12 @@
-"""Many independent spheres in a prescribed, spatially uniform fluid flow (models.md 1-2).
+"""The point-particle scheme: independent spheres driven by a sampled fluid (models.md 1-2).
+
+The coupling scheme of the particles-in-fluid cases, between a particle set
+(:class:`ParticleInFluid`) and a fluid engine seen only through its sampling face: density,
+dynamic viscosity, the velocity at the particles, the material acceleration over a step and
+the vorticity (``FreeParticleStepper``'s ``fluid``). The fluid of those cases is the
+prescribed flow of ``grainflow.fluid.prescribed`` (no coupling back to the fluid). The
+coupled CFD-DEM runs use the same laws (``coupling.particle_forces``, ``physics.history``,
+``physics.lift``) through ``coupling.point_forces``, inside the DEM's explicit step.
 
 Equation of motion of each particle (dissertation eq. 3.1; models.md section 1)::
 
@@ -75,7 +83,9 @@ from typing import Any, Optional
 import numpy as np
 
 from grainflow.coupling.particle_forces import drag_coefficients, lift_forces
-from grainflow.errors import ConfigError, InstabilityError, check_choice
+from grainflow.errors import (ConfigError, InstabilityError, check_choice, checked_positive,
+                              checked_vector, is_number_like, value_error)
+from grainflow.fluid.prescribed import PrescribedFlow
 from grainflow.physics.drag import drag_force_coefficient
 from grainflow.physics.history import FULL_HISTORY_MODELS, HISTORY_MODELS, make_history_model
 from grainflow.physics.lift import LIFT_MODELS
@@ -85,11 +95,6 @@ FORCE_SETS = choices("force_set", {
     "drag": "drag (and weight, buoyancy) only",
     "drag+added-mass": "drag and added mass",
     "all": "drag, added mass, fluid stress and the history force"})
-FLOWS = choices("prescribed_flow", {
-    "quiescent": "fluid at rest",
-    "uniform": "uniform stream",
-    "oscillating": "uniform stream oscillating in time",
-    "linear": "linear shear flow"})
 FORCE_TERMS = ("weight", "drag", "added_mass", "fluid_stress", "history", "lift")
 # FULL_HISTORY_MODELS (physics.history): ``run`` sizes their ``capacity`` to the whole run
 # unless ``history_options`` sets it
@@ -100,37 +105,6 @@ DEFAULT_HISTORY_MODEL = "reduced"
 #: default time step: the finite-Re drag relaxation time tau_e / this
 #: (``ParticleInFluid.default_time_step``); the settling tables use the same number
 STEPS_PER_RELAXATION_TIME = 100
-
-
-def _error(key, value, unit, allowed):
-    return ConfigError(f"{key} = {value!r} {unit}: allowed {allowed}")
-
-
-def _positive(key, value, unit, allow_zero=False):
-    arr = np.asarray(value, dtype=float) if _is_number_like(value) else None
-    if arr is None or arr.size == 0 or not np.all(np.isfinite(arr)) or \
-            (np.any(arr < 0) if allow_zero else np.any(arr <= 0)):
-        raise _error(key, value, unit, ">= 0" if allow_zero else "> 0 (finite)")
-    return arr
-
-
-def _is_number_like(value):
-    try:
-        np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        return False
-    return True
-
-
-def _vector(key, value, unit, n=None):
-    if not _is_number_like(value):
-        raise _error(key, value, unit, "a finite 3-vector")
-    arr = np.asarray(value, dtype=float)
-    shapes = [(3,)] + ([(n, 3)] if n is not None else [])
-    if arr.shape not in shapes or not np.all(np.isfinite(arr)):
-        raise _error(key, value, unit, "a finite 3-vector" + (f" or an ({n}, 3) array"
-                                                               if n is not None else ""))
-    return arr
 
 
 def sphere_volume(diameter):
@@ -219,66 +193,51 @@ class ParticleInFluid:
     # ------------------------------------------------------------------ checks
     def check(self):
         """Validate every field; raises ConfigError naming key, value, unit and allowed."""
-        d = _positive("diameter", self.diameter, "m")
-        rho_p = _positive("particle_density", self.particle_density, "kg/m^3")
-        for key, value, unit in (("fluid_density", self.fluid_density, "kg/m^3"),
-                                 ("dynamic_viscosity", self.dynamic_viscosity, "Pa s")):
-            if np.ndim(_positive(key, value, unit)) != 0:
-                raise _error(key, value, unit, "a scalar > 0 (one fluid for all particles)")
-        _positive("added_mass_coefficient", self.added_mass_coefficient, "-", allow_zero=True)
+        d = checked_positive("diameter", self.diameter, "m")
+        rho_p = checked_positive("particle_density", self.particle_density, "kg/m^3")
+        self.fluid = PrescribedFlow(
+            self.fluid_density, self.dynamic_viscosity, kind=self.flow,
+            velocity=self.fluid_velocity, angular_frequency=self.angular_frequency,
+            velocity_gradient=self.velocity_gradient)
+        checked_positive("added_mass_coefficient", self.added_mass_coefficient, "-",
+                         allow_zero=True)
         if np.ndim(self.added_mass_coefficient) != 0:
-            raise _error("added_mass_coefficient", self.added_mass_coefficient, "-",
-                         "a scalar >= 0")
+            raise value_error("added_mass_coefficient", self.added_mass_coefficient, "-",
+                              "a scalar >= 0")
         check_choice("forces", self.forces, FORCE_SETS)
-        check_choice("flow", self.flow, FLOWS)
         check_choice("lift", self.lift, LIFT_MODELS)
         sizes = {np.size(d), np.size(rho_p)} - {1}
         if len(sizes) > 1:
-            raise _error("particle_density", self.particle_density, "kg/m^3",
-                         f"a scalar or an array of the diameter's length {np.size(d)}")
+            raise value_error("particle_density", self.particle_density, "kg/m^3",
+                              f"a scalar or an array of the diameter's length {np.size(d)}")
         n = sizes.pop() if sizes else 1
         if self.n_particles is not None:
             if not isinstance(self.n_particles, (int, np.integer)) or self.n_particles < 1 \
                     or (n > 1 and self.n_particles != n):
-                raise _error("n_particles", self.n_particles, "-",
-                             f"an integer >= 1{f' equal to the array length {n}' if n > 1 else ''}")
+                raise value_error("n_particles", self.n_particles, "-",
+                                  f"an integer >= 1"
+                                  f"{f' equal to the array length {n}' if n > 1 else ''}")
             n = int(self.n_particles)
         self._n = n
-        _vector("gravity", self.gravity, "m/s^2")
-        _vector("fluid_velocity", self.fluid_velocity, "m/s")
-        _vector("initial_velocity", self.initial_velocity, "m/s", n)
-        _vector("initial_position", self.initial_position, "m", n)
-        _vector("initial_angular_velocity", self.initial_angular_velocity, "rad/s", n)
-        grad = np.asarray(self.velocity_gradient, float) \
-            if _is_number_like(self.velocity_gradient) else None
-        if grad is None or grad.size != 9 or grad.ndim not in (1, 2) or \
-                (grad.ndim == 2 and grad.shape != (3, 3)) or not np.all(np.isfinite(grad)):
-            raise _error("velocity_gradient", self.velocity_gradient, "1/s",
-                         "a finite (3, 3) array or 9 numbers (row-major du_i/dx_j)")
-        if self.flow != "linear" and np.any(grad != 0):
-            raise _error("velocity_gradient", self.velocity_gradient, "1/s",
-                         "zero unless flow='linear'")
-        if not _is_number_like(self.angular_frequency) or np.ndim(self.angular_frequency) or \
-                not math.isfinite(float(self.angular_frequency)) or \
-                float(self.angular_frequency) < 0 or \
-                (self.flow == "oscillating" and float(self.angular_frequency) <= 0):
-            raise _error("angular_frequency", self.angular_frequency, "rad/s",
-                         "> 0 (finite) for flow='oscillating', >= 0 otherwise")
+        checked_vector("gravity", self.gravity, "m/s^2")
+        checked_vector("initial_velocity", self.initial_velocity, "m/s", n)
+        checked_vector("initial_position", self.initial_position, "m", n)
+        checked_vector("initial_angular_velocity", self.initial_angular_velocity, "rad/s", n)
         if not isinstance(self.record_every, (int, np.integer)) or self.record_every < 1:
-            raise _error("record_every", self.record_every, "-", "an integer >= 1")
+            raise value_error("record_every", self.record_every, "-", "an integer >= 1")
         if self.history_model is not None:
             names = HISTORY_MODELS.names() if hasattr(HISTORY_MODELS, "names") \
                 else list(HISTORY_MODELS)
             check_choice("history_model", self.history_model, tuple(names))
             if self.forces != "all" and self.history_model != "none":
-                raise _error("history_model", self.history_model, "",
+                raise value_error("history_model", self.history_model, "",
                              "'none' unless forces='all' (the history force is part of the "
                              "'all' force set)")
         if not isinstance(self.history_options, dict):
-            raise _error("history_options", self.history_options, "",
+            raise value_error("history_options", self.history_options, "",
                          "a dict of make_history_model keyword options")
         if self.history_options and self.forces != "all":
-            raise _error("history_options", self.history_options, "",
+            raise value_error("history_options", self.history_options, "",
                          "empty unless forces='all'")
 
     # -------------------------------------------------------------- properties
@@ -299,38 +258,6 @@ class ParticleInFluid:
         if self.forces != "all":
             return "none"
         return self.history_model or DEFAULT_HISTORY_MODEL
-
-    @property
-    def gradient(self):
-        """The linear flow's velocity gradient A_ij = du_i/dx_j [1/s], shape (3, 3)."""
-        return np.asarray(self.velocity_gradient, float).reshape(3, 3)
-
-    @property
-    def vorticity(self):
-        """curl(u) [1/s], shape (3,): constant (zero except in the linear flow)."""
-        a = self.gradient
-        return np.array([a[2, 1] - a[1, 2], a[0, 2] - a[2, 0], a[1, 0] - a[0, 1]])
-
-    def fluid_velocity_at(self, t, position=None):
-        """u(t) [m/s], shape (3,); in the linear flow u(x) at ``position`` (n, 3) -> (n, 3)
-        (at x = 0 without it)."""
-        u0 = np.asarray(self.fluid_velocity, float)
-        if self.flow == "quiescent":
-            return np.zeros(3)
-        if self.flow == "uniform":
-            return u0.copy()
-        if self.flow == "linear":
-            if position is None:
-                return u0.copy()
-            return u0[None, :] + np.asarray(position, float) @ self.gradient.T
-        return u0 * math.sin(float(self.angular_frequency) * t)
-
-    def fluid_acceleration_at(self, t):
-        """Analytic Du/Dt(t) = du/dt [m/s^2] (the flow is uniform in space), shape (3,)."""
-        if self.flow != "oscillating":
-            return np.zeros(3)
-        omega = float(self.angular_frequency)
-        return np.asarray(self.fluid_velocity, float) * omega * math.cos(omega * t)
 
     def response_time(self):
         """Stokes response time (m_p + c_m m_f)/(3 pi mu d) [s] per particle (c_m = 0 for
@@ -361,8 +288,7 @@ class ParticleInFluid:
             vt[i] = pairs[key]
         x0 = np.broadcast_to(np.asarray(self.initial_position, float), (self._n, 3))
         v0 = np.broadcast_to(np.asarray(self.initial_velocity, float), (self._n, 3))
-        u0 = self.fluid_velocity_at(0.0, x0) if self.flow == "linear" \
-            else self.fluid_velocity_at(0.0)
+        u0 = self.fluid.velocity_at(0.0, x0)
         slip0 = np.linalg.norm(np.broadcast_to(u0, (self._n, 3)) - v0, axis=1)
         amplitude = float(np.linalg.norm(np.asarray(self.fluid_velocity, float))) \
             if self.flow == "oscillating" else 0.0
@@ -397,7 +323,7 @@ class ParticleInFluid:
         if not (isinstance(steps_per_relaxation_time, (int, float, np.integer, np.floating))
                 and math.isfinite(steps_per_relaxation_time)
                 and steps_per_relaxation_time > 0):
-            raise _error("steps_per_relaxation_time", steps_per_relaxation_time, "-",
+            raise value_error("steps_per_relaxation_time", steps_per_relaxation_time, "-",
                          "a finite number > 0")
         return float(np.min(self.drag_relaxation_time())) / float(steps_per_relaxation_time)
 
@@ -425,15 +351,15 @@ class ParticleInFluid:
         r = steps // record_every + 1 (t = 0 is always kept, and the last step).
         """
         self.check()
-        if dt is None and _is_number_like(end_time) and not np.ndim(end_time):
+        if dt is None and is_number_like(end_time) and not np.ndim(end_time):
             dt = min(self.default_time_step(), float(end_time))
         for key, value in (("end_time", end_time), ("dt", dt)):
-            if not _is_number_like(value) or np.ndim(value) or not math.isfinite(float(value)) \
+            if not is_number_like(value) or np.ndim(value) or not math.isfinite(float(value)) \
                     or float(value) <= 0:
-                raise _error(key, value, "s", "> 0 (finite)")
+                raise value_error(key, value, "s", "> 0 (finite)")
         end_time, dt = float(end_time), float(dt)
         if dt > end_time:
-            raise _error("dt", dt, "s", f"<= end_time = {end_time!r} s")
+            raise value_error("dt", dt, "s", f"<= end_time = {end_time!r} s")
         steps = int(round(end_time / dt))
         if abs(steps * dt - end_time) > 1e-9 * end_time:
             steps = int(math.ceil(end_time / dt - 1e-9))
@@ -485,12 +411,19 @@ class FreeParticleStepper:
     Parameters
     ----------
     particles : ParticleInFluid
-        The particles, fluid, force set and initial state (checked).
+        The particles, force set and initial state (checked).
     dt : float
         Time step [s], > 0.
     steps : int
         Steps the run is meant to take: the full history models (``FULL_HISTORY_MODELS``)
         store ``steps + 1`` increments unless ``history_options`` sets ``capacity``.
+    fluid : fluid face, optional
+        What the scheme samples of the fluid (default ``particles.fluid``, the
+        ``fluid.prescribed.PrescribedFlow`` of the particles' flow keys): ``density``
+        [kg/m^3], ``dynamic_viscosity`` [Pa s], ``uniform_in_space``, ``vorticity`` (3,)
+        [1/s], ``velocity_at(t, positions)``, ``acceleration_at(t, velocity)`` and
+        ``step_acceleration(start_velocity, end_velocity, inverse_dt)`` (module docstring of
+        ``fluid.prescribed``).
 
     Attributes
     ----------
@@ -507,15 +440,16 @@ class FreeParticleStepper:
                   "slip_history", "previous_velocity", "beta", "fluid_acceleration",
                   "force_history", "force_lift")
 
-    def __init__(self, particles, dt, steps):
+    def __init__(self, particles, dt, steps, fluid=None):
         p = particles
         self.particles = p
+        fluid = self.fluid = p.fluid if fluid is None else fluid
         self.dt = float(dt)
         self.step_count = 0
         n = self.n = p._n
         d, rho_p = p._arrays()
         self.d = d
-        rho_f, mu = self.rho_f, self.mu = float(p.fluid_density), float(p.dynamic_viscosity)
+        rho_f, mu = self.rho_f, self.mu = float(fluid.density), float(fluid.dynamic_viscosity)
         vol = sphere_volume(d)
         m_p, m_f = rho_p * vol, rho_f * vol
         self.m_f = m_f
@@ -544,8 +478,8 @@ class FreeParticleStepper:
         self.x = np.broadcast_to(np.asarray(p.initial_position, float), (n, 3)).copy()
         self.w_p = np.broadcast_to(np.asarray(p.initial_angular_velocity, float),
                                    (n, 3)).copy()
-        self.linear = p.flow == "linear"
-        self.grad, self.vort = p.gradient, p.vorticity
+        self.uniform = fluid.uniform_in_space
+        self.vort = fluid.vorticity
         self.saffman = p.lift in ("saffman-mei", "saffman-mei+magnus")
         self.magnus = p.lift in ("magnus", "saffman-mei+magnus")
         # Stokes rotational drag pi mu d^3 and moment of inertia m_p d^2 / 10 (spin, implicit)
@@ -559,7 +493,7 @@ class FreeParticleStepper:
         # the forces of the last step (record); at t = 0 those of the instantaneous equation
         self.v_prev = self.v.copy()
         self.beta = drag_coefficients(_speed_of(self.slip), d, rho_f, mu)
-        self.a_f = _rows(self.u) @ self.grad.T if self.linear else p.fluid_acceleration_at(0.0)
+        self.a_f = fluid.acceleration_at(0.0, _rows(self.u))
         self.f_hist = np.zeros((n, 3))
         self.f_lift = self._lift_of(self.slip, self.w_p)
 
@@ -570,8 +504,7 @@ class FreeParticleStepper:
 
     def _fluid_at(self, t, pos):
         """u at the particles (n, 3) (or (3,) when uniform in space)."""
-        p = self.particles
-        return p.fluid_velocity_at(t, pos) if self.linear else p.fluid_velocity_at(t)
+        return self.fluid.velocity_at(t) if self.uniform else self.fluid.velocity_at(t, pos)
 
     def _lift_of(self, slip_now, spin):
         if not (self.saffman or self.magnus):
@@ -588,11 +521,8 @@ class FreeParticleStepper:
         inv_dt = 1.0 / dt
         step = self.step_count + 1
         t1 = step * dt
-        u1 = self._fluid_at(t1, x)               # linear flow: at x^n
-        if self.linear:
-            a_f = u1 @ self.grad.T               # Du/Dt = (u . grad) u of the steady flow
-        else:
-            a_f = (u1 - u) * inv_dt              # exact step mean of the analytic Du/Dt
+        u1 = self._fluid_at(t1, x)               # varying in space: at x^n
+        a_f = self.fluid.step_acceleration(u, u1, inv_dt)
         beta = drag_coefficients(_speed_of(slip), d, rho_f, mu)
         f_lift = self._lift_of(slip, self.w_p)   # explicit: slip and spin at t^n
         rhs = (mass * inv_dt)[:, None] * v + weight + beta[:, None] * _rows(u1)
