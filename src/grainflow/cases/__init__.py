@@ -146,6 +146,9 @@ def _coupled_on_ranks_refusals(config):
     if f.les == "smagorinsky" and f.van_driest_a_plus > 0.0:
         refusals.append(("fluid.van_driest_a_plus", f.van_driest_a_plus,
                          "0 (the damping needs the distance to every wall)"))
+    if f.prescribed != "none":
+        refusals.append(("fluid.prescribed", f.prescribed, "'none' (a prescribed fluid is "
+                                                           "not decomposed)"))
     return refusals
 
 
@@ -182,8 +185,8 @@ def build_simulation(config, output_dir, restart=False, progress=True, stream=No
     The run folder is checked first (``check_run_directory``), so a folder that cannot take
     the run ends it before the model is built; the arguments are those of
     :class:`grainflow.simulation.simulation.Simulation`. A particles-in-fluid case runs in
-    ``grainflow.cases.particles_in_fluid.runner.ParticlesInFluidSimulation`` (the same loop, which
-    also ends at the model's own end, a bounce's second contact). With ``comm`` of several
+    ``grainflow.cases.particles_in_fluid.runner.ParticlesInFluidSimulation`` (the same loop,
+    which also ends at the model's own end, a bounce's second contact). With ``comm`` of several
     ranks (``parallel.communicator.world()`` under ``mpiexec``) a DEM case runs decomposed
     (``dem.distributed.DistributedDEM``; ``decomposition`` the blocks per axis, default
     automatic); the root rank writes the run folder.

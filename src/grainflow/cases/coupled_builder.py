@@ -8,12 +8,14 @@ import copy
 import numpy as np
 
 from grainflow.cases.builder import build_model
+from grainflow.cases.coupled_config import prescribed_flow
 from grainflow.cases.sediment_channel import channel as sediment
 from grainflow.config import ConfigError, WallConfig
 from grainflow.coupling.coupled import CoupledModel
 from grainflow.coupling.guidance import check_coupling
 from grainflow.dem.distributed import DistributedDEM
 from grainflow.fluid import FlowSolver
+from grainflow.fluid.prescribed import PrescribedGridFlow
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSlip, Inflow, \
     Outflow, Periodic
 from grainflow.numerics.blocked import box_mask
@@ -84,11 +86,15 @@ def build_flow(config, blocked=None, comm=None, dims=None):
     axis, default automatic)."""
     f = config.fluid
     grid = fluid_grid(config)
-    if blocked is None and f.solids:
-        blocked = solid_boxes(config, grid)[0]
     faces = {f"{a}_{s}": _face(getattr(f, f"{a}_{s}"), f.inflow_velocity)
              for a in "xyz" for s in ("lower", "upper")}
     bcs = BoundaryConditions(**faces)
+    if f.prescribed != "none":  # given, not solved (one process: cases.check_ranks)
+        return PrescribedGridFlow(prescribed_flow(config), grid, bcs,
+                                  gravity=tuple(config.gravity),
+                                  pressure_model=f.pressure_model)
+    if blocked is None and f.solids:
+        blocked = solid_boxes(config, grid)[0]
     les_options = {"coefficient": f.smagorinsky_constant} \
         if f.les in ("smagorinsky", "vreman") else {}
     if f.les == "smagorinsky" and f.van_driest_a_plus > 0.0:
@@ -146,10 +152,11 @@ def build_coupled(config, prepare_bed=True, stream=None, comm=None, dims=None):
     else:
         u0 = np.asarray(config.fluid.inflow_velocity, float)
     e = flow.fluid_fraction if flow.fluid_fraction is not None else 1.0
-    perturbation = _perturbation(config, flow.whole_grid, u0)
-    if flow.block is not None and np.ndim(perturbation):
-        perturbation = flow.block.cells(perturbation)
-    flow.set_velocity(u0[:, None, None, None] / e + perturbation)
+    if config.fluid.prescribed == "none":
+        perturbation = _perturbation(config, flow.whole_grid, u0)
+        if flow.block is not None and np.ndim(perturbation):
+            perturbation = flow.block.cells(perturbation)
+        flow.set_velocity(u0[:, None, None, None] / e + perturbation)
     p = dem.particles
     if config.sediment is not None and config.sediment.particles_start == "fluid":
         # the dissertation's start: each particle at the fluid velocity at its centre

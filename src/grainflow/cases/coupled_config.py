@@ -49,6 +49,7 @@ from grainflow.config import CaseConfig, ConfigError, apply_override, check_choi
 from grainflow.coupling.coupled import EXCHANGES, MODES, SUBSTEP_DRAG
 from grainflow.coupling.point_forces import HISTORY_MODELS, LIFT_MODELS
 from grainflow.fluid.les import LES_MODELS
+from grainflow.fluid.prescribed import FLOWS, PrescribedFlow
 from grainflow.fluid.projection import INTERPOLATIONS
 from grainflow.numerics.grids import GridError, WallRefined
 from grainflow.physics.dense_drag import DENSE_DRAG_LAWS
@@ -128,6 +129,18 @@ class FluidConfig:
     z_uniform_cells: int = spec(0, "-", 0, None, note="see z_first_width")
     snapshot_fields: bool = True
     solids: list[SolidConfig] = field(default_factory=list)
+    prescribed: str = spec(
+        "none", note="none (the fluid is solved) | quiescent | uniform | oscillating | "
+                     "linear: the fluid velocity given in closed form (fluid.prescribed), "
+                     "for coupling.mode = 'one-way'")
+    prescribed_velocity: list[float] = spec(
+        [0.0, 0.0, 0.0], "m/s", note="prescribed flow: U0, the uniform velocity, the "
+                                     "oscillation amplitude or the linear flow's u at x = 0")
+    prescribed_angular_frequency: float = spec(
+        0.0, "rad/s", 0.0, None, note="prescribed oscillating flow: u = U0 sin(omega t)")
+    prescribed_velocity_gradient: list[float] = spec(
+        [0.0] * 9, "1/s", note="prescribed linear flow: u = U0 + A x, A_ij = du_i/dx_j as 9 "
+                               "numbers, row by row (simple shear u = G y: A_xy = G)")
 
 
 @dataclass
@@ -336,6 +349,16 @@ def check_coupled_consistency(config):
                               f"fluid.solids: van Driest damping needs the distance to every "
                               f"wall and is not implemented for solids; allowed 0 (or les = "
                               f"'vreman' / 'dynamic-smagorinsky')")
+    if f.prescribed != "none":
+        check_prescribed_fluid(config)
+    else:
+        for key, default in (("prescribed_velocity", [0.0, 0.0, 0.0]),
+                             ("prescribed_angular_frequency", 0.0),
+                             ("prescribed_velocity_gradient", [0.0] * 9)):
+            if getattr(f, key) != default:
+                raise ConfigError(f"fluid.{key} = {getattr(f, key)!r}: needs fluid.prescribed "
+                                  f"(a flow of {', '.join(FLOWS)}); allowed {default!r} "
+                                  f"(unset) with fluid.prescribed = 'none'")
     names = [p.name for p in config.probes]
     if len(set(names)) != len(names):
         raise ConfigError(f"probes: names must be unique, got {names}")
@@ -344,6 +367,55 @@ def check_coupled_consistency(config):
                                     zip(p.point, config.domain.lower, config.domain.upper)):
             raise ConfigError(f"probes[{k}].point = {p.point} m: must lie in the domain "
                               f"{config.domain.lower} .. {config.domain.upper}")
+
+
+#: fluid keys that a prescribed fluid does not take, with their solved-fluid defaults
+_SOLVED_ONLY = {"les": "none", "bulk_velocity": None, "body_force": [0.0, 0.0, 0.0],
+                "inflow_ramp_time": 0.0, "initial_velocity": None,
+                "initial_perturbation": 0.0}
+
+
+def check_prescribed_fluid(config):
+    """The checks of ``fluid.prescribed`` (a flow of ``fluid.prescribed.FLOWS``): one-way
+    coupling, no solids, no inflow or outflow faces, none of the solved fluid's driving or
+    start keys, and a valid flow (``PrescribedFlow``'s checks, with the case keys' names)."""
+    f = config.fluid
+    check_choice("fluid.prescribed", f.prescribed, ("none",) + tuple(FLOWS))
+    if config.coupling.mode != "one-way":
+        raise ConfigError(f"fluid.prescribed = {f.prescribed!r}: needs coupling.mode = "
+                          f"'one-way' (a prescribed fluid feels no particles), got "
+                          f"{config.coupling.mode!r}")
+    if f.solids:
+        raise ConfigError(f"fluid.prescribed = {f.prescribed!r} with fluid.solids: a "
+                          f"prescribed flow does not go around obstacles; allowed no solids")
+    for key, default in _SOLVED_ONLY.items():
+        if getattr(f, key) != default:
+            raise ConfigError(f"fluid.{key} = {getattr(f, key)!r} with fluid.prescribed = "
+                              f"{f.prescribed!r}: a key of the solved fluid; allowed "
+                              f"{default!r} (unset)")
+    for name in ("x_lower", "x_upper", "y_lower", "y_upper", "z_lower", "z_upper"):
+        if getattr(f, name) in ("inflow", "outflow"):
+            raise ConfigError(f"fluid.{name} = {getattr(f, name)!r} with fluid.prescribed: "
+                              f"allowed 'wall', 'free-slip' or 'periodic' (the faces do not "
+                              f"change a prescribed flow)")
+    try:
+        prescribed_flow(config)
+    except ConfigError as exc:
+        key = str(exc).split(" = ")[0]
+        names = {"flow": "prescribed", "fluid_velocity": "prescribed_velocity",
+                 "angular_frequency": "prescribed_angular_frequency",
+                 "velocity_gradient": "prescribed_velocity_gradient",
+                 "fluid_density": "density", "dynamic_viscosity": "dynamic_viscosity"}
+        raise ConfigError(f"fluid.{names.get(key, key)}" + str(exc)[len(key):]) from None
+
+
+def prescribed_flow(config):
+    """The ``fluid.prescribed.PrescribedFlow`` of ``config.fluid`` (ConfigError when bad)."""
+    f = config.fluid
+    return PrescribedFlow(f.density, f.dynamic_viscosity, kind=f.prescribed,
+                          velocity=f.prescribed_velocity,
+                          angular_frequency=f.prescribed_angular_frequency,
+                          velocity_gradient=f.prescribed_velocity_gradient)
 
 
 def load_coupled_config(data, overrides=()):

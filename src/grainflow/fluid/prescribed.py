@@ -1,5 +1,9 @@
 """A prescribed fluid: the flow is given in closed form, not solved (models.md 1).
 
+Two faces of one flow: :class:`PrescribedFlow` samples it at points (the fluid of the
+particles-in-fluid cases), :class:`PrescribedGridFlow` holds it on a structured grid with the
+flow solver's face (the fluid of a one-way coupled CFD-DEM run whose flow is given).
+
 :class:`PrescribedFlow` is the fluid engine of the particles-in-fluid cases. It has the face
 that a point-particle scheme samples (``coupling.point_particles``): the fluid's density and
 dynamic viscosity, its velocity at the particles, the material acceleration Du/Dt over a step
@@ -28,6 +32,7 @@ import numpy as np
 
 from grainflow.errors import check_choice, checked_positive, checked_vector, is_number_like
 from grainflow.errors import value_error
+from grainflow.fluid.solver import FlowSolver
 from grainflow.registry import choices
 
 FLOWS = choices("prescribed_flow", {
@@ -145,3 +150,80 @@ class PrescribedFlow:
         if self.kind == "linear":
             return end_velocity @ self.gradient.T
         return (end_velocity - start_velocity) * inverse_dt
+
+
+class PrescribedGridFlow(FlowSolver):
+    """A :class:`PrescribedFlow` on a structured grid, with the flow solver's face: the fluid
+    of a coupled CFD-DEM run whose fluid is given instead of solved.
+
+    ``step(dt)`` solves nothing: it advances the time and sets the cell velocity (halo cells
+    included, at their geometric ghost centres) to ``flow.velocity_at(t, centres)``, and the
+    face velocity to the interpolated cell values. The pressure stays zero (the total
+    pressure gradient is the hydrostatic g); ``cfl`` is 0 (nothing is advected, so no step
+    is split for the fluid's sake). A coupled model samples it like a solved field: the
+    trilinear interpolation of ``coupling.interpolation`` reproduces every one of the four
+    flows exactly at any particle position (they are linear in x), and the sub-steps blend
+    the step's two levels linearly in time. The fluid feels no particles, so only
+    ``coupling.mode = "one-way"`` takes it (``cases.coupled_builder``).
+
+    Parameters
+    ----------
+    flow : PrescribedFlow
+        The flow, its density and dynamic viscosity.
+    grid : numerics.grids.StructuredGrid
+        Where the coupled model samples it.
+    boundary_conditions : numerics.boundaries.BoundaryConditions, optional
+        Only their periodic axes matter (the interpolation wraps positions there).
+    gravity : 3 floats
+        g [m/s^2] (the hydrostatic pressure gradient of ``total_pressure_gradient``).
+    pressure_model : "A" or "B"
+        The coupled model's (model A samples ``total_pressure_gradient``).
+    """
+
+    def __init__(self, flow, grid, boundary_conditions=None, gravity=(0.0, 0.0, 0.0),
+                 pressure_model="B"):
+        super().__init__(grid, kinematic_viscosity=float(flow.dynamic_viscosity)
+                         / float(flow.density), density=float(flow.density),
+                         boundary_conditions=boundary_conditions, gravity=gravity,
+                         pressure_model=pressure_model)
+        self.prescribed = flow
+        #: cell centres with one ghost layer per side, (n+2, 3) rows of the halo'd field
+        centres = np.meshgrid(*(grid.extended_centers(a, 1, self.periodic[a])
+                                for a in range(3)), indexing="ij")
+        self._points = np.stack([c.reshape(-1) for c in centres], axis=1)
+        self._sample()
+
+    def _sample(self):
+        """Cell and face velocity of the prescribed flow at ``self.time``."""
+        u = self.prescribed.velocity_at(self.time, self._points)
+        shape = self.velocity.data.shape
+        if np.ndim(u) == 1:
+            self.velocity.data[...] = u[:, None, None, None]
+        else:
+            self.velocity.data[...] = u.T.reshape(shape)
+        self.face_velocity = self.projection.face_velocity(self.velocity)
+
+    def set_velocity(self, values, project=True):
+        """The velocity is the prescribed flow's: a ValueError (nothing may set it)."""
+        raise ValueError("a prescribed fluid's velocity is given by fluid.prescribed; it "
+                         "cannot be set")
+
+    def step(self, dt):
+        """Advance the time by ``dt`` [s] and sample the flow there."""
+        dt = float(dt)
+        if not (dt > 0.0 and np.isfinite(dt)):
+            raise ValueError(f"dt = {dt!r} s: must be a positive finite number")
+        self.time += dt
+        self.steps += 1
+        self._dt_previous = dt
+        self._sample()
+        return self
+
+    def cfl(self, dt):
+        """0: a prescribed flow has no advective stability bound."""
+        return 0.0
+
+    def load_state(self, state):
+        """Restore the time and counters of a ``state()`` and sample the flow there."""
+        super().load_state(state)
+        self._sample()
