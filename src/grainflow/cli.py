@@ -169,10 +169,11 @@ def _banner(config, sim, output, stop_time, args):
             f"{ranks}, {steps}, {ends}{start} -> {output}")
 
 
-def _ranks(args):
+def _ranks(args, config=None):
     """``(communicator, blocks per axis)`` of the run: every MPI rank when started by
-    ``mpiexec -n N`` (N > 1, the ``[mpi]`` extra installed), else ``(None, None)``. Each rank
-    then runs the cores / N threads unless NUMBA_NUM_THREADS says otherwise."""
+    ``mpiexec -n N`` (N > 1, the ``[mpi]`` extra installed), else ``(None, None)``. The
+    blocks: ``--decomposition``, else the case's ``parallel.decomposition``, else automatic.
+    Each rank then runs the cores / N threads unless NUMBA_NUM_THREADS says otherwise."""
     from grainflow.parallel.communicator import world
     from grainflow.parallel.decomposition import DecompositionError, parse_dims
 
@@ -185,8 +186,13 @@ def _ranks(args):
             raise UsageError(f"--decomposition {args.decomposition}: one process runs one "
                              f"block; start the run with mpiexec -n N for N blocks")
         return None, None
+    table = list(getattr(getattr(config, "parallel", None), "decomposition", []) or [])
     try:
-        dims = parse_dims(args.decomposition, comm.size)
+        if args.decomposition in (None, "") and table:
+            dims = parse_dims(",".join(str(b) for b in table), comm.size,
+                              key="parallel.decomposition =")
+        else:
+            dims = parse_dims(args.decomposition, comm.size)
     except DecompositionError as exc:
         raise UsageError(str(exc)) from None
     if "NUMBA_NUM_THREADS" not in os.environ:
@@ -219,7 +225,7 @@ def cmd_run(args):
     if folder is not None and not args.output and not args.quiet:
         print(f"rerunning {args.case}" + ("" if args.restart else f" into {output}"),
               file=sys.stderr, flush=True)
-    comm, dims = _ranks(args)
+    comm, dims = _ranks(args, config)
     sim = build_simulation(config, output, restart=args.restart, progress=not args.quiet,
                            overwrite=args.overwrite, comm=comm, decomposition=dims)
     stop_time = args.stop_time

@@ -223,6 +223,16 @@ class SafetyConfig:
 
 
 @dataclass
+class ParallelConfig:
+    """The domain decomposition of a run under ``mpiexec -n N`` (``[parallel]``,
+    docs/parallel.md); a run on one process ignores it."""
+
+    decomposition: list[int] = spec(
+        [], "-", 1, None, note="blocks per axis [PX, PY, PZ] with PX PY PZ = N ranks; [] = "
+                               "automatic; grainflow run --decomposition overrides it")
+
+
+@dataclass
 class CaseConfig:
     """A whole case."""
 
@@ -240,6 +250,7 @@ class CaseConfig:
     kernels: KernelConfig = field(default_factory=KernelConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
+    parallel: ParallelConfig = field(default_factory=ParallelConfig)
 
 
 # ---------------------------------------------------------------------- dict <-> dataclass
@@ -433,6 +444,10 @@ def check_consistency(config):
             registry.get(getattr(config.contact, key.split(".")[1]), key)
         except KeyError as exc:
             raise ConfigError(exc.args[0]) from None
+    blocks = config.parallel.decomposition
+    if blocks and len(blocks) != 3:
+        raise ConfigError(f"parallel.decomposition = {blocks!r}: allowed three integers >= 1 "
+                          f"[PX, PY, PZ], or [] (automatic)")
     c = config.contact
     check_choice("contact.collision_model", c.collision_model, ("soft_sphere", "hard_sphere"))
     check_choice("contact.restitution_model", c.restitution_model, ("constant", "thornton"))

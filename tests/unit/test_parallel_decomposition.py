@@ -75,6 +75,8 @@ def test_parse_dims_errors_name_the_value_and_what_is_allowed():
         parse_dims("2,2,1", 2)
     with pytest.raises(DecompositionError, match="three integers"):
         parse_dims("2x1", 2)
+    with pytest.raises(DecompositionError, match=r"^parallel.decomposition = '1,1': allowed"):
+        parse_dims("1,1", 1, key="parallel.decomposition =")
 
 
 @pytest.mark.parametrize("periodic", [(True, True, True), (True, False, True),

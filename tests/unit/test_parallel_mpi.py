@@ -233,6 +233,23 @@ def test_mpiexec_refuses_what_it_cannot_run(tmp_path):
     assert again.returncode == 2 and again.stderr.count("already holds a run") == 1
 
 
+def test_parallel_table_sets_the_blocks_and_the_option_overrides_it(tmp_path):
+    """``[parallel] decomposition`` of the case file picks the blocks, ``--decomposition``
+    wins over it, and a table that does not fit the rank count is refused once."""
+    table = ("--set", "parallel.decomposition=[1,2,1]", "--smoke", "--quiet")
+    for name, extra, dims in (("table", (), "1,2,1"),
+                              ("option", ("--decomposition", "2,1,1"), "2,1,1")):
+        done = run_cli(2, "run", "fcc-bed", *table, *extra, "--output", name, cwd=tmp_path)
+        assert done.returncode == 0, done.stderr
+        versions = json.loads((tmp_path / name / "versions.json").read_text())
+        assert versions["decomposition"] == dims
+    wrong = run_cli(2, "run", "fcc-bed", "--set", "parallel.decomposition=[3,1,1]",
+                    "--smoke", "--output", "w", cwd=tmp_path)
+    assert wrong.returncode == 2 and "Traceback" not in wrong.stderr
+    assert wrong.stderr.count("parallel.decomposition = 3,1,1: makes 3 blocks for 2 "
+                              "ranks") == 1
+
+
 @pytest.mark.parametrize("ranks", [2, 3])
 def test_blocks_follow_a_falling_bed(ranks):
     """A lattice thrown at the floor of a box split vertically: the rebuilds move the split

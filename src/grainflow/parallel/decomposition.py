@@ -265,8 +265,10 @@ def all_dims(ranks):
     return list(_factor_triples(int(ranks)))
 
 
-def parse_dims(text, ranks):
-    """``"2,1,1"`` -> (2, 1, 1), checked against the rank count; "auto" -> None."""
+def parse_dims(text, ranks, key="--decomposition"):
+    """``"2,1,1"`` -> (2, 1, 1), checked against the rank count; "auto" -> None. ``key``
+    names the setting in the messages (the option, or a case key such as
+    ``parallel.decomposition``)."""
     if text in (None, "", "auto"):
         return None
     try:
@@ -274,11 +276,11 @@ def parse_dims(text, ranks):
     except ValueError:
         dims = ()
     if len(dims) != 3 or min(dims, default=0) < 1:
-        raise DecompositionError(f"--decomposition {text!r}: allowed three integers >= 1 "
+        raise DecompositionError(f"{key} {text!r}: allowed three integers >= 1 "
                                  f"separated by commas (e.g. 2,1,1) or 'auto'")
     if math.prod(dims) != ranks:
         options = " ".join(",".join(map(str, d)) for d in itertools.islice(all_dims(ranks), 6))
-        raise DecompositionError(f"--decomposition {text}: makes {math.prod(dims)} blocks "
+        raise DecompositionError(f"{key} {text}: makes {math.prod(dims)} blocks "
                                  f"for {ranks} ranks; allowed a product of {ranks} (e.g. "
                                  f"{options})")
     return dims
