@@ -667,26 +667,24 @@ def main(argv=None):
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv or os.environ.get("GRAINFLOW_DEBUG", "") not in ("", "0")
     argv = [a for a in argv if a != "--debug"]
-    code = _main(argv, debug)
     from grainflow.parallel.launcher import launched_size
 
-    if code == 1 and launched_size() > 1:  # an error of this rank's own (the file
-        _abort_ranks(code)  # system, a fault): the others may wait in a collective call
+    ranks = None
+    if launched_size() > 1:  # under mpiexec: the ranks end together, or a failed one
+        from grainflow.parallel.communicator import RankExit  # ends the others
+
+        ranks = RankExit.begin()
+    held = []
+    code = _main(argv, debug, held)
+    if ranks is not None:
+        sys.stdout.flush()
+        ranks.end(code, held)
     return code
 
 
-def _abort_ranks(code):
-    """End every rank of an MPI run that failed on this one (mpi4py's Abort)."""
-    try:
-        from mpi4py import MPI
-    except ImportError:
-        return
-    sys.stderr.flush()
-    sys.stdout.flush()
-    MPI.COMM_WORLD.Abort(code)
-
-
-def _main(argv, debug):
+def _main(argv, debug, held):
+    """Run the command; an error the other ranks report as well goes to ``held`` instead of
+    stderr on ranks > 0 (rank 0 reports it once)."""
     from grainflow.parallel.launcher import launched_rank
 
     quiet = launched_rank() > 0  # under mpiexec, rank 0 reports what every rank would
@@ -701,8 +699,11 @@ def _main(argv, debug):
         return 130
     except ConfigError as exc:
         kind = "configuration error: " if type(exc) is ConfigError else ""
-        if not quiet:
-            print(f"grainflow: {kind}{_one_line(exc)}", file=sys.stderr)
+        line = f"grainflow: {kind}{_one_line(exc)}"
+        if quiet:
+            held.append(line)
+        else:
+            print(line, file=sys.stderr)
         return 2
     except FileNotFoundError as exc:
         if exc.errno is None:  # grainflow's own "no such input" message

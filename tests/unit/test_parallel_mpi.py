@@ -233,6 +233,38 @@ def test_mpiexec_refuses_what_it_cannot_run(tmp_path):
     assert again.returncode == 2 and again.stderr.count("already holds a run") == 1
 
 
+ONE_RANK_FAILS = """
+import sys
+import grainflow.cases as cases
+from mpi4py import MPI
+from grainflow.cli import main
+from grainflow.config import ConfigError
+from grainflow.parallel.communicator import RankExit
+
+RankExit.grace_s = 1.0
+if MPI.COMM_WORLD.Get_rank() == 1:
+    def refuse(*args, **kwargs):
+        raise ConfigError("particles.count = 7: refused on rank 1 alone")
+    cases.build_simulation = refuse
+sys.exit(main())
+"""
+
+
+def test_an_error_on_one_rank_ends_every_rank(tmp_path):
+    """A configuration error raised on rank 1 alone while rank 0 goes on into the build's
+    collective calls: rank 1 writes its error (which rank 0 cannot report) and ends both
+    ranks after ``RankExit.grace_s`` (1 s here) instead of leaving rank 0 waiting for it
+    (without the agreement the run hangs until the 120 s limit)."""
+    env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    done = subprocess.run([mpiexec(), "-n", "2", sys.executable, "-c", ONE_RANK_FAILS, "run",
+                           "fcc-bed", "--smoke", "--output", "o"], capture_output=True,
+                          text=True, timeout=120, env=env, cwd=tmp_path)
+    assert done.returncode != 0
+    assert done.stderr.count("grainflow: configuration error: particles.count = 7: refused "
+                             "on rank 1 alone") == 1, done.stderr
+    assert "Traceback" not in done.stderr
+
+
 def test_parallel_table_sets_the_blocks_and_the_option_overrides_it(tmp_path):
     """``[parallel] decomposition`` of the case file picks the blocks, ``--decomposition``
     wins over it, and a table that does not fit the rank count is refused once."""

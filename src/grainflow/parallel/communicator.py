@@ -8,6 +8,7 @@ source)``: ``dest`` / ``source`` are ranks or ``None`` (no partner on that side)
 
 from __future__ import annotations
 
+import sys
 import time
 
 import numpy as np
@@ -217,3 +218,58 @@ def global_max(comm, value):
 def global_min(comm, value):
     """Smallest ``value`` over all ranks (element by element for arrays)."""
     return comm.allreduce(value, "min")
+
+
+class RankExit:
+    """How the ranks of one command end together.
+
+    Every rank calls :meth:`end` with its command's exit code. The ranks exchange their
+    codes in a non-blocking all-gather on a communicator of their own (duplicated from
+    ``COMM_WORLD`` by :meth:`begin` before the command runs, so it never meets the run's
+    collective calls). When every rank gets there they end together, each with its own
+    code; a rank > 0 writes the lines it held back (an error that rank 0 reports when all
+    ranks fail alike) if rank 0 ended otherwise. A rank whose command failed while another
+    is still inside the run (waiting for it in a collective call: an error raised on that
+    rank alone) waits ``grace_s`` seconds, then writes its held lines and ends every rank
+    with MPI's Abort. Exit code 1 (the file system, an internal error) ends every rank at
+    once.
+    """
+
+    #: seconds a failed rank waits for the others before it ends them
+    grace_s = 20.0
+
+    def __init__(self, comm):
+        self.comm = comm
+
+    @classmethod
+    def begin(cls):
+        """The exit agreement of this process's ranks (collective over ``COMM_WORLD``);
+        None without mpi4py."""
+        if MPI is None:
+            return None
+        return cls(MPI.COMM_WORLD.Dup())
+
+    def end(self, code, held=(), stream=None):
+        """Wait for the other ranks as described above; ``held``: lines to write to
+        ``stream`` (default stderr) if this rank has to end the others."""
+        stream = sys.stderr if stream is None else stream
+        if code == 1:
+            self._abort(code, (), stream)
+        codes = np.zeros(self.comm.Get_size(), np.int64)
+        request = self.comm.Iallgather(np.array([code], np.int64), codes)
+        deadline = time.monotonic() + self.grace_s
+        while not request.Test():
+            if code != 0 and time.monotonic() > deadline:
+                self._abort(code, held, stream)
+            time.sleep(0.005)
+        self.comm.Free()
+        if codes[0] != code:  # rank 0 did not end the same way: it did not report this
+            for line in held:
+                print(line, file=stream)
+
+    @staticmethod
+    def _abort(code, held, stream):
+        for line in held:
+            print(line, file=stream)
+        stream.flush()
+        MPI.COMM_WORLD.Abort(code)
