@@ -6,7 +6,7 @@ the fluid's implicit axis whole.
 The case is the default bubbling bed (3000 beads in air, full coupling, implicit exchange,
 10 particle sub-steps per fluid step, the inflow ramped up, pressure probes) in two variants
 (``VARIANTS``: no subgrid model and the drag law at every sub-step; the case's dynamic
-Smagorinsky model and the frozen sub-step drag), its beads on a touching FCC lattice (so
+Smagorinsky model and the frozen sub-step drag; the dual grid), its beads on a touching FCC lattice (so
 that contacts act from the first step, 4.4 per bead) and the inflow raised to 4 m/s so that
 the bed moves within the few steps run, the pressure solved to a relative residual of 1e-10
 (the case's 1e-6 would set the differences); STEPS coupled steps from that start. Compared
@@ -14,7 +14,8 @@ with the serial run: every particle's position and velocity (by ident), the flui
 and pressure, and the diagnostics (particle and fluid kinetic energy, probe pressures, fluid
 force). They differ
 by the pressure solve (the decomposed CG reaches the same tolerance by other iterations) and
-the order of the sums. Prints "ok <cases> max position <e> m, velocity <e> m/s, fluid <e>,
+the order of the sums. A scaled-down sediment channel, in grains and in parcels, is
+checked the same way. Prints "ok <cases> max position <e> m, velocity <e> m/s, fluid <e>,
 diagnostics <e>".
 """
 
@@ -43,7 +44,7 @@ def bubbling_bed(*overrides):
     return load_case("bubbling-bed", OVERRIDES + list(overrides))
 
 
-def sediment_channel():
+def sediment_channel(parcel_factor=1.0):
     """The scaled-down sediment channel of the sediment tests (``tests/sediment_helpers``:
     800 grains, x and z periodic, wall below, dual grid) with the dynamic model and elastic
     contacts: its randomly placed grains touch anew at every step, and with the case's
@@ -51,19 +52,22 @@ def sediment_channel():
     run (a round-off difference of its gap) jumps the velocities by the dashpot's impulse
     (measured: 1.3e-7 m/s after 10 steps, from 1e-12); without a dashpot the force begins
     at zero and the runs stay within round-off (time.dt halved for the undamped t_c / 10)."""
-    return small_channel(overrides=["fluid.les=dynamic-smagorinsky",
-                                    "fluid.pressure_tolerance=1e-10",
-                                    "contact.restitution_coefficient=1.0", "time.dt=8e-6"])
+    return small_channel(parcel_factor, overrides=["fluid.les=dynamic-smagorinsky",
+                                                   "fluid.pressure_tolerance=1e-10",
+                                                   "contact.restitution_coefficient=1.0",
+                                                   "time.dt=8e-6"])
 
 
 #: the variants: no subgrid model with the drag law at every sub-step; the case's dynamic
 #: Smagorinsky model with the frozen sub-step drag (its per-particle state migrating with the
 #: particles, ``DistributedDEM.carried``); the dual grid (``BlockDualGridMapper``); the
-#: sediment channel (dual grid, periodic axes split, its q* and u_b summed over the ranks)
+#: sediment channel (dual grid, periodic axes split, its q* and u_b summed over the ranks);
+#: the same channel in parcels of l = 2 (100 parcels for its 800 grains)
 VARIANTS = {"resample": lambda: bubbling_bed("fluid.les=none"),
             "frozen-dynamic": lambda: bubbling_bed("coupling.substep_drag=frozen"),
             "dual-grid": lambda: bubbling_bed("fluid.les=none", "coupling.mapper=dual"),
-            "sediment": sediment_channel}
+            "sediment": sediment_channel,
+            "parcels": lambda: sediment_channel(parcel_factor=2.0)}
 #: bounds (position [m], velocity [m/s], fluid velocity and pressure relative to their
 #: largest value, diagnostics relative to their largest value (a vector's components: the
 #: largest of them)), with the pressure solved to 1e-10: the bubbling-bed variants measured
@@ -78,7 +82,9 @@ BED_BOUNDS = (4.1e-14, 6.3e-11, 1.0e-10, 6.8e-11)
 #: with the coarse cells of 8, 4.1e-15 m, 1.9e-11 m/s, 1.4e-10 and 1.3e-9 (margins 7, 4.1,
 #: 8.7 and 4.2)
 SEDIMENT_BOUNDS = (2.9e-14, 7.9e-11, 1.2e-9, 5.6e-9)
-BOUNDS = {"sediment": SEDIMENT_BOUNDS}
+#: in parcels of l = 2 on 2-3 ranks: 3.7e-15 m, 5.1e-12 m/s, 6.8e-11 and 1.5e-9, within the
+#: grains' bounds (margins 7.8, 15, 18 and 3.8)
+BOUNDS = {"sediment": SEDIMENT_BOUNDS, "parcels": SEDIMENT_BOUNDS}
 #: diagnostics set by how far each pressure solver went below its tolerance, not compared
 SOLVER_COLUMNS = ("pressure_iterations", "max_continuity_residual")
 
