@@ -8,7 +8,8 @@ averages the new run over the windows of the earlier runs (``windows.py``) and d
 per window (and one more window from the last of those to the run's end) beside the rows of
 the earlier runs in ``../windows.csv`` (l = 2 on 3 mm cells
 and l = 1, run on 2026-12-20) and the dissertation's l = 1 values after 10 s (table 5.4).
-Writes ``windows.csv``, ``windows.json`` and ``particle_grid.png`` into ``--output``.
+Writes ``windows.csv``, ``windows.json`` (those windows and the headline window 8-13.25 s)
+and ``particle_grid.png`` into ``--output``.
 
 Usage (from the repository root)::
 
@@ -24,14 +25,14 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from windows import window_rows, write_rows  # noqa: E402
-
-from grainflow.io.timeseries import read_timeseries  # noqa: E402
+from windows import load_series, window_rows, write_rows  # noqa: E402
 
 #: rows of ../windows.csv drawn for comparison: label there -> legend label
 EARLIER = {"l2-case-bed": "l = 2, 3 mm particle grid (default before b0df6a7)",
            "l1-case-bed": "l = 1 (1.5 mm particle grid)"}
 NEW = "l = 2, 1.5 mm particle grid (default since b0df6a7)"
+#: the headline window (the README's row): from 8 s, when u_b has levelled, to 13.25 s
+HEADLINE = (8.0, 13.25)
 #: dissertation, full size, l = 1, after 10 s (table 5.4): q*, u_b [m/s]
 DISSERTATION = (0.3944, 0.505)
 
@@ -87,18 +88,20 @@ def plot(rows, output):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("run", help="the new l = 2 run directory")
+    parser.add_argument("run", help="the new l = 2 run directory, or its reduced series "
+                                    "(*.csv.gz, les_rerun/reduce_series.py)")
     parser.add_argument("--output", default=str(HERE / "particle_grid"))
     args = parser.parse_args(argv)
     earlier = earlier_rows()
     spans = windows_of(earlier)
     earlier = [r for r in earlier
                if (float(r["window_start"]), float(r["window_end"])) in spans]
-    end = float(read_timeseries(Path(args.run) / "timeseries.csv")["time"][-1])
+    end = float(load_series(args.run)["time"][-1])
     beyond = [(spans[-1][1], round(end, 2))] if end > spans[-1][1] + 1.0 else []
     new = [dict(r, label=NEW) for r in window_rows([("l2-case-bed-grid1.5", args.run)],
                                                   spans + beyond)]
-    out = write_rows(new, args.output)
+    out = write_rows(new + [dict(r, label=NEW) for r in window_rows(
+        [("l2-case-bed-grid1.5", args.run)], [HEADLINE])], args.output)
     plot(earlier + new, out)
     for r in new:
         print(f"{r['window_start']:.2f}-{r['window_end']:.2f} s: q* = {r['q_star_mean']:.3f} "

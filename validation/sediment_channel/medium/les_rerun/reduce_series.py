@@ -6,7 +6,10 @@ script (a few hundred kB), so that every window of the README can be re-derived 
 
 Usage (from the repository root)::
 
-    python validation/sediment_channel/medium/les_rerun/reduce_series.py LABEL=RUN_DIR [...]
+    python validation/sediment_channel/medium/les_rerun/reduce_series.py LABEL=RUN_DIR [...] \
+        [--into DIR]
+
+(``--into``: write the files into DIR instead, e.g. the folder of a headline figure.)
 """
 
 import csv
@@ -30,6 +33,11 @@ def reduce(run_dir, path):
 
 def main(argv):
     here = Path(__file__).resolve().parent
+    if "--into" in argv:
+        k = argv.index("--into")
+        here = Path(argv[k + 1])
+        argv = argv[:k] + argv[k + 2:]
+        here.mkdir(parents=True, exist_ok=True)
     for item in argv:
         label, run_dir = item.split("=", 1)
         n = reduce(run_dir, here / f"{label}.csv.gz")
