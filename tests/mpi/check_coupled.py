@@ -14,8 +14,8 @@ with the serial run: every particle's position and velocity (by ident), the flui
 and pressure, and the diagnostics (particle and fluid kinetic energy, probe pressures, fluid
 force). They differ
 by the pressure solve (the decomposed CG reaches the same tolerance by other iterations) and
-the order of the sums. A scaled-down sediment channel, in grains and in parcels, is
-checked the same way. Prints "ok <cases> max position <e> m, velocity <e> m/s, fluid <e>,
+the order of the sums. A scaled-down sediment channel with three quadrant probes, in grains
+and in parcels, is checked the same way, and the probe's box mean on its own. Prints "ok <cases> max position <e> m, velocity <e> m/s, fluid <e>,
 diagnostics <e>".
 """
 
@@ -26,6 +26,7 @@ import numpy as np
 
 from grainflow.cases import load_case
 from grainflow.cases.coupled_builder import build_coupled
+from grainflow.cases.sediment_channel.quadrant import QuadrantProbe
 from grainflow.parallel.communicator import MPICommunicator
 from grainflow.parallel.decomposition import all_dims
 
@@ -44,6 +45,12 @@ def bubbling_bed(*overrides):
     return load_case("bubbling-bed", OVERRIDES + list(overrides))
 
 
+#: three quadrant probes (trilinear u, v, plane means, the flux box's particle flux and
+#: count), one on each side of the middle x and z faces that a 2- or 3-rank split cuts
+PROBES = ["sediment.probe_points=[[0.003, 0.0035, 0.002], [0.009, 0.004, 0.006], "
+          "[0.0061, 0.0038, 0.0039]]", "sediment.probe_flux_box=[0.006, 0.003, 0.004]"]
+
+
 def sediment_channel(parcel_factor=1.0):
     """The scaled-down sediment channel of the sediment tests (``tests/sediment_helpers``:
     800 grains, x and z periodic, wall below, dual grid) with the dynamic model and elastic
@@ -52,10 +59,9 @@ def sediment_channel(parcel_factor=1.0):
     run (a round-off difference of its gap) jumps the velocities by the dashpot's impulse
     (measured: 1.3e-7 m/s after 10 steps, from 1e-12); without a dashpot the force begins
     at zero and the runs stay within round-off (time.dt halved for the undamped t_c / 10)."""
-    return small_channel(parcel_factor, overrides=["fluid.les=dynamic-smagorinsky",
-                                                   "fluid.pressure_tolerance=1e-10",
-                                                   "contact.restitution_coefficient=1.0",
-                                                   "time.dt=8e-6"])
+    return small_channel(parcel_factor, overrides=PROBES + [
+        "fluid.les=dynamic-smagorinsky", "fluid.pressure_tolerance=1e-10",
+        "contact.restitution_coefficient=1.0", "time.dt=8e-6"])
 
 
 #: the variants: no subgrid model with the drag law at every sub-step; the case's dynamic
@@ -85,6 +91,9 @@ SEDIMENT_BOUNDS = (2.9e-14, 7.9e-11, 1.2e-9, 5.6e-9)
 #: in parcels of l = 2 on 2-3 ranks: 3.7e-15 m, 5.1e-12 m/s, 6.8e-11 and 1.5e-9, within the
 #: grains' bounds (margins 7.8, 15, 18 and 3.8)
 BOUNDS = {"sediment": SEDIMENT_BOUNDS, "parcels": SEDIMENT_BOUNDS}
+#: the box probe, relative to the serial |u|: measured 2.6e-12 (2 ranks) and 5.4e-13 (3),
+#: the bound 10 x the larger
+BOX_BOUND = 2.6e-11
 #: diagnostics set by how far each pressure solver went below its tolerance, not compared
 SOLVER_COLUMNS = ("pressure_iterations", "max_continuity_residual")
 
@@ -100,10 +109,40 @@ def main():
             print(f"{name}: {count} decompositions, position {errors[0]:.3g} m, velocity "
                   f"{errors[1]:.3g} m/s, fluid {errors[2]:.3g}, diagnostics {errors[3]:.3g}")
             worst = [max(w, e) for w, e in zip(worst, errors)]
+    box = check_box_probe(comm)
     if comm.rank == 0:
+        print(f"box probe: {box:.3g}")
         print(f"ok {cases} max position {worst[0]:.3g} m, velocity {worst[1]:.3g} m/s, "
               f"fluid {worst[2]:.3g}, diagnostics {worst[3]:.3g}")
     return 0
+
+
+def check_box_probe(comm, steps=3):
+    """The quadrant probe's box mean (``QuadrantProbe(box=...)``: the volume mean of the
+    cells whose centres lie in a box, summed over the blocks that hold them) on every
+    allowed decomposition against the serial model, after ``steps`` coupled steps of the
+    sediment variant: the largest difference of u and v relative to the serial |u|. The
+    box spans the middle x and z faces; a box narrower than a cell takes the nearest one."""
+    config = VARIANTS["sediment"]()
+    probes = [QuadrantProbe([0.006, 0.004, 0.004], [0.004, 0.002, 0.003], box=[0.005, 0.002,
+                                                                                0.004]),
+              QuadrantProbe([0.0061, 0.0045, 0.0039], [0.004, 0.002, 0.003],
+                            box=[1e-5, 1e-5, 1e-5])]
+    serial, _ = build_coupled(config)
+    serial.run(steps)
+    ref = [np.array(q.sample(serial)[:2]) for q in probes]
+    worst = 0.0
+    for dims in all_dims(comm.size):
+        if dims[1] != 1:
+            continue
+        model, _ = build_coupled(config, comm=comm, dims=dims)
+        model.run(steps)
+        for q, r in zip(probes, ref):
+            e = float(np.abs(np.array(q.sample(model)[:2]) - r).max() / abs(r[0]))
+            if e > BOX_BOUND:
+                raise AssertionError(f"dims {dims}: box probe {q.box} {e:.3g}")
+            worst = max(worst, e)
+    return worst
 
 
 def check(comm, config, quick, bounds):

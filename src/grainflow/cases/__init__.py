@@ -136,10 +136,6 @@ def _coupled_on_ranks_refusals(config):
                             ("coupling.history_model", c.history_model, "none")):
         if value != off:
             refusals.append((key, value, f"{off!r} (the point forces are not decomposed)"))
-    sediment = getattr(config, "sediment", None)
-    if sediment is not None and sediment.probe_points:
-        refusals.append(("sediment.probe_points", sediment.probe_points,
-                         "[] (the quadrant probes are not decomposed)"))
     if f.solids:
         refusals.append(("fluid.solids", f"{len(f.solids)} boxes", "none (solid obstacles "
                                                                    "are not decomposed)"))

@@ -512,18 +512,6 @@ class CoupledModel:
             self.pending_dt * self.global_sum(self.pending_total)
         return fluid + particles - pending
 
-    def _in_block(self, points):
-        """Which of ``points`` (n, 3) [m] lie in this rank's block (half-open cells, the
-        upper box face to the last block): each point in exactly one block."""
-        grid, block = self.block.whole, self.block.block
-        inside = np.ones(len(points), bool)
-        for a in range(3):
-            faces = grid.faces[a]
-            cell = np.clip(np.searchsorted(faces, points[:, a], side="right") - 1, 0,
-                           faces.size - 2)
-            inside &= (cell >= block[a][0]) & (cell < block[a][1])
-        return inside
-
     def global_sum(self, value):
         """The sum of ``value`` (a number or an array, element by element) over the ranks;
         the value itself on one process (collective on ranks)."""
@@ -632,7 +620,7 @@ class CoupledModel:
             if self.block is None:
                 values = self.mapper.interpolate(self.pressure(), points).reshape(-1)
             else:  # each probe read by the rank whose block holds it, then shared
-                mine = self._in_block(points)
+                mine = self.block.holds(points)
                 values = np.zeros(len(names))
                 values[mine] = self.mapper.interpolate(self.pressure(),
                                                        points[mine]).reshape(-1)

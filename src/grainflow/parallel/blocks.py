@@ -156,6 +156,19 @@ class GridBlock:
         self._exchange2 = None  # two ghost layers (``grown_field``, ``grown_bare``)
         self._grown = {}
 
+    def holds(self, points):
+        """Which of ``points`` (n, 3) [m] lie in this rank's block (half-open cells of the
+        whole grid, the upper box face to the last block): each point in exactly one
+        block."""
+        points = np.atleast_2d(np.asarray(points, np.float64))
+        inside = np.ones(len(points), bool)
+        for a in range(3):
+            faces = self.whole.faces[a]
+            cell = np.clip(np.searchsorted(faces, points[:, a], side="right") - 1, 0,
+                           faces.size - 2)
+            inside &= (cell >= self.block[a][0]) & (cell < self.block[a][1])
+        return inside
+
     def grown(self, cells):
         """``(grid, inner)``: the block grown by ``cells`` (1 or 2) across each interface
         as a ``BlockGrid`` (the coupling's reach: an owned particle drifts less than a cell

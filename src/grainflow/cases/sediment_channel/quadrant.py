@@ -46,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from grainflow.coupling.blocks import BlockInterpolation
 from grainflow.coupling.interpolation import Interpolator
 from grainflow.data import reference_path
 from grainflow.io.timeseries import read_timeseries
@@ -185,23 +186,36 @@ class QuadrantProbe:
 
     # -------------------------------------------------------------- sampling
     def _velocity(self, model):
+        """u, v at the probe. On ranks (``model.flow.block`` set; collective) the rank whose
+        block holds the point interpolates it from its grown block, the box mean sums each
+        block's cells of the box, and the ranks add their parts."""
         flow = model.flow
-        u = flow.velocity.interior
+        u = np.ascontiguousarray(flow.velocity.interior[:2])
+        block = flow.block
         if self.box is None:
             if self._interp is None:
-                self._interp = Interpolator(flow.grid, flow.periodic)
-            return np.asarray(self._interp(np.ascontiguousarray(u[:2]),
-                                           self.point[None, :])).reshape(-1)[:2]
+                self._interp = Interpolator(flow.grid, flow.periodic) if block is None \
+                    else BlockInterpolation(block)
+            if block is None:
+                return np.asarray(self._interp(u, self.point[None, :])).reshape(-1)[:2]
+            mine = self.point[None, :][block.holds(self.point)]
+            part = np.asarray(self._interp(u, mine)).reshape(len(mine), 2).sum(axis=0)
+            return np.asarray(model.global_sum(part), float)
+        grid = flow.grid if block is None else block.whole
         masks = []
-        for a in range(3):
-            c = np.asarray(flow.grid.centers[a])
+        for a in range(3):  # the box's cells on the whole grid (the same on every rank)
+            c = np.asarray(grid.centers[a])
             m = np.abs(c - self.point[a]) <= 0.5 * self.box[a]
             if not m.any():
                 m = np.abs(c - self.point[a]) == np.min(np.abs(c - self.point[a]))
+            if block is not None:  # this rank's part of them
+                m = m[block.block[a][0]:block.block[a][1]]
             masks.append(m)
         sub = np.ix_(*masks)
         vol = flow.grid.cell_volumes[sub]
-        return np.array([np.sum(u[a][sub] * vol) / np.sum(vol) for a in (0, 1)])
+        sums = np.array([np.sum(u[0][sub] * vol), np.sum(u[1][sub] * vol), np.sum(vol)])
+        sums = np.asarray(model.global_sum(sums), float)
+        return sums[:2] / sums[2]
 
     def _plane(self, model):
         flow = model.flow
@@ -210,18 +224,25 @@ class QuadrantProbe:
         return np.array([np.interp(self.point[1], y, prof[a]) for a in (0, 1)])
 
     def _flux(self, model):
+        """The particle flux through the flux box: its particles' volume times x velocity
+        over the box volume [m/s], and their count (each rank's own particles; on ranks
+        summed over them, collective)."""
         p = model.dem.particles
         d = p.position - self.point[None, :]
-        lo = np.asarray(model.flow.grid.lower, float)
-        hi = np.asarray(model.flow.grid.upper, float)
+        block = model.flow.block
+        grid, periodic = (model.flow.grid, model.flow.periodic) if block is None \
+            else (block.whole, block.periodic)  # the whole domain's box and faces
+        lo = np.asarray(grid.lower, float)
+        hi = np.asarray(grid.upper, float)
         for a in range(3):
-            if model.flow.periodic[a]:
+            if periodic[a]:
                 length = hi[a] - lo[a]
                 d[:, a] -= length * np.round(d[:, a] / length)
         inside = np.all(np.abs(d) <= 0.5 * self.flux_box[None, :], axis=1)
         vol = (4.0 / 3.0) * np.pi * p.radius[inside] ** 3
-        return float(np.sum(vol * p.velocity[inside, 0]) / np.prod(self.flux_box)), \
-            int(np.sum(inside))
+        flux, count = model.global_sum(np.array([np.sum(vol * p.velocity[inside, 0]),
+                                                 float(np.count_nonzero(inside))]))
+        return float(flux / np.prod(self.flux_box)), int(round(count))
 
     def sample(self, model):
         """``(u, v, u_plane, v_plane, flux, particles_in_box)`` of ``model`` now (the
