@@ -15,8 +15,8 @@ and pressure, and the diagnostics (particle and fluid kinetic energy, probe pres
 force). They differ
 by the pressure solve (the decomposed CG reaches the same tolerance by other iterations) and
 the order of the sums. A scaled-down sediment channel with three quadrant probes, in grains
-and in parcels, is checked the same way, and the probe's box mean on its own. Prints "ok <cases> max position <e> m, velocity <e> m/s, fluid <e>,
-diagnostics <e>".
+and in parcels, is checked the same way, and the probe's box mean on its own. Prints "ok
+<cases> max position <e> m, velocity <e> m/s, fluid <e>, diagnostics <e>".
 """
 
 import sys
