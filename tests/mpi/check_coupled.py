@@ -4,7 +4,7 @@ comm=...)``: the fluid on its blocks, the particles of each block, the coupling 
 the fluid's implicit axis whole.
 
 The case is the default bubbling bed (3000 beads in air, full coupling, implicit exchange,
-10 particle sub-steps per fluid step, the inflow ramped up, pressure probes) in two variants
+10 particle sub-steps per fluid step, the inflow ramped up, pressure probes) in three variants
 (``VARIANTS``: no subgrid model and the drag law at every sub-step; the case's dynamic
 Smagorinsky model and the frozen sub-step drag; the dual grid), its beads on a touching FCC lattice (so
 that contacts act from the first step, 4.4 per bead) and the inflow raised to 4 m/s so that
