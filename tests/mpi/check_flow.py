@@ -11,6 +11,9 @@ Cases (each from one perturbed start, the same on every rank):
   block faces, ``les.BlockDynamicSmagorinsky``; the plane sums over the ranks);
 * ``box``: the same channel with the explicit Heun scheme and no subgrid model, so every
   axis may be split (walls between blocks, a stretched axis cut);
+* ``damped-box``: the box with the Smagorinsky model and van Driest damping (A+ = 26): a
+  block away from a wall takes the wall cells' friction velocity of its wall-normal lines
+  from the block at the wall (``les.wall_friction_velocity``);
 * ``duct``: an inflow at x = 0 ramped up step by step (``set_boundary_conditions`` with the
   whole domain's conditions), an outflow at x = L (the global outflow balance), walls in y,
   periodic z, AB2/CN;
@@ -92,13 +95,16 @@ def case_options(name):
         options.update(les="dynamic-smagorinsky")
     elif name == "dynamic-planes":
         options.update(les="dynamic-smagorinsky", les_options={"average_axes": (0, 2)})
+    elif name == "damped-box":
+        options.update(time_scheme="heun", les="smagorinsky",
+                       les_options={"van_driest_a_plus": 26.0})
     else:
         options.update(time_scheme="heun")
     return options
 
 
 def allowed(name, dims):
-    return name == "box" or dims[1] == 1
+    return name in ("box", "damped-box") or dims[1] == 1
 
 
 def start_solver(solver, name, u0, cells=lambda values: values):
@@ -143,7 +149,8 @@ def main():
     u0 = start(g)
     worst_u = worst_p = 0.0
     cases = 0
-    for name in ("channel", "dynamic", "dynamic-planes", "box", "duct", "vans-b", "vans-a"):
+    for name in ("channel", "dynamic", "dynamic-planes", "box", "damped-box", "duct", "vans-b",
+                 "vans-a"):
         serial = FlowSolver(g, **case_options(name))
         start_solver(serial, name, u0)
         run(serial, name)

@@ -68,7 +68,6 @@ def test_automatic_blocks_keep_the_implicit_axis_whole():
 
 @pytest.mark.parametrize("options, match", [
     ({"les": "dynamic-smagorinsky", "les_options": {"backend": "numpy"}}, "backend"),
-    ({"les": "smagorinsky", "les_options": {"van_driest_a_plus": 26.0}}, "van_driest"),
     ({"pressure_method": "fft"}, "pressure_method"),
     ({"blocked": np.ones((9, 10, 6), bool)}, "solid obstacles"),
 ])

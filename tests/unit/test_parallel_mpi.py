@@ -69,7 +69,10 @@ def test_decomposed_flow_solver_matches_serial(ranks):
     """The decomposed flow solver (``FlowSolver.on_ranks``) against the serial one over 12
     steps of a perturbed channel (AB2/CN + Vreman at a held bulk velocity, y kept whole), the
     channel with the dynamic Smagorinsky model (local and x-z plane-averaged coefficient), the
-    same channel with the Heun scheme split along every axis, an inflow-outflow duct, and
+    same channel with the Heun scheme split along every axis, without and with the
+    Smagorinsky model and van Driest damping (on 3 ranks split along y the middle block's
+    damping needs the wall blocks' friction velocity: without that line sum the velocity
+    differs by 1.4e-4, measured 8.2e-13 with it), an inflow-outflow duct, and
     the duct with a travelling fluid-fraction dip (VANS models B and A): every allowed
     decomposition of the rank count, velocity and pressure within the bounds of
     ``tests/mpi/check_flow.py`` (10 x the measured, set by the pressure tolerance)."""

@@ -139,9 +139,6 @@ def _coupled_on_ranks_refusals(config):
     if f.solids:
         refusals.append(("fluid.solids", f"{len(f.solids)} boxes", "none (solid obstacles "
                                                                    "are not decomposed)"))
-    if f.les == "smagorinsky" and f.van_driest_a_plus > 0.0:
-        refusals.append(("fluid.van_driest_a_plus", f.van_driest_a_plus,
-                         "0 (the damping needs the distance to every wall)"))
     if f.prescribed != "none":
         refusals.append(("fluid.prescribed", f.prescribed, "'none' (a prescribed fluid is "
                                                            "not decomposed)"))

@@ -368,7 +368,10 @@ class Smagorinsky:
     distance y to the nearest no-slip wall face and the local friction velocity
     ``u_tau = sqrt(nu |u_t| / y_1)`` of the wall cell in the same grid line (``u_t`` its
     velocity parallel to the wall, relative to a wall at rest; ``y_1`` its centre's distance).
-    The flow solver gives the walls and nu through ``bind_walls``; without walls D = 1.
+    The flow solver gives the walls and nu through ``bind_walls``; without walls D = 1. On
+    one rank's block of a decomposed grid (``bind_walls(..., block=)``) the distances are
+    to the whole grid's walls and the wall cells' friction velocity is summed along the
+    wall-normal lines over the ranks, so every rank's D is the undivided grid's, bit for bit.
     """
 
     def __init__(self, coefficient=0.1, backend="numba", van_driest_a_plus=None):
@@ -380,12 +383,15 @@ class Smagorinsky:
         self.a_plus = None if van_driest_a_plus is None else float(van_driest_a_plus)
         self.walls = ()
         self.nu = None
+        self.block = None
 
-    def bind_walls(self, walls, nu):
-        """No-slip wall faces ``[(axis, side), ...]`` and the kinematic viscosity nu [m^2/s]
-        for the van Driest damping (called by ``FlowSolver``)."""
+    def bind_walls(self, walls, nu, block=None):
+        """No-slip wall faces ``[(axis, side), ...]`` of the whole domain and the kinematic
+        viscosity nu [m^2/s] for the van Driest damping (called by ``FlowSolver``);
+        ``block`` (``parallel.blocks.GridBlock``) when the velocity is one rank's block."""
         self.walls = tuple((int(a), int(s)) for a, s in walls)
         self.nu = float(nu)
+        self.block = block
 
     def viscosity(self, velocity_field, grid=None, periodic=_NO_PERIODIC):
         nu_t = smagorinsky_viscosity(velocity_field, grid, periodic, self.coefficient,
@@ -394,26 +400,57 @@ class Smagorinsky:
             return nu_t
         grid = velocity_field.grid if grid is None else grid
         return nu_t * van_driest_damping(velocity_field, grid, self.walls, self.nu,
-                                         self.a_plus) ** 2
+                                         self.a_plus, block=self.block) ** 2
 
 
-def van_driest_damping(velocity_field, grid, walls, nu, a_plus=26.0):
+def wall_friction_velocity(u, axis, side, nu, wall_distance, block=None):
+    """Friction velocity ``u_tau = sqrt(nu |u_t| / y_1)`` [m/s] of the wall cells of the
+    wall face (``axis``, ``side``), one per grid line normal to it: shape of ``u``'s cells
+    with length 1 along ``axis``.
+
+    ``u`` is the velocity (3, nx, ny, nz) [m/s] of the grid, or of ``block``'s cells
+    (``parallel.blocks.GridBlock``); ``u_t`` is the wall cell's velocity parallel to the wall
+    (at rest), ``y_1 = wall_distance`` [m] its centre's distance. On a block the rank whose
+    block holds the wall cells computes them and the others add zero along the wall-normal
+    lines (``GridBlock.axes_sum``; collective), so every rank of a line gets the same bits."""
+    n = u.shape[axis + 1]
+    if block is None:
+        at_wall = True
+    else:
+        lo, hi = block.block[axis]
+        at_wall = lo == 0 if side == 0 else hi == block.whole.shape[axis]
+    if at_wall:
+        first = np.take(u, [0 if side == 0 else n - 1], axis=axis + 1)  # length 1 on axis
+        tangential = np.delete(first, axis, axis=0)
+        u_par = np.sqrt(np.sum(tangential ** 2, axis=0))
+        u_tau = np.sqrt(nu * u_par / wall_distance)
+    else:
+        shape = list(u.shape[1:])
+        shape[axis] = 1
+        u_tau = np.zeros(shape)
+    return u_tau if block is None else block.axes_sum(u_tau, (axis,))
+
+
+def van_driest_damping(velocity_field, grid, walls, nu, a_plus=26.0, block=None):
     """van Driest factor ``D = 1 - exp(-y+ / A+)`` per cell (``Smagorinsky``), from the
     nearest of the wall faces ``walls`` [(axis, side)] with the local wall-cell friction
-    velocity of each grid line; shape ``(nx, ny, nz)``."""
+    velocity of each grid line (``wall_friction_velocity``); shape ``(nx, ny, nz)``.
+
+    With ``block`` (``parallel.blocks.GridBlock``; collective) ``velocity_field`` and
+    ``grid`` are the block's, ``walls`` the whole domain's, and y is the distance to the
+    whole grid's wall face."""
     u = velocity_field.interior
     shape = tuple(grid.shape)
+    whole = grid if block is None else block.whole
     best_y = np.full(shape, np.inf)
     yplus = np.full(shape, np.inf)
     for axis, side in walls:
-        faces = grid.faces[axis]
+        faces = whole.faces[axis]
         centres = grid.centers[axis]
         dist = centres - faces[0] if side == 0 else faces[-1] - centres
-        wall_index = 0 if side == 0 else shape[axis] - 1
-        first = np.take(u, [wall_index], axis=axis + 1)  # (3, ...) with length 1 on axis
-        tangential = np.delete(first, axis, axis=0)
-        u_par = np.sqrt(np.sum(tangential ** 2, axis=0))
-        u_tau = np.sqrt(nu * u_par / dist[wall_index])
+        wall_centre = whole.centers[axis][0 if side == 0 else -1]
+        wall_distance = wall_centre - faces[0] if side == 0 else faces[-1] - wall_centre
+        u_tau = wall_friction_velocity(u, axis, side, nu, wall_distance, block)
         bshape = [1, 1, 1]
         bshape[axis] = -1
         y = np.broadcast_to(dist.reshape(bshape), shape)

@@ -109,9 +109,11 @@ The face fluid fraction across an interface is the harmonic mean with the neighb
 ``velocity``, ``pressure``) are the block's; ``state()`` is the whole domain's, in the serial
 solver's format on the root rank, and ``load_state`` takes it on every rank, so a checkpoint
 continues on any rank count or on one process. The decomposed solver runs the
-incompressible and the VANS equations (models A and B) with no-model, Smagorinsky (no van
-Driest damping), Vreman or dynamic Smagorinsky subgrid viscosity (the dynamic model on the
-block grown by a cell, ``les.BlockDynamicSmagorinsky``); solid obstacles are refused with
+incompressible and the VANS equations (models A and B) with no-model, Smagorinsky (with or
+without van Driest damping: the wall cells' friction velocity summed along the wall-normal
+lines over the ranks, ``les.van_driest_damping``), Vreman or dynamic Smagorinsky subgrid
+viscosity (the dynamic model on the block grown by a cell, ``les.BlockDynamicSmagorinsky``);
+solid obstacles are refused with
 one line (``_check_block_options``). Tests: ``tests/mpi/check_flow.py`` (a
 channel, a duct and a VANS duct on 1-4 ranks against the serial solver, the checkpoint
 continued on another rank count).
@@ -183,10 +185,6 @@ def _check_block_options(block, grid, blocked, les, les_options, pressure_method
                 DynamicSmagorinsky: "dynamic-smagorinsky"}.get(type(les), type(les).__name__)
     if name not in BLOCK_LES_MODELS:
         raise ValueError(f"les = {name!r} on {block.size} ranks: allowed {BLOCK_LES_MODELS}")
-    if (les_options or {}).get("van_driest_a_plus") is not None or \
-            getattr(les, "a_plus", None) is not None:
-        raise ValueError(f"van_driest_a_plus on {block.size} ranks: the damping needs every "
-                         f"wall's distance and is not decomposed; use 'vreman' or no damping")
     if pressure_method not in ("auto", "mgpcg"):
         raise ValueError(f"pressure_method = {pressure_method!r} on {block.size} ranks: "
                          f"allowed 'auto' or 'mgpcg' (the ranks solve by block-preconditioned "
@@ -278,6 +276,10 @@ class FlowSolver:
         #: the whole domain's grid and periodic axes (on ranks: not this block's)
         self.whole_grid = grid if block is None else block.whole
         self.whole_periodic = tuple(boundary_conditions.periodic)
+        #: the whole domain's no-slip wall faces [(axis, side)] (on ranks: not only this
+        #: block's)
+        self.walls = tuple((a, side) for a in range(3) for side in range(2)
+                           if isinstance(boundary_conditions.face(a, side), Dirichlet))
         if block is not None:
             _check_block_options(block, grid, blocked, les, les_options, pressure_method)
             grid = block.grid
@@ -324,9 +326,7 @@ class FlowSolver:
                              "distance to every wall and is not implemented for solids; use "
                              "'vreman', 'dynamic-smagorinsky' or no damping")
         if hasattr(self.les, "bind_walls"):
-            self.les.bind_walls([(a, side) for a in range(3) for side in range(2)
-                                 if isinstance(boundary_conditions.face(a, side), Dirichlet)],
-                                self.nu)
+            self.les.bind_walls(self.walls, self.nu, block=block)
         self.viscous_transpose = (self.les is not None or fluid_fraction is not None) \
             if viscous_transpose == "auto" else bool(viscous_transpose)
         self.target_bulk_velocity = None if target_bulk_velocity is None \
