@@ -15,7 +15,8 @@ steps from that start. Compared with the serial run: every particle's position a
 kinetic energy, probe pressures, fluid force). They differ by the pressure solve (the
 decomposed CG reaches the same tolerance by other iterations) and the order of the sums. A
 scaled-down sediment channel with three quadrant probes, in grains and in parcels, is
-checked the same way, and the probe's box mean on its own. Prints "ok <cases> max position
+checked the same way, and the probe's box mean on its own; so are the channel's grains in a
+prescribed linear flow (one-way coupling, ``fluid.prescribed``). Prints "ok <cases> max position
 <e> m, velocity <e> m/s, fluid <e>, diagnostics <e>".
 """
 
@@ -64,6 +65,18 @@ def sediment_channel(parcel_factor=1.0):
         "contact.restitution_coefficient=1.0", "time.dt=8e-6"])
 
 
+def prescribed_shear():
+    """The scaled-down channel's 800 grains (elastic, one-way coupled) settling through a
+    prescribed linear flow u = (G y, 0, K x), G = 40 1/s, K = 20 1/s (``fluid.prescribed =
+    "linear"``: ``PrescribedGridFlow`` sampled at each block's cells and ghost cells; w
+    varies along the split x axis)."""
+    return small_channel(overrides=[
+        "fluid.prescribed=linear", "coupling.mode=one-way",
+        "fluid.prescribed_velocity_gradient=[0, 40, 0, 0, 0, 0, 20, 0, 0]",
+        "fluid.initial_perturbation=0.0", "contact.restitution_coefficient=1.0",
+        "time.dt=8e-6"])
+
+
 #: the variants: no subgrid model with the drag law at every sub-step; the case's dynamic
 #: Smagorinsky model with the frozen sub-step drag (its per-particle state migrating with the
 #: particles, ``DistributedDEM.carried``); the dual grid (``BlockDualGridMapper``); the
@@ -73,7 +86,8 @@ VARIANTS = {"resample": lambda: bubbling_bed("fluid.les=none"),
             "frozen-dynamic": lambda: bubbling_bed("coupling.substep_drag=frozen"),
             "dual-grid": lambda: bubbling_bed("fluid.les=none", "coupling.mapper=dual"),
             "sediment": sediment_channel,
-            "parcels": lambda: sediment_channel(parcel_factor=2.0)}
+            "parcels": lambda: sediment_channel(parcel_factor=2.0),
+            "prescribed": prescribed_shear}
 #: bounds (position [m], velocity [m/s], fluid velocity and pressure relative to their
 #: largest value, diagnostics relative to their largest value (a vector's components: the
 #: largest of them)), with the pressure solved to 1e-10: the bubbling-bed variants measured
@@ -90,12 +104,20 @@ BED_BOUNDS = (4.1e-14, 6.3e-11, 1.0e-10, 6.8e-11)
 SEDIMENT_BOUNDS = (2.9e-14, 7.9e-11, 1.2e-9, 5.6e-9)
 #: in parcels of l = 2 on 2-3 ranks: 3.7e-15 m, 5.1e-12 m/s, 6.8e-11 and 1.5e-9, within the
 #: grains' bounds (margins 7.8, 15, 18 and 3.8)
-BOUNDS = {"sediment": SEDIMENT_BOUNDS, "parcels": SEDIMENT_BOUNDS}
+#: the prescribed flow on 2-3 ranks: 9.1e-18 m, 6.1e-15 m/s, the fluid the same bits (the
+#: closed form at the same points, no exchange), diagnostics 8.5e-14; the bounds 10 x those,
+#: the fluid's zero
+BOUNDS = {"sediment": SEDIMENT_BOUNDS, "parcels": SEDIMENT_BOUNDS,
+          "prescribed": (9.1e-17, 6.1e-14, 0.0, 8.5e-13)}
 #: the box probe, relative to the serial |u|: measured 2.6e-12 (2 ranks) and 5.4e-13 (3),
 #: the bound 10 x the larger
 BOX_BOUND = 2.6e-11
 #: diagnostics set by how far each pressure solver went below its tolerance, not compared
 SOLVER_COLUMNS = ("pressure_iterations", "max_continuity_residual")
+#: per variant, diagnostics without information, not compared: in the prescribed flow no
+#: grain reaches a wall within the steps run, so the contact force summed over the grains
+#: is the cancellation of equal and opposite pair forces (4e-22 N of round-off)
+UNCOMPARED = {"prescribed": ("contact_force_x", "contact_force_y", "contact_force_z")}
 
 
 def main():
@@ -103,7 +125,8 @@ def main():
     quick = "--quick" in sys.argv
     cases, worst = 0, [0.0, 0.0, 0.0, 0.0]
     for name, config in VARIANTS.items():
-        count, errors = check(comm, config(), quick, BOUNDS.get(name, BED_BOUNDS))
+        count, errors = check(comm, config(), quick, BOUNDS.get(name, BED_BOUNDS),
+                              UNCOMPARED.get(name, ()))
         cases += count
         if comm.rank == 0:
             print(f"{name}: {count} decompositions, position {errors[0]:.3g} m, velocity "
@@ -145,9 +168,10 @@ def check_box_probe(comm, steps=3):
     return worst
 
 
-def check(comm, config, quick, bounds):
+def check(comm, config, quick, bounds, uncompared=()):
     """Every allowed decomposition of the ranks against the serial model of ``config``
-    within ``bounds`` (position, velocity, fluid, diagnostics): ``(decompositions run,
+    within ``bounds`` (position, velocity, fluid, diagnostics; the diagnostics of
+    ``uncompared`` and ``SOLVER_COLUMNS`` left out): ``(decompositions run,
     [position, velocity, fluid, diagnostics] differences)``."""
     position_bound, velocity_bound, fluid_bound, diagnostics_bound = bounds
     serial, _ = build_coupled(config)
@@ -183,13 +207,15 @@ def check(comm, config, quick, bounds):
             ex = float(np.abs(dx).max())
             ev = float(np.abs(whole["velocity"] - ref_v).max())
             eu = max(float(np.abs(u - ref_u).max() / np.abs(ref_u).max()),
-                     float(np.abs(pressure - ref_p).max() / np.abs(ref_p).max()))
+                     float(np.abs(pressure - ref_p).max()
+                           / max(np.abs(ref_p).max(), 1e-300)))  # zero: a prescribed flow
             if not (ex <= position_bound and ev <= velocity_bound and eu <= fluid_bound):
                 raise AssertionError(f"dims {dims}: position {ex:.3g} m, velocity {ev:.3g} "
                                      f"m/s, fluid {eu:.3g} (relative)")
             worst_diag = 0.0
             for key, ref in ref_diag.items():
-                if key in SOLVER_COLUMNS or not isinstance(ref, (int, float)):
+                if key in SOLVER_COLUMNS + tuple(uncompared) or \
+                        not isinstance(ref, (int, float)):
                     continue
                 group = [k for k in ref_diag if k[:-1] == key[:-1]] \
                     if key[-2:] in ("_x", "_y", "_z") else [key]

@@ -102,8 +102,9 @@ def test_coupled_model_on_ranks_matches_serial(ranks):
     bubbling bed on a touching lattice (contacts from the first step; no subgrid model, the
     dynamic model with the frozen sub-step drag, the dual grid) and of a small sediment
     channel (dual grid, dynamic model, periodic axes split, three quadrant probes, and the
-    probe's box mean), also in parcels of l = 2, the pressure solved to 1e-10; bounds 4-10 x
-    the measured (``tests/mpi/check_coupled.py``)."""
+    probe's box mean), also in parcels of l = 2, the pressure solved to 1e-10, and the
+    channel's grains in a prescribed linear flow (its fluid the same bits on every rank);
+    bounds 4-10 x the measured (``tests/mpi/check_coupled.py``)."""
     out = run_ranks(ranks, "check_coupled.py")
     assert int(out.split("ok")[-1].split()[0]) > 0
 

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from grainflow.cases import build, check_ranks
+from grainflow.cases import build
 from grainflow.cases.coupled_config import load_coupled_config
 from grainflow.cli import main
 from grainflow.config import ConfigError
@@ -168,10 +168,3 @@ def test_bad_prescribed_fluid_keys_name_the_key(change, key):
         data[table].update(values)
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
         load_coupled_config(data)
-
-
-def test_a_prescribed_fluid_is_refused_on_ranks():
-    config = load_coupled_config(_data())
-    check_ranks(config, 1)
-    with pytest.raises(ConfigError, match=r"fluid\.prescribed = 'quiescent' on 2 MPI ranks"):
-        check_ranks(config, 2)

@@ -139,9 +139,6 @@ def _coupled_on_ranks_refusals(config):
     if f.solids:
         refusals.append(("fluid.solids", f"{len(f.solids)} boxes", "none (solid obstacles "
                                                                    "are not decomposed)"))
-    if f.prescribed != "none":
-        refusals.append(("fluid.prescribed", f.prescribed, "'none' (a prescribed fluid is "
-                                                           "not decomposed)"))
     return refusals
 
 

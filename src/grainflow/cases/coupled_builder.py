@@ -89,10 +89,17 @@ def build_flow(config, blocked=None, comm=None, dims=None):
     faces = {f"{a}_{s}": _face(getattr(f, f"{a}_{s}"), f.inflow_velocity)
              for a in "xyz" for s in ("lower", "upper")}
     bcs = BoundaryConditions(**faces)
-    if f.prescribed != "none":  # given, not solved (one process: cases.check_ranks)
-        return PrescribedGridFlow(prescribed_flow(config), grid, bcs,
-                                  gravity=tuple(config.gravity),
-                                  pressure_model=f.pressure_model)
+    on_ranks = comm is not None and comm.size > 1
+    # the bed's vertical axis whole where it can be
+    vertical = int(np.argmax(np.abs(config.gravity))) if np.any(config.gravity) else None
+    prefer_whole = () if vertical is None else (vertical,)
+    if f.prescribed != "none":  # given, not solved
+        options = dict(boundary_conditions=bcs, gravity=tuple(config.gravity),
+                       pressure_model=f.pressure_model)
+        if on_ranks:
+            return PrescribedGridFlow.on_ranks(prescribed_flow(config), grid, comm, dims,
+                                               prefer_whole, **options)
+        return PrescribedGridFlow(prescribed_flow(config), grid, **options)
     if blocked is None and f.solids:
         blocked = solid_boxes(config, grid)[0]
     les_options = {"coefficient": f.smagorinsky_constant} \
@@ -107,10 +114,8 @@ def build_flow(config, blocked=None, comm=None, dims=None):
                    gravity=tuple(config.gravity), interpolation=f.interpolation,
                    blocked=blocked, target_bulk_velocity=f.bulk_velocity,
                    drive_axis=f.bulk_velocity_axis)
-    if comm is not None and comm.size > 1:  # the bed's vertical axis whole where it can be
-        vertical = int(np.argmax(np.abs(config.gravity))) if np.any(config.gravity) else None
-        return FlowSolver.on_ranks(grid, comm, dims, prefer_whole=() if vertical is None
-                                   else (vertical,), **options)
+    if on_ranks:
+        return FlowSolver.on_ranks(grid, comm, dims, prefer_whole=prefer_whole, **options)
     return FlowSolver(grid, **options)
 
 

@@ -178,17 +178,21 @@ class PrescribedGridFlow(FlowSolver):
         g [m/s^2] (the hydrostatic pressure gradient of ``total_pressure_gradient``).
     pressure_model : "A" or "B"
         The coupled model's (model A samples ``total_pressure_gradient``).
+    block : parallel.blocks.GridBlock, optional
+        This rank's block of ``grid`` (``on_ranks``): the flow is sampled at the block's
+        cells and their ghost cells, which are the whole grid's across a block face, so every
+        rank holds the serial values of its cells, with no exchange.
     """
 
     def __init__(self, flow, grid, boundary_conditions=None, gravity=(0.0, 0.0, 0.0),
-                 pressure_model="B"):
+                 pressure_model="B", block=None):
         super().__init__(grid, kinematic_viscosity=float(flow.dynamic_viscosity)
                          / float(flow.density), density=float(flow.density),
                          boundary_conditions=boundary_conditions, gravity=gravity,
-                         pressure_model=pressure_model)
+                         pressure_model=pressure_model, block=block)
         self.prescribed = flow
         #: cell centres with one ghost layer per side, (n+2, 3) rows of the halo'd field
-        centres = np.meshgrid(*(grid.extended_centers(a, 1, self.periodic[a])
+        centres = np.meshgrid(*(self.grid.extended_centers(a, 1, self.periodic[a])
                                 for a in range(3)), indexing="ij")
         self._points = np.stack([c.reshape(-1) for c in centres], axis=1)
         self._sample()
@@ -202,6 +206,13 @@ class PrescribedGridFlow(FlowSolver):
         else:
             self.velocity.data[...] = u.T.reshape(shape)
         self.face_velocity = self.projection.face_velocity(self.velocity)
+
+    @classmethod
+    def on_ranks(cls, flow, grid, comm=None, dims=None, prefer_whole=(), **options):
+        """This rank's block of the prescribed flow (``FlowSolver.block_of`` with
+        ``options``, the constructor's keywords, for the blocks)."""
+        block = FlowSolver.block_of(grid, comm, dims, prefer_whole, **options)
+        return cls(flow, grid, block=block, **options)
 
     def set_velocity(self, values, project=True):
         """The velocity is the prescribed flow's: a ValueError (nothing may set it)."""

@@ -373,6 +373,14 @@ class FlowSolver:
         ``boundary_conditions`` / ``periodic``. Cell arrays given to and read from the solver
         are then this block's (``solver.block.cells`` cuts them from whole-grid arrays,
         ``solver.block.gather`` joins them)."""
+        return cls(grid, block=cls.block_of(grid, comm, dims, prefer_whole, **options),
+                   **options)
+
+    @staticmethod
+    def block_of(grid, comm=None, dims=None, prefer_whole=(), **options):
+        """The ``parallel.blocks.GridBlock`` that :meth:`on_ranks` gives the solver of
+        ``options`` (the same arguments): ``dims`` blocks per axis, default automatic, the
+        implicit axis whole, the ``prefer_whole`` axes too where the grid allows it."""
         bcs = options.get("boundary_conditions")
         if bcs is not None:
             periodic = tuple(bcs.periodic)
@@ -388,8 +396,7 @@ class FlowSolver:
                                       keep_whole=tuple(sorted(set(keep) | set(prefer_whole))))
             except DecompositionError:
                 dims = None  # the implicit axis alone kept whole
-        block = GridBlock(grid, periodic, comm, dims, keep_whole=keep)
-        return cls(grid, block=block, **options)
+        return GridBlock(grid, periodic, comm, dims, keep_whole=keep)
 
     def _local(self, bcs):
         """Conditions of the whole domain as this block sees them (unchanged on one
