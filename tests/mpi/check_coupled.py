@@ -16,7 +16,8 @@ kinetic energy, probe pressures, fluid force). They differ by the pressure solve
 decomposed CG reaches the same tolerance by other iterations) and the order of the sums. A
 scaled-down sediment channel with three quadrant probes, in grains and in parcels, is
 checked the same way, and the probe's box mean on its own; so are the channel's grains in a
-prescribed linear flow (one-way coupling, ``fluid.prescribed``). Prints "ok <cases> max position
+prescribed linear flow (one-way coupling, ``fluid.prescribed``) and the channel with added
+mass, fluid stress and lift. Prints "ok <cases> max position
 <e> m, velocity <e> m/s, fluid <e>, diagnostics <e>".
 """
 
@@ -52,15 +53,19 @@ PROBES = ["sediment.probe_points=[[0.003, 0.0035, 0.002], [0.009, 0.004, 0.006],
           "[0.0061, 0.0038, 0.0039]]", "sediment.probe_flux_box=[0.006, 0.003, 0.004]"]
 
 
-def sediment_channel(parcel_factor=1.0):
+def sediment_channel(parcel_factor=1.0, point_forces=False):
     """The scaled-down sediment channel of the sediment tests (``tests/sediment_helpers``:
     800 grains, x and z periodic, wall below, dual grid) with the dynamic model and elastic
     contacts: its randomly placed grains touch anew at every step, and with the case's
     dashpot (e = 0.01) a contact that begins one step apart on the ranks and in the serial
     run (a round-off difference of its gap) jumps the velocities by the dashpot's impulse
     (measured: 1.3e-7 m/s after 10 steps, from 1e-12); without a dashpot the force begins
-    at zero and the runs stay within round-off (time.dt halved for the undamped t_c / 10)."""
-    return small_channel(parcel_factor, overrides=PROBES + [
+    at zero and the runs stay within round-off (time.dt halved for the undamped t_c / 10).
+    ``point_forces``: with added mass, fluid stress and Saffman-Mei + Magnus lift (their
+    lagged per-grain state migrating with the grains, ``PointForces.CARRIED``)."""
+    extra = ["coupling.added_mass=true", "coupling.fluid_stress=true",
+             "coupling.lift=saffman-mei+magnus"] if point_forces else []
+    return small_channel(parcel_factor, overrides=PROBES + extra + [
         "fluid.les=dynamic-smagorinsky", "fluid.pressure_tolerance=1e-10",
         "contact.restitution_coefficient=1.0", "time.dt=8e-6"])
 
@@ -87,7 +92,8 @@ VARIANTS = {"resample": lambda: bubbling_bed("fluid.les=none"),
             "dual-grid": lambda: bubbling_bed("fluid.les=none", "coupling.mapper=dual"),
             "sediment": sediment_channel,
             "parcels": lambda: sediment_channel(parcel_factor=2.0),
-            "prescribed": prescribed_shear}
+            "prescribed": prescribed_shear,
+            "point-forces": lambda: sediment_channel(point_forces=True)}
 #: bounds (position [m], velocity [m/s], fluid velocity and pressure relative to their
 #: largest value, diagnostics relative to their largest value (a vector's components: the
 #: largest of them)), with the pressure solved to 1e-10: the bubbling-bed variants measured
@@ -104,11 +110,14 @@ BED_BOUNDS = (4.1e-14, 6.3e-11, 1.0e-10, 6.8e-11)
 SEDIMENT_BOUNDS = (2.9e-14, 7.9e-11, 1.2e-9, 5.6e-9)
 #: in parcels of l = 2 on 2-3 ranks: 3.7e-15 m, 5.1e-12 m/s, 6.8e-11 and 1.5e-9, within the
 #: grains' bounds (margins 7.8, 15, 18 and 3.8)
+#: with the point forces on 2-3 ranks: 3.7e-15 m, 4.1e-12 m/s, 1.5e-10 and 5.0e-11, the
+#: bounds 10 x those
 #: the prescribed flow on 2-3 ranks: 9.1e-18 m, 6.1e-15 m/s, the fluid the same bits (the
 #: closed form at the same points, no exchange), diagnostics 8.5e-14; the bounds 10 x those,
 #: the fluid's zero
 BOUNDS = {"sediment": SEDIMENT_BOUNDS, "parcels": SEDIMENT_BOUNDS,
-          "prescribed": (9.1e-17, 6.1e-14, 0.0, 8.5e-13)}
+          "prescribed": (9.1e-17, 6.1e-14, 0.0, 8.5e-13),
+          "point-forces": (3.7e-14, 4.1e-11, 1.5e-9, 5.0e-10)}
 #: the box probe, relative to the serial |u|: measured 2.6e-12 (2 ranks) and 5.4e-13 (3),
 #: the bound 10 x the larger
 BOX_BOUND = 2.6e-11

@@ -130,12 +130,10 @@ def _coupled_on_ranks_refusals(config):
     ``DistributedDEM``) does not run yet, as their constructors refuse them."""
     f, c = config.fluid, config.coupling
     refusals = []
-    for key, value, off in (("coupling.added_mass", c.added_mass, False),
-                            ("coupling.fluid_stress", c.fluid_stress, False),
-                            ("coupling.lift", c.lift, "none"),
-                            ("coupling.history_model", c.history_model, "none")):
-        if value != off:
-            refusals.append((key, value, f"{off!r} (the point forces are not decomposed)"))
+    if c.history_model != "none":
+        refusals.append(("coupling.history_model", c.history_model,
+                         "'none' (the stored history increments do not follow the particles "
+                         "across ranks)"))
     if f.solids:
         refusals.append(("fluid.solids", f"{len(f.solids)} boxes", "none (solid obstacles "
                                                                    "are not decomposed)"))

@@ -138,8 +138,7 @@ def default_particle_cell_size(radius, parcel_factor=1.0):
 def _check_ranks(model):
     """Refuse, with one line, what the coupled model does not run on ranks yet."""
     if model.point_forces is not None:
-        raise ValueError(f"point forces (added mass, fluid stress, lift, history) on "
-                         f"{model.block.size} ranks: not decomposed; run on one process")
+        model.point_forces.check_ranks(model.block.size)
 
 
 class CoupledModel:
@@ -356,7 +355,7 @@ class CoupledModel:
         # coupling; the partial modes give the single-phase fluid the drag only
         values = kernel.exchange_values(p.velocity, full, corrected)
         if full and self.point_forces is not None:  # last step's mean extra forces, explicit
-            values[:, 1:4] -= self.point_forces.exchange_force(p, self.dem.dt)
+            values[:, 1:4] -= self.point_forces.exchange_force(self.dem)
         density = self.mapper.deposit_density(p.position, values)
         flow.set_momentum_exchange(density[1:4], drag_coefficient=density[0])
         if corrected:  # + filter(K u^n - D[c a u_p^n]): the fluid gets the reaction

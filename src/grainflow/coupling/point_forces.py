@@ -43,7 +43,10 @@ the coming step. The first increment is the initial slip (``history_initial_slip
 driver). Per-particle state (history sums, v^{n-1}, F_ext^{n-1}, U_h, the exchange sums) is
 kept in the DEM's current particle order and re-ordered by the permanent ``particles.ident``
 whenever the DEM sorts, inserts or removes particles (``_sync``), so ``sort_every`` may stay
-on.
+on. On MPI ranks (``dem.distributed.DistributedDEM``) the state of added mass, fluid stress
+and lift lives in the DEM's ``carried`` rows, which follow the particles through the
+migrations (``_load_carried`` / ``_store_carried``); the history model's stored increments
+are not carried (refused on ranks, ``check_ranks``).
 
 Representative particles (``parcel_factor`` l): lift and history are l^3 times those of one
 original particle of diameter d / l (like the drag); added mass and fluid stress scale with
@@ -63,7 +66,7 @@ from __future__ import annotations
 import numpy as np
 
 from grainflow.coupling.particle_forces import lift_forces
-from grainflow.numerics.boundaries import fill_halo
+from grainflow.dem.distributed import DistributedDEM
 from grainflow.numerics.fields import Field
 from grainflow.numerics.operators import gradient
 from grainflow.physics.added_mass import ADDED_MASS_COEFFICIENT
@@ -127,6 +130,44 @@ class PointForces:
 
     # ------------------------------------------------------------------ state by ident
     _ARRAYS = ("_v_prev", "_f_prev", "_slip_hist", "_extra_sum", "_started")
+    #: the key of the state in a decomposed DEM's ``carried`` rows: v^{n-1}, F_ext^{n-1},
+    #: U_h, the exchange sums (3 columns each) and the started flag (1)
+    CARRIED = "coupling.point_forces"
+
+    def check_ranks(self, ranks):
+        """Raise ValueError (one line) for what the forces do not run on ``ranks`` > 1."""
+        if ranks > 1 and self.history is not None:
+            raise ValueError(f"coupling.history_model = {self.history_model!r} on {ranks} "
+                             f"MPI ranks: allowed 'none' (the stored history increments do "
+                             f"not follow the particles across ranks); run without mpiexec")
+
+    def _bind(self, dem, dt):
+        """Bring the per-particle state into the DEM's current owned rows: by ident
+        (``_sync``) on one process, from the ``carried`` rows on ranks."""
+        if isinstance(dem, DistributedDEM):
+            self._load_carried(dem)
+        else:
+            self._sync(dem.particles, dt)
+
+    def _load_carried(self, dem):
+        rows = dem.carried.get(self.CARRIED)
+        n = dem.particles.count
+        if rows is None:  # the first sub-step
+            self._fresh(n)
+            self._ident = dem.particles.ident.copy()
+            return
+        self._v_prev = np.ascontiguousarray(rows[:, 0:3])
+        self._f_prev = np.ascontiguousarray(rows[:, 3:6])
+        self._slip_hist = np.ascontiguousarray(rows[:, 6:9])
+        self._extra_sum = np.ascontiguousarray(rows[:, 9:12])
+        self._started = rows[:, 12] != 0.0
+        self._ident = dem.particles.ident.copy()
+
+    def _store_carried(self, dem):
+        if isinstance(dem, DistributedDEM):
+            dem.carried[self.CARRIED] = np.concatenate(
+                [self._v_prev, self._f_prev, self._slip_hist, self._extra_sum,
+                 self._started[:, None].astype(np.float64)], axis=1)
 
     def _fresh(self, n):
         self._v_prev = np.zeros((n, 3))
@@ -168,7 +209,7 @@ class PointForces:
         flow, p = model.flow, model.dem.particles
         field = Field(flow.grid, 3, 1, "sub-step velocity")
         field.set_interior(u_field)
-        fill_halo(field, flow.bcs)
+        flow.fill_halo(field)  # on ranks also the neighbours' cells
         g = gradient(field, flow.periodic)  # g[i, j] = du_i / dx_j
         vort = np.stack([g[2, 1] - g[1, 2], g[0, 2] - g[2, 0], g[1, 0] - g[0, 1]])
         if self.needs_acceleration:
@@ -185,7 +226,7 @@ class PointForces:
         flow, dem = model.flow, model.dem
         p = dem.particles
         dt = float(dem.dt)
-        self._sync(p, dt)
+        self._bind(dem, dt)
         n = p.count
         if flow.steps != self._flow_steps:  # first sub-step after a new fluid level
             self._flow_steps = flow.steps
@@ -252,12 +293,13 @@ class PointForces:
         self._extra_sum += extra
         self._count += 1
         self._calls += 1
+        self._store_carried(dem)
         return extra
 
-    def exchange_force(self, particles, dt):
-        """Mean ``F_extra`` [N] (N, 3) of the last fluid step's sub-steps, in the current
-        particle order (zero before the first step): the fluid gets ``-`` this."""
+    def exchange_force(self, dem):
+        """Mean ``F_extra`` [N] (N, 3) of the last fluid step's sub-steps, in the DEM's
+        current particle order (zero before the first step): the fluid gets ``-`` this."""
         if self._ident is None or self._count == 0:
-            return np.zeros((particles.count, 3))
-        self._sync(particles, dt)
+            return np.zeros((dem.particles.count, 3))
+        self._bind(dem, float(dem.dt))
         return self._extra_sum / self._count

@@ -398,6 +398,12 @@ class FlowSolver:
                 dims = None  # the implicit axis alone kept whole
         return GridBlock(grid, periodic, comm, dims, keep_whole=keep)
 
+    def fill_halo(self, field):
+        """Fill the halo of ``field`` (a ``numerics.fields.Field`` on the solver's grid)
+        with the fluid's boundary conditions, and on ranks with the neighbour blocks' cells
+        (collective)."""
+        self._fill_halo(field, self.bcs)
+
     def _local(self, bcs):
         """Conditions of the whole domain as this block sees them (unchanged on one
         process)."""
