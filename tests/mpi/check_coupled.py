@@ -17,7 +17,7 @@ decomposed CG reaches the same tolerance by other iterations) and the order of t
 scaled-down sediment channel with three quadrant probes, in grains and in parcels, is
 checked the same way, and the probe's box mean on its own; so are the channel's grains in a
 prescribed linear flow (one-way coupling, ``fluid.prescribed``) and the channel with added
-mass, fluid stress and lift. Prints "ok <cases> max position
+mass, fluid stress, lift and the history force. Prints "ok <cases> max position
 <e> m, velocity <e> m/s, fluid <e>, diagnostics <e>".
 """
 
@@ -61,10 +61,12 @@ def sediment_channel(parcel_factor=1.0, point_forces=False):
     run (a round-off difference of its gap) jumps the velocities by the dashpot's impulse
     (measured: 1.3e-7 m/s after 10 steps, from 1e-12); without a dashpot the force begins
     at zero and the runs stay within round-off (time.dt halved for the undamped t_c / 10).
-    ``point_forces``: with added mass, fluid stress and Saffman-Mei + Magnus lift (their
-    lagged per-grain state migrating with the grains, ``PointForces.CARRIED``)."""
+    ``point_forces``: with added mass, fluid stress, Saffman-Mei + Magnus lift and the Basset
+    history force (200 stored increments: their lagged per-grain state and the increments
+    migrating with the grains, ``PointForces.CARRIED``)."""
     extra = ["coupling.added_mass=true", "coupling.fluid_stress=true",
-             "coupling.lift=saffman-mei+magnus"] if point_forces else []
+             "coupling.lift=saffman-mei+magnus", "coupling.history_model=basset",
+             "coupling.history_capacity=200"] if point_forces else []
     return small_channel(parcel_factor, overrides=PROBES + extra + [
         "fluid.les=dynamic-smagorinsky", "fluid.pressure_tolerance=1e-10",
         "contact.restitution_coefficient=1.0", "time.dt=8e-6"])
@@ -110,14 +112,14 @@ BED_BOUNDS = (4.1e-14, 6.3e-11, 1.0e-10, 6.8e-11)
 SEDIMENT_BOUNDS = (2.9e-14, 7.9e-11, 1.2e-9, 5.6e-9)
 #: in parcels of l = 2 on 2-3 ranks: 3.7e-15 m, 5.1e-12 m/s, 6.8e-11 and 1.5e-9, within the
 #: grains' bounds (margins 7.8, 15, 18 and 3.8)
-#: with the point forces on 2-3 ranks: 3.7e-15 m, 4.1e-12 m/s, 1.5e-10 and 5.0e-11, the
-#: bounds 10 x those
+#: with the point forces on 2-3 ranks (about 100 migrations per rank in the 20 steps):
+#: 3.7e-15 m, 4.1e-12 m/s, 1.5e-10 and 8.3e-11, the bounds 10 x those
 #: the prescribed flow on 2-3 ranks: 9.1e-18 m, 6.1e-15 m/s, the fluid the same bits (the
 #: closed form at the same points, no exchange), diagnostics 8.5e-14; the bounds 10 x those,
 #: the fluid's zero
 BOUNDS = {"sediment": SEDIMENT_BOUNDS, "parcels": SEDIMENT_BOUNDS,
           "prescribed": (9.1e-17, 6.1e-14, 0.0, 8.5e-13),
-          "point-forces": (3.7e-14, 4.1e-11, 1.5e-9, 5.0e-10)}
+          "point-forces": (3.7e-14, 4.1e-11, 1.5e-9, 8.3e-10)}
 #: the box probe, relative to the serial |u|: measured 2.6e-12 (2 ranks) and 5.4e-13 (3),
 #: the bound 10 x the larger
 BOX_BOUND = 2.6e-11

@@ -104,10 +104,12 @@ def test_coupled_model_on_ranks_matches_serial(ranks):
     channel (dual grid, dynamic model, periodic axes split, three quadrant probes, and the
     probe's box mean), also in parcels of l = 2, the pressure solved to 1e-10, and the
     channel's grains in a prescribed linear flow (its fluid the same bits on every rank),
-    and the channel with added mass, fluid stress and lift (their lagged state following
-    the grains: reset at each sub-step instead, the velocities differ by 5.7e-3 m/s; without
-    the halo exchange of the velocity gradient a contact opens where the serial run has
-    none); bounds 4-10 x the measured (``tests/mpi/check_coupled.py``)."""
+    and the channel with added mass, fluid stress, lift and the Basset history force
+    (their lagged state and stored increments following the grains through about 100
+    migrations per rank: the lagged state reset at each sub-step, the velocities differ by
+    5.7e-3 m/s, the increments reset at each migration 4.7e-3 m/s; without the halo
+    exchange of the velocity gradient a contact opens where the serial run has none);
+    bounds 4-10 x the measured (``tests/mpi/check_coupled.py``)."""
     out = run_ranks(ranks, "check_coupled.py")
     assert int(out.split("ok")[-1].split()[0]) > 0
 
@@ -219,11 +221,11 @@ def test_mpiexec_coupled_run_and_restart_on_another_rank_count(tmp_path):
 
 
 def test_mpiexec_refuses_what_it_cannot_run(tmp_path):
-    coupled = run_cli(2, "run", "bubbling-bed", "--set", "coupling.history_model=basset",
+    coupled = run_cli(2, "run", "bubbling-bed", "--set", "output.contact_trace=[[0, 1]]",
                       "--smoke", "--output", "c", cwd=tmp_path)
     assert coupled.returncode == 2
-    assert coupled.stderr.count("grainflow: configuration error: coupling.history_model = "
-                                "'basset' on 2 MPI ranks") == 1
+    assert coupled.stderr.count("grainflow: configuration error: output.contact_trace on 2 "
+                                "MPI ranks") == 1
     assert "Traceback" not in coupled.stderr
     narrow = run_cli(2, "run", "bubbling-bed", "--decomposition", "1,2,1", "--smoke",
                      "--output", "n", cwd=tmp_path)

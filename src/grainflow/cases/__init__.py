@@ -128,12 +128,8 @@ def _coupled_on_ranks_refusals(config):
     """``(key, value, allowed)`` of each setting of a coupled case that the model on ranks
     (``coupling.coupled.CoupledModel`` with ``FlowSolver.on_ranks`` and
     ``DistributedDEM``) does not run yet, as their constructors refuse them."""
-    f, c = config.fluid, config.coupling
+    f = config.fluid
     refusals = []
-    if c.history_model != "none":
-        refusals.append(("coupling.history_model", c.history_model,
-                         "'none' (the stored history increments do not follow the particles "
-                         "across ranks)"))
     if f.solids:
         refusals.append(("fluid.solids", f"{len(f.solids)} boxes", "none (solid obstacles "
                                                                    "are not decomposed)"))

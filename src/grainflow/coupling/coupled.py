@@ -135,12 +135,6 @@ def default_particle_cell_size(radius, parcel_factor=1.0):
     return 3.0 * 2.0 * float(np.mean(radius)) / float(parcel_factor)
 
 
-def _check_ranks(model):
-    """Refuse, with one line, what the coupled model does not run on ranks yet."""
-    if model.point_forces is not None:
-        model.point_forces.check_ranks(model.block.size)
-
-
 class CoupledModel:
     """A coupled CFD-DEM system.
 
@@ -154,8 +148,7 @@ class CoupledModel:
         ``FlowSolver.on_ranks``): a ``dem.distributed.DistributedDEM`` on the fluid's blocks
         (``blocks=flow.block``); the model then deposits and interpolates through
         ``coupling.blocks`` and its diagnostics are sums and extremes over the ranks
-        (``cases.coupled_builder.build_coupled(config, comm=...)`` builds it; what it does
-        not run on ranks is refused by ``_check_ranks``).
+        (``cases.coupled_builder.build_coupled(config, comm=...)`` builds it).
     fluid_density : float
         rho_f [kg/m^3] (the flow solver's density).
     dynamic_viscosity : float
@@ -259,7 +252,6 @@ class CoupledModel:
         #: the fluid's block on ranks (``parallel.blocks.GridBlock``), None on one process
         self.block = getattr(flow, "block", None)
         if self.block is not None:
-            _check_ranks(self)
             if mapper == "dual" and particle_cell_size is None:  # the mean of every rank's
                 total = self.block.sum(np.array([np.sum(p.radius), p.count], float))
                 particle_cell_size = default_particle_cell_size(np.array([total[0] / total[1]]),

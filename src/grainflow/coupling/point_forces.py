@@ -43,10 +43,9 @@ the coming step. The first increment is the initial slip (``history_initial_slip
 driver). Per-particle state (history sums, v^{n-1}, F_ext^{n-1}, U_h, the exchange sums) is
 kept in the DEM's current particle order and re-ordered by the permanent ``particles.ident``
 whenever the DEM sorts, inserts or removes particles (``_sync``), so ``sort_every`` may stay
-on. On MPI ranks (``dem.distributed.DistributedDEM``) the state of added mass, fluid stress
-and lift lives in the DEM's ``carried`` rows, which follow the particles through the
-migrations (``_load_carried`` / ``_store_carried``); the history model's stored increments
-are not carried (refused on ranks, ``check_ranks``).
+on. On MPI ranks (``dem.distributed.DistributedDEM``) the state, the history model's stored
+increments included, lives in the DEM's ``carried`` rows, which follow the particles through
+the migrations (``_load_carried`` / ``_store_carried``).
 
 Representative particles (``parcel_factor`` l): lift and history are l^3 times those of one
 original particle of diameter d / l (like the drag); added mass and fluid stress scale with
@@ -134,13 +133,6 @@ class PointForces:
     #: U_h, the exchange sums (3 columns each) and the started flag (1)
     CARRIED = "coupling.point_forces"
 
-    def check_ranks(self, ranks):
-        """Raise ValueError (one line) for what the forces do not run on ``ranks`` > 1."""
-        if ranks > 1 and self.history is not None:
-            raise ValueError(f"coupling.history_model = {self.history_model!r} on {ranks} "
-                             f"MPI ranks: allowed 'none' (the stored history increments do "
-                             f"not follow the particles across ranks); run without mpiexec")
-
     def _bind(self, dem, dt):
         """Bring the per-particle state into the DEM's current owned rows: by ident
         (``_sync``) on one process, from the ``carried`` rows on ranks."""
@@ -150,24 +142,36 @@ class PointForces:
             self._sync(dem.particles, dt)
 
     def _load_carried(self, dem):
+        """The state of the owned particles from ``dem.carried`` (fresh at the first
+        sub-step; every rank stores it at every sub-step, so the rows exist on all ranks
+        before the first migration)."""
         rows = dem.carried.get(self.CARRIED)
         n = dem.particles.count
+        self._ident = dem.particles.ident.copy()
         if rows is None:  # the first sub-step
             self._fresh(n)
-            self._ident = dem.particles.ident.copy()
+            if self.history is not None:
+                self.state = self.history.init_state(n, float(dem.dt))
             return
         self._v_prev = np.ascontiguousarray(rows[:, 0:3])
         self._f_prev = np.ascontiguousarray(rows[:, 3:6])
         self._slip_hist = np.ascontiguousarray(rows[:, 6:9])
         self._extra_sum = np.ascontiguousarray(rows[:, 9:12])
         self._started = rows[:, 12] != 0.0
-        self._ident = dem.particles.ident.copy()
+        if self.history is not None:
+            for key in self.history.per_particle_keys:
+                self.state[key] = dem.carried[f"{self.CARRIED}.{key}"]
+            self.state["n_particles"][0] = n
 
     def _store_carried(self, dem):
+        """Put the state into ``dem.carried`` (on ranks; the history arrays as they are)."""
         if isinstance(dem, DistributedDEM):
             dem.carried[self.CARRIED] = np.concatenate(
                 [self._v_prev, self._f_prev, self._slip_hist, self._extra_sum,
                  self._started[:, None].astype(np.float64)], axis=1)
+            if self.history is not None:
+                for key in self.history.per_particle_keys:
+                    dem.carried[f"{self.CARRIED}.{key}"] = self.state[key]
 
     def _fresh(self, n):
         self._v_prev = np.zeros((n, 3))
