@@ -16,8 +16,8 @@ kinetic energy, probe pressures, fluid force). They differ by the pressure solve
 decomposed CG reaches the same tolerance by other iterations) and the order of the sums. A
 scaled-down sediment channel with three quadrant probes, in grains and in parcels, is
 checked the same way, and the probe's box mean on its own; so are the channel's grains in a
-prescribed linear flow (one-way coupling, ``fluid.prescribed``) and the channel with added
-mass, fluid stress, lift and the history force. Prints "ok <cases> max position
+prescribed linear flow (one-way coupling, ``fluid.prescribed``), the channel with added
+mass, fluid stress, lift and the history force, and the channel with a solid rib. Prints "ok <cases> max position
 <e> m, velocity <e> m/s, fluid <e>, diagnostics <e>".
 """
 
@@ -53,7 +53,7 @@ PROBES = ["sediment.probe_points=[[0.003, 0.0035, 0.002], [0.009, 0.004, 0.006],
           "[0.0061, 0.0038, 0.0039]]", "sediment.probe_flux_box=[0.006, 0.003, 0.004]"]
 
 
-def sediment_channel(parcel_factor=1.0, point_forces=False):
+def sediment_channel(parcel_factor=1.0, point_forces=False, solids=False):
     """The scaled-down sediment channel of the sediment tests (``tests/sediment_helpers``:
     800 grains, x and z periodic, wall below, dual grid) with the dynamic model and elastic
     contacts: its randomly placed grains touch anew at every step, and with the case's
@@ -63,10 +63,19 @@ def sediment_channel(parcel_factor=1.0, point_forces=False):
     at zero and the runs stay within round-off (time.dt halved for the undamped t_c / 10).
     ``point_forces``: with added mass, fluid stress, Saffman-Mei + Magnus lift and the Basset
     history force (200 stored increments: their lagged per-grain state and the increments
-    migrating with the grains, ``PointForces.CARRIED``)."""
+    migrating with the grains, ``PointForces.CARRIED``). ``solids``: with a solid rib on
+    the floor (x 4-6 mm, y 0-2 mm, every z; its downstream face on the 2-rank split at x
+    = 6 mm), a wall to the grains and the fluid, the grains inserted above it (y 2-5
+    mm) falling at 0.5 m/s, so that the lowest reach its top within the steps run."""
     extra = ["coupling.added_mass=true", "coupling.fluid_stress=true",
              "coupling.lift=saffman-mei+magnus", "coupling.history_model=basset",
              "coupling.history_capacity=200"] if point_forces else []
+    if solids:
+        extra += ["fluid.solids=[{lower = [0.004, 0.0, 0.0], upper = [0.006, 0.002, "
+                  "0.008]}]", "particles.insert.0.region_lower=[0.0, 0.002, 0.0]",
+                  "particles.insert.0.region_upper=[0.012, 0.005, 0.008]",
+                  "particles.insert.0.velocity=[0.0, -0.5, 0.0]",
+                  "sediment.particles_start=rest"]
     return small_channel(parcel_factor, overrides=PROBES + extra + [
         "fluid.les=dynamic-smagorinsky", "fluid.pressure_tolerance=1e-10",
         "contact.restitution_coefficient=1.0", "time.dt=8e-6"])
@@ -95,7 +104,8 @@ VARIANTS = {"resample": lambda: bubbling_bed("fluid.les=none"),
             "sediment": sediment_channel,
             "parcels": lambda: sediment_channel(parcel_factor=2.0),
             "prescribed": prescribed_shear,
-            "point-forces": lambda: sediment_channel(point_forces=True)}
+            "point-forces": lambda: sediment_channel(point_forces=True),
+            "solids": lambda: sediment_channel(solids=True)}
 #: bounds (position [m], velocity [m/s], fluid velocity and pressure relative to their
 #: largest value, diagnostics relative to their largest value (a vector's components: the
 #: largest of them)), with the pressure solved to 1e-10: the bubbling-bed variants measured
@@ -114,12 +124,15 @@ SEDIMENT_BOUNDS = (2.9e-14, 7.9e-11, 1.2e-9, 5.6e-9)
 #: grains' bounds (margins 7.8, 15, 18 and 3.8)
 #: with the point forces on 2-3 ranks (about 100 migrations per rank in the 20 steps):
 #: 3.7e-15 m, 4.1e-12 m/s, 1.5e-10 and 8.3e-11, the bounds 10 x those
+#: the rib (solids) on 2-3 ranks: 1.05e-15 m, 4.6e-12 m/s, 3.8e-11 and 2.1e-11, the bounds
+#: 10 x those
 #: the prescribed flow on 2-3 ranks: 9.1e-18 m, 6.1e-15 m/s, the fluid the same bits (the
 #: closed form at the same points, no exchange), diagnostics 8.5e-14; the bounds 10 x those,
 #: the fluid's zero
 BOUNDS = {"sediment": SEDIMENT_BOUNDS, "parcels": SEDIMENT_BOUNDS,
           "prescribed": (9.1e-17, 6.1e-14, 0.0, 8.5e-13),
-          "point-forces": (3.7e-14, 4.1e-11, 1.5e-9, 8.3e-10)}
+          "point-forces": (3.7e-14, 4.1e-11, 1.5e-9, 8.3e-10),
+          "solids": (1.05e-14, 4.6e-11, 3.8e-10, 2.1e-10)}
 #: the box probe, relative to the serial |u|: measured 2.6e-12 (2 ranks) and 5.4e-13 (3),
 #: the bound 10 x the larger
 BOX_BOUND = 2.6e-11

@@ -14,6 +14,10 @@ Cases (each from one perturbed start, the same on every rank):
 * ``damped-box``: the box with the Smagorinsky model and van Driest damping (A+ = 26): a
   block away from a wall takes the wall cells' friction velocity of its wall-normal lines
   from the block at the wall (``les.wall_friction_velocity``);
+* ``rib`` and ``rib-box``: the channel (AB2/CN, Vreman) and the box (Heun, every axis
+  split) with a solid rib on the lower wall and a block in the upper half, cut by the block
+  faces (``fluid.solids``: the neighbours' solid cells across a block face,
+  ``FlowSolver._blocked_cells``);
 * ``duct``: an inflow at x = 0 ramped up step by step (``set_boundary_conditions`` with the
   whole domain's conditions), an outflow at x = L (the global outflow balance), walls in y,
   periodic z, AB2/CN;
@@ -95,6 +99,9 @@ def case_options(name):
         options.update(les="dynamic-smagorinsky")
     elif name == "dynamic-planes":
         options.update(les="dynamic-smagorinsky", les_options={"average_axes": (0, 2)})
+    elif name in ("rib", "rib-box"):
+        options.update(blocked=solids(grid()))
+        options.update(les="vreman") if name == "rib" else options.update(time_scheme="heun")
     elif name == "damped-box":
         options.update(time_scheme="heun", les="smagorinsky",
                        les_options={"van_driest_a_plus": 26.0})
@@ -103,8 +110,21 @@ def case_options(name):
     return options
 
 
+def solids(g):
+    """The rib cases' solid cells: a rib on the lower wall (x cells 2-5, y 0-3, every z), a
+    block in the upper half (x 8-10, y 7-8, z 4-5) and one against the periodic x and z
+    faces (x 0-1, y 10-11, z 0). Their faces lie on the block faces of the 2-4 rank
+    splits of the grid (x at 6 and 8, y at 4, 7 and 9, z at 4 and 6) and across the
+    periodic wraps, where a block sees the solid face only through its neighbour's cells."""
+    mask = np.zeros(g.shape, bool)
+    mask[2:6, 0:4, :] = True
+    mask[8:11, 7:9, 4:6] = True
+    mask[0:2, 10:12, 0:1] = True
+    return mask
+
+
 def allowed(name, dims):
-    return name in ("box", "damped-box") or dims[1] == 1
+    return name in ("box", "damped-box", "rib-box") or dims[1] == 1
 
 
 def start_solver(solver, name, u0, cells=lambda values: values):
@@ -149,8 +169,8 @@ def main():
     u0 = start(g)
     worst_u = worst_p = 0.0
     cases = 0
-    for name in ("channel", "dynamic", "dynamic-planes", "box", "damped-box", "duct", "vans-b",
-                 "vans-a"):
+    for name in ("channel", "dynamic", "dynamic-planes", "box", "damped-box", "rib", "rib-box",
+                 "duct", "vans-b", "vans-a"):
         serial = FlowSolver(g, **case_options(name))
         start_solver(serial, name, u0)
         run(serial, name)

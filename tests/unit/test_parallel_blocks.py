@@ -69,7 +69,6 @@ def test_automatic_blocks_keep_the_implicit_axis_whole():
 @pytest.mark.parametrize("options, match", [
     ({"les": "dynamic-smagorinsky", "les_options": {"backend": "numpy"}}, "backend"),
     ({"pressure_method": "fft"}, "pressure_method"),
-    ({"blocked": np.ones((9, 10, 6), bool)}, "solid obstacles"),
 ])
 def test_decomposed_solver_refuses_what_it_does_not_run(options, match):
     g = whole_grid()

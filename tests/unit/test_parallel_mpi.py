@@ -72,7 +72,9 @@ def test_decomposed_flow_solver_matches_serial(ranks):
     same channel with the Heun scheme split along every axis, without and with the
     Smagorinsky model and van Driest damping (on 3 ranks split along y the middle block's
     damping needs the wall blocks' friction velocity: without that line sum the velocity
-    differs by 1.4e-4, measured 8.2e-13 with it), an inflow-outflow duct, and
+    differs by 1.4e-4, measured 8.2e-13 with it), the channel and the box with solid
+    obstacles whose faces lie on the block faces (without the neighbours' solid cells the
+    velocity differs by 0.07-0.18, measured 5.2e-12 with them), an inflow-outflow duct, and
     the duct with a travelling fluid-fraction dip (VANS models B and A): every allowed
     decomposition of the rank count, velocity and pressure within the bounds of
     ``tests/mpi/check_flow.py`` (10 x the measured, set by the pressure tolerance)."""
@@ -108,8 +110,9 @@ def test_coupled_model_on_ranks_matches_serial(ranks):
     (their lagged state and stored increments following the grains through about 100
     migrations per rank: the lagged state reset at each sub-step, the velocities differ by
     5.7e-3 m/s, the increments reset at each migration 4.7e-3 m/s; without the halo
-    exchange of the velocity gradient a contact opens where the serial run has none);
-    bounds 4-10 x the measured (``tests/mpi/check_coupled.py``)."""
+    exchange of the velocity gradient a contact opens where the serial run has none), and
+    the channel with a solid rib the grains hit (without the neighbours' solid cells 0.22
+    m/s); bounds 4-10 x the measured (``tests/mpi/check_coupled.py``)."""
     out = run_ranks(ranks, "check_coupled.py")
     assert int(out.split("ok")[-1].split()[0]) > 0
 

@@ -124,22 +124,9 @@ def build(config, restart=False, stream=None):
     return build_model(config)
 
 
-def _coupled_on_ranks_refusals(config):
-    """``(key, value, allowed)`` of each setting of a coupled case that the model on ranks
-    (``coupling.coupled.CoupledModel`` with ``FlowSolver.on_ranks`` and
-    ``DistributedDEM``) does not run yet, as their constructors refuse them."""
-    f = config.fluid
-    refusals = []
-    if f.solids:
-        refusals.append(("fluid.solids", f"{len(f.solids)} boxes", "none (solid obstacles "
-                                                                   "are not decomposed)"))
-    return refusals
-
-
 def check_ranks(config, ranks):
     """Refuse (ConfigError, one line, before any build) a case that ``ranks`` > 1 MPI ranks
-    cannot run yet: DEM cases with soft spheres and no contact trace, and the coupled cases
-    whose settings the model on ranks takes (``_coupled_on_ranks_refusals``), run
+    cannot run yet: DEM and coupled cases with soft spheres and no contact trace run
     decomposed."""
     if ranks <= 1:
         return
@@ -154,12 +141,6 @@ def check_ranks(config, ranks):
     if config.output.contact_trace:
         raise ConfigError(f"output.contact_trace on {ranks} MPI ranks: the contact trace "
                           f"follows contacts of one model; run it without mpiexec")
-    if kind == "cfd-dem":
-        refusals = _coupled_on_ranks_refusals(config)
-        if refusals:
-            key, value, allowed = refusals[0]
-            raise ConfigError(f"{key} = {value!r} on {ranks} MPI ranks: allowed {allowed}; "
-                              f"run this case without mpiexec (its threads use the cores)")
 
 
 def build_simulation(config, output_dir, restart=False, progress=True, stream=None,

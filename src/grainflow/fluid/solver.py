@@ -113,8 +113,9 @@ incompressible and the VANS equations (models A and B) with no-model, Smagorinsk
 without van Driest damping: the wall cells' friction velocity summed along the wall-normal
 lines over the ranks, ``les.van_driest_damping``), Vreman or dynamic Smagorinsky subgrid
 viscosity (the dynamic model on the block grown by a cell, ``les.BlockDynamicSmagorinsky``);
-solid obstacles are refused with
-one line (``_check_block_options``). Tests: ``tests/mpi/check_flow.py`` (a
+solid obstacles take the whole
+grid's solid cells across each block face (``_blocked_cells``); what the decomposed solver does
+not run is refused with one line (``_check_block_options``). Tests: ``tests/mpi/check_flow.py`` (a
 channel, a duct and a VANS duct on 1-4 ranks against the serial solver, the checkpoint
 continued on another rank count).
 
@@ -170,14 +171,11 @@ def choose_implicit_axis(grid, periodic, time_scheme, choice):
 BLOCK_LES_MODELS = ("none", "smagorinsky", "vreman", "dynamic-smagorinsky")
 
 
-def _check_block_options(block, grid, blocked, les, les_options, pressure_method):
+def _check_block_options(block, grid, les, les_options, pressure_method):
     """Refuse, with one line each, what the decomposed solver does not run yet."""
     if grid is not block.whole and grid is not block.grid:
         raise ValueError("FlowSolver(grid, block=...): grid must be the block's whole grid "
                          "(block.whole)")
-    if blocked is not None and np.any(blocked):
-        raise ValueError(f"solid obstacles (fluid.solids) on {block.size} ranks: not "
-                         f"implemented for a decomposed fluid; run on one process")
     if les is None or isinstance(les, str):
         name = les or "none"
     else:
@@ -281,7 +279,7 @@ class FlowSolver:
         self.walls = tuple((a, side) for a in range(3) for side in range(2)
                            if isinstance(boundary_conditions.face(a, side), Dirichlet))
         if block is not None:
-            _check_block_options(block, grid, blocked, les, les_options, pressure_method)
+            _check_block_options(block, grid, les, les_options, pressure_method)
             grid = block.grid
             boundary_conditions = block.local_conditions(boundary_conditions)
         self.grid = grid
@@ -299,7 +297,7 @@ class FlowSolver:
         self.gravity = np.asarray(gravity, dtype=np.float64).reshape(3)
         self.user_bcs = boundary_conditions
         self.blocked = None if blocked is None or not np.any(blocked) \
-            else BlockedCells(grid, blocked, self.periodic)
+            else self._blocked_cells(np.asarray(blocked, dtype=bool))
         self.projection = Projection(grid, self.periodic, fluid_fraction, pressure_method,
                                      pressure_tolerance, boundary_conditions, pressure_model,
                                      interpolation, self.blocked, block)
@@ -397,6 +395,26 @@ class FlowSolver:
             except DecompositionError:
                 dims = None  # the implicit axis alone kept whole
         return GridBlock(grid, periodic, comm, dims, keep_whole=keep)
+
+    def _blocked_cells(self, mask):
+        """``BlockedCells`` of the whole grid's solid mask ``mask``: the grid's own, or on
+        ranks the block's cells with the whole grid's cells across each shared face (the
+        wrapped ones across a split periodic axis)."""
+        if self.block is None:
+            return BlockedCells(self.grid, mask, self.periodic)
+        if mask.shape != tuple(self.whole_grid.shape):
+            raise ValueError(f"blocked-cell mask has shape {mask.shape}, the grid has "
+                             f"{tuple(self.whole_grid.shape)} cells")
+        if mask.all():
+            raise ValueError("every cell of the grid is blocked by solids: at least one "
+                             "fluid cell must remain")
+        neighbours = {}
+        for axis, side in self.block.interfaces:
+            lo, hi = self.block.block[axis]
+            cut = [slice(*self.block.block[b]) for b in range(3)]
+            cut[axis] = [(lo - 1) % mask.shape[axis] if side == 0 else hi % mask.shape[axis]]
+            neighbours[(axis, side)] = mask[tuple(cut)]
+        return BlockedCells(self.grid, self.block.cells(mask), self.periodic, neighbours)
 
     def fill_halo(self, field):
         """Fill the halo of ``field`` (a ``numerics.fields.Field`` on the solver's grid)
@@ -791,7 +809,7 @@ class FlowSolver:
             / self._sum(float(np.sum(vol)))
         dm = self.target_bulk_velocity - bulk
         if self.blocked is not None:  # on the fluid cells, so that the box mean gains dm
-            dm *= float(np.sum(vol)) / self.blocked.fluid_volume
+            dm *= self._sum(float(np.sum(vol))) / self._sum(self.blocked.fluid_volume)
             u.interior[a] += self.blocked.open * dm \
                 / (e_new[0] if self.fluid_fraction is not None else 1.0)
         else:

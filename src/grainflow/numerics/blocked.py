@@ -126,6 +126,13 @@ class BlockedCells:
         True in blocked cells; at least one cell must stay open.
     periodic : tuple of 3 bool
         Periodic axes (a blocked cell next to a periodic face blocks the wrapped face too).
+    neighbours : dict, optional
+        On one rank's block of a decomposed grid (``grid`` the block's, ``periodic`` its own
+        periodic axes): ``{(axis, side): layer}``, the mask of the whole grid's cells across
+        each face the block shares with another block (``layer`` the mask's shape with
+        length 1 along ``axis``), so that the faces and links at that face are the whole
+        grid's. A block may then be wholly blocked (the open cell is checked on the whole
+        grid) and ``fluid_volume`` is the block's.
 
     Attributes
     ----------
@@ -139,12 +146,14 @@ class BlockedCells:
         Volume of the open cells [m^3].
     """
 
-    def __init__(self, grid, mask, periodic):
+    def __init__(self, grid, mask, periodic, neighbours=None):
         mask = np.asarray(mask, dtype=bool)
         if mask.shape != tuple(grid.shape):
             raise ValueError(f"blocked-cell mask has shape {mask.shape}, the grid has "
                              f"{tuple(grid.shape)} cells")
-        if mask.all():
+        self.neighbours = {key: np.asarray(layer, dtype=bool)
+                           for key, layer in (neighbours or {}).items()}
+        if neighbours is None and mask.all():
             raise ValueError("every cell of the grid is blocked by solids: at least one "
                              "fluid cell must remain")
         self.grid = grid
@@ -157,16 +166,21 @@ class BlockedCells:
                       for link in [self._links(a, s)] if link is not None]
 
     def _padded(self, axis, boundary_value):
-        """The mask with one extra cell each side of ``axis``: the wrapped cell on a
-        periodic axis, ``boundary_value`` (None: a copy of the boundary cell) otherwise."""
-        if self.periodic[axis]:
-            return np.concatenate([np.take(self.mask, [-1], axis=axis), self.mask,
-                                   np.take(self.mask, [0], axis=axis)], axis=axis)
-        if boundary_value is None:
-            return np.concatenate([np.take(self.mask, [0], axis=axis), self.mask,
-                                   np.take(self.mask, [-1], axis=axis)], axis=axis)
-        edge = np.full_like(np.take(self.mask, [0], axis=axis), boundary_value)
-        return np.concatenate([edge, self.mask, edge], axis=axis)
+        """The mask with one extra cell each side of ``axis``: the neighbour block's cell
+        across a shared face (``neighbours``), the wrapped cell on a periodic axis,
+        ``boundary_value`` (None: a copy of the boundary cell) otherwise."""
+        layers = []
+        for side in (0, 1):
+            own = np.take(self.mask, [0 if side == 0 else -1], axis=axis)
+            if (axis, side) in self.neighbours:
+                layers.append(self.neighbours[(axis, side)])
+            elif self.periodic[axis]:
+                layers.append(np.take(self.mask, [-1 if side == 0 else 0], axis=axis))
+            elif boundary_value is None:
+                layers.append(own)
+            else:
+                layers.append(np.full_like(own, boundary_value))
+        return np.concatenate([layers[0], self.mask, layers[1]], axis=axis)
 
     def _open_faces(self, axis):
         padded = self._padded(axis, None)
