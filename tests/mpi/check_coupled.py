@@ -7,19 +7,18 @@ The case is the default bubbling bed (3000 beads in air, full coupling, implicit
 10 particle sub-steps per fluid step, the inflow ramped up, pressure probes) in three
 variants (``VARIANTS``: no subgrid model and the drag law at every sub-step; the case's
 dynamic Smagorinsky model and the frozen sub-step drag; the dual grid), its beads on a
-touching FCC lattice (so that contacts act from the first step, 4.4 per bead) and the
-inflow raised to 4 m/s so that the bed moves within the few steps run, the pressure solved
-to a relative residual of 1e-10 (the case's 1e-6 would set the differences); STEPS coupled
-steps from that start. Compared with the serial run: every particle's position and velocity
-(by ident), the fluid velocity and pressure, and the diagnostics (particle and fluid
-kinetic energy, probe pressures, fluid force). They differ by the pressure solve (the
-decomposed CG reaches the same tolerance by other iterations) and the order of the sums. A
-scaled-down sediment channel with three quadrant probes, in grains and in parcels, is
-checked the same way, and the probe's box mean on its own; so are the channel's grains in a
-prescribed linear flow (one-way coupling, ``fluid.prescribed``), the channel with added
-mass, fluid stress, lift and the history force, and the channel with a solid rib. Prints "ok <cases> max position
-<e> m, velocity <e> m/s, fluid <e>, diagnostics <e>".
-"""
+touching FCC lattice (so that contacts act from the first step, 4.4 per bead) and the inflow
+raised to 4 m/s so that the bed moves within the few steps run, the pressure solved to a
+relative residual of 1e-10 (the case's 1e-6 would set the differences); STEPS coupled steps
+from that start. Compared with the serial run: every particle's position and velocity (by
+ident), the fluid velocity and pressure, and the diagnostics (particle and fluid kinetic
+energy, probe pressures, fluid force). They differ by the pressure solve (the decomposed CG
+reaches the same tolerance by other iterations) and the order of the sums. A scaled-down
+sediment channel with three quadrant probes, in grains and in parcels, is checked the same
+way, and the probe's box mean on its own; so are the channel's grains in a prescribed linear
+flow (one-way coupling, ``fluid.prescribed``), the channel with added mass, fluid stress,
+lift and the history force, and the channel with a solid rib. Prints "ok <cases> max
+position <e> m, velocity <e> m/s, fluid <e>, diagnostics <e>"."""
 
 import sys
 from pathlib import Path
