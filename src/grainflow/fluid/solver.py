@@ -105,19 +105,19 @@ across the ranks (``parallel.pressure``, block-preconditioned CG: the same equat
 solver tolerance, not the same iterations); the bulk-velocity force, the outflow correction
 and the diagnostics (CFL, energy, divergence, plane averages) are global sums and maxima.
 The face fluid fraction across an interface is the harmonic mean with the neighbour's cell
-(``GridBlock.face_means``). Cell arrays in and out (``set_velocity``, ``set_fluid_fraction``,
-``velocity``, ``pressure``) are the block's; ``state()`` is the whole domain's, in the serial
-solver's format on the root rank, and ``load_state`` takes it on every rank, so a checkpoint
-continues on any rank count or on one process. The decomposed solver runs the
-incompressible and the VANS equations (models A and B) with no-model, Smagorinsky (with or
-without van Driest damping: the wall cells' friction velocity summed along the wall-normal
-lines over the ranks, ``les.van_driest_damping``), Vreman or dynamic Smagorinsky subgrid
-viscosity (the dynamic model on the block grown by a cell, ``les.BlockDynamicSmagorinsky``);
-solid obstacles take the whole
-grid's solid cells across each block face (``_blocked_cells``); what the decomposed solver does
-not run is refused with one line (``_check_block_options``). Tests: ``tests/mpi/check_flow.py`` (a
-channel, a duct and a VANS duct on 1-4 ranks against the serial solver, the checkpoint
-continued on another rank count).
+(``GridBlock.face_means``). Cell arrays in and out (``set_velocity``,
+``set_fluid_fraction``, ``velocity``, ``pressure``) are the block's; ``state()`` is the
+whole domain's, in the serial solver's format on the root rank, and ``load_state`` takes it
+on every rank, so a checkpoint continues on any rank count or on one process. The decomposed
+solver runs the incompressible and the VANS equations (models A and B) with no-model,
+Smagorinsky (with or without van Driest damping: the wall cells' friction velocity summed
+along the wall-normal lines over the ranks, ``les.van_driest_damping``), Vreman or dynamic
+Smagorinsky subgrid viscosity (the dynamic model on the block grown by a cell,
+``les.BlockDynamicSmagorinsky``); solid obstacles take the whole grid's solid cells across
+each block face (``_blocked_cells``); what the decomposed solver does not run is refused
+with one line (``_check_block_options``). Tests: ``tests/mpi/check_flow.py`` (a channel, a
+channel with solid obstacles, a duct and a VANS duct on 1-4 ranks against the serial solver,
+the checkpoint continued on another rank count).
 
 References: Zang, Street & Koseff (1994) J. Comput. Phys. 114 (collocated fractional step);
 Kim & Moin (1985) J. Comput. Phys. 59 (AB2/CN with incremental pressure); models.md 3.2.
