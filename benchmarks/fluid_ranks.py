@@ -3,8 +3,10 @@
 The case is the sediment-channel grid of ``grainflow bench fluid`` (120 x 65 x 60 cells,
 periodic x and z, no-slip bed, free-slip top, water, a held bulk velocity of 0.3 m/s) with
 the subgrid model and the pressure method the decomposed solver runs: Vreman and MG-PCG
-(serial) against the block-preconditioned CG (``parallel.pressure``) on the ranks, both at a
-relative residual of 1e-6. Each round runs both, in an order rotated from round to round:
+(serial) against the distributed MG-PCG (``parallel.pressure``, the cycle of
+``parallel.multigrid``) on the ranks, both at a relative residual of 1e-6; the ranks pinned
+to their cores as ``grainflow run`` pins them (``parallel.launcher.pin_rank``). Each round
+runs both, in an order rotated from round to round:
 
 * ``threads``: ``python benchmarks/fluid_ranks.py --child`` with NUMBA_NUM_THREADS=threads;
 * ``ranks``: ``mpiexec -n R python benchmarks/fluid_ranks.py --child`` with
@@ -64,6 +66,9 @@ def solver_on(comm, shape=SHAPE):
 def child(steps, warmup, out, shape):
     import numba
 
+    from grainflow.parallel.launcher import pin_rank
+
+    pin_rank()  # under mpiexec, as ``grainflow run`` does (before MPI starts)
     from grainflow.parallel.communicator import world
 
     comm = world()

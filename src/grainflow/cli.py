@@ -173,7 +173,8 @@ def _ranks(args, config=None):
     """``(communicator, blocks per axis)`` of the run: every MPI rank when started by
     ``mpiexec -n N`` (N > 1, the ``[mpi]`` extra installed), else ``(None, None)``. The
     blocks: ``--decomposition``, else the case's ``parallel.decomposition``, else automatic.
-    Each rank then runs the cores / N threads unless NUMBA_NUM_THREADS says otherwise."""
+    Each rank then runs the cores / N threads unless NUMBA_NUM_THREADS says otherwise (on
+    cores of its own: ``main`` pinned it, ``parallel.launcher.pin_rank``)."""
     from grainflow.parallel.communicator import world
     from grainflow.parallel.decomposition import DecompositionError, parse_dims
 
@@ -667,10 +668,11 @@ def main(argv=None):
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv or os.environ.get("GRAINFLOW_DEBUG", "") not in ("", "0")
     argv = [a for a in argv if a != "--debug"]
-    from grainflow.parallel.launcher import launched_size
+    from grainflow.parallel.launcher import launched_size, pin_rank
 
     ranks = None
     if launched_size() > 1:  # under mpiexec: the ranks end together, or a failed one
+        pin_rank()  # on cores of its own, before MPI starts
         from grainflow.parallel.communicator import RankExit  # ends the others
 
         ranks = RankExit.begin()

@@ -1,11 +1,20 @@
-"""Run under ``mpiexec -n N``: the distributed pressure solve against the serial MG-PCG of
-``numerics.poisson`` on a stretched grid with a variable fluid fraction, for every
-decomposition of N ranks: periodic x and z (channel) with and without blocked cells (a rib),
-no periodic axis, every axis periodic with the rib.
+"""Run under ``mpiexec -n N``: the distributed pressure solve against the serial solver of
+``numerics.poisson`` for every decomposition of N ranks.
 
-Both solve to a relative residual of 1e-11; the solutions then differ by the solve error of
-each, measured at most ~1e-10 of max|phi|: the bound here is 1e-9 (10 x). Prints
-"ok <cases> iterations <min>-<max>" on rank 0.
+1. A stretched grid with a variable fluid fraction: periodic x and z (channel) with and
+   without blocked cells (a rib), no periodic axis, every axis periodic with the rib; the
+   multigrid's gathered level at its default size and from 8 cells (every level the blocks
+   can coarsen a block level). Each solver and the serial MG-PCG solve to a relative
+   residual of 1e-11. Where the distributed multigrid has the serial hierarchy (even
+   splits), the solutions agree within 1.1e-15 of max|phi| (measured, 1-4 ranks): bound
+   1e-14. Otherwise (the Schwarz preconditioner, or block-wise pairs at an odd split) they
+   differ by the solve error of each, measured at most 1.9e-11: bound 1e-9.
+2. A wall-clustered channel (line relaxation along y) with a deeper hierarchy, gathered from
+   16 cells: the same two bounds.
+3. The channel with a constant coefficient: the gathered direct solve, the serial solver's
+   bits exactly.
+
+Prints "ok <cases> iterations <min>-<max> errors <largest per kind>" on rank 0.
 """
 
 import itertools
@@ -22,6 +31,36 @@ from _guard import run_checked  # tests/mpi/_guard.py
 
 TOLERANCE = 1e-11
 BOUND = 1e-9
+BOUND_SAME_CYCLE = 1e-14
+#: the multigrid's gathered level: the default, and small enough that every level of this
+#: small grid that the blocks can coarsen is a block level
+GATHER = (None, 8)
+
+
+def compare(comm, faces, periodic, dims, coefficient, rhs, reference, worst, label,
+            **options):
+    """Solve on the blocks of ``dims`` and check against the serial ``reference`` (the
+    bound by kind, module docstring); the largest error per kind goes to ``worst``.
+    Returns the iterations."""
+    shape = tuple(f.size - 1 for f in faces)
+    solver = DistributedPoissonSolver(faces, periodic, BlockDecomposition(shape, dims,
+                                                                          periodic),
+                                      comm, **options)
+    (x0, x1), (y0, y1), (z0, z1) = solver.block
+    solver.set_coefficient(coefficient[x0:x1, y0:y1, z0:z1])
+    phi, info = solver.solve(rhs[x0:x1, y0:y1, z0:z1], tolerance=TOLERANCE)
+    whole = solver.halo.gather(phi[None])
+    same = solver.method == "mgpcg" and solver.multigrid.serial_hierarchy
+    kind = "serial cycle" if same else info["method"]
+    if comm.rank == 0:
+        error = float(np.abs(whole[0] - reference).max() / np.abs(reference).max())
+        worst[kind] = max(worst.get(kind, 0.0), error)
+        if not error <= (BOUND_SAME_CYCLE if same else BOUND):
+            raise AssertionError(f"{label} dims {dims} {kind}: error {error:.3g}")
+        if "-v" in sys.argv:
+            levels = len(solver.multigrid.levels) if solver.method == "mgpcg" else "-"
+            print(label, dims, kind, levels, info["iterations"])
+    return info["iterations"]
 
 
 def main():
@@ -39,27 +78,49 @@ def main():
                 ((False, False, False), eps), ((True, True, True), blocked))
     if "--quick" in sys.argv:  # the channel with the rib only
         settings = settings[1:2]
-    for dims, (periodic, coefficient) in itertools.product(all_dims(comm.size), settings):
+    worst = {}
+    for dims, (periodic, coefficient), gather in itertools.product(
+            all_dims(comm.size), settings, GATHER):
         serial = PoissonSolver(faces, periodic, method="mgpcg")
         serial.set_coefficient(coefficient)
         reference, _ = serial.solve(rhs, tolerance=TOLERANCE)
-        decomposition = BlockDecomposition(shape, dims, periodic)
-        solver = DistributedPoissonSolver(faces, periodic, decomposition, comm)
+        label = f"periodic {periodic} blocked {coefficient is blocked}"
+        iterations.append(compare(comm, faces, periodic, dims, coefficient, rhs, reference,
+                                  worst, label,
+                                  **({} if gather is None else {"gather_cells": gather})))
+        cases += 1
+    # a deeper hierarchy: a wall-clustered channel (line relaxation along y), every level
+    # down to 16 cells a block level
+    faces = (np.linspace(0.0, 1.0, 25), 1.0 - np.cos(np.linspace(0.0, np.pi, 21)),
+             np.linspace(0.0, 2.0, 17))
+    shape = tuple(f.size - 1 for f in faces)
+    periodic = (True, False, True)
+    eps, rhs = rng.uniform(0.4, 1.0, shape), rng.standard_normal(shape)
+    serial = PoissonSolver(faces, periodic, method="mgpcg")
+    serial.set_coefficient(eps)
+    reference, _ = serial.solve(rhs, tolerance=TOLERANCE)
+    for dims in all_dims(comm.size):
+        iterations.append(compare(comm, faces, periodic, dims, eps, rhs, reference, worst,
+                                  "channel", gather_cells=16))
+        cases += 1
+    # a constant coefficient on this small grid: the serial direct solve of the gathered
+    # right-hand side on every rank, the serial bits
+    serial = PoissonSolver(faces, periodic, method="auto")
+    reference, serial_info = serial.solve(rhs)
+    for dims in all_dims(comm.size):
+        solver = DistributedPoissonSolver(faces, periodic, BlockDecomposition(shape, dims,
+                                                                              periodic), comm)
         (x0, x1), (y0, y1), (z0, z1) = solver.block
-        solver.set_coefficient(coefficient[x0:x1, y0:y1, z0:z1])
-        phi, info = solver.solve(rhs[x0:x1, y0:y1, z0:z1], tolerance=TOLERANCE)
+        phi, info = solver.solve(rhs[x0:x1, y0:y1, z0:z1])
         whole = solver.halo.gather(phi[None])
-        if comm.rank == 0:
-            error = float(np.abs(whole[0] - reference).max() / np.abs(reference).max())
-            if not error <= BOUND:
-                raise AssertionError(f"dims {dims} periodic {periodic} blocked "
-                                     f"{coefficient is blocked}: error {error:.3g}")
-        iterations.append(info["iterations"])
-        if comm.rank == 0 and "-v" in sys.argv:
-            print(dims, periodic, coefficient is blocked, info["iterations"])
+        if comm.rank == 0 and not (info["method"] == f"gathered-{serial_info['method']}"
+                                   and np.array_equal(whole[0], reference)):
+            raise AssertionError(f"constant coefficient, dims {dims}: {info['method']}, "
+                                 f"error {np.abs(whole[0] - reference).max():.3g}")
         cases += 1
     if comm.rank == 0:
-        print(f"ok {cases} iterations {min(iterations)}-{max(iterations)}")
+        errors = ", ".join(f"{k} {v:.2g}" for k, v in sorted(worst.items()))
+        print(f"ok {cases} iterations {min(iterations)}-{max(iterations)} errors {errors}")
     return 0
 
 

@@ -10,6 +10,7 @@ from grainflow.parallel.decomposition import (BlockDecomposition, DecompositionE
                                               parse_dims, weighted_splits)
 from grainflow.numerics.poisson import PoissonSolver
 from grainflow.parallel.halo import HaloExchange
+from grainflow.parallel.multigrid import DistributedMultigrid
 from grainflow.parallel.pressure import DistributedPoissonSolver
 
 
@@ -97,9 +98,12 @@ def test_one_rank_halo_is_wrapped_padding(periodic, h):
     assert np.array_equal(halo.gather(data), g)
 
 
-def test_one_rank_pressure_solve_is_the_serial_mgpcg():
-    """On one rank the balanced preconditioner is the serial V-cycle plus the constants'
-    correction (zero on a zero-mean residual): same iterations, same solution to round-off."""
+@pytest.mark.parametrize("method", ["mgpcg", "schwarz-pcg"])
+def test_one_rank_pressure_solve_is_the_serial_mgpcg(method):
+    """On one rank the distributed multigrid (every level a block level: gathered from 8
+    cells on) is the serial V-cycle, the same bits (measured: identical solutions); the
+    balanced Schwarz preconditioner is the serial V-cycle plus the constants' correction
+    (zero on a zero-mean residual): same iterations, same solution to round-off."""
     rng = np.random.default_rng(1)
     faces = (np.linspace(0, 1, 13), np.cumsum(np.r_[0, rng.uniform(0.5, 1.5, 10)]),
              np.linspace(0, 2, 9))
@@ -110,11 +114,34 @@ def test_one_rank_pressure_solve_is_the_serial_mgpcg():
     serial.set_coefficient(eps)
     reference, info = serial.solve(rhs, tolerance=1e-11)
     solver = DistributedPoissonSolver(faces, periodic, BlockDecomposition(shape, (1, 1, 1),
-                                                                          periodic))
+                                                                          periodic),
+                                      method=method, gather_cells=8)
     solver.set_coefficient(eps)
+    assert solver.method == method
     phi = rng.standard_normal(shape)
     assert np.abs(solver.apply_integrated(phi) - serial.apply(phi) * serial.volume).max() \
         < 1e-13
     x, dinfo = solver.solve(rhs, tolerance=1e-11)
     assert dinfo["iterations"] == info["iterations"]
-    assert np.abs(x - reference).max() <= 1e-12 * np.abs(reference).max()
+    if method == "mgpcg":
+        assert len(solver.multigrid.levels) >= 1 and solver.multigrid.serial_hierarchy
+        assert np.array_equal(x, reference)
+    else:
+        assert np.abs(x - reference).max() <= 1e-12 * np.abs(reference).max()
+
+
+def test_distributed_multigrid_refuses_a_split_line_axis():
+    """The wall-clustered channel relaxes lines along y: a split of y takes the Schwarz
+    preconditioner ("auto"), and asking for the multigrid there is an error naming it."""
+    faces = (np.linspace(0, 1, 9), 1.0 - np.cos(np.linspace(0, np.pi, 11)),
+             np.linspace(0, 1, 9))
+    periodic = (True, False, True)
+    split = BlockDecomposition((8, 10, 8), (1, 2, 1), periodic)
+    assert DistributedMultigrid.line_axis_of(faces, periodic) == 1
+    assert not DistributedMultigrid.supports(faces, periodic, split)
+    assert DistributedMultigrid.supports(faces, periodic,
+                                         BlockDecomposition((8, 10, 8), (2, 1, 1), periodic))
+    with pytest.raises(ValueError, match="line-relaxation axis"):
+        DistributedPoissonSolver(faces, periodic, split, method="mgpcg")
+
+

@@ -42,6 +42,7 @@ rebuild).
 from __future__ import annotations
 
 import math
+import os
 
 import numba
 import numpy as np
@@ -563,10 +564,12 @@ class DistributedDEM:
 
     def run_environment(self):
         """What versions.json records of the decomposed run: ``ranks``, ``mpi_library``,
-        ``threads_per_rank``, ``decomposition`` (blocks per axis)."""
+        ``threads_per_rank``, ``decomposition`` (blocks per axis) and ``cores_of_rank_0``
+        (the cores rank 0 may run on: its own when pinned, ``parallel.launcher.pin_rank``)."""
+        cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
         return {"ranks": self.comm.size, "mpi_library": self.comm.library,
                 "threads_per_rank": numba.get_num_threads(),
-                "decomposition": self.decomposition.describe()}
+                "decomposition": self.decomposition.describe(), "cores_of_rank_0": cores}
 
     def agree(self, flags):
         """The element-wise largest of ``flags`` (ints) over the ranks: the run loop's

@@ -166,8 +166,10 @@ class Projection:
         if block is None:
             self.solver = PoissonSolver(grid.faces, self.periodic, method)
         else:  # across the ranks (the FlowSolver refused the other methods)
-            self.solver = DistributedPoissonSolver(block.whole.faces, block.periodic,
-                                                   block.decomposition, block.comm)
+            # "mgpcg": iterative (no gathered direct solve), as the serial method's name says
+            self.solver = DistributedPoissonSolver(
+                block.whole.faces, block.periodic, block.decomposition, block.comm,
+                **({"direct_cells": 0} if method == "mgpcg" else {}))
         if blocked is not None:
             self._check_blocked_inflow()
             self.solver.set_coefficient(blocked.open.astype(np.float64))

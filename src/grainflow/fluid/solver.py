@@ -101,8 +101,10 @@ cells of its block of the whole grid. Its halos across the faces it shares with 
 are filled by the halo exchange after the boundary conditions of its box faces, with the
 whole grid's ghost geometry there, so every stencil is the undivided grid's; the implicit
 axis is kept whole (its lines are solved on one rank); the pressure equation is solved
-across the ranks (``parallel.pressure``, block-preconditioned CG: the same equation to the
-solver tolerance, not the same iterations); the bulk-velocity force, the outflow correction
+across the ranks (``parallel.pressure``: the serial MG-PCG's cycle run on the blocks where
+the implicit axis is whole, the same iterations and the solution to round-off with even
+splits; a small grid with a constant coefficient solved directly on every rank); the
+bulk-velocity force, the outflow correction
 and the diagnostics (CFL, energy, divergence, plane averages) are global sums and maxima.
 The face fluid fraction across an interface is the harmonic mean with the neighbour's cell
 (``GridBlock.face_means``). Cell arrays in and out (``set_velocity``,
@@ -185,8 +187,8 @@ def _check_block_options(block, grid, les, les_options, pressure_method):
         raise ValueError(f"les = {name!r} on {block.size} ranks: allowed {BLOCK_LES_MODELS}")
     if pressure_method not in ("auto", "mgpcg"):
         raise ValueError(f"pressure_method = {pressure_method!r} on {block.size} ranks: "
-                         f"allowed 'auto' or 'mgpcg' (the ranks solve by block-preconditioned "
-                         f"CG, parallel.pressure)")
+                         f"allowed 'auto' or 'mgpcg' (the ranks solve by distributed "
+                         f"preconditioned CG, parallel.pressure)")
 
 
 class FlowSolver:

@@ -116,7 +116,7 @@ import numpy as np
 import scipy.fft
 import scipy.linalg
 import scipy.sparse
-from numba import njit, prange
+from numba import prange
 
 from grainflow.numerics.compile import parallel_and_serial, runs_parallel
 
@@ -589,6 +589,90 @@ class _Level:
 # public solver
 # --------------------------------------------------------------------------------------
 
+def line_axis_choice(widths, shape, periodic):
+    """Line-relaxation axis of a grid with cell ``widths`` per axis, or None (point
+    smoother, full coarsening).
+
+    The geometric coupling strength of a cell along axis a is ~ 1 / w_a^2. When some
+    cell has strengths differing by more than ``_ANISOTROPY`` between two axes, relax
+    lines along the non-periodic axis whose two cross axes are the most alike (largest
+    cross-plane strength ratio smallest; ties prefer axis 1), and coarsen only the
+    cross axes (semi-coarsening), which makes the cycle robust to either strong or weak
+    coupling along the line axis (the wall-normal axis of the stretched channel)."""
+    w = widths
+
+    def ratio(a, b):
+        r = w[a][:, None] / w[b][None, :]
+        return float(max(r.max(), 1.0 / r.min()) ** 2)
+
+    pairs = {(a, b): ratio(a, b) for a in range(3) for b in range(a + 1, 3)
+             if shape[a] > 1 and shape[b] > 1}
+    if not pairs or max(pairs.values()) <= _ANISOTROPY:
+        return None
+    best = None
+    for ax in (1, 0, 2):
+        plane = [a for a in range(3) if a != ax]
+        if periodic[ax] or shape[ax] < 3 or max(shape[a] for a in plane) < 2:
+            continue
+        score = pairs.get(tuple(plane), 1.0)
+        if best is None or score < best[0]:
+            best = (score, ax)
+    return None if best is None else best[1]
+
+
+def coarsened_axes(shape, line_axis):
+    """Which axes the next coarser level merges in pairs: those with more than two cells,
+    except the line axis while another axis still coarsens (semi-coarsening)."""
+    coarsen = [n > 2 for n in shape]
+    if line_axis is not None and any(c for a, c in enumerate(coarsen) if a != line_axis):
+        coarsen[line_axis] = False
+    return coarsen
+
+
+def coarse_faces(faces, coarsen):
+    """The next level's face coordinates: every other fine face (and the last) along a
+    coarsened axis, all of them along the others."""
+    starts = [_block_starts(f.size - 1, c) for f, c in zip(faces, coarsen)]
+    return tuple(np.concatenate((f[s], f[-1:])) for f, s in zip(faces, starts)), starts
+
+
+def coarsen_levels(fine, periodic, line_axis, coarse_cells):
+    """The multigrid hierarchy below the ``_Level`` ``fine`` (module docstring,
+    "Solvers"): pairs merged per ``coarsened_axes`` until a level has at most
+    ``coarse_cells`` cells or no axis coarsens; the coarsest level factorised."""
+    levels = [fine]
+    while True:
+        lev = levels[-1]
+        coarsen = coarsened_axes(lev.shape, line_axis)
+        if lev.ncell <= coarse_cells or not any(coarsen):
+            break
+        faces, starts = coarse_faces(lev.faces, coarsen)
+        coarse = _Level(faces, periodic, _coarsen_face_eps(lev.face_eps, lev.faces, starts),
+                        line_axis)
+        lev.prolong = [None if not c else _interpolation_1d(ff, fc, p)
+                       for ff, fc, p, c in zip(lev.faces, faces, periodic, coarsen)]
+        lev.restrict = [None if m is None else m.T.tocsr() for m in lev.prolong]
+        levels.append(coarse)
+    last = levels[-1]
+    if last.ncell > 4 * coarse_cells:
+        raise ValueError(f"grid {fine.shape} cannot be coarsened below {last.shape}")
+    last.factor_coarse()
+    return levels
+
+
+def vcycle(levels, index, b, sweeps):
+    """One symmetric V-cycle from level ``index`` of ``levels`` on the integrated
+    right-hand side ``b`` (zero initial guess, ``sweeps`` smoothing sweeps each way)."""
+    lev = levels[index]
+    if index == len(levels) - 1:
+        return lev.coarse_solve(b)
+    x = lev.smooth(np.zeros(lev.shape), b, sweeps, reverse=False)
+    r = lev.residual(x, b)
+    xc = vcycle(levels, index + 1, _apply_along(lev.restrict, r), sweeps)
+    x += _apply_along(lev.prolong, xc)
+    return lev.smooth(x, b, sweeps, reverse=True)
+
+
 class PoissonSolver:
     """Solver for div(eps grad phi) = rhs on a stretched cell-centred grid (module docstring).
 
@@ -687,58 +771,11 @@ class PoissonSolver:
                             _face_eps(self.eps, self.faces, self.periodic), self.line_axis)
 
     def _line_axis_choice(self):
-        """Line-relaxation axis, or None (point smoother, full coarsening).
-
-        The geometric coupling strength of a cell along axis a is ~ 1 / w_a^2. When some
-        cell has strengths differing by more than ``_ANISOTROPY`` between two axes, relax
-        lines along the non-periodic axis whose two cross axes are the most alike (largest
-        cross-plane strength ratio smallest; ties prefer axis 1), and coarsen only the
-        cross axes (semi-coarsening), which makes the cycle robust to either strong or weak
-        coupling along the line axis (the wall-normal axis of the stretched channel)."""
-        w = self.widths
-
-        def ratio(a, b):
-            r = w[a][:, None] / w[b][None, :]
-            return float(max(r.max(), 1.0 / r.min()) ** 2)
-
-        pairs = {(a, b): ratio(a, b) for a in range(3) for b in range(a + 1, 3)
-                 if self.shape[a] > 1 and self.shape[b] > 1}
-        if not pairs or max(pairs.values()) <= _ANISOTROPY:
-            return None
-        best = None
-        for ax in (1, 0, 2):
-            plane = [a for a in range(3) if a != ax]
-            if self.periodic[ax] or self.shape[ax] < 3 or max(self.shape[a]
-                                                                for a in plane) < 2:
-                continue
-            score = pairs.get(tuple(plane), 1.0)
-            if best is None or score < best[0]:
-                best = (score, ax)
-        return None if best is None else best[1]
+        return line_axis_choice(self.widths, self.shape, self.periodic)
 
     def _build_levels(self):
-        line = self.line_axis
-        levels = [self._fine]
-        while True:
-            lev = levels[-1]
-            coarsen = [n > 2 for n in lev.shape]
-            if line is not None and any(c for a, c in enumerate(coarsen) if a != line):
-                coarsen[line] = False  # semi-coarsening: keep every cell along the lines
-            if lev.ncell <= self.coarse_cells or not any(coarsen):
-                break
-            starts = [_block_starts(n, c) for n, c in zip(lev.shape, coarsen)]
-            faces = tuple(np.concatenate((f[s], f[-1:])) for f, s in zip(lev.faces, starts))
-            coarse = _Level(faces, self.periodic, _coarsen_face_eps(lev.face_eps, lev.faces,
-                                                                    starts), line)
-            lev.prolong = [None if not c else _interpolation_1d(ff, fc, p)
-                           for ff, fc, p, c in zip(lev.faces, faces, self.periodic, coarsen)]
-            lev.restrict = [None if m is None else m.T.tocsr() for m in lev.prolong]
-            levels.append(coarse)
-        last = levels[-1]
-        if last.ncell > 4 * self.coarse_cells:
-            raise ValueError(f"grid {self.shape} cannot be coarsened below {last.shape}")
-        last.factor_coarse()
-        self._levels = levels
+        self._levels = coarsen_levels(self._fine, self.periodic, self.line_axis,
+                                      self.coarse_cells)
 
     # ---------------------------------------------------------------- operator
     def apply(self, phi):
@@ -762,14 +799,7 @@ class PoissonSolver:
 
     # ---------------------------------------------------------------- multigrid
     def _vcycle(self, index, b):
-        lev = self._levels[index]
-        if index == len(self._levels) - 1:
-            return lev.coarse_solve(b)
-        x = lev.smooth(np.zeros(lev.shape), b, self.smoothing_sweeps, reverse=False)
-        r = lev.residual(x, b)
-        xc = self._vcycle(index + 1, _apply_along(lev.restrict, r))
-        x += _apply_along(lev.prolong, xc)
-        return lev.smooth(x, b, self.smoothing_sweeps, reverse=True)
+        return vcycle(self._levels, index, b, self.smoothing_sweeps)
 
     def precondition(self, residual):
         """One symmetric multigrid V-cycle on the integrated residual ``residual`` (shape

@@ -38,7 +38,7 @@ from grainflow.parallel.communicator import SerialCommunicator, global_max, glob
     global_sum
 from grainflow.parallel.decomposition import BlockDecomposition, automatic_dims
 from grainflow.parallel.halo import HaloExchange
-from grainflow.parallel.pressure import block_axis_geometry, face_harmonic_means
+from grainflow.parallel.block_geometry import block_axis_geometry, face_harmonic_means
 
 
 class BlockGrid(StructuredGrid):

@@ -6,23 +6,39 @@ harmonic face mean eps_f), assembled on each rank's block from the whole grid's 
 coordinates and the fluid fraction of its block plus one halo layer, so a block face carries
 exactly the coefficient the undivided grid has there.
 
-Solver: conjugate gradients with a two-level additive Schwarz preconditioner,
+Solver: conjugate gradients with one of two preconditioners, chosen by ``method``:
+
+- ``"mgpcg"``: the serial solver's multigrid V-cycle run across the blocks
+  (``parallel.multigrid``), the constants over the open cells removed as in the serial
+  MG-PCG. It needs the line-relaxation axis of an anisotropic grid (the wall-normal axis of a
+  wall-refined channel) held whole by every block. With even splits it is the serial
+  iteration up to the order of sums: the same iteration counts and solutions within 1e-15
+  of the serial ones (``tests/mpi/check_pressure.py``).
+- ``"schwarz-pcg"``: a two-level additive Schwarz preconditioner,
 
     M^-1 r = sum_p R_p^T V_p(R_p r) + Z A_0^+ Z^T r,      A_0 = Z^T A Z,
 
-``V_p`` one symmetric multigrid V-cycle of ``numerics.poisson`` on block p alone (zero flux
-at its cut faces, periodic where the block spans a periodic axis), ``Z`` the indicators of
-the open cells of the coarse cells (each block cut into pieces of about ``COARSE_WIDTH`` = 8
-cells per axis, at least two, at most ``COARSE_MAX`` over the whole grid: the smooth error
-across the cut faces, which the block cycles cannot reduce, is corrected on them) and
-``A_0^+`` a generalised inverse of the coarse operator (sparse LU on every rank, one coarse
-cell of each connected part pinned). Both terms are symmetric, so CG applies; on one rank
-there is one coarse cell, the coarse term is the constants' correction and the iteration is
-the serial MG-PCG's up to the order of sums. (With one coarse cell per block, the sediment
-grid on 2 ranks took 40 iterations to a relative residual of 1e-8, with pieces of 8 cells
-25; ``benchmarks/pressure_ranks.py 120,65,60 2,1,1``, random eps in 0.5-1.) Dot products and
-the means go through ``parallel.communicator.global_sum``; the operator needs one halo fill
-per iteration.
+  ``V_p`` one symmetric multigrid V-cycle of ``numerics.poisson`` on block p alone (zero
+  flux at its cut faces, periodic where the block spans a periodic axis), ``Z`` the
+  indicators of the open cells of the coarse cells (each block cut into pieces of about
+  ``COARSE_WIDTH`` = 8 cells per axis, at least two, at most ``COARSE_MAX`` over the whole
+  grid: the smooth error across the cut faces, which the block cycles cannot reduce, is
+  corrected on them) and ``A_0^+`` a generalised inverse of the coarse operator (sparse LU
+  on every rank, one coarse cell of each connected part pinned). Both terms are symmetric,
+  so CG applies. It takes any decomposition, but needs 2-5 x the multigrid's iterations
+  (the sediment grid on 2 ranks: 18 against 4-5; with one coarse cell per block 40 to a
+  relative residual of 1e-8, with pieces of 8 cells 25; ``benchmarks/pressure_ranks.py
+  120,65,60 2,1,1``, random eps in 0.5-1).
+- ``"auto"`` (default): for a constant coefficient without blocked cells on a grid of at
+  most ``DIRECT_CELLS`` cells, the serial solver's direct method (FFT or fast
+  diagonalisation, ``numerics.poisson``) on the whole right-hand side, gathered on every
+  rank by one ``allgather`` and solved there redundantly: the serial bits, at the cost of
+  the serial solve on every rank (the SSCP-I grid of 24,000 cells: 1.5 ms) and of sending
+  the block to every other rank, which limits it to small grids and few ranks. Otherwise
+  ``"mgpcg"`` where the decomposition allows it, else ``"schwarz-pcg"``.
+
+Dot products and the means go through ``parallel.communicator.global_sum``; the operator
+needs one halo fill per iteration.
 """
 
 from __future__ import annotations
@@ -30,14 +46,18 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from scipy import sparse
 from scipy.sparse import csgraph, linalg as sparse_linalg
 
 from grainflow.numerics.poisson import PoissonSolver
-from grainflow.parallel.communicator import SerialCommunicator, global_sum
+from grainflow.parallel.block_geometry import block_axis_geometry, block_transmissibilities, \
+    face_harmonic_means
+from grainflow.parallel.communicator import SerialCommunicator, global_max, global_min, \
+    global_sum
 from grainflow.parallel.halo import HaloExchange
+from grainflow.parallel.multigrid import GATHER_CELLS, DistributedMultigrid, \
+    residual_with_ghosts
 
 
 #: the coarse cells of the preconditioner (module docstring): about this many fine cells
@@ -46,6 +66,12 @@ from grainflow.parallel.halo import HaloExchange
 #: coarse cells, 350 ms for 7200, measured)
 COARSE_WIDTH = 8
 COARSE_MAX = 4096
+#: the preconditioners (module docstring); "auto": the multigrid cycle where the
+#: decomposition allows it, else the Schwarz preconditioner
+METHODS = ("auto", "mgpcg", "schwarz-pcg")
+#: "auto" with a constant coefficient on a grid of at most this many cells: the serial direct
+#: solve of the gathered right-hand side on every rank (module docstring)
+DIRECT_CELLS = 65536
 
 
 def coarse_lines(splits, ranks, width=COARSE_WIDTH, maximum=COARSE_MAX):
@@ -67,74 +93,6 @@ def coarse_lines(splits, ranks, width=COARSE_WIDTH, maximum=COARSE_MAX):
         width *= 2
 
 
-@njit(cache=True)
-def _apply_with_halo(phi, tx, ty, tz, out):
-    """``out = A phi`` on the block: ``phi`` (nx+2, ny+2, nz+2) with its halo filled,
-    ``tx`` (nx+1, ny, nz), ``ty`` (nx, ny+1, nz), ``tz`` (nx, ny, nz+1) the face
-    transmissibilities [m] (face i between cells i-1 and i)."""
-    nx, ny, nz = out.shape
-    for i in range(nx):
-        for j in range(ny):
-            for k in range(nz):
-                c = phi[i + 1, j + 1, k + 1]
-                out[i, j, k] = (tx[i, j, k] * (phi[i, j + 1, k + 1] - c)
-                                + tx[i + 1, j, k] * (phi[i + 2, j + 1, k + 1] - c)
-                                + ty[i, j, k] * (phi[i + 1, j, k + 1] - c)
-                                + ty[i, j + 1, k] * (phi[i + 1, j + 2, k + 1] - c)
-                                + tz[i, j, k] * (phi[i + 1, j + 1, k] - c)
-                                + tz[i, j, k + 1] * (phi[i + 1, j + 1, k + 2] - c))
-
-
-def block_axis_geometry(faces, periodic, lo, hi):
-    """``(conductance, widths)`` of the block's faces ``lo..hi`` along one axis:
-    ``1 / (h_l + h_r)`` of each face [1/m] (zero on a non-periodic boundary face and on the
-    single face of a one-cell periodic axis) and the widths of the cells on either side
-    ``(h_l, h_r)`` [m], from the whole axis's face coordinates (wrapped when periodic)."""
-    f = np.asarray(faces, np.float64)
-    n = f.size - 1
-    centre = 0.5 * (f[:-1] + f[1:])
-    hl = np.ones(hi - lo + 1)
-    hr = np.ones(hi - lo + 1)
-    conductance = np.zeros(hi - lo + 1)
-    for local, g in enumerate(range(lo, hi + 1)):
-        if 0 < g < n:
-            hl[local], hr[local] = f[g] - centre[g - 1], centre[g] - f[g]
-        elif periodic and n > 1:  # the wrapped face (g = 0 or g = n)
-            hl[local], hr[local] = f[n] - centre[n - 1], centre[0] - f[0]
-        else:
-            continue
-        conductance[local] = 1.0 / (hl[local] + hr[local])
-    return conductance, hl, hr
-
-
-def face_harmonic_means(halo_values, geometry):
-    """The distance-weighted harmonic mean ``(h_l + h_r) / (h_l / e_l + h_r / e_r)`` of a
-    cell field on every face of a block (eq. (3) of ``numerics.poisson``), per axis
-    ``n_a + 1`` faces (face i between cells i - 1 and i); zero where either side is <= 0 (a
-    blocked cell, or an unfilled ghost at a box face).
-
-    ``halo_values``: the block's field with one halo layer ``(n_x + 2, n_y + 2, n_z + 2)``,
-    ghosts filled; ``geometry``: per axis ``(conductance, h_l, h_r)`` of
-    :func:`block_axis_geometry`."""
-    out = []
-    shape = tuple(n - 2 for n in halo_values.shape)
-    for a in range(3):
-        _, hl, hr = geometry[a]
-        n = shape[a]
-        index_l = [slice(1, -1)] * 3
-        index_r = [slice(1, -1)] * 3
-        index_l[a] = slice(0, n + 1)      # cell on the lower side of face i: i - 1
-        index_r[a] = slice(1, n + 2)      # cell on the upper side of face i: i
-        lo, hi = halo_values[tuple(index_l)], halo_values[tuple(index_r)]
-        along = [1, 1, 1]
-        along[a] = -1
-        hl_, hr_ = hl.reshape(along), hr.reshape(along)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            face = (hl_ + hr_) / (hl_ / lo + hr_ / hi)
-        out.append(np.where((lo > 0) & (hi > 0), face, 0.0))
-    return out
-
-
 class DistributedPoissonSolver:
     """div(eps grad phi) = rhs on the blocks of a decomposition (module docstring).
 
@@ -150,33 +108,50 @@ class DistributedPoissonSolver:
     """
 
     def __init__(self, faces, periodic, decomposition, comm=None, coarse_width=COARSE_WIDTH,
-                 coarse_max=COARSE_MAX):
+                 coarse_max=COARSE_MAX, method="auto", gather_cells=GATHER_CELLS,
+                 direct_cells=DIRECT_CELLS):
+        if method not in METHODS:
+            raise ValueError(f"method = {method!r}: allowed {', '.join(METHODS)}")
         self.comm = comm if comm is not None else SerialCommunicator()
         self.coarse_width, self.coarse_max = int(coarse_width), int(coarse_max)
         self.faces = tuple(np.asarray(f, np.float64) for f in faces)
         self.periodic = tuple(bool(p) for p in periodic)
         self.decomposition = decomposition
+        self.direct_cells = int(direct_cells) if method == "auto" else 0
+        self._direct = None  # the serial solver of the whole grid (gathered direct solve)
+        self.direct = False
+        supported = DistributedMultigrid.supports(self.faces, self.periodic, decomposition)
+        if method == "mgpcg" and not supported:
+            raise ValueError(f"method = 'mgpcg' on decomposition {decomposition.describe()}: "
+                             f"it splits the line-relaxation axis; allowed 'schwarz-pcg'")
         self.halo = HaloExchange(decomposition, self.comm, 1)
         self.block = self.halo.block
         self.shape = self.halo.block_shape
+        self.whole_cells = int(np.prod(decomposition.shape))
         local_faces = [f[lo:hi + 1] for f, (lo, hi) in zip(self.faces, self.block)]
         widths = [np.diff(f) for f in local_faces]
         self.volume = (widths[0][:, None, None] * widths[1][None, :, None]
                        * widths[2][None, None, :])
-        # the block alone: periodic only where it spans a periodic axis
-        spans = [self.periodic[a] and decomposition.dims[a] == 1 for a in range(3)]
-        self.local = PoissonSolver(local_faces, periodic=spans, method="mgpcg")
         self._geometry = [block_axis_geometry(self.faces[a], self.periodic[a], *self.block[a])
                           for a in range(3)]
-        self._widths = widths
-        self._aggregates()
+        self.method = "mgpcg" if method == "mgpcg" or (method == "auto" and supported) \
+            else "schwarz-pcg"
+        if self.method == "mgpcg":
+            self.multigrid = DistributedMultigrid(self.faces, self.periodic, decomposition,
+                                                  self.comm, gather_cells=gather_cells)
+        else:
+            # the block alone: periodic only where it spans a periodic axis
+            spans = [self.periodic[a] and decomposition.dims[a] == 1 for a in range(3)]
+            self.local = PoissonSolver(local_faces, periodic=spans, method="mgpcg")
+            self._aggregates()
         self.set_coefficient(np.ones(self.shape))
 
     # ---------------------------------------------------------------- coefficient
     def set_coefficient(self, eps):
         """The cell coefficient eps of this rank's block (shape ``(n_x, n_y, n_z)`` of the
         block, >= 0, 0 in a blocked cell); rebuilds the face transmissibilities (with the
-        neighbours' cells through one halo fill), the block cycle and the coarse operator."""
+        neighbours' cells through one halo fill) and the preconditioner: the multigrid
+        hierarchy, or the block cycle and the coarse operator."""
         eps = np.ascontiguousarray(eps, np.float64)
         if eps.shape != self.shape:
             raise ValueError(f"eps has shape {eps.shape}, this rank's block has {self.shape}")
@@ -186,25 +161,37 @@ class DistributedPoissonSolver:
         halo[0, 1:-1, 1:-1, 1:-1] = eps
         self.halo.fill(halo)
         faces = face_harmonic_means(halo[0], self._geometry)
-        self.t = []
-        for a in range(3):
-            conductance = self._geometry[a][0]
-            b, c = [d for d in range(3) if d != a]
-            face = faces[a]
-            shape = [1, 1, 1]
-            shape[a] = -1
-            sb, sc = [1, 1, 1], [1, 1, 1]
-            sb[b], sc[c] = -1, -1
-            area = self._widths[b].reshape(sb) * self._widths[c].reshape(sc)
-            self.t.append(np.ascontiguousarray(face * conductance.reshape(shape) * area))
-        self.local.set_coefficient(eps if np.any(self.open) else np.ones(self.shape))
+        self.t = block_transmissibilities(faces, self.faces, self.periodic, self.block)
         self.open_volume = float(global_sum(self.comm, float(self.volume[self.open].sum())))
+        self.open_cells = int(round(float(global_sum(self.comm, float(self.open.sum())))))
+        self.direct = self._direct_solve_for(eps)
+        if self.direct:
+            return
+        if self.method == "mgpcg":
+            self.multigrid.set_face_eps(faces)
+            return
+        self.local.set_coefficient(eps if np.any(self.open) else np.ones(self.shape))
         self._coarse_operator()
+
+    def _direct_solve_for(self, eps):
+        """Whether the gathered direct solve takes this coefficient (module docstring): a
+        constant over the whole grid, no blocked cell, at most ``direct_cells`` cells, and
+        the serial solver has a direct method for it; sets that solver up."""
+        if self.whole_cells > self.direct_cells or self.open_cells < self.whole_cells:
+            return False
+        low = float(global_min(self.comm, float(eps.min())))
+        if low != float(global_max(self.comm, float(eps.max()))):
+            return False
+        if self._direct is None:
+            self._direct = PoissonSolver(self.faces, self.periodic, method="auto")
+        self._direct.set_coefficient(low)
+        return self._direct._auto_method() in ("fft", "eigen")
 
     def _aggregates(self):
         """The coarse cells: the lines of ``coarse_lines`` (every block cut into pieces of
-        about ``coarse_width`` cells), their tensor product numbered over the whole grid; ``self.aggregate`` the coarse cell of
-        each cell of the block, ``self.coarse_lines`` the lines per axis."""
+        about ``coarse_width`` cells), their tensor product numbered over the whole grid;
+        ``self.aggregate`` the coarse cell of each cell of the block, ``self.coarse_lines``
+        the lines per axis."""
         self.coarse_lines = coarse_lines(self.decomposition.splits, self.comm.size,
                                          self.coarse_width, self.coarse_max)
         self.coarse_shape = tuple(len(lines) - 1 for lines in self.coarse_lines)
@@ -284,9 +271,9 @@ class DistributedPoissonSolver:
         halo = np.zeros(self.halo.local_shape(1))
         halo[0, 1:-1, 1:-1, 1:-1] = phi
         self.halo.fill(halo)
-        out = np.empty(self.shape)
-        _apply_with_halo(halo[0], self.t[0], self.t[1], self.t[2], out)
-        return out
+        residual = np.empty(self.shape)
+        residual_with_ghosts(halo[0], np.zeros(self.shape), *self.t, residual)
+        return -residual
 
     def _dot(self, a, b):
         return float(global_sum(self.comm, float(np.vdot(a, b))))
@@ -310,11 +297,29 @@ class DistributedPoissonSolver:
         return self.local.precondition(v * self.open) * self.open
 
     def _precondition(self, r):
-        """``z = Q r + (I - Q A) M_N (I - A Q) r``: the block cycles balanced by the coarse
-        correction (symmetric; two operator products per application)."""
+        """The multigrid cycle with the constants over the open cells removed (as the serial
+        MG-PCG), or ``z = Q r + (I - Q A) M_N (I - A Q) r``: the block cycles balanced by the
+        coarse correction (symmetric; two operator products per application)."""
+        if self.method == "mgpcg":
+            z = self.multigrid.cycle(r)
+            if self.open_cells < self.whole_cells:
+                mean = float(global_sum(self.comm, float(z[self.open].sum()))) / self.open_cells
+                return (z - mean) * self.open
+            return z - float(global_sum(self.comm, float(z.sum()))) / self.whole_cells
         q = self._coarse(r)
         w = self._blocks(r - self.apply_integrated(q))
         return q + w - self._coarse(self.apply_integrated(w))
+
+    def _gathered_solve(self, rhs, tolerance, max_iterations):
+        """The serial direct solve of the whole right-hand side, gathered on every rank (one
+        ``allgather``); returns this block's part of the solution."""
+        whole = np.empty(self.decomposition.shape)
+        for ((x0, x1), (y0, y1), (z0, z1)), values in self.comm.allgather((self.block, rhs)):
+            whole[x0:x1, y0:y1, z0:z1] = values
+        phi, info = self._direct.solve(whole, tolerance, max_iterations)
+        (x0, x1), (y0, y1), (z0, z1) = self.block
+        info.update(method=f"gathered-{info['method']}", ranks=self.comm.size)
+        return np.ascontiguousarray(phi[x0:x1, y0:y1, z0:z1]), info
 
     def _remove_mean(self, phi):
         mean = float(global_sum(self.comm, float((phi * self.volume)[self.open].sum()))) \
@@ -332,12 +337,14 @@ class DistributedPoissonSolver:
         rhs = np.ascontiguousarray(rhs, np.float64)
         if rhs.shape != self.shape:
             raise ValueError(f"rhs has shape {rhs.shape}, this rank's block has {self.shape}")
+        if self.direct:
+            return self._gathered_solve(rhs, tolerance, max_iterations)
         removed = float(global_sum(self.comm, float((rhs * self.volume)[self.open].sum()))) \
             / self.open_volume
         b = (rhs - removed) * self.volume * self.open
         bnorm = math.sqrt(self._dot(b, b))
         info = {"iterations": 0, "relative_residual": 0.0, "removed_mean": removed,
-                "method": "schwarz-pcg", "ranks": self.comm.size}
+                "method": self.method, "ranks": self.comm.size}
         x = np.zeros(self.shape)
         if bnorm == 0.0:
             return x, info
