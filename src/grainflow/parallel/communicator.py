@@ -133,8 +133,8 @@ class MPICommunicator:
     def sendrecv(self, send, dest, recv, source, tag=0):
         """Send the contiguous array ``send`` to ``dest`` while receiving ``recv`` from
         ``source`` (``None``: no partner on that side). To and from this rank itself (a
-        periodic axis held whole) it is a copy: MPI's message to itself cost 0.6 ms for
-        33 kB, measured with MPICH 4 on the 2-core development machine, against 10 us."""
+        periodic axis held whole) it is a plain copy, without an MPI call, and not counted
+        in ``traffic`` (nothing leaves the rank)."""
         if dest == self.rank and source == self.rank:
             recv[...] = send
             return
