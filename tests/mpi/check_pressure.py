@@ -4,11 +4,12 @@
 1. A stretched grid with a variable fluid fraction: periodic x and z (channel) with and
    without blocked cells (a rib), no periodic axis, every axis periodic with the rib; the
    multigrid's gathered level at its default size and from 8 cells (every level the blocks
-   can coarsen a block level). Each solver and the serial MG-PCG solve to a relative
+   can coarsen a block level), and the Schwarz preconditioner. Each solver and the serial MG-PCG solve to a relative
    residual of 1e-11. Where the distributed multigrid has the serial hierarchy (even
    splits), the solutions agree within 1.1e-15 of max|phi| (measured, 1-4 ranks): bound
-   1e-14. Otherwise (the Schwarz preconditioner, or block-wise pairs at an odd split) they
-   differ by the solve error of each, measured at most 1.9e-11: bound 1e-9.
+   1e-14. Otherwise (the Schwarz preconditioner; block-wise pairs at an odd split; another
+   line axis where the split cuts the serial one) they differ by the solve error of each,
+   measured at most 2.3e-11: bound 1e-9.
 2. A wall-clustered channel (line relaxation along y) with a deeper hierarchy, gathered from
    16 cells: the same two bounds.
 3. The channel with a constant coefficient: the gathered direct solve, the serial solver's
@@ -32,9 +33,10 @@ from _guard import run_checked  # tests/mpi/_guard.py
 TOLERANCE = 1e-11
 BOUND = 1e-9
 BOUND_SAME_CYCLE = 1e-14
-#: the multigrid's gathered level: the default, and small enough that every level of this
-#: small grid that the blocks can coarsen is a block level
-GATHER = (None, 8)
+#: the solver's options: the multigrid with its gathered level at the default size, and
+#: small enough that every level of this small grid the blocks can coarsen is a block
+#: level; the Schwarz preconditioner
+OPTIONS = ({}, {"gather_cells": 8}, {"method": "schwarz-pcg"})
 
 
 def compare(comm, faces, periodic, dims, coefficient, rhs, reference, worst, label,
@@ -79,15 +81,14 @@ def main():
     if "--quick" in sys.argv:  # the channel with the rib only
         settings = settings[1:2]
     worst = {}
-    for dims, (periodic, coefficient), gather in itertools.product(
-            all_dims(comm.size), settings, GATHER):
+    for dims, (periodic, coefficient), options in itertools.product(
+            all_dims(comm.size), settings, OPTIONS):
         serial = PoissonSolver(faces, periodic, method="mgpcg")
         serial.set_coefficient(coefficient)
         reference, _ = serial.solve(rhs, tolerance=TOLERANCE)
         label = f"periodic {periodic} blocked {coefficient is blocked}"
         iterations.append(compare(comm, faces, periodic, dims, coefficient, rhs, reference,
-                                  worst, label,
-                                  **({} if gather is None else {"gather_cells": gather})))
+                                  worst, label, **options))
         cases += 1
     # a deeper hierarchy: a wall-clustered channel (line relaxation along y), every level
     # down to 16 cells a block level

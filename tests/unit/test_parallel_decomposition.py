@@ -130,18 +130,14 @@ def test_one_rank_pressure_solve_is_the_serial_mgpcg(method):
         assert np.abs(x - reference).max() <= 1e-12 * np.abs(reference).max()
 
 
-def test_distributed_multigrid_refuses_a_split_line_axis():
-    """The wall-clustered channel relaxes lines along y: a split of y takes the Schwarz
-    preconditioner ("auto"), and asking for the multigrid there is an error naming it."""
+def test_distributed_multigrid_keeps_its_lines_whole():
+    """The wall-clustered channel relaxes lines along y; where the blocks split y, the cycle
+    takes the best axis they hold whole (here none qualifies: the point smoother)."""
     faces = (np.linspace(0, 1, 9), 1.0 - np.cos(np.linspace(0, np.pi, 11)),
              np.linspace(0, 1, 9))
     periodic = (True, False, True)
-    split = BlockDecomposition((8, 10, 8), (1, 2, 1), periodic)
     assert DistributedMultigrid.line_axis_of(faces, periodic) == 1
-    assert not DistributedMultigrid.supports(faces, periodic, split)
-    assert DistributedMultigrid.supports(faces, periodic,
-                                         BlockDecomposition((8, 10, 8), (2, 1, 1), periodic))
-    with pytest.raises(ValueError, match="line-relaxation axis"):
-        DistributedPoissonSolver(faces, periodic, split, method="mgpcg")
-
-
+    assert DistributedMultigrid.line_axis_of(
+        faces, periodic, BlockDecomposition((8, 10, 8), (2, 1, 1), periodic)) == 1
+    assert DistributedMultigrid.line_axis_of(
+        faces, periodic, BlockDecomposition((8, 10, 8), (1, 2, 1), periodic)) is None

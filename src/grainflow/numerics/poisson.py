@@ -589,9 +589,10 @@ class _Level:
 # public solver
 # --------------------------------------------------------------------------------------
 
-def line_axis_choice(widths, shape, periodic):
+def line_axis_choice(widths, shape, periodic, allowed=(0, 1, 2)):
     """Line-relaxation axis of a grid with cell ``widths`` per axis, or None (point
-    smoother, full coarsening).
+    smoother, full coarsening); only the axes in ``allowed`` are candidates (the
+    distributed cycle takes those its blocks hold whole).
 
     The geometric coupling strength of a cell along axis a is ~ 1 / w_a^2. When some
     cell has strengths differing by more than ``_ANISOTROPY`` between two axes, relax
@@ -612,7 +613,8 @@ def line_axis_choice(widths, shape, periodic):
     best = None
     for ax in (1, 0, 2):
         plane = [a for a in range(3) if a != ax]
-        if periodic[ax] or shape[ax] < 3 or max(shape[a] for a in plane) < 2:
+        if ax not in allowed or periodic[ax] or shape[ax] < 3 \
+                or max(shape[a] for a in plane) < 2:
             continue
         score = pairs.get(tuple(plane), 1.0)
         if best is None or score < best[0]:

@@ -21,15 +21,17 @@ coarsest level) is run on the ranks' blocks level by level:
 - **The gathered level.** The first level that is small (at most ``GATHER_CELLS`` cells over
   the whole grid), or that no block can coarsen further, is gathered on every rank (one
   ``allgather`` of the restricted residual per cycle) and its V-cycle is the serial one
-  (``numerics.poisson.vcycle``), run redundantly; each rank takes its block of the answer
-  (with the ghosts the prolongation reads).
+  (``numerics.poisson.vcycle``, with the serial solver's line axis), run redundantly; each
+  rank takes its block of the answer (with the ghosts the prolongation reads).
 
-The line axis must not be split (each line is solved whole by the Thomas algorithm):
-``DistributedMultigrid.supports`` says whether a decomposition allows the cycle, and the
-pressure solver (``parallel.pressure``) takes its two-level Schwarz preconditioner where it
-does not. On every rank the cycle is the serial cycle's operator up to the order of sums
-(the transfer products sum a row's entries in another column order); the Gauss-Seidel
-updates are the serial expressions.
+Each line of the line smoother is solved whole by the Thomas algorithm, so the line axis is
+the serial solver's choice among the axes the blocks hold whole
+(``DistributedMultigrid.line_axis_of``): where the decomposition splits the serial line
+axis, another axis or the point smoother with full coarsening takes its place (a different
+cycle, more iterations on a strongly anisotropic grid). Where the line axis is the serial
+one and every split is even, the cycle is the serial cycle's operator up to the order of
+sums (the transfer products may sum a row's entries in another column order); the
+Gauss-Seidel updates are the serial expressions.
 
 Kernel locals as in ``numerics.poisson``: ``phi`` a block field with one ghost layer
 ``(n_x + 2, n_y + 2, n_z + 2)``, ``b`` the integrated right-hand side of the block's cells,
@@ -412,24 +414,20 @@ class DistributedMultigrid:
         self.decomposition, self.comm = decomposition, comm
         self.sweeps, self.coarse_cells = int(smoothing_sweeps), int(coarse_cells)
         self.gather_cells = int(gather_cells)
-        self.line_axis = self.line_axis_of(self.faces, self.periodic)
-        if not self.supports(self.faces, self.periodic, decomposition):
-            raise ValueError(f"the multigrid cycle needs the line axis {self.line_axis} held "
-                             f"whole; decomposition {decomposition.describe()} splits it")
+        self.line_axis = self.line_axis_of(self.faces, self.periodic, decomposition)
+        self.serial_line_axis = self.line_axis_of(self.faces, self.periodic)
         self.levels = []
         self.serial_hierarchy = True
 
     @staticmethod
-    def line_axis_of(faces, periodic):
-        """The serial solver's line-relaxation axis of the whole grid (or None)."""
+    def line_axis_of(faces, periodic, decomposition=None):
+        """The line-relaxation axis (or None): the serial solver's choice for the whole grid
+        among the axes the blocks of ``decomposition`` hold whole (all axes without one)."""
         widths = [np.diff(f) for f in faces]
-        return line_axis_choice(widths, tuple(w.size for w in widths), tuple(periodic))
-
-    @classmethod
-    def supports(cls, faces, periodic, decomposition):
-        """Whether the cycle runs on ``decomposition``: the line axis (if any) not split."""
-        line = cls.line_axis_of(faces, periodic)
-        return line is None or decomposition.dims[line] == 1
+        whole = tuple(range(3)) if decomposition is None else \
+            tuple(a for a in range(3) if decomposition.dims[a] == 1)
+        return line_axis_choice(widths, tuple(w.size for w in widths), tuple(periodic),
+                                whole)
 
     # ------------------------------------------------------------------ hierarchy
     def set_face_eps(self, face_eps):
@@ -438,7 +436,9 @@ class DistributedMultigrid:
         faces, decomposition, eps = self.faces, self.decomposition, face_eps
         rank = self.comm.rank
         self.levels = []
-        self.serial_hierarchy = True  # every merged pair one of the serial hierarchy's
+        # the serial line axis on the block levels, every merged pair one of the serial
+        # hierarchy's
+        self.serial_hierarchy = self.line_axis == self.serial_line_axis
         while True:
             shape = tuple(f.size - 1 for f in faces)
             coarsen = coarsened_axes(shape, self.line_axis)
@@ -472,8 +472,8 @@ class DistributedMultigrid:
         for (x, y, z), values in pieces:
             for a in range(3):
                 whole[a][x[0]:x[1], y[0]:y[1], z[0]:z[1]] = values[a]
-        fine = _Level(faces, self.periodic, whole, self.line_axis)
-        self.serial_levels = coarsen_levels(fine, self.periodic, self.line_axis,
+        fine = _Level(faces, self.periodic, whole, self.serial_line_axis)
+        self.serial_levels = coarsen_levels(fine, self.periodic, self.serial_line_axis,
                                             self.coarse_cells)
         self.gathered_block = block
         self.gathered_columns = [ghost_columns(block[a], shape[a], self.periodic[a])

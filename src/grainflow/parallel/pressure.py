@@ -10,10 +10,11 @@ Solver: conjugate gradients with one of two preconditioners, chosen by ``method`
 
 - ``"mgpcg"``: the serial solver's multigrid V-cycle run across the blocks
   (``parallel.multigrid``), the constants over the open cells removed as in the serial
-  MG-PCG. It needs the line-relaxation axis of an anisotropic grid (the wall-normal axis of a
-  wall-refined channel) held whole by every block. With even splits it is the serial
-  iteration up to the order of sums: the same iteration counts and solutions within 1e-15
-  of the serial ones (``tests/mpi/check_pressure.py``).
+  MG-PCG. Where the blocks hold the serial line-relaxation axis whole (the wall-normal axis
+  of a wall-refined channel: every registered case) and the splits are even it is the
+  serial iteration up to the order of sums: the same iteration counts and solutions within
+  1e-15 of the serial ones (``tests/mpi/check_pressure.py``); elsewhere a cycle of the same
+  kind on the axes the blocks hold whole.
 - ``"schwarz-pcg"``: a two-level additive Schwarz preconditioner,
 
     M^-1 r = sum_p R_p^T V_p(R_p r) + Z A_0^+ Z^T r,      A_0 = Z^T A Z,
@@ -25,17 +26,17 @@ Solver: conjugate gradients with one of two preconditioners, chosen by ``method`
   grid: the smooth error across the cut faces, which the block cycles cannot reduce, is
   corrected on them) and ``A_0^+`` a generalised inverse of the coarse operator (sparse LU
   on every rank, one coarse cell of each connected part pinned). Both terms are symmetric,
-  so CG applies. It takes any decomposition, but needs 2-5 x the multigrid's iterations
-  (the sediment grid on 2 ranks: 18 against 4-5; with one coarse cell per block 40 to a
-  relative residual of 1e-8, with pieces of 8 cells 25; ``benchmarks/pressure_ranks.py
-  120,65,60 2,1,1``, random eps in 0.5-1).
-- ``"auto"`` (default): for a constant coefficient without blocked cells on a grid of at
-  most ``DIRECT_CELLS`` cells, the serial solver's direct method (FFT or fast
+  so CG applies. The older path, kept for comparison: it needs 2-5 x the multigrid's
+  iterations (the sediment grid on 2 ranks at 1e-6: 17.9 against 4.0,
+  ``benchmarks/fluid_ranks.py``; with one coarse cell per block 40 to a relative residual
+  of 1e-8, with pieces of 8 cells 25; ``benchmarks/pressure_ranks.py 120,65,60 2,1,1``,
+  random eps in 0.5-1).
+- ``"auto"`` (default): ``"mgpcg"``; but for a constant coefficient without blocked cells
+  on a grid of at most ``DIRECT_CELLS`` cells, the serial solver's direct method (FFT or fast
   diagonalisation, ``numerics.poisson``) on the whole right-hand side, gathered on every
   rank by one ``allgather`` and solved there redundantly: the serial bits, at the cost of
   the serial solve on every rank (the SSCP-I grid of 24,000 cells: 1.5 ms) and of sending
-  the block to every other rank, which limits it to small grids and few ranks. Otherwise
-  ``"mgpcg"`` where the decomposition allows it, else ``"schwarz-pcg"``.
+  the block to every other rank, which limits it to small grids and few ranks.
 
 Dot products and the means go through ``parallel.communicator.global_sum``; the operator
 needs one halo fill per iteration.
@@ -66,8 +67,8 @@ from grainflow.parallel.multigrid import GATHER_CELLS, DistributedMultigrid, \
 #: coarse cells, 350 ms for 7200, measured)
 COARSE_WIDTH = 8
 COARSE_MAX = 4096
-#: the preconditioners (module docstring); "auto": the multigrid cycle where the
-#: decomposition allows it, else the Schwarz preconditioner
+#: the preconditioners (module docstring); "auto": the multigrid cycle (or the gathered
+#: direct solve)
 METHODS = ("auto", "mgpcg", "schwarz-pcg")
 #: "auto" with a constant coefficient on a grid of at most this many cells: the serial direct
 #: solve of the gathered right-hand side on every rank (module docstring)
@@ -120,10 +121,6 @@ class DistributedPoissonSolver:
         self.direct_cells = int(direct_cells) if method == "auto" else 0
         self._direct = None  # the serial solver of the whole grid (gathered direct solve)
         self.direct = False
-        supported = DistributedMultigrid.supports(self.faces, self.periodic, decomposition)
-        if method == "mgpcg" and not supported:
-            raise ValueError(f"method = 'mgpcg' on decomposition {decomposition.describe()}: "
-                             f"it splits the line-relaxation axis; allowed 'schwarz-pcg'")
         self.halo = HaloExchange(decomposition, self.comm, 1)
         self.block = self.halo.block
         self.shape = self.halo.block_shape
@@ -134,8 +131,7 @@ class DistributedPoissonSolver:
                        * widths[2][None, None, :])
         self._geometry = [block_axis_geometry(self.faces[a], self.periodic[a], *self.block[a])
                           for a in range(3)]
-        self.method = "mgpcg" if method == "mgpcg" or (method == "auto" and supported) \
-            else "schwarz-pcg"
+        self.method = "schwarz-pcg" if method == "schwarz-pcg" else "mgpcg"
         if self.method == "mgpcg":
             self.multigrid = DistributedMultigrid(self.faces, self.periodic, decomposition,
                                                   self.comm, gather_cells=gather_cells)
