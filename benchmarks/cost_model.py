@@ -5,32 +5,37 @@ particle sub-steps split into ``P`` blocks (the wall-normal axis y kept whole, b
 least two cells; the bed then spreads over every block alike, so the work is balanced):
 
     T(P) = (w_f N_c + w_p s N_p) / P                      compute (this machine's core rate)
-         + t_factor + I(P) [ w_i N_c / P + t_halo(A) + 3 t_red + 2 t_red(coarse)
-                             + 2 t_solve ]                          pressure CG
+         + I [ w_mg (sum_l n_l + n_G) + 11 sum_l t_fill(l) + t_fill(0) + t_gather(N_G)
+               + 4 t_red ]                                          pressure MG-PCG
          + s t_ghosts + t_fields(A) + 27 t_red + t_dual             the rest of the traffic
 
 * ``w_f`` (fluid momentum + LES per cell-step), ``w_p`` (DEM + coupling per particle-step)
   and the serial pressure time: the serial benchmarks on this machine
   (``benchmarks/sediment_l1_frozen_bench.json``, ``benchmarks/sscp1_bench_developed_late_
-  df44938.json``: 2 threads, counted as 2 core-seconds per second); ``w_i`` (one CG
-  iteration per cell) from ``benchmarks/fluid_ranks/results.json`` (the sediment grid on 2
-  ranks: the pressure time over its iterations).
-* ``I(P)``, the distributed CG's iterations: ``a P^b`` fitted to the weak-scaling series
-  (``benchmarks/rank_scaling/results.json``, 2-8 ranks), scaled to the case by its 2-rank
-  count where one was measured (the sediment grid: 26.9).
-* Messages and bytes per iteration and per step: the weak-scaling series' counts per kind
-  (rank 0, one neighbour): 3 point-to-point messages per neighbour and iteration of 6.2
-  doubles per face cell, 3 reductions of one number and 2 of the coarse grid's sums; the
-  coarse grid (``parallel.pressure``: pieces of about 8 cells) factorised once per step
-  and solved twice per iteration on every rank, both timed here on a 7-point operator of
-  its shape; per step one ghost exchange per sub-step (80 bytes per ghost particle: the
-  block's particles within a cut-off of its faces), 16 field exchanges of 1.42 kB per face
-  cell per step and neighbour (the coupling's two-layer halos), 27 more reductions. The
-  dual grid adds reductions of its whole particle grid, 17 numbers per particle cell per
-  fluid step (deposits and restrictions).
+  df44938.json``: 2 threads, counted as 2 core-seconds per second).
+* The pressure, the distributed MG-PCG of ``parallel.pressure`` (``parallel.multigrid``):
+  its levels are planned here as the code plans them (``multigrid.plan_levels``) for the
+  blocks of each rank count: ``n_l`` the largest block's cells on block level ``l``,
+  ``N_G`` the gathered level's cells and ``n_G`` the cells of its serial cycle (that level
+  and the coarser ones, run on every rank). ``w_mg`` (core-seconds per cell of a cycle)
+  from the sediment grid on 2 ranks (``benchmarks/fluid_ranks_multigrid/results.json``:
+  rank 0's pressure time per iteration over the planned cells). ``I`` the serial
+  iterations (the cycle is the serial one with even splits): 4.0 measured in that
+  benchmark for the sediment grid; 7 for SSCP-I x 100, the serial MG-PCG on its grid with a
+  random fluid fraction in 0.4-1 to 1e-6, also with lines along y as the ranks run it.
+* Messages: a halo fill sends one message per split axis and side of ``8 A_l`` bytes
+  (``A_l`` the block's face cells on level ``l``), 11 fills per block level and cycle (4
+  per smoothing, twice, the residual, the restriction and the coarse correction's), one for
+  the operator per iteration; the gathered level's ``allgather`` brings ``8 N_G`` bytes to
+  every rank; 4 reductions of one number per iteration. Per step one ghost exchange per
+  sub-step (80 bytes per ghost particle: the block's particles within a cut-off of its
+  faces), 16 field exchanges of 1.42 kB per face cell per step and neighbour (the
+  coupling's two-layer halos), 27 more reductions (the weak-scaling series' counts,
+  ``benchmarks/rank_scaling``). The dual grid adds reductions of its whole particle grid,
+  17 numbers per particle cell per fluid step (deposits and restrictions).
 * The network (assumed, not measured here): latency alpha = 2 us, bandwidth beta = 10 GB/s
   per rank; a reduction of n bytes costs 2 alpha log2 P + 2 n / beta, a message
-  alpha + n / beta.
+  alpha + n / beta, an allgather of n bytes in all alpha log2 P + n / beta.
 
 The parallel efficiency is ``E(P) = T_serial / (P T(P))``, ``T_serial`` the serial core
 time per step with the serial pressure solve. Usage::
@@ -43,15 +48,14 @@ writes ``<output>/results.json`` and prints the table.
 import argparse
 import json
 import math
-import time
 from pathlib import Path
 
 import numpy as np
-from scipy import sparse
-from scipy.sparse import linalg as sparse_linalg
 
-from grainflow.parallel.decomposition import even_splits
-from grainflow.parallel.pressure import coarse_lines
+from grainflow.numerics.grids import StructuredGrid, Uniform, WallRefined, axis_faces
+from grainflow.parallel.decomposition import BlockDecomposition
+from grainflow.parallel.multigrid import GATHER_CELLS, DistributedMultigrid, plan_levels, \
+    serial_cycle_cells
 
 BENCH = Path(__file__).resolve().parent
 ALPHA, BETA = 2e-6, 1e10  # assumed interconnect: latency [s], bandwidth [B/s]
@@ -69,24 +73,46 @@ def serial_costs(path, dt_particle):
     return w_f, w_p, w_pressure
 
 
-def iteration_fit():
-    """``(a, b)`` of ``I(P) = a P^b`` fitted to the weak-scaling iterations (P >= 2)."""
-    rows = json.loads((BENCH / "rank_scaling" / "results.json").read_text())["rows"]
-    p = np.array([r["ranks"] for r in rows if r["ranks"] >= 2], float)
-    it = np.array([r["pressure_iterations"] for r in rows if r["ranks"] >= 2], float)
-    b, log_a = np.polyfit(np.log(p), np.log(it), 1)
-    return float(np.exp(log_a)), float(b)
+#: halo fills per block level and cycle (module docstring)
+FILLS_PER_LEVEL = 11
 
 
-def cg_iteration_cost():
-    """Core-seconds per cell and CG iteration on the ranks (the sediment grid, 2 ranks)."""
-    r = json.loads((BENCH / "fluid_ranks" / "results.json").read_text())
+def pressure_plan(case, split):
+    """``(cells per cycle on the largest block, seconds of halo messages per cycle, gathered
+    cells N_G)`` of the distributed multigrid on ``split = (px, pz)`` blocks."""
+    dims = (split[0], 1, split[1])
+    decomposition = BlockDecomposition(case["shape"], dims, case["periodic"])
+    line = DistributedMultigrid.line_axis_of(case["faces"], case["periodic"], decomposition)
+    levels, (faces_g, _) = plan_levels(case["faces"], case["periodic"], decomposition.splits,
+                                       line, GATHER_CELLS, 512)
+    cells, halo = 0, 0.0
+    for index, (_, splits, _) in enumerate(levels):
+        block = [max(np.diff(v)) for v in splits]
+        cells += int(math.prod(block))
+        for a in range(3):
+            if dims[a] > 1:
+                area = math.prod(block[b] for b in range(3) if b != a)
+                fills = FILLS_PER_LEVEL + (1 if index == 0 else 0)  # and the operator's
+                halo += fills * 2 * (ALPHA + 8 * area / BETA)
+    n_g = int(math.prod(f.size - 1 for f in faces_g))
+    cells += serial_cycle_cells(faces_g, DistributedMultigrid.line_axis_of(
+        case["faces"], case["periodic"]), 512)
+    return cells, halo, n_g
+
+
+def multigrid_cost(sediment_case):
+    """Core-seconds per cell of a cycle on the ranks (module docstring: the sediment grid
+    on 2 ranks, rank 0's pressure time per iteration less its modelled messages, over the
+    planned cells)."""
+    r = json.loads((BENCH / "fluid_ranks_multigrid" / "results.json").read_text())
+    cells, halo, n_g = pressure_plan(sediment_case, (2, 1))
     costs = []
     for entry in r["rounds"]:
         ranks = entry["ranks"]
-        cells = int(np.prod(r["summary"]["shape"])) / ranks["ranks"]
-        costs.append(ranks["split_seconds_per_step_rank0"]["pressure"]
-                     / ranks["pressure_iterations_mean"] / cells)
+        per_iteration = (ranks["split_seconds_per_step_rank0"]["pressure"]
+                         / ranks["pressure_iterations_mean"])
+        costs.append((per_iteration - halo - allgather(8 * n_g, 2)
+                      - 4 * reduction(8, 2)) / cells)
     return float(np.median(costs)), float(np.median(
         [e["ranks"]["pressure_iterations_mean"] for e in r["rounds"]]))
 
@@ -107,46 +133,17 @@ def blocks(shape, ranks):
     return None if best is None else best[1:]
 
 
-def coarse_shape(shape, ranks, split):
-    """The pressure preconditioner's coarse grid (``parallel.pressure._aggregates``) for
-    ``split = (px, pz)`` blocks of ``shape`` (y whole)."""
-    splits = [even_splits(n, parts) for n, parts in zip(shape, (split[0], 1, split[1]))]
-    return tuple(len(lines) - 1 for lines in coarse_lines(splits, ranks))
-
-
-_COARSE_TIMES = {}
-
-
-def coarse_times(shape):
-    """``(factor, solve)`` seconds of the sparse LU of a 7-point operator on ``shape``,
-    timed here (the coarse operator is factorised on every rank at each change of the
-    fluid fraction, and solved twice per iteration)."""
-    if shape not in _COARSE_TIMES:
-        def second_difference(m):
-            return sparse.diags([np.ones(m - 1), -2.0 * np.ones(m), np.ones(m - 1)],
-                                [-1, 0, 1])
-        eye = [sparse.identity(m) for m in shape]
-        a = (sparse.kron(sparse.kron(second_difference(shape[0]), eye[1]), eye[2])
-             + sparse.kron(sparse.kron(eye[0], second_difference(shape[1])), eye[2])
-             + sparse.kron(sparse.kron(eye[0], eye[1]), second_difference(shape[2]))).tocsc()
-        start = time.perf_counter()
-        lu = sparse_linalg.splu(a)
-        factor = time.perf_counter() - start
-        start = time.perf_counter()
-        for _ in range(5):
-            lu.solve(np.ones(a.shape[0]))
-        _COARSE_TIMES[shape] = (factor, (time.perf_counter() - start) / 5)
-    return _COARSE_TIMES[shape]
-
-
 def reduction(nbytes, ranks):
     return 2 * ALPHA * math.log2(max(ranks, 2)) + 2 * nbytes / BETA
 
 
-def step_time(case, ranks, fit, w_i, scale_iterations, held=False):
-    """Seconds per fluid step and rank on ``ranks`` (None where no blocks fit); ``held``:
-    the iterations held at their 2-rank count (what a coarse space that scales would
-    give)."""
+def allgather(nbytes, ranks):
+    """An allgather that brings ``nbytes`` in all to every rank."""
+    return ALPHA * math.log2(max(ranks, 2)) + nbytes / BETA
+
+
+def step_time(case, ranks, w_mg):
+    """Seconds per fluid step and rank on ``ranks`` (None where no blocks fit)."""
     shape, n_c, n_p, s = case["shape"], case["cells"], case["particles"], case["substeps"]
     if ranks == 1:
         return (case["w_f"] * n_c + case["w_p"] * s * n_p + case["w_pressure"] * n_c), {}
@@ -157,13 +154,10 @@ def step_time(case, ranks, fit, w_i, scale_iterations, held=False):
     bx, bz = shape[0] / px, shape[2] / pz
     faces = [(px > 1, shape[1] * bz), (pz > 1, shape[1] * bx)]  # face cells per neighbour
     neighbours = [(2, area) for split_axis, area in faces if split_axis]
-    iterations = scale_iterations * fit[0] * (2 if held else ranks) ** fit[1]
-    halo = sum(n * 3 * (ALPHA + 6.2 * 8 * area / BETA) for n, area in neighbours)
-    coarse = coarse_shape(shape, ranks, split)
-    factor, solve = coarse_times(coarse)
-    n_coarse = int(np.prod(coarse))
-    pressure = factor + iterations * (w_i * n_c / ranks + halo + 3 * reduction(8, ranks)
-                                      + 2 * reduction(8 * n_coarse, ranks) + 2 * solve)
+    cells, halo, n_g = pressure_plan(case, split)
+    iterations = case["iterations"]
+    pressure = iterations * (w_mg * cells + halo + allgather(8 * n_g, ranks)
+                             + 4 * reduction(8, ranks))
     compute = (case["w_f"] * n_c + case["w_p"] * s * n_p) / ranks
     # the particles within a cut-off of a face: the block's share times cut-off / length
     lengths = [case["lengths"][0] / px, case["lengths"][2] / pz]
@@ -175,48 +169,56 @@ def step_time(case, ranks, fit, w_i, scale_iterations, held=False):
     other = ghost_time + fields + 27 * reduction(8, ranks) + dual
     total = compute + pressure + other
     return total, {"blocks": f"{px},1,{pz}", "iterations": iterations,
-                   "coarse_cells": n_coarse, "coarse_factor_seconds": factor,
+                   "pressure_cells_per_cycle": cells, "gathered_cells": n_g,
                    "compute": compute, "pressure": pressure, "traffic_other": other,
                    "dual_grid_reductions": dual}
+
+
+def sediment_faces():
+    """The sediment channel's grid at l = 1 (``grainflow bench fluid``'s)."""
+    grid = StructuredGrid(axis_faces(Uniform(0.0, 0.12, 120)),
+                          axis_faces(WallRefined(0.0, 0.04, 65, 2.0e-4, 20)),
+                          axis_faces(Uniform(0.0, 0.06, 60)))
+    return grid.faces
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--output", default="benchmarks/cost_model")
     args = parser.parse_args()
-    fit = iteration_fit()
-    w_i, two_rank_iterations = cg_iteration_cost()
     sediment = serial_costs(BENCH / "sediment_l1_frozen_bench.json", 0.00053 / 33)
     sscp1 = serial_costs(BENCH / "sscp1_bench_developed_late_df44938.json", 0.0002 / 10)
+    x100 = (186, 464, 28)
     cases = {
         # the full sediment channel, l = 1 (the case's 33 sub-steps)
         "sediment-l1": {"shape": (120, 65, 60), "cells": 468000, "particles": 115728,
                         "substeps": 33, "lengths": (0.12, 0.04, 0.06),
+                        "faces": sediment_faces(), "periodic": (True, False, True),
                         "cutoff": 2 * 5e-4 + 1e-4, "particle_grid": 80 * 27 * 40,
-                        "w_f": sediment[0], "w_p": sediment[1], "w_pressure": sediment[2],
-                        "iteration_scale": two_rank_iterations / (fit[0] * 2 ** fit[1])},
+                        "w_f": sediment[0], "w_p": sediment[1], "w_pressure": sediment[2]},
         # SSCP-I x 100 (4.64 x per axis: 186 x 464 x 28 cells, 9.3 M beads, single grid)
-        "sscp1-x100": {"shape": (186, 464, 28), "cells": 186 * 464 * 28,
+        "sscp1-x100": {"shape": x100, "cells": math.prod(x100),
                        "particles": 9294800, "substeps": 10,
                        "lengths": (0.23 * 4.64, 1.22 * 4.64, 0.076 * 4.64),
+                       "faces": tuple(np.linspace(0.0, length * 4.64, n + 1) for length, n
+                                      in zip((0.23, 1.22, 0.076), x100)),
+                       "periodic": (False, False, False), "iterations": 7.0,
                        "cutoff": 2 * 1.628e-3 + 5e-4, "particle_grid": 0,
-                       "w_f": sscp1[0], "w_p": sscp1[1], "w_pressure": sscp1[2],
-                       "iteration_scale": 1.0},
+                       "w_f": sscp1[0], "w_p": sscp1[1], "w_pressure": sscp1[2]},
     }
+    w_mg, two_rank_iterations = multigrid_cost(cases["sediment-l1"])
+    cases["sediment-l1"]["iterations"] = two_rank_iterations
     out = {"assumptions": {"alpha_s": ALPHA, "beta_bytes_per_s": BETA,
-                           "iterations_fit": {"a": fit[0], "b": fit[1]},
-                           "cg_core_seconds_per_cell_iteration": w_i},
+                           "multigrid_core_seconds_per_cell_cycle": w_mg,
+                           "iterations": {k: c["iterations"] for k, c in cases.items()}},
            "cases": {}}
     for name, case in cases.items():
-        serial, _ = step_time(case, 1, fit, w_i, case["iteration_scale"])
+        serial, _ = step_time(case, 1, w_mg)
         rows = []
         for ranks in (2, 8, 64, 512, 1024):
-            t, parts = step_time(case, ranks, fit, w_i, case["iteration_scale"])
-            held, _ = step_time(case, ranks, fit, w_i, case["iteration_scale"], held=True)
+            t, parts = step_time(case, ranks, w_mg)
             rows.append({"ranks": ranks, "seconds_per_step": t,
-                         "efficiency": None if t is None else serial / (ranks * t),
-                         "efficiency_iterations_held": None if held is None
-                         else serial / (ranks * held), **parts})
+                         "efficiency": None if t is None else serial / (ranks * t), **parts})
         out["cases"][name] = {"serial_core_seconds_per_step": serial, "rows": rows}
         print(f"{name}: serial {serial:.3g} core-s per fluid step")
         for r in rows:
@@ -224,10 +226,11 @@ def main():
                 print(f"  {r['ranks']:5d} ranks: no blocks of >= 2 cells with y whole")
                 continue
             print(f"  {r['ranks']:5d} ranks ({r['blocks']}): {r['seconds_per_step']:.3g} s per "
-                  f"step, efficiency {r['efficiency']:.2f} (iterations held at 2 ranks' "
-                  f"{r['efficiency_iterations_held']:.2f}); compute {r['compute']:.3g}, "
-                  f"pressure {r['pressure']:.3g} ({r['iterations']:.0f} iterations), other "
-                  f"traffic {r['traffic_other']:.3g} (dual grid {r['dual_grid_reductions']:.3g})")
+                  f"step, efficiency {r['efficiency']:.2f}; compute {r['compute']:.3g}, "
+                  f"pressure {r['pressure']:.3g} ({r['iterations']:.0f} iterations, "
+                  f"{r['pressure_cells_per_cycle']} cells per cycle, gathered "
+                  f"{r['gathered_cells']}), other traffic {r['traffic_other']:.3g} (dual grid "
+                  f"{r['dual_grid_reductions']:.3g})")
     path = Path(args.output)
     path.mkdir(parents=True, exist_ok=True)
     (path / "results.json").write_text(json.dumps(out, indent=2))

@@ -7,7 +7,10 @@ coarsest level) is run on the ranks' blocks level by level:
 
 - **Block levels.** Along a coarsened axis each block pairs its own cells from its first
   one (an odd block keeps a single cell at its end), so every merged pair lies in one block
-  and the coarsening is local. Where every split position is even these are the serial
+  and the coarsening is local. The axes coarsened are the serial rule's among those some
+  block can still pair along: once the blocks are one cell thick across the split axes, the
+  line axis (whole in every block) coarsens, where the serial code would go on merging
+  across the blocks. Where every split position is even these are the serial
   hierarchy's pairs and the cycle is the serial one; an odd split gives another hierarchy
   of the same kind (the serial code also leaves a single cell at the end of an odd axis).
   Each block level keeps its face transmissibilities on the ``n_a + 1`` faces of its block
@@ -51,7 +54,7 @@ from grainflow.numerics.compile import parallel_and_serial, runs_parallel
 from scipy import sparse
 
 from grainflow.numerics.poisson import _Level, _apply_along, _block_mean, _interpolation_1d, \
-    coarsen_levels, coarsened_axes, line_axis_choice, vcycle
+    coarse_faces, coarsen_levels, coarsened_axes, line_axis_choice, vcycle
 from grainflow.parallel.block_geometry import block_transmissibilities
 from grainflow.parallel.decomposition import BlockDecomposition
 from grainflow.parallel.halo import HaloExchange
@@ -215,6 +218,40 @@ def block_coarse_faces(faces, splits, coarsen):
         counts = [(hi - lo + 1) // 2 for lo, hi in zip(s[:-1], s[1:])]
         splits_c.append(tuple(int(v) for v in np.concatenate(([0], np.cumsum(counts)))))
     return tuple(faces_c), tuple(splits_c)
+
+
+def plan_levels(faces, periodic, splits, line_axis, gather_cells, coarse_cells):
+    """The hierarchy of the distributed cycle (module docstring): per block level its whole
+    face coordinates, split positions and coarsened axes, ending at the first level of at
+    most ``max(gather_cells, coarse_cells)`` cells or that no block can coarsen; returns
+    ``(levels, (faces, splits) of the gathered level)``."""
+    levels = []
+    faces, splits = tuple(faces), tuple(tuple(s) for s in splits)
+    while True:
+        shape = tuple(f.size - 1 for f in faces)
+        # the serial rule on the axes some block can still pair along (a block of one cell
+        # cannot): the line axis coarsens once no other such axis is left
+        coarsen = [n > 2 and max(np.diff(s)) > 1 for n, s in zip(shape, splits)]
+        if line_axis is not None and any(c for a, c in enumerate(coarsen) if a != line_axis):
+            coarsen[line_axis] = False
+        if math.prod(shape) <= max(gather_cells, coarse_cells) or not any(coarsen):
+            return levels, (faces, splits)
+        levels.append((faces, splits, coarsen))
+        faces, splits = block_coarse_faces(faces, splits, coarsen)
+
+
+def serial_cycle_cells(faces, line_axis, coarse_cells):
+    """Cells of every level of the serial hierarchy from a level of ``faces`` down (the
+    gathered level's cycle, run on every rank), as ``numerics.poisson.coarsen_levels``
+    coarsens."""
+    total = 0
+    while True:
+        shape = tuple(f.size - 1 for f in faces)
+        total += math.prod(shape)
+        coarsen = coarsened_axes(shape, line_axis)
+        if math.prod(shape) <= coarse_cells or not any(coarsen):
+            return total
+        faces, _ = coarse_faces(faces, coarsen)
 
 
 def ghost_columns(block, n, periodic):
@@ -433,32 +470,30 @@ class DistributedMultigrid:
     def set_face_eps(self, face_eps):
         """Build the hierarchy from the fine block's face coefficients (``n_a + 1`` faces per
         axis, the harmonic means of ``parallel.block_geometry.face_harmonic_means``)."""
-        faces, decomposition, eps = self.faces, self.decomposition, face_eps
-        rank = self.comm.rank
+        levels, (faces_g, splits_g) = plan_levels(self.faces, self.periodic,
+                                                  self.decomposition.splits, self.line_axis,
+                                                  self.gather_cells, self.coarse_cells)
+        dims, rank, eps = self.decomposition.dims, self.comm.rank, face_eps
+        blocks = [BlockDecomposition(tuple(f.size - 1 for f in faces), dims, self.periodic,
+                                     splits) for faces, splits, _ in levels]
+        gathered = BlockDecomposition(tuple(f.size - 1 for f in faces_g), dims, self.periodic,
+                                      splits_g)
         self.levels = []
         # the serial line axis on the block levels, every merged pair one of the serial
         # hierarchy's
         self.serial_hierarchy = self.line_axis == self.serial_line_axis
-        while True:
-            shape = tuple(f.size - 1 for f in faces)
-            coarsen = coarsened_axes(shape, self.line_axis)
-            coarsen = [c and max(np.diff(s)) > 1 for c, s in zip(coarsen,
-                                                                  decomposition.splits)]
-            if math.prod(shape) <= max(self.gather_cells, self.coarse_cells) \
-                    or not any(coarsen):
-                break
+        for index, ((faces, splits, coarsen), decomposition) in enumerate(zip(levels, blocks)):
             level = BlockLevel(faces, self.periodic, decomposition, self.comm, eps,
                                self.line_axis)
-            faces_c, splits_c = block_coarse_faces(faces, decomposition.splits, coarsen)
-            self.serial_hierarchy &= all(s % 2 == 0 for a in range(3) if coarsen[a]
-                                         for s in decomposition.splits[a][1:-1])
-            decomposition_c = BlockDecomposition(tuple(f.size - 1 for f in faces_c),
-                                                 decomposition.dims, self.periodic, splits_c)
-            level.set_transfers((decomposition_c.block(rank), faces_c), coarsen)
+            coarse = blocks[index + 1] if index + 1 < len(blocks) else gathered
+            coarse_faces_ = levels[index + 1][0] if index + 1 < len(levels) else faces_g
+            level.set_transfers((coarse.block(rank), coarse_faces_), coarsen)
+            self.serial_hierarchy &= coarsen == coarsened_axes(decomposition.shape,
+                                                               self.line_axis) \
+                and all(s % 2 == 0 for a in range(3) if coarsen[a] for s in splits[a][1:-1])
             eps = coarsen_block_face_eps(eps, level.widths, coarsen)
             self.levels.append(level)
-            faces, decomposition = faces_c, decomposition_c
-        self._gather_level(faces, decomposition, eps)
+        self._gather_level(faces_g, gathered, eps)
 
     def _gather_level(self, faces, decomposition, face_eps):
         """The serial hierarchy of the gathered level (module docstring) from the blocks'
