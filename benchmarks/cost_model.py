@@ -83,8 +83,8 @@ def pressure_plan(case, split):
     dims = (split[0], 1, split[1])
     decomposition = BlockDecomposition(case["shape"], dims, case["periodic"])
     line = DistributedMultigrid.line_axis_of(case["faces"], case["periodic"], decomposition)
-    levels, (faces_g, _) = plan_levels(case["faces"], case["periodic"], decomposition.splits,
-                                       line, GATHER_CELLS, 512)
+    levels, (faces_g, _) = plan_levels(case["faces"], decomposition.splits, line,
+                                       GATHER_CELLS, 512)
     cells, halo = 0, 0.0
     for index, (_, splits, _) in enumerate(levels):
         block = [max(np.diff(v)) for v in splits]

@@ -141,3 +141,34 @@ def test_distributed_multigrid_keeps_its_lines_whole():
         faces, periodic, BlockDecomposition((8, 10, 8), (2, 1, 1), periodic)) == 1
     assert DistributedMultigrid.line_axis_of(
         faces, periodic, BlockDecomposition((8, 10, 8), (1, 2, 1), periodic)) is None
+
+
+def test_multigrid_plan_pairs_within_blocks():
+    """``plan_levels`` on the sediment grid: with even splits each level is the serial
+    hierarchy's (``numerics.poisson.coarse_faces``); every block keeps at least one cell on
+    every level; the gathered level has at most 4096 cells also on thin blocks (8,1,8: 15 x
+    65 x 7.5 cells each)."""
+    from grainflow.numerics.grids import StructuredGrid, Uniform, WallRefined, axis_faces
+    from grainflow.numerics.poisson import coarse_faces, coarsened_axes
+    from grainflow.parallel.multigrid import plan_levels
+
+    faces = StructuredGrid(axis_faces(Uniform(0.0, 0.12, 120)),
+                           axis_faces(WallRefined(0.0, 0.04, 65, 2.0e-4, 20)),
+                           axis_faces(Uniform(0.0, 0.06, 60))).faces
+    periodic = (True, False, True)
+    line = DistributedMultigrid.line_axis_of(faces, periodic)
+    assert line == 1
+    for dims in ((2, 1, 1), (4, 1, 2), (8, 1, 8)):
+        decomposition = BlockDecomposition((120, 65, 60), dims, periodic)
+        levels, (faces_g, splits_g) = plan_levels(faces, decomposition.splits, line, 4096, 512)
+        serial = faces
+        even = True
+        for level_faces, splits, coarsen in levels:
+            assert all(min(np.diff(s)) >= 1 for s in splits)
+            if even:
+                assert all(np.array_equal(a, b) for a, b in zip(level_faces, serial))
+                even = all(s % 2 == 0 for a in range(3) if coarsen[a] for s in splits[a][1:-1])
+                serial = coarse_faces(serial, coarsened_axes(
+                    tuple(f.size - 1 for f in serial), line))[0]
+        assert np.prod([f.size - 1 for f in faces_g]) <= 4096
+        assert all(min(np.diff(s)) >= 1 for s in splits_g)

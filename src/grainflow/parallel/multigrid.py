@@ -49,10 +49,9 @@ import math
 
 import numpy as np
 from numba import njit, prange
-
-from grainflow.numerics.compile import parallel_and_serial, runs_parallel
 from scipy import sparse
 
+from grainflow.numerics.compile import parallel_and_serial, runs_parallel
 from grainflow.numerics.poisson import _Level, _apply_along, _block_mean, _interpolation_1d, \
     coarse_faces, coarsen_levels, coarsened_axes, line_axis_choice, vcycle
 from grainflow.parallel.block_geometry import block_transmissibilities
@@ -220,7 +219,7 @@ def block_coarse_faces(faces, splits, coarsen):
     return tuple(faces_c), tuple(splits_c)
 
 
-def plan_levels(faces, periodic, splits, line_axis, gather_cells, coarse_cells):
+def plan_levels(faces, splits, line_axis, gather_cells, coarse_cells):
     """The hierarchy of the distributed cycle (module docstring): per block level its whole
     face coordinates, split positions and coarsened axes, ending at the first level of at
     most ``max(gather_cells, coarse_cells)`` cells or that no block can coarsen; returns
@@ -470,9 +469,9 @@ class DistributedMultigrid:
     def set_face_eps(self, face_eps):
         """Build the hierarchy from the fine block's face coefficients (``n_a + 1`` faces per
         axis, the harmonic means of ``parallel.block_geometry.face_harmonic_means``)."""
-        levels, (faces_g, splits_g) = plan_levels(self.faces, self.periodic,
-                                                  self.decomposition.splits, self.line_axis,
-                                                  self.gather_cells, self.coarse_cells)
+        levels, (faces_g, splits_g) = plan_levels(self.faces, self.decomposition.splits,
+                                                  self.line_axis, self.gather_cells,
+                                                  self.coarse_cells)
         dims, rank, eps = self.decomposition.dims, self.comm.rank, face_eps
         blocks = [BlockDecomposition(tuple(f.size - 1 for f in faces), dims, self.periodic,
                                      splits) for faces, splits, _ in levels]
