@@ -236,3 +236,17 @@ def test_corners_off_the_grid_lines_are_snapped_with_a_warning():
                for w in info["warnings"])
     box = model.dem.walls[-1]
     assert box.upper == pytest.approx((0.025, 0.005, 0.01))  # the DEM sees the snapped box
+
+
+def test_solid_masks_that_cannot_be_refused_in_one_line():
+    """A mask of another shape, and a whole grid's mask with every cell solid, are refused
+    before any work; a block's cells may all be solid (its neighbours' cells are fluid)."""
+    grid = StructuredGrid(X_FACES, Y_FACES, Z_FACES)
+    periodic = (True, False, True)
+    with pytest.raises(ValueError, match="mask has shape"):
+        BlockedCells(grid, np.zeros((2, 2, 2), bool), periodic)
+    solid = np.ones(grid.shape, bool)
+    with pytest.raises(ValueError, match="every cell of the grid is blocked"):
+        BlockedCells(grid, solid, periodic)
+    layer = np.zeros((1,) + tuple(grid.shape[1:]), bool)
+    assert BlockedCells(grid, solid, periodic, neighbours={(0, 0): layer}).fluid_volume == 0.0

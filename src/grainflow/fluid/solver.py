@@ -135,7 +135,7 @@ from grainflow.fluid import kernels
 from grainflow.fluid.les import BlockDynamicSmagorinsky, DynamicSmagorinsky, NoModel, \
     Smagorinsky, Vreman, make_les_model
 from grainflow.fluid.projection import Projection, pressure_conditions, velocity_conditions
-from grainflow.numerics.blocked import BlockedCells
+from grainflow.numerics.blocked import BlockedCells, check_solid_mask
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSlip, Inflow, \
     Neumann, Outflow, Periodic, _face_array, fill_halo
 from grainflow.numerics.fields import Field
@@ -404,12 +404,7 @@ class FlowSolver:
         wrapped ones across a split periodic axis)."""
         if self.block is None:
             return BlockedCells(self.grid, mask, self.periodic)
-        if mask.shape != tuple(self.whole_grid.shape):
-            raise ValueError(f"blocked-cell mask has shape {mask.shape}, the grid has "
-                             f"{tuple(self.whole_grid.shape)} cells")
-        if mask.all():
-            raise ValueError("every cell of the grid is blocked by solids: at least one "
-                             "fluid cell must remain")
+        check_solid_mask(mask, self.whole_grid.shape)
         neighbours = {}
         for axis, side in self.block.interfaces:
             lo, hi = self.block.block[axis]

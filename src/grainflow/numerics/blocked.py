@@ -116,6 +116,17 @@ class WallLinks:
     inv_wall_distance: np.ndarray
 
 
+def check_solid_mask(mask, shape, whole=True):
+    """Refuse a solid mask that does not have the grid's ``shape``, or, for the ``whole``
+    grid's mask, that blocks every cell (one line each)."""
+    if mask.shape != tuple(shape):
+        raise ValueError(f"blocked-cell mask has shape {mask.shape}, the grid has "
+                         f"{tuple(shape)} cells")
+    if whole and mask.all():
+        raise ValueError("every cell of the grid is blocked by solids: at least one fluid "
+                         "cell must remain")
+
+
 class BlockedCells:
     """Geometry of the blocked cells of one grid (module docstring).
 
@@ -148,14 +159,10 @@ class BlockedCells:
 
     def __init__(self, grid, mask, periodic, neighbours=None):
         mask = np.asarray(mask, dtype=bool)
-        if mask.shape != tuple(grid.shape):
-            raise ValueError(f"blocked-cell mask has shape {mask.shape}, the grid has "
-                             f"{tuple(grid.shape)} cells")
+        # a block's cells may all be solid; the whole grid's may not
+        check_solid_mask(mask, grid.shape, whole=neighbours is None)
         self.neighbours = {key: np.asarray(layer, dtype=bool)
                            for key, layer in (neighbours or {}).items()}
-        if neighbours is None and mask.all():
-            raise ValueError("every cell of the grid is blocked by solids: at least one "
-                             "fluid cell must remain")
         self.grid = grid
         self.mask = mask
         self.open = ~mask
