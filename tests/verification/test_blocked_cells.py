@@ -238,7 +238,7 @@ def test_corners_off_the_grid_lines_are_snapped_with_a_warning():
     assert box.upper == pytest.approx((0.025, 0.005, 0.01))  # the DEM sees the snapped box
 
 
-def test_solid_masks_that_cannot_be_refused_in_one_line():
+def test_bad_solid_masks_are_refused_in_one_line():
     """A mask of another shape, and a whole grid's mask with every cell solid, are refused
     before any work; a block's cells may all be solid (its neighbours' cells are fluid)."""
     grid = StructuredGrid(X_FACES, Y_FACES, Z_FACES)
