@@ -46,6 +46,7 @@ import os
 
 import numba
 import numpy as np
+from numba import njit
 
 from grainflow.dem.model import DEMModel
 from grainflow.dem.particles import Particles
@@ -100,31 +101,51 @@ def pair_records(model, owned_count):
     return np.stack([ident[rows[keep]], ident[partner[keep]]], axis=1), springs[keep]
 
 
+@njit(cache=True)
+def _match_springs(code, values, ident, neighbors, count, base, parity, history):
+    """``history[i, e]``: the spring of the listed pair (row i, entry e) found in the sorted
+    pair codes ``code`` (``first * base + second`` of the two idents, rows ``values``) as
+    ``(ident[i], partner)``, else, or where that spring is all zero, as ``(partner,
+    ident[i])`` times ``parity``; left zero where neither is found. The leftmost of equal
+    codes is taken (``np.searchsorted``)."""
+    m = code.size
+    depth = values.shape[1]
+    for i in range(count.size):
+        a = ident[i]
+        for e in range(count[i]):
+            b = ident[neighbors[i, e]]
+            k = np.searchsorted(code, a * base + b)
+            empty = True
+            if k < m and code[k] == a * base + b:
+                for d in range(depth):
+                    history[i, e, d] = values[k, d]
+                    if values[k, d] != 0.0:
+                        empty = False
+            if empty:
+                k = np.searchsorted(code, b * base + a)
+                if k < m and code[k] == b * base + a:
+                    for d in range(depth):
+                        history[i, e, d] = values[k, d] * parity[d]
+
+
 def set_pair_springs(model, records, parity):
     """Give every listed pair of ``model`` its spring from ``records`` (``pair_records``;
     a pair listed the other way round gets the spring times the state ``parity``); pairs
     not found start at zero (new contacts, or pairs of two ghosts, whose forces are
-    unused)."""
+    unused). The matching by the two idents is ``_match_springs``."""
     keys, springs = records
     lists = model.neighbor_list
     width = lists.neighbors.shape[1]
     history = np.zeros((model.particles.count, width, 3))
     if keys.shape[0] and model.particles.count:  # (a rank may hold no particle at all)
         base = int(max(keys.max(), model.particles.ident.max())) + 1
-        code = keys[:, 0] * base + keys[:, 1]
+        code = keys[:, 0].astype(np.int64) * base + keys[:, 1]
         order = np.argsort(code, kind="stable")
-        code, values = code[order], springs[order]
-        rows, entry = _list_entries(lists)
-        ident = model.particles.ident
-        a, b = ident[rows], ident[lists.neighbors[rows, entry]]
-        for first, second, sign in ((a, b, None), (b, a, parity)):
-            want = first * base + second
-            at = np.clip(np.searchsorted(code, want), 0, code.size - 1)
-            found = code[at] == want
-            value = values[at[found]] if sign is None else values[at[found]] * sign
-            hit_rows, hit_entries = rows[found], entry[found]
-            empty = ~np.any(history[hit_rows, hit_entries] != 0.0, axis=1)
-            history[hit_rows[empty], hit_entries[empty]] = value[empty]
+        _match_springs(np.ascontiguousarray(code[order]),
+                       np.ascontiguousarray(springs[order], np.float64),
+                       np.ascontiguousarray(model.particles.ident, np.int64),
+                       lists.neighbors, lists.neighbor_count, base,
+                       np.asarray(parity, np.float64), history)
     lists.rows.load(lists.neighbors, lists.neighbor_count, history, model.parallel)
 
 
