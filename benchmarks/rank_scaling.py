@@ -14,6 +14,8 @@ ranks are oversubscribed: the wall times and MPI seconds then measure the sharin
 cores, not the code; the message counts, volumes and iterations do not depend on it. Usage::
 
     python benchmarks/rank_scaling.py --max-ranks 8 --output benchmarks/rank_scaling
+    python benchmarks/rank_scaling.py --max-ranks 8 --set fluid.pressure_method=mgpcg \
+        --output benchmarks/rank_scaling/mgpcg
 
 writes ``<output>/results.json`` and a table ``<output>/results.md``.
 """
@@ -42,14 +44,14 @@ def overrides(copies):
             f"particles.insert.0.region_upper=[{width:.6g}, 0.2, 0.0163]"]
 
 
-def bench(ranks, steps, warmup):
+def bench(ranks, steps, warmup, extra=()):
     mpiexec = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or "mpiexec"
     with tempfile.TemporaryDirectory() as scratch:
         out = Path(scratch) / "bench.json"
         command = [sys.executable, "-m", "grainflow.cli", "bench", "sscp1", "--case",
                    "bubbling-bed", "--steps", str(steps), "--warmup", str(warmup),
                    "--json", str(out)]
-        for item in overrides(ranks):
+        for item in [*overrides(ranks), *extra]:
             command += ["--set", item]
         if ranks > 1:
             command = [mpiexec, "-n", str(ranks), *command, "--decomposition", f"{ranks},1,1"]
@@ -82,10 +84,13 @@ def main():
     parser.add_argument("--steps", type=int, default=5)
     parser.add_argument("--warmup", type=int, default=2)
     parser.add_argument("--output", default="benchmarks/rank_scaling")
+    parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                        help="more case settings, e.g. fluid.pressure_model=A (a variable "
+                             "coefficient: the MG-PCG instead of the gathered direct solve)")
     args = parser.parse_args()
     rows, commands = [], {}
     for ranks in range(1, args.max_ranks + 1):
-        result, commands[ranks] = bench(ranks, args.steps, args.warmup)
+        result, commands[ranks] = bench(ranks, args.steps, args.warmup, args.set)
         rows.append(row(ranks, result))
         r = rows[-1]
         print(f"{ranks} ranks: {r['messages_per_step_rank_max']:.0f} messages, "
