@@ -4,8 +4,8 @@
 1. A stretched grid with a variable fluid fraction: periodic x and z (channel) with and
    without blocked cells (a rib), no periodic axis, every axis periodic with the rib; the
    multigrid's gathered level at its default size and from 8 cells (every level the blocks
-   can coarsen a block level), and the Schwarz preconditioner. Each solver and the serial MG-PCG solve to a relative
-   residual of 1e-11. Where the distributed multigrid has the serial hierarchy (even
+   can coarsen a block level), and the Schwarz preconditioner. Each solver and the serial
+   MG-PCG solve to a relative residual of 1e-11. Where the distributed multigrid has the serial hierarchy (even
    splits), the solutions agree within 1.1e-15 of max|phi| (measured, 1-4 ranks): bound
    1e-14. Otherwise (the Schwarz preconditioner; block-wise pairs at an odd split; another
    line axis where the split cuts the serial one) they differ by the solve error of each,
