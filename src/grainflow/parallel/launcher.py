@@ -11,8 +11,9 @@ sediment grid's pressure solve, 5 MG-PCG iterations): 0.63-1.0 s per solve unbou
 0.19-0.33 s bound (``mpiexec -bind-to core``) in alternated runs. So each rank left on
 every core pins itself to its own cores, unless the launcher bound it already or
 ``GRAINFLOW_PIN=0``. The pinning must come before MPI starts (before mpi4py's ``MPI`` is
-imported): pinned afterwards, the same runs stayed at 0.94-1.0 s (MPICH had started a
-thread of its own on every core by then)."""
+imported): pinned afterwards, the same runs stayed at 0.94-1.0 s (the unbound process
+ran one thread more than a bound one, most likely MPI's own, started before the pinning
+and left on every core)."""
 
 from __future__ import annotations
 
