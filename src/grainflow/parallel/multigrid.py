@@ -306,7 +306,6 @@ class BlockLevel:
         self.halo = HaloExchange(decomposition, comm, 1)
         self.block, self.shape = self.halo.block, self.halo.block_shape
         self.widths = [np.diff(f[lo:hi + 1]) for f, (lo, hi) in zip(faces, self.block)]
-        self.face_eps = face_eps
         self.t = block_transmissibilities(face_eps, faces, periodic, self.block)
         self.parity = sum(lo for lo, _ in self.block) % 2
         parallel = runs_parallel("pressure", int(np.prod(self.shape)))
