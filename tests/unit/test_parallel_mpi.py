@@ -82,6 +82,17 @@ def test_decomposed_flow_solver_matches_serial(ranks):
     assert int(out.split("ok")[-1].split()[0]) > 0
 
 
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_ribbed_channel_on_ranks_matches_one_process(ranks):
+    """The ribbed-channel LES (``validation.ribbed_channel``) on ranks: 40 steps of the
+    channel of 4 cells per rib height through the run loop, checkpointed half way and
+    continued on the ranks and on one process; velocity, mid-span sums and time step
+    within 5e-7 of the serial model's, relative (``tests/mpi/check_ribbed_channel.py``:
+    measured 3.9e-15 on 2 ranks, 5.2e-8 on 3 by the pressure tolerance)."""
+    out = run_ranks(ranks, "check_ribbed_channel.py")
+    assert int(out.split("ok")[-1].split()[0]) == 3
+
+
 @pytest.mark.parametrize("ranks", [1, 2, 3, 4])
 def test_block_mapper_matches_serial(ranks):
     """The vertex deposition of each rank's particles on its block (owned particles up to

@@ -42,16 +42,15 @@ rebuild).
 from __future__ import annotations
 
 import math
-import os
 
-import numba
 import numpy as np
 from numba import njit
 
 from grainflow.dem.model import DEMModel
 from grainflow.dem.particles import Particles
 from grainflow.errors import InstabilityError
-from grainflow.parallel.communicator import SerialCommunicator, global_max, global_sum
+from grainflow.parallel.communicator import SerialCommunicator, agreed_flags, global_max, \
+    global_sum, run_environment
 from grainflow.parallel.decomposition import BlockDecomposition, automatic_dims, imbalance
 
 FIELDS = Particles.FIELDS
@@ -584,19 +583,14 @@ class DistributedDEM:
         return self.particle_count, "particle-steps"
 
     def run_environment(self):
-        """What versions.json records of the decomposed run: ``ranks``, ``mpi_library``,
-        ``threads_per_rank``, ``decomposition`` (blocks per axis) and ``cores_of_rank_0``
-        (the cores rank 0 may run on: its own when pinned, ``parallel.launcher.pin_rank``)."""
-        cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
-        return {"ranks": self.comm.size, "mpi_library": self.comm.library,
-                "threads_per_rank": numba.get_num_threads(),
-                "decomposition": self.decomposition.describe(), "cores_of_rank_0": cores}
+        """What versions.json records of the decomposed run
+        (``parallel.communicator.run_environment``)."""
+        return run_environment(self.comm, self.decomposition)
 
     def agree(self, flags):
-        """The element-wise largest of ``flags`` (ints) over the ranks: the run loop's
-        decisions (a checkpoint by the wall clock, a signal, a wall limit) taken together,
-        so that every rank makes the same collective calls."""
-        return tuple(int(v) for v in global_max(self.comm, np.asarray(flags, np.int64)))
+        """``flags`` (ints) as every rank takes them (``parallel.communicator
+        .agreed_flags``)."""
+        return agreed_flags(self.comm, flags)
 
     def snapshot_arrays(self):
         """Every particle's fields by ident on the root rank, None elsewhere

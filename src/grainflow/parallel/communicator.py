@@ -8,6 +8,7 @@ source)``: ``dest`` / ``source`` are ranks or ``None`` (no partner on that side)
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
@@ -223,6 +224,26 @@ def global_max(comm, value):
 def global_min(comm, value):
     """Smallest ``value`` over all ranks (element by element for arrays)."""
     return comm.allreduce(value, "min")
+
+
+def agreed_flags(comm, flags):
+    """The element-wise largest of ``flags`` (ints) over the ranks: a run loop's decisions
+    (a checkpoint by the wall clock, a signal, a wall limit) taken together, so that every
+    rank makes the same collective calls."""
+    return tuple(int(v) for v in global_max(comm, np.asarray(flags, np.int64)))
+
+
+def run_environment(comm, decomposition):
+    """What versions.json records of a run on the ranks of ``comm``: ``ranks``,
+    ``mpi_library``, ``threads_per_rank``, ``decomposition`` (blocks per axis, a
+    ``parallel.decomposition.BlockDecomposition``) and ``cores_of_rank_0`` (the cores rank
+    0 may run on: its own when pinned, ``parallel.launcher.pin_rank``)."""
+    import numba
+
+    cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
+    return {"ranks": comm.size, "mpi_library": comm.library,
+            "threads_per_rank": numba.get_num_threads(),
+            "decomposition": decomposition.describe(), "cores_of_rank_0": cores}
 
 
 class RankExit:

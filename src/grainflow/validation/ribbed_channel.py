@@ -30,6 +30,12 @@ Long runs: ``python -m grainflow.validation.ribbed_channel --run-dir runs/rc8
 command; SIGTERM / SIGINT write a checkpoint and stop); then
 ``--export validation/ribbed-channel/records/rc8.npz``; ``grainflow validate ribbed-channel``
 re-derives every figure and number from the committed records.
+
+On ranks: ``mpiexec -n N python -m grainflow.validation.ribbed_channel ...`` (the ``[mpi]``
+extra) splits the grid into N blocks along x and y, the span axis z whole; each rank is
+pinned to cores of its own and runs cores / N threads (``parallel.launcher``). The
+checkpoint is the whole domain's, so a run continues on any rank count or on one process
+(``tests/mpi/check_ribbed_channel.py``).
 """
 
 from __future__ import annotations
@@ -50,6 +56,7 @@ from grainflow.numerics.blocked import box_mask
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Periodic
 from grainflow.numerics.grids import StructuredGrid
 from grainflow.numerics.operators import reattachment_distance
+from grainflow.parallel.communicator import agreed_flags, run_environment
 from grainflow.simulation.simulation import RunOutput, RunSettings, RunStopped, RunTime, \
     Simulation
 from grainflow.validation import write_json
@@ -83,8 +90,10 @@ class RibbedChannelConfig:
         return BULK * HEIGHT / REYNOLDS
 
 
-def make_flow(cfg):
-    """The FlowSolver with the rib as blocked cells."""
+def make_flow(cfg, comm=None):
+    """The FlowSolver with the rib as blocked cells; with ``comm`` of more than one rank,
+    this rank's block of it (``FlowSolver.on_ranks``, the span axis z held whole: the
+    mid-span statistics square the mean of its two central layers)."""
     n = cfg.cells_per_rib
     lower = (X_RANGE[0], 0.0, 0.0)
     upper = (X_RANGE[1], HEIGHT, SPAN)
@@ -93,10 +102,17 @@ def make_flow(cfg):
     if moved:
         raise ValueError(f"cells_per_rib = {n}: the rib is not on grid lines ({moved[0]})")
     bc = BoundaryConditions.from_axes(Periodic(), Dirichlet(0.0), Dirichlet(0.0))
-    return FlowSolver(grid, boundary_conditions=bc, kinematic_viscosity=cfg.viscosity,
-                      les=None if cfg.les == "none" else cfg.les,
-                      target_bulk_velocity=BULK, blocked=mask,
-                      pressure_tolerance=cfg.pressure_tolerance)
+    options = dict(boundary_conditions=bc, kinematic_viscosity=cfg.viscosity,
+                   les=None if cfg.les == "none" else cfg.les, target_bulk_velocity=BULK,
+                   blocked=mask, pressure_tolerance=cfg.pressure_tolerance)
+    if comm is None or comm.size == 1:
+        return FlowSolver(grid, **options)
+    flow = FlowSolver.on_ranks(grid, comm, prefer_whole=(2,), **options)
+    if flow.block.decomposition.dims[2] != 1:
+        raise ValueError(f"{comm.size} ranks: the blocks "
+                         f"{flow.block.decomposition.describe()} split the span axis z; "
+                         f"the mid-span statistics need it whole (fewer ranks)")
+    return flow
 
 
 class RibbedChannelModel:
@@ -109,19 +125,31 @@ class RibbedChannelModel:
     1.2). ``state_dict`` carries the solver state, the sums and ``dt``, so a restart
     continues bit for bit.
 
+    On ranks (``comm`` of more than one rank, ``mpiexec -n N python -m
+    grainflow.validation.ribbed_channel ...``) every rank steps its block of the grid and
+    sums its part of the mid-span plane; ``state_dict`` gathers the whole domain's state on
+    the root rank (None elsewhere), and ``load_state_dict`` takes it on every rank, so a
+    checkpoint of any rank count (or of one process) continues on any other.
+
     Parameters
     ----------
     cfg : RibbedChannelConfig
     initial : bool
-        Set the initial velocity (U_b plus seeded perturbations of 30 %) and step; False for
-        a model whose state comes from a checkpoint (``load_state_dict``).
+        Set the initial velocity (U_b plus seeded perturbations of 30 %, drawn for the whole
+        grid on every rank) and step; False for a model whose state comes from a checkpoint
+        (``load_state_dict``).
+    comm : communicator, optional
+        The ranks (``parallel.communicator.world()``); None or one rank: one process.
 
     Attributes
     ----------
     flow : grainflow.fluid.solver.FlowSolver
+    block : grainflow.parallel.blocks.GridBlock or None
+        This rank's block (None on one process).
     sums : dict
         ``"u"``: the time integral of the mid-span velocity, shape (3, nx, ny) [m];
-        ``"uu"``: that of its streamwise square [m^2/s].
+        ``"uu"``: that of its streamwise square [m^2/s]; on ranks, this block's cells of
+        those.
     stats_time : float
         The time the sums cover [s].
     dt : float
@@ -131,20 +159,22 @@ class RibbedChannelModel:
     COLUMNS = ("step", "time", "dt", "bulk_velocity", "driving_force", "cfl")
     variable_dt = True
 
-    def __init__(self, cfg, initial=True):
+    def __init__(self, cfg, initial=True, comm=None):
         self.cfg = cfg
-        self.flow = make_flow(cfg)
-        nx, ny, nz = self.flow.grid.shape
+        self.flow = make_flow(cfg, comm)
+        self.block = self.flow.block
+        nx, ny, nz = self.flow.grid.shape  # this block's cells (z whole)
         self.mid = slice(nz // 2 - 1, nz // 2 + 1)
         self.sums = {"u": np.zeros((3, nx, ny)), "uu": np.zeros((nx, ny))}
         self.stats_time = 0.0
         self.dt = None
+        self._last_row = None  # the last diagnostics (for the progress line)
         if initial:
             rng = np.random.default_rng(cfg.seed)
-            u0 = np.zeros((3,) + tuple(self.flow.grid.shape))
+            u0 = np.zeros((3,) + tuple(self.flow.whole_grid.shape))
             u0[0] = BULK
             u0 += 0.3 * BULK * rng.uniform(-1.0, 1.0, u0.shape)
-            self.flow.set_velocity(u0)
+            self.flow.set_velocity(u0 if self.block is None else self.block.cells(u0))
             self.dt = CFL * float(np.min(self.flow.grid.widths[0])) / (3.0 * BULK)
 
     @property
@@ -187,28 +217,79 @@ class RibbedChannelModel:
         """A row of timeseries.csv: step, time [s], dt [s], U_b [m/s], the driving force
         -dp/dx [m/s^2] and the CFL number of ``dt``."""
         flow = self.flow
-        return {"step": flow.steps, "time": flow.time, "dt": self.dt,
-                "bulk_velocity": flow.bulk_velocity(0),
-                "driving_force": float(flow.driving_force[0]), "cfl": flow.cfl(self.dt)}
+        self._last_row = {"step": flow.steps, "time": flow.time, "dt": self.dt,
+                          "bulk_velocity": flow.bulk_velocity(0),
+                          "driving_force": float(flow.driving_force[0]),
+                          "cfl": flow.cfl(self.dt)}
+        return dict(self._last_row)
 
     def state_dict(self):
         """The checkpoint's arrays: ``config`` (JSON), ``sum_u``, ``sum_uu``,
-        ``stats_time``, ``dt`` and ``fluid_*`` (the solver state)."""
-        state = {f"fluid_{k}": v for k, v in self.flow.state().items()}
-        state.update(config=np.array(json.dumps(asdict(self.cfg))), sum_u=self.sums["u"],
-                     sum_uu=self.sums["uu"], stats_time=np.array(self.stats_time),
+        ``stats_time``, ``dt`` and ``fluid_*`` (the solver state); on ranks the whole
+        domain's, on the root rank (None elsewhere; collective)."""
+        fluid = self.flow.state()
+        sums = self.whole_sums()
+        if fluid is None:
+            return None
+        state = {f"fluid_{k}": v for k, v in fluid.items()}
+        state.update(config=np.array(json.dumps(asdict(self.cfg))), sum_u=sums["u"],
+                     sum_uu=sums["uu"], stats_time=np.array(self.stats_time),
                      dt=np.array(self.dt))
         return state
 
+    def whole_sums(self):
+        """A copy of ``sums`` of the whole mid-span plane (on ranks gathered on the root
+        rank, None elsewhere; collective)."""
+        if self.block is None:
+            return {k: v.copy() for k, v in self.sums.items()}
+        pieces = self.block.comm.gather((self.block.block, self.sums), root=0)
+        if pieces is None:
+            return None
+        nx, ny, _ = self.flow.whole_grid.shape
+        whole = {"u": np.zeros((3, nx, ny)), "uu": np.zeros((nx, ny))}
+        for ((x0, x1), (y0, y1), _), sums in pieces:
+            whole["u"][:, x0:x1, y0:y1] = sums["u"]
+            whole["uu"][x0:x1, y0:y1] = sums["uu"]
+        return whole
+
     def load_state_dict(self, state):
-        """Restore a ``state_dict`` (of a model of the same configuration)."""
+        """Restore a ``state_dict`` (of a model of the same configuration, written on any
+        rank count); on ranks every rank takes its block's part."""
         self.flow.load_state({k[6:]: state[k] for k in state if k.startswith("fluid_")})
-        self.sums = {"u": np.array(state["sum_u"]), "uu": np.array(state["sum_uu"])}
+        sums = {"u": np.array(state["sum_u"]), "uu": np.array(state["sum_uu"])}
+        if self.block is not None:
+            (x0, x1), (y0, y1), _ = self.block.block
+            sums = {"u": sums["u"][:, x0:x1, y0:y1].copy(),
+                    "uu": sums["uu"][x0:x1, y0:y1].copy()}
+        self.sums = sums
         self.stats_time, self.dt = float(state["stats_time"]), float(state["dt"])
+
+    # ---------------------------------------------------------------- on ranks
+    @property
+    def comm(self):
+        """The ranks' communicator, None on one process."""
+        return None if self.block is None else self.block.comm
+
+    @property
+    def is_root(self):
+        """Whether this rank writes the run folder (always on one process)."""
+        return self.block is None or self.block.is_root
+
+    def agree(self, flags):
+        """``flags`` as every rank takes them (``parallel.communicator.agreed_flags``)."""
+        if self.block is None:
+            return tuple(int(f) for f in flags)
+        return agreed_flags(self.block.comm, flags)
+
+    def run_environment(self):
+        """versions.json's entries of a run on ranks (empty on one process)."""
+        if self.block is None:
+            return {}
+        return run_environment(self.block.comm, self.block.decomposition)
 
     def work_per_step(self):
         """``(cells, "cell-steps")``: the progress rate in cell-steps per second."""
-        return int(np.prod(self.flow.grid.shape)), "cell-steps"
+        return int(np.prod(self.flow.whole_grid.shape)), "cell-steps"
 
     @property
     def timers(self):
@@ -216,10 +297,13 @@ class RibbedChannelModel:
         return dict(self.flow.timings)
 
     def progress_text(self):
-        """The figures for a progress line."""
-        flow = self.flow
-        return (f"dt {self.dt:.3e} s  U_b {flow.bulk_velocity(0):.4f} m/s  "
-                f"-dp/dx {flow.driving_force[0]:.4f} m/s^2")
+        """The figures for a progress line: ``dt`` and those of the last time-series row
+        (on ranks the root rank alone prints, so nothing here may be collective)."""
+        row = self._last_row
+        if row is None:
+            return f"dt {self.dt:.3e} s"
+        return (f"dt {self.dt:.3e} s  U_b {row['bulk_velocity']:.4f} m/s  "
+                f"-dp/dx {row['driving_force']:.4f} m/s^2")
 
     def summary_line(self, summary, output):
         """The line at the end of a run."""
@@ -253,15 +337,16 @@ class RibbedChannelRun:
     With a checkpoint in ``run_dir`` the run continues from it; its configuration must be
     ``cfg`` but for the end time (else SystemExit). Only reading it (``export``) leaves the
     folder as it is: the Simulation, which writes there, is made at the first ``run`` or
-    ``save``.
+    ``save``. With ``comm`` of more than one rank the model runs on the ranks
+    (``RibbedChannelModel``); the root rank writes the folder.
     """
 
-    def __init__(self, run_dir, cfg):
+    def __init__(self, run_dir, cfg, comm=None):
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.cfg = cfg
         self.resumed = self.checkpoint.exists()
-        self.model = RibbedChannelModel(cfg, initial=not self.resumed)
+        self.model = RibbedChannelModel(cfg, initial=not self.resumed, comm=comm)
         if self.resumed:
             with np.load(self.checkpoint) as data:
                 saved = json.loads(str(data["config"]))
@@ -310,12 +395,16 @@ class RibbedChannelRun:
         return summary["completed"]
 
     def export(self, path):
-        """The reduced record (mid-span means, grid centres, window) as a compressed npz."""
+        """The reduced record (mid-span means, grid centres, window) as a compressed npz
+        (on ranks collective, written by the root rank)."""
         if self.stats_time <= 0.0:
             raise SystemExit("no statistics yet (t < stats_start)")
-        mean = self.sums["u"] / self.stats_time
-        rms = np.sqrt(np.maximum(self.sums["uu"] / self.stats_time - mean[0] ** 2, 0.0))
-        g = self.flow.grid
+        sums = self.model.whole_sums()
+        if sums is None:
+            return
+        mean = sums["u"] / self.stats_time
+        rms = np.sqrt(np.maximum(sums["uu"] / self.stats_time - mean[0] ** 2, 0.0))
+        g = self.flow.whole_grid
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         np.savez_compressed(path, x=g.centers[0], y=g.centers[1], U=mean[0], V=mean[1],
                             urms=rms, config=json.dumps(asdict(self.cfg)),
@@ -469,9 +558,11 @@ def main(argv=None):
     args = p.parse_args(argv)
     cfg = RibbedChannelConfig(cells_per_rib=args.cells_per_rib, les=args.les,
                               end_time=args.end_time, stats_start=args.stats_start)
-    run_ = RibbedChannelRun(args.run_dir, cfg)
+    run_ = RibbedChannelRun(args.run_dir, cfg, comm=_ranks())
     if args.export:
         run_.export(args.export)
+        if not run_.model.is_root:
+            return 0
         with np.load(args.export) as data:
             print(json.dumps(compare({k: data[k] for k in data.files}), indent=1))
         return 0
@@ -481,6 +572,23 @@ def main(argv=None):
         print(f"ribbed channel: {exc}", file=sys.stderr, flush=True)
         return exc.exit_code
     return 0
+
+
+def _ranks():
+    """The communicator of a run under ``mpiexec -n N`` (N > 1), each rank pinned to cores
+    of its own before MPI starts and running cores / N threads unless NUMBA_NUM_THREADS
+    says otherwise (``parallel.launcher``); None for one process."""
+    from grainflow.parallel.launcher import launched_size, pin_rank, threads_per_rank
+
+    if launched_size() <= 1:
+        return None
+    pin_rank()
+    import numba
+
+    from grainflow.parallel.communicator import world
+
+    numba.set_num_threads(min(numba.config.NUMBA_NUM_THREADS, threads_per_rank()))
+    return world()
 
 
 if __name__ == "__main__":  # pragma: no cover
