@@ -457,6 +457,15 @@ def _dense_along(mats, u):
     return np.ascontiguousarray(u @ mats[2].T)
 
 
+def parity_colouring(shape, periodic, axes=(0, 1, 2)):
+    """Whether colouring the cells by the parity of their index sum along ``axes`` gives
+    neighbours of another colour across every face: it fails only across the wrap of a
+    periodic axis of odd count (other than 1), whose first and last cells share a colour.
+    Then the Gauss-Seidel colours are not independent, and the smoothers fall back on damped
+    Jacobi sweeps."""
+    return all(not periodic[a] or shape[a] % 2 == 0 or shape[a] == 1 for a in axes)
+
+
 class _Level:
     """One multigrid level: geometry, transmissibilities, transfers to the next coarser."""
 
@@ -471,8 +480,7 @@ class _Level:
         self.residual_kernel = _residual_ser if serial else _residual_par
         self.rbgs_kernel = _rbgs_ser if serial else _rbgs_par
         self.jacobi_kernel = _jacobi_ser if serial else _jacobi_par
-        self.red_black = all(not p or n % 2 == 0 or n == 1
-                             for p, n in zip(periodic, self.shape))
+        self.red_black = parity_colouring(self.shape, periodic)
         self.prolong = None
         self.restrict = None
         self.pinv = None
@@ -491,8 +499,7 @@ class _Level:
             self.line_cp, self.line_inv_den = np.empty(shape), np.empty(shape)
             (_line_factor_ser if serial else _line_factor_par)(*self.line_t, self.line_cp,
                                                                self.line_inv_den)
-            self.line_zebra = all(not periodic[a] or self.shape[a] % 2 == 0
-                                  or self.shape[a] == 1 for a in plane)
+            self.line_zebra = parity_colouring(self.shape, periodic, plane)
 
     def residual(self, phi, b):
         r = np.empty_like(phi)

@@ -53,7 +53,7 @@ from scipy import sparse
 
 from grainflow.numerics.compile import parallel_and_serial, runs_parallel
 from grainflow.numerics.poisson import _Level, _apply_along, _block_mean, _interpolation_1d, \
-    coarse_faces, coarsen_levels, coarsened_axes, line_axis_choice, vcycle
+    coarse_faces, coarsen_levels, coarsened_axes, line_axis_choice, parity_colouring, vcycle
 from grainflow.parallel.block_geometry import block_transmissibilities
 from grainflow.parallel.decomposition import BlockDecomposition
 from grainflow.parallel.halo import HaloExchange
@@ -313,8 +313,7 @@ class BlockLevel:
         self._jacobi = _jacobi_par if parallel else _jacobi_ser
         self._line_gs = _line_gs_par if parallel else _line_gs_ser
         self._residual = _residual_par if parallel else _residual_ser
-        self.red_black = all(not p or n % 2 == 0 or n == 1
-                             for p, n in zip(periodic, self.whole_shape))
+        self.red_black = parity_colouring(self.whole_shape, periodic)
         self.prolong = self.restrict = None
         if line_axis is not None:
             perm = {0: (1, 0, 2), 1: (0, 1, 2), 2: (0, 2, 1)}[line_axis]
@@ -327,8 +326,7 @@ class BlockLevel:
             (_line_factor_par if parallel else _line_factor_ser)(
                 *self.line_t, self.line_cp, self.line_inv_den)
             self.line_parity = (self.block[plane[0]][0] + self.block[plane[1]][0]) % 2
-            self.line_zebra = all(not periodic[a] or self.whole_shape[a] % 2 == 0
-                                  or self.whole_shape[a] == 1 for a in plane)
+            self.line_zebra = parity_colouring(self.whole_shape, periodic, plane)
 
     # ------------------------------------------------------------------ fields
     def padded(self):
@@ -382,26 +380,34 @@ class BlockLevel:
         return _apply_along(self.prolong, coarse_padded)
 
     # ------------------------------------------------------------------ smoothing
-    def smooth(self, phi, b, sweeps, reverse):
+    def smooth(self, phi, b, sweeps, reverse, zero=False):
         """``sweeps`` Gauss-Seidel sweeps (or damped Jacobi, as ``numerics.poisson._Level``)
-        on ``phi`` (with ghosts), the colours in reverse order when ``reverse``."""
+        on ``phi`` (with ghosts), the colours in reverse order when ``reverse``. ``zero``:
+        ``phi`` is zero, ghosts included (``padded()``), so its first halo fill is left out;
+        the sweeps are the same."""
+        fills = iter([not zero])
         if self.line_axis is not None:
-            return self._line_smooth(phi, b, sweeps, reverse)
+            return self._line_smooth(phi, b, sweeps, reverse, fills)
         if self.red_black:
             order = (1, 0) if reverse else (0, 1)
             for _ in range(sweeps):
                 for color in order:
-                    self.fill(phi)
+                    self._fill_unless_skipped(phi, fills)
                     self._rbgs(phi, b, *self.t, color, self.parity)
             return phi
         out = self.padded()
         for _ in range(sweeps):
-            self.fill(phi)
+            self._fill_unless_skipped(phi, fills)
             self._jacobi(phi, b, *self.t, 0.8, out)
             phi, out = out, phi
         return phi
 
-    def _line_smooth(self, phi, b, sweeps, reverse):
+    def _fill_unless_skipped(self, phi, fills):
+        """Fill the ghosts of ``phi`` unless the next of ``fills`` (then True) says no."""
+        if next(fills, True):
+            self.fill(phi)
+
+    def _line_smooth(self, phi, b, sweeps, reverse, fills):
         perm = self.line_perm
         bp = b.transpose(perm)
         args = (*self.line_t, self.line_cp, self.line_inv_den)
@@ -409,13 +415,13 @@ class BlockLevel:
             order = (1, 0) if reverse else (0, 1)
             for _ in range(sweeps):
                 for color in order:
-                    self.fill(phi)
+                    self._fill_unless_skipped(phi, fills)
                     pp = phi.transpose(perm)
                     self._line_gs(pp, pp, bp, *args, color, self.line_parity)
             return phi
         out = self.padded()
         for _ in range(sweeps):
-            self.fill(phi)
+            self._fill_unless_skipped(phi, fills)
             self._line_gs(phi.transpose(perm), out.transpose(perm), bp, *args, -1,
                           self.line_parity)
             inner, new = self.interior(phi), self.interior(out)
@@ -533,7 +539,7 @@ class DistributedMultigrid:
     def _cycle(self, index, b):
         """The cycle from block level ``index``: returns the level's field with ghosts."""
         level = self.levels[index]
-        phi = level.smooth(level.padded(), b, self.sweeps, reverse=False)
+        phi = level.smooth(level.padded(), b, self.sweeps, reverse=False, zero=True)
         coarse_b = level.restrict_residual(level.residual(phi, b))
         if index + 1 < len(self.levels):
             coarse = self.levels[index + 1].fill(self._cycle(index + 1, coarse_b))
