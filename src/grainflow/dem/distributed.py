@@ -79,73 +79,100 @@ def _concatenate(pieces, template):
     return {k: np.ascontiguousarray(np.concatenate([p[k] for p in pieces])) for k in template}
 
 
-def _list_entries(lists):
-    """(row, entry) of every listed pair of a ``NeighborList``."""
-    count = lists.neighbor_count
-    rows = np.repeat(np.arange(count.size), count)
-    entry = np.arange(rows.size) - np.repeat(np.cumsum(count) - count, count)
-    return rows, entry
+@njit(cache=True)
+def _pair_records(row_start, neighbors, history, ident, owned_count, keys, springs):
+    """Fill ``keys`` / ``springs`` with the packed pairs (``numerics.neighbors.PackedRows``)
+    that have a particle among the first ``owned_count`` rows and a stored state other than
+    zero, row after row; returns their count (with ``keys`` of size 0: only the count)."""
+    found = 0
+    fill = keys.shape[0] > 0
+    depth = history.shape[1]
+    for i in range(row_start.size - 1):
+        for k in range(row_start[i], row_start[i + 1]):
+            j = neighbors[k]
+            if i >= owned_count and j >= owned_count:
+                continue
+            stored = False
+            for d in range(depth):
+                if history[k, d] != 0.0:
+                    stored = True
+            if not stored:
+                continue
+            if fill:
+                keys[found, 0], keys[found, 1] = ident[i], ident[j]
+                for d in range(depth):
+                    springs[found, d] = history[k, d]
+            found += 1
+    return found
 
 
 def pair_records(model, owned_count):
     """``(keys, springs)`` of the listed pairs of ``model`` with a particle among its first
-    ``owned_count`` rows: ``keys`` (M, 2) the two idents, the first that of the row the pair
-    is listed in, ``springs`` (M, 3) its contact state [m] as listed."""
-    lists = model.neighbor_list
-    rows, entry = _list_entries(lists)
-    partner = lists.neighbors[rows, entry]
-    springs = lists.history[rows, entry]
-    ident = model.particles.ident
-    keep = (rows < owned_count) | (partner < owned_count)
-    return np.stack([ident[rows[keep]], ident[partner[keep]]], axis=1), springs[keep]
+    ``owned_count`` rows and a contact state other than zero: ``keys`` (M, 2) the two
+    idents, the first that of the row the pair is listed in, ``springs`` (M, 3) its contact
+    state [m] as listed. A pair left out is one whose state is zero, which is what
+    ``set_pair_springs`` gives a pair it does not find."""
+    rows = model.neighbor_list.rows
+    ident = np.ascontiguousarray(model.particles.ident, np.int64)
+    args = (rows.row_start, rows.neighbors, rows.history, ident, int(owned_count))
+    count = _pair_records(*args, np.zeros((0, 2), np.int64), np.zeros((0, 3)))
+    keys, springs = np.zeros((count, 2), np.int64), np.zeros((count, 3))
+    _pair_records(*args, keys, springs)
+    return keys, springs
 
 
 @njit(cache=True)
-def _match_springs(code, values, ident, neighbors, count, base, parity, history):
-    """``history[i, e]``: the spring of the listed pair (row i, entry e) found in the sorted
-    pair codes ``code`` (``first * base + second`` of the two idents, rows ``values``) as
-    ``(ident[i], partner)``, else, or where that spring is all zero, as ``(partner,
-    ident[i])`` times ``parity``; left zero where neither is found. The leftmost of equal
-    codes is taken (``np.searchsorted``)."""
-    m = code.size
+def _match_springs(first_start, second, values, ident, row_start, neighbors, parity, history):
+    """``history[k]``: the spring of the packed pair k (in row i, ``row_start[i] <= k <
+    row_start[i + 1]``, partner ``neighbors[k]``) found among the records as ``(ident[i],
+    partner)``, else, or where that spring is all zero, as ``(partner, ident[i])`` times
+    ``parity``; left as it is (zero) where neither is found. The records
+    are sorted by their two idents: those whose first ident is ``a`` are the rows
+    ``first_start[a]:first_start[a + 1]`` of ``second`` (their partners' idents) and
+    ``values``; of equal pairs the first is taken."""
     depth = values.shape[1]
-    for i in range(count.size):
+    for i in range(row_start.size - 1):
         a = ident[i]
-        for e in range(count[i]):
-            b = ident[neighbors[i, e]]
-            k = np.searchsorted(code, a * base + b)
+        for e in range(row_start[i], row_start[i + 1]):
+            b = ident[neighbors[e]]
             empty = True
-            if k < m and code[k] == a * base + b:
-                for d in range(depth):
-                    history[i, e, d] = values[k, d]
-                    if values[k, d] != 0.0:
-                        empty = False
-            if empty:
-                k = np.searchsorted(code, b * base + a)
-                if k < m and code[k] == b * base + a:
+            for k in range(first_start[a], first_start[a + 1]):
+                if second[k] == b:
                     for d in range(depth):
-                        history[i, e, d] = values[k, d] * parity[d]
+                        history[e, d] = values[k, d]
+                        if values[k, d] != 0.0:
+                            empty = False
+                    break
+            if empty:
+                for k in range(first_start[b], first_start[b + 1]):
+                    if second[k] == a:
+                        for d in range(depth):
+                            history[e, d] = values[k, d] * parity[d]
+                        break
 
 
 def set_pair_springs(model, records, parity):
     """Give every listed pair of ``model`` its spring from ``records`` (``pair_records``;
     a pair listed the other way round gets the spring times the state ``parity``); pairs
     not found start at zero (new contacts, or pairs of two ghosts, whose forces are
-    unused). The matching by the two idents is ``_match_springs``."""
+    unused). The matching by the two idents is ``_match_springs``, into the packed rows
+    (``numerics.neighbors.PackedRows``) of the model's list; the skipped-test thresholds
+    are zeroed (every pair tested at the next evaluation)."""
     keys, springs = records
-    lists = model.neighbor_list
-    width = lists.neighbors.shape[1]
-    history = np.zeros((model.particles.count, width, 3))
+    rows = model.neighbor_list.rows
+    entries = rows.entries
+    rows.history[:entries] = 0.0
+    rows.retest[:entries] = 0.0
     if keys.shape[0] and model.particles.count:  # (a rank may hold no particle at all)
-        base = int(max(keys.max(), model.particles.ident.max())) + 1
-        code = keys[:, 0].astype(np.int64) * base + keys[:, 1]
-        order = np.argsort(code, kind="stable")
-        _match_springs(np.ascontiguousarray(code[order]),
-                       np.ascontiguousarray(springs[order], np.float64),
-                       np.ascontiguousarray(model.particles.ident, np.int64),
-                       lists.neighbors, lists.neighbor_count, base,
-                       np.asarray(parity, np.float64), history)
-    lists.rows.load(lists.neighbors, lists.neighbor_count, history, model.parallel)
+        ident = np.ascontiguousarray(model.particles.ident, np.int64)
+        base = int(max(keys.max(), ident.max())) + 1
+        order = np.argsort(keys[:, 0].astype(np.int64) * base + keys[:, 1], kind="stable")
+        first = keys[order, 0]
+        first_start = np.searchsorted(first, np.arange(base + 1)).astype(np.int64)
+        _match_springs(first_start, np.ascontiguousarray(keys[order, 1], np.int64),
+                       np.ascontiguousarray(springs[order], np.float64), ident,
+                       rows.row_start, rows.neighbors, np.asarray(parity, np.float64),
+                       rows.history)
 
 
 class DistributedDEM:
@@ -369,8 +396,13 @@ class DistributedDEM:
         rows = _concatenate([owned, ghosts], owned)
         particles = Particles(**{k: rows[k] for k in FIELDS})
         previous = self.local
+        # the step evaluates the forces next, and the predecessor's row width fits the bed
+        # (one list build; the same list and bits)
         self.local = DEMModel(particles, lower=self.local_lower, upper=self.local_upper,
-                              periodic=self.local_periodic, **self.options)
+                              periodic=self.local_periodic, **self.options,
+                              row_width=None if previous is None
+                              else previous.neighbors.shape[1],
+                              evaluate=previous is None)
         if previous is not None:
             self.local.step_count, self.local.time = previous.step_count, previous.time
             self.local.time_origin = previous.time_origin

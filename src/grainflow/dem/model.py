@@ -58,8 +58,8 @@ from grainflow.dem.collisions import COLLISION_MODELS, HardSphereCollisions, mak
 from grainflow.dem.contact_state import ContactState
 from grainflow.dem.forces import CONTACT_WORK, balanced_chunk_bounds
 from grainflow.dem.interactions import with_rigid_walls
-from grainflow.dem.neighbor_list import NeighborList, _bad_kind, _max_displacement, \
-    _max_displacement_serial
+from grainflow.dem.neighbor_list import INITIAL_WIDTH, NeighborList, _bad_kind, \
+    _max_displacement, _max_displacement_serial
 from grainflow.dem.walls import expand_walls, expanded_rigidity
 from grainflow.errors import InstabilityError
 from grainflow.numerics.compile import runs_parallel
@@ -127,6 +127,15 @@ class DEMModel:
         dashpot and the time-step checks keep alpha(e)). False (default): the law's force as
         it is, slightly tensile at the end of a damped contact, which alpha(e) is
         calibrated for.
+    row_width : int, optional
+        The neighbour-list builder's first row width [entries] (default
+        ``neighbor_list.INITIAL_WIDTH``): a model built anew for the same bed (the ranks'
+        blocks at each rebuild, ``dem.distributed``) passes its predecessor's
+        ``neighbors.shape[1]``, so that its first build fits (one build instead of two).
+    evaluate : bool
+        Evaluate the contacts of the start state (the first kick's forces), default True;
+        False leaves the forces zero, for a caller that sets them or evaluates before the
+        first kick (``dem.distributed``; the list and the pair states are the same).
     """
 
     def __init__(self, particles, pair_table, walls, lower, upper, periodic, gravity, dt,
@@ -134,7 +143,8 @@ class DEMModel:
                  integrator="velocity_verlet", skin=None, sort_every=20,
                  max_overlap_fraction=0.1, fastmath=False, collision_model="soft_sphere",
                  hard_sphere=None, skip_contact_tests=True, skin_min=None,
-                 skin_lookahead=0.0, clip_normal_force=False):
+                 skin_lookahead=0.0, clip_normal_force=False, *, row_width=None,
+                 evaluate=True):
         #: the constructor's arguments but the particles and the box: a model of the same
         #: physics for another particle set or box is ``DEMModel(particles, lower=...,
         #: upper=..., periodic=..., **build_options)`` (the blocks of ``dem.distributed``)
@@ -183,7 +193,7 @@ class DEMModel:
         self.neighbor_list = NeighborList(
             n, self.lower, self.upper, self.period, self.inv_period, skin,
             skin if skin_min is None else skin_min, skin_lookahead, sort_every, parity,
-            self.parallel)
+            self.parallel, INITIAL_WIDTH if row_width is None else row_width)
         self.max_overlap_fraction = float(max_overlap_fraction)
         self.escape_margin = 2.0 * (float(particles.radius.max()) if n else 0.0)
         self.time = 0.0
@@ -209,7 +219,8 @@ class DEMModel:
             max(np.abs(self.lower).max(), np.abs(self.upper).max()))
         self.timers = {"neighbors": 0.0, "forces": 0.0, "integration": 0.0}
         self._rebuild(sort=False, fit_width=True)
-        self.collisions.evaluate(self)
+        if evaluate:
+            self.collisions.evaluate(self)
 
     # ------------------------------------------------------------------ the parts' names
     # the names outside code reads on the model, delegated to the part that owns them

@@ -92,6 +92,9 @@ class NeighborList:
         (``physics.contact.TANGENTIAL_STATE_PARITY``).
     parallel : bool
         Threaded transfer and unpacking of the pair state.
+    width : int
+        The builder's first row width [entries] (default ``INITIAL_WIDTH``); a build that
+        needs more, or (``fit_width``) more than 8 fewer, builds again at the width needed.
 
     Attributes
     ----------
@@ -112,7 +115,7 @@ class NeighborList:
     """
 
     def __init__(self, count, lower, upper, period, inv_period, skin, skin_min,
-                 skin_lookahead, sort_every, state_parity, parallel):
+                 skin_lookahead, sort_every, state_parity, parallel, width=INITIAL_WIDTH):
         self.skin = float(skin)
         self.skin_min = float(skin_min)
         self.skin_lookahead = float(skin_lookahead)
@@ -133,7 +136,7 @@ class NeighborList:
         self.work = None
         self.rows = nb.PackedRows(count, STATE_DEPTH)
         self._spare_rows = nb.PackedRows(count, STATE_DEPTH)
-        self._allocate_rows(count, INITIAL_WIDTH)
+        self._allocate_rows(count, int(width))
 
     # ------------------------------------------------------------------ pair state
     @property
