@@ -91,12 +91,15 @@ def launcher():
     return str(beside) if beside.is_file() else shutil.which("mpiexec")
 
 
-def run_grainflow_ranks(ranks, threads, workdir):
+def run_grainflow_ranks(ranks, threads, workdir, source=None):
     """``mpiexec -n ranks grainflow bench dem --size 100k`` at ``threads // ranks`` threads per
-    rank (at least one)."""
+    rank (at least one); ``source``: run the package in this source folder instead of the
+    installed one."""
     out = Path(workdir) / "grainflow_ranks.json"
     per_rank = max(1, threads // ranks)
     env = dict(os.environ, NUMBA_NUM_THREADS=str(per_rank))
+    if source is not None:
+        env["PYTHONPATH"] = str(Path(source).resolve())
     subprocess.run([launcher(), "-n", str(ranks), "grainflow", "bench", "dem", "--size",
                     "100k", "--json", str(out)], check=True, env=env, stdout=subprocess.DEVNULL)
     result = json.loads(out.read_text())[0]
