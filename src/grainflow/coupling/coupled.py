@@ -96,6 +96,7 @@ from grainflow.numerics.grids import cell_plane_mean
 from grainflow.numerics.operators import conservative_filter
 from grainflow.numerics.time_stability import CFL_LIMIT, CFL_TARGET, fluid_cycles, \
     split_substeps
+from grainflow.parallel.blocks import RanksOfBlock
 from grainflow.physics.dense_drag import dense_drag_law, law_number
 from grainflow.registry import choices
 
@@ -135,7 +136,7 @@ def default_particle_cell_size(radius, parcel_factor=1.0):
     return 3.0 * 2.0 * float(np.mean(radius)) / float(parcel_factor)
 
 
-class CoupledModel:
+class CoupledModel(RanksOfBlock):
     """A coupled CFD-DEM system.
 
     Parameters
@@ -528,16 +529,6 @@ class CoupledModel:
         return self.dem.particles
 
     @property
-    def comm(self):
-        """The ranks' communicator, None on one process."""
-        return None if self.block is None else self.block.comm
-
-    @property
-    def is_root(self):
-        """Whether this rank writes the run folder (always on one process)."""
-        return self.block is None or self.block.is_root
-
-    @property
     def particle_count(self):
         """Particles of the whole model (every rank's)."""
         return self.dem.particles.count if self.block is None else self.dem.particle_count
@@ -545,19 +536,6 @@ class CoupledModel:
     def work_per_step(self):
         """``(particles x sub-steps, "particle-steps")``: the progress rate's unit."""
         return self.particle_count * self.substeps, "particle-steps"
-
-    def agree(self, flags):
-        """``flags`` (ints) as every rank takes them, the element-wise largest over the
-        ranks (``DistributedDEM.agree``; themselves on one process)."""
-        if self.block is None:
-            return tuple(int(f) for f in flags)
-        return self.dem.agree(flags)
-
-    def run_environment(self):
-        """What versions.json records of a run on ranks (``DistributedDEM
-        .run_environment``: ranks, MPI library, threads per rank, blocks); empty on one
-        process."""
-        return {} if self.block is None else self.dem.run_environment()
 
     def snapshot_arrays(self):
         """Every particle's fields ordered by ident (collective on ranks: on the root

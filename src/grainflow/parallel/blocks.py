@@ -34,8 +34,8 @@ import numpy as np
 from grainflow.numerics.boundaries import fill_halo
 from grainflow.numerics.fields import Field
 from grainflow.numerics.grids import StructuredGrid
-from grainflow.parallel.communicator import SerialCommunicator, global_max, global_min, \
-    global_sum
+from grainflow.parallel.communicator import SerialCommunicator, agreed_flags, global_max, \
+    global_min, global_sum, run_environment
 from grainflow.parallel.decomposition import BlockDecomposition, automatic_dims
 from grainflow.parallel.halo import HaloExchange
 from grainflow.parallel.block_geometry import block_axis_geometry, face_harmonic_means
@@ -359,3 +359,33 @@ class GridBlock:
         whole = self.exchange.gather(flat, root=root)
         return None if whole is None else whole.reshape(lead + whole.shape[1:])
 
+
+class RanksOfBlock:
+    """The run loop's face on ranks (``simulation.Simulation``, "on ranks") for a model
+    whose ranks are those of its grid block ``self.block`` (a ``GridBlock``; None on one
+    process): ``comm``, ``is_root``, ``agree(flags)`` and ``run_environment()``."""
+
+    @property
+    def comm(self):
+        """The ranks' communicator, None on one process."""
+        return None if self.block is None else self.block.comm
+
+    @property
+    def is_root(self):
+        """Whether this rank writes the run folder (always on one process)."""
+        return self.block is None or self.block.is_root
+
+    def agree(self, flags):
+        """``flags`` (ints) as every rank takes them (``parallel.communicator
+        .agreed_flags``; themselves on one process)."""
+        if self.block is None:
+            return tuple(int(f) for f in flags)
+        return agreed_flags(self.block.comm, flags)
+
+    def run_environment(self):
+        """What versions.json records of a run on ranks (``parallel.communicator
+        .run_environment``: ranks, MPI library, threads per rank, blocks); empty on one
+        process."""
+        if self.block is None:
+            return {}
+        return run_environment(self.block.comm, self.block.decomposition)

@@ -56,7 +56,7 @@ from grainflow.numerics.blocked import box_mask
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Periodic
 from grainflow.numerics.grids import StructuredGrid
 from grainflow.numerics.operators import reattachment_distance
-from grainflow.parallel.communicator import agreed_flags, run_environment
+from grainflow.parallel.blocks import RanksOfBlock
 from grainflow.simulation.simulation import RunOutput, RunSettings, RunStopped, RunTime, \
     Simulation
 from grainflow.validation import write_json
@@ -115,7 +115,7 @@ def make_flow(cfg, comm=None):
     return flow
 
 
-class RibbedChannelModel:
+class RibbedChannelModel(RanksOfBlock):
     """The ribbed channel as a model of the run loop (``simulation.Simulation``): the
     FlowSolver and the mid-span statistics.
 
@@ -263,29 +263,6 @@ class RibbedChannelModel:
                     "uu": sums["uu"][x0:x1, y0:y1].copy()}
         self.sums = sums
         self.stats_time, self.dt = float(state["stats_time"]), float(state["dt"])
-
-    # ---------------------------------------------------------------- on ranks
-    @property
-    def comm(self):
-        """The ranks' communicator, None on one process."""
-        return None if self.block is None else self.block.comm
-
-    @property
-    def is_root(self):
-        """Whether this rank writes the run folder (always on one process)."""
-        return self.block is None or self.block.is_root
-
-    def agree(self, flags):
-        """``flags`` as every rank takes them (``parallel.communicator.agreed_flags``)."""
-        if self.block is None:
-            return tuple(int(f) for f in flags)
-        return agreed_flags(self.block.comm, flags)
-
-    def run_environment(self):
-        """versions.json's entries of a run on ranks (empty on one process)."""
-        if self.block is None:
-            return {}
-        return run_environment(self.block.comm, self.block.decomposition)
 
     def work_per_step(self):
         """``(cells, "cell-steps")``: the progress rate in cell-steps per second."""
