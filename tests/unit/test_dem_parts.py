@@ -216,3 +216,70 @@ def test_escaped_particle_stops_the_run():
                    lower=(-0.002,) * 3, upper=(0.002,) * 3)
     with pytest.raises(InstabilityError, match="left the domain"):
         m.run(10)
+
+
+def test_model_without_first_evaluation_and_with_a_row_width_hint():
+    """``DEMModel(evaluate=False)`` leaves the forces zero and the list as it is; after its
+    own evaluation the forces and pair states are those of the default model, bit for bit.
+    A first row width too narrow (4) or wide (64) for the bed builds the same packed pairs
+    as the default width (the builder builds again at the width needed)."""
+    rng = np.random.default_rng(6)
+    pos = lattice(216, 0.78e-3, 6)
+    options = dict(radius=0.4e-3, velocity=rng.normal(0.0, 0.5, (216, 3)), dt=1e-6,
+                   skin=5e-5, tangential="A")
+    reference = make_model(pos, **options)
+    assert np.any(reference.contacts.force != 0.0)
+    for width in (4, 64):
+        m = make_model(pos, evaluate=False, row_width=width, **options)
+        assert not np.any(m.contacts.force)
+        np.testing.assert_array_equal(m._rows.row_start, reference._rows.row_start)
+        entries = reference._rows.entries
+        np.testing.assert_array_equal(m._rows.neighbors[:entries],
+                                      reference._rows.neighbors[:entries])
+        m._compute_forces()
+        np.testing.assert_array_equal(m.contacts.force, reference.contacts.force)
+        np.testing.assert_array_equal(m.contacts.torque, reference.contacts.torque)
+        np.testing.assert_array_equal(m._rows.history[:entries],
+                                      reference._rows.history[:entries])
+
+
+def test_pair_records_carry_every_stored_spring_to_a_new_model():
+    """``dem.distributed.pair_records`` of a running bed and ``set_pair_springs`` into a
+    model built anew of the same particles mirrored through the origin and in reversed
+    order (so that many pairs are listed the other way round) give every pair its spring:
+    the state times the parity where the pair turned, zero where none was stored."""
+    from grainflow.dem.distributed import pair_records, set_pair_springs
+
+    rng = np.random.default_rng(7)
+    pos = lattice(216, 0.78e-3, 7)
+    m = make_model(pos, radius=0.4e-3, velocity=rng.normal(0.0, 0.5, (216, 3)), dt=1e-6,
+                   skin=5e-5, tangential="A", sort_every=0)
+    m.run(20)  # some contacts ended: pairs with and without a stored state
+    keys, springs = pair_records(m, m.particles.count)
+    assert len(keys) > 100 and np.all(np.any(springs != 0.0, axis=1))
+    assert len(keys) < m._rows.entries
+    stored = {(int(a), int(b)): s for (a, b), s in zip(keys, springs)}
+    p = m.particles
+    order = np.arange(p.count)[::-1]
+    twin_particles = Particles(**{k: np.ascontiguousarray(v[order])
+                                  for k, v in p.arrays().items()})
+    twin_particles.position *= -1.0  # the cells' order reversed
+    twin = model_module.DEMModel(twin_particles, **{**m.build_options, "walls": m.walls},
+                                 lower=m.lower, upper=m.upper, periodic=m.periodic)
+    parity = m.neighbor_list.state_parity
+    set_pair_springs(twin, (keys, springs), parity)
+    rows = twin._rows
+    ident = twin.particles.ident
+    turned = zero = 0
+    for i in range(twin.particles.count):
+        for e in range(rows.row_start[i], rows.row_start[i + 1]):
+            a, b = int(ident[i]), int(ident[rows.neighbors[e]])
+            if (a, b) in stored:
+                expected = stored[(a, b)]
+            elif (b, a) in stored:
+                expected, turned = stored[(b, a)] * parity, turned + 1
+            else:
+                expected = np.zeros(3)
+            np.testing.assert_array_equal(rows.history[e], expected)
+            zero += not np.any(expected)
+    assert turned > 10 and zero > 10
