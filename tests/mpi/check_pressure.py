@@ -13,7 +13,10 @@
 2. A wall-clustered channel (line relaxation along y) with a deeper hierarchy, gathered from
    16 cells: the same two bounds.
 3. The channel with a constant coefficient: the gathered direct solve, the serial solver's
-   bits exactly.
+   bits exactly; and, with the gathered solve turned off (a grid too large for it), the
+   slab FFT solve (``parallel.fft_pressure``) on the blocks that split x or z alone,
+   within 1.0e-15 of max|phi| of the serial FFT solution (bound ``SLAB_BOUND``), the multigrid
+   on the others.
 
 Prints "ok <cases> iterations <min>-<max> errors <largest per kind>" on rank 0.
 """
@@ -33,6 +36,9 @@ from _guard import run_checked  # tests/mpi/_guard.py
 TOLERANCE = 1e-11
 BOUND = 1e-9
 BOUND_SAME_CYCLE = 1e-14
+#: the slab FFT solve against the serial FFT solve (the same transforms in another order):
+#: measured at most 1.0e-15 of max|phi| on 1-4 ranks; bound 10 x
+SLAB_BOUND = 1e-14
 #: the solver's options: the multigrid with its gathered level at the default size, and
 #: small enough that every level of this small grid the blocks can coarsen is a block
 #: level; the Schwarz preconditioner
@@ -118,6 +124,24 @@ def main():
                                    and np.array_equal(whole[0], reference)):
             raise AssertionError(f"constant coefficient, dims {dims}: {info['method']}, "
                                  f"error {np.abs(whole[0] - reference).max():.3g}")
+        cases += 1
+    # the same grid too large to gather (direct_cells=1): the slab FFT solve where the
+    # blocks split x or z alone (parallel.fft_pressure), the multigrid elsewhere
+    for dims in all_dims(comm.size):
+        decomposition = BlockDecomposition(shape, dims, periodic)
+        solver = DistributedPoissonSolver(faces, periodic, decomposition, comm,
+                                          direct_cells=1)
+        (x0, x1), (y0, y1), (z0, z1) = solver.block
+        phi, info = solver.solve(rhs[x0:x1, y0:y1, z0:z1], tolerance=TOLERANCE)
+        whole = solver.halo.gather(phi[None])
+        slab = dims[1] == 1 and min(dims[0], dims[2]) == 1
+        if comm.rank == 0:
+            error = float(np.abs(whole[0] - reference).max() / np.abs(reference).max())
+            kind = info["method"]
+            worst[kind] = max(worst.get(kind, 0.0), error)
+            if (kind == "slab-fft") != slab or not error <= (SLAB_BOUND if slab else BOUND):
+                raise AssertionError(f"constant coefficient, dims {dims}, not gathered: "
+                                     f"{kind}, error {error:.3g}")
         cases += 1
     if comm.rank == 0:
         errors = ", ".join(f"{k} {v:.2g}" for k, v in sorted(worst.items()))

@@ -83,6 +83,15 @@ def test_decomposed_flow_solver_matches_serial(ranks):
 
 
 @pytest.mark.parametrize("ranks", [2, 3])
+def test_flow_solver_with_the_slab_fft_pressure_matches_serial(ranks):
+    """A channel of 74,880 cells (too large to gather) on blocks split along x: its pressure
+    is the slab FFT solve; 10 steps within 1e-14 of the serial solver's velocity, relative
+    (``tests/mpi/check_flow_slab.py``: measured 6.6e-16 and 8.3e-16)."""
+    out = run_ranks(ranks, "check_flow_slab.py")
+    assert float(out.split("ok")[-1].split()[0]) < 1e-14
+
+
+@pytest.mark.parametrize("ranks", [2, 3])
 def test_ribbed_channel_on_ranks_matches_one_process(ranks):
     """The ribbed-channel LES (``validation.ribbed_channel``) on ranks: 40 steps of the
     channel of 4 cells per rib height through the run loop, checkpointed half way and

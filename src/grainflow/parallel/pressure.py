@@ -36,7 +36,11 @@ Solver: conjugate gradients with one of two preconditioners, chosen by ``method`
   diagonalisation, ``numerics.poisson``) on the whole right-hand side, gathered on every
   rank by one ``allgather`` and solved there redundantly: the serial bits, at the cost of
   the serial solve on every rank (the SSCP-I grid of 24,000 cells: 1.5 ms) and of sending
-  the block to every other rank, which limits it to small grids and few ranks.
+  the block to every other rank, which limits it to small grids and few ranks. On a larger
+  grid with two periodic uniform axes and one bounded axis held whole (the sediment
+  channel), where the blocks split one periodic axis alone: the slab FFT solve
+  (``parallel.fft_pressure``), the serial FFT solve with two all-to-all transposes, each
+  rank transforming and solving its share. Elsewhere the multigrid.
 
 Dot products and the means go through ``parallel.communicator.global_sum``; the operator
 needs one halo fill per iteration.
@@ -56,6 +60,7 @@ from grainflow.parallel.block_geometry import block_axis_geometry, block_transmi
     face_harmonic_means
 from grainflow.parallel.communicator import SerialCommunicator, global_max, global_min, \
     global_sum
+from grainflow.parallel.fft_pressure import SlabFFTPoisson, slab_axes
 from grainflow.parallel.halo import HaloExchange
 from grainflow.parallel.multigrid import GATHER_CELLS, DistributedMultigrid, \
     residual_with_ghosts
@@ -121,6 +126,11 @@ class DistributedPoissonSolver:
         self.direct_cells = int(direct_cells) if method == "auto" else 0
         self._direct = None  # the serial solver of the whole grid (gathered direct solve)
         self.direct = False
+        #: "auto" only: the slab FFT solve (``parallel.fft_pressure``) of a constant
+        #: coefficient on a grid too large to gather, or None
+        self.slab_fft = None
+        self._slab_axes = slab_axes(self.faces, self.periodic, decomposition.dims) \
+            if method == "auto" and direct_cells > 0 else None
         self.halo = HaloExchange(decomposition, self.comm, 1)
         self.block = self.halo.block
         self.shape = self.halo.block_shape
@@ -160,8 +170,12 @@ class DistributedPoissonSolver:
         self.t = block_transmissibilities(faces, self.faces, self.periodic, self.block)
         self.open_volume = float(global_sum(self.comm, float(self.volume[self.open].sum())))
         self.open_cells = int(round(float(global_sum(self.comm, float(self.open.sum())))))
-        self.direct = self._direct_solve_for(eps)
+        constant = self._constant_coefficient(eps)
+        self.direct = self._direct_solve_for(constant)
         if self.direct:
+            return
+        self.slab_fft = self._slab_solve_for(constant)
+        if self.slab_fft is not None:
             return
         if self.method == "mgpcg":
             self.multigrid.set_face_eps(faces)
@@ -169,19 +183,36 @@ class DistributedPoissonSolver:
         self.local.set_coefficient(eps if np.any(self.open) else np.ones(self.shape))
         self._coarse_operator()
 
-    def _direct_solve_for(self, eps):
-        """Whether the gathered direct solve takes this coefficient (module docstring): a
-        constant over the whole grid, no blocked cell, at most ``direct_cells`` cells, and
-        the serial solver has a direct method for it; sets that solver up."""
-        if self.whole_cells > self.direct_cells or self.open_cells < self.whole_cells:
-            return False
+    def _constant_coefficient(self, eps):
+        """The coefficient's value where it is one constant over the whole grid without a
+        blocked cell, else None (collective)."""
+        if self.open_cells < self.whole_cells:
+            return None
         low = float(global_min(self.comm, float(eps.min())))
-        if low != float(global_max(self.comm, float(eps.max()))):
+        return low if low == float(global_max(self.comm, float(eps.max()))) else None
+
+    def _direct_solve_for(self, constant):
+        """Whether the gathered direct solve takes the coefficient (module docstring): a
+        ``constant``, at most ``direct_cells`` cells, and the serial solver has a direct
+        method for it; sets that solver up."""
+        if constant is None or self.whole_cells > self.direct_cells:
             return False
         if self._direct is None:
             self._direct = PoissonSolver(self.faces, self.periodic, method="auto")
-        self._direct.set_coefficient(low)
+        self._direct.set_coefficient(constant)
         return self._direct._auto_method() in ("fft", "eigen")
+
+    def _slab_solve_for(self, constant):
+        """The slab FFT solve (``parallel.fft_pressure``) of a ``constant`` coefficient
+        where the blocks are slabs of its layout and every rank gets at least one
+        wavenumber along r, else None."""
+        if constant is None or self._slab_axes is None:
+            return None
+        r = self._slab_axes[2]
+        if self.decomposition.shape[r] // 2 + 1 < self.comm.size:
+            return None
+        return SlabFFTPoisson(self.faces, self.periodic, self.decomposition, self.comm,
+                              constant)
 
     def _aggregates(self):
         """The coarse cells: the lines of ``coarse_lines`` (every block cut into pieces of
@@ -340,10 +371,16 @@ class DistributedPoissonSolver:
         b = (rhs - removed) * self.volume * self.open
         bnorm = math.sqrt(self._dot(b, b))
         info = {"iterations": 0, "relative_residual": 0.0, "removed_mean": removed,
-                "method": self.method, "ranks": self.comm.size}
+                "method": "slab-fft" if self.slab_fft is not None else self.method,
+                "ranks": self.comm.size}
         x = np.zeros(self.shape)
         if bnorm == 0.0:
             return x, info
+        if self.slab_fft is not None:
+            phi = self.slab_fft.solve(b)
+            r = b - self.apply_integrated(phi)
+            info.update(iterations=1, relative_residual=math.sqrt(self._dot(r, r)) / bnorm)
+            return self._remove_mean(phi), info
         r = b.copy()
         z = self._precondition(r)
         p = z.copy()
