@@ -32,7 +32,8 @@ command; SIGTERM / SIGINT write a checkpoint and stop); then
 re-derives every figure and number from the committed records.
 
 On ranks: ``mpiexec -n N python -m grainflow.validation.ribbed_channel ...`` (the ``[mpi]``
-extra) splits the grid into N blocks along x and y, the span axis z whole; each rank is
+extra) splits the grid into N blocks (along x on 2-4 ranks: the span axis z is held whole
+for the statistics, the solver's implicit axis for its line solves); each rank is
 pinned to cores of its own and runs cores / N threads (``parallel.launcher``). The
 checkpoint is the whole domain's, so a run continues on any rank count or on one process
 (``tests/mpi/check_ribbed_channel.py``).
