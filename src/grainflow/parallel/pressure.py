@@ -211,8 +211,11 @@ class DistributedPoissonSolver:
         r = self._slab_axes[2]
         if self.decomposition.shape[r] // 2 + 1 < self.comm.size:
             return None
-        return SlabFFTPoisson(self.faces, self.periodic, self.decomposition, self.comm,
-                              constant)
+        try:
+            return SlabFFTPoisson(self.faces, self.periodic, self.decomposition, self.comm,
+                                  constant)
+        except ValueError:  # ranks not in the order of the split axis: the multigrid
+            return None
 
     def _aggregates(self):
         """The coarse cells: the lines of ``coarse_lines`` (every block cut into pieces of
