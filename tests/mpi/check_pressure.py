@@ -5,18 +5,18 @@
    without blocked cells (a rib), no periodic axis, every axis periodic with the rib; the
    multigrid's gathered level at its default size and from 8 cells (every level the blocks
    can coarsen a block level), and the Schwarz preconditioner. Each solver and the serial
-   MG-PCG solve to a relative residual of 1e-11. Where the distributed multigrid has the serial hierarchy (even
-   splits), the solutions agree within 1.1e-15 of max|phi| (measured, 1-4 ranks): bound
-   1e-14. Otherwise (the Schwarz preconditioner; block-wise pairs at an odd split; another
-   line axis where the split cuts the serial one) they differ by the solve error of each,
-   measured at most 2.3e-11: bound 1e-9.
+   MG-PCG solve to a relative residual of 1e-11. Where the distributed multigrid has the
+   serial hierarchy (even splits), the solutions agree within 1.1e-15 of max|phi|
+   (measured, 1-4 ranks): bound 1e-14. Otherwise (the Schwarz preconditioner; block-wise
+   pairs at an odd split; another line axis where the split cuts the serial one) they
+   differ by the solve error of each, measured at most 2.3e-11: bound 1e-9.
 2. A wall-clustered channel (line relaxation along y) with a deeper hierarchy, gathered from
    16 cells: the same two bounds.
 3. The channel with a constant coefficient: the gathered direct solve, the serial solver's
    bits exactly; and, with the gathered solve turned off (a grid too large for it), the
    slab FFT solve (``parallel.fft_pressure``) on the blocks that split x or z alone,
-   within 1.0e-15 of max|phi| of the serial FFT solution (bound ``SLAB_BOUND``), the multigrid
-   on the others.
+   within 1.0e-15 of max|phi| of the serial FFT solution (bound ``SLAB_BOUND``), the
+   multigrid on the others.
 
 Prints "ok <cases> iterations <min>-<max> errors <largest per kind>" on rank 0.
 """

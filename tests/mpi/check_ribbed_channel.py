@@ -11,7 +11,6 @@ the time step of each are compared with the serial model's, relative to their la
 value. Prints "ok <runs> max relative difference <e>" on rank 0.
 """
 
-import sys
 import tempfile
 from pathlib import Path
 

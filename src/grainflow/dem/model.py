@@ -415,7 +415,8 @@ class DEMModel:
             "kinetic_energy": translational + rotational,
             "translational_energy": translational,
             "rotational_energy": rotational,
-            "max_overlap_fraction": float((self.max_overlap / (2.0 * p.radius)).max()) if p.count else 0.0,
+            "max_overlap_fraction": float((self.max_overlap / (2.0 * p.radius)).max())
+            if p.count else 0.0,
             "contact_count": int(self.contact_count.sum()) // 2,
             "coordination_number": float(self.contact_count.sum()) / n,
             "max_speed": float(np.sqrt((p.velocity**2).sum(axis=1)).max()) if p.count else 0.0,
