@@ -31,10 +31,10 @@ command; SIGTERM / SIGINT write a checkpoint and stop); then
 ``--export validation/ribbed-channel/records/rc8.npz``; ``grainflow validate ribbed-channel``
 re-derives every figure and number from the committed records.
 
-On ranks: ``mpiexec -n N python -m grainflow.validation.ribbed_channel ...`` (the ``[mpi]``
-extra) splits the grid into N blocks (along x on 2-4 ranks: the span axis z is held whole
-for the statistics, the solver's implicit axis for its line solves); each rank is
-pinned to cores of its own and runs cores / N threads (``parallel.launcher``). The
+On ranks: ``mpiexec -bind-to core -n N python -m grainflow.validation.ribbed_channel ...``
+(the ``[mpi]`` extra) splits the grid into N blocks (along x on 2-4 ranks: the span axis z
+is held whole for the statistics, the solver's implicit axis for its line solves); each
+rank runs cores / N threads, on the cores the launcher binds it to (``_ranks``). The
 checkpoint is the whole domain's, so a run continues on any rank count or on one process
 (``tests/mpi/check_ribbed_channel.py``).
 """
@@ -48,6 +48,7 @@ import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from grainflow.data import reference_path, read_reference_csv
@@ -58,6 +59,8 @@ from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Periodi
 from grainflow.numerics.grids import StructuredGrid
 from grainflow.numerics.operators import reattachment_distance
 from grainflow.parallel.blocks import RanksOfBlock
+from grainflow.parallel.communicator import world
+from grainflow.parallel.launcher import launched_size, threads_per_rank
 from grainflow.simulation.simulation import RunOutput, RunSettings, RunStopped, RunTime, \
     Simulation
 from grainflow.validation import write_json
@@ -553,18 +556,14 @@ def main(argv=None):
 
 
 def _ranks():
-    """The communicator of a run under ``mpiexec -n N`` (N > 1), each rank pinned to cores
-    of its own before MPI starts and running cores / N threads unless NUMBA_NUM_THREADS
-    says otherwise (``parallel.launcher``); None for one process."""
-    from grainflow.parallel.launcher import launched_size, pin_rank, threads_per_rank
-
+    """The communicator of a run under ``mpiexec -n N`` (N > 1), each rank running cores /
+    N threads unless NUMBA_NUM_THREADS says otherwise (``parallel.launcher
+    .threads_per_rank``); None for one process. This module's imports start MPI, so its
+    ranks cannot pin themselves to cores of their own before it, as ``grainflow run``
+    does (``parallel.launcher.pin_rank``): bind them with the launcher (``mpiexec
+    -bind-to core``)."""
     if launched_size() <= 1:
         return None
-    pin_rank()
-    import numba
-
-    from grainflow.parallel.communicator import world
-
     numba.set_num_threads(min(numba.config.NUMBA_NUM_THREADS, threads_per_rank()))
     return world()
 
