@@ -229,9 +229,10 @@ class BlockDualGridMapper(DualGridMapper):
     ranks' grids are summed (one reduction of the grid per deposition); a fluid field is
     restricted by each rank from its block's cells (the restriction's columns of the block)
     and the ranks' parts summed, so every rank interpolates from the whole particle-grid
-    field; the prolongation takes the block's rows. The result is the serial mapper's up to
-    the order of the sums; the reductions' size is that of the whole particle grid, which
-    bounds how far this scales (docs/parallel.md).
+    field; the restriction computes only the particle cells the block's cells overlap (the
+    others get nothing from it), and the prolongation takes the block's rows. The result is
+    the serial mapper's up to the order of the sums; the reductions' size is that of the
+    whole particle grid, which bounds how far this scales (docs/parallel.md).
 
     Parameters
     ----------
@@ -247,19 +248,30 @@ class BlockDualGridMapper(DualGridMapper):
         self.fluid_grid = block.grid
         whole, particle = block.whole, self.particle_grid
         self.prolongation, self.restriction = [], []
+        #: per axis the particle cells ``(first, end)`` the block's fluid cells overlap
+        self.restriction_rows = []
         for a, (lo, hi) in enumerate(block.block):
             overlap = overlap_matrix(whole.faces[a], particle.faces[a])
             self.prolongation.append(sparse_rows((overlap / whole.widths[a][:, None])[lo:hi]))
-            self.restriction.append(sparse_rows(overlap.T[:, lo:hi]
-                                                / particle.widths[a][:, None]))
+            rows = overlap.T[:, lo:hi] / particle.widths[a][:, None]
+            touched = np.flatnonzero(np.any(rows != 0.0, axis=1))
+            first, end = int(touched[0]), int(touched[-1]) + 1
+            self.restriction_rows.append((first, end))
+            self.restriction.append(sparse_rows(rows[first:end]))
 
     def _deposit(self, positions, values):
         """The whole particle grid's densities of every rank's particles (collective)."""
         return self.block.sum(self.deposition.deposit(positions, values))
 
     def to_particle_grid(self, field):
-        """Volume averages of a block field on the whole particle grid (collective)."""
-        return self.block.sum(super().to_particle_grid(field))
+        """Volume averages of a block field on the whole particle grid (collective): this
+        block's share on the particle cells it overlaps, placed in the whole grid and
+        summed over the ranks."""
+        part = super().to_particle_grid(field)
+        whole = np.zeros(part.shape[:-3] + tuple(self.particle_grid.shape))
+        (x0, x1), (y0, y1), (z0, z1) = self.restriction_rows
+        whole[..., x0:x1, y0:y1, z0:z1] = part
+        return self.block.sum(whole)
 
 
 def block_conservative_filter(block, density, volumes):
