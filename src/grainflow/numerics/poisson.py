@@ -457,6 +457,19 @@ def _dense_along(mats, u):
     return np.ascontiguousarray(u @ mats[2].T)
 
 
+def wavenumber_systems(lower_faces, eig):
+    """The tridiagonal systems along axis 1 of the FFT solve, one per wavenumber pair
+    (axes 0 and 2): ``(lower, upper, diagonal)`` of shape ``eig.shape``, from the lower
+    faces' transmissibilities along axis 1 (broadcastable to it; the first face is a wall,
+    zero) and the periodic axes' eigenvalues ``eig`` (``T_s (2 cos(2 pi k / n) - 2) + ...``
+    per cell): ``T_j+1 (phi_j+1 - phi_j) - T_j (phi_j - phi_j-1) + eig_j phi_j``."""
+    low = np.broadcast_to(lower_faces, eig.shape).copy()
+    low[:, 0] = 0.0
+    upp = np.zeros(eig.shape)
+    upp[:, :-1] = low[:, 1:]
+    return low, upp, np.ascontiguousarray(eig - low - upp)
+
+
 def parity_colouring(shape, periodic, axes=(0, 1, 2)):
     """Whether colouring the cells by the parity of their index sum along ``axes`` gives
     neighbours of another colour across every face: it fails only across the wrap of a
@@ -881,11 +894,7 @@ class PoissonSolver:
         tn = np.moveaxis(reduced(t[axis]), axis, 1)  # (1, n, 1): lower-face T along the axis
         eig_n = np.moveaxis(eig, axis, 1)
         m, n, l = eig_n.shape
-        low = np.broadcast_to(tn, (m, n, l)).copy()
-        low[:, 0] = 0.0
-        upp = np.zeros((m, n, l))
-        upp[:, :-1] = low[:, 1:]
-        diag = np.ascontiguousarray(eig_n - low - upp)
+        low, upp, diag = wavenumber_systems(tn, eig_n)
         pin = np.zeros((m, l), dtype=np.bool_)
         pin[0, 0] = True
         self._fft_data = (per, eig, low, upp, diag, pin)

@@ -35,7 +35,7 @@ import scipy.fft
 
 from grainflow.numerics.compile import runs_parallel
 from grainflow.numerics.poisson import _face_eps, _thomas_par, _thomas_ser, \
-    _transmissibilities
+    _transmissibilities, wavenumber_systems
 
 
 def slab_axes(faces, periodic, dims):
@@ -127,11 +127,7 @@ class SlabFFTPoisson:
                * (2.0 * np.cos(2.0 * np.pi * k_s / n_s) - 2.0)[:, None, None]
                + column[2][None, :, None]
                * (2.0 * np.cos(2.0 * np.pi * k_r / n_r) - 2.0)[None, None, :])
-        low = np.broadcast_to(column[1][None, :, None], eig.shape).copy()
-        low[:, 0] = 0.0
-        upp = np.zeros(eig.shape)
-        upp[:, :-1] = low[:, 1:]
-        diag = np.ascontiguousarray(eig - low - upp)
+        low, upp, diag = wavenumber_systems(column[1][None, :, None], eig)
         pin = np.zeros((n_s, hi - lo), dtype=np.bool_)
         if lo == 0 and hi > 0:
             pin[0, 0] = True
