@@ -91,7 +91,6 @@ class SlabFFTPoisson:
         self.s, self.t, self.r = axes
         self.comm = comm
         self.shape = decomposition.shape
-        self.block = decomposition.block(comm.rank)
         self.perm = (self.s, self.t, self.r)  # the block's axes in the solve's order
         self.inverse_perm = tuple(int(a) for a in np.argsort(self.perm))
         n_s, n_t, n_r = (self.shape[a] for a in self.perm)
