@@ -74,3 +74,32 @@ def test_decomposed_solver_refuses_what_it_does_not_run(options, match):
     g = whole_grid()
     with pytest.raises(ValueError, match=match):
         FlowSolver.on_ranks(g, periodic=(True, False, True), **options)
+
+
+def test_slab_fft_applies_exactly_where_its_rules_hold():
+    """``slab_axes``: the serial FFT layout (two periodic uniform axes, one bounded axis),
+    the bounded axis whole, one periodic axis split at most, and a wavenumber along r for
+    every rank; None for each broken rule."""
+    from grainflow.numerics.poisson import PoissonSolver
+    from grainflow.parallel.fft_pressure import slab_axes
+
+    x = np.linspace(0.0, 1.0, 11)
+    y = np.concatenate([[0.0], np.cumsum(1.2 ** np.arange(6))])  # stretched, bounded
+    z = np.linspace(0.0, 0.6, 7)
+    faces, periodic = (x, y, z), (True, False, True)
+    shape = (10, 6, 6)
+    assert PoissonSolver(faces, periodic).fft_axis == 1
+
+    def axes(dims, ranks=None, grid=faces):
+        decomposition = BlockDecomposition(shape, dims, periodic)
+        return slab_axes(grid, periodic, decomposition, ranks or int(np.prod(dims)))
+
+    assert axes((1, 1, 1)) == (0, 1, 2)
+    assert axes((2, 1, 1)) == (0, 1, 2)
+    assert axes((1, 1, 2)) == (2, 1, 0)
+    assert axes((4, 1, 1)) == (0, 1, 2)  # 6 cells along z: 4 wavenumbers, 4 ranks
+    assert axes((5, 1, 1)) is None  # 5 ranks, 4 wavenumbers
+    assert axes((1, 2, 1)) is None  # the bounded axis split
+    assert axes((2, 1, 2)) is None  # both periodic axes split
+    stretched_x = (np.concatenate([[0.0], np.cumsum(1.1 ** np.arange(10))]), y, z)
+    assert axes((2, 1, 1), grid=stretched_x) is None

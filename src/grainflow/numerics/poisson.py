@@ -695,6 +695,27 @@ def vcycle(levels, index, b, sweeps):
     return lev.smooth(x, b, sweeps, reverse=True)
 
 
+def uniform_axes(faces):
+    """Per axis, whether the cells of the face coordinates ``faces`` have one width (to a
+    relative 1e-10)."""
+    widths = [np.diff(np.asarray(f, np.float64)) for f in faces]
+    return tuple(bool(np.allclose(w, w[0], rtol=1e-10, atol=0.0)) for w in widths)
+
+
+def fft_layout(faces, periodic):
+    """Where the FFT solve applies to the grid of ``faces``: -1 where every axis is periodic
+    and uniform, the non-periodic (tridiagonal) axis 0/1/2 where the two others are
+    periodic and uniform, else None."""
+    ok = [bool(p) and u for p, u in zip(periodic, uniform_axes(faces))]
+    if all(ok):
+        return -1
+    if sum(ok) == 2:
+        axis = ok.index(False)
+        if not periodic[axis]:
+            return axis
+    return None
+
+
 class PoissonSolver:
     """Solver for div(eps grad phi) = rhs on a stretched cell-centred grid (module docstring).
 
@@ -753,19 +774,10 @@ class PoissonSolver:
 
     # ---------------------------------------------------------------- setup
     def _uniform(self):
-        return tuple(bool(np.allclose(w, w[0], rtol=1e-10, atol=0.0)) for w in self.widths)
+        return uniform_axes(self.faces)
 
     def _fft_layout(self):
-        """-1: all periodic uniform; 0/1/2: the non-periodic (tridiagonal) axis; None."""
-        uni = self._uniform()
-        ok = [p and u for p, u in zip(self.periodic, uni)]
-        if all(ok):
-            return -1
-        if sum(ok) == 2:
-            axis = ok.index(False)
-            if not self.periodic[axis]:
-                return axis
-        return None
+        return fft_layout(self.faces, self.periodic)
 
     def set_coefficient(self, eps):
         """Set the cell coefficient eps (dimensionless, >= 0, shape ``(n_x, n_y, n_z)``; 0

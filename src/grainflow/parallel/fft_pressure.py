@@ -35,29 +35,33 @@ import scipy.fft
 
 from grainflow.numerics.compile import runs_parallel
 from grainflow.numerics.poisson import _face_eps, _thomas_par, _thomas_ser, \
-    _transmissibilities, wavenumber_systems
+    _transmissibilities, fft_layout, wavenumber_systems
 
 
-def slab_axes(faces, periodic, dims):
-    """``(s, t, r)`` of a slab solve (module docstring) for the grid of ``faces`` on blocks
-    ``dims``, or None where it does not apply: exactly one bounded axis t, held whole; two
-    periodic axes of uniform width, at most one of them split (s; the first where none is).
+def slab_axes(faces, periodic, decomposition, ranks):
+    """``(s, t, r)`` of a slab solve (module docstring) for the grid of ``faces`` on the
+    blocks of ``decomposition`` over ``ranks`` ranks, or None where it does not apply.
+
+    It applies where the serial FFT solve does (one bounded axis t, two periodic uniform
+    axes; ``numerics.poisson.fft_layout``), t is held whole, at most one periodic axis is
+    split (s; the first periodic axis where none is), the ranks' blocks follow one another
+    along s in rank order, and the real FFT along r has at least one wavenumber per rank.
     """
-    periodic = tuple(bool(p) for p in periodic)
-    bounded = [a for a in range(3) if not periodic[a]]
-    if len(bounded) != 1 or dims[bounded[0]] != 1:
+    t = fft_layout(faces, periodic)
+    dims = decomposition.dims
+    if t is None or t < 0 or dims[t] != 1:
         return None
-    t = bounded[0]
-    cyclic = [a for a in range(3) if periodic[a]]
-    for a in cyclic:
-        w = np.diff(np.asarray(faces[a], np.float64))
-        if not np.allclose(w, w[0], rtol=1e-10, atol=0.0):
-            return None
+    cyclic = [a for a in range(3) if a != t]
     split = [a for a in cyclic if dims[a] > 1]
     if len(split) > 1:
         return None
     s = split[0] if split else cyclic[0]
     r = cyclic[1] if s == cyclic[0] else cyclic[0]
+    s_bounds = [decomposition.block(q)[s] for q in range(ranks)]
+    if [lo for lo, _ in s_bounds[1:]] != [hi for _, hi in s_bounds[:-1]]:
+        return None
+    if decomposition.shape[r] // 2 + 1 < ranks:
+        return None
     return s, t, r
 
 
@@ -75,7 +79,7 @@ class SlabFFTPoisson:
         The whole grid's face coordinates [m].
     periodic : tuple of bool
     decomposition : grainflow.parallel.decomposition.BlockDecomposition
-        Blocks that split at most the axis s of :func:`slab_axes` (which must apply).
+        Blocks on which :func:`slab_axes` applies (else a ValueError).
     comm : communicator
     eps : float
         The constant coefficient (dimensionless, > 0).
@@ -84,7 +88,7 @@ class SlabFFTPoisson:
     def __init__(self, faces, periodic, decomposition, comm, eps):
         self.faces = tuple(np.asarray(f, np.float64) for f in faces)
         self.periodic = tuple(bool(p) for p in periodic)
-        axes = slab_axes(self.faces, self.periodic, decomposition.dims)
+        axes = slab_axes(self.faces, self.periodic, decomposition, comm.size)
         if axes is None:
             raise ValueError(f"no slab FFT solve on blocks {decomposition.describe()} of "
                              f"this grid (periodic {self.periodic})")
@@ -97,8 +101,6 @@ class SlabFFTPoisson:
         self.modes_r = n_r // 2 + 1
         self.mode_bounds = even_bounds(self.modes_r, comm.size)
         self.s_bounds = [decomposition.block(q)[self.s] for q in range(comm.size)]
-        if [lo for lo, _ in self.s_bounds[1:]] != [hi for _, hi in self.s_bounds[:-1]]:
-            raise ValueError("the slab FFT solve needs the ranks' blocks in the order of s")
         lo, hi = self.mode_bounds[comm.rank], self.mode_bounds[comm.rank + 1]
         self.low, self.diag, self.upp, self.pin = self._tridiagonal(float(eps), lo, hi)
         self.workers = max(1, numba.get_num_threads())

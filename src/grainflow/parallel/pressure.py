@@ -129,8 +129,9 @@ class DistributedPoissonSolver:
         #: "auto" only: the slab FFT solve (``parallel.fft_pressure``) of a constant
         #: coefficient on a grid too large to gather, or None
         self.slab_fft = None
-        self._slab_axes = slab_axes(self.faces, self.periodic, decomposition.dims) \
-            if method == "auto" and direct_cells > 0 else None
+        self._slab_axes = slab_axes(self.faces, self.periodic, decomposition,
+                                    self.comm.size) if method == "auto" and direct_cells > 0 \
+            else None
         self.halo = HaloExchange(decomposition, self.comm, 1)
         self.block = self.halo.block
         self.shape = self.halo.block_shape
@@ -204,18 +205,11 @@ class DistributedPoissonSolver:
 
     def _slab_solve_for(self, constant):
         """The slab FFT solve (``parallel.fft_pressure``) of a ``constant`` coefficient
-        where the blocks are slabs of its layout and every rank gets at least one
-        wavenumber along r, else None."""
+        where :func:`~grainflow.parallel.fft_pressure.slab_axes` applies, else None."""
         if constant is None or self._slab_axes is None:
             return None
-        r = self._slab_axes[2]
-        if self.decomposition.shape[r] // 2 + 1 < self.comm.size:
-            return None
-        try:
-            return SlabFFTPoisson(self.faces, self.periodic, self.decomposition, self.comm,
-                                  constant)
-        except ValueError:  # ranks not in the order of the split axis: the multigrid
-            return None
+        return SlabFFTPoisson(self.faces, self.periodic, self.decomposition, self.comm,
+                              constant)
 
     def _aggregates(self):
         """The coarse cells: the lines of ``coarse_lines`` (every block cut into pieces of
