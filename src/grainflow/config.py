@@ -195,11 +195,9 @@ class KernelConfig:
 
 
 @dataclass
-class OutputConfig:
-    """Output schedules (``[output]``); intervals in simulated seconds unless noted."""
+class RunScheduleConfig:
+    """The checkpoint, progress and plot schedules that every ``[output]`` table shares."""
 
-    snapshot_interval: float = spec(0.05, "s", 0.0, None, note="0 = first and last only")
-    timeseries_interval: float = spec(0.005, "s", 0.0, None, low_open=True)
     checkpoint_interval: float = spec(0.0, "s", 0.0, None, note="0 = only on wall-clock schedule")
     checkpoint_wall_interval: float = spec(600.0, "s (wall)", 0.0, None, low_open=True,
                                            note="wall time between checkpoints after the first")
@@ -208,6 +206,14 @@ class OutputConfig:
                                              "of stepping; 0 = after checkpoint_wall_interval")
     progress_interval: float = spec(5.0, "s (wall)", 0.0, None, low_open=True)
     plot: bool = True
+
+
+@dataclass
+class OutputConfig(RunScheduleConfig):
+    """Output schedules (``[output]``); intervals in simulated seconds unless noted."""
+
+    snapshot_interval: float = spec(0.05, "s", 0.0, None, note="0 = first and last only")
+    timeseries_interval: float = spec(0.005, "s", 0.0, None, low_open=True)
     contact_trace: list[list[typing.Any]] = spec(
         [], note="contacts whose force is written at every step they touch to "
                  "contact_trace.csv: [i, j] a particle pair, [i, \"y-\"] particle i and the "

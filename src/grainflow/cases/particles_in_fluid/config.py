@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 from grainflow.cases.particles_in_fluid import tables
 from grainflow.config import (ConfigError, apply_override, check_choice, check_ranges,
-                              from_dict, spec)
+                              RunScheduleConfig, from_dict, spec)
 from grainflow.coupling.point_particles import FORCE_SETS
 from grainflow.fluid.prescribed import FLOWS
 from grainflow.physics.contact.parameters import (damping_factor_from_restitution,
@@ -150,19 +150,11 @@ class CaseTableConfig:
 
 
 @dataclass
-class PifOutputConfig:
+class PifOutputConfig(RunScheduleConfig):
     """Outputs (``[output]``); intervals in simulated seconds unless noted (the run loop's
     schedules, ``simulation.Simulation``)."""
 
     timeseries_interval: float = spec(0.0, "s", 0.0, None, note="0 = every step")
-    checkpoint_interval: float = spec(0.0, "s", 0.0, None, note="0 = only on wall-clock schedule")
-    checkpoint_wall_interval: float = spec(600.0, "s (wall)", 0.0, None, low_open=True,
-                                           note="wall time between checkpoints after the first")
-    checkpoint_first_wall: float = spec(60.0, "s (wall)", 0.0, None,
-                                        note="the first checkpoint after this much wall time "
-                                             "of stepping; 0 = after checkpoint_wall_interval")
-    progress_interval: float = spec(5.0, "s (wall)", 0.0, None, low_open=True)
-    plot: bool = True
 
 
 @dataclass
