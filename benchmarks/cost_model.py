@@ -53,7 +53,9 @@ from pathlib import Path
 import numpy as np
 
 from grainflow.numerics.grids import StructuredGrid, Uniform, WallRefined, axis_faces
-from grainflow.parallel.decomposition import BlockDecomposition
+from grainflow.parallel.decomposition import BlockDecomposition, DecompositionError, \
+    automatic_dims
+from grainflow.parallel.fft_pressure import slab_axes
 from grainflow.parallel.multigrid import GATHER_CELLS, DistributedMultigrid, plan_levels, \
     serial_cycle_cells
 
@@ -118,19 +120,51 @@ def multigrid_cost(sediment_case):
 
 
 def blocks(shape, ranks):
-    """The most even ``(px, pz)`` with ``px pz = ranks``, ``px <= n_x / 2``, ``pz <= n_z / 2``
-    (y whole), or None."""
-    best = None
-    for px in range(1, ranks + 1):
-        if ranks % px:
-            continue
-        pz = ranks // px
-        if shape[0] < 2 * px or shape[2] < 2 * pz:
-            continue
-        score = abs(math.log((shape[0] / px) / (shape[2] / pz)))
-        if best is None or score < best[0]:
-            best = (score, px, pz)
-    return None if best is None else best[1:]
+    """``(px, pz)`` of the blocks the code takes by default on ``ranks`` (``parallel.
+    decomposition.automatic_dims``: blocks of at least two cells, y whole, the fewest cut
+    faces), or None where none fit."""
+    try:
+        dims = automatic_dims(ranks, shape, 2, (1,))
+    except DecompositionError:
+        return None
+    return dims[0], dims[2]
+
+
+def slab_blocks(case, ranks):
+    """``(ranks, 1)``, the slab blocks on which the code solves the pressure by the slab FFT
+    (``parallel.fft_pressure.slab_axes``) for a constant coefficient, or None where that
+    solve does not apply (a fluid fraction that varies, or too many ranks)."""
+    if not case.get("constant_coefficient") or case["shape"][0] < 2 * ranks:
+        return None
+    decomposition = BlockDecomposition(case["shape"], (ranks, 1, 1), case["periodic"])
+    if slab_axes(case["faces"], case["periodic"], decomposition, ranks) is None:
+        return None
+    return ranks, 1
+
+
+def alltoall(nbytes, ranks):
+    """An all-to-all in which every rank sends ``nbytes`` in all, in ``ranks - 1`` messages."""
+    return (ranks - 1) * ALPHA + nbytes / BETA
+
+
+def slab_exchanges(case, ranks):
+    """Seconds of the slab FFT solve's two all-to-alls per solve: the real FFT of the block
+    along r, complex (16 bytes) for n_r / 2 + 1 wavenumbers, (P - 1) / P of it sent."""
+    n_r = case["shape"][2]
+    block_bytes = 16 * case["cells"] / ranks * (n_r // 2 + 1) / n_r
+    return 2 * alltoall(block_bytes * (ranks - 1) / ranks, ranks)
+
+
+def slab_cost(case):
+    """Core-seconds per cell-step of the slab FFT solve on the ranks: the median over the
+    alternated rounds of the 2-rank sediment benchmark (``benchmarks/coupled_ranks_dual``)
+    of rank 0's pressure time over that of the 2 threads, times the serial pressure time,
+    less the modelled exchanges. Returns it and the median ratio."""
+    r = json.loads((BENCH / "coupled_ranks_dual" / "sediment-channel.json").read_text())
+    ratio = float(np.median([e["ranks"]["fluid_split"]["pressure"]
+                             / e["threads"]["fluid_split"]["pressure"] for e in r["rounds"]]))
+    per_step = ratio * case["w_pressure"] * case["cells"] / 2 - slab_exchanges(case, 2)
+    return per_step / (case["cells"] / 2), ratio
 
 
 def reduction(nbytes, ranks):
@@ -142,22 +176,28 @@ def allgather(nbytes, ranks):
     return ALPHA * math.log2(max(ranks, 2)) + nbytes / BETA
 
 
-def step_time(case, ranks, w_mg):
-    """Seconds per fluid step and rank on ``ranks`` (None where no blocks fit)."""
+def step_time(case, ranks, w_mg, w_slab, slab=False):
+    """Seconds per fluid step and rank on ``ranks`` (None where no blocks fit): on the
+    default blocks, the pressure by the slab FFT where it applies to them, else the
+    multigrid; ``slab``: on the slab blocks (None where the slab solve does not apply)."""
     shape, n_c, n_p, s = case["shape"], case["cells"], case["particles"], case["substeps"]
     if ranks == 1:
         return (case["w_f"] * n_c + case["w_p"] * s * n_p + case["w_pressure"] * n_c), {}
-    split = blocks(shape, ranks)
+    split = slab_blocks(case, ranks) if slab else blocks(shape, ranks)
     if split is None:
         return None, {}
     px, pz = split
     bx, bz = shape[0] / px, shape[2] / pz
     faces = [(px > 1, shape[1] * bz), (pz > 1, shape[1] * bx)]  # face cells per neighbour
     neighbours = [(2, area) for split_axis, area in faces if split_axis]
-    cells, halo, n_g = pressure_plan(case, split)
-    iterations = case["iterations"]
-    pressure = iterations * (w_mg * cells + halo + allgather(8 * n_g, ranks)
-                             + 4 * reduction(8, ranks))
+    if slab_blocks(case, ranks) == split:
+        cells, n_g, iterations = None, None, 1
+        pressure = w_slab * n_c / ranks + slab_exchanges(case, ranks)
+    else:
+        cells, halo, n_g = pressure_plan(case, split)
+        iterations = case["iterations"]
+        pressure = iterations * (w_mg * cells + halo + allgather(8 * n_g, ranks)
+                                 + 4 * reduction(8, ranks))
     compute = (case["w_f"] * n_c + case["w_p"] * s * n_p) / ranks
     # the particles within a cut-off of a face: the block's share times cut-off / length
     lengths = [case["lengths"][0] / px, case["lengths"][2] / pz]
@@ -169,6 +209,7 @@ def step_time(case, ranks, w_mg):
     other = ghost_time + fields + 27 * reduction(8, ranks) + dual
     total = compute + pressure + other
     return total, {"blocks": f"{px},1,{pz}", "iterations": iterations,
+                   "pressure_solve": "slab FFT" if cells is None else "multigrid",
                    "pressure_cells_per_cycle": cells, "gathered_cells": n_g,
                    "compute": compute, "pressure": pressure, "traffic_other": other,
                    "dual_grid_reductions": dual}
@@ -195,6 +236,7 @@ def main():
                         "substeps": 33, "lengths": (0.12, 0.04, 0.06),
                         "faces": sediment_faces(), "periodic": (True, False, True),
                         "cutoff": 2 * 5e-4 + 1e-4, "particle_grid": 80 * 27 * 40,
+                        "constant_coefficient": True,
                         "w_f": sediment[0], "w_p": sediment[1], "w_pressure": sediment[2]},
         # SSCP-I x 100 (4.64 x per axis: 186 x 464 x 28 cells, 9.3 M beads, single grid)
         "sscp1-x100": {"shape": x100, "cells": math.prod(x100),
@@ -207,30 +249,41 @@ def main():
                        "w_f": sscp1[0], "w_p": sscp1[1], "w_pressure": sscp1[2]},
     }
     w_mg, two_rank_iterations = multigrid_cost(cases["sediment-l1"])
+    w_slab, slab_ratio = slab_cost(cases["sediment-l1"])
     cases["sediment-l1"]["iterations"] = two_rank_iterations
     out = {"assumptions": {"alpha_s": ALPHA, "beta_bytes_per_s": BETA,
                            "multigrid_core_seconds_per_cell_cycle": w_mg,
+                           "slab_fft_core_seconds_per_cell_step": w_slab,
+                           "slab_fft_over_threads_2_ranks": slab_ratio,
                            "iterations": {k: c["iterations"] for k, c in cases.items()}},
            "cases": {}}
     for name, case in cases.items():
-        serial, _ = step_time(case, 1, w_mg)
+        serial, _ = step_time(case, 1, w_mg, w_slab)
         rows = []
-        for ranks in (2, 8, 64, 512, 1024):
-            t, parts = step_time(case, ranks, w_mg)
-            rows.append({"ranks": ranks, "seconds_per_step": t,
-                         "efficiency": None if t is None else serial / (ranks * t), **parts})
+        for ranks in (2, 8, 16, 64, 512, 1024):
+            for slab in (False, True):
+                t, parts = step_time(case, ranks, w_mg, w_slab, slab)
+                if slab and (t is None or parts["blocks"] == rows[-1].get("blocks")):
+                    continue
+                rows.append({"ranks": ranks, "seconds_per_step": t,
+                             "efficiency": None if t is None else serial / (ranks * t),
+                             **parts})
         out["cases"][name] = {"serial_core_seconds_per_step": serial, "rows": rows}
         print(f"{name}: serial {serial:.3g} core-s per fluid step")
         for r in rows:
             if r["seconds_per_step"] is None:
                 print(f"  {r['ranks']:5d} ranks: no blocks of >= 2 cells with y whole")
                 continue
+            if r["pressure_solve"] == "slab FFT":
+                solve = "slab FFT"
+            else:
+                solve = (f"multigrid, {r['iterations']:.0f} iterations, "
+                         f"{r['pressure_cells_per_cycle']} cells per cycle, gathered "
+                         f"{r['gathered_cells']}")
             print(f"  {r['ranks']:5d} ranks ({r['blocks']}): {r['seconds_per_step']:.3g} s per "
                   f"step, efficiency {r['efficiency']:.2f}; compute {r['compute']:.3g}, "
-                  f"pressure {r['pressure']:.3g} ({r['iterations']:.0f} iterations, "
-                  f"{r['pressure_cells_per_cycle']} cells per cycle, gathered "
-                  f"{r['gathered_cells']}), other traffic {r['traffic_other']:.3g} (dual grid "
-                  f"{r['dual_grid_reductions']:.3g})")
+                  f"pressure {r['pressure']:.3g} ({solve}), other traffic "
+                  f"{r['traffic_other']:.3g} (dual grid {r['dual_grid_reductions']:.3g})")
     path = Path(args.output)
     path.mkdir(parents=True, exist_ok=True)
     (path / "results.json").write_text(json.dumps(out, indent=2))
