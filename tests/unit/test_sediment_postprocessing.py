@@ -93,3 +93,21 @@ def test_explicit_windows_labels_and_comparison(tmp_path):
         analyse(runs, tmp_path / "bad", windows=[(5.0, 6.0), (1.0, 2.0)])
     with pytest.raises(ValueError, match="one per run"):
         analyse(runs, tmp_path / "bad", windows=[(1.0, 2.0)])
+
+
+def test_a_reduced_run_gives_the_runs_window_statistics(tmp_path):
+    """A reduced run (config.toml and the gzip series, ``series_file``) gives the same window
+    statistics as the run it was reduced from, to the last bit."""
+    import gzip
+    import shutil
+
+    run = _synthetic_runs(tmp_path, np.random.default_rng(7))[1]
+    reduced = tmp_path / "reduced"
+    reduced.mkdir()
+    shutil.copy(run / "config.toml", reduced / "config.toml")
+    with open(run / "timeseries.csv", "rb") as src, \
+            gzip.open(reduced / "timeseries.csv.gz", "wb") as dst:
+        dst.write(src.read())
+    from_run, from_reduced = analyse([run, reduced], tmp_path / "out", discard=0.5)["runs"]
+    for key in ("q_star", "u_b", "C_f", "window", "samples", "shields"):
+        assert from_reduced[key] == from_run[key]

@@ -1,7 +1,8 @@
 """Post-processing of sediment-channel runs (issue 6; dissertation chapters 4-5).
 
 Reads one or more run directories of coupled cases with a ``[sediment]`` table (the
-registered ``sediment-channel`` case or a scaled-down channel) and writes into
+registered ``sediment-channel`` case or a scaled-down channel), or reduced runs (their
+``config.toml`` with the reduced ``timeseries.csv.gz``: :func:`series_file`), and writes into
 ``validation/sediment_channel/`` (or ``--output``):
 
 * ``q_star_time.png``: q* and u_b against time per run, with the averaging window;
@@ -93,6 +94,14 @@ def series_groups(labels):
     return groups
 
 
+def series_file(run):
+    """The time series of a run directory: its ``timeseries.csv``, or in a reduced run
+    (``config.toml``, ``versions.json`` and the reduced ``timeseries.csv.gz`` of a run, as
+    committed for re-derivation; no snapshots, so no profiles) ``timeseries.csv.gz``."""
+    plain = Path(run) / "timeseries.csv"
+    return plain if plain.exists() else Path(run) / "timeseries.csv.gz"
+
+
 def run_config(run):
     """The configuration a run directory ``run`` stores (``config.toml``)."""
     return load_config(tomllib.loads((Path(run) / "config.toml").read_text()))
@@ -113,7 +122,7 @@ def analyse_run(run, discard=0.5, window=None):
     window itself (``end`` past the run's last sample: to its end)."""
     run = Path(run)
     config = run_config(run)
-    ts = read_timeseries(run / "timeseries.csv")
+    ts = read_timeseries(series_file(run))
     t = ts["time"]
     if window is None:
         t0, t1 = t[0] + discard * (t[-1] - t[0]), t[-1]
