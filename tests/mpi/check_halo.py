@@ -5,7 +5,7 @@ Checks (each rank, every case): ``fill`` gives exactly the ghost values of the w
 padded by wrapping on periodic axes (ghosts at non-periodic boundaries untouched);
 ``reverse_add`` of deposits placed by their owning rank (stencils reaching up to the halo
 width into the neighbours) gives the serial deposition to round-off, and the deposited total
-is conserved. Prints "ok <cases>" on rank 0 and exits 0, or raises.
+is conserved; ``alltoall_rows`` delivers every rank's rows exactly. Prints "ok <cases>" on rank 0 and exits 0, or raises.
 """
 
 import itertools
@@ -95,9 +95,30 @@ def main():
             if not np.allclose(whole.sum(axis=(1, 2, 3)), inside_total, rtol=ROUND_OFF):
                 raise AssertionError("deposits inside the domain not conserved")
         cases += 1
+    check_rows_exchange(comm)
     if comm.rank == 0:
         print(f"ok {cases}")
     return 0
+
+
+def rows_between(sender, receiver, width=4):
+    """The rows ``sender`` sends ``receiver`` in the check below: ``(sender + 2 receiver) %
+    3`` of them (none for some pairs, itself included), each naming both ranks and its
+    index."""
+    count = (sender + 2 * receiver) % 3
+    return np.array([[sender, receiver, i, 0.5 * i][:width] for i in range(count)],
+                    np.float64).reshape(count, width)
+
+
+def check_rows_exchange(comm):
+    """``alltoall_rows`` delivers every rank's rows for this one, in rank order, exactly."""
+    send = np.concatenate([rows_between(comm.rank, q) for q in range(comm.size)])
+    counts = [len(rows_between(comm.rank, q)) for q in range(comm.size)]
+    expected = np.concatenate([rows_between(q, comm.rank) for q in range(comm.size)])
+    got = comm.alltoall_rows(send, counts, [len(rows_between(q, comm.rank))
+                                            for q in range(comm.size)])
+    if not np.array_equal(got, expected):
+        raise AssertionError(f"alltoall_rows on rank {comm.rank}: {got} != {expected}")
 
 
 if __name__ == "__main__":

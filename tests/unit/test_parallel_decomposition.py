@@ -172,3 +172,20 @@ def test_multigrid_plan_pairs_within_blocks():
                     tuple(f.size - 1 for f in serial), line))[0]
         assert np.prod([f.size - 1 for f in faces_g]) <= 4096
         assert all(min(np.diff(s)) >= 1 for s in splits_g)
+
+
+def test_one_rank_rows_exchange_copies_and_checks_its_input():
+    """``alltoall_rows`` on one rank returns a copy of the rows; counts that do not match
+    the rows, or rows that are not C-contiguous float64, are refused."""
+    from grainflow.parallel.communicator import SerialCommunicator
+
+    comm = SerialCommunicator()
+    rows = np.arange(12.0).reshape(4, 3)
+    got = comm.alltoall_rows(rows, [4], [4])
+    assert np.array_equal(got, rows) and got is not rows
+    with pytest.raises(ValueError, match="3 of them"):
+        comm.alltoall_rows(rows, [3], [3])
+    with pytest.raises(ValueError, match="1 ranks"):
+        comm.alltoall_rows(rows, [2, 2], [4])
+    with pytest.raises(ValueError, match="C-contiguous"):
+        comm.alltoall_rows(rows.T.copy()[:, :3].T, [4], [4])

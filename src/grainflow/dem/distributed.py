@@ -485,21 +485,26 @@ class DistributedDEM:
         p = self.local.particles
         path = self.local.contacts.path_length
         n = self.owned_count
-        outgoing = [None] * comm.size
-        for q, (rows, shifts) in self._send_rows.items():
-            outgoing[q] = np.concatenate([p.position[rows] + shifts, p.velocity[rows],
-                                          p.angular_velocity[rows], path[rows, None]],
-                                         axis=1)
-        incoming = comm.alltoall(outgoing)
-        start = n
-        for q, count in enumerate(self._receive_counts):
-            if count:
-                block = incoming[q]
-                p.position[start:start + count] = block[:, 0:3]
-                p.velocity[start:start + count] = block[:, 3:6]
-                p.angular_velocity[start:start + count] = block[:, 6:9]
-                path[start:start + count] = block[:, 9]
-                start += count
+        send_counts = [0] * comm.size
+        for q, (rows, _) in self._send_rows.items():
+            send_counts[q] = rows.size
+        send = np.empty((sum(send_counts), 10), np.float64)
+        start = 0
+        for q in range(comm.size):  # the rows for rank q, in rank order
+            if send_counts[q]:
+                rows, shifts = self._send_rows[q]
+                block = send[start:start + rows.size]
+                np.add(p.position[rows], shifts, out=block[:, 0:3])
+                block[:, 3:6] = p.velocity[rows]
+                block[:, 6:9] = p.angular_velocity[rows]
+                block[:, 9] = path[rows]
+                start += rows.size
+        ghosts = comm.alltoall_rows(send, send_counts, self._receive_counts)
+        end = n + ghosts.shape[0]
+        p.position[n:end] = ghosts[:, 0:3]
+        p.velocity[n:end] = ghosts[:, 3:6]
+        p.angular_velocity[n:end] = ghosts[:, 6:9]
+        path[n:end] = ghosts[:, 9]
 
     def step(self):
         """One time step on every rank (collective); raises InstabilityError on all ranks

@@ -65,6 +65,22 @@ class SerialCommunicator:
     def alltoall(self, values):
         return list(values)
 
+    def alltoall_rows(self, send, send_counts, recv_counts):
+        check_rows(send, send_counts, recv_counts, 1)
+        return send.copy()
+
+
+def check_rows(send, send_counts, recv_counts, size):
+    """ValueError unless ``send`` is a C-contiguous 2-D float64 array of
+    ``sum(send_counts)`` rows and both count lists have ``size`` entries."""
+    if len(send_counts) != size or len(recv_counts) != size:
+        raise ValueError(f"alltoall_rows: {len(send_counts)} send and {len(recv_counts)} "
+                         f"receive counts for {size} ranks")
+    if send.ndim != 2 or send.dtype != np.float64 or not send.flags.c_contiguous or \
+            send.shape[0] != sum(send_counts):
+        raise ValueError(f"alltoall_rows: send must be C-contiguous float64 rows, "
+                         f"{sum(send_counts)} of them; got {send.dtype} {send.shape}")
+
 
 def payload_bytes(value):
     """Bytes of the arrays and numbers in ``value`` (nested tuples, lists and dicts), the
@@ -194,6 +210,26 @@ class MPICommunicator:
                          sum(payload_bytes(v) for q, v in enumerate(values) if q != self.rank),
                          time.perf_counter() - start)
         return out
+
+
+    def alltoall_rows(self, send, send_counts, recv_counts):
+        """Rows of float64 numbers to every rank in one call, without pickling: ``send``
+        holds ``send_counts[q]`` rows for rank q, in rank order; returns the rows every
+        rank sent to this one, ``recv_counts[q]`` from rank q, in rank order (the counts
+        agreed beforehand, e.g. at the ghosts' choice)."""
+        check_rows(send, send_counts, recv_counts, self.size)
+        width = send.shape[1]
+        recv = np.empty((sum(recv_counts), width), np.float64)
+        counts = [np.asarray(c, np.int64) * width for c in (send_counts, recv_counts)]
+        displs = [np.concatenate([[0], np.cumsum(c)[:-1]]) for c in counts]
+        start = time.perf_counter()
+        self.comm.Alltoallv([send, (counts[0], displs[0]), MPI.DOUBLE],
+                            [recv, (counts[1], displs[1]), MPI.DOUBLE])
+        others = [q for q in range(self.size) if q != self.rank and send_counts[q]]
+        self.traffic.add("alltoall", len(others),
+                         sum(int(send_counts[q]) * width * 8 for q in others),
+                         time.perf_counter() - start)
+        return recv
 
 
 def world():
