@@ -2,7 +2,7 @@
 split across the ranks along the vertical axis. At the start the blocks balance the lattice;
 as it falls onto the floor the owned counts go out of balance, and the rebuilds move the
 split positions after the particles. Checks that the blocks were moved, that the final
-imbalance is below the bound (or the best the grid lines of the search cells allow), that no
+imbalance is below the bound (or the best the grid lines of the weighting cells allow), that no
 particle is lost, and the agreement with the serial
 run; prints "ok rebalances <r> imbalance <start> -> <peak seen> -> <end> error <e> m" on
 rank 0.
@@ -52,12 +52,12 @@ def main():
                              - dem.wrapped(serial.particles.position[order])).max())
         if whole["ident"].size != serial.particles.count:
             raise AssertionError("particles lost")
-        # the blocks follow grid lines of search cells two cut-offs wide: the best balance
-        # those lines allow for the final bed
+        # the blocks follow grid lines of the weighting cells (``WEIGHT_CELLS`` to two
+        # cut-offs): the best balance those lines allow for the final bed
         counts = dem._cell_counts(dem.wrapped(whole["position"]), dem.cell_shape)
         best = imbalance(BlockDecomposition.automatic(
             comm.size, dem.cell_shape, tuple(dem.periodic), dem.decomposition.dims,
-            weights=counts).loads(counts))
+            dem.min_cells, weights=counts).loads(counts))
         if dem.rebalances < 1 or final > max(BOUND, best) + 1e-12:
             raise AssertionError(f"rebalances {dem.rebalances}, final imbalance {final:.3g} "
                                  f"(best on the grid lines {best:.3g})")

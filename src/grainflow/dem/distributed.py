@@ -1,9 +1,10 @@
 """The soft-sphere DEM on several ranks: domain decomposition with ghost particles.
 
 The domain is cut into the blocks of a ``parallel.decomposition.BlockDecomposition`` of a
-grid of search cells at least two cut-offs wide (``cutoff = 2 r_max + skin``), the split
-positions weighted by the particles per cell and moved after them at a rebuild when the
-owned counts drift out of balance (``rebalance_above``). A rank *owns* the particles whose
+grid of weighting cells, ``WEIGHT_CELLS`` of them to two cut-offs (``cutoff = 2 r_max +
+skin``; blocks at least two cut-offs wide), the split positions
+weighted by the particles per cell and moved after them at a rebuild when the owned counts
+drift out of balance (``rebalance_above``). A rank *owns* the particles whose
 centres lie in its block and holds, as *ghosts*, copies of the particles of other blocks
 (and periodic images across a split periodic axis) within one cut-off of its block: every
 partner an owned particle can have until the next neighbour rebuild.
@@ -67,6 +68,12 @@ class OwnedRows:
         self.count = int(count)
         for name in FIELDS:
             setattr(self, name, getattr(particles, name)[:self.count])
+
+
+#: weighting cells per two cut-offs: the resolution of the split positions (finer cells
+#: balance a layered bed better; at 1, a split could only fall every two cut-offs and the
+#: 100k bench bed's FCC layers left one block 7.5 % above the mean)
+WEIGHT_CELLS = 4
 
 
 def _take(arrays, index):
@@ -250,12 +257,16 @@ class DistributedDEM:
         its particles, and each rank's model on its share, with the serial springs, wall
         springs, last forces and counters."""
         p = model.particles
-        self.cell_shape = tuple(max(1, int(self.length[a] // (2.0 * self.cutoff)))
-                                for a in range(3))
+        # blocks of at least two cut-offs: WEIGHT_CELLS cells where every axis has room
+        # for two cut-offs, else cells of two cut-offs (or the whole axis)
+        self.min_cells = WEIGHT_CELLS if np.all(self.length >= 2.0 * self.cutoff) else 1
+        self.cell_shape = tuple(max(1, int(self.length[a] * self.min_cells
+                                           // (2.0 * self.cutoff))) for a in range(3))
         if self.fluid_blocks is not None:
             dims = self.fluid_blocks.decomposition.dims
         else:
-            dims = self.requested_dims or automatic_dims(self.comm.size, self.cell_shape)
+            dims = self.requested_dims or automatic_dims(self.comm.size, self.cell_shape,
+                                                         self.min_cells)
         self.rank = self.comm.rank
         self._set_blocks(dims, self._cell_counts(p.position, self.cell_shape))
         self.local_periodic = self.periodic & ~self.split
@@ -278,7 +289,7 @@ class DistributedDEM:
 
     def _set_blocks(self, dims, counts):
         """The blocks of ``dims`` with split positions weighted by ``counts`` (particles per
-        search cell), or the fluid's blocks (``blocks``), and this rank's box and model
+        weighting cell), or the fluid's blocks (``blocks``), and this rank's box and model
         bounds."""
         if self.fluid_blocks is not None:  # a rank's particles are those of its fluid block
             self.decomposition = self.fluid_blocks.decomposition
@@ -287,7 +298,8 @@ class DistributedDEM:
                                 for a in range(3)]
         else:
             self.decomposition = BlockDecomposition.automatic(
-                self.comm.size, self.cell_shape, tuple(self.periodic), dims, weights=counts)
+                self.comm.size, self.cell_shape, tuple(self.periodic), dims, self.min_cells,
+                weights=counts)
             width = self.length / np.array(self.cell_shape)
             self.block_faces = [self.lower[a] + width[a]
                                 * np.array(self.decomposition.splits[a]) for a in range(3)]
@@ -308,7 +320,8 @@ class DistributedDEM:
                                                          self.cell_shape))
         candidate = BlockDecomposition.automatic(self.comm.size, self.cell_shape,
                                                  tuple(self.periodic),
-                                                 self.decomposition.dims, weights=counts)
+                                                 self.decomposition.dims, self.min_cells,
+                                                 weights=counts)
         if imbalance(candidate.loads(counts)) < imbalance(loads) - 0.05:
             self._set_blocks(self.decomposition.dims, counts)
             self.rebalances += 1
