@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from grainflow.validation.ribbed_channel import PIV_REATTACHMENT, RIB, RibbedChannelConfig, \
-    RibbedChannelRun, compare, piv_data, reattachment
+    RibbedChannelRun, compare, friction_factor, piv_data, reattachment, window_mean
 
 
 def test_piv_series_and_their_reattachment_point():
@@ -40,6 +40,27 @@ def test_comparison_of_a_record_equal_to_the_data():
     assert m["reattachment_x_over_h"] == pytest.approx(PIV_REATTACHMENT, abs=1e-3)
     assert m["line_U_rms_error"] < 0.05
     assert m["rib_profile_U_rms_error"] < 0.03
+
+
+def test_window_mean_and_the_friction_factor_it_gives():
+    """The window's time mean on uneven samples: exact for a linear series (the trapezoidal
+    rule), the period's mean of a sine to its truncation; a record with the mean takes its
+    friction factor from it, one without from its last value, marked so."""
+    t = np.sort(np.random.default_rng(3).uniform(0.0, 10.0, 400))
+    t[[0, -1]] = 0.0, 10.0
+    assert window_mean(t, 2.0 + 0.5 * t, (2.0, 10.0)) == pytest.approx(
+        2.0 + 0.5 * 0.5 * (t[t >= 2.0][0] + 10.0), rel=1e-14)
+    # a sine over its period: measured 9.2e-6 (the rule's truncation on these samples)
+    assert abs(window_mean(t, np.sin(2.0 * np.pi * t / 10.0), (0.0, 10.0))) < 5e-5
+    with pytest.raises(ValueError, match="fewer than two samples"):
+        window_mean(t, t, (10.5, 11.0))
+    record = _record_from_piv()
+    assert compare(record)["driving_force_from"].startswith("last value")
+    record["driving_force_mean"] = 0.5
+    m = compare(record)
+    assert m["driving_force_from"] == "window mean"
+    assert m["friction_factor"] == pytest.approx(friction_factor(0.5), rel=1e-15)
+    assert m["driving_force_last_m_s2"] == 1.0
 
 
 def test_checkpoint_restart_continues_bit_for_bit(tmp_path):

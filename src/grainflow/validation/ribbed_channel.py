@@ -54,6 +54,7 @@ import numpy as np
 from grainflow.data import reference_path, read_reference_csv
 from grainflow.errors import InstabilityError
 from grainflow.fluid.solver import FlowSolver
+from grainflow.io.timeseries import read_timeseries
 from grainflow.numerics.blocked import box_mask
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Periodic
 from grainflow.numerics.grids import StructuredGrid
@@ -386,12 +387,15 @@ class RibbedChannelRun:
         mean = sums["u"] / self.stats_time
         rms = np.sqrt(np.maximum(sums["uu"] / self.stats_time - mean[0] ** 2, 0.0))
         g = self.flow.whole_grid
+        window = np.array([self.flow.time - self.stats_time, self.flow.time])
+        series = read_timeseries(self.run_dir / "timeseries.csv")
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         np.savez_compressed(path, x=g.centers[0], y=g.centers[1], U=mean[0], V=mean[1],
-                            urms=rms, config=json.dumps(asdict(self.cfg)),
-                            window=np.array([self.flow.time - self.stats_time, self.flow.time]),
+                            urms=rms, config=json.dumps(asdict(self.cfg)), window=window,
                             steps=self.flow.steps,
-                            driving_force=float(self.flow.driving_force[0]))
+                            driving_force=float(self.flow.driving_force[0]),
+                            driving_force_mean=window_mean(series["time"],
+                                                           series["driving_force"], window))
 
 
 # ---------------------------------------------------------------- comparison
@@ -442,6 +446,16 @@ def reattachment(x, u):
     return 0.5 + reattachment_distance(x[near] - 0.5, u[near])
 
 
+def window_mean(time, values, window):
+    """Time mean over ``window = (t0, t1)`` [s] of a series sampled at ``time`` (the
+    trapezoidal rule over the samples inside the window)."""
+    inside = (time >= window[0] - 1e-9) & (time <= window[1] + 1e-9)
+    t, v = time[inside], values[inside]
+    if t.size < 2:
+        raise ValueError(f"fewer than two samples in the window {list(window)} s")
+    return float(np.sum(0.5 * (v[1:] + v[:-1]) * np.diff(t)) / (t[-1] - t[0]))
+
+
 def friction_factor(force):
     """Darcy friction factor ``f = G D_h / (U_b^2 / 2)`` of the mean pressure gradient G: the
     driving force per unit fluid mass ``force`` [m/s^2] acts on the fluid cells, so G is it
@@ -449,6 +463,20 @@ def friction_factor(force):
     channel."""
     fluid_share = 1.0 - RIB * RIB / (HEIGHT * (X_RANGE[1] - X_RANGE[0]))
     return force * fluid_share * HEIGHT / (0.5 * BULK ** 2)
+
+
+def driving(record):
+    """The driving force [m/s^2] and friction factor of a record: from the window's time
+    mean of the driving force where the record holds it, else (records exported before
+    it was kept) from its last value, marked so."""
+    if "driving_force_mean" in record:
+        force, source = float(record["driving_force_mean"]), "window mean"
+    else:
+        force, source = float(record["driving_force"]), \
+            "last value (the record keeps no window mean)"
+    return {"driving_force_m_s2": force, "driving_force_from": source,
+            "driving_force_last_m_s2": float(record["driving_force"]),
+            "friction_factor": friction_factor(force)}
 
 
 def compare(record):
@@ -470,8 +498,7 @@ def compare(record):
             "line_U_rms_error": float(np.sqrt(np.mean((u_at - pu[between]) ** 2))),
             "line_urms_rms_error": float(np.sqrt(np.mean((urms_at - ru) ** 2))),
             "rib_profile_U_rms_error": float(np.sqrt(np.mean((prof_at - qu) ** 2))),
-            "driving_force_m_s2": float(record["driving_force"]),
-            "friction_factor": friction_factor(float(record["driving_force"])),
+            **driving(record),
             "window_s": [float(t) for t in record["window"]], "steps": int(record["steps"])}
 
 
