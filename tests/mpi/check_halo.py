@@ -5,7 +5,8 @@ Checks (each rank, every case): ``fill`` gives exactly the ghost values of the w
 padded by wrapping on periodic axes (ghosts at non-periodic boundaries untouched);
 ``reverse_add`` of deposits placed by their owning rank (stencils reaching up to the halo
 width into the neighbours) gives the serial deposition to round-off, and the deposited total
-is conserved; ``alltoall_rows`` delivers every rank's rows exactly. Prints "ok <cases>" on rank 0 and exits 0, or raises.
+is conserved; ``alltoall_rows`` delivers every rank's rows exactly. Prints "ok <cases>" on
+rank 0 and exits 0, or raises.
 """
 
 import itertools

@@ -36,7 +36,8 @@ Limits of this version: soft spheres only (hard spheres raise ``ValueError`` nam
 limit); every rank keeps the whole case's model it started from (``template``, ``O(N)``
 memory per rank) and a checkpoint gathers the whole particle set on rank 0; migration and
 ghost lists are exchanged with an all-to-all over the ranks (fine for tens of ranks, not for
-thousands; the per-step ghost refresh as float64 rows, ``alltoall_rows``, without pickling); each rebuild builds the rank's model anew (one neighbour-list build at its
+thousands; the per-step ghost refresh as float64 rows, ``alltoall_rows``, without
+pickling); each rebuild builds the rank's model anew (one neighbour-list build at its
 predecessor's row width, no force evaluation of its own: the step evaluates next; the
 springs of the pairs with a stored state matched by ident, ``set_pair_springs``).
 """
