@@ -42,7 +42,8 @@ class MaterialConfig:
 
     name: str = "particle"
     density: float = spec(2500.0, "kg/m^3", 0.0, None, low_open=True)
-    youngs_modulus: float = spec(0.0, "Pa", 0.0, None, note="0 = unset; needed by hertz and model B")
+    youngs_modulus: float = spec(0.0, "Pa", 0.0, None,
+                                 note="0 = unset; needed by hertz and model B")
     poisson_ratio: float = spec(0.3, "-", -1.0, 0.5, low_open=True, high_open=True)
 
 
