@@ -211,7 +211,6 @@ class MPICommunicator:
                          time.perf_counter() - start)
         return out
 
-
     def alltoall_rows(self, send, send_counts, recv_counts):
         """Rows of float64 numbers to every rank in one call, without pickling: ``send``
         holds ``send_counts[q]`` rows for rank q, in rank order; returns the rows every
