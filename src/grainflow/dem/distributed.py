@@ -4,9 +4,10 @@ The domain is cut into the blocks of a ``parallel.decomposition.BlockDecompositi
 grid of weighting cells, ``WEIGHT_CELLS`` of them to two cut-offs (``cutoff = 2 r_max +
 skin``; blocks at least two cut-offs wide), the split positions weighted by the particles
 per cell and moved after them at a rebuild when the owned counts drift out of balance
-(``rebalance_above``). A rank *owns* the particles whose centres lie in its block and holds, as *ghosts*, copies of the particles of other blocks
-(and periodic images across a split periodic axis) within one cut-off of its block: every
-partner an owned particle can have until the next neighbour rebuild.
+(``rebalance_above``). A rank *owns* the particles whose centres lie in its block and
+holds, as *ghosts*, copies of the particles of other blocks (and periodic images across a
+split periodic axis) within one cut-off of its block: every partner an owned particle can
+have until the next neighbour rebuild.
 
 Each rank steps one ``DEMModel`` over its owned rows followed by its ghost rows:
 
