@@ -11,7 +11,11 @@ MPI per fluid step and rank. Usage::
     python benchmarks/coupled_ranks.py --case sscp1 --rounds 5 --ranks 2 --threads 2 \
         --output benchmarks/coupled_ranks
 
-writes ``<output>/<case>.json``. Run it on an otherwise idle machine.
+writes ``<output>/<case>.json``. Run it on an otherwise idle machine. With ``--baseline
+SRC`` (the source folder of another version, e.g. ``git worktree add /tmp/base <commit>``
+and ``/tmp/base/src``) each round runs the case on the ranks with the installed package and
+with that one instead of the threads, and reports the rate of the installed one over the
+baseline's.
 """
 
 import argparse
@@ -25,7 +29,7 @@ import tempfile
 from pathlib import Path
 
 
-def bench(case, ranks, threads, steps, warmup, overrides):
+def bench(case, ranks, threads, steps, warmup, overrides, source=None):
     mpiexec = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or "mpiexec"
     with tempfile.TemporaryDirectory() as scratch:
         out = Path(scratch) / "bench.json"
@@ -36,6 +40,8 @@ def bench(case, ranks, threads, steps, warmup, overrides):
         if ranks > 1:
             command = [mpiexec, "-n", str(ranks), *command]
         env = dict(os.environ, NUMBA_NUM_THREADS=str(max(1, threads // ranks)))
+        if source is not None:  # the package in this source folder, not the installed one
+            env["PYTHONPATH"] = str(Path(source).resolve())
         done = subprocess.run(command, env=env, capture_output=True, text=True)
         if done.returncode != 0:
             raise SystemExit(f"{ranks} ranks: exit {done.returncode}: {done.stderr[-2000:]}")
@@ -65,20 +71,27 @@ def main():
     parser.add_argument("--warmup", type=int, default=3)
     parser.add_argument("--set", action="append", default=[], dest="overrides")
     parser.add_argument("--output", default="benchmarks/coupled_ranks")
+    parser.add_argument("--baseline", metavar="SRC", default=None,
+                        help="alternate the ranks with the package in this source folder "
+                             "(holding grainflow/) on the ranks, instead of the threads")
     args = parser.parse_args()
+    if args.baseline and not (Path(args.baseline) / "grainflow").is_dir():
+        parser.error(f"--baseline {args.baseline}: no grainflow/ package folder in it")
+    other = "baseline" if args.baseline else "threads"
     rounds = []
     for k in range(args.rounds):
-        order = ["threads", "ranks"] if k % 2 == 0 else ["ranks", "threads"]
+        order = [other, "ranks"] if k % 2 == 0 else ["ranks", other]
         entry = {"round": k + 1, "order": order}
         for kind in order:
             entry[kind] = bench(args.case, 1 if kind == "threads" else args.ranks,
-                                args.threads, args.steps, args.warmup, args.overrides)
-        entry["threads_over_ranks"] = (entry["threads"]["minutes_per_simulated_second"]
-                                       / entry["ranks"]["minutes_per_simulated_second"])
+                                args.threads, args.steps, args.warmup, args.overrides,
+                                args.baseline if kind == "baseline" else None)
+        entry[f"{other}_over_ranks"] = (entry[other]["minutes_per_simulated_second"]
+                                        / entry["ranks"]["minutes_per_simulated_second"])
         rounds.append(entry)
-        print(f"round {k + 1}: threads {entry['threads']['minutes_per_simulated_second']:.3g} "
+        print(f"round {k + 1}: {other} {entry[other]['minutes_per_simulated_second']:.3g} "
               f"min, ranks {entry['ranks']['minutes_per_simulated_second']:.3g} min per "
-              f"simulated s: ranks at {entry['threads_over_ranks']:.2f} x the threads' rate",
+              f"simulated s: ranks at {entry[f'{other}_over_ranks']:.2f} x the {other} rate",
               flush=True)
 
     def spread(values):
@@ -86,11 +99,12 @@ def main():
 
     summary = {"case": args.case, "ranks": args.ranks, "threads": args.threads,
                "steps": args.steps, "warmup": args.warmup, "overrides": args.overrides,
-               "threads_minutes": spread([r["threads"]["minutes_per_simulated_second"]
-                                          for r in rounds]),
+               "baseline_source": args.baseline,
+               f"{other}_minutes": spread([r[other]["minutes_per_simulated_second"]
+                                           for r in rounds]),
                "ranks_minutes": spread([r["ranks"]["minutes_per_simulated_second"]
                                         for r in rounds]),
-               "ranks_rate_over_threads": spread([r["threads_over_ranks"] for r in rounds])}
+               f"ranks_rate_over_{other}": spread([r[f"{other}_over_ranks"] for r in rounds])}
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     (out / f"{args.case}.json").write_text(json.dumps({"summary": summary, "rounds": rounds},
