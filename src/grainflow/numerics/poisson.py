@@ -760,12 +760,12 @@ class PoissonSolver:
         self.total_volume = float(self.volume.sum())
         self.smoothing_sweeps = int(smoothing_sweeps)
         self.coarse_cells = int(coarse_cells)
-        self.fft_axis = self._fft_layout()
+        self.fft_axis = fft_layout(self.faces, self.periodic)
         self.line_axis = self._line_axis_choice()
         if method == "fft" and self.fft_axis is None:
             raise ValueError("method='fft' needs every axis periodic and uniform, or two "
                              "periodic uniform axes and one non-periodic axis; got periodic="
-                             f"{self.periodic}, uniform={self._uniform()}")
+                             f"{self.periodic}, uniform={uniform_axes(self.faces)}")
         self.eps_constant = 1.0
         self._levels = None
         self._fft_data = None
@@ -773,12 +773,6 @@ class PoissonSolver:
         self.set_coefficient(np.ones(self.shape))
 
     # ---------------------------------------------------------------- setup
-    def _uniform(self):
-        return uniform_axes(self.faces)
-
-    def _fft_layout(self):
-        return fft_layout(self.faces, self.periodic)
-
     def set_coefficient(self, eps):
         """Set the cell coefficient eps (dimensionless, >= 0, shape ``(n_x, n_y, n_z)``; 0
         marks a blocked cell) and rebuild the multigrid hierarchy (face values by eq. (3))."""
