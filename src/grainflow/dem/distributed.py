@@ -405,6 +405,7 @@ class DistributedDEM:
             outgoing[q] = piece
         incoming = comm.alltoall(outgoing)
         self._send_rows = {q: sends[q] for q in sends}
+        self._send_counts = [sends[q][0].size if q in sends else 0 for q in range(comm.size)]
         self._receive_counts = [0 if piece is None else int(piece["ident"].size)
                                 for piece in incoming]
         ghosts = _concatenate(incoming, owned)
@@ -499,13 +500,10 @@ class DistributedDEM:
         p = self.local.particles
         path = self.local.contacts.path_length
         n = self.owned_count
-        send_counts = [0] * comm.size
-        for q, (rows, _) in self._send_rows.items():
-            send_counts[q] = rows.size
-        send = np.empty((sum(send_counts), 10), np.float64)
+        send = np.empty((sum(self._send_counts), 10), np.float64)
         start = 0
         for q in range(comm.size):  # the rows for rank q, in rank order
-            if send_counts[q]:
+            if self._send_counts[q]:
                 rows, shifts = self._send_rows[q]
                 block = send[start:start + rows.size]
                 np.add(p.position[rows], shifts, out=block[:, 0:3])
@@ -513,7 +511,7 @@ class DistributedDEM:
                 block[:, 6:9] = p.angular_velocity[rows]
                 block[:, 9] = path[rows]
                 start += rows.size
-        ghosts = comm.alltoall_rows(send, send_counts, self._receive_counts)
+        ghosts = comm.alltoall_rows(send, self._send_counts, self._receive_counts)
         end = n + ghosts.shape[0]
         p.position[n:end] = ghosts[:, 0:3]
         p.velocity[n:end] = ghosts[:, 3:6]
