@@ -453,7 +453,7 @@ def window_mean(time, values, window):
     t, v = time[inside], values[inside]
     if t.size < 2:
         raise ValueError(f"fewer than two samples in the window {list(window)} s")
-    return float(np.sum(0.5 * (v[1:] + v[:-1]) * np.diff(t)) / (t[-1] - t[0]))
+    return float(np.trapezoid(v, t) / (t[-1] - t[0]))
 
 
 def friction_factor(force):
