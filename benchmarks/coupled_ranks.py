@@ -15,7 +15,9 @@ writes ``<output>/<case>.json``. Run it on an otherwise idle machine. With ``--b
 SRC`` (the source folder of another version, e.g. ``git worktree add /tmp/base <commit>``
 and ``/tmp/base/src``) each round runs the case on the ranks with the installed package and
 with that one instead of the threads, and reports the rate of the installed one over the
-baseline's.
+baseline's. With ``--decompositions 1,1,2 2,1,1`` each round runs the threads and the ranks
+on each of those blocks, in an order rotated from round to round, and reports each ranks
+variant's rate over the threads'.
 """
 
 import argparse
@@ -29,7 +31,8 @@ import tempfile
 from pathlib import Path
 
 
-def bench(case, ranks, threads, steps, warmup, overrides, source=None):
+def bench(case, ranks, threads, steps, warmup, overrides, source=None, decomposition=None,
+          from_run=None):
     mpiexec = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or "mpiexec"
     with tempfile.TemporaryDirectory() as scratch:
         out = Path(scratch) / "bench.json"
@@ -37,8 +40,12 @@ def bench(case, ranks, threads, steps, warmup, overrides, source=None):
                    "--steps", str(steps), "--warmup", str(warmup), "--json", str(out)]
         for item in overrides:
             command += ["--set", item]
+        if from_run:
+            command += ["--from-run", str(Path(from_run).resolve())]
         if ranks > 1:
             command = [mpiexec, "-n", str(ranks), *command]
+            if decomposition:
+                command += ["--decomposition", decomposition]
         env = dict(os.environ, NUMBA_NUM_THREADS=str(max(1, threads // ranks)))
         if source is not None:  # the package in this source folder, not the installed one
             env["PYTHONPATH"] = str(Path(source).resolve())
@@ -74,37 +81,59 @@ def main():
     parser.add_argument("--baseline", metavar="SRC", default=None,
                         help="alternate the ranks with the package in this source folder "
                              "(holding grainflow/) on the ranks, instead of the threads")
+    parser.add_argument("--from-run", metavar="DIR", default=None,
+                        help="time the developed state of this run directory (its "
+                             "config.toml and checkpoint.npz) instead of the case's start")
+    parser.add_argument("--decompositions", nargs="+", metavar="PX,PY,PZ", default=None,
+                        help="run the ranks on each of these blocks (one variant each, "
+                             "alternated with the threads); default the automatic ones")
     args = parser.parse_args()
     if args.baseline and not (Path(args.baseline) / "grainflow").is_dir():
         parser.error(f"--baseline {args.baseline}: no grainflow/ package folder in it")
+    if args.baseline and args.decompositions:
+        parser.error("--baseline and --decompositions: choose one")
     other = "baseline" if args.baseline else "threads"
+    if args.decompositions:
+        variants = {other: None, **{f"ranks {d}": d for d in args.decompositions}}
+    else:
+        variants = {other: None, "ranks": None}
+    names = list(variants)
     rounds = []
     for k in range(args.rounds):
-        order = [other, "ranks"] if k % 2 == 0 else ["ranks", other]
+        shift = k % len(names)
+        order = names[shift:] + names[:shift]
         entry = {"round": k + 1, "order": order}
         for kind in order:
+            overrides = list(args.overrides)
             entry[kind] = bench(args.case, 1 if kind == "threads" else args.ranks,
-                                args.threads, args.steps, args.warmup, args.overrides,
-                                args.baseline if kind == "baseline" else None)
-        entry[f"{other}_over_ranks"] = (entry[other]["minutes_per_simulated_second"]
-                                        / entry["ranks"]["minutes_per_simulated_second"])
+                                args.threads, args.steps, args.warmup, overrides,
+                                args.baseline if kind == "baseline" else None,
+                                variants[kind], args.from_run)
+        line = [f"{other} {entry[other]['minutes_per_simulated_second']:.3g} min"]
+        for kind in names[1:]:
+            ratio = (entry[other]["minutes_per_simulated_second"]
+                     / entry[kind]["minutes_per_simulated_second"])
+            entry[f"{other}_over_{kind.replace(' ', '_')}"] = ratio
+            line.append(f"{kind} {entry[kind]['minutes_per_simulated_second']:.3g} min "
+                        f"({ratio:.2f} x the {other} rate)")
         rounds.append(entry)
-        print(f"round {k + 1}: {other} {entry[other]['minutes_per_simulated_second']:.3g} "
-              f"min, ranks {entry['ranks']['minutes_per_simulated_second']:.3g} min per "
-              f"simulated s: ranks at {entry[f'{other}_over_ranks']:.2f} x the {other} rate",
-              flush=True)
+        print(f"round {k + 1} (min per simulated s): " + ", ".join(line), flush=True)
 
     def spread(values):
         return {"median": statistics.median(values), "min": min(values), "max": max(values)}
 
     summary = {"case": args.case, "ranks": args.ranks, "threads": args.threads,
                "steps": args.steps, "warmup": args.warmup, "overrides": args.overrides,
-               "baseline_source": args.baseline,
+               "baseline_source": args.baseline, "decompositions": args.decompositions,
+               "from_run": args.from_run,
                f"{other}_minutes": spread([r[other]["minutes_per_simulated_second"]
-                                           for r in rounds]),
-               "ranks_minutes": spread([r["ranks"]["minutes_per_simulated_second"]
-                                        for r in rounds]),
-               f"ranks_rate_over_{other}": spread([r[f"{other}_over_ranks"] for r in rounds])}
+                                           for r in rounds])}
+    for kind in names[1:]:
+        key = kind.replace(" ", "_")
+        summary[f"{key}_minutes"] = spread([r[kind]["minutes_per_simulated_second"]
+                                            for r in rounds])
+        summary[f"{key}_rate_over_{other}"] = spread([r[f"{other}_over_{key}"]
+                                                      for r in rounds])
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     (out / f"{args.case}.json").write_text(json.dumps({"summary": summary, "rounds": rounds},

@@ -1,7 +1,7 @@
 """Run under ``mpiexec -n N``: the coupled CFD-DEM model on ranks (``build_coupled(config,
 comm=...)``: the fluid on its blocks, the particles of each block, the coupling through
-``coupling.blocks``) against the serial model, for every decomposition of N ranks that keeps
-the fluid's implicit axis whole.
+``coupling.blocks``) against the serial model, for every decomposition of N ranks (the
+fluid's implicit axis split too, ``parallel.lines``).
 
 The case is the default bubbling bed (3000 beads in air, full coupling, implicit exchange,
 10 particle sub-steps per fluid step, the inflow ramped up, pressure probes) in three
@@ -179,8 +179,6 @@ def check_box_probe(comm, steps=3):
     ref = [np.array(q.sample(serial)[:2]) for q in probes]
     worst = 0.0
     for dims in all_dims(comm.size):
-        if dims[1] != 1:
-            continue
         model, _ = build_coupled(config, comm=comm, dims=dims)
         model.run(steps)
         for q, r in zip(probes, ref):
@@ -208,8 +206,8 @@ def check(comm, config, quick, bounds, uncompared=()):
     cases = 0
     shape = serial.flow.grid.shape
     for dims in all_dims(comm.size):
-        if dims[1] != 1 or any(shape[a] < 2 * dims[a] for a in range(3) if dims[a] > 1):
-            continue  # y (the smallest cells) is the implicit axis; blocks of >= 2 cells
+        if any(shape[a] < 2 * dims[a] for a in range(3) if dims[a] > 1):
+            continue  # blocks of >= 2 cells
         model, _ = build_coupled(config, comm=comm, dims=dims)
         model.run(STEPS)
         if model.flow.block is None:  # one rank: the serial model itself

@@ -5,7 +5,8 @@ Cases (each from one perturbed start, the same on every rank):
 
 * ``channel``: a plane channel, periodic in x and z, no-slip walls in y on a wall-refined
   grid, held at a bulk velocity, Vreman subgrid viscosity, AB2/CN with the implicit axis y
-  (kept whole: the y axis is never split);
+  (split as any other: its lines are solved whole on the ranks of a line group,
+  ``parallel.lines``);
 * ``dynamic`` and ``dynamic-planes``: the channel with the dynamic Smagorinsky model, its
   coefficient local or averaged over the x-z planes (the model's two-cell stencil across
   block faces, ``les.BlockDynamicSmagorinsky``; the plane sums over the ranks);
@@ -124,7 +125,7 @@ def solids(g):
 
 
 def allowed(name, dims):
-    return name in ("box", "damped-box", "rib-box") or dims[1] == 1
+    return True  # every case runs on every decomposition (the implicit axis split too)
 
 
 def start_solver(solver, name, u0, cells=lambda values: values):

@@ -5,7 +5,9 @@ Checks (each rank, every case): ``fill`` gives exactly the ghost values of the w
 padded by wrapping on periodic axes (ghosts at non-periodic boundaries untouched);
 ``reverse_add`` of deposits placed by their owning rank (stencils reaching up to the halo
 width into the neighbours) gives the serial deposition to round-off, and the deposited total
-is conserved; ``alltoall_rows`` delivers every rank's rows exactly. Prints "ok <cases>" on
+is conserved; ``alltoall_rows`` delivers every rank's rows exactly; ``LineTranspose`` hands
+each rank exactly the whole lines of its share (cell values, face values, the first and the
+last block's end values) along every axis, and returns every segment exactly. Prints "ok <cases>" on
 rank 0 and exits 0, or raises.
 """
 
@@ -16,6 +18,7 @@ import numpy as np
 from grainflow.parallel.communicator import MPICommunicator, global_sum
 from grainflow.parallel.decomposition import BlockDecomposition, all_dims
 from grainflow.parallel.halo import HaloExchange
+from grainflow.parallel.lines import LineTranspose
 
 from _guard import run_checked  # tests/mpi/_guard.py
 
@@ -97,6 +100,7 @@ def main():
                 raise AssertionError("deposits inside the domain not conserved")
         cases += 1
     check_rows_exchange(comm)
+    cases += check_line_transpose(comm)
     if comm.rank == 0:
         print(f"ok {cases}")
     return 0
@@ -120,6 +124,61 @@ def check_rows_exchange(comm):
                                             for q in range(comm.size)])
     if not np.array_equal(got, expected):
         raise AssertionError(f"alltoall_rows on rank {comm.rank}: {got} != {expected}")
+
+
+
+def check_line_transpose(comm):
+    """``LineTranspose`` on every decomposition and axis of SHAPE (and of a grid with fewer
+    lines than ranks): the whole lines of this rank's share equal the whole arrays' lines,
+    the ends come from the first and last block, and ``to_blocks`` returns the segments
+    exactly. Returns the cases checked."""
+    cases = 0
+    for shape in (SHAPE, (comm.size + 1, 1, 1)):
+        for dims in all_dims(comm.size):
+            if any(shape[a] < dims[a] for a in range(3)):
+                continue
+            decomposition = BlockDecomposition(shape, dims)
+            (x0, x1), (y0, y1), (z0, z1) = decomposition.block(comm.rank)
+            for m in range(3):
+                rng = np.random.default_rng(7 + m)
+                cells = rng.random((4,) + shape)  # the same on every rank
+                faces = rng.random(tuple(n + (a == m) for a, n in enumerate(shape)))
+                ends = rng.random((2, 3) + tuple(n for a, n in enumerate(shape) if a != m))
+                local = cells[:, x0:x1, y0:y1, z0:z1]
+                cut = [slice(x0, x1), slice(y0, y1), slice(z0, z1)]
+                cut[m] = slice(cut[m].start, cut[m].stop + 1)
+                local_faces = faces[tuple(cut)]
+                t = LineTranspose(decomposition, comm, m)
+                as_lines = np.moveaxis(local, m + 1, -1)
+                count, n = t.lines, as_lines.shape[-1]
+                others = [cut[a] for a in range(3) if a != m]
+                # every rank gives its own (wrong) ends: only the first and last block's count
+                own_ends = [np.full((count, 3), float(comm.rank + 10 * s)) for s in (0, 1)]
+                inner = ends[:, :, others[0], others[1]].reshape(2, 3, count)
+                if t.group[0] == comm.rank:
+                    own_ends[0] = inner[0].T.copy()
+                if t.group[-1] == comm.rank:
+                    own_ends[1] = inner[1].T.copy()
+                whole, whole_faces, lower, upper = t.to_lines(
+                    as_lines.reshape(4, count, n),
+                    np.moveaxis(local_faces, m, -1).reshape(count, n + 1), *own_ends)
+                a, b = t.share
+                full = [slice(None)] * 3
+                for axis, piece in zip([q for q in range(3) if q != m], others):
+                    full[axis] = piece
+                expected = np.moveaxis(cells[(slice(None),) + tuple(full)], m + 1, -1)
+                expected_faces = np.moveaxis(faces[tuple(full)], m, -1)
+                if not (np.array_equal(whole, expected.reshape(4, count, -1)[:, a:b])
+                        and np.array_equal(whole_faces,
+                                           expected_faces.reshape(count, -1)[a:b])
+                        and np.array_equal(lower, inner[0].T[a:b])
+                        and np.array_equal(upper, inner[1].T[a:b])):
+                    raise AssertionError(f"to_lines: dims {dims} axis {m} rank {comm.rank}")
+                back = t.to_blocks(np.ascontiguousarray(whole[:3]))
+                if not np.array_equal(back, as_lines.reshape(4, count, n)[:3]):
+                    raise AssertionError(f"to_blocks: dims {dims} axis {m} rank {comm.rank}")
+                cases += 1
+    return cases
 
 
 if __name__ == "__main__":

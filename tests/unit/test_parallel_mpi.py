@@ -250,9 +250,9 @@ def test_mpiexec_refuses_what_it_cannot_run(tmp_path):
     assert coupled.stderr.count("grainflow: configuration error: output.contact_trace on 2 "
                                 "MPI ranks") == 1
     assert "Traceback" not in coupled.stderr
-    narrow = run_cli(2, "run", "bubbling-bed", "--decomposition", "1,2,1", "--smoke",
-                     "--output", "n", cwd=tmp_path)
-    assert narrow.returncode == 2 and narrow.stderr.count("implicit axis") == 1
+    typo = run_cli(2, "run", "bubbling-bed", "--decomposition", "1,two,1", "--smoke",
+                   "--output", "n", cwd=tmp_path)
+    assert typo.returncode == 2 and typo.stderr.count("allowed three integers >= 1") == 1
     blocks = run_cli(2, "run", "fcc-bed", "--decomposition", "2,2,1", "--smoke",
                      "--output", "b", cwd=tmp_path)
     assert blocks.returncode == 2 and "makes 4 blocks for 2 ranks" in blocks.stderr

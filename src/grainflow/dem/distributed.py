@@ -77,6 +77,33 @@ class OwnedRows:
 WEIGHT_CELLS = 4
 
 
+@njit(cache=True)
+def _pack_ghost_rows(rows, shifts, position, velocity, angular_velocity, path, send):
+    """Fill ``send`` (one row of 10 per entry of ``rows``): the position plus its periodic
+    shift [m], the velocity [m/s], the angular velocity [rad/s] and the path length [m] of
+    particle ``rows[k]``."""
+    for k in range(rows.size):
+        i = rows[k]
+        for a in range(3):
+            send[k, a] = position[i, a] + shifts[k, a]
+            send[k, 3 + a] = velocity[i, a]
+            send[k, 6 + a] = angular_velocity[i, a]
+        send[k, 9] = path[i]
+
+
+@njit(cache=True)
+def _unpack_ghost_rows(received, first, position, velocity, angular_velocity, path):
+    """Write the rows of ``received`` (``_pack_ghost_rows``' layout) into the particle rows
+    ``first, first + 1, ...``."""
+    for k in range(received.shape[0]):
+        i = first + k
+        for a in range(3):
+            position[i, a] = received[k, a]
+            velocity[i, a] = received[k, 3 + a]
+            angular_velocity[i, a] = received[k, 6 + a]
+        path[i] = received[k, 9]
+
+
 def _take(arrays, index):
     return {k: np.ascontiguousarray(v[index]) for k, v in arrays.items()}
 
@@ -404,8 +431,14 @@ class DistributedDEM:
             piece["position"] = piece["position"] + shifts
             outgoing[q] = piece
         incoming = comm.alltoall(outgoing)
-        self._send_rows = {q: sends[q] for q in sends}
         self._send_counts = [sends[q][0].size if q in sends else 0 for q in range(comm.size)]
+        # every step's ghost rows for all ranks in rank order (``refresh_ghosts``)
+        order = [sends[q] for q in sorted(sends)]
+        self._send_index = np.concatenate([np.zeros(0, np.int64)]
+                                          + [rows.astype(np.int64) for rows, _ in order])
+        self._send_shift = np.ascontiguousarray(np.concatenate(
+            [np.zeros((0, 3))] + [shifts for _, shifts in order]), dtype=np.float64)
+        self._send_buffer = np.empty((self._send_index.size, 10), np.float64)
         self._receive_counts = [0 if piece is None else int(piece["ident"].size)
                                 for piece in incoming]
         ghosts = _concatenate(incoming, owned)
@@ -492,31 +525,19 @@ class DistributedDEM:
     # ------------------------------------------------------------------ stepping
     def refresh_ghosts(self):
         """Overwrite the ghosts' positions, velocities, angular velocities and path lengths
-        with their owners' (collective). The path length (distance travelled since the
-        build, ``ContactState.path_length``) makes a skipped pair test on this rank the
+        with their owners' (collective; one Numba pass packs the rows for every rank in rank
+        order, one unpacks the received ones). The path length (distance travelled since
+        the build, ``ContactState.path_length``) makes a skipped pair test on this rank the
         owner's decision: a pair is tested again once the two particles' paths could have
         closed its gap, so an owned-ghost pair is skipped only when it cannot touch."""
-        comm = self.comm
         p = self.local.particles
         path = self.local.contacts.path_length
-        n = self.owned_count
-        send = np.empty((sum(self._send_counts), 10), np.float64)
-        start = 0
-        for q in range(comm.size):  # the rows for rank q, in rank order
-            if self._send_counts[q]:
-                rows, shifts = self._send_rows[q]
-                block = send[start:start + rows.size]
-                np.add(p.position[rows], shifts, out=block[:, 0:3])
-                block[:, 3:6] = p.velocity[rows]
-                block[:, 6:9] = p.angular_velocity[rows]
-                block[:, 9] = path[rows]
-                start += rows.size
-        ghosts = comm.alltoall_rows(send, self._send_counts, self._receive_counts)
-        end = n + ghosts.shape[0]
-        p.position[n:end] = ghosts[:, 0:3]
-        p.velocity[n:end] = ghosts[:, 3:6]
-        p.angular_velocity[n:end] = ghosts[:, 6:9]
-        path[n:end] = ghosts[:, 9]
+        send = self._send_buffer
+        _pack_ghost_rows(self._send_index, self._send_shift, p.position, p.velocity,
+                         p.angular_velocity, path, send)
+        ghosts = self.comm.alltoall_rows(send, self._send_counts, self._receive_counts)
+        _unpack_ghost_rows(ghosts, self.owned_count, p.position, p.velocity,
+                           p.angular_velocity, path)
 
     def step(self):
         """One time step on every rank (collective); raises InstabilityError on all ranks

@@ -99,11 +99,14 @@ flux-corrected outlet; also the "permeable top"). The velocity halo uses the gho
 On ranks (``block``, ``parallel.blocks``; :meth:`FlowSolver.on_ranks`): each rank steps the
 cells of its block of the whole grid. Its halos across the faces it shares with other blocks
 are filled by the halo exchange after the boundary conditions of its box faces, with the
-whole grid's ghost geometry there, so every stencil is the undivided grid's; the implicit
-axis is kept whole (its lines are solved on one rank); the pressure equation is solved
-across the ranks (``parallel.pressure``: the serial MG-PCG's cycle run on the blocks where
-the implicit axis is whole, the same iterations and the solution to round-off with even
-splits; a small grid with a constant coefficient solved directly on every rank); the
+whole grid's ghost geometry there, so every stencil is the undivided grid's. Where the
+blocks split the implicit axis, its lines are handed whole to the ranks of each line group
+for a share of them, solved by the serial kernel and handed back (``parallel.lines``: the
+serial solve's bits, two all-to-all exchanges per step); the automatic blocks keep the
+implicit axis whole where the ranks allow it (:meth:`block_of`). The pressure equation is
+solved across the ranks (``parallel.pressure``: the serial MG-PCG's cycle run on the blocks
+where its line-relaxation axis is whole, the same iterations and the solution to round-off
+with even splits; a small grid with a constant coefficient solved directly on every rank); the
 bulk-velocity force, the outflow correction
 and the diagnostics (CFL, energy, divergence, plane averages) are global sums and maxima.
 The face fluid fraction across an interface is the harmonic mean with the neighbour's cell
@@ -142,6 +145,7 @@ from grainflow.numerics.fields import Field
 from grainflow.numerics.operators import gradient
 from grainflow.parallel.blocks import GridBlock
 from grainflow.parallel.decomposition import DecompositionError, automatic_dims
+from grainflow.parallel.lines import LineTranspose
 from grainflow.registry import choices
 
 TIME_SCHEMES = choices("time_scheme", {
@@ -149,6 +153,18 @@ TIME_SCHEMES = choices("time_scheme", {
     "heun": "explicit two-stage SSP-RK2, projection per stage (reference scheme)"})
 STATE_KEYS = ("velocity", "face_x", "face_y", "face_z", "pressure", "h_previous", "eps",
               "scalars")
+
+
+def axis_geometry(grid, a, periodic):
+    """``(w, 1/(x_R - x_L), 1/dx)`` of axis ``a`` of ``grid`` (``kernels`` conventions): the
+    interpolation weight of each face between the centres left and right of it, the inverse
+    centre distance across it [1/m] (ghost centres mirrored at a box face, wrapped when
+    ``periodic``) and the inverse cell widths [1/m]."""
+    xe = grid.extended_centers(a, 1, periodic)
+    xl, xr = xe[:-1], xe[1:]
+    w = (grid.faces[a] - xl) / (xr - xl)
+    return (np.ascontiguousarray(w), np.ascontiguousarray(1.0 / (xr - xl)),
+            np.ascontiguousarray(1.0 / grid.widths[a]))
 
 
 def choose_implicit_axis(grid, periodic, time_scheme, choice):
@@ -307,12 +323,14 @@ class FlowSolver:
         self.pressure_bcs = self._local(pressure_conditions(self.whole_periodic))
         self.implicit_axis = choose_implicit_axis(self.whole_grid, self.whole_periodic,
                                                   time_scheme, implicit_axis)
+        #: whole lines of a split implicit axis (``parallel.lines``), else None
+        self._line_transpose = None
         if block is not None and self.implicit_axis is not None \
                 and block.decomposition.dims[self.implicit_axis] != 1:
-            raise ValueError(f"decomposition {block.decomposition.describe()} splits axis "
-                             f"{'xyz'[self.implicit_axis]}, the fluid's implicit axis (its "
-                             f"lines are solved whole); allowed 1 block along it "
-                             f"(GridBlock(keep_whole=...), FlowSolver.on_ranks)")
+            m = self.implicit_axis
+            self._line_transpose = LineTranspose(block.decomposition, block.comm, m)
+            self._whole_line_geometry = axis_geometry(self.whole_grid, m,
+                                                      self.whole_periodic[m])
         if les is None or isinstance(les, str):
             self.les = None if les in (None, "none") else make_les_model(les,
                                                                          **(les_options or {}))
@@ -367,7 +385,8 @@ class FlowSolver:
     def on_ranks(cls, grid, comm=None, dims=None, prefer_whole=(), **options):
         """The solver of this rank's block of ``grid`` on the ranks of ``comm``
         (``parallel.blocks.GridBlock``; ``dims`` blocks per axis, default automatic with the
-        implicit axis whole, and the ``prefer_whole`` axes too where the grid allows it: a
+        implicit axis whole, and the ``prefer_whole`` axes too where the grid allows it
+        (:meth:`block_of`): a
         bed's vertical axis, so that every block holds its share of the bed); ``options``
         as the constructor's, with the whole domain's
         ``boundary_conditions`` / ``periodic``. Cell arrays given to and read from the solver
@@ -379,8 +398,10 @@ class FlowSolver:
     @staticmethod
     def block_of(grid, comm=None, dims=None, prefer_whole=(), **options):
         """The ``parallel.blocks.GridBlock`` that :meth:`on_ranks` gives the solver of
-        ``options`` (the same arguments): ``dims`` blocks per axis, default automatic, the
-        implicit axis whole, the ``prefer_whole`` axes too where the grid allows it."""
+        ``options`` (the same arguments): ``dims`` blocks per axis, any split; by default
+        the automatic blocks (``automatic_dims``, the fewest cut faces) with the implicit
+        axis and the ``prefer_whole`` axes whole, else the implicit axis alone whole, else
+        any axis split (its lines then solved across the ranks, ``parallel.lines``)."""
         bcs = options.get("boundary_conditions")
         if bcs is not None:
             periodic = tuple(bcs.periodic)
@@ -389,14 +410,17 @@ class FlowSolver:
         axis = choose_implicit_axis(grid, periodic, options.get("time_scheme", "ab2cn"),
                                     options.get("implicit_axis", "auto"))
         keep = () if axis is None else (axis,)
-        if dims is None and prefer_whole:
-            try:
-                dims = automatic_dims(1 if comm is None else comm.size, grid.shape,
-                                      min_cells=2,
-                                      keep_whole=tuple(sorted(set(keep) | set(prefer_whole))))
-            except DecompositionError:
-                dims = None  # the implicit axis alone kept whole
-        return GridBlock(grid, periodic, comm, dims, keep_whole=keep)
+        if dims is None:
+            ranks = 1 if comm is None else comm.size
+            wishes = [(tuple(sorted(set(keep) | set(prefer_whole))), 2)] if prefer_whole else []
+            for whole, min_cells in wishes + [(keep, 1), ((), 1)]:
+                try:
+                    dims = automatic_dims(ranks, grid.shape, min_cells=min_cells,
+                                          keep_whole=whole)
+                    break
+                except DecompositionError:
+                    continue  # fewer axes kept whole; the last try raises in GridBlock
+        return GridBlock(grid, periodic, comm, dims)
 
     def _blocked_cells(self, mask):
         """``BlockedCells`` of the whole grid's solid mask ``mask``: the grid's own, or on
@@ -469,12 +493,8 @@ class FlowSolver:
         return dict(self.projection.last_info or {})
 
     def _axis_geometry(self, a):
-        """(w, 1/(x_R - x_L), 1/dx) of axis ``a`` (``kernels`` conventions)."""
-        xe = self.grid.extended_centers(a, 1, self.periodic[a])
-        xl, xr = xe[:-1], xe[1:]
-        w = (self.grid.faces[a] - xl) / (xr - xl)
-        return (np.ascontiguousarray(w), np.ascontiguousarray(1.0 / (xr - xl)),
-                np.ascontiguousarray(1.0 / self.grid.widths[a]))
+        """(w, 1/(x_R - x_L), 1/dx) of axis ``a`` of the solver's grid (``axis_geometry``)."""
+        return axis_geometry(self.grid, a, self.periodic[a])
 
     def _lagrange_coefficients(self, a):
         """(3, n) weights of cells i-1, i, i+1 in the central derivative on axis ``a``
@@ -766,12 +786,41 @@ class FlowSolver:
                 nu_c = nu_all[tuple(c + 1 for c in link.cells)]
                 diag[cells] += theta_dt * nu_c * link.inv_wall_distance * r[link.cells[m]]
         alpha, beta = self._line_boundary(m, lines.shape[1:3])
-        _, d_inv, r_inv = self._geometry[m]
-        out = np.empty_like(lines)
-        kernels.implicit_lines(self.grid.num_cells, lines, diag, nu_face, d_inv, r_inv,
-                               theta_dt, alpha, beta, out)
         assert nu_face.shape[-1] == n + 1
+        if self._line_transpose is not None:
+            out = self._split_lines_solve(lines, diag, nu_face, alpha, beta, theta_dt)
+        else:
+            _, d_inv, r_inv = self._geometry[m]
+            out = np.empty_like(lines)
+            kernels.implicit_lines(self.grid.num_cells, lines, diag, nu_face, d_inv, r_inv,
+                                   theta_dt, alpha, beta, out)
         return np.moveaxis(out, -1, m + 1)
+
+    def _split_lines_solve(self, lines, diag, nu_face, alpha, beta, theta_dt):
+        """The line solve of ``_implicit_solve`` on an implicit axis split among ranks: whole
+        lines for a share of them on every rank of a line group (``parallel.lines``), the
+        serial kernel on them, the segments back (collective). The lower end's ghost
+        relation comes from the group's first rank, the upper end's from its last."""
+        transpose = self._line_transpose
+        _, nb, nc, n = lines.shape
+        count = nb * nc
+        cells = np.concatenate([lines.reshape(3, count, n), diag.reshape(1, count, n)])
+        ends = [np.concatenate([np.broadcast_to(alpha[:, s], (count, 3)),
+                                beta[:, s].reshape(3, count).T], axis=1) for s in (0, 1)]
+        whole, faces, lower, upper = transpose.to_lines(cells, nu_face.reshape(count, n + 1),
+                                                        *ends)
+        c, N = whole.shape[1], transpose.length
+        out = np.empty((3, 1, c, N))
+        if c:
+            _, d_inv, r_inv = self._whole_line_geometry
+            whole_alpha = np.ascontiguousarray(np.stack([lower[0, :3], upper[0, :3]], axis=1))
+            whole_beta = np.ascontiguousarray(
+                np.stack([lower[:, 3:].T, upper[:, 3:].T], axis=1).reshape(3, 2, 1, c))
+            kernels.implicit_lines(c * N, np.ascontiguousarray(whole[:3].reshape(3, 1, c, N)),
+                                   np.ascontiguousarray(whole[3].reshape(1, c, N)),
+                                   np.ascontiguousarray(faces.reshape(1, c, N + 1)), d_inv,
+                                   r_inv, theta_dt, whole_alpha, whole_beta, out)
+        return transpose.to_blocks(out.reshape(3, c, N)).reshape(3, nb, nc, n)
 
     def _line_boundary(self, m, face_shape):
         """Ghost relations ``u_g = alpha u_mirror + beta`` of the two faces of axis ``m``."""

@@ -220,7 +220,7 @@ class QuadrantProbe:
     def _plane(self, model):
         flow = model.flow
         prof = flow.plane_average(flow.velocity.interior[:2], axis=1)  # (2, ny)
-        y = np.asarray(flow.grid.centers[1])
+        y = np.asarray(flow.whole_grid.centers[1])  # plane_average: the whole grid's
         return np.array([np.interp(self.point[1], y, prof[a]) for a in (0, 1)])
 
     def _flux(self, model):
