@@ -6,12 +6,12 @@ The decomposed solver itself runs against the serial one in ``test_parallel_mpi.
 import numpy as np
 import pytest
 
-from grainflow.fluid.solver import FlowSolver
+from grainflow.fluid.solver import FlowSolver, automatic_blocks
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Interface, Periodic
 from grainflow.numerics.grids import Geometric, StructuredGrid, Tanh, Uniform
 from grainflow.parallel.blocks import BlockGrid, GridBlock
 from grainflow.parallel.decomposition import BlockDecomposition, DecompositionError, \
-    automatic_dims
+    automatic_dims, cut_faces
 
 
 def whole_grid():
@@ -64,6 +64,28 @@ def test_automatic_blocks_keep_the_implicit_axis_whole():
     assert automatic_dims(4, (8, 64, 8), keep_whole=(1,)) == (2, 1, 2)
     with pytest.raises(DecompositionError, match="unsplit"):
         automatic_dims(4, (1, 64, 1), keep_whole=(1,))
+
+
+def test_a_split_implicit_axis_counts_its_line_transposition():
+    # 2 blocks of the SSCP-I grid (40 x 100 x 6): x cut = 600 faces plus 0.1 x 12,000
+    # moved cells; z cut = 4,000 faces
+    assert cut_faces((40, 100, 6), (2, 1, 1)) == 600
+    assert cut_faces((40, 100, 6), (2, 1, 1), line_axis=0) == pytest.approx(1800.0)
+    assert cut_faces((40, 100, 6), (1, 1, 2), line_axis=0) == 4000
+    assert automatic_dims(2, (40, 100, 6), 2, (1,), line_axis=0) == (2, 1, 1)
+
+
+def test_automatic_blocks_split_the_implicit_axis_only_where_it_halves_the_cut():
+    # SSCP-I (implicit x, vertical y whole): 1,800 against 4,000 faces -> x split
+    assert automatic_blocks((40, 100, 6), 2, 0, (1,)) == (2, 1, 1)
+    # the sediment channel (implicit and vertical y): y whole while blocks of two cells fit
+    # with it whole; 1024 ranks do not fit, and y is split
+    for ranks, dims in ((2, (2, 1, 1)), (8, (4, 1, 2)), (512, (32, 1, 16))):
+        assert automatic_blocks((120, 65, 60), ranks, 1, (1,)) == dims
+    assert automatic_blocks((120, 65, 60), 1024, 1, (1,))[1] > 1
+    # a marginal gain (the 64-rank channel without a vertical preference: 81,300 against
+    # 81,900 faces) keeps the implicit axis whole
+    assert automatic_blocks((120, 65, 60), 64, 1)[1] == 1
 
 
 @pytest.mark.parametrize("options, match", [

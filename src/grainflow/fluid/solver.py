@@ -103,7 +103,8 @@ whole grid's ghost geometry there, so every stencil is the undivided grid's. Whe
 blocks split the implicit axis, its lines are handed whole to the ranks of each line group
 for a share of them, solved by the serial kernel and handed back (``parallel.lines``: the
 serial solve's bits, two all-to-all exchanges per step); the automatic blocks keep the
-implicit axis whole where the ranks allow it (:meth:`block_of`). The pressure equation is
+implicit axis whole unless a split of it cuts enough fewer faces to pay for the
+transposition (:meth:`block_of`). The pressure equation is
 solved across the ranks (``parallel.pressure``: the serial MG-PCG's cycle run on the blocks
 where its line-relaxation axis is whole, the same iterations and the solution to round-off
 with even splits; a small grid with a constant coefficient solved directly on every rank); the
@@ -144,7 +145,8 @@ from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSli
 from grainflow.numerics.fields import Field
 from grainflow.numerics.operators import gradient
 from grainflow.parallel.blocks import GridBlock
-from grainflow.parallel.decomposition import DecompositionError, automatic_dims
+from grainflow.parallel.decomposition import DecompositionError, automatic_dims, \
+    cut_faces
 from grainflow.parallel.lines import LineTranspose
 from grainflow.registry import choices
 
@@ -165,6 +167,34 @@ def axis_geometry(grid, a, periodic):
     w = (grid.faces[a] - xl) / (xr - xl)
     return (np.ascontiguousarray(w), np.ascontiguousarray(1.0 / (xr - xl)),
             np.ascontiguousarray(1.0 / grid.widths[a]))
+
+
+def automatic_blocks(shape, ranks, implicit_axis, prefer_whole=()):
+    """The default blocks per axis of a grid of ``shape`` cells on ``ranks`` ranks.
+
+    The fewest cut faces (``automatic_dims``) with the ``prefer_whole`` axes (a bed's
+    vertical) and the implicit axis whole and blocks of at least two cells, where the grid
+    allows it; the implicit axis is split instead where that, counted with the cost of its
+    line transposition (``parallel.decomposition.LINE_CELL_FACES``), cuts at most half as
+    many faces (the SSCP-I grid on 2 ranks: 2,1,1 at 1,800 against 1,1,2 at 4,000). The
+    margin stands for what the face count leaves out: on a wall-refined grid the implicit
+    axis is also the pressure multigrid's line-relaxation axis, which a split takes away
+    (``parallel.multigrid``). Where no blocks keep those axes whole, any split.
+    """
+    keep = () if implicit_axis is None else (int(implicit_axis),)
+    whole = tuple(sorted(set(keep) | set(prefer_whole)))
+    candidates = []
+    for kept, line_axis in ((whole, None), (tuple(prefer_whole), implicit_axis)):
+        try:
+            dims = automatic_dims(ranks, shape, 2, kept, line_axis)
+        except DecompositionError:
+            continue
+        candidates.append((dims, cut_faces(shape, dims, line_axis)))
+    if len(candidates) == 2 and candidates[1][1] <= 0.5 * candidates[0][1]:
+        return candidates[1][0]
+    if candidates:
+        return candidates[0][0]
+    return automatic_dims(ranks, shape, 1, (), implicit_axis)
 
 
 def choose_implicit_axis(grid, periodic, time_scheme, choice):
@@ -385,8 +415,7 @@ class FlowSolver:
     def on_ranks(cls, grid, comm=None, dims=None, prefer_whole=(), **options):
         """The solver of this rank's block of ``grid`` on the ranks of ``comm``
         (``parallel.blocks.GridBlock``; ``dims`` blocks per axis, default automatic with the
-        implicit axis whole, and the ``prefer_whole`` axes too where the grid allows it
-        (:meth:`block_of`): a
+        ``prefer_whole`` axes whole where the grid allows it (:meth:`block_of`): a
         bed's vertical axis, so that every block holds its share of the bed); ``options``
         as the constructor's, with the whole domain's
         ``boundary_conditions`` / ``periodic``. Cell arrays given to and read from the solver
@@ -399,9 +428,7 @@ class FlowSolver:
     def block_of(grid, comm=None, dims=None, prefer_whole=(), **options):
         """The ``parallel.blocks.GridBlock`` that :meth:`on_ranks` gives the solver of
         ``options`` (the same arguments): ``dims`` blocks per axis, any split; by default
-        the automatic blocks (``automatic_dims``, the fewest cut faces) with the implicit
-        axis and the ``prefer_whole`` axes whole, else the implicit axis alone whole, else
-        any axis split (its lines then solved across the ranks, ``parallel.lines``)."""
+        :func:`automatic_blocks` of the implicit axis."""
         bcs = options.get("boundary_conditions")
         if bcs is not None:
             periodic = tuple(bcs.periodic)
@@ -409,17 +436,9 @@ class FlowSolver:
             periodic = tuple(bool(p) for p in (options.get("periodic") or (True,) * 3))
         axis = choose_implicit_axis(grid, periodic, options.get("time_scheme", "ab2cn"),
                                     options.get("implicit_axis", "auto"))
-        keep = () if axis is None else (axis,)
         if dims is None:
-            ranks = 1 if comm is None else comm.size
-            wishes = [(tuple(sorted(set(keep) | set(prefer_whole))), 2)] if prefer_whole else []
-            for whole, min_cells in wishes + [(keep, 1), ((), 1)]:
-                try:
-                    dims = automatic_dims(ranks, grid.shape, min_cells=min_cells,
-                                          keep_whole=whole)
-                    break
-                except DecompositionError:
-                    continue  # fewer axes kept whole; the last try raises in GridBlock
+            dims = automatic_blocks(grid.shape, 1 if comm is None else comm.size, axis,
+                                    prefer_whole)
         return GridBlock(grid, periodic, comm, dims)
 
     def _blocked_cells(self, mask):

@@ -36,7 +36,27 @@ def _factor_triples(n):
             yield px, py, n // (px * py)
 
 
-def automatic_dims(ranks, shape, min_cells=1, keep_whole=()):
+#: cut cell faces that one cell of a split line-solve axis costs (``automatic_dims``): the
+#: line transposition (``parallel.lines``) sends 8 numbers per cell moved (5 there, 3 back)
+#: per step, a halo exchange about 70-95 per cut face and step (the SSCP-I bed on 2 ranks,
+#: blocks 1,1,2 and 2,1,1: 2.3 MB over 4,000 faces and 0.46 MB over 600 faces per fluid
+#: step, ``grainflow bench sscp1 --decomposition``), so a moved cell weighs about 0.1 face
+LINE_CELL_FACES = 0.1
+
+
+def cut_faces(shape, dims, line_axis=None):
+    """The cell faces that blocks ``dims`` of a grid of ``shape`` cells cut, ``sum_a (p_a -
+    1) prod_{b != a} n_b``, plus ``LINE_CELL_FACES N (p_m - 1) / p_m`` for the N cells of
+    the grid when the blocks split the line-solve axis ``line_axis`` = m (the share of
+    them that leaves its block twice a step, ``parallel.lines``)."""
+    area = sum((dims[a] - 1) * math.prod(shape[b] for b in range(3) if b != a)
+               for a in range(3))
+    if line_axis is not None and dims[line_axis] > 1:
+        area += LINE_CELL_FACES * math.prod(shape) * (dims[line_axis] - 1) / dims[line_axis]
+    return area
+
+
+def automatic_dims(ranks, shape, min_cells=1, keep_whole=(), line_axis=None):
     """The ``(px, py, pz)`` with ``px py pz = ranks`` that cuts the fewest cell faces.
 
     Parameters
@@ -49,6 +69,10 @@ def automatic_dims(ranks, shape, min_cells=1, keep_whole=()):
         Fewest cells a block may have along an axis (at least the halo width).
     keep_whole : tuple of int
         Axes that stay in one block (a solver's whole-line axis).
+    line_axis : int, optional
+        An axis solved in whole lines that may be split at the cost of transposing its
+        lines (``parallel.lines``): a split of it counts ``LINE_CELL_FACES`` cut faces per
+        cell moved.
 
     Returns
     -------
@@ -57,8 +81,8 @@ def automatic_dims(ranks, shape, min_cells=1, keep_whole=()):
 
     Notes
     -----
-    The cut area of a split is ``sum_a (p_a - 1) prod_{b != a} n_b`` cell faces, the cells a
-    halo exchange moves per layer.
+    The cut area (``cut_faces``) is ``sum_a (p_a - 1) prod_{b != a} n_b`` cell faces, the
+    cells a halo exchange moves per layer, plus the cost of a split ``line_axis``.
     """
     ranks = int(ranks)
     if ranks < 1:
@@ -68,9 +92,7 @@ def automatic_dims(ranks, shape, min_cells=1, keep_whole=()):
         if any(shape[a] < dims[a] * min_cells for a in range(3)) or \
                 any(dims[a] != 1 for a in keep_whole):
             continue
-        area = sum((dims[a] - 1) * math.prod(shape[b] for b in range(3) if b != a)
-                   for a in range(3))
-        key = (area, tuple(-d for d in dims))
+        key = (cut_faces(shape, dims, line_axis), tuple(-d for d in dims))
         if best is None or key < best[0]:
             best = (key, dims)
     if best is None:
