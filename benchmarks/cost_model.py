@@ -53,13 +53,18 @@ from pathlib import Path
 import numpy as np
 
 from grainflow.numerics.grids import StructuredGrid, Uniform, WallRefined, axis_faces
-from grainflow.parallel.decomposition import BlockDecomposition, DecompositionError, \
-    automatic_dims
+from grainflow.fluid.solver import automatic_blocks
+from grainflow.parallel.decomposition import BlockDecomposition, DecompositionError
 from grainflow.parallel.fft_pressure import slab_axes
 from grainflow.parallel.multigrid import GATHER_CELLS, DistributedMultigrid, plan_levels, \
     serial_cycle_cells
 
 BENCH = Path(__file__).resolve().parent
+#: MG-PCG iterations where the blocks split the serial line-relaxation axis, over those
+#: with it whole, per case: the sediment grid (random eps in 0.5-1, to 1e-6) on 2 ranks, 13
+#: on blocks 1,2,1 against 5 on 2,1,1 (``mpiexec -n 2 python benchmarks/pressure_ranks.py
+#: 120,65,60 1,2,1``); SSCP-I x 100: 7 with lines along x (its serial axis) and along y
+LINE_LOST_ITERATIONS = {"sediment-l1": 13 / 5, "sscp1-x100": 1.0}
 ALPHA, BETA = 2e-6, 1e10  # assumed interconnect: latency [s], bandwidth [B/s]
 
 
@@ -79,10 +84,9 @@ def serial_costs(path, dt_particle):
 FILLS_PER_LEVEL = 11
 
 
-def pressure_plan(case, split):
+def pressure_plan(case, dims):
     """``(cells per cycle on the largest block, seconds of halo messages per cycle, gathered
-    cells N_G)`` of the distributed multigrid on ``split = (px, pz)`` blocks."""
-    dims = (split[0], 1, split[1])
+    cells N_G, line-relaxation axis)`` of the distributed multigrid on ``dims`` blocks."""
     decomposition = BlockDecomposition(case["shape"], dims, case["periodic"])
     line = DistributedMultigrid.line_axis_of(case["faces"], case["periodic"], decomposition)
     levels, (faces_g, _) = plan_levels(case["faces"], decomposition.splits, line,
@@ -99,7 +103,7 @@ def pressure_plan(case, split):
     n_g = int(math.prod(f.size - 1 for f in faces_g))
     cells += serial_cycle_cells(faces_g, DistributedMultigrid.line_axis_of(
         case["faces"], case["periodic"]), 512)
-    return cells, halo, n_g
+    return cells, halo, n_g, line
 
 
 def multigrid_cost(sediment_case):
@@ -107,7 +111,7 @@ def multigrid_cost(sediment_case):
     on 2 ranks, rank 0's pressure time per iteration less its modelled messages, over the
     planned cells)."""
     r = json.loads((BENCH / "fluid_ranks_multigrid" / "results.json").read_text())
-    cells, halo, n_g = pressure_plan(sediment_case, (2, 1))
+    cells, halo, n_g, _ = pressure_plan(sediment_case, (2, 1, 1))
     costs = []
     for entry in r["rounds"]:
         ranks = entry["ranks"]
@@ -119,19 +123,18 @@ def multigrid_cost(sediment_case):
         [e["ranks"]["pressure_iterations_mean"] for e in r["rounds"]]))
 
 
-def blocks(shape, ranks):
-    """``(px, pz)`` of the blocks the code takes by default on ``ranks`` (``parallel.
-    decomposition.automatic_dims``: blocks of at least two cells, y whole, the fewest cut
-    faces), or None where none fit."""
+def blocks(case, ranks):
+    """The blocks ``(px, py, pz)`` the code takes by default on ``ranks``
+    (``fluid.solver.automatic_blocks`` of the case's implicit axis, the vertical y preferred
+    whole), or None where none of at least two cells fit."""
     try:
-        dims = automatic_dims(ranks, shape, 2, (1,))
+        return automatic_blocks(case["shape"], ranks, case["implicit_axis"], (1,))
     except DecompositionError:
         return None
-    return dims[0], dims[2]
 
 
 def slab_blocks(case, ranks):
-    """``(ranks, 1)``, the slab blocks on which the code solves the pressure by the slab FFT
+    """``(ranks, 1, 1)``, the slab blocks on which the code solves the pressure by the slab FFT
     (``parallel.fft_pressure.slab_axes``) for a constant coefficient, or None where that
     solve does not apply (a fluid fraction that varies, or too many ranks)."""
     if not case.get("constant_coefficient") or case["shape"][0] < 2 * ranks:
@@ -139,7 +142,21 @@ def slab_blocks(case, ranks):
     decomposition = BlockDecomposition(case["shape"], (ranks, 1, 1), case["periodic"])
     if slab_axes(case["faces"], case["periodic"], decomposition, ranks) is None:
         return None
-    return ranks, 1
+    return ranks, 1, 1
+
+
+def particle_share(case, dims):
+    """The busiest block's share of the particles on ``dims`` blocks, the bed taken as
+    uniform from y = 0 up to ``bed_height`` [m]: ``1 / P`` where y is whole; where it is
+    split (even splits of its cells, as the code takes them), the largest part of the bed's
+    height in one block along y over ``px pz``."""
+    if dims[1] == 1:
+        return 1.0 / math.prod(dims)
+    y = np.asarray(case["faces"][1])
+    splits = BlockDecomposition(case["shape"], dims, case["periodic"]).splits[1]
+    h = case["bed_height"]
+    overlap = max(max(0.0, min(y[hi], h) - y[lo]) for lo, hi in zip(splits[:-1], splits[1:]))
+    return overlap / h / (dims[0] * dims[2])
 
 
 def alltoall(nbytes, ranks):
@@ -183,36 +200,47 @@ def step_time(case, ranks, w_mg, w_slab, slab=False):
     shape, n_c, n_p, s = case["shape"], case["cells"], case["particles"], case["substeps"]
     if ranks == 1:
         return (case["w_f"] * n_c + case["w_p"] * s * n_p + case["w_pressure"] * n_c), {}
-    split = slab_blocks(case, ranks) if slab else blocks(shape, ranks)
-    if split is None:
+    dims = slab_blocks(case, ranks) if slab else blocks(case, ranks)
+    if dims is None:
         return None, {}
-    px, pz = split
-    bx, bz = shape[0] / px, shape[2] / pz
-    faces = [(px > 1, shape[1] * bz), (pz > 1, shape[1] * bx)]  # face cells per neighbour
+    block = [shape[a] / dims[a] for a in range(3)]
+    # face cells per neighbour of each split axis
+    faces = [(dims[a] > 1, math.prod(block[b] for b in range(3) if b != a)) for a in range(3)]
     neighbours = [(2, area) for split_axis, area in faces if split_axis]
-    if slab_blocks(case, ranks) == split:
+    lines = 0.0
+    m = case["implicit_axis"]
+    if dims[m] > 1:  # the line transposition: 5 numbers per cell there, 3 back
+        share = (n_c / ranks) * (dims[m] - 1) / dims[m]
+        lines = alltoall(8 * 5 * share, dims[m]) + alltoall(8 * 3 * share, dims[m])
+    if slab_blocks(case, ranks) == dims:
         cells, n_g, iterations = None, None, 1
         pressure = w_slab * n_c / ranks + slab_exchanges(case, ranks)
     else:
-        cells, halo, n_g = pressure_plan(case, split)
-        iterations = case["iterations"]
+        cells, halo, n_g, line = pressure_plan(case, dims)
+        serial_line = DistributedMultigrid.line_axis_of(case["faces"], case["periodic"])
+        iterations = case["iterations"] * (case["line_lost_iterations"]
+                                           if line != serial_line else 1.0)
         pressure = iterations * (w_mg * cells + halo + allgather(8 * n_g, ranks)
                                  + 4 * reduction(8, ranks))
-    compute = (case["w_f"] * n_c + case["w_p"] * s * n_p) / ranks
+    # the busiest rank's particles: the bed (uniform below bed_height) spreads over every
+    # block alike unless the blocks split the vertical y, where the lowest blocks hold it
+    share = particle_share(case, dims)
+    compute = case["w_f"] * n_c / ranks + case["w_p"] * s * n_p * share
     # the particles within a cut-off of a face: the block's share times cut-off / length
-    lengths = [case["lengths"][0] / px, case["lengths"][2] / pz]
-    ghosts = sum(2 * (n_p / ranks) * case["cutoff"] / length
+    lengths = [case["lengths"][a] / dims[a] for a in range(3)]
+    ghosts = sum(2 * (n_p * share) * case["cutoff"] / length
                  for (split_axis, _), length in zip(faces, lengths) if split_axis)
     ghost_time = s * (sum(n * ALPHA for n, _ in neighbours) + 80 * ghosts / BETA)
     fields = sum(n * (8 * ALPHA + 1.42e3 * area / BETA) for n, area in neighbours)
     dual = reduction(17 * 8 * case["particle_grid"], ranks) * 4 if case["particle_grid"] else 0
-    other = ghost_time + fields + 27 * reduction(8, ranks) + dual
+    other = ghost_time + fields + 27 * reduction(8, ranks) + dual + lines
     total = compute + pressure + other
-    return total, {"blocks": f"{px},1,{pz}", "iterations": iterations,
+    return total, {"blocks": ",".join(str(d) for d in dims), "iterations": iterations,
+                   "busiest_particle_share_over_mean": share * ranks,
                    "pressure_solve": "slab FFT" if cells is None else "multigrid",
                    "pressure_cells_per_cycle": cells, "gathered_cells": n_g,
                    "compute": compute, "pressure": pressure, "traffic_other": other,
-                   "dual_grid_reductions": dual}
+                   "dual_grid_reductions": dual, "line_transposition": lines}
 
 
 def sediment_faces():
@@ -236,7 +264,8 @@ def main():
                         "substeps": 33, "lengths": (0.12, 0.04, 0.06),
                         "faces": sediment_faces(), "periodic": (True, False, True),
                         "cutoff": 2 * 5e-4 + 1e-4, "particle_grid": 80 * 27 * 40,
-                        "constant_coefficient": True,
+                        "constant_coefficient": True, "implicit_axis": 1,
+                        "bed_height": 0.008,  # the case's insertion region
                         "w_f": sediment[0], "w_p": sediment[1], "w_pressure": sediment[2]},
         # SSCP-I x 100 (4.64 x per axis: 186 x 464 x 28 cells, 9.3 M beads, single grid)
         "sscp1-x100": {"shape": x100, "cells": math.prod(x100),
@@ -245,9 +274,14 @@ def main():
                        "faces": tuple(np.linspace(0.0, length * 4.64, n + 1) for length, n
                                       in zip((0.23, 1.22, 0.076), x100)),
                        "periodic": (False, False, False), "iterations": 7.0,
+                       "implicit_axis": 0,
+                       # a bubbling bed of 0.3 m (assumed; 0.16 m packed) x 4.64
+                       "bed_height": 0.3 * 4.64,
                        "cutoff": 2 * 1.628e-3 + 5e-4, "particle_grid": 0,
                        "w_f": sscp1[0], "w_p": sscp1[1], "w_pressure": sscp1[2]},
     }
+    for name, case in cases.items():
+        case["line_lost_iterations"] = LINE_LOST_ITERATIONS[name]
     w_mg, two_rank_iterations = multigrid_cost(cases["sediment-l1"])
     w_slab, slab_ratio = slab_cost(cases["sediment-l1"])
     cases["sediment-l1"]["iterations"] = two_rank_iterations
@@ -255,7 +289,9 @@ def main():
                            "multigrid_core_seconds_per_cell_cycle": w_mg,
                            "slab_fft_core_seconds_per_cell_step": w_slab,
                            "slab_fft_over_threads_2_ranks": slab_ratio,
-                           "iterations": {k: c["iterations"] for k, c in cases.items()}},
+                           "iterations": {k: c["iterations"] for k, c in cases.items()},
+                           "iterations_factor_line_axis_split": LINE_LOST_ITERATIONS,
+                           "bed_height_m": {k: c["bed_height"] for k, c in cases.items()}},
            "cases": {}}
     for name, case in cases.items():
         serial, _ = step_time(case, 1, w_mg, w_slab)
@@ -272,7 +308,7 @@ def main():
         print(f"{name}: serial {serial:.3g} core-s per fluid step")
         for r in rows:
             if r["seconds_per_step"] is None:
-                print(f"  {r['ranks']:5d} ranks: no blocks of >= 2 cells with y whole")
+                print(f"  {r['ranks']:5d} ranks: no blocks of >= 2 cells")
                 continue
             if r["pressure_solve"] == "slab FFT":
                 solve = "slab FFT"
@@ -283,7 +319,9 @@ def main():
             print(f"  {r['ranks']:5d} ranks ({r['blocks']}): {r['seconds_per_step']:.3g} s per "
                   f"step, efficiency {r['efficiency']:.2f}; compute {r['compute']:.3g}, "
                   f"pressure {r['pressure']:.3g} ({solve}), other traffic "
-                  f"{r['traffic_other']:.3g} (dual grid {r['dual_grid_reductions']:.3g})")
+                  f"{r['traffic_other']:.3g} (dual grid {r['dual_grid_reductions']:.3g}, "
+                  f"lines {r['line_transposition']:.3g}); busiest rank's particles "
+                  f"{r['busiest_particle_share_over_mean']:.2f} x the mean")
     path = Path(args.output)
     path.mkdir(parents=True, exist_ok=True)
     (path / "results.json").write_text(json.dumps(out, indent=2))
