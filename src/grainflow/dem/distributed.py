@@ -104,8 +104,23 @@ def _unpack_ghost_rows(received, first, position, velocity, angular_velocity, pa
         path[i] = received[k, 9]
 
 
+def _rows(index):
+    """Row numbers of ``index`` (a boolean mask or row numbers), as int64."""
+    index = np.asarray(index)
+    return np.flatnonzero(index) if index.dtype == bool else index.astype(np.int64, copy=False)
+
+
+def _take_rows(values, index):
+    """The rows ``index`` (mask or row numbers) of ``values``, a new C-contiguous array
+    (``numpy.take`` along the first axis: about 3 x faster than fancy indexing on the
+    (N, 3) fields of a 50,000-row block)."""
+    return np.take(values, _rows(index), axis=0)
+
+
 def _take(arrays, index):
-    return {k: np.ascontiguousarray(v[index]) for k, v in arrays.items()}
+    """The rows ``index`` of every array of the dict ``arrays``."""
+    rows = _rows(index)
+    return {k: np.take(v, rows, axis=0) for k, v in arrays.items()}
 
 
 def _concatenate(pieces, template):
@@ -464,8 +479,11 @@ class DistributedDEM:
         set_pair_springs(self.local, records, self.parity)
         self.rebuild_count += 1
 
-    def rebuild(self):
-        """Migrate, choose the ghosts anew and rebuild every rank's model (collective)."""
+    def rebuild(self, checked=False):
+        """Migrate, choose the ghosts anew and rebuild every rank's model (collective).
+        ``checked``: the owned positions were found finite and inside the box already (the
+        step's scan, ``DEMModel.kick_drift_scan``, agreed over the ranks), so the rebuild
+        does not look for escaped particles again."""
         comm = self.comm
         m = self.local
         n = self.owned_count
@@ -477,38 +495,47 @@ class DistributedDEM:
         if self._external is not None:
             following[_EXTERNAL] = self._external
         x = arrays["position"]
-        bad = self._escaped(x)
-        if global_max(comm, int(bad.size)) > 0:
-            self._raise_bad(bad[np.argmin(arrays["ident"][bad])] if bad.size else None)
+        if not checked:
+            bad = self._escaped(x)
+            if global_max(comm, int(bad.size)) > 0:
+                self._raise_bad(bad[np.argmin(arrays["ident"][bad])] if bad.size else None)
         arrays["position"] = self.wrapped(x)
         self._rebalance(x)
         owner = self.owner_of(x)
         outgoing = [None] * comm.size
         owned_ids = arrays["ident"]
-        for q in np.unique(owner):
-            if q == self.rank:
-                continue
-            leaving = owner == q
-            ids = owned_ids[leaving]
-            involved = np.isin(keys[:, 0], ids) | np.isin(keys[:, 1], ids)
-            outgoing[q] = (_take(arrays, leaving), walls[leaving],
-                           (keys[involved], springs[involved]),
-                           {key: values[leaving] for key, values in following.items()})
+        leavers = np.nonzero(owner != self.rank)[0]
+        if leavers.size:  # the records of the pairs of a leaving particle go with it
+            leaving_ident = np.zeros(int(max(owned_ids.max(), keys.max(initial=0))) + 1, bool)
+        for q in np.unique(owner[leavers]):
+            leaving = np.flatnonzero(owner == q)
+            leaving_ident[:] = False
+            leaving_ident[owned_ids[leaving]] = True
+            involved = np.flatnonzero(leaving_ident[keys[:, 0]] | leaving_ident[keys[:, 1]])
+            outgoing[q] = (_take(arrays, leaving), _take_rows(walls, leaving),
+                           (_take_rows(keys, involved), _take_rows(springs, involved)),
+                           {key: _take_rows(values, leaving)
+                            for key, values in following.items()})
         incoming = comm.alltoall(outgoing)
-        stay = owner == self.rank
-        self.migrations += int(np.count_nonzero(~stay))
-        pieces = [_take(arrays, stay)] + [piece[0] for piece in incoming if piece is not None]
-        wall_pieces = [walls[stay]] + [piece[1] for piece in incoming if piece is not None]
-        owned = _concatenate(pieces, arrays)
-        order = np.argsort(owned["ident"], kind="stable")
-        owned = _take(owned, order)
-        wall_history = np.concatenate(wall_pieces)[order]
-        record_keys = [keys] + [piece[2][0] for piece in incoming if piece is not None]
-        record_springs = [springs] + [piece[2][1] for piece in incoming if piece is not None]
+        self.migrations += int(leavers.size)
         arriving = [piece for piece in incoming if piece is not None]
+        stay = np.flatnonzero(owner == self.rank)
+        if arriving:  # the staying rows (in ident order) and the arrivals, in ident order
+            ids = np.concatenate([owned_ids[stay]] + [piece[0]["ident"] for piece in arriving])
+            order = np.argsort(ids, kind="stable")
+
+            def merged(values, extra):
+                return np.take(np.concatenate([np.take(values, stay, axis=0)] + extra), order,
+                               axis=0)
+        else:
+            def merged(values, extra):
+                return np.take(values, stay, axis=0)
+        owned = {k: merged(v, [piece[0][k] for piece in arriving]) for k, v in arrays.items()}
+        wall_history = merged(walls, [piece[1] for piece in arriving])
         for key, values in following.items():
-            following[key] = np.ascontiguousarray(np.concatenate(
-                [values[stay]] + [piece[3][key] for piece in arriving])[order])
+            following[key] = merged(values, [piece[3][key] for piece in arriving])
+        record_keys = [keys] + [piece[2][0] for piece in arriving]
+        record_springs = [springs] + [piece[2][1] for piece in arriving]
         self._external = following.pop(_EXTERNAL, None)
         self.carried.update(following)
         self._build(owned, wall_history, (np.concatenate(record_keys),
@@ -550,7 +577,7 @@ class DistributedDEM:
         if bad_ident >= 0:
             self._raise_bad(bad if bad < self.owned_count else None)
         if excess > 0.0:
-            self.rebuild()
+            self.rebuild(checked=True)  # the scan found every owned particle in the box
             m = self.local
         else:
             self.refresh_ghosts()
