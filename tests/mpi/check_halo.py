@@ -7,7 +7,8 @@ padded by wrapping on periodic axes (ghosts at non-periodic boundaries untouched
 width into the neighbours) gives the serial deposition to round-off, and the deposited total
 is conserved; ``alltoall_rows`` delivers every rank's rows exactly; ``LineTranspose`` hands
 each rank exactly the whole lines of its share (cell values, face values, the first and the
-last block's end values) along every axis, and returns every segment exactly. Prints "ok <cases>" on
+last block's end values) along every axis, and returns every segment exactly;
+``gather_blocks`` joins every rank's block into the whole array exactly. Prints "ok <cases>" on
 rank 0 and exits 0, or raises.
 """
 
@@ -15,7 +16,7 @@ import itertools
 
 import numpy as np
 
-from grainflow.parallel.communicator import MPICommunicator, global_sum
+from grainflow.parallel.communicator import MPICommunicator, gather_blocks, global_sum
 from grainflow.parallel.decomposition import BlockDecomposition, all_dims
 from grainflow.parallel.halo import HaloExchange
 from grainflow.parallel.lines import LineTranspose
@@ -66,6 +67,10 @@ def main():
         (x0, x1), (y0, y1), (z0, z1) = halo.block
         window = ref[:, x0:x1 + 2 * h, y0:y1 + 2 * h, z0:z1 + 2 * h]
         known = keep[:, x0:x1 + 2 * h, y0:y1 + 2 * h, z0:z1 + 2 * h]
+        whole_g = gather_blocks(comm, decomposition, np.ascontiguousarray(
+            g[1, x0:x1, y0:y1, z0:z1]))  # one field of the blocks (halo.block is the block)
+        if not np.array_equal(whole_g, g[1]):
+            raise AssertionError(f"gather_blocks differs: dims {dims} rank {comm.rank}")
         if not np.array_equal(data[known], window[known]):
             raise AssertionError(f"fill differs: dims {dims} periodic {periodic} h {h} "
                                  f"rank {comm.rank}")

@@ -189,3 +189,19 @@ def test_one_rank_rows_exchange_copies_and_checks_its_input():
         comm.alltoall_rows(rows, [2, 2], [4])
     with pytest.raises(ValueError, match="C-contiguous"):
         comm.alltoall_rows(rows.T.copy()[:, :3].T, [4], [4])
+
+
+def test_one_rank_gathers_copy_the_rows_and_the_block():
+    """``allgather_rows`` on one rank returns a copy of the rows and checks the count;
+    ``gather_blocks`` of the one block is the block itself, exactly."""
+    from grainflow.parallel.communicator import SerialCommunicator, gather_blocks
+
+    comm = SerialCommunicator()
+    rows = np.arange(12.0).reshape(4, 3)
+    got = comm.allgather_rows(rows, [4])
+    assert np.array_equal(got, rows) and got is not rows
+    with pytest.raises(ValueError, match="3 of them"):
+        comm.allgather_rows(rows, [3])
+    block = np.random.default_rng(1).random((3, 4, 5))
+    whole = gather_blocks(comm, BlockDecomposition((3, 4, 5), (1, 1, 1)), block)
+    assert np.array_equal(whole, block)

@@ -8,6 +8,7 @@ source)``: ``dest`` / ``source`` are ranks or ``None`` (no partner on that side)
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import time
@@ -67,6 +68,10 @@ class SerialCommunicator:
 
     def alltoall_rows(self, send, send_counts, recv_counts):
         check_rows(send, send_counts, recv_counts, 1)
+        return send.copy()
+
+    def allgather_rows(self, send, counts):
+        check_rows(send, counts, counts, 1)
         return send.copy()
 
 
@@ -230,6 +235,25 @@ class MPICommunicator:
                          time.perf_counter() - start)
         return recv
 
+    def allgather_rows(self, send, counts):
+        """Every rank's rows of float64 numbers, in rank order, on every rank, without
+        pickling: ``send`` holds this rank's ``counts[rank]`` rows (``counts`` agreed
+        beforehand, e.g. from the blocks' shapes)."""
+        if len(counts) != self.size or send.ndim != 2 or send.dtype != np.float64 or \
+                not send.flags.c_contiguous or send.shape[0] != counts[self.rank]:
+            mine = counts[self.rank] if len(counts) == self.size else "?"
+            raise ValueError(f"allgather_rows: send must be C-contiguous float64 rows, "
+                             f"{mine} of them, with {self.size} counts; got {send.dtype} "
+                             f"{send.shape} and {len(counts)} counts")
+        width = send.shape[1]
+        recv = np.empty((sum(counts), width), np.float64)
+        sizes = np.asarray(counts, np.int64) * width
+        displs = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        start = time.perf_counter()
+        self.comm.Allgatherv(send, [recv, (sizes, displs), MPI.DOUBLE])
+        self.traffic.add("allgather", 1, int(send.nbytes), time.perf_counter() - start)
+        return recv
+
 
 def world():
     """The communicator of this process: all MPI ranks when started by ``mpiexec`` with
@@ -244,6 +268,23 @@ def world():
         raise RuntimeError("started by mpiexec, but mpi4py is not installed: pip install "
                            "'grainflow[mpi]'")
     return SerialCommunicator()
+
+
+def gather_blocks(comm, decomposition, values):
+    """The whole grid's cell array on every rank from each rank's block ``values`` (float64,
+    the block's shape; ``decomposition.block`` of each rank), in one ``allgather_rows``
+    without pickling (collective)."""
+    counts = [math.prod(decomposition.block_shape(q)) for q in range(comm.size)]
+    rows = comm.allgather_rows(np.ascontiguousarray(values, np.float64).reshape(-1, 1),
+                               counts)
+    whole = np.empty(decomposition.shape)
+    start = 0
+    for q, count in enumerate(counts):
+        (x0, x1), (y0, y1), (z0, z1) = decomposition.block(q)
+        whole[x0:x1, y0:y1, z0:z1] = rows[start:start + count, 0].reshape(
+            x1 - x0, y1 - y0, z1 - z0)
+        start += count
+    return whole
 
 
 def global_sum(comm, value):

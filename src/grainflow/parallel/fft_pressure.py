@@ -102,6 +102,14 @@ class SlabFFTPoisson:
         self.mode_bounds = even_bounds(self.modes_r, comm.size)
         self.s_bounds = [decomposition.block(q)[self.s] for q in range(comm.size)]
         lo, hi = self.mode_bounds[comm.rank], self.mode_bounds[comm.rank + 1]
+        # float64 numbers (two per complex value) of the two all-to-alls, by rank: forward
+        # this block's s rows for rank q's wavenumbers, backward rank q's s rows for mine
+        own = self.s_bounds[comm.rank][1] - self.s_bounds[comm.rank][0]
+        modes = [self.mode_bounds[q + 1] - self.mode_bounds[q] for q in range(comm.size)]
+        rows = [b - a for a, b in self.s_bounds]
+        self._forward_counts = ([2 * own * n_t * m for m in modes],
+                                [2 * n * n_t * (hi - lo) for n in rows])
+        self._backward_counts = (self._forward_counts[1], self._forward_counts[0])
         self.low, self.diag, self.upp, self.pin = self._tridiagonal(float(eps), lo, hi)
         self.workers = max(1, numba.get_num_threads())
         self._thomas = _thomas_par if runs_parallel("pressure", n_s * n_t * max(hi - lo, 1)) \
@@ -142,15 +150,28 @@ class SlabFFTPoisson:
         bc = np.ascontiguousarray(np.transpose(b, self.perm))
         bh = scipy.fft.rfft(bc, axis=2, workers=self.workers)
         bounds = self.mode_bounds
-        pieces = comm.alltoall([np.ascontiguousarray(bh[:, :, bounds[q]:bounds[q + 1]])
-                                for q in range(comm.size)])
-        ph = np.concatenate(pieces, axis=0)  # the blocks along s in rank order
+        send = np.concatenate([bh[:, :, bounds[q]:bounds[q + 1]].reshape(-1)
+                               for q in range(comm.size)]).view(np.float64).reshape(-1, 1)
+        received = comm.alltoall_rows(send, *self._forward_counts).reshape(-1)
+        # the blocks along s in rank order: all of s for this rank's wavenumbers
+        n_s, n_t = self.shape[self.s], self.shape[self.t]
+        ph = received.view(np.complex128).reshape(n_s, n_t, -1)
         ph = scipy.fft.fft(ph, axis=0, workers=self.workers)
         ph = np.ascontiguousarray(ph)
         self._thomas(self.low, self.diag, self.upp, ph, self.pin)
         ph = scipy.fft.ifft(ph, axis=0, workers=self.workers)
-        back = comm.alltoall([np.ascontiguousarray(ph[lo:hi]) for lo, hi in self.s_bounds])
-        whole_r = np.concatenate(back, axis=2)
+        # the rows for rank q are its s range, in rank order: the array as it lies
+        back = comm.alltoall_rows(np.ascontiguousarray(ph).view(np.float64).reshape(-1, 1),
+                                  *self._backward_counts).reshape(-1)
+        mine = self.s_bounds[comm.rank]
+        n_mine = mine[1] - mine[0]
+        chunks, start = [], 0
+        for q in range(comm.size):
+            size = n_mine * n_t * (bounds[q + 1] - bounds[q])
+            chunks.append(back[2 * start:2 * (start + size)].view(np.complex128)
+                          .reshape(n_mine, n_t, -1))
+            start += size
+        whole_r = np.concatenate(chunks, axis=2)
         n_r = self.shape[self.r]
         phi = scipy.fft.irfft(whole_r, n=n_r, axis=2, workers=self.workers)
         return np.ascontiguousarray(np.transpose(phi, self.inverse_perm))

@@ -55,6 +55,7 @@ from grainflow.numerics.compile import parallel_and_serial, runs_parallel
 from grainflow.numerics.poisson import _Level, _apply_along, _block_mean, _interpolation_1d, \
     coarse_faces, coarsen_levels, coarsened_axes, line_axis_choice, parity_colouring, vcycle
 from grainflow.parallel.block_geometry import block_transmissibilities
+from grainflow.parallel.communicator import gather_blocks
 from grainflow.parallel.decomposition import BlockDecomposition
 from grainflow.parallel.halo import HaloExchange
 
@@ -515,6 +516,7 @@ class DistributedMultigrid:
         self.serial_levels = coarsen_levels(fine, self.periodic, self.serial_line_axis,
                                             self.coarse_cells)
         self.gathered_block = block
+        self.gathered_decomposition = decomposition
         self.gathered_columns = [ghost_columns(block[a], shape[a], self.periodic[a])
                                  for a in range(3)]
 
@@ -530,10 +532,7 @@ class DistributedMultigrid:
 
     def _gather_whole(self, b):
         """The serial cycle of the gathered level on the whole level's residual."""
-        pieces = self.comm.allgather((self.gathered_block, b))
-        whole = np.empty(tuple(f.size - 1 for f in self.serial_levels[0].faces))
-        for (x, y, z), values in pieces:
-            whole[x[0]:x[1], y[0]:y[1], z[0]:z[1]] = values
+        whole = gather_blocks(self.comm, self.gathered_decomposition, b)
         return vcycle(self.serial_levels, 0, whole, self.sweeps)
 
     def _cycle(self, index, b):

@@ -58,8 +58,8 @@ from scipy.sparse import csgraph, linalg as sparse_linalg
 from grainflow.numerics.poisson import PoissonSolver
 from grainflow.parallel.block_geometry import block_axis_geometry, block_transmissibilities, \
     face_harmonic_means
-from grainflow.parallel.communicator import SerialCommunicator, global_max, global_min, \
-    global_sum
+from grainflow.parallel.communicator import SerialCommunicator, gather_blocks, global_max, \
+    global_min, global_sum
 from grainflow.parallel.fft_pressure import SlabFFTPoisson, slab_axes
 from grainflow.parallel.halo import HaloExchange
 from grainflow.parallel.multigrid import GATHER_CELLS, DistributedMultigrid, \
@@ -337,9 +337,7 @@ class DistributedPoissonSolver:
     def _gathered_solve(self, rhs, tolerance, max_iterations):
         """The serial direct solve of the whole right-hand side, gathered on every rank (one
         ``allgather``); returns this block's part of the solution."""
-        whole = np.empty(self.decomposition.shape)
-        for ((x0, x1), (y0, y1), (z0, z1)), values in self.comm.allgather((self.block, rhs)):
-            whole[x0:x1, y0:y1, z0:z1] = values
+        whole = gather_blocks(self.comm, self.decomposition, rhs)
         phi, info = self._direct.solve(whole, tolerance, max_iterations)
         (x0, x1), (y0, y1), (z0, z1) = self.block
         info.update(method=f"gathered-{info['method']}", ranks=self.comm.size)
