@@ -14,8 +14,8 @@ order along m) hold the same L lines, each rank a segment of every line.
 
 Each rank sends (P_m - 1) / P_m of its block's line data twice per solve; the solve itself
 is the serial one on whole lines (the same operations, so the same bits as on one rank
-where the coefficients are). Ranks of other groups exchange nothing with each other (zero
-counts in the same all-to-all call, ``alltoall_rows``).
+wherever the coefficients have the same bits). Ranks of other groups exchange nothing with
+each other (zero counts in the same all-to-all call, ``alltoall_rows``).
 """
 
 from __future__ import annotations
