@@ -283,3 +283,25 @@ def test_pair_records_carry_every_stored_spring_to_a_new_model():
             np.testing.assert_array_equal(rows.history[e], expected)
             zero += not np.any(expected)
     assert turned > 10 and zero > 10
+
+
+def test_decomposed_rebuild_orders_rows_by_search_cell_then_ident():
+    """``DistributedDEM._cell_order``: rows grouped by search cell of one cut-off in C
+    order of the cell indices (from the lowest position), ties by ident, every row once."""
+    from types import SimpleNamespace
+
+    from grainflow.dem.distributed import DistributedDEM
+
+    rng = np.random.default_rng(4)
+    position = rng.uniform(0.0, 1.0, (500, 3))
+    ident = rng.permutation(500) + 7
+    order = DistributedDEM._cell_order(SimpleNamespace(cutoff=0.25), position, ident)
+    assert np.array_equal(np.sort(order), np.arange(500))
+    cells = np.floor((position - position.min(axis=0)) / 0.25).astype(int)
+    shape = cells.max(axis=0) + 1
+    key = (cells[:, 0] * shape[1] + cells[:, 1]) * shape[2] + cells[:, 2]
+    pairs = list(zip(key[order], ident[order]))
+    assert pairs == sorted(pairs)  # by cell, then by ident
+    empty = DistributedDEM._cell_order(SimpleNamespace(cutoff=0.25), np.zeros((0, 3)),
+                                       np.zeros(0, np.int64))
+    assert empty.size == 0
