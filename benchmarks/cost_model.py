@@ -200,7 +200,8 @@ def step_time(case, ranks, w_mg, w_slab, slab=False):
     shape, n_c, n_p, s = case["shape"], case["cells"], case["particles"], case["substeps"]
     if ranks == 1:
         return (case["w_f"] * n_c + case["w_p"] * s * n_p + case["w_pressure"] * n_c), {}
-    dims = slab_blocks(case, ranks) if slab else blocks(case, ranks)
+    slab_dims = slab_blocks(case, ranks)
+    dims = slab_dims if slab else blocks(case, ranks)
     if dims is None:
         return None, {}
     block = [shape[a] / dims[a] for a in range(3)]
@@ -212,7 +213,7 @@ def step_time(case, ranks, w_mg, w_slab, slab=False):
     if dims[m] > 1:  # the line transposition: 5 numbers per cell there, 3 back
         share = (n_c / ranks) * (dims[m] - 1) / dims[m]
         lines = alltoall(8 * 5 * share, dims[m]) + alltoall(8 * 3 * share, dims[m])
-    if slab_blocks(case, ranks) == dims:
+    if slab_dims == dims:
         cells, n_g, iterations = None, None, 1
         pressure = w_slab * n_c / ranks + slab_exchanges(case, ranks)
     else:

@@ -479,11 +479,10 @@ class DistributedDEM:
         set_pair_springs(self.local, records, self.parity)
         self.rebuild_count += 1
 
-    def rebuild(self, checked=False):
-        """Migrate, choose the ghosts anew and rebuild every rank's model (collective).
-        ``checked``: the owned positions were found finite and inside the box already (the
-        step's scan, ``DEMModel.kick_drift_scan``, agreed over the ranks), so the rebuild
-        does not look for escaped particles again."""
+    def rebuild(self):
+        """Migrate, choose the ghosts anew and rebuild every rank's model (collective). The
+        owned positions must be finite and inside the box: :meth:`step` calls it after its
+        scan (``DEMModel.kick_drift_scan``, agreed over the ranks) has found them so."""
         comm = self.comm
         m = self.local
         n = self.owned_count
@@ -495,10 +494,6 @@ class DistributedDEM:
         if self._external is not None:
             following[_EXTERNAL] = self._external
         x = arrays["position"]
-        if not checked:
-            bad = self._escaped(x)
-            if global_max(comm, int(bad.size)) > 0:
-                self._raise_bad(bad[np.argmin(arrays["ident"][bad])] if bad.size else None)
         arrays["position"] = self.wrapped(x)
         self._rebalance(x)
         owner = self.owner_of(x)
@@ -561,13 +556,6 @@ class DistributedDEM:
         ident = np.asarray(ident, np.int64)
         return np.argsort(cell * (int(ident.max()) + 1) + ident, kind="stable")
 
-    def _escaped(self, x):
-        closed = ~self.periodic
-        margin = self.local.escape_margin
-        out = np.any(closed & ((x < self.lower - margin) | (x > self.upper + margin)), axis=1)
-        out |= ~np.all(np.isfinite(x), axis=1)
-        return np.nonzero(out)[0]
-
     # ------------------------------------------------------------------ stepping
     def refresh_ghosts(self):
         """Overwrite the ghosts' positions, velocities, angular velocities and path lengths
@@ -596,7 +584,7 @@ class DistributedDEM:
         if bad_ident >= 0:
             self._raise_bad(bad if bad < self.owned_count else None)
         if excess > 0.0:
-            self.rebuild(checked=True)  # the scan found every owned particle in the box
+            self.rebuild()  # the scan found every owned particle in the box
             m = self.local
         else:
             self.refresh_ghosts()

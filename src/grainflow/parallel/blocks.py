@@ -122,25 +122,18 @@ class GridBlock:
     comm : communicator (``parallel.communicator``), optional
         Default one rank.
     dims : tuple of int, optional
-        Blocks per axis (product = ranks); default ``automatic_dims`` of the grid, with
-        ``keep_whole`` axes unsplit.
-    keep_whole : tuple of int
-        Axes that must not be split (the fluid's implicit line-solve axis).
+        Blocks per axis (product = ranks); default ``automatic_dims`` of the grid (the
+        flow solver chooses its own, ``fluid.solver.automatic_blocks``).
     """
 
-    def __init__(self, grid, periodic, comm=None, dims=None, keep_whole=()):
+    def __init__(self, grid, periodic, comm=None, dims=None):
         self.comm = comm if comm is not None else SerialCommunicator()
         self.whole = grid
         self.periodic = tuple(bool(p) for p in periodic)
         if dims is None:
-            dims = automatic_dims(self.comm.size, grid.shape, keep_whole=tuple(keep_whole))
+            dims = automatic_dims(self.comm.size, grid.shape)
         self.decomposition = BlockDecomposition.automatic(self.comm.size, grid.shape,
                                                           self.periodic, dims)
-        for a in keep_whole:
-            if self.decomposition.dims[a] != 1:
-                raise ValueError(f"decomposition {self.decomposition.describe()} splits axis "
-                                 f"{'xyz'[a]}, which the fluid solves in whole lines "
-                                 f"(its implicit axis); allowed 1 block along it")
         self.exchange = HaloExchange(self.decomposition, self.comm, 1)
         self.rank = self.comm.rank
         self.block = self.exchange.block

@@ -67,7 +67,6 @@ class LineTranspose:
         cuts = even_splits(self.lines, len(self.group))
         self.shares = [(cuts[g], cuts[g + 1]) for g in range(len(self.group))]
         self.share = self.shares[self.group.index(rank)]
-        self._position = self.group.index(rank)
 
     def _counts(self, per_rank):
         """Counts by rank of the whole communicator: ``per_rank[g]`` to group member g."""
