@@ -65,6 +65,8 @@ def bench(case, ranks, threads, steps, warmup, overrides, source=None, decomposi
         entry.update(decomposition=r["decomposition"],
                      messages_per_step=per["messages"], bytes_per_step=per["bytes"],
                      mpi_share=r["traffic"]["mpi_share"])
+        if "splits" in r:  # the blocks' split positions and their moves
+            entry.update(splits=r["splits"], rebalances=r["rebalances"])
     return entry
 
 

@@ -237,6 +237,15 @@ class ParallelConfig:
     decomposition: list[int] = spec(
         [], "-", 1, None, note="blocks per axis [PX, PY, PZ] with PX PY PZ = N ranks; [] = "
                                "automatic; grainflow run --decomposition overrides it")
+    rebalance_every: int = spec(
+        100, "coupled steps", 0, None,
+        note="coupled runs: steps between two checks of the blocks' load balance (and one "
+             "at the first step); 0 = the blocks stay where they start")
+    rebalance_above: float = spec(
+        0.05, "-", 0.0, None,
+        note="coupled runs: the fluid blocks' split positions move after the cells and "
+             "particles when the load imbalance max/mean - 1 exceeds this (DEM runs move "
+             "theirs at neighbour rebuilds past 0.25)")
 
 
 @dataclass

@@ -97,6 +97,24 @@ def prescribed_shear():
 #: particles, ``DistributedDEM.carried``); the dual grid (``BlockDualGridMapper``); the
 #: sediment channel (dual grid, periodic axes split, its q* and u_b summed over the ranks);
 #: the same channel in parcels of l = 2 (100 parcels for its 800 grains)
+def uneven_bed():
+    """The bubbling bed with its beads in the left 5/8 of the box and the blocks' balance
+    checked every 10 steps from the first with no imbalance allowed
+    (``CoupledModel.rebalance``): the first step moves the split positions after the beads
+    (on every decomposition), and ``ramped_blocks`` moves them once more midway."""
+    return bubbling_bed("fluid.les=none", "particles.insert.0.count=1800",
+                        "particles.insert.0.region_upper=[0.05, 0.2, 0.0163]",
+                        "parallel.rebalance_every=10", "parallel.rebalance_above=0.0")
+
+
+def ramped_blocks(model):
+    """Move the blocks of ``model`` (on ranks) to cut line weights rising along each axis
+    (``1 + i`` for grid line ``i``): the splits move towards the upper faces, away from
+    those of the particle load."""
+    if model.flow.block is not None:
+        model.rebalance([1.0 + np.arange(n, dtype=float) for n in model.flow.whole_grid.shape])
+
+
 VARIANTS = {"resample": lambda: bubbling_bed("fluid.les=none"),
             "frozen-dynamic": lambda: bubbling_bed("coupling.substep_drag=frozen"),
             "dual-grid": lambda: bubbling_bed("fluid.les=none", "coupling.mapper=dual"),
@@ -104,7 +122,12 @@ VARIANTS = {"resample": lambda: bubbling_bed("fluid.les=none"),
             "parcels": lambda: sediment_channel(parcel_factor=2.0),
             "prescribed": prescribed_shear,
             "point-forces": lambda: sediment_channel(point_forces=True),
-            "solids": lambda: sediment_channel(solids=True)}
+            "solids": lambda: sediment_channel(solids=True),
+            "rebalance": uneven_bed}
+#: variants with something done to the decomposed model midway (after STEPS // 2 steps),
+#: and the least count of ``rebalances`` it must have by the end on ranks: the uneven bed's
+#: first-step move and the ramped one
+MIDWAY = {"rebalance": (ramped_blocks, 2)}
 #: bounds (position [m], velocity [m/s], fluid velocity and pressure relative to their
 #: largest value, diagnostics relative to their largest value (a vector's components: the
 #: largest of them)), with the pressure solved to 1e-10: the bubbling-bed variants measured
@@ -149,7 +172,7 @@ def main():
     cases, worst = 0, [0.0, 0.0, 0.0, 0.0]
     for name, config in VARIANTS.items():
         count, errors = check(comm, config(), quick, BOUNDS.get(name, BED_BOUNDS),
-                              UNCOMPARED.get(name, ()))
+                              UNCOMPARED.get(name, ()), MIDWAY.get(name))
         cases += count
         if comm.rank == 0:
             print(f"{name}: {count} decompositions, position {errors[0]:.3g} m, velocity "
@@ -189,11 +212,12 @@ def check_box_probe(comm, steps=3):
     return worst
 
 
-def check(comm, config, quick, bounds, uncompared=()):
+def check(comm, config, quick, bounds, uncompared=(), midway=None):
     """Every allowed decomposition of the ranks against the serial model of ``config``
     within ``bounds`` (position, velocity, fluid, diagnostics; the diagnostics of
     ``uncompared`` and ``SOLVER_COLUMNS`` left out): ``(decompositions run,
-    [position, velocity, fluid, diagnostics] differences)``."""
+    [position, velocity, fluid, diagnostics] differences)``. ``midway``: called with the
+    decomposed model after half the steps (``MIDWAY``)."""
     position_bound, velocity_bound, fluid_bound, diagnostics_bound = bounds
     serial, _ = build_coupled(config)
     serial.run(STEPS)
@@ -209,7 +233,16 @@ def check(comm, config, quick, bounds, uncompared=()):
         if any(shape[a] < 2 * dims[a] for a in range(3) if dims[a] > 1):
             continue  # blocks of >= 2 cells
         model, _ = build_coupled(config, comm=comm, dims=dims)
-        model.run(STEPS)
+        if midway is None:
+            model.run(STEPS)
+        else:
+            model.run(STEPS // 2)
+            midway[0](model)
+            model.run(STEPS - STEPS // 2)
+            least = midway[1]
+            if model.flow.block is not None and model.rebalances < least:
+                raise AssertionError(f"dims {dims}: {model.rebalances} rebalances, at least "
+                                     f"{least} expected")
         if model.flow.block is None:  # one rank: the serial model itself
             p = model.particles
             order = np.argsort(p.ident)

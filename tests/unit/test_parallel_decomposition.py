@@ -69,6 +69,30 @@ def test_weighted_decomposition_balances_a_bed():
     assert imbalance(weighted.loads(counts)) <= 1.0 / 3.0 + 1e-12
 
 
+def test_line_weights_give_the_marginals_splits_and_their_imbalance():
+    """The splits from the marginals (``line_weights``) are those from the cell array, and
+    ``slab_imbalance`` of a single split axis is the blocks' own load imbalance; with two
+    split axes it is the larger of the two axes' slab imbalances."""
+    rng = np.random.default_rng(5)
+    counts = rng.random((12, 9, 4)) * (np.arange(12) ** 2)[:, None, None]
+    marginals = [counts.sum(axis=tuple(b for b in range(3) if b != a)) for a in range(3)]
+    for dims in ((3, 1, 1), (2, 2, 1), (1, 3, 1)):
+        cells = BlockDecomposition.automatic(int(np.prod(dims)), counts.shape, dims=dims,
+                                             weights=counts)
+        lines = BlockDecomposition.automatic(int(np.prod(dims)), counts.shape, dims=dims,
+                                             line_weights=marginals)
+        assert cells.splits == lines.splits
+    one = BlockDecomposition.automatic(3, counts.shape, dims=(3, 1, 1), line_weights=marginals)
+    assert one.slab_imbalance(marginals) == pytest.approx(imbalance(one.loads(counts)),
+                                                          rel=1e-12)
+    even = BlockDecomposition((12, 9, 4), (2, 2, 1))
+    x = np.add.reduceat(marginals[0], [0, 6])
+    y = np.add.reduceat(marginals[1], [0, 5])
+    assert even.slab_imbalance(marginals) == pytest.approx(max(imbalance(x), imbalance(y)),
+                                                           rel=1e-12)
+    assert BlockDecomposition((12, 9, 4), (1, 1, 1)).slab_imbalance(marginals) == 0.0
+
+
 def test_parse_dims_errors_name_the_value_and_what_is_allowed():
     assert parse_dims("2,1,1", 2) == (2, 1, 1)
     assert parse_dims("auto", 2) is None

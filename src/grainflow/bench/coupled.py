@@ -62,8 +62,9 @@ def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=N
     (module docstring); the reported wall time is their median. ``comm`` (more than one
     rank, ``mpiexec``): the model on ranks (``build_coupled(config, comm=..., dims=...)``),
     every timed part started together (a barrier) and its wall time the slowest rank's;
-    the result (on every rank) adds ``ranks``, ``decomposition`` and ``traffic``
-    (``_rank_traffic``)."""
+    the result (on every rank) adds ``ranks``, ``decomposition``, ``splits`` (the blocks'
+    split positions at the end, in cells), ``rebalances`` (their moves,
+    ``CoupledModel.rebalance``) and ``traffic`` (``_rank_traffic``)."""
     import numpy as np
 
     if int(repeats) < 1:
@@ -117,7 +118,9 @@ def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=N
     per = {k: v / total_simulated for k, v in model.timings.items()}
     extra = {}
     if ranks > 1:
-        extra = {"ranks": ranks, "decomposition": model.flow.block.decomposition.describe(),
+        split = model.flow.block.decomposition
+        extra = {"ranks": ranks, "decomposition": split.describe(),
+                 "splits": [list(v) for v in split.splits], "rebalances": model.rebalances,
                  "traffic": _rank_traffic(comm, traffic, steps, walls[-1])}
     return {
         **extra,
@@ -196,7 +199,10 @@ def format_coupled_bench(r):
     if r.get("traffic"):
         t = r["traffic"]
         per = t["per_fluid_step"]
-        lines.append(f"  {r['ranks']} ranks (blocks {r['decomposition']}), per fluid step and "
+        moved = [f"{'xyz'[a]} {'/'.join(map(str, v))}" for a, v in enumerate(r["splits"])
+                 if len(v) > 2]
+        lines.append(f"  {r['ranks']} ranks (blocks {r['decomposition']}, split at "
+                     f"{', '.join(moved)} cells; {r['rebalances']} rebalances), per fluid step and "
                      f"rank: messages {_range(per['messages'], '.0f')}, sent "
                      f"{_range([b / 1e3 for b in per['bytes']], '.1f')} kB, inside MPI "
                      f"{_range([100 * m for m in t['mpi_share']], '.0f')} % of the wall time")

@@ -213,4 +213,6 @@ def _coupled_model(config, flow, dem, extra):
                         added_mass=c.added_mass, fluid_stress=c.fluid_stress, lift=c.lift,
                         history_model=c.history_model, history_capacity=c.history_capacity,
                         inflow_ramp_time=config.fluid.inflow_ramp_time,
-                        cfl_target=c.cfl_target, cfl_limit=c.cfl_limit)
+                        cfl_target=c.cfl_target, cfl_limit=c.cfl_limit,
+                        rebalance_every=config.parallel.rebalance_every,
+                        rebalance_above=config.parallel.rebalance_above)

@@ -100,6 +100,19 @@ from grainflow.parallel.blocks import RanksOfBlock
 from grainflow.physics.dense_drag import dense_drag_law, law_number
 from grainflow.registry import choices
 
+#: cost of one particle sub-step in fluid cell steps, for the blocks' split positions on
+#: ranks (``CoupledModel.line_weights``): the developed SSCP-I bed on 2 threads spends 53 s per
+#: simulated second on its 24,000 fluid cells and 474 s on the particles and the coupling
+#: of its 92,948 beads at 10 sub-steps per fluid step (``benchmarks/coupled_ranks_cell_order``
+#: developed_vs_threads), 474 / 929,480 over 53 / 24,000 = 0.23
+PARTICLE_SUBSTEP_CELLS = 0.23
+#: coupled steps between two balance checks on ranks (``CoupledModel.rebalance_every``)
+REBALANCE_EVERY = 100
+#: load imbalance past which the blocks move (``CoupledModel.rebalance_above``) [-]
+REBALANCE_ABOVE = 0.05
+#: the least the moved splits must lower the imbalance by for a rebalance [-]
+REBALANCE_GAIN = 0.02
+
 FLUID_COLUMNS = ("fluid_kinetic_energy", "max_fluid_speed", "min_fluid_fraction",
                  "max_continuity_residual", "fluid_cfl", "fluid_cycles", "fluid_steps",
                  "pressure_iterations",
@@ -195,6 +208,13 @@ class CoupledModel(RanksOfBlock):
         is split only where it would otherwise stop the run).
     cfl_limit : float
         CFL number past which the run stops [-] (``CFL_LIMIT``).
+    rebalance_every : int
+        On ranks: coupled steps between two checks of the blocks' balance (and one at the
+        first step, also after a restart); 0 never (:meth:`rebalance`).
+    rebalance_above : float
+        On ranks: the fluid blocks' split positions move after the load
+        (:meth:`line_weights`) when its imbalance ``max / mean - 1`` over the blocks exceeds
+        this [-] and the moved splits lower it by at least ``REBALANCE_GAIN``.
     extra_diagnostics : callable, optional
         ``f(model) -> dict`` of more ``diagnostics()`` columns, named by ``f.columns``
         (``cases.sediment_channel.channel.ChannelDiagnostics``: u_b, q_star, C_f).
@@ -207,7 +227,11 @@ class CoupledModel(RanksOfBlock):
                  extra_diagnostics=None, added_mass=False, fluid_stress=False, lift="none",
                  history_model="none", history_capacity=10000, added_mass_coefficient=0.5,
                  inflow_ramp_time=0.0, substep_drag="resample", cfl_target=CFL_TARGET,
-                 cfl_limit=CFL_LIMIT):
+                 cfl_limit=CFL_LIMIT, rebalance_every=REBALANCE_EVERY,
+                 rebalance_above=REBALANCE_ABOVE):
+        #: the keywords this model was built with (``rebalance`` builds it anew with them)
+        self._arguments = {k: v for k, v in locals().items()
+                           if k not in ("self", "flow", "dem", "__class__")}
         if mode not in MODES:
             raise ValueError(f"coupling.mode = {mode!r}: allowed {MODES}")
         if pressure_model not in PRESSURE_MODELS:
@@ -294,6 +318,14 @@ class CoupledModel(RanksOfBlock):
             raise ValueError(f"fluid.inflow_ramp_time = {inflow_ramp_time!r} s: allowed >= 0")
         self.inflow_ramp_time = float(inflow_ramp_time)
         self._full_bcs = flow.user_bcs  # the boundary conditions at the end of the ramp
+        if int(rebalance_every) < 0 or not rebalance_above >= 0.0:
+            raise ValueError(f"parallel.rebalance_every = {rebalance_every!r} (coupled steps), "
+                             f"parallel.rebalance_above = {rebalance_above!r} [-]: allowed an "
+                             f"integer >= 0 and a number >= 0")
+        self.rebalance_every = int(rebalance_every)
+        self.rebalance_above = float(rebalance_above)
+        self._balance_step = None  # the step of the last balance check (None: none yet)
+        self.rebalances = 0  # moves of the blocks (``rebalance``) so far
         self.extra_diagnostics = extra_diagnostics
         self.COLUMNS = DEM_COLUMNS + FLUID_COLUMNS + tuple(f"p_{k}" for k in self.probes) \
             + tuple(getattr(extra_diagnostics, "columns", ()))
@@ -385,6 +417,7 @@ class CoupledModel(RanksOfBlock):
         """One coupled step: ``substeps`` particle steps in ``self.cycles`` fluid steps, one
         unless the flow is too fast for a single one (module docstring, fluid step control).
         """
+        self._check_balance()
         start = self.time
         self.cycles = fluid_cycles(self.flow.cfl(self.dt_fluid), self.substeps,
                                    self.cfl_target, self.cycles)
@@ -393,6 +426,79 @@ class CoupledModel(RanksOfBlock):
         self.time = start + self.dt_fluid
         self.steps += 1
         return self
+
+    # ------------------------------------------------------------------ balance on ranks
+    def line_weights(self):
+        """The cost of each grid line of each axis of the whole fluid grid, in fluid cell
+        steps (collective, the same on every rank): the line's cells plus
+        ``PARTICLE_SUBSTEP_CELLS`` x ``substeps`` per particle whose centre lies in it.
+
+        Returns
+        -------
+        list of 3 arrays
+            ``w[a][i]`` for grid line ``i`` of axis ``a`` [cell steps per fluid step].
+        """
+        whole = self.block.whole
+        position = self.dem.wrapped(self.dem.particles.position)
+        counts = []
+        for a in range(3):
+            faces = np.asarray(whole.faces[a])
+            line = np.clip(np.searchsorted(faces, position[:, a], side="right") - 1, 0,
+                           faces.size - 2)
+            counts.append(np.bincount(line, minlength=faces.size - 1).astype(np.float64))
+        total = self.block.sum(np.concatenate(counts))
+        shape = whole.shape
+        weights, start = [], 0
+        for a in range(3):
+            cells = float(np.prod([shape[b] for b in range(3) if b != a]))
+            weights.append(cells + PARTICLE_SUBSTEP_CELLS * self.substeps
+                           * total[start:start + shape[a]])
+            start += shape[a]
+        return weights
+
+    def _check_balance(self):
+        """On ranks, every ``rebalance_every`` coupled steps (and at the first): move the
+        split positions after the load (:meth:`rebalance`) when its imbalance exceeds
+        ``rebalance_above`` and moved splits lower it by ``REBALANCE_GAIN`` or more. Not
+        with point forces (their per-particle history is not part of the state)."""
+        block = self.block
+        if block is None or self.rebalance_every == 0 or self.point_forces is not None:
+            return
+        if self._balance_step is not None and \
+                self.steps - self._balance_step < self.rebalance_every:
+            return
+        self._balance_step = self.steps
+        weights = self.line_weights()
+        now = block.decomposition.slab_imbalance(weights)
+        if now <= self.rebalance_above:
+            return
+        candidate = block.decomposition_of(block.whole.shape, block.periodic, block.size,
+                                           block.decomposition.dims, weights)
+        if candidate.slab_imbalance(weights) <= now - REBALANCE_GAIN:
+            self.rebalance(weights)
+
+    def rebalance(self, line_weights):
+        """Move the fluid blocks' split positions to cut ``line_weights`` into equal parts
+        (``parallel.blocks.GridBlock``), the particles following their blocks (collective).
+
+        As a restart on the same rank count: the whole state (``state_dict``) is handed to
+        every rank, the solver and the particles are built on the new blocks and continue
+        from it; the results differ from those on the old blocks by round-off (the sums run
+        in another order). Timers and counters carry on."""
+        block = self.block
+        state = block.comm.bcast(self.state_dict())
+        timings = (dict(self.timings), dict(self.flow.timings))
+        rebalances = self.rebalances + 1
+        flow = self.flow.on_weighted_blocks(line_weights)
+        dem = self.dem.on_blocks(flow.block, state)
+        self.__init__(flow, dem, **self._arguments)
+        flow.load_state({k[len("fluid."):]: v for k, v in state.items()
+                         if k.startswith("fluid.")})
+        self._load_coupling_state(state)
+        self.timings.update(timings[0])
+        flow.timings.update(timings[1])
+        self.rebalances = rebalances
+        self._balance_step = self.steps
 
     def _fluid_step(self, substeps):
         """One fluid step of ``substeps`` particle steps (steps 1-3 of the module docstring).
@@ -657,6 +763,11 @@ class CoupledModel(RanksOfBlock):
         self.dem.load_state_dict(state)
         self.flow.load_state({k[len("fluid."):]: v for k, v in state.items()
                               if k.startswith("fluid.")})
+        self._load_coupling_state(state)
+        self._balance_step = None  # a restart checks the balance at its first step
+
+    def _load_coupling_state(self, state):
+        """The coupling's part of ``load_state_dict``."""
         self.pending_source = np.array(state["coupling.pending_source"])
         self.pending_total = np.array(state["coupling.pending_total"])
         self.fluid_fraction = np.array(state["coupling.fluid_fraction"])

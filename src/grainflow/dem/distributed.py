@@ -740,6 +740,17 @@ class DistributedDEM:
         self.template.load_state_dict(state)
         self._start_from(self.template)
 
+    def on_blocks(self, blocks, state):
+        """The particles of this case on the fluid blocks ``blocks`` (another
+        ``parallel.blocks.GridBlock`` of the same grid and ranks), continuing from ``state``
+        (``state_dict``, given on every rank), with this model's timers and migration count
+        (collective)."""
+        self.template.load_state_dict(state)
+        other = DistributedDEM(self.template, self.comm, blocks=blocks)
+        other.local.timers.update(self.timers)
+        other.migrations = self.migrations
+        return other
+
     def owned_arrays(self):
         """This rank's owned particles: field arrays (copies)."""
         n = self.owned_count

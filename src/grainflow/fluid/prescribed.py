@@ -32,7 +32,7 @@ import numpy as np
 
 from grainflow.errors import check_choice, checked_positive, checked_vector, is_number_like
 from grainflow.errors import value_error
-from grainflow.fluid.solver import FlowSolver
+from grainflow.fluid.solver import FlowSolver, built_on_block
 from grainflow.registry import choices
 
 FLOWS = choices("prescribed_flow", {
@@ -211,8 +211,8 @@ class PrescribedGridFlow(FlowSolver):
     def on_ranks(cls, flow, grid, comm=None, dims=None, prefer_whole=(), **options):
         """This rank's block of the prescribed flow (``FlowSolver.block_of`` with
         ``options``, the constructor's keywords, for the blocks)."""
-        block = FlowSolver.block_of(grid, comm, dims, prefer_whole, **options)
-        return cls(flow, grid, block=block, **options)
+        return built_on_block(lambda block: cls(flow, grid, block=block, **options),
+                              FlowSolver.block_of(grid, comm, dims, prefer_whole, **options))
 
     def set_velocity(self, values, project=True):
         """The velocity is the prescribed flow's: a ValueError (nothing may set it)."""

@@ -197,6 +197,14 @@ def automatic_blocks(shape, ranks, implicit_axis, prefer_whole=()):
     return automatic_dims(ranks, shape, 1, (), implicit_axis)
 
 
+def built_on_block(make, block):
+    """``make(block)``, a solver on ``block``, that can be built again on other blocks
+    (``FlowSolver.on_weighted_blocks``) by ``make``."""
+    solver = make(block)
+    solver._on_block = lambda other: built_on_block(make, other)
+    return solver
+
+
 def choose_implicit_axis(grid, periodic, time_scheme, choice):
     """The Crank-Nicolson axis of ``implicit_axis = choice``: None for the heun scheme or
     ``choice`` None; "auto": the non-periodic axis of ``grid`` with the smallest cell (None
@@ -311,6 +319,8 @@ class FlowSolver:
                  target_bulk_velocity=None, drive_axis=0, interpolation="mean",
                  blocked=None, block=None):
         self.block = block
+        #: builds this solver's like on another GridBlock (set by ``on_ranks``)
+        self._on_block = None
         self.interpolation = interpolation  # checked by Projection (INTERPOLATIONS)
         if boundary_conditions is None:
             periodic = (True, True, True) if periodic is None else periodic
@@ -421,8 +431,19 @@ class FlowSolver:
         ``boundary_conditions`` / ``periodic``. Cell arrays given to and read from the solver
         are then this block's (``solver.block.cells`` cuts them from whole-grid arrays,
         ``solver.block.gather`` joins them)."""
-        return cls(grid, block=cls.block_of(grid, comm, dims, prefer_whole, **options),
-                   **options)
+        return built_on_block(lambda block: cls(grid, block=block, **options),
+                              cls.block_of(grid, comm, dims, prefer_whole, **options))
+
+    def on_weighted_blocks(self, line_weights):
+        """A solver built as this one (:meth:`on_ranks`, the same options and blocks per
+        axis) on blocks whose split positions cut ``line_weights`` (the cost of each grid
+        line of each axis) into equal parts (``parallel.blocks.GridBlock``). Collective; it
+        starts from the initial state: the caller loads the present one (``load_state``)."""
+        if self._on_block is None:
+            raise ValueError("on_weighted_blocks: a solver built by on_ranks only")
+        block = GridBlock(self.whole_grid, self.whole_periodic, self.block.comm,
+                          self.block.decomposition.dims, line_weights)
+        return self._on_block(block)
 
     @staticmethod
     def block_of(grid, comm=None, dims=None, prefer_whole=(), **options):

@@ -124,16 +124,21 @@ class GridBlock:
     dims : tuple of int, optional
         Blocks per axis (product = ranks); default ``automatic_dims`` of the grid (the
         flow solver chooses its own, ``fluid.solver.automatic_blocks``).
+    line_weights : sequence of 3 arrays, optional
+        The cost of each grid line of each axis (``coupling.coupled``: its cells and
+        particles); the split positions then cut it into equal parts
+        (``parallel.decomposition.weighted_splits``, blocks of at least two cells where
+        the grid has room), else the splits are even.
     """
 
-    def __init__(self, grid, periodic, comm=None, dims=None):
+    def __init__(self, grid, periodic, comm=None, dims=None, line_weights=None):
         self.comm = comm if comm is not None else SerialCommunicator()
         self.whole = grid
         self.periodic = tuple(bool(p) for p in periodic)
         if dims is None:
             dims = automatic_dims(self.comm.size, grid.shape)
-        self.decomposition = BlockDecomposition.automatic(self.comm.size, grid.shape,
-                                                          self.periodic, dims)
+        self.decomposition = self.decomposition_of(grid.shape, self.periodic, self.comm.size,
+                                                   dims, line_weights)
         self.exchange = HaloExchange(self.decomposition, self.comm, 1)
         self.rank = self.comm.rank
         self.block = self.exchange.block
@@ -148,6 +153,15 @@ class GridBlock:
                                                    *self.block[a]) for a in range(3)]
         self._exchange2 = None  # two ghost layers (``grown_field``, ``grown_bare``)
         self._grown = {}
+
+    @staticmethod
+    def decomposition_of(shape, periodic, ranks, dims, line_weights=None):
+        """The ``BlockDecomposition`` of the blocks (the constructor's arguments): even
+        splits, or the splits cutting ``line_weights`` into equal parts with blocks of at
+        least two cells where every split axis has room for them."""
+        min_cells = 2 if all(shape[a] >= 2 * dims[a] for a in range(3)) else 1
+        return BlockDecomposition.automatic(ranks, shape, periodic, dims, min_cells,
+                                            line_weights=line_weights)
 
     def holds(self, points):
         """Which of ``points`` (n, 3) [m] lie in this rank's block (half-open cells of the

@@ -210,20 +210,24 @@ class BlockDecomposition:
 
     @classmethod
     def automatic(cls, ranks, shape, periodic=(False, False, False), dims=None, min_cells=1,
-                  weights=None):
+                  weights=None, line_weights=None):
         """The decomposition of ``ranks``: ``dims`` given or :func:`automatic_dims`; the
         split positions from ``weights`` (a cell array of ``shape``, e.g. particles per
-        cell) by :func:`weighted_splits` of its marginals, else even."""
+        cell) by :func:`weighted_splits` of its marginals, or from ``line_weights`` (those
+        marginals: three arrays, the weight of each grid line of each axis), else even."""
         dims = tuple(dims) if dims is not None else automatic_dims(ranks, shape, min_cells)
         if math.prod(dims) != ranks:
             raise DecompositionError(f"decomposition {','.join(map(str, dims))} makes "
                                      f"{math.prod(dims)} blocks for {ranks} ranks; allowed "
                                      f"three integers whose product is {ranks}")
-        splits = None
         if weights is not None:
             w = np.asarray(weights, np.float64)
-            splits = tuple(weighted_splits(w.sum(axis=tuple(b for b in range(3) if b != a)),
-                                           dims[a], min_cells) for a in range(3))
+            line_weights = [w.sum(axis=tuple(b for b in range(3) if b != a))
+                            for a in range(3)]
+        splits = None
+        if line_weights is not None:
+            splits = tuple(weighted_splits(line_weights[a], dims[a], min_cells)
+                           for a in range(3))
         return cls(tuple(shape), dims, tuple(periodic), splits)
 
     @property
@@ -276,6 +280,19 @@ class BlockDecomposition:
             (x0, x1), (y0, y1), (z0, z1) = self.block(rank)
             out[rank] = w[x0:x1, y0:y1, z0:z1].sum()
         return out
+
+    def slab_imbalance(self, line_weights):
+        """The largest ``imbalance`` over the split axes of the slab loads, ``line_weights``
+        (three arrays: the weight of each grid line of each axis) summed over each block's
+        range of lines [-]. With one split axis it is the blocks' own imbalance; with more
+        it measures each axis's splits by their marginals (the blocks are a tensor product
+        of them)."""
+        worst = 0.0
+        for a in range(3):
+            if self.dims[a] > 1:
+                cumulative = np.concatenate([[0.0], np.cumsum(line_weights[a])])
+                worst = max(worst, imbalance(np.diff(cumulative[list(self.splits[a])])))
+        return worst
 
     def describe(self):
         """``"2,1,1"``: the split as ``--decomposition`` takes it."""

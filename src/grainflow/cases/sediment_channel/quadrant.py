@@ -182,6 +182,7 @@ class QuadrantProbe:
         self.interval = max(1, int(interval))
         self.data = {k: [] for k in self.fields}
         self._interp = None
+        self._interp_block = None  # the block ``_interp`` was made for
         self._last_step = None
 
     # -------------------------------------------------------------- sampling
@@ -193,9 +194,10 @@ class QuadrantProbe:
         u = np.ascontiguousarray(flow.velocity.interior[:2])
         block = flow.block
         if self.box is None:
-            if self._interp is None:
+            if self._interp is None or self._interp_block is not block:  # a rebalance
                 self._interp = Interpolator(flow.grid, flow.periodic) if block is None \
-                    else BlockInterpolation(block)
+                    else BlockInterpolation(block)                      # moves the blocks
+                self._interp_block = block
             if block is None:
                 return np.asarray(self._interp(u, self.point[None, :])).reshape(-1)[:2]
             mine = self.point[None, :][block.holds(self.point)]
