@@ -64,7 +64,8 @@ def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=N
     every timed part started together (a barrier) and its wall time the slowest rank's;
     the result (on every rank) adds ``ranks``, ``decomposition``, ``splits`` (the blocks'
     split positions at the end, in cells), ``rebalances`` (their moves,
-    ``CoupledModel.rebalance``) and ``traffic`` (``_rank_traffic``)."""
+    ``CoupledModel.rebalance``, warm-up included), ``rebalance_seconds`` (their wall time)
+    and ``traffic`` (``_rank_traffic``)."""
     import numpy as np
 
     if int(repeats) < 1:
@@ -121,6 +122,7 @@ def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=N
         split = model.flow.block.decomposition
         extra = {"ranks": ranks, "decomposition": split.describe(),
                  "splits": [list(v) for v in split.splits], "rebalances": model.rebalances,
+                 "rebalance_seconds": model.rebalance_seconds,
                  "traffic": _rank_traffic(comm, traffic, steps, walls[-1])}
     return {
         **extra,
@@ -202,7 +204,8 @@ def format_coupled_bench(r):
         moved = [f"{'xyz'[a]} {'/'.join(map(str, v))}" for a, v in enumerate(r["splits"])
                  if len(v) > 2]
         lines.append(f"  {r['ranks']} ranks (blocks {r['decomposition']}, split at "
-                     f"{', '.join(moved)} cells; {r['rebalances']} rebalances), per fluid step and "
+                     f"{', '.join(moved)} cells; {r['rebalances']} rebalances, "
+                     f"{r['rebalance_seconds']:.2f} s), per fluid step and "
                      f"rank: messages {_range(per['messages'], '.0f')}, sent "
                      f"{_range([b / 1e3 for b in per['bytes']], '.1f')} kB, inside MPI "
                      f"{_range([100 * m for m in t['mpi_share']], '.0f')} % of the wall time")

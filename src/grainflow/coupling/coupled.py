@@ -326,6 +326,7 @@ class CoupledModel(RanksOfBlock):
         self.rebalance_above = float(rebalance_above)
         self._balance_step = None  # the step of the last balance check (None: none yet)
         self.rebalances = 0  # moves of the blocks (``rebalance``) so far
+        self.rebalance_seconds = 0.0  # their wall time [s]
         self.extra_diagnostics = extra_diagnostics
         self.COLUMNS = DEM_COLUMNS + FLUID_COLUMNS + tuple(f"p_{k}" for k in self.probes) \
             + tuple(getattr(extra_diagnostics, "columns", ()))
@@ -485,10 +486,11 @@ class CoupledModel(RanksOfBlock):
         every rank, the solver and the particles are built on the new blocks and continue
         from it; the results differ from those on the old blocks by round-off (the sums run
         in another order). Timers and counters carry on."""
+        start = time.perf_counter()
         block = self.block
         state = block.comm.bcast(self.state_dict())
         timings = (dict(self.timings), dict(self.flow.timings))
-        rebalances = self.rebalances + 1
+        rebalances, seconds = self.rebalances + 1, self.rebalance_seconds
         flow = self.flow.on_weighted_blocks(line_weights)
         dem = self.dem.on_blocks(flow.block, state)
         self.__init__(flow, dem, **self._arguments)
@@ -499,6 +501,7 @@ class CoupledModel(RanksOfBlock):
         flow.timings.update(timings[1])
         self.rebalances = rebalances
         self._balance_step = self.steps
+        self.rebalance_seconds = seconds + time.perf_counter() - start
 
     def _fluid_step(self, substeps):
         """One fluid step of ``substeps`` particle steps (steps 1-3 of the module docstring).
