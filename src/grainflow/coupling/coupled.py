@@ -106,6 +106,10 @@ from grainflow.registry import choices
 #: of its 92,948 beads at 10 sub-steps per fluid step (``benchmarks/coupled_ranks_cell_order``
 #: developed_vs_threads), 474 / 929,480 over 53 / 24,000 = 0.23
 PARTICLE_SUBSTEP_CELLS = 0.23
+#: the share of a particle's cost that follows its listed pairs (``line_weights``): the
+#: contact forces' 294 of the 524 s per simulated second of the particles and the coupling
+#: in the same measurement (0.56), rounded down for the forces of the walls and the fluid
+PAIR_SHARE = 0.5
 #: coupled steps between two balance checks on ranks (``CoupledModel.rebalance_every``)
 REBALANCE_EVERY = 100
 #: load imbalance past which the blocks move (``CoupledModel.rebalance_above``) [-]
@@ -431,8 +435,11 @@ class CoupledModel(RanksOfBlock):
     # ------------------------------------------------------------------ balance on ranks
     def line_weights(self):
         """The cost of each grid line of each axis of the whole fluid grid, in fluid cell
-        steps (collective, the same on every rank): the line's cells plus
-        ``PARTICLE_SUBSTEP_CELLS`` x ``substeps`` per particle whose centre lies in it.
+        steps (collective, the same on every rank): the line's cells plus, for every
+        particle whose centre lies in it, ``PARTICLE_SUBSTEP_CELLS`` x ``substeps`` x
+        ``(1 - PAIR_SHARE + PAIR_SHARE n_i / mean(n))``, ``n_i`` its listed pairs
+        (``DistributedDEM.listed_pairs``; the pair pass's cost follows them, so a particle
+        of the dense bed weighs more than one in a bubble).
 
         Returns
         -------
@@ -441,19 +448,24 @@ class CoupledModel(RanksOfBlock):
         """
         whole = self.block.whole
         position = self.dem.wrapped(self.dem.particles.position)
-        counts = []
+        listed = self.dem.listed_pairs().astype(np.float64)
+        mean = self.block.sum(np.array([listed.sum(), listed.size], np.float64))
+        share = PAIR_SHARE * listed / (mean[0] / mean[1]) if mean[0] > 0.0 \
+            else np.full(listed.size, PAIR_SHARE)
+        load = PARTICLE_SUBSTEP_CELLS * self.substeps * (1.0 - PAIR_SHARE + share)
+        sums = []
         for a in range(3):
             faces = np.asarray(whole.faces[a])
             line = np.clip(np.searchsorted(faces, position[:, a], side="right") - 1, 0,
                            faces.size - 2)
-            counts.append(np.bincount(line, minlength=faces.size - 1).astype(np.float64))
-        total = self.block.sum(np.concatenate(counts))
+            sums.append(np.bincount(line, load, minlength=faces.size - 1))
+        # float64 on every rank (a rank without particles gets an int64 bincount)
+        total = self.block.sum(np.concatenate(sums).astype(np.float64))
         shape = whole.shape
         weights, start = [], 0
         for a in range(3):
             cells = float(np.prod([shape[b] for b in range(3) if b != a]))
-            weights.append(cells + PARTICLE_SUBSTEP_CELLS * self.substeps
-                           * total[start:start + shape[a]])
+            weights.append(cells + total[start:start + shape[a]])
             start += shape[a]
         return weights
 

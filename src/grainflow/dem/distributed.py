@@ -740,6 +740,16 @@ class DistributedDEM:
         self.template.load_state_dict(state)
         self._start_from(self.template)
 
+    def listed_pairs(self):
+        """The listed pairs of each owned particle (``owned_count``,): the neighbour-list
+        entries it is one of the two particles of, in its own row or in its partner's (a
+        pair with a ghost counts for the owned particle alone)."""
+        rows = self.local.neighbor_list.rows
+        count = self.local.particles.count
+        listed = np.diff(rows.row_start)[:count] + np.bincount(rows.neighbors[:rows.entries],
+                                                               minlength=count)[:count]
+        return listed[:self.owned_count]
+
     def on_blocks(self, blocks, state):
         """The particles of this case on the fluid blocks ``blocks`` (another
         ``parallel.blocks.GridBlock`` of the same grid and ranks), continuing from ``state``
