@@ -679,6 +679,15 @@ class CoupledModel(RanksOfBlock):
         return {**self.timings, **{f"dem.{k}": v for k, v in self.dem.timers.items()},
                 **{f"fluid.{k}": v for k, v in self.flow.timings.items()}}
 
+    def summary_figures(self):
+        """summary.json entries of a run on ranks (none on one process): the blocks' split
+        positions at the end [cells], their moves (``rebalance``) and the moves' wall time
+        [s]."""
+        if self.block is None:
+            return {}
+        return {"splits": [list(v) for v in self.block.decomposition.splits],
+                "rebalances": self.rebalances, "rebalance_seconds": self.rebalance_seconds}
+
     def diagnostics(self):
         """DEM diagnostics plus fluid scalars and probe pressures (``COLUMNS``)."""
         out = dict(self.dem.diagnostics())
