@@ -305,3 +305,25 @@ def test_decomposed_rebuild_orders_rows_by_search_cell_then_ident():
     empty = DistributedDEM._cell_order(SimpleNamespace(cutoff=0.25), np.zeros((0, 3)),
                                        np.zeros(0, np.int64))
     assert empty.size == 0
+    # the counting passes and the one sort of sparse cells or idents give the same order
+    sparse = DistributedDEM._cell_order(SimpleNamespace(cutoff=1e-3), position, ident)
+    cells = np.floor((position - position.min(axis=0)) / 1e-3).astype(np.int64)
+    shape = cells.max(axis=0) + 1
+    key = (cells[:, 0] * shape[1] + cells[:, 1]) * shape[2] + cells[:, 2]
+    assert np.array_equal(sparse, np.lexsort((ident, key)))
+    spread = DistributedDEM._cell_order(SimpleNamespace(cutoff=0.25), position, ident * 10**6)
+    assert np.array_equal(spread, order)
+
+
+def test_spring_records_grouped_by_first_ident_in_their_order():
+    """``_group_by_first``: the stable counting sort the spring matching takes its records
+    in (each first ident's records in their given order), against numpy's stable sort."""
+    from grainflow.dem.distributed import _group_by_first
+
+    rng = np.random.default_rng(8)
+    first = rng.integers(0, 40, 300)
+    order, start = _group_by_first(first, 45)
+    assert np.array_equal(order, np.argsort(first, kind="stable"))
+    assert np.array_equal(start, np.searchsorted(first[order], np.arange(46)))
+    order, start = _group_by_first(np.zeros(0, np.int64), 3)
+    assert order.size == 0 and np.array_equal(start, np.zeros(4))

@@ -177,10 +177,10 @@ def _match_springs(first_start, second, values, ident, row_start, neighbors, par
     """``history[k]``: the spring of the packed pair k (in row i, ``row_start[i] <= k <
     row_start[i + 1]``, partner ``neighbors[k]``) found among the records as ``(ident[i],
     partner)``, else, or where that spring is all zero, as ``(partner, ident[i])`` times
-    ``parity``; left as it is (zero) where neither is found. The records
-    are sorted by their two idents: those whose first ident is ``a`` are the rows
+    ``parity``; left as it is (zero) where neither is found. The records are grouped by
+    their first ident (``_group_by_first``): those whose first ident is ``a`` are the rows
     ``first_start[a]:first_start[a + 1]`` of ``second`` (their partners' idents) and
-    ``values``; of equal pairs the first is taken."""
+    ``values``, in their order; of equal pairs the first is taken."""
     depth = values.shape[1]
     for i in range(row_start.size - 1):
         a = ident[i]
@@ -202,6 +202,48 @@ def _match_springs(first_start, second, values, ident, row_start, neighbors, par
                         break
 
 
+@njit(cache=True)
+def _group_by_first(first, base):
+    """The rows of ``first`` (idents in ``[0, base)``) grouped by their value, in their
+    order within each group (a stable counting sort): ``(order, first_start)``, the rows
+    of value ``a`` being ``order[first_start[a]:first_start[a + 1]]``."""
+    start = np.zeros(base + 1, np.int64)
+    for k in range(first.size):
+        start[first[k] + 1] += 1
+    for a in range(base):
+        start[a + 1] += start[a]
+    fill = start[:-1].copy()
+    order = np.empty(first.size, np.int64)
+    for k in range(first.size):
+        a = first[k]
+        order[fill[a]] = k
+        fill[a] += 1
+    return order, start
+
+
+@njit(cache=True)
+def _order_by_cell_then_ident(cell, cells, ident, lowest, span):
+    """The rows ordered by ``cell`` (in ``[0, cells)``), ties by ``ident`` (distinct, in
+    ``[lowest, lowest + span)``): the rows by ident (one placement each), then a stable
+    counting sort of those by cell."""
+    n = cell.size
+    slot = np.full(span, -1, np.int64)
+    for i in range(n):
+        slot[ident[i] - lowest] = i
+    start = np.zeros(cells + 1, np.int64)
+    for i in range(n):
+        start[cell[i] + 1] += 1
+    for c in range(cells):
+        start[c + 1] += start[c]
+    order = np.empty(n, np.int64)
+    for s in range(span):
+        i = slot[s]
+        if i >= 0:
+            order[start[cell[i]]] = i
+            start[cell[i]] += 1
+    return order
+
+
 def set_pair_springs(model, records, parity):
     """Give every listed pair of ``model`` its spring from ``records`` (``pair_records``;
     a pair listed the other way round gets the spring times the state ``parity``); pairs
@@ -217,9 +259,7 @@ def set_pair_springs(model, records, parity):
     if keys.shape[0] and model.particles.count:  # (a rank may hold no particle at all)
         ident = np.ascontiguousarray(model.particles.ident, np.int64)
         base = int(max(keys.max(), ident.max())) + 1
-        order = np.argsort(keys[:, 0].astype(np.int64) * base + keys[:, 1], kind="stable")
-        first = keys[order, 0]
-        first_start = np.searchsorted(first, np.arange(base + 1)).astype(np.int64)
+        order, first_start = _group_by_first(np.ascontiguousarray(keys[:, 0], np.int64), base)
         _match_springs(first_start, np.ascontiguousarray(keys[order, 1], np.int64),
                        np.ascontiguousarray(springs[order], np.float64), ident,
                        rows.row_start, rows.neighbors, np.asarray(parity, np.float64),
@@ -541,8 +581,9 @@ class DistributedDEM:
 
     def _cell_order(self, position, ident):
         """Row order of the owned particles at a rebuild: by search cell of one cut-off
-        (C order of the cell indices from the lowest position), ties by ident; one stable
-        sort of a combined int64 key. Particles near in space then lie near in memory, as
+        (C order of the cell indices from the lowest position), ties by ident; two counting
+        passes (``_order_by_cell_then_ident``; one sort of a combined key where the cells or
+        idents are sparse). Particles near in space then lie near in memory, as
         the serial model's sort by cell keeps them (``DEMModel.sort_every``): in ident order
         a mixed bed's pair kernel reads its neighbours from all over the arrays (measured on
         the developed SSCP-I bed on 2 ranks: 23.6 against 20.3 ns per listed pair on a
@@ -553,8 +594,12 @@ class DistributedDEM:
         index = np.floor((position - position.min(axis=0)) / self.cutoff).astype(np.int64)
         shape = index.max(axis=0) + 1
         cell = (index[:, 0] * shape[1] + index[:, 1]) * shape[2] + index[:, 2]
-        ident = np.asarray(ident, np.int64)
-        return np.argsort(cell * (int(ident.max()) + 1) + ident, kind="stable")
+        ident = np.ascontiguousarray(ident, np.int64)
+        lowest, span = int(ident.min()), int(ident.max() - ident.min()) + 1
+        cells = int(np.prod(shape))
+        if max(cells, span) > 8 * ident.size + 4096:  # sparse: one sort, no count arrays
+            return np.argsort(cell * (int(ident.max()) + 1) + ident, kind="stable")
+        return _order_by_cell_then_ident(cell, cells, ident, lowest, span)
 
     # ------------------------------------------------------------------ stepping
     def refresh_ghosts(self):
