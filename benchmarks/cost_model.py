@@ -53,7 +53,9 @@ from pathlib import Path
 import numpy as np
 
 from grainflow.numerics.grids import StructuredGrid, Uniform, WallRefined, axis_faces
+from grainflow.coupling.coupled import PARTICLE_SUBSTEP_CELLS
 from grainflow.fluid.solver import automatic_blocks
+from grainflow.parallel.blocks import GridBlock
 from grainflow.parallel.decomposition import BlockDecomposition, DecompositionError
 from grainflow.parallel.fft_pressure import slab_axes
 from grainflow.parallel.multigrid import GATHER_CELLS, DistributedMultigrid, plan_levels, \
@@ -145,18 +147,33 @@ def slab_blocks(case, ranks):
     return ranks, 1, 1
 
 
-def particle_share(case, dims):
-    """The busiest block's share of the particles on ``dims`` blocks, the bed taken as
-    uniform from y = 0 up to ``bed_height`` [m]: ``1 / P`` where y is whole; where it is
-    split (even splits of its cells, as the code takes them), the largest part of the bed's
-    height in one block along y over ``px pz``."""
-    if dims[1] == 1:
-        return 1.0 / math.prod(dims)
+def bed_lines(case):
+    """The particles per grid line of y of the bed taken as uniform from y = 0 up to
+    ``bed_height`` [m]."""
     y = np.asarray(case["faces"][1])
-    splits = BlockDecomposition(case["shape"], dims, case["periodic"]).splits[1]
     h = case["bed_height"]
-    overlap = max(max(0.0, min(y[hi], h) - y[lo]) for lo, hi in zip(splits[:-1], splits[1:]))
-    return overlap / h / (dims[0] * dims[2])
+    return case["particles"] * np.clip(np.minimum(y[1:], h) - y[:-1], 0.0, None) / h
+
+
+def y_slabs(case, dims, moving):
+    """``(cells, particles)`` of each block along y on ``dims`` blocks, each over ``px pz``
+    (the blocks of one y range share it alike): the even splits of the y cells, or with
+    ``moving`` the splits the coupled model moves its blocks to
+    (``CoupledModel.line_weights``: each y line's cells plus ``PARTICLE_SUBSTEP_CELLS`` s
+    per particle, the bed's particles all alike; ``parallel.blocks.GridBlock``)."""
+    shape, across = case["shape"], dims[0] * dims[2]
+    particles = bed_lines(case)
+    cells = np.full(shape[1], shape[0] * shape[2], float)
+    line_weights = [np.ones(shape[0]), cells + PARTICLE_SUBSTEP_CELLS * case["substeps"]
+                    * particles, np.ones(shape[2])]
+    if moving:
+        splits = GridBlock.decomposition_of(shape, case["periodic"], math.prod(dims), dims,
+                                            line_weights).splits[1]
+    else:
+        splits = BlockDecomposition(shape, dims, case["periodic"]).splits[1]
+    bounds = list(zip(splits[:-1], splits[1:]))
+    return (np.array([cells[lo:hi].sum() for lo, hi in bounds]) / across,
+            np.array([particles[lo:hi].sum() for lo, hi in bounds]) / across)
 
 
 def alltoall(nbytes, ranks):
@@ -193,10 +210,13 @@ def allgather(nbytes, ranks):
     return ALPHA * math.log2(max(ranks, 2)) + nbytes / BETA
 
 
-def step_time(case, ranks, w_mg, w_slab, slab=False):
+def step_time(case, ranks, w_mg, w_slab, slab=False, moving=True):
     """Seconds per fluid step and rank on ``ranks`` (None where no blocks fit): on the
     default blocks, the pressure by the slab FFT where it applies to them, else the
-    multigrid; ``slab``: on the slab blocks (None where the slab solve does not apply)."""
+    multigrid; ``slab``: on the slab blocks (None where the slab solve does not apply).
+    Where the blocks split y: the busiest block along y, its y range where the coupled
+    model moves its blocks after the load (``moving``, ``y_slabs``) or of the even splits,
+    its pressure time in proportion to its cells."""
     shape, n_c, n_p, s = case["shape"], case["cells"], case["particles"], case["substeps"]
     if ranks == 1:
         return (case["w_f"] * n_c + case["w_p"] * s * n_p + case["w_pressure"] * n_c), {}
@@ -223,10 +243,18 @@ def step_time(case, ranks, w_mg, w_slab, slab=False):
                                            if line != serial_line else 1.0)
         pressure = iterations * (w_mg * cells + halo + allgather(8 * n_g, ranks)
                                  + 4 * reduction(8, ranks))
-    # the busiest rank's particles: the bed (uniform below bed_height) spreads over every
-    # block alike unless the blocks split the vertical y, where the lowest blocks hold it
-    share = particle_share(case, dims)
-    compute = case["w_f"] * n_c / ranks + case["w_p"] * s * n_p * share
+    # the busiest rank: the bed (uniform below bed_height) spreads over every block alike
+    # unless the blocks split the vertical y, where the blocks along y differ
+    share = 1.0 / ranks
+    compute = case["w_f"] * n_c / ranks + case["w_p"] * s * n_p / ranks
+    if dims[1] > 1:
+        y_cells, y_particles = y_slabs(case, dims, moving)
+        per_slab = case["w_f"] * y_cells + case["w_p"] * s * y_particles \
+            + pressure * y_cells / (n_c / ranks)
+        busiest = int(np.argmax(per_slab))
+        share = y_particles[busiest] / n_p
+        compute = per_slab[busiest] - pressure * y_cells[busiest] / (n_c / ranks)
+        pressure = pressure * y_cells[busiest] / (n_c / ranks)
     # the particles within a cut-off of a face: the block's share times cut-off / length
     lengths = [case["lengths"][a] / dims[a] for a in range(3)]
     ghosts = sum(2 * (n_p * share) * case["cutoff"] / length
@@ -302,9 +330,13 @@ def main():
                 t, parts = step_time(case, ranks, w_mg, w_slab, slab)
                 if slab and (t is None or parts["blocks"] == rows[-1].get("blocks")):
                     continue
+                even, even_parts = step_time(case, ranks, w_mg, w_slab, slab, moving=False)
                 rows.append({"ranks": ranks, "seconds_per_step": t,
                              "efficiency": None if t is None else serial / (ranks * t),
-                             **parts})
+                             "efficiency_even_blocks": None if even is None
+                             else serial / (ranks * even),
+                             "busiest_particle_share_even_blocks": even_parts.get(
+                                 "busiest_particle_share_over_mean"), **parts})
         out["cases"][name] = {"serial_core_seconds_per_step": serial, "rows": rows}
         print(f"{name}: serial {serial:.3g} core-s per fluid step")
         for r in rows:
@@ -322,7 +354,9 @@ def main():
                   f"pressure {r['pressure']:.3g} ({solve}), other traffic "
                   f"{r['traffic_other']:.3g} (dual grid {r['dual_grid_reductions']:.3g}, "
                   f"lines {r['line_transposition']:.3g}); busiest rank's particles "
-                  f"{r['busiest_particle_share_over_mean']:.2f} x the mean")
+                  f"{r['busiest_particle_share_over_mean']:.2f} x the mean (on even blocks "
+                  f"{r['busiest_particle_share_even_blocks']:.2f} x, efficiency "
+                  f"{r['efficiency_even_blocks']:.2f})")
     path = Path(args.output)
     path.mkdir(parents=True, exist_ok=True)
     (path / "results.json").write_text(json.dumps(out, indent=2))
