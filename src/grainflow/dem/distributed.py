@@ -786,9 +786,9 @@ class DistributedDEM:
         self._start_from(self.template)
 
     def listed_pairs(self):
-        """The listed pairs of each owned particle (``owned_count``,): the neighbour-list
-        entries it is one of the two particles of, in its own row or in its partner's (a
-        pair with a ghost counts for the owned particle alone)."""
+        """The listed pairs of each owned particle (an array of ``owned_count``): the
+        neighbour-list entries it is one of the two particles of, in its own row or in its
+        partner's (a pair with a ghost counts for the owned particle alone)."""
         rows = self.local.neighbor_list.rows
         count = self.local.particles.count
         listed = np.diff(rows.row_start)[:count] + np.bincount(rows.neighbors[:rows.entries],

@@ -319,7 +319,7 @@ class FlowSolver:
                  target_bulk_velocity=None, drive_axis=0, interpolation="mean",
                  blocked=None, block=None):
         self.block = block
-        #: builds this solver's like on another GridBlock (set by ``on_ranks``)
+        #: builds a solver like this one on another GridBlock (set by ``on_ranks``)
         self._on_block = None
         self.interpolation = interpolation  # checked by Projection (INTERPOLATIONS)
         if boundary_conditions is None:
