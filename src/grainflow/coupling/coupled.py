@@ -117,6 +117,12 @@ REBALANCE_ABOVE = 0.05
 #: the least the moved splits must lower the imbalance by for a rebalance [-]
 REBALANCE_GAIN = 0.02
 
+def fluid_state(state):
+    """The flow solver's part (``FlowSolver.state``) of a coupled ``state_dict``: its
+    ``fluid.*`` entries without the prefix."""
+    return {k[len("fluid."):]: v for k, v in state.items() if k.startswith("fluid.")}
+
+
 FLUID_COLUMNS = ("fluid_kinetic_energy", "max_fluid_speed", "min_fluid_fraction",
                  "max_continuity_residual", "fluid_cfl", "fluid_cycles", "fluid_steps",
                  "pressure_iterations",
@@ -506,8 +512,7 @@ class CoupledModel(RanksOfBlock):
         flow = self.flow.on_weighted_blocks(line_weights)
         dem = self.dem.on_blocks(flow.block, state)
         self.__init__(flow, dem, **self._arguments)
-        flow.load_state({k[len("fluid."):]: v for k, v in state.items()
-                         if k.startswith("fluid.")})
+        flow.load_state(fluid_state(state))
         self._load_coupling_state(state)
         self.timings.update(timings[0])
         flow.timings.update(timings[1])
@@ -785,8 +790,7 @@ class CoupledModel(RanksOfBlock):
         """Continue from ``state_dict()`` of any rank count (or of the serial model): on
         ranks every rank takes its block's cells and its particles' forces by ident."""
         self.dem.load_state_dict(state)
-        self.flow.load_state({k[len("fluid."):]: v for k, v in state.items()
-                              if k.startswith("fluid.")})
+        self.flow.load_state(fluid_state(state))
         self._load_coupling_state(state)
         self._balance_step = None  # a restart checks the balance at its first step
 
