@@ -65,6 +65,13 @@ def test_stretching_laws_reproduce_first_width_and_ratio():
     assert np.allclose(wu, w[::-1])
     wt = np.diff(Tanh(0.0, 1.0, 16, 2.0).faces())
     assert np.allclose(wt, wt[::-1]) and wt[0] == wt.min() and wt[0] < 0.5 / 16
+    for side, first in (("both", 0), ("lower", 0), ("upper", -1)):
+        law = Tanh.with_first_width(0.2, 0.5, 24, 1e-3, side)
+        w = np.diff(law.faces())
+        assert w[first] == pytest.approx(1e-3, rel=1e-10) and w.min() > (1 - 1e-12) * w[first]
+        assert 0.0 < law.beta <= 10.0 and np.isclose(w.sum(), 0.3, rtol=1e-14)
+    with pytest.raises(GridError, match=r"first_width = 0.02 m: allowed .*< L / cells = 0.0125 m"):
+        Tanh.with_first_width(0.0, 0.3, 24, 0.02)
 
 
 @pytest.mark.parametrize("build, match", [

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from grainflow.validation.ribbed_channel import PIV_REATTACHMENT, RIB, RibbedChannelConfig, \
-    RibbedChannelRun, compare, friction_factor, piv_data, reattachment, window_mean
+    RibbedChannelRun, compare, friction_factor, make_flow, piv_data, reattachment, \
+    wall_refined_faces, window_mean
 
 
 def test_piv_series_and_their_reattachment_point():
@@ -61,6 +62,18 @@ def test_window_mean_and_the_friction_factor_it_gives():
     assert m["driving_force_from"] == "window mean"
     assert m["friction_factor"] == pytest.approx(friction_factor(0.5), rel=1e-15)
     assert m["driving_force_last_m_s2"] == 1.0
+
+
+def test_wall_refined_grid_keeps_the_rib_on_grid_lines_and_the_cell_count():
+    y, z = wall_refined_faces(12, 1.0 / 24.0)
+    wy, wz = np.diff(y) / RIB, np.diff(z) / RIB
+    assert wy.size == wz.size == 36 and np.isclose(y[12], RIB, rtol=0, atol=1e-15)
+    for first in (0, 11, 12, -1):  # floor, both sides of the rib top's plane, roof
+        assert wy[first] == pytest.approx(1.0 / 24.0, rel=1e-10)
+    assert wz[0] == pytest.approx(1.0 / 24.0, rel=1e-10) and np.allclose(wz, wz[::-1])
+    flow = make_flow(RibbedChannelConfig(cells_per_rib=4, wall_cell=1.0 / 8.0))
+    assert flow.grid.shape == (40, 12, 12)
+    assert flow.blocked.mask.sum() == 4 * 4 * 12  # the rib: 4 x cells, 4 y cells, the span
 
 
 def test_checkpoint_restart_continues_bit_for_bit(tmp_path):

@@ -201,6 +201,37 @@ class Tanh:
         f[0], f[-1] = lo, hi
         return f
 
+    @classmethod
+    def with_first_width(cls, lower, upper, cells, first_width, side="both"):
+        """The law whose first cell at the clustered wall(s) is ``first_width`` [m]: beta
+        solved by bisection on ``(0, MAX_TANH_BETA]`` (the first width falls monotonically
+        with beta from ``L / cells`` at beta -> 0).
+
+        Raises
+        ------
+        GridError
+            When ``first_width`` is not in ``[w(MAX_TANH_BETA), L / cells)``.
+        """
+        length = float(upper) - float(lower)
+
+        def first(beta):
+            f = cls(lower, upper, cells, beta, side).faces()
+            return f[1] - f[0] if side != "upper" else f[-1] - f[-2]
+
+        widest, narrowest = length / cells, first(MAX_TANH_BETA)
+        if not narrowest <= first_width < widest:
+            raise _error("first_width", first_width, "m",
+                         f"allowed {float(narrowest):.4g} <= first_width < L / cells = "
+                         f"{widest:.4g} m "
+                         f"for {cells} cells clustered at {side!r}")
+        lo, hi = 1e-6, MAX_TANH_BETA
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if first(mid) > first_width else (lo, mid)
+            if hi - lo < 1e-13:
+                break
+        return cls(lower, upper, cells, 0.5 * (lo + hi), side)
+
 
 def solve_growth_ratio(length, first_width, cells):
     """Ratio r [-] with ``first_width * sum_{k=1..cells} r^k = length`` (bisection).

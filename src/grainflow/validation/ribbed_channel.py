@@ -8,7 +8,9 @@ on the floor of a square channel of side D = 3 h, periodic along x over the pitc
 the rib spanning the channel (-0.5 < x/h < 0.5), no-slip walls on the floor, roof and both
 sides, Re = U_b D / nu = 40,000 with the bulk velocity U_b held by a uniform body force
 (``target_bulk_velocity``). h = 0.1 m, U_b = 1 m/s, nu = 7.5e-6 m^2/s. Uniform grid of
-``cells_per_rib`` cells per h on every axis (8: 80 x 24 x 24; 12: 120 x 36 x 36); the LES
+``cells_per_rib`` cells per h on every axis (8: 80 x 24 x 24; 12: 120 x 36 x 36), or with
+``wall_cell`` the same cell counts clustered at the floor, the rib top's plane, the roof and
+the side walls (``wall_refined_faces``); the LES
 model as chosen (``les``; Vreman by default: it needs no wall distance and vanishes in pure
 shear), no wall model (the first cell centre at y+ of order 10-30 here: a wall-unresolved
 LES whose separated shear layers carry the flow). Started from U_b plus seeded random
@@ -57,7 +59,7 @@ from grainflow.fluid.solver import FlowSolver
 from grainflow.io.timeseries import read_timeseries
 from grainflow.numerics.blocked import box_mask
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, Periodic
-from grainflow.numerics.grids import StructuredGrid
+from grainflow.numerics.grids import StructuredGrid, Tanh, Uniform
 from grainflow.numerics.operators import reattachment_distance
 from grainflow.parallel.blocks import RanksOfBlock
 from grainflow.parallel.communicator import world
@@ -89,6 +91,9 @@ class RibbedChannelConfig:
     stats_start: float = 15.0  # s
     seed: int = 2005
     pressure_tolerance: float = 1e-6
+    #: first cell width / h at the floor, the rib top's plane, the roof and the side walls
+    #: (``wall_refined_faces``); None: the uniform grid
+    wall_cell: float | None = None
 
     @property
     def viscosity(self):
@@ -102,7 +107,11 @@ def make_flow(cfg, comm=None):
     n = cfg.cells_per_rib
     lower = (X_RANGE[0], 0.0, 0.0)
     upper = (X_RANGE[1], HEIGHT, SPAN)
-    grid = StructuredGrid.uniform(lower, upper, (10 * n, 3 * n, 3 * n))
+    if cfg.wall_cell is None:
+        grid = StructuredGrid.uniform(lower, upper, (10 * n, 3 * n, 3 * n))
+    else:
+        grid = StructuredGrid.stretched(Uniform(X_RANGE[0], X_RANGE[1], 10 * n),
+                                        *wall_refined_faces(n, cfg.wall_cell))
     mask, _, moved = box_mask(grid, [((-0.5 * RIB, 0.0, 0.0), (0.5 * RIB, RIB, SPAN))])
     if moved:
         raise ValueError(f"cells_per_rib = {n}: the rib is not on grid lines ({moved[0]})")
@@ -118,6 +127,22 @@ def make_flow(cfg, comm=None):
                          f"{flow.block.decomposition.describe()} split the span axis z; "
                          f"the mid-span statistics need it whole (fewer ranks)")
     return flow
+
+
+def wall_refined_faces(cells_per_rib, wall_cell):
+    """The y and z faces [m] of the wall-refined grid, with as many cells as the uniform
+    one (``3 cells_per_rib`` per axis): y in two pieces, 0 .. h (``cells_per_rib`` cells)
+    and h .. 3 h (twice as many), each clustered at both ends by the tanh law
+    (``numerics.grids.Tanh.with_first_width``) to a first cell of ``wall_cell`` h at the
+    floor, on either side of the rib top's plane and at the roof; z clustered at both side
+    walls alike. x stays uniform: a finer x at the rib's faces would shorten the step where
+    the flow is fastest (over the rib)."""
+    n, width = int(cells_per_rib), float(wall_cell) * RIB
+    below = Tanh.with_first_width(0.0, RIB, n, width).faces()
+    above = Tanh.with_first_width(RIB, HEIGHT, 2 * n, width).faces()
+    y = np.concatenate([below, above[1:]])
+    z = Tanh.with_first_width(0.0, SPAN, 3 * n, width).faces()
+    return y, z
 
 
 class RibbedChannelModel(RanksOfBlock):
@@ -331,7 +356,7 @@ class RibbedChannelRun:
         self.model = RibbedChannelModel(cfg, initial=not self.resumed, comm=comm)
         if self.resumed:
             with np.load(self.checkpoint) as data:
-                saved = json.loads(str(data["config"]))
+                saved = {"wall_cell": None, **json.loads(str(data["config"]))}
                 same = {k: v for k, v in asdict(cfg).items() if k != "end_time"}
                 if {k: v for k, v in saved.items() if k != "end_time"} != same:
                     raise SystemExit(f"{self.checkpoint}: written with {saved}, not "
@@ -561,11 +586,15 @@ def main(argv=None):
     p.add_argument("--les", default="vreman")
     p.add_argument("--end-time", type=float, default=60.0)
     p.add_argument("--stats-start", type=float, default=15.0)
+    p.add_argument("--wall-cell", type=float, default=None,
+                   help="first cell width / h at the walls and the rib top's plane "
+                        "(default: the uniform grid)")
     p.add_argument("--wall-limit", type=float, default=None)
     p.add_argument("--export", metavar="NPZ")
     args = p.parse_args(argv)
     cfg = RibbedChannelConfig(cells_per_rib=args.cells_per_rib, les=args.les,
-                              end_time=args.end_time, stats_start=args.stats_start)
+                              end_time=args.end_time, stats_start=args.stats_start,
+                              wall_cell=args.wall_cell)
     run_ = RibbedChannelRun(args.run_dir, cfg, comm=_ranks())
     if args.export:
         run_.export(args.export)
