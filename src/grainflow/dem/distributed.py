@@ -224,24 +224,14 @@ def _group_by_first(first, base):
 @njit(cache=True)
 def _order_by_cell_then_ident(cell, cells, ident, lowest, span):
     """The rows ordered by ``cell`` (in ``[0, cells)``), ties by ``ident`` (distinct, in
-    ``[lowest, lowest + span)``): the rows by ident (one placement each), then a stable
-    counting sort of those by cell."""
-    n = cell.size
+    ``[lowest, lowest + span)``): the rows by ident (one placement each), then those
+    grouped by cell in that order (``_group_by_first``, a stable counting sort)."""
     slot = np.full(span, -1, np.int64)
-    for i in range(n):
+    for i in range(cell.size):
         slot[ident[i] - lowest] = i
-    start = np.zeros(cells + 1, np.int64)
-    for i in range(n):
-        start[cell[i] + 1] += 1
-    for c in range(cells):
-        start[c + 1] += start[c]
-    order = np.empty(n, np.int64)
-    for s in range(span):
-        i = slot[s]
-        if i >= 0:
-            order[start[cell[i]]] = i
-            start[cell[i]] += 1
-    return order
+    by_ident = slot[slot >= 0]
+    order, _ = _group_by_first(cell[by_ident], cells)
+    return by_ident[order]
 
 
 def set_pair_springs(model, records, parity):
