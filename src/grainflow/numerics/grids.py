@@ -222,8 +222,7 @@ class Tanh:
         if not narrowest <= first_width < widest:
             raise _error("first_width", first_width, "m",
                          f"allowed {float(narrowest):.4g} <= first_width < L / cells = "
-                         f"{widest:.4g} m "
-                         f"for {cells} cells clustered at {side!r}")
+                         f"{widest:.4g} m for {cells} cells clustered at {side!r}")
         lo, hi = 1e-6, MAX_TANH_BETA
         for _ in range(200):
             mid = 0.5 * (lo + hi)
