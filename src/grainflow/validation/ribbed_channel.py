@@ -356,7 +356,8 @@ class RibbedChannelRun:
         self.model = RibbedChannelModel(cfg, initial=not self.resumed, comm=comm)
         if self.resumed:
             with np.load(self.checkpoint) as data:
-                saved = {"wall_cell": None, **json.loads(str(data["config"]))}
+                # a key the checkpoint predates takes its default
+                saved = {**asdict(RibbedChannelConfig()), **json.loads(str(data["config"]))}
                 same = {k: v for k, v in asdict(cfg).items() if k != "end_time"}
                 if {k: v for k, v in saved.items() if k != "end_time"} != same:
                     raise SystemExit(f"{self.checkpoint}: written with {saved}, not "
