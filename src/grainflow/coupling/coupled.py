@@ -117,6 +117,7 @@ REBALANCE_ABOVE = 0.05
 #: the least the moved splits must lower the imbalance by for a rebalance [-]
 REBALANCE_GAIN = 0.02
 
+
 def fluid_state(state):
     """The flow solver's part (``FlowSolver.state``) of a coupled ``state_dict``: its
     ``fluid.*`` entries without the prefix."""
