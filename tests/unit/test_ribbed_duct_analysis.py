@@ -56,3 +56,19 @@ def test_uniformly_spread_particles_read_concentration_one():
     for region, value in conc.items():
         assert value == pytest.approx(1.0, abs=0.08), region
     assert stats[0.02]["clustered_fraction"] == 0.0
+
+
+def test_concentration_series_counts_each_snapshot():
+    from grainflow.cases.ribbed_duct.analysis import REGIONS, concentration_series
+
+    volumes, duct = region_volumes(G)
+    # snapshot 0: one particle in each region; snapshot 1: all four in the core
+    first = np.array([[0.0070, 0.0010, 0.01], [0.0100, 0.0010, 0.01],
+                      [0.0085, 0.0030, 0.01], [0.0030, 0.0100, 0.01]])
+    second = np.array([[0.0030, 0.0100, 0.01]] * 4)
+    series = concentration_series(G, np.stack([first, second]), np.full((2, 4), 1e-5))
+    assert list(series) == [20.0] and series[20.0].shape == (2, len(REGIONS))
+    # c_r = (n_r / V_r) / (N / V): exactly, from the region volumes
+    np.testing.assert_allclose(series[20.0][0], (1.0 / volumes) / (4.0 / duct), rtol=1e-12)
+    np.testing.assert_allclose(series[20.0][1], [0.0, 0.0, 0.0, duct / volumes[3]],
+                               rtol=1e-12)

@@ -59,6 +59,9 @@ _REGISTERED = (
     ("ribbed-channel", "ribbed_channel",
      "turbulent ribbed channel (Casarsa & Arts 2005 PIV) with a blocked-cell rib: near-floor "
      "velocity and reattachment, profile above the rib, re-derived from committed records"),
+    ("ribbed-duct", "ribbed_duct",
+     "particles in the ribbed duct: hard vs soft spheres and one-way vs two-way coupling "
+     "(region concentrations with batch-mean errors, wall time; model against model)"),
     ("rib-channel", "rib_channel",
      "laminar channel with a square rib (blocked cells): grid convergence of the pressure "
      "drop and the reattachment length (numerics against a fine-grid reference)"),

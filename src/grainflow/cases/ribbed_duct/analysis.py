@@ -129,32 +129,44 @@ def _sizes(radius):
     return np.round(2e6 * np.asarray(radius, dtype=np.float64), 3)
 
 
+def concentration_series(g, positions, radii):
+    """Region concentrations (module docstring) of every snapshot, per particle size:
+    ``{diameter_um: (S, 4) array}`` over the snapshots ``positions`` (S, N, 3) [m] with
+    radii (S, N) [m], columns in the order of ``REGIONS``."""
+    volumes, duct = region_volumes(g)
+    out = {}
+    for x, r in zip(np.asarray(positions, np.float64), np.asarray(radii, np.float64)):
+        sizes = _sizes(r)
+        for d in np.unique(sizes):
+            sel = sizes == d
+            counts = np.bincount(region_of(x[sel, 0], x[sel, 1], g), minlength=4)
+            out.setdefault(float(d), []).append((counts / volumes) / (sel.sum() / duct))
+    return {d: np.array(rows) for d, rows in out.items()}
+
+
 def particle_statistics(g, positions, radii, gap=0.25):
     """Per particle size: time-mean region concentrations and cluster counts per region over
     the snapshots ``positions`` (S, N, 3) [m] with radii (S, N) [m]. Returns
     ``{diameter_um: {...}}``."""
-    volumes, duct = region_volumes(g)
     out = {}
     period = np.array([g.pitch, 0.0, 0.0])
     for x, r in zip(np.asarray(positions, np.float64), np.asarray(radii, np.float64)):
         sizes = _sizes(r)
         for d in np.unique(sizes):
             sel = sizes == d
-            entry = out.setdefault(float(d), {"count": int(sel.sum()),
-                                              "concentration": np.zeros(4),
+            entry = out.setdefault(float(d), {"count": int(sel.sum()), "concentration": {},
                                               "clusters": np.zeros(4), "clustered": 0.0,
                                               "samples": 0})
             reg = region_of(x[sel, 0], x[sel, 1], g)
-            counts = np.bincount(reg, minlength=4)
-            entry["concentration"] += (counts / volumes) / (sel.sum() / duct)
             groups = clusters(x[sel], r[sel], period, gap)
             for members in groups:
                 entry["clusters"][reg[members[0]]] += 1
             entry["clustered"] += sum(len(m) for m in groups) / sel.sum()
             entry["samples"] += 1
-    for entry in out.values():
+    for d, series in concentration_series(g, positions, radii).items():
+        entry = out[d]
         n = entry.pop("samples")
-        entry["concentration"] = dict(zip(REGIONS, (entry["concentration"] / n).tolist()))
+        entry["concentration"] = dict(zip(REGIONS, series.mean(axis=0).tolist()))
         entry["clusters"] = dict(zip(REGIONS, (entry["clusters"] / n).tolist()))
         entry["clustered_fraction"] = entry.pop("clustered") / n
         entry["snapshots"] = n
@@ -211,7 +223,8 @@ def concentration_map(g, positions, radii, bins=(40, 40)):
 
 def reduce_run(run_dir, path, t_start):
     """The reduced record of a run from ``t_start`` on (a few MB, committed beside the
-    figures): the geometry, the particle snapshots (positions and radii, float32) and the
+    figures): the geometry, the run's contact, time-step and coupling settings, the
+    particle snapshots (positions and radii, float32) and the
     time-mean fluid velocity (float32) with the grid faces."""
     run_dir = Path(run_dir)
     config = tomllib.loads((run_dir / "config.toml").read_text())
@@ -223,8 +236,14 @@ def reduce_run(run_dir, path, t_start):
     snaps = [read_snapshot(run_dir / "particles.h5", i)[2] for i in picks]
     grid, mean_u, count = mean_flow(run_dir, t_start)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
+    settings = {"collision_model": config["contact"]["collision_model"],
+                "particle_dt_s": config["time"]["dt"],
+                "substeps": config["coupling"]["substeps"],
+                "coupling_mode": config["coupling"]["mode"],
+                "fluid_cells": config["fluid"]["cells"], "les": config["fluid"]["les"]}
     np.savez_compressed(
-        path, geometry=json.dumps(dataclasses.asdict(g)), t_start=t_start,
+        path, geometry=json.dumps(dataclasses.asdict(g)), settings=json.dumps(settings),
+        t_start=t_start,
         times=np.asarray([times[i] for i in picks]),
         positions=np.stack([s["position"] for s in snaps]).astype(np.float32),
         radii=np.stack([s["radius"] for s in snaps]).astype(np.float32),
