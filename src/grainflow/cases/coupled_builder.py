@@ -19,7 +19,7 @@ from grainflow.fluid.prescribed import PrescribedGridFlow
 from grainflow.numerics.boundaries import BoundaryConditions, Dirichlet, FreeSlip, Inflow, \
     Outflow, Periodic
 from grainflow.numerics.blocked import box_mask
-from grainflow.numerics.grids import StructuredGrid, Uniform, WallRefined
+from grainflow.numerics.grids import Nodes, StructuredGrid, Uniform, WallRefined
 
 
 def _face(kind, inflow):
@@ -30,12 +30,16 @@ def _face(kind, inflow):
 def fluid_grid(config):
     """The fluid grid: uniform, or wall-refined on the axes with ``fluid.<a>_first_width``
     (``numerics.grids.WallRefined`` at the lower face: ``<a>_uniform_cells`` cells of that
-    width, then geometric growth)."""
+    width, then geometric growth), or the faces ``fluid.<a>_faces`` as given."""
     f, d = config.fluid, config.domain
     laws = []
     for axis, name in enumerate("xyz"):
         first = getattr(f, f"{name}_first_width")
-        if first is None:
+        if getattr(f, f"{name}_faces") is not None:
+            faces = [float(v) for v in getattr(f, f"{name}_faces")]
+            faces[0], faces[-1] = d.lower[axis], d.upper[axis]  # exact bounds
+            laws.append(Nodes(faces))
+        elif first is None:
             laws.append(Uniform(d.lower[axis], d.upper[axis], f.cells[axis]))
         else:
             laws.append(WallRefined(d.lower[axis], d.upper[axis], f.cells[axis], first,

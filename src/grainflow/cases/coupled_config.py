@@ -51,7 +51,7 @@ from grainflow.coupling.point_forces import HISTORY_MODELS, LIFT_MODELS
 from grainflow.fluid.les import LES_MODELS
 from grainflow.fluid.prescribed import FLOWS, PrescribedFlow
 from grainflow.fluid.projection import INTERPOLATIONS
-from grainflow.numerics.grids import GridError, WallRefined
+from grainflow.numerics.grids import GridError, WallRefined, check_faces
 from grainflow.physics.dense_drag import DENSE_DRAG_LAWS
 from grainflow.registry import choices
 
@@ -127,6 +127,12 @@ class FluidConfig:
     z_first_width: typing.Optional[float] = spec(
         None, "m", 0.0, None, low_open=True, note="wall-refined z axis; unset = uniform")
     z_uniform_cells: int = spec(0, "-", 0, None, note="see z_first_width")
+    x_faces: typing.Optional[list[float]] = spec(
+        None, "m", note="explicit x face coordinates: cells[0] + 1 numbers rising strictly "
+                        "from domain.lower[0] to domain.upper[0] (any clustering, e.g. at both "
+                        "walls and at a rib's faces); unset = uniform or x_first_width")
+    y_faces: typing.Optional[list[float]] = spec(None, "m", note="see x_faces")
+    z_faces: typing.Optional[list[float]] = spec(None, "m", note="see x_faces")
     snapshot_fields: bool = True
     solids: list[SolidConfig] = field(default_factory=list)
     prescribed: str = spec(
@@ -258,6 +264,32 @@ class CoupledCaseConfig(CaseConfig):
     kind: str = "cfd-dem"
 
 
+def _check_explicit_faces(config, axis, name):
+    """``fluid.<name>_faces``: cells + 1 finite faces rising strictly from the domain's lower
+    to its upper bound, on a walled (not periodic) axis without ``<name>_first_width``."""
+    f, d = config.fluid, config.domain
+    key = f"fluid.{name}_faces"
+    faces = getattr(f, f"{name}_faces")
+    if getattr(f, f"{name}_first_width") is not None:
+        raise ConfigError(f"{key} and fluid.{name}_first_width are both set: give one")
+    if d.periodic[axis]:
+        raise ConfigError(f"{key} = [...] ({len(faces)} faces): a periodic axis must be "
+                          f"uniform (unset {key})")
+    if len(faces) != f.cells[axis] + 1:
+        raise ConfigError(f"{key} = [...] ({len(faces)} faces): needs fluid.cells[{axis}] "
+                          f"+ 1 = {f.cells[axis] + 1} face coordinates [m]")
+    try:
+        check_faces(faces, key)
+    except GridError as exc:
+        raise ConfigError(str(exc)) from None
+    length = d.upper[axis] - d.lower[axis]
+    for index, bound, label in ((0, d.lower[axis], "lower"), (-1, d.upper[axis], "upper")):
+        if abs(float(faces[index]) - bound) > 1e-12 * length:
+            raise ConfigError(f"{key}[{index if index == 0 else len(faces) - 1}] = "
+                              f"{faces[index]!r} m: must be domain.{label}[{axis}] = "
+                              f"{bound!r} m")
+
+
 def check_coupled_consistency(config):
     """Cross-field checks of the fluid and coupling tables (names, faces, probes)."""
     f, c = config.fluid, config.coupling
@@ -298,6 +330,8 @@ def check_coupled_consistency(config):
         first = getattr(f, f"{name}_first_width")
         uniform = getattr(f, f"{name}_uniform_cells")
         key = f"fluid.{name}_first_width"
+        if getattr(f, f"{name}_faces") is not None:
+            _check_explicit_faces(config, axis, name)
         if first is None:
             if uniform:
                 raise ConfigError(f"fluid.{name}_uniform_cells = {uniform!r}: needs "
