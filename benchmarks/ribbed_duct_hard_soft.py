@@ -36,6 +36,11 @@ from grainflow.cases import load_case
 from grainflow.cases.coupled_builder import build_coupled
 from grainflow.simulation.checkpoint import load_checkpoint
 
+#: the overlap bound of the timed steps: the soft-sphere run's fine grains overlap by 15 % of
+#: their diameter at t = 0.0606 s, inside the timed steps; the bound stops a run, it does not
+#: change the work of a step
+TIMING_OVERLAP_BOUND = 0.5
+
 VARIANTS = {  # label: run folder
     "one-way soft, dt_p 1e-7 s": "runs/duct_s300",
     "one-way hard, dt_p 6e-7 s": "runs/duct_h50",
@@ -47,7 +52,8 @@ VARIANTS = {  # label: run folder
 def build(run_dir, warmup):
     """The model of ``run_dir`` at its checkpoint, ``warmup`` fluid steps on, its timers
     zeroed; returns (model, kept state)."""
-    config = load_case(str(Path(run_dir) / "config.toml"), [])
+    config = load_case(str(Path(run_dir) / "config.toml"), [f"safety.max_overlap_fraction="
+                                                           f"{TIMING_OVERLAP_BOUND}"])
     model, _ = build_coupled(config)
     state, _ = load_checkpoint(Path(run_dir) / "checkpoint.npz")
     model.load_state_dict(state)

@@ -42,3 +42,15 @@ def test_differences_in_units_of_the_combined_error():
     assert out["1 um"]["core"]["difference"] == pytest.approx(0.08)
     assert out["1 um"]["core"]["z"] == pytest.approx(0.08 / 0.05)
     assert math.isnan(out["1 um"]["rib top"]["z"])  # no error on either side
+
+
+def test_fluid_difference_of_a_shifted_profile():
+    from grainflow.validation.ribbed_duct import fluid_difference
+
+    rng = np.random.default_rng(2)
+    u = rng.normal(7.5, 2.0, (3, 8, 6, 4))
+    shifted = u.copy()
+    shifted[0, :, 2, :] += 0.6  # one row across the duct faster by 0.6 m/s
+    out = fluid_difference({"mean_u": shifted}, {"mean_u": u})
+    assert out["fluid_profile_max_difference_m_s"] == pytest.approx(0.6)
+    assert out["fluid_mean_u_rms_difference_m_s"] == pytest.approx(0.6 / np.sqrt(6))

@@ -21,8 +21,13 @@ and particle size:
 * the near-group counts and clustered fraction (``analysis.particle_statistics``) and the
   reattachment length of the time-mean flow.
 
-One-way records must hold the same fluid: the largest difference of their time-mean
-velocity from the reference's is reported (0 when the fluid does not see the particles).
+The fluid of every record against the reference's: the rms over the cells of the difference
+of the time-mean streamwise velocity, and the largest difference of its profile across the
+duct (averaged over x and z). One-way records do not hold the same fluid to the bit: the
+fluid step control splits a coupled step into fluid steps of whole particle steps
+(``coupling.coupled``), so the fluid steps differ with the particle step and the turbulent
+flow decorrelates; their differences measure the window's statistical noise, against
+which a two-way record's shows the particles' feedback.
 
 ``benchmarks/ribbed_duct_hard_soft/results.json`` (``benchmarks/ribbed_duct_hard_soft.py``),
 when present, adds each variant's measured wall time per simulated second.
@@ -102,6 +107,15 @@ def record_metrics(rec):
                          for k, v in stats.items()}}
 
 
+def fluid_difference(rec, ref):
+    """The time-mean streamwise velocity of ``rec`` against ``ref`` [m/s]: rms over the cells
+    and the largest difference of the profile across the duct (x- and z-averaged)."""
+    u, u_ref = rec["mean_u"][0].astype(float), ref["mean_u"][0].astype(float)
+    profile = u.mean(axis=(0, 2)) - u_ref.mean(axis=(0, 2))
+    return {"fluid_mean_u_rms_difference_m_s": float(np.sqrt(np.mean((u - u_ref) ** 2))),
+            "fluid_profile_max_difference_m_s": float(np.abs(profile).max())}
+
+
 def timings():
     """The benchmark's variants by run folder name (``duct_h50`` ...), or {} without it."""
     if not TIMINGS.is_file():
@@ -135,9 +149,7 @@ def run(output_dir, quick=False):
         entry["largest_abs_z"] = max(abs(v["z"]) for regions in
                                      entry["against_reference"].values()
                                      for v in regions.values())
-        if rec["settings"].get("coupling_mode") == "one-way":
-            entry["fluid_mean_u_max_difference_m_s"] = float(
-                np.abs(rec["mean_u"].astype(float) - ref["mean_u"].astype(float)).max())
+        entry.update(fluid_difference(rec, ref))
         if RUN_OF.get(label) in timed:
             t = timed[RUN_OF[label]]
             entry["minutes_per_simulated_second"] = t["minutes_per_simulated_second"]
