@@ -16,8 +16,9 @@ and particle size:
 * against the reference record (``REFERENCE``, soft spheres at the smallest particle step):
   the difference of every region's concentration and its ratio to the combined standard
   error ``z = (c - c_ref) / sqrt(se^2 + se_ref^2)``; the records start from the same
-  particles in the same flow, so their differences are smaller than independent runs' would
-  be, and |z| < 2 in every region is read as "the same measures within their uncertainty";
+  particles in flows of the same statistics, so their differences may be smaller than
+  independent runs' would be, and |z| < 2 in every region is read as "the same measures
+  within their uncertainty";
 * the near-group counts and clustered fraction (``analysis.particle_statistics``) and the
   reattachment length of the time-mean flow.
 
