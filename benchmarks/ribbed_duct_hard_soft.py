@@ -32,9 +32,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from grainflow.cases import load_case
-from grainflow.cases.coupled_builder import build_coupled
-from grainflow.simulation.checkpoint import load_checkpoint
+from grainflow.bench.coupled import warmed_up_model
 
 #: the overlap bound of the timed steps: the soft-sphere run's fine grains overlap by 15 % of
 #: their diameter at t = 0.0606 s, inside the timed steps; the bound stops a run, it does not
@@ -52,16 +50,8 @@ VARIANTS = {  # label: run folder
 def build(run_dir, warmup):
     """The model of ``run_dir`` at its checkpoint, ``warmup`` fluid steps on, its timers
     zeroed; returns (model, kept state)."""
-    config = load_case(str(Path(run_dir) / "config.toml"), [f"safety.max_overlap_fraction="
-                                                           f"{TIMING_OVERLAP_BOUND}"])
-    model, _ = build_coupled(config)
-    state, _ = load_checkpoint(Path(run_dir) / "checkpoint.npz")
-    model.load_state_dict(state)
-    for _ in range(warmup):
-        model.step()
-    for timers in (model.timings, model.dem.timers):
-        for key in timers:
-            timers[key] = 0.0
+    model, _, _ = warmed_up_model(run_dir, warmup, [f"safety.max_overlap_fraction="
+                                                   f"{TIMING_OVERLAP_BOUND}"], from_run=run_dir)
     kept = {k: np.array(v, copy=True) for k, v in model.state_dict().items()}
     return model, kept
 

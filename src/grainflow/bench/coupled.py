@@ -50,6 +50,28 @@ def kernel_profile(profiler, steps, top):
     return rows[:top]
 
 
+def warmed_up_model(case, warmup, overrides=(), from_run=None, comm=None, dims=None):
+    """The coupled model of ``case`` (or of ``from_run``'s ``config.toml`` at its
+    ``checkpoint.npz``) with ``overrides``, ``warmup`` fluid steps on, its timers zeroed:
+    ``(model, build seconds, simulated time of the start [s])``."""
+    source = case if from_run is None else str(Path(from_run) / "config.toml")
+    config = load_case(source, list(overrides))
+    start = time.perf_counter()
+    model, _ = build_coupled(config, comm=comm, dims=dims)
+    build = time.perf_counter() - start
+    simulated_start = 0.0
+    if from_run is not None:
+        state, _ = load_checkpoint(Path(from_run) / "checkpoint.npz")
+        model.load_state_dict(state)
+        simulated_start = model.time
+    for _ in range(warmup):
+        model.step()
+    for timers in (model.timings, model.flow.timings, model.dem.timers):
+        for key in timers:
+            timers[key] = 0.0
+    return model, build, simulated_start
+
+
 def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=None,
                       profile=0, repeats=1, comm=None, dims=None):
     """Time ``steps`` fluid steps of ``case`` after ``warmup``; returns a dict.
@@ -71,22 +93,10 @@ def run_coupled_bench(case="sscp1", steps=10, warmup=3, overrides=(), from_run=N
     if int(repeats) < 1:
         raise ValueError(f"bench sscp1 --repeat = {repeats!r}: must be an integer >= 1")
 
-    source = case if from_run is None else str(Path(from_run) / "config.toml")
-    config = load_case(source, list(overrides))
     ranks = 1 if comm is None else comm.size
-    start = time.perf_counter()
-    model, info = build_coupled(config, comm=comm if ranks > 1 else None, dims=dims)
-    build = time.perf_counter() - start
-    simulated_start = 0.0
-    if from_run is not None:
-        state, _ = load_checkpoint(Path(from_run) / "checkpoint.npz")
-        model.load_state_dict(state)
-        simulated_start = model.time
-    for _ in range(warmup):
-        model.step()
-    for timers in (model.timings, model.flow.timings, model.dem.timers):
-        for key in timers:
-            timers[key] = 0.0
+    model, build, simulated_start = warmed_up_model(case, warmup, overrides, from_run,
+                                                    comm=comm if ranks > 1 else None,
+                                                    dims=dims)
     start_state = None
     if repeats > 1:  # the whole state, on every rank
         state = model.state_dict()
